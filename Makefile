@@ -1,0 +1,37 @@
+# manip — `make run` opens the app on the simulated arm, `make test` runs the suite.
+# Both create .venv and install the project into it on first use (idempotent: a stamp
+# file records the inputs of the last install, so later calls skip pip entirely).
+
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: install run test test-fast test-all bench urdf clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+run: install
+	$(BIN)/manip app
+
+test: install
+	$(BIN)/python -m pytest -q
+
+test-fast: install
+	$(BIN)/python -m pytest -q -m "not slow"
+
+bench: install
+	$(BIN)/python -m pip install --quiet -r bench/requirements.txt
+	$(BIN)/python bench/run_all.py
+
+urdf: install
+	$(BIN)/manip urdf
+
+clean:
+	rm -rf $(VENV) build src/*.egg-info .pytest_cache
