@@ -45,7 +45,7 @@ def tool_jacobian(L1: float, L2: float, L3: float, q: Sequence[float]) -> np.nda
     """d(tool point)/dq, (3, 3) [m/rad], for one q (3,).
 
     >>> J = tool_jacobian(0.485, 0.18, 0.18, [0.0, 0.0, 0.0])
-    >>> J.round(3).tolist()  # at rest only the shoulder and elbow move the tool, along +x
+    >>> (J.round(3) + 0.0).tolist()  # at rest only the shoulder and elbow move the tool, along +x
     [[0.0, 0.36, 0.18], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     """
     q1, q2, q3 = (float(v) for v in q)
@@ -131,6 +131,38 @@ def _fail(reason: str, solutions=(), within=()) -> IKSolution:
     )
 
 
+def _wrap(angle: float) -> float:
+    """``angle`` [rad] into (-pi, pi]; alpha +- beta can leave it by up to pi."""
+    if angle > math.pi:
+        return angle - 2 * math.pi
+    if angle <= -math.pi:
+        return angle + 2 * math.pi
+    return angle
+
+
+def _into_limits(angle: float, lower: float, upper: float) -> float:
+    """``angle`` or its twin a turn away, whichever lies in [lower, upper] (else ``angle``)."""
+    if angle > upper and angle - 2 * math.pi >= lower:
+        return angle - 2 * math.pi
+    if angle < lower and angle + 2 * math.pi <= upper:
+        return angle + 2 * math.pi
+    return angle
+
+
+def _shoulder_and_elbow_angles(L2: float, L3: float, c: float) -> tuple[float, float]:
+    """beta (eq. 5.16) and the elbow bend gamma = pi - interior angle (eq. 5.17) [rad].
+
+    Half-angle (Heron) forms of the thesis's arccos expressions: exact to round-off up
+    to full stretch, where arccos loses half the digits. Beyond full stretch (only
+    within the singular band, eq. 5.18-5.20) both are 0: the arm is straight.
+    """
+    s = 0.5 * (L2 + L3 + c)
+    sc, s2, s3 = max(s - c, 0.0), s - L2, s - L3
+    beta = 2.0 * math.atan2(math.sqrt(s2 * sc), math.sqrt(s * s3))
+    gamma = 2.0 * math.atan2(math.sqrt(s * sc), math.sqrt(s2 * s3))
+    return beta, gamma
+
+
 def solve_ik(
     L1: float,
     L2: float,
@@ -148,12 +180,13 @@ def solve_ik(
     Finds every solution (front/back reach x elbow up/down), keeps those within the
     joint limits ``lower``/``upper`` (3,) [rad] and of the requested ``elbow``, and
     returns the one closest to ``q_near`` — or, without ``q_near``, the first in the
-    order front-up (the thesis's branch), front-down, back-up, back-down. Within
-    ``band`` [m] of full stretch the elbow is set straight (eq. 5.18-5.20).
+    order front-up (the thesis's branch), front-down, back-up, back-down. A target
+    up to ``band`` [m] beyond full stretch gets the straight arm (eq. 5.18-5.20);
+    inside full stretch the solution is exact, no band needed.
 
     >>> s = solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [0.2, 0.1, 0.3])
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
-    (True, [0.4636, 1.7221, -1.6014], 4)
+    (True, [0.4636, 1.5128, -1.2663], 4)
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
     'out of reach: the target is 1.1104 m from the shoulder, more than L2 + L3 = 0.3600 m'
     """
@@ -182,12 +215,12 @@ def solve_ik(
         q1 = math.atan2(y, x)
     else:  # on the column axis: any q1 will do; keep the present one
         q1 = min(max(n1, lower[0]), upper[0]) if q_near is not None else 0.0
-    if c >= stretch - band:  # eq. 5.18-5.20: straight elbow
-        beta = gamma = 0.0
-    else:
-        beta = math.acos(max(-1.0, min(1.0, (L2 * L2 + c * c - L3 * L3) / (2 * L2 * c))))  # eq. 5.16
-        gamma = math.pi - math.acos(max(-1.0, min(1.0, (L2 * L2 + L3 * L3 - c * c) / (2 * L2 * L3))))  # eq. 5.17
-    q1_back = q1 - math.pi if q1 > 0 else q1 + math.pi
+    beta, gamma = _shoulder_and_elbow_angles(L2, L3, c)
+    if p > _AXIS_TOL:
+        q1_back = _into_limits(q1 - math.pi if q1 > 0 else q1 + math.pi, lower[0], upper[0])
+        q1 = _into_limits(q1, lower[0], upper[0])
+    else:  # on the axis the mirrored ("back") solutions need no turn of the column
+        q1_back = q1
     alpha_front = math.atan2(p, h)  # eq. 5.15
     alpha_back = math.atan2(-p, h)
     if gamma == 0.0:
@@ -195,10 +228,10 @@ def solve_ik(
         elbows = ("both", "both")
     else:
         sols = (
-            (q1, alpha_front + beta, -gamma),
-            (q1, alpha_front - beta, gamma),
-            (q1_back, alpha_back + beta, -gamma),
-            (q1_back, alpha_back - beta, gamma),
+            (q1, _wrap(alpha_front + beta), -gamma),
+            (q1, _wrap(alpha_front - beta), gamma),
+            (q1_back, _wrap(alpha_back + beta), -gamma),
+            (q1_back, _wrap(alpha_back - beta), gamma),
         )
         elbows = ("up", "down", "up", "down")
     lo1, lo2, lo3 = lower
@@ -255,6 +288,13 @@ _BATCH_REASONS = np.array(
 )
 
 
+def _into_limits_batch(angle: np.ndarray, lower: float, upper: float) -> np.ndarray:
+    """Vectorised :func:`_into_limits`."""
+    turn = 2 * np.pi
+    angle = np.where((angle > upper) & (angle - turn >= lower), angle - turn, angle)
+    return np.where((angle < lower) & (angle + turn <= upper), angle + turn, angle)
+
+
 def solve_ik_batch(
     L1: float,
     L2: float,
@@ -285,20 +325,23 @@ def solve_ik_batch(
     stretch, fold = L2 + L3, abs(L2 - L3)
     too_far = c > stretch + band
     too_near = c < fold + band
-    straight = c >= stretch - band
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cb = np.clip((L2 * L2 + c * c - L3 * L3) / (2 * L2 * c), -1.0, 1.0)
-        cg = np.clip((L2 * L2 + L3 * L3 - c * c) / (2 * L2 * L3), -1.0, 1.0)
-    beta = np.where(straight, 0.0, np.arccos(cb))  # eq. 5.16, 5.18
-    gamma = np.where(straight, 0.0, np.pi - np.arccos(cg))  # eq. 5.17, 5.19
+    # half-angle forms of eq. 5.16-5.17 (see _shoulder_and_elbow_angles)
+    half = 0.5 * (L2 + L3 + c)
+    sc = np.maximum(half - c, 0.0)
+    s2, s3 = np.maximum(half - L2, 0.0), np.maximum(half - L3, 0.0)
+    beta = 2.0 * np.arctan2(np.sqrt(s2 * sc), np.sqrt(half * s3))
+    gamma = 2.0 * np.arctan2(np.sqrt(half * sc), np.sqrt(s2 * s3))
+    straight = gamma == 0.0  # eq. 5.18-5.20: one elbow solution only
     if q_near is not None:
         near = np.broadcast_to(np.asarray(q_near, dtype=float), (n, 3))
         q1_free = np.clip(near[:, 0], lower[0], upper[0])
     else:
         near = None
         q1_free = np.zeros(n)
-    q1 = np.where(p > _AXIS_TOL, np.arctan2(y, x), q1_free)
-    q1_back = np.where(q1 > 0, q1 - np.pi, q1 + np.pi)
+    q1 = np.where(p > _AXIS_TOL, np.arctan2(y, x), q1_free)  # on the axis q1 is free
+    off_axis = p > _AXIS_TOL
+    q1_back = np.where(off_axis, _into_limits_batch(np.where(q1 > 0, q1 - np.pi, q1 + np.pi), lower[0], upper[0]), q1)
+    q1 = _into_limits_batch(q1, lower[0], upper[0])
     a_front = np.arctan2(p, h)
     a_back = np.arctan2(-p, h)
 
@@ -307,6 +350,9 @@ def solve_ik_batch(
     Q[:, 2, 0] = Q[:, 3, 0] = q1_back
     Q[:, 0, 1], Q[:, 1, 1] = a_front + beta, a_front - beta
     Q[:, 2, 1], Q[:, 3, 1] = a_back + beta, a_back - beta
+    q2 = Q[:, :, 1]  # into (-pi, pi], as _wrap
+    q2[q2 > np.pi] -= 2 * np.pi
+    q2[q2 <= -np.pi] += 2 * np.pi
     Q[:, 0, 2] = Q[:, 2, 2] = -gamma
     Q[:, 1, 2] = Q[:, 3, 2] = gamma
 

@@ -1,0 +1,40 @@
+"""Shared fixtures: the robots, and a helper that writes edited copies of a parameter file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from manip.params import DESCRIPTION_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from manip import Robot
+
+    return Robot.load("manip3")
+
+
+@pytest.fixture(scope="session")
+def rig():
+    from manip import Robot
+
+    return Robot.load("test_rig")
+
+
+@pytest.fixture
+def edited_params(tmp_path):
+    """``edited_params(old, new, name="manip3")`` -> path of a copy with one text replaced."""
+
+    def make(old: str, new: str, name: str = "manip3", count: int = 1) -> Path:
+        text = (DESCRIPTION_DIR / f"{name}.yaml").read_text(encoding="utf-8")
+        assert text.count(old) >= count, f"{old!r} not in {name}.yaml"
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text.replace(old, new, count), encoding="utf-8")
+        return path
+
+    return make
