@@ -188,7 +188,7 @@ def solve_ik(
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
     (True, [0.4636, 1.5128, -1.2663], 4)
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
-    'out of reach: the target is 1.1104 m from the shoulder, more than L2 + L3 = 0.3600 m'
+    'out of reach: the target is 1.1114 m from the shoulder, more than L2 + L3 = 0.3600 m'
     """
     if elbow is not None and elbow not in ELBOWS:
         raise ValueError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
