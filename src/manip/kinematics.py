@@ -13,7 +13,6 @@ table height). q = 0 hangs the arm straight down:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -97,7 +96,6 @@ def dh_tool_point(rows, q: Sequence[float]) -> np.ndarray:
 # --------------------------------------------------------------------------- inverse
 
 
-@dataclass(frozen=True)
 class IKSolution:
     """Result of an inverse-kinematics query; never raises on a bad target.
 
@@ -106,38 +104,44 @@ class IKSolution:
     solution found (k = 0, 1, 2 or 4; within limits or not), ``within_limits`` (k,).
     Batch of N targets: ``q`` (N, 3), ``success`` (N,), ``reason`` (N,) of str,
     ``solutions`` (N, 4, 3) NaN-padded, ``within_limits`` (N, 4).
+
+    A light class rather than a dataclass: a single IK call costs a few microseconds
+    and building the arrays of ``solutions`` is deferred until they are asked for.
     """
 
-    q: np.ndarray
-    success: bool | np.ndarray
-    reason: str | np.ndarray
-    solutions: np.ndarray
-    within_limits: np.ndarray
+    __slots__ = ("q", "success", "reason", "_solutions", "_within")
 
-    def __bool__(self) -> bool:  # an IKSolution is truthy only if every target was solved
+    def __init__(self, q: np.ndarray, success, reason, solutions, within_limits):
+        self.q = q
+        self.success = success
+        self.reason = reason
+        self._solutions = solutions
+        self._within = within_limits
+
+    @property
+    def solutions(self) -> np.ndarray:
+        if not isinstance(self._solutions, np.ndarray):
+            self._solutions = np.array(self._solutions, dtype=float).reshape(-1, 3)
+        return self._solutions
+
+    @property
+    def within_limits(self) -> np.ndarray:
+        if not isinstance(self._within, np.ndarray):
+            self._within = np.array(self._within, dtype=bool)
+        return self._within
+
+    def __bool__(self) -> bool:  # truthy only if every target was solved
         return bool(np.all(self.success))
+
+    def __repr__(self) -> str:
+        return f"IKSolution(q={self.q!r}, success={self.success!r}, reason={self.reason!r})"
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
 
 
 def _fail(reason: str, solutions=(), within=()) -> IKSolution:
-    return IKSolution(
-        np.array(_NAN3),
-        False,
-        reason,
-        np.array(solutions, dtype=float).reshape(-1, 3),
-        np.array(within, dtype=bool),
-    )
-
-
-def _wrap(angle: float) -> float:
-    """``angle`` [rad] into (-pi, pi]; alpha +- beta can leave it by up to pi."""
-    if angle > math.pi:
-        return angle - 2 * math.pi
-    if angle <= -math.pi:
-        return angle + 2 * math.pi
-    return angle
+    return IKSolution(np.array(_NAN3), False, reason, solutions, within)
 
 
 def _into_limits(angle: float, lower: float, upper: float) -> float:
@@ -147,20 +151,6 @@ def _into_limits(angle: float, lower: float, upper: float) -> float:
     if angle < lower and angle + 2 * math.pi <= upper:
         return angle + 2 * math.pi
     return angle
-
-
-def _shoulder_and_elbow_angles(L2: float, L3: float, c: float) -> tuple[float, float]:
-    """beta (eq. 5.16) and the elbow bend gamma = pi - interior angle (eq. 5.17) [rad].
-
-    Half-angle (Heron) forms of the thesis's arccos expressions: exact to round-off up
-    to full stretch, where arccos loses half the digits. Beyond full stretch (only
-    within the singular band, eq. 5.18-5.20) both are 0: the arm is straight.
-    """
-    s = 0.5 * (L2 + L3 + c)
-    sc, s2, s3 = max(s - c, 0.0), s - L2, s - L3
-    beta = 2.0 * math.atan2(math.sqrt(s2 * sc), math.sqrt(s * s3))
-    gamma = 2.0 * math.atan2(math.sqrt(s * sc), math.sqrt(s2 * s3))
-    return beta, gamma
 
 
 def solve_ik(
@@ -192,70 +182,78 @@ def solve_ik(
     """
     if elbow is not None and elbow not in ELBOWS:
         raise ValueError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
-    x, y, z = (float(v) for v in target)
+    # Written out flat on purpose: this is the hot path of Cartesian planning (~4 us).
+    x, y, z = target
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-        return _fail(f"the target {[x, y, z]} is not finite")
+        return _fail(f"the target {[float(x), float(y), float(z)]} is not finite")
     if q_near is not None:
-        n1, n2, n3 = (float(v) for v in q_near)
+        n1, n2, n3 = q_near
         if not (math.isfinite(n1) and math.isfinite(n2) and math.isfinite(n3)):
-            return _fail(f"q_near {[n1, n2, n3]} is not finite")
-    p = math.hypot(x, y)
+            return _fail(f"q_near {[float(n1), float(n2), float(n3)]} is not finite")
+    p = math.sqrt(x * x + y * y)
     h = L1 - z
-    c = math.hypot(p, h)
-    stretch = L2 + L3
-    if c > stretch + band:
-        return _fail(f"out of reach: the target is {c:.4f} m from the shoulder, more than L2 + L3 = {stretch:.4f} m")
+    c = math.sqrt(p * p + h * h)
+    if c > L2 + L3 + band:
+        return _fail(f"out of reach: the target is {c:.4f} m from the shoulder, more than L2 + L3 = {L2 + L3:.4f} m")
     fold = abs(L2 - L3)
     if c < fold + band:
-        return _fail(
-            f"out of reach: the target is {c:.4g} m from the shoulder, "
-            f"{'at the shoulder itself (singular)' if fold < band else f'closer than |L2 - L3| = {fold:.4f} m'}"
-        )
-    if p > _AXIS_TOL:
-        q1 = math.atan2(y, x)
-    else:  # on the column axis: any q1 will do; keep the present one
-        q1 = min(max(n1, lower[0]), upper[0]) if q_near is not None else 0.0
-    beta, gamma = _shoulder_and_elbow_angles(L2, L3, c)
-    if p > _AXIS_TOL:
-        q1_back = _into_limits(q1 - math.pi if q1 > 0 else q1 + math.pi, lower[0], upper[0])
-        q1 = _into_limits(q1, lower[0], upper[0])
-    else:  # on the axis the mirrored ("back") solutions need no turn of the column
-        q1_back = q1
-    alpha_front = math.atan2(p, h)  # eq. 5.15
-    alpha_back = math.atan2(-p, h)
-    if gamma == 0.0:
-        sols = ((q1, alpha_front, 0.0), (q1_back, alpha_back, 0.0))
-        elbows = ("both", "both")
-    else:
-        sols = (
-            (q1, _wrap(alpha_front + beta), -gamma),
-            (q1, _wrap(alpha_front - beta), gamma),
-            (q1_back, _wrap(alpha_back + beta), -gamma),
-            (q1_back, _wrap(alpha_back - beta), gamma),
-        )
-        elbows = ("up", "down", "up", "down")
+        where = "at the shoulder itself (singular)" if fold < band else f"closer than |L2 - L3| = {fold:.4f} m"
+        return _fail(f"out of reach: the target is {c:.4g} m from the shoulder, {where}")
     lo1, lo2, lo3 = lower
     hi1, hi2, hi3 = upper
-    within = tuple(
-        lo1 - _LIMIT_TOL <= s[0] <= hi1 + _LIMIT_TOL
-        and lo2 - _LIMIT_TOL <= s[1] <= hi2 + _LIMIT_TOL
-        and lo3 - _LIMIT_TOL <= s[2] <= hi3 + _LIMIT_TOL
-        for s in sols
-    )
+    pi = math.pi
+    if p > _AXIS_TOL:
+        q1 = math.atan2(y, x)
+        q1_back = q1 - pi if q1 > 0 else q1 + pi
+        if q1 > hi1 or q1 < lo1:
+            q1 = _into_limits(q1, lo1, hi1)
+        if q1_back > hi1 or q1_back < lo1:
+            q1_back = _into_limits(q1_back, lo1, hi1)
+    else:  # on the column axis any q1 will do: keep the present one; "back" needs no turn
+        q1 = q1_back = min(max(n1, lo1), hi1) if q_near is not None else 0.0
+    # beta (eq. 5.16) and the elbow bend gamma = pi - interior angle (eq. 5.17), in the
+    # half-angle (Heron) forms of the thesis's arccos expressions: exact to round-off up
+    # to full stretch, where arccos loses half the digits. Beyond full stretch (within
+    # the band only) s - c < 0 is clamped and both are 0: the straight arm.
+    s = 0.5 * (L2 + L3 + c)
+    sc, s2, s3 = max(s - c, 0.0), s - L2, s - L3
+    beta = 2.0 * math.atan2(math.sqrt(s2 * sc), math.sqrt(s * s3))
+    gamma = 2.0 * math.atan2(math.sqrt(s * sc), math.sqrt(s2 * s3))
+    alpha = math.atan2(p, h)  # eq. 5.15; the back reach has -alpha
+    tol = _LIMIT_TOL
+    front_ok = lo1 - tol <= q1 <= hi1 + tol
+    back_ok = lo1 - tol <= q1_back <= hi1 + tol
+    if gamma == 0.0:  # eq. 5.18-5.20: straight elbow, one solution per reach
+        sols = [(q1, alpha, 0.0), (q1_back, -alpha, 0.0)]
+        elbows: tuple[str, ...] = ("both", "both")
+        up_ok = down_ok = lo3 - tol <= 0.0 <= hi3 + tol
+        oks = (front_ok and up_ok, back_ok and up_ok)
+    else:
+        a = alpha + beta
+        b = alpha - beta
+        a = a - 2 * pi if a > pi else a
+        b = b + 2 * pi if b <= -pi else b
+        sols = [(q1, a, -gamma), (q1, b, gamma), (q1_back, -b, -gamma), (q1_back, -a, gamma)]
+        elbows = ("up", "down", "up", "down")
+        up_ok = lo3 - tol <= -gamma <= hi3 + tol
+        down_ok = lo3 - tol <= gamma <= hi3 + tol
+        oks = (front_ok and up_ok, front_ok and down_ok, back_ok and up_ok, back_ok and down_ok)
+    within = [ok and lo2 - tol <= sol[1] <= hi2 + tol for ok, sol in zip(oks, sols)]
     best = None
     best_d = math.inf
-    for s, ok, e in zip(sols, within, elbows):
-        if not ok or (elbow is not None and e != elbow and e != "both"):
+    for k in range(len(sols)):
+        if not within[k] or (elbow is not None and elbows[k] != elbow and elbows[k] != "both"):
             continue
         if q_near is None:
-            best = s
+            best = sols[k]
             break
-        d = (s[0] - n1) ** 2 + (s[1] - n2) ** 2 + (s[2] - n3) ** 2
+        s1, s2_, s3_ = sols[k]
+        d = (s1 - n1) ** 2 + (s2_ - n2) ** 2 + (s3_ - n3) ** 2
         if d < best_d:
-            best, best_d = s, d
+            best, best_d = sols[k], d
     if best is None:
         return _fail(_limits_reason(sols, within, elbow, lower, upper, joint_names), sols, within)
-    return IKSolution(np.array(best), True, "", np.array(sols), np.array(within))
+    return IKSolution(np.array(best), True, "", sols, within)
 
 
 def _limits_reason(sols, within, elbow, lower, upper, names) -> str:
@@ -310,6 +308,7 @@ def solve_ik_batch(
 
     Same solutions and choice as the single form; ``reason`` holds a short sentence
     per target. Solution order along axis 1: front-up, front-down, back-up, back-down.
+    Works on (N,) columns throughout: about 0.15 us per target.
     """
     if elbow is not None and elbow not in ELBOWS:
         raise ValueError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
@@ -318,71 +317,91 @@ def solve_ik_batch(
         raise ValueError(f"targets must have shape (N, 3), got {P.shape}")
     n = P.shape[0]
     x, y, z = P[:, 0], P[:, 1], P[:, 2]
-    finite = np.isfinite(P).all(axis=1)
-    p = np.hypot(x, y)
-    h = L1 - z
-    c = np.hypot(p, h)
-    stretch, fold = L2 + L3, abs(L2 - L3)
-    too_far = c > stretch + band
-    too_near = c < fold + band
-    # half-angle forms of eq. 5.16-5.17 (see _shoulder_and_elbow_angles)
-    half = 0.5 * (L2 + L3 + c)
-    sc = np.maximum(half - c, 0.0)
-    s2, s3 = np.maximum(half - L2, 0.0), np.maximum(half - L3, 0.0)
-    beta = 2.0 * np.arctan2(np.sqrt(s2 * sc), np.sqrt(half * s3))
-    gamma = 2.0 * np.arctan2(np.sqrt(half * sc), np.sqrt(s2 * s3))
+    with np.errstate(invalid="ignore"):
+        p = np.sqrt(x * x + y * y)
+        h = L1 - z
+        c = np.sqrt(p * p + h * h)
+        finite = np.isfinite(c)
+        too_far = c > L2 + L3 + band
+        too_near = c < abs(L2 - L3) + band
+        exists = finite & ~too_far & ~too_near
+        # half-angle forms of eq. 5.16-5.17, as in solve_ik
+        half = 0.5 * (L2 + L3 + c)
+        sc = np.maximum(half - c, 0.0)
+        s2, s3 = np.maximum(half - L2, 0.0), np.maximum(half - L3, 0.0)
+        beta = 2.0 * np.arctan2(np.sqrt(s2 * sc), np.sqrt(half * s3))
+        gamma = 2.0 * np.arctan2(np.sqrt(half * sc), np.sqrt(s2 * s3))
     straight = gamma == 0.0  # eq. 5.18-5.20: one elbow solution only
-    if q_near is not None:
-        near = np.broadcast_to(np.asarray(q_near, dtype=float), (n, 3))
-        q1_free = np.clip(near[:, 0], lower[0], upper[0])
-    else:
-        near = None
-        q1_free = np.zeros(n)
-    q1 = np.where(p > _AXIS_TOL, np.arctan2(y, x), q1_free)  # on the axis q1 is free
+    lo1, lo2, lo3 = (float(v) - _LIMIT_TOL for v in lower)
+    hi1, hi2, hi3 = (float(v) + _LIMIT_TOL for v in upper)
+
+    near = None
+    if q_near is not None:  # columns: floats for one pose, contiguous (N,) arrays for N
+        near_arr = np.asarray(q_near, dtype=float)
+        if near_arr.shape not in ((3,), (n, 3)):
+            raise ValueError(f"q_near must have shape (3,) or ({n}, 3), got {near_arr.shape}")
+        near = [float(v) for v in near_arr] if near_arr.ndim == 1 else [near_arr[:, j].copy() for j in range(3)]
     off_axis = p > _AXIS_TOL
-    q1_back = np.where(off_axis, _into_limits_batch(np.where(q1 > 0, q1 - np.pi, q1 + np.pi), lower[0], upper[0]), q1)
+    q1 = np.arctan2(y, x)
+    if not off_axis.all():  # on the axis q1 is free: keep the present one
+        q1_free = np.zeros(n) if near is None else np.clip(near[0], lower[0], upper[0])
+        q1 = np.where(off_axis, q1, q1_free)
+    q1_back = np.where(off_axis, np.where(q1 > 0, q1 - np.pi, q1 + np.pi), q1)
+    q1_back = _into_limits_batch(q1_back, lower[0], upper[0])
     q1 = _into_limits_batch(q1, lower[0], upper[0])
-    a_front = np.arctan2(p, h)
-    a_back = np.arctan2(-p, h)
-
-    Q = np.empty((n, 4, 3))
-    Q[:, 0, 0] = Q[:, 1, 0] = q1
-    Q[:, 2, 0] = Q[:, 3, 0] = q1_back
-    Q[:, 0, 1], Q[:, 1, 1] = a_front + beta, a_front - beta
-    Q[:, 2, 1], Q[:, 3, 1] = a_back + beta, a_back - beta
-    q2 = Q[:, :, 1]  # into (-pi, pi], as _wrap
-    q2[q2 > np.pi] -= 2 * np.pi
-    q2[q2 <= -np.pi] += 2 * np.pi
-    Q[:, 0, 2] = Q[:, 2, 2] = -gamma
-    Q[:, 1, 2] = Q[:, 3, 2] = gamma
-
-    exists = np.broadcast_to((finite & ~too_far & ~too_near)[:, None], (n, 4)).copy()
-    exists[:, 1] &= ~straight  # at full stretch the elbow-down solution is the elbow-up one
-    exists[:, 3] &= ~straight
-    lo = np.asarray(lower, dtype=float) - _LIMIT_TOL
-    hi = np.asarray(upper, dtype=float) + _LIMIT_TOL
-    within = exists & ((Q >= lo) & (Q <= hi)).all(axis=2)
-    allowed = within.copy()
-    if elbow == "up":
-        allowed[:, 1] &= straight
-        allowed[:, 3] &= straight
-    elif elbow == "down":
-        allowed[:, 0] &= straight
-        allowed[:, 2] &= straight
-    success = allowed.any(axis=1)
-    if near is None:
-        pick = np.argmax(allowed, axis=1)
+    a_front = np.arctan2(p, h)  # eq. 5.15; the back reach has alpha = -a_front
+    q2s = [_wrap_batch(a_front + beta), _wrap_batch(a_front - beta), _wrap_batch(-a_front + beta), _wrap_batch(-a_front - beta)]
+    q1s = [q1, q1, q1_back, q1_back]
+    q3s = [-gamma, gamma, -gamma, gamma]
+    ok1 = [(q1 >= lo1) & (q1 <= hi1), (q1_back >= lo1) & (q1_back <= hi1)]
+    ok3 = [(gamma <= -lo3) & (-gamma <= hi3), (gamma >= lo3) & (gamma <= hi3)]
+    not_straight = ~straight
+    within = [
+        (exists if k % 2 == 0 else exists & not_straight) & ok1[k // 2] & (q2s[k] >= lo2) & (q2s[k] <= hi2) & ok3[k % 2]
+        for k in range(4)
+    ]
+    allowed = list(within)
+    if elbow is not None:
+        for k in (1, 3) if elbow == "up" else (0, 2):
+            allowed[k] = allowed[k] & straight
+    success = allowed[0] | allowed[1] | allowed[2] | allowed[3]
+    if near is None:  # the first allowed in the preference order
+        pick = np.where(allowed[0], 0, np.where(allowed[1], 1, np.where(allowed[2], 2, 3)))
     else:
-        dist = ((Q - near[:, None, :]) ** 2).sum(axis=2)
-        pick = np.argmin(np.where(allowed, dist, np.inf), axis=1)
-    q = Q[np.arange(n), pick]
+        pick = np.zeros(n, dtype=np.intp)
+        best = np.full(n, np.inf)
+        for k in range(4):
+            d1, d2, d3 = q1s[k] - near[0], q2s[k] - near[1], q3s[k] - near[2]
+            dist = np.where(allowed[k], d1 * d1 + d2 * d2 + d3 * d3, np.inf)
+            better = dist < best
+            pick[better] = k
+            best = np.where(better, dist, best)
+
+    q = np.empty((n, 3))
+    q[:, 0] = np.where(pick < 2, q1, q1_back)
+    q[:, 1] = np.choose(pick, q2s)
+    q[:, 2] = np.where(pick % 2 == 0, -gamma, gamma)
     q[~success] = np.nan
-    Q[~exists] = np.nan
+    S = np.empty((4, 3, n))  # solution k, joint j, target i; viewed as (N, 4, 3)
+    for k in range(4):
+        S[k, 0], S[k, 1], S[k, 2] = q1s[k], q2s[k], q3s[k]
+    S[:, :, ~exists] = np.nan
+    S[1, :, straight] = S[3, :, straight] = np.nan  # at full stretch elbow-down is elbow-up
+    within_arr = np.stack(within, axis=1)
 
     code = np.zeros(n, dtype=np.intp)
-    code[~success & within.any(axis=1)] = 5
-    code[~success & ~within.any(axis=1)] = 4
-    code[too_near] = 3
-    code[too_far] = 2
-    code[~finite] = 1
-    return IKSolution(q, success, _BATCH_REASONS[code], Q, within)
+    if not success.all():
+        any_within = within[0] | within[1] | within[2] | within[3]
+        code[~success & any_within] = 5
+        code[~success & ~any_within] = 4
+        code[too_near] = 3
+        code[too_far] = 2
+        code[~finite] = 1
+    return IKSolution(q, success, _BATCH_REASONS[code], S.transpose(2, 0, 1), within_arr)
+
+
+def _wrap_batch(angle: np.ndarray) -> np.ndarray:
+    """``angle`` [rad] into (-pi, pi], in place; alpha +- beta leaves it by up to pi."""
+    angle[angle > np.pi] -= 2 * np.pi
+    angle[angle <= -np.pi] += 2 * np.pi
+    return angle

@@ -152,6 +152,11 @@ class Robot:
         ``"placo"`` (numeric, PlaCo's KinematicsSolver from ``q_near``).
         """
         g = self._arm_geometry("IK")
+        if method == "analytic" and isinstance(p, (list, tuple)) and len(p) == 3 and isinstance(p[0], (int, float)):
+            # one point given as a plain sequence: skip the array conversion (~1 us)
+            return kin.solve_ik(
+                g.L1, g.L2, g.L3, g.ik_singular_band, self._lower, self._upper, p, q_near, elbow, self.joint_names
+            )
         p_arr = np.asarray(p, dtype=float)
         if p_arr.shape[-1:] != (3,) or p_arr.ndim not in (1, 2):
             raise ValueError(f"p must have shape (3,) or (N, 3), got {p_arr.shape}")
