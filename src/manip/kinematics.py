@@ -368,14 +368,12 @@ def solve_ik_batch(
     if near is None:  # the first allowed in the preference order
         pick = np.where(allowed[0], 0, np.where(allowed[1], 1, np.where(allowed[2], 2, 3)))
     else:
-        pick = np.zeros(n, dtype=np.intp)
-        best = np.full(n, np.inf)
-        for k in range(4):
-            d1, d2, d3 = q1s[k] - near[0], q2s[k] - near[1], q3s[k] - near[2]
-            dist = np.where(allowed[k], d1 * d1 + d2 * d2 + d3 * d3, np.inf)
-            better = dist < best
-            pick[better] = k
-            best = np.where(better, dist, best)
+        # squared distance = (q1 part, shared by reach) + (q2 part) + (q3 part, shared by elbow)
+        e1 = [np.square(q1 - near[0]), np.square(q1_back - near[0])]
+        e3 = [np.square(gamma + near[2]), np.square(gamma - near[2])]
+        dist = [np.where(allowed[k], e1[k // 2] + np.square(q2s[k] - near[1]) + e3[k % 2], np.inf) for k in range(4)]
+        best = np.minimum(np.minimum(dist[0], dist[1]), np.minimum(dist[2], dist[3]))
+        pick = np.where(dist[0] == best, 0, np.where(dist[1] == best, 1, np.where(dist[2] == best, 2, 3)))
 
     q = np.empty((n, 3))
     q[:, 0] = np.where(pick < 2, q1, q1_back)

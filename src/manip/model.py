@@ -152,8 +152,11 @@ class Robot:
         ``"placo"`` (numeric, PlaCo's KinematicsSolver from ``q_near``).
         """
         g = self._arm_geometry("IK")
+        if isinstance(p, np.ndarray) and p.shape == (3,):
+            p = p.tolist()  # Python floats: the scalar path is twice as fast on them
+        if isinstance(q_near, np.ndarray) and q_near.shape == (3,):
+            q_near = q_near.tolist()
         if method == "analytic" and isinstance(p, (list, tuple)) and len(p) == 3 and isinstance(p[0], (int, float)):
-            # one point given as a plain sequence: skip the array conversion (~1 us)
             return kin.solve_ik(
                 g.L1, g.L2, g.L3, g.ik_singular_band, self._lower, self._upper, p, q_near, elbow, self.joint_names
             )

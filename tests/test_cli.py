@@ -1,0 +1,49 @@
+"""The `manip` command as a user runs it: a real subprocess, real exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+
+def manip(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "manip.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_help_lists_the_commands():
+    result = manip("--help")
+    assert result.returncode == 0
+    for command in ("info", "urdf", "fk", "ik"):
+        assert command in result.stdout
+
+
+def test_urdf_check_passes_on_the_committed_files():
+    result = manip("urdf", "--check")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "manip3.urdf" in result.stdout and "test_rig.urdf" in result.stdout
+
+
+def test_fk_and_ik_round_trip_through_json():
+    fk = json.loads(manip("fk", "0.3", "0.8", "-0.9", "--json").stdout)
+    ik = json.loads(manip("ik", *map(str, fk["tool_point"]), "--near", "0.3", "0.8", "-0.9", "--json").stdout)
+    assert ik["success"] and max(abs(a - b) for a, b in zip(ik["q"], [0.3, 0.8, -0.9])) < 1e-9
+
+
+def test_ik_unreachable_exits_1_with_a_reason():
+    result = manip("ik", "1", "0", "0")
+    assert result.returncode == 1 and "out of reach" in result.stderr
+
+
+def test_bad_numbers_and_bad_files_get_clear_errors(tmp_path):
+    result = manip("fk", "0", "x", "0")
+    assert result.returncode != 0 and "must be numbers" in result.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("schema_version: 1\nname: x\n")
+    result = manip("info", "--robot", str(bad))
+    assert result.returncode == 2 and "bad.yaml" in result.stderr and "missing key" in result.stderr
+
+
+def test_info_shows_provenance():
+    result = manip("info", "--sources")
+    assert result.returncode == 0 and "Table 19" in result.stdout and "(estimated)" in result.stdout
