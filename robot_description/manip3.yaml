@@ -123,6 +123,12 @@ control:
   supply_voltage: {value: 24.0, unit: V, source: "decision: +-24 V supply limit (parameters.md §6)"}
   derivative_filter_time_constant: {value: 0.002, unit: s, source: "decision: first-order filter on the D term"}
 
+# Reference movements: joint poses visited in turn, each segment a quintic from rest to rest.
+movements:
+  comparison:
+    poses: {value: [[0.0, 0.0, 0.0], [-1.9, 0.6, -0.43], [-1.9, 0.4, 0.2], [1.0, -0.1, -0.3]], unit: rad, source: "section 5.4.4: the dynamics comparison movement"}
+    segment_duration: {value: 2.0, unit: s, source: "decision: the thesis gives none (parameters.md §7)"}
+
 # Display-only geometry for the URDF's visuals (cylinders and boxes).
 visual:
   base_radius: {value: 0.09, unit: m, source: "decision (display only)"}

@@ -51,6 +51,11 @@ control:
   supply_voltage: {value: 24.0, unit: V, source: "decision: +-24 V supply limit"}
   derivative_filter_time_constant: {value: 0.002, unit: s, source: "decision: first-order filter on the D term"}
 
+movements:
+  test:
+    poses: {value: [[0.0], [1.0], [2.0], [3.0], [2.0], [1.0], [0.0]], unit: rad, source: "chapter 4: 0 -> 1 -> 2 -> 3 rad and back"}
+    segment_duration: {value: 2.0, unit: s, source: "decision: the thesis gives none"}
+
 visual:
   base_radius: {value: 0.05, unit: m, source: "decision (display only)"}
   base_height: {value: 0.03, unit: m, source: "decision (display only)"}

@@ -19,7 +19,9 @@ import numpy as np
 import pinocchio as pin
 
 from . import kinematics as kin
-from .params import ArmGeometry, RobotParams, load_params, resolve_path
+from .dynamics import METHODS as DYNAMICS_METHODS
+from .dynamics.friction import friction_torque, resolve
+from .params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
 from .urdf import TOOL_FRAME, generate_urdf
 
 IK_METHODS = ("analytic", "placo")
@@ -53,6 +55,9 @@ class Robot:
         self._lower = tuple(params.lower_limits)
         self._upper = tuple(params.upper_limits)
         self._placo = None
+        self._lagrange = None
+        self._newton_euler = None
+        self._model_armature = None
 
     @classmethod
     def load(cls, name_or_path: str | Path = "manip3") -> Robot:
@@ -177,11 +182,130 @@ class Robot:
             )
         return kin.solve_ik_batch(g.L1, g.L2, g.L3, g.ik_singular_band, self._lower, self._upper, p_arr, q_near, elbow)
 
+    # ------------------------------------------------------------------ dynamics
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia of each drive seen at the joint, I N^2 (n,) [kg m^2]."""
+        return np.array([j.drive.rotor_inertia * j.drive.gear_ratio**2 for j in self.params.joints])
+
+    def _pinocchio(self, armature: bool):
+        """The Pinocchio model and data, with the rotor inertias as armature if asked."""
+        if not armature:
+            return self.model, self.data
+        if self._model_armature is None:
+            model = self.model.copy()
+            model.armature = self.armature
+            self._model_armature = (model, model.createData())
+        return self._model_armature
+
+    @property
+    def lagrange(self):
+        """The generated Lagrange model (:mod:`manip.dynamics.lagrange`), loaded on first use."""
+        if self._lagrange is None:
+            from .dynamics import lagrange
+
+            self._lagrange = lagrange.load(self.params)
+        return self._lagrange
+
+    @property
+    def newton_euler(self):
+        """The DH Newton-Euler model (:mod:`manip.dynamics.newton_euler`), built on first use."""
+        if self._newton_euler is None:
+            from .dynamics.newton_euler import NewtonEulerDH
+
+            self._newton_euler = NewtonEulerDH.from_params(self.params)
+        return self._newton_euler
+
+    def inverse_dynamics(
+        self,
+        q,
+        dq,
+        ddq,
+        method: str = "rnea",
+        friction: str | FrictionSet | None = None,
+        armature: bool = False,
+    ) -> np.ndarray:
+        """Joint torques tau [N m] of eq. 3.14 (+ eq. 3.17 friction): (n,) or (N, n).
+
+        ``q`` [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2] of shape (n,) or (N, n).
+        ``method``: ``"rnea"`` (Pinocchio, default), ``"lagrange"`` or ``"dh"``.
+        ``friction``: None, or a friction set (its name in the parameter file, e.g.
+        ``"drive"`` or ``"table18_coulomb_viscous"``), added with the exact sign.
+        ``armature``: add the drives' rotor inertias I N^2 on the diagonal of M. By
+        default they are left out: the drive model (:mod:`manip.drive`) owns them, and
+        the simulated plant adds them exactly once.
+        """
+        q, dq, ddq = self._states(q, dq, ddq)
+        if method == "rnea":
+            model, data = self._pinocchio(armature)
+            if q.ndim == 1:
+                tau = pin.rnea(model, data, q, dq, ddq)
+            else:
+                tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq)]).reshape(q.shape)
+        elif method in ("lagrange", "dh"):
+            if method == "lagrange":
+                self._arm_geometry("the Lagrange model")
+            tau = (self.lagrange if method == "lagrange" else self.newton_euler).tau(q, dq, ddq)
+            if armature:
+                tau = tau + self.armature * ddq
+        else:
+            raise ValueError(f"unknown dynamics method {method!r}; choose one of {DYNAMICS_METHODS}")
+        if friction is not None:
+            tau = tau + friction_torque(resolve(self.params, friction), dq)
+        if not np.isfinite(tau).all():
+            raise ValueError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
+        return tau
+
+    def _states(self, q, dq, ddq):
+        q = as_joint_array(q, self.nq, "q")
+        dq = as_joint_array(dq, self.nq, "dq")
+        ddq = as_joint_array(ddq, self.nq, "ddq")
+        if not q.shape == dq.shape == ddq.shape:
+            raise ValueError(f"q, dq and ddq must have the same shape, got {q.shape}, {dq.shape}, {ddq.shape}")
+        return q, dq, ddq
+
+    def mass_matrix(self, q, armature: bool = False) -> np.ndarray:
+        """M(q) (n, n) [kg m^2] (eq. 3.16), symmetric; rotor inertias only if ``armature``."""
+        q = as_joint_array(q, self.nq)
+        model, data = self._pinocchio(armature)
+        M = pin.crba(model, data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis(self, q, dq) -> np.ndarray:
+        """C(q, dq) (n, n) [N m s/rad] of eq. 3.14, the Christoffel form (eq. 3.16.2): dM/dt - 2C is skew."""
+        q, dq = as_joint_array(q, self.nq, "q"), as_joint_array(dq, self.nq, "dq")
+        return pin.computeCoriolisMatrix(self.model, self.data, q, dq).copy()
+
+    def gravity(self, q) -> np.ndarray:
+        """G(q) (n,) [N m] (eq. 3.16.3): the torques that hold the arm still at q."""
+        q = as_joint_array(q, self.nq)
+        if q.ndim == 2:
+            return np.array([pin.computeGeneralizedGravity(self.model, self.data, qi) for qi in q])
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def friction_torque(self, dq, friction: str | FrictionSet | None = None, smooth: bool = False) -> np.ndarray:
+        """Friction torque [N m] to overcome at dq (eq. 3.17); default set: the plant's.
+
+        ``smooth``: tanh sign of width ``friction.smooth_sign_width`` (simulation).
+        """
+        chosen = resolve(self.params, self.params.plant_friction if friction is None else friction)
+        return friction_torque(chosen, dq, self.params.smooth_sign_width if smooth else None)
+
     def within_limits(self, q: Sequence[float] | np.ndarray) -> np.ndarray | bool:
         """Whether q (n,) or each row of q (N, n) lies within the position limits."""
         q = as_joint_array(q, self.nq)
         ok = (q >= self.params.lower_limits) & (q <= self.params.upper_limits)
         return bool(ok.all()) if q.ndim == 1 else ok.all(axis=1)
+
+
+def _nonfinite_message(**arrays: np.ndarray) -> str:
+    for name, arr in arrays.items():
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            where = np.argwhere(bad)[0].tolist()
+            return f"{name} holds a non-finite value ({arr[tuple(where)]!r}) at index {where}"
+    return "the dynamics produced a non-finite torque from finite input"
 
 
 def _tool_point_scalar(L1: float, L2: float, L3: float, q: np.ndarray) -> np.ndarray:

@@ -169,6 +169,15 @@ class VisualParams:
 
 
 @dataclass(frozen=True)
+class MovementParams:
+    """A reference movement: joint poses visited in turn, rest to rest."""
+
+    name: str
+    poses: tuple[tuple[float, ...], ...]  #: (K, n) [rad]
+    segment_duration: float  #: [s] of each quintic segment
+
+
+@dataclass(frozen=True)
 class RobotParams:
     """Everything known about one robot, validated and immutable."""
 
@@ -186,6 +195,7 @@ class RobotParams:
     smooth_sign_width: float  #: [rad/s] width of tanh(v / width) in simulation
     control: ControlParams
     visual: VisualParams
+    movements: Mapping[str, MovementParams]
     source_file: str
     digest: str  #: SHA-256 of the file's bytes, for caches keyed on the parameters
     provenance: Mapping[str, str] = field(repr=False, compare=False)
@@ -595,6 +605,36 @@ def _read_visual(node: _Node) -> VisualParams:
     return visual
 
 
+def _read_movements(node: _Node, joints: tuple[JointParams, ...]) -> dict[str, MovementParams]:
+    movements = {}
+    for name in list(node.data):
+        m = node.child(name)
+        pose_node = m.child("poses")
+        raw = pose_node.raw("value")
+        if not isinstance(raw, list) or len(raw) < 2:
+            raise pose_node.error("value", f"expected a list of at least 2 poses, got {_describe(raw)}")
+        poses = []
+        for k, pose in enumerate(raw):
+            if not isinstance(pose, list) or len(pose) != len(joints):
+                raise pose_node.error("value", f"pose {k} must list {len(joints)} joint angles, got {_describe(pose)}")
+            values = tuple(pose_node.number(v, f"value[{k}][{j}]") for j, v in enumerate(pose))
+            for joint, v in zip(joints, values):
+                if not joint.lower <= v <= joint.upper:
+                    raise pose_node.error(
+                        "value", f"pose {k}: {joint.name} = {v} rad is outside its limits [{joint.lower}, {joint.upper}]"
+                    )
+            poses.append(values)
+        if pose_node.raw("unit") != "rad":
+            raise pose_node.error("unit", f"unit must be 'rad', got {pose_node.raw('unit')!r}")
+        pose_node.provenance[pose_node.path] = pose_node.string("source")
+        pose_node.done()
+        duration = m.quantity("segment_duration", "s", positive=True)
+        m.done()
+        movements[name] = MovementParams(name, tuple(poses), duration)
+    node.done()
+    return movements
+
+
 def _named_list(top: _Node, key: str, n: int, reader) -> tuple:
     items = []
     names: set[str] = set()
@@ -651,6 +691,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     friction_sets, plant_friction, width = _read_friction(top.child("friction"), joints)
     control = _read_control(top.child("control"))
     visual = _read_visual(top.child("visual"))
+    movements = _read_movements(top.child("movements"), joints)
     top.done()
 
     return RobotParams(
@@ -668,6 +709,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
         smooth_sign_width=width,
         control=control,
         visual=visual,
+        movements=movements,
         source_file=str(path),
         digest=hashlib.sha256(text.encode()).hexdigest(),
         provenance=provenance,

@@ -1,0 +1,278 @@
+"""Symbolic Lagrange dynamics of the RRR arm (thesis section 3.3, eq. 3.14-3.16).
+
+The derivation is symbolic in the parameters (masses, centres of gravity, inertia
+tensors, lengths, g), so one derivation serves every parameter file:
+
+- M(q) = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i        (eq. 3.16, Jacobians eq. 3.16.1)
+- C(q, dq)_kj = sum_i c_ijk dq_i,  c_ijk = 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k)   (eq. 3.16.2)
+- G(q) = dP/dq,  P = sum_i m_i g z_ci(q)                            (eq. 3.16.3)
+- tau = M ddq + C dq + G                                            (eq. 3.14)
+
+:func:`generated_source` substitutes one parameter object's numbers, eliminates
+common subexpressions and prints plain Python; :func:`load` caches that source on disk
+(keyed by the numbers and this module's derivation version), so later loads skip sympy
+entirely. The generated functions use only ``sin`` and ``cos``: bound to ``math`` they
+are fast scalar functions, bound to ``numpy`` they take (N,) arrays.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import types
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..params import ArmGeometry, RobotParams
+
+DERIVATION_VERSION = 1  # bump when the derivation or the printed code changes
+
+_FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
+
+
+def cache_dir() -> Path:
+    """Where generated code is kept: ``$MANIP_CACHE_DIR`` or the user's cache folder."""
+    env = os.environ.get("MANIP_CACHE_DIR")
+    if env:
+        return Path(env) / "lagrange"
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("manip")) / "lagrange"
+
+
+# --------------------------------------------------------------------------- derivation
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """The symbolic model: q, dq, ddq symbols, M, C, G, tau, and the parameter symbols."""
+
+    q: tuple
+    dq: tuple
+    ddq: tuple
+    M: object  # sympy Matrix (3, 3)
+    C: object  # sympy Matrix (3, 3)
+    G: object  # sympy Matrix (3, 1)
+    tau: object  # sympy Matrix (3, 1)
+    symbols: dict  # name -> sympy Symbol of every parameter
+
+
+def derive() -> Derivation:
+    """Derive M, C, G and tau symbolically (a few seconds with sympy)."""
+    import sympy as sp
+
+    q = sp.symbols("q1:4", real=True)
+    dq = sp.symbols("dq1:4", real=True)
+    ddq = sp.symbols("ddq1:4", real=True)
+    L1, L2, g = sp.symbols("L1 L2 g", positive=True)
+    syms: dict = {"L1": L1, "L2": L2, "g": g}
+    q1, q2, q3 = q
+
+    def rot_z(a):
+        return sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
+
+    def rot_minus_y(a):  # rotation by a about -y (joints 2 and 3, parameters.md §3)
+        return sp.Matrix([[sp.cos(a), 0, -sp.sin(a)], [0, 1, 0], [sp.sin(a), 0, sp.cos(a)]])
+
+    # link frames at their proximal joints (parameters.md §3, the URDF's frames)
+    R1 = rot_z(q1)
+    R2 = R1 * rot_minus_y(q2)
+    R3 = R1 * rot_minus_y(q2 + q3)
+    o1 = sp.zeros(3, 1)
+    o2 = sp.Matrix([0, 0, L1])
+    o3 = o2 + R2 * sp.Matrix([0, 0, -L2])
+    frames = ((R1, o1), (R2, o2), (R3, o3))
+    axis1 = sp.Matrix([0, 0, 1])
+    axis23 = R1 * sp.Matrix([0, -1, 0])
+    # eq. 3.16.1: angular-velocity Jacobians, joint i moves links i..3
+    Jw = (
+        sp.Matrix.hstack(axis1, sp.zeros(3, 1), sp.zeros(3, 1)),
+        sp.Matrix.hstack(axis1, axis23, sp.zeros(3, 1)),
+        sp.Matrix.hstack(axis1, axis23, axis23),
+    )
+
+    M = sp.zeros(3, 3)
+    P = sp.Integer(0)
+    for i, (R, o) in enumerate(frames, start=1):
+        m = sp.Symbol(f"m{i}", positive=True)
+        c = sp.Matrix(sp.symbols(f"c{i}x c{i}y c{i}z", real=True))
+        ixx, iyy, izz, ixy, ixz, iyz = sp.symbols(f"I{i}xx I{i}yy I{i}zz I{i}xy I{i}xz I{i}yz", real=True)
+        syms.update({str(s): s for s in (m, *c, ixx, iyy, izz, ixy, ixz, iyz)})
+        inertia = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        p_c = o + R * c  # centre of gravity in the base frame
+        Jv = p_c.jacobian(q)  # eq. 3.16.1
+        M += m * Jv.T * Jv + Jw[i - 1].T * R * inertia * R.T * Jw[i - 1]  # eq. 3.16
+        P += m * g * p_c[2]
+    M = M.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
+    # eq. 3.16.2: Christoffel symbols of the first kind
+    dM = [M.diff(qi) for qi in q]
+    C = sp.zeros(3, 3)
+    for k in range(3):
+        for j in range(3):
+            C[k, j] = sum(
+                sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(3)
+            )
+    G = sp.Matrix([P.diff(qi) for qi in q])  # eq. 3.16.3
+    tau = M * sp.Matrix(ddq) + C * sp.Matrix(dq) + G  # eq. 3.14
+    return Derivation(q, dq, ddq, M, C, G, tau, syms)
+
+
+def parameter_values(params: RobotParams) -> dict[str, float]:
+    """The numbers of a parameter object, by the symbol names of :func:`derive`."""
+    if not isinstance(params.geometry, ArmGeometry):
+        raise ValueError(f"the Lagrange model is derived for the rrr_arm kind; {params.name} is {params.kind}")
+    values = {"L1": params.geometry.L1, "L2": params.geometry.L2, "g": params.gravity}
+    for i, link in enumerate(params.links, start=1):
+        values[f"m{i}"] = link.mass
+        values.update(zip((f"c{i}x", f"c{i}y", f"c{i}z"), link.com))
+        names = ("xx", "yy", "zz", "xy", "xz", "yz")
+        values.update({f"I{i}{n}": v for n, v in zip(names, link.inertia)})
+    return values
+
+
+# --------------------------------------------------------------------------- code generation
+
+
+def generated_source(params: RobotParams, derivation: Derivation | None = None) -> str:
+    """Python source of ``tau``, ``mass_matrix``, ``coriolis`` and ``gravity`` for these numbers."""
+    import sympy as sp
+    from sympy.printing.pycode import PythonCodePrinter
+
+    d = derive() if derivation is None else derivation
+    values = parameter_values(params)
+    subs = {d.symbols[name]: sp.Float(value, 17) for name, value in values.items()}
+    printer = _Printer()
+    args_q = ", ".join(str(s) for s in d.q)
+    args_qd = ", ".join(str(s) for s in (*d.q, *d.dq))
+    args_all = ", ".join(str(s) for s in (*d.q, *d.dq, *d.ddq))
+
+    def function(name: str, args: str, exprs: list, shape: str, doc: str) -> str:
+        numeric = [sp.expand(e.xreplace(subs)) for e in exprs]
+        replacements, reduced = sp.cse(numeric, symbols=sp.numbered_symbols("x"), optimizations="basic")
+        lines = [f"def {name}({args}):", f'    """{doc}"""']
+        lines += [f"    {sym} = {printer.doprint(expr)}" for sym, expr in replacements]
+        body = ", ".join(printer.doprint(e) for e in reduced)
+        lines.append(f"    return {shape.format(body)}")
+        return "\n".join(lines)
+
+    del PythonCodePrinter
+    M_entries = [d.M[i, j] for i in range(3) for j in range(3)]
+    C_entries = [d.C[i, j] for i in range(3) for j in range(3)]
+    header = (
+        f"# Generated by manip.dynamics.lagrange (derivation version {DERIVATION_VERSION}) from\n"
+        f"# {Path(params.source_file).name} (sha256 {params.digest[:16]}). Do not edit: it is regenerated\n"
+        "# when the parameters change. `sin` and `cos` are bound by the loader (math or numpy).\n"
+    )
+    parts = [
+        function("tau", args_all, list(d.tau), "({})", "Joint torques [N m] (eq. 3.14), a tuple of 3."),
+        function("mass_matrix", args_q, M_entries, "({})", "M(q) row by row (eq. 3.16), a tuple of 9."),
+        function("coriolis", args_qd, C_entries, "({})", "C(q, dq) row by row (eq. 3.16.2), a tuple of 9."),
+        function("gravity", args_q, list(d.G), "({})", "G(q) [N m] (eq. 3.16.3), a tuple of 3."),
+    ]
+    return header + "\n\n\n".join(parts) + "\n"
+
+
+class _Printer:
+    """Prints sympy expressions as plain Python using bare ``sin``/``cos`` names."""
+
+    def __init__(self):
+        from sympy.printing.pycode import PythonCodePrinter
+
+        class Printer(PythonCodePrinter):
+            def _print_Function(self, expr):
+                name = type(expr).__name__
+                if name in ("sin", "cos"):
+                    return f"{name}({self._print(expr.args[0])})"
+                raise ValueError(f"unexpected function {name} in the generated dynamics")
+
+            _print_sin = _print_Function
+            _print_cos = _print_Function
+
+            def _print_Float(self, expr):
+                return repr(float(expr))
+
+        self._printer = Printer({"fully_qualified_modules": False})
+
+    def doprint(self, expr) -> str:
+        return self._printer.doprint(expr)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+@dataclass(frozen=True)
+class LagrangeModel:
+    """Generated functions for one parameter object (scalar: math; batch: numpy)."""
+
+    source: str
+    path: Path | None
+    scalar: types.SimpleNamespace
+    batch: types.SimpleNamespace
+
+    def tau(self, q, dq, ddq) -> np.ndarray:
+        """tau [N m], (3,) for (3,) inputs or (N, 3) for (N, 3)."""
+        q, dq, ddq = (np.asarray(a, dtype=float) for a in (q, dq, ddq))
+        if q.ndim == 1:
+            return np.array(self.scalar.tau(*q.tolist(), *dq.tolist(), *ddq.tolist()))
+        columns = self.batch.tau(*q.T, *dq.T, *ddq.T)
+        return np.column_stack(np.broadcast_arrays(*columns))
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return np.array(self.scalar.mass_matrix(*np.asarray(q, dtype=float).tolist())).reshape(3, 3)
+
+    def coriolis(self, q, dq) -> np.ndarray:
+        args = (*np.asarray(q, dtype=float).tolist(), *np.asarray(dq, dtype=float).tolist())
+        return np.array(self.scalar.coriolis(*args)).reshape(3, 3)
+
+    def gravity(self, q) -> np.ndarray:
+        return np.array(self.scalar.gravity(*np.asarray(q, dtype=float).tolist()))
+
+
+def cache_key(params: RobotParams) -> str:
+    """Key of the generated code: the numbers used and the derivation version."""
+    payload = json.dumps({"version": DERIVATION_VERSION, "values": parameter_values(params)}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:24]
+
+
+def _bind(source: str, module: types.ModuleType | object, filename: str) -> types.SimpleNamespace:
+    namespace: dict = {"sin": module.sin, "cos": module.cos}
+    exec(compile(source, filename, "exec"), namespace)
+    return types.SimpleNamespace(**{name: namespace[name] for name in _FUNCTIONS})
+
+
+def load(params: RobotParams, directory: Path | None = None, on_derive: Callable[[], None] | None = None) -> LagrangeModel:
+    """The generated model for ``params``: from the cache, or derived and cached now.
+
+    A cache file whose key does not match the parameters is never used: changing a
+    number in the parameter file changes the key, and the model is regenerated.
+    """
+    directory = cache_dir() if directory is None else Path(directory)
+    path = directory / f"{params.name}-{cache_key(params)}.py"
+    try:
+        source = path.read_text(encoding="utf-8")
+    except OSError:
+        if on_derive is not None:
+            on_derive()
+        source = generated_source(params)
+        path = _write_atomically(directory, path, source)
+    filename = str(path) if path is not None else "<manip-lagrange>"
+    return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))
+
+
+def _write_atomically(directory: Path, path: Path, source: str) -> Path | None:
+    """Write the cache file (temporary + rename); a read-only cache just means no cache."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(source)
+        os.replace(tmp, path)
+        return path
+    except OSError:
+        return None

@@ -1,0 +1,153 @@
+"""Joint trajectories: quintic (eq. 3.11-3.12) and cubic (eq. 3.9-3.10) segments.
+
+A :class:`Trajectory` is a piecewise polynomial in time; it carries ``t`` (N,) [s] and
+``q``, ``dq``, ``ddq`` (N, n) sampled at its rate, and :meth:`Trajectory.at` evaluates
+it at any times.
+
+>>> traj = rest_to_rest([[0.0], [1.0]], 2.0, rate=100.0)
+>>> traj.q[[0, 100, 200], 0].round(6).tolist(), float(traj.dq[100, 0])
+([0.0, 0.5, 1.0], 0.9375)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Segment:
+    """q(t0 + s) = sum_k coeffs[k] s^k for s in [0, duration]; coeffs (degree+1, n)."""
+
+    t0: float  #: [s]
+    duration: float  #: [s]
+    coeffs: np.ndarray
+
+    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq (len(s), n) at local times s [s] (clipped to the segment)."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.duration)[:, None]
+        c = self.coeffs
+        degree = len(c) - 1
+        powers = s ** np.arange(degree + 1)  # (len(s), degree+1)
+        k = np.arange(degree + 1)
+        q = powers @ c
+        dq = powers[:, : degree] @ (c[1:] * k[1:, None])
+        ddq = powers[:, : degree - 1] @ (c[2:] * (k[2:] * (k[2:] - 1))[:, None])
+        return q, dq, ddq
+
+
+def quintic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
+    """Coefficients (6, n) of the fifth-order polynomial meeting position, velocity and
+    acceleration at both ends (eq. 3.11-3.12; Robotics Toolbox ``jtraj``)."""
+    if not duration > 0:
+        raise ValueError(f"a segment needs a positive duration, got {duration!r} s")
+    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+    v0, v1, a0, a1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1, a0, a1))
+    T = duration
+    h = q1 - q0
+    return np.array(
+        [
+            q0,
+            v0,
+            a0 / 2,
+            (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3),
+            (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4),
+            (12 * h - 6 * (v1 + v0) * T + (a1 - a0) * T**2) / (2 * T**5),
+        ]
+    )
+
+
+def cubic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0) -> np.ndarray:
+    """Coefficients (4, n) of the cubic meeting position and velocity at both ends (eq. 3.9-3.10)."""
+    if not duration > 0:
+        raise ValueError(f"a segment needs a positive duration, got {duration!r} s")
+    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+    v0, v1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1))
+    T = duration
+    h = q1 - q0
+    return np.array([q0, v0, (3 * h - (2 * v0 + v1) * T) / T**2, (-2 * h + (v0 + v1) * T) / T**3])
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A joint trajectory: piecewise polynomial segments, sampled at ``rate`` [Hz].
+
+    ``t`` (N,) [s], ``q`` (N, n) [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2]: all filled.
+    """
+
+    segments: tuple[Segment, ...]
+    rate: float
+    t: np.ndarray = field(init=False, repr=False)
+    q: np.ndarray = field(init=False, repr=False)
+    dq: np.ndarray = field(init=False, repr=False)
+    ddq: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not self.segments:
+            raise ValueError("a trajectory needs at least one segment")
+        if not self.rate > 0:
+            raise ValueError(f"the sample rate must be positive, got {self.rate!r} Hz")
+        n_samples = int(round(self.duration * self.rate)) + 1
+        t = np.arange(n_samples) / self.rate
+        q, dq, ddq = self.at(t)
+        for name, value in (("t", t), ("q", q), ("dq", dq), ("ddq", ddq)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def duration(self) -> float:
+        last = self.segments[-1]
+        return last.t0 + last.duration - self.segments[0].t0
+
+    @property
+    def n_joints(self) -> int:
+        return self.segments[0].coeffs.shape[1]
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq (len(t), n) at times t [s]; held constant beyond the ends."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        starts = np.array([s.t0 for s in self.segments])
+        index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        n = self.n_joints
+        q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
+        for k, segment in enumerate(self.segments):
+            mask = index == k
+            if mask.any():
+                q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
+        beyond = t > starts[0] + self.duration
+        dq[beyond] = 0.0  # the movement has ended: at rest
+        ddq[beyond] = 0.0
+        return q, dq, ddq
+
+    def resample(self, rate: float) -> Trajectory:
+        """The same movement sampled at another rate [Hz]."""
+        return Trajectory(self.segments, rate)
+
+
+def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
+    """Through ``poses`` (K, n) [rad], stopping at each; ``durations`` [s] per segment (or one for all)."""
+    poses = np.asarray(poses, dtype=float)
+    if poses.ndim != 2 or len(poses) < 2:
+        raise ValueError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
+    if not np.isfinite(poses).all():
+        raise ValueError("poses hold a non-finite value")
+    durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
+    make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
+    if make is None:
+        raise ValueError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
+    segments, t0 = [], 0.0
+    for start, end, T in zip(poses[:-1], poses[1:], durations):
+        segments.append(Segment(t0, float(T), make(start, end, float(T))))
+        t0 += float(T)
+    return Trajectory(tuple(segments), rate)
+
+
+def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
+    """A reference movement of the parameter file (e.g. ``"comparison"``) as a quintic trajectory."""
+    try:
+        m = params.movements[name]
+    except KeyError:
+        raise KeyError(f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}") from None
+    return rest_to_rest(m.poses, m.segment_duration, rate)
