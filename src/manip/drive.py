@@ -12,7 +12,7 @@ dphi / N, joint torque = N x drive torque. All public methods take joint-side va
 >>> p3 = Drive(load_params("manip3").joints[2].drive)
 >>> round(p3.steady_speed(24.0), 2)       # P3 at 24 V, no load [rad/s]
 13.84
->>> round(p3.voltage(0.0, 0.0), 6)        # at rest, no load: no voltage needed
+>>> float(p3.voltage(0.0, 0.0))           # at rest, no load: no voltage needed
 0.0
 """
 
