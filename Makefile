@@ -26,12 +26,20 @@ test: install
 test-fast: install
 	$(BIN)/python -m pytest -q -m "not slow"
 
-bench: install
-	$(BIN)/python -m pip install --quiet -r bench/requirements.txt
-	$(BIN)/python bench/run_all.py
+# The benchmarks run in their own environment, .venv-bench: manip plus the peers they
+# are measured against (bench/requirements.txt), which manip itself does not depend on.
+BENCH_STAMP := .venv-bench/.installed
+$(BENCH_STAMP): pyproject.toml bench/requirements.txt
+	@test -x .venv-bench/bin/python || $(PYTHON) -m venv .venv-bench || python3 -m venv .venv-bench
+	.venv-bench/bin/python -m pip install --quiet --upgrade pip
+	.venv-bench/bin/python -m pip install --quiet -e . -r bench/requirements.txt
+	@touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
+	.venv-bench/bin/python bench/run_all.py
 
 urdf: install
 	$(BIN)/manip urdf
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info .pytest_cache
+	rm -rf $(VENV) .venv-bench build src/*.egg-info .pytest_cache

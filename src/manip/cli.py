@@ -150,7 +150,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_ik)
 
+    dyn = sub.add_parser("dynamics", help="equations of motion, and the three formulations compared").add_subparsers(
+        dest="dynamics_command", metavar="SUBCOMMAND", required=True
+    )
+    p = dyn.add_parser("equations", help="print M(q), C(q, dq), G(q) of the symbolic Lagrange derivation")
+    _robot_arg(p)
+    p.add_argument("--latex", action="store_true", help="also print them as LaTeX")
+    p.add_argument("--numeric", action="store_true", help="with the robot's numbers substituted")
+    p.set_defaults(func=_lazy("dynamics_cmd", "run_equations"))
+    p = dyn.add_parser("compare", help="RNEA, Lagrange and DH Newton-Euler along the comparison movement (Fig. 25)")
+    _robot_arg(p)
+    p.add_argument("--rate", type=float, default=100.0, help="sample rate [Hz] (default 100)")
+    p.add_argument("--reference", help="CSV of outside reference torques to compare with (t, q, dq, ddq, tau)")
+    p.add_argument("--out", default="artifacts/fig25_dynamics_compare.png", help="PNG to write")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_lazy("dynamics_cmd", "run_compare"))
+
+    drv = sub.add_parser("drive", help="DC drive model and identification").add_subparsers(
+        dest="drive_command", metavar="SUBCOMMAND", required=True
+    )
+    p = drv.add_parser("identify", help="k_phi, c_phi, b, T from raw motor tests (format of motor_tests_p1p2.yaml)")
+    p.add_argument("file")
+    p.add_argument(
+        "--pair", nargs=2, type=float, action="append", default=[], metavar=("SPEED1", "SPEED2"),
+        help="no-load rows (by speed, rad/s) for the thesis's pairwise b, T; repeat for more pairs",
+    )
+    p.add_argument("--k-phi", type=float, help="k_phi [N m/A] for the no-load torques (default: the stall-test value)")
+    p.add_argument("--json", action="store_true", help="k_phi, c_phi, b, T in SI units as JSON")
+    p.set_defaults(func=_lazy("drive_cmd", "run_identify"))
+    p = drv.add_parser("speeds", help="steady no-load speeds of the drives at given voltages")
+    _robot_arg(p)
+    p.add_argument("--drive", help="one drive by name (default: all of the robot's)")
+    p.add_argument("voltages", nargs="*", type=float, default=[14, 18, 22, 24, 26, 28])
+    p.set_defaults(func=_lazy("drive_cmd", "run_speeds"))
+
     return parser
+
+
+def _lazy(module: str, function: str):
+    """A subcommand whose module is imported only when it runs (keeps `manip --help` fast)."""
+
+    def run(args):
+        import importlib
+
+        return getattr(importlib.import_module(f"manip.commands.{module}"), function)(args)
+
+    return run
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -164,7 +209,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except ParameterError as exc:
-        print(f"manip: invalid parameter file: {exc}", file=sys.stderr)
+        print(f"manip: invalid input file: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `manip ... | head`: the reader left; not an error of ours
+        sys.stderr.close()
+        return 0
+    except (ValueError, KeyError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"manip: {message}", file=sys.stderr)
         return 2
 
 

@@ -123,6 +123,39 @@ def derive() -> Derivation:
     return Derivation(q, dq, ddq, M, C, G, tau, syms)
 
 
+def derive_cached(directory: Path | None = None) -> Derivation:
+    """:func:`derive`, kept on disk as sympy ``srepr`` text (loads in well under a second)."""
+    import sympy as sp
+
+    directory = cache_dir() if directory is None else Path(directory)
+    path = directory / f"derivation-v{DERIVATION_VERSION}.json"
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+        M, C, G = (sp.Matrix(sp.sympify(stored[k], evaluate=False)) for k in ("M", "C", "G"))
+        return _assemble(M, C, G)
+    except (OSError, ValueError, KeyError, TypeError, SyntaxError):
+        pass
+    d = derive()
+    text = json.dumps({k: sp.srepr(getattr(d, k).tolist()) for k in ("M", "C", "G")})
+    _write_atomically(directory, path, text)
+    return d
+
+
+def _assemble(M, C, G) -> Derivation:
+    """A :class:`Derivation` from stored M, C, G (the symbols are recreated by name)."""
+    import sympy as sp
+
+    q = sp.symbols("q1:4", real=True)
+    dq = sp.symbols("dq1:4", real=True)
+    ddq = sp.symbols("ddq1:4", real=True)
+    symbols = {s.name: s for s in (M.free_symbols | C.free_symbols | G.free_symbols)}
+    q, dq = tuple(symbols.get(s.name, s) for s in q), tuple(symbols.get(s.name, s) for s in dq)
+    G = G.reshape(3, 1)
+    tau = M * sp.Matrix(ddq) + C * sp.Matrix(dq) + G
+    params = {k: v for k, v in symbols.items() if k not in {s.name for s in (*q, *dq, *ddq)}}
+    return Derivation(q, dq, ddq, M, C, G, tau, params)
+
+
 def parameter_values(params: RobotParams) -> dict[str, float]:
     """The numbers of a parameter object, by the symbol names of :func:`derive`."""
     if not isinstance(params.geometry, ArmGeometry):
@@ -144,9 +177,10 @@ def generated_source(params: RobotParams, derivation: Derivation | None = None) 
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
-    d = derive() if derivation is None else derivation
+    d = derive_cached() if derivation is None else derivation
     values = parameter_values(params)
-    subs = {d.symbols[name]: sp.Float(value, 17) for name, value in values.items()}
+    # parameters that do not enter the dynamics (L1: the shoulder sits on the column's axis) are absent
+    subs = {d.symbols[name]: sp.Float(value, 17) for name, value in values.items() if name in d.symbols}
     printer = _Printer()
     args_q = ", ".join(str(s) for s in d.q)
     args_qd = ", ".join(str(s) for s in (*d.q, *d.dq))
@@ -259,7 +293,7 @@ def load(params: RobotParams, directory: Path | None = None, on_derive: Callable
     except OSError:
         if on_derive is not None:
             on_derive()
-        source = generated_source(params)
+        source = generated_source(params, derive_cached(directory))
         path = _write_atomically(directory, path, source)
     filename = str(path) if path is not None else "<manip-lagrange>"
     return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))

@@ -1,0 +1,1 @@
+"""Implementations of the ``manip`` subcommands (argument parsing lives in manip.cli)."""
