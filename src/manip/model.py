@@ -59,7 +59,7 @@ class Robot:
         self._newton_euler = None
         self._model_armature = None
         self._single_shape = (self.nq,)
-        self._friction_cache: dict[str, tuple[list[float], list[float]]] = {}
+        self._friction_cache: dict = {}  # friction set or its name -> (B, Qc) lists
 
     @classmethod
     def load(cls, name_or_path: str | Path = "manip3") -> Robot:
@@ -275,21 +275,17 @@ class Robot:
         if friction is None:
             out = tau.tolist()
         else:
-            viscous, coulomb = self._friction_lists(friction)
+            viscous, coulomb = self._friction_cache.get(friction) or self._friction_lists(friction)
             out = _add_friction(tau.tolist(), dq.tolist(), viscous, coulomb)
         if not math.isfinite(sum(out)):  # NaN and inf survive the sum
             raise ValueError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
         return tau if friction is None else np.array(out)
 
     def _friction_lists(self, friction) -> tuple[list[float], list[float]]:
-        if isinstance(friction, str):
-            cached = self._friction_cache.get(friction)
-            if cached is None:
-                chosen = self.params.friction(friction)
-                cached = self._friction_cache[friction] = (list(chosen.viscous), list(chosen.coulomb))
-            return cached
+        """B and Qc of a friction set (by name or as a set) as lists, cached per key."""
         chosen = resolve(self.params, friction)
-        return list(chosen.viscous), list(chosen.coulomb)
+        lists = self._friction_cache[friction] = (list(chosen.viscous), list(chosen.coulomb))
+        return lists
 
     def _states(self, q, dq, ddq):
         q = as_joint_array(q, self.nq, "q")
