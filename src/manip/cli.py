@@ -184,6 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("voltages", nargs="*", type=float, default=[14, 18, 22, 24, 26, 28])
     p.set_defaults(func=_lazy("drive_cmd", "run_speeds"))
 
+    p = sub.add_parser("experiment", help="the thesis's control experiments on the simulated arm or rig")
+    p.add_argument("which", choices=["arm", "rig"], help="arm: Table 20 (PID vs PID + feedforward); rig: Table 3")
+    p.add_argument("--runs", type=int, help="runs per controller (default 10)")
+    p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
+    p.add_argument("--json", action="store_true", help="mse of every run and mean_mse per controller as JSON")
+    p.set_defaults(func=_lazy("experiment_cmd", "run_experiment"))
+
     return parser
 
 

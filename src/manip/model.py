@@ -253,8 +253,6 @@ class Robot:
             else:
                 tau = np.array([pin.rnea(model, data, *state) for state in zip(q, dq, ddq)]).reshape(q.shape)
         elif method in ("lagrange", "dh"):
-            if method == "lagrange":
-                self._arm_geometry("the Lagrange model")
             tau = (self.lagrange if method == "lagrange" else self.newton_euler).tau(q, dq, ddq)
             if armature:
                 tau = tau + self.armature * ddq

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..params import ArmGeometry, RobotParams
 
-DERIVATION_VERSION = 1  # bump when the derivation or the printed code changes
+DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
 
 _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
@@ -63,16 +63,16 @@ class Derivation:
     symbols: dict  # name -> sympy Symbol of every parameter
 
 
-def derive() -> Derivation:
-    """Derive M, C, G and tau symbolically (a few seconds with sympy)."""
+def derive(kind: str = "rrr_arm") -> Derivation:
+    """Derive M, C, G and tau symbolically for a kind of robot (a few seconds with sympy)."""
     import sympy as sp
 
-    q = sp.symbols("q1:4", real=True)
-    dq = sp.symbols("dq1:4", real=True)
-    ddq = sp.symbols("ddq1:4", real=True)
-    L1, L2, g = sp.symbols("L1 L2 g", positive=True)
-    syms: dict = {"L1": L1, "L2": L2, "g": g}
-    q1, q2, q3 = q
+    n = {"rrr_arm": 3, "single_link": 1}[kind]
+    q = sp.symbols(f"q1:{n + 1}", real=True)
+    dq = sp.symbols(f"dq1:{n + 1}", real=True)
+    ddq = sp.symbols(f"ddq1:{n + 1}", real=True)
+    g = sp.Symbol("g", positive=True)
+    syms: dict = {"g": g}
 
     def rot_z(a):
         return sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
@@ -80,24 +80,29 @@ def derive() -> Derivation:
     def rot_minus_y(a):  # rotation by a about -y (joints 2 and 3, parameters.md §3)
         return sp.Matrix([[sp.cos(a), 0, -sp.sin(a)], [0, 1, 0], [sp.sin(a), 0, sp.cos(a)]])
 
-    # link frames at their proximal joints (parameters.md §3, the URDF's frames)
-    R1 = rot_z(q1)
-    R2 = R1 * rot_minus_y(q2)
-    R3 = R1 * rot_minus_y(q2 + q3)
-    o1 = sp.zeros(3, 1)
-    o2 = sp.Matrix([0, 0, L1])
-    o3 = o2 + R2 * sp.Matrix([0, 0, -L2])
-    frames = ((R1, o1), (R2, o2), (R3, o3))
-    axis1 = sp.Matrix([0, 0, 1])
-    axis23 = R1 * sp.Matrix([0, -1, 0])
-    # eq. 3.16.1: angular-velocity Jacobians, joint i moves links i..3
-    Jw = (
-        sp.Matrix.hstack(axis1, sp.zeros(3, 1), sp.zeros(3, 1)),
-        sp.Matrix.hstack(axis1, axis23, sp.zeros(3, 1)),
-        sp.Matrix.hstack(axis1, axis23, axis23),
-    )
+    zero = sp.zeros(3, 1)
+    if kind == "rrr_arm":
+        L1, L2 = sp.symbols("L1 L2", positive=True)
+        syms.update(L1=L1, L2=L2)
+        q1, q2, q3 = q
+        # link frames at their proximal joints (parameters.md §3, the URDF's frames)
+        R1 = rot_z(q1)
+        R2 = R1 * rot_minus_y(q2)
+        R3 = R1 * rot_minus_y(q2 + q3)
+        o2 = sp.Matrix([0, 0, L1])
+        frames = ((R1, zero), (R2, o2), (R3, o2 + R2 * sp.Matrix([0, 0, -L2])))
+        axis1, axis23 = sp.Matrix([0, 0, 1]), R1 * sp.Matrix([0, -1, 0])
+        # eq. 3.16.1: angular-velocity Jacobians, joint i moves links i..3
+        Jw = (
+            sp.Matrix.hstack(axis1, zero, zero),
+            sp.Matrix.hstack(axis1, axis23, zero),
+            sp.Matrix.hstack(axis1, axis23, axis23),
+        )
+    else:  # the rig: one link about -y (its pivot height does not enter the dynamics)
+        frames = ((rot_minus_y(q[0]), zero),)
+        Jw = (sp.Matrix([0, -1, 0]),)
 
-    M = sp.zeros(3, 3)
+    M = sp.zeros(n, n)
     P = sp.Integer(0)
     for i, (R, o) in enumerate(frames, start=1):
         m = sp.Symbol(f"m{i}", positive=True)
@@ -112,30 +117,28 @@ def derive() -> Derivation:
     M = M.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
     # eq. 3.16.2: Christoffel symbols of the first kind
     dM = [M.diff(qi) for qi in q]
-    C = sp.zeros(3, 3)
-    for k in range(3):
-        for j in range(3):
-            C[k, j] = sum(
-                sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(3)
-            )
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sum(sp.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(n))
     G = sp.Matrix([P.diff(qi) for qi in q])  # eq. 3.16.3
     tau = M * sp.Matrix(ddq) + C * sp.Matrix(dq) + G  # eq. 3.14
     return Derivation(q, dq, ddq, M, C, G, tau, syms)
 
 
-def derive_cached(directory: Path | None = None) -> Derivation:
+def derive_cached(directory: Path | None = None, kind: str = "rrr_arm") -> Derivation:
     """:func:`derive`, kept on disk as sympy ``srepr`` text (loads in well under a second)."""
     import sympy as sp
 
     directory = cache_dir() if directory is None else Path(directory)
-    path = directory / f"derivation-v{DERIVATION_VERSION}.json"
+    path = directory / f"derivation-{kind}-v{DERIVATION_VERSION}.json"
     try:
         stored = json.loads(path.read_text(encoding="utf-8"))
         M, C, G = (sp.Matrix(sp.sympify(stored[k], evaluate=False)) for k in ("M", "C", "G"))
         return _assemble(M, C, G)
     except (OSError, ValueError, KeyError, TypeError, SyntaxError):
         pass
-    d = derive()
+    d = derive(kind)
     text = json.dumps({k: sp.srepr(getattr(d, k).tolist()) for k in ("M", "C", "G")})
     _write_atomically(directory, path, text)
     return d
@@ -145,22 +148,21 @@ def _assemble(M, C, G) -> Derivation:
     """A :class:`Derivation` from stored M, C, G (the symbols are recreated by name)."""
     import sympy as sp
 
-    q = sp.symbols("q1:4", real=True)
-    dq = sp.symbols("dq1:4", real=True)
-    ddq = sp.symbols("ddq1:4", real=True)
-    symbols = {s.name: s for s in (M.free_symbols | C.free_symbols | G.free_symbols)}
-    q, dq = tuple(symbols.get(s.name, s) for s in q), tuple(symbols.get(s.name, s) for s in dq)
-    G = G.reshape(3, 1)
+    n = M.shape[0]
+    by_name = {s.name: s for s in (M.free_symbols | C.free_symbols | G.free_symbols)}
+    q, dq = (tuple(by_name.get(f"{p}{i}", sp.Symbol(f"{p}{i}", real=True)) for i in range(1, n + 1)) for p in ("q", "dq"))
+    ddq = sp.symbols(f"ddq1:{n + 1}", real=True)
+    G = G.reshape(n, 1)
     tau = M * sp.Matrix(ddq) + C * sp.Matrix(dq) + G
-    params = {k: v for k, v in symbols.items() if k not in {s.name for s in (*q, *dq, *ddq)}}
-    return Derivation(q, dq, ddq, M, C, G, tau, params)
+    motion = {s.name for s in (*q, *dq, *ddq)}
+    return Derivation(q, dq, ddq, M, C, G, tau, {k: v for k, v in by_name.items() if k not in motion})
 
 
 def parameter_values(params: RobotParams) -> dict[str, float]:
     """The numbers of a parameter object, by the symbol names of :func:`derive`."""
-    if not isinstance(params.geometry, ArmGeometry):
-        raise ValueError(f"the Lagrange model is derived for the rrr_arm kind; {params.name} is {params.kind}")
-    values = {"L1": params.geometry.L1, "L2": params.geometry.L2, "g": params.gravity}
+    values = {"g": params.gravity}
+    if isinstance(params.geometry, ArmGeometry):
+        values.update(L1=params.geometry.L1, L2=params.geometry.L2)
     for i, link in enumerate(params.links, start=1):
         values[f"m{i}"] = link.mass
         values.update(zip((f"c{i}x", f"c{i}y", f"c{i}z"), link.com))
@@ -177,8 +179,9 @@ def generated_source(params: RobotParams, derivation: Derivation | None = None) 
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
-    d = derive_cached() if derivation is None else derivation
+    d = derive_cached(kind=params.kind) if derivation is None else derivation
     values = parameter_values(params)
+    n = len(d.q)
     # parameters that do not enter the dynamics (L1: the shoulder sits on the column's axis) are absent
     subs = {d.symbols[name]: sp.Float(value, 17) for name, value in values.items() if name in d.symbols}
     printer = _Printer()
@@ -196,18 +199,18 @@ def generated_source(params: RobotParams, derivation: Derivation | None = None) 
         return "\n".join(lines)
 
     del PythonCodePrinter
-    M_entries = [d.M[i, j] for i in range(3) for j in range(3)]
-    C_entries = [d.C[i, j] for i in range(3) for j in range(3)]
+    M_entries = [d.M[i, j] for i in range(n) for j in range(n)]
+    C_entries = [d.C[i, j] for i in range(n) for j in range(n)]
     header = (
         f"# Generated by manip.dynamics.lagrange (derivation version {DERIVATION_VERSION}) from\n"
         f"# {Path(params.source_file).name} (sha256 {params.digest[:16]}). Do not edit: it is regenerated\n"
         "# when the parameters change. `sin` and `cos` are bound by the loader (math or numpy).\n"
     )
     parts = [
-        function("tau", args_all, list(d.tau), "({})", "Joint torques [N m] (eq. 3.14), a tuple of 3."),
-        function("mass_matrix", args_q, M_entries, "({})", "M(q) row by row (eq. 3.16), a tuple of 9."),
-        function("coriolis", args_qd, C_entries, "({})", "C(q, dq) row by row (eq. 3.16.2), a tuple of 9."),
-        function("gravity", args_q, list(d.G), "({})", "G(q) [N m] (eq. 3.16.3), a tuple of 3."),
+        function("tau", args_all, list(d.tau), "({},)", f"Joint torques [N m] (eq. 3.14), a tuple of {n}."),
+        function("mass_matrix", args_q, M_entries, "({},)", f"M(q) row by row (eq. 3.16), a tuple of {n * n}."),
+        function("coriolis", args_qd, C_entries, "({},)", f"C(q, dq) row by row (eq. 3.16.2), a tuple of {n * n}."),
+        function("gravity", args_q, list(d.G), "({},)", f"G(q) [N m] (eq. 3.16.3), a tuple of {n}."),
     ]
     return header + "\n\n\n".join(parts) + "\n"
 
@@ -258,11 +261,12 @@ class LagrangeModel:
         return np.column_stack(np.broadcast_arrays(*columns))
 
     def mass_matrix(self, q) -> np.ndarray:
-        return np.array(self.scalar.mass_matrix(*np.asarray(q, dtype=float).tolist())).reshape(3, 3)
+        q = np.asarray(q, dtype=float)
+        return np.array(self.scalar.mass_matrix(*q.tolist())).reshape(len(q), len(q))
 
     def coriolis(self, q, dq) -> np.ndarray:
-        args = (*np.asarray(q, dtype=float).tolist(), *np.asarray(dq, dtype=float).tolist())
-        return np.array(self.scalar.coriolis(*args)).reshape(3, 3)
+        q = np.asarray(q, dtype=float)
+        return np.array(self.scalar.coriolis(*q.tolist(), *np.asarray(dq, dtype=float).tolist())).reshape(len(q), len(q))
 
     def gravity(self, q) -> np.ndarray:
         return np.array(self.scalar.gravity(*np.asarray(q, dtype=float).tolist()))
@@ -293,7 +297,7 @@ def load(params: RobotParams, directory: Path | None = None, on_derive: Callable
     except OSError:
         if on_derive is not None:
             on_derive()
-        source = generated_source(params, derive_cached(directory))
+        source = generated_source(params, derive_cached(directory, params.kind))
         path = _write_atomically(directory, path, source)
     filename = str(path) if path is not None else "<manip-lagrange>"
     return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))
@@ -310,3 +314,80 @@ def _write_atomically(directory: Path, path: Path, source: str) -> Path | None:
         return path
     except OSError:
         return None
+
+
+# --------------------------------------------------------------------------- compiled kernel
+
+
+def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ...]]:
+    """numba source of ``terms(q, dq, p, M, h)`` with the parameters as an input vector.
+
+    Writes M(q) into ``M`` (n, n) and C(q, dq) dq + G(q) into ``h`` (n,); ``p`` holds the
+    parameters in the order returned. One compiled kernel serves every parameter set
+    (plant, mismatch), so changing a number never triggers a compile.
+    """
+    import sympy as sp
+
+    d = derivation
+    n = len(d.q)
+    names = tuple(sorted(d.symbols))
+    h = d.C * sp.Matrix(d.dq) + d.G
+    exprs = [d.M[i, j] for i in range(n) for j in range(i, n)] + list(h)
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    printer = _Printer()
+    lines = [
+        f"# Generated by manip.dynamics.lagrange (derivation version {DERIVATION_VERSION}), kind {kind}.",
+        "# Do not edit: regenerated when the derivation changes.",
+        "from math import cos, sin",
+        "",
+        "from numba import njit",
+        "",
+        f"PARAMETERS = {names!r}",
+        "",
+        "",
+        "@njit(cache=True, nogil=True)",
+        "def terms(q, dq, p, M, h):",
+        '    """M(q) into M (n, n); C(q, dq) dq + G(q) into h (n,) (eq. 3.14-3.16)."""',
+    ]
+    lines += [f"    {s} = q[{i}]" for i, s in enumerate(d.q)]
+    lines += [f"    {s} = dq[{i}]" for i, s in enumerate(d.dq)]
+    lines += [f"    {name} = p[{i}]" for i, name in enumerate(names)]
+    lines += [f"    {sym} = {printer.doprint(expr)}" for sym, expr in replacements]
+    k = 0
+    for i in range(n):
+        for j in range(i, n):
+            lines.append(f"    M[{i}, {j}] = {printer.doprint(reduced[k])}")
+            if i != j:
+                lines.append(f"    M[{j}, {i}] = M[{i}, {j}]")
+            k += 1
+    lines += [f"    h[{i}] = {printer.doprint(reduced[k + i])}" for i in range(n)]
+    return "\n".join(lines) + "\n", names
+
+
+def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
+    """The compiled ``terms`` kernel of a kind (generated once per derivation version)."""
+    import importlib.util
+
+    directory = cache_dir() if directory is None else Path(directory)
+    path = directory / f"kernel_{kind}_v{DERIVATION_VERSION}.py"
+    if not path.is_file():
+        source, _ = kernel_source(derive_cached(directory, kind), kind)
+        written = _write_atomically(directory, path, source)
+        if written is None:
+            raise OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
+    import sys
+
+    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's on-disk cache finds the functions by module name
+    spec.loader.exec_module(module)
+    return module
+
+
+def parameter_vector(params: RobotParams, names: tuple[str, ...]) -> np.ndarray:
+    """The numbers of ``params`` in the kernel's PARAMETERS order, (len(names),)."""
+    values = parameter_values(params)
+    return np.array([values[name] for name in names])

@@ -1,0 +1,23 @@
+"""``manip experiment arm|rig``: the thesis's control experiments, simulated."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .. import experiments
+
+
+def run_experiment(args) -> int:
+    setup = experiments.SETUPS[args.which]
+    result = experiments.run(setup, runs=args.runs)
+    paths = experiments.figures(result, Path(args.out))
+    if args.json:
+        print(json.dumps(result.as_dict() | {"figures": [str(p) for p in paths]}))
+        return 0
+    print(experiments.table(result))
+    print()
+    print("The simulation reproduces the thesis's setting, not its hardware: compare the ranking of")
+    print("the controllers, not the absolute MSE (parameters.md §7, §9).")
+    print("figures: " + ", ".join(str(p) for p in paths))
+    return 0

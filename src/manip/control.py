@@ -1,0 +1,99 @@
+"""Control: a discrete PID per joint, and the model-based feedforward (thesis chapter 6).
+
+The PID output is the drive voltage (parameters.md §7). Feedforward modes:
+
+- ``none``: PID alone;
+- ``static``: gravity only, G(q_ref), turned into volts by the inverse drive model;
+- ``dynamic``: the *controller's model* inverse dynamics (eq. 3.14) + its friction
+  (eq. 3.17) along the reference, turned into volts by the inverse drive model with the
+  rotor inertia and the back-EMF (eq. 5.13 inverted; "divided by the gear ratio").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .drive import Drive
+from .dynamics.friction import friction_torque
+from .model import Robot
+from .params import RobotParams
+from .sim import kernels
+
+FEEDFORWARD_MODES = ("none", "static", "dynamic")
+
+
+def gains_matrix(params: RobotParams) -> np.ndarray:
+    """PID gains (n, 3): Kp [V/rad], Ki [V/(rad s)], Kd [V s/rad] per joint (Table 19)."""
+    return np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in params.joints])
+
+
+class PID:
+    """Discrete PID per joint (derivative on the measurement, filtered; anti-windup).
+
+    >>> from manip.params import load_params
+    >>> pid = PID(load_params("manip3"))
+    >>> u, parts = pid.update(reference=[0.1, 0.0, 0.0], measured=[0.0, 0.0, 0.0])
+    >>> u.round(3).tolist()                 # 25 V/rad x 0.1 rad on the column
+    [2.5, 0.0, 0.0]
+    """
+
+    def __init__(self, params: RobotParams, gains: np.ndarray | None = None, dt: float | None = None):
+        self.gains = np.ascontiguousarray(gains_matrix(params) if gains is None else gains, dtype=float)
+        self.dt = 1.0 / params.control.rate if dt is None else float(dt)
+        self.limit = params.control.supply_voltage
+        self.filter_tc = params.control.derivative_filter_time_constant
+        self.state = np.zeros((params.n_joints, 4))
+        self._u = np.empty(params.n_joints)
+        self._pid = np.empty(params.n_joints)
+
+    def reset(self) -> None:
+        """Forget the integral and the derivative's history (after a stop)."""
+        self.state[:] = 0.0
+
+    def update(self, reference, measured, feedforward=None) -> tuple[np.ndarray, np.ndarray]:
+        """Voltages (n,) [V] applied (saturated at the supply), and their PID part."""
+        ref = np.ascontiguousarray(reference, dtype=float)
+        meas = np.ascontiguousarray(measured, dtype=float)
+        ff = np.zeros_like(ref) if feedforward is None else np.ascontiguousarray(feedforward, dtype=float)
+        kernels.pid_step(self.state, self.gains, self.filter_tc, self.dt, self.limit, ref, meas, ff, self._u, self._pid)
+        return self._u.copy(), self._pid.copy()
+
+
+@dataclass(frozen=True)
+class Feedforward:
+    """Feedforward voltages from the controller's model (which may differ from the plant).
+
+    ``friction``: the model's friction set for ``dynamic`` (default the file's plant set,
+    i.e. the drives' b and T); ``sign_width``: None for the exact sign (the thesis's
+    feedforward), or a tanh width [rad/s].
+    """
+
+    robot: Robot
+    mode: str = "dynamic"
+    friction: str | None = None
+    sign_width: float | None = None
+
+    def __post_init__(self):
+        if self.mode not in FEEDFORWARD_MODES:
+            raise ValueError(f"feedforward mode must be one of {FEEDFORWARD_MODES}, got {self.mode!r}")
+
+    def voltages(self, q, dq, ddq) -> np.ndarray:
+        """u_ff (N, n) [V] along a reference q, dq, ddq (N, n)."""
+        q, dq, ddq = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, dq, ddq))
+        params = self.robot.params
+        if self.mode == "none":
+            return np.zeros_like(q)
+        if self.mode == "static":
+            torque, speed, accel = self.robot.gravity(q), np.zeros_like(q), np.zeros_like(q)
+        else:
+            model_friction = params.friction(self.friction)
+            torque = self.robot.inverse_dynamics(q, dq, ddq, method="lagrange") + friction_torque(
+                model_friction, dq, self.sign_width
+            )
+            speed, accel = dq, ddq
+        out = np.empty_like(q)
+        for i, joint in enumerate(params.joints):
+            out[:, i] = Drive(joint.drive).voltage(torque[:, i], speed[:, i], accel[:, i], friction=False)
+        return out

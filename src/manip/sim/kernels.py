@@ -1,0 +1,202 @@
+"""Compiled (numba) numerical kernels of the simulated arm and the PID loops.
+
+One implementation serves both ways of running: step by step from Python (``SimArm``,
+``PID``; each call costs about a microsecond) and a whole closed-loop run in one
+compiled loop (:func:`closed_loop`, about 1 us per 1 kHz step on this machine).
+
+The plant (parameters.md §6, eq. 3.14, 3.17):
+
+    (M(q) + diag(I_rotor N^2)) ddq = tau_drive - C(q, dq) dq - G(q) - tau_friction + tau_spring
+    tau_drive    = N k_phi (u - c_phi N dq) / R                     (back-EMF included)
+    tau_friction = B dq + Qc tanh(dq / width)                        (smooth sign)
+    tau_spring   = -k (q - q_rest)                                   (the optional cable spring)
+
+M and C dq + G come from the generated Lagrange kernel (``terms``), identical to
+Pinocchio's CRBA/RNEA to round-off (tests/test_sim.py checks it against pin.aba).
+Integration: classic RK4 at a fixed step, the voltage held over each control period.
+
+Plant constants are one (8, n) array ``P`` with the rows named by the ``ROW_*`` indices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+ROW_MOTOR_GAIN = 0  # N k_phi / R                 [N m/V]
+ROW_EMF_DAMPING = 1  # N^2 k_phi c_phi / R        [N m s/rad]
+ROW_VISCOUS = 2  # B                               [N m s/rad]
+ROW_COULOMB = 3  # Qc                              [N m]
+ROW_ARMATURE = 4  # I_rotor N^2                    [kg m^2]
+ROW_SPRING = 5  # k                                [N m/rad]
+ROW_SPRING_REST = 6  # q_rest                       [rad]
+ROW_SIGN_WIDTH = 7  # width of tanh(dq / width)     [rad/s]
+N_ROWS = 8
+
+
+@njit(cache=True, nogil=True)
+def _solve_spd(A, b, out):
+    """Solve A x = b for a small symmetric positive definite A (Cholesky, in place of out)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(n):  # forward: L y = b
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):  # back: L^T x = y
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
+    """Joint accelerations ddq (n,) of the plant under voltages u (n,) [V] into ``out``."""
+    n = q.shape[0]
+    M = np.empty((n, n))
+    h = np.empty(n)
+    terms(q, dq, theta, M, h)
+    rhs = np.empty(n)
+    for i in range(n):
+        M[i, i] += P[ROW_ARMATURE, i]
+        v = dq[i]
+        drive = P[ROW_MOTOR_GAIN, i] * u[i] - P[ROW_EMF_DAMPING, i] * v
+        friction = P[ROW_VISCOUS, i] * v + P[ROW_COULOMB, i] * np.tanh(v / P[ROW_SIGN_WIDTH, i])
+        spring = -P[ROW_SPRING, i] * (q[i] - P[ROW_SPRING_REST, i])
+        rhs[i] = drive - friction + spring + tau_ext[i] - h[i]
+    _solve_spd(M, rhs, out)
+
+
+@njit(cache=True, nogil=True)
+def rk4_step(terms, q, dq, u, tau_ext, dt, theta, P):
+    """Advance (q, dq) in place by one RK4 step of dt [s] with u, tau_ext held."""
+    n = q.shape[0]
+    k1v = np.empty(n)
+    k2v = np.empty(n)
+    k3v = np.empty(n)
+    k4v = np.empty(n)
+    qt = np.empty(n)
+    vt = np.empty(n)
+    acceleration(terms, q, dq, u, tau_ext, theta, P, k1v)
+    for i in range(n):
+        qt[i] = q[i] + 0.5 * dt * dq[i]
+        vt[i] = dq[i] + 0.5 * dt * k1v[i]
+    k2q = vt.copy()
+    acceleration(terms, qt, vt, u, tau_ext, theta, P, k2v)
+    for i in range(n):
+        qt[i] = q[i] + 0.5 * dt * k2q[i]
+        vt[i] = dq[i] + 0.5 * dt * k2v[i]
+    k3q = vt.copy()
+    acceleration(terms, qt, vt, u, tau_ext, theta, P, k3v)
+    for i in range(n):
+        qt[i] = q[i] + dt * k3q[i]
+        vt[i] = dq[i] + dt * k3v[i]
+    k4q = vt.copy()
+    acceleration(terms, qt, vt, u, tau_ext, theta, P, k4v)
+    for i in range(n):
+        q[i] += dt / 6.0 * (dq[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
+        dq[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+
+
+@njit(cache=True, nogil=True)
+def advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P):
+    """``substeps`` RK4 steps of dt / substeps with u held (zero-order hold)."""
+    h = dt / substeps
+    for _ in range(substeps):
+        rk4_step(terms, q, dq, u, tau_ext, h, theta, P)
+
+
+# PID state: one row per joint: integral of the error [rad s], filtered measured speed
+# [rad/s], previous measurement [rad], and 1.0 once the loop has a previous measurement.
+PID_INTEGRAL, PID_SPEED, PID_PREVIOUS, PID_PRIMED = 0, 1, 2, 3
+
+
+@njit(cache=True, nogil=True)
+def pid_step(state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out):
+    """One discrete PID update per joint; voltages into u_out (saturated) and pid_out (PID part).
+
+    u = Kp e + Ki integral - Kd y'_f + u_ff, clipped to +-limit [V]: the derivative acts
+    on the measurement (no kick on reference steps) through a first-order filter of time
+    constant ``filter_tc``; the integral stops growing while the output is saturated in
+    the direction the error pushes (conditional integration: no wind-up). ``gains`` is
+    (n, 3): Kp [V/rad], Ki [V/(rad s)], Kd [V s/rad].
+    """
+    n = reference.shape[0]
+    alpha = dt / (filter_tc + dt)
+    for i in range(n):
+        e = reference[i] - measured[i]
+        if state[i, PID_PRIMED] > 0.0:
+            raw_speed = (measured[i] - state[i, PID_PREVIOUS]) / dt
+            state[i, PID_SPEED] += alpha * (raw_speed - state[i, PID_SPEED])
+        state[i, PID_PREVIOUS] = measured[i]
+        state[i, PID_PRIMED] = 1.0
+        p_part = gains[i, 0] * e + gains[i, 1] * state[i, PID_INTEGRAL] - gains[i, 2] * state[i, PID_SPEED]
+        unsat = p_part + feedforward[i]
+        u = min(max(unsat, -limit), limit)
+        if u == unsat or unsat * e < 0.0:  # not saturated, or the error pulls back out
+            state[i, PID_INTEGRAL] += e * dt
+        u_out[i] = u
+        pid_out[i] = p_part
+
+
+@njit(cache=True, nogil=True)
+def quantize(q, resolution, out):
+    """Encoder reading of q [rad] with ``resolution`` [rad/count] per joint (0: exact)."""
+    for i in range(q.shape[0]):
+        r = resolution[i]
+        out[i] = q[i] if r == 0.0 else np.round(q[i] / r) * r
+
+
+@njit(cache=True, nogil=True)
+def closed_loop(
+    terms, theta, P, q0, dq0, reference, feedforward, gains, filter_tc, limit, resolution, noise, delay, dt, substeps
+):
+    """A whole run: PID (+ feedforward) at 1/dt on the plant, logging every control step.
+
+    reference (K, n) [rad], feedforward (K, n) [V], noise (K, n) [rad] added to the
+    encoder reading, delay: 1 to feed the controller the previous sample. Returns
+    q_true, dq_true, q_measured (K, n) at the control instants (before each update),
+    u (K, n) applied [V], u_pid (K, n) its PID part [V].
+    """
+    K, n = reference.shape
+    q = q0.copy()
+    dq = dq0.copy()
+    tau_ext = np.zeros(n)
+    state = np.zeros((n, 4))
+    q_log = np.empty((K, n))
+    dq_log = np.empty((K, n))
+    y_log = np.empty((K, n))
+    u_log = np.empty((K, n))
+    pid_log = np.empty((K, n))
+    reading = np.empty(n)
+    previous = np.empty(n)
+    u = np.empty(n)
+    pid = np.empty(n)
+    for k in range(K):
+        quantize(q, resolution, reading)
+        for i in range(n):
+            reading[i] += noise[k, i]
+        if delay and k > 0:
+            measured = previous.copy()
+        else:
+            measured = reading.copy()
+        previous[:] = reading
+        pid_step(state, gains, filter_tc, dt, limit, reference[k], measured, feedforward[k], u, pid)
+        q_log[k] = q
+        dq_log[k] = dq
+        y_log[k] = measured
+        u_log[k] = u
+        pid_log[k] = pid
+        advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P)
+    return q_log, dq_log, y_log, u_log, pid_log

@@ -1,0 +1,108 @@
+"""The plant: the arm as it "really" is, which the controller's model need not match."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics import lagrange
+from ..params import FrictionSet, RobotParams
+from . import kernels
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """How the plant differs from the nominal parameter file (1.0 and 0.0: not at all).
+
+    ``mass`` scales every link mass, ``inertia`` every link inertia tensor and rotor
+    inertia, ``friction`` the plant's viscous and Coulomb friction; ``cable_spring``
+    [N m/rad] pulls the column (joint 1) back towards ``cable_rest`` [rad] — the stiff
+    cable the thesis blames for its joint-1 result.
+    """
+
+    mass: float = 1.0
+    inertia: float = 1.0
+    friction: float = 1.0
+    cable_spring: float = 0.0
+    cable_rest: float = 0.0
+
+    def __post_init__(self):
+        for name in ("mass", "inertia", "friction", "cable_spring", "cable_rest"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"mismatch {name} must be finite, got {value!r}")
+        for name in ("mass", "inertia"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"mismatch {name} scale must be > 0, got {getattr(self, name)!r}")
+        if self.friction < 0 or self.cable_spring < 0:
+            raise ValueError("mismatch friction scale and cable spring must be >= 0")
+
+    def describe(self) -> str:
+        parts = [f"mass x{self.mass:g}", f"inertia x{self.inertia:g}", f"friction x{self.friction:g}"]
+        if self.cable_spring:
+            parts.append(f"cable spring {self.cable_spring:g} N m/rad on joint 1")
+        return ", ".join(parts)
+
+
+def true_params(params: RobotParams, mismatch: Mismatch) -> RobotParams:
+    """The nominal parameters with the mismatch's masses and inertias applied."""
+    links = tuple(
+        dataclasses.replace(link, mass=link.mass * mismatch.mass, inertia=tuple(v * mismatch.inertia for v in link.inertia))
+        for link in params.links
+    )
+    return dataclasses.replace(params, links=links)
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Everything the compiled kernels need about one plant.
+
+    ``theta``: the parameter vector of the generated dynamics kernel; ``P``: the (8, n)
+    constants of :mod:`manip.sim.kernels`; ``resolution`` (n,) [rad per encoder count].
+    """
+
+    params: RobotParams  # the plant's own ("true") parameters
+    mismatch: Mismatch
+    friction: FrictionSet
+    terms: object  # the compiled kernel function
+    theta: np.ndarray
+    P: np.ndarray
+    resolution: np.ndarray
+
+    @classmethod
+    def build(cls, params: RobotParams, mismatch: Mismatch = Mismatch(), friction: str | None = None) -> Plant:
+        """The plant of a nominal parameter file under ``mismatch``; ``friction``: a set name
+        (default: the file's ``friction.plant_set``, the drives' own identified b and T)."""
+        truth = true_params(params, mismatch)
+        chosen = params.friction(friction)
+        module = lagrange.load_kernel(params.kind)
+        n = params.n_joints
+        P = np.zeros((kernels.N_ROWS, n))
+        for i, joint in enumerate(params.joints):
+            d = joint.drive
+            P[kernels.ROW_MOTOR_GAIN, i] = d.gear_ratio * d.k_phi / d.resistance
+            P[kernels.ROW_EMF_DAMPING, i] = d.gear_ratio**2 * d.k_phi * d.c_phi / d.resistance
+            P[kernels.ROW_ARMATURE, i] = d.rotor_inertia * d.gear_ratio**2 * mismatch.inertia
+        P[kernels.ROW_VISCOUS] = np.asarray(chosen.viscous) * mismatch.friction
+        P[kernels.ROW_COULOMB] = np.asarray(chosen.coulomb) * mismatch.friction
+        P[kernels.ROW_SPRING, 0] = mismatch.cable_spring
+        P[kernels.ROW_SPRING_REST, 0] = mismatch.cable_rest
+        P[kernels.ROW_SIGN_WIDTH] = params.smooth_sign_width
+        resolution = np.array([2 * math.pi / j.encoder_resolution for j in params.joints])
+        theta = lagrange.parameter_vector(truth, module.PARAMETERS)
+        return cls(truth, mismatch, chosen, module.terms, theta, P, resolution)
+
+    @property
+    def n_joints(self) -> int:
+        return self.P.shape[1]
+
+    def acceleration(self, q, dq, u, tau_ext=None) -> np.ndarray:
+        """ddq (n,) [rad/s^2] at state (q, dq) under voltages u [V] (and external torques [N m])."""
+        q, dq, u = (np.ascontiguousarray(a, dtype=float) for a in (q, dq, u))
+        ext = np.zeros(self.n_joints) if tau_ext is None else np.ascontiguousarray(tau_ext, dtype=float)
+        out = np.empty(self.n_joints)
+        kernels.acceleration(self.terms, q, dq, u, ext, self.theta, self.P, out)
+        return out

@@ -1,0 +1,109 @@
+"""Closed-loop runs of a trajectory on the simulated arm, in one compiled loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control import Feedforward, gains_matrix
+from ..model import Robot
+from ..trajectory import Trajectory
+from . import kernels
+from .plant import Mismatch, Plant
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """How the simulated arm behaves, beyond its parameters.
+
+    ``plant_rate`` [Hz]: RK4 integration rate (a multiple of the control rate, >= it);
+    ``quantize``: encoder counts of the parameter file; ``noise_std`` [rad]: Gaussian
+    noise on each reading; ``delay``: the controller sees the previous sample; ``seed``.
+    """
+
+    plant_rate: float = 2000.0
+    quantize: bool = True
+    noise_std: float = 0.0
+    delay: bool = False
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One run, sampled at the control rate: every array (K, n) but ``t`` (K,) [s]."""
+
+    t: np.ndarray
+    q_ref: np.ndarray
+    q: np.ndarray  #: true joint positions [rad]
+    dq: np.ndarray  #: true joint speeds [rad/s]
+    q_measured: np.ndarray  #: what the controller read (encoder, noise, delay)
+    u: np.ndarray  #: applied voltages [V]
+    u_pid: np.ndarray  #: their PID part [V]
+    u_ff: np.ndarray  #: their feedforward part [V] (before saturation)
+    controller: str
+    mismatch: Mismatch
+    options: SimOptions = field(default_factory=SimOptions)
+
+    @property
+    def error(self) -> np.ndarray:
+        """q_ref - q (K, n) [rad]."""
+        return self.q_ref - self.q
+
+    @property
+    def mse(self) -> np.ndarray:
+        """Mean squared tracking error per joint (n,) [rad^2] of the true positions."""
+        return np.mean(self.error**2, axis=0)
+
+
+def simulate(
+    robot: Robot,
+    trajectory: Trajectory,
+    feedforward: str = "none",
+    mismatch: Mismatch = Mismatch(),
+    options: SimOptions = SimOptions(),
+    model: Robot | None = None,
+    gains: np.ndarray | None = None,
+    plant: Plant | None = None,
+) -> SimResult:
+    """Run ``trajectory`` through the PID loops (+ ``feedforward``) on the simulated arm.
+
+    ``robot``: the nominal parameters (plant = them under ``mismatch``, unless ``plant``
+    is given); ``model``: the controller's model for the feedforward (default: the
+    nominal robot); ``gains`` (n, 3) override the file's PID gains. The arm starts at
+    rest on the trajectory's first point. The trajectory is sampled at the control rate.
+    """
+    params = robot.params
+    rate = params.control.rate
+    substeps = int(round(options.plant_rate / rate))
+    if substeps < 1 or abs(substeps * rate - options.plant_rate) > 1e-9 * options.plant_rate:
+        raise ValueError(f"plant_rate {options.plant_rate:g} Hz must be a whole multiple of the control rate {rate:g} Hz")
+    if trajectory.n_joints != params.n_joints:
+        raise ValueError(f"the trajectory has {trajectory.n_joints} joints, {params.name} has {params.n_joints}")
+    traj = trajectory if trajectory.rate == rate else trajectory.resample(rate)
+    plant = Plant.build(params, mismatch) if plant is None else plant
+    dt = 1.0 / rate
+    # the voltage is held over [t_k, t_k + dt]: its feedforward is taken mid-interval
+    q_mid, dq_mid, ddq_mid = traj.at(traj.t + 0.5 * dt)
+    u_ff = Feedforward(model or robot, feedforward).voltages(q_mid, dq_mid, ddq_mid)
+    rng = np.random.default_rng(options.seed)
+    noise = rng.normal(0.0, options.noise_std, traj.q.shape) if options.noise_std > 0 else np.zeros(traj.q.shape)
+    resolution = plant.resolution if options.quantize else np.zeros(params.n_joints)
+    q, dq, y, u, u_pid = kernels.closed_loop(
+        plant.terms,
+        plant.theta,
+        plant.P,
+        np.ascontiguousarray(traj.q[0]),
+        np.zeros(params.n_joints),
+        np.ascontiguousarray(traj.q),
+        np.ascontiguousarray(u_ff),
+        np.ascontiguousarray(gains_matrix(params) if gains is None else gains, dtype=float),
+        params.control.derivative_filter_time_constant,
+        params.control.supply_voltage,
+        resolution,
+        noise,
+        bool(options.delay),
+        dt,
+        substeps,
+    )
+    return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward, mismatch, options)
