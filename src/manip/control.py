@@ -19,7 +19,7 @@ from .drive import Drive
 from .dynamics.friction import friction_torque
 from .model import Robot
 from .params import RobotParams
-from .sim import kernels
+from . import kernels
 
 FEEDFORWARD_MODES = ("none", "static", "dynamic")
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..dynamics import lagrange
 from ..params import FrictionSet, RobotParams
-from . import kernels
+from .. import kernels
 
 
 @dataclass(frozen=True)

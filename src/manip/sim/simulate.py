@@ -9,7 +9,7 @@ import numpy as np
 from ..control import Feedforward, gains_matrix
 from ..model import Robot
 from ..trajectory import Trajectory
-from . import kernels
+from .. import kernels
 from .plant import Mismatch, Plant
 
 
@@ -59,7 +59,7 @@ class SimResult:
 def simulate(
     robot: Robot,
     trajectory: Trajectory,
-    feedforward: str = "none",
+    feedforward: str | Feedforward = "none",
     mismatch: Mismatch = Mismatch(),
     options: SimOptions = SimOptions(),
     model: Robot | None = None,
@@ -69,8 +69,8 @@ def simulate(
     """Run ``trajectory`` through the PID loops (+ ``feedforward``) on the simulated arm.
 
     ``robot``: the nominal parameters (plant = them under ``mismatch``, unless ``plant``
-    is given); ``model``: the controller's model for the feedforward (default: the
-    nominal robot); ``gains`` (n, 3) override the file's PID gains. The arm starts at
+    is given); ``feedforward``: a mode (none, static, dynamic) or a :class:`Feedforward`;
+    ``model``: the controller's model for a mode (default: the nominal robot); ``gains`` (n, 3) override the file's PID gains. The arm starts at
     rest on the trajectory's first point. The trajectory is sampled at the control rate.
     """
     params = robot.params
@@ -85,7 +85,9 @@ def simulate(
     dt = 1.0 / rate
     # the voltage is held over [t_k, t_k + dt]: its feedforward is taken mid-interval
     q_mid, dq_mid, ddq_mid = traj.at(traj.t + 0.5 * dt)
-    u_ff = Feedforward(model or robot, feedforward).voltages(q_mid, dq_mid, ddq_mid)
+    if not isinstance(feedforward, Feedforward):
+        feedforward = Feedforward(model or robot, feedforward)
+    u_ff = feedforward.voltages(q_mid, dq_mid, ddq_mid)
     rng = np.random.default_rng(options.seed)
     noise = rng.normal(0.0, options.noise_std, traj.q.shape) if options.noise_std > 0 else np.zeros(traj.q.shape)
     resolution = plant.resolution if options.quantize else np.zeros(params.n_joints)
@@ -106,4 +108,4 @@ def simulate(
         dt,
         substeps,
     )
-    return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward, mismatch, options)
+    return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
