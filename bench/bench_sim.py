@@ -1,0 +1,96 @@
+"""Closed-loop simulation of the 6 s comparison movement with dynamic feedforward at 1 kHz.
+
+Target (issue 4): >= 100x faster than real time. Peer in the same run: the
+straightforward Python loop over Pinocchio (pin.aba in an RK4 at the same 2 kHz plant
+rate, a numpy PID), computing the same closed loop.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from _util import per_call, report
+
+from manip import Robot
+from manip import kernels
+from manip.control import Feedforward, gains_matrix
+from manip.sim import Plant, SimOptions, simulate
+from manip.trajectory import movement
+
+
+def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, substeps: int = 2) -> np.ndarray:
+    """The peer: the same closed loop written plainly in Python with Pinocchio's ABA."""
+    model = robot.model.copy()
+    model.armature = plant.P[kernels.ROW_ARMATURE]
+    data = model.createData()
+    gain, emf, visc, coul, _, k, rest, width = plant.P
+    gains = gains_matrix(robot.params)
+    kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
+    dt = 1.0 / robot.params.control.rate
+    h = dt / substeps
+    alpha = dt / (robot.params.control.derivative_filter_time_constant + dt)
+    limit = robot.params.control.supply_voltage
+
+    def accel(q, dq, u):
+        tau = gain * u - emf * dq - (visc * dq + coul * np.tanh(dq / width)) - k * (q - rest)
+        return pin.aba(model, data, q, dq, tau)
+
+    q, dq = traj.q[0].copy(), np.zeros(3)
+    integral, speed, previous = np.zeros(3), np.zeros(3), q.copy()
+    log = np.empty_like(traj.q)
+    for step in range(len(traj.t)):
+        y = np.round(q / plant.resolution) * plant.resolution
+        speed += alpha * ((y - previous) / dt - speed)
+        previous = y
+        e = traj.q[step] - y
+        unsat = kp * e + ki * integral - kd * speed + u_ff[step]
+        u = np.clip(unsat, -limit, limit)
+        integral += np.where((u == unsat) | (unsat * e < 0), e * dt, 0.0)
+        log[step] = q
+        for _ in range(substeps):
+            a1 = accel(q, dq, u)
+            a2 = accel(q + 0.5 * h * dq, dq + 0.5 * h * a1, u)
+            a3 = accel(q + 0.5 * h * (dq + 0.5 * h * a1), dq + 0.5 * h * a2, u)
+            a4 = accel(q + h * (dq + 0.5 * h * a2), dq + h * a3, u)
+            q = q + h / 6 * (dq + 2 * (dq + 0.5 * h * a1) + 2 * (dq + 0.5 * h * a2) + (dq + h * a3))
+            dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+    return log
+
+
+def main() -> None:
+    robot = Robot.load("manip3")
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    duration = traj.duration
+    steps = len(traj.t)
+    plant = Plant.build(robot.params)
+    simulate(robot, traj, "dynamic")  # compile / load the kernels
+    whole = per_call(lambda: simulate(robot, traj, "dynamic"), 1, repeat=15)
+    dt = 1.0 / robot.params.control.rate
+    q_mid, dq_mid, ddq_mid = traj.at(traj.t + 0.5 * dt)
+    u_ff = np.ascontiguousarray(Feedforward(robot, "dynamic").voltages(q_mid, dq_mid, ddq_mid))
+    args = (
+        plant.terms, plant.theta, plant.P, traj.q[0].copy(), np.zeros(3), np.ascontiguousarray(traj.q), u_ff,
+        gains_matrix(robot.params), 0.002, 24.0, plant.resolution, np.zeros(traj.q.shape), False, dt, 2,
+    )
+    loop_only = per_call(lambda: kernels.closed_loop(*args), 1, repeat=15)
+    start = time.perf_counter()
+    peer_q = python_pinocchio_loop(robot, plant, traj, u_ff)
+    peer = time.perf_counter() - start
+    ours = simulate(robot, traj, "dynamic")
+    agreement = np.abs(peer_q - ours.q).max()
+    report(
+        f"closed loop, comparison movement ({duration:g} s, {steps} control steps at 1 kHz, RK4 plant at 2 kHz)",
+        [
+            ("simulate(), dynamic feedforward, everything", whole, f"{duration / whole:.0f}x real time (target >= 100x)"),
+            ("  of which the compiled loop", loop_only, f"{loop_only / steps * 1e6:.2f} us per control step"),
+            ("peer: plain Python loop over pin.aba (same loop)", peer, f"{duration / peer:.0f}x real time; ours x{peer / whole:.0f} faster"),
+        ],
+    )
+    print(f"  max |q| difference ours vs peer over the run: {agreement:.1e} rad (same plant, same PID)")
+
+
+if __name__ == "__main__":
+    main()
