@@ -70,23 +70,54 @@ def cubic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0) -> np.ndarray:
     return np.array([q0, v0, (3 * h - (2 * v0 + v1) * T) / T**2, (-2 * h + (v0 + v1) * T) / T**3])
 
 
+class PiecewisePolynomial:
+    """Consecutive polynomial segments; evaluates q, dq, ddq at any times."""
+
+    def __init__(self, segments: Sequence[Segment]):
+        if not segments:
+            raise ValueError("a trajectory needs at least one segment")
+        self.segments = tuple(segments)
+        self.starts = np.array([seg.t0 for seg in self.segments])
+        self.duration = self.segments[-1].t0 + self.segments[-1].duration - self.segments[0].t0
+        self.n_joints = self.segments[0].coeffs.shape[1]
+
+    def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        index = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        n = self.n_joints
+        q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
+        for k, segment in enumerate(self.segments):
+            mask = index == k
+            if mask.any():
+                q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
+        return q, dq, ddq
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that must not be run: says when, which joint and what is wrong."""
+
+    def __init__(self, message: str, t: float | None = None, joint: str | None = None):
+        self.t, self.joint = t, joint
+        super().__init__(message)
+
+
 @dataclass(frozen=True)
 class Trajectory:
-    """A joint trajectory: piecewise polynomial segments, sampled at ``rate`` [Hz].
+    """A joint trajectory of ``duration`` [s], sampled at ``rate`` [Hz].
 
-    ``t`` (N,) [s], ``q`` (N, n) [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2]: all filled.
+    ``t`` (N,) [s], ``q`` (N, n) [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2]: all filled;
+    :meth:`at` evaluates the underlying motion (``evaluator``) at any times.
     """
 
-    segments: tuple[Segment, ...]
+    evaluator: object  # callable: t (N,) -> q, dq, ddq (N, n)
+    duration: float
     rate: float
+    n_joints: int
     t: np.ndarray = field(init=False, repr=False)
     q: np.ndarray = field(init=False, repr=False)
     dq: np.ndarray = field(init=False, repr=False)
     ddq: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        if not self.segments:
-            raise ValueError("a trajectory needs at least one segment")
         if not self.rate > 0:
             raise ValueError(f"the sample rate must be positive, got {self.rate!r} Hz")
         n_samples = int(round(self.duration * self.rate)) + 1
@@ -96,34 +127,62 @@ class Trajectory:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
-    @property
-    def duration(self) -> float:
-        last = self.segments[-1]
-        return last.t0 + last.duration - self.segments[0].t0
+    @classmethod
+    def from_segments(cls, segments: Sequence[Segment], rate: float = 1000.0) -> Trajectory:
+        poly = PiecewisePolynomial(segments)
+        return cls(poly, poly.duration, rate, poly.n_joints)
 
     @property
-    def n_joints(self) -> int:
-        return self.segments[0].coeffs.shape[1]
+    def segments(self) -> tuple[Segment, ...]:
+        return getattr(self.evaluator, "segments", ())
 
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q, dq, ddq (len(t), n) at times t [s]; held constant beyond the ends."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        starts = np.array([s.t0 for s in self.segments])
-        index = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.segments) - 1)
-        n = self.n_joints
-        q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
-        for k, segment in enumerate(self.segments):
-            mask = index == k
-            if mask.any():
-                q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
-        beyond = t > starts[0] + self.duration
-        dq[beyond] = 0.0  # the movement has ended: at rest
+        """q, dq, ddq (len(t), n) at times t [s]; held at the end pose, at rest, beyond it."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, None)
+        beyond = t > self.duration
+        q, dq, ddq = self.evaluator(np.minimum(t, self.duration))
+        dq[beyond] = 0.0
         ddq[beyond] = 0.0
         return q, dq, ddq
 
     def resample(self, rate: float) -> Trajectory:
         """The same movement sampled at another rate [Hz]."""
-        return Trajectory(self.segments, rate)
+        return Trajectory(self.evaluator, self.duration, rate, self.n_joints)
+
+    def check(self, params, tolerance: float = 1e-9) -> None:
+        """Refuse (raise :class:`TrajectoryError`) a trajectory that leaves the joint limits.
+
+        Checks position, velocity and acceleration limits at every sample, and says the
+        first time and joint where one is exceeded.
+        """
+        if self.n_joints != params.n_joints:
+            raise TrajectoryError(f"the trajectory has {self.n_joints} joints, {params.name} has {params.n_joints}")
+        for name, values in (("q", self.q), ("dq", self.dq), ("ddq", self.ddq)):
+            bad = ~np.isfinite(values)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise TrajectoryError(f"{name} is not finite at t = {self.t[k]:.3f} s, joint {params.joints[j].name}", float(self.t[k]), params.joints[j].name)
+        checks = (
+            ("position", self.q, params.lower_limits, params.upper_limits, "rad"),
+            ("velocity", self.dq, -params.velocity_limits, params.velocity_limits, "rad/s"),
+            ("acceleration", self.ddq, -params.acceleration_limits, params.acceleration_limits, "rad/s^2"),
+        )
+        first = None  # the earliest violation of any kind
+        for what, values, lo, hi, unit in checks:
+            bad = (values < lo - tolerance) | (values > hi + tolerance)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                if first is None or k < first[0]:
+                    first = (k, j, what, values[k, j], lo[j], hi[j], unit)
+        if first is not None:
+            k, j, what, value, lo, hi, unit = first
+            joint = params.joints[j]
+            raise TrajectoryError(
+                f"{what} limit exceeded at t = {self.t[k]:.3f} s by joint {joint.name}: "
+                f"{value:+.4f} {unit}, allowed [{lo:+.4g}, {hi:+.4g}]",
+                float(self.t[k]),
+                joint.name,
+            )
 
 
 def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
@@ -141,7 +200,41 @@ def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000
     for start, end, T in zip(poses[:-1], poses[1:], durations):
         segments.append(Segment(t0, float(T), make(start, end, float(T))))
         t0 += float(T)
-    return Trajectory(tuple(segments), rate)
+    return Trajectory.from_segments(segments, rate)
+
+
+def via_points(poses: Sequence[Sequence[float]], durations, mode: str = "pass", rate: float = 1000.0) -> Trajectory:
+    """Quintic segments through ``poses`` (K, n) [rad], starting and ending at rest.
+
+    ``mode="stop"``: at rest at every pose (as :func:`rest_to_rest`). ``mode="pass"``:
+    through the interior poses without stopping — the velocity there is the mean of the
+    neighbouring segments' slopes where they agree in sign and 0 where the joint turns
+    back (so no joint overshoots a via point), the acceleration 0; velocity and
+    acceleration are continuous everywhere.
+    """
+    if mode == "stop":
+        return rest_to_rest(poses, durations, rate)
+    if mode != "pass":
+        raise ValueError(f"mode must be 'stop' or 'pass', got {mode!r}")
+    poses = np.asarray(poses, dtype=float)
+    if poses.ndim != 2 or len(poses) < 2:
+        raise ValueError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
+    if not np.isfinite(poses).all():
+        raise ValueError("poses hold a non-finite value")
+    durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
+    if not (durations > 0).all():
+        raise ValueError(f"every segment needs a positive duration, got {durations.tolist()}")
+    slopes = np.diff(poses, axis=0) / durations[:, None]
+    velocities = np.zeros_like(poses)
+    inner = 0.5 * (slopes[:-1] + slopes[1:])
+    agree = np.sign(slopes[:-1]) == np.sign(slopes[1:])
+    velocities[1:-1] = np.where(agree, inner, 0.0)
+    segments, t0 = [], 0.0
+    for k, T in enumerate(durations):
+        coeffs = quintic_coefficients(poses[k], poses[k + 1], float(T), velocities[k], velocities[k + 1])
+        segments.append(Segment(t0, float(T), coeffs))
+        t0 += float(T)
+    return Trajectory.from_segments(segments, rate)
 
 
 def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
@@ -151,3 +244,11 @@ def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
     except KeyError:
         raise KeyError(f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}") from None
     return rest_to_rest(m.poses, m.segment_duration, rate)
+
+
+def hold(pose: Sequence[float], duration: float, rate: float = 1000.0) -> Trajectory:
+    """Stand still at ``pose`` for ``duration`` [s]."""
+    pose = np.atleast_1d(np.asarray(pose, dtype=float))
+    coeffs = np.zeros((6, len(pose)))
+    coeffs[0] = pose
+    return Trajectory.from_segments([Segment(0.0, float(duration), coeffs)], rate)
