@@ -1,0 +1,129 @@
+"""The one interface every arm has — simulated or serial-linked."""
+
+from __future__ import annotations
+
+import abc
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .protocol import Flag, Mode
+
+
+class ArmLinkError(RuntimeError):
+    """The link to the arm is gone (port vanished, device silent, unanswerable frames)."""
+
+
+class ArmRefused(RuntimeError):
+    """The arm refused a command (a stop is latched, wrong mode, buffer full): says why."""
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """What the arm reports: device time [s], positions [rad], speeds [rad/s] (n,),
+    the voltages it applied [V] (n,), status flags, setpoint buffer level."""
+
+    time: float
+    q: np.ndarray
+    dq: np.ndarray
+    u: np.ndarray
+    flags: Flag
+    buffer_level: int = 0
+    cause: str = ""
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.flags & Flag.ENABLED)
+
+    @property
+    def stopped(self) -> bool:
+        return self.flags.latched
+
+
+class Clock:
+    """Wall-clock time for arms that run in real time."""
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep_until(self, deadline: float) -> None:
+        """Sleep to an absolute deadline: coarse sleep, then a short spin for precision."""
+        while True:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                return
+            if remaining > 0.0015:
+                time.sleep(remaining - 0.001)
+            elif remaining > 0.0002:
+                time.sleep(0)
+
+
+class SimulatedClock(Clock):
+    """Virtual time: sleeping is instant, so a simulated arm runs as fast as it can."""
+
+    def __init__(self, start: float = 0.0):
+        self._now = start
+
+    def now(self) -> float:
+        return self._now
+
+    def sleep_until(self, deadline: float) -> None:
+        self._now = max(self._now, deadline)
+
+
+class Arm(abc.ABC):
+    """An arm: connect, read, command, enable/disable, stop, close. A context manager.
+
+    Two command modes (:class:`~manip.arm.protocol.Mode`): DIRECT, the host sends the
+    voltages every cycle and closes the loop; STREAMING, the host sends time-stamped
+    setpoints ahead into the device's buffer and the device runs the PID loops.
+    Commands return what was actually applied after clamping.
+    """
+
+    params = None  # RobotParams of the arm
+    clock: Clock
+
+    def __enter__(self):
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @abc.abstractmethod
+    def connect(self) -> None: ...
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Drives off and release the link (safe to call twice)."""
+
+    @abc.abstractmethod
+    def read_state(self) -> ArmState: ...
+
+    @abc.abstractmethod
+    def enable(self, mode: Mode = Mode.STREAMING) -> ArmState: ...
+
+    @abc.abstractmethod
+    def disable(self) -> ArmState: ...
+
+    @abc.abstractmethod
+    def command_voltages(self, u) -> np.ndarray:
+        """DIRECT mode: apply voltages [V] (n,); returns them as clamped to the supply."""
+
+    @abc.abstractmethod
+    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
+        """STREAMING mode: queue setpoints at device times [s] (K,), q, dq, u_ff (K, n)."""
+
+    @abc.abstractmethod
+    def emergency_stop(self) -> ArmState: ...
+
+    @abc.abstractmethod
+    def protective_stop(self) -> ArmState: ...
+
+    @abc.abstractmethod
+    def reset(self) -> ArmState: ...
+
+    @property
+    def description(self) -> str:
+        return type(self).__name__

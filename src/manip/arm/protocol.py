@@ -1,0 +1,268 @@
+"""The serial protocol between manip and the arm's microcontroller (docs/protocol.md).
+
+A frame on the wire is ``COBS(payload + crc16) + b"\\x00"``; the payload is
+``type (u8) | seq (u16) | body``, little-endian, and the CRC is CRC-16/CCITT-FALSE
+(poly 0x1021, init 0xFFFF; ``binascii.crc_hqx``) over the payload, sent little-endian.
+Joint positions travel as encoder counts (i32), speeds as counts/s (i32), voltages as
+millivolts (i16), times as device microseconds (u32).
+
+>>> frame = encode(Message(MsgType.HEARTBEAT, seq=7))
+>>> frame.hex(" ")
+'03 02 07 03 6b 3b 00'
+>>> Decoder().feed(frame)[0]
+Message(type=<MsgType.HEARTBEAT: 2>, seq=7, body=b'')
+"""
+
+from __future__ import annotations
+
+import binascii
+import enum
+import struct
+from dataclasses import dataclass, field
+
+from cobs import cobs
+
+PROTOCOL_VERSION = 1
+MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition
+DELIMITER = b"\x00"
+
+
+class MsgType(enum.IntEnum):
+    # host -> device
+    HELLO = 0x01
+    HEARTBEAT = 0x02
+    ENABLE = 0x03
+    DISABLE = 0x04
+    ESTOP = 0x05
+    STOP = 0x06
+    RESET = 0x07
+    VOLTAGES = 0x10
+    SETPOINTS = 0x11
+    # device -> host
+    HELLO_REPLY = 0x81
+    STATE = 0x82
+    ERROR = 0x83
+
+
+class Mode(enum.IntEnum):
+    DIRECT = 0  # the host closes the loop and sends voltages every cycle
+    STREAMING = 1  # the device runs the PID loops from buffered setpoints
+
+
+class Flag(enum.IntFlag):
+    """Status flags of the device (u16 in STATE)."""
+
+    ENABLED = 1 << 0
+    STREAMING = 1 << 1
+    WATCHDOG = 1 << 2  # no valid frame in time: drives cut
+    ESTOP = 1 << 3  # emergency stop latched (category 0)
+    STOPPING = 1 << 4  # protective stop: decelerating (category 1)
+    STOPPED = 1 << 5  # protective stop latched: drives off
+    LIMIT = 1 << 6  # a joint reached its position limit
+    UNDERRUN = 1 << 7  # the setpoint buffer ran dry
+    SATURATED = 1 << 8  # a voltage was clamped to the supply
+    FAULT = 1 << 9  # anything else (NaN, internal error)
+
+    @property
+    def latched(self) -> bool:
+        """True when a stop holds and only RESET clears it."""
+        return bool(self & (Flag.WATCHDOG | Flag.ESTOP | Flag.STOPPED | Flag.STOPPING | Flag.FAULT))
+
+
+class ErrorCode(enum.IntEnum):
+    BAD_FRAME = 1
+    BAD_VERSION = 2
+    NOT_ENABLED = 3
+    LATCHED = 4
+    BUFFER_FULL = 5
+    BAD_REQUEST = 6
+
+
+class ProtocolError(ValueError):
+    """A frame that cannot be decoded (bad COBS, CRC, length or layout)."""
+
+
+@dataclass(frozen=True)
+class Message:
+    type: MsgType
+    seq: int = 0
+    body: bytes = b""
+
+
+def crc16(data: bytes) -> int:
+    return binascii.crc_hqx(data, 0xFFFF)
+
+
+def encode(message: Message) -> bytes:
+    """The bytes of one frame, delimiter included."""
+    payload = struct.pack("<BH", int(message.type), message.seq & 0xFFFF) + message.body
+    payload += struct.pack("<H", crc16(payload))
+    if len(payload) > MAX_FRAME:
+        raise ProtocolError(f"frame of {len(payload)} bytes exceeds the {MAX_FRAME}-byte limit")
+    return cobs.encode(payload) + DELIMITER
+
+
+def decode_frame(raw: bytes) -> Message:
+    """One frame without its delimiter; raises :class:`ProtocolError` if it is corrupt."""
+    if not raw:
+        raise ProtocolError("empty frame")
+    if len(raw) > MAX_FRAME + 3:
+        raise ProtocolError(f"frame of {len(raw)} bytes exceeds the limit")
+    try:
+        payload = cobs.decode(raw)
+    except cobs.DecodeError as exc:
+        raise ProtocolError(f"bad COBS: {exc}") from None
+    if len(payload) < 5:
+        raise ProtocolError(f"frame of {len(payload)} bytes is shorter than type + seq + CRC")
+    (crc,) = struct.unpack_from("<H", payload, len(payload) - 2)
+    if crc16(payload[:-2]) != crc:
+        raise ProtocolError("CRC mismatch")
+    kind, seq = struct.unpack_from("<BH", payload)
+    try:
+        msg_type = MsgType(kind)
+    except ValueError:
+        raise ProtocolError(f"unknown message type 0x{kind:02x}") from None
+    return Message(msg_type, seq, bytes(payload[3:-2]))
+
+
+@dataclass
+class Decoder:
+    """Splits a byte stream into messages; drops (and counts) corrupt frames, resyncs on 0x00."""
+
+    buffer: bytearray = field(default_factory=bytearray)
+    corrupt: int = 0
+    last_error: str = ""
+
+    def feed(self, data: bytes) -> list[Message]:
+        self.buffer += data
+        messages = []
+        while True:
+            end = self.buffer.find(0)
+            if end < 0:
+                if len(self.buffer) > MAX_FRAME + 3:  # garbage with no delimiter: drop it
+                    self.buffer.clear()
+                    self.corrupt += 1
+                    self.last_error = "oversized frame"
+                break
+            raw = bytes(self.buffer[:end])
+            del self.buffer[: end + 1]
+            if not raw:
+                continue  # back-to-back delimiters (a resync)
+            try:
+                messages.append(decode_frame(raw))
+            except ProtocolError as exc:
+                self.corrupt += 1
+                self.last_error = str(exc)
+        return messages
+
+
+# --------------------------------------------------------------------------- bodies
+
+
+@dataclass(frozen=True)
+class Hello:
+    """HELLO_REPLY body: what the device is."""
+
+    version: int
+    n_joints: int
+    rate_hz: int
+    buffer_capacity: int
+    counts_per_rev: tuple[int, ...]
+    supply_mv: int
+
+    def pack(self) -> bytes:
+        return struct.pack(f"<BBHHH{self.n_joints}I", self.version, self.n_joints, self.rate_hz, self.buffer_capacity, self.supply_mv, *self.counts_per_rev)
+
+    @classmethod
+    def unpack(cls, body: bytes) -> Hello:
+        _check_length(body, 8, "HELLO_REPLY")
+        version, n, rate, capacity, supply = struct.unpack_from("<BBHHH", body)
+        _check_length(body, 8 + 4 * n, "HELLO_REPLY")
+        counts = struct.unpack_from(f"<{n}I", body, 8)
+        return cls(version, n, rate, capacity, counts, supply)
+
+
+@dataclass(frozen=True)
+class State:
+    """STATE body: device time [us], flags, buffer level, counts, counts/s, applied mV."""
+
+    time_us: int
+    flags: int
+    buffer_level: int
+    corrupt_frames: int
+    acked_seq: int
+    position: tuple[int, ...]
+    speed: tuple[int, ...]
+    voltage_mv: tuple[int, ...]
+
+    def pack(self) -> bytes:
+        n = len(self.position)
+        return struct.pack(
+            f"<IHHHHB{n}i{n}i{n}h", self.time_us & 0xFFFFFFFF, self.flags, self.buffer_level, self.corrupt_frames & 0xFFFF,
+            self.acked_seq & 0xFFFF, n, *self.position, *self.speed, *self.voltage_mv,
+        )
+
+    @classmethod
+    def unpack(cls, body: bytes) -> State:
+        _check_length(body, 13, "STATE")
+        t, flags, level, corrupt, acked, n = struct.unpack_from("<IHHHHB", body)
+        _check_length(body, 13 + 10 * n, "STATE")
+        values = struct.unpack_from(f"<{n}i{n}i{n}h", body, 13)
+        return cls(t, flags, level, corrupt, acked, values[:n], values[n : 2 * n], values[2 * n :])
+
+
+def pack_voltages(millivolts) -> bytes:
+    return struct.pack(f"<B{len(millivolts)}h", len(millivolts), *millivolts)
+
+
+def unpack_voltages(body: bytes) -> tuple[int, ...]:
+    _check_length(body, 1, "VOLTAGES")
+    n = body[0]
+    _check_length(body, 1 + 2 * n, "VOLTAGES", exact=True)
+    return struct.unpack_from(f"<{n}h", body, 1)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One time-stamped setpoint: device time [us], counts, counts/s, feedforward mV."""
+
+    time_us: int
+    position: tuple[int, ...]
+    speed: tuple[int, ...]
+    feedforward_mv: tuple[int, ...]
+
+
+def pack_setpoints(setpoints: list[Setpoint]) -> bytes:
+    if not setpoints:
+        return struct.pack("<BB", 0, 0)
+    n = len(setpoints[0].position)
+    out = [struct.pack("<BB", len(setpoints), n)]
+    for sp in setpoints:
+        out.append(struct.pack(f"<I{n}i{n}i{n}h", sp.time_us & 0xFFFFFFFF, *sp.position, *sp.speed, *sp.feedforward_mv))
+    return b"".join(out)
+
+
+def unpack_setpoints(body: bytes) -> list[Setpoint]:
+    _check_length(body, 2, "SETPOINTS")
+    count, n = body[0], body[1]
+    size = 4 + 10 * n
+    _check_length(body, 2 + count * size, "SETPOINTS", exact=True)
+    result = []
+    for k in range(count):
+        values = struct.unpack_from(f"<I{n}i{n}i{n}h", body, 2 + k * size)
+        result.append(Setpoint(values[0], values[1 : 1 + n], values[1 + n : 1 + 2 * n], values[1 + 2 * n :]))
+    return result
+
+
+def pack_error(code: ErrorCode, text: str) -> bytes:
+    return struct.pack("<B", int(code)) + text.encode("utf-8")[:200]
+
+
+def unpack_error(body: bytes) -> tuple[int, str]:
+    _check_length(body, 1, "ERROR")
+    return body[0], body[1:].decode("utf-8", errors="replace")
+
+
+def _check_length(body: bytes, needed: int, what: str, exact: bool = False) -> None:
+    if len(body) < needed or (exact and len(body) != needed):
+        raise ProtocolError(f"{what} body of {len(body)} bytes, expected {'exactly ' if exact else 'at least '}{needed}")

@@ -1,0 +1,116 @@
+"""``SimArm``: the simulated arm behind the :class:`~manip.arm.base.Arm` interface.
+
+It runs the same :class:`~manip.arm.device.Device` the emulator runs, in-process: the
+device catches up with the arm's clock on every call (one tick per control period), so
+with a :class:`SimulatedClock` a movement runs as fast as the computer allows, and with
+the wall clock it runs in real time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import RobotParams
+from ..sim.plant import Mismatch
+from .base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
+from .device import Device, SetpointSI
+from .protocol import Flag, Mode
+
+
+class SimArm(Arm):
+    def __init__(
+        self,
+        params: RobotParams,
+        q0=None,
+        mismatch: Mismatch = Mismatch(),
+        realtime: bool = False,
+        clock: Clock | None = None,
+        **device_options,
+    ):
+        self.params = params
+        self.clock = clock or (Clock() if realtime else SimulatedClock())
+        self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        self._t0 = self.clock.now()
+        self._connected = False
+
+    @property
+    def description(self) -> str:
+        return "simulated arm"
+
+    def connect(self) -> None:
+        self._t0 = self.clock.now() - self.device.time
+        self._connected = True
+
+    def close(self) -> None:
+        if self._connected:
+            self._catch_up()
+            self.device.disable()
+        self._connected = False
+
+    def _catch_up(self) -> None:
+        """Run the device's ticks up to the clock's present."""
+        if not self._connected:
+            raise ArmRefused("the simulated arm is not connected: use it as a context manager or call connect()")
+        target = self.clock.now() - self._t0
+        device = self.device
+        steps = int((target - device.time) * device.rate + 1e-9)
+        for _ in range(max(steps, 0)):
+            device.tick()
+        device.frame_received()  # every call is a frame from the host
+
+    def _state(self) -> ArmState:
+        d = self.device
+        q, dq = d.measured()
+        return ArmState(d.time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause)
+
+    def read_state(self) -> ArmState:
+        self._catch_up()
+        return self._state()
+
+    def _check(self, refusal: str | None) -> None:
+        if refusal:
+            raise ArmRefused(refusal)
+
+    def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
+        self._catch_up()
+        self._check(self.device.enable(mode))
+        return self._state()
+
+    def disable(self) -> ArmState:
+        self._catch_up()
+        self.device.disable()
+        return self._state()
+
+    def command_voltages(self, u) -> np.ndarray:
+        self._catch_up()
+        self._check(self.device.set_voltages(np.asarray(u, dtype=float)))
+        return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply)
+
+    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
+        self._catch_up()
+        setpoints = [SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)]
+        self._check(self.device.add_setpoints(setpoints))
+        return self._state()
+
+    def emergency_stop(self) -> ArmState:
+        self._catch_up()
+        self.device.emergency_stop()
+        return self._state()
+
+    def protective_stop(self) -> ArmState:
+        self._catch_up()
+        self.device.protective_stop("protective stop requested by the host")
+        return self._state()
+
+    def reset(self) -> ArmState:
+        self._catch_up()
+        self.device.reset()
+        return self._state()
+
+    @property
+    def true_q(self) -> np.ndarray:
+        """The plant's exact joint positions [rad] (a simulator's privilege, for tests)."""
+        return self.device.plant.q.copy()
+
+
+__all__ = ["SimArm", "Flag", "Mode"]
