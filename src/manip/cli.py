@@ -191,6 +191,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="mse of every run and mean_mse per controller as JSON")
     p.set_defaults(func=_lazy("experiment_cmd", "run_experiment"))
 
+    p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
+    _robot_arg(p)
+    p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
+    p.add_argument("--baudrate", type=int, default=1_000_000)
+    p.add_argument("--watchdog-direct", type=float, default=0.1, help="[s] silence that cuts the drives in direct mode (0.1)")
+    p.add_argument("--watchdog-streaming", type=float, default=0.5, help="[s] silence that stops the arm in streaming mode (0.5)")
+    p.add_argument("--mass", type=float, default=1.0, help="plant mismatch: mass scale")
+    p.add_argument("--friction", type=float, default=1.0, help="plant mismatch: friction scale")
+    p.add_argument("--cable-spring", type=float, default=0.0, help="plant mismatch: cable spring on joint 1 [N m/rad]")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.set_defaults(func=_lazy("arm_cmd", "run_emulator"))
+
+    p = sub.add_parser("goto", help="a quintic move to a joint pose, on the simulated arm or --port")
+    _robot_arg(p)
+    p.add_argument("q", nargs="+", type=float, metavar="Q", help="target joint angles [rad]")
+    p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
+    p.add_argument("--mode", choices=["streaming", "direct"], default="streaming")
+    p.add_argument("--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)")
+    p.add_argument("--duration", type=float, help="[s] of the move (default: from the distance)")
+    p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
+    p.add_argument("--log", help="CSV log of every cycle")
+    p.set_defaults(func=_lazy("arm_cmd", "run_goto"))
+
     return parser
 
 

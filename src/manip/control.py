@@ -47,6 +47,9 @@ class PID:
         self.state = np.zeros((params.n_joints, 4))
         self._u = np.empty(params.n_joints)
         self._pid = np.empty(params.n_joints)
+        # load the compiled kernel now, not in the first control cycle (it takes ~0.1 s)
+        self.update(np.zeros(params.n_joints), np.zeros(params.n_joints))
+        self.reset()
 
     def reset(self) -> None:
         """Forget the integral and the derivative's history (after a stop)."""

@@ -259,7 +259,7 @@ class Runner:
                 horizon = state.time + opts.lookahead
                 upto = min(len(plan.t), int(math.floor((horizon - t0) / dt)) + 1)
                 while sent < upto:
-                    batch = slice(sent, min(upto, sent + 50))  # a frame carries up to 50 setpoints
+                    batch = slice(sent, min(upto, sent + getattr(self.arm, "max_setpoints", 100)))
                     state = self.arm.send_setpoints(t0 + plan.t[batch], plan.q[batch], plan.dq[batch], u_ff[batch])
                     sent = batch.stop
                 if sent >= upto:

@@ -1,0 +1,209 @@
+"""The device emulator: the simulated arm behind a serial port, in real time, as a firmware would.
+
+``manip emulator`` opens a pseudo-terminal (its path is the first line printed) or a
+given serial port, and runs a :class:`~manip.arm.device.Device` at its control rate,
+paced by absolute deadlines: frames are read and answered between ticks.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+import time
+import tty
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import RobotParams
+from ..sim.plant import Mismatch
+from . import protocol as P
+from .device import Device, SetpointSI
+
+
+@dataclass
+class Counters:
+    frames: int = 0
+    corrupt: int = 0
+    refused: int = 0
+    late_ticks: int = 0  #: ticks run more than a period behind the wall clock (emulator stalls)
+
+
+class Emulator:
+    """Serves one :class:`Device` on a file descriptor (a pty master or a serial port)."""
+
+    def __init__(self, params: RobotParams, fd: int, device: Device | None = None):
+        self.params = params
+        self.fd = fd
+        self.device = device or Device(params)
+        self.decoder = P.Decoder()
+        self.counters = Counters()
+        Device(params).tick()  # load the compiled kernels before the clock starts
+        self.counts = np.array([j.encoder_resolution for j in params.joints])
+        self.scale = self.counts / (2 * np.pi)  # counts per rad
+        self._running = True
+
+    # ------------------------------------------------------------------ encoding
+
+    def state_body(self, seq: int) -> bytes:
+        d = self.device
+        q, dq = d.measured()
+        return P.State(
+            time_us=int(round(d.time * 1e6)),
+            flags=int(d.flags),
+            buffer_level=len(d.buffer),
+            corrupt_frames=self.decoder.corrupt,
+            acked_seq=seq,
+            position=tuple(int(v) for v in np.round(q * self.scale)),
+            speed=tuple(int(v) for v in np.round(dq * self.scale)),
+            voltage_mv=tuple(int(v) for v in np.round(np.clip(d.applied, -32.767, 32.767) * 1000)),
+        ).pack()
+
+    def hello_body(self) -> bytes:
+        return P.Hello(
+            P.PROTOCOL_VERSION, self.params.n_joints, int(self.device.rate), self.device.capacity,
+            tuple(int(c) for c in self.counts), int(self.device.supply * 1000),
+        ).pack()
+
+    # ------------------------------------------------------------------ handling
+
+    def handle(self, message: P.Message) -> P.Message:
+        """The reply to one valid frame (STATE, HELLO_REPLY or ERROR), same seq."""
+        d = self.device
+        d.frame_received()
+        self.counters.frames += 1
+        kind, seq, body = message.type, message.seq, message.body
+        try:
+            refusal = None
+            if kind == P.MsgType.HELLO:
+                version = body[0] if body else 0
+                if version != P.PROTOCOL_VERSION:
+                    return self._error(seq, P.ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}")
+                return P.Message(P.MsgType.HELLO_REPLY, seq, self.hello_body())
+            if kind == P.MsgType.ENABLE:
+                refusal = d.enable(P.Mode(body[0]) if body else P.Mode.STREAMING)
+            elif kind == P.MsgType.DISABLE:
+                d.disable()
+            elif kind == P.MsgType.ESTOP:
+                d.emergency_stop("emergency stop requested by the host")
+            elif kind == P.MsgType.STOP:
+                d.protective_stop("protective stop requested by the host")
+            elif kind == P.MsgType.RESET:
+                d.reset()
+            elif kind == P.MsgType.VOLTAGES:
+                refusal = d.set_voltages(np.array(P.unpack_voltages(body), dtype=float) / 1000.0)
+            elif kind == P.MsgType.SETPOINTS:
+                setpoints = [
+                    SetpointSI(sp.time_us * 1e-6, np.array(sp.position) / self.scale, np.array(sp.speed) / self.scale, np.array(sp.feedforward_mv) / 1000.0)
+                    for sp in P.unpack_setpoints(body)
+                ]
+                refusal = d.add_setpoints(setpoints)
+            elif kind != P.MsgType.HEARTBEAT:
+                return self._error(seq, P.ErrorCode.BAD_REQUEST, f"the device does not take {kind.name}")
+            if refusal:
+                self.counters.refused += 1
+                return self._error(seq, P.ErrorCode.LATCHED if d.flags.latched else P.ErrorCode.NOT_ENABLED, refusal)
+        except (P.ProtocolError, ValueError, IndexError) as exc:
+            return self._error(seq, P.ErrorCode.BAD_FRAME, str(exc))
+        return P.Message(P.MsgType.STATE, seq, self.state_body(seq))
+
+    def _error(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
+
+    def service(self) -> None:
+        """Read what has arrived and answer every complete frame."""
+        while True:
+            ready, _, _ = select.select([self.fd], [], [], 0)
+            if not ready:
+                return
+            try:
+                data = os.read(self.fd, 4096)
+            except BlockingIOError:
+                return
+            except OSError:  # the other end closed the port
+                return
+            if not data:
+                return
+            for message in self.decoder.feed(data):
+                reply = P.encode(self.handle(message))
+                try:
+                    os.write(self.fd, reply)
+                except OSError:
+                    return
+            self.counters.corrupt = self.decoder.corrupt
+
+    def run(self, duration: float | None = None) -> None:
+        """Tick in real time until stopped (SIGTERM/SIGINT) or ``duration`` [s] elapsed."""
+        dt = self.device.dt
+        start = time.perf_counter()
+        k = 0
+        while self._running:
+            self.service()
+            self.device.tick()
+            k += 1
+            deadline = start + k * dt
+            now = time.perf_counter()
+            if now > deadline + dt:
+                self.counters.late_ticks += 1
+                continue  # behind: catch up without sleeping, answering frames between ticks
+            if duration is not None and now - start >= duration:
+                break
+            while True:  # until the next tick, answer frames as soon as they arrive
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    break
+                ready, _, _ = select.select([self.fd], [], [], max(remaining - 0.0002, 0.0))
+                if ready:
+                    self.service()
+                elif remaining < 0.0003:
+                    while time.perf_counter() < deadline:
+                        pass
+                    break
+
+    def stop(self, *_):
+        self._running = False
+
+
+def open_pty() -> tuple[int, str]:
+    """A pseudo-terminal in raw mode: (master fd, path of the slave for the host)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    tty.setraw(master)
+    path = os.ttyname(slave)
+    os.set_blocking(master, False)
+    return master, path
+
+
+def main(args) -> int:
+    from ..params import load_params
+
+    params = load_params(args.robot)
+    mismatch = Mismatch(mass=args.mass, friction=args.friction, cable_spring=args.cable_spring)
+    if args.port:
+        import serial
+
+        port = serial.Serial(args.port, baudrate=args.baudrate, timeout=0)
+        fd, path, keep = port.fileno(), args.port, port
+    else:
+        fd, path = open_pty()
+        keep = None
+    device = Device(params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming)
+    emulator = Emulator(params, fd, device)
+    print(path, flush=True)
+    print(
+        f"manip emulator: {params.name} on {path}, {device.rate:g} Hz, watchdog {args.watchdog_direct * 1e3:.0f} ms direct / "
+        f"{args.watchdog_streaming * 1e3:.0f} ms streaming; Ctrl-C to stop",
+        file=sys.stderr,
+        flush=True,
+    )
+    signal.signal(signal.SIGTERM, emulator.stop)
+    signal.signal(signal.SIGINT, emulator.stop)
+    try:
+        emulator.run(args.duration)
+    finally:
+        c = emulator.counters
+        print(f"manip emulator: {c.frames} frames, {c.corrupt} corrupt dropped, {c.refused} refused, {c.late_ticks} late ticks", file=sys.stderr)
+        del keep
+    return 0

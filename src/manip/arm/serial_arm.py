@@ -1,0 +1,175 @@
+"""``SerialArm``: an arm behind a serial line speaking manip's protocol (docs/protocol.md).
+
+Every request waits for the reply with its sequence number, with a timeout on every
+read and a bounded number of retries; garbage on the line is skipped (the decoder
+resynchronises on the next frame delimiter); a vanished port or a silent device raises
+:class:`~manip.arm.base.ArmLinkError`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import serial
+
+from ..params import RobotParams, load_params
+from . import protocol as P
+from .base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+
+
+class SerialArm(Arm):
+    max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * 3)  # per SETPOINTS frame for 3 joints: 14
+
+    def __init__(
+        self,
+        port: str,
+        params: RobotParams | None = None,
+        timeout: float = 0.05,
+        retries: int = 3,
+        baudrate: int = 1_000_000,
+    ):
+        self.port_name = port
+        self.params = params or load_params("manip3")
+        self.timeout = timeout
+        self.retries = retries
+        self.baudrate = baudrate
+        self.clock = Clock()
+        self._port: serial.Serial | None = None
+        self._decoder = P.Decoder()
+        self._seq = 0
+        self._scale = None
+        self._supply = self.params.control.supply_voltage
+        self._time_high = 0
+        self._last_us = 0
+        self.hello: P.Hello | None = None
+        self.retried = 0
+
+    @property
+    def description(self) -> str:
+        return f"serial arm on {self.port_name}"
+
+    # ------------------------------------------------------------------ link
+
+    def connect(self) -> None:
+        try:
+            self._port = serial.Serial(self.port_name, baudrate=self.baudrate, timeout=self.timeout, write_timeout=self.timeout)
+        except (serial.SerialException, OSError) as exc:
+            raise ArmLinkError(f"cannot open {self.port_name}: {exc}") from None
+        self._port.reset_input_buffer()
+        reply = self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), expect=P.MsgType.HELLO_REPLY)
+        hello = P.Hello.unpack(reply.body)
+        if hello.n_joints != self.params.n_joints:
+            self.close()
+            raise ArmLinkError(f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}")
+        self.hello = hello
+        self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
+        self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
+        self._supply = hello.supply_mv / 1000.0
+
+    def close(self) -> None:
+        if self._port is None:
+            return
+        try:
+            self._request(P.MsgType.DISABLE)
+        except (ArmLinkError, ArmRefused):
+            pass
+        try:
+            self._port.close()
+        except (serial.SerialException, OSError):
+            pass
+        self._port = None
+
+    def _request(self, kind: P.MsgType, body: bytes = b"", expect: P.MsgType = P.MsgType.STATE) -> P.Message:
+        if self._port is None:
+            raise ArmLinkError(f"{self.port_name} is not open")
+        self._seq = (self._seq + 1) & 0xFFFF
+        frame = P.encode(P.Message(kind, self._seq, body))
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.retried += 1
+            try:
+                self._port.write(frame)
+                reply = self._await(self._seq)
+            except (serial.SerialException, OSError) as exc:
+                raise ArmLinkError(f"{self.port_name}: {exc}") from None
+            if reply is None:
+                continue
+            if reply.type == P.MsgType.ERROR:
+                code, text = P.unpack_error(reply.body)
+                raise ArmRefused(f"the arm refused {kind.name}: {text}")
+            if reply.type != expect:
+                raise ArmLinkError(f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}")
+            return reply
+        raise ArmLinkError(
+            f"no reply from {self.port_name} to {kind.name} after {self.retries + 1} tries of {self.timeout * 1e3:.0f} ms "
+            "(device off, emulator stopped, or wrong port)"
+        )
+
+    def _await(self, seq: int) -> P.Message | None:
+        deadline = time.perf_counter() + self.timeout
+        port = self._port
+        while True:
+            waiting = port.in_waiting
+            data = port.read(waiting or 1)
+            for message in self._decoder.feed(data):
+                if message.seq == seq:
+                    return message  # replies to older (retried) requests are dropped
+            if time.perf_counter() >= deadline:
+                return None
+
+    # ------------------------------------------------------------------ state
+
+    def _state(self, reply: P.Message) -> ArmState:
+        s = P.State.unpack(reply.body)
+        if s.time_us < self._last_us:  # the device's u32 microseconds wrapped
+            self._time_high += 1 << 32
+        self._last_us = s.time_us
+        flags = P.Flag(s.flags)
+        return ArmState(
+            (self._time_high + s.time_us) * 1e-6,
+            np.array(s.position) / self._scale,
+            np.array(s.speed) / self._scale,
+            np.array(s.voltage_mv) / 1000.0,
+            flags,
+            s.buffer_level,
+            "" if not flags.latched else "",
+        )
+
+    def read_state(self) -> ArmState:
+        return self._state(self._request(P.MsgType.HEARTBEAT))
+
+    def enable(self, mode: P.Mode = P.Mode.STREAMING) -> ArmState:
+        return self._state(self._request(P.MsgType.ENABLE, bytes([int(mode)])))
+
+    def disable(self) -> ArmState:
+        return self._state(self._request(P.MsgType.DISABLE))
+
+    def command_voltages(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.params.n_joints,) or not np.isfinite(u).all():
+            raise ValueError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
+        applied = np.clip(u, -self._supply, self._supply)
+        self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
+        return applied
+
+    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
+        setpoints = [
+            P.Setpoint(
+                int(round(t * 1e6)) & 0xFFFFFFFF,
+                tuple(int(v) for v in np.round(np.asarray(a) * self._scale)),
+                tuple(int(v) for v in np.round(np.asarray(b) * self._scale)),
+                tuple(int(v) for v in np.round(np.clip(c, -32.767, 32.767) * 1000)),
+            )
+            for t, a, b, c in zip(times, q, dq, u_ff)
+        ]
+        return self._state(self._request(P.MsgType.SETPOINTS, P.pack_setpoints(setpoints)))
+
+    def emergency_stop(self) -> ArmState:
+        return self._state(self._request(P.MsgType.ESTOP))
+
+    def protective_stop(self) -> ArmState:
+        return self._state(self._request(P.MsgType.STOP))
+
+    def reset(self) -> ArmState:
+        return self._state(self._request(P.MsgType.RESET))

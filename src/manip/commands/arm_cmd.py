@@ -1,0 +1,64 @@
+"""``manip emulator`` and ``manip goto``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..arm.base import ArmLinkError, ArmRefused
+from ..arm.protocol import Mode
+
+
+def open_arm(args, params):
+    """The arm a command asked for: the serial one on ``--port``, else the simulated one."""
+    if getattr(args, "port", None):
+        from ..arm.serial_arm import SerialArm
+
+        return SerialArm(args.port, params)
+    from ..arm.sim import SimArm
+
+    return SimArm(params, realtime=not getattr(args, "fast", False))
+
+
+def run_emulator(args) -> int:
+    from ..arm import emulator
+
+    return emulator.main(args)
+
+
+def run_goto(args) -> int:
+    from ..model import Robot
+    from ..runner import RunOptions, Runner
+    from ..trajectory import rest_to_rest
+
+    robot = Robot.load(args.robot)
+    target = np.array(args.q, dtype=float)
+    mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
+    try:
+        with open_arm(args, robot.params) as arm:
+            start = arm.read_state()
+            distance = float(np.abs(target - start.q).max())
+            duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
+            plan = rest_to_rest([start.q, target], duration)
+            log = Path(args.log) if args.log else None
+            result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan)
+            final = result.final_state
+    except (ArmLinkError, ArmRefused) as exc:
+        print(f"manip goto: {exc}", file=sys.stderr)
+        return 1
+    names = robot.joint_names
+    if not result.completed:
+        print(f"manip goto: stopped: {result.cause}", file=sys.stderr)
+        if result.log_path:
+            print(f"log: {result.log_path}", file=sys.stderr)
+        return 1
+    print(f"reached in {duration:.2f} s on the {arm.description} ({mode.name.lower()} mode):")
+    print("  " + ", ".join(f"{n} = {v:+.4f} rad (error {e * 1e3:+.2f} mrad)" for n, v, e in zip(names, final.q, final.q - target)))
+    stats = result.period_stats()
+    if stats:
+        print(f"  host loop: median period {stats['median_ms']:.2f} ms, p99 {stats['p99_ms']:.2f} ms, {stats['overruns']} overruns")
+    if result.log_path:
+        print(f"  log: {result.log_path}")
+    return 0
