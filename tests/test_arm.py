@@ -1,0 +1,268 @@
+"""Arms, the device's safety, the runner — on SimArm, and through the emulator over a real pty."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from manip.arm.base import ArmLinkError, ArmRefused
+from manip.arm.device import Device, SetpointSI
+from manip.arm.protocol import Flag, Mode
+from manip.arm.sim import SimArm
+from manip.runner import RunOptions, Runner, read_log
+from manip.trajectory import movement, rest_to_rest
+
+
+def wait(arm, seconds, every=0.01):
+    """Let simulated time pass like a host does: a frame every ``every`` seconds."""
+    end = arm.clock.now() + seconds
+    while arm.clock.now() < end:
+        arm.clock.sleep_until(min(end, arm.clock.now() + every))
+        state = arm.read_state()
+    return state
+
+
+@pytest.fixture
+def emulator():
+    """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    port = proc.stdout.readline().strip()
+    assert port.startswith("/dev/"), proc.stderr.read()
+    yield port, proc
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+
+
+def serial_arm(port, robot, **kw):
+    from manip.arm.serial_arm import SerialArm
+
+    return SerialArm(port, robot.params, **kw)
+
+
+# --------------------------------------------------------------------------- device safety
+
+
+def test_emergency_stop_is_immediate_and_latched(robot):
+    d = Device(robot.params, q0=[0.0, 0.5, 0.0])
+    d.enable(Mode.DIRECT)
+    d.set_voltages(np.array([5.0, 5.0, 5.0]))
+    for _ in range(50):
+        d.frame_received()
+        d.tick()
+    d.emergency_stop()
+    d.tick()
+    assert (d.applied == 0).all() and d.flags & Flag.ESTOP and not d.enabled
+    assert d.enable(Mode.DIRECT) is not None  # refused while latched
+    d.reset()
+    assert d.enable(Mode.DIRECT) is None
+
+
+def test_protective_stop_decelerates_then_cuts_the_drives(robot):
+    arm = SimArm(robot.params)
+    with arm:
+        arm.enable(Mode.STREAMING)
+        plan = rest_to_rest([arm.read_state().q, [1.5, 0.3, -0.4]], 2.0)
+        t0 = arm.read_state().time + 0.01
+        arm.send_setpoints(t0 + plan.t[:900], plan.q[:900], plan.dq[:900], np.zeros((900, 3)))
+        moving = wait(arm, 0.8)
+        assert np.abs(moving.dq).max() > 0.5
+        arm.protective_stop()
+        speeds = []
+        for _ in range(60):
+            state = wait(arm, 0.01)
+            speeds.append(np.abs(state.dq).max())
+        assert state.flags & Flag.STOPPED and not state.enabled and (state.u == 0).all()
+        assert speeds[0] > 0.1 and max(speeds[-10:]) < 0.05  # it came to rest under control
+        with pytest.raises(ArmRefused, match="latched"):
+            arm.enable(Mode.STREAMING)
+        arm.reset()
+        arm.enable(Mode.STREAMING)  # after a reset the device holds where it is, not a stale setpoint
+        after = wait(arm, 0.3)
+        assert np.abs(after.dq).max() < 0.2
+
+
+def test_buffer_underrun_while_moving_is_a_protective_stop(robot):
+    with SimArm(robot.params) as arm:
+        arm.enable(Mode.STREAMING)
+        plan = rest_to_rest([arm.read_state().q, [0.8, 0.0, 0.0]], 2.0)
+        t0 = arm.read_state().time + 0.01
+        arm.send_setpoints(t0 + plan.t[:500], plan.q[:500], plan.dq[:500], np.zeros((500, 3)))
+        state = wait(arm, 1.5)
+        assert state.flags & Flag.UNDERRUN and state.flags.latched
+        assert "ran dry" in arm.device.cause
+
+
+def test_joint_limit_stops_the_arm(robot):
+    with SimArm(robot.params, q0=[2.95, 0.0, 0.0]) as arm:
+        arm.enable(Mode.DIRECT)
+        with pytest.raises(ArmRefused, match="enabled"):  # once stopped, commands are refused
+            for _ in range(2000):
+                arm.command_voltages([12.0, 0.0, 0.0])
+                arm.clock.sleep_until(arm.clock.now() + 0.001)
+        state = wait(arm, 0.5)
+        assert state.flags & Flag.LIMIT and "column reached its limit" in arm.device.cause
+
+
+def test_voltages_are_clamped_and_reported(robot):
+    with SimArm(robot.params) as arm:
+        arm.enable(Mode.DIRECT)
+        applied = arm.command_voltages([30.0, -30.0, 1.0])
+        assert applied.tolist() == [24.0, -24.0, 1.0]
+        arm.clock.sleep_until(arm.clock.now() + 0.002)
+        state = arm.read_state()
+        assert state.u.tolist() == [24.0, -24.0, 1.0] and state.flags & Flag.SATURATED
+
+
+def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
+    d = Device(robot.params)
+    d.enable(Mode.DIRECT)
+    d.set_voltages(np.array([3.0, 0.0, 0.0]))
+    for _ in range(99):
+        d.tick()
+    assert d.enabled
+    for _ in range(3):
+        d.tick()
+    assert not d.enabled and d.flags & Flag.WATCHDOG and (d.applied == 0).all()
+    # streaming waits longer (the buffer covers short stalls), then stops under control
+    s = Device(robot.params)
+    s.enable(Mode.STREAMING)
+    for _ in range(450):
+        s.tick()
+    assert s.enabled and not s.flags & Flag.WATCHDOG
+    for _ in range(60):
+        s.tick()
+    assert s.flags & Flag.WATCHDOG and s.flags & (Flag.STOPPING | Flag.STOPPED)
+
+
+# --------------------------------------------------------------------------- runner
+
+
+@pytest.mark.parametrize("mode", [Mode.DIRECT, Mode.STREAMING])
+def test_runner_eases_in_and_logs_every_cycle(robot, tmp_path, mode):
+    log = tmp_path / "run.csv"
+    with SimArm(robot.params, q0=[0.2, -0.1, 0.1]) as arm:
+        result = Runner(arm, robot, RunOptions(mode=mode, log_path=log)).run(movement(robot.params, "comparison"))
+    assert result.completed and result.cause == ""
+    data = read_log(log)
+    assert len(data["t"]) == len(result.t) and np.allclose(data["q"], result.q, atol=1e-8)
+    assert np.allclose(data["q_ref"][0], [0.2, -0.1, 0.1], atol=1e-3)  # started from where the arm was
+    assert (result.mse < 1e-4).all()
+    assert np.all(np.diff(data["t"]) > 0)
+
+
+def test_runner_stops_on_tracking_error(robot, tmp_path):
+    from manip.sim import Mismatch
+
+    with SimArm(robot.params, mismatch=Mismatch(mass=4.0)) as arm:
+        opts = RunOptions(mode=Mode.STREAMING, feedforward="none", tracking_tolerance=0.02, log_path=tmp_path / "stop.csv")
+        result = Runner(arm, robot, opts).run(movement(robot.params, "comparison"))
+        assert not result.completed and "tracking error" in result.cause
+        assert read_log(tmp_path / "stop.csv")["t"].size == result.t.size > 0
+        assert wait(arm, 1.0).flags & (Flag.STOPPED | Flag.STOPPING)
+        with pytest.raises(ArmRefused, match="reset it first"):
+            Runner(arm, robot).run(movement(robot.params, "comparison"))
+
+
+def test_runner_refuses_a_trajectory_beyond_the_limits(robot):
+    from manip.trajectory import TrajectoryError
+
+    with SimArm(robot.params) as arm:
+        with pytest.raises(TrajectoryError, match="velocity limit"):
+            Runner(arm, robot).run(rest_to_rest([[0, 0, 0], [2.04, 0, 0]], 1.2))  # 3.19 rad/s, 8.2 rad/s^2
+
+
+# --------------------------------------------------------------------------- through the emulator
+
+
+def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    traj = movement(robot.params, "comparison")
+    with serial_arm(port, robot) as arm:
+        start = arm.read_state().q  # the emulated arm has sagged a little with its drives off
+        remote = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    with SimArm(robot.params, q0=start) as sim:
+        local = Runner(sim, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    assert local.completed and remote.completed, remote.cause
+    # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time)
+    t_local, t_remote = local.t - local.t[0], remote.t - remote.t[0]
+    for j in range(3):
+        e_local = local.q_ref[:, j] - local.q[:, j]
+        e_remote = np.interp(t_local, t_remote, remote.q_ref[:, j] - remote.q[:, j])
+        assert np.abs(e_remote - e_local)[3:-3].max() < 3e-3, j
+    assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
+
+
+def test_direct_mode_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0))
+    assert result.completed, result.cause
+    assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
+
+
+def test_host_stall_of_150_ms_leaves_streaming_undisturbed(robot, emulator):
+    port, _ = emulator
+    traj = movement(robot.params, "comparison")
+    stalled = {"done": False}
+
+    def stall(state, reference):
+        if not stalled["done"] and state.time > 3.0 + 1.5:  # in the middle of the movement
+            stalled["done"] = True
+            time.sleep(0.150)
+
+    with serial_arm(port, robot) as arm:
+        smooth = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=stall)
+    assert stalled["done"] and result.completed, result.cause
+    assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-3
+    assert max(result.periods) > 0.14  # the stall did happen on the host
+
+
+def test_watchdog_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    with serial_arm(port, robot) as arm:
+        arm.enable(Mode.DIRECT)
+        arm.command_voltages([2.0, 0.0, 0.0])
+        time.sleep(0.3)  # the host goes silent
+        state = arm.read_state()
+        assert state.flags & Flag.WATCHDOG and not state.enabled and (state.u == 0).all()
+
+
+def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_path):
+    port, proc = emulator
+    log = tmp_path / "killed.csv"
+
+    def kill_midway(state, reference, armed={"t": None}):
+        armed["t"] = armed["t"] or state.time
+        if state.time - armed["t"] > 1.0 and proc.poll() is None:
+            proc.kill()
+
+    with serial_arm(port, robot, timeout=0.05, retries=2) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=log)).run(movement(robot.params, "comparison"), on_cycle=kill_midway)
+    assert not result.completed and "link to the arm lost" in result.cause
+    data = read_log(log)
+    assert data["t"].size == result.t.size > 50  # every cycle before the loss is there, parseable
+
+
+def test_goto_command_through_the_emulator(emulator):
+    port, _ = emulator
+    out = subprocess.run(
+        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0.2", "-0.2", "--port", port], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    assert "reached in" in out.stdout and "serial arm" in out.stdout
+
+
+def test_vanished_port_is_a_clear_error(robot, tmp_path):
+    with pytest.raises(ArmLinkError, match="cannot open"):
+        serial_arm(str(tmp_path / "ttyNONE"), robot).connect()
