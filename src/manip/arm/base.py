@@ -53,10 +53,8 @@ class Clock:
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 return
-            if remaining > 0.0015:
-                time.sleep(remaining - 0.001)
-            elif remaining > 0.0002:
-                time.sleep(0)
+            if remaining > 0.0003:  # the kernel's wake-up is ~60-100 us late: sleep short of it
+                time.sleep(remaining - 0.00025)
 
 
 class SimulatedClock(Clock):

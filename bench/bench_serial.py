@@ -1,0 +1,92 @@
+"""The serial link over a pseudo-terminal to the device emulator (issue 5 targets).
+
+- round-trip time of one frame pair (HEARTBEAT -> STATE);
+- streaming for 60 s with host stalls of 50, 100 and 150 ms injected every 5 s:
+  target zero buffer underruns and zero watchdog trips;
+- direct voltage at 1 kHz for 60 s: median and p99 period error, overruns; goal p99 <= 0.3 ms.
+Set BENCH_SECONDS to shorten the two long runs.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from manip import Robot
+from manip.arm.protocol import Flag, Mode
+from manip.arm.serial_arm import SerialArm
+from manip.runner import RunOptions, Runner
+from manip.trajectory import via_points
+
+SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
+
+
+def start_emulator():
+    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, proc.stdout.readline().strip()
+
+
+def long_movement(robot: Robot, seconds: float):
+    rng = np.random.default_rng(1)
+    n = max(2, int(seconds / 2.0))
+    lo, hi = robot.params.lower_limits * 0.4, robot.params.upper_limits * 0.4
+    poses = np.vstack([np.zeros(3), rng.uniform(lo, hi, (n - 1, 3)), np.zeros(3)])
+    return via_points(poses, seconds / n, mode="stop")
+
+
+def main() -> None:
+    robot = Robot.load("manip3")
+    proc, port = start_emulator()
+    try:
+        with SerialArm(port, robot.params) as arm:
+            rtt = []
+            for _ in range(2000):
+                t = time.perf_counter()
+                arm.read_state()
+                rtt.append(time.perf_counter() - t)
+            rtt = np.array(rtt) * 1e6
+            print(f"\nround trip HEARTBEAT -> STATE over the pty: median {np.median(rtt):.0f} us, p99 {np.percentile(rtt, 99):.0f} us, max {rtt.max():.0f} us")
+
+            traj = long_movement(robot, SECONDS)
+            stalls = {"next": 5.0, "sizes": [0.05, 0.10, 0.15], "done": [], "flags": Flag(0)}
+
+            def stall(state, reference):
+                stalls["flags"] |= state.flags
+                if state.time - stalls.setdefault("t0", state.time) >= stalls["next"]:
+                    size = stalls["sizes"][len(stalls["done"]) % 3]
+                    time.sleep(size)
+                    stalls["done"].append(size)
+                    stalls["next"] += 5.0
+
+            result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=stall)
+            flags = stalls["flags"]
+            print(
+                f"streaming {traj.duration:.0f} s with {len(stalls['done'])} host stalls (max {max(stalls['done'], default=0) * 1e3:.0f} ms): "
+                f"completed={result.completed} {result.cause}; underruns {int(bool(flags & Flag.UNDERRUN))}, "
+                f"watchdog trips {int(bool(flags & Flag.WATCHDOG))} (target 0 and 0); RMS tracking "
+                + ", ".join(f"{v * 1e3:.2f}" for v in np.sqrt(result.mse)) + " mrad"
+            )
+            arm.reset()
+
+            direct = long_movement(robot, SECONDS)
+            result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT)).run(direct)
+            periods = np.array(result.periods)
+            error = np.abs(periods - 1e-3) * 1e3
+            print(
+                f"direct voltage at 1 kHz for {direct.duration:.0f} s: completed={result.completed} {result.cause}; period median "
+                f"{np.median(periods) * 1e3:.3f} ms, |period error| median {np.median(error):.3f} ms, p99 {np.percentile(error, 99):.3f} ms "
+                f"(goal <= 0.3 ms), max {error.max():.1f} ms, overruns {result.overruns} of {len(periods)} cycles"
+            )
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=10)
+        print("  emulator: " + err.strip().splitlines()[-1])
+
+
+if __name__ == "__main__":
+    main()
