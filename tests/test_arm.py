@@ -266,3 +266,40 @@ def test_goto_command_through_the_emulator(emulator):
 def test_vanished_port_is_a_clear_error(robot, tmp_path):
     with pytest.raises(ArmLinkError, match="cannot open"):
         serial_arm(str(tmp_path / "ttyNONE"), robot).connect()
+
+
+@pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
+def test_pause_resume_and_stop(robot, mode):
+    from manip.runner import RunControl
+
+    traj = movement(robot.params, "comparison")
+    control = RunControl()
+    seen = {"paused_at": None, "refs_paused": []}
+
+    def ui(state, reference):
+        t = state.time
+        if seen["paused_at"] is None and t > 1.0:
+            control.pause()
+            seen["paused_at"] = t
+        elif seen["paused_at"] is not None and t - seen["paused_at"] > 0.6 and control.paused:
+            seen["refs_paused"].append(reference.copy())
+            if t - seen["paused_at"] > 1.2:
+                control.resume()
+
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=ui, control=control)
+    assert result.completed
+    held = np.array(seen["refs_paused"])
+    assert len(held) > 5 and np.abs(held - held[0]).max() < 1e-9  # the reference stood still
+    assert result.t[-1] - result.t[0] > traj.duration + 1.0  # the pause made it longer
+    assert (result.mse < 1e-4).all()  # and the arm tracked through the deceleration
+
+    stop = RunControl()
+    with SimArm(robot.params) as arm:
+        stopped = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=lambda s, r: s.time > 2.0 and stop.stop(), control=stop)
+        assert not stopped.completed and stopped.cause == "stopped by the user"
+        assert np.abs(arm.read_state().dq).max() < 0.05  # decelerated to rest, drives still holding
+    estop = RunControl()
+    with SimArm(robot.params) as arm:
+        cut = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop)
+        assert "emergency stop" in cut.cause and arm.read_state().flags & Flag.ESTOP

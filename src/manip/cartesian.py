@@ -100,6 +100,22 @@ class Arc:
         return p, dp, ddp
 
 
+@dataclass(frozen=True)
+class Hold:
+    """Stay at ``point`` [m] (a dwell inside a Cartesian movement)."""
+
+    point: Sequence[float]
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", _point(self.point, "point"))
+
+    length = 0.0
+
+    def evaluate(self, s: np.ndarray):
+        k = len(np.atleast_1d(s))
+        return np.broadcast_to(self.point, (k, 3)).copy(), np.zeros((k, 3)), np.zeros((k, 3))
+
+
 def polyline(points: Sequence[Sequence[float]]) -> list[Line]:
     """Consecutive straight lines through ``points`` (K, 3) [m] (stopping at each corner)."""
     pts = [_point(p, f"points[{i}]") for i, p in enumerate(points)]
@@ -190,6 +206,8 @@ def cartesian_trajectory(
     lengths = np.array([path.length for path in paths])
     durations = np.atleast_1d(np.asarray(durations, dtype=float))
     if len(durations) == 1 and len(paths) > 1:
+        if lengths.sum() == 0:
+            raise ValueError("the paths have no length: give one duration per path")
         durations = durations[0] * lengths / lengths.sum()
     if len(durations) != len(paths) or not (durations > 0).all() or not np.isfinite(durations).all():
         raise ValueError(f"give one positive duration per path or one in total, got {durations.tolist()}")

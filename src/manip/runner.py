@@ -70,6 +70,66 @@ class RunResult:
         return {"median_ms": float(np.median(p) * 1e3), "p99_ms": float(np.percentile(p, 99) * 1e3), "max_ms": float(p.max() * 1e3), "overruns": self.overruns}
 
 
+class RunControl:
+    """Requests to a running movement from another thread (a UI): pause, resume, stop, E-stop.
+
+    ``pause`` and ``stop`` decelerate along the path (the timeline slows to a halt);
+    ``emergency_stop`` cuts the drives at once and is also sent to the arm directly.
+    """
+
+    def __init__(self):
+        self.paused = False
+        self.stop_reason: str | None = None
+        self.estop = False
+
+    def pause(self) -> None:
+        self.paused = True
+
+    def resume(self) -> None:
+        self.paused = False
+
+    def stop(self, reason: str = "stopped by the user") -> None:
+        self.stop_reason = reason
+
+    def emergency_stop(self) -> None:
+        self.estop = True
+
+
+class Timeline:
+    """Plan time tau advanced at a rate that ramps between 1 (run) and 0 (halt).
+
+    References at rate r: q(tau), r dq/dtau, r^2 d2q/dtau2 + (dr/dt) dq/dtau, so a pause
+    or a stop decelerates smoothly along the planned path.
+    """
+
+    def __init__(self, plan: Trajectory, dt: float, ramp: float = 0.3):
+        self.plan, self.dt = plan, dt
+        self.tau = 0.0
+        self.rate = 1.0
+        self.target = 1.0
+        self.slew = dt / ramp
+
+    def step(self, count: int):
+        """The references of the next ``count`` control periods: tau, q, dq, ddq (count, n)."""
+        taus, rates, drates = np.empty(count), np.empty(count), np.empty(count)
+        for i in range(count):
+            new = min(self.rate + self.slew, self.target) if self.rate < self.target else max(self.rate - self.slew, self.target)
+            drates[i] = (new - self.rate) / self.dt
+            self.rate = new
+            self.tau = min(self.tau + self.rate * self.dt, self.plan.duration)
+            taus[i], rates[i] = self.tau, self.rate
+        q, dq, ddq = self.plan.at(taus)
+        return taus, q, dq * rates[:, None], ddq * (rates**2)[:, None] + dq * drates[:, None]
+
+    @property
+    def finished(self) -> bool:
+        return self.tau >= self.plan.duration
+
+    @property
+    def halted(self) -> bool:
+        return self.rate == 0.0 and self.target == 0.0
+
+
 class _Chain:
     """Evaluator of two trajectories one after the other."""
 
@@ -171,10 +231,10 @@ class Runner:
         self,
         trajectory: Trajectory,
         on_cycle: Callable[[ArmState, np.ndarray], None] | None = None,
-        should_stop: Callable[[], str | None] = lambda: None,
+        control: RunControl | None = None,
     ) -> RunResult:
-        """Run a trajectory to the end or to a stop; ``on_cycle(state, q_ref)`` sees every cycle,
-        ``should_stop()`` returns a reason to stop (the user's stop key) or None."""
+        """Run a trajectory to the end or to a stop; ``on_cycle(state, q_ref)`` sees every
+        cycle; ``control`` takes pause / resume / stop / emergency stop from another thread."""
         opts = self.options
         trajectory.check(self.arm.params)
         state = self.arm.read_state()
@@ -186,46 +246,55 @@ class Runner:
         plan.check(self.arm.params)
         log = RunLog(opts.log_path, self.arm.params.joint_names)
         try:
+            control = control or RunControl()
             if opts.mode == Mode.DIRECT:
-                return self._run_direct(plan, log, on_cycle, should_stop)
-            return self._run_streaming(plan, log, on_cycle, should_stop)
+                return self._run_direct(plan, log, on_cycle, control)
+            return self._run_streaming(plan, log, on_cycle, control)
         finally:
             log.close()
 
     # ------------------------------------------------------------------ direct
 
-    def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, should_stop) -> RunResult:
+    def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
         params = self.arm.params
         dt = 1.0 / params.control.rate
-        mid = plan.at(plan.t + 0.5 * dt)
-        u_ff = Feedforward(self.model, self.options.feedforward).voltages(*mid)
+        feedforward = Feedforward(self.model, self.options.feedforward)
+        timeline = Timeline(plan, dt)
         pid = PID(params)
         clock = self.arm.clock
         self.arm.enable(Mode.DIRECT)
-        steps = len(plan.t) + int(self.options.settle / dt)
         ts, refs, qs, us = [], [], [], []
         periods, overruns = [], 0
         cause = ""
+        settle = int(self.options.settle / dt)
         start = clock.now()
         last = start
-        state = None
+        k = 0
         try:
-            for k in range(steps):
-                i = min(k, len(plan.t) - 1)
+            while True:
                 state = self.arm.read_state()
-                cause = self._check(state, plan.q[i]) or should_stop() or ""
+                cause = self._control(control, timeline, state)
+                _, q_ref, dq_ref, ddq_ref = timeline.step(1)
+                cause = cause or self._check(state, q_ref[0])
                 if cause:
                     break
-                u, u_pid = pid.update(plan.q[i], state.q, u_ff[i])
+                u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
+                u, u_pid = pid.update(q_ref[0], state.q, u_ff)
                 applied = self.arm.command_voltages(u)
-                log.write(state.time, plan.q[i], state.q, state.dq, applied, u_pid, u_ff[i], state.flags)
+                log.write(state.time, q_ref[0], state.q, state.dq, applied, u_pid, u_ff, state.flags)
                 ts.append(state.time)
-                refs.append(plan.q[i])
+                refs.append(q_ref[0])
                 qs.append(state.q)
                 us.append(applied)
                 if on_cycle is not None:
-                    on_cycle(state, plan.q[i])
-                deadline = start + (k + 1) * dt
+                    on_cycle(state, q_ref[0])
+                if timeline.finished or (timeline.halted and control.stop_reason):
+                    settle -= 1
+                    if settle < 0:
+                        cause = control.stop_reason or ""
+                        break
+                k += 1
+                deadline = start + k * dt
                 now = clock.now()
                 periods.append(now - last)
                 last = now
@@ -238,43 +307,58 @@ class Runner:
 
     # ------------------------------------------------------------------ streaming
 
-    def _run_streaming(self, plan: Trajectory, log: RunLog, on_cycle, should_stop) -> RunResult:
+    def _run_streaming(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
         params = self.arm.params
         opts = self.options
         dt = 1.0 / params.control.rate
-        u_ff = Feedforward(self.model, opts.feedforward).voltages(plan.q, plan.dq, plan.ddq)
+        feedforward = Feedforward(self.model, opts.feedforward)
+        timeline = Timeline(plan, dt)
         clock = self.arm.clock
         state = self.arm.enable(Mode.STREAMING)
-        t0 = state.time + 0.02  # device time of the plan's start, a little ahead
-        sent = 0
+        t0 = state.time + 0.02  # device time of the first setpoint, a little ahead
+        sent_refs: list[np.ndarray] = []  # the reference of every setpoint sent, by index
+        sent_ff: list[np.ndarray] = []
         ts, refs, qs, us = [], [], [], []
         periods, overruns = [], 0
         cause = ""
         start = clock.now()
         last = start
-        end = t0 + plan.duration + opts.settle
+        settle_until = None
+        per_frame = getattr(self.arm, "max_setpoints", 100)
         k = 0
         try:
             while True:
+                cause = self._control(control, timeline, state)
                 horizon = state.time + opts.lookahead
-                upto = min(len(plan.t), int(math.floor((horizon - t0) / dt)) + 1)
-                while sent < upto:
-                    batch = slice(sent, min(upto, sent + getattr(self.arm, "max_setpoints", 100)))
-                    state = self.arm.send_setpoints(t0 + plan.t[batch], plan.q[batch], plan.dq[batch], u_ff[batch])
-                    sent = batch.stop
-                if sent >= upto:
+                wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
+                while wanted > 0 and not cause:
+                    count = min(wanted, per_frame)
+                    _, q, dq, ddq = timeline.step(count)
+                    u_ff = feedforward.voltages(q, dq, ddq)
+                    times = t0 + dt * np.arange(len(sent_refs), len(sent_refs) + count)
+                    state = self.arm.send_setpoints(times, q, dq, u_ff)
+                    sent_refs.extend(q)
+                    sent_ff.extend(u_ff)
+                    wanted -= count
+                if not cause:
                     state = self.arm.read_state()
-                i = int(np.clip(round((state.time - t0) / dt), 0, len(plan.t) - 1))
-                reference = plan.q[i]
-                cause = self._check(state, reference) or should_stop() or ""
-                log.write(state.time, reference, state.q, state.dq, state.u, state.u - u_ff[i], u_ff[i], state.flags)
+                i = int(np.clip(round((state.time - t0) / dt), 0, len(sent_refs) - 1)) if sent_refs else 0
+                reference = sent_refs[i] if sent_refs else state.q
+                ff = sent_ff[i] if sent_ff else np.zeros(params.n_joints)
+                cause = cause or self._check(state, reference)
+                log.write(state.time, reference, state.q, state.dq, state.u, state.u - ff, ff, state.flags)
                 ts.append(state.time)
                 refs.append(reference)
                 qs.append(state.q)
                 us.append(state.u)
                 if on_cycle is not None:
                     on_cycle(state, reference)
-                if cause or state.time >= end:
+                if cause:
+                    break
+                if (timeline.finished or (timeline.halted and control.stop_reason)) and settle_until is None:
+                    settle_until = t0 + len(sent_refs) * dt + opts.settle
+                if settle_until is not None and state.time >= settle_until:
+                    cause = control.stop_reason or ""
                     break
                 k += 1
                 deadline = start + k * opts.host_period
@@ -290,7 +374,18 @@ class Runner:
 
     # ------------------------------------------------------------------ shared
 
-    def _check(self, state: ArmState, reference: np.ndarray) -> str | None:
+    def _control(self, control: RunControl, timeline: Timeline, state: ArmState) -> str:
+        """Apply the UI's requests; a reason when the run must end now (emergency stop)."""
+        if control.estop:
+            try:
+                self.arm.emergency_stop()
+            except (ArmLinkError, ArmRefused):
+                pass
+            return "emergency stop: drives cut"
+        timeline.target = 0.0 if (control.paused or control.stop_reason) else 1.0
+        return ""
+
+    def _check(self, state: ArmState, reference: np.ndarray) -> str:
         if state.flags.latched:
             return f"the arm stopped: {state.cause or _flag_words(state.flags)}"
         if not np.isfinite(state.q).all():
@@ -302,7 +397,7 @@ class Runner:
             self._stop()
             name = self.arm.params.joints[j].name
             return f"tracking error of {name} reached {error[j]:.3f} rad (tolerance {self.options.tracking_tolerance:g} rad): protective stop"
-        return None
+        return ""
 
     def _stop(self) -> None:
         try:
