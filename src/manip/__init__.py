@@ -18,6 +18,7 @@ _EXPORTS = {
     "ParameterError": "manip.params",
     "RobotParams": "manip.params",
     "IKSolution": "manip.kinematics",
+    "play": "manip.play",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -162,11 +162,23 @@ class CartesianEvaluator:
         q[:, 0] += self.q1_turns
         J = _jacobians(g.L1, g.L2, g.L3, q)
         with np.errstate(all="ignore"):
-            dq = np.linalg.solve(J, dp[..., None])[..., 0]
+            dq = _solve(J, dp)
             h = 1e-6  # dJ/dt dq by a central difference of J along dq
             dJ_dq = np.einsum("nij,nj->ni", (_jacobians(g.L1, g.L2, g.L3, q + h * dq) - _jacobians(g.L1, g.L2, g.L3, q - h * dq)) / (2 * h), dq)
-            ddq = np.linalg.solve(J, (ddp - dJ_dq)[..., None])[..., 0]
+            ddq = _solve(J, ddp - dJ_dq)
         return q, dq, ddq
+
+
+def _solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """J^-1 b for stacks of 3x3 Jacobians; NaN where J is singular (the check reports it)."""
+    try:
+        return np.linalg.solve(J, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(b.shape, np.nan)
+        regular = np.abs(np.linalg.det(J)) > 1e-300
+        if regular.any():
+            out[regular] = np.linalg.solve(J[regular], b[regular][..., None])[..., 0]
+        return out
 
 
 def _jacobians(L1, L2, L3, q: np.ndarray) -> np.ndarray:

@@ -214,6 +214,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log", help="CSV log of every cycle")
     p.set_defaults(func=_lazy("arm_cmd", "run_goto"))
 
+    p = sub.add_parser("play", help="play a movement or a playback script, headless")
+    _robot_arg(p)
+    p.add_argument("movement", nargs="?", help="movement name in the library, or a movement file")
+    p.add_argument("--script", help="a playback script (YAML: movements, waits, repeats)")
+    p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
+    p.add_argument("--speed", type=float, default=1.0, help="time scaling (0.5: half speed)")
+    p.add_argument("--controller", choices=["pid", "ff"], default="ff", help="PID alone or PID + feedforward (default)")
+    p.add_argument("--library", help="library folder (default: the user's data folder)")
+    p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
+    p.set_defaults(func=_lazy("library_cmd", "run_play"))
+
+    lib = sub.add_parser("library", help="the movement library: list, show, rename, duplicate, erase, export, import")
+    lsub = lib.add_subparsers(dest="library_command", metavar="ACTION", required=True)
+    for name, extra in (("list", ()), ("show", ("name",)), ("rename", ("name", "new")), ("duplicate", ("name", "new")),
+                        ("erase", ("name",)), ("export", ("name", "target")), ("import", ("file",))):
+        q = lsub.add_parser(name)
+        _robot_arg(q)
+        q.add_argument("--library", help="library folder (default: the user's data folder)")
+        for arg in extra:
+            q.add_argument(arg)
+        if name == "erase":
+            q.add_argument("--yes", action="store_true", help="do not ask for confirmation")
+        if name == "import":
+            q.add_argument("--name", help="store under this name")
+        q.set_defaults(func=_lazy("library_cmd", "run_library"))
+
     return parser
 
 

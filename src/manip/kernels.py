@@ -123,14 +123,17 @@ PID_INTEGRAL, PID_SPEED, PID_PREVIOUS, PID_PRIMED = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
-def pid_step(state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out):
+def pid_step(state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out, reference_speed=None):
     """One discrete PID update per joint; voltages into u_out (saturated) and pid_out (PID part).
 
-    u = Kp e + Ki integral - Kd y'_f + u_ff, clipped to +-limit [V]: the derivative acts
-    on the measurement (no kick on reference steps) through a first-order filter of time
-    constant ``filter_tc``; the integral stops growing while the output is saturated in
-    the direction the error pushes (conditional integration: no wind-up). ``gains`` is
-    (n, 3): Kp [V/rad], Ki [V/(rad s)], Kd [V s/rad].
+    u = Kp e + Ki integral + Kd (dr - y'_f) + u_ff, clipped to +-limit [V]. The
+    derivative acts on the filtered measured speed y'_f (first order, time constant
+    ``filter_tc``), never on a differentiated reference, so reference steps give no
+    kick; when the planned speed dr is known (``reference_speed``) it is added, so the
+    D term does not brake a tracked motion (0 when not given). The integral stops
+    growing while the output is saturated in the direction the error pushes
+    (conditional integration: no wind-up). ``gains`` is (n, 3): Kp [V/rad],
+    Ki [V/(rad s)], Kd [V s/rad].
     """
     n = reference.shape[0]
     alpha = dt / (filter_tc + dt)
@@ -141,7 +144,8 @@ def pid_step(state, gains, filter_tc, dt, limit, reference, measured, feedforwar
             state[i, PID_SPEED] += alpha * (raw_speed - state[i, PID_SPEED])
         state[i, PID_PREVIOUS] = measured[i]
         state[i, PID_PRIMED] = 1.0
-        p_part = gains[i, 0] * e + gains[i, 1] * state[i, PID_INTEGRAL] - gains[i, 2] * state[i, PID_SPEED]
+        planned = 0.0 if reference_speed is None else reference_speed[i]
+        p_part = gains[i, 0] * e + gains[i, 1] * state[i, PID_INTEGRAL] + gains[i, 2] * (planned - state[i, PID_SPEED])
         unsat = p_part + feedforward[i]
         u = min(max(unsat, -limit), limit)
         if u == unsat or unsat * e < 0.0:  # not saturated, or the error pulls back out
@@ -160,11 +164,11 @@ def quantize(q, resolution, out):
 
 @njit(cache=True, nogil=True)
 def closed_loop(
-    terms, theta, P, q0, dq0, reference, feedforward, gains, filter_tc, limit, resolution, noise, delay, dt, substeps
+    terms, theta, P, q0, dq0, reference, reference_speed, feedforward, gains, filter_tc, limit, resolution, noise, delay, dt, substeps
 ):
     """A whole run: PID (+ feedforward) at 1/dt on the plant, logging every control step.
 
-    reference (K, n) [rad], feedforward (K, n) [V], noise (K, n) [rad] added to the
+    reference (K, n) [rad], reference_speed (K, n) [rad/s], feedforward (K, n) [V], noise (K, n) [rad] added to the
     encoder reading, delay: 1 to feed the controller the previous sample. Returns
     q_true, dq_true, q_measured (K, n) at the control instants (before each update),
     u (K, n) applied [V], u_pid (K, n) its PID part [V].
@@ -192,7 +196,7 @@ def closed_loop(
         else:
             measured = reading.copy()
         previous[:] = reading
-        pid_step(state, gains, filter_tc, dt, limit, reference[k], measured, feedforward[k], u, pid)
+        pid_step(state, gains, filter_tc, dt, limit, reference[k], measured, feedforward[k], u, pid, reference_speed[k])
         q_log[k] = q
         dq_log[k] = dq
         y_log[k] = measured

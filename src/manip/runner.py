@@ -279,7 +279,7 @@ class Runner:
                 if cause:
                     break
                 u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
-                u, u_pid = pid.update(q_ref[0], state.q, u_ff)
+                u, u_pid = pid.update(q_ref[0], state.q, u_ff, dq_ref[0])
                 applied = self.arm.command_voltages(u)
                 log.write(state.time, q_ref[0], state.q, state.dq, applied, u_pid, u_ff, state.flags)
                 ts.append(state.time)

@@ -255,7 +255,7 @@ class Device:
         target = self._target(t)
         if target is None:  # stopping after an underrun
             return np.zeros(self.n)
-        u, _ = self.pid.update(target.q, reading, target.u_ff)
+        u, _ = self.pid.update(target.q, reading, target.u_ff, target.dq)
         return u
 
     def _target(self, t: float) -> SetpointSI | None:
@@ -306,5 +306,5 @@ class Device:
             self.flags = (self.flags | Flag.STOPPED) & ~(Flag.STOPPING | Flag.ENABLED | Flag.STREAMING)
             self._stop_plan = None
             return np.zeros(self.n)
-        u, _ = self.pid.update(q_ref, reading)
+        u, _ = self.pid.update(q_ref, reading, None, np.where(tau < t_stop, v0 + a * tt, 0.0))
         return u

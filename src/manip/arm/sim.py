@@ -107,6 +107,10 @@ class SimArm(Arm):
         self.device.reset()
         return self._state()
 
+    def push(self, torque) -> None:
+        """A hand on the simulated arm: an external joint torque [N m] (n,) held until changed."""
+        self.device.plant._ext[:] = np.asarray(torque, dtype=float)
+
     @property
     def true_q(self) -> np.ndarray:
         """The plant's exact joint positions [rad] (a simulator's privilege, for tests)."""

@@ -98,6 +98,7 @@ def simulate(
         np.ascontiguousarray(traj.q[0]),
         np.zeros(params.n_joints),
         np.ascontiguousarray(traj.q),
+        np.ascontiguousarray(traj.dq),
         np.ascontiguousarray(u_ff),
         np.ascontiguousarray(gains_matrix(params) if gains is None else gains, dtype=float),
         params.control.derivative_filter_time_constant,

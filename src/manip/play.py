@@ -1,0 +1,169 @@
+"""Scripted playback: movements and playback scripts, headless, on any arm.
+
+A playback script (YAML)::
+
+    schema_version: 1
+    steps:
+      - play: demo_square        # a movement by name (library) or a file path
+        speed: 1.0               # optional time scaling
+        controller: ff           # optional: pid | ff
+      - wait: 1.5                # seconds, holding the pose
+      - repeat: 2
+        steps:
+          - play: demo_wave
+
+From Python: ``manip.play("demo_square")`` or ``manip.play(script="show.yaml")``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .arm.base import Arm
+from .arm.protocol import Mode
+from .library import Library, Movement, MovementError, plan, read
+from .model import Robot
+from .params import ParameterError, _Node, _read_yaml
+from .runner import RunControl, RunOptions, RunResult, Runner
+
+CONTROLLERS = {"pid": "none", "ff": "dynamic"}
+
+
+def logs_folder() -> Path:
+    import os
+
+    import platformdirs
+
+    env = os.environ.get("MANIP_LOGS")
+    return Path(env) if env else Path(platformdirs.user_data_dir("manip")) / "logs"
+
+
+@dataclass
+class PlayResult:
+    movement: str
+    result: RunResult
+
+    def summary(self, joint_names) -> str:
+        r = self.result
+        rms = np.sqrt(r.mse) * 1e3
+        status = "completed" if r.completed else f"stopped: {r.cause}"
+        lines = [f"{self.movement}: {status}"]
+        lines.append("  RMS tracking error: " + ", ".join(f"{n} {v:.2f} mrad" for n, v in zip(joint_names, rms)))
+        lines.append("  MSE [rad^2]: " + ", ".join(f"{n} {v:.3e}" for n, v in zip(joint_names, r.mse)))
+        if r.log_path:
+            lines.append(f"  log: {r.log_path}")
+        return "\n".join(lines)
+
+
+def resolve_movement(name_or_file: str, library: Library) -> Movement:
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        return read(path, library.params)
+    return library.load(name_or_file)
+
+
+def play_movement(
+    movement: Movement,
+    arm: Arm,
+    robot: Robot,
+    speed: float = 1.0,
+    controller: str = "ff",
+    log: bool = True,
+    on_cycle: Callable | None = None,
+    control: RunControl | None = None,
+) -> PlayResult:
+    """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``)."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
+    options = RunOptions(mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path)
+    result = Runner(arm, robot, options).run(plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control)
+    return PlayResult(movement.name, result)
+
+
+def read_script(path: Path) -> list[dict]:
+    """Validate a playback script into a flat list of steps ({'play', 'speed', 'controller'} or {'wait'})."""
+    data, _ = _read_yaml(Path(path))
+    top = _Node(data, "", str(path), {})
+    if top.raw("schema_version") != 1:
+        raise MovementError(str(path), "schema_version", "this manip reads playback scripts of schema 1")
+    steps = _read_steps(top, "steps", str(path), depth=0)
+    top.done()
+    return steps
+
+
+def _read_steps(node: _Node, key: str, path: str, depth: int) -> list[dict]:
+    if depth > 4:
+        raise MovementError(path, node._join(key), "repeats nest more than 4 deep")
+    out = []
+    for i, raw in enumerate(node.list(key)):
+        item = node.item(key, i, raw)
+        if "play" in item.data:
+            step = {"play": item.string("play")}
+            if "speed" in item.data:
+                step["speed"] = item.number(item.raw("speed"), "speed", positive=True)
+            if "controller" in item.data:
+                step["controller"] = item.string("controller", allowed=tuple(CONTROLLERS))
+            out.append(step)
+        elif "wait" in item.data:
+            out.append({"wait": item.number(item.raw("wait"), "wait", nonnegative=True)})
+        elif "repeat" in item.data:
+            times = item.number(item.raw("repeat"), "repeat", integer=True)
+            out += _read_steps(item, "steps", path, depth + 1) * times
+        else:
+            raise MovementError(path, item.path, "a step is {play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]}")
+        item.done()
+    return out
+
+
+def play(
+    name_or_file: str | None = None,
+    script: str | Path | None = None,
+    port: str | None = None,
+    speed: float = 1.0,
+    controller: str = "ff",
+    library: str | Path | None = None,
+    robot: str = "manip3",
+    realtime: bool = False,
+    on_cycle: Callable | None = None,
+) -> list[PlayResult]:
+    """Play a movement (by name or file) or a playback script, on the simulated arm or ``port``."""
+    from .commands.arm_cmd import open_arm
+
+    robot_model = Robot.load(robot)
+    lib = Library(robot_model.params, Path(library) if library else None)
+    if (name_or_file is None) == (script is None):
+        raise ValueError("give a movement or a script (one of them)")
+    steps = read_script(Path(script)) if script else [{"play": name_or_file}]
+    movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
+
+    class _Args:
+        pass
+
+    args = _Args()
+    args.port, args.fast = port, not realtime
+    results = []
+    with open_arm(args, robot_model.params) as arm:
+        for step in steps:
+            if "wait" in step:
+                end = arm.clock.now() + step["wait"]
+                while arm.clock.now() < end:
+                    arm.clock.sleep_until(min(end, arm.clock.now() + 0.01))
+                    arm.read_state()
+                continue
+            outcome = play_movement(
+                movements[step["play"]], arm, robot_model, step.get("speed", speed), step.get("controller", controller), on_cycle=on_cycle
+            )
+            results.append(outcome)
+            if not outcome.result.completed:
+                break
+    return results
+
+
+__all__ = ["play", "play_movement", "read_script", "PlayResult", "ParameterError"]
