@@ -240,6 +240,12 @@ def build_parser() -> argparse.ArgumentParser:
             q.add_argument("--name", help="store under this name")
         q.set_defaults(func=_lazy("library_cmd", "run_library"))
 
+    p = sub.add_parser("app", help="the teach / execute app (Textual) on the simulated arm or --port")
+    _robot_arg(p)
+    p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
+    p.add_argument("--library", help="library folder (default: the user's data folder)")
+    p.set_defaults(func=_lazy("app_cmd", "run_app"))
+
     return parser
 
 

@@ -102,6 +102,7 @@ class Device:
         self._stop_plan: tuple[float, np.ndarray, np.ndarray] | None = None
         self._speed = np.zeros(self.n)
         self._previous = self.plant.reading()
+        self.plant.advance(np.zeros(self.n), 0.0)  # load the compiled kernels before any clock runs
 
     # ------------------------------------------------------------------ time and state
 

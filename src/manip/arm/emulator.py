@@ -40,7 +40,6 @@ class Emulator:
         self.device = device or Device(params)
         self.decoder = P.Decoder()
         self.counters = Counters()
-        Device(params).tick()  # load the compiled kernels before the clock starts
         self.counts = np.array([j.encoder_resolution for j in params.joints])
         self.scale = self.counts / (2 * np.pi)  # counts per rad
         self._running = True

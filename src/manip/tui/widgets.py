@@ -1,0 +1,153 @@
+"""Widgets of the app: a braille line chart and the modal dialogs."""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widget import Widget
+from textual.widgets import Button, Input, Label, Static
+
+_BRAILLE_BITS = ((0x01, 0x08), (0x02, 0x10), (0x04, 0x20), (0x40, 0x80))  # [row][col] within a cell
+
+
+def braille_lines(series: list[np.ndarray], width: int, height: int, styles: list[str], lo=None, hi=None) -> Text:
+    """Up to a few series drawn as braille lines in width x height cells (later series on top)."""
+    width, height = max(width, 4), max(height, 1)
+    finite = [s[np.isfinite(s)] for s in series if len(s)]
+    if not finite or not any(len(f) for f in finite):
+        return Text("\n".join(" " * width for _ in range(height)))
+    lo = min(float(f.min()) for f in finite if len(f)) if lo is None else lo
+    hi = max(float(f.max()) for f in finite if len(f)) if hi is None else hi
+    if hi - lo < 1e-9:
+        lo, hi = lo - 1e-3, hi + 1e-3
+    cells = np.zeros((height, width), dtype=np.int32)
+    owner = np.full((height, width), -1)
+    for index, s in enumerate(series):
+        if len(s) < 2:
+            continue
+        xs = np.linspace(0, 2 * width - 1, len(s)).round().astype(int)
+        ys = ((hi - s) / (hi - lo) * (4 * height - 1)).round()
+        for x, y in zip(xs, ys):
+            if not np.isfinite(y):
+                continue
+            y = int(np.clip(y, 0, 4 * height - 1))
+            r, c = divmod(y, 4)[0], x // 2
+            cells[r, c] |= _BRAILLE_BITS[y % 4][x % 2]
+            owner[r, c] = index
+    text = Text()
+    for r in range(height):
+        for c in range(width):
+            bits = cells[r, c]
+            text.append(chr(0x2800 + bits) if bits else " ", style=styles[owner[r, c]] if bits else "")
+        if r < height - 1:
+            text.append("\n")
+    return text
+
+
+class Chart(Widget):
+    """A titled line chart of a few series (reference vs actual, or voltages)."""
+
+    DEFAULT_CSS = "Chart { height: 6; }"
+
+    def __init__(self, label: str, colors: list[str], **kwargs):
+        super().__init__(**kwargs)
+        self.chart_label = label
+        self.series_colors = colors
+        self.series: list[np.ndarray] = []
+        self.legend = ""
+
+    def plot(self, series: list[np.ndarray], legend: str = "") -> None:
+        self.series, self.legend = series, legend
+        self.refresh()
+
+    def render(self) -> Text:
+        width, height = self.size.width, max(self.size.height - 1, 1)
+        finite = [s for s in self.series if len(s)]
+        span = ""
+        if finite:
+            lo, hi = min(float(np.nanmin(s)) for s in finite), max(float(np.nanmax(s)) for s in finite)
+            span = f" [{lo:+.3f} .. {hi:+.3f}]"
+        header = Text(f"{self.chart_label}{span} {self.legend}"[:width], style="bold")
+        return header + Text("\n") + braille_lines(self.series, width, height, self.series_colors)
+
+
+class NameScreen(ModalScreen[str | None]):
+    """Asks for a name (a new movement, a rename, a file path)."""
+
+    def __init__(self, prompt: str, initial: str = ""):
+        super().__init__()
+        self.prompt, self.initial = prompt, initial
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog"):
+            yield Label(self.prompt)
+            yield Input(value=self.initial, id="name")
+            yield Label("enter: OK (leave it empty to cancel)", classes="hint")
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        self.dismiss(event.value.strip() or None)
+
+
+class ConfirmScreen(ModalScreen[bool]):
+    """Yes / no, with no as the default; nothing else can happen meanwhile."""
+
+    BINDINGS = [Binding("y", "answer(True)", "yes"), Binding("n", "answer(False)", "no")]
+
+    def __init__(self, question: str):
+        super().__init__()
+        self.question = question
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog"):
+            yield Label(self.question)
+            yield Button("Yes (y)", id="yes", variant="error")
+            yield Button("No (n)", id="no", variant="primary")
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id == "yes")
+
+    def action_answer(self, value: bool) -> None:
+        self.dismiss(value)
+
+
+HELP = """\
+[b]manip — keys[/b]
+
+[b]Everywhere[/b]
+  escape    EMERGENCY STOP (drives off at once)     ctrl+r   reset after a stop
+  t e l     Teach / Execute / Library view           ?        this help      ctrl+q  quit
+
+[b]Teach[/b]  (jogs are capped at the teaching speed, 250 mm/s at the tool)
+  1 2 3     choose the joint (column, shoulder, elbow)      - / +    jog it by one step
+  left/right  tool x  - / +      up/down tool y  + / -          pageup/pagedown  tool z  + / -
+  [ / ]     smaller / larger jog step           g        continuous jog of the joint (s stops)
+  enter     capture a waypoint                  backspace  remove the last waypoint
+  r         start / stop recording              f        free-drive: hold the weight only (s stops)
+  n         name and save the taught movement
+  s         stop the present motion
+
+[b]Execute[/b]
+  up/down   choose a movement    enter  execute it        space  pause / resume      s  stop
+  < / >     slower / faster      c      controller: PID or PID + feedforward
+
+[b]Library[/b]
+  up/down   choose    m  rename    u  duplicate    delete  erase (asks first)
+  i         import a file           x  export to a file
+
+Press ?, q or enter to close.
+"""
+
+
+class HelpScreen(ModalScreen[None]):
+    BINDINGS = [Binding("question_mark", "close", "close"), Binding("q", "close", "close"), Binding("enter", "close", "close")]
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="help"):
+            yield Static(HELP, markup=True)
+
+    def action_close(self) -> None:
+        self.dismiss(None)

@@ -1,0 +1,254 @@
+"""The arm worker: one thread owns the arm; the screen only reads snapshots and posts commands.
+
+Every arm call goes through a lock, so the emergency stop can be sent from the screen's
+thread at any moment (it waits at most for one arm call to finish). While idle the
+worker keeps the link alive and the arm holding its pose (streaming mode), 20 times a
+second.
+"""
+
+from __future__ import annotations
+
+import functools
+import queue
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..arm.base import Arm, ArmLinkError, ArmRefused, ArmState
+from ..arm.protocol import Mode
+from ..library import Library, Movement
+from ..model import Robot
+from ..play import play_movement
+from ..runner import RunControl
+from ..teach import Teacher, free_drive, thin
+from ..trajectory import TrajectoryError
+
+
+class LockedArm:
+    """An arm whose every call holds one lock (the worker's and the E-stop's calls never interleave)."""
+
+    def __init__(self, arm: Arm):
+        self._arm = arm
+        self.lock = threading.RLock()
+
+    def __getattr__(self, name):
+        value = getattr(self._arm, name)
+        if not callable(value):
+            return value
+
+        @functools.wraps(value)
+        def locked(*args, **kwargs):
+            with self.lock:
+                return value(*args, **kwargs)
+
+        return locked
+
+    def __enter__(self):
+        self.connect()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+@dataclass
+class Snapshot:
+    """What the screen shows, replaced as a whole (no torn reads)."""
+
+    connection: str = "connecting"
+    state: ArmState | None = None
+    tool: np.ndarray | None = None
+    busy: str = ""  #: what the arm is doing ('' when idle)
+    message: str = ""  #: the last outcome or error, in plain words
+    error: bool = False
+    waypoints: tuple = ()
+    recording: bool = False
+    free_drive: bool = False
+    paused: bool = False
+    progress: tuple[float, float] = (0.0, 0.0)  #: elapsed, total [s] of the running movement
+    loop_hz: float = 0.0
+    overruns: int = 0
+    result: str = ""  #: summary of the last execution (MSE per joint, log path)
+    plot: tuple = ()  #: recent (t, q_ref, q, u) rows for the live charts
+    version: int = 0
+
+
+class ArmWorker(threading.Thread):
+    def __init__(self, arm: Arm, robot: Robot, library: Library, connection: str):
+        super().__init__(name="manip-arm", daemon=True)
+        self.arm = LockedArm(arm)
+        self.robot = robot
+        self.library = library
+        self.commands: queue.Queue = queue.Queue()
+        self.control = RunControl()
+        self.snapshot = Snapshot(connection=connection)
+        self._plot: deque = deque(maxlen=400)
+        self._cycles: deque = deque(maxlen=50)
+        self._stop_event = threading.Event()
+        self.teacher: Teacher | None = None
+        self.speed = 1.0
+        self.controller = "ff"
+
+    # ------------------------------------------------------------------ from the screen
+
+    def post(self, *command) -> None:
+        self.commands.put(command)
+
+    def emergency_stop(self) -> None:
+        """Drives off now: flagged for the runner and sent to the arm from this thread."""
+        self.control.emergency_stop()
+        try:
+            self.arm.emergency_stop()
+        except (ArmLinkError, ArmRefused) as exc:
+            self._update(message=f"emergency stop could not reach the arm: {exc}", error=True)
+            return
+        self._update(message="EMERGENCY STOP: drives cut. Press ctrl+r to reset.", error=True)
+
+    def pause_resume(self) -> None:
+        if self.control.paused:
+            self.control.resume()
+        else:
+            self.control.pause()
+        self._update(paused=self.control.paused)
+
+    def stop_motion(self) -> None:
+        self.control.stop("stopped by the user")
+        if self.teacher is not None:
+            self.teacher.stop()
+
+    def shutdown(self) -> None:
+        self._stop_event.set()
+        self.commands.put(("quit",))
+
+    # ------------------------------------------------------------------ the thread
+
+    def _update(self, **changes) -> None:
+        snap = self.snapshot
+        values = {**snap.__dict__, **changes, "version": snap.version + 1}
+        self.snapshot = Snapshot(**values)
+
+    def _observe(self, state: ArmState, reference=None) -> None:
+        now = time.perf_counter()
+        self._cycles.append(now)
+        hz = (len(self._cycles) - 1) / (self._cycles[-1] - self._cycles[0]) if len(self._cycles) > 2 else 0.0
+        if reference is not None:
+            self._plot.append((state.time, np.array(reference), state.q, state.u))
+        self._update(state=state, tool=self.robot.fk(state.q), loop_hz=hz, plot=tuple(self._plot))
+
+    def run(self) -> None:
+        try:
+            with self.arm:
+                self.teacher = Teacher(self.arm, self.robot)
+                self._hold()
+                self._update(connection=self.snapshot.connection.replace("connecting to ", ""), message="ready")
+                while not self._stop_event.is_set():
+                    try:
+                        command = self.commands.get(timeout=0.05)
+                    except queue.Empty:
+                        self._observe(self.arm.read_state())
+                        continue
+                    if command[0] == "quit":
+                        break
+                    self._do(command)
+        except ArmLinkError as exc:
+            self._update(message=f"link to the arm lost: {exc}", error=True, busy="", connection="disconnected")
+        except Exception as exc:  # the screen must hear about anything, never hang
+            self._update(message=f"internal error in the arm worker: {exc!r}", error=True, busy="")
+
+    def _hold(self) -> None:
+        """Drives on, holding the present pose (streaming mode keeps the arm from sagging)."""
+        state = self.arm.read_state()
+        if not state.enabled and not state.stopped:
+            self.arm.enable(Mode.STREAMING)
+
+    def _do(self, command) -> None:
+        kind, *args = command
+        self.control = RunControl()
+        self.teacher.control = self.control
+        try:
+            if kind == "reset":
+                self.arm.reset()
+                self._hold()
+                self._update(message="reset: drives on, holding the pose", error=False)
+            elif self.arm.read_state().stopped:
+                self._update(message="the arm is stopped: press ctrl+r to reset it first", error=True)
+            elif kind == "jog_joint":
+                self._busy(f"jogging {self.robot.joint_names[args[0]]}", lambda: self.teacher.jog_joint(*args))
+            elif kind == "jog_continuous":
+                self._busy(f"moving {self.robot.joint_names[args[0]]} until you press s", lambda: self.teacher.jog_joint_continuous(*args))
+            elif kind == "jog_tool":
+                self._busy(f"jogging the tool along {'xyz'[args[0]]}", lambda: self.teacher.jog_tool(*args))
+            elif kind == "capture":
+                w = self.teacher.capture()
+                self._update(waypoints=tuple(self.teacher.waypoints), message=f"waypoint {len(self.teacher.waypoints)} captured at q = {np.round(w.q, 3).tolist()}", error=False)
+            elif kind == "drop_waypoint":
+                if self.teacher.waypoints:
+                    self.teacher.waypoints.pop()
+                    self.teacher._last_capture_q = np.array(self.teacher.waypoints[-1].q) if self.teacher.waypoints else None
+                self._update(waypoints=tuple(self.teacher.waypoints), message="last waypoint removed", error=False)
+            elif kind == "record":
+                self._record()
+            elif kind == "free_drive":
+                self._free_drive()
+            elif kind == "save":
+                self._save(*args)
+            elif kind == "execute":
+                self._execute(*args)
+        except (TrajectoryError, ArmRefused, ValueError) as exc:
+            self._update(message=str(exc), error=True, busy="")
+        finally:
+            if self.snapshot.busy:
+                self._update(busy="")
+
+    def _busy(self, what: str, action) -> None:
+        self._update(busy=what, message=what, error=False)
+        result = action()
+        self._update(busy="", message="" if result.completed else result.cause, error=not result.completed and "jog stopped" not in result.cause)
+        self._observe(self.arm.read_state())
+
+    def _record(self) -> None:
+        if self.teacher.recording is None:
+            self.teacher.start_recording()
+            self._update(recording=True, message="recording: jog the arm (or guide it in free-drive), press r again to stop", error=False)
+            return
+        path = self.teacher.stop_recording()
+        self._recorded = path
+        points = thin(path, tolerance=0.01)
+        self._update(recording=False, message=f"recorded {len(path.q)} samples ({len(points)} waypoints when thinned): press n to name it", error=False)
+
+    def _free_drive(self) -> None:
+        self._update(free_drive=True, busy="free-drive: guide the arm by hand, press s to stop", message="free-drive", error=False)
+        recording = self.teacher.recording
+        free_drive(self.arm, self.robot, self.control, on_cycle=(recording.add if recording is not None else self._observe))
+        self._update(free_drive=False, busy="", message="free-drive ended", error=False)
+        self._hold()
+
+    def _save(self, name: str, description: str = "") -> None:
+        path = getattr(self, "_recorded", None)
+        movement = self.teacher.movement(name, description, path=path if not self.teacher.waypoints else None)
+        saved = self.library.save(movement)
+        self._recorded = None
+        self.teacher.waypoints.clear()
+        self.teacher._last_capture_q = None
+        self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
+
+    def _execute(self, movement: Movement) -> None:
+        self._plot.clear()
+        self._update(busy=f"executing {movement.name}", message=f"executing {movement.name}", error=False, result="", paused=False)
+        start = {}
+
+        def cycle(state, reference):
+            start.setdefault("t", state.time)
+            self._observe(state, reference)
+            self._update(progress=(state.time - start["t"], movement.duration))
+
+        outcome = play_movement(movement, self.arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control)
+        r = outcome.result
+        rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
+        summary = f"{movement.name}: {'done' if r.completed else r.cause}. RMS error [mrad]: {rms}. Log: {r.log_path}"
+        self._update(busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False)
+        if not self.arm.read_state().stopped:
+            self._hold()
