@@ -107,7 +107,11 @@ class ManipApp(App):
             flags = " ".join(f.name for f in type(st.flags) if f & st.flags) or "drives off"
             q = "  ".join(f"{n} {v:+.3f}" for n, v in zip(self.robot.joint_names, st.q))
             tool = " ".join(f"{v:+.3f}" for v in snap.tool)
-            status += f"  |  {flags}  |  q (rad): {q}  |  tool (m): {tool}  |  loop {snap.loop_hz:.0f} Hz, {snap.overruns} overruns"
+            status += f"  |  {flags}  |  q (rad): {q}  |  tool (m): {tool}"
+            if snap.busy:
+                status += f"  |  loop {snap.loop_hz:.0f} Hz"
+            if snap.overruns:
+                status += f", {snap.overruns} overruns"
         if snap.busy:
             status += f"\n[b yellow]{snap.busy}[/b yellow]"
             if snap.progress[1]:
@@ -301,6 +305,12 @@ class ManipApp(App):
 
     def action_view(self, view: str) -> None:
         self.query_one("#views", TabbedContent).active = view
+
+    def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
+        """Arrow keys go to the view's list at once."""
+        focus = {"execute": "#run-list", "library": "#library-table"}.get(self.view)  # Teach keeps the arrows for jogs
+        if focus:
+            self.query_one(focus, DataTable).focus()
 
     async def action_quit(self) -> None:
         self.worker.shutdown()

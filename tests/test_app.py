@@ -1,0 +1,135 @@
+"""The Textual app, driven by Textual's own Pilot, and snapshots of each view."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from manip.tui.app import build
+from manip.tui.widgets import ConfirmScreen, NameScreen
+
+pytestmark = pytest.mark.slow
+
+
+async def settle(pilot, predicate, timeout=30.0):
+    """Wait (pumping the app) until ``predicate()`` holds."""
+    loop = asyncio.get_running_loop()
+    end = loop.time() + timeout
+    while not predicate():
+        if loop.time() > end:
+            raise AssertionError(f"timed out; last message: {pilot.app.worker.snapshot.message!r}")
+        await pilot.pause(0.05)
+
+
+def test_teach_save_execute_erase(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("enter")  # capture the start pose
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 1)
+            await pilot.press("2", "plus", "plus", "plus")  # shoulder up three steps
+            await pilot.press("3", "minus", "minus")  # elbow
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            await pilot.press("enter")
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 2)
+            assert app.query_one("#waypoints").row_count == 2
+            await pilot.press("n")
+            assert isinstance(app.screen, NameScreen)
+            await pilot.press(*"lift", "enter")
+            await settle(pilot, lambda: (tmp_path / "lib" / "lift.yaml").is_file())
+            await settle(pilot, lambda: "saved 'lift'" in worker.snapshot.message)
+            # execute it
+            await pilot.press("e")
+            await pilot.pause(0.7)  # the library list refreshes after saving
+            table = app.query_one("#run-list")
+            row = [str(k.value) for k in table.rows].index("lift")
+            table.move_cursor(row=row)
+            await pilot.press("enter")
+            await settle(pilot, lambda: "lift: done" in worker.snapshot.result, timeout=60)
+            assert "RMS error [mrad]" in worker.snapshot.result and "Log:" in worker.snapshot.result
+            assert list((tmp_path / "logs").glob("lift-*.csv"))
+            # erase it, with the confirmation dialog
+            await pilot.press("l")
+            lib_table = app.query_one("#library-table")
+            lib_table.move_cursor(row=[str(k.value) for k in lib_table.rows].index("lift"))
+            await pilot.press("delete")
+            assert isinstance(app.screen, ConfirmScreen)
+            await pilot.press("y")
+            await settle(pilot, lambda: not (tmp_path / "lib" / "lift.yaml").exists())
+            assert "lift" not in [str(k.value) for k in lib_table.rows]
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("e")
+            table = app.query_one("#run-list")
+            table.move_cursor(row=[str(k.value) for k in table.rows].index("demo_wave"))
+            await pilot.press("enter")
+            await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
+            await pilot.press("space")  # pause ...
+            await settle(pilot, lambda: worker.snapshot.paused)
+            await pilot.press("space")  # ... and resume
+            await settle(pilot, lambda: not worker.snapshot.paused)
+            await pilot.press("escape")  # E-STOP, while the movement runs
+            await settle(pilot, lambda: "EMERGENCY STOP" in worker.snapshot.message or "emergency stop" in worker.snapshot.message)
+            await settle(pilot, lambda: not worker.snapshot.busy)
+            assert worker.snapshot.state.flags.latched and not worker.snapshot.state.enabled
+            assert "error" in app.query_one("#message").classes
+            await pilot.press("ctrl+r")
+            await settle(pilot, lambda: worker.snapshot.message.startswith("reset"))
+            assert worker.snapshot.state.enabled
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+def test_bad_movement_file_is_shown_not_hidden(tmp_path, monkeypatch):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "broken.yaml").write_text("schema_version: 1\nname: broken\n")
+    app = build(library=str(lib), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await pilot.press("l")
+            problems = str(app.query_one("#library-problems").render())
+            assert "broken.yaml" in problems and "missing key" in problems
+            assert "demo_square" in [str(k.value) for k in app.query_one("#library-table").rows]
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+SNAPSHOT_LIBRARY = str(Path("tests") / "snapshot-library-that-does-not-exist")
+
+
+async def _ready(pilot):
+    await settle(pilot, lambda: pilot.app.worker.snapshot.message == "ready")
+    await pilot.pause(0.2)
+
+
+@pytest.mark.parametrize("view", ["t", "e", "l", "question_mark"])
+def test_snapshot_of_each_view(snap_compare, view):
+    app = build(library=SNAPSHOT_LIBRARY, realtime=False)
+
+    async def run_before(pilot):
+        await _ready(pilot)
+        await pilot.press(view)
+        await pilot.pause(0.3)
+
+    assert snap_compare(app, terminal_size=(150, 42), run_before=run_before)
