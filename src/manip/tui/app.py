@@ -8,6 +8,7 @@ the screen refreshes from its snapshots 20 times a second and never waits for th
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,9 @@ class ManipApp(App):
         self.last_joint = 0
         self._shown_version = -1
         self._movements: list[str] = []
+        self._plotted_until = None
+        self._plotted_at = 0.0
+        self._status_text = ""
 
     # ------------------------------------------------------------------ layout
 
@@ -118,7 +122,9 @@ class ManipApp(App):
                 status += f"  {snap.progress[0]:.1f} / {snap.progress[1]:.1f} s" + ("  PAUSED" if snap.paused else "")
         if snap.recording:
             status += "  [b red]● REC[/b red]"
-        self.query_one("#status", Static).update(status)
+        if status != self._status_text:
+            self._status_text = status
+            self.query_one("#status", Static).update(status)
         message = self.query_one("#message", Static)
         message.update(snap.message)
         message.set_class(snap.error, "error")
@@ -127,7 +133,9 @@ class ManipApp(App):
             table.clear()
             for i, w in enumerate(snap.waypoints, start=1):
                 table.add_row(str(i), *(f"{v:+.3f}" for v in w.q), *(f"{v:+.3f}" for v in (w.cartesian or (np.nan,) * 3)), f"{w.duration:.2f}")
-        if snap.plot:
+        now = time.monotonic()
+        if self.view == "execute" and snap.plot and snap.plot[-1][0] != self._plotted_until and now - self._plotted_at > 0.1:
+            self._plotted_until, self._plotted_at = snap.plot[-1][0], now  # new samples, visible, 10 Hz
             rows = snap.plot[-200:]
             ref = np.array([r[1] for r in rows])
             q = np.array([r[2] for r in rows])
@@ -322,11 +330,19 @@ def build(port: str | None = None, robot: str = "manip3", library: str | None = 
     """The app on the simulated arm, or on the serial arm at ``port``."""
     model = Robot.load(robot)
     if port:
-        from ..arm.serial_arm import SerialArm
 
-        arm, connection = SerialArm(port, model.params), f"serial arm on {port}"
+        def arm():
+            from ..arm.serial_arm import SerialArm
+
+            return SerialArm(port, model.params)
+
+        connection = f"serial arm on {port}"
     else:
-        from ..arm.sim import SimArm
 
-        arm, connection = SimArm(model.params, realtime=realtime), "simulated arm"
+        def arm():
+            from ..arm.sim import SimArm
+
+            return SimArm(model.params, realtime=realtime)
+
+        connection = "simulated arm"
     return ManipApp(arm, model, Library(model.params, Path(library) if library else None), connection)

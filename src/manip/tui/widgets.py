@@ -11,38 +11,41 @@ from textual.screen import ModalScreen
 from textual.widget import Widget
 from textual.widgets import Button, Input, Label, Static
 
-_BRAILLE_BITS = ((0x01, 0x08), (0x02, 0x10), (0x04, 0x20), (0x40, 0x80))  # [row][col] within a cell
+_BITS = np.array([[0x01, 0x08], [0x02, 0x10], [0x04, 0x20], [0x40, 0x80]], dtype=np.int32)  # [row % 4][col % 2]
 
 
 def braille_lines(series: list[np.ndarray], width: int, height: int, styles: list[str], lo=None, hi=None) -> Text:
-    """Up to a few series drawn as braille lines in width x height cells (later series on top)."""
+    """Series drawn as braille lines in width x height cells (later series on top); vectorised."""
     width, height = max(width, 4), max(height, 1)
     finite = [s[np.isfinite(s)] for s in series if len(s)]
-    if not finite or not any(len(f) for f in finite):
+    finite = [f for f in finite if len(f)]
+    if not finite:
         return Text("\n".join(" " * width for _ in range(height)))
-    lo = min(float(f.min()) for f in finite if len(f)) if lo is None else lo
-    hi = max(float(f.max()) for f in finite if len(f)) if hi is None else hi
+    lo = min(float(f.min()) for f in finite) if lo is None else lo
+    hi = max(float(f.max()) for f in finite) if hi is None else hi
     if hi - lo < 1e-9:
         lo, hi = lo - 1e-3, hi + 1e-3
     cells = np.zeros((height, width), dtype=np.int32)
     owner = np.full((height, width), -1)
     for index, s in enumerate(series):
-        if len(s) < 2:
+        s = np.asarray(s, dtype=float)
+        ok = np.isfinite(s)
+        if ok.sum() < 2:
             continue
-        xs = np.linspace(0, 2 * width - 1, len(s)).round().astype(int)
-        ys = ((hi - s) / (hi - lo) * (4 * height - 1)).round()
-        for x, y in zip(xs, ys):
-            if not np.isfinite(y):
-                continue
-            y = int(np.clip(y, 0, 4 * height - 1))
-            r, c = divmod(y, 4)[0], x // 2
-            cells[r, c] |= _BRAILLE_BITS[y % 4][x % 2]
-            owner[r, c] = index
+        xs = np.linspace(0, 2 * width - 1, len(s)).round().astype(int)[ok]
+        ys = np.clip(((hi - s[ok]) / (hi - lo) * (4 * height - 1)).round().astype(int), 0, 4 * height - 1)
+        rows, cols = ys // 4, xs // 2
+        np.bitwise_or.at(cells, (rows, cols), _BITS[ys % 4, xs % 2])
+        owner[rows, cols] = index
     text = Text()
     for r in range(height):
-        for c in range(width):
-            bits = cells[r, c]
-            text.append(chr(0x2800 + bits) if bits else " ", style=styles[owner[r, c]] if bits else "")
+        chars = "".join(chr(0x2800 + v) if v else " " for v in cells[r].tolist())
+        own = owner[r]
+        start = 0
+        for c in range(1, width + 1):  # runs of one owner share a style
+            if c == width or own[c] != own[start]:
+                text.append(chars[start:c], style=styles[own[start]] if own[start] >= 0 else "")
+                start = c
         if r < height - 1:
             text.append("\n")
     return text

@@ -77,9 +77,13 @@ class Snapshot:
 
 
 class ArmWorker(threading.Thread):
-    def __init__(self, arm: Arm, robot: Robot, library: Library, connection: str):
+    """``arm`` is an Arm, or a callable making one: it is then built in this thread, so the
+    screen appears at once while the arm connects (loading the compiled simulator takes ~1 s)."""
+
+    def __init__(self, arm, robot: Robot, library: Library, connection: str):
         super().__init__(name="manip-arm", daemon=True)
-        self.arm = LockedArm(arm)
+        self._arm_source = arm
+        self.arm: LockedArm | None = None
         self.robot = robot
         self.library = library
         self.commands: queue.Queue = queue.Queue()
@@ -100,6 +104,9 @@ class ArmWorker(threading.Thread):
     def emergency_stop(self) -> None:
         """Drives off now: flagged for the runner and sent to the arm from this thread."""
         self.control.emergency_stop()
+        if self.arm is None:
+            self._update(message="EMERGENCY STOP: the arm is not connected yet", error=True)
+            return
         try:
             self.arm.emergency_stop()
         except (ArmLinkError, ArmRefused) as exc:
@@ -140,6 +147,8 @@ class ArmWorker(threading.Thread):
 
     def run(self) -> None:
         try:
+            arm = self._arm_source() if callable(self._arm_source) else self._arm_source
+            self.arm = LockedArm(arm)
             with self.arm:
                 self.teacher = Teacher(self.arm, self.robot)
                 self._hold()
