@@ -189,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, help="runs per controller (default 10)")
     p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
     p.add_argument("--json", action="store_true", help="mse of every run and mean_mse per controller as JSON")
+    p.add_argument("--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward")
     p.set_defaults(func=_lazy("experiment_cmd", "run_experiment"))
 
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
@@ -245,6 +246,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
     p.add_argument("--library", help="library folder (default: the user's data folder)")
     p.set_defaults(func=_lazy("app_cmd", "run_app"))
+
+    p = sub.add_parser("identify", help="friction and base parameters from run logs (or --excite to record one)")
+    _robot_arg(p)
+    p.add_argument("logs", nargs="*", help="run logs (CSV, direct mode); with --excite: where to write the log")
+    p.add_argument("--excite", action="store_true", help="run an excitation movement on the simulated arm and log it")
+    p.add_argument("--duration", type=float, default=20.0, help="[s] of the excitation (20)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mass", type=float, default=1.0, help="excitation plant mismatch: mass scale")
+    p.add_argument("--inertia", type=float, default=1.0, help="excitation plant mismatch: inertia scale")
+    p.add_argument("--friction", type=float, default=1.0, help="excitation plant mismatch: friction scale")
+    p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_lazy("identify_cmd", "run_identify"))
+
+    p = sub.add_parser("tune", help="PID gains by optimisation in simulation")
+    _robot_arg(p)
+    p.add_argument("--movement", default="comparison")
+    p.add_argument("--feedforward", choices=["none", "static", "dynamic"], default="none")
+    p.add_argument("--mass", type=float, default=1.0)
+    p.add_argument("--friction", type=float, default=1.0)
+    p.add_argument("--iterations", type=int, default=120, help="simulations at most (120)")
+    p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 
     return parser
 

@@ -80,6 +80,7 @@ class Feedforward:
     mode: str = "dynamic"
     friction: str | None = None
     sign_width: float | None = None
+    identified: object | None = None  #: a manip.identify.IdentifiedModel replacing the model's torques
 
     def __post_init__(self):
         if self.mode not in FEEDFORWARD_MODES:
@@ -93,6 +94,12 @@ class Feedforward:
             return np.zeros_like(q)
         if self.mode == "static":
             torque, speed, accel = self.robot.gravity(q), np.zeros_like(q), np.zeros_like(q)
+        elif self.identified is not None:  # identified torques hold friction and rotor inertia
+            torque = self.identified.torque(q, dq, ddq)
+            out = np.empty_like(q)
+            for i, joint in enumerate(params.joints):
+                out[:, i] = Drive(joint.drive).voltage(torque[:, i], dq[:, i], ddq[:, i], friction=False, rotor=False)
+            return out
         else:
             model_friction = params.friction(self.friction)
             torque = self.robot.inverse_dynamics(q, dq, ddq, method="lagrange") + friction_torque(

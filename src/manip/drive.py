@@ -62,17 +62,17 @@ class Drive:
         torque = self.electrical_torque(u, joint_speed) - self.friction_torque(joint_speed, smooth_width) + load
         return torque / (p.rotor_inertia * p.gear_ratio**2)
 
-    def voltage(self, torque, joint_speed, joint_acceleration=0.0, friction: bool = True):
+    def voltage(self, torque, joint_speed, joint_acceleration=0.0, friction: bool = True, rotor: bool = True):
         """The inverse model: voltage [V] for the drive to deliver ``torque`` [N m] to the joint.
 
         u = R/k_phi (I ddphi + b dphi + T sign(dphi) + M) + c_phi dphi, with the exact sign
-        (feedforward); ``friction=False`` leaves out b and T (when the caller's torque
-        already holds the joint's friction).
+        (feedforward); ``friction=False`` leaves out b and T, ``rotor=False`` the rotor
+        inertia (when the caller's torque already holds them).
         """
         p = self.params
         speed = np.asarray(joint_speed) * p.gear_ratio
         accel = np.asarray(joint_acceleration) * p.gear_ratio
-        drive_torque = np.asarray(torque) / p.gear_ratio + p.rotor_inertia * accel
+        drive_torque = np.asarray(torque) / p.gear_ratio + (p.rotor_inertia * accel if rotor else 0.0)
         if friction:
             drive_torque = drive_torque + p.viscous * speed + p.coulomb * np.sign(speed)
         return p.resistance / p.k_phi * drive_torque + p.c_phi * speed

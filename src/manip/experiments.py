@@ -89,16 +89,29 @@ class ExperimentResult:
             "mismatch": dataclasses.asdict(self.setup.mismatch),
             "noise_std": self.setup.noise_std,
             "seed": self.setup.seed,
-            "feedforward": dict(self.setup.controllers),
+            "feedforward": {k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()},
         }
         out["thesis_mean_mse"] = self.setup.thesis
         return out
 
 
-def run(setup: ExperimentSetup, runs: int | None = None) -> ExperimentResult:
-    """Run every controller ``runs`` times (default: the setup's) and collect the MSEs."""
+def run(setup: ExperimentSetup, runs: int | None = None, model_params: Path | None = None) -> ExperimentResult:
+    """Run every controller ``runs`` times (default: the setup's) and collect the MSEs.
+
+    ``model_params``: an identified model overlay (``manip identify``); it adds the
+    controller ``ff_identified`` (PID + feedforward from the identified model).
+    """
+    from .control import Feedforward
+
     setup = setup if runs is None else dataclasses.replace(setup, runs=runs)
     robot = Robot.load(setup.robot)
+    if model_params is not None:
+        from .identify import IdentifiedModel
+
+        identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(model_params)))
+        controllers = dict(setup.controllers) | {"ff_identified": identified}
+        thesis = dict(setup.thesis) | {"ff_identified": [float("nan")] * robot.nq}
+        setup = dataclasses.replace(setup, controllers=controllers, thesis=thesis)
     traj = movement(robot.params, setup.movement, robot.params.control.rate)
     mse, first = {}, {}
     for name, mode in setup.controllers.items():

@@ -174,7 +174,11 @@ def scaled(trajectory: Trajectory, speed: float) -> Trajectory:
 
 
 class RunLog:
-    """The CSV log of a run: header of columns, one row per cycle, flushed as it goes."""
+    """The CSV log of a run: header of columns, one row per cycle, flushed as it goes.
+
+    A row holds the state read at device time ``t`` (its encoder reading) and the voltages
+    sent in that cycle; the device applies them from its next tick on.
+    """
 
     def __init__(self, path: Path | None, joint_names):
         self.path = path

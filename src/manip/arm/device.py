@@ -108,7 +108,7 @@ class Device:
 
     @property
     def time(self) -> float:
-        """Device time [s] since power-up."""
+        """Device time [s] since power-up: the start of the next tick."""
         return self.ticks * self.dt
 
     @property
@@ -210,9 +210,14 @@ class Device:
 
     # ------------------------------------------------------------------ the 1 kHz cycle
 
+    @property
+    def reading_time(self) -> float:
+        """Device time [s] of the last encoder reading (the start of the last tick)."""
+        return max(self.ticks - 1, 0) * self.dt
+
     def tick(self) -> None:
-        """One control period: measure, decide the voltage, keep it safe, move the plant."""
-        self.ticks += 1
+        """One control period: measure at its start, decide the voltage, keep it safe, move the
+        plant to the period's end. A voltage commanded now acts from the next tick on."""
         reading = self.plant.reading()
         alpha = self.dt / (self.params.control.derivative_filter_time_constant + self.dt)
         self._speed += alpha * ((reading - self._previous) / self.dt - self._speed)
@@ -238,6 +243,7 @@ class Device:
         self.flags = (self.flags | Flag.SATURATED) if (clamped != u).any() else (self.flags & ~Flag.SATURATED)
         self.applied = clamped
         self.plant.advance(clamped, self.dt)
+        self.ticks += 1
 
     def _watchdog_trip(self, silent: float) -> None:
         self.flags |= Flag.WATCHDOG

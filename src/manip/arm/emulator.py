@@ -50,7 +50,7 @@ class Emulator:
         d = self.device
         q, dq = d.measured()
         return P.State(
-            time_us=int(round(d.time * 1e6)),
+            time_us=int(round(d.reading_time * 1e6)),
             flags=int(d.flags),
             buffer_level=len(d.buffer),
             corrupt_frames=self.decoder.corrupt,

@@ -61,7 +61,7 @@ class SimArm(Arm):
     def _state(self) -> ArmState:
         d = self.device
         q, dq = d.measured()
-        return ArmState(d.time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause)
+        return ArmState(d.reading_time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause)
 
     def read_state(self) -> ArmState:
         self._catch_up()

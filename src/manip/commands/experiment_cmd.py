@@ -10,7 +10,7 @@ from .. import experiments
 
 def run_experiment(args) -> int:
     setup = experiments.SETUPS[args.which]
-    result = experiments.run(setup, runs=args.runs)
+    result = experiments.run(setup, runs=args.runs, model_params=Path(args.model_params) if args.model_params else None)
     paths = experiments.figures(result, Path(args.out))
     if args.json:
         print(json.dumps(result.as_dict() | {"figures": [str(p) for p in paths]}))

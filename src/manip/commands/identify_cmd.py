@@ -1,0 +1,57 @@
+"""``manip identify`` (and ``--excite``) and ``manip tune``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..model import Robot
+
+
+def run_identify(args) -> int:
+    from .. import identify as ident
+
+    robot = Robot.load(args.robot)
+    if args.excite:
+        from ..arm.protocol import Mode
+        from ..arm.sim import SimArm
+        from ..runner import RunOptions, Runner
+        from ..sim import Mismatch
+
+        traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
+        mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction)
+        out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
+        with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
+            result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0)).run(traj)
+        print(f"excitation: {traj.duration:g} s Fourier series (regressor condition {condition:.1f}) on the simulated arm ({mismatch.describe()})")
+        print(f"  {'completed' if result.completed else result.cause}; log: {out}")
+        return 0 if result.completed else 1
+    if not args.logs:
+        raise ValueError("give one or more run logs (CSV from the runner), or --excite to record one")
+    estimate = ident.identify_logs(robot, args.logs)
+    model = ident.IdentifiedModel(robot, estimate.theta, estimate.armature, estimate.viscous, estimate.coulomb)
+    overlay = model.save(Path(args.out))
+    if args.json:
+        print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}))
+        return 0
+    print(f"identified from {len(args.logs)} log(s), {estimate.samples} rows; regressor condition {estimate.condition:.1f}, residual {estimate.residual_rms:.4f} N m rms")
+    print(f"  {'joint':<10} {'viscous B [N m s/rad]':>24} {'Coulomb Qc [N m]':>20} {'rotor inertia [kg m^2]':>24}")
+    for name, b, bs, c, cs, a in zip(robot.joint_names, estimate.viscous, estimate.viscous_se, estimate.coulomb, estimate.coulomb_se, estimate.armature):
+        print(f"  {name:<10} {b:14.4f} ± {bs:.4f} {c:12.4f} ± {cs:.4f} {a:18.4f}")
+    print(f"  {len(estimate.base)} base parameters (see --json); overlay for the controller's model: {overlay}")
+    return 0
+
+
+def run_tune(args) -> int:
+    from ..sim import Mismatch
+    from ..trajectory import movement
+    from ..tune import tune
+
+    robot = Robot.load(args.robot)
+    traj = movement(robot.params, args.movement, robot.params.control.rate)
+    result = tune(robot, traj, args.feedforward, Mismatch(mass=args.mass, friction=args.friction), args.iterations)
+    print(f"PID tuning on the {args.movement} movement (feedforward: {args.feedforward}), {result.evaluations} simulations")
+    print(f"  {'joint':<10} {'old P, I, D':>26} {'new P, I, D':>30} {'old MSE':>11} {'new MSE':>11}")
+    for name, old, new, mo, mn in zip(robot.joint_names, result.old_gains, result.new_gains, result.old_mse, result.new_mse):
+        print(f"  {name:<10} {', '.join(f'{v:7.3f}' for v in old):>26} {', '.join(f'{v:8.3f}' for v in new):>30} {mo:11.3e} {mn:11.3e}")
+    return 0
