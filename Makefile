@@ -21,6 +21,7 @@ run: install
 	$(BIN)/manip app
 
 test: install
+	@sh scripts/ensure-browser.sh
 	$(BIN)/python -m pytest -q
 
 test-fast: install

@@ -269,6 +269,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=120, help="simulations at most (120)")
     p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 
+    p = sub.add_parser("preview", help="the arm, a movement's plan, or a live arm in a browser (meshcat)")
+    _robot_arg(p)
+    p.add_argument("movement", nargs="?", help="a movement name or file to preview (plays its plan in a loop)")
+    p.add_argument("--port", help="follow the serial arm on this port instead")
+    p.add_argument("--no-browser", action="store_true", help="only print the address")
+    p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
+    p.add_argument("--speed", type=float, default=1.0)
+    p.add_argument("--library", help="library folder")
+    p.add_argument("--once", action="store_true", help="play once and exit (scripts, tests)")
+    p.set_defaults(func=_lazy("preview_cmd", "run_preview"))
+
     return parser
 
 

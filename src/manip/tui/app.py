@@ -38,6 +38,7 @@ class ManipApp(App):
         Binding("t", "view('teach')", "teach"),
         Binding("e", "view('execute')", "execute"),
         Binding("l", "view('library')", "library"),
+        Binding("v", "preview", "3D view"),
         Binding("ctrl+q", "quit", "quit", priority=True),
     ]
 
@@ -307,6 +308,10 @@ class ManipApp(App):
 
     def action_reset(self) -> None:
         self.worker.post("reset")
+
+    def action_preview(self) -> None:
+        """Open the meshcat 3D view following the arm (its address appears below)."""
+        self.worker.post("preview")
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen())

@@ -123,6 +123,7 @@ HELP = """\
 [b]Everywhere[/b]
   escape    EMERGENCY STOP (drives off at once)     ctrl+r   reset after a stop
   t e l     Teach / Execute / Library view           ?        this help      ctrl+q  quit
+  v         open the 3D view (meshcat, in a browser) following the arm
 
 [b]Teach[/b]  (jogs are capped at the teaching speed, 250 mm/s at the tool)
   1 2 3     choose the joint (column, shoulder, elbow)      - / +    jog it by one step

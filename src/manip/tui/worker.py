@@ -95,6 +95,7 @@ class ArmWorker(threading.Thread):
         self.teacher: Teacher | None = None
         self.speed = 1.0
         self.controller = "ff"
+        self.preview = None  #: a manip.viz.Preview following the arm, once opened
 
     # ------------------------------------------------------------------ from the screen
 
@@ -144,6 +145,8 @@ class ArmWorker(threading.Thread):
         if reference is not None:
             self._plot.append((state.time, np.array(reference), state.q, state.u))
         self._update(state=state, tool=self.robot.fk(state.q), loop_hz=hz, plot=tuple(self._plot))
+        if self.preview is not None:
+            self.preview.offer(state.q)  # never blocks: the preview shows the newest pose at 30 Hz
 
     def run(self) -> None:
         try:
@@ -182,6 +185,8 @@ class ArmWorker(threading.Thread):
                 self.arm.reset()
                 self._hold()
                 self._update(message="reset: drives on, holding the pose", error=False)
+            elif kind == "preview":
+                self._open_preview()
             elif self.arm.read_state().stopped:
                 self._update(message="the arm is stopped: press ctrl+r to reset it first", error=True)
             elif kind == "jog_joint":
@@ -243,6 +248,13 @@ class ArmWorker(threading.Thread):
         self.teacher.waypoints.clear()
         self.teacher._last_capture_q = None
         self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
+
+    def _open_preview(self) -> None:
+        from ..viz import Preview
+
+        if self.preview is None:
+            self.preview = Preview(self.robot)
+        self._update(message=f"3D preview following the arm at {self.preview.url}", error=False)
 
     def _execute(self, movement: Movement) -> None:
         self._plot.clear()

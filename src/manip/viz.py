@@ -1,0 +1,277 @@
+"""The 3D preview: the arm, its plans and its motion in a browser (meshcat).
+
+``manip preview`` starts a meshcat server on localhost (or reuses the one a previous
+preview left running), loads the arm from the URDF's visual geometry through
+Pinocchio's meshcat visualizer, and draws the table, the tablet plane of the drawing
+task, a movement's planned tool path and its waypoints, and on request the reachable
+workspace. It then plays the plan (preview mode) or follows an arm (live mode) at a
+display rate that never waits for the arm.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .model import Robot
+
+DISPLAY_RATE = 30.0  # [Hz]
+TABLE_COLOUR = 0x8C7B6B
+TABLET_COLOUR = 0x2F4F4F
+PATH_COLOUR = 0xE8A33D
+WAYPOINT_COLOUR = 0xD62728
+
+
+def _state_file() -> Path:
+    import platformdirs
+
+    return Path(os.environ.get("MANIP_CACHE_DIR") or platformdirs.user_cache_dir("manip")) / "meshcat-server.json"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except (OSError, ProcessLookupError):
+        return False
+    return True
+
+
+def _answers(zmq_url: str, timeout_ms: int = 1000) -> bool:
+    """Whether a meshcat server answers on ``zmq_url`` within the timeout (a stale one may not)."""
+    import zmq
+
+    context = zmq.Context.instance()
+    socket = context.socket(zmq.REQ)
+    socket.setsockopt(zmq.LINGER, 0)
+    socket.setsockopt(zmq.RCVTIMEO, timeout_ms)
+    socket.setsockopt(zmq.SNDTIMEO, timeout_ms)
+    try:
+        socket.connect(zmq_url)
+        socket.send(b"url")
+        return bool(socket.recv())
+    except zmq.ZMQError:
+        return False
+    finally:
+        socket.close()
+
+
+def _with_timeouts(vis, timeout_ms: int = 5000) -> None:
+    """Make every request to the meshcat server fail after a timeout instead of hanging."""
+    import zmq
+
+    socket = vis.window.zmq_socket
+    socket.setsockopt(zmq.RCVTIMEO, timeout_ms)
+    socket.setsockopt(zmq.SNDTIMEO, timeout_ms)
+    socket.setsockopt(zmq.LINGER, 0)
+
+
+def connect(reuse: bool = True):
+    """A meshcat Visualizer: the running server a previous preview started, or a new one.
+
+    Returns (visualizer, web address, reused?). The new server stays up for later
+    previews; its addresses are kept in the user cache folder.
+    """
+    import meshcat
+
+    path = _state_file()
+    if reuse and path.is_file():
+        try:
+            state = json.loads(path.read_text())
+            if _alive(int(state["pid"])) and _answers(state["zmq_url"]):
+                return meshcat.Visualizer(zmq_url=state["zmq_url"]), state["web_url"], True
+        except (OSError, ValueError, KeyError):
+            pass
+    vis = meshcat.Visualizer()  # starts meshcat-server on free localhost ports
+    server = vis.window.server_proc
+    state = {"pid": server.pid if server is not None else os.getpid(), "zmq_url": vis.window.zmq_url, "web_url": vis.url()}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(state))
+    except OSError:
+        pass
+    return vis, state["web_url"], False
+
+
+class Preview:
+    """The arm in a meshcat scene, with paths, markers and motion."""
+
+    def __init__(self, robot: Robot, vis=None):
+        import pinocchio as pin
+        from pinocchio.visualize import MeshcatVisualizer
+
+        import zmq
+
+        self.robot = robot
+        self._latest = None
+        visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL)
+        for attempt in (0, 1):
+            if vis is None or attempt:
+                vis, self.url, self.reused = connect(reuse=attempt == 0)
+            else:
+                self.url, self.reused = vis.url(), False
+            _with_timeouts(vis)
+            try:
+                self.vis = vis
+                self.viz = MeshcatVisualizer(robot.model, pin.GeometryModel(), visual_model)
+                self.viz.initViewer(viewer=vis)
+                self.viz.loadViewerModel(rootNodeName=robot.name)
+                break
+            except zmq.ZMQError:  # a server that stopped answering: start a fresh one, once
+                if attempt:
+                    raise RuntimeError("the meshcat server does not answer") from None
+        self._lock = threading.Lock()
+        self._thread = None
+        self.draw_scene()
+        self.frame_camera()
+        self.display(np.zeros(robot.nq))
+
+    def frame_camera(self) -> None:
+        """Look at the arm from the front-right, at its mid height (meshcat's camera is y-up)."""
+        import meshcat.transformations as tf
+
+        height = getattr(self.robot.params.geometry, "L1", 0.4)
+        self.vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, 0.5 * height]))
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [1.1 * height, 0.45 * height, 1.3 * height])
+
+    def draw_scene(self) -> None:
+        import meshcat.geometry as g
+        import meshcat.transformations as tf
+
+        v = self.robot.params.visual
+        table = self.vis["manip/table"]
+        table.set_object(g.Box([8 * v.base_radius, 8 * v.base_radius, 0.01]), g.MeshLambertMaterial(color=TABLE_COLOUR, opacity=0.6))
+        table.set_transform(tf.translation_matrix([0.0, 0.0, -0.005]))
+        if v.tablet_size > 0:
+            tablet = self.vis["manip/tablet"]
+            tablet.set_object(g.Box([v.tablet_size, v.tablet_size, 0.004]), g.MeshLambertMaterial(color=TABLET_COLOUR, opacity=0.8))
+            tablet.set_transform(tf.translation_matrix([v.tablet_x, 0.0, v.tablet_height - 0.002]))
+
+    def display(self, q) -> None:
+        self.viz.display(np.asarray(q, dtype=float))
+
+    def show_path(self, points: np.ndarray, name: str = "path") -> None:
+        """A polyline through tool points (K, 3) [m]."""
+        import meshcat.geometry as g
+
+        points = np.asarray(points, dtype=float)
+        self.vis[f"manip/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)), g.LineBasicMaterial(color=PATH_COLOUR, linewidth=3)))
+
+    def show_waypoints(self, points: np.ndarray, name: str = "waypoints") -> None:
+        import meshcat.geometry as g
+        import meshcat.transformations as tf
+
+        self.vis[f"manip/{name}"].delete()
+        for k, p in enumerate(np.asarray(points, dtype=float)):
+            node = self.vis[f"manip/{name}/{k}"]
+            node.set_object(g.Sphere(self.robot.params.visual.tool_radius * 1.2), g.MeshLambertMaterial(color=WAYPOINT_COLOUR))
+            node.set_transform(tf.translation_matrix(p))
+
+    def show_workspace(self) -> None:
+        """The boundary the tool point can reach: a sphere of radius L2 + L3 about the shoulder."""
+        import meshcat.geometry as g
+        import meshcat.transformations as tf
+
+        geometry = self.robot.params.geometry
+        if not hasattr(geometry, "L2"):
+            return
+        node = self.vis["manip/workspace"]
+        node.set_object(g.Sphere(geometry.L2 + geometry.L3), g.MeshBasicMaterial(color=0x4C78A8, wireframe=True, opacity=0.25))
+        node.set_transform(tf.translation_matrix([0.0, 0.0, geometry.L1]))
+
+    def show_movement(self, trajectory, waypoints=None) -> None:
+        self.show_path(self.robot.fk(trajectory.q[:: max(1, len(trajectory.q) // 600)]))
+        if waypoints is not None and len(waypoints):
+            self.show_waypoints(waypoints)
+
+    def play(self, trajectory, speed: float = 1.0, stop: threading.Event | None = None) -> None:
+        """Preview mode: show the plan moving in (scaled) real time."""
+        start = time.perf_counter()
+        while stop is None or not stop.is_set():
+            t = (time.perf_counter() - start) * speed
+            if t > trajectory.duration:
+                break
+            q, _, _ = trajectory.at([t])
+            self.display(q[0])
+            time.sleep(1.0 / DISPLAY_RATE)
+        self.display(trajectory.q[-1])
+
+    # live mode: the arm worker offers poses; a thread shows the latest at the display rate
+    def offer(self, q) -> None:
+        """Non-blocking: keep only the newest pose (called from the control side)."""
+        with self._lock:
+            self._latest = np.array(q, dtype=float)
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._follow, name="manip-preview", daemon=True)
+            self._thread.start()
+
+    def _follow(self) -> None:
+        shown = None
+        while True:
+            with self._lock:
+                q = self._latest
+            if q is not None and (shown is None or not np.array_equal(q, shown)):
+                try:
+                    self.display(q)
+                except Exception:  # a closed viewer must never disturb the arm
+                    return
+                shown = q
+            time.sleep(1.0 / DISPLAY_RATE)
+
+    def scene_html(self) -> str:
+        """The scene as the server holds it (meshcat's static HTML)."""
+        return self.vis.static_html()
+
+    def scene_paths(self) -> list[str]:
+        """Paths of every object the server's scene holds (decoded from its static HTML)."""
+        import base64
+        import re
+
+        import umsgpack
+
+        blobs = re.findall(r'"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', self.scene_html())
+        return [umsgpack.unpackb(base64.b64decode(b)).get("path", "") for b in blobs]
+
+
+def run(robot: Robot, movement=None, follow=None, workspace: bool = False, open_browser: bool = True, speed: float = 1.0, once: bool = False, out=print):
+    """``manip preview``: show a movement's plan (looping) or follow an arm, until Ctrl-C."""
+    preview = Preview(robot)
+    out(f"meshcat preview at {preview.url}" + (" (reusing the running server)" if preview.reused else ""))
+    if workspace:
+        preview.show_workspace()
+    if open_browser:
+        import webbrowser
+
+        try:
+            if not webbrowser.open(preview.url):
+                out("no browser could be opened here: visit the address above")
+        except Exception as exc:  # a missing browser is not an error of the preview
+            out(f"no browser could be opened ({exc}): visit the address above")
+    plan = None
+    if movement is not None:
+        from .library import plan as plan_movement
+
+        plan = plan_movement(movement, robot, 100.0)
+        waypoints = [w.cartesian if w.cartesian is not None else robot.fk(w.q) for w in movement.waypoints]
+        preview.show_movement(plan, np.array(waypoints) if waypoints else None)
+        out(f"{movement.name}: {plan.duration:.1f} s, its tool path in orange{', waypoints in red' if waypoints else ''}")
+    try:
+        while True:
+            if plan is not None:
+                preview.play(plan, speed)
+            elif follow is not None:
+                preview.display(follow.read_state().q)
+                time.sleep(1.0 / DISPLAY_RATE)
+            else:
+                time.sleep(0.2)
+            if once:
+                break
+            if plan is not None:
+                time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    return preview
