@@ -156,7 +156,9 @@ def test_runner_eases_in_and_logs_every_cycle(robot, tmp_path, mode):
     assert len(data["t"]) == len(result.t) and np.allclose(data["q"], result.q, atol=1e-8)
     assert np.allclose(data["q_ref"][0], [0.2, -0.1, 0.1], atol=1e-3)  # started from where the arm was
     assert (result.mse < 1e-4).all()
-    assert np.all(np.diff(data["t"]) > 0)
+    # times are those of the encoder readings: only the very first cycle, before the device's
+    # first tick, reads sample 0 a second time
+    assert np.all(np.diff(data["t"])[1:] > 0) and np.diff(data["t"])[0] >= 0
 
 
 def test_runner_stops_on_tracking_error(robot, tmp_path):

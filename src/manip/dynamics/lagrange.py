@@ -366,25 +366,23 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
 
 def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     """The compiled ``terms`` kernel of a kind (generated once per derivation version)."""
-    import importlib.util
 
     directory = cache_dir() if directory is None else Path(directory)
-    path = directory / f"kernel_{kind}_v{DERIVATION_VERSION}.py"
+    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}"
+    path = directory / f"{name}.py"
     if not path.is_file():
         source, _ = kernel_source(derive_cached(directory, kind), kind)
         written = _write_atomically(directory, path, source)
         if written is None:
             raise OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
+    import importlib
     import sys
 
-    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # numba's on-disk cache finds the functions by module name
-    spec.loader.exec_module(module)
-    return module
+    # importable by its own name from any process: numba's on-disk cache of the loops that
+    # take `terms` as an argument refers to it by module name
+    if str(directory) not in sys.path:
+        sys.path.append(str(directory))
+    return importlib.import_module(name)
 
 
 def parameter_vector(params: RobotParams, names: tuple[str, ...]) -> np.ndarray:
