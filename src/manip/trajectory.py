@@ -185,14 +185,22 @@ class Trajectory:
             )
 
 
-def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
-    """Through ``poses`` (K, n) [rad], stopping at each; ``durations`` [s] per segment (or one for all)."""
+def _poses_and_durations(poses, durations) -> tuple[np.ndarray, np.ndarray]:
+    """Poses (K, n), K >= 2, finite, and one positive duration [s] per segment (K - 1,)."""
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 2 or len(poses) < 2:
         raise ValueError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
     if not np.isfinite(poses).all():
         raise ValueError("poses hold a non-finite value")
     durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
+    if not (durations > 0).all():
+        raise ValueError(f"every segment needs a positive duration, got {durations.tolist()}")
+    return poses, durations
+
+
+def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
+    """Through ``poses`` (K, n) [rad], stopping at each; ``durations`` [s] per segment (or one for all)."""
+    poses, durations = _poses_and_durations(poses, durations)
     make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
     if make is None:
         raise ValueError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
@@ -216,14 +224,7 @@ def via_points(poses: Sequence[Sequence[float]], durations, mode: str = "pass", 
         return rest_to_rest(poses, durations, rate)
     if mode != "pass":
         raise ValueError(f"mode must be 'stop' or 'pass', got {mode!r}")
-    poses = np.asarray(poses, dtype=float)
-    if poses.ndim != 2 or len(poses) < 2:
-        raise ValueError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
-    if not np.isfinite(poses).all():
-        raise ValueError("poses hold a non-finite value")
-    durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
-    if not (durations > 0).all():
-        raise ValueError(f"every segment needs a positive duration, got {durations.tolist()}")
+    poses, durations = _poses_and_durations(poses, durations)
     slopes = np.diff(poses, axis=0) / durations[:, None]
     velocities = np.zeros_like(poses)
     inner = 0.5 * (slopes[:-1] + slopes[1:])
