@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .model import Robot
-from .sim import Mismatch, SimOptions, SimResult, simulate
+from .sim import Mismatch, SimOptions, simulate
 from .trajectory import movement
 
 THESIS_TABLE_20 = {"pid": [4.6e-5, 1.58e-4, 1.05e-4], "ff": [2.0e-4, 2.38e-5, 8.42e-6]}  # rad^2
@@ -183,7 +183,3 @@ def figures(result: ExperimentResult, directory: Path) -> list[Path]:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"{setup.robot}: {setup.movement} movement, run 1 ({setup.mismatch.describe()})", fontsize=10)
     return [save(fig, Path(directory) / f"experiment_{setup.robot}.png")]
-
-
-def first_result(result: ExperimentResult, controller: str) -> SimResult:
-    return result.first_runs[controller]

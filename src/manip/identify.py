@@ -19,7 +19,6 @@ model use the identified torques (``--model-params``).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,14 +77,14 @@ def torques_from_log(robot: Robot, log: dict, cutoff: float = 25.0) -> Data:
     return Data(qf[keep], dq[keep], ddq[keep], tau[keep])
 
 
-def regressor(robot: Robot, q, dq, ddq, speed_band: float = 0.0) -> np.ndarray:
+def regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
     """Stacked regressor (K n, 10 n_links + 3 n): inertial columns, then armature, B and Qc per joint."""
     model, data = robot.model, robot.data
     n = robot.nq
     rows = []
     for qi, vi, ai in zip(q, dq, ddq):
         Y = pin.computeJointTorqueRegressor(model, data, qi, vi, ai)
-        friction = np.hstack([np.diag(ai), np.diag(vi), np.diag(np.sign(vi) * (np.abs(vi) > speed_band))])
+        friction = np.hstack([np.diag(ai), np.diag(vi), np.diag(np.sign(vi))])
         rows.append(np.hstack([Y, friction]))
     return np.vstack(rows).reshape(len(q) * n, -1)
 
@@ -310,7 +309,3 @@ def _identifiable(robot: Robot) -> np.ndarray:
     _, R, perm = qr(W[:, usable] / scale[usable], mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
     return usable[perm[: int((diag > 1e-8 * diag[0]).sum())]]
-
-
-def write_json(estimate_: Estimate, robot: Robot) -> str:
-    return json.dumps(estimate_.as_dict(robot.joint_names))

@@ -177,7 +177,6 @@ def parameter_values(params: RobotParams) -> dict[str, float]:
 def generated_source(params: RobotParams, derivation: Derivation | None = None) -> str:
     """Python source of ``tau``, ``mass_matrix``, ``coriolis`` and ``gravity`` for these numbers."""
     import sympy as sp
-    from sympy.printing.pycode import PythonCodePrinter
 
     d = derive_cached(kind=params.kind) if derivation is None else derivation
     values = parameter_values(params)
@@ -198,7 +197,6 @@ def generated_source(params: RobotParams, derivation: Derivation | None = None) 
         lines.append(f"    return {shape.format(body)}")
         return "\n".join(lines)
 
-    del PythonCodePrinter
     M_entries = [d.M[i, j] for i in range(n) for j in range(n)]
     C_entries = [d.C[i, j] for i in range(n) for j in range(n)]
     header = (
