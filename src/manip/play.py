@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from .arm import open_arm
 from .arm.base import Arm
 from .arm.protocol import Mode
 from .library import Library, Movement, MovementError, plan, read
@@ -134,8 +135,6 @@ def play(
     on_cycle: Callable | None = None,
 ) -> list[PlayResult]:
     """Play a movement (by name or file) or a playback script, on the simulated arm or ``port``."""
-    from .commands.arm_cmd import open_arm
-
     robot_model = Robot.load(robot)
     lib = Library(robot_model.params, Path(library) if library else None)
     if (name_or_file is None) == (script is None):
@@ -143,13 +142,8 @@ def play(
     steps = read_script(Path(script)) if script else [{"play": name_or_file}]
     movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
 
-    class _Args:
-        pass
-
-    args = _Args()
-    args.port, args.fast = port, not realtime
     results = []
-    with open_arm(args, robot_model.params) as arm:
+    with open_arm(robot_model.params, port, realtime) as arm:
         for step in steps:
             if "wait" in step:
                 end = arm.clock.now() + step["wait"]

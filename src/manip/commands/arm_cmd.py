@@ -7,19 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arm import open_arm
 from ..arm.base import ArmLinkError, ArmRefused
 from ..arm.protocol import Mode
-
-
-def open_arm(args, params):
-    """The arm a command asked for: the serial one on ``--port``, else the simulated one."""
-    if getattr(args, "port", None):
-        from ..arm.serial_arm import SerialArm
-
-        return SerialArm(args.port, params)
-    from ..arm.sim import SimArm
-
-    return SimArm(params, realtime=not getattr(args, "fast", False))
 
 
 def run_emulator(args) -> int:
@@ -37,7 +27,7 @@ def run_goto(args) -> int:
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     try:
-        with open_arm(args, robot.params) as arm:
+        with open_arm(robot.params, args.port, realtime=not args.fast) as arm:
             start = arm.read_state()
             distance = float(np.abs(target - start.q).max())
             duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))

@@ -51,7 +51,6 @@ class ManipApp(App):
         self.step_index = 2
         self.last_joint = 0
         self._shown_version = -1
-        self._movements: list[str] = []
         self._plotted_until = None
         self._plotted_at = 0.0
         self._status_text = ""
@@ -147,12 +146,11 @@ class ManipApp(App):
 
     def refresh_library(self) -> None:
         movements, problems = self.library.scan()
-        self._movements = sorted(movements)
         run_list = self.query_one("#run-list", DataTable)
         lib_table = self.query_one("#library-table", DataTable)
         run_list.clear()
         lib_table.clear()
-        for name in self._movements:
+        for name in sorted(movements):
             m = movements[name]
             kind = "demo" if m.is_demo else m.taught
             run_list.add_row(name, f"{m.duration:.1f}", kind, key=name)
@@ -333,21 +331,9 @@ class ManipApp(App):
 
 def build(port: str | None = None, robot: str = "manip3", library: str | None = None, realtime: bool = True) -> ManipApp:
     """The app on the simulated arm, or on the serial arm at ``port``."""
+    from ..arm import open_arm
+
     model = Robot.load(robot)
-    if port:
-
-        def arm():
-            from ..arm.serial_arm import SerialArm
-
-            return SerialArm(port, model.params)
-
-        connection = f"serial arm on {port}"
-    else:
-
-        def arm():
-            from ..arm.sim import SimArm
-
-            return SimArm(model.params, realtime=realtime)
-
-        connection = "simulated arm"
+    connection = f"serial arm on {port}" if port else "simulated arm"
+    arm = lambda: open_arm(model.params, port, realtime)  # noqa: E731  (built in the worker thread)
     return ManipApp(arm, model, Library(model.params, Path(library) if library else None), connection)
