@@ -92,14 +92,11 @@ class Feedforward:
         params = self.robot.params
         if self.mode == "none":
             return np.zeros_like(q)
+        rotor = True  # the drive adds its rotor inertia, unless the torques hold it already
         if self.mode == "static":
             torque, speed, accel = self.robot.gravity(q), np.zeros_like(q), np.zeros_like(q)
         elif self.identified is not None:  # identified torques hold friction and rotor inertia
-            torque = self.identified.torque(q, dq, ddq)
-            out = np.empty_like(q)
-            for i, joint in enumerate(params.joints):
-                out[:, i] = Drive(joint.drive).voltage(torque[:, i], dq[:, i], ddq[:, i], friction=False, rotor=False)
-            return out
+            torque, speed, accel, rotor = self.identified.torque(q, dq, ddq), dq, ddq, False
         else:
             model_friction = params.friction(self.friction)
             torque = self.robot.inverse_dynamics(q, dq, ddq, method="lagrange") + friction_torque(
@@ -108,5 +105,5 @@ class Feedforward:
             speed, accel = dq, ddq
         out = np.empty_like(q)
         for i, joint in enumerate(params.joints):
-            out[:, i] = Drive(joint.drive).voltage(torque[:, i], speed[:, i], accel[:, i], friction=False)
+            out[:, i] = Drive(joint.drive).voltage(torque[:, i], speed[:, i], accel[:, i], friction=False, rotor=rotor)
         return out
