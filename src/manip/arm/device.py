@@ -305,11 +305,8 @@ class Device:
         a = -np.sign(v0) * self.accel_limits
         tt = np.minimum(tau, t_stop)
         q_ref = q0 + v0 * tt + 0.5 * a * tt**2
-        if tau >= t_stop.max() + 0.05 and np.abs(self._speed).max() < 0.05:
-            self.flags = (self.flags | Flag.STOPPED) & ~(Flag.STOPPING | Flag.ENABLED | Flag.STREAMING)
-            self._stop_plan = None
-            return np.zeros(self.n)
-        if tau > t_stop.max() + 1.0:  # could not come to rest within a second: cut the drives
+        at_rest = tau >= t_stop.max() + 0.05 and np.abs(self._speed).max() < 0.05
+        if at_rest or tau > t_stop.max() + 1.0:  # at rest, or not within a second: drives off
             self.flags = (self.flags | Flag.STOPPED) & ~(Flag.STOPPING | Flag.ENABLED | Flag.STREAMING)
             self._stop_plan = None
             return np.zeros(self.n)
