@@ -47,6 +47,10 @@ def test_jacobian_matches_pinocchio_and_finite_differences(robot):
         h = 1e-6
         fd = np.column_stack([(robot.fk(q + h * e) - robot.fk(q - h * e)) / (2 * h) for e in np.eye(3)])
         assert np.abs(J - fd).max() < 1e-8
+    from manip.kinematics import tool_jacobians
+
+    qs = RNG.uniform(-math.pi, math.pi, (50, 3))
+    assert np.abs(tool_jacobians(0.485, 0.18, 0.18, qs) - np.array([robot.jacobian(q) for q in qs])).max() < 1e-15
 
 
 def test_frame_placements(robot):

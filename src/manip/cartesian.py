@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .kinematics import tool_jacobians
 from .trajectory import Segment, Trajectory, TrajectoryError, quintic_coefficients
 
 _SINGULAR_CONDITION = 1e6  # a Jacobian worse conditioned than this is too close to a singularity
@@ -160,11 +161,11 @@ class CartesianEvaluator:
         sol = self.robot.ik(p)
         q = sol.solutions[:, self.branch].copy()
         q[:, 0] += self.q1_turns
-        J = _jacobians(g.L1, g.L2, g.L3, q)
+        J = tool_jacobians(g.L1, g.L2, g.L3, q)
         with np.errstate(all="ignore"):
             dq = _solve(J, dp)
             h = 1e-6  # dJ/dt dq by a central difference of J along dq
-            dJ_dq = np.einsum("nij,nj->ni", (_jacobians(g.L1, g.L2, g.L3, q + h * dq) - _jacobians(g.L1, g.L2, g.L3, q - h * dq)) / (2 * h), dq)
+            dJ_dq = np.einsum("nij,nj->ni", (tool_jacobians(g.L1, g.L2, g.L3, q + h * dq) - tool_jacobians(g.L1, g.L2, g.L3, q - h * dq)) / (2 * h), dq)
             ddq = _solve(J, ddp - dJ_dq)
         return q, dq, ddq
 
@@ -179,21 +180,6 @@ def _solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:
         if regular.any():
             out[regular] = np.linalg.solve(J[regular], b[regular][..., None])[..., 0]
         return out
-
-
-def _jacobians(L1, L2, L3, q: np.ndarray) -> np.ndarray:
-    """Tool-point Jacobians (N, 3, 3) of q (N, 3) (vectorised :func:`manip.kinematics.tool_jacobian`)."""
-    q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2]
-    s1, c1 = np.sin(q1), np.cos(q1)
-    s2, c2 = np.sin(q2), np.cos(q2)
-    s23, c23 = np.sin(q2 + q3), np.cos(q2 + q3)
-    p = L2 * s2 + L3 * s23
-    dp2, dp3 = L2 * c2 + L3 * c23, L3 * c23
-    J = np.empty((len(q), 3, 3))
-    J[:, 0] = np.stack([-p * s1, dp2 * c1, dp3 * c1], axis=1)
-    J[:, 1] = np.stack([p * c1, dp2 * s1, dp3 * s1], axis=1)
-    J[:, 2] = np.stack([np.zeros_like(p), p, L3 * s23], axis=1)
-    return J
 
 
 def cartesian_trajectory(
@@ -245,7 +231,7 @@ def _check_cartesian(robot, evaluator: CartesianEvaluator, traj: Trajectory) -> 
         reason = sol.reason[k] or "the chosen elbow/reach branch has no solution there"
         raise TrajectoryError(f"the path is not reachable at t = {traj.t[k]:.3f} s (p = {p[k].round(4).tolist()} m): {reason}", float(traj.t[k]))
     g = robot.params.geometry
-    conditions = np.linalg.cond(_jacobians(g.L1, g.L2, g.L3, traj.q))
+    conditions = np.linalg.cond(tool_jacobians(g.L1, g.L2, g.L3, traj.q))
     bad = ~(conditions < _SINGULAR_CONDITION)
     if bad.any():
         k = int(np.argmax(bad))

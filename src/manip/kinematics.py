@@ -62,6 +62,21 @@ def tool_jacobian(L1: float, L2: float, L3: float, q: Sequence[float]) -> np.nda
     )
 
 
+def tool_jacobians(L1: float, L2: float, L3: float, q: np.ndarray) -> np.ndarray:
+    """Tool-point Jacobians (N, 3, 3) [m/rad] of q (N, 3): :func:`tool_jacobian` vectorised."""
+    q1, q2, q3 = q[:, 0], q[:, 1], q[:, 2]
+    s1, c1 = np.sin(q1), np.cos(q1)
+    s2, c2 = np.sin(q2), np.cos(q2)
+    s23, c23 = np.sin(q2 + q3), np.cos(q2 + q3)
+    p = L2 * s2 + L3 * s23
+    dp2, dp3 = L2 * c2 + L3 * c23, L3 * c23
+    J = np.empty((len(q), 3, 3))
+    J[:, 0] = np.stack([-p * s1, dp2 * c1, dp3 * c1], axis=1)
+    J[:, 1] = np.stack([p * c1, dp2 * s1, dp3 * s1], axis=1)
+    J[:, 2] = np.stack([np.zeros_like(p), p, L3 * s23], axis=1)
+    return J
+
+
 def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     """Standard DH link transform Rz(theta) Tz(d) Tx(a) Rx(alpha), (4, 4)."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
