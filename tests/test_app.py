@@ -23,6 +23,15 @@ async def settle(pilot, predicate, timeout=30.0):
         await pilot.pause(0.05)
 
 
+def row_names(table) -> list[str]:
+    return [str(k.value) for k in table.rows]
+
+
+def select(table, name: str) -> None:
+    """Put a DataTable's cursor on the row keyed ``name``."""
+    table.move_cursor(row=row_names(table).index(name))
+
+
 def test_teach_save_execute_erase(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
     app = build(library=str(tmp_path / "lib"), realtime=False)
@@ -47,9 +56,7 @@ def test_teach_save_execute_erase(tmp_path, monkeypatch):
             # execute it
             await pilot.press("e")
             await pilot.pause(0.7)  # the library list refreshes after saving
-            table = app.query_one("#run-list")
-            row = [str(k.value) for k in table.rows].index("lift")
-            table.move_cursor(row=row)
+            select(app.query_one("#run-list"), "lift")
             await pilot.press("enter")
             await settle(pilot, lambda: "lift: done" in worker.snapshot.result, timeout=60)
             assert "RMS error [mrad]" in worker.snapshot.result and "Log:" in worker.snapshot.result
@@ -57,12 +64,12 @@ def test_teach_save_execute_erase(tmp_path, monkeypatch):
             # erase it, with the confirmation dialog
             await pilot.press("l")
             lib_table = app.query_one("#library-table")
-            lib_table.move_cursor(row=[str(k.value) for k in lib_table.rows].index("lift"))
+            select(lib_table, "lift")
             await pilot.press("delete")
             assert isinstance(app.screen, ConfirmScreen)
             await pilot.press("y")
             await settle(pilot, lambda: not (tmp_path / "lib" / "lift.yaml").exists())
-            assert "lift" not in [str(k.value) for k in lib_table.rows]
+            assert "lift" not in row_names(lib_table)
             await pilot.press("ctrl+q")
 
     asyncio.run(scenario())
@@ -77,8 +84,7 @@ def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
             worker = app.worker
             await settle(pilot, lambda: worker.snapshot.message == "ready")
             await pilot.press("e")
-            table = app.query_one("#run-list")
-            table.move_cursor(row=[str(k.value) for k in table.rows].index("demo_wave"))
+            select(app.query_one("#run-list"), "demo_wave")
             await pilot.press("enter")
             await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
             await pilot.press("space")  # pause ...
@@ -109,7 +115,7 @@ def test_bad_movement_file_is_shown_not_hidden(tmp_path, monkeypatch):
             await pilot.press("l")
             problems = str(app.query_one("#library-problems").render())
             assert "broken.yaml" in problems and "missing key" in problems
-            assert "demo_square" in [str(k.value) for k in app.query_one("#library-table").rows]
+            assert "demo_square" in row_names(app.query_one("#library-table"))
             await pilot.press("ctrl+q")
 
     asyncio.run(scenario())
