@@ -13,14 +13,17 @@ from manip import Robot
 from manip.arm.protocol import Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
-from manip.identify import IdentifiedModel, estimate, excitation, identify_logs, regressor, torques_from_log
-from manip.runner import RunOptions, Runner, read_log
+from manip.identify import Filtering, IdentifiedModel, base_parameters, excitation, identify_logs, regressor
+from manip.runner import RunOptions, Runner
 from manip.sim import Mismatch, simulate
-from manip.sim.plant import true_params
+from manip import kernels
+from manip.sim.plant import Plant, true_params
 from manip.trajectory import movement
 from manip.tune import tune
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
+_PLANT = Plant.build(Robot.load("manip3").params, MISMATCH)
+TRUE_VISCOUS, TRUE_COULOMB = _PLANT.P[kernels.ROW_VISCOUS], _PLANT.P[kernels.ROW_COULOMB]  # what the simulated arm feels
 
 
 @pytest.fixture(scope="module")
@@ -36,55 +39,64 @@ def excitation_log(tmp_path_factory):
     return path
 
 
-def test_friction_recovered_within_5_percent(robot, excitation_log):
-    est = identify_logs(robot, [excitation_log])
-    true_viscous = np.array([0.025, 0.025, 0.018]) * MISMATCH.friction
-    true_coulomb = np.array([0.38, 0.38, 0.278]) * MISMATCH.friction
-    assert np.abs(est.viscous / true_viscous - 1).max() < 0.05, est.viscous
-    assert np.abs(est.coulomb / true_coulomb - 1).max() < 0.05, est.coulomb
+@pytest.fixture(scope="module")
+def identified(robot, excitation_log):
+    return identify_logs(robot, [excitation_log])
+
+
+def test_friction_recovered_within_5_percent(identified):
+    est = identified
+    assert np.abs(est.viscous / TRUE_VISCOUS - 1).max() < 0.05, est.viscous
+    assert np.abs(est.coulomb / TRUE_COULOMB - 1).max() < 0.05, est.coulomb
     assert est.condition < 100 and est.residual_rms < 0.05
-    assert (est.viscous_se > 0).all() and (est.viscous_se < 0.2 * true_viscous).all()
+    assert (est.viscous_se > 0).all() and (est.viscous_se < 0.2 * TRUE_VISCOUS).all()
 
 
-def _base_comparison(robot, excitation_log):
-    """Estimated and true base parameters (the true torques regressed onto the same base columns)."""
-    from manip.identify import column_names
-
-    data = torques_from_log(robot, read_log(excitation_log))
-    est = estimate(robot, data)
+def _base_comparison(robot, est):
+    """Estimated and true base parameters (the true column vector through the base definitions)."""
     truth = Robot(true_params(robot.params, MISMATCH))
     theta_true = np.concatenate([truth.model.inertias[i].toDynamicParameters() for i in range(1, 4)])
-    armature_true = truth.armature * MISMATCH.inertia
-    sel = slice(None, None, 5)
-    W = regressor(robot, data.q[sel], data.dq[sel], data.ddq[sel])
-    names = column_names(robot)
-    exact = W[:, : len(theta_true)] @ theta_true + W[:, len(theta_true) : len(theta_true) + 3] @ armature_true
-    keep = [names.index(c) for c in est.base_columns]
-    base_true, *_ = np.linalg.lstsq(W[:, keep], exact, rcond=None)
+    full_true = np.concatenate([theta_true, truth.armature * MISMATCH.inertia, TRUE_VISCOUS, TRUE_COULOMB])
+    base = base_parameters(robot)
+    base_true = base.of(full_true)[: len(est.base)]
     return est, base_true
 
 
-def test_dominant_base_parameters_within_2_percent(robot, excitation_log):
-    est, base_true = _base_comparison(robot, excitation_log)
+def test_base_parameters_reproduce_every_column(robot):
+    """Any parameter vector's torques equal those of its base parameters, at states never used to find them."""
+    base = base_parameters(robot)
+    rng = np.random.default_rng(7)
+    W = regressor(robot, *rng.uniform(-3, 3, (3, 20, 3)))
+    full = rng.normal(size=W.shape[1])
+    assert len(base.columns) < W.shape[1]  # some columns are not identifiable and were merged
+    assert np.allclose(W @ full, W[:, base.columns] @ base.of(full), atol=1e-9 * np.abs(W @ full).max())
+    inertial = W[:, : base.to_inertial.shape[0]] @ (base.to_inertial @ base.of(full))
+    n_inertial = base.to_inertial.shape[0]
+    is_inertial = base.columns < n_inertial
+    assert np.allclose(inertial, W[:, base.columns[is_inertial]] @ base.of(full)[is_inertial], atol=1e-9 * np.abs(inertial).max())
+
+
+def test_dominant_base_parameters_within_2_percent(robot, identified):
+    est, base_true = _base_comparison(robot, identified)
     assert len(est.base) >= 12
     large = np.abs(base_true) > 0.01  # the dominant ones: masses, first moments, main inertias
+    assert large.sum() >= 6
     assert (np.abs(est.base - base_true)[large] / np.abs(base_true)[large]).max() < 0.02
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known shortfall: upper_arm.mcx comes out 10.5 % low (3.3 standard errors) from the 20 s "
-    "excitation; the other 7 well-determined base parameters are within 1 %",
-)
-def test_well_determined_base_parameters_within_10_percent(robot, excitation_log):
-    est, base_true = _base_comparison(robot, excitation_log)
+def test_well_determined_base_parameters_within_10_percent(robot, identified):
+    est, base_true = _base_comparison(robot, identified)
     determined = est.base_se < 0.05 * np.abs(est.base)
+    assert determined.sum() >= 8
     relative = np.abs(est.base - base_true)[determined] / np.abs(base_true)[determined]
     assert relative.max() < 0.10, dict(zip(np.array(est.base_columns)[determined], relative.round(3)))
+    # the standard errors are honest: no estimate, determined or not, is off by more than 4 of them
+    z = (est.base - base_true) / est.base_se
+    assert np.abs(z).max() < 4, dict(zip(est.base_columns, z.round(1)))
 
 
-def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, excitation_log, tmp_path):
-    est = identify_logs(robot, [excitation_log])
+def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, identified, tmp_path):
+    est = identified
     overlay = IdentifiedModel(robot, est.theta, est.armature, est.viscous, est.coulomb).save(tmp_path / "identified.yaml")
     identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, overlay))
     traj = movement(robot.params, "comparison", robot.params.control.rate)
@@ -94,13 +106,15 @@ def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, excita
     assert better.mse.sum() < 0.2 * nominal.mse.sum()
 
 
-def test_bad_logs_and_overlays_are_refused(robot, tmp_path):
+def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     from manip.params import ParameterError
 
     short = tmp_path / "short.csv"
     short.write_text("t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n0,0,0,0,0,0,0,0\n")
     with pytest.raises(ValueError):
         identify_logs(Robot.load("test_rig"), [short])
+    with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
+        identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
     bad = tmp_path / "bad.yaml"
     bad.write_text("kind: something_else\n")
     with pytest.raises(ParameterError, match="model overlay"):
@@ -123,6 +137,9 @@ def test_documented_command_sequence(tmp_path):
     run("identify", "--excite", "--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", str(log))
     out = json.loads(run("identify", str(log), "--out", str(overlay), "--json").stdout)
     assert set(out["friction"]) == {"column", "shoulder", "elbow"} and overlay.is_file()
+    assert out["base_parameters"]["forearm.mcx"]["definition"] == {"forearm.mcx": 1.0}
+    table = run("identify", str(log), "--out", str(overlay)).stdout
+    assert "column     " in table and "in base parameter column.Izz" in table  # its rotor merges with the link
     result = json.loads(run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout)
     nominal, identified = result["ff"]["mean_mse"], result["ff_identified"]["mean_mse"]
     assert identified[1] < nominal[1] and identified[2] < nominal[2]  # shoulder and elbow

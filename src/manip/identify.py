@@ -3,18 +3,27 @@
 The thesis tuned friction by hand (sections 5.4.5, 6.1.2); manip estimates it. From the
 runner's logs (measured positions, applied voltages, time):
 
-1. speeds and accelerations from the positions by a zero-phase low-pass (filtfilt) and
-   central differences;
+1. speeds and accelerations from the positions by a zero-phase low-pass (filtfilt at
+   ``state_cutoff``) and central differences;
 2. the joint torque the drives delivered, from the voltages through the drive model:
    tau = N k_phi (u - c_phi N dq) / R (back-EMF known; the rotor inertia is identified);
-3. linear least squares on tau = Y(q, dq, ddq) theta + I_a ddq + B dq + Qc sign(dq),
-   with Y Pinocchio's joint torque regressor (10 inertial parameters per link), the
-   rotor inertias (armature) and the friction columns; the regressor's identifiable combinations (the base parameters) are found
-   by QR with column pivoting.
+3. the model tau = Y(q, dq, ddq) theta + I_a ddq + B dq + Qc sign(dq), with Y Pinocchio's
+   joint torque regressor (10 inertial parameters per link), the rotor inertias
+   (armature) and the friction columns, evaluated on those states sample by sample;
+4. *parallel filtering*: every column of that regressor and the torques pass through the
+   same zero-phase low-pass (``regressor_cutoff``) and are decimated to three samples per
+   period of it. The relation stays exact (the filter is linear and applied to both
+   sides), while the encoder's quantization noise, which differentiation turned into
+   high-frequency noise in the accelerations, is filtered out of the regressor;
+5. rows near a joint's speed reversal are left out (slower than ``speed_band``, widened
+   by the filter's reach): no encoder resolves how the friction switches there;
+6. linear least squares on the base parameters, a fixed set of identifiable combinations
+   of the regressor's columns (QR with column pivoting on random states, so the set and
+   its definitions do not depend on the log).
 
-Reported: friction per joint, base parameters, their standard errors, the regressor's
-condition number and the residual. The overlay file it writes lets the controller's
-model use the identified torques (``--model-params``).
+Reported: friction per joint, base parameters and their definitions, standard errors, the
+regressor's condition number and the residual. The overlay file it writes lets the
+controller's model use the identified torques (``--model-params``).
 """
 
 from __future__ import annotations
@@ -29,24 +38,41 @@ import yaml
 from .model import Robot
 from .runner import read_log
 
-SAMPLE_TRIM = 0.05  # [s] cut at both ends of a log (filter edges)
+
+@dataclass(frozen=True)
+class Filtering:
+    """How a log is turned into regressor rows (figures tuned on the simulated arm).
+
+    ``state_cutoff`` [Hz]: of the filter on the positions. 50 Hz keeps the closed loop's
+    own fast motion (a 25 Hz filter distorted it and biased a first moment by 10 %).
+    ``regressor_cutoff`` [Hz]: of the parallel filter. Lower lets less quantization noise
+    through but widens the gaps around speed reversals (3-4 Hz left too few rows and
+    scattered the estimates); at 8 Hz three different 20 s excitations gave friction
+    within 1.3 %, the dominant base parameters within 0.3 % and every well-determined one
+    within 5.3 %, their errors within 3.4 standard errors.
+    ``speed_band`` [rad/s]: rows of a joint slower than this (widened by one period of
+    the regressor filter) are left out.
+    """
+
+    state_cutoff: float = 50.0
+    regressor_cutoff: float = 8.0
+    speed_band: float = 0.05
+    trim: float = 0.1  #: [s] cut at both ends of a log (filter edges)
 
 
 @dataclass(frozen=True)
 class Data:
+    """States and delivered torques of one log, (K, n) each, sampled every ``dt`` [s]."""
+
     q: np.ndarray
     dq: np.ndarray
     ddq: np.ndarray
     tau: np.ndarray
+    dt: float
 
 
-def torques_from_log(robot: Robot, log: dict, cutoff: float = 25.0) -> Data:
-    """States and delivered torques (K, n) from a run log (its ``t``, ``q``, ``u`` columns).
-
-    ``cutoff`` [Hz] of the zero-phase filter: 25 Hz was best on the simulated arm (15 Hz
-    distorts the excitation, 30 Hz and up let encoder noise into the speeds, which the
-    back-EMF term multiplies by k_phi c_phi / R, ten times the elbow's own friction).
-    """
+def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()) -> Data:
+    """States and delivered torques from a run log (its ``t``, ``q``, ``u`` columns)."""
     from scipy.signal import butter, filtfilt
 
     t, q, u = log["t"], log["q"], log["u"]
@@ -57,24 +83,24 @@ def torques_from_log(robot: Robot, log: dict, cutoff: float = 25.0) -> Data:
     dt = float(np.median(np.diff(t)))
     if not np.allclose(np.diff(t), dt, rtol=0.05, atol=1e-6):
         raise ValueError("identification needs a log sampled at a constant rate (a direct-mode run log)")
-    b, a = butter(4, cutoff * 2 * dt)
+    nyquist = 0.5 / dt
+    for name in ("state_cutoff", "regressor_cutoff"):
+        if not 0 < getattr(filtering, name) < nyquist:
+            raise ValueError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
     # a voltage logged beside the reading at t_k acts over [t_{k+1}, t_{k+2}] (the device applies a
     # command from its next tick): pair it with the states at the middle of that interval
     u_acting = u[:-2]
     q_mid = 0.5 * (q[1:-1] + q[2:])
+    b, a = butter(4, filtering.state_cutoff * 2 * dt)
     qf = filtfilt(b, a, q_mid, axis=0)
     dq = np.gradient(qf, dt, axis=0)
     ddq = np.gradient(dq, dt, axis=0)
-    uf = filtfilt(b, a, u_acting, axis=0)  # the same filter on the voltages keeps them in phase
-    q = q_mid
-    t = t[:-2]
-    tau = np.empty_like(q)
+    tau = np.empty_like(qf)
     for j, joint in enumerate(robot.params.joints):
         d = joint.drive
         n = d.gear_ratio
-        tau[:, j] = n * d.k_phi * (uf[:, j] - d.c_phi * n * dq[:, j]) / d.resistance
-    keep = slice(int(SAMPLE_TRIM / dt), len(t) - int(SAMPLE_TRIM / dt))
-    return Data(qf[keep], dq[keep], ddq[keep], tau[keep])
+        tau[:, j] = n * d.k_phi * (u_acting[:, j] - d.c_phi * n * dq[:, j]) / d.resistance
+    return Data(qf, dq, ddq, tau, dt)
 
 
 def regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
@@ -89,33 +115,23 @@ def regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
     return np.vstack(rows).reshape(len(q) * n, -1)
 
 
-@dataclass
-class Estimate:
-    armature: np.ndarray  #: rotor inertia seen at each joint [kg m^2]
-    viscous: np.ndarray  #: B per joint [N m s/rad]
-    coulomb: np.ndarray  #: Qc per joint [N m]
-    viscous_se: np.ndarray
-    coulomb_se: np.ndarray
-    theta: np.ndarray  #: least-norm inertial parameter vector reproducing the identified torques
-    base: np.ndarray  #: base parameter estimates (identifiable combinations)
-    base_se: np.ndarray  #: least-squares standard errors (white-residual assumption: optimistic,
-    # since the filtered residuals are correlated)
-    base_columns: list  #: names of the regressor columns kept as base parameters
-    condition: float  #: of the base regressor (column-scaled)
-    residual_rms: float  #: [N m]
-    samples: int
+def observations(robot: Robot, data: Data, filtering: Filtering = Filtering()) -> tuple[np.ndarray, np.ndarray]:
+    """Parallel-filtered, decimated regressor rows W (M, p) and torques y (M,) [N m] of one log."""
+    from scipy.ndimage import binary_dilation
+    from scipy.signal import butter, filtfilt
 
-    def as_dict(self, joint_names) -> dict:
-        return {
-            "friction": {
-                name: {"viscous": float(b), "viscous_se": float(bs), "coulomb": float(c), "coulomb_se": float(cs)}
-                for name, b, bs, c, cs in zip(joint_names, self.viscous, self.viscous_se, self.coulomb, self.coulomb_se)
-            },
-            "base_parameters": {name: {"value": float(v), "se": float(s)} for name, v, s in zip(self.base_columns, self.base, self.base_se)},
-            "condition_number": self.condition,
-            "residual_rms": self.residual_rms,
-            "samples": self.samples,
-        }
+    K, n = data.q.shape
+    W = regressor(robot, data.q, data.dq, data.ddq).reshape(K, n, -1)
+    b, a = butter(4, filtering.regressor_cutoff * 2 * data.dt)
+    Wf = filtfilt(b, a, W, axis=0)
+    tau_f = filtfilt(b, a, data.tau, axis=0)
+    reach = int(round(1.0 / (filtering.regressor_cutoff * data.dt)))  # the filter's reach, one period
+    near_reversal = binary_dilation(np.abs(data.dq) < filtering.speed_band, structure=np.ones((2 * reach + 1, 1), bool))
+    step = max(1, int(1.0 / (3 * filtering.regressor_cutoff * data.dt)))  # rows about independent: honest errors
+    edge = int(round(filtering.trim / data.dt))
+    rows = slice(edge, K - edge, step)
+    keep = ~near_reversal[rows].reshape(-1)
+    return Wf[rows].reshape(-1, W.shape[2])[keep], tau_f[rows].reshape(-1)[keep]
 
 
 def column_names(robot: Robot) -> list[str]:
@@ -127,63 +143,122 @@ def column_names(robot: Robot) -> list[str]:
     return names
 
 
-SPEED_BAND = 0.05  # [rad/s] rows of a joint slower than this are left out: no encoder resolves
-# the friction's switch at zero speed (the plant's smooth sign is 0.01 rad/s wide)
+@dataclass(frozen=True)
+class BaseParameters:
+    """The identifiable combinations of the regressor's columns, independent of any log.
+
+    ``columns``: indices of the columns kept (inertial and armature ones, then the friction
+    columns); ``definitions`` (n_base, p): base parameter k = definitions[k] @ full column
+    vector; ``to_inertial`` (10 n_links, n_base): the least-norm inertial parameter vector
+    that reproduces the base parameters' torques (armature and friction excluded).
+    """
+
+    columns: np.ndarray
+    definitions: np.ndarray
+    to_inertial: np.ndarray
+
+    def of(self, full: np.ndarray) -> np.ndarray:
+        """Base parameter values of a full column vector (p,)."""
+        return self.definitions @ full
 
 
-def estimate(robot: Robot, data: Data, decimate: int = 5, speed_band: float = SPEED_BAND) -> Estimate:
-    """Least squares on the base columns of the regressor (every ``decimate``-th sample)."""
+def base_parameters(robot: Robot) -> BaseParameters:
+    """The robot's base parameters, from the regressor at 80 random states (about 2 ms)."""
     from scipy.linalg import qr
 
-    sel = slice(None, None, decimate)
-    W = regressor(robot, data.q[sel], data.dq[sel], data.ddq[sel])
-    y = data.tau[sel].reshape(-1)
-    moving = (np.abs(data.dq[sel]) > speed_band).reshape(-1)
-    W, y = W[moving], y[moving]
+    rng = np.random.default_rng(1)
+    q, dq, ddq = rng.uniform(-2, 2, (3, 80, robot.nq))
+    W = regressor(robot, q, dq, ddq)
     scale = np.linalg.norm(W, axis=0)
-    usable = scale > 1e-9 * scale.max()
-    Ws = W[:, usable] / scale[usable]
-    _, R, perm = qr(Ws, mode="economic", pivoting=True)
+    usable = np.flatnonzero(scale > 1e-9 * scale.max())
+    _, R, perm = qr(W[:, usable] / scale[usable], mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
-    rank = int((diag > 1e-8 * diag[0]).sum())
-    keep = np.flatnonzero(usable)[perm[:rank]]
-    Wb = W[:, keep]
+    columns = np.sort(usable[perm[: int((diag > 1e-8 * diag[0]).sum())]])
+    # every column is a combination of the kept ones: W = W[:, columns] @ definitions
+    definitions, *_ = np.linalg.lstsq(W[:, columns], W, rcond=None)
+    definitions[np.abs(definitions) < 1e-10] = 0.0
+    n_inertial = 10 * len(robot.params.links)
+    inertial = columns < n_inertial
+    to_inertial = np.zeros((n_inertial, len(columns)))
+    to_inertial[:, inertial] = np.linalg.pinv(W[:, :n_inertial]) @ W[:, columns[inertial]]
+    return BaseParameters(columns, definitions, to_inertial)
+
+
+@dataclass
+class Estimate:
+    armature: np.ndarray  #: rotor inertia seen at each joint [kg m^2] (0 where it merges with a link's inertia)
+    viscous: np.ndarray  #: B per joint [N m s/rad]
+    coulomb: np.ndarray  #: Qc per joint [N m]
+    viscous_se: np.ndarray
+    coulomb_se: np.ndarray
+    theta: np.ndarray  #: least-norm inertial parameter vector reproducing the identified torques
+    base: np.ndarray  #: base parameter estimates (identifiable combinations)
+    base_se: np.ndarray  #: their standard errors (the rows are decimated to be about independent)
+    base_columns: list  #: names of the regressor columns kept as base parameters
+    base_definitions: list  #: per base parameter, {column name: coefficient} of the combination
+    condition: float  #: of the base regressor (column-scaled)
+    residual_rms: float  #: [N m], of the filtered torques
+    samples: int
+
+    def as_dict(self, joint_names) -> dict:
+        return {
+            "friction": {
+                name: {"viscous": float(b), "viscous_se": float(bs), "coulomb": float(c), "coulomb_se": float(cs)}
+                for name, b, bs, c, cs in zip(joint_names, self.viscous, self.viscous_se, self.coulomb, self.coulomb_se)
+            },
+            "base_parameters": {
+                name: {"value": float(v), "se": float(s), "definition": d}
+                for name, v, s, d in zip(self.base_columns, self.base, self.base_se, self.base_definitions)
+            },
+            "condition_number": self.condition,
+            "residual_rms": self.residual_rms,
+            "samples": self.samples,
+        }
+
+
+def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filtering()) -> Estimate:
+    """Least squares on the base parameters, from one or more logs' data."""
+    datas = [datas] if isinstance(datas, Data) else list(datas)
+    rows = [observations(robot, d, filtering) for d in datas]
+    W = np.vstack([w for w, _ in rows])
+    y = np.concatenate([t for _, t in rows])
+    base = base_parameters(robot)
+    if len(y) <= 2 * len(base.columns):
+        raise ValueError(f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move")
+    Wb = W[:, base.columns]
     sol, *_ = np.linalg.lstsq(Wb, y, rcond=None)
     residual = y - Wb @ sol
-    dof = max(len(y) - rank, 1)
-    sigma2 = float(residual @ residual) / dof
-    cov = sigma2 * np.linalg.pinv(Wb.T @ Wb)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    full = np.zeros(W.shape[1])
-    full[keep] = sol
+    sigma2 = float(residual @ residual) / (len(y) - len(sol))
+    se = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.pinv(Wb.T @ Wb)), 0, None))
     n_inertial = 10 * len(robot.params.links)
     n = robot.nq
+    full = np.zeros(W.shape[1])
+    full[base.columns] = sol
     se_full = np.full(W.shape[1], np.nan)
-    se_full[keep] = se
+    se_full[base.columns] = se
     names = column_names(robot)
-    # the inertial torques, re-solved at least norm so every identifiable combination is kept
-    theta, *_ = np.linalg.lstsq(W[:, :n_inertial], y - W[:, n_inertial:] @ full[n_inertial:], rcond=None)
-    base_idx = [k for k in keep if k < n_inertial + n]
+    is_base = base.columns < n_inertial + n
+    definitions = [{names[c]: float(f"{v:.12g}") for c, v in enumerate(row) if v != 0.0} for row in base.definitions[is_base]]
     return Estimate(
         armature=full[n_inertial : n_inertial + n],
         viscous=full[n_inertial + n : n_inertial + 2 * n],
         coulomb=full[n_inertial + 2 * n :],
         viscous_se=se_full[n_inertial + n : n_inertial + 2 * n],
         coulomb_se=se_full[n_inertial + 2 * n :],
-        theta=theta,
-        base=full[base_idx],
-        base_se=se_full[base_idx],
-        base_columns=[names[k] for k in base_idx],
+        theta=base.to_inertial @ sol,
+        base=sol[is_base],
+        base_se=se[is_base],
+        base_columns=[names[c] for c in base.columns[is_base]],
+        base_definitions=definitions,
         condition=float(np.linalg.cond(Wb / np.linalg.norm(Wb, axis=0))),
         residual_rms=float(np.sqrt(np.mean(residual**2))),
         samples=len(y),
     )
 
 
-def identify_logs(robot: Robot, paths) -> Estimate:
-    datas = [torques_from_log(robot, read_log(Path(p))) for p in paths]
-    joined = Data(*(np.vstack([getattr(d, f) for d in datas]) for f in ("q", "dq", "ddq", "tau")))
-    return estimate(robot, joined)
+def identify_logs(robot: Robot, paths, filtering: Filtering = Filtering()) -> Estimate:
+    """Estimate from run log files (each filtered on its own, the rows then pooled)."""
+    return estimate(robot, [torques_from_log(robot, read_log(Path(p)), filtering) for p in paths], filtering)
 
 
 # --------------------------------------------------------------------------- the model overlay
@@ -264,6 +339,7 @@ def excitation(robot: Robot, duration: float = 20.0, harmonics: int = 4, base_fr
     t = np.arange(0.0, duration, 0.05)
     best, best_cond = None, np.inf
     centre = np.array([0.0, 0.9, -0.9])[: p.n_joints]  # arm bent and raised: away from singularities
+    columns = base_parameters(robot).columns
     for _ in range(tries):
         a, b = rng.normal(size=(2, p.n_joints, harmonics))
         series = _FourierSeries(centre, a, b, w)
@@ -276,7 +352,7 @@ def excitation(robot: Robot, duration: float = 20.0, harmonics: int = 4, base_fr
         )
         series = _FourierSeries(centre, a * k, b * k, w)
         q, dq, ddq = series(t[::4])
-        cond = np.linalg.cond(regressor(robot, q, dq, ddq)[:, _identifiable(robot)])
+        cond = np.linalg.cond(regressor(robot, q, dq, ddq)[:, columns])
         if cond < best_cond:
             best, best_cond = series, cond
     return Trajectory(best, duration, p.control.rate, p.n_joints), best_cond
@@ -295,17 +371,3 @@ class _FourierSeries:
         dq = (self.a * c + self.b * s).sum(axis=2)
         ddq = ((-self.a * s + self.b * c) * wl).sum(axis=2)
         return q, dq, ddq
-
-
-def _identifiable(robot: Robot) -> np.ndarray:
-    """Columns of the regressor that can be identified at all (from random states)."""
-    from scipy.linalg import qr
-
-    rng = np.random.default_rng(1)
-    q, dq, ddq = rng.uniform(-2, 2, (3, 60, robot.nq))
-    W = regressor(robot, q, dq, ddq)
-    scale = np.linalg.norm(W, axis=0)
-    usable = np.flatnonzero(scale > 1e-9 * scale.max())
-    _, R, perm = qr(W[:, usable] / scale[usable], mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    return usable[perm[: int((diag > 1e-8 * diag[0]).sum())]]

@@ -28,18 +28,35 @@ def run_identify(args) -> int:
         return 0 if result.completed else 1
     if not args.logs:
         raise ValueError("give one or more run logs (CSV from the runner), or --excite to record one")
-    estimate = ident.identify_logs(robot, args.logs)
+    filtering = ident.Filtering(state_cutoff=args.state_cutoff, regressor_cutoff=args.regressor_cutoff)
+    estimate = ident.identify_logs(robot, args.logs, filtering)
     model = ident.IdentifiedModel(robot, estimate.theta, estimate.armature, estimate.viscous, estimate.coulomb)
     overlay = model.save(Path(args.out))
     if args.json:
         print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}))
         return 0
     print(f"identified from {len(args.logs)} log(s), {estimate.samples} rows; regressor condition {estimate.condition:.1f}, residual {estimate.residual_rms:.4f} N m rms")
-    print(f"  {'joint':<10} {'viscous B [N m s/rad]':>24} {'Coulomb Qc [N m]':>20} {'rotor inertia [kg m^2]':>24}")
+    print(f"  {'joint':<10} {'viscous B [N m s/rad]':>24} {'Coulomb Qc [N m]':>20}   rotor inertia [kg m^2]")
     for name, b, bs, c, cs, a in zip(robot.joint_names, estimate.viscous, estimate.viscous_se, estimate.coulomb, estimate.coulomb_se, estimate.armature):
-        print(f"  {name:<10} {b:14.4f} ± {bs:.4f} {c:12.4f} ± {cs:.4f} {a:18.4f}")
-    print(f"  {len(estimate.base)} base parameters (see --json); overlay for the controller's model: {overlay}")
+        merged = next((base for base, d in zip(estimate.base_columns, estimate.base_definitions) if base != f"{name}.armature" and f"{name}.armature" in d), None)
+        rotor = f"in base parameter {merged}" if merged else f"{a:.4f}"
+        print(f"  {name:<10} {b:14.4f} ± {bs:.4f} {c:12.4f} ± {cs:.4f}   {rotor}")
+    print(f"  {'base parameter':<20} {'value':>11} {'std. error':>11}  definition (SI units)")
+    for name, v, se, d in zip(estimate.base_columns, estimate.base, estimate.base_se, estimate.base_definitions):
+        flag = " " if se < 0.05 * abs(v) else "?"  # ? : not well determined by these logs (error > 5 %)
+        print(f"  {name:<20} {v:+11.5f} {se:11.5f} {flag} {_combination(d)}")
+    print(f"  ? = standard error above 5 % of the value; overlay for the controller's model: {overlay}")
     return 0
+
+
+def _combination(terms: dict) -> str:
+    """{"a": 1, "b": -0.18} -> "a - 0.18 b"."""
+    text = ""
+    for name, k in terms.items():
+        sign = "-" if k < 0 else "+"
+        size = "" if abs(k) == 1.0 else f"{abs(k):g} "
+        text += f" {sign} {size}{name}" if text else f"{'-' if k < 0 else ''}{size}{name}"
+    return text
 
 
 def run_tune(args) -> int:
