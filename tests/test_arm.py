@@ -211,6 +211,29 @@ def test_direct_mode_through_the_emulator(robot, emulator):
     assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
 
 
+def test_direct_mode_follows_the_device_clock_through_a_host_stall(robot, emulator):
+    """A host cycle 40 ms late (within the 100 ms watchdog): the reference and the PID catch up
+    with the ticks the device ran meanwhile, so the movement keeps its duration and its accuracy."""
+    port, _ = emulator
+    stalled = {"done": False}
+
+    def stall(state, reference):
+        if not stalled["done"] and state.time - start["t"] > 0.5:
+            stalled["done"] = True
+            time.sleep(0.040)
+
+    start = {}
+    with serial_arm(port, robot) as arm:
+        start["t"] = arm.read_state().time
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, settle=0.2)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=stall
+        )
+    assert stalled["done"] and result.completed, result.cause
+    assert abs((result.t[-1] - result.t[0]) - 1.2) < 0.01  # device time: the plan's 1 s + the settle
+    assert np.abs(result.q_ref - result.q).max() < 0.01
+    assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.005
+
+
 def test_host_stall_of_150_ms_leaves_streaming_undisturbed(robot, emulator):
     port, _ = emulator
     traj = movement(robot.params, "comparison")

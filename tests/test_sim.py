@@ -142,3 +142,22 @@ def test_experiment_commands(tmp_path, which, controllers):
         assert all(p > f for p, f in zip(result["pid"]["mean_mse"], result["ff"]["mean_mse"]))
     for path in result["figures"]:
         assert open(path, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_compiled_plant_is_cached_across_processes(tmp_path):
+    """A second process loads the plant kernels from numba's cache instead of compiling them
+    again (kernels typed from the ``terms`` dispatcher were recompiled, and their cache index
+    grew, in every process until numba could no longer write it)."""
+    import os
+
+    script = (
+        "import time; from manip import Robot; from manip.arm.sim import SimArm; from manip.sim import simulate;"
+        "from manip.trajectory import rest_to_rest; r = Robot.load('manip3'); t = time.perf_counter();"
+        "SimArm(r.params); simulate(r, rest_to_rest([[0, 0, 0], [0.1, 0.1, 0.1]], 0.2)); print(time.perf_counter() - t)"
+    )
+    env = os.environ | {"NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [float(subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True).stdout) for _ in range(3)]
+    entries = {k: len(list(tmp_path.rglob(f"kernels.{k}-*.nbc"))) for k in ("acceleration", "rk4_step", "advance", "closed_loop")}
+    assert entries == dict.fromkeys(entries, 1), entries  # one compiled overload each, whatever the number of processes
+    assert max(runs[1:]) < 0.5 * runs[0], runs  # the later processes did not compile

@@ -55,15 +55,18 @@ class PID:
         """Forget the integral and the derivative's history (after a stop)."""
         self.state[:] = 0.0
 
-    def update(self, reference, measured, feedforward=None, reference_speed=None) -> tuple[np.ndarray, np.ndarray]:
+    def update(self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Voltages (n,) [V] applied (saturated at the supply), and their PID part.
 
-        ``reference_speed`` [rad/s]: the planned speed, when known (see kernels.pid_step)."""
+        ``reference_speed`` [rad/s]: the planned speed, when known (see kernels.pid_step);
+        ``dt`` [s]: the time since the previous measurement, when it was not one period
+        (a host that missed device ticks)."""
         ref = np.ascontiguousarray(reference, dtype=float)
         meas = np.ascontiguousarray(measured, dtype=float)
         ff = np.zeros_like(ref) if feedforward is None else np.ascontiguousarray(feedforward, dtype=float)
         speed = np.zeros_like(ref) if reference_speed is None else np.ascontiguousarray(reference_speed, dtype=float)
-        kernels.pid_step(self.state, self.gains, self.filter_tc, self.dt, self.limit, ref, meas, ff, self._u, self._pid, speed)
+        step = self.dt if dt is None else float(dt)
+        kernels.pid_step(self.state, self.gains, self.filter_tc, step, self.limit, ref, meas, ff, self._u, self._pid, speed)
         return self._u.copy(), self._pid.copy()
 
 

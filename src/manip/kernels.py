@@ -16,12 +16,28 @@ Pinocchio's CRBA/RNEA to round-off (tests/test_sim.py checks it against pin.aba)
 Integration: classic RK4 at a fixed step, the voltage held over each control period.
 
 Plant constants are one (8, n) array ``P`` with the rows named by the ``ROW_*`` indices.
+
+The plant kernels take ``terms`` as an argument of a declared function type
+(:data:`TERMS`), so they are compiled once, ahead of use, and numba's on-disk cache finds
+them again in every process. (A kernel typed from the ``terms`` dispatcher itself gets a
+cache key that differs per process: it was compiled again in every process and its cache
+index grew until numba failed to write it.) Their arrays must be float64 and C-contiguous.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import boolean, float64, int64, njit, types, void
+
+_VEC = float64[::1]
+_MAT = float64[:, ::1]
+#: ``terms(q, dq, theta, M, h)`` of a generated Lagrange kernel module: M(q) into M, C dq + G into h
+TERMS = types.FunctionType(void(_VEC, _VEC, _VEC, _MAT, _VEC))
+
+
+def as_array(a) -> np.ndarray:
+    """``a`` as the plant kernels' signatures need it: float64, C-contiguous, writeable (copied only if not)."""
+    return np.require(a, np.float64, ["C_CONTIGUOUS", "WRITEABLE"])
 
 ROW_MOTOR_GAIN = 0  # N k_phi / R                 [N m/V]
 ROW_EMF_DAMPING = 1  # N^2 k_phi c_phi / R        [N m s/rad]
@@ -60,7 +76,7 @@ def _solve_spd(A, b, out):
         out[i] = s / L[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC), cache=True, nogil=True)
 def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
     """Joint accelerations ddq (n,) of the plant under voltages u (n,) [V] into ``out``."""
     n = q.shape[0]
@@ -78,7 +94,7 @@ def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
     _solve_spd(M, rhs, out)
 
 
-@njit(cache=True, nogil=True)
+@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, _VEC, _MAT), cache=True, nogil=True)
 def rk4_step(terms, q, dq, u, tau_ext, dt, theta, P):
     """Advance (q, dq) in place by one RK4 step of dt [s] with u, tau_ext held."""
     n = q.shape[0]
@@ -109,7 +125,7 @@ def rk4_step(terms, q, dq, u, tau_ext, dt, theta, P):
         dq[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
 
 
-@njit(cache=True, nogil=True)
+@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, int64, _VEC, _MAT), cache=True, nogil=True)
 def advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P):
     """``substeps`` RK4 steps of dt / substeps with u held (zero-order hold)."""
     h = dt / substeps
@@ -162,7 +178,11 @@ def quantize(q, resolution, out):
         out[i] = q[i] if r == 0.0 else np.round(q[i] / r) * r
 
 
-@njit(cache=True, nogil=True)
+@njit(
+    types.UniTuple(_MAT, 5)(TERMS, _VEC, _MAT, _VEC, _VEC, _MAT, _MAT, _MAT, _MAT, float64, float64, _VEC, _MAT, boolean, float64, int64),
+    cache=True,
+    nogil=True,
+)
 def closed_loop(
     terms, theta, P, q0, dq0, reference, reference_speed, feedforward, gains, filter_tc, limit, resolution, noise, delay, dt, substeps
 ):

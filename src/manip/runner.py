@@ -259,10 +259,17 @@ class Runner:
 
     # ------------------------------------------------------------------ direct
 
+    def _feedforward(self, plan: Trajectory) -> Feedforward:
+        """The run's feedforward, its first call (which loads the model's kernels, ~10 ms) made
+        now rather than in the first control cycle."""
+        feedforward = Feedforward(self.model, self.options.feedforward)
+        feedforward.voltages(*plan.at(np.zeros(1)))
+        return feedforward
+
     def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
         params = self.arm.params
         dt = 1.0 / params.control.rate
-        feedforward = Feedforward(self.model, self.options.feedforward)
+        feedforward = self._feedforward(plan)
         timeline = Timeline(plan, dt)
         pid = PID(params)
         clock = self.arm.clock
@@ -273,38 +280,48 @@ class Runner:
         settle = int(self.options.settle / dt)
         start = clock.now()
         last = start
+        previous_reading = None
+        u = np.zeros(params.n_joints)
         k = 0
         try:
             while True:
                 state = self.arm.read_state()
-                cause = self._control(control, timeline, state)
-                _, q_ref, dq_ref, ddq_ref = timeline.step(1)
-                cause = cause or self._check(state, q_ref[0])
-                if cause:
-                    break
-                u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
-                u, u_pid = pid.update(q_ref[0], state.q, u_ff, dq_ref[0])
-                applied = self.arm.command_voltages(u)
-                log.write(state.time, q_ref[0], state.q, state.dq, applied, u_pid, u_ff, state.flags)
-                ts.append(state.time)
-                refs.append(q_ref[0])
-                qs.append(state.q)
-                us.append(applied)
-                if on_cycle is not None:
-                    on_cycle(state, q_ref[0])
-                if timeline.finished or (timeline.halted and control.stop_reason):
-                    settle -= 1
-                    if settle < 0:
-                        cause = control.stop_reason or ""
+                # the reference and the PID follow the device's clock: a host cycle that came
+                # late advances them by the ticks it missed, one that read the same sample again
+                # only keeps the link alive
+                ticks = 1 if previous_reading is None else int(round((state.time - previous_reading) / dt))
+                if ticks <= 0:
+                    self.arm.command_voltages(u)
+                else:
+                    previous_reading = state.time
+                    cause = self._control(control, timeline, state)
+                    _, q_ref, dq_ref, ddq_ref = (a[-1:] for a in timeline.step(ticks))
+                    cause = cause or self._check(state, q_ref[0])
+                    if cause:
                         break
+                    u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
+                    u, u_pid = pid.update(q_ref[0], state.q, u_ff, dq_ref[0], dt=ticks * dt)
+                    applied = self.arm.command_voltages(u)
+                    log.write(state.time, q_ref[0], state.q, state.dq, applied, u_pid, u_ff, state.flags)
+                    ts.append(state.time)
+                    refs.append(q_ref[0])
+                    qs.append(state.q)
+                    us.append(applied)
+                    if on_cycle is not None:
+                        on_cycle(state, q_ref[0])
+                    if timeline.finished or (timeline.halted and control.stop_reason):
+                        settle -= ticks
+                        if settle < 0:
+                            cause = control.stop_reason or ""
+                            break
                 k += 1
-                deadline = start + k * dt
                 now = clock.now()
                 periods.append(now - last)
                 last = now
-                if now > deadline + 0.5 * dt:
+                if now > start + (k + 0.5) * dt:
                     overruns += 1
-                clock.sleep_until(deadline)
+                    k = int((now - start) / dt) + 1  # skip the slots already missed: no burst of catch-up cycles
+                clock.sleep_until(start + k * dt)
         except ArmLinkError as exc:
             cause = f"link to the arm lost: {exc}"
         return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
@@ -315,7 +332,7 @@ class Runner:
         params = self.arm.params
         opts = self.options
         dt = 1.0 / params.control.rate
-        feedforward = Feedforward(self.model, opts.feedforward)
+        feedforward = self._feedforward(plan)
         timeline = Timeline(plan, dt)
         clock = self.arm.clock
         state = self.arm.enable(Mode.STREAMING)

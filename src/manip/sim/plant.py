@@ -101,8 +101,8 @@ class Plant:
 
     def acceleration(self, q, dq, u, tau_ext=None) -> np.ndarray:
         """ddq (n,) [rad/s^2] at state (q, dq) under voltages u [V] (and external torques [N m])."""
-        q, dq, u = (np.ascontiguousarray(a, dtype=float) for a in (q, dq, u))
-        ext = np.zeros(self.n_joints) if tau_ext is None else np.ascontiguousarray(tau_ext, dtype=float)
+        q, dq, u = (kernels.as_array(a) for a in (q, dq, u))
+        ext = np.zeros(self.n_joints) if tau_ext is None else kernels.as_array(tau_ext)
         out = np.empty(self.n_joints)
         kernels.acceleration(self.terms, q, dq, u, ext, self.theta, self.P, out)
         return out

@@ -93,20 +93,21 @@ def simulate(
     resolution = plant.resolution if options.quantize else np.zeros(params.n_joints)
     q, dq, y, u, u_pid = kernels.closed_loop(
         plant.terms,
-        plant.theta,
-        plant.P,
-        np.ascontiguousarray(traj.q[0]),
+        kernels.as_array(plant.theta),
+        kernels.as_array(plant.P),
+        kernels.as_array(traj.q[0]),
         np.zeros(params.n_joints),
-        np.ascontiguousarray(traj.q),
-        np.ascontiguousarray(traj.dq),
-        np.ascontiguousarray(u_ff),
-        np.ascontiguousarray(gains_matrix(params) if gains is None else gains, dtype=float),
-        params.control.derivative_filter_time_constant,
-        params.control.supply_voltage,
-        resolution,
-        noise,
+        kernels.as_array(traj.q),
+        kernels.as_array(traj.dq),
+        kernels.as_array(u_ff),
+        kernels.as_array(gains_matrix(params) if gains is None else gains),
+        float(params.control.derivative_filter_time_constant),
+        float(params.control.supply_voltage),
+        kernels.as_array(resolution),
+        kernels.as_array(noise),
         bool(options.delay),
         dt,
         substeps,
     )
     return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
+
