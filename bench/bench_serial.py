@@ -77,10 +77,15 @@ def main() -> None:
             result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT)).run(direct)
             periods = np.array(result.periods)
             error = np.abs(periods - 1e-3) * 1e3
+            ticks = np.round(np.diff(result.t) * 1e3).astype(int)  # device ticks between the fresh readings acted on
             print(
                 f"direct voltage at 1 kHz for {direct.duration:.0f} s: completed={result.completed} {result.cause}; period median "
                 f"{np.median(periods) * 1e3:.3f} ms, |period error| median {np.median(error):.3f} ms, p99 {np.percentile(error, 99):.3f} ms "
                 f"(goal <= 0.3 ms), max {error.max():.1f} ms, overruns {result.overruns} of {len(periods)} cycles"
+            )
+            print(
+                f"  device ticks acted on: {np.mean(ticks == 1) * 100:.1f} % one tick after the previous, longest gap {ticks.max()} ticks; "
+                "RMS tracking " + ", ".join(f"{v * 1e3:.2f}" for v in np.sqrt(result.mse)) + " mrad"
             )
     finally:
         proc.send_signal(signal.SIGTERM)
