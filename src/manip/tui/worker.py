@@ -92,6 +92,7 @@ class ArmWorker(threading.Thread):
         self._plot: deque = deque(maxlen=400)
         self._cycles: deque = deque(maxlen=50)
         self._stop_event = threading.Event()
+        self._snapshot_lock = threading.Lock()  # the screen's thread updates it too (emergency stop)
         self.teacher: Teacher | None = None
         self.speed = 1.0
         self.controller = "ff"
@@ -134,9 +135,10 @@ class ArmWorker(threading.Thread):
     # ------------------------------------------------------------------ the thread
 
     def _update(self, **changes) -> None:
-        snap = self.snapshot
-        values = {**snap.__dict__, **changes, "version": snap.version + 1}
-        self.snapshot = Snapshot(**values)
+        """A new snapshot with ``changes``; atomic, so no thread's change is lost to another's."""
+        with self._snapshot_lock:
+            snap = self.snapshot
+            self.snapshot = Snapshot(**{**snap.__dict__, **changes, "version": snap.version + 1})
 
     def _observe(self, state: ArmState, reference=None) -> None:
         now = time.perf_counter()
@@ -270,6 +272,7 @@ class ArmWorker(threading.Thread):
         r = outcome.result
         rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
         summary = f"{movement.name}: {'done' if r.completed else r.cause}. RMS error [mrad]: {rms}. Log: {r.log_path}"
-        self._update(busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False)
+        final = {} if r.final_state is None else {"state": r.final_state, "tool": self.robot.fk(r.final_state.q)}
+        self._update(busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False, **final)
         if not self.arm.read_state().stopped:
             self._hold()
