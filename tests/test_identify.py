@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from manip import Robot
 from manip.arm.protocol import Mode
@@ -97,13 +98,39 @@ def test_well_determined_base_parameters_within_10_percent(robot, identified):
 
 def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, identified, tmp_path):
     est = identified
-    overlay = IdentifiedModel(robot, est.theta, est.armature, est.viscous, est.coulomb).save(tmp_path / "identified.yaml")
+    overlay = IdentifiedModel.from_estimate(robot, est).save(tmp_path / "identified.yaml")
     identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, overlay))
     traj = movement(robot.params, "comparison", robot.params.control.rate)
     nominal = simulate(robot, traj, "dynamic", MISMATCH)
     better = simulate(robot, traj, identified, MISMATCH)
     assert (better.mse <= nominal.mse).all(), (better.mse, nominal.mse)
     assert better.mse.sum() < 0.2 * nominal.mse.sum()
+
+
+def _record_excitation(robot, path, mismatch):
+    traj, _ = excitation(robot, 20.0)
+    with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj)
+    assert result.completed
+    return path
+
+
+def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
+    """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
+    cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)
+    log = _record_excitation(robot, tmp_path / "cable.csv", cable)
+    with_spring = identify_logs(robot, [log], springs=["column"])
+    without = identify_logs(robot, [log])
+    k, c = with_spring.stiffness[0], with_spring.spring_offset[0]
+    assert abs(k / 1.5 - 1) < 0.02 and abs(-c / k - 0.2) < 0.01, (k, c)  # stiffness and rest angle
+    assert (with_spring.stiffness[1:] == 0).all() and np.isnan(with_spring.stiffness_se[1:]).all()
+    assert without.residual_rms > 20 * with_spring.residual_rms  # the missing term shows in the residual
+    overlay = IdentifiedModel.load(robot, IdentifiedModel.from_estimate(robot, with_spring).save(tmp_path / "cable.yaml"))
+    assert overlay.stiffness[0] == k and overlay.spring_offset[0] == c
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    nominal = simulate(robot, traj, "dynamic", cable)
+    identified = simulate(robot, traj, Feedforward(robot, "dynamic", identified=overlay), cable)
+    assert identified.mse[0] < 0.01 * nominal.mse[0], (identified.mse, nominal.mse)
 
 
 def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
@@ -115,10 +142,21 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
         identify_logs(Robot.load("test_rig"), [short])
     with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
         identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
+    with pytest.raises(ValueError, match="no joint named 'wrist'"):
+        identify_logs(robot, [excitation_log], springs=["wrist"])
     bad = tmp_path / "bad.yaml"
     bad.write_text("kind: something_else\n")
     with pytest.raises(ParameterError, match="model overlay"):
         IdentifiedModel.load(robot, bad)
+    good = IdentifiedModel(robot, np.zeros(30), np.zeros(3), np.ones(3), np.ones(3)).save(tmp_path / "good.yaml")
+    text = good.read_text()
+    old = yaml.safe_load(text)
+    del old["springs"]  # an overlay written before springs existed still loads, without springs
+    (tmp_path / "old.yaml").write_text(yaml.safe_dump(old))
+    assert (IdentifiedModel.load(robot, tmp_path / "old.yaml").stiffness == 0).all()
+    (tmp_path / "nan.yaml").write_text(text.replace("viscous:\n  - 1.0", "viscous:\n  - .nan"))
+    with pytest.raises(ParameterError, match="friction"):
+        IdentifiedModel.load(robot, tmp_path / "nan.yaml")
 
 
 def test_tuned_gains_lower_the_mse(robot):
@@ -134,12 +172,13 @@ def test_documented_command_sequence(tmp_path):
     run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=300, check=True)  # noqa: E731
     log = tmp_path / "excitation.csv"
     overlay = tmp_path / "identified.yaml"
-    run("identify", "--excite", "--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", str(log))
-    out = json.loads(run("identify", str(log), "--out", str(overlay), "--json").stdout)
+    run("identify", "--excite", "--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", "--cable-spring", "1.5", str(log))
+    out = json.loads(run("identify", str(log), "--spring", "column", "--out", str(overlay), "--json").stdout)
+    assert abs(out["springs"]["column"]["stiffness"] - 1.5) < 0.03 and set(out["springs"]) == {"column"}
     assert set(out["friction"]) == {"column", "shoulder", "elbow"} and overlay.is_file()
     assert out["base_parameters"]["forearm.mcx"]["definition"] == {"forearm.mcx": 1.0}
-    table = run("identify", str(log), "--out", str(overlay)).stdout
+    table = run("identify", str(log), "--spring", "column", "--out", str(overlay)).stdout
     assert "column     " in table and "in base parameter column.Izz" in table  # its rotor merges with the link
     result = json.loads(run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout)
     nominal, identified = result["ff"]["mean_mse"], result["ff_identified"]["mean_mse"]
-    assert identified[1] < nominal[1] and identified[2] < nominal[2]  # shoulder and elbow
+    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (identified, nominal)  # the column too: its cable is identified

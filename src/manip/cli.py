@@ -256,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass", type=float, default=1.0, help="excitation plant mismatch: mass scale")
     p.add_argument("--inertia", type=float, default=1.0, help="excitation plant mismatch: inertia scale")
     p.add_argument("--friction", type=float, default=1.0, help="excitation plant mismatch: friction scale")
+    p.add_argument("--cable-spring", type=float, default=0.0, help="excitation plant mismatch: [N m/rad] cable spring on the column")
+    p.add_argument("--spring", action="append", metavar="JOINT", help="identify a spring (stiffness and offset) on this joint too (repeatable)")
     p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
     p.add_argument("--state-cutoff", type=float, default=50.0, help="[Hz] zero-phase filter on the positions (50)")
     p.add_argument("--regressor-cutoff", type=float, default=8.0, help="[Hz] parallel filter on the regressor and torques (8)")

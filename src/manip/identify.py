@@ -103,25 +103,42 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
     return Data(qf, dq, ddq, tau, dt)
 
 
-def regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
-    """Stacked regressor (K n, 10 n_links + 3 n): inertial columns, then armature, B and Qc per joint."""
+def regressor(robot: Robot, q, dq, ddq, springs: tuple[int, ...] = ()) -> np.ndarray:
+    """Stacked regressor (K n, 10 n_links + 3 n + 2 len(springs)).
+
+    Columns: the inertial parameters of every link, then armature, B and Qc per joint,
+    then for each joint in ``springs`` its stiffness k and offset torque c (a cable or
+    spring the drive holds against: tau = ... + k q + c, i.e. k (q - q_rest) with
+    c = -k q_rest).
+    """
     model, data = robot.model, robot.data
     n = robot.nq
     rows = []
     for qi, vi, ai in zip(q, dq, ddq):
         Y = pin.computeJointTorqueRegressor(model, data, qi, vi, ai)
-        friction = np.hstack([np.diag(ai), np.diag(vi), np.diag(np.sign(vi))])
-        rows.append(np.hstack([Y, friction]))
+        spring = np.zeros((n, 2 * len(springs)))
+        for s, j in enumerate(springs):
+            spring[j, 2 * s : 2 * s + 2] = qi[j], 1.0
+        rows.append(np.hstack([Y, np.diag(ai), np.diag(vi), np.diag(np.sign(vi)), spring]))
     return np.vstack(rows).reshape(len(q) * n, -1)
 
 
-def observations(robot: Robot, data: Data, filtering: Filtering = Filtering()) -> tuple[np.ndarray, np.ndarray]:
+def spring_joints(robot: Robot, names) -> tuple[int, ...]:
+    """Joint indices of the joints named in ``names`` (in the robot's order)."""
+    names = list(names or ())
+    unknown = [name for name in names if name not in robot.joint_names]
+    if unknown:
+        raise ValueError(f"no joint named {', '.join(map(repr, unknown))}: the joints are {', '.join(robot.joint_names)}")
+    return tuple(j for j, name in enumerate(robot.joint_names) if name in names)
+
+
+def observations(robot: Robot, data: Data, filtering: Filtering = Filtering(), springs: tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
     """Parallel-filtered, decimated regressor rows W (M, p) and torques y (M,) [N m] of one log."""
     from scipy.ndimage import binary_dilation
     from scipy.signal import butter, filtfilt
 
     K, n = data.q.shape
-    W = regressor(robot, data.q, data.dq, data.ddq).reshape(K, n, -1)
+    W = regressor(robot, data.q, data.dq, data.ddq, springs).reshape(K, n, -1)
     b, a = butter(4, filtering.regressor_cutoff * 2 * data.dt)
     Wf = filtfilt(b, a, W, axis=0)
     tau_f = filtfilt(b, a, data.tau, axis=0)
@@ -134,12 +151,14 @@ def observations(robot: Robot, data: Data, filtering: Filtering = Filtering()) -
     return Wf[rows].reshape(-1, W.shape[2])[keep], tau_f[rows].reshape(-1)[keep]
 
 
-def column_names(robot: Robot) -> list[str]:
+def column_names(robot: Robot, springs: tuple[int, ...] = ()) -> list[str]:
     names = []
     for link in robot.params.links:
         names += [f"{link.name}.{p}" for p in ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")]
     names += [f"{j}.armature" for j in robot.joint_names]
     names += [f"{j}.viscous" for j in robot.joint_names] + [f"{j}.coulomb" for j in robot.joint_names]
+    for j in springs:
+        names += [f"{robot.joint_names[j]}.stiffness", f"{robot.joint_names[j]}.spring_offset"]
     return names
 
 
@@ -162,13 +181,13 @@ class BaseParameters:
         return self.definitions @ full
 
 
-def base_parameters(robot: Robot) -> BaseParameters:
+def base_parameters(robot: Robot, springs: tuple[int, ...] = ()) -> BaseParameters:
     """The robot's base parameters, from the regressor at 80 random states (about 2 ms)."""
     from scipy.linalg import qr
 
     rng = np.random.default_rng(1)
     q, dq, ddq = rng.uniform(-2, 2, (3, 80, robot.nq))
-    W = regressor(robot, q, dq, ddq)
+    W = regressor(robot, q, dq, ddq, springs)
     scale = np.linalg.norm(W, axis=0)
     usable = np.flatnonzero(scale > 1e-9 * scale.max())
     _, R, perm = qr(W[:, usable] / scale[usable], mode="economic", pivoting=True)
@@ -191,6 +210,10 @@ class Estimate:
     coulomb: np.ndarray  #: Qc per joint [N m]
     viscous_se: np.ndarray
     coulomb_se: np.ndarray
+    stiffness: np.ndarray  #: k per joint [N m/rad] (0 where no spring was identified)
+    spring_offset: np.ndarray  #: c per joint [N m]: the drive holds k q + c against the spring
+    stiffness_se: np.ndarray
+    spring_offset_se: np.ndarray
     theta: np.ndarray  #: least-norm inertial parameter vector reproducing the identified torques
     base: np.ndarray  #: base parameter estimates (identifiable combinations)
     base_se: np.ndarray  #: their standard errors (the rows are decimated to be about independent)
@@ -201,11 +224,17 @@ class Estimate:
     samples: int
 
     def as_dict(self, joint_names) -> dict:
+        springs = {
+            name: {"stiffness": float(k), "stiffness_se": float(ks), "offset": float(c), "offset_se": float(cs)}
+            for name, k, ks, c, cs in zip(joint_names, self.stiffness, self.stiffness_se, self.spring_offset, self.spring_offset_se)
+            if np.isfinite(ks)
+        }
         return {
             "friction": {
                 name: {"viscous": float(b), "viscous_se": float(bs), "coulomb": float(c), "coulomb_se": float(cs)}
                 for name, b, bs, c, cs in zip(joint_names, self.viscous, self.viscous_se, self.coulomb, self.coulomb_se)
             },
+            "springs": springs,
             "base_parameters": {
                 name: {"value": float(v), "se": float(s), "definition": d}
                 for name, v, s, d in zip(self.base_columns, self.base, self.base_se, self.base_definitions)
@@ -216,13 +245,17 @@ class Estimate:
         }
 
 
-def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filtering()) -> Estimate:
-    """Least squares on the base parameters, from one or more logs' data."""
+def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filtering(), springs=()) -> Estimate:
+    """Least squares on the base parameters, from one or more logs' data.
+
+    ``springs``: names of the joints whose spring (stiffness and offset) is identified too.
+    """
+    springs = spring_joints(robot, springs)
     datas = [datas] if isinstance(datas, Data) else list(datas)
-    rows = [observations(robot, d, filtering) for d in datas]
+    rows = [observations(robot, d, filtering, springs) for d in datas]
     W = np.vstack([w for w, _ in rows])
     y = np.concatenate([t for _, t in rows])
-    base = base_parameters(robot)
+    base = base_parameters(robot, springs)
     if len(y) <= 2 * len(base.columns):
         raise ValueError(f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move")
     Wb = W[:, base.columns]
@@ -236,15 +269,26 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
     full[base.columns] = sol
     se_full = np.full(W.shape[1], np.nan)
     se_full[base.columns] = se
-    names = column_names(robot)
+    names = column_names(robot, springs)
     is_base = base.columns < n_inertial + n
     definitions = [{names[c]: float(f"{v:.12g}") for c, v in enumerate(row) if v != 0.0} for row in base.definitions[is_base]]
+    per_joint = lambda values, k: values[n_inertial + k * n : n_inertial + (k + 1) * n]  # noqa: E731
+    stiffness, offset = np.zeros(n), np.zeros(n)
+    stiffness_se, offset_se = np.full(n, np.nan), np.full(n, np.nan)
+    first_spring = n_inertial + 3 * n
+    for s, j in enumerate(springs):
+        stiffness[j], offset[j] = full[first_spring + 2 * s : first_spring + 2 * s + 2]
+        stiffness_se[j], offset_se[j] = se_full[first_spring + 2 * s : first_spring + 2 * s + 2]
     return Estimate(
-        armature=full[n_inertial : n_inertial + n],
-        viscous=full[n_inertial + n : n_inertial + 2 * n],
-        coulomb=full[n_inertial + 2 * n :],
-        viscous_se=se_full[n_inertial + n : n_inertial + 2 * n],
-        coulomb_se=se_full[n_inertial + 2 * n :],
+        armature=per_joint(full, 0),
+        viscous=per_joint(full, 1),
+        coulomb=per_joint(full, 2),
+        viscous_se=per_joint(se_full, 1),
+        coulomb_se=per_joint(se_full, 2),
+        stiffness=stiffness,
+        spring_offset=offset,
+        stiffness_se=stiffness_se,
+        spring_offset_se=offset_se,
         theta=base.to_inertial @ sol,
         base=sol[is_base],
         base_se=se[is_base],
@@ -256,34 +300,42 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
     )
 
 
-def identify_logs(robot: Robot, paths, filtering: Filtering = Filtering()) -> Estimate:
+def identify_logs(robot: Robot, paths, filtering: Filtering = Filtering(), springs=()) -> Estimate:
     """Estimate from run log files (each filtered on its own, the rows then pooled)."""
-    return estimate(robot, [torques_from_log(robot, read_log(Path(p)), filtering) for p in paths], filtering)
+    return estimate(robot, [torques_from_log(robot, read_log(Path(p)), filtering) for p in paths], filtering, springs)
 
 
 # --------------------------------------------------------------------------- the model overlay
 
 
 class IdentifiedModel:
-    """Inverse dynamics from identified parameters: tau = Y theta + I_a ddq + friction.
+    """Inverse dynamics from identified parameters: tau = Y theta + I_a ddq + friction + k q + c.
 
     ``torque`` is the joint torque the drives must deliver (the rotor inertia included),
-    so a feedforward built on it must not add the rotor inertia again.
+    so a feedforward built on it must not add the rotor inertia again. ``stiffness`` and
+    ``spring_offset`` (n,): the springs identified (zeros: none).
     """
 
-    def __init__(self, robot: Robot, theta: np.ndarray, armature: np.ndarray, viscous: np.ndarray, coulomb: np.ndarray):
+    def __init__(self, robot: Robot, theta, armature, viscous, coulomb, stiffness=None, spring_offset=None):
         self.robot = robot
         self.theta = np.asarray(theta, dtype=float)
         self.armature = np.asarray(armature, dtype=float)
         self.viscous = np.asarray(viscous, dtype=float)
         self.coulomb = np.asarray(coulomb, dtype=float)
+        self.stiffness = np.zeros(robot.nq) if stiffness is None else np.asarray(stiffness, dtype=float)
+        self.spring_offset = np.zeros(robot.nq) if spring_offset is None else np.asarray(spring_offset, dtype=float)
+
+    @classmethod
+    def from_estimate(cls, robot: Robot, est: Estimate) -> IdentifiedModel:
+        return cls(robot, est.theta, est.armature, est.viscous, est.coulomb, est.stiffness, est.spring_offset)
 
     def torque(self, q, dq, ddq) -> np.ndarray:
         """Joint torques (N, n) [N m] the identified arm needs, friction with the exact sign."""
         q, dq, ddq = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, dq, ddq))
         model, data = self.robot.model, self.robot.data
         tau = np.array([pin.computeJointTorqueRegressor(model, data, a, b, c) @ self.theta for a, b, c in zip(q, dq, ddq)])
-        return tau + self.armature * ddq + self.viscous * dq + self.coulomb * np.sign(dq)
+        springs = self.stiffness * q + self.spring_offset
+        return tau + self.armature * ddq + self.viscous * dq + self.coulomb * np.sign(dq) + springs
 
     def save(self, path: Path) -> Path:
         """The overlay file: friction per joint and the inertial parameter vector, with provenance."""
@@ -296,6 +348,7 @@ class IdentifiedModel:
             "source": "manip identify (least squares on the joint torque regressor)",
             "armature": {"value": self.armature.tolist(), "unit": "kg m^2"},
             "friction": {"viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(), "unit": {"viscous": "N m s/rad", "coulomb": "N m"}},
+            "springs": {"stiffness": self.stiffness.tolist(), "offset": self.spring_offset.tolist(), "unit": {"stiffness": "N m/rad", "offset": "N m"}},
             "regressor_theta": self.theta.tolist(),
             "regressor_columns": column_names(self.robot)[: len(self.theta)],
         }
@@ -314,11 +367,17 @@ class IdentifiedModel:
             armature = np.array(data["armature"]["value"], dtype=float)
             viscous = np.array(data["friction"]["viscous"], dtype=float)
             coulomb = np.array(data["friction"]["coulomb"], dtype=float)
+            springs = data.get("springs") or {}  # optional: overlays written before springs existed have none
+            stiffness = np.array(springs.get("stiffness", np.zeros(robot.nq)), dtype=float)
+            offset = np.array(springs.get("offset", np.zeros(robot.nq)), dtype=float)
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise ParameterError(path, "", f"cannot use it as a model overlay: {exc}") from None
-        if theta.shape != (10 * len(robot.params.links),) or viscous.shape != (robot.nq,) or not np.isfinite(theta).all():
-            raise ParameterError(path, "regressor_theta", "wrong size or non-finite values")
-        return cls(robot, theta, armature, viscous, coulomb)
+        if theta.shape != (10 * len(robot.params.links),) or not np.isfinite(theta).all():
+            raise ParameterError(path, "regressor_theta", f"needs {10 * len(robot.params.links)} finite values")
+        for key, values in (("armature", armature), ("friction", viscous), ("friction", coulomb), ("springs", stiffness), ("springs", offset)):
+            if values.shape != (robot.nq,) or not np.isfinite(values).all():
+                raise ParameterError(path, key, f"needs {robot.nq} finite values per entry, one per joint")
+        return cls(robot, theta, armature, viscous, coulomb, stiffness, offset)
 
 
 # --------------------------------------------------------------------------- excitation

@@ -19,7 +19,7 @@ def run_identify(args) -> int:
         from ..sim import Mismatch
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
-        mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction)
+        mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
         with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
             result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0)).run(traj)
@@ -29,8 +29,8 @@ def run_identify(args) -> int:
     if not args.logs:
         raise ValueError("give one or more run logs (CSV from the runner), or --excite to record one")
     filtering = ident.Filtering(state_cutoff=args.state_cutoff, regressor_cutoff=args.regressor_cutoff)
-    estimate = ident.identify_logs(robot, args.logs, filtering)
-    model = ident.IdentifiedModel(robot, estimate.theta, estimate.armature, estimate.viscous, estimate.coulomb)
+    estimate = ident.identify_logs(robot, args.logs, filtering, springs=args.spring)
+    model = ident.IdentifiedModel.from_estimate(robot, estimate)
     overlay = model.save(Path(args.out))
     if args.json:
         print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}))
@@ -41,6 +41,10 @@ def run_identify(args) -> int:
         merged = next((base for base, d in zip(estimate.base_columns, estimate.base_definitions) if base != f"{name}.armature" and f"{name}.armature" in d), None)
         rotor = f"in base parameter {merged}" if merged else f"{a:.4f}"
         print(f"  {name:<10} {b:14.4f} ± {bs:.4f} {c:12.4f} ± {cs:.4f}   {rotor}")
+    for name, k, ks, c, cs in zip(robot.joint_names, estimate.stiffness, estimate.stiffness_se, estimate.spring_offset, estimate.spring_offset_se):
+        if name in (args.spring or ()):
+            rest = f", rest at {-c / k:+.3f} rad" if abs(k) > 3 * ks else ""
+            print(f"  {name:<10} spring: stiffness {k:.4f} ± {ks:.4f} N m/rad, offset {c:+.4f} ± {cs:.4f} N m{rest}")
     print(f"  {'base parameter':<20} {'value':>11} {'std. error':>11}  definition (SI units)")
     for name, v, se, d in zip(estimate.base_columns, estimate.base, estimate.base_se, estimate.base_definitions):
         flag = " " if se < 0.05 * abs(v) else "?"  # ? : not well determined by these logs (error > 5 %)
