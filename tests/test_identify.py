@@ -15,11 +15,11 @@ from manip.arm.protocol import Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.identify import Filtering, IdentifiedModel, base_parameters, excitation, identify_logs, regressor
-from manip.runner import RunOptions, Runner
+from manip.runner import RunOptions, Runner, read_log
 from manip.sim import Mismatch, simulate
 from manip import kernels
 from manip.sim.plant import Plant, true_params
-from manip.trajectory import movement
+from manip.trajectory import movement, rest_to_rest
 from manip.tune import tune
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
@@ -53,14 +53,16 @@ def test_friction_recovered_within_5_percent(identified):
     assert (est.viscous_se > 0).all() and (est.viscous_se < 0.2 * TRUE_VISCOUS).all()
 
 
+def _true_column_vector():
+    """The simulated arm's own values of every regressor column (inertial, armature, friction)."""
+    truth = Robot(true_params(Robot.load("manip3").params, MISMATCH))
+    theta_true = np.concatenate([truth.model.inertias[i].toDynamicParameters() for i in range(1, 4)])
+    return np.concatenate([theta_true, truth.armature * MISMATCH.inertia, TRUE_VISCOUS, TRUE_COULOMB])
+
+
 def _base_comparison(robot, est):
     """Estimated and true base parameters (the true column vector through the base definitions)."""
-    truth = Robot(true_params(robot.params, MISMATCH))
-    theta_true = np.concatenate([truth.model.inertias[i].toDynamicParameters() for i in range(1, 4)])
-    full_true = np.concatenate([theta_true, truth.armature * MISMATCH.inertia, TRUE_VISCOUS, TRUE_COULOMB])
-    base = base_parameters(robot)
-    base_true = base.of(full_true)[: len(est.base)]
-    return est, base_true
+    return est, base_parameters(robot).of(_true_column_vector())[: len(est.base)]
 
 
 def test_base_parameters_reproduce_every_column(robot):
@@ -115,6 +117,28 @@ def _record_excitation(robot, path, mismatch):
     return path
 
 
+def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_path):
+    """A late host cycle (the device held the last voltage for a few ticks) leaves gaps in a
+    direct-mode log: identification fills them in rather than refusing the log."""
+    traj, _ = excitation(robot, 12.0)
+    path = tmp_path / "late.csv"
+    with SimArm(robot.params, q0=traj.q[0], mismatch=MISMATCH) as arm:
+
+        def late_now_and_then(state, reference):
+            if int(round(state.time * 1e3)) % 37 == 0:
+                arm.clock.sleep_until(arm.clock.now() + 0.0025)  # the host wakes 2.5 ms late
+
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj, on_cycle=late_now_and_then)
+    assert result.completed and result.overruns > 100
+    steps = np.round(np.diff(read_log(path)["t"]) * 1e3)
+    assert (steps > 1).sum() > 100  # the log has gaps
+    est = identify_logs(robot, [path])
+    assert np.abs(est.viscous / TRUE_VISCOUS - 1).max() < 0.05 and np.abs(est.coulomb / TRUE_COULOMB - 1).max() < 0.05
+    base_true = base_parameters(robot).of(_true_column_vector())[: len(est.base)]
+    large = np.abs(base_true) > 0.01
+    assert (np.abs(est.base - base_true)[large] / np.abs(base_true)[large]).max() < 0.02
+
+
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
     """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
     cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)
@@ -142,6 +166,11 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
         identify_logs(Robot.load("test_rig"), [short])
     with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
         identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
+    streamed = tmp_path / "streamed.csv"
+    with SimArm(robot.params) as arm:
+        Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=streamed)).run(rest_to_rest([[0, 0, 0], [0.3, 0.3, 0.3]], 1.0))
+    with pytest.raises(ValueError, match="streaming-mode log"):
+        identify_logs(robot, [streamed])
     with pytest.raises(ValueError, match="no joint named 'wrist'"):
         identify_logs(robot, [excitation_log], springs=["wrist"])
     bad = tmp_path / "bad.yaml"

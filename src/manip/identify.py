@@ -71,18 +71,42 @@ class Data:
     dt: float
 
 
+MAX_GAP = 0.05  # [s] longest run of device ticks without a fresh reading that is interpolated
+
+
 def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()) -> Data:
-    """States and delivered torques from a run log (its ``t``, ``q``, ``u`` columns)."""
+    """States and delivered torques from a run log (its ``t``, ``q``, ``u``, ``flags`` columns).
+
+    The log must be a direct-mode one (the host's voltages are what the drives got). Ticks
+    the host missed (a late cycle: the device held the previous command) are filled in:
+    the positions interpolated, the voltage held, as the device did. The log ends at the
+    first row with the drives off (a stopped run's tail).
+    """
     from scipy.signal import butter, filtfilt
 
-    t, q, u = log["t"], log["q"], log["u"]
-    fresh = np.r_[True, np.diff(t) > 0]  # a cycle that read the same encoder sample again adds nothing
+    from .arm.protocol import Flag
+
+    t, q, u, flags = log["t"], log["q"], log["u"], log["flags"]
+    if (flags & Flag.STREAMING).any():
+        raise ValueError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
+    off = np.flatnonzero(~flags & Flag.ENABLED)
+    end = off[0] if len(off) else len(t)
+    t, q, u = t[:end], q[:end], u[:end]
+    fresh = np.r_[True, np.diff(t) > 0][: len(t)]  # a cycle that read the same encoder sample again adds nothing
     t, q, u = t[fresh], q[fresh], u[fresh]
     if len(t) < 50:
-        raise ValueError(f"a log of {len(t)} samples is too short to identify anything (need >= 50)")
+        raise ValueError(f"a log of {len(t)} samples with the drives on is too short to identify anything (need >= 50)")
     dt = float(np.median(np.diff(t)))
-    if not np.allclose(np.diff(t), dt, rtol=0.05, atol=1e-6):
-        raise ValueError("identification needs a log sampled at a constant rate (a direct-mode run log)")
+    ticks = np.round((t - t[0]) / dt).astype(int)
+    if not np.allclose(t - t[0], ticks * dt, rtol=0.0, atol=0.05 * dt):
+        raise ValueError("identification needs a log on the device's tick grid (a direct-mode run log)")
+    gaps = np.diff(ticks)
+    if gaps.max() * dt > MAX_GAP:
+        k = int(np.argmax(gaps))
+        raise ValueError(f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)")
+    grid = np.arange(ticks[-1] + 1)
+    q = np.column_stack([np.interp(grid, ticks, q[:, j]) for j in range(q.shape[1])])
+    u = u[np.searchsorted(ticks, grid, side="right") - 1]  # the device held the last command
     nyquist = 0.5 / dt
     for name in ("state_cutoff", "regressor_cutoff"):
         if not 0 < getattr(filtering, name) < nyquist:
