@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -38,3 +41,15 @@ def edited_params(tmp_path):
         return path
 
     return make
+
+
+@pytest.fixture
+def emulator():
+    """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
+    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    port = proc.stdout.readline().strip()
+    assert port.startswith("/dev/"), proc.stderr.read()
+    yield port, proc
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)

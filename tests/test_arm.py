@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -26,20 +25,6 @@ def wait(arm, seconds, every=0.01):
         arm.clock.sleep_until(min(end, arm.clock.now() + every))
         state = arm.read_state()
     return state
-
-
-@pytest.fixture
-def emulator():
-    """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    port = proc.stdout.readline().strip()
-    assert port.startswith("/dev/"), proc.stderr.read()
-    yield port, proc
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=10)
 
 
 def serial_arm(port, robot, **kw):

@@ -139,6 +139,22 @@ def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_
     assert (np.abs(est.base - base_true)[large] / np.abs(base_true)[large]).max() < 0.02
 
 
+@pytest.mark.slow
+def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp_path):
+    """`manip identify --excite --port`: the excitation in real time through the emulator (a
+    real pty, host cycles late now and then), then identified from that log."""
+    port, _ = emulator
+    log = tmp_path / "serial.csv"
+    run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=120, check=True)  # noqa: E731
+    run("identify", "--excite", "--port", port, "--duration", "10", str(log))
+    out = json.loads(run("identify", str(log), "--out", str(tmp_path / "serial.yaml"), "--json").stdout)
+    nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
+    viscous = np.array([out["friction"][j]["viscous"] for j in robot.joint_names])
+    coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
+    assert np.abs(viscous / nominal[kernels.ROW_VISCOUS] - 1).max() < 0.10, viscous  # 10 s, not 20: a looser bound
+    assert np.abs(coulomb / nominal[kernels.ROW_COULOMB] - 1).max() < 0.02, coulomb
+
+
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
     """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
     cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)

@@ -14,16 +14,26 @@ def run_identify(args) -> int:
     robot = Robot.load(args.robot)
     if args.excite:
         from ..arm.protocol import Mode
-        from ..arm.sim import SimArm
         from ..runner import RunOptions, Runner
-        from ..sim import Mismatch
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
-        mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
-        with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
-            result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0)).run(traj)
-        print(f"excitation: {traj.duration:g} s Fourier series (regressor condition {condition:.1f}) on the simulated arm ({mismatch.describe()})")
+        if args.port:
+            from ..arm.serial_arm import SerialArm
+
+            if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
+                raise ValueError("--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is")
+            arm, where, options = SerialArm(args.port, robot.params), f"the arm on {args.port}", RunOptions(mode=Mode.DIRECT, log_path=out)
+        else:
+            from ..arm.sim import SimArm
+            from ..sim import Mismatch
+
+            mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring)
+            arm, where = SimArm(robot.params, q0=traj.q[0], mismatch=mismatch), f"the simulated arm ({mismatch.describe()})"
+            options = RunOptions(mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0)  # no protective stop on a mismatched plant
+        with arm:
+            result = Runner(arm, robot, options).run(traj)
+        print(f"excitation: {traj.duration:g} s Fourier series (regressor condition {condition:.1f}) on {where}")
         print(f"  {'completed' if result.completed else result.cause}; log: {out}")
         return 0 if result.completed else 1
     if not args.logs:
