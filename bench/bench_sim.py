@@ -18,6 +18,7 @@ from manip import Robot
 from manip import kernels
 from manip.control import Feedforward, gains_matrix
 from manip.sim import Plant, SimOptions, simulate
+from manip.sim.simulate import closed_loop_arguments
 from manip.trajectory import movement
 
 
@@ -46,7 +47,7 @@ def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, su
         speed += alpha * ((y - previous) / dt - speed)
         previous = y
         e = traj.q[step] - y
-        unsat = kp * e + ki * integral - kd * speed + u_ff[step]
+        unsat = kp * e + ki * integral + kd * (traj.dq[step] - speed) + u_ff[step]  # D on the planned minus the measured speed
         u = np.clip(unsat, -limit, limit)
         integral += np.where((u == unsat) | (unsat * e < 0), e * dt, 0.0)
         log[step] = q
@@ -71,10 +72,7 @@ def main() -> None:
     dt = 1.0 / robot.params.control.rate
     q_mid, dq_mid, ddq_mid = traj.at(traj.t + 0.5 * dt)
     u_ff = np.ascontiguousarray(Feedforward(robot, "dynamic").voltages(q_mid, dq_mid, ddq_mid))
-    args = (
-        plant.terms, plant.theta, plant.P, traj.q[0].copy(), np.zeros(3), np.ascontiguousarray(traj.q), u_ff,
-        gains_matrix(robot.params), 0.002, 24.0, plant.resolution, np.zeros(traj.q.shape), False, dt, 2,
-    )
+    args = closed_loop_arguments(robot, traj, u_ff, plant)
     loop_only = per_call(lambda: kernels.closed_loop(*args), 1, repeat=15)
     start = time.perf_counter()
     peer_q = python_pinocchio_loop(robot, plant, traj, u_ff)

@@ -88,10 +88,19 @@ def simulate(
     if not isinstance(feedforward, Feedforward):
         feedforward = Feedforward(model or robot, feedforward)
     u_ff = feedforward.voltages(q_mid, dq_mid, ddq_mid)
+    q, dq, y, u, u_pid = kernels.closed_loop(*closed_loop_arguments(robot, traj, u_ff, plant, options, gains))
+    return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
+
+
+def closed_loop_arguments(robot: Robot, traj: Trajectory, u_ff: np.ndarray, plant: Plant, options: SimOptions = SimOptions(), gains=None) -> tuple:
+    """The arguments of :func:`manip.kernels.closed_loop` for ``traj`` (at the control rate) and
+    its feedforward voltages ``u_ff`` (K, n) on ``plant``."""
+    params = robot.params
+    rate = params.control.rate
     rng = np.random.default_rng(options.seed)
     noise = rng.normal(0.0, options.noise_std, traj.q.shape) if options.noise_std > 0 else np.zeros(traj.q.shape)
     resolution = plant.resolution if options.quantize else np.zeros(params.n_joints)
-    q, dq, y, u, u_pid = kernels.closed_loop(
+    return (
         plant.terms,
         kernels.as_array(plant.theta),
         kernels.as_array(plant.P),
@@ -106,8 +115,6 @@ def simulate(
         kernels.as_array(resolution),
         kernels.as_array(noise),
         bool(options.delay),
-        dt,
-        substeps,
+        1.0 / rate,
+        int(round(options.plant_rate / rate)),
     )
-    return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
-
