@@ -188,6 +188,38 @@ def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
     assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
 
 
+@pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
+def test_an_emergency_stop_from_another_thread_ends_the_run_with_its_reason(robot, mode):
+    """The screen cuts the drives between two of the runner's cycles, before the runner sees
+    its request: the arm refuses the next command, and the run ends saying emergency stop."""
+    with SimArm(robot.params) as arm:
+
+        def screen_presses_escape(state, reference):
+            if state.time > 0.3 and state.enabled:
+                arm.emergency_stop()  # straight to the arm, as the app's screen thread does
+
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=screen_presses_escape)
+    assert not result.completed and "emergency stop" in result.cause, result.cause
+    assert result.final_state.flags & Flag.ESTOP
+
+
+def test_realtime_simarm_waits_out_a_frozen_process(robot):
+    """In real time, a SimArm can only run while its process runs: a freeze longer than its
+    stall limit is skipped (the buffer does not run dry), a shorter one is lived through."""
+    with SimArm(robot.params, realtime=True) as arm:
+        state = arm.enable(Mode.STREAMING)
+        times = state.time + 0.01 + np.arange(300) * 1e-3
+        q = np.tile(state.q, (300, 1))
+        arm.send_setpoints(times, q, np.zeros_like(q), np.zeros_like(q))
+        before = arm.read_state().time
+        time.sleep(0.6)  # the whole process frozen for 0.6 s, past the 0.3 s of setpoints
+        after = arm.read_state()
+        assert not after.flags & Flag.UNDERRUN and after.enabled
+        assert 0.25 <= after.time - before < 0.30 and arm.frozen > 0.3
+        time.sleep(0.1)  # a short stall: lived through in full
+        assert arm.read_state().time - after.time >= 0.1
+
+
 def test_direct_mode_through_the_emulator(robot, emulator):
     port, _ = emulator
     with serial_arm(port, robot) as arm:

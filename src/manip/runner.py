@@ -324,6 +324,8 @@ class Runner:
                 clock.sleep_until(start + k * dt)
         except ArmLinkError as exc:
             cause = f"link to the arm lost: {exc}"
+        except ArmRefused as exc:
+            cause = self._refused(exc, control)
         return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
 
     # ------------------------------------------------------------------ streaming
@@ -391,6 +393,8 @@ class Runner:
                 clock.sleep_until(deadline)
         except ArmLinkError as exc:
             cause = f"link to the arm lost: {exc}"
+        except ArmRefused as exc:
+            cause = self._refused(exc, control)
         return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
 
     # ------------------------------------------------------------------ shared
@@ -405,6 +409,17 @@ class Runner:
             return "emergency stop: drives cut"
         timeline.target = 0.0 if (control.paused or control.stop_reason) else 1.0
         return ""
+
+    def _refused(self, exc: ArmRefused, control: RunControl) -> str:
+        """Why the run ends when the arm refused a command mid-run: mostly a stop that came from
+        elsewhere between two cycles (the screen's emergency stop), which says it better."""
+        if control.estop:
+            return "emergency stop: drives cut"
+        try:
+            state = self.arm.read_state()
+        except (ArmLinkError, ArmRefused):
+            return f"the arm refused a command: {exc}"
+        return f"the arm stopped: {state.cause or _flag_words(state.flags)}" if state.flags.latched else f"the arm refused a command: {exc}"
 
     def _check(self, state: ArmState, reference: np.ndarray) -> str:
         if state.flags.latched:

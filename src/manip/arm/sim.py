@@ -17,7 +17,19 @@ from .device import Device, SetpointSI
 from .protocol import Flag, Mode
 
 
+#: [s] longest stretch of wall-clock time a real-time SimArm catches up in one go
+STALL_LIMIT = 0.25
+
+
 class SimArm(Arm):
+    """``stall_limit`` [s]: in real time, the simulated device runs only when this process
+    calls it, so when the whole process is frozen (the machine stalls it, a thread holds the
+    GIL) the device cannot run either. After a freeze longer than this its clock skips the
+    rest, as if the world had waited (default 0.25 s in real time, below the streaming
+    look-ahead; none with a simulated clock). A separate device, the emulator or a real
+    arm, runs on: that is where host stalls are tested. ``frozen`` [s] sums the skips.
+    """
+
     def __init__(
         self,
         params: RobotParams,
@@ -25,11 +37,15 @@ class SimArm(Arm):
         mismatch: Mismatch = Mismatch(),
         realtime: bool = False,
         clock: Clock | None = None,
+        stall_limit: float | None = None,
         **device_options,
     ):
         self.params = params
         self.clock = clock or (Clock() if realtime else SimulatedClock())
         self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        simulated = isinstance(self.clock, SimulatedClock)
+        self.stall_limit = stall_limit if stall_limit is not None else (None if simulated else STALL_LIMIT)
+        self.frozen = 0.0
         self._t0 = self.clock.now()
         self._connected = False
 
@@ -53,6 +69,11 @@ class SimArm(Arm):
             raise ArmRefused("the simulated arm is not connected: use it as a context manager or call connect()")
         target = self.clock.now() - self._t0
         device = self.device
+        if self.stall_limit is not None and target - device.time > self.stall_limit:
+            skipped = target - device.time - self.stall_limit
+            self._t0 += skipped
+            self.frozen += skipped
+            target -= skipped
         steps = int((target - device.time) * device.rate + 1e-9)
         for _ in range(max(steps, 0)):
             device.tick()
