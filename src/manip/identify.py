@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from .drive import Drive
 from .model import Robot
 from .runner import read_log
 
@@ -77,10 +78,9 @@ MAX_GAP = 0.05  # [s] longest run of device ticks without a fresh reading that i
 def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()) -> Data:
     """States and delivered torques from a run log (its ``t``, ``q``, ``u``, ``flags`` columns).
 
-    The log must be a direct-mode one (the host's voltages are what the drives got). Ticks
-    the host missed (a late cycle: the device held the previous command) are filled in:
-    the positions interpolated, the voltage held, as the device did. The log ends at the
-    first row with the drives off (a stopped run's tail).
+    The log must be a direct-mode one (the host's voltages are what the drives got); ticks
+    the host missed are filled in (:func:`_on_tick_grid`). The log ends at the first row
+    with the drives off (a stopped run's tail).
     """
     from scipy.signal import butter, filtfilt
 
@@ -91,8 +91,31 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
         raise ValueError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
     off = np.flatnonzero(~flags & Flag.ENABLED)
     end = off[0] if len(off) else len(t)
-    t, q, u = t[:end], q[:end], u[:end]
-    fresh = np.r_[True, np.diff(t) > 0][: len(t)]  # a cycle that read the same encoder sample again adds nothing
+    dt, q, u = _on_tick_grid(t[:end], q[:end], u[:end])
+    nyquist = 0.5 / dt
+    for name in ("state_cutoff", "regressor_cutoff"):
+        if not 0 < getattr(filtering, name) < nyquist:
+            raise ValueError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
+    # a voltage logged beside the reading at t_k acts over [t_{k+1}, t_{k+2}] (the device applies a
+    # command from its next tick): pair it with the states at the middle of that interval
+    u_acting = u[:-2]
+    q_mid = 0.5 * (q[1:-1] + q[2:])
+    b, a = butter(4, filtering.state_cutoff * 2 * dt)
+    qf = filtfilt(b, a, q_mid, axis=0)
+    dq = np.gradient(qf, dt, axis=0)
+    ddq = np.gradient(dq, dt, axis=0)
+    tau = np.column_stack([Drive(joint.drive).electrical_torque(u_acting[:, j], dq[:, j]) for j, joint in enumerate(robot.params.joints)])
+    return Data(qf, dq, ddq, tau, dt)
+
+
+def _on_tick_grid(t, q, u) -> tuple[float, np.ndarray, np.ndarray]:
+    """The tick ``dt`` [s], and q, u on every device tick from the first reading to the last.
+
+    Ticks the host missed (a late cycle: the device held the previous command) are filled
+    in, the positions interpolated, the voltage held as the device held it; a cycle that
+    read the same encoder sample again adds nothing.
+    """
+    fresh = np.r_[True, np.diff(t) > 0][: len(t)]
     t, q, u = t[fresh], q[fresh], u[fresh]
     if len(t) < 50:
         raise ValueError(f"a log of {len(t)} samples with the drives on is too short to identify anything (need >= 50)")
@@ -106,25 +129,8 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
         raise ValueError(f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)")
     grid = np.arange(ticks[-1] + 1)
     q = np.column_stack([np.interp(grid, ticks, q[:, j]) for j in range(q.shape[1])])
-    u = u[np.searchsorted(ticks, grid, side="right") - 1]  # the device held the last command
-    nyquist = 0.5 / dt
-    for name in ("state_cutoff", "regressor_cutoff"):
-        if not 0 < getattr(filtering, name) < nyquist:
-            raise ValueError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
-    # a voltage logged beside the reading at t_k acts over [t_{k+1}, t_{k+2}] (the device applies a
-    # command from its next tick): pair it with the states at the middle of that interval
-    u_acting = u[:-2]
-    q_mid = 0.5 * (q[1:-1] + q[2:])
-    b, a = butter(4, filtering.state_cutoff * 2 * dt)
-    qf = filtfilt(b, a, q_mid, axis=0)
-    dq = np.gradient(qf, dt, axis=0)
-    ddq = np.gradient(dq, dt, axis=0)
-    tau = np.empty_like(qf)
-    for j, joint in enumerate(robot.params.joints):
-        d = joint.drive
-        n = d.gear_ratio
-        tau[:, j] = n * d.k_phi * (u_acting[:, j] - d.c_phi * n * dq[:, j]) / d.resistance
-    return Data(qf, dq, ddq, tau, dt)
+    u = u[np.searchsorted(ticks, grid, side="right") - 1]
+    return dt, q, u
 
 
 def regressor(robot: Robot, q, dq, ddq, springs: tuple[int, ...] = ()) -> np.ndarray:
