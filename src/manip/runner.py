@@ -259,13 +259,6 @@ class Runner:
 
     # ------------------------------------------------------------------ direct
 
-    def _feedforward(self, plan: Trajectory) -> Feedforward:
-        """The run's feedforward, its first call (which loads the model's kernels, ~10 ms) made
-        now rather than in the first control cycle."""
-        feedforward = Feedforward(self.model, self.options.feedforward)
-        feedforward.voltages(*plan.at(np.zeros(1)))
-        return feedforward
-
     def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
         params = self.arm.params
         dt = 1.0 / params.control.rate
@@ -399,6 +392,13 @@ class Runner:
 
     # ------------------------------------------------------------------ shared
 
+    def _feedforward(self, plan: Trajectory) -> Feedforward:
+        """The run's feedforward, its first call (which loads the model's kernels, ~10 ms) made
+        now rather than in the first control cycle."""
+        feedforward = Feedforward(self.model, self.options.feedforward)
+        feedforward.voltages(*plan.at(np.zeros(1)))
+        return feedforward
+
     def _control(self, control: RunControl, timeline: Timeline, state: ArmState) -> str:
         """Apply the UI's requests; a reason when the run must end now (emergency stop)."""
         if control.estop:
@@ -419,11 +419,11 @@ class Runner:
             state = self.arm.read_state()
         except (ArmLinkError, ArmRefused):
             return f"the arm refused a command: {exc}"
-        return f"the arm stopped: {state.cause or _flag_words(state.flags)}" if state.flags.latched else f"the arm refused a command: {exc}"
+        return _stopped(state) if state.flags.latched else f"the arm refused a command: {exc}"
 
     def _check(self, state: ArmState, reference: np.ndarray) -> str:
         if state.flags.latched:
-            return f"the arm stopped: {state.cause or _flag_words(state.flags)}"
+            return _stopped(state)
         if not np.isfinite(state.q).all():
             self._stop()
             return "the arm reported a non-finite position"
@@ -453,6 +453,11 @@ class Runner:
             final = self.arm.read_state()
         as_array = lambda rows: np.array(rows).reshape(-1, n)  # noqa: E731
         return RunResult(not cause, cause, log.path, np.array(ts), as_array(refs), as_array(qs), as_array(us), periods, overruns, final)
+
+
+def _stopped(state: ArmState) -> str:
+    """Why a latched arm stopped, in plain words."""
+    return f"the arm stopped: {state.cause or _flag_words(state.flags)}"
 
 
 def _flag_words(flags: Flag) -> str:

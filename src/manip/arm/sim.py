@@ -69,8 +69,9 @@ class SimArm(Arm):
             raise ArmRefused("the simulated arm is not connected: use it as a context manager or call connect()")
         target = self.clock.now() - self._t0
         device = self.device
-        if self.stall_limit is not None and target - device.time > self.stall_limit:
-            skipped = target - device.time - self.stall_limit
+        lag = target - device.time
+        if self.stall_limit is not None and lag > self.stall_limit:
+            skipped = lag - self.stall_limit
             self._t0 += skipped
             self.frozen += skipped
             target -= skipped

@@ -75,9 +75,7 @@ def simulate(
     """
     params = robot.params
     rate = params.control.rate
-    substeps = int(round(options.plant_rate / rate))
-    if substeps < 1 or abs(substeps * rate - options.plant_rate) > 1e-9 * options.plant_rate:
-        raise ValueError(f"plant_rate {options.plant_rate:g} Hz must be a whole multiple of the control rate {rate:g} Hz")
+    _substeps(options.plant_rate, rate)  # refuse a bad plant rate before any work
     if trajectory.n_joints != params.n_joints:
         raise ValueError(f"the trajectory has {trajectory.n_joints} joints, {params.name} has {params.n_joints}")
     traj = trajectory if trajectory.rate == rate else trajectory.resample(rate)
@@ -116,5 +114,13 @@ def closed_loop_arguments(robot: Robot, traj: Trajectory, u_ff: np.ndarray, plan
         kernels.as_array(noise),
         bool(options.delay),
         1.0 / rate,
-        int(round(options.plant_rate / rate)),
+        _substeps(options.plant_rate, rate),
     )
+
+
+def _substeps(plant_rate: float, rate: float) -> int:
+    """RK4 steps of the plant per control period: plant_rate must be a whole multiple of rate [Hz]."""
+    substeps = int(round(plant_rate / rate))
+    if substeps < 1 or abs(substeps * rate - plant_rate) > 1e-9 * plant_rate:
+        raise ValueError(f"plant_rate {plant_rate:g} Hz must be a whole multiple of the control rate {rate:g} Hz")
+    return substeps
