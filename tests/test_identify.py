@@ -34,10 +34,16 @@ def excitation_log(tmp_path_factory):
     assert condition < 500
     traj.check(robot.params)
     path = tmp_path_factory.mktemp("ident") / "excitation.csv"
-    with SimArm(robot.params, q0=traj.q[0], mismatch=MISMATCH) as arm:  # no added noise: encoder counts only
-        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj)
-    assert result.completed
+    assert _record(robot, traj, path, MISMATCH).completed  # no added noise: encoder counts only
     return path
+
+
+def _record(robot, traj, path, mismatch, late_host=None):
+    """Run ``traj`` in direct mode on a SimArm under ``mismatch``, logging to ``path``;
+    ``late_host(arm)`` may give the runner a per-cycle callback (a host that is late)."""
+    with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
+        options = RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)
+        return Runner(arm, robot, options).run(traj, on_cycle=late_host(arm) if late_host else None)
 
 
 @pytest.fixture(scope="module")
@@ -109,26 +115,19 @@ def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, identi
     assert better.mse.sum() < 0.2 * nominal.mse.sum()
 
 
-def _record_excitation(robot, path, mismatch):
-    traj, _ = excitation(robot, 20.0)
-    with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
-        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj)
-    assert result.completed
-    return path
-
-
 def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_path):
     """A late host cycle (the device held the last voltage for a few ticks) leaves gaps in a
     direct-mode log: identification fills them in rather than refusing the log."""
-    traj, _ = excitation(robot, 12.0)
     path = tmp_path / "late.csv"
-    with SimArm(robot.params, q0=traj.q[0], mismatch=MISMATCH) as arm:
 
-        def late_now_and_then(state, reference):
+    def late_now_and_then(arm):
+        def on_cycle(state, reference):
             if int(round(state.time * 1e3)) % 37 == 0:
                 arm.clock.sleep_until(arm.clock.now() + 0.0025)  # the host wakes 2.5 ms late
 
-        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj, on_cycle=late_now_and_then)
+        return on_cycle
+
+    result = _record(robot, excitation(robot, 12.0)[0], path, MISMATCH, late_now_and_then)
     assert result.completed and result.overruns > 100
     steps = np.round(np.diff(read_log(path)["t"]) * 1e3)
     assert (steps > 1).sum() > 100  # the log has gaps
@@ -158,7 +157,8 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
     """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
     cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)
-    log = _record_excitation(robot, tmp_path / "cable.csv", cable)
+    log = tmp_path / "cable.csv"
+    assert _record(robot, excitation(robot, 20.0)[0], log, cable).completed
     with_spring = identify_logs(robot, [log], springs=["column"])
     without = identify_logs(robot, [log])
     k, c = with_spring.stiffness[0], with_spring.spring_offset[0]
