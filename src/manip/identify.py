@@ -48,9 +48,9 @@ class Filtering:
     own fast motion (a 25 Hz filter distorted it and biased a first moment by 10 %).
     ``regressor_cutoff`` [Hz]: of the parallel filter. Lower lets less quantization noise
     through but widens the gaps around speed reversals (3-4 Hz left too few rows and
-    scattered the estimates); at 8 Hz three different 20 s excitations gave friction
-    within 1.3 %, the dominant base parameters within 0.3 % and every well-determined one
-    within 5.3 %, their errors within 3.4 standard errors.
+    scattered the estimates); at 8 Hz three different 20 s excitations give friction
+    within 0.9 %, the dominant base parameters within 0.2 % and every well-determined one
+    within 5 %, their errors within 3.3 standard errors (bench/bench_identify.py).
     ``speed_band`` [rad/s]: rows of a joint slower than this (widened by one period of
     the regressor filter) are left out.
     """

@@ -1,0 +1,88 @@
+"""Identification accuracy, and its cost, on the simulated arm with known "true" parameters.
+
+Three 20 s excitations (seeds 0, 1, 2) recorded in direct mode on a SimArm whose masses
+and inertias are x1.15 and friction x1.3 of the parameter file (encoder counts, no added
+noise), each identified on its own; then the same with the thesis's stiff cable on the
+column (1.5 N m/rad), identified with and without the spring term. Reported: friction
+and base-parameter errors against the truth, errors in standard errors, condition and
+residual, the identification time, and the comparison movement's MSE with identified
+vs nominal feedforward on the mismatched plant (the issue's targets: friction 5 %, base
+parameters 10 %).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from manip import Robot, kernels
+from manip.arm.protocol import Mode
+from manip.arm.sim import SimArm
+from manip.control import Feedforward
+from manip.identify import IdentifiedModel, base_parameters, excitation, identify_logs
+from manip.runner import RunOptions, Runner
+from manip.sim import Mismatch, simulate
+from manip.sim.plant import Plant, true_params
+from manip.trajectory import movement
+
+MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
+CABLE = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5)
+
+
+def record(robot: Robot, seed: int, mismatch: Mismatch, path: Path) -> Path:
+    traj, _ = excitation(robot, 20.0, seed=seed)
+    with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
+        Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj)
+    return path
+
+
+def truth(robot: Robot, mismatch: Mismatch) -> tuple[np.ndarray, np.ndarray]:
+    """The plant's regressor column vector (inertial, armature, friction) and its P constants."""
+    plant = Plant.build(robot.params, mismatch)
+    true = Robot(true_params(robot.params, mismatch))
+    theta = np.concatenate([true.model.inertias[i].toDynamicParameters() for i in range(1, len(true.model.inertias))])
+    full = np.concatenate([theta, true.armature * mismatch.inertia, plant.P[kernels.ROW_VISCOUS], plant.P[kernels.ROW_COULOMB]])
+    return full, plant.P
+
+
+def main() -> None:
+    robot = Robot.load("manip3")
+    full, P = truth(robot, MISMATCH)
+    comparison = movement(robot.params, "comparison", robot.params.control.rate)
+    nominal = simulate(robot, comparison, "dynamic", MISMATCH).mse
+    print("\nidentification, 20 s excitations on the mismatched simulated arm (targets: friction 5 %, base parameters 10 %)")
+    with tempfile.TemporaryDirectory() as folder:
+        for seed in (0, 1, 2):
+            log = record(robot, seed, MISMATCH, Path(folder) / f"seed{seed}.csv")
+            start = time.perf_counter()
+            est = identify_logs(robot, [log])
+            seconds = time.perf_counter() - start
+            base_true = base_parameters(robot).of(full)[: len(est.base)]
+            error = np.abs(est.base - base_true)
+            dominant = np.abs(base_true) > 0.01
+            determined = est.base_se < 0.05 * np.abs(est.base)
+            relative = error / np.maximum(np.abs(base_true), 1e-300)
+            identified = simulate(robot, comparison, Feedforward(robot, "dynamic", identified=IdentifiedModel.from_estimate(robot, est)), MISMATCH).mse
+            print(
+                f"  seed {seed}: friction B {np.abs(est.viscous / P[kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
+                f"Qc {np.abs(est.coulomb / P[kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
+                f"dominant base ({dominant.sum()}) {relative[dominant].max() * 100:.2f} %, "
+                f"well-determined ({determined.sum()}) {relative[determined].max() * 100:.2f} %, "
+                f"largest error {(error / est.base_se).max():.1f} standard errors; condition {est.condition:.1f}, "
+                f"residual {est.residual_rms:.4f} N m; identify {seconds:.2f} s; "
+                "MSE identified/nominal feedforward " + " / ".join(f"1/{m / i:.0f}" for m, i in zip(nominal, identified))
+            )
+        log = record(robot, 0, CABLE, Path(folder) / "cable.csv")
+        with_spring = identify_logs(robot, [log], springs=["column"])
+        without = identify_logs(robot, [log])
+        print(
+            f"  cable 1.5 N m/rad on the column: stiffness {with_spring.stiffness[0]:.4f} +- {with_spring.stiffness_se[0]:.4f} N m/rad; "
+            f"residual {with_spring.residual_rms:.4f} N m with the spring term, {without.residual_rms:.3f} N m without"
+        )
+
+
+if __name__ == "__main__":
+    main()
