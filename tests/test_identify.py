@@ -180,6 +180,20 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     short.write_text("t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n0,0,0,0,0,0,0,0\n")
     with pytest.raises(ValueError):
         identify_logs(Robot.load("test_rig"), [short])
+    header = "t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n"
+    for name, text, message in (
+        ("other.csv", "time,x\n1,2\n", "other.csv: not a run log"),
+        ("broken.csv", header + "0,0,0,0,0,0,0,1\n0.001,0,x,0,0,0,0,1\n", r"broken.csv:3: broken row .*'x'"),
+        ("ragged.csv", header + "0,0,0,0,0,0,0,1\n0.001,0,0\n", "ragged.csv:3: broken row .*3 fields, the header has 8"),
+        ("rig.csv", header + "0,0,0,0,0,0,0,1\n", "positions of 1 joint.*manip3 has 3"),
+    ):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError, match=message):
+            identify_logs(robot, [tmp_path / name])
+    from manip.cli import main
+
+    assert main(["identify", "--excite", "--duration", "2", "--port", str(tmp_path / "no-such-port"), str(tmp_path / "x.csv")]) == 1
+    assert not (tmp_path / "x.csv").exists()
     with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
         identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
     streamed = tmp_path / "streamed.csv"

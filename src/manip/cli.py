@@ -305,6 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    from .arm.base import ArmLinkError, ArmRefused
     from .params import ParameterError
 
     try:
@@ -312,6 +313,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as exc:
         print(f"manip: invalid input file: {exc}", file=sys.stderr)
         return 2
+    except (ArmLinkError, ArmRefused) as exc:  # a port that cannot be opened, an arm that said no
+        print(f"manip: {exc}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # `manip ... | head`: the reader left; not an error of ours
         sys.stderr.close()
         return 0

@@ -87,6 +87,8 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
     from .arm.protocol import Flag
 
     t, q, u, flags = log["t"], log["q"], log["u"], log["flags"]
+    if q.shape[1] != robot.nq:
+        raise ValueError(f"the log has positions of {q.shape[1]} joint(s), {robot.name} has {robot.nq}: a log of another robot?")
     if (flags & Flag.STREAMING).any():
         raise ValueError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
     off = np.flatnonzero(~flags & Flag.ENABLED)

@@ -209,14 +209,29 @@ class RunLog:
 
 
 def read_log(path: Path) -> dict:
-    """A run log as arrays: ``t`` (K,), and ``q_ref``, ``q``, ``dq``, ``u``, ``u_pid``, ``u_ff`` (K, n)."""
+    """A run log as arrays: ``t`` (K,), and ``q_ref``, ``q``, ``dq``, ``u``, ``u_pid``, ``u_ff`` (K, n).
+
+    A file that is not a run log, or has a broken row, is refused naming the file and line.
+    """
     with open(path, newline="", encoding="utf-8") as handle:
         reader = csv.reader(handle)
-        header = next(reader)
-        rows = np.array([[float(v) for v in row] for row in reader if row])
-    if rows.size == 0:
+        header = next(reader, [])
+        n = (len(header) - 2) // 6
+        if n < 1 or len(header) != 6 * n + 2 or header[0] != "t" or header[-1] != "flags" or not header[1].startswith("q_ref_"):
+            raise ValueError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
+        rows = []
+        for row in reader:
+            if not row:
+                continue
+            try:
+                if len(row) != len(header):
+                    raise ValueError(f"{len(row)} fields, the header has {len(header)}")
+                rows.append([float(v) for v in row])
+            except ValueError as exc:
+                raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {exc}") from None
+    if not rows:
         raise ValueError(f"{path}: the log has no rows")
-    n = (len(header) - 2) // 6
+    rows = np.array(rows)
     out = {"t": rows[:, 0], "flags": rows[:, -1].astype(int)}
     for k, name in enumerate(("q_ref", "q", "dq", "u", "u_pid", "u_ff")):
         out[name] = rows[:, 1 + k * n : 1 + (k + 1) * n]

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from ..arm import open_arm
-from ..arm.base import ArmLinkError, ArmRefused
 from ..arm.protocol import Mode
 
 
@@ -26,18 +25,14 @@ def run_goto(args) -> int:
     robot = Robot.load(args.robot)
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
-    try:
-        with open_arm(robot.params, args.port, realtime=not args.fast) as arm:
-            start = arm.read_state()
-            distance = float(np.abs(target - start.q).max())
-            duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
-            plan = rest_to_rest([start.q, target], duration)
-            log = Path(args.log) if args.log else None
-            result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan)
-            final = result.final_state
-    except (ArmLinkError, ArmRefused) as exc:
-        print(f"manip goto: {exc}", file=sys.stderr)
-        return 1
+    with open_arm(robot.params, args.port, realtime=not args.fast) as arm:  # a link error: manip.cli says it
+        start = arm.read_state()
+        distance = float(np.abs(target - start.q).max())
+        duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
+        plan = rest_to_rest([start.q, target], duration)
+        log = Path(args.log) if args.log else None
+        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan)
+        final = result.final_state
     names = robot.joint_names
     if not result.completed:
         print(f"manip goto: stopped: {result.cause}", file=sys.stderr)
