@@ -17,7 +17,7 @@ from _util import per_call, report
 from manip import Robot
 from manip import kernels
 from manip.control import Feedforward, gains_matrix
-from manip.sim import Plant, SimOptions, simulate
+from manip.sim import Mismatch, Plant, SimOptions, simulate
 from manip.sim.simulate import closed_loop_arguments
 from manip.trajectory import movement
 
@@ -88,6 +88,14 @@ def main() -> None:
         ],
     )
     print(f"  max |q| difference ours vs peer over the run: {agreement:.1e} rad (same plant, same PID)")
+    print("\ntracking of the shipped demos, PID + dynamic feedforward, RMS per joint [mrad] (issue 6: a taught movement <= 2)")
+    from manip import library
+
+    for name in ("demo_wave", "demo_square", "demo_pick_place"):
+        traj = library.plan(library.read(library.DEMO_DIR / f"{name}.yaml", robot.params), robot)
+        for label, mismatch in (("nominal plant", Mismatch()), ("mass, inertia x1.15, friction x1.3", Mismatch(mass=1.15, inertia=1.15, friction=1.3))):
+            rms = np.sqrt(simulate(robot, traj, "dynamic", mismatch).mse) * 1e3
+            print(f"  {name:<16} {label:<36} " + " / ".join(f"{v:.2f}" for v in rms))
 
 
 if __name__ == "__main__":
