@@ -203,6 +203,24 @@ def test_an_emergency_stop_from_another_thread_ends_the_run_with_its_reason(robo
     assert result.final_state.flags & Flag.ESTOP
 
 
+def test_streaming_refills_the_whole_lookahead_right_after_a_host_stall(robot):
+    """A 0.28 s host stall (under the 0.3 s look-ahead), then a 50 ms one a cycle later: the
+    runner tops up from the device's present at once, so the buffer never runs dry."""
+    stalls = {}
+    with SimArm(robot.params) as arm:
+
+        def stall(state, reference):
+            if state.time > 0.5 and "first" not in stalls:
+                stalls["first"] = state.time
+                arm.clock.sleep_until(arm.clock.now() + 0.28)
+            elif "first" in stalls and "second" not in stalls:
+                stalls["second"] = state.time
+                arm.clock.sleep_until(arm.clock.now() + 0.05)
+
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.5), on_cycle=stall)
+    assert set(stalls) == {"first", "second"} and result.completed, result.cause
+
+
 def test_realtime_simarm_waits_out_a_frozen_process(robot):
     """In real time, a SimArm can only run while its process runs: a freeze longer than its
     stall limit is skipped (the buffer does not run dry), a shorter one is lived through."""

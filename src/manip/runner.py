@@ -359,6 +359,9 @@ class Runner:
         k = 0
         try:
             while True:
+                # top up to a look-ahead from the device's present, not from the previous cycle's
+                # reading: after a host stall the buffer is refilled in full at once
+                state = self.arm.read_state()
                 cause = self._control(control, timeline, state)
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
@@ -371,8 +374,6 @@ class Runner:
                     sent_refs.extend(q)
                     sent_ff.extend(u_ff)
                     wanted -= count
-                if not cause:
-                    state = self.arm.read_state()
                 i = int(np.clip(round((state.time - t0) / dt), 0, len(sent_refs) - 1)) if sent_refs else 0
                 reference = sent_refs[i] if sent_refs else state.q
                 ff = sent_ff[i] if sent_ff else np.zeros(params.n_joints)
