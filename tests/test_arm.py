@@ -51,7 +51,7 @@ def test_emergency_stop_is_immediate_and_latched(robot):
     assert d.enable(Mode.DIRECT) is None
 
 
-def test_protective_stop_decelerates_then_cuts_the_drives(robot):
+def test_protective_stop_decelerates_then_holds(robot):
     arm = SimArm(robot.params)
     with arm:
         arm.enable(Mode.STREAMING)
@@ -65,7 +65,7 @@ def test_protective_stop_decelerates_then_cuts_the_drives(robot):
         for _ in range(60):
             state = wait(arm, 0.01)
             speeds.append(np.abs(state.dq).max())
-        assert state.flags & Flag.STOPPED and not state.enabled and (state.u == 0).all()
+        assert state.flags & Flag.STOPPED and state.enabled and (state.u != 0).any()  # holding, drives on
         assert speeds[0] > 0.1 and max(speeds[-10:]) < 0.05  # it came to rest under control
         with pytest.raises(ArmRefused, match="latched"):
             arm.enable(Mode.STREAMING)
@@ -89,7 +89,7 @@ def test_buffer_underrun_while_moving_is_a_protective_stop(robot):
 def test_joint_limit_stops_the_arm(robot):
     with SimArm(robot.params, q0=[2.95, 0.0, 0.0]) as arm:
         arm.enable(Mode.DIRECT)
-        with pytest.raises(ArmRefused, match="enabled"):  # once stopped, commands are refused
+        with pytest.raises(ArmRefused, match="latched"):  # once stopped, commands are refused
             for _ in range(2000):
                 arm.command_voltages([12.0, 0.0, 0.0])
                 arm.clock.sleep_until(arm.clock.now() + 0.001)
@@ -117,15 +117,23 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
     for _ in range(3):
         d.tick()
     assert not d.enabled and d.flags & Flag.WATCHDOG and (d.applied == 0).all()
-    # streaming waits longer (the buffer covers short stalls), then stops under control
+    # streaming waits longer (the buffer covers short stalls), then stops under control and holds
     s = Device(robot.params)
     s.enable(Mode.STREAMING)
+    plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0)
+    s.add_setpoints([SetpointSI(s.time + 0.01 + t, q, dq, np.zeros(3)) for t, q, dq in zip(plan.t[:900], plan.q[:900], plan.dq[:900])])
     for _ in range(450):
         s.tick()
     assert s.enabled and not s.flags & Flag.WATCHDOG
     for _ in range(60):
         s.tick()
-    assert s.flags & Flag.WATCHDOG and s.flags & (Flag.STOPPING | Flag.STOPPED)
+    assert s.flags & Flag.WATCHDOG and s.flags & (Flag.STOPPING | Flag.STOPPED) and s.enabled
+    # idle (an empty buffer, at rest), a streaming device holds through any silence
+    idle = Device(robot.params)
+    idle.enable(Mode.STREAMING)
+    for _ in range(2000):
+        idle.tick()
+    assert idle.enabled and not idle.flags.latched
 
 
 # --------------------------------------------------------------------------- runner

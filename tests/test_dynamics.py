@@ -173,3 +173,13 @@ def test_compare_command_writes_the_figure(tmp_path):
     result = json.loads(out)
     assert max(max(d) for d in result["max_difference"].values()) < 1e-9
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("name", ["manip3", "test_rig"])
+def test_closed_form_gravity_of_the_device_equals_pinocchio(name):
+    from manip.dynamics.gravity import GravityModel
+
+    params = load_params(name)
+    gravity, robot = GravityModel.from_params(params), Robot(params)
+    for q in RNG.uniform(-math.pi, math.pi, (500, params.n_joints)):
+        assert np.abs(gravity.torque(q) - robot.gravity(q)).max() < 1e-12

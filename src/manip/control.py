@@ -55,6 +55,10 @@ class PID:
         """Forget the integral and the derivative's history (after a stop)."""
         self.state[:] = 0.0
 
+    def forget_integral(self) -> None:
+        """Zero the integral only (a new hold pose); the speed filter keeps running."""
+        self.state[:, kernels.PID_INTEGRAL] = 0.0
+
     def update(self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Voltages (n,) [V] applied (saturated at the supply), and their PID part.
 

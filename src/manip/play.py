@@ -31,6 +31,7 @@ from .library import Library, Movement, MovementError, plan, read
 from .model import Robot
 from .params import ParameterError, _Node, _read_yaml
 from .runner import RunControl, RunOptions, RunResult, Runner
+from .signals import stop_on_signals
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
 
@@ -143,21 +144,26 @@ def play(
     movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
 
     results = []
-    with open_arm(robot_model.params, port, realtime) as arm:
+    control = RunControl()
+    with stop_on_signals(control), open_arm(robot_model.params, port, realtime) as arm:
         for step in steps:
+            if control.ended:
+                break
             if "wait" in step:
                 end = arm.clock.now() + step["wait"]
-                while arm.clock.now() < end:
+                while arm.clock.now() < end and not control.ended:
                     arm.clock.sleep_until(min(end, arm.clock.now() + 0.01))
                     arm.read_state()
                 continue
             outcome = play_movement(
-                movements[step["play"]], arm, robot_model, step.get("speed", speed), step.get("controller", controller), on_cycle=on_cycle
+                movements[step["play"]], arm, robot_model, step.get("speed", speed), step.get("controller", controller),
+                on_cycle=on_cycle, control=control,
             )
             results.append(outcome)
             if not outcome.result.completed:
                 break
     return results
+
 
 
 __all__ = ["play", "play_movement", "read_script", "PlayResult", "ParameterError"]

@@ -74,12 +74,15 @@ class RunControl:
     """Requests to a running movement from another thread (a UI): pause, resume, stop, E-stop.
 
     ``pause`` and ``stop`` decelerate along the path (the timeline slows to a halt);
+    ``protective_stop`` has the device stop at its acceleration limits and hold, latched
+    (the terminal or the process is going away: there is no time to follow the path);
     ``emergency_stop`` cuts the drives at once and is also sent to the arm directly.
     """
 
     def __init__(self):
         self.paused = False
         self.stop_reason: str | None = None
+        self.halt_reason: str | None = None
         self.estop = False
 
     def pause(self) -> None:
@@ -91,8 +94,16 @@ class RunControl:
     def stop(self, reason: str = "stopped by the user") -> None:
         self.stop_reason = reason
 
+    def protective_stop(self, reason: str) -> None:
+        self.halt_reason = self.halt_reason or reason
+
     def emergency_stop(self) -> None:
         self.estop = True
+
+    @property
+    def ended(self) -> bool:
+        """True once a stop of any kind was asked for."""
+        return bool(self.estop or self.halt_reason or self.stop_reason)
 
 
 class Timeline:
@@ -365,7 +376,9 @@ class Runner:
                 cause = self._control(control, timeline, state)
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
-                while wanted > 0 and not cause:
+                # once the plan has ended, nothing more is queued: the device holds its last
+                # setpoint, at rest, when the buffer runs dry (and the buffer is empty when the run ends)
+                while wanted > 0 and not cause and not timeline.finished:
                     count = min(wanted, per_frame)
                     _, q, dq, ddq = timeline.step(count)
                     u_ff = feedforward.voltages(q, dq, ddq)
@@ -423,6 +436,9 @@ class Runner:
             except (ArmLinkError, ArmRefused):
                 pass
             return "emergency stop: drives cut"
+        if control.halt_reason:
+            self._stop()
+            return f"protective stop ({control.halt_reason}): the arm holds its pose"
         timeline.target = 0.0 if (control.paused or control.stop_reason) else 1.0
         return ""
 

@@ -11,6 +11,11 @@ import numpy as np
 from .protocol import Flag, Mode
 
 
+#: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
+#: filtered speed's quantization noise: one encoder count per tick is 0.1 rad/s on manip3)
+PARK_SPEED = 0.2
+
+
 class ArmLinkError(RuntimeError):
     """The link to the arm is gone (port vanished, device silent, unanswerable frames)."""
 
@@ -94,7 +99,28 @@ class Arm(abc.ABC):
 
     @abc.abstractmethod
     def close(self) -> None:
-        """Drives off and release the link (safe to call twice)."""
+        """Release the link, leaving the arm held (:meth:`park`); safe to call twice."""
+
+    def park(self) -> ArmState | None:
+        """Leave the arm safe without a host: held by its device, never dropped (no brakes).
+
+        Streaming with setpoints queued, or moving in direct or free-drive mode: a protective
+        stop (decelerate, hold, latched). At rest in direct or free-drive mode: the device
+        takes over the hold (streaming mode, holding the measured pose). Idle in streaming
+        mode, stopped or off: as it is.
+        Returns the last state, or None when the arm could not be reached.
+        """
+        try:
+            state = self.read_state()
+            if not state.enabled or state.flags.latched:
+                return state
+            if state.flags & Flag.STREAMING:  # the device interpolates: moving while setpoints are queued
+                return self.protective_stop() if state.buffer_level else state
+            if np.abs(state.dq).max() > PARK_SPEED:
+                return self.protective_stop()
+            return self.enable(Mode.STREAMING)
+        except (ArmLinkError, ArmRefused):
+            return None
 
     @abc.abstractmethod
     def read_state(self) -> ArmState: ...

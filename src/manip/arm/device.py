@@ -3,19 +3,25 @@
 One :class:`Device` runs behind every arm manip simulates: in-process for ``SimArm``,
 behind a pseudo-terminal for the emulator. Each :meth:`Device.tick` is one 1 kHz control
 period: read the encoders, check the watchdog and the limits, take the voltage — the
-host's (direct mode), or the PID's on the buffered setpoint (streaming mode, the same
-:class:`manip.control.PID` the host uses) — clamp it to the supply, and advance the plant.
+host's (direct mode), the PID's on the buffered setpoint (streaming mode, the same
+:class:`manip.control.PID` the host uses) or the arm's weight alone (free-drive) — clamp
+it to the supply, and advance the plant.
 
-Stops, as industrial arms define them (IEC 60204-1):
+The arm has no brakes, so the device holds it whenever it can. A *hold* is the PID on a
+fixed pose plus the gravity voltage of that pose from the device's own model
+(:class:`manip.dynamics.gravity.GravityModel` of the parameter file, turned into volts by
+the inverse drive model at rest). Stops, as IEC 60204-1 defines them:
 
-- emergency stop (category 0): drives off at once, latched;
-- protective stop (category 1: link loss, watchdog in streaming mode, buffer underrun,
-  joint limit, NaN, a host's request): decelerate under control at the joints'
-  acceleration limits, then drives off, latched.
+- emergency stop (category 0): drives off at once, latched; also a direct-mode watchdog
+  (the host closing the loop is gone) and device faults (NaN in the loop);
+- protective stop (category 2: the host's STOP, watchdog in streaming or free-drive mode,
+  buffer underrun, joint limit, invalid command): decelerate under control at the joints'
+  acceleration limits, then hold the pose with the drives on, latched.
 
-Neither resumes by itself: RESET clears the latch (the PID forgets its history) and a
-new ENABLE is needed; after a reset the device holds nothing stale — streaming starts
-from an empty buffer.
+A latched stop refuses new motion until RESET; RESET never moves the arm (a held arm goes
+on holding the same pose, now unlatched, in streaming mode; a cut one stays cut), and
+ENABLE holds the pose it measures. A device idle in streaming mode (empty buffer, at rest)
+holds through any host silence: its watchdog guards motion, and a hold is already safe.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import numpy as np
 
 from .. import kernels
 from ..control import PID
+from ..dynamics.gravity import GravityModel
 from ..params import RobotParams
 from ..sim.plant import Mismatch, Plant
 from .protocol import Flag, Mode
@@ -36,6 +43,9 @@ WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
 BUFFER_CAPACITY = 1000  # setpoints (1 s at 1 kHz)
 _AT_REST = 1e-3  # [rad/s] a setpoint slower than this ends a stream without an underrun
+REST_WINDOW = 50  # [ticks] a stopping arm is at rest when no joint moved more than
+REST_MOTION = 5e-4  # [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
+SETTLE_TIMEOUT = 1.0  # [s] after the deceleration, the hold is latched even if not at rest
 
 
 @dataclass
@@ -87,6 +97,18 @@ class Device:
         self.lower, self.upper = params.lower_limits, params.upper_limits
         self.accel_limits = params.acceleration_limits
         self.plant = PlantState(Plant.build(params, mismatch), np.zeros(self.n) if q0 is None else q0)
+        self.gravity = GravityModel.from_params(params)
+        drives = [j.drive for j in params.joints]
+        self.volts_per_newton_metre = np.array([d.resistance / (d.k_phi * d.gear_ratio) for d in drives])
+        self._drive = {  # the inverse drive model's constants (manip.drive.Drive.voltage), per joint
+            "gear": np.array([d.gear_ratio for d in drives]),
+            "ohm_per_k": np.array([d.resistance / d.k_phi for d in drives]),
+            "emf": np.array([d.c_phi for d in drives]),
+            "rotor": np.array([d.rotor_inertia for d in drives]),
+            "viscous": np.array([d.viscous for d in drives]),
+            "coulomb": np.array([d.coulomb for d in drives]),
+        }
+        self.velocity_limits = params.velocity_limits
         self.pid = PID(params)
         self.watchdog = {Mode.DIRECT: watchdog_direct, Mode.STREAMING: watchdog_streaming}
         self.capacity = buffer_capacity
@@ -100,6 +122,8 @@ class Device:
         self.cause = ""  # why the last stop happened, in plain words
         self._last_setpoint: SetpointSI | None = None
         self._stop_plan: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._hold: SetpointSI | None = None  #: the pose a latched protective stop holds
+        self._rest_window: deque[np.ndarray] = deque(maxlen=REST_WINDOW)
         self._speed = np.zeros(self.n)
         self._previous = self.plant.reading()
         self.plant.advance(np.zeros(self.n), 0.0)  # load the compiled kernels before any clock runs
@@ -119,6 +143,26 @@ class Device:
         """Encoder position [rad] and its filtered speed [rad/s] (what a firmware knows)."""
         return self._previous.copy(), self._speed.copy()
 
+    # ------------------------------------------------------------------ holding
+
+    def gravity_voltage(self, q: np.ndarray) -> np.ndarray:
+        """Voltages (n,) [V] that carry the arm's weight at rest at q [rad] (the device's model)."""
+        return self.gravity.torque(q) * self.volts_per_newton_metre
+
+    def stopping_voltage(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Feedforward (n,) [V] of a decelerating joint: the weight at q, the drive's own rotor
+        inertia, friction and back-EMF (eq. 5.13 inverted; the links' inertia, small beside the
+        rotors', is left to the PID)."""
+        c = self._drive
+        speed, accel = dq * c["gear"], ddq * c["gear"]
+        torque = self.gravity.torque(q) / c["gear"] + c["rotor"] * accel + c["viscous"] * speed + c["coulomb"] * np.sign(speed)
+        return c["ohm_per_k"] * torque + c["emf"] * speed
+
+    def _hold_at(self, q: np.ndarray) -> SetpointSI:
+        """A setpoint that holds pose q [rad] at rest against gravity."""
+        q = np.array(q, dtype=float)
+        return SetpointSI(self.time, q, np.zeros(self.n), self.gravity_voltage(q))
+
     # ------------------------------------------------------------------ commands
 
     def frame_received(self) -> None:
@@ -126,64 +170,105 @@ class Device:
         self.last_frame_tick = self.ticks
 
     def enable(self, mode: Mode) -> str | None:
-        """Drives on in ``mode``; refused (a reason) while a stop is latched."""
+        """Drives on in ``mode``, holding the measured pose; refused (a reason) while a stop is latched.
+
+        Also switches the mode of enabled drives. The PID keeps its history when the device
+        was already closing the loop in streaming mode (no jolt), and starts afresh otherwise.
+        """
         if self.flags.latched:
             return f"a stop is latched ({self.cause or 'unknown cause'}): send RESET first"
-        self.mode = Mode(mode)
-        self.flags |= Flag.ENABLED
-        self.flags = (self.flags | Flag.STREAMING) if self.mode == Mode.STREAMING else (self.flags & ~Flag.STREAMING)
-        self.flags &= ~(Flag.UNDERRUN | Flag.LIMIT | Flag.SATURATED)
+        mode = Mode(mode)
+        device_was_holding = self.enabled and self.mode == Mode.STREAMING
+        self.mode = mode
+        self.flags &= ~(Flag.STREAMING | Flag.FREE_DRIVE | Flag.UNDERRUN | Flag.LIMIT | Flag.SATURATED)
+        self.flags |= Flag.ENABLED | {Mode.DIRECT: Flag(0), Mode.STREAMING: Flag.STREAMING, Mode.FREE_DRIVE: Flag.FREE_DRIVE}[mode]
         self.buffer.clear()
         # streaming starts by holding where the arm is: never from a stale setpoint
-        self._last_setpoint = SetpointSI(self.time, self._previous.copy(), np.zeros(self.n), np.zeros(self.n))
-        self.voltage_command[:] = 0.0
-        self.pid.reset()
+        self._last_setpoint = self._hold_at(self._previous)
+        # direct mode: the arm's weight is carried until the host's first VOLTAGES
+        self.voltage_command = self._last_setpoint.u_ff.copy()
+        if not device_was_holding:
+            self.pid.reset()
         self.last_frame_tick = self.ticks
         return None
 
     def disable(self) -> None:
-        """Drives off (no latch)."""
-        self.flags &= ~(Flag.ENABLED | Flag.STREAMING)
+        """Drives off (the host asked: the arm, which has no brakes, is let go). A stop in
+        progress stays latched, its deceleration cut short."""
+        if self.flags & Flag.STOPPING:
+            self.flags |= Flag.STOPPED
+        self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE | Flag.STOPPING)
         self.voltage_command[:] = 0.0
         self.buffer.clear()
+        self._stop_plan = None
 
     def emergency_stop(self, cause: str = "emergency stop requested") -> None:
         """Category 0: drives off now, latched."""
-        self.flags = (self.flags | Flag.ESTOP) & ~(Flag.ENABLED | Flag.STREAMING | Flag.STOPPING)
+        self.flags |= Flag.ESTOP
+        self._cut(cause)
+
+    def _cut(self, cause: str) -> None:
+        """Drives off at once (the stop's flag is the caller's)."""
+        self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE | Flag.STOPPING)
         self.cause = cause
         self.voltage_command[:] = 0.0
         self.buffer.clear()
         self._stop_plan = None
+        self._hold = None
 
     def protective_stop(self, cause: str) -> None:
-        """Category 1: decelerate at the acceleration limits, then drives off, latched."""
-        if self.flags & (Flag.ESTOP | Flag.STOPPED | Flag.STOPPING):
-            return
-        if not self.enabled:
-            self.flags |= Flag.STOPPED
-            self.cause = cause
+        """Category 2: decelerate at the acceleration limits, then hold the pose, latched.
+
+        The first cause wins: a stop already latched is left as it is."""
+        if self.flags.latched:
             return
         self.cause = cause
+        self.buffer.clear()
+        if not self.enabled:
+            self.flags |= Flag.STOPPED
+            return
         self.flags |= Flag.STOPPING
-        self.buffer.clear()
-        q, dq = self._previous.copy(), self._speed.copy()
-        self._stop_plan = (self.time, q, dq)
+        if self.mode != Mode.STREAMING:  # the device's PID was not running: it takes over now
+            self.pid.reset()
+        self._stop_plan = (self.time, self._previous.copy(), self._speed.copy())
 
-    def reset(self) -> None:
-        """Clear a latched stop; the drives stay off until the next ENABLE."""
-        self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.STOPPING | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
-        self.flags &= ~(Flag.ENABLED | Flag.STREAMING)
+    def reset(self) -> str | None:
+        """Clear a latched stop without moving the arm (a reason when refused).
+
+        A held arm goes on holding the same pose, unlatched, in streaming mode (ready for
+        setpoints); drives that a stop cut stay off until ENABLE. Refused while a protective
+        stop is still decelerating."""
+        if self.flags & Flag.STOPPING:
+            return "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)"
+        holding = self.enabled and self._hold is not None
+        self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
         self.buffer.clear()
-        self._last_setpoint = None
         self._stop_plan = None
-        self.pid.reset()
-        self.voltage_command[:] = 0.0
         self.cause = ""
+        if holding:
+            self.mode = Mode.STREAMING
+            self.flags = (self.flags | Flag.STREAMING) & ~Flag.FREE_DRIVE
+            self._last_setpoint = SetpointSI(self.time, self._hold.q, self._hold.dq, self._hold.u_ff)
+        else:
+            self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE)
+            self._last_setpoint = None
+            self.pid.reset()
+            self.voltage_command[:] = 0.0
+        self._hold = None
+        return None
+
+    def _refuse_motion(self, needed: Mode, what: str) -> str | None:
+        if self.flags.latched:
+            return f"{what} refused: a stop is latched ({self.cause or 'unknown cause'}); send RESET first"
+        if not self.enabled or self.mode != needed:
+            return f"{what} need the drives enabled in {needed.name.lower()} mode"
+        return None
 
     def set_voltages(self, u: np.ndarray) -> str | None:
         """Direct mode: hold these voltages [V] until the next command (clamped at the tick)."""
-        if not self.enabled or self.mode != Mode.DIRECT:
-            return "voltages need the drives enabled in direct mode"
+        refusal = self._refuse_motion(Mode.DIRECT, "voltages")
+        if refusal:
+            return refusal
         u = np.asarray(u, dtype=float)
         if u.shape != (self.n,) or not np.isfinite(u).all():
             self.protective_stop(f"invalid voltage command {u.tolist()}")
@@ -193,8 +278,9 @@ class Device:
 
     def add_setpoints(self, setpoints: list[SetpointSI]) -> str | None:
         """Streaming mode: append time-stamped setpoints (increasing times, in the future)."""
-        if not self.enabled or self.mode != Mode.STREAMING:
-            return "setpoints need the drives enabled in streaming mode"
+        refusal = self._refuse_motion(Mode.STREAMING, "setpoints")
+        if refusal:
+            return refusal
         if len(self.buffer) + len(setpoints) > self.capacity:
             return f"the setpoint buffer holds {self.capacity}; {len(self.buffer)} are queued"
         last_t = self.buffer[-1].t if self.buffer else -math.inf
@@ -222,22 +308,10 @@ class Device:
         alpha = self.dt / (self.params.control.derivative_filter_time_constant + self.dt)
         self._speed += alpha * ((reading - self._previous) / self.dt - self._speed)
         self._previous = reading
-        u = np.zeros(self.n)
-        if self.enabled and not self.flags & (Flag.STOPPING | Flag.ESTOP | Flag.STOPPED):
-            silent = (self.ticks - self.last_frame_tick) * self.dt
-            if silent > self.watchdog[self.mode]:
-                self._watchdog_trip(silent)
-            elif self.mode == Mode.DIRECT:
-                u = self.voltage_command.copy()
-            else:
-                u = self._streaming_voltage(reading)
-            if self.enabled and not (self.flags & Flag.STOPPING):
-                self._check_limits(reading)
-        if self.flags & Flag.STOPPING:
-            u = self._stopping_voltage(reading)
+        u = self._control_voltage(reading) if self.enabled else np.zeros(self.n)
         if not np.isfinite(u).all() or not np.isfinite(self.plant.q).all():
-            self.emergency_stop("a non-finite value in the control loop")
             self.flags |= Flag.FAULT
+            self._cut("fault: a non-finite value in the control loop")
             u = np.zeros(self.n)
         clamped = np.clip(u, -self.supply, self.supply)
         self.flags = (self.flags | Flag.SATURATED) if (clamped != u).any() else (self.flags & ~Flag.SATURATED)
@@ -245,15 +319,43 @@ class Device:
         self.plant.advance(clamped, self.dt)
         self.ticks += 1
 
+    def _control_voltage(self, reading: np.ndarray) -> np.ndarray:
+        """The voltage of enabled drives this tick: stopping, holding, or the mode's own."""
+        if self.flags & Flag.STOPPED:
+            return self._hold_voltage(reading)
+        u = np.zeros(self.n)
+        if not self.flags & Flag.STOPPING:
+            silent = (self.ticks - self.last_frame_tick) * self.dt
+            if silent > self.watchdog[Mode.DIRECT if self.mode == Mode.DIRECT else Mode.STREAMING] and self._guarded():
+                self._watchdog_trip(silent)
+                if not self.enabled:
+                    return np.zeros(self.n)
+            elif self.mode == Mode.DIRECT:
+                u = self.voltage_command.copy()
+            elif self.mode == Mode.FREE_DRIVE:
+                u = self.gravity_voltage(reading)
+                self._check_speeds()
+            else:
+                u = self._streaming_voltage(reading)
+            self._check_limits(reading)
+        if self.flags & Flag.STOPPING:
+            return self._stopping_voltage(reading)
+        return u
+
+    def _guarded(self) -> bool:
+        """Whether host silence matters now: always, except to a streaming device idly holding."""
+        if self.mode != Mode.STREAMING:
+            return True
+        return bool(self.buffer) or np.abs(self._last_setpoint.dq).max() > _AT_REST
+
     def _watchdog_trip(self, silent: float) -> None:
-        self.flags |= Flag.WATCHDOG
         cause = f"watchdog: no valid frame from the host for {silent * 1e3:.0f} ms"
         if self.mode == Mode.DIRECT:  # nobody is closing the loop: drives off at once
-            self.cause = cause
-            self.flags &= ~(Flag.ENABLED | Flag.STREAMING)
-            self.voltage_command[:] = 0.0
-        else:  # the device still controls: stop under control
+            self.flags |= Flag.WATCHDOG
+            self._cut(cause)
+        else:  # the device still controls: stop under control and hold
             self.protective_stop(cause)
+            self.flags |= Flag.WATCHDOG
 
     def _streaming_voltage(self, reading: np.ndarray) -> np.ndarray:
         t = self.time
@@ -292,23 +394,48 @@ class Device:
         outside = (reading < self.lower) | (reading > self.upper)
         if outside.any():
             j = int(np.argmax(outside))
-            self.flags |= Flag.LIMIT
             self.protective_stop(
                 f"joint {self.params.joints[j].name} reached its limit: {reading[j]:+.3f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]"
             )
+            self.flags |= Flag.LIMIT
+
+    def _check_speeds(self) -> None:
+        """Free-drive: a joint faster than its velocity limit (the arm let go, a push) stops it."""
+        fast = np.abs(self._speed) > self.velocity_limits
+        if fast.any():
+            j = int(np.argmax(fast))
+            self.protective_stop(
+                f"free-drive: joint {self.params.joints[j].name} moved at {self._speed[j]:+.2f} rad/s, limit {self.velocity_limits[j]:g} rad/s"
+            )
 
     def _stopping_voltage(self, reading: np.ndarray) -> np.ndarray:
-        """Track a deceleration to rest at the acceleration limits, then latch drives off."""
+        """Track a deceleration to rest at the acceleration limits, hold its end until the arm
+        is at rest, then latch the hold of the pose where the arm came to rest."""
         t0, q0, v0 = self._stop_plan
         tau = self.time - t0
         t_stop = np.abs(v0) / self.accel_limits
         a = -np.sign(v0) * self.accel_limits
         tt = np.minimum(tau, t_stop)
         q_ref = q0 + v0 * tt + 0.5 * a * tt**2
-        at_rest = tau >= t_stop.max() + 0.05 and np.abs(self._speed).max() < 0.05
-        if at_rest or tau > t_stop.max() + 1.0:  # at rest, or not within a second: drives off
-            self.flags = (self.flags | Flag.STOPPED) & ~(Flag.STOPPING | Flag.ENABLED | Flag.STREAMING)
-            self._stop_plan = None
-            return np.zeros(self.n)
-        u, _ = self.pid.update(q_ref, reading, None, np.where(tau < t_stop, v0 + a * tt, 0.0))
+        if tau >= t_stop.max():
+            self._rest_window.append(reading)
+            window = np.array(self._rest_window)
+            at_rest = len(window) == self._rest_window.maxlen and np.ptp(window, axis=0).max() <= REST_MOTION
+            if at_rest or tau >= t_stop.max() + SETTLE_TIMEOUT:
+                # hold where the arm came to rest, on the model's gravity alone: the tracking
+                # history in the integral would push it away from there
+                self._hold = self._hold_at(reading)
+                self._stop_plan = None
+                self._rest_window.clear()
+                self.pid.forget_integral()
+                self.flags = (self.flags | Flag.STOPPED) & ~Flag.STOPPING
+                return self._hold_voltage(reading)
+        decelerating = tau < t_stop
+        dq_ref, ddq_ref = np.where(decelerating, v0 + a * tt, 0.0), np.where(decelerating, a, 0.0)
+        u, _ = self.pid.update(q_ref, reading, self.stopping_voltage(q_ref, dq_ref, ddq_ref), dq_ref)
+        return u
+
+    def _hold_voltage(self, reading: np.ndarray) -> np.ndarray:
+        hold = self._hold
+        u, _ = self.pid.update(hold.q, reading, hold.u_ff, hold.dq)
         return u

@@ -90,7 +90,7 @@ class Emulator:
             elif kind == P.MsgType.STOP:
                 d.protective_stop("protective stop requested by the host")
             elif kind == P.MsgType.RESET:
-                d.reset()
+                refusal = d.reset()
             elif kind == P.MsgType.VOLTAGES:
                 refusal = d.set_voltages(np.array(P.unpack_voltages(body), dtype=float) / 1000.0)
             elif kind == P.MsgType.SETPOINTS:

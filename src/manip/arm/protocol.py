@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: protective stops hold the pose (category 2); free-drive mode
 MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition
 DELIMITER = b"\x00"
 
@@ -47,6 +47,7 @@ class MsgType(enum.IntEnum):
 class Mode(enum.IntEnum):
     DIRECT = 0  # the host closes the loop and sends voltages every cycle
     STREAMING = 1  # the device runs the PID loops from buffered setpoints
+    FREE_DRIVE = 2  # the device carries the arm's weight (its gravity model); a hand guides it
 
 
 class Flag(enum.IntFlag):
@@ -54,14 +55,15 @@ class Flag(enum.IntFlag):
 
     ENABLED = 1 << 0
     STREAMING = 1 << 1
-    WATCHDOG = 1 << 2  # no valid frame in time: drives cut
-    ESTOP = 1 << 3  # emergency stop latched (category 0)
-    STOPPING = 1 << 4  # protective stop: decelerating (category 1)
-    STOPPED = 1 << 5  # protective stop latched: drives off
+    WATCHDOG = 1 << 2  # no valid frame in time (direct mode: drives cut; otherwise a protective stop)
+    ESTOP = 1 << 3  # emergency stop latched (category 0): drives cut
+    STOPPING = 1 << 4  # protective stop: decelerating (category 2)
+    STOPPED = 1 << 5  # protective stop latched: holding the pose, drives on (unless DISABLE cut them)
     LIMIT = 1 << 6  # a joint reached its position limit
     UNDERRUN = 1 << 7  # the setpoint buffer ran dry
     SATURATED = 1 << 8  # a voltage was clamped to the supply
-    FAULT = 1 << 9  # anything else (NaN, internal error)
+    FAULT = 1 << 9  # a device fault (NaN in the loop, encoder error): drives cut
+    FREE_DRIVE = 1 << 10  # in free-drive mode: the device carries the arm's weight
 
     @property
     def latched(self) -> bool:

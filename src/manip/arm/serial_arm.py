@@ -60,7 +60,7 @@ class SerialArm(Arm):
         reply = self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), expect=P.MsgType.HELLO_REPLY)
         hello = P.Hello.unpack(reply.body)
         if hello.n_joints != self.params.n_joints:
-            self.close()
+            self._release()
             raise ArmLinkError(f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}")
         self.hello = hello
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
@@ -70,10 +70,10 @@ class SerialArm(Arm):
     def close(self) -> None:
         if self._port is None:
             return
-        try:
-            self._request(P.MsgType.DISABLE)
-        except (ArmLinkError, ArmRefused):
-            pass
+        self.park()
+        self._release()
+
+    def _release(self) -> None:
         try:
             self._port.close()
         except (serial.SerialException, OSError):

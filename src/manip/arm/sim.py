@@ -28,6 +28,10 @@ class SimArm(Arm):
     rest, as if the world had waited (default 0.25 s in real time, below the streaming
     look-ahead; none with a simulated clock). A separate device, the emulator or a real
     arm, runs on: that is where host stalls are tested. ``frozen`` [s] sums the skips.
+
+    ``held``: the arm starts with its drives on, holding ``q0`` (streaming mode, idle). The
+    simulated plant's Coulomb friction is smoothed, so unlike a real arm resting on its
+    friction, an unpowered simulated arm creeps under its own weight.
     """
 
     def __init__(
@@ -38,11 +42,14 @@ class SimArm(Arm):
         realtime: bool = False,
         clock: Clock | None = None,
         stall_limit: float | None = None,
+        held: bool = True,
         **device_options,
     ):
         self.params = params
         self.clock = clock or (Clock() if realtime else SimulatedClock())
         self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        if held:
+            self.device.enable(Mode.STREAMING)
         simulated = isinstance(self.clock, SimulatedClock)
         self.stall_limit = stall_limit if stall_limit is not None else (None if simulated else STALL_LIMIT)
         self.frozen = 0.0
@@ -59,8 +66,7 @@ class SimArm(Arm):
 
     def close(self) -> None:
         if self._connected:
-            self._catch_up()
-            self.device.disable()
+            self.park()
         self._connected = False
 
     def _catch_up(self) -> None:
@@ -126,7 +132,7 @@ class SimArm(Arm):
 
     def reset(self) -> ArmState:
         self._catch_up()
-        self.device.reset()
+        self._check(self.device.reset())
         return self._state()
 
     def push(self, torque) -> None:

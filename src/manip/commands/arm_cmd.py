@@ -19,19 +19,21 @@ def run_emulator(args) -> int:
 
 def run_goto(args) -> int:
     from ..model import Robot
-    from ..runner import RunOptions, Runner
+    from ..runner import RunControl, RunOptions, Runner
+    from ..signals import stop_on_signals
     from ..trajectory import rest_to_rest
 
     robot = Robot.load(args.robot)
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
-    with open_arm(robot.params, args.port, realtime=not args.fast) as arm:  # a link error: manip.cli says it
+    control = RunControl()
+    with stop_on_signals(control), open_arm(robot.params, args.port, realtime=not args.fast) as arm:  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())
         duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
         plan = rest_to_rest([start.q, target], duration)
         log = Path(args.log) if args.log else None
-        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan)
+        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan, control=control)
         final = result.final_state
     names = robot.joint_names
     if not result.completed:
