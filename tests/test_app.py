@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from manip.arm.protocol import Flag
+from manip.runner import read_log
 from manip.tui.app import build
 from manip.tui.widgets import ConfirmScreen, NameScreen
 
@@ -139,3 +141,75 @@ def test_snapshot_of_each_view(snap_compare, view):
         await pilot.pause(0.3)
 
     assert snap_compare(app, terminal_size=(150, 42), run_before=run_before)
+
+
+def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path, monkeypatch):
+    """Issue 12: Right in Teach jogged *and* switched to Execute, and the next Enter (meant as
+    "capture a waypoint") started a demo. Replayed exactly: start, Right, Enter."""
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+    posted = []
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            original = worker.post
+            worker.post = lambda *command: (posted.append(command[0]), original(*command))
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            for key in ("right", "left", "down", "up"):
+                await pilot.press(key)
+                assert app.view == "teach", f"{key} changed the view"
+            await pilot.press("enter")
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            assert "execute" not in posted and posted[-1] == "capture"
+            assert not list(tmp_path.glob("logs/*.csv"))  # no run was started
+            await pilot.press("e", "t")  # the view changes only when asked
+            assert app.view == "teach"
+
+    asyncio.run(scenario())
+
+
+def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("e")
+            select(app.query_one("#run-list"), "demo_square")
+            await pilot.press("enter")
+            await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+            await pilot.press("s")
+            await settle(pilot, lambda: not worker.snapshot.busy and worker.snapshot.result)
+            assert worker.snapshot.message.startswith("demo_square: stopped by the user"), worker.snapshot.message
+            assert "jog" not in worker.snapshot.message
+
+    asyncio.run(scenario())
+
+
+def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True)  # in real time: the run is under way when the terminal goes
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("e")
+            select(app.query_one("#run-list"), "demo_wave")
+            await pilot.press("enter")
+            await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+            app.terminal_lost("the terminal closed (SIGHUP)")
+            await pilot.pause(0.1)
+        assert not worker.is_alive()
+        device = worker.arm.device  # the simulated device runs on where a real one would
+        for _ in range(2000):
+            device.tick()
+        assert device.flags & Flag.STOPPED and device.enabled  # held, not dropped
+        assert "terminal closed" in device.cause or "protective stop requested" in device.cause
+        logs = list(tmp_path.glob("logs/*.csv"))
+        assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log was closed whole
+
+    asyncio.run(scenario())

@@ -22,7 +22,6 @@ import numpy as np
 from .arm.base import Arm, ArmState
 from .arm.protocol import Mode
 from .cartesian import Line, cartesian_trajectory
-from .control import Feedforward
 from .library import Movement, RecordedPath, Waypoint
 from .model import Robot
 from .runner import RunControl, RunOptions, RunResult, Runner
@@ -207,23 +206,24 @@ class Teacher:
 
 
 def free_drive(arm: Arm, robot: Robot, control: RunControl, on_cycle=None, duration: float = math.inf) -> list[ArmState]:
-    """Hold only the arm's weight (gravity feedforward in direct mode) until ``control`` stops it.
+    """Free-drive until ``control`` stops it: the device carries the arm's weight itself (its
+    gravity model, Mode.FREE_DRIVE) and a hand guides the arm; at the end the device holds
+    the pose where the hand left it.
 
-    Returns the states seen (at the control rate); feed them to a :class:`Recording`.
+    The host only watches (at the control rate): a host that stalls longer than the
+    device's watchdog gets a protective stop, which holds the arm. Returns the states seen;
+    feed them to a :class:`Recording`.
     """
-    params = arm.params
-    dt = 1.0 / params.control.rate
-    gravity = Feedforward(robot, "static")
-    arm.enable(Mode.DIRECT)
+    dt = 1.0 / arm.params.control.rate
+    arm.enable(Mode.FREE_DRIVE)
     clock = arm.clock
     start = clock.now()
     states = []
     k = 0
-    while not (control.stop_reason or control.estop) and clock.now() - start < duration:
+    while not control.ended and clock.now() - start < duration:
         state = arm.read_state()
         if state.stopped:
             break
-        arm.command_voltages(gravity.voltages(state.q, np.zeros_like(state.q), np.zeros_like(state.q))[0])
         states.append(state)
         if on_cycle is not None:
             on_cycle(state)
@@ -231,4 +231,8 @@ def free_drive(arm: Arm, robot: Robot, control: RunControl, on_cycle=None, durat
         clock.sleep_until(start + k * dt)
     if control.estop:
         arm.emergency_stop()
+    elif control.halt_reason:
+        arm.protective_stop()
+    elif not arm.read_state().stopped:
+        arm.enable(Mode.STREAMING)  # hold where the hand left the arm
     return states

@@ -8,6 +8,8 @@ the screen refreshes from its snapshots 20 times a second and never waits for th
 
 from __future__ import annotations
 
+import asyncio
+import os
 import time
 from pathlib import Path
 
@@ -15,21 +17,24 @@ import numpy as np
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.widgets import DataTable, Footer, Header, Static, TabbedContent, TabPane
+from textual.widgets import DataTable, Footer, Header, Static, TabbedContent, TabPane, Tabs
 
 from ..library import Library, MovementError
 from ..model import Robot
+from ..signals import ENDING_SIGNALS, describe
 from .widgets import Chart, ConfirmScreen, HelpScreen, NameScreen
 from .worker import ArmWorker
 
 JOG_STEPS = (0.01, 0.02, 0.05, 0.1, 0.2)  # [rad]; tool steps are a fifth of them in metres
 JOINT_SELECT = {"1": 0, "2": 1, "3": 2}
 JOG_SIGN = {"minus": -1, "plus": 1, "equals_sign": 1}
+VIEW_LISTS = {"execute": "#run-list", "library": "#library-table"}  #: the list each view's keys act on
 TOOL_KEYS = {"left": (0, -1), "right": (0, 1), "down": (1, -1), "up": (1, 1), "pagedown": (2, -1), "pageup": (2, 1)}
 
 
 class ManipApp(App):
     CSS_PATH = "app.tcss"
+    AUTO_FOCUS = None  # focus follows the view (_focus_view), never the first focusable widget
     TITLE = "manip"
     BINDINGS = [
         Binding("escape", "emergency_stop", "E-STOP", priority=True),
@@ -54,6 +59,8 @@ class ManipApp(App):
         self._plotted_until = None
         self._plotted_at = 0.0
         self._status_text = ""
+        self._ending = ""
+        self._ttys: list[int] = []
 
     # ------------------------------------------------------------------ layout
 
@@ -92,15 +99,51 @@ class ManipApp(App):
             ("library-table", ("movement", "duration (s)", "waypoints", "taught", "created", "file")),
         ):
             self.query_one(f"#{table_id}", DataTable).add_columns(*columns)
+        # the view changes only by t / e / l or the mouse: the tab bar never takes the focus,
+        # so no arrow key switches the view under a user who meant to jog
+        for widget in (*self.query(Tabs), self.query_one("#waypoints", DataTable)):
+            widget.can_focus = False
+        self._focus_view()
         self.refresh_library()
         self.update_teach_help()
         self.update_run_settings()
         self.worker.start()
         self.set_interval(1 / 20, self.refresh_from_worker)
+        self._watch_terminal()
+
+    # ------------------------------------------------------------------ the terminal going away
+
+    def _watch_terminal(self) -> None:
+        """End safely with the terminal: SIGHUP / SIGTERM, or a terminal that is no more a tty
+        (its other end closed: reads give EOF, writes EIO)."""
+        loop = asyncio.get_running_loop()
+        for sig in ENDING_SIGNALS:
+            try:
+                loop.add_signal_handler(sig, self.terminal_lost, describe(sig))
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread (tests)
+                pass
+        self._ttys = [fd for fd in (0, 1) if os.isatty(fd)]
+        if self._ttys:
+            self.set_interval(0.25, self._check_terminal)
+
+    def _check_terminal(self) -> None:
+        if any(not os.isatty(fd) for fd in self._ttys):
+            self.terminal_lost("the terminal closed")
+
+    def terminal_lost(self, why: str) -> None:
+        """Protective stop (the device holds the arm), the run's log closed, exit — within 1 s."""
+        if self._ending:
+            return
+        self._ending = why
+        self.worker.terminal_lost(why)
+        self.worker.join(timeout=0.8)
+        self.exit(return_code=1, message=f"manip app: {why}: protective stop, the arm holds its pose")
 
     # ------------------------------------------------------------------ refresh
 
     def refresh_from_worker(self) -> None:
+        if self._ending:
+            return
         snap = self.worker.snapshot
         if snap.version == self._shown_version:
             return
@@ -319,9 +362,20 @@ class ManipApp(App):
 
     def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
         """Arrow keys go to the view's list at once."""
-        focus = {"execute": "#run-list", "library": "#library-table"}.get(self.view)  # Teach keeps the arrows for jogs
-        if focus:
-            self.query_one(focus, DataTable).focus()
+        self._focus_view()
+
+    def _focus_view(self) -> None:
+        """Only the shown view's list can take the focus (Teach has none: its arrows jog).
+
+        A focused widget in a hidden view would make the view switch to it (Textual shows the
+        tab of whatever has the focus): with this, no key but t / e / l changes the view."""
+        shown = VIEW_LISTS.get(self.view)
+        for table_id in VIEW_LISTS.values():
+            self.query_one(table_id, DataTable).can_focus = table_id == shown
+        if shown:
+            self.query_one(shown, DataTable).focus()
+        else:
+            self.screen.set_focus(None)
 
     async def action_quit(self) -> None:
         self.worker.shutdown()

@@ -81,6 +81,8 @@ class Chart(Widget):
 class NameScreen(ModalScreen[str | None]):
     """Asks for a name (a new movement, a rename, a file path)."""
 
+    AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
+
     def __init__(self, prompt: str, initial: str = ""):
         super().__init__()
         self.prompt, self.initial = prompt, initial
@@ -97,6 +99,8 @@ class NameScreen(ModalScreen[str | None]):
 
 class ConfirmScreen(ModalScreen[bool]):
     """Yes / no, with no as the default; nothing else can happen meanwhile."""
+
+    AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
 
     BINDINGS = [Binding("y", "answer(True)", "yes"), Binding("n", "answer(False)", "no")]
 
@@ -147,6 +151,8 @@ Press ?, q or enter to close.
 
 
 class HelpScreen(ModalScreen[None]):
+
+    AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
     BINDINGS = [Binding("question_mark", "close", "close"), Binding("q", "close", "close"), Binding("enter", "close", "close")]
 
     def compose(self) -> ComposeResult:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arm.base import Arm, ArmLinkError, ArmRefused, ArmState
-from ..arm.protocol import Mode
+from ..arm.protocol import Flag, Mode
 from ..library import Library, Movement
 from ..model import Robot
 from ..play import play_movement
@@ -124,9 +124,25 @@ class ArmWorker(threading.Thread):
         self._update(paused=self.control.paused)
 
     def stop_motion(self) -> None:
-        self.control.stop("stopped by the user")
-        if self.teacher is not None:
-            self.teacher.stop()
+        """``s``: end what moves now, along its path — a jog, a free-drive or an execution."""
+        busy = self.snapshot.busy
+        if busy.startswith(("jogging", "moving")) and self.teacher is not None:
+            self.teacher.stop()  # the jog's own words: "jog stopped"
+        else:  # an execution or a free-drive (or nothing yet: each command has its own control)
+            self.control.stop("stopped by the user")
+
+    def terminal_lost(self, why: str) -> None:
+        """The screen is going away: a protective stop (the device holds the arm), then end.
+
+        Sent to the arm from the caller's thread at once, like the emergency stop, and
+        flagged for the run in progress so that it ends and closes its log."""
+        self.control.protective_stop(why)
+        if self.arm is not None:
+            try:
+                self.arm.protective_stop()
+            except (ArmLinkError, ArmRefused):
+                pass
+        self.shutdown()
 
     def shutdown(self) -> None:
         self._stop_event.set()
@@ -173,9 +189,10 @@ class ArmWorker(threading.Thread):
             self._update(message=f"internal error in the arm worker: {exc!r}", error=True, busy="")
 
     def _hold(self) -> None:
-        """Drives on, holding the present pose (streaming mode keeps the arm from sagging)."""
+        """Drives on, the device holding the present pose (streaming mode, idle): never left
+        to a host-closed loop or off while the app waits for the user."""
         state = self.arm.read_state()
-        if not state.enabled and not state.stopped:
+        if not state.stopped and not (state.enabled and state.flags & Flag.STREAMING):
             self.arm.enable(Mode.STREAMING)
 
     def _do(self, command) -> None:
