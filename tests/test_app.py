@@ -3,7 +3,18 @@
 from __future__ import annotations
 
 import asyncio
+import fcntl
+import os
+import pty
+import signal
+import struct
+import sys
+import termios
+import time
 from pathlib import Path
+from select import select as wait_readable
+
+import numpy as np
 
 import pytest
 
@@ -213,3 +224,72 @@ def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkey
         assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log was closed whole
 
     asyncio.run(scenario())
+
+
+#: the session leader of the app's terminal, as `make run` is: it outlives the hang-up (so the
+#: kernel's SIGHUP never reaches the app) and waits for the app in its own process group
+_LIKE_MAKE = """
+import signal, subprocess, sys
+signal.signal(signal.SIGHUP, signal.SIG_IGN)
+app = subprocess.Popen(sys.argv[1:], preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL))
+sys.exit(app.wait())
+"""
+
+
+def _app_in_a_terminal(*args: str, env: dict) -> tuple[int, int]:
+    """``manip app`` under a make-like parent in a real pseudo-terminal: (parent pid, master fd)."""
+    pid, master = pty.fork()
+    if pid == 0:  # the child: a new session whose controlling terminal is the pty
+        command = [sys.executable, "-c", _LIKE_MAKE, sys.executable, "-m", "manip.cli", "app", *args]
+        os.execvpe(sys.executable, command, {**os.environ, **env, "TERM": "xterm-256color"})
+    fcntl.ioctl(master, termios.TIOCSWINSZ, struct.pack("HHHH", 42, 150, 0, 0))
+    return pid, master
+
+
+def _read_until(master: int, needle: bytes, timeout: float = 60.0) -> bytes:
+    seen = b""
+    end = time.monotonic() + timeout
+    while needle not in seen:
+        assert time.monotonic() < end, f"{needle!r} never appeared"
+        ready, _, _ = wait_readable([master], [], [], 0.2)
+        if ready:
+            seen += os.read(master, 65536)
+    return seen
+
+
+def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, emulator):
+    """Issue 12: under `make run`, the app outlived its terminal for 22 minutes, commanding the
+    arm (make takes the hang-up, the app only sees EOF). Now the terminal closes (the pty's
+    other end, as when tmux or an ssh session goes) during an execution on a serial-linked
+    arm: the app makes a protective stop and ends, and the arm is found holding its pose."""
+    port, _ = emulator
+    pid, master = _app_in_a_terminal("--port", port, env={"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")})
+    try:
+        _read_until(master, b"ready")
+        os.write(master, b"e")
+        time.sleep(0.5)
+        os.write(master, b"\r")
+        _read_until(master, b"executing")
+        time.sleep(0.5)
+    finally:
+        os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
+    deadline = time.monotonic() + 30.0  # generous: the figure (well under 1 s) is in bench/
+    while os.waitpid(pid, os.WNOHANG) == (0, 0):
+        if time.monotonic() > deadline:
+            os.killpg(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise AssertionError("the app lived on without its terminal")
+        time.sleep(0.02)
+    logs = list((tmp_path / "logs").glob("*.csv"))
+    assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log is whole
+    from manip.arm.serial_arm import SerialArm
+    from manip.params import load_params
+
+    with SerialArm(port, load_params("manip3")) as arm:
+        for _ in range(300):  # the device finishes its deceleration
+            state = arm.read_state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.enabled, state.flags  # held, drives on
+        assert np.abs(state.dq).max() < 0.05

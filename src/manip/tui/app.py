@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -136,8 +137,17 @@ class ManipApp(App):
             return
         self._ending = why
         self.worker.terminal_lost(why)
-        self.worker.join(timeout=0.8)
+        self.worker.join(timeout=0.8)  # the run ends and closes its log; the arm is parked
+        if self.is_headless:  # a test's Pilot: no terminal to lose
+            self.exit(return_code=1)
+            return
+        if any(not os.isatty(fd) for fd in self._ttys):
+            # no terminal to restore, and Textual's writer can hang on a dead one: end now
+            os._exit(1)
         self.exit(return_code=1, message=f"manip app: {why}: protective stop, the arm holds its pose")
+        ending = threading.Timer(1.0, os._exit, args=(1,))  # should the shutdown itself hang
+        ending.daemon = True
+        ending.start()
 
     # ------------------------------------------------------------------ refresh
 
