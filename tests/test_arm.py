@@ -254,30 +254,51 @@ def test_direct_mode_through_the_emulator(robot, emulator):
     assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
 
 
-def test_direct_mode_follows_the_device_clock_through_a_host_stall(robot, emulator):
+def _stalling_host(after: float, seconds: float):
+    """An on_cycle that freezes the host once, ``after`` s of device time into the run, for
+    ``seconds``: on a simulated clock, the device runs on meanwhile (SimArm catches up with
+    every tick of the stall), exactly as a separate device would — and deterministically."""
+    seen = {"start": None, "done": False}
+
+    def on_cycle(state, reference, arm_clock):
+        seen["start"] = state.time if seen["start"] is None else seen["start"]
+        if not seen["done"] and state.time - seen["start"] > after:
+            seen["done"] = True
+            arm_clock.sleep_until(arm_clock.now() + seconds)
+
+    return seen, on_cycle
+
+
+def test_direct_mode_follows_the_device_clock_through_a_host_stall(robot):
     """A host cycle 40 ms late (within the 100 ms watchdog): the reference and the PID catch up
     with the ticks the device ran meanwhile, so the movement keeps its duration and its accuracy."""
-    port, _ = emulator
-    stalled = {"done": False}
-
-    def stall(state, reference):
-        if not stalled["done"] and state.time - start["t"] > 0.5:
-            stalled["done"] = True
-            time.sleep(0.040)
-
-    start = {}
-    with serial_arm(port, robot) as arm:
-        start["t"] = arm.read_state().time
+    seen, stall = _stalling_host(0.5, 0.040)
+    with SimArm(robot.params) as arm:
         result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, settle=0.2)).run(
-            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=stall
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=lambda s, r: stall(s, r, arm.clock)
         )
-    assert stalled["done"] and result.completed, result.cause
-    assert abs((result.t[-1] - result.t[0]) - 1.2) < 0.01  # device time: the plan's 1 s + the settle
+    assert seen["done"] and result.completed, result.cause
+    assert np.diff(result.t).max() >= 0.040  # the stall happened, in device time
+    assert abs((result.t[-1] - result.t[0]) - 1.2) < 0.002  # device time: the plan's 1 s + the settle
     assert np.abs(result.q_ref - result.q).max() < 0.01
     assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.005
 
 
-def test_host_stall_of_150_ms_leaves_streaming_undisturbed(robot, emulator):
+def test_host_stall_of_250_ms_leaves_streaming_undisturbed(robot):
+    """Streaming: the device plays from its buffer through any host stall shorter than the look-ahead."""
+    traj = movement(robot.params, "comparison")
+    seen, stall = _stalling_host(3.0, 0.250)
+    with SimArm(robot.params) as arm:
+        smooth = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=lambda s, r: stall(s, r, arm.clock))
+    assert seen["done"] and result.completed, result.cause
+    assert max(result.periods) >= 0.25  # the stall did happen on the host
+    assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-4
+
+
+def test_streaming_through_the_emulator_survives_a_host_stall(robot, emulator):
+    """The same over a real pseudo-terminal to a separate device process (a 150 ms stall)."""
     port, _ = emulator
     traj = movement(robot.params, "comparison")
     stalled = {"done": False}
@@ -288,12 +309,9 @@ def test_host_stall_of_150_ms_leaves_streaming_undisturbed(robot, emulator):
             time.sleep(0.150)
 
     with serial_arm(port, robot) as arm:
-        smooth = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
-    with serial_arm(port, robot) as arm:
         result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=stall)
     assert stalled["done"] and result.completed, result.cause
-    assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-3
-    assert max(result.periods) > 0.14  # the stall did happen on the host
+    assert not result.final_state.flags & Flag.UNDERRUN
 
 
 def test_watchdog_through_the_emulator(robot, emulator):
@@ -310,9 +328,9 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
     port, proc = emulator
     log = tmp_path / "killed.csv"
 
-    def kill_midway(state, reference, armed={"t": None}):
-        armed["t"] = armed["t"] or state.time
-        if state.time - armed["t"] > 1.0 and proc.poll() is None:
+    def kill_midway(state, reference, cycles=[0]):
+        cycles[0] += 1
+        if cycles[0] == 60 and proc.poll() is None:  # counted in host cycles: a loaded host runs fewer per second
             proc.kill()
 
     with serial_arm(port, robot, timeout=0.05, retries=2) as arm:

@@ -44,6 +44,7 @@ class SerialArm(Arm):
         self._last_us = 0
         self.hello: P.Hello | None = None
         self.retried = 0
+        self.write_timeouts = 0
 
     @property
     def description(self) -> str:
@@ -91,6 +92,12 @@ class SerialArm(Arm):
             try:
                 self._port.write(frame)
                 reply = self._await(self._seq)
+            except serial.SerialTimeoutException:
+                # the device did not take the bytes in time (a busy emulator, a full USB buffer):
+                # retried like a lost reply, after a delimiter that ends any part already sent
+                frame = P.DELIMITER + frame.lstrip(P.DELIMITER)
+                self.write_timeouts += 1
+                continue
             except (serial.SerialException, OSError) as exc:
                 raise ArmLinkError(f"{self.port_name}: {exc}") from None
             if reply is None:
