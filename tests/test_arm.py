@@ -389,3 +389,48 @@ def test_pause_resume_and_stop(robot, mode):
     with SimArm(robot.params) as arm:
         cut = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop)
         assert "emergency stop" in cut.cause and arm.read_state().flags & Flag.ESTOP
+
+
+def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
+    """Playback keeps 1 s queued on the device; a pause replans the queue (REPLAN) from
+    30 ms ahead, so the arm slows down at once — not after the queued second."""
+    from manip.runner import RunControl
+
+    control = RunControl()
+    at = {}
+
+    def ui(state, reference):
+        if "pause" not in at and state.time > 2.0:
+            at["pause"] = state.time
+            control.pause()
+        if "pause" in at and state.time > at["pause"] + 0.45 and "speed" not in at:
+            at["speed"] = np.abs(state.dq).max()
+            control.stop()
+
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(lookahead=1.0)).run(movement(robot.params, "comparison"), on_cycle=ui, control=control)
+    assert result.cause == "stopped by the user"
+    assert at["speed"] < 0.02  # 0.45 s after the pause: at rest (0.03 s margin + the 0.3 s ramp)
+    assert result.t[-1] < at["pause"] + 1.0
+
+
+def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
+    """REPLAN over the real link: with 1.8 s queued, the arm is at rest 1 s after a pause."""
+    from manip.runner import RunControl
+
+    port, _ = emulator
+    control = RunControl()
+    at = {}
+
+    def ui(state, reference):
+        if "pause" not in at and state.time - at.setdefault("start", state.time) > 2.0:
+            at["pause"] = state.time
+            control.pause()
+        if "pause" in at and state.time > at["pause"] + 1.0 and "speed" not in at:
+            at["speed"] = np.abs(state.dq).max()
+            control.stop()
+
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(movement(robot.params, "comparison"), on_cycle=ui, control=control)
+    assert result.cause == "stopped by the user"
+    assert at["speed"] < 0.05

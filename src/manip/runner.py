@@ -32,6 +32,10 @@ from .model import Robot
 from .trajectory import Segment, Trajectory, quintic_coefficients
 
 
+#: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
+REPLAN_MARGIN = 0.03
+
+
 @dataclass(frozen=True)
 class RunOptions:
     mode: Mode = Mode.STREAMING
@@ -39,7 +43,7 @@ class RunOptions:
     speed: float = 1.0  #: time scaling: 0.5 plays the movement at half speed
     tracking_tolerance: float = 0.25  #: [rad] beyond it: protective stop
     ease_in_speed: float = 0.5  #: [rad/s] peak joint speed when easing in
-    lookahead: float = 0.3  #: [s] of setpoints kept queued on the device (streaming)
+    lookahead: float = 1.0  #: [s] of setpoints kept queued on the device (streaming); pauses and stops replan it
     host_period: float = 0.01  #: [s] host cycle in streaming mode
     settle: float = 0.2  #: [s] held at the end before the run counts as finished
     log_path: Path | None = None
@@ -119,9 +123,12 @@ class Timeline:
         self.rate = 1.0
         self.target = 1.0
         self.slew = dt / ramp
+        self.rates = np.empty(0)
 
     def step(self, count: int):
-        """The references of the next ``count`` control periods: tau, q, dq, ddq (count, n)."""
+        """The references of the next ``count`` control periods: tau, q, dq, ddq (count, n).
+
+        ``rates`` then holds the rate of each of them (with tau, what :meth:`restore` takes)."""
         taus, rates, drates = np.empty(count), np.empty(count), np.empty(count)
         for i in range(count):
             new = min(self.rate + self.slew, self.target) if self.rate < self.target else max(self.rate - self.slew, self.target)
@@ -129,8 +136,13 @@ class Timeline:
             self.rate = new
             self.tau = min(self.tau + self.rate * self.dt, self.plan.duration)
             taus[i], rates[i] = self.tau, self.rate
+        self.rates = rates
         q, dq, ddq = self.plan.at(taus)
         return taus, q, dq * rates[:, None], ddq * (rates**2)[:, None] + dq * drates[:, None]
+
+    def restore(self, tau: float, rate: float) -> None:
+        """Go back to the plan time and rate of an earlier period (a replan from there)."""
+        self.tau, self.rate = tau, rate
 
     @property
     def finished(self) -> bool:
@@ -360,6 +372,8 @@ class Runner:
         t0 = state.time + 0.02  # device time of the first setpoint, a little ahead
         sent_refs: list[np.ndarray] = []  # the reference of every setpoint sent, by index
         sent_ff: list[np.ndarray] = []
+        sent_plan: list[tuple[float, float]] = []  # the timeline's (tau, rate) of each
+        requests = (timeline.target, control.stop_reason)  # a change replans the queue
         ts, refs, qs, us = [], [], [], []
         periods, overruns = [], 0
         cause = ""
@@ -374,18 +388,26 @@ class Runner:
                 # reading: after a host stall the buffer is refilled in full at once
                 state = self.arm.read_state()
                 cause = self._control(control, timeline, state)
+                changed, requests = (timeline.target, control.stop_reason) != requests, (timeline.target, control.stop_reason)
+                replan = changed and not cause and self._rewind(timeline, state.time - t0, sent_refs, sent_ff, sent_plan)
+                if replan:
+                    settle_until = None  # the run's end moves with the queue's
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
-                # once the plan has ended, nothing more is queued: the device holds its last
-                # setpoint, at rest, when the buffer runs dry (and the buffer is empty when the run ends)
-                while wanted > 0 and not cause and not timeline.finished:
-                    count = min(wanted, per_frame)
-                    _, q, dq, ddq = timeline.step(count)
+                # once the plan has ended (or a stop has halted it), nothing more is queued: the
+                # device holds its last setpoint, at rest, when the buffer runs dry; a replan is
+                # sent in any case, with one setpoint at least, to take back what was queued
+                ended = timeline.finished or (timeline.halted and control.stop_reason)
+                while (wanted > 0 and not cause and not ended) or replan:
+                    count = max(1, min(wanted, per_frame))
+                    taus, q, dq, ddq = timeline.step(count)
                     u_ff = feedforward.voltages(q, dq, ddq)
                     times = t0 + dt * np.arange(len(sent_refs), len(sent_refs) + count)
-                    state = self.arm.send_setpoints(times, q, dq, u_ff)
+                    state = self.arm.send_setpoints(times, q, dq, u_ff, replace=replan)
+                    replan = False
                     sent_refs.extend(q)
                     sent_ff.extend(u_ff)
+                    sent_plan.extend(zip(taus, timeline.rates))
                     wanted -= count
                 i = int(np.clip(round((state.time - t0) / dt), 0, len(sent_refs) - 1)) if sent_refs else 0
                 reference = sent_refs[i] if sent_refs else state.q
@@ -441,6 +463,19 @@ class Runner:
             return f"protective stop ({control.halt_reason}): the arm holds its pose"
         timeline.target = 0.0 if (control.paused or control.stop_reason) else 1.0
         return ""
+
+    @staticmethod
+    def _rewind(timeline: Timeline, elapsed: float, sent_refs: list, sent_ff: list, sent_plan: list) -> bool:
+        """A pause, resume or stop came: take back the setpoints queued beyond REPLAN_MARGIN
+        from the device's present (``elapsed`` [s] since the first setpoint) and go on from
+        there, so the change acts now rather than after the look-ahead. True when some were."""
+        dt = timeline.dt
+        keep = max(1, int(math.ceil((elapsed + REPLAN_MARGIN) / dt)))
+        if keep >= len(sent_refs):
+            return False
+        timeline.restore(*sent_plan[keep - 1])
+        del sent_refs[keep:], sent_ff[keep:], sent_plan[keep:]
+        return True
 
     def _refused(self, exc: ArmRefused, control: RunControl) -> str:
         """Why the run ends when the arm refused a command mid-run: mostly a stop that came from

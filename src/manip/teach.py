@@ -125,7 +125,9 @@ class Teacher:
         self.arm = arm
         self.robot = robot
         self.tool_speed = tool_speed
-        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=0.15, settle=0.05)
+        # a stop replans the queue (REPLAN) and acts at once, so the jog's look-ahead only has
+        # to outlast the host's gaps
+        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=0.5, settle=0.05)
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
         self.control = RunControl()

@@ -136,8 +136,9 @@ class Arm(abc.ABC):
         """DIRECT mode: apply voltages [V] (n,); returns them as clamped to the supply."""
 
     @abc.abstractmethod
-    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
-        """STREAMING mode: queue setpoints at device times [s] (K,), q, dq, u_ff (K, n)."""
+    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
+        """STREAMING mode: queue setpoints at device times [s] (K,), q, dq, u_ff (K, n);
+        ``replace``: in place of those queued from ``times[0]`` on (REPLAN)."""
 
     @abc.abstractmethod
     def emergency_stop(self) -> ArmState: ...

@@ -41,7 +41,7 @@ from .protocol import Flag, Mode
 
 WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
-BUFFER_CAPACITY = 1000  # setpoints (1 s at 1 kHz)
+BUFFER_CAPACITY = 2000  # setpoints (2 s at 1 kHz; 80 kB of float32 on a microcontroller)
 _AT_REST = 1e-3  # [rad/s] a setpoint slower than this ends a stream without an underrun
 REST_WINDOW = 50  # [ticks] a stopping arm is at rest when no joint moved more than
 REST_MOTION = 5e-4  # [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
@@ -276,14 +276,20 @@ class Device:
         self.voltage_command = u.copy()
         return None
 
-    def add_setpoints(self, setpoints: list[SetpointSI]) -> str | None:
-        """Streaming mode: append time-stamped setpoints (increasing times, in the future)."""
+    def add_setpoints(self, setpoints: list[SetpointSI], replace: bool = False) -> str | None:
+        """Streaming mode: append time-stamped setpoints (increasing times, in the future).
+
+        ``replace`` (REPLAN): first drop every queued setpoint at or after the first new
+        one's time — a pause or a stop acts now, not after the queued look-ahead."""
         refusal = self._refuse_motion(Mode.STREAMING, "setpoints")
         if refusal:
             return refusal
-        if len(self.buffer) + len(setpoints) > self.capacity:
-            return f"the setpoint buffer holds {self.capacity}; {len(self.buffer)} are queued"
-        last_t = self.buffer[-1].t if self.buffer else -math.inf
+        kept = len(self.buffer)
+        if replace and setpoints:
+            kept = sum(1 for queued in self.buffer if queued.t < setpoints[0].t)  # times increase
+        if kept + len(setpoints) > self.capacity:
+            return f"the setpoint buffer holds {self.capacity}; {kept} are queued"
+        last_t = self.buffer[kept - 1].t if kept else -math.inf
         for sp in setpoints:
             if not (np.isfinite(sp.q).all() and np.isfinite(sp.dq).all() and np.isfinite(sp.u_ff).all()):
                 self.protective_stop("a setpoint holds a non-finite value")
@@ -291,6 +297,8 @@ class Device:
             if sp.t <= last_t:
                 return f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
             last_t = sp.t
+        while len(self.buffer) > kept:
+            self.buffer.pop()
         self.buffer.extend(setpoints)
         return None
 

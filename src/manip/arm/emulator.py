@@ -93,12 +93,12 @@ class Emulator:
                 refusal = d.reset()
             elif kind == P.MsgType.VOLTAGES:
                 refusal = d.set_voltages(np.array(P.unpack_voltages(body), dtype=float) / 1000.0)
-            elif kind == P.MsgType.SETPOINTS:
+            elif kind in (P.MsgType.SETPOINTS, P.MsgType.REPLAN):
                 setpoints = [
                     SetpointSI(sp.time_us * 1e-6, np.array(sp.position) / self.scale, np.array(sp.speed) / self.scale, np.array(sp.feedforward_mv) / 1000.0)
                     for sp in P.unpack_setpoints(body)
                 ]
-                refusal = d.add_setpoints(setpoints)
+                refusal = d.add_setpoints(setpoints, replace=kind == P.MsgType.REPLAN)
             elif kind != P.MsgType.HEARTBEAT:
                 return self._error(seq, P.ErrorCode.BAD_REQUEST, f"the device does not take {kind.name}")
             if refusal:

@@ -38,6 +38,7 @@ class MsgType(enum.IntEnum):
     RESET = 0x07
     VOLTAGES = 0x10
     SETPOINTS = 0x11
+    REPLAN = 0x12  # SETPOINTS that replace the queue from their first time on
     # device -> host
     HELLO_REPLY = 0x81
     STATE = 0x82

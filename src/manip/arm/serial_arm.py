@@ -160,7 +160,7 @@ class SerialArm(Arm):
         self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
         return applied
 
-    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
+    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         setpoints = [
             P.Setpoint(
                 int(round(t * 1e6)) & 0xFFFFFFFF,
@@ -170,7 +170,8 @@ class SerialArm(Arm):
             )
             for t, a, b, c in zip(times, q, dq, u_ff)
         ]
-        return self._state(self._request(P.MsgType.SETPOINTS, P.pack_setpoints(setpoints)))
+        kind = P.MsgType.REPLAN if replace else P.MsgType.SETPOINTS
+        return self._state(self._request(kind, P.pack_setpoints(setpoints)))
 
     def emergency_stop(self) -> ArmState:
         return self._state(self._request(P.MsgType.ESTOP))

@@ -114,10 +114,10 @@ class SimArm(Arm):
         self._check(self.device.set_voltages(np.asarray(u, dtype=float)))
         return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply)
 
-    def send_setpoints(self, times, q, dq, u_ff) -> ArmState:
+    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         self._catch_up()
         setpoints = [SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)]
-        self._check(self.device.add_setpoints(setpoints))
+        self._check(self.device.add_setpoints(setpoints, replace))
         return self._state()
 
     def emergency_stop(self) -> ArmState:

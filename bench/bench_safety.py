@@ -1,0 +1,209 @@
+"""Safety figures (issue 12): how still a stop holds, whether playback survives a loaded
+host, and how fast the programs end when their terminal goes or they are told to.
+
+1. Drift of the held pose over 10 s after each stop cause, on the nominal plant and on
+   one 15 % heavier than the parameter file (the scenarios of tests/test_stops.py).
+2. Executions of each demo in the app (its worker, screen and simulated arm in one
+   process, in real time) with two busy loops (`yes > /dev/null`) beside it: underruns
+   and the worst gap between two host cycles. ``BENCH_SAFETY_RUNS`` executions of each
+   demo (default 20; about 12 minutes).
+3. Seconds from the terminal closing (the app under a make-like parent in a real pty)
+   to the app's end, idle and mid-execution; seconds from SIGTERM to the emulator's end.
+
+Run: .venv-bench/bin/python bench/bench_safety.py  (or make bench)
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the stop scenarios and the terminal helpers of the tests
+
+import test_app  # noqa: E402
+import test_stops as S  # noqa: E402
+
+from manip import Robot  # noqa: E402
+from manip.arm.device import Device  # noqa: E402
+from manip.arm.protocol import Mode  # noqa: E402
+from manip.sim.plant import Mismatch  # noqa: E402
+
+
+def busy_loops(count: int = 2) -> list[subprocess.Popen]:
+    return [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
+
+
+def end(processes: list[subprocess.Popen]) -> None:
+    for p in processes:
+        p.terminate()
+        p.wait()
+
+
+# --------------------------------------------------------------------------- 1. holds
+
+
+def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[Device, bool]]:
+    """Each stop cause, brought about on a moving (or guided) arm: (device, host alive)."""
+    out = {}
+    d = S.moving_device(robot, mismatch)
+    d.protective_stop("protective stop requested by the host")
+    out["host STOP"] = (d, True)
+    out["underrun"] = (S.moving_device(robot, mismatch, ticks=600, setpoints=700), True)
+    out["streaming watchdog"] = (S.moving_device(robot, mismatch, ticks=400, queued=800), False)
+    d = Device(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
+    d.enable(Mode.DIRECT)
+    while not d.flags.latched:
+        d.frame_received()
+        d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
+        d.tick()
+    out["joint limit"] = (d, True)
+    d = Device(robot.params, q0=S.RAISED, mismatch=mismatch)
+    d.enable(Mode.FREE_DRIVE)
+    d.plant._ext[:] = [0.0, 1.0, 0.0]
+    for _ in range(300):
+        d.frame_received()
+        d.tick()
+    d.plant._ext[:] = 0.0
+    out["free-drive watchdog"] = (d, False)
+    return out
+
+
+def holds(robot: Robot) -> None:
+    print("\n1. Drift of the held pose over 10 s after the stop [mrad], column / shoulder / elbow")
+    for label, mismatch in (("nominal plant", Mismatch()), ("plant mass x1.15", Mismatch(mass=1.15))):
+        print(f"  {label}:")
+        d = Device(robot.params, q0=S.RAISED, mismatch=mismatch)
+        d.enable(Mode.STREAMING)
+        print(f"    {'start-up (enabled, idle)':<24} " + " / ".join(f"{v * 1e3:6.3f}" for v in S.drift_over(d)))
+        for cause, (d, alive) in stop_scenarios(robot, mismatch).items():
+            S.run_until_held(d, host_alive=alive)
+            held_at = d.time
+            drift = S.drift_over(d, host_alive=alive)
+            print(f"    {cause:<24} " + " / ".join(f"{v * 1e3:6.3f}" for v in drift) + f"   (held {held_at:.2f} s into the run)")
+
+
+# --------------------------------------------------------------------------- 2. underruns
+
+
+def executions_under_load(runs: int) -> None:
+    import manip.tui.worker as worker_module
+    from manip.tui.app import build
+
+    outcomes = []
+    original = worker_module.play_movement
+
+    def recording(*args, **kwargs):
+        outcome = original(*args, **kwargs)
+        outcomes.append(outcome)
+        return outcome
+
+    worker_module.play_movement = recording
+    demos = ("demo_square", "demo_pick_place", "demo_wave")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["MANIP_LOGS"] = str(Path(tmp) / "logs")
+        app = build(library=str(Path(tmp) / "lib"), realtime=True)
+        loads = busy_loops()
+        started = time.perf_counter()
+
+        async def scenario():
+            async with app.run_test(size=(150, 42)) as pilot:
+                worker = app.worker
+                while worker.snapshot.message != "ready":
+                    await pilot.pause(0.05)
+                await pilot.press("e")  # the Execute view, its charts drawing as a user sees them
+                for _ in range(runs):
+                    for name in demos:
+                        before = len(outcomes)
+                        worker.post("execute", app.library.load(name))
+                        while len(outcomes) == before or worker.snapshot.busy:
+                            await pilot.pause(0.05)
+
+        try:
+            asyncio.run(scenario())
+        finally:
+            end(loads)
+            worker_module.play_movement = original
+    minutes = (time.perf_counter() - started) / 60
+    print(f"\n2. Executions in the app with two busy loops beside it ({runs} of each demo, {minutes:.1f} min)")
+    for name in demos:
+        mine = [o.result for o in outcomes if o.name == name]
+        underruns = sum("ran dry" in r.cause or "UNDERRUN" in r.cause for r in mine)
+        failed = [r.cause for r in mine if not r.completed]
+        gaps = [max(r.periods) for r in mine if r.periods]
+        print(
+            f"  {name:<16} {len(mine)} executions: {underruns} underruns, {len(failed)} not completed; "
+            f"worst host gap {max(gaps) * 1e3:.0f} ms (median of the worst per run {statistics.median(gaps) * 1e3:.0f} ms)"
+        )
+        for cause in sorted(set(failed)):
+            print(f"    {cause}")
+
+
+# --------------------------------------------------------------------------- 3. ending
+
+
+def app_exit_after_terminal_closes(execute: bool, emulator_port: str) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {"MANIP_LOGS": str(Path(tmp) / "logs"), "MANIP_LIBRARY": str(Path(tmp) / "lib")}
+        pid, master = test_app._app_in_a_terminal("--port", emulator_port, env=env)
+        try:
+            test_app._read_until(master, b"ready")
+            if execute:
+                os.write(master, b"e")
+                time.sleep(0.5)
+                os.write(master, b"\r")
+                test_app._read_until(master, b"executing")
+                time.sleep(0.5)
+        finally:
+            closed = time.perf_counter()
+            os.close(master)
+        while os.waitpid(pid, os.WNOHANG) == (0, 0):
+            time.sleep(0.001)
+        return time.perf_counter() - closed
+
+
+def emulator_exit_after_sigterm() -> float:
+    p = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    p.stdout.readline()
+    time.sleep(0.5)
+    sent = time.perf_counter()
+    p.send_signal(signal.SIGTERM)
+    p.wait()
+    return time.perf_counter() - sent
+
+
+def ending(repeat: int = 5) -> None:
+    print("\n3. Seconds to end (median / max of 5)")
+    for loaded in (False, True):
+        loads = busy_loops() if loaded else []
+        try:
+            emulator = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            port = emulator.stdout.readline().strip()
+            rows = {
+                "app, terminal closed while idle": [app_exit_after_terminal_closes(False, port) for _ in range(repeat)],
+                "app, terminal closed mid-execution": [app_exit_after_terminal_closes(True, port) for _ in range(repeat)],
+                "emulator after SIGTERM": [emulator_exit_after_sigterm() for _ in range(repeat)],
+            }
+            emulator.terminate()
+            emulator.wait()
+        finally:
+            end(loads)
+        print(f"  {'with two busy loops' if loaded else 'idle machine'}:")
+        for what, times in rows.items():
+            print(f"    {what:<36} {statistics.median(times):6.3f} / {max(times):6.3f} s")
+
+
+if __name__ == "__main__":
+    robot = Robot.load("manip3")
+    holds(robot)
+    ending()
+    executions_under_load(int(os.environ.get("BENCH_SAFETY_RUNS", "20")))
