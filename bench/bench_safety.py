@@ -10,7 +10,7 @@ host, and how fast the programs end when their terminal goes or they are told to
 3. Seconds from the terminal closing (the app under a make-like parent in a real pty)
    to the app's end, idle and mid-execution; seconds from SIGTERM to the emulator's end.
 
-Run: .venv-bench/bin/python bench/bench_safety.py  (or make bench)
+Run: .venv-bench/bin/python bench/bench_safety.py [holds] [ending] [load]  (or make bench)
 """
 
 from __future__ import annotations
@@ -157,6 +157,8 @@ def app_exit_after_terminal_closes(execute: bool, emulator_port: str) -> float:
         pid, master = test_app._app_in_a_terminal("--port", emulator_port, env=env)
         try:
             test_app._read_until(master, b"ready")
+            os.write(master, b"\x12")  # ctrl+r: the previous round left the arm held by a stop
+            time.sleep(0.5)
             if execute:
                 os.write(master, b"e")
                 time.sleep(0.5)
@@ -203,7 +205,10 @@ def ending(repeat: int = 5) -> None:
 
 
 if __name__ == "__main__":
-    robot = Robot.load("manip3")
-    holds(robot)
-    ending()
-    executions_under_load(int(os.environ.get("BENCH_SAFETY_RUNS", "20")))
+    parts = sys.argv[1:] or ["holds", "ending", "load"]
+    if "holds" in parts:
+        holds(Robot.load("manip3"))
+    if "ending" in parts:
+        ending()
+    if "load" in parts:
+        executions_under_load(int(os.environ.get("BENCH_SAFETY_RUNS", "20")))

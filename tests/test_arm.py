@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -434,3 +435,10 @@ def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
         result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(movement(robot.params, "comparison"), on_cycle=ui, control=control)
     assert result.cause == "stopped by the user"
     assert at["speed"] < 0.05
+
+
+def test_emulator_ends_on_sigterm_with_its_counters(emulator):
+    _, proc = emulator
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)  # the figure (0.02 s idle) is in bench/bench_safety.py
+    assert proc.returncode == 0 and "frames" in err.splitlines()[-1]

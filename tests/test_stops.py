@@ -203,3 +203,13 @@ def test_mismatched_plant_sags_no_more_than_the_p_term_allows(robot):
     bound = error_volts / np.array([j.pid.kp for j in robot.params.joints]) + HOLD_DRIFT
     drift = drift_over(d)
     assert (drift <= bound).all(), (drift, bound)
+
+
+def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):
+    d = Device(robot.params, q0=RAISED)
+    d.enable(Mode.STREAMING)
+    for _ in range(200):
+        d.frame_received()
+        d.tick()
+    assert d.reset() is None and d.enabled and d.flags & Flag.STREAMING
+    assert (drift_over(d, 2.0) <= HOLD_DRIFT).all()

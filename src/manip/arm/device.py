@@ -240,20 +240,19 @@ class Device:
         stop is still decelerating."""
         if self.flags & Flag.STOPPING:
             return "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)"
-        holding = self.enabled and self._hold is not None
         self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
-        self.buffer.clear()
-        self._stop_plan = None
         self.cause = ""
-        if holding:
+        if self.enabled and self._hold is not None:  # held by a protective stop: hold on, unlatched
             self.mode = Mode.STREAMING
             self.flags = (self.flags | Flag.STREAMING) & ~Flag.FREE_DRIVE
+            self.buffer.clear()
             self._last_setpoint = SetpointSI(self.time, self._hold.q, self._hold.dq, self._hold.u_ff)
-        else:
-            self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE)
+        elif not self.enabled:  # cut drives stay off, and nothing stale survives
+            self.buffer.clear()
             self._last_setpoint = None
             self.pid.reset()
             self.voltage_command[:] = 0.0
+        # enabled and not stopped: nothing was latched, the arm goes on as it was
         self._hold = None
         return None
 

@@ -189,7 +189,12 @@ def main(args) -> int:
         fd, path = open_pty()
         keep = None
     device = Device(params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming)
+    # the simulated arm starts held, as SimArm does: its plant's smoothed friction would let an
+    # unpowered arm creep, where a real one rests (a firmware powers up with its drives off)
+    device.enable(P.Mode.STREAMING)
     emulator = Emulator(params, fd, device)
+    signal.signal(signal.SIGTERM, emulator.stop)  # before the path is out: a host may signal at once
+    signal.signal(signal.SIGINT, emulator.stop)
     print(path, flush=True)
     print(
         f"manip emulator: {params.name} on {path}, {device.rate:g} Hz, watchdog {args.watchdog_direct * 1e3:.0f} ms direct / "
@@ -197,8 +202,6 @@ def main(args) -> int:
         file=sys.stderr,
         flush=True,
     )
-    signal.signal(signal.SIGTERM, emulator.stop)
-    signal.signal(signal.SIGINT, emulator.stop)
     try:
         emulator.run(args.duration)
     finally:

@@ -12,9 +12,17 @@ from ..arm.protocol import Mode
 
 
 def run_emulator(args) -> int:
+    """The emulator process: once its loop has ended (SIGTERM, SIGINT, --duration), it ends at
+    once, skipping the interpreter's teardown (0.15 s idle, over 1 s on a loaded machine):
+    it holds no file the OS does not close for it."""
+    import os
+
     from ..arm import emulator
 
-    return emulator.main(args)
+    code = emulator.main(args)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def run_goto(args) -> int:
