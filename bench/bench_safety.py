@@ -3,14 +3,16 @@ host, and how fast the programs end when their terminal goes or they are told to
 
 1. Drift of the held pose over 10 s after each stop cause, on the nominal plant and on
    one 15 % heavier than the parameter file (the scenarios of tests/test_stops.py).
-2. Executions of each demo in the app (its worker, screen and simulated arm in one
-   process, in real time) with two busy loops (`yes > /dev/null`) beside it: underruns
-   and the worst gap between two host cycles. ``BENCH_SAFETY_RUNS`` executions of each
-   demo (default 20; about 12 minutes).
+2. Executions of each demo in the app, in real time, with two busy loops (`yes >
+   /dev/null`) beside it: underruns and the worst gap between two host cycles. On the
+   simulated arm of `make run` (worker, screen and device in one process), and on the
+   emulator (a device process of its own, which runs on through the app's gaps, as a real
+   arm does). ``BENCH_SAFETY_RUNS`` executions of each demo (default 20; 15 min each).
 3. Seconds from the terminal closing (the app under a make-like parent in a real pty)
    to the app's end, idle and mid-execution; seconds from SIGTERM to the emulator's end.
 
-Run: .venv-bench/bin/python bench/bench_safety.py [holds] [ending] [load]  (or make bench)
+Run: .venv-bench/bin/python bench/bench_safety.py [holds] [ending] [load] [load-emulator]
+(or make bench)
 """
 
 from __future__ import annotations
@@ -95,7 +97,9 @@ def holds(robot: Robot) -> None:
 # --------------------------------------------------------------------------- 2. underruns
 
 
-def executions_under_load(runs: int) -> None:
+def executions_under_load(runs: int, separate_device: bool) -> None:
+    """``separate_device``: the app on the emulator (a device process of its own, as a real
+    arm is), rather than on the in-process simulated arm that freezes with the app."""
     import manip.tui.worker as worker_module
     from manip.tui.app import build
 
@@ -111,7 +115,10 @@ def executions_under_load(runs: int) -> None:
     demos = ("demo_square", "demo_pick_place", "demo_wave")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["MANIP_LOGS"] = str(Path(tmp) / "logs")
-        app = build(library=str(Path(tmp) / "lib"), realtime=True)
+        emulator = None
+        if separate_device:
+            emulator = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        app = build(emulator.stdout.readline().strip() if emulator else None, library=str(Path(tmp) / "lib"), realtime=True)
         loads = busy_loops()
         started = time.perf_counter()
 
@@ -124,19 +131,23 @@ def executions_under_load(runs: int) -> None:
                 for _ in range(runs):
                     for name in demos:
                         before = len(outcomes)
+                        if worker.arm.read_state().stopped:  # a stop ended the last run: reset, as a user would
+                            worker.post("reset")
                         worker.post("execute", app.library.load(name))
                         while len(outcomes) == before or worker.snapshot.busy:
                             await pilot.pause(0.05)
+                        print(f"  {name}: {outcomes[-1].result.cause or 'completed'}", file=sys.stderr, flush=True)
 
         try:
             asyncio.run(scenario())
         finally:
-            end(loads)
+            end(loads + ([emulator] if emulator else []))
             worker_module.play_movement = original
     minutes = (time.perf_counter() - started) / 60
-    print(f"\n2. Executions in the app with two busy loops beside it ({runs} of each demo, {minutes:.1f} min)")
+    arm = "the emulator (a separate device process)" if separate_device else "the in-process simulated arm (make run)"
+    print(f"\n2. Executions in the app on {arm}, two busy loops beside it ({runs} of each demo, {minutes:.1f} min)")
     for name in demos:
-        mine = [o.result for o in outcomes if o.name == name]
+        mine = [o.result for o in outcomes if o.movement == name]
         underruns = sum("ran dry" in r.cause or "UNDERRUN" in r.cause for r in mine)
         failed = [r.cause for r in mine if not r.completed]
         gaps = [max(r.periods) for r in mine if r.periods]
@@ -205,10 +216,11 @@ def ending(repeat: int = 5) -> None:
 
 
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["holds", "ending", "load"]
+    parts = sys.argv[1:] or ["holds", "ending", "load", "load-emulator"]
     if "holds" in parts:
         holds(Robot.load("manip3"))
     if "ending" in parts:
         ending()
-    if "load" in parts:
-        executions_under_load(int(os.environ.get("BENCH_SAFETY_RUNS", "20")))
+    for separate in (False, True):
+        if ("load-emulator" if separate else "load") in parts:
+            executions_under_load(int(os.environ.get("BENCH_SAFETY_RUNS", "20")), separate)

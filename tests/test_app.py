@@ -45,6 +45,16 @@ def select(table, name: str) -> None:
     table.move_cursor(row=row_names(table).index(name))
 
 
+async def start_demo(pilot, name: str) -> None:
+    """From a fresh start: the Execute view, ``name`` selected, enter, and the run under way."""
+    worker = pilot.app.worker
+    await settle(pilot, lambda: worker.snapshot.message == "ready")
+    await pilot.press("e")
+    select(pilot.app.query_one("#run-list"), name)
+    await pilot.press("enter")
+    await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+
+
 def test_teach_save_execute_erase(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
     app = build(library=str(tmp_path / "lib"), realtime=False)
@@ -95,10 +105,7 @@ def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
-            await settle(pilot, lambda: worker.snapshot.message == "ready")
-            await pilot.press("e")
-            select(app.query_one("#run-list"), "demo_wave")
-            await pilot.press("enter")
+            await start_demo(pilot, "demo_wave")
             await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
             await pilot.press("space")  # pause ...
             await settle(pilot, lambda: worker.snapshot.paused)
@@ -182,16 +189,12 @@ def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path
 
 def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(library=str(tmp_path / "lib"), realtime=False)
+    app = build(library=str(tmp_path / "lib"), realtime=True)  # in real time: still running when s comes
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
-            await settle(pilot, lambda: worker.snapshot.message == "ready")
-            await pilot.press("e")
-            select(app.query_one("#run-list"), "demo_square")
-            await pilot.press("enter")
-            await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+            await start_demo(pilot, "demo_square")
             await pilot.press("s")
             await settle(pilot, lambda: not worker.snapshot.busy and worker.snapshot.result)
             assert worker.snapshot.message.startswith("demo_square: stopped by the user"), worker.snapshot.message
@@ -207,11 +210,7 @@ def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkey
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
-            await settle(pilot, lambda: worker.snapshot.message == "ready")
-            await pilot.press("e")
-            select(app.query_one("#run-list"), "demo_wave")
-            await pilot.press("enter")
-            await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+            await start_demo(pilot, "demo_wave")
             app.terminal_lost("the terminal closed (SIGHUP)")
             await pilot.pause(0.1)
         assert not worker.is_alive()

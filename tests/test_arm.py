@@ -95,7 +95,7 @@ def test_joint_limit_stops_the_arm(robot):
                 arm.command_voltages([12.0, 0.0, 0.0])
                 arm.clock.sleep_until(arm.clock.now() + 0.001)
         state = wait(arm, 0.5)
-        assert state.flags & Flag.LIMIT and "column reached its limit" in arm.device.cause
+        assert state.flags & Flag.LIMIT and "column would pass its limit" in arm.device.cause
 
 
 def test_voltages_are_clamped_and_reported(robot):
@@ -442,3 +442,27 @@ def test_emulator_ends_on_sigterm_with_its_counters(emulator):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=10)  # the figure (0.02 s idle) is in bench/bench_safety.py
     assert proc.returncode == 0 and "frames" in err.splitlines()[-1]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulator, tmp_path, sig):
+    port, _ = emulator
+    log = tmp_path / "goto.csv"
+    goto = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "goto", "1.0", "0.8", "-0.8", "--duration", "4", "--port", port, "--log", str(log)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    while not (log.exists() and log.stat().st_size > 2000):  # the move is under way
+        assert goto.poll() is None, goto.communicate()
+        time.sleep(0.05)
+    goto.send_signal(sig)
+    _, err = goto.communicate(timeout=30)
+    assert goto.returncode == 1 and "protective stop" in err, err
+    assert read_log(log)["t"].size > 10  # closed whole
+    with serial_arm(port, robot) as arm:
+        for _ in range(200):
+            state = arm.read_state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.enabled  # held, not dropped

@@ -110,7 +110,7 @@ def test_joint_limit_holds(robot):
             break
         d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
         d.tick()
-    assert d.flags & Flag.LIMIT and "column reached its limit" in d.cause
+    assert d.flags & Flag.LIMIT and "column would pass its limit" in d.cause  # stopped before it
     run_until_held(d)
     assert_holds(d)
     assert d.set_voltages(np.zeros(3)) is not None  # new motion refused while latched
@@ -166,8 +166,8 @@ def test_motion_is_refused_while_a_stop_holds(robot):
     d = moving_device(robot)
     d.protective_stop("host")
     run_until_held(d)
-    assert "latched" in d.add_setpoints([SetpointSI(d.time + 1, RAISED, np.zeros(3), np.zeros(3))])
-    assert "latched" in d.enable(Mode.STREAMING)
+    assert "latched" in d.add_setpoints([SetpointSI(d.time + 1, RAISED, np.zeros(3), np.zeros(3))]).text
+    assert "latched" in d.enable(Mode.STREAMING).text
 
 
 @pytest.mark.parametrize("cause", ["estop", "direct watchdog", "fault"])

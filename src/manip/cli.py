@@ -3,9 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import sys
 from typing import Sequence
+
+
+def _number(low: float, high: float, integer: bool = False):
+    """An argparse type: a finite number within [low, high] (NaN and inf never pass)."""
+
+    def parse(text: str):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if integer else 'a number'}") from None
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(f"{text} is outside {low:g} .. {high:g}")
+        return value
+
+    return parse
 
 
 def _robot_arg(parser: argparse.ArgumentParser) -> None:
@@ -195,13 +211,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
     _robot_arg(p)
     p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
-    p.add_argument("--baudrate", type=int, default=1_000_000)
-    p.add_argument("--watchdog-direct", type=float, default=0.1, help="[s] silence that cuts the drives in direct mode (0.1)")
-    p.add_argument("--watchdog-streaming", type=float, default=0.5, help="[s] silence that stops the arm in streaming mode (0.5)")
-    p.add_argument("--mass", type=float, default=1.0, help="plant mismatch: mass scale")
-    p.add_argument("--friction", type=float, default=1.0, help="plant mismatch: friction scale")
-    p.add_argument("--cable-spring", type=float, default=0.0, help="plant mismatch: cable spring on joint 1 [N m/rad]")
-    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--baudrate", type=_number(1, 100_000_000, integer=True), default=1_000_000)
+    p.add_argument("--watchdog-direct", type=_number(0.005, 10.0), default=0.1, help="[s] silence that cuts the drives in direct mode (0.1; 0.005-10)")
+    p.add_argument("--watchdog-streaming", type=_number(0.005, 10.0), default=0.5, help="[s] silence that stops the arm in streaming mode (0.5; 0.005-10)")
+    p.add_argument("--mass", type=_number(0.1, 10.0), default=1.0, help="plant mismatch: mass scale (0.1-10)")
+    p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
+    p.add_argument("--cable-spring", type=_number(0.0, 100.0), default=0.0, help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)")
+    p.add_argument("--duration", type=_number(0.0, 1e6), help="stop after this many seconds")
     p.set_defaults(func=_lazy("arm_cmd", "run_emulator"))
 
     p = sub.add_parser("goto", help="a quintic move to a joint pose, on the simulated arm or --port")

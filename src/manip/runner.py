@@ -34,6 +34,8 @@ from .trajectory import Segment, Trajectory, quintic_coefficients
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
+#: [s] of setpoints sent in one host cycle at most (streaming)
+TOP_UP = 0.1
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ class RunOptions:
     speed: float = 1.0  #: time scaling: 0.5 plays the movement at half speed
     tracking_tolerance: float = 0.25  #: [rad] beyond it: protective stop
     ease_in_speed: float = 0.5  #: [rad/s] peak joint speed when easing in
-    lookahead: float = 1.0  #: [s] of setpoints kept queued on the device (streaming); pauses and stops replan it
+    lookahead: float = 1.5  #: [s] of setpoints kept queued on the device (streaming); pauses and stops replan it
     host_period: float = 0.01  #: [s] host cycle in streaming mode
     settle: float = 0.2  #: [s] held at the end before the run counts as finished
     log_path: Path | None = None
@@ -394,6 +396,9 @@ class Runner:
                     settle_until = None  # the run's end moves with the queue's
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
+                # at most TOP_UP [s] of setpoints a cycle: a long look-ahead fills over a few cycles,
+                # and no cycle keeps the link (and the first setpoint's deadline) waiting
+                wanted = min(wanted, int(TOP_UP / dt))
                 # once the plan has ended (or a stop has halted it), nothing more is queued: the
                 # device holds its last setpoint, at rest, when the buffer runs dry; a replan is
                 # sent in any case, with one setpoint at least, to take back what was queued

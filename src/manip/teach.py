@@ -127,7 +127,7 @@ class Teacher:
         self.tool_speed = tool_speed
         # a stop replans the queue (REPLAN) and acts at once, so the jog's look-ahead only has
         # to outlast the host's gaps
-        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=0.5, settle=0.05)
+        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=1.0, settle=0.05)
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
         self.control = RunControl()

@@ -37,15 +37,28 @@ from ..control import PID
 from ..dynamics.gravity import GravityModel
 from ..params import RobotParams
 from ..sim.plant import Mismatch, Plant
-from .protocol import Flag, Mode
+from .protocol import ErrorCode, Flag, Mode
 
 WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
+WATCHDOG_RANGE = (0.005, 10.0)  # [s] what a device accepts: never off (inf, NaN), never absurd
 BUFFER_CAPACITY = 2000  # setpoints (2 s at 1 kHz; 80 kB of float32 on a microcontroller)
 _AT_REST = 1e-3  # [rad/s] a setpoint slower than this ends a stream without an underrun
 REST_WINDOW = 50  # [ticks] a stopping arm is at rest when no joint moved more than
 REST_MOTION = 5e-4  # [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
 SETTLE_TIMEOUT = 1.0  # [s] after the deceleration, the hold is latched even if not at rest
+VELOCITY_MARGIN = 1.25  # a joint faster than this x its velocity limit is stopped (the plans keep within 1 x)
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Why the device refused a command: the protocol's error code and plain words."""
+
+    code: ErrorCode
+    text: str
+
+    def __str__(self) -> str:
+        return self.text
 
 
 @dataclass
@@ -89,6 +102,11 @@ class Device:
         watchdog_streaming: float = WATCHDOG_STREAMING_S,
         buffer_capacity: int = BUFFER_CAPACITY,
     ):
+        for name, seconds in (("watchdog_direct", watchdog_direct), ("watchdog_streaming", watchdog_streaming)):
+            if not (math.isfinite(seconds) and WATCHDOG_RANGE[0] <= seconds <= WATCHDOG_RANGE[1]):
+                raise ValueError(f"{name} must be {WATCHDOG_RANGE[0]:g} to {WATCHDOG_RANGE[1]:g} s, got {seconds!r}")
+        if not (isinstance(buffer_capacity, int) and 1 <= buffer_capacity <= 0xFFFF):  # u16 in HELLO_REPLY
+            raise ValueError(f"buffer_capacity must be 1 to 65535 setpoints, got {buffer_capacity!r}")
         self.params = params
         self.n = params.n_joints
         self.rate = params.control.rate
@@ -169,14 +187,14 @@ class Device:
         """A valid frame arrived: feed the watchdog."""
         self.last_frame_tick = self.ticks
 
-    def enable(self, mode: Mode) -> str | None:
+    def enable(self, mode: Mode) -> Refusal | None:
         """Drives on in ``mode``, holding the measured pose; refused (a reason) while a stop is latched.
 
         Also switches the mode of enabled drives. The PID keeps its history when the device
         was already closing the loop in streaming mode (no jolt), and starts afresh otherwise.
         """
         if self.flags.latched:
-            return f"a stop is latched ({self.cause or 'unknown cause'}): send RESET first"
+            return Refusal(ErrorCode.LATCHED, f"a stop is latched ({self.cause or 'unknown cause'}): send RESET first")
         mode = Mode(mode)
         device_was_holding = self.enabled and self.mode == Mode.STREAMING
         self.mode = mode
@@ -232,14 +250,14 @@ class Device:
             self.pid.reset()
         self._stop_plan = (self.time, self._previous.copy(), self._speed.copy())
 
-    def reset(self) -> str | None:
+    def reset(self) -> Refusal | None:
         """Clear a latched stop without moving the arm (a reason when refused).
 
         A held arm goes on holding the same pose, unlatched, in streaming mode (ready for
         setpoints); drives that a stop cut stay off until ENABLE. Refused while a protective
         stop is still decelerating."""
         if self.flags & Flag.STOPPING:
-            return "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)"
+            return Refusal(ErrorCode.LATCHED, "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)")
         self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
         self.cause = ""
         if self.enabled and self._hold is not None:  # held by a protective stop: hold on, unlatched
@@ -256,26 +274,28 @@ class Device:
         self._hold = None
         return None
 
-    def _refuse_motion(self, needed: Mode, what: str) -> str | None:
+    def _refuse_motion(self, needed: Mode, what: str) -> Refusal | None:
         if self.flags.latched:
-            return f"{what} refused: a stop is latched ({self.cause or 'unknown cause'}); send RESET first"
+            return Refusal(ErrorCode.LATCHED, f"{what} refused: a stop is latched ({self.cause or 'unknown cause'}); send RESET first")
         if not self.enabled or self.mode != needed:
-            return f"{what} need the drives enabled in {needed.name.lower()} mode"
+            return Refusal(ErrorCode.NOT_ENABLED, f"{what} need the drives enabled in {needed.name.lower()} mode")
         return None
 
-    def set_voltages(self, u: np.ndarray) -> str | None:
+    def set_voltages(self, u: np.ndarray) -> Refusal | None:
         """Direct mode: hold these voltages [V] until the next command (clamped at the tick)."""
         refusal = self._refuse_motion(Mode.DIRECT, "voltages")
         if refusal:
             return refusal
         u = np.asarray(u, dtype=float)
-        if u.shape != (self.n,) or not np.isfinite(u).all():
+        if u.shape != (self.n,):
+            return Refusal(ErrorCode.BAD_REQUEST, f"voltages for {u.size} joints; the device has {self.n}")
+        if not np.isfinite(u).all():
             self.protective_stop(f"invalid voltage command {u.tolist()}")
-            return "voltages must be finite, one per joint"
+            return Refusal(ErrorCode.BAD_REQUEST, "voltages must be finite")
         self.voltage_command = u.copy()
         return None
 
-    def add_setpoints(self, setpoints: list[SetpointSI], replace: bool = False) -> str | None:
+    def add_setpoints(self, setpoints: list[SetpointSI], replace: bool = False) -> Refusal | None:
         """Streaming mode: append time-stamped setpoints (increasing times, in the future).
 
         ``replace`` (REPLAN): first drop every queued setpoint at or after the first new
@@ -287,18 +307,40 @@ class Device:
         if replace and setpoints:
             kept = sum(1 for queued in self.buffer if queued.t < setpoints[0].t)  # times increase
         if kept + len(setpoints) > self.capacity:
-            return f"the setpoint buffer holds {self.capacity}; {kept} are queued"
+            return Refusal(ErrorCode.BUFFER_FULL, f"the setpoint buffer holds {self.capacity}; {kept} are queued")
         last_t = self.buffer[kept - 1].t if kept else -math.inf
         for sp in setpoints:
+            if not sp.q.shape == sp.dq.shape == sp.u_ff.shape == (self.n,):
+                return Refusal(ErrorCode.BAD_REQUEST, f"a setpoint for {sp.q.size} joints; the device has {self.n}")
             if not (np.isfinite(sp.q).all() and np.isfinite(sp.dq).all() and np.isfinite(sp.u_ff).all()):
                 self.protective_stop("a setpoint holds a non-finite value")
-                return "setpoints must be finite"
+                return Refusal(ErrorCode.BAD_REQUEST, "setpoints must be finite")
             if sp.t <= last_t:
-                return f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
+                return Refusal(ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)")
+            refusal = self._outside_limits(sp)
+            if refusal:
+                return refusal
             last_t = sp.t
         while len(self.buffer) > kept:
             self.buffer.pop()
         self.buffer.extend(setpoints)
+        return None
+
+    def _outside_limits(self, sp: SetpointSI) -> Refusal | None:
+        """A setpoint beyond a joint's position or velocity limit (one encoder count of slack:
+        the host's values arrive rounded to counts)."""
+        slack = self.plant.plant.resolution
+        low, high = sp.q < self.lower - slack, sp.q > self.upper + slack
+        fast = np.abs(sp.dq) > self.velocity_limits * (1 + 1e-6) + slack
+        if (low | high | fast).any():
+            j = int(np.argmax(low | high | fast))
+            name = self.params.joints[j].name
+            if fast[j]:
+                return Refusal(ErrorCode.BAD_REQUEST, f"setpoint at t = {sp.t:.3f} s: {name} at {sp.dq[j]:+.3f} rad/s, limit {self.velocity_limits[j]:g} rad/s")
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"setpoint at t = {sp.t:.3f} s: {name} at {sp.q[j]:+.4f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]",
+            )
         return None
 
     # ------------------------------------------------------------------ the 1 kHz cycle
@@ -341,7 +383,6 @@ class Device:
                 u = self.voltage_command.copy()
             elif self.mode == Mode.FREE_DRIVE:
                 u = self.gravity_voltage(reading)
-                self._check_speeds()
             else:
                 u = self._streaming_voltage(reading)
             self._check_limits(reading)
@@ -398,22 +439,26 @@ class Device:
         )
 
     def _check_limits(self, reading: np.ndarray) -> None:
-        outside = (reading < self.lower) | (reading > self.upper)
-        if outside.any():
-            j = int(np.argmax(outside))
-            self.protective_stop(
-                f"joint {self.params.joints[j].name} reached its limit: {reading[j]:+.3f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]"
-            )
-            self.flags |= Flag.LIMIT
-
-    def _check_speeds(self) -> None:
-        """Free-drive: a joint faster than its velocity limit (the arm let go, a push) stops it."""
-        fast = np.abs(self._speed) > self.velocity_limits
-        if fast.any():
-            j = int(np.argmax(fast))
-            self.protective_stop(
-                f"free-drive: joint {self.params.joints[j].name} moved at {self._speed[j]:+.2f} rad/s, limit {self.velocity_limits[j]:g} rad/s"
-            )
+        """A protective stop for a joint beyond its position limit, one that could no longer stop
+        before it at its acceleration limit, or one faster than VELOCITY_MARGIN x its velocity
+        limit — in every mode, whatever the host commands."""
+        speed = self._speed
+        ahead = reading + speed * np.abs(speed) / (2 * self.accel_limits)  # where a stop now would end
+        beyond = (reading < self.lower) | (reading > self.upper)
+        braking = (ahead < self.lower) | (ahead > self.upper)
+        fast = np.abs(speed) > self.velocity_limits * VELOCITY_MARGIN
+        if not (beyond | braking | fast).any():
+            return
+        j = int(np.argmax(beyond | braking | fast))
+        name, allowed = self.params.joints[j].name, f"allowed [{self.lower[j]:g}, {self.upper[j]:g}]"
+        if beyond[j]:
+            cause = f"joint {name} reached its limit: {reading[j]:+.3f} rad, {allowed}"
+        elif braking[j]:
+            cause = f"joint {name} would pass its limit: at {reading[j]:+.3f} rad and {speed[j]:+.2f} rad/s it stops at {ahead[j]:+.3f} rad, {allowed}"
+        else:
+            cause = f"joint {name} moved at {speed[j]:+.2f} rad/s, limit {self.velocity_limits[j]:g} rad/s"
+        self.protective_stop(cause)
+        self.flags |= Flag.LIMIT
 
     def _stopping_voltage(self, reading: np.ndarray) -> np.ndarray:
         """Track a deceleration to rest at the acceleration limits, hold its end until the arm

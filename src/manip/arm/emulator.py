@@ -29,6 +29,7 @@ class Counters:
     corrupt: int = 0
     refused: int = 0
     late_ticks: int = 0  #: ticks run more than a period behind the wall clock (emulator stalls)
+    dropped_replies: int = 0  #: replies the host did not take (it did not read, or it was gone)
 
 
 class Emulator:
@@ -92,18 +93,23 @@ class Emulator:
             elif kind == P.MsgType.RESET:
                 refusal = d.reset()
             elif kind == P.MsgType.VOLTAGES:
-                refusal = d.set_voltages(np.array(P.unpack_voltages(body), dtype=float) / 1000.0)
+                millivolts = P.unpack_voltages(body)
+                if len(millivolts) != d.n:
+                    return self._refused(seq, P.ErrorCode.BAD_REQUEST, f"VOLTAGES for {len(millivolts)} joints; the device has {d.n}")
+                refusal = d.set_voltages(np.array(millivolts, dtype=float) / 1000.0)
             elif kind in (P.MsgType.SETPOINTS, P.MsgType.REPLAN):
+                frame = P.unpack_setpoints(body)
+                if frame and len(frame[0].position) != d.n:  # before any arithmetic: numpy would broadcast one joint to all
+                    return self._refused(seq, P.ErrorCode.BAD_REQUEST, f"{kind.name} for {len(frame[0].position)} joints; the device has {d.n}")
                 setpoints = [
                     SetpointSI(sp.time_us * 1e-6, np.array(sp.position) / self.scale, np.array(sp.speed) / self.scale, np.array(sp.feedforward_mv) / 1000.0)
-                    for sp in P.unpack_setpoints(body)
+                    for sp in frame
                 ]
                 refusal = d.add_setpoints(setpoints, replace=kind == P.MsgType.REPLAN)
             elif kind != P.MsgType.HEARTBEAT:
                 return self._error(seq, P.ErrorCode.BAD_REQUEST, f"the device does not take {kind.name}")
             if refusal:
-                self.counters.refused += 1
-                return self._error(seq, P.ErrorCode.LATCHED if d.flags.latched else P.ErrorCode.NOT_ENABLED, refusal)
+                return self._refused(seq, refusal.code, refusal.text)
         except (P.ProtocolError, ValueError, IndexError) as exc:
             return self._error(seq, P.ErrorCode.BAD_FRAME, str(exc))
         return P.Message(P.MsgType.STATE, seq, self.state_body(seq))
@@ -111,8 +117,16 @@ class Emulator:
     def _error(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
         return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
 
+    def _refused(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        self.counters.refused += 1
+        return self._error(seq, code, text)
+
     def service(self) -> None:
-        """Read what has arrived and answer every complete frame."""
+        """Read what has arrived and act on every complete frame, an emergency stop first.
+
+        Input is never dropped because output is blocked: a reply the host does not take in
+        time (it does not read, or it is gone) is dropped and counted, and the next frame is
+        handled all the same."""
         while True:
             ready, _, _ = select.select([self.fd], [], [], 0)
             if not ready:
@@ -125,13 +139,31 @@ class Emulator:
                 return
             if not data:
                 return
-            for message in self.decoder.feed(data):
-                reply = P.encode(self.handle(message))
+            for message in self._emergency_first(self.decoder.feed(data)):
+                reply = P.encode(message if message.type == P.MsgType.ERROR else self.handle(message))
                 try:
                     os.write(self.fd, reply)
                 except OSError:
-                    return
+                    self.counters.dropped_replies += 1
             self.counters.corrupt = self.decoder.corrupt
+
+    def _emergency_first(self, messages: list[P.Message]) -> list[P.Message]:
+        """The frames of one chunk in the order to act on them: an emergency stop before all
+        the rest; a RESET or ENABLE sent before it (older than the stop) is refused, not
+        acted on after it (as a reply ERROR in the list)."""
+        stops = [i for i, m in enumerate(messages) if m.type == P.MsgType.ESTOP]
+        if not stops:
+            return messages
+        last = stops[-1]
+        ordered = [messages[i] for i in stops]
+        for i, m in enumerate(messages):
+            if m.type == P.MsgType.ESTOP:
+                continue
+            if i < last and m.type in (P.MsgType.RESET, P.MsgType.ENABLE):
+                self.device.frame_received()
+                m = self._refused(m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on")
+            ordered.append(m)
+        return ordered
 
     def run(self, duration: float | None = None) -> None:
         """Tick in real time until stopped (SIGTERM/SIGINT) or ``duration`` [s] elapsed."""
@@ -206,6 +238,10 @@ def main(args) -> int:
         emulator.run(args.duration)
     finally:
         c = emulator.counters
-        print(f"manip emulator: {c.frames} frames, {c.corrupt} corrupt dropped, {c.refused} refused, {c.late_ticks} late ticks", file=sys.stderr)
+        print(
+            f"manip emulator: {c.frames} frames, {c.corrupt} corrupt dropped, {c.refused} refused, "
+            f"{c.dropped_replies} replies dropped, {c.late_ticks} late ticks",
+            file=sys.stderr,
+        )
         del keep
     return 0

@@ -13,7 +13,7 @@ import numpy as np
 from ..params import RobotParams
 from ..sim.plant import Mismatch
 from .base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
-from .device import Device, SetpointSI
+from .device import Device, Refusal, SetpointSI
 from .protocol import Flag, Mode
 
 
@@ -95,9 +95,9 @@ class SimArm(Arm):
         self._catch_up()
         return self._state()
 
-    def _check(self, refusal: str | None) -> None:
+    def _check(self, refusal: Refusal | None) -> None:
         if refusal:
-            raise ArmRefused(refusal)
+            raise ArmRefused(refusal.text)
 
     def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
         self._catch_up()

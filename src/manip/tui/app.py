@@ -18,6 +18,7 @@ import numpy as np
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import DataTable, Footer, Header, Static, TabbedContent, TabPane, Tabs
 
 from ..library import Library, MovementError
@@ -154,6 +155,10 @@ class ManipApp(App):
     def refresh_from_worker(self) -> None:
         if self._ending:
             return
+        try:
+            status_line = self.query_one("#status", Static)
+        except NoMatches:  # the app is exiting: its screen is gone, the timer not yet
+            return
         snap = self.worker.snapshot
         if snap.version == self._shown_version:
             return
@@ -177,7 +182,7 @@ class ManipApp(App):
             status += "  [b red]● REC[/b red]"
         if status != self._status_text:
             self._status_text = status
-            self.query_one("#status", Static).update(status)
+            status_line.update(status)
         message = self.query_one("#message", Static)
         message.update(snap.message)
         message.set_class(snap.error, "error")
