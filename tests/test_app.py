@@ -273,12 +273,15 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
     finally:
         os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
     deadline = time.monotonic() + 30.0  # generous: the figure (well under 1 s) is in bench/
-    while os.waitpid(pid, os.WNOHANG) == (0, 0):
-        if time.monotonic() > deadline:
+    try:
+        while os.waitpid(pid, os.WNOHANG) == (0, 0):
+            assert time.monotonic() < deadline, "the app lived on without its terminal"
+            time.sleep(0.02)
+    finally:  # never leave an app behind, whatever failed (its group outlives the parent)
+        try:
             os.killpg(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            raise AssertionError("the app lived on without its terminal")
-        time.sleep(0.02)
+        except ProcessLookupError:
+            pass
     logs = list((tmp_path / "logs").glob("*.csv"))
     assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log is whole
     from manip.arm.serial_arm import SerialArm
