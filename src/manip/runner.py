@@ -34,8 +34,8 @@ from .trajectory import Segment, Trajectory, quintic_coefficients
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
-#: [s] of setpoints sent in one host cycle at most (streaming)
-TOP_UP = 0.1
+#: [s] of setpoints the first streaming cycle sends; the next cycles fill the look-ahead
+FIRST_FILL = 0.1
 
 
 @dataclass(frozen=True)
@@ -396,9 +396,8 @@ class Runner:
                     settle_until = None  # the run's end moves with the queue's
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
-                # at most TOP_UP [s] of setpoints a cycle: a long look-ahead fills over a few cycles,
-                # and no cycle keeps the link (and the first setpoint's deadline) waiting
-                wanted = min(wanted, int(TOP_UP / dt))
+                if not sent_refs:  # the first cycle sends FIRST_FILL [s]: its frames must reach the device before t0
+                    wanted = min(wanted, int(FIRST_FILL / dt))
                 # once the plan has ended (or a stop has halted it), nothing more is queued: the
                 # device holds its last setpoint, at rest, when the buffer runs dry; a replan is
                 # sent in any case, with one setpoint at least, to take back what was queued

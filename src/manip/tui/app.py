@@ -30,6 +30,7 @@ from .worker import ArmWorker
 JOG_STEPS = (0.01, 0.02, 0.05, 0.1, 0.2)  # [rad]; tool steps are a fifth of them in metres
 JOINT_SELECT = {"1": 0, "2": 1, "3": 2}
 JOG_SIGN = {"minus": -1, "plus": 1, "equals_sign": 1}
+TERMINAL_LOST_JOIN = 0.6  #: [s] the arm worker gets to stop the run and park the arm when the terminal goes
 VIEW_LISTS = {"execute": "#run-list", "library": "#library-table"}  #: the list each view's keys act on
 TOOL_KEYS = {"left": (0, -1), "right": (0, 1), "down": (1, -1), "up": (1, 1), "pagedown": (2, -1), "pageup": (2, 1)}
 
@@ -125,12 +126,19 @@ class ManipApp(App):
             except (NotImplementedError, RuntimeError, ValueError):  # not the main thread (tests)
                 pass
         self._ttys = [fd for fd in (0, 1) if os.isatty(fd)]
-        if self._ttys:
-            self.set_interval(0.25, self._check_terminal)
+        if self._ttys and not self.is_headless:
+            threading.Thread(target=self._watch_tty, name="manip-tty-watch", daemon=True).start()
 
-    def _check_terminal(self) -> None:
-        if any(not os.isatty(fd) for fd in self._ttys):
-            self.terminal_lost("the terminal closed")
+    def _watch_tty(self) -> None:
+        """A thread of its own, not the event loop: once the terminal is gone, Textual's input
+        thread spins on EOF and the loop's timers come late (seconds, on a loaded machine)."""
+        while not self._ending:
+            if any(not os.isatty(fd) for fd in self._ttys):
+                self._ending = "the terminal closed"
+                self.worker.terminal_lost(self._ending)
+                self.worker.join(timeout=TERMINAL_LOST_JOIN)
+                os._exit(1)  # no terminal to restore, and Textual's writer can hang on a dead one
+            time.sleep(0.1)
 
     def terminal_lost(self, why: str) -> None:
         """Protective stop (the device holds the arm), the run's log closed, exit — within 1 s."""
@@ -138,7 +146,7 @@ class ManipApp(App):
             return
         self._ending = why
         self.worker.terminal_lost(why)
-        self.worker.join(timeout=0.8)  # the run ends and closes its log; the arm is parked
+        self.worker.join(timeout=TERMINAL_LOST_JOIN)  # the run ends and closes its log; the arm is parked
         if self.is_headless:  # a test's Pilot: no terminal to lose
             self.exit(return_code=1)
             return
