@@ -188,12 +188,19 @@ def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
     with SimArm(robot.params, q0=start) as sim:
         local = Runner(sim, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
     assert local.completed and remote.completed, remote.cause
-    # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time)
-    t_local, t_remote = local.t - local.t[0], remote.t - remote.t[0]
+    # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time), in
+    # plan time: from where each reference starts to move (the serial link's first cycle, which
+    # fills the look-ahead frame by frame, logs its row later than the simulated arm's)
+    def plan_time(result):
+        moving = np.flatnonzero(np.abs(result.q_ref - result.q_ref[0]).max(axis=1) > 1e-6)[0]
+        return result.t - result.t[moving]
+
+    t_local, t_remote = plan_time(local), plan_time(remote)
     for j in range(3):
         e_local = local.q_ref[:, j] - local.q[:, j]
         e_remote = np.interp(t_local, t_remote, remote.q_ref[:, j] - remote.q[:, j])
-        assert np.abs(e_remote - e_local)[3:-3].max() < 3e-3, j
+        along = (t_local >= 0) & (t_local <= t_local[-1] - 0.05)  # the movement, from its first step
+        assert np.abs(e_remote - e_local)[along].max() < 3e-3, j
     assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
 
 

@@ -34,8 +34,9 @@ from .trajectory import Segment, Trajectory, quintic_coefficients
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
-#: [s] of setpoints the first streaming cycle sends; the next cycles fill the look-ahead
-FIRST_FILL = 0.1
+#: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
+#: after sending it (before the queue has filled) must not leave the device without setpoints
+START_LEAD = 0.15
 
 
 @dataclass(frozen=True)
@@ -371,7 +372,7 @@ class Runner:
         timeline = Timeline(plan, dt)
         clock = self.arm.clock
         state = self.arm.enable(Mode.STREAMING)
-        t0 = state.time + 0.02  # device time of the first setpoint, a little ahead
+        t0 = state.time + START_LEAD  # device time of the first setpoint; until then the device holds
         sent_refs: list[np.ndarray] = []  # the reference of every setpoint sent, by index
         sent_ff: list[np.ndarray] = []
         sent_plan: list[tuple[float, float]] = []  # the timeline's (tau, rate) of each
@@ -396,8 +397,6 @@ class Runner:
                     settle_until = None  # the run's end moves with the queue's
                 horizon = state.time + opts.lookahead
                 wanted = int(math.floor((horizon - t0) / dt)) + 1 - len(sent_refs)
-                if not sent_refs:  # the first cycle sends FIRST_FILL [s]: its frames must reach the device before t0
-                    wanted = min(wanted, int(FIRST_FILL / dt))
                 # once the plan has ended (or a stop has halted it), nothing more is queued: the
                 # device holds its last setpoint, at rest, when the buffer runs dry; a replan is
                 # sent in any case, with one setpoint at least, to take back what was queued
