@@ -8,10 +8,18 @@ and base-parameter errors against the truth, errors in standard errors, conditio
 residual, the identification time, and the comparison movement's MSE with identified
 vs nominal feedforward on the mismatched plant (the issue's targets: friction 5 %, base
 parameters 10 %).
+
+``serial``: three 10 s excitations in real time through `manip emulator` (a real pty), as
+`manip identify --excite --port` runs them, each identified against the emulator's nominal
+parameters; reported with the log's late host cycles, since the log assumes each command
+acts from the device's next tick. ``python bench/bench_identify.py [sim] [serial]``.
 """
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,7 +31,7 @@ from manip.arm.protocol import Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.identify import IdentifiedModel, base_parameters, excitation, identify_logs
-from manip.runner import RunOptions, Runner
+from manip.runner import RunOptions, Runner, read_log
 from manip.sim import Mismatch, simulate
 from manip.sim.plant import Plant, true_params
 from manip.trajectory import movement
@@ -84,5 +92,35 @@ def main() -> None:
         )
 
 
+def serial(runs: int = 3) -> None:
+    robot = Robot.load("manip3")
+    nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
+    print("\nidentification over the serial link, 10 s excitations in real time through the emulator")
+    cli = [sys.executable, "-m", "manip.cli"]
+    with tempfile.TemporaryDirectory() as folder:
+        for run in range(runs):
+            emulator = subprocess.Popen([*cli, "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            try:
+                port = emulator.stdout.readline().strip()
+                log = Path(folder) / f"serial{run}.csv"
+                subprocess.run([*cli, "identify", "--excite", "--port", port, "--duration", "10", str(log)], check=True, capture_output=True)
+            finally:
+                emulator.terminate()
+                emulator.wait(timeout=10)
+            out = json.loads(subprocess.run([*cli, "identify", str(log), "--json"], check=True, capture_output=True, text=True).stdout)
+            viscous = np.array([out["friction"][j]["viscous"] for j in robot.joint_names])
+            coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
+            steps = np.round(np.diff(read_log(log)["t"]) * 1e3)
+            print(
+                f"  run {run}: friction B {np.abs(viscous / nominal[kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
+                f"Qc {np.abs(coulomb / nominal[kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
+                f"{(steps > 1).sum()} of {len(steps)} host cycles late (longest {steps.max():.0f} ms)"
+            )
+
+
 if __name__ == "__main__":
-    main()
+    parts = [a for a in sys.argv[1:] if a in ("sim", "serial")] or ["sim", "serial"]
+    if "sim" in parts:
+        main()
+    if "serial" in parts:
+        serial()

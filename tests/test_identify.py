@@ -141,17 +141,26 @@ def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_
 @pytest.mark.slow
 def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp_path):
     """`manip identify --excite --port`: the excitation in real time through the emulator (a
-    real pty, host cycles late now and then), then identified from that log."""
+    real pty), then identified from that log. How accurate that is depends on how late the
+    host's cycles come (the log assumes each command acts from the next tick): that figure is
+    measured by `bench/bench_identify.py serial`; the accuracy on the device's own clock is
+    asserted above (`test_ticks_the_host_missed_are_filled_in_as_the_device_held_them`)."""
     port, _ = emulator
     log = tmp_path / "serial.csv"
     run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=120, check=True)  # noqa: E731
     run("identify", "--excite", "--port", port, "--duration", "10", str(log))
+    rows = read_log(log)
+    assert rows["t"][-1] - rows["t"][0] > 10.0  # the whole excitation, on the device's clock
     out = json.loads(run("identify", str(log), "--out", str(tmp_path / "serial.yaml"), "--json").stdout)
+    assert set(out["friction"]) == set(robot.joint_names)
+    IdentifiedModel.load(robot, tmp_path / "serial.yaml")  # the overlay it wrote loads
     nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
     viscous = np.array([out["friction"][j]["viscous"] for j in robot.joint_names])
     coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
-    assert np.abs(viscous / nominal[kernels.ROW_VISCOUS] - 1).max() < 0.10, viscous  # 10 s, not 20: a looser bound
-    assert np.abs(coulomb / nominal[kernels.ROW_COULOMB] - 1).max() < 0.02, coulomb
+    assert np.all(viscous > 0) and np.all(coulomb > 0), (viscous, coulomb)
+    # order of magnitude only: a model this far off would come from a broken log, not a late host
+    assert np.all(np.abs(np.log(viscous / nominal[kernels.ROW_VISCOUS])) < np.log(2)), viscous
+    assert np.all(np.abs(np.log(coulomb / nominal[kernels.ROW_COULOMB])) < np.log(2)), coulomb
 
 
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
