@@ -195,11 +195,13 @@ def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
         moving = np.flatnonzero(np.abs(result.q_ref - result.q_ref[0]).max(axis=1) > 1e-6)[0]
         return result.t - result.t[moving]
 
+    # compared at the ticks the host read through the link (the simulated arm is read at
+    # every tick; interpolating across a late host cycle would compare a chord to a curve)
     t_local, t_remote = plan_time(local), plan_time(remote)
     for j in range(3):
-        e_local = local.q_ref[:, j] - local.q[:, j]
-        e_remote = np.interp(t_local, t_remote, remote.q_ref[:, j] - remote.q[:, j])
-        along = (t_local >= 0) & (t_local <= t_local[-1] - 0.05)  # the movement, from its first step
+        e_local = np.interp(t_remote, t_local, local.q_ref[:, j] - local.q[:, j])
+        e_remote = remote.q_ref[:, j] - remote.q[:, j]
+        along = (t_remote >= 0) & (t_remote <= t_local[-1] - 0.05)  # the movement, from its first step
         assert np.abs(e_remote - e_local)[along].max() < 3e-3, j
     assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
 
