@@ -54,7 +54,6 @@ BAD = [
     ("  L2: {value: 0.180,", "  L2x: {value: 0.180,", "geometry.L2", "missing key"),
     ("kind: rrr_arm\n", "kind: rrr_arm\ncolour: red\n", "colour", "unknown key"),
     ("gravity: {value: 9.81,", "gravity: {value: 9.81, value: 9.8,", "value", "duplicate key"),
-    ("  L1: {value: 0.485,", "  L1: {value: 485e-3,", "geometry.L1.value", "1.0e3"),
     ("  L1: {value: 0.485,", "  L1: {value: yes,", "geometry.L1.value", "boolean"),
     ("  L1: {value: 0.485,", "  L1: {value: .nan,", "geometry.L1.value", "finite"),
     ("  L1: {value: 0.485,", "  L1: {value: .inf,", "geometry.L1.value", "finite"),

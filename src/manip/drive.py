@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -137,9 +138,9 @@ class DriveEstimate:
 def read_motor_tests(path: str | Path) -> MotorTests:
     """Read and validate a motor-test file; :class:`~manip.params.ParameterError` on bad input."""
     path = Path(path)
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise ParameterError(path, "", "no such file")
-    data, _ = _read_yaml(path)
+    data, _ = _read_yaml(path, "motor test file")
     top = _Node(data, "", str(path), {})
     stall = top.child("stall_test")
     lever = stall.number(stall.raw("lever_m"), "lever_m", positive=True)

@@ -389,10 +389,10 @@ class IdentifiedModel:
 
     @classmethod
     def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
-        from .params import ParameterError
+        from .params import ParameterError, _read_yaml
 
         try:
-            data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+            data, _ = _read_yaml(Path(path), "identified model")
             if data.get("kind") != "identified_model" or data.get("robot") != robot.name:
                 raise ValueError(f"not an identified model of {robot.name}")
             theta = np.array(data["regressor_theta"], dtype=float)

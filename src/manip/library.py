@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import re
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -35,12 +34,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .params import ParameterError, RobotParams, _Node, _read_yaml
+from .params import NAME_RULE_TEXT, ParameterError, RobotParams, _Node, _read_yaml, is_name
 
 SCHEMA_VERSION = 1
 TAUGHT = ("waypoints", "recording", "demo", "import")
 DEMO_DIR = Path(__file__).resolve().parent / "demos"
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 class MovementError(ParameterError):
@@ -142,10 +140,8 @@ def dump(movement: Movement) -> str:
 
 
 def check_name(name: str) -> str:
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise MovementError(
-            "", "name", f"{name!r} is not a usable movement name: 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
-        )
+    if not is_name(name):
+        raise MovementError("", "name", f"{name!r} is not a usable movement name: {NAME_RULE_TEXT}")
     return name
 
 
@@ -156,8 +152,8 @@ def parse(data, path: str, params: RobotParams) -> Movement:
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise MovementError(path, "schema_version", f"this manip reads movement schema {SCHEMA_VERSION}, got {version!r}")
     name = top.string("name")
-    if not _NAME.match(name):
-        raise MovementError(path, "name", f"{name!r} is not a usable movement name")
+    if not is_name(name):
+        raise MovementError(path, "name", f"{name!r} is not a usable movement name: {NAME_RULE_TEXT}")
     robot = top.string("robot")
     if robot != params.name:
         raise MovementError(path, "robot", f"the movement is for {robot!r}, this robot is {params.name!r}")
@@ -236,7 +232,7 @@ def _within_limits(node: _Node, key: str, q, params: RobotParams) -> None:
 
 
 def read(path: Path, params: RobotParams) -> Movement:
-    data, _ = _read_yaml(Path(path))
+    data, _ = _read_yaml(Path(path), "movement")
     try:
         return parse(data, str(path), params)
     except ParameterError as exc:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -42,6 +43,16 @@ KINDS = {"rrr_arm": 3, "single_link": 1}
 """Supported kinematic structures and their number of joints."""
 
 DRIVE_FRICTION_SET = "drive"
+
+#: What a name may be (robot, joint, link, drive, friction set, movement): it becomes part
+#: of file names, CSV columns and URDF, so never a path, a newline or a quote.
+NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+NAME_RULE_TEXT = "1-64 letters, digits, '_', '-' or '.', starting with a letter or digit"
+
+
+def is_name(value: object) -> bool:
+    """Whether ``value`` is a string that follows :data:`NAME_RULE` (the whole string)."""
+    return isinstance(value, str) and NAME_RULE.fullmatch(value) is not None
 """Name of the friction set built from each joint's drive (viscous b, Coulomb T)."""
 
 
@@ -273,13 +284,23 @@ class _LineDict(dict):
 
 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.1 (PyYAML) reads 1e3, 1.0e3 and 485e-3 as text: a number needs a dot and a signed
+# exponent there. Read them as YAML 1.2 and every reader of numbers does.
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 
 
-def _read_yaml(path: Path) -> Any:
+def _read_yaml(path: Path, kind: str = "parameter file") -> Any:
+    """The YAML document of a ``kind`` of file (see :mod:`manip.files`), and its text."""
+    from .files import UnreadableFile, read_text
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError(path, "", f"cannot read the file: {exc.strerror}") from None
+        text = read_text(path, kind)
+    except UnreadableFile as exc:
+        raise ParameterError(path, "", exc.reason) from None
     loader = _StrictLoader(text)
     loader.name = str(path)
     try:
@@ -289,6 +310,8 @@ def _read_yaml(path: Path) -> Any:
         raise ParameterError(
             path, "", f"not valid YAML: {getattr(exc, 'problem', exc)}", mark.line + 1 if mark else None
         ) from None
+    except RecursionError:
+        raise ParameterError(path, "", "not a usable YAML document: nested too deeply") from None
     finally:
         loader.dispose()
 
@@ -333,6 +356,20 @@ class _Node:
             raise self.error(key, f"expected a non-empty string, got {_describe(value)}")
         if allowed is not None and value not in allowed:
             raise self.error(key, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
+        return value
+
+    def keys(self) -> list[str]:
+        """The keys of a mapping whose keys are names (drives, friction sets, movements)."""
+        for key in self.data:
+            if not is_name(key):
+                raise self.error(str(key), f"{key!r} is not a usable name: {NAME_RULE_TEXT}")
+        return list(self.data)
+
+    def name(self, key: str) -> str:
+        """A string that is a usable name (:data:`NAME_RULE`)."""
+        value = self.string(key)
+        if not is_name(value):
+            raise self.error(key, f"{value!r} is not a usable name: {NAME_RULE_TEXT}")
         return value
 
     def quantity(
@@ -388,7 +425,7 @@ class _Node:
         if isinstance(value, bool):
             raise self.error(key, f"expected a number, got the boolean {value!r} (YAML reads yes/no/on/off as booleans)")
         if isinstance(value, str):
-            hint = " (PyYAML reads exponents without a dot as text: write 1.0e3, not 1e3)" if _looks_numeric(value) else ""
+            hint = " (a number in quotes is text: write it without them)" if _looks_numeric(value) else ""
             raise self.error(key, f"expected a number, got the string {value!r}{hint}")
         if not isinstance(value, (int, float)):
             raise self.error(key, f"expected a number, got {_describe(value)}")
@@ -435,7 +472,8 @@ def _describe(value: Any) -> str:
         return "a mapping"
     if isinstance(value, list):
         return f"a list of {len(value)}"
-    return f"{type(value).__name__} {value!r}"
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 60 else text[:50] + '...'}"  # never a whole foreign file
 
 
 # --------------------------------------------------------------------------- sections
@@ -458,7 +496,7 @@ def _read_drive(node: _Node, name: str) -> DriveParams:
 
 
 def _read_joint(node: _Node, drives: Mapping[str, DriveParams]) -> JointParams:
-    name = node.string("name")
+    name = node.name("name")
     lower, upper = node.quantity("position_limits", "rad", length=2)
     if not lower < upper:
         raise node.error("position_limits", f"lower limit {lower} must be below upper limit {upper}")
@@ -481,7 +519,7 @@ def _read_joint(node: _Node, drives: Mapping[str, DriveParams]) -> JointParams:
 
 
 def _read_link(node: _Node) -> LinkParams:
-    name = node.string("name")
+    name = node.name("name")
     mass, estimated = node.quantity("mass", "kg", positive=True, allow_estimated=True)
     com = node.quantity("com", "m", length=3)
     inertia, extras = node.quantity("inertia", "kg m^2", length=6, optional=("printed_precision",))
@@ -527,7 +565,7 @@ def _read_friction(node: _Node, joints: tuple[JointParams, ...]) -> tuple[dict[s
         )
     }
     sets_node = node.child("sets")
-    for name in list(sets_node.data):
+    for name in sets_node.keys():
         if name == DRIVE_FRICTION_SET:
             raise sets_node.error(name, f"the set name {DRIVE_FRICTION_SET!r} is reserved for the drives' own friction")
         s = sets_node.child(name)
@@ -612,7 +650,7 @@ def _read_visual(node: _Node) -> VisualParams:
 
 def _read_movements(node: _Node, joints: tuple[JointParams, ...]) -> dict[str, MovementParams]:
     movements = {}
-    for name in list(node.data):
+    for name in node.keys():
         m = node.child(name)
         pose_node = m.child("poses")
         raw = pose_node.raw("value")
@@ -667,7 +705,7 @@ def resolve_path(name_or_path: str | Path) -> Path:
 def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     """Load and validate a parameter file; raises :class:`ParameterError` on bad input."""
     path = resolve_path(name_or_path)
-    if not path.is_file():
+    if not os.path.lexists(path):
         known = sorted(p.stem for p in DESCRIPTION_DIR.glob("*.yaml"))
         raise ParameterError(path, "", f"no such parameter file (robots shipped: {', '.join(known)})")
     data, text = _read_yaml(path)
@@ -677,7 +715,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     version = top.raw("schema_version")
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise top.error("schema_version", f"this manip reads schema version {SCHEMA_VERSION}, got {version!r}")
-    name = top.string("name")
+    name = top.name("name")
     kind = top.string("kind", allowed=tuple(KINDS))
     n = KINDS[kind]
     description = top.string("description")
@@ -686,7 +724,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     dh = _read_dh(top, geometry) if kind == "rrr_arm" else ()
 
     drives_node = top.child("drives")
-    drives = {dn: _read_drive(drives_node.child(dn), dn) for dn in list(drives_node.data)}
+    drives = {dn: _read_drive(drives_node.child(dn), dn) for dn in drives_node.keys()}
     drives_node.done()
     if not drives:
         raise drives_node.error(None, "at least one drive is needed")

@@ -91,7 +91,7 @@ def play_movement(
 
 def read_script(path: Path) -> list[dict]:
     """Validate a playback script into a flat list of steps ({'play', 'speed', 'controller'} or {'wait'})."""
-    data, _ = _read_yaml(Path(path))
+    data, _ = _read_yaml(Path(path), "play script")
     top = _Node(data, "", str(path), {})
     if top.raw("schema_version") != 1:
         raise MovementError(str(path), "schema_version", "this manip reads playback scripts of schema 1")

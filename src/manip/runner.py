@@ -239,22 +239,17 @@ def read_log(path: Path) -> dict:
 
     A file that is not a run log, or has a broken row, is refused naming the file and line.
     """
-    with open(path, newline="", encoding="utf-8") as handle:
-        reader = csv.reader(handle)
-        header = next(reader, [])
-        n = (len(header) - 2) // 6
-        if n < 1 or len(header) != 6 * n + 2 or header[0] != "t" or header[-1] != "flags" or not header[1].startswith("q_ref_"):
-            raise ValueError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
-        rows = []
-        for row in reader:
-            if not row:
-                continue
-            try:
-                if len(row) != len(header):
-                    raise ValueError(f"{len(row)} fields, the header has {len(header)}")
-                rows.append([float(v) for v in row])
-            except ValueError as exc:
-                raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {exc}") from None
+    from .files import UnreadableFile, open_text
+
+    try:
+        handle = open_text(path, "run log")
+    except UnreadableFile as exc:
+        raise ValueError(str(exc)) from None
+    with handle:
+        try:
+            rows, n = _log_rows(path, csv.reader(handle))
+        except (UnicodeDecodeError, csv.Error) as exc:
+            raise ValueError(f"{path}: not a run log: {exc}") from None
     if not rows:
         raise ValueError(f"{path}: the log has no rows")
     rows = np.array(rows)
@@ -262,6 +257,38 @@ def read_log(path: Path) -> dict:
     for k, name in enumerate(("q_ref", "q", "dq", "u", "u_pid", "u_ff")):
         out[name] = rows[:, 1 + k * n : 1 + (k + 1) * n]
     return out
+
+
+def _log_rows(path: Path, reader) -> tuple[list[list[float]], int]:
+    header = next(reader, [])
+    n = (len(header) - 2) // 6
+    if n < 1 or len(header) != 6 * n + 2 or header[0] != "t" or header[-1] != "flags" or not header[1].startswith("q_ref_"):
+        raise ValueError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
+    rows = []
+    for row in reader:
+        if not row:
+            continue
+        if len(row) != len(header):
+            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}")
+        try:
+            values = [float(v) for v in row]
+        except ValueError:
+            column, text = next((name, v) for name, v in zip(header, row) if not _is_float(v))
+            shown = f" {text!r}" if len(text) <= 20 else ""
+            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number") from None
+        if not all(math.isfinite(v) for v in values):
+            column = next(name for name, v in zip(header, values) if not math.isfinite(v))
+            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {column} is not finite")
+        rows.append(values)
+    return rows, n
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class Runner:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 from pathlib import Path
@@ -41,9 +42,11 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
 
 def load_reference(path: Path) -> dict:
     """The outside reference CSV: t, q1..3, dq1..3, ddq1..3, tau1..3 (N m)."""
+    from ..files import read_text
+
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except (OSError, ValueError) as exc:
+        data = np.loadtxt(io.StringIO(read_text(path, "reference torque file")), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
         raise ValueError(f"{path}: cannot read the reference torques: {exc}") from None
     if data.shape[1] != 13:
         raise ValueError(f"{path}: expected 13 columns (t, q, dq, ddq, tau), got {data.shape[1]}")

@@ -21,6 +21,7 @@ import hashlib
 import json
 import math
 import os
+import stat
 import tempfile
 import types
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ import numpy as np
 from ..params import ArmGeometry, RobotParams
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
+MAX_GENERATED_BYTES = 4 << 20  #: a generated model is a few kB, a derivation ~50 kB; far larger is not ours
 
 _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
@@ -133,7 +135,7 @@ def derive_cached(directory: Path | None = None, kind: str = "rrr_arm") -> Deriv
     directory = cache_dir() if directory is None else Path(directory)
     path = directory / f"derivation-{kind}-v{DERIVATION_VERSION}.json"
     try:
-        stored = json.loads(path.read_text(encoding="utf-8"))
+        stored = json.loads(_read_own(path))
         M, C, G = (sp.Matrix(sp.sympify(stored[k], evaluate=False)) for k in ("M", "C", "G"))
         return _assemble(M, C, G)
     except (OSError, ValueError, KeyError, TypeError, SyntaxError):
@@ -289,9 +291,10 @@ def load(params: RobotParams, directory: Path | None = None, on_derive: Callable
     number in the parameter file changes the key, and the model is regenerated.
     """
     directory = cache_dir() if directory is None else Path(directory)
-    path = directory / f"{params.name}-{cache_key(params)}.py"
+    # named by the hash alone: nothing in the parameter file can steer the path
+    path = directory / f"model-{cache_key(params)}.py"
     try:
-        source = path.read_text(encoding="utf-8")
+        source = _read_own(path)
     except OSError:
         if on_derive is not None:
             on_derive()
@@ -299,6 +302,14 @@ def load(params: RobotParams, directory: Path | None = None, on_derive: Callable
         path = _write_atomically(directory, path, source)
     filename = str(path) if path is not None else "<manip-lagrange>"
     return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))
+
+
+def _read_own(path: Path) -> str:
+    """A cache file this module wrote: a regular file, not a link, of plausible size."""
+    info = path.lstat()
+    if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_GENERATED_BYTES:
+        raise OSError(f"{path} is not a generated file")
+    return path.read_text(encoding="utf-8")
 
 
 def _write_atomically(directory: Path, path: Path, source: str) -> Path | None:

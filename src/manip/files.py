@@ -1,0 +1,97 @@
+"""Reading files manip did not write: regular files of bounded size, or a clear refusal.
+
+Every file a user or a folder hands to manip (parameter files, movements, play scripts,
+run logs, identified models) is opened through :func:`read_text` or :func:`open_text`.
+They refuse, without reading a byte: folders, FIFOs (opening one would wait for a writer),
+devices such as ``/dev/zero`` (endless), sockets, and files larger than the kind's limit;
+and after reading: text that is not UTF-8 or holds a NUL byte. A refusal names the file
+and the reason, never the file's contents.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import stat
+from pathlib import Path
+
+KiB, MiB = 1 << 10, 1 << 20
+
+#: Largest file manip reads, by kind [bytes]. The shipped parameter file is 10 kB; a
+#: movement recorded for 10 minutes at 100 Hz ~3 MB; a 10-minute run log at 1 kHz ~100 MB.
+LIMITS = {
+    "parameter file": 1 * MiB,
+    "movement": 16 * MiB,
+    "play script": 1 * MiB,
+    "motor test file": 1 * MiB,
+    "identified model": 1 * MiB,
+    "run log": 512 * MiB,
+    "reference torque file": 64 * MiB,
+}
+
+
+class UnreadableFile(ValueError):
+    """A file manip will not read: ``path`` and ``reason`` (no contents)."""
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path, self.reason = str(path), reason
+        super().__init__(f"{path}: {reason}")
+
+
+def _open_checked(path: Path, kind: str) -> tuple[int, int]:
+    """An open descriptor of a regular file within the limit, and its size."""
+    limit = LIMITS[kind]
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused just after)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise UnreadableFile(path, f"cannot read the {kind}: {exc.strerror or exc}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise UnreadableFile(path, f"is a folder, not a {kind}")
+        if not stat.S_ISREG(info.st_mode):
+            raise UnreadableFile(path, f"is not a regular file (a device, FIFO or socket), so not a {kind}")
+        if info.st_size > limit:
+            raise UnreadableFile(path, f"is {_size(info.st_size)}, more than a {kind} may be ({_size(limit)})")
+        os.set_blocking(fd, True)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, info.st_size
+
+
+def read_text(path: str | Path, kind: str) -> str:
+    """The whole text of a ``kind`` of file (a key of :data:`LIMITS`), checked as above."""
+    path = Path(path)
+    fd, _ = _open_checked(path, kind)
+    with os.fdopen(fd, "rb") as handle:
+        data = handle.read(LIMITS[kind] + 1)  # a file that grew while read is still bounded
+    if len(data) > LIMITS[kind]:
+        raise UnreadableFile(path, f"grew beyond what a {kind} may be ({_size(LIMITS[kind])}) while read")
+    return _decode(path, data, kind)
+
+
+def open_text(path: str | Path, kind: str) -> io.TextIOWrapper:
+    """A text handle on a ``kind`` of file, checked as above (for files read line by line).
+
+    Decoding errors surface while reading, as :class:`UnicodeDecodeError`; NUL bytes are
+    the caller's to refuse (the csv module does).
+    """
+    fd, _ = _open_checked(Path(path), kind)
+    return io.TextIOWrapper(os.fdopen(fd, "rb"), encoding="utf-8", newline="")
+
+
+def _decode(path: Path, data: bytes, kind: str) -> str:
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UnreadableFile(path, f"is not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}), so not a {kind}") from None
+    nul = text.find("\0")
+    if nul >= 0:
+        raise UnreadableFile(path, f"holds a NUL byte at offset {nul}, so it is not a {kind}")
+    return text
+
+
+def _size(n: int) -> str:
+    return f"{n / MiB:.1f} MiB" if n >= MiB else f"{n / KiB:.0f} KiB" if n >= KiB else f"{n} bytes"
