@@ -8,6 +8,14 @@
 # (manip.params) refuses unknown, missing or duplicate keys, wrong units, NaN/inf and
 # physically impossible values.
 #
+# Plausible ranges (manip.params.PLAUSIBLE), by unit: a positive value at least the first
+# number, any value at most the second in magnitude; outside them a value is refused.
+#  m: 1e-09 .. 10; kg: 0.0001 .. 1000; kg m^2: 1e-09 .. 100; rad: 1e-06 .. 100
+#  rad/s: 1e-06 .. 100; rad/s^2: 0.001 .. 10000; counts/rev: 4 .. 16777216
+#  m/s^2: 0.1 .. 100; N m/A: 0.0001 .. 100; V s/rad: 0.0001 .. 100; ohm: 0.001 .. 10000
+#  N m s/rad: 1e-06 .. 1000; N m: 1e-06 .. 1000; 1: 0.001 .. 10000; Hz: 10 .. 10000
+#  V: 0.1 .. 32.767; s: 1e-06 .. 3600; V/rad, V/(rad s), V s/rad: 1e-09 .. 1e+06
+#
 # Joint convention (decision, parameters.md §3): world z up, origin on the base axis at
 # table height; q = (0, 0, 0) hangs arms 2 and 3 straight down; q1 about +z; q2 and q3
 # about -y at q1 = 0 (positive q2 swings the arm outward towards +x and up).

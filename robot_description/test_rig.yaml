@@ -1,6 +1,14 @@
 # test_rig — the single-link test rig of thesis chapter 4: a P3-type drive turning a
 # holder about a horizontal axis; q = 0 hangs the holder straight down. Same value
 # format and rules as manip3.yaml. The joint turns about -y like the arm's shoulder.
+#
+# Plausible ranges (manip.params.PLAUSIBLE), by unit: a positive value at least the first
+# number, any value at most the second in magnitude; outside them a value is refused.
+#  m: 1e-09 .. 10; kg: 0.0001 .. 1000; kg m^2: 1e-09 .. 100; rad: 1e-06 .. 100
+#  rad/s: 1e-06 .. 100; rad/s^2: 0.001 .. 10000; counts/rev: 4 .. 16777216
+#  m/s^2: 0.1 .. 100; N m/A: 0.0001 .. 100; V s/rad: 0.0001 .. 100; ohm: 0.001 .. 10000
+#  N m s/rad: 1e-06 .. 1000; N m: 1e-06 .. 1000; 1: 0.001 .. 10000; Hz: 10 .. 10000
+#  V: 0.1 .. 32.767; s: 1e-06 .. 3600; V/rad, V/(rad s), V s/rad: 1e-09 .. 1e+06
 
 schema_version: 1
 name: test_rig

@@ -87,9 +87,12 @@ def _cmd_urdf(args) -> int:
 
 def _parse_floats(values: Sequence[str], what: str) -> list[float]:
     try:
-        return [float(v) for v in values]
+        numbers = [float(v) for v in values]
     except ValueError:
-        raise SystemExit(f"manip: {what} must be numbers, got {' '.join(values)}") from None
+        raise ValueError(f"{what} must be numbers, got {' '.join(values)}") from None
+    if not all(math.isfinite(v) for v in numbers):
+        raise ValueError(f"{what} must be finite numbers, got {' '.join(values)}")
+    return numbers
 
 
 def _cmd_fk(args) -> int:
@@ -99,7 +102,7 @@ def _cmd_fk(args) -> int:
     q = _parse_floats(args.q, "joint angles")
     p = robot.fk(q)
     if args.json:
-        print(json.dumps({"q": q, "tool_point": p.tolist()}))
+        print(json.dumps({"q": q, "tool_point": p.tolist()}, allow_nan=False))
     else:
         print(f"tool point [m]: x = {p[0]:.6f}, y = {p[1]:.6f}, z = {p[2]:.6f}")
     return 0
@@ -121,7 +124,8 @@ def _cmd_ik(args) -> int:
                     "q": None if not sol.success else sol.q.tolist(),
                     "solutions": sol.solutions.tolist(),
                     "within_limits": sol.within_limits.tolist(),
-                }
+                },
+                allow_nan=False,
             )
         )
     elif sol.success:

@@ -10,6 +10,7 @@ not its hardware: expect its ranking of the controllers, not its absolute number
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,7 +92,8 @@ class ExperimentResult:
             "seed": self.setup.seed,
             "feedforward": {k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()},
         }
-        out["thesis_mean_mse"] = self.setup.thesis
+        # the thesis has no figure for the identified controller: null, not NaN (invalid JSON)
+        out["thesis_mean_mse"] = {k: [v if math.isfinite(v) else None for v in values] for k, values in self.setup.thesis.items()}
         return out
 
 

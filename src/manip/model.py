@@ -30,9 +30,14 @@ FK_METHODS = ("analytic", "pinocchio", "dh")
 
 def as_joint_array(value, n: int, name: str = "q") -> np.ndarray:
     """``value`` as a float array of shape (n,) or (N, n); a clear error otherwise."""
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers of shape ({n},) or (N, {n}), got {type(value).__name__}") from None
     if arr.shape[-1:] != (n,) or arr.ndim not in (1, 2):
         raise ValueError(f"{name} must have shape ({n},) or (N, {n}), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(_nonfinite_message(**{name: arr}))
     return arr
 
 
@@ -159,6 +164,8 @@ class Robot:
         ``"placo"`` (numeric, PlaCo's KinematicsSolver from ``q_near``).
         """
         g = self._arm_geometry("IK")
+        if q_near is not None:
+            q_near = as_joint_array(q_near, self.nq, "q_near")  # (n,), or (N, n) for a batch
         if isinstance(p, np.ndarray) and p.shape == (3,):
             p = p.tolist()  # Python floats: the scalar path is twice as fast on them
         if isinstance(q_near, np.ndarray) and q_near.shape == (3,):
@@ -318,6 +325,7 @@ class Robot:
         ``smooth``: tanh sign of width ``friction.smooth_sign_width`` (simulation).
         """
         chosen = resolve(self.params, self.params.plant_friction if friction is None else friction)
+        dq = as_joint_array(dq, self.nq, "dq")
         return friction_torque(chosen, dq, self.params.smooth_sign_width if smooth else None)
 
     def within_limits(self, q: Sequence[float] | np.ndarray) -> np.ndarray | bool:
@@ -351,7 +359,7 @@ def _nonfinite_message(**arrays: np.ndarray) -> str:
         bad = ~np.isfinite(arr)
         if bad.any():
             where = np.argwhere(bad)[0].tolist()
-            return f"{name} holds a non-finite value ({arr[tuple(where)]!r}) at index {where}"
+            return f"{name} holds a non-finite value ({float(arr[tuple(where)])!r}) at index {where}"
     return "the dynamics produced a non-finite torque from finite input"
 
 

@@ -44,6 +44,30 @@ KINDS = {"rrr_arm": 3, "single_link": 1}
 
 DRIVE_FRICTION_SET = "drive"
 
+#: The plausible range of each quantity, by unit: (smallest positive value, largest
+#: magnitude). Wider than any small arm needs and narrower than any typo: 1e300 V, a mass
+#: of 1e-300 kg or 1 count per revolution are refused. Listed in the parameter files' header.
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "m": (1e-9, 10.0),
+    "kg": (1e-4, 1e3),
+    "kg m^2": (1e-9, 1e2),
+    "rad": (1e-6, 100.0),
+    "rad/s": (1e-6, 100.0),
+    "rad/s^2": (1e-3, 1e4),
+    "counts/rev": (4, 1 << 24),
+    "m/s^2": (0.1, 100.0),
+    "N m/A": (1e-4, 100.0),
+    "V s/rad": (1e-4, 100.0),
+    "ohm": (1e-3, 1e4),
+    "N m s/rad": (1e-6, 1e3),
+    "N m": (1e-6, 1e3),
+    "1": (1e-3, 1e4),
+    "Hz": (10.0, 10_000.0),
+    "V": (0.1, 32.767),  # the protocol carries volts as int16 millivolts
+    "s": (1e-6, 3600.0),
+    "V/rad, V/(rad s), V s/rad": (1e-9, 1e6),
+}
+
 #: What a name may be (robot, joint, link, drive, friction set, movement): it becomes part
 #: of file names, CSV columns and URDF, so never a path, a newline or a quote.
 NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -404,13 +428,14 @@ class _Node:
                 raise node.error("estimated", f"expected true or false, got {_describe(est)}")
             estimated = est
         raw = node.raw("value")
+        plausible = PLAUSIBLE[unit]
         if length is None:
-            value: Any = node.number(raw, "value", positive=positive, nonnegative=nonnegative, integer=integer)
+            value: Any = node.number(raw, "value", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible)
         else:
             if not isinstance(raw, list) or len(raw) != length:
                 raise node.error("value", f"expected a list of {length} numbers, got {_describe(raw)}")
             value = tuple(
-                node.number(v, f"value[{i}]", positive=positive, nonnegative=nonnegative, integer=integer)
+                node.number(v, f"value[{i}]", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible)
                 for i, v in enumerate(raw)
             )
         node.done()
@@ -420,8 +445,16 @@ class _Node:
         return (value, estimated) if allow_estimated else value
 
     def number(
-        self, value: Any, key: str, *, positive: bool = False, nonnegative: bool = False, integer: bool = False
+        self,
+        value: Any,
+        key: str,
+        *,
+        positive: bool = False,
+        nonnegative: bool = False,
+        integer: bool = False,
+        plausible: tuple[float, float] | None = None,
     ) -> float | int:
+        """A finite number; ``plausible`` = (smallest positive, largest magnitude) bounds it."""
         if isinstance(value, bool):
             raise self.error(key, f"expected a number, got the boolean {value!r} (YAML reads yes/no/on/off as booleans)")
         if isinstance(value, str):
@@ -437,6 +470,12 @@ class _Node:
             raise self.error(key, f"must be > 0, got {value!r}")
         if nonnegative and value < 0:
             raise self.error(key, f"must be >= 0, got {value!r}")
+        if plausible is not None:
+            smallest, largest = plausible
+            if abs(value) > largest:
+                raise self.error(key, f"{value!r} is implausible: at most {largest:g} in magnitude")
+            if positive and value < smallest:
+                raise self.error(key, f"{value!r} is implausibly small: at least {smallest:g}")
         return value if integer else float(value)
 
     def list(self, key: str, length: int | None = None) -> list:
@@ -691,6 +730,14 @@ def _named_list(top: _Node, key: str, n: int, reader) -> tuple:
     return tuple(items)
 
 
+def _check_field_widths(top: _Node, joints: tuple[JointParams, ...], control: ControlParams) -> None:
+    """Refuse a robot whose numbers the protocol's fields cannot carry. Positions and speeds
+    (int32 counts and counts/s) always fit within :data:`PLAUSIBLE` (a test shows it); the
+    rate travels as a uint16 of whole hertz."""
+    if control.rate != int(control.rate):
+        raise top.error("control.rate", f"the protocol carries the rate in whole hertz, got {control.rate!r}")
+
+
 # --------------------------------------------------------------------------- entry point
 
 
@@ -736,6 +783,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     visual = _read_visual(top.child("visual"))
     movements = _read_movements(top.child("movements"), joints)
     top.done()
+    _check_field_widths(top, joints, control)
 
     return RobotParams(
         name=name,

@@ -162,6 +162,15 @@ class _Chain:
     def __init__(self, first: Trajectory, second: Trajectory):
         self.first, self.second = first, second
 
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        """Both trajectories' polynomial segments, if both have them (for the limit check)."""
+        first, second = self.first.segments, self.second.segments
+        if not (first and second):
+            return ()
+        shift = self.first.duration
+        return first + tuple(Segment(seg.t0 + shift, seg.duration, seg.coeffs) for seg in second)
+
     def __call__(self, t):
         q, dq, ddq = self.first.at(t)
         late = t > self.first.duration
@@ -173,6 +182,14 @@ class _Chain:
 class _Scaled:
     def __init__(self, traj: Trajectory, speed: float):
         self.traj, self.speed = traj, speed
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        """The segments in scaled time: q(s t) has the coefficients c_k s^k."""
+        s = self.speed
+        return tuple(
+            Segment(seg.t0 / s, seg.duration / s, seg.coeffs * (s ** np.arange(len(seg.coeffs)))[:, None]) for seg in self.traj.segments
+        )
 
     def __call__(self, t):
         q, dq, ddq = self.traj.at(t * self.speed)

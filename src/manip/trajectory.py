@@ -92,6 +92,30 @@ class PiecewisePolynomial:
         return q, dq, ddq
 
 
+#: Bounds of any trajectory: an hour of motion, sampled at 10 kHz at most. A plan beyond them
+#: is a typo or an attack (1e6 s at 1 kHz would be 7.5 GiB of samples), never a movement.
+MAX_DURATION = 3600.0  # [s]
+MAX_RATE = 10_000.0  # [Hz]
+
+
+def continuous_extremes(segments: Sequence[Segment]) -> np.ndarray:
+    """Times [s] (M,) where some joint's q, dq or ddq may peak: every segment's ends and the
+    real roots of dq, ddq and jerk inside it (a quintic's extrema are exact there)."""
+    times = []
+    for seg in segments:
+        times += [seg.t0, seg.t0 + seg.duration]
+        for j in range(seg.coeffs.shape[1]):
+            poly = np.polynomial.Polynomial(seg.coeffs[:, j])
+            for order in (1, 2, 3):
+                derivative = poly.deriv(order)
+                if derivative.degree() < 1 or not np.any(derivative.coef):
+                    continue
+                roots = derivative.roots()
+                real = roots.real[np.abs(roots.imag) <= 1e-9 * max(1.0, seg.duration)]
+                times += (seg.t0 + real[(real > 0) & (real < seg.duration)]).tolist()
+    return np.unique(times)
+
+
 class TrajectoryError(ValueError):
     """A trajectory that must not be run: says when, which joint and what is wrong."""
 
@@ -118,8 +142,10 @@ class Trajectory:
     ddq: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        if not self.rate > 0:
-            raise ValueError(f"the sample rate must be positive, got {self.rate!r} Hz")
+        if not 0 < self.rate <= MAX_RATE:
+            raise ValueError(f"the sample rate must be within (0, {MAX_RATE:g}] Hz, got {self.rate!r} Hz")
+        if not 0 <= self.duration <= MAX_DURATION:
+            raise ValueError(f"a trajectory lasts 0 to {MAX_DURATION:g} s, got {self.duration!r} s")
         n_samples = int(round(self.duration * self.rate)) + 1
         t = np.arange(n_samples) / self.rate
         q, dq, ddq = self.at(t)
@@ -138,7 +164,10 @@ class Trajectory:
 
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, dq, ddq (len(t), n) at times t [s]; held at the end pose, at rest, beyond it."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, None)
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if np.isnan(t).any():
+            raise ValueError("a trajectory cannot be evaluated at NaN seconds")
+        t = np.clip(t, 0.0, None)
         beyond = t > self.duration
         q, dq, ddq = self.evaluator(np.minimum(t, self.duration))
         dq[beyond] = 0.0
@@ -152,20 +181,30 @@ class Trajectory:
     def check(self, params, tolerance: float = 1e-9) -> None:
         """Refuse (raise :class:`TrajectoryError`) a trajectory that leaves the joint limits.
 
-        Checks position, velocity and acceleration limits at every sample, and says the
-        first time and joint where one is exceeded.
+        Checks position, velocity and acceleration limits at every sample and, for
+        polynomial segments, at their analytic extrema between samples (so a plan shorter
+        than a sample period cannot hide its speed); says the first time and joint where
+        one is exceeded.
         """
         if self.n_joints != params.n_joints:
             raise TrajectoryError(f"the trajectory has {self.n_joints} joints, {params.name} has {params.n_joints}")
-        for name, values in (("q", self.q), ("dq", self.dq), ("ddq", self.ddq)):
+        t, q, dq, ddq = self.t, self.q, self.dq, self.ddq
+        if self.segments:
+            between = continuous_extremes(self.segments)
+            between = between[between <= self.duration]
+            t = np.concatenate([t, between])
+            order = np.argsort(t, kind="stable")
+            extra = self.at(between)
+            t, q, dq, ddq = t[order], *(np.concatenate([a, b])[order] for a, b in zip((q, dq, ddq), extra))
+        for name, values in (("q", q), ("dq", dq), ("ddq", ddq)):
             bad = ~np.isfinite(values)
             if bad.any():
                 k, j = np.argwhere(bad)[0]
-                raise TrajectoryError(f"{name} is not finite at t = {self.t[k]:.3f} s, joint {params.joints[j].name}", float(self.t[k]), params.joints[j].name)
+                raise TrajectoryError(f"{name} is not finite at t = {t[k]:.3f} s, joint {params.joints[j].name}", float(t[k]), params.joints[j].name)
         checks = (
-            ("position", self.q, params.lower_limits, params.upper_limits, "rad"),
-            ("velocity", self.dq, -params.velocity_limits, params.velocity_limits, "rad/s"),
-            ("acceleration", self.ddq, -params.acceleration_limits, params.acceleration_limits, "rad/s^2"),
+            ("position", q, params.lower_limits, params.upper_limits, "rad"),
+            ("velocity", dq, -params.velocity_limits, params.velocity_limits, "rad/s"),
+            ("acceleration", ddq, -params.acceleration_limits, params.acceleration_limits, "rad/s^2"),
         )
         first = None  # the earliest violation of any kind
         for what, values, lo, hi, unit in checks:
@@ -178,9 +217,9 @@ class Trajectory:
             k, j, what, value, lo, hi, unit = first
             joint = params.joints[j]
             raise TrajectoryError(
-                f"{what} limit exceeded at t = {self.t[k]:.3f} s by joint {joint.name}: "
+                f"{what} limit exceeded at t = {t[k]:.3f} s by joint {joint.name}: "
                 f"{value:+.4f} {unit}, allowed [{lo:+.4g}, {hi:+.4g}]",
-                float(self.t[k]),
+                float(t[k]),
                 joint.name,
             )
 
@@ -193,8 +232,8 @@ def _poses_and_durations(poses, durations) -> tuple[np.ndarray, np.ndarray]:
     if not np.isfinite(poses).all():
         raise ValueError("poses hold a non-finite value")
     durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
-    if not (durations > 0).all():
-        raise ValueError(f"every segment needs a positive duration, got {durations.tolist()}")
+    if not ((durations > 0) & (durations <= MAX_DURATION)).all():
+        raise ValueError(f"every segment needs a duration within (0, {MAX_DURATION:g}] s, got {durations.tolist()}")
     return poses, durations
 
 
@@ -250,6 +289,10 @@ def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
 def hold(pose: Sequence[float], duration: float, rate: float = 1000.0) -> Trajectory:
     """Stand still at ``pose`` for ``duration`` [s]."""
     pose = np.atleast_1d(np.asarray(pose, dtype=float))
+    if not np.isfinite(pose).all():
+        raise ValueError(f"the pose to hold must be finite, got {pose.tolist()}")
+    if not 0 < duration <= MAX_DURATION:
+        raise ValueError(f"a hold lasts (0, {MAX_DURATION:g}] s, got {duration!r} s")
     coeffs = np.zeros((6, len(pose)))
     coeffs[0] = pose
     return Trajectory.from_segments([Segment(0.0, float(duration), coeffs)], rate)

@@ -63,6 +63,17 @@ class SerialArm(Arm):
         if hello.n_joints != self.params.n_joints:
             self._release()
             raise ArmLinkError(f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}")
+        expected = tuple(j.encoder_resolution for j in self.params.joints)
+        mismatch = ""
+        if hello.rate_hz != int(self.params.control.rate):
+            mismatch = f"runs at {hello.rate_hz} Hz, {self.params.name} at {self.params.control.rate:g} Hz"
+        elif tuple(hello.counts_per_rev) != expected:
+            mismatch = f"counts {list(hello.counts_per_rev)} per revolution, {self.params.name} {list(expected)}"
+        elif not 0 < hello.supply_mv <= 32767:
+            mismatch = f"reports a supply of {hello.supply_mv} mV"
+        if mismatch:
+            self._release()
+            raise ArmLinkError(f"the device on {self.port_name} {mismatch}: is it the arm of this parameter file?")
         self.hello = hello
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)

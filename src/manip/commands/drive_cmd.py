@@ -16,7 +16,7 @@ def run_identify(args) -> int:
         out = estimate.as_dict() | {"method": estimate.method, "residual_rms": estimate.residual_rms}
         if pairwise is not None:
             out["pairwise"] = {"b": pairwise.b, "T": pairwise.T, "pairs": [list(p) for p in pairwise.pairs]}
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
         return 0
     print(f"drive identification from {tests.source}")
     print(f"  k_phi = {estimate.k_phi:.4f} N m/A    (mean over {len(tests.stall)} stall rows, Table 4)")

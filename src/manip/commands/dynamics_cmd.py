@@ -77,7 +77,7 @@ def run_compare(args) -> int:
     result = compare(robot, args.rate, reference)
     out = plot(result, Path(args.out), robot.joint_names)
     if args.json:
-        print(json.dumps({k: result[k] for k in ("max_difference", "reference") if k in result} | {"figure": str(out)}))
+        print(json.dumps({k: result[k] for k in ("max_difference", "reference") if k in result} | {"figure": str(out)}, allow_nan=False))
         return 0
     print(f"comparison movement, {len(result['t'])} states at {args.rate:g} Hz; max |difference| per joint [N m]:")
     for pair, diff in result["max_difference"].items():

@@ -13,7 +13,7 @@ def run_experiment(args) -> int:
     result = experiments.run(setup, runs=args.runs, model_params=Path(args.model_params) if args.model_params else None)
     paths = experiments.figures(result, Path(args.out))
     if args.json:
-        print(json.dumps(result.as_dict() | {"figures": [str(p) for p in paths]}))
+        print(json.dumps(result.as_dict() | {"figures": [str(p) for p in paths]}, allow_nan=False))
         return 0
     print(experiments.table(result))
     print()

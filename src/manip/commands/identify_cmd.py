@@ -43,7 +43,7 @@ def run_identify(args) -> int:
     model = ident.IdentifiedModel.from_estimate(robot, estimate)
     overlay = model.save(Path(args.out))
     if args.json:
-        print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}))
+        print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}, allow_nan=False))
         return 0
     print(f"identified from {len(args.logs)} log(s), {estimate.samples} rows; regressor condition {estimate.condition:.1f}, residual {estimate.residual_rms:.4f} N m rms")
     print(f"  {'joint':<10} {'viscous B [N m s/rad]':>24} {'Coulomb Qc [N m]':>20}   rotor inertia [kg m^2]")
