@@ -83,7 +83,7 @@ def _bad_files(folder: Path) -> dict[str, str]:
     return {
         "binary": "not UTF-8",
         "nul": "NUL byte",
-        "nested": "nested too deeply",
+        "nested": "nest",  # "nested too deeply", or libyaml's "exceeded maximum nesting depth"
         "fifo": "not a regular file",
         "zero": "not a regular file",
         "folder": "is a folder",
@@ -167,3 +167,42 @@ def test_a_quoted_number_is_refused_with_the_right_hint(edited_params):
     with pytest.raises(ParameterError, match="without them"):
         load_params(path)
 
+
+
+# --------------------------------------------------------------------------- runs that fail
+
+
+def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
+    """Whatever goes wrong in the host mid-run (here a callback's error), the arm is stopped
+    before the error propagates, and it holds: drives on, latched."""
+    from manip.arm.protocol import Mode
+    from manip.arm.sim import SimArm
+    from manip.runner import RunOptions, Runner
+    from manip.trajectory import rest_to_rest
+
+    for mode in (Mode.STREAMING, Mode.DIRECT):
+        with SimArm(robot.params) as arm:
+
+            def fail(state, reference):
+                if state.time > 0.5:
+                    raise RuntimeError("a bug in the caller")
+
+            with pytest.raises(RuntimeError):
+                Runner(arm, robot, RunOptions(mode=mode)).run(rest_to_rest([[0, 0, 0], [0.8, 0.4, -0.3]], 2.0), on_cycle=fail)
+            arm.clock.sleep_until(arm.clock.now() + 1.5)
+            state = arm.read_state()
+            assert state.enabled and state.stopped, (mode, state.flags)
+            assert np.abs(state.dq).max() < 1e-2
+
+
+def test_a_run_log_that_cannot_be_written_is_refused_before_the_arm_moves(robot):
+    from manip.arm.sim import SimArm
+    from manip.runner import RunOptions, Runner
+    from manip.trajectory import rest_to_rest
+
+    with SimArm(robot.params) as arm:
+        before = arm.read_state().q
+        with pytest.raises(OSError, match="/dev/full.*run log|run log.*/dev/full|No space") as info:
+            Runner(arm, robot, RunOptions(log_path=Path("/dev/full"))).run(rest_to_rest([[0, 0, 0], [0.5, 0, 0]], 1.0))
+        assert info.value.filename == "/dev/full"
+        assert np.abs(arm.read_state().q - before).max() < 1e-3

@@ -3,25 +3,33 @@
 from __future__ import annotations
 
 import argparse
-import math
 import json
+import math
+import os
 import sys
 from typing import Sequence
 
 
-def _number(low: float, high: float, integer: bool = False):
-    """An argparse type: a finite number within [low, high] (NaN and inf never pass)."""
+def _number(low: float, high: float, integer: bool = False, above: bool = False):
+    """An argparse type: a finite number within [low, high], or (low, high] if ``above``
+    (NaN and inf never pass)."""
 
     def parse(text: str):
         try:
             value = int(text) if integer else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if integer else 'a number'}") from None
-        if not (math.isfinite(value) and low <= value <= high):
-            raise argparse.ArgumentTypeError(f"{text} is outside {low:g} .. {high:g}")
+        if not (math.isfinite(value) and (low < value if above else low <= value) and value <= high):
+            raise argparse.ArgumentTypeError(f"{text} is outside {'(' if above else '['}{low:g}, {high:g}]")
         return value
 
     return parse
+
+
+_ANGLE = _number(-100.0, 100.0)  # [rad]
+_SPEED = _number(0.05, 5.0)  # time scaling of a movement (runner.SPEED_RANGE)
+_SCALE = _number(0.1, 10.0)  # a plant mismatch factor
+_DURATION = _number(0.0, 3600.0, above=True)  # [s] (trajectory.MAX_DURATION)
 
 
 def _robot_arg(parser: argparse.ArgumentParser) -> None:
@@ -180,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_lazy("dynamics_cmd", "run_equations"))
     p = dyn.add_parser("compare", help="RNEA, Lagrange and DH Newton-Euler along the comparison movement (Fig. 25)")
     _robot_arg(p)
-    p.add_argument("--rate", type=float, default=100.0, help="sample rate [Hz] (default 100)")
+    p.add_argument("--rate", type=_number(1.0, 10_000.0), default=100.0, help="sample rate [Hz] (default 100; 1-10000)")
     p.add_argument("--reference", help="CSV of outside reference torques to compare with (t, q, dq, ddq, tau)")
     p.add_argument("--out", default="artifacts/fig25_dynamics_compare.png", help="PNG to write")
     p.add_argument("--json", action="store_true")
@@ -192,21 +200,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = drv.add_parser("identify", help="k_phi, c_phi, b, T from raw motor tests (format of motor_tests_p1p2.yaml)")
     p.add_argument("file")
     p.add_argument(
-        "--pair", nargs=2, type=float, action="append", default=[], metavar=("SPEED1", "SPEED2"),
+        "--pair", nargs=2, type=_number(-1e4, 1e4), action="append", default=[], metavar=("SPEED1", "SPEED2"),
         help="no-load rows (by speed, rad/s) for the thesis's pairwise b, T; repeat for more pairs",
     )
-    p.add_argument("--k-phi", type=float, help="k_phi [N m/A] for the no-load torques (default: the stall-test value)")
+    p.add_argument("--k-phi", type=_number(1e-4, 100.0), help="k_phi [N m/A] for the no-load torques (default: the stall-test value)")
     p.add_argument("--json", action="store_true", help="k_phi, c_phi, b, T in SI units as JSON")
     p.set_defaults(func=_lazy("drive_cmd", "run_identify"))
     p = drv.add_parser("speeds", help="steady no-load speeds of the drives at given voltages")
     _robot_arg(p)
     p.add_argument("--drive", help="one drive by name (default: all of the robot's)")
-    p.add_argument("voltages", nargs="*", type=float, default=[14, 18, 22, 24, 26, 28])
+    p.add_argument("voltages", nargs="*", type=_number(-100.0, 100.0), default=[14, 18, 22, 24, 26, 28])
     p.set_defaults(func=_lazy("drive_cmd", "run_speeds"))
 
     p = sub.add_parser("experiment", help="the thesis's control experiments on the simulated arm or rig")
     p.add_argument("which", choices=["arm", "rig"], help="arm: Table 20 (PID vs PID + feedforward); rig: Table 3")
-    p.add_argument("--runs", type=int, help="runs per controller (default 10)")
+    p.add_argument("--runs", type=_number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
     p.add_argument("--json", action="store_true", help="mse of every run and mean_mse per controller as JSON")
     p.add_argument("--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward")
@@ -221,16 +229,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass", type=_number(0.1, 10.0), default=1.0, help="plant mismatch: mass scale (0.1-10)")
     p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
     p.add_argument("--cable-spring", type=_number(0.0, 100.0), default=0.0, help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)")
-    p.add_argument("--duration", type=_number(0.0, 1e6), help="stop after this many seconds")
+    p.add_argument("--duration", type=_number(0.0, 1e6, above=True), help="stop after this many seconds")
     p.set_defaults(func=_lazy("arm_cmd", "run_emulator"))
 
     p = sub.add_parser("goto", help="a quintic move to a joint pose, on the simulated arm or --port")
     _robot_arg(p)
-    p.add_argument("q", nargs="+", type=float, metavar="Q", help="target joint angles [rad]")
+    p.add_argument("q", nargs="+", type=_ANGLE, metavar="Q", help="target joint angles [rad]")
     p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
     p.add_argument("--mode", choices=["streaming", "direct"], default="streaming")
     p.add_argument("--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)")
-    p.add_argument("--duration", type=float, help="[s] of the move (default: from the distance)")
+    p.add_argument("--duration", type=_DURATION, help="[s] of the move (default: from the distance)")
     p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
     p.add_argument("--log", help="CSV log of every cycle")
     p.set_defaults(func=_lazy("arm_cmd", "run_goto"))
@@ -240,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("movement", nargs="?", help="movement name in the library, or a movement file")
     p.add_argument("--script", help="a playback script (YAML: movements, waits, repeats)")
     p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
-    p.add_argument("--speed", type=float, default=1.0, help="time scaling (0.5: half speed)")
+    p.add_argument("--speed", type=_SPEED, default=1.0, help="time scaling (0.5: half speed; 0.05-5)")
     p.add_argument("--controller", choices=["pid", "ff"], default="ff", help="PID alone or PID + feedforward (default)")
     p.add_argument("--library", help="library folder (default: the user's data folder)")
     p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
@@ -272,16 +280,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("logs", nargs="*", help="run logs (CSV, direct mode); with --excite: where to write the log")
     p.add_argument("--excite", action="store_true", help="run an excitation movement (direct mode) and log it")
     p.add_argument("--port", help="with --excite: the serial port of the arm (default: the simulated arm)")
-    p.add_argument("--duration", type=float, default=20.0, help="[s] of the excitation (20)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mass", type=float, default=1.0, help="excitation plant mismatch: mass scale")
-    p.add_argument("--inertia", type=float, default=1.0, help="excitation plant mismatch: inertia scale")
-    p.add_argument("--friction", type=float, default=1.0, help="excitation plant mismatch: friction scale")
-    p.add_argument("--cable-spring", type=float, default=0.0, help="excitation plant mismatch: [N m/rad] cable spring on the column")
+    p.add_argument("--duration", type=_number(1.0, 3600.0), default=20.0, help="[s] of the excitation (20; 1-3600)")
+    p.add_argument("--seed", type=_number(0, 2**31 - 1, integer=True), default=0)
+    p.add_argument("--mass", type=_SCALE, default=1.0, help="excitation plant mismatch: mass scale (0.1-10)")
+    p.add_argument("--inertia", type=_SCALE, default=1.0, help="excitation plant mismatch: inertia scale (0.1-10)")
+    p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="excitation plant mismatch: friction scale (0-10)")
+    p.add_argument("--cable-spring", type=_number(0.0, 100.0), default=0.0, help="excitation plant mismatch: [N m/rad] cable spring on the column (0-100)")
     p.add_argument("--spring", action="append", metavar="JOINT", help="identify a spring (stiffness and offset) on this joint too (repeatable)")
     p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
-    p.add_argument("--state-cutoff", type=float, default=50.0, help="[Hz] zero-phase filter on the positions (50)")
-    p.add_argument("--regressor-cutoff", type=float, default=8.0, help="[Hz] parallel filter on the regressor and torques (8)")
+    p.add_argument("--state-cutoff", type=_number(0.1, 499.0), default=50.0, help="[Hz] zero-phase filter on the positions (50)")
+    p.add_argument("--regressor-cutoff", type=_number(0.1, 499.0), default=8.0, help="[Hz] parallel filter on the regressor and torques (8)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_lazy("identify_cmd", "run_identify"))
 
@@ -289,9 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_arg(p)
     p.add_argument("--movement", default="comparison")
     p.add_argument("--feedforward", choices=["none", "static", "dynamic"], default="none")
-    p.add_argument("--mass", type=float, default=1.0)
-    p.add_argument("--friction", type=float, default=1.0)
-    p.add_argument("--iterations", type=int, default=120, help="simulations at most (120)")
+    p.add_argument("--mass", type=_SCALE, default=1.0, help="plant mismatch: mass scale (0.1-10)")
+    p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
+    p.add_argument("--iterations", type=_number(1, 10_000, integer=True), default=120, help="simulations at most (120; 1-10000)")
     p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 
     p = sub.add_parser("preview", help="the arm, a movement's plan, or a live arm in a browser (meshcat)")
@@ -300,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", help="follow the serial arm on this port instead")
     p.add_argument("--no-browser", action="store_true", help="only print the address")
     p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
-    p.add_argument("--speed", type=float, default=1.0)
+    p.add_argument("--speed", type=_SPEED, default=1.0, help="time scaling (0.05-5)")
     p.add_argument("--library", help="library folder")
     p.add_argument("--once", action="store_true", help="play once and exit (scripts, tests)")
     p.set_defaults(func=_lazy("preview_cmd", "run_preview"))
@@ -343,6 +351,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"manip: {message}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a path that cannot be written or read: a folder, /proc, a full disk
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"manip: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("manip: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug of ours: still one line, and the way to the traceback
+        if os.environ.get("MANIP_DEBUG"):
+            raise
+        print(f"manip: internal error: {type(exc).__name__}: {exc} (MANIP_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)
+        return 70
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -28,13 +28,15 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from .params import NAME_RULE_TEXT, ParameterError, RobotParams, _Node, _read_yaml, is_name
+from .params import NAME_RULE_TEXT, ParameterError, RobotParams, _describe, _Node, _read_yaml, _StrictLoader, is_name
+from .trajectory import MAX_DURATION, MAX_RATE
 
 SCHEMA_VERSION = 1
 TAUGHT = ("waypoints", "recording", "demo", "import")
@@ -124,7 +126,11 @@ class _FlowList(list):
     """A list YAML writes on one line (joint vectors stay readable)."""
 
 
-yaml.SafeDumper.add_representer(_FlowList, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
+class _Dumper(getattr(yaml, "CSafeDumper", yaml.SafeDumper)):  # type: ignore[misc]
+    """The safe dumper (libyaml's when there), writing :class:`_FlowList` on one line."""
+
+
+_Dumper.add_representer(_FlowList, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
 
 
 def dump(movement: Movement) -> str:
@@ -136,7 +142,7 @@ def dump(movement: Movement) -> str:
     if "path" in data:
         data["path"]["q"] = [_FlowList(row) for row in data["path"]["q"]]
     data["joints"] = _FlowList(data["joints"])
-    return yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=120)
+    return yaml.dump(data, Dumper=_Dumper, sort_keys=False, allow_unicode=True, width=120)
 
 
 def check_name(name: str) -> str:
@@ -180,10 +186,10 @@ def parse(data, path: str, params: RobotParams) -> Movement:
             node = top.item("waypoints", i, raw)
             q = _vector(node, "q", n)
             _within_limits(node, "q", q, params)
-            duration = node.number(node.raw("duration"), "duration", nonnegative=True)
+            duration = node.number(node.raw("duration"), "duration", nonnegative=True, plausible=(0.0, MAX_DURATION))
             if i > 0 and duration <= 0:
                 raise MovementError(path, f"waypoints[{i}].duration", "must be > 0: times must strictly increase", node._line(key="duration"))
-            dwell = node.number(node.raw("dwell"), "dwell", nonnegative=True) if "dwell" in node.data else 0.0
+            dwell = node.number(node.raw("dwell"), "dwell", nonnegative=True, plausible=(0.0, MAX_DURATION)) if "dwell" in node.data else 0.0
             cartesian = tuple(_vector(node, "cartesian", 3)) if "cartesian" in node.data else None
             node.done()
             waypoints.append(Waypoint(tuple(q), duration, dwell, cartesian))
@@ -192,19 +198,22 @@ def parse(data, path: str, params: RobotParams) -> Movement:
     recorded = None
     if "path" in top.data:
         node = top.child("path")
-        rate = node.number(node.raw("rate"), "rate", positive=True)
+        rate = node.number(node.raw("rate"), "rate", positive=True, plausible=(1.0, MAX_RATE))
         rows = node.list("q")
         if len(rows) < 2:
             raise MovementError(path, "path.q", f"a recorded path needs at least 2 samples, got {len(rows)}")
         q = np.empty((len(rows), n))
         for k, row in enumerate(rows):
             if not isinstance(row, list) or len(row) != n:
-                raise MovementError(path, f"path.q[{k}]", f"expected {n} joint angles, got {row!r}")
+                raise MovementError(path, f"path.q[{k}]", f"expected {n} joint angles, got {_describe(row)}")
             q[k] = [node.number(v, f"q[{k}][{j}]") for j, v in enumerate(row)]
         _within_limits(node, "q", q, params)
         node.done()
         recorded = RecordedPath(rate, q)
     top.done()
+    total = sum(w.duration + w.dwell for w in waypoints) + (len(recorded.q) / recorded.rate if recorded is not None else 0.0)
+    if total > MAX_DURATION:
+        raise MovementError(path, "", f"the movement lasts {total:.0f} s, more than the {MAX_DURATION:.0f} s any plan may")
     if not waypoints and recorded is None:
         raise MovementError(path, "", "a movement needs waypoints or a recorded path")
     if len(waypoints) == 1 and recorded is None:
@@ -241,20 +250,70 @@ def read(path: Path, params: RobotParams) -> Movement:
         raise MovementError(exc.file, exc.key, str(exc).split(": ", 2)[-1], exc.line) from None
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Temporary file in the same folder, fsync, rename: the file is whole or absent."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+#: A temporary file of a save older than this [s] was left by a killed process.
+STALE_TEMPORARY = 600.0
+
+
+def _load_text(text: str, path: str):
+    loader = _StrictLoader(text)
+    loader.name = path
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
+def write_atomically(path: Path, text: str, exclusive: bool = False) -> None:
+    """Temporary file in the same folder, fsync, rename: the file is whole or absent.
+
+    ``exclusive``: fail with :class:`FileExistsError` if ``path`` exists, even if another
+    process creates it meanwhile (a hard link, never a replace). An error names ``path``
+    (not the temporary file, which is removed).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        reason = f"{_first_file(path.parent)} is not a folder" if isinstance(exc, FileExistsError) else exc.strerror
+        raise OSError(exc.errno, f"cannot write here: {reason}", str(path)) from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
+        if exclusive:
+            os.link(tmp, path)
+            os.unlink(tmp)
+        else:
+            os.replace(tmp, path)
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, FileExistsError):
+            raise OSError(exc.errno, f"cannot write it: {exc.strerror}", str(path)) from None
         raise
+
+
+def _first_file(folder: Path) -> Path:
+    """The first ancestor of ``folder`` that exists and is not a folder."""
+    for parent in reversed((folder, *folder.parents)):
+        if parent.exists() and not parent.is_dir():
+            return parent
+    return folder
+
+
+def remove_stale_temporaries(folder: Path, now: float | None = None) -> int:
+    """Delete the temporary files killed saves left in ``folder``; returns how many."""
+    now = time.time() if now is None else now
+    removed = 0
+    for tmp in folder.glob(".*.tmp"):
+        try:
+            if tmp.is_file() and not tmp.is_symlink() and now - tmp.stat().st_mtime > STALE_TEMPORARY:
+                tmp.unlink()
+                removed += 1
+        except OSError:
+            pass  # gone already, or not ours to delete
+    return removed
 
 
 @dataclass(frozen=True)
@@ -299,6 +358,7 @@ class Library:
         return sorted(self.scan()[0])
 
     def load(self, name: str) -> Movement:
+        check_name(name)
         movements, problems = self.scan()
         if name in movements:
             return movements[name]
@@ -314,11 +374,18 @@ class Library:
         path = self._path(movement.name)
         if path.exists() and not overwrite:
             raise MovementError(str(path), "name", f"a movement named {movement.name!r} exists already")
-        parse(yaml.safe_load(dump(movement)), str(path), self.params)  # never write what cannot be read back
-        write_atomically(path, dump(movement))
+        text = dump(movement)
+        parse(_load_text(text, str(path)), str(path), self.params)  # never write what cannot be read back
+        if self.folder.is_dir():
+            remove_stale_temporaries(self.folder)
+        try:
+            write_atomically(path, text, exclusive=not overwrite)
+        except FileExistsError:
+            raise MovementError(str(path), "name", f"a movement named {movement.name!r} exists already") from None
         return path
 
     def rename(self, old: str, new: str) -> Path:
+        check_name(new)
         m = self.load(old)
         if m.is_demo and not self._path(old).is_file():
             raise MovementError(m.source, "name", f"{old!r} is a shipped demo: duplicate it to change it")

@@ -30,7 +30,7 @@ from .arm.protocol import Mode
 from .library import Library, Movement, MovementError, plan, read
 from .model import Robot
 from .params import ParameterError, _Node, _read_yaml
-from .runner import RunControl, RunOptions, RunResult, Runner
+from .runner import SPEED_RANGE, RunControl, RunOptions, RunResult, Runner
 from .signals import stop_on_signals
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
@@ -100,27 +100,41 @@ def read_script(path: Path) -> list[dict]:
     return steps
 
 
+#: Bounds of a script: a wait of an hour at most, 1000 repeats, 10 000 steps once unrolled.
+MAX_WAIT, MAX_REPEAT, MAX_STEPS = 3600.0, 1000, 10_000
+
+
 def _read_steps(node: _Node, key: str, path: str, depth: int) -> list[dict]:
     if depth > 4:
         raise MovementError(path, node._join(key), "repeats nest more than 4 deep")
-    out = []
-    for i, raw in enumerate(node.list(key)):
+    out: list[dict] = []
+    items = node.list(key)
+    if not items:
+        raise MovementError(path, node._join(key), "needs at least one step ({play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]})")
+    for i, raw in enumerate(items):
         item = node.item(key, i, raw)
         if "play" in item.data:
             step = {"play": item.string("play")}
             if "speed" in item.data:
                 step["speed"] = item.number(item.raw("speed"), "speed", positive=True)
+                if not SPEED_RANGE[0] <= step["speed"] <= SPEED_RANGE[1]:
+                    raise MovementError(path, item._join("speed"), f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {step['speed']!r}")
             if "controller" in item.data:
                 step["controller"] = item.string("controller", allowed=tuple(CONTROLLERS))
             out.append(step)
         elif "wait" in item.data:
-            out.append({"wait": item.number(item.raw("wait"), "wait", nonnegative=True)})
+            out.append({"wait": item.number(item.raw("wait"), "wait", nonnegative=True, plausible=(0.0, MAX_WAIT))})
         elif "repeat" in item.data:
-            times = item.number(item.raw("repeat"), "repeat", integer=True)
-            out += _read_steps(item, "steps", path, depth + 1) * times
+            times = item.number(item.raw("repeat"), "repeat", integer=True, plausible=(1, MAX_REPEAT))
+            inner = _read_steps(item, "steps", path, depth + 1)
+            if len(inner) * times + len(out) > MAX_STEPS:
+                raise MovementError(path, item._join("repeat"), f"the script would run more than {MAX_STEPS} steps")
+            out += inner * times
         else:
             raise MovementError(path, item.path, "a step is {play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]}")
         item.done()
+        if len(out) > MAX_STEPS:
+            raise MovementError(path, node._join(key), f"the script would run more than {MAX_STEPS} steps")
     return out
 
 

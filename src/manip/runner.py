@@ -156,6 +156,11 @@ class Timeline:
         return self.rate == 0.0 and self.target == 0.0
 
 
+#: Time scaling a movement may be played at: a twentieth of its speed up to five times it
+#: (faster ones rarely stay within the limits, which every plan is checked against).
+SPEED_RANGE = (0.05, 5.0)
+
+
 class _Chain:
     """Evaluator of two trajectories one after the other."""
 
@@ -209,8 +214,9 @@ def ease_in(q_from, trajectory: Trajectory, speed: float) -> Trajectory:
 
 def scaled(trajectory: Trajectory, speed: float) -> Trajectory:
     """The same path in time scaled by ``speed`` (2.0: twice as fast)."""
-    if not (speed > 0 and math.isfinite(speed)):
-        raise ValueError(f"speed scaling must be a positive number, got {speed!r}")
+    low, high = SPEED_RANGE
+    if not low <= speed <= high:  # NaN fails too
+        raise ValueError(f"speed scaling must be within {low:g} .. {high:g}, got {speed!r}")
     if speed == 1.0:
         return trajectory
     return Trajectory(_Scaled(trajectory, speed), trajectory.duration / speed, trajectory.rate, trajectory.n_joints)
@@ -227,28 +233,48 @@ class RunLog:
         self.path = path
         self._file = None
         if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(path, "w", newline="", encoding="utf-8")
-            self._writer = csv.writer(self._file)
             cols = ["t"]
             for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
                 cols += [f"{prefix}_{name}" for name in joint_names]
-            self._writer.writerow(cols + ["flags"])
+            try:  # written and flushed now: a log that cannot be written is said before the arm moves
+                path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = open(path, "w", newline="", encoding="utf-8")
+                self._writer = csv.writer(self._file)
+                self._writer.writerow(cols + ["flags"])
+                self._file.flush()
+            except OSError as exc:
+                if self._file is not None:
+                    try:
+                        self._file.close()
+                    except OSError:
+                        pass  # the same error again, from the close's flush
+                    self._file = None
+                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(path)) from None
         self.rows = 0
 
     def write(self, t, q_ref, q, dq, u, u_pid, u_ff, flags) -> None:
         if self._file is None:
             return
-        self._writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in (*q_ref, *q, *dq, *u, *u_pid, *u_ff)), int(flags)])
-        self.rows += 1
-        if self.rows % 200 == 0:
-            self._file.flush()
+        try:
+            self._writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in (*q_ref, *q, *dq, *u, *u_pid, *u_ff)), int(flags)])
+            self.rows += 1
+            if self.rows % 200 == 0:
+                self._file.flush()
+        except OSError as exc:
+            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
 
     def close(self) -> None:
         if self._file is not None and not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+            try:
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            except OSError as exc:
+                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
+            finally:
+                try:
+                    self._file.close()
+                except OSError:
+                    pass
 
 
 def read_log(path: Path) -> dict:
@@ -339,6 +365,11 @@ class Runner:
             if opts.mode == Mode.DIRECT:
                 return self._run_direct(plan, log, on_cycle, control)
             return self._run_streaming(plan, log, on_cycle, control)
+        except BaseException:
+            # anything unforeseen mid-run (a log that cannot be written, a callback's error,
+            # Ctrl-C): the arm decelerates and holds before the error goes on
+            self._stop()
+            raise
         finally:
             log.close()
 

@@ -38,7 +38,7 @@ def run_goto(args) -> int:
     with stop_on_signals(control), open_arm(robot.params, args.port, realtime=not args.fast) as arm:  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())
-        duration = args.duration or max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
+        duration = args.duration if args.duration is not None else max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
         plan = rest_to_rest([start.q, target], duration)
         log = Path(args.log) if args.log else None
         result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan, control=control)

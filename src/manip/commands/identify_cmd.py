@@ -12,6 +12,9 @@ def run_identify(args) -> int:
     from .. import identify as ident
 
     robot = Robot.load(args.robot)
+    unknown = sorted(set(args.spring or ()) - set(robot.joint_names))
+    if unknown:
+        raise ValueError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
     if args.excite:
         from ..arm.protocol import Mode
         from ..runner import RunOptions, Runner
