@@ -100,13 +100,76 @@ def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(r
 
 def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot):
     emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
-    chunk = [P.Message(P.MsgType.ENABLE, 1, bytes([Mode.STREAMING])), P.Message(P.MsgType.ESTOP, 2)]
+    chunk = [P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch)), P.Message(P.MsgType.ESTOP, 2)]
     ordered = emulator._emergency_first(chunk)
     assert ordered[0].type == P.MsgType.ESTOP and ordered[1].type == P.MsgType.ERROR
     for message in ordered:
         if message.type != P.MsgType.ERROR:
             emulator.handle(message)
     assert emulator.device.flags & Flag.ESTOP and not emulator.device.enabled
+
+
+def _reply(emulator, kind, seq, body=b""):
+    reply = emulator.handle(P.Message(kind, seq, body))
+    if reply.type == P.MsgType.ERROR:
+        return P.unpack_error(reply.body)
+    return P.State.unpack(reply.body)
+
+
+def test_a_replayed_reset_and_enable_after_a_new_emergency_stop_are_refused(robot):
+    """RESET and ENABLE quote the device's epoch (stops and DISABLEs counted): frames recorded
+    before the latest stop, replayed after it, are refused as STALE and the drives stay off."""
+    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    epoch = _reply(emulator, P.MsgType.HEARTBEAT, 1).epoch
+    _reply(emulator, P.MsgType.ESTOP, 2)
+    epoch = _reply(emulator, P.MsgType.HEARTBEAT, 3).epoch
+    recorded = [P.Message(P.MsgType.RESET, 4, P.pack_reset(epoch)), P.Message(P.MsgType.ENABLE, 5, P.pack_enable(Mode.STREAMING, epoch))]
+    for message in recorded:  # the host's own recovery: accepted
+        assert isinstance(_reply(emulator, message.type, message.seq, message.body), P.State)
+    assert emulator.device.enabled
+    _reply(emulator, P.MsgType.ESTOP, 6)  # a new emergency stop
+    code, text = _reply(emulator, recorded[0].type, recorded[0].seq, recorded[0].body)  # the old RESET, byte for byte
+    assert code == ErrorCode.STALE and "epoch" in text
+    assert _reply(emulator, recorded[1].type, recorded[1].seq, recorded[1].body)[0] == ErrorCode.LATCHED  # still latched
+    _reply(emulator, P.MsgType.RESET, 7, P.pack_reset(emulator.device.epoch))  # a fresh RESET: drives stay off
+    assert _reply(emulator, recorded[1].type, recorded[1].seq, recorded[1].body)[0] == ErrorCode.STALE  # the old ENABLE
+    assert not emulator.device.enabled
+
+
+def test_a_replayed_enable_after_a_disable_is_refused(robot):
+    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    epoch = _reply(emulator, P.MsgType.HEARTBEAT, 1).epoch
+    enable = P.pack_enable(Mode.DIRECT, epoch)
+    assert isinstance(_reply(emulator, P.MsgType.ENABLE, 2, enable), P.State)
+    state = _reply(emulator, P.MsgType.DISABLE, 3)
+    assert state.epoch == (epoch + 1) & 0xFFFF
+    assert _reply(emulator, P.MsgType.ENABLE, 4, enable)[0] == ErrorCode.STALE and not emulator.device.enabled
+    assert isinstance(_reply(emulator, P.MsgType.ENABLE, 5, P.pack_enable(Mode.DIRECT, state.epoch)), P.State)
+
+
+@pytest.mark.parametrize("body", [b"", bytes([1]), bytes([1, 2, 3, 4])])
+def test_an_enable_or_reset_without_its_epoch_is_refused(robot, body):
+    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    for kind in (P.MsgType.ENABLE, P.MsgType.RESET):
+        code, _ = _reply(emulator, kind, 1, body)
+        assert code == ErrorCode.BAD_FRAME
+    assert not emulator.device.enabled
+
+
+def test_the_epoch_starts_anywhere_at_power_up(robot):
+    """A frame recorded before a power cycle cannot match the new epoch but by 1 chance in 65536."""
+    assert len({Device(robot.params).epoch for _ in range(8)}) > 1
+
+
+def test_the_serial_arm_quotes_the_epoch_it_read(robot, emulator):
+    from manip.arm.serial_arm import SerialArm
+
+    port, _ = emulator
+    with SerialArm(port, robot.params) as arm:
+        arm.emergency_stop()
+        state = arm.reset()
+        assert not state.stopped
+        assert arm.enable(Mode.STREAMING).enabled
 
 
 def test_disable_during_a_protective_stop_cuts_the_voltage(robot):

@@ -23,7 +23,7 @@ def test_round_trip(message):
 
 
 def test_bodies_round_trip():
-    state = P.State(123456, 0x0103, 17, 2, 9, (100, -200, 300), (-5, 0, 7), (24000, -24000, 0))
+    state = P.State(123456, 0x0103, 17, 2, 9, 65535, (100, -200, 300), (-5, 0, 7), (24000, -24000, 0))
     assert P.State.unpack(state.pack()) == state
     hello = P.Hello(1, 3, 1000, 1000, (63488,) * 3, 24000)
     assert P.Hello.unpack(hello.pack()) == hello
@@ -70,3 +70,9 @@ def test_decoder_fuzz_never_raises_never_invents(sent, noise, seed):
         out += decoder.feed(bytes(stream[k : k + 37]))
     for message in out:
         assert message in sent  # a CRC-checked frame is one that was sent (flips that survive CRC: ~2^-16)
+
+
+def test_the_documented_hello_and_reset_frames():
+    """docs/protocol.md, *A worked frame*: HELLO (version 3), seq 1; RESET for epoch 0x1234, seq 8."""
+    assert P.encode(P.Message(P.MsgType.HELLO, 1, bytes([P.PROTOCOL_VERSION]))).hex(" ") == "03 01 01 04 03 27 f5 00"
+    assert P.encode(P.Message(P.MsgType.RESET, 8, P.pack_reset(0x1234))).hex(" ") == "03 07 08 05 34 12 39 08 00"

@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", help="follow the serial arm on this port instead")
     p.add_argument("--no-browser", action="store_true", help="only print the address")
     p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
-    p.add_argument("--speed", type=_SPEED, default=1.0, help="time scaling (0.05-5)")
+    p.add_argument("--speed", type=_number(0.05, 100.0), default=1.0, help="animation time scaling (0.05-100; display only)")
     p.add_argument("--library", help="library folder")
     p.add_argument("--once", action="store_true", help="play once and exit (scripts, tests)")
     p.set_defaults(func=_lazy("preview_cmd", "run_preview"))

@@ -36,6 +36,7 @@ class ArmState:
     flags: Flag
     buffer_level: int = 0
     cause: str = ""
+    epoch: int = 0  #: the device's count of stops and DISABLEs (docs/protocol.md): RESET and ENABLE quote it
 
     @property
     def enabled(self) -> bool:

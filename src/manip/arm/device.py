@@ -27,6 +27,7 @@ holds through any host silence: its watchdog guards motion, and a hold is alread
 from __future__ import annotations
 
 import math
+import os
 from collections import deque
 from dataclasses import dataclass
 
@@ -138,6 +139,9 @@ class Device:
         self.applied = np.zeros(self.n)
         self.last_frame_tick = 0
         self.cause = ""  # why the last stop happened, in plain words
+        #: counts every stop and DISABLE (u16), from a random start at power-up: a RESET or
+        #: ENABLE must quote the present one, so a stale or replayed one is refused (STALE)
+        self.epoch = int.from_bytes(os.urandom(2), "little")
         self._last_setpoint: SetpointSI | None = None
         self._stop_plan: tuple[float, np.ndarray, np.ndarray] | None = None
         self._hold: SetpointSI | None = None  #: the pose a latched protective stop holds
@@ -187,14 +191,30 @@ class Device:
         """A valid frame arrived: feed the watchdog."""
         self.last_frame_tick = self.ticks
 
-    def enable(self, mode: Mode) -> Refusal | None:
-        """Drives on in ``mode``, holding the measured pose; refused (a reason) while a stop is latched.
+    def _next_epoch(self) -> None:
+        self.epoch = (self.epoch + 1) & 0xFFFF
+
+    def _stale(self, what: str, epoch: int | None) -> Refusal | None:
+        """Refusal of a RESET or ENABLE quoting another epoch than the present one.
+
+        ``epoch`` None: the device's own code asks (a test bench, a simulator's start);
+        every frame from a host quotes one."""
+        if epoch is None or epoch == self.epoch:
+            return None
+        return Refusal(ErrorCode.STALE, f"{what} quotes epoch {epoch}, the device is at {self.epoch}: a stop or DISABLE came since; read STATE and decide again")
+
+    def enable(self, mode: Mode, epoch: int | None = None) -> Refusal | None:
+        """Drives on in ``mode``, holding the measured pose; refused (a reason) while a stop is
+        latched or when ``epoch`` is not the present one.
 
         Also switches the mode of enabled drives. The PID keeps its history when the device
         was already closing the loop in streaming mode (no jolt), and starts afresh otherwise.
         """
         if self.flags.latched:
             return Refusal(ErrorCode.LATCHED, f"a stop is latched ({self.cause or 'unknown cause'}): send RESET first")
+        stale = self._stale("ENABLE", epoch)
+        if stale:
+            return stale
         mode = Mode(mode)
         device_was_holding = self.enabled and self.mode == Mode.STREAMING
         self.mode = mode
@@ -215,6 +235,7 @@ class Device:
         progress stays latched, its deceleration cut short."""
         if self.flags & Flag.STOPPING:
             self.flags |= Flag.STOPPED
+        self._next_epoch()
         self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE | Flag.STOPPING)
         self.voltage_command[:] = 0.0
         self.buffer.clear()
@@ -227,6 +248,7 @@ class Device:
 
     def _cut(self, cause: str) -> None:
         """Drives off at once (the stop's flag is the caller's)."""
+        self._next_epoch()
         self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE | Flag.STOPPING)
         self.cause = cause
         self.voltage_command[:] = 0.0
@@ -240,6 +262,7 @@ class Device:
         The first cause wins: a stop already latched is left as it is."""
         if self.flags.latched:
             return
+        self._next_epoch()
         self.cause = cause
         self.buffer.clear()
         if not self.enabled:
@@ -250,12 +273,16 @@ class Device:
             self.pid.reset()
         self._stop_plan = (self.time, self._previous.copy(), self._speed.copy())
 
-    def reset(self) -> Refusal | None:
+    def reset(self, epoch: int | None = None) -> Refusal | None:
         """Clear a latched stop without moving the arm (a reason when refused).
 
         A held arm goes on holding the same pose, unlatched, in streaming mode (ready for
         setpoints); drives that a stop cut stay off until ENABLE. Refused while a protective
-        stop is still decelerating."""
+        stop is still decelerating, and when ``epoch`` is not the present one (a RESET sent
+        before the latest stop)."""
+        stale = self._stale("RESET", epoch)
+        if stale:
+            return stale
         if self.flags & Flag.STOPPING:
             return Refusal(ErrorCode.LATCHED, "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)")
         self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)

@@ -56,6 +56,7 @@ class Emulator:
             buffer_level=len(d.buffer),
             corrupt_frames=self.decoder.corrupt,
             acked_seq=seq,
+            epoch=d.epoch,
             position=tuple(int(v) for v in np.round(q * self.scale)),
             speed=tuple(int(v) for v in np.round(dq * self.scale)),
             voltage_mv=tuple(int(v) for v in np.round(np.clip(d.applied, -32.767, 32.767) * 1000)),
@@ -83,7 +84,7 @@ class Emulator:
                     return self._error(seq, P.ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}")
                 return P.Message(P.MsgType.HELLO_REPLY, seq, self.hello_body())
             if kind == P.MsgType.ENABLE:
-                refusal = d.enable(P.Mode(body[0]) if body else P.Mode.STREAMING)
+                refusal = d.enable(*P.unpack_enable(body))
             elif kind == P.MsgType.DISABLE:
                 d.disable()
             elif kind == P.MsgType.ESTOP:
@@ -91,7 +92,7 @@ class Emulator:
             elif kind == P.MsgType.STOP:
                 d.protective_stop("protective stop requested by the host")
             elif kind == P.MsgType.RESET:
-                refusal = d.reset()
+                refusal = d.reset(P.unpack_reset(body))
             elif kind == P.MsgType.VOLTAGES:
                 millivolts = P.unpack_voltages(body)
                 if len(millivolts) != d.n:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
-PROTOCOL_VERSION = 2  # 2: protective stops hold the pose (category 2); free-drive mode
+PROTOCOL_VERSION = 3  # 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
 MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition
 DELIMITER = b"\x00"
 
@@ -79,6 +79,7 @@ class ErrorCode(enum.IntEnum):
     LATCHED = 4
     BUFFER_FULL = 5
     BAD_REQUEST = 6
+    STALE = 7  # a RESET or ENABLE for an older epoch: a stop or DISABLE came since
 
 
 class ProtocolError(ValueError):
@@ -187,13 +188,15 @@ class Hello:
 
 @dataclass(frozen=True)
 class State:
-    """STATE body: device time [us], flags, buffer level, counts, counts/s, applied mV."""
+    """STATE body: device time [us], flags, buffer level, corrupt frames, acked seq, epoch,
+    then per joint counts, counts/s, applied mV."""
 
     time_us: int
     flags: int
     buffer_level: int
     corrupt_frames: int
     acked_seq: int
+    epoch: int  #: stops and DISABLEs since power-up, from a random start (u16): RESET and ENABLE quote it
     position: tuple[int, ...]
     speed: tuple[int, ...]
     voltage_mv: tuple[int, ...]
@@ -201,17 +204,38 @@ class State:
     def pack(self) -> bytes:
         n = len(self.position)
         return struct.pack(
-            f"<IHHHHB{n}i{n}i{n}h", self.time_us & 0xFFFFFFFF, self.flags, self.buffer_level, self.corrupt_frames & 0xFFFF,
-            self.acked_seq & 0xFFFF, n, *self.position, *self.speed, *self.voltage_mv,
+            f"<IHHHHHB{n}i{n}i{n}h", self.time_us & 0xFFFFFFFF, self.flags, self.buffer_level, self.corrupt_frames & 0xFFFF,
+            self.acked_seq & 0xFFFF, self.epoch & 0xFFFF, n, *self.position, *self.speed, *self.voltage_mv,
         )
 
     @classmethod
     def unpack(cls, body: bytes) -> State:
-        _check_length(body, 13, "STATE")
-        t, flags, level, corrupt, acked, n = struct.unpack_from("<IHHHHB", body)
-        _check_length(body, 13 + 10 * n, "STATE")
-        values = struct.unpack_from(f"<{n}i{n}i{n}h", body, 13)
-        return cls(t, flags, level, corrupt, acked, values[:n], values[n : 2 * n], values[2 * n :])
+        _check_length(body, 15, "STATE")
+        t, flags, level, corrupt, acked, epoch, n = struct.unpack_from("<IHHHHHB", body)
+        _check_length(body, 15 + 10 * n, "STATE")
+        values = struct.unpack_from(f"<{n}i{n}i{n}h", body, 15)
+        return cls(t, flags, level, corrupt, acked, epoch, values[:n], values[n : 2 * n], values[2 * n :])
+
+
+def pack_enable(mode: Mode, epoch: int) -> bytes:
+    """ENABLE body: the mode (u8) and the epoch the host last read (u16)."""
+    return struct.pack("<BH", int(mode), epoch & 0xFFFF)
+
+
+def unpack_enable(body: bytes) -> tuple[Mode, int]:
+    _check_length(body, 3, "ENABLE", exact=True)
+    mode, epoch = struct.unpack_from("<BH", body)
+    return Mode(mode), epoch
+
+
+def pack_reset(epoch: int) -> bytes:
+    """RESET body: the epoch of the stop the host acknowledges (u16)."""
+    return struct.pack("<H", epoch & 0xFFFF)
+
+
+def unpack_reset(body: bytes) -> int:
+    _check_length(body, 2, "RESET", exact=True)
+    return struct.unpack_from("<H", body)[0]
 
 
 def pack_voltages(millivolts) -> bytes:

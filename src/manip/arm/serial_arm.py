@@ -42,6 +42,7 @@ class SerialArm(Arm):
         self._supply = self.params.control.supply_voltage
         self._time_high = 0
         self._last_us = 0
+        self._epoch = 0  # the device's epoch as last read (every STATE carries it)
         self.hello: P.Hello | None = None
         self.retried = 0
         self.write_timeouts = 0
@@ -78,6 +79,7 @@ class SerialArm(Arm):
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
         self._supply = hello.supply_mv / 1000.0
+        self.read_state()  # learns the epoch a first RESET or ENABLE must quote
 
     def close(self) -> None:
         if self._port is None:
@@ -144,6 +146,7 @@ class SerialArm(Arm):
             self._time_high += 1 << 32
         self._last_us = s.time_us
         flags = P.Flag(s.flags)
+        self._epoch = s.epoch
         return ArmState(
             (self._time_high + s.time_us) * 1e-6,
             np.array(s.position) / self._scale,
@@ -151,14 +154,15 @@ class SerialArm(Arm):
             np.array(s.voltage_mv) / 1000.0,
             flags,
             s.buffer_level,
-            "" if not flags.latched else "",
+            "",
+            s.epoch,
         )
 
     def read_state(self) -> ArmState:
         return self._state(self._request(P.MsgType.HEARTBEAT))
 
     def enable(self, mode: P.Mode = P.Mode.STREAMING) -> ArmState:
-        return self._state(self._request(P.MsgType.ENABLE, bytes([int(mode)])))
+        return self._state(self._request(P.MsgType.ENABLE, P.pack_enable(mode, self._epoch)))
 
     def disable(self) -> ArmState:
         return self._state(self._request(P.MsgType.DISABLE))
@@ -191,4 +195,4 @@ class SerialArm(Arm):
         return self._state(self._request(P.MsgType.STOP))
 
     def reset(self) -> ArmState:
-        return self._state(self._request(P.MsgType.RESET))
+        return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))

@@ -50,6 +50,7 @@ class SimArm(Arm):
         self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
         if held:
             self.device.enable(Mode.STREAMING)
+        self._epoch = self.device.epoch
         simulated = isinstance(self.clock, SimulatedClock)
         self.stall_limit = stall_limit if stall_limit is not None else (None if simulated else STALL_LIMIT)
         self.frozen = 0.0
@@ -89,7 +90,8 @@ class SimArm(Arm):
     def _state(self) -> ArmState:
         d = self.device
         q, dq = d.measured()
-        return ArmState(d.reading_time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause)
+        self._epoch = d.epoch  # what a host last read, quoted by RESET and ENABLE as on the wire
+        return ArmState(d.reading_time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause, d.epoch)
 
     def read_state(self) -> ArmState:
         self._catch_up()
@@ -101,7 +103,7 @@ class SimArm(Arm):
 
     def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
         self._catch_up()
-        self._check(self.device.enable(mode))
+        self._check(self.device.enable(mode, self._epoch))
         return self._state()
 
     def disable(self) -> ArmState:
@@ -132,7 +134,7 @@ class SimArm(Arm):
 
     def reset(self) -> ArmState:
         self._catch_up()
-        self._check(self.device.reset())
+        self._check(self.device.reset(self._epoch))
         return self._state()
 
     def push(self, torque) -> None:
