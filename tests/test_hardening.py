@@ -206,3 +206,161 @@ def test_a_run_log_that_cannot_be_written_is_refused_before_the_arm_moves(robot)
             Runner(arm, robot, RunOptions(log_path=Path("/dev/full"))).run(rest_to_rest([[0, 0, 0], [0.5, 0, 0]], 1.0))
         assert info.value.filename == "/dev/full"
         assert np.abs(arm.read_state().q - before).max() < 1e-3
+
+
+# --------------------------------------------------------------------------- absurd values
+
+
+@pytest.mark.parametrize(
+    "old,new,key,message",
+    [
+        ("supply_voltage: {value: 24.0,", "supply_voltage: {value: 1.0e+300,", "control.supply_voltage.value", "implausible"),
+        ("supply_voltage: {value: 24.0,", "supply_voltage: {value: 40.0,", "control.supply_voltage.value", "at most 32.767"),
+        ("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 1099511627776,", "joints[0].encoder_resolution.value", "implausible"),
+        ("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 1,", "joints[0].encoder_resolution.value", "implausibly small"),
+        ("rate: {value: 1000.0,", "rate: {value: 1.0e+300,", "control.rate.value", "implausible"),
+        ("rate: {value: 1000.0,", "rate: {value: 999.5,", "control.rate", "whole hertz"),
+        ("mass: {value: 11.947709639706664,", "mass: {value: 1.0e+300,", "links[0].mass.value", "implausible"),
+        ("mass: {value: 11.947709639706664,", "mass: {value: 1.0e-300,", "links[0].mass.value", "implausibly small"),
+        ("position_limits: {value: [-3.0, 3.0],", "position_limits: {value: [-1.0e+300, 1.0e+300],", "joints[0].position_limits.value[0]", "implausible"),
+    ],
+)
+def test_absurd_values_are_refused_by_the_loader(edited_params, old, new, key, message):
+    path = edited_params(old, new)
+    with pytest.raises(ParameterError, match=message) as info:
+        load_params(path)
+    assert info.value.key == key
+
+
+def test_the_plausible_ranges_fit_the_protocol_and_are_listed_in_the_files():
+    from manip.params import DESCRIPTION_DIR, PLAUSIBLE
+
+    lowest, highest = PLAUSIBLE["counts/rev"]
+    per_rad = highest / (2 * np.pi)
+    # positions and speeds travel as int32 counts and counts/s, with room for twice the worst
+    assert 2 * PLAUSIBLE["rad"][1] * per_rad < 2**31 and 2 * PLAUSIBLE["rad/s"][1] * per_rad < 2**31
+    assert round(PLAUSIBLE["V"][1] * 1000) <= 32767 and PLAUSIBLE["Hz"][1] <= 0xFFFF  # int16 mV, uint16 Hz
+    for path in DESCRIPTION_DIR.glob("*.yaml"):
+        header = " ".join(line.lstrip("# ") for line in path.read_text().splitlines() if line.startswith("#"))
+        for unit, (small, large) in PLAUSIBLE.items():
+            shown = lambda v: str(v) if isinstance(v, int) else f"{v:g}"  # noqa: E731
+            assert f"{unit}: {shown(small)} .. {shown(large)}" in header, (path.name, unit)
+
+
+@pytest.mark.slow
+def test_the_host_refuses_a_device_that_is_not_the_arm_of_its_parameter_file(edited_params):
+    """An emulator of an arm with other encoders: the host says so at connect."""
+    from manip.arm.base import ArmLinkError
+    from manip.arm.serial_arm import SerialArm
+
+    other = edited_params("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 4096,")
+    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator", "--robot", str(other)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        with pytest.raises(ArmLinkError, match=r"counts \[4096, 63488, 63488\] per revolution"):
+            SerialArm(port, load_params("manip3")).connect()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+# --------------------------------------------------------------------------- sizes and durations
+
+
+def test_plans_are_bounded_before_anything_is_allocated():
+    from manip.trajectory import hold, rest_to_rest
+
+    for make in (lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1e6), lambda: hold([0, 0, 0], 1e300), lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1.0, rate=1e9)):
+        with pytest.raises(ValueError, match="3600|10000"):
+            make()
+
+
+def test_limits_are_checked_between_samples(robot):
+    """A plan shorter than a sample period, or sampled coarsely, cannot hide its peak."""
+    from manip.trajectory import TrajectoryError, rest_to_rest
+
+    with pytest.raises(TrajectoryError, match="velocity limit"):
+        rest_to_rest([[0, 0, 0], [0.3, 0.2, 0.1]], 1e-12).check(robot.params)
+    # at 2 Hz the samples (t = 0 and 0.5 s, both at rest) miss the acceleration peak at 0.106 s
+    coarse = rest_to_rest([[0, 0, 0], [0, 0, 0.5]], 0.5, rate=2.0)
+    sampled = np.abs(coarse.ddq[:, 2]).max()
+    peak = 10 / np.sqrt(3) * 0.5 / 0.5**2  # a quintic's peak acceleration: 10/sqrt(3) h / T^2
+    limit = robot.params.acceleration_limits[2]
+    assert sampled <= limit < peak, (sampled, limit, peak)
+    with pytest.raises(TrajectoryError, match="acceleration limit"):
+        coarse.check(robot.params)
+
+
+@pytest.mark.parametrize(
+    "steps,message",
+    [
+        ("steps: []", "at least one step"),
+        ("steps:\n  - wait: 1.0e+300", "implausible"),
+        ("steps:\n  - repeat: 1000000000\n    steps:\n      - wait: 1", "implausible"),
+        ("steps:\n  - repeat: 1000\n    steps:\n      - repeat: 1000\n        steps:\n          - wait: 1", "more than 10000 steps"),
+        ("steps:\n  - play: demo_wave\n    speed: 1.0e-9", "must be within"),
+    ],
+)
+def test_scripts_are_bounded(tmp_path, steps, message):
+    from manip.play import read_script
+
+    path = tmp_path / "show.yaml"
+    path.write_text(f"schema_version: 1\n{steps}\n")
+    with pytest.raises(ParameterError, match=message):
+        read_script(path)
+
+
+def test_movements_are_bounded(robot):
+    from manip.library import parse
+
+    data = {
+        "schema_version": 1, "name": "long", "robot": "manip3", "joints": list(robot.joint_names), "units": {"angle": "rad", "time": "s", "length": "m"},
+        "created": "2026-12-14", "taught": "waypoints", "waypoints": [{"q": [0, 0, 0], "duration": 0.0}, {"q": [0.1, 0, 0], "duration": 1e6}],
+    }
+    with pytest.raises(ParameterError, match="implausible"):
+        parse(data, "long.yaml", robot.params)
+    data["waypoints"] = [{"q": [0, 0, 0], "duration": 0.0}] + [{"q": [0.1 * (k % 2), 0, 0], "duration": 3000.0} for k in range(1, 3)]
+    with pytest.raises(MovementError, match="more than the 3600 s"):
+        parse(data, "long.yaml", robot.params)
+
+
+# --------------------------------------------------------------------------- saves
+
+
+def test_two_saves_of_one_new_name_never_both_succeed(robot, tmp_path):
+    import threading
+
+    lib = Library(robot.params, tmp_path / "movements")
+    lib.folder.mkdir()
+    outcomes = []
+    barrier = threading.Barrier(8)
+
+    def save(k):
+        barrier.wait()
+        try:
+            lib.save(Movement("same", "manip3", robot.joint_names, description=f"writer {k}", waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.1 * k, 0, 0), 1.0))))
+            outcomes.append(k)
+        except MovementError:
+            pass
+
+    threads = [threading.Thread(target=save, args=(k,)) for k in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(outcomes) == 1
+    assert lib.load("same").description == f"writer {outcomes[0]}"
+    assert not list(lib.folder.glob(".*.tmp"))
+
+
+def test_temporaries_of_killed_saves_are_cleaned(robot, tmp_path):
+    from manip.library import STALE_TEMPORARY
+
+    lib = Library(robot.params, tmp_path / "movements")
+    lib.folder.mkdir()
+    old, fresh = lib.folder / ".x.yaml.abc.tmp", lib.folder / ".y.yaml.def.tmp"
+    old.write_text("half a movement")
+    fresh.write_text("a save in progress")
+    os.utime(old, (0, os.path.getmtime(old) - STALE_TEMPORARY - 1))
+    lib.save(_good(robot))
+    assert not old.exists() and fresh.exists()  # another process's save is left alone

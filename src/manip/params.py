@@ -475,7 +475,7 @@ class _Node:
             smallest, largest = plausible
             if abs(value) > largest:
                 raise self.error(key, f"{value!r} is implausible: at most {largest:g} in magnitude")
-            if positive and value < smallest:
+            if (positive or integer) and value < smallest:
                 raise self.error(key, f"{value!r} is implausibly small: at least {smallest:g}")
         return value if integer else float(value)
 
