@@ -25,6 +25,10 @@ def run_emulator(args) -> int:
     os._exit(code)
 
 
+#: [rad] farthest a joint may end from its target for goto to say "reached"
+GOAL_TOLERANCE = 0.02
+
+
 def run_goto(args) -> int:
     from ..model import Robot
     from ..runner import RunControl, RunOptions, Runner
@@ -48,6 +52,10 @@ def run_goto(args) -> int:
         print(f"manip goto: stopped: {result.cause}", file=sys.stderr)
         if result.log_path:
             print(f"log: {result.log_path}", file=sys.stderr)
+        return 1
+    off = float(np.abs(final.q - target).max())
+    if off > GOAL_TOLERANCE:  # the plan ended, the arm did not get there: not "reached"
+        print(f"manip goto: the move ended {off * 1e3:.1f} mrad from the target (more than {GOAL_TOLERANCE * 1e3:.0f} mrad)", file=sys.stderr)
         return 1
     print(f"reached in {duration:.2f} s on the {arm.description} ({mode.name.lower()} mode):")
     print("  " + ", ".join(f"{n} = {v:+.4f} rad (error {e * 1e3:+.2f} mrad)" for n, v, e in zip(names, final.q, final.q - target)))
