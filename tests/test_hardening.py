@@ -364,3 +364,38 @@ def test_temporaries_of_killed_saves_are_cleaned(robot, tmp_path):
     os.utime(old, (0, os.path.getmtime(old) - STALE_TEMPORARY - 1))
     lib.save(_good(robot))
     assert not old.exists() and fresh.exists()  # another process's save is left alone
+
+
+# --------------------------------------------------------------------------- non-finite input
+
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda r: r.fk([NAN, 0, 0]),
+        lambda r: r.fk(np.array([[0, 0, 0], [0, np.inf, 0]])),
+        lambda r: r.fk([NAN, 0, 0], method="dh"),
+        lambda r: r.jacobian([0, NAN, 0]),
+        lambda r: r.gravity([0, 0, NAN]),
+        lambda r: r.coriolis([0, 0, 0], [NAN, 0, 0]),
+        lambda r: r.mass_matrix([NAN, 0, 0]),
+        lambda r: r.inverse_dynamics([NAN, 0, 0], [0, 0, 0], [0, 0, 0]),
+        lambda r: r.friction_torque([NAN, 0, 0]),
+        lambda r: r.ik(np.array([[0.2, 0.0, 0.3]]), q_near=[NAN, 0, 0]),
+        lambda r: r.ik([0.2, 0.0, 0.3], q_near=[0, NAN, 0], method="placo"),
+        lambda r: r.within_limits([NAN, 0, 0]),
+        lambda r: __import__("manip.trajectory", fromlist=["hold"]).hold([NAN, 0, 0], 1.0),
+        lambda r: __import__("manip.trajectory", fromlist=["rest_to_rest"]).rest_to_rest([[0, 0, 0], [1, 0, 0]], 1.0).at([NAN]),
+    ],
+    ids=["fk", "fk batch", "fk dh", "jacobian", "gravity", "coriolis", "mass matrix", "inverse dynamics", "friction", "ik q_near batch", "placo q_near", "within_limits", "hold", "at"],
+)
+def test_non_finite_input_is_refused_at_the_public_api(robot, call):
+    with pytest.raises(ValueError, match="non-finite|finite|NaN"):
+        call(robot)
+
+
+def test_a_non_finite_ik_target_is_reported_not_solved(robot):
+    assert not robot.ik([NAN, 0.0, 0.3]).success and "not finite" in robot.ik([NAN, 0.0, 0.3]).reason
+    assert not robot.ik(np.array([[NAN, 0.0, 0.3], [0.2, 0.0, 0.3]])).success[0]
