@@ -126,7 +126,7 @@ def test_the_cli_lists_and_plays_good_movements_beside_bad_files(tmp_path):
     "kind,reader",
     [
         ("parameter file", lambda path: load_params(path)),
-        ("play script", lambda path: __import__("manip.play", fromlist=["read_script"]).read_script(path)),
+        ("play script", lambda path: __import__("manip.playback", fromlist=["read_script"]).read_script(path)),
     ],
 )
 def test_every_reader_refuses_special_and_oversized_files(tmp_path, kind, reader):
@@ -302,7 +302,7 @@ def test_limits_are_checked_between_samples(robot):
     ],
 )
 def test_scripts_are_bounded(tmp_path, steps, message):
-    from manip.play import read_script
+    from manip.playback import read_script
 
     path = tmp_path / "show.yaml"
     path.write_text(f"schema_version: 1\n{steps}\n")

@@ -12,7 +12,7 @@ import yaml
 
 from manip.arm.sim import SimArm
 from manip.library import Library, Movement, MovementError, Waypoint, dump, plan
-from manip.play import play, read_script
+from manip.playback import play, read_script
 from manip.runner import RunControl
 from manip.teach import Teacher, filtered_path, free_drive, thin
 
@@ -110,7 +110,7 @@ def test_teach_by_jogging_and_replay_tracks_within_2_mrad(robot, lib):
         teacher.capture()
         taught = teacher.movement("taught", "jogged")
         lib.save(taught)
-        from manip.play import play_movement
+        from manip.playback import play_movement
 
         outcome = play_movement(lib.load("taught"), arm, robot, controller="ff", log=False)
     assert outcome.result.completed

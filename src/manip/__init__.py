@@ -18,7 +18,7 @@ _EXPORTS = {
     "ParameterError": "manip.params",
     "RobotParams": "manip.params",
     "IKSolution": "manip.kinematics",
-    "play": "manip.play",
+    "play": "manip.playback",
 }
 
 __all__ = sorted(_EXPORTS)

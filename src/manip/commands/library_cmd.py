@@ -16,7 +16,7 @@ def _library(args) -> Library:
 
 
 def run_play(args) -> int:
-    from ..play import play
+    from ..playback import play
 
     robot = Robot.load(args.robot)
     names = robot.joint_names

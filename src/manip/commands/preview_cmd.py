@@ -9,7 +9,7 @@ def run_preview(args) -> int:
     from .. import viz
     from ..library import Library
     from ..model import Robot
-    from ..play import resolve_movement
+    from ..playback import resolve_movement
 
     robot = Robot.load(args.robot)
     movement = resolve_movement(args.movement, Library(robot.params, Path(args.library) if args.library else None)) if args.movement else None

@@ -21,7 +21,7 @@ from ..arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from ..arm.protocol import Flag, Mode
 from ..library import Library, Movement
 from ..model import Robot
-from ..play import play_movement
+from ..playback import play_movement
 from ..runner import RunControl
 from ..teach import Teacher, free_drive, thin
 from ..trajectory import TrajectoryError
