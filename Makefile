@@ -20,8 +20,9 @@ $(STAMP): pyproject.toml
 run: install
 	$(BIN)/manip app
 
+# Never installs system packages: the tests that need one (Chromium for the 3D view's
+# browser test) skip and say why; `scripts/ensure-browser.sh` (run by .ci/run) installs it.
 test: install
-	@sh scripts/ensure-browser.sh
 	$(BIN)/python -m pytest -q
 
 test-fast: install

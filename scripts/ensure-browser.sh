@@ -1,7 +1,8 @@
 #!/bin/sh
 # Installs Debian's chromium for the 3D view's browser test when it is missing and can be
-# installed (root with apt-get). Never fails: without a browser that one test is skipped
-# and says why.
+# installed (root with apt-get). CI runs it before `make test` (.ci/run); `make test` never
+# does: a user runs it (as root) to get the full suite. Never fails: without a browser that
+# one test is skipped and says why.
 command -v chromium >/dev/null 2>&1 && exit 0
 if [ "$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1; then
     echo "ensure-browser: not root or no apt-get: the browser test will be skipped"

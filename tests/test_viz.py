@@ -80,7 +80,7 @@ def screenshot(url: str, path: Path, profile: Path) -> int:
     return int((np.abs(rgb - np.array(COLUMN_RGB)).max(axis=2) < 40).sum())
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed and could not be (scripts/ensure-browser.sh needs root and apt-get)")
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine: `sudo sh scripts/ensure-browser.sh` installs it (CI does)")
 def test_browser_shows_the_arm(preview, tmp_path):
     ARTIFACT.parent.mkdir(exist_ok=True)
     shown = 0
