@@ -4,7 +4,7 @@
 # The single source of every number of the arm. Every value is a mapping
 #   {value: ..., unit: ..., source: ...}
 # where `source` names the thesis table/equation or says "decision" (ours, see
-# docs/parameters.md and the shared parameters.md of the project). The loader
+# docs/parameters.md, whose § numbers the sources cite). The loader
 # (manip.params) refuses unknown, missing or duplicate keys, wrong units, NaN/inf and
 # physically impossible values.
 #

@@ -12,7 +12,6 @@ import pytest
 from manip.params import DESCRIPTION_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
 
 
 @pytest.fixture(scope="session")

@@ -10,13 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"  # the project's shared folder beside the checkout
+DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's measurements, in the repo
 from manip.drive import Drive, identify, read_motor_tests
 from manip.params import ParameterError, load_params
 
-TESTS = SHARED / "thesis" / "motor_tests_p1p2.yaml"
+TESTS = DATA / "motor_tests_p1p2.yaml"
 THESIS_PAIRS = [(14.5, 21.3), (12.8, 16.2), (12.8, 9.4), (17.9, 21.3)]  # Table 5
-pytestmark = pytest.mark.skipif(not TESTS.is_file(), reason=f"thesis measurements not found at {TESTS}")
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"  # the project's shared folder beside the checkout
+DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's data, in the repo
 from manip import Robot
 from manip.commands.dynamics_cmd import compare, load_reference
 from manip.dynamics import lagrange
@@ -19,7 +19,7 @@ from manip.params import load_params
 from manip.trajectory import movement
 
 RNG = np.random.default_rng(3)
-REFERENCE = SHARED / "thesis" / "reference_torques.csv"
+REFERENCE = DATA / "reference_torques.csv"
 
 
 def random_states(n):
@@ -42,7 +42,6 @@ def test_methods_agree_along_the_comparison_movement(robot):
         assert max(diff) < 1e-9, pair
 
 
-@pytest.mark.skipif(not REFERENCE.is_file(), reason=f"outside reference not found at {REFERENCE}")
 def test_all_methods_match_the_outside_reference(robot):
     ref = load_reference(REFERENCE)
     traj = movement(robot.params, "comparison", rate=100.0)
@@ -165,8 +164,7 @@ def test_equations_command_prints_text_and_latex():
 def test_compare_command_writes_the_figure(tmp_path):
     png = tmp_path / "fig25.png"
     args = ["dynamics", "compare", "--out", str(png), "--json"]
-    if REFERENCE.is_file():
-        args += ["--reference", str(REFERENCE)]
+    args += ["--reference", str(REFERENCE)]
     out = subprocess.run([sys.executable, "-m", "manip.cli", *args], capture_output=True, text=True, check=True).stdout
     import json
 
