@@ -9,8 +9,9 @@ The public names load lazily, so ``import manip`` stays fast::
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 
-__version__ = "0.1.0"
+__version__ = importlib.metadata.version("manip")  # stated once, in pyproject.toml
 
 _EXPORTS = {
     "Robot": "manip.model",

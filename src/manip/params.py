@@ -34,10 +34,10 @@ import yaml
 
 SCHEMA_VERSION = 1
 
-DESCRIPTION_DIR = Path(
-    os.environ.get("MANIP_DESCRIPTION_DIR", Path(__file__).resolve().parents[2] / "robot_description")
-)
-"""Folder of the shipped parameter files and URDFs (``$MANIP_DESCRIPTION_DIR`` overrides)."""
+DESCRIPTION_DIR = Path(os.environ.get("MANIP_DESCRIPTION_DIR") or Path(__file__).resolve().parent / "robot_description").resolve()
+"""Folder of the shipped parameter files and URDFs (``$MANIP_DESCRIPTION_DIR`` overrides):
+the repository's top-level ``robot_description/``, which the package links to and a wheel
+carries as package data."""
 
 KINDS = {"rrr_arm": 3, "single_link": 1}
 """Supported kinematic structures and their number of joints."""
