@@ -354,7 +354,7 @@ def test_two_saves_of_one_new_name_never_both_succeed(robot, tmp_path):
 
 
 def test_temporaries_of_killed_saves_are_cleaned(robot, tmp_path):
-    from manip.library import STALE_TEMPORARY
+    from manip.files import STALE_TEMPORARY
 
     lib = Library(robot.params, tmp_path / "movements")
     lib.folder.mkdir()

@@ -62,7 +62,7 @@ def test_save_load_round_trip_and_management(robot, lib, tmp_path):
 def test_saves_are_atomic(robot, lib, monkeypatch):
     lib.save(square(robot))
     before = (lib.folder / "mine.yaml").read_text()
-    import manip.library as L
+    import manip.files as L
 
     def crash(*args, **kwargs):
         raise OSError("disk full")

@@ -1,4 +1,5 @@
-"""Reading files manip did not write: regular files of bounded size, or a clear refusal.
+"""Files: reading what manip did not write (regular files of bounded size, or a clear
+refusal), and writing atomically (whole or absent).
 
 Every file a user or a folder hands to manip (parameter files, movements, play scripts,
 run logs, identified models) is opened through :func:`read_text` or :func:`open_text`.
@@ -13,6 +14,8 @@ from __future__ import annotations
 import io
 import os
 import stat
+import tempfile
+import time
 from pathlib import Path
 
 KiB, MiB = 1 << 10, 1 << 20
@@ -95,3 +98,63 @@ def _decode(path: Path, data: bytes, kind: str) -> str:
 
 def _size(n: int) -> str:
     return f"{n / MiB:.1f} MiB" if n >= MiB else f"{n / KiB:.0f} KiB" if n >= KiB else f"{n} bytes"
+
+
+# --------------------------------------------------------------------------- writing
+
+
+#: A temporary file of a save older than this [s] was left by a killed process.
+STALE_TEMPORARY = 600.0
+
+
+def write_atomically(path: Path, text: str, exclusive: bool = False) -> None:
+    """Temporary file in the same folder, fsync, rename: the file is whole or absent.
+
+    ``exclusive``: fail with :class:`FileExistsError` if ``path`` exists, even if another
+    process creates it meanwhile (a hard link, never a replace). An error names ``path``
+    (not the temporary file, which is removed).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        reason = f"{_first_file(path.parent)} is not a folder" if isinstance(exc, FileExistsError) else exc.strerror
+        raise OSError(exc.errno, f"cannot write here: {reason}", str(path)) from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        if exclusive:
+            os.link(tmp, path)
+            os.unlink(tmp)
+        else:
+            os.replace(tmp, path)
+    except BaseException as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, FileExistsError):
+            raise OSError(exc.errno, f"cannot write it: {exc.strerror}", str(path)) from None
+        raise
+
+
+def _first_file(folder: Path) -> Path:
+    """The first ancestor of ``folder`` that exists and is not a folder."""
+    for parent in reversed((folder, *folder.parents)):
+        if parent.exists() and not parent.is_dir():
+            return parent
+    return folder
+
+
+def remove_stale_temporaries(folder: Path, now: float | None = None) -> int:
+    """Delete the temporary files killed saves left in ``folder``; returns how many."""
+    now = time.time() if now is None else now
+    removed = 0
+    for tmp in folder.glob(".*.tmp"):
+        try:
+            if tmp.is_file() and not tmp.is_symlink() and now - tmp.stat().st_mtime > STALE_TEMPORARY:
+                tmp.unlink()
+                removed += 1
+        except OSError:
+            pass  # gone already, or not ours to delete
+    return removed

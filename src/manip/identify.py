@@ -371,7 +371,7 @@ class IdentifiedModel:
 
     def save(self, path: Path) -> Path:
         """The overlay file: friction per joint and the inertial parameter vector, with provenance."""
-        from .library import write_atomically
+        from .files import write_atomically
 
         data = {
             "schema_version": 1,

@@ -26,15 +26,14 @@ is reported beside the good ones, never hiding them. The package ships demo move
 from __future__ import annotations
 
 import datetime as _dt
-import os
-import tempfile
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from .files import remove_stale_temporaries, write_atomically
+from .folders import library_folder
 from .params import NAME_RULE_TEXT, ParameterError, RobotParams, _describe, _Node, _read_yaml, _StrictLoader, is_name
 from .trajectory import MAX_DURATION, MAX_RATE
 
@@ -45,16 +44,6 @@ DEMO_DIR = Path(__file__).resolve().parent / "demos"
 
 class MovementError(ParameterError):
     """A movement file or name is not acceptable: says which file, key and why."""
-
-
-def default_folder() -> Path:
-    """The library folder: ``$MANIP_LIBRARY`` or ``<user data dir>/manip/movements``."""
-    env = os.environ.get("MANIP_LIBRARY")
-    if env:
-        return Path(env)
-    import platformdirs
-
-    return Path(platformdirs.user_data_dir("manip")) / "movements"
 
 
 @dataclass(frozen=True)
@@ -250,10 +239,6 @@ def read(path: Path, params: RobotParams) -> Movement:
         raise MovementError(exc.file, exc.key, str(exc).split(": ", 2)[-1], exc.line) from None
 
 
-#: A temporary file of a save older than this [s] was left by a killed process.
-STALE_TEMPORARY = 600.0
-
-
 def _load_text(text: str, path: str):
     loader = _StrictLoader(text)
     loader.name = path
@@ -261,59 +246,6 @@ def _load_text(text: str, path: str):
         return loader.get_single_data()
     finally:
         loader.dispose()
-
-
-def write_atomically(path: Path, text: str, exclusive: bool = False) -> None:
-    """Temporary file in the same folder, fsync, rename: the file is whole or absent.
-
-    ``exclusive``: fail with :class:`FileExistsError` if ``path`` exists, even if another
-    process creates it meanwhile (a hard link, never a replace). An error names ``path``
-    (not the temporary file, which is removed).
-    """
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        reason = f"{_first_file(path.parent)} is not a folder" if isinstance(exc, FileExistsError) else exc.strerror
-        raise OSError(exc.errno, f"cannot write here: {reason}", str(path)) from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        if exclusive:
-            os.link(tmp, path)
-            os.unlink(tmp)
-        else:
-            os.replace(tmp, path)
-    except BaseException as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(exc, OSError) and not isinstance(exc, FileExistsError):
-            raise OSError(exc.errno, f"cannot write it: {exc.strerror}", str(path)) from None
-        raise
-
-
-def _first_file(folder: Path) -> Path:
-    """The first ancestor of ``folder`` that exists and is not a folder."""
-    for parent in reversed((folder, *folder.parents)):
-        if parent.exists() and not parent.is_dir():
-            return parent
-    return folder
-
-
-def remove_stale_temporaries(folder: Path, now: float | None = None) -> int:
-    """Delete the temporary files killed saves left in ``folder``; returns how many."""
-    now = time.time() if now is None else now
-    removed = 0
-    for tmp in folder.glob(".*.tmp"):
-        try:
-            if tmp.is_file() and not tmp.is_symlink() and now - tmp.stat().st_mtime > STALE_TEMPORARY:
-                tmp.unlink()
-                removed += 1
-        except OSError:
-            pass  # gone already, or not ours to delete
-    return removed
 
 
 @dataclass(frozen=True)
@@ -329,7 +261,7 @@ class Library:
 
     def __init__(self, params: RobotParams, folder: Path | None = None):
         self.params = params
-        self.folder = Path(folder) if folder is not None else default_folder()
+        self.folder = Path(folder) if folder is not None else library_folder()
 
     def _path(self, name: str) -> Path:
         return self.folder / f"{check_name(name)}.yaml"

@@ -27,6 +27,7 @@ import numpy as np
 from .arm import open_arm
 from .arm.base import Arm
 from .arm.protocol import Mode
+from .folders import logs_folder
 from .library import Library, Movement, MovementError, plan, read
 from .model import Robot
 from .params import ParameterError, _Node, _read_yaml
@@ -34,15 +35,6 @@ from .runner import SPEED_RANGE, RunControl, RunOptions, RunResult, Runner
 from .signals import stop_on_signals
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
-
-
-def logs_folder() -> Path:
-    import os
-
-    import platformdirs
-
-    env = os.environ.get("MANIP_LOGS")
-    return Path(env) if env else Path(platformdirs.user_data_dir("manip")) / "logs"
 
 
 @dataclass

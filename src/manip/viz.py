@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_atomically
 from .model import Robot
 
 DISPLAY_RATE = 30.0  # [Hz]
@@ -28,9 +29,9 @@ WAYPOINT_COLOUR = 0xD62728
 
 
 def _state_file() -> Path:
-    import platformdirs
+    from .folders import cache_folder
 
-    return Path(os.environ.get("MANIP_CACHE_DIR") or platformdirs.user_cache_dir("manip")) / "meshcat-server.json"
+    return cache_folder() / "meshcat-server.json"
 
 
 def _alive(pid: int) -> bool:
@@ -90,10 +91,9 @@ def connect(reuse: bool = True):
     server = vis.window.server_proc
     state = {"pid": server.pid if server is not None else os.getpid(), "zmq_url": vis.window.zmq_url, "web_url": vis.url()}
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(state))
+        write_atomically(path, json.dumps(state))
     except OSError:
-        pass
+        pass  # no cache: the next preview starts its own server
     return vis, state["web_url"], False
 
 

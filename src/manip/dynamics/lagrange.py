@@ -20,9 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import stat
-import tempfile
 import types
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,13 +37,10 @@ _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
 
 def cache_dir() -> Path:
-    """Where generated code is kept: ``$MANIP_CACHE_DIR`` or the user's cache folder."""
-    env = os.environ.get("MANIP_CACHE_DIR")
-    if env:
-        return Path(env) / "lagrange"
-    import platformdirs
+    """Where generated code is kept (:func:`manip.folders.cache_folder`)."""
+    from ..folders import cache_folder
 
-    return Path(platformdirs.user_cache_dir("manip")) / "lagrange"
+    return cache_folder("lagrange")
 
 
 # --------------------------------------------------------------------------- derivation
@@ -313,13 +308,12 @@ def _read_own(path: Path) -> str:
 
 
 def _write_atomically(directory: Path, path: Path, source: str) -> Path | None:
-    """Write the cache file (temporary + rename); a read-only cache just means no cache."""
+    """Write the cache file (:func:`manip.files.write_atomically`); a read-only cache just
+    means no cache."""
+    from ..files import write_atomically
+
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(source)
-        os.replace(tmp, path)
+        write_atomically(path, source)
         return path
     except OSError:
         return None

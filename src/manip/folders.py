@@ -1,0 +1,38 @@
+"""Where manip keeps things on the user's machine, each overridable by an environment variable.
+
+| folder | default | variable |
+|---|---|---|
+| movements (the library) | ``<user data>/manip/movements`` | ``MANIP_LIBRARY`` |
+| run logs | ``<user data>/manip/logs`` | ``MANIP_LOGS`` |
+| caches (generated dynamics code, the meshcat server's address) | ``<user cache>/manip`` | ``MANIP_CACHE_DIR`` |
+
+``<user data>`` and ``<user cache>`` are the platform's (``platformdirs``): on Linux
+``~/.local/share`` and ``~/.cache``, or ``$XDG_DATA_HOME`` and ``$XDG_CACHE_HOME``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def _user(kind: str) -> Path:
+    import platformdirs
+
+    return Path(platformdirs.user_data_dir("manip") if kind == "data" else platformdirs.user_cache_dir("manip"))
+
+
+def library_folder() -> Path:
+    """The movement library's folder."""
+    return Path(os.environ.get("MANIP_LIBRARY") or _user("data") / "movements")
+
+
+def logs_folder() -> Path:
+    """Where playback writes its run logs."""
+    return Path(os.environ.get("MANIP_LOGS") or _user("data") / "logs")
+
+
+def cache_folder(part: str = "") -> Path:
+    """The cache folder, or its sub-folder ``part``."""
+    root = Path(os.environ.get("MANIP_CACHE_DIR") or _user("cache"))
+    return root / part if part else root
