@@ -85,7 +85,7 @@ def cases(p):
         (["emulator", "--mass", "0"], "outside"),
         # goto
         (["goto", "nan", "0", "0", "--fast"], "outside"),
-        (["goto", "0", "0", "--fast"], "3"),
+        (["goto", "0", "0", "--fast"], "needs 3 joint angles"),
         (["goto", "0.5", "0", "0", "--fast", "--duration", "0"], "outside"),
         (["goto", "0.5", "0", "0", "--fast", "--duration", "inf"], "outside"),
         (["goto", "0.5", "0", "0", "--fast", "--duration", "0.0004"], "limit exceeded"),

@@ -64,3 +64,19 @@ def test_a_wheel_install_loads_the_robot_and_plays_a_demo(tmp_path):
     assert all(str(purelib) in line for line in out[:2]), out  # the wheel's files, not the checkout's
     played = subprocess.run([str(venv / "bin" / "manip"), "play", "demo_wave", "--fast"], capture_output=True, text=True, cwd=tmp_path, env={"MANIP_LOGS": str(tmp_path / "logs"), "PATH": "/usr/bin:/bin"})
     assert played.returncode == 0 and "demo_wave: completed" in played.stdout, played.stderr
+
+
+def test_every_error_manip_raises_on_purpose_is_a_manip_error():
+    from manip.arm.base import ArmLinkError, ArmRefused
+    from manip.arm.protocol import ProtocolError
+    from manip.errors import InputError, ManipError, RunLogError, UnknownName
+    from manip.files import UnreadableFile
+    from manip.library import MovementError
+    from manip.params import ParameterError
+    from manip.trajectory import TrajectoryError
+
+    for error in (InputError, RunLogError, UnknownName, ParameterError, MovementError, TrajectoryError, UnreadableFile, ProtocolError, ArmLinkError, ArmRefused):
+        assert issubclass(error, ManipError), error
+    assert issubclass(UnknownName, KeyError) and str(UnknownName("no drive 'x'")) == "no drive 'x'"
+    with pytest.raises(ManipError):
+        manip.Robot.load("manip3").fk([float("nan"), 0, 0])

@@ -25,6 +25,7 @@ import numpy as np
 
 from .kinematics import tool_jacobians
 from .trajectory import Segment, Trajectory, TrajectoryError, quintic_coefficients
+from .errors import InputError
 
 _SINGULAR_CONDITION = 1e6  # a Jacobian worse conditioned than this is too close to a singularity
 
@@ -32,7 +33,7 @@ _SINGULAR_CONDITION = 1e6  # a Jacobian worse conditioned than this is too close
 def _point(p, name: str) -> np.ndarray:
     arr = np.asarray(p, dtype=float)
     if arr.shape != (3,) or not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be 3 finite coordinates [m], got {p!r}")
+        raise InputError(f"{name} must be 3 finite coordinates [m], got {p!r}")
     return arr
 
 
@@ -47,7 +48,7 @@ class Line:
         object.__setattr__(self, "start", _point(self.start, "start"))
         object.__setattr__(self, "end", _point(self.end, "end"))
         if self.length == 0:
-            raise ValueError("a line needs two different points")
+            raise InputError("a line needs two different points")
 
     @property
     def length(self) -> float:
@@ -74,11 +75,11 @@ class Arc:
         object.__setattr__(self, "start", _point(self.start, "start"))
         n = _point(self.normal, "normal")
         if np.linalg.norm(n) == 0 or not math.isfinite(self.angle) or self.angle == 0:
-            raise ValueError("an arc needs a non-zero normal and a non-zero finite angle")
+            raise InputError("an arc needs a non-zero normal and a non-zero finite angle")
         n = n / np.linalg.norm(n)
         r = self.start - self.center
         if abs(r @ n) > 1e-9 * max(1.0, np.linalg.norm(r)) or np.linalg.norm(r) == 0:
-            raise ValueError("the arc's start must lie in the plane through the center normal to `normal`, off the center")
+            raise InputError("the arc's start must lie in the plane through the center normal to `normal`, off the center")
         object.__setattr__(self, "normal", n)
 
     @property
@@ -121,7 +122,7 @@ def polyline(points: Sequence[Sequence[float]]) -> list[Line]:
     """Consecutive straight lines through ``points`` (K, 3) [m] (stopping at each corner)."""
     pts = [_point(p, f"points[{i}]") for i, p in enumerate(points)]
     if len(pts) < 2:
-        raise ValueError("a polyline needs at least 2 points")
+        raise InputError("a polyline needs at least 2 points")
     return [Line(a, b) for a, b in zip(pts[:-1], pts[1:])]
 
 
@@ -200,15 +201,15 @@ def cartesian_trajectory(
     """
     paths = list(paths) if isinstance(paths, (list, tuple)) else [paths]
     if not paths:
-        raise ValueError("no path given")
+        raise InputError("no path given")
     lengths = np.array([path.length for path in paths])
     durations = np.atleast_1d(np.asarray(durations, dtype=float))
     if len(durations) == 1 and len(paths) > 1:
         if lengths.sum() == 0:
-            raise ValueError("the paths have no length: give one duration per path")
+            raise InputError("the paths have no length: give one duration per path")
         durations = durations[0] * lengths / lengths.sum()
     if len(durations) != len(paths) or not (durations > 0).all() or not np.isfinite(durations).all():
-        raise ValueError(f"give one positive duration per path or one in total, got {durations.tolist()}")
+        raise InputError(f"give one positive duration per path or one in total, got {durations.tolist()}")
     first_point = paths[0].evaluate(np.array([0.0]))[0][0]
     first = robot.ik(first_point, q_near=q_start, elbow=elbow)
     if not first.success:

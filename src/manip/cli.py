@@ -8,6 +8,7 @@ import math
 import os
 import sys
 from typing import Sequence
+from .errors import InputError
 
 
 def _number(low: float, high: float, integer: bool = False, above: bool = False):
@@ -97,9 +98,9 @@ def _parse_floats(values: Sequence[str], what: str) -> list[float]:
     try:
         numbers = [float(v) for v in values]
     except ValueError:
-        raise ValueError(f"{what} must be numbers, got {' '.join(values)}") from None
+        raise InputError(f"{what} must be numbers, got {' '.join(values)}") from None
     if not all(math.isfinite(v) for v in numbers):
-        raise ValueError(f"{what} must be finite numbers, got {' '.join(values)}")
+        raise InputError(f"{what} must be finite numbers, got {' '.join(values)}")
     return numbers
 
 
@@ -334,6 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     from .arm.base import ArmLinkError, ArmRefused
+    from .errors import ManipError
     from .params import ParameterError
 
     try:
@@ -344,13 +346,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ArmLinkError, ArmRefused) as exc:  # a port that cannot be opened, an arm that said no
         print(f"manip: {exc}", file=sys.stderr)
         return 1
+    except ManipError as exc:  # a bad argument, a plan beyond the limits, a file that is not a run log
+        print(f"manip: {exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # `manip ... | head`: the reader left; not an error of ours
         sys.stderr.close()
         return 0
-    except (ValueError, KeyError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"manip: {message}", file=sys.stderr)
-        return 2
     except OSError as exc:  # a path that cannot be written or read: a folder, /proc, a full disk
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"manip: {where}{exc.strerror or exc}", file=sys.stderr)

@@ -20,6 +20,7 @@ from .dynamics.friction import friction_torque
 from .model import Robot
 from .params import RobotParams
 from . import kernels
+from .errors import InputError
 
 FEEDFORWARD_MODES = ("none", "static", "dynamic")
 
@@ -91,7 +92,7 @@ class Feedforward:
 
     def __post_init__(self):
         if self.mode not in FEEDFORWARD_MODES:
-            raise ValueError(f"feedforward mode must be one of {FEEDFORWARD_MODES}, got {self.mode!r}")
+            raise InputError(f"feedforward mode must be one of {FEEDFORWARD_MODES}, got {self.mode!r}")
 
     def voltages(self, q, dq, ddq) -> np.ndarray:
         """u_ff (N, n) [V] along a reference q, dq, ddq (N, n)."""

@@ -27,6 +27,7 @@ from typing import Sequence
 import numpy as np
 
 from .params import DriveParams, ParameterError, _Node, _read_yaml
+from .errors import InputError
 
 
 def _sign(v, smooth_width: float | None):
@@ -59,7 +60,7 @@ class Drive:
         """
         p = self.params
         if p.rotor_inertia <= 0:
-            raise ValueError(f"drive {p.name} has no rotor inertia: its acceleration is undefined")
+            raise InputError(f"drive {p.name} has no rotor inertia: its acceleration is undefined")
         torque = self.electrical_torque(u, joint_speed) - self.friction_torque(joint_speed, smooth_width) + load
         return torque / (p.rotor_inertia * p.gear_ratio**2)
 
@@ -207,11 +208,11 @@ def identify(
         for s1, s2 in pairs:
             missing = [s for s in (s1, s2) if s not in by_speed]
             if missing:
-                raise ValueError(
+                raise InputError(
                     f"no no-load row at {missing[0]} rad/s in {tests.source}; speeds: {sorted(by_speed)}"
                 )
             if s1 == s2:
-                raise ValueError(f"a pair needs two different speeds, got {s1} twice")
+                raise InputError(f"a pair needs two different speeds, got {s1} twice")
             r1, r2 = by_speed[s1], by_speed[s2]
             b = kphi * (r1.current - r2.current) / (r1.speed - r2.speed)
             bs.append(b)

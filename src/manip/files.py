@@ -17,6 +17,7 @@ import stat
 import tempfile
 import time
 from pathlib import Path
+from .errors import InputError
 
 KiB, MiB = 1 << 10, 1 << 20
 
@@ -33,7 +34,7 @@ LIMITS = {
 }
 
 
-class UnreadableFile(ValueError):
+class UnreadableFile(InputError):
     """A file manip will not read: ``path`` and ``reason`` (no contents)."""
 
     def __init__(self, path: str | Path, reason: str):

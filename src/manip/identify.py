@@ -38,6 +38,7 @@ import yaml
 from .drive import Drive
 from .model import Robot
 from .runner import read_log
+from .errors import InputError
 
 
 @dataclass(frozen=True)
@@ -88,16 +89,16 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
 
     t, q, u, flags = log["t"], log["q"], log["u"], log["flags"]
     if q.shape[1] != robot.nq:
-        raise ValueError(f"the log has positions of {q.shape[1]} joint(s), {robot.name} has {robot.nq}: a log of another robot?")
+        raise InputError(f"the log has positions of {q.shape[1]} joint(s), {robot.name} has {robot.nq}: a log of another robot?")
     if (flags & Flag.STREAMING).any():
-        raise ValueError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
+        raise InputError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
     off = np.flatnonzero(~flags & Flag.ENABLED)
     end = off[0] if len(off) else len(t)
     dt, q, u = _on_tick_grid(t[:end], q[:end], u[:end])
     nyquist = 0.5 / dt
     for name in ("state_cutoff", "regressor_cutoff"):
         if not 0 < getattr(filtering, name) < nyquist:
-            raise ValueError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
+            raise InputError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
     # a voltage logged beside the reading at t_k acts over [t_{k+1}, t_{k+2}] (the device applies a
     # command from its next tick): pair it with the states at the middle of that interval
     u_acting = u[:-2]
@@ -120,15 +121,15 @@ def _on_tick_grid(t, q, u) -> tuple[float, np.ndarray, np.ndarray]:
     fresh = np.r_[True, np.diff(t) > 0][: len(t)]
     t, q, u = t[fresh], q[fresh], u[fresh]
     if len(t) < 50:
-        raise ValueError(f"a log of {len(t)} samples with the drives on is too short to identify anything (need >= 50)")
+        raise InputError(f"a log of {len(t)} samples with the drives on is too short to identify anything (need >= 50)")
     dt = float(np.median(np.diff(t)))
     ticks = np.round((t - t[0]) / dt).astype(int)
     if not np.allclose(t - t[0], ticks * dt, rtol=0.0, atol=0.05 * dt):
-        raise ValueError("identification needs a log on the device's tick grid (a direct-mode run log)")
+        raise InputError("identification needs a log on the device's tick grid (a direct-mode run log)")
     gaps = np.diff(ticks)
     if gaps.max() * dt > MAX_GAP:
         k = int(np.argmax(gaps))
-        raise ValueError(f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)")
+        raise InputError(f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)")
     grid = np.arange(ticks[-1] + 1)
     q = np.column_stack([np.interp(grid, ticks, q[:, j]) for j in range(q.shape[1])])
     u = u[np.searchsorted(ticks, grid, side="right") - 1]
@@ -160,7 +161,7 @@ def spring_joints(robot: Robot, names) -> tuple[int, ...]:
     names = list(names or ())
     unknown = [name for name in names if name not in robot.joint_names]
     if unknown:
-        raise ValueError(f"no joint named {', '.join(map(repr, unknown))}: the joints are {', '.join(robot.joint_names)}")
+        raise InputError(f"no joint named {', '.join(map(repr, unknown))}: the joints are {', '.join(robot.joint_names)}")
     return tuple(j for j, name in enumerate(robot.joint_names) if name in names)
 
 
@@ -289,7 +290,7 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
     y = np.concatenate([t for _, t in rows])
     base = base_parameters(robot, springs)
     if len(y) <= 2 * len(base.columns):
-        raise ValueError(f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move")
+        raise InputError(f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move")
     Wb = W[:, base.columns]
     sol, *_ = np.linalg.lstsq(Wb, y, rcond=None)
     residual = y - Wb @ sol
@@ -394,7 +395,7 @@ class IdentifiedModel:
         try:
             data, _ = _read_yaml(Path(path), "identified model")
             if data.get("kind") != "identified_model" or data.get("robot") != robot.name:
-                raise ValueError(f"not an identified model of {robot.name}")
+                raise InputError(f"not an identified model of {robot.name}")
             theta = np.array(data["regressor_theta"], dtype=float)
             armature = np.array(data["armature"]["value"], dtype=float)
             viscous = np.array(data["friction"]["viscous"], dtype=float)

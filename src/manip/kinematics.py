@@ -16,6 +16,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from .errors import InputError
 
 ELBOWS = ("up", "down")
 """``up``: q3 <= 0, the thesis's branch (q2 = alpha + beta); ``down``: q3 >= 0."""
@@ -196,7 +197,7 @@ def solve_ik(
     'out of reach: the target is 1.1114 m from the shoulder, more than L2 + L3 = 0.3600 m'
     """
     if elbow is not None and elbow not in ELBOWS:
-        raise ValueError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
+        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
     # Written out flat on purpose: this is the hot path of Cartesian planning (~4 us).
     x, y, z = target
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -326,10 +327,10 @@ def solve_ik_batch(
     Works on (N,) columns throughout: about 0.15 us per target.
     """
     if elbow is not None and elbow not in ELBOWS:
-        raise ValueError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
+        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
     P = np.asarray(targets, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
-        raise ValueError(f"targets must have shape (N, 3), got {P.shape}")
+        raise InputError(f"targets must have shape (N, 3), got {P.shape}")
     n = P.shape[0]
     x, y, z = P[:, 0], P[:, 1], P[:, 2]
     with np.errstate(invalid="ignore"):
@@ -354,7 +355,7 @@ def solve_ik_batch(
     if q_near is not None:  # columns: floats for one pose, contiguous (N,) arrays for N
         near_arr = np.asarray(q_near, dtype=float)
         if near_arr.shape not in ((3,), (n, 3)):
-            raise ValueError(f"q_near must have shape (3,) or ({n}, 3), got {near_arr.shape}")
+            raise InputError(f"q_near must have shape (3,) or ({n}, 3), got {near_arr.shape}")
         near = [float(v) for v in near_arr] if near_arr.ndim == 1 else [near_arr[:, j].copy() for j in range(3)]
     off_axis = p > _AXIS_TOL
     q1 = np.arctan2(y, x)

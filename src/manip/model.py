@@ -23,6 +23,7 @@ from .dynamics import METHODS as DYNAMICS_METHODS
 from .dynamics.friction import friction_torque, resolve
 from .params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
 from .urdf import TOOL_FRAME, generate_urdf
+from .errors import InputError
 
 IK_METHODS = ("analytic", "placo")
 FK_METHODS = ("analytic", "pinocchio", "dh")
@@ -33,11 +34,11 @@ def as_joint_array(value, n: int, name: str = "q") -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers of shape ({n},) or (N, {n}), got {type(value).__name__}") from None
+        raise InputError(f"{name} must be numbers of shape ({n},) or (N, {n}), got {type(value).__name__}") from None
     if arr.shape[-1:] != (n,) or arr.ndim not in (1, 2):
-        raise ValueError(f"{name} must have shape ({n},) or (N, {n}), got {arr.shape}")
+        raise InputError(f"{name} must have shape ({n},) or (N, {n}), got {arr.shape}")
     if not np.isfinite(arr).all():
-        raise ValueError(_nonfinite_message(**{name: arr}))
+        raise InputError(_nonfinite_message(**{name: arr}))
     return arr
 
 
@@ -92,7 +93,7 @@ class Robot:
     def _arm_geometry(self, what: str) -> ArmGeometry:
         g = self.params.geometry
         if not isinstance(g, ArmGeometry):
-            raise ValueError(f"{what} is analytic for the rrr_arm kind only; {self.name} is {self.params.kind}")
+            raise InputError(f"{what} is analytic for the rrr_arm kind only; {self.name} is {self.params.kind}")
         return g
 
     def fk(self, q: Sequence[float] | np.ndarray, method: str = "analytic") -> np.ndarray:
@@ -116,14 +117,14 @@ class Robot:
             if q.ndim == 1:
                 return kin.dh_tool_point(self.params.dh, q)
             return np.array([kin.dh_tool_point(self.params.dh, qi) for qi in q])
-        raise ValueError(f"unknown FK method {method!r}; choose one of {FK_METHODS}")
+        raise InputError(f"unknown FK method {method!r}; choose one of {FK_METHODS}")
 
     def frame_placement(self, q: Sequence[float], frame: str = TOOL_FRAME) -> np.ndarray:
         """``T_base_frame`` (4, 4) of a URDF frame (a link or joint name, or ``"tool"``)."""
         q = as_joint_array(q, self.nq)
         if not self.model.existFrame(frame):
             names = [f.name for f in self.model.frames if f.name != "universe"]
-            raise ValueError(f"no frame {frame!r} in {self.name}; frames: {', '.join(names)}")
+            raise InputError(f"no frame {frame!r} in {self.name}; frames: {', '.join(names)}")
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].homogeneous.copy()
 
@@ -144,7 +145,7 @@ class Robot:
             g = self.params.geometry
             return kin.tool_jacobian(g.L1, g.L2, g.L3, q)
         if method not in ("analytic", "pinocchio"):
-            raise ValueError(f"unknown Jacobian method {method!r}; choose analytic or pinocchio")
+            raise InputError(f"unknown Jacobian method {method!r}; choose analytic or pinocchio")
         J = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
         return J[:3].copy()
 
@@ -176,7 +177,7 @@ class Robot:
             )
         p_arr = np.asarray(p, dtype=float)
         if p_arr.shape[-1:] != (3,) or p_arr.ndim not in (1, 2):
-            raise ValueError(f"p must have shape (3,) or (N, 3), got {p_arr.shape}")
+            raise InputError(f"p must have shape (3,) or (N, 3), got {p_arr.shape}")
         if method == "placo":
             from .placo_ik import PlacoIK
 
@@ -184,7 +185,7 @@ class Robot:
                 self._placo = PlacoIK(self)
             return self._placo.solve(p_arr, q_near)
         if method != "analytic":
-            raise ValueError(f"unknown IK method {method!r}; choose one of {IK_METHODS}")
+            raise InputError(f"unknown IK method {method!r}; choose one of {IK_METHODS}")
         if p_arr.ndim == 1:
             return kin.solve_ik(
                 g.L1, g.L2, g.L3, g.ik_singular_band, self._lower, self._upper, p_arr, q_near, elbow, self.joint_names
@@ -264,11 +265,11 @@ class Robot:
             if armature:
                 tau = tau + self.armature * ddq
         else:
-            raise ValueError(f"unknown dynamics method {method!r}; choose one of {DYNAMICS_METHODS}")
+            raise InputError(f"unknown dynamics method {method!r}; choose one of {DYNAMICS_METHODS}")
         if friction is not None:
             tau = tau + friction_torque(resolve(self.params, friction), dq)
         if not np.isfinite(tau).all():
-            raise ValueError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
+            raise InputError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
         return tau
 
     def _rnea_single(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, friction) -> np.ndarray:
@@ -283,7 +284,7 @@ class Robot:
             viscous, coulomb = self._friction_cache.get(friction) or self._friction_lists(friction)
             out = _add_friction(tau.tolist(), dq.tolist(), viscous, coulomb)
         if not math.isfinite(sum(out)):  # NaN and inf survive the sum
-            raise ValueError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
+            raise InputError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
         return tau if friction is None else np.array(out)
 
     def _friction_lists(self, friction) -> tuple[list[float], list[float]]:
@@ -297,7 +298,7 @@ class Robot:
         dq = as_joint_array(dq, self.nq, "dq")
         ddq = as_joint_array(ddq, self.nq, "ddq")
         if not q.shape == dq.shape == ddq.shape:
-            raise ValueError(f"q, dq and ddq must have the same shape, got {q.shape}, {dq.shape}, {ddq.shape}")
+            raise InputError(f"q, dq and ddq must have the same shape, got {q.shape}, {dq.shape}, {ddq.shape}")
         return q, dq, ddq
 
     def mass_matrix(self, q, armature: bool = False) -> np.ndarray:

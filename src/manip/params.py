@@ -31,6 +31,7 @@ from typing import Any, Mapping
 
 import numpy as np
 import yaml
+from .errors import InputError, UnknownName
 
 SCHEMA_VERSION = 1
 
@@ -80,7 +81,7 @@ def is_name(value: object) -> bool:
 """Name of the friction set built from each joint's drive (viscous b, Coulomb T)."""
 
 
-class ParameterError(ValueError):
+class ParameterError(InputError):
     """A parameter file is malformed: says which file, which key, and what is allowed."""
 
     def __init__(self, file: str | Path, key: str, message: str, line: int | None = None):
@@ -268,7 +269,7 @@ class RobotParams:
         try:
             return self.friction_sets[name]
         except KeyError:
-            raise KeyError(
+            raise UnknownName(
                 f"unknown friction set {name!r}; known: {', '.join(sorted(self.friction_sets))}"
             ) from None
 

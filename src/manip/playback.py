@@ -33,6 +33,7 @@ from .model import Robot
 from .params import ParameterError, _Node, _read_yaml
 from .runner import SPEED_RANGE, RunControl, RunOptions, RunResult, Runner
 from .signals import stop_on_signals
+from .errors import InputError
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
 
@@ -73,7 +74,7 @@ def play_movement(
 ) -> PlayResult:
     """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``)."""
     if controller not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
+        raise InputError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
     options = RunOptions(mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path)
@@ -145,7 +146,7 @@ def play(
     robot_model = Robot.load(robot)
     lib = Library(robot_model.params, Path(library) if library else None)
     if (name_or_file is None) == (script is None):
-        raise ValueError("give a movement or a script (one of them)")
+        raise InputError("give a movement or a script (one of them)")
     steps = read_script(Path(script)) if script else [{"play": name_or_file}]
     movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
 

@@ -30,6 +30,7 @@ from .arm.protocol import Flag, Mode
 from .control import PID, Feedforward
 from .model import Robot
 from .trajectory import Segment, Trajectory, quintic_coefficients
+from .errors import InputError, RunLogError
 
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
@@ -216,7 +217,7 @@ def scaled(trajectory: Trajectory, speed: float) -> Trajectory:
     """The same path in time scaled by ``speed`` (2.0: twice as fast)."""
     low, high = SPEED_RANGE
     if not low <= speed <= high:  # NaN fails too
-        raise ValueError(f"speed scaling must be within {low:g} .. {high:g}, got {speed!r}")
+        raise InputError(f"speed scaling must be within {low:g} .. {high:g}, got {speed!r}")
     if speed == 1.0:
         return trajectory
     return Trajectory(_Scaled(trajectory, speed), trajectory.duration / speed, trajectory.rate, trajectory.n_joints)
@@ -287,14 +288,14 @@ def read_log(path: Path) -> dict:
     try:
         handle = open_text(path, "run log")
     except UnreadableFile as exc:
-        raise ValueError(str(exc)) from None
+        raise RunLogError(str(exc)) from None
     with handle:
         try:
             rows, n = _log_rows(path, csv.reader(handle))
         except (UnicodeDecodeError, csv.Error) as exc:
-            raise ValueError(f"{path}: not a run log: {exc}") from None
+            raise RunLogError(f"{path}: not a run log: {exc}") from None
     if not rows:
-        raise ValueError(f"{path}: the log has no rows")
+        raise RunLogError(f"{path}: the log has no rows")
     rows = np.array(rows)
     out = {"t": rows[:, 0], "flags": rows[:, -1].astype(int)}
     for k, name in enumerate(("q_ref", "q", "dq", "u", "u_pid", "u_ff")):
@@ -306,22 +307,22 @@ def _log_rows(path: Path, reader) -> tuple[list[list[float]], int]:
     header = next(reader, [])
     n = (len(header) - 2) // 6
     if n < 1 or len(header) != 6 * n + 2 or header[0] != "t" or header[-1] != "flags" or not header[1].startswith("q_ref_"):
-        raise ValueError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
+        raise RunLogError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
     rows = []
     for row in reader:
         if not row:
             continue
         if len(row) != len(header):
-            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}")
+            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}")
         try:
             values = [float(v) for v in row]
         except ValueError:
             column, text = next((name, v) for name, v in zip(header, row) if not _is_float(v))
             shown = f" {text!r}" if len(text) <= 20 else ""
-            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number") from None
+            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number") from None
         if not all(math.isfinite(v) for v in values):
             column = next(name for name, v in zip(header, values) if not math.isfinite(v))
-            raise ValueError(f"{path}:{reader.line_num}: broken row of the run log: {column} is not finite")
+            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {column} is not finite")
         rows.append(values)
     return rows, n
 

@@ -26,6 +26,7 @@ from .library import Movement, RecordedPath, Waypoint
 from .model import Robot
 from .runner import RunControl, RunOptions, RunResult, Runner
 from .trajectory import Segment, Trajectory, quintic_coefficients
+from .errors import InputError
 
 TEACH_TOOL_SPEED = 0.25  # [m/s] at the tool point
 
@@ -82,7 +83,7 @@ def filtered_path(recording: Recording, rate: float = 100.0, cutoff: float = 4.0
     from scipy.signal import butter, filtfilt
 
     if len(recording.t) < 2:
-        raise ValueError("the recording holds fewer than 2 samples: nothing was recorded")
+        raise InputError("the recording holds fewer than 2 samples: nothing was recorded")
     t = np.array(recording.t) - recording.t[0]
     q = np.array(recording.q)
     grid = np.arange(0.0, t[-1] + 0.5 / rate, 1.0 / rate)
@@ -193,7 +194,7 @@ class Teacher:
     def stop_recording(self, rate: float = 100.0) -> RecordedPath:
         recording, self.recording = self.recording, None
         if recording is None:
-            raise ValueError("no recording in progress")
+            raise InputError("no recording in progress")
         recording.add(self.arm.read_state())
         return filtered_path(recording, rate)
 
@@ -203,7 +204,7 @@ class Teacher:
         if path is not None:
             return Movement(name, params.name, params.joint_names, "recording", description=description, path=path)
         if len(self.waypoints) < 2:
-            raise ValueError(f"capture at least 2 waypoints first ({len(self.waypoints)} so far)")
+            raise InputError(f"capture at least 2 waypoints first ({len(self.waypoints)} so far)")
         return Movement(name, params.name, params.joint_names, "waypoints", description=description, waypoints=tuple(self.waypoints))
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+from .errors import InputError, UnknownName
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,7 @@ def quintic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0
     """Coefficients (6, n) of the fifth-order polynomial meeting position, velocity and
     acceleration at both ends (eq. 3.11-3.12; Robotics Toolbox ``jtraj``)."""
     if not duration > 0:
-        raise ValueError(f"a segment needs a positive duration, got {duration!r} s")
+        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
     q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
     v0, v1, a0, a1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1, a0, a1))
     T = duration
@@ -62,7 +63,7 @@ def quintic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0
 def cubic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0) -> np.ndarray:
     """Coefficients (4, n) of the cubic meeting position and velocity at both ends (eq. 3.9-3.10)."""
     if not duration > 0:
-        raise ValueError(f"a segment needs a positive duration, got {duration!r} s")
+        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
     q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
     v0, v1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1))
     T = duration
@@ -75,7 +76,7 @@ class PiecewisePolynomial:
 
     def __init__(self, segments: Sequence[Segment]):
         if not segments:
-            raise ValueError("a trajectory needs at least one segment")
+            raise InputError("a trajectory needs at least one segment")
         self.segments = tuple(segments)
         self.starts = np.array([seg.t0 for seg in self.segments])
         self.duration = self.segments[-1].t0 + self.segments[-1].duration - self.segments[0].t0
@@ -116,7 +117,7 @@ def continuous_extremes(segments: Sequence[Segment]) -> np.ndarray:
     return np.unique(times)
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(InputError):
     """A trajectory that must not be run: says when, which joint and what is wrong."""
 
     def __init__(self, message: str, t: float | None = None, joint: str | None = None):
@@ -143,9 +144,9 @@ class Trajectory:
 
     def __post_init__(self):
         if not 0 < self.rate <= MAX_RATE:
-            raise ValueError(f"the sample rate must be within (0, {MAX_RATE:g}] Hz, got {self.rate!r} Hz")
+            raise InputError(f"the sample rate must be within (0, {MAX_RATE:g}] Hz, got {self.rate!r} Hz")
         if not 0 <= self.duration <= MAX_DURATION:
-            raise ValueError(f"a trajectory lasts 0 to {MAX_DURATION:g} s, got {self.duration!r} s")
+            raise InputError(f"a trajectory lasts 0 to {MAX_DURATION:g} s, got {self.duration!r} s")
         n_samples = int(round(self.duration * self.rate)) + 1
         t = np.arange(n_samples) / self.rate
         q, dq, ddq = self.at(t)
@@ -166,7 +167,7 @@ class Trajectory:
         """q, dq, ddq (len(t), n) at times t [s]; held at the end pose, at rest, beyond it."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if np.isnan(t).any():
-            raise ValueError("a trajectory cannot be evaluated at NaN seconds")
+            raise InputError("a trajectory cannot be evaluated at NaN seconds")
         t = np.clip(t, 0.0, None)
         beyond = t > self.duration
         q, dq, ddq = self.evaluator(np.minimum(t, self.duration))
@@ -228,12 +229,12 @@ def _poses_and_durations(poses, durations) -> tuple[np.ndarray, np.ndarray]:
     """Poses (K, n), K >= 2, finite, and one positive duration [s] per segment (K - 1,)."""
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 2 or len(poses) < 2:
-        raise ValueError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
+        raise InputError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
     if not np.isfinite(poses).all():
-        raise ValueError("poses hold a non-finite value")
+        raise InputError("poses hold a non-finite value")
     durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
     if not ((durations > 0) & (durations <= MAX_DURATION)).all():
-        raise ValueError(f"every segment needs a duration within (0, {MAX_DURATION:g}] s, got {durations.tolist()}")
+        raise InputError(f"every segment needs a duration within (0, {MAX_DURATION:g}] s, got {durations.tolist()}")
     return poses, durations
 
 
@@ -242,7 +243,7 @@ def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000
     poses, durations = _poses_and_durations(poses, durations)
     make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
     if make is None:
-        raise ValueError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
+        raise InputError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
     segments, t0 = [], 0.0
     for start, end, T in zip(poses[:-1], poses[1:], durations):
         segments.append(Segment(t0, float(T), make(start, end, float(T))))
@@ -262,7 +263,7 @@ def via_points(poses: Sequence[Sequence[float]], durations, mode: str = "pass", 
     if mode == "stop":
         return rest_to_rest(poses, durations, rate)
     if mode != "pass":
-        raise ValueError(f"mode must be 'stop' or 'pass', got {mode!r}")
+        raise InputError(f"mode must be 'stop' or 'pass', got {mode!r}")
     poses, durations = _poses_and_durations(poses, durations)
     slopes = np.diff(poses, axis=0) / durations[:, None]
     velocities = np.zeros_like(poses)
@@ -282,7 +283,7 @@ def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
     try:
         m = params.movements[name]
     except KeyError:
-        raise KeyError(f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}") from None
+        raise UnknownName(f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}") from None
     return rest_to_rest(m.poses, m.segment_duration, rate)
 
 
@@ -290,9 +291,9 @@ def hold(pose: Sequence[float], duration: float, rate: float = 1000.0) -> Trajec
     """Stand still at ``pose`` for ``duration`` [s]."""
     pose = np.atleast_1d(np.asarray(pose, dtype=float))
     if not np.isfinite(pose).all():
-        raise ValueError(f"the pose to hold must be finite, got {pose.tolist()}")
+        raise InputError(f"the pose to hold must be finite, got {pose.tolist()}")
     if not 0 < duration <= MAX_DURATION:
-        raise ValueError(f"a hold lasts (0, {MAX_DURATION:g}] s, got {duration!r} s")
+        raise InputError(f"a hold lasts (0, {MAX_DURATION:g}] s, got {duration!r} s")
     coeffs = np.zeros((6, len(pose)))
     coeffs[0] = pose
     return Trajectory.from_segments([Segment(0.0, float(duration), coeffs)], rate)

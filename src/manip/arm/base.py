@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .protocol import Flag, Mode
+from ..errors import ManipError
 
 
 #: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
@@ -16,11 +17,11 @@ from .protocol import Flag, Mode
 PARK_SPEED = 0.2
 
 
-class ArmLinkError(RuntimeError):
+class ArmLinkError(ManipError, RuntimeError):
     """The link to the arm is gone (port vanished, device silent, unanswerable frames)."""
 
 
-class ArmRefused(RuntimeError):
+class ArmRefused(ManipError, RuntimeError):
     """The arm refused a command (a stop is latched, wrong mode, buffer full): says why."""
 
 

@@ -39,6 +39,7 @@ from ..dynamics.gravity import GravityModel
 from ..params import RobotParams
 from ..sim.plant import Mismatch, Plant
 from .protocol import ErrorCode, Flag, Mode
+from ..errors import InputError
 
 WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
@@ -105,9 +106,9 @@ class Device:
     ):
         for name, seconds in (("watchdog_direct", watchdog_direct), ("watchdog_streaming", watchdog_streaming)):
             if not (math.isfinite(seconds) and WATCHDOG_RANGE[0] <= seconds <= WATCHDOG_RANGE[1]):
-                raise ValueError(f"{name} must be {WATCHDOG_RANGE[0]:g} to {WATCHDOG_RANGE[1]:g} s, got {seconds!r}")
+                raise InputError(f"{name} must be {WATCHDOG_RANGE[0]:g} to {WATCHDOG_RANGE[1]:g} s, got {seconds!r}")
         if not (isinstance(buffer_capacity, int) and 1 <= buffer_capacity <= 0xFFFF):  # u16 in HELLO_REPLY
-            raise ValueError(f"buffer_capacity must be 1 to 65535 setpoints, got {buffer_capacity!r}")
+            raise InputError(f"buffer_capacity must be 1 to 65535 setpoints, got {buffer_capacity!r}")
         self.params = params
         self.n = params.n_joints
         self.rate = params.control.rate

@@ -21,6 +21,7 @@ import struct
 from dataclasses import dataclass, field
 
 from cobs import cobs
+from ..errors import ManipError
 
 PROTOCOL_VERSION = 3  # 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
 MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition
@@ -82,7 +83,7 @@ class ErrorCode(enum.IntEnum):
     STALE = 7  # a RESET or ENABLE for an older epoch: a stop or DISABLE came since
 
 
-class ProtocolError(ValueError):
+class ProtocolError(ManipError, ValueError):
     """A frame that cannot be decoded (bad COBS, CRC, length or layout)."""
 
 

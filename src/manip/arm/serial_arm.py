@@ -16,6 +16,7 @@ import serial
 from ..params import RobotParams, load_params
 from . import protocol as P
 from .base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from ..errors import InputError
 
 
 class SerialArm(Arm):
@@ -170,7 +171,7 @@ class SerialArm(Arm):
     def command_voltages(self, u) -> np.ndarray:
         u = np.asarray(u, dtype=float)
         if u.shape != (self.params.n_joints,) or not np.isfinite(u).all():
-            raise ValueError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
+            raise InputError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
         applied = np.clip(u, -self._supply, self._supply)
         self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
         return applied

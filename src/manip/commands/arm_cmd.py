@@ -9,6 +9,7 @@ import numpy as np
 
 from ..arm import open_arm
 from ..arm.protocol import Mode
+from ..errors import InputError
 
 
 def run_emulator(args) -> int:
@@ -36,6 +37,8 @@ def run_goto(args) -> int:
     from ..trajectory import rest_to_rest
 
     robot = Robot.load(args.robot)
+    if len(args.q) != robot.nq:
+        raise InputError(f"goto needs {robot.nq} joint angles ({', '.join(robot.joint_names)}), got {len(args.q)}")
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     control = RunControl()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from ..drive import Drive, identify, read_motor_tests
+from ..errors import UnknownName
 from ..params import load_params
 
 
@@ -30,6 +31,8 @@ def run_identify(args) -> int:
 
 def run_speeds(args) -> int:
     params = load_params(args.robot)
+    if args.drive and args.drive not in params.drives:
+        raise UnknownName(f"no drive {args.drive!r} in {params.name}; drives: {', '.join(params.drives)}")
     drives = [params.drives[args.drive]] if args.drive else list(params.drives.values())
     for drive in drives:
         model = Drive(drive)

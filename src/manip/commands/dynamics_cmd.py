@@ -11,6 +11,7 @@ import numpy as np
 
 from ..model import Robot
 from ..trajectory import movement
+from ..errors import InputError
 
 METHOD_LABELS = {"rnea": "Pinocchio RNEA", "lagrange": "symbolic Lagrange", "dh": "DH Newton-Euler"}
 
@@ -32,7 +33,7 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
     if reference is not None:
         ref = load_reference(reference)
         if len(ref["t"]) != len(traj.t) or np.abs(ref["t"] - traj.t).max() > 1e-9:
-            raise ValueError(f"{reference}: its times do not match the comparison movement sampled at {rate:g} Hz")
+            raise InputError(f"{reference}: its times do not match the comparison movement sampled at {rate:g} Hz")
         states = (ref["q"], ref["dq"], ref["ddq"])
         result["reference"] = {
             m: np.abs(robot.inverse_dynamics(*states, method=m) - ref["tau"]).max(axis=0).tolist() for m in METHOD_LABELS
@@ -47,9 +48,9 @@ def load_reference(path: Path) -> dict:
     try:
         data = np.loadtxt(io.StringIO(read_text(path, "reference torque file")), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
-        raise ValueError(f"{path}: cannot read the reference torques: {exc}") from None
+        raise InputError(f"{path}: cannot read the reference torques: {exc}") from None
     if data.shape[1] != 13:
-        raise ValueError(f"{path}: expected 13 columns (t, q, dq, ddq, tau), got {data.shape[1]}")
+        raise InputError(f"{path}: expected 13 columns (t, q, dq, ddq, tau), got {data.shape[1]}")
     return {"t": data[:, 0], "q": data[:, 1:4], "dq": data[:, 4:7], "ddq": data[:, 7:10], "tau": data[:, 10:13]}
 
 

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ..model import Robot
+from ..errors import InputError
 
 
 def run_identify(args) -> int:
@@ -14,7 +15,7 @@ def run_identify(args) -> int:
     robot = Robot.load(args.robot)
     unknown = sorted(set(args.spring or ()) - set(robot.joint_names))
     if unknown:
-        raise ValueError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
+        raise InputError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
     if args.excite:
         from ..arm.protocol import Mode
         from ..runner import RunOptions, Runner
@@ -25,7 +26,7 @@ def run_identify(args) -> int:
             from ..arm.serial_arm import SerialArm
 
             if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
-                raise ValueError("--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is")
+                raise InputError("--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is")
             arm, where, options = SerialArm(args.port, robot.params), f"the arm on {args.port}", RunOptions(mode=Mode.DIRECT, log_path=out)
         else:
             from ..arm.sim import SimArm
@@ -40,7 +41,7 @@ def run_identify(args) -> int:
         print(f"  {'completed' if result.completed else result.cause}; log: {out}")
         return 0 if result.completed else 1
     if not args.logs:
-        raise ValueError("give one or more run logs (CSV from the runner), or --excite to record one")
+        raise InputError("give one or more run logs (CSV from the runner), or --excite to record one")
     filtering = ident.Filtering(state_cutoff=args.state_cutoff, regressor_cutoff=args.regressor_cutoff)
     estimate = ident.identify_logs(robot, args.logs, filtering, springs=args.spring)
     model = ident.IdentifiedModel.from_estimate(robot, estimate)

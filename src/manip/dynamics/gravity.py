@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import RobotParams
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ class GravityModel:
         elif params.kind == "single_link":
             joints, lengths = (0,), (params.geometry.length,)
         else:  # pragma: no cover - the loader accepts only the kinds above
-            raise ValueError(f"no gravity model for robot kind {params.kind!r}")
+            raise InputError(f"no gravity model for robot kind {params.kind!r}")
         links = [params.links[j] for j in joints]
         sin, cos = [], []
         for k, link in enumerate(links):

@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from ..params import ArmGeometry, RobotParams
+from ..errors import InputError
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
 MAX_GENERATED_BYTES = 4 << 20  #: a generated model is a few kB, a derivation ~50 kB; far larger is not ours
@@ -221,7 +222,7 @@ class _Printer:
                 name = type(expr).__name__
                 if name in ("sin", "cos"):
                     return f"{name}({self._print(expr.args[0])})"
-                raise ValueError(f"unexpected function {name} in the generated dynamics")
+                raise InputError(f"unexpected function {name} in the generated dynamics")
 
             _print_sin = _print_Function
             _print_cos = _print_Function

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..kinematics import dh_frames
 from ..params import ArmGeometry, DHRow, RobotParams
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ def links_in_dh_frames(params: RobotParams) -> tuple[DHLink, ...]:
     """
     g = params.geometry
     if not isinstance(g, ArmGeometry):
-        raise ValueError(f"the DH model is defined for the rrr_arm kind; {params.name} is {params.kind}")
+        raise InputError(f"the DH model is defined for the rrr_arm kind; {params.name} is {params.kind}")
     proximal_origins = (np.zeros(3), np.array([0.0, 0.0, g.L1]), np.array([0.0, 0.0, g.L1 - g.L2]))
     links = []
     for link, origin, T_dh in zip(params.links, proximal_origins, dh_frames(params.dh, np.zeros(3))):

@@ -11,6 +11,7 @@ import numpy as np
 from ..dynamics import lagrange
 from ..params import FrictionSet, RobotParams
 from .. import kernels
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -33,12 +34,12 @@ class Mismatch:
         for name in ("mass", "inertia", "friction", "cable_spring", "cable_rest"):
             value = getattr(self, name)
             if not math.isfinite(value):
-                raise ValueError(f"mismatch {name} must be finite, got {value!r}")
+                raise InputError(f"mismatch {name} must be finite, got {value!r}")
         for name in ("mass", "inertia"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"mismatch {name} scale must be > 0, got {getattr(self, name)!r}")
+                raise InputError(f"mismatch {name} scale must be > 0, got {getattr(self, name)!r}")
         if self.friction < 0 or self.cable_spring < 0:
-            raise ValueError("mismatch friction scale and cable spring must be >= 0")
+            raise InputError("mismatch friction scale and cable spring must be >= 0")
 
     def describe(self) -> str:
         parts = [f"mass x{self.mass:g}", f"inertia x{self.inertia:g}", f"friction x{self.friction:g}"]

@@ -11,6 +11,7 @@ from ..model import Robot
 from ..trajectory import Trajectory
 from .. import kernels
 from .plant import Mismatch, Plant
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ def simulate(
     rate = params.control.rate
     _substeps(options.plant_rate, rate)  # refuse a bad plant rate before any work
     if trajectory.n_joints != params.n_joints:
-        raise ValueError(f"the trajectory has {trajectory.n_joints} joints, {params.name} has {params.n_joints}")
+        raise InputError(f"the trajectory has {trajectory.n_joints} joints, {params.name} has {params.n_joints}")
     traj = trajectory if trajectory.rate == rate else trajectory.resample(rate)
     plant = Plant.build(params, mismatch) if plant is None else plant
     dt = 1.0 / rate
@@ -122,5 +123,5 @@ def _substeps(plant_rate: float, rate: float) -> int:
     """RK4 steps of the plant per control period: plant_rate must be a whole multiple of rate [Hz]."""
     substeps = int(round(plant_rate / rate))
     if substeps < 1 or abs(substeps * rate - plant_rate) > 1e-9 * plant_rate:
-        raise ValueError(f"plant_rate {plant_rate:g} Hz must be a whole multiple of the control rate {rate:g} Hz")
+        raise InputError(f"plant_rate {plant_rate:g} Hz must be a whole multiple of the control rate {rate:g} Hz")
     return substeps
