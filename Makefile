@@ -7,7 +7,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test test-fast test-all bench urdf clean
+.PHONY: install run test test-fast test-all lint bench urdf clean
 
 install: $(STAMP)
 
@@ -24,6 +24,12 @@ run: install
 # browser test) skip and say why; `scripts/ensure-browser.sh` (run by .ci/run) installs it.
 test: install
 	$(BIN)/python -m pytest -q
+
+# ruff (lint and format) over the repo, mypy over the modules pyproject.toml lists
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 test-fast: install
 	$(BIN)/python -m pytest -q -m "not slow"

@@ -90,8 +90,12 @@ def main() -> None:
         ui, worker = asyncio.run(key_latency(library))
     ms = lambda v: f"{statistics.median(v) * 1e3:.1f} ms (max {max(v) * 1e3:.1f})"  # noqa: E731
     print("\napp")
-    print(f"  first screen, from launching a fresh process:  median {statistics.median(start):.2f} s, max {max(start):.2f} s  (target <= 2 s)")
-    print(f"  simulated arm connected and ready:             median {statistics.median(ready):.2f} s, max {max(ready):.2f} s")
+    print(
+        f"  first screen, from launching a fresh process:  median {statistics.median(start):.2f} s, max {max(start):.2f} s  (target <= 2 s)"
+    )
+    print(
+        f"  simulated arm connected and ready:             median {statistics.median(ready):.2f} s, max {max(ready):.2f} s"
+    )
     print(f"  key -> screen while executing, answered by the screen:   median {ms(ui)}  (target <= 50 ms)")
     print(f"  key -> arm worker -> screen while executing (pause):      median {ms(worker)}")
 

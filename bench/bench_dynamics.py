@@ -16,7 +16,6 @@ import tempfile
 
 import numpy as np
 import pinocchio as pin
-
 from _util import per_call, report
 
 from manip import Robot
@@ -32,8 +31,17 @@ def rtb_robot(params):
     for row, link in zip(params.dh, links_in_dh_frames(params)):
         links.append(
             rtb.RevoluteDH(
-                d=row.d, a=row.a, alpha=row.alpha, offset=row.theta_offset,
-                m=link.mass, r=link.com, I=link.inertia, Jm=0.0, B=0.0, Tc=[0.0, 0.0], G=1.0,
+                d=row.d,
+                a=row.a,
+                alpha=row.alpha,
+                offset=row.theta_offset,
+                m=link.mass,
+                r=link.com,
+                I=link.inertia,
+                Jm=0.0,
+                B=0.0,
+                Tc=[0.0, 0.0],
+                G=1.0,
             )
         )
     robot = rtb.DHRobot(links, gravity=[0.0, 0.0, -params.gravity])
@@ -46,7 +54,9 @@ def timed_load(env: dict) -> float:
         "import time; from manip.params import load_params; from manip.dynamics import lagrange; "
         "p = load_params(); t = time.perf_counter(); lagrange.load(p); print(time.perf_counter() - t)"
     )
-    return float(subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True, text=True).stdout)
+    return float(
+        subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True, text=True).stdout
+    )
 
 
 def main() -> None:
@@ -71,14 +81,40 @@ def main() -> None:
     rows.append(("inverse_dynamics single, rnea + friction", id_friction, note))
     rows.append(("inverse_dynamics single, rnea", per_call(lambda: robot.inverse_dynamics(q, dq, ddq), 20_000), ""))
     rows.append(("pinocchio.rnea alone (floor)", per_call(lambda: pin.rnea(model, data, q, dq, ddq), 20_000), ""))
-    rows.append(("generated Lagrange function, one call", per_call(lambda: lagrange.scalar.tau(*scalar_args), 20_000), "target <= 5 us"))
-    rows.append(("inverse_dynamics single, lagrange", per_call(lambda: robot.inverse_dynamics(q, dq, ddq, method="lagrange"), 20_000), ""))
-    rows.append(("inverse_dynamics single, dh (numpy NE)", per_call(lambda: robot.inverse_dynamics(q, dq, ddq, method="dh"), 2_000), ""))
+    rows.append(
+        (
+            "generated Lagrange function, one call",
+            per_call(lambda: lagrange.scalar.tau(*scalar_args), 20_000),
+            "target <= 5 us",
+        )
+    )
+    rows.append(
+        (
+            "inverse_dynamics single, lagrange",
+            per_call(lambda: robot.inverse_dynamics(q, dq, ddq, method="lagrange"), 20_000),
+            "",
+        )
+    )
+    rows.append(
+        (
+            "inverse_dynamics single, dh (numpy NE)",
+            per_call(lambda: robot.inverse_dynamics(q, dq, ddq, method="dh"), 2_000),
+            "",
+        )
+    )
     batch_rnea = per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, friction="drive"), 3, repeat=7)
     batch_note = f"peer rtb rne {peer_batch * 1e3:.1f} ms" if peer is not None else ""
     rows.append(("10,000 states, rnea + friction (Pinocchio per state)", batch_rnea, "target <= 5 ms; " + batch_note))
-    rows.append(("10,000 states, lagrange + friction (numpy, vectorised)", per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="lagrange", friction="drive"), 3, repeat=7), "target <= 5 ms"))
-    rows.append(("10,000 states, dh", per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="dh"), 1, repeat=3), ""))
+    rows.append(
+        (
+            "10,000 states, lagrange + friction (numpy, vectorised)",
+            per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="lagrange", friction="drive"), 3, repeat=7),
+            "target <= 5 ms",
+        )
+    )
+    rows.append(
+        ("10,000 states, dh", per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="dh"), 1, repeat=3), "")
+    )
 
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, MANIP_CACHE_DIR=cache)

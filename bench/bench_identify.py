@@ -31,7 +31,7 @@ from manip.arm.protocol import Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.identify import IdentifiedModel, base_parameters, excitation, identify_logs
-from manip.runner import RunOptions, Runner, read_log
+from manip.runner import Runner, RunOptions, read_log
 from manip.sim import Mismatch, simulate
 from manip.sim.plant import Plant, true_params
 from manip.trajectory import movement
@@ -52,7 +52,9 @@ def truth(robot: Robot, mismatch: Mismatch) -> tuple[np.ndarray, np.ndarray]:
     plant = Plant.build(robot.params, mismatch)
     true = Robot(true_params(robot.params, mismatch))
     theta = np.concatenate([true.model.inertias[i].toDynamicParameters() for i in range(1, len(true.model.inertias))])
-    full = np.concatenate([theta, true.armature * mismatch.inertia, plant.P[kernels.ROW_VISCOUS], plant.P[kernels.ROW_COULOMB]])
+    full = np.concatenate(
+        [theta, true.armature * mismatch.inertia, plant.P[kernels.ROW_VISCOUS], plant.P[kernels.ROW_COULOMB]]
+    )
     return full, plant.P
 
 
@@ -61,7 +63,9 @@ def main() -> None:
     full, P = truth(robot, MISMATCH)
     comparison = movement(robot.params, "comparison", robot.params.control.rate)
     nominal = simulate(robot, comparison, "dynamic", MISMATCH).mse
-    print("\nidentification, 20 s excitations on the mismatched simulated arm (targets: friction 5 %, base parameters 10 %)")
+    print(
+        "\nidentification, 20 s excitations on the mismatched simulated arm (targets: friction 5 %, base parameters 10 %)"
+    )
     with tempfile.TemporaryDirectory() as folder:
         for seed in (0, 1, 2):
             log = record(robot, seed, MISMATCH, Path(folder) / f"seed{seed}.csv")
@@ -73,7 +77,12 @@ def main() -> None:
             dominant = np.abs(base_true) > 0.01
             determined = est.base_se < 0.05 * np.abs(est.base)
             relative = error / np.maximum(np.abs(base_true), 1e-300)
-            identified = simulate(robot, comparison, Feedforward(robot, "dynamic", identified=IdentifiedModel.from_estimate(robot, est)), MISMATCH).mse
+            identified = simulate(
+                robot,
+                comparison,
+                Feedforward(robot, "dynamic", identified=IdentifiedModel.from_estimate(robot, est)),
+                MISMATCH,
+            ).mse
             print(
                 f"  seed {seed}: friction B {np.abs(est.viscous / P[kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
                 f"Qc {np.abs(est.coulomb / P[kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
@@ -81,7 +90,8 @@ def main() -> None:
                 f"well-determined ({determined.sum()}) {relative[determined].max() * 100:.2f} %, "
                 f"largest error {(error / est.base_se).max():.1f} standard errors; condition {est.condition:.1f}, "
                 f"residual {est.residual_rms:.4f} N m; identify {seconds:.2f} s; "
-                "MSE identified/nominal feedforward " + " / ".join(f"1/{m / i:.0f}" for m, i in zip(nominal, identified))
+                "MSE identified/nominal feedforward "
+                + " / ".join(f"1/{m / i:.0f}" for m, i in zip(nominal, identified))
             )
         log = record(robot, 0, CABLE, Path(folder) / "cable.csv")
         with_spring = identify_logs(robot, [log], springs=["column"])
@@ -99,15 +109,25 @@ def serial(runs: int = 3) -> None:
     cli = [sys.executable, "-m", "manip.cli"]
     with tempfile.TemporaryDirectory() as folder:
         for run in range(runs):
-            emulator = subprocess.Popen([*cli, "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            emulator = subprocess.Popen(
+                [*cli, "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+            )
             try:
                 port = emulator.stdout.readline().strip()
                 log = Path(folder) / f"serial{run}.csv"
-                subprocess.run([*cli, "identify", "--excite", "--port", port, "--duration", "10", str(log)], check=True, capture_output=True)
+                subprocess.run(
+                    [*cli, "identify", "--excite", "--port", port, "--duration", "10", str(log)],
+                    check=True,
+                    capture_output=True,
+                )
             finally:
                 emulator.terminate()
                 emulator.wait(timeout=10)
-            out = json.loads(subprocess.run([*cli, "identify", str(log), "--json"], check=True, capture_output=True, text=True).stdout)
+            out = json.loads(
+                subprocess.run(
+                    [*cli, "identify", str(log), "--json"], check=True, capture_output=True, text=True
+                ).stdout
+            )
             viscous = np.array([out["friction"][j]["viscous"] for j in robot.joint_names])
             coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
             steps = np.round(np.diff(read_log(log)["t"]) * 1e3)

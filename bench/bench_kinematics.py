@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 import pinocchio as pin
-
 from _util import per_call, report
 
 from manip import Robot

@@ -91,7 +91,11 @@ def holds(robot: Robot) -> None:
             S.run_until_held(d, host_alive=alive)
             held_at = d.time
             drift = S.drift_over(d, host_alive=alive)
-            print(f"    {cause:<24} " + " / ".join(f"{v * 1e3:6.3f}" for v in drift) + f"   (held {held_at:.2f} s into the run)")
+            print(
+                f"    {cause:<24} "
+                + " / ".join(f"{v * 1e3:6.3f}" for v in drift)
+                + f"   (held {held_at:.2f} s into the run)"
+            )
 
 
 # --------------------------------------------------------------------------- 2. underruns
@@ -117,8 +121,15 @@ def executions_under_load(runs: int, separate_device: bool) -> None:
         os.environ["MANIP_LOGS"] = str(Path(tmp) / "logs")
         emulator = None
         if separate_device:
-            emulator = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-        app = build(emulator.stdout.readline().strip() if emulator else None, library=str(Path(tmp) / "lib"), realtime=True)
+            emulator = subprocess.Popen(
+                [sys.executable, "-m", "manip.cli", "emulator"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                text=True,
+            )
+        app = build(
+            emulator.stdout.readline().strip() if emulator else None, library=str(Path(tmp) / "lib"), realtime=True
+        )
         loads = busy_loops()
         started = time.perf_counter()
 
@@ -185,7 +196,9 @@ def app_exit_after_terminal_closes(execute: bool, emulator_port: str) -> float:
 
 
 def emulator_exit_after_sigterm() -> float:
-    p = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    )
     p.stdout.readline()
     time.sleep(0.5)
     sent = time.perf_counter()
@@ -199,11 +212,18 @@ def ending(repeat: int = 5) -> None:
     for loaded in (False, True):
         loads = busy_loops() if loaded else []
         try:
-            emulator = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            emulator = subprocess.Popen(
+                [sys.executable, "-m", "manip.cli", "emulator"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                text=True,
+            )
             port = emulator.stdout.readline().strip()
             rows = {
                 "app, terminal closed while idle": [app_exit_after_terminal_closes(False, port) for _ in range(repeat)],
-                "app, terminal closed mid-execution": [app_exit_after_terminal_closes(True, port) for _ in range(repeat)],
+                "app, terminal closed mid-execution": [
+                    app_exit_after_terminal_closes(True, port) for _ in range(repeat)
+                ],
                 "emulator after SIGTERM": [emulator_exit_after_sigterm() for _ in range(repeat)],
             }
             emulator.terminate()

@@ -20,14 +20,16 @@ import numpy as np
 from manip import Robot
 from manip.arm.protocol import Flag, Mode
 from manip.arm.serial_arm import SerialArm
-from manip.runner import RunOptions, Runner
+from manip.runner import Runner, RunOptions
 from manip.trajectory import via_points
 
 SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
 
 
 def start_emulator():
-    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     return proc, proc.stdout.readline().strip()
 
 
@@ -50,7 +52,9 @@ def main() -> None:
                 arm.read_state()
                 rtt.append(time.perf_counter() - t)
             rtt = np.array(rtt) * 1e6
-            print(f"\nround trip HEARTBEAT -> STATE over the pty: median {np.median(rtt):.0f} us, p99 {np.percentile(rtt, 99):.0f} us, max {rtt.max():.0f} us")
+            print(
+                f"\nround trip HEARTBEAT -> STATE over the pty: median {np.median(rtt):.0f} us, p99 {np.percentile(rtt, 99):.0f} us, max {rtt.max():.0f} us"
+            )
 
             traj = long_movement(robot, SECONDS)
             stalls = {"next": 5.0, "sizes": [0.05, 0.10, 0.15], "done": [], "flags": Flag(0)}
@@ -69,7 +73,8 @@ def main() -> None:
                 f"streaming {traj.duration:.0f} s with {len(stalls['done'])} host stalls (max {max(stalls['done'], default=0) * 1e3:.0f} ms): "
                 f"completed={result.completed} {result.cause}; underruns {int(bool(flags & Flag.UNDERRUN))}, "
                 f"watchdog trips {int(bool(flags & Flag.WATCHDOG))} (target 0 and 0); RMS tracking "
-                + ", ".join(f"{v * 1e3:.2f}" for v in np.sqrt(result.mse)) + " mrad"
+                + ", ".join(f"{v * 1e3:.2f}" for v in np.sqrt(result.mse))
+                + " mrad"
             )
             arm.reset()
 

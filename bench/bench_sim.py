@@ -11,13 +11,11 @@ import time
 
 import numpy as np
 import pinocchio as pin
-
 from _util import per_call, report
 
-from manip import Robot
-from manip import kernels
+from manip import Robot, kernels
 from manip.control import Feedforward, gains_matrix
-from manip.sim import Mismatch, Plant, SimOptions, simulate
+from manip.sim import Mismatch, Plant, simulate
 from manip.sim.simulate import closed_loop_arguments
 from manip.trajectory import movement
 
@@ -47,7 +45,9 @@ def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, su
         speed += alpha * ((y - previous) / dt - speed)
         previous = y
         e = traj.q[step] - y
-        unsat = kp * e + ki * integral + kd * (traj.dq[step] - speed) + u_ff[step]  # D on the planned minus the measured speed
+        unsat = (
+            kp * e + ki * integral + kd * (traj.dq[step] - speed) + u_ff[step]
+        )  # D on the planned minus the measured speed
         u = np.clip(unsat, -limit, limit)
         integral += np.where((u == unsat) | (unsat * e < 0), e * dt, 0.0)
         log[step] = q
@@ -82,18 +82,31 @@ def main() -> None:
     report(
         f"closed loop, comparison movement ({duration:g} s, {steps} control steps at 1 kHz, RK4 plant at 2 kHz)",
         [
-            ("simulate(), dynamic feedforward, everything", whole, f"{duration / whole:.0f}x real time (target >= 100x)"),
+            (
+                "simulate(), dynamic feedforward, everything",
+                whole,
+                f"{duration / whole:.0f}x real time (target >= 100x)",
+            ),
             ("  of which the compiled loop", loop_only, f"{loop_only / steps * 1e6:.2f} us per control step"),
-            ("peer: plain Python loop over pin.aba (same loop)", peer, f"{duration / peer:.0f}x real time; ours x{peer / whole:.0f} faster"),
+            (
+                "peer: plain Python loop over pin.aba (same loop)",
+                peer,
+                f"{duration / peer:.0f}x real time; ours x{peer / whole:.0f} faster",
+            ),
         ],
     )
     print(f"  max |q| difference ours vs peer over the run: {agreement:.1e} rad (same plant, same PID)")
-    print("\ntracking of the shipped demos, PID + dynamic feedforward, RMS per joint [mrad] (issue 6: a taught movement <= 2)")
+    print(
+        "\ntracking of the shipped demos, PID + dynamic feedforward, RMS per joint [mrad] (issue 6: a taught movement <= 2)"
+    )
     from manip import library
 
     for name in ("demo_wave", "demo_square", "demo_pick_place"):
         traj = library.plan(library.read(library.DEMO_DIR / f"{name}.yaml", robot.params), robot)
-        for label, mismatch in (("nominal plant", Mismatch()), ("mass, inertia x1.15, friction x1.3", Mismatch(mass=1.15, inertia=1.15, friction=1.3))):
+        for label, mismatch in (
+            ("nominal plant", Mismatch()),
+            ("mass, inertia x1.15, friction x1.3", Mismatch(mass=1.15, inertia=1.15, friction=1.3)),
+        ):
             rms = np.sqrt(simulate(robot, traj, "dynamic", mismatch).mse) * 1e3
             print(f"  {name:<16} {label:<36} " + " / ".join(f"{v:.2f}" for v in rms))
 

@@ -45,7 +45,9 @@ def edited_params(tmp_path):
 @pytest.fixture
 def emulator():
     """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
-    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     port = proc.stdout.readline().strip()
     assert port.startswith("/dev/"), proc.stderr.read()
     yield port, proc

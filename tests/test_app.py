@@ -15,7 +15,6 @@ from pathlib import Path
 from select import select as wait_readable
 
 import numpy as np
-
 import pytest
 
 from manip.arm.protocol import Flag
@@ -112,7 +111,10 @@ def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
             await pilot.press("space")  # ... and resume
             await settle(pilot, lambda: not worker.snapshot.paused)
             await pilot.press("escape")  # E-STOP, while the movement runs
-            await settle(pilot, lambda: "EMERGENCY STOP" in worker.snapshot.message or "emergency stop" in worker.snapshot.message)
+            await settle(
+                pilot,
+                lambda: "EMERGENCY STOP" in worker.snapshot.message or "emergency stop" in worker.snapshot.message,
+            )
             await settle(pilot, lambda: not worker.snapshot.busy)
             assert worker.snapshot.state.flags.latched and not worker.snapshot.state.enabled
             assert "error" in app.query_one("#message").classes
@@ -205,7 +207,9 @@ def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
 
 def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(library=str(tmp_path / "lib"), realtime=True)  # in real time: the run is under way when the terminal goes
+    app = build(
+        library=str(tmp_path / "lib"), realtime=True
+    )  # in real time: the run is under way when the terminal goes
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
@@ -262,7 +266,9 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
     other end, as when tmux or an ssh session goes) during an execution on a serial-linked
     arm: the app makes a protective stop and ends, and the arm is found holding its pose."""
     port, _ = emulator
-    pid, master = _app_in_a_terminal("--port", port, env={"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")})
+    pid, master = _app_in_a_terminal(
+        "--port", port, env={"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")}
+    )
     try:
         _read_until(master, b"ready")
         os.write(master, b"e")

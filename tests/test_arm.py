@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -15,7 +14,7 @@ from manip.arm.base import ArmLinkError, ArmRefused
 from manip.arm.device import Device, SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.arm.sim import SimArm
-from manip.runner import RunOptions, Runner, read_log
+from manip.runner import Runner, RunOptions, read_log
 from manip.trajectory import movement, rest_to_rest
 
 
@@ -122,7 +121,12 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
     s = Device(robot.params)
     s.enable(Mode.STREAMING)
     plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0)
-    s.add_setpoints([SetpointSI(s.time + 0.01 + t, q, dq, np.zeros(3)) for t, q, dq in zip(plan.t[:900], plan.q[:900], plan.dq[:900])])
+    s.add_setpoints(
+        [
+            SetpointSI(s.time + 0.01 + t, q, dq, np.zeros(3))
+            for t, q, dq in zip(plan.t[:900], plan.q[:900], plan.dq[:900])
+        ]
+    )
     for _ in range(450):
         s.tick()
     assert s.enabled and not s.flags & Flag.WATCHDOG
@@ -159,7 +163,9 @@ def test_runner_stops_on_tracking_error(robot, tmp_path):
     from manip.sim import Mismatch
 
     with SimArm(robot.params, mismatch=Mismatch(mass=4.0)) as arm:
-        opts = RunOptions(mode=Mode.STREAMING, feedforward="none", tracking_tolerance=0.02, log_path=tmp_path / "stop.csv")
+        opts = RunOptions(
+            mode=Mode.STREAMING, feedforward="none", tracking_tolerance=0.02, log_path=tmp_path / "stop.csv"
+        )
         result = Runner(arm, robot, opts).run(movement(robot.params, "comparison"))
         assert not result.completed and "tracking error" in result.cause
         assert read_log(tmp_path / "stop.csv")["t"].size == result.t.size > 0
@@ -188,6 +194,7 @@ def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
     with SimArm(robot.params, q0=start) as sim:
         local = Runner(sim, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
     assert local.completed and remote.completed, remote.cause
+
     # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time), in
     # plan time: from where each reference starts to move (the serial link's first cycle, which
     # fills the look-ahead frame by frame, logs its row later than the simulated arm's)
@@ -216,7 +223,9 @@ def test_an_emergency_stop_from_another_thread_ends_the_run_with_its_reason(robo
             if state.time > 0.3 and state.enabled:
                 arm.emergency_stop()  # straight to the arm, as the app's screen thread does
 
-        result = Runner(arm, robot, RunOptions(mode=mode)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=screen_presses_escape)
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=screen_presses_escape
+        )
     assert not result.completed and "emergency stop" in result.cause, result.cause
     assert result.final_state.flags & Flag.ESTOP
 
@@ -235,7 +244,9 @@ def test_streaming_refills_the_whole_lookahead_right_after_a_host_stall(robot):
                 stalls["second"] = state.time
                 arm.clock.sleep_until(arm.clock.now() + 0.05)
 
-        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.5), on_cycle=stall)
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.5), on_cycle=stall
+        )
     assert set(stalls) == {"first", "second"} and result.completed, result.cause
 
 
@@ -301,7 +312,9 @@ def test_host_stall_of_250_ms_leaves_streaming_undisturbed(robot):
     with SimArm(robot.params) as arm:
         smooth = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
     with SimArm(robot.params) as arm:
-        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=lambda s, r: stall(s, r, arm.clock))
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
+            traj, on_cycle=lambda s, r: stall(s, r, arm.clock)
+        )
     assert seen["done"] and result.completed, result.cause
     assert max(result.periods) >= 0.25  # the stall did happen on the host
     assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-4
@@ -338,13 +351,17 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
     port, proc = emulator
     log = tmp_path / "killed.csv"
 
-    def kill_midway(state, reference, cycles=[0]):
+    cycles = [0]
+
+    def kill_midway(state, reference):
         cycles[0] += 1
         if cycles[0] == 60 and proc.poll() is None:  # counted in host cycles: a loaded host runs fewer per second
             proc.kill()
 
     with serial_arm(port, robot, timeout=0.05, retries=2) as arm:
-        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=log)).run(movement(robot.params, "comparison"), on_cycle=kill_midway)
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=log)).run(
+            movement(robot.params, "comparison"), on_cycle=kill_midway
+        )
     assert not result.completed and "link to the arm lost" in result.cause
     data = read_log(log)
     assert data["t"].size == result.t.size > 50  # every cycle before the loss is there, parseable
@@ -353,7 +370,10 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
 def test_goto_command_through_the_emulator(emulator):
     port, _ = emulator
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0.2", "-0.2", "--port", port], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0.2", "-0.2", "--port", port],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert out.returncode == 0, out.stderr
     assert "reached in" in out.stdout and "serial arm" in out.stdout
@@ -392,12 +412,16 @@ def test_pause_resume_and_stop(robot, mode):
 
     stop = RunControl()
     with SimArm(robot.params) as arm:
-        stopped = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=lambda s, r: s.time > 2.0 and stop.stop(), control=stop)
+        stopped = Runner(arm, robot, RunOptions(mode=mode)).run(
+            traj, on_cycle=lambda s, r: s.time > 2.0 and stop.stop(), control=stop
+        )
         assert not stopped.completed and stopped.cause == "stopped by the user"
         assert np.abs(arm.read_state().dq).max() < 0.05  # decelerated to rest, drives still holding
     estop = RunControl()
     with SimArm(robot.params) as arm:
-        cut = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop)
+        cut = Runner(arm, robot, RunOptions(mode=mode)).run(
+            traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop
+        )
         assert "emergency stop" in cut.cause and arm.read_state().flags & Flag.ESTOP
 
 
@@ -418,7 +442,9 @@ def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
             control.stop()
 
     with SimArm(robot.params) as arm:
-        result = Runner(arm, robot, RunOptions(lookahead=1.0)).run(movement(robot.params, "comparison"), on_cycle=ui, control=control)
+        result = Runner(arm, robot, RunOptions(lookahead=1.0)).run(
+            movement(robot.params, "comparison"), on_cycle=ui, control=control
+        )
     assert result.cause == "stopped by the user"
     assert at["speed"] < 0.02  # 0.45 s after the pause: at rest (0.03 s margin + the 0.3 s ramp)
     assert result.t[-1] < at["pause"] + 1.0
@@ -441,7 +467,9 @@ def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
             control.stop()
 
     with serial_arm(port, robot) as arm:
-        result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(movement(robot.params, "comparison"), on_cycle=ui, control=control)
+        result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(
+            movement(robot.params, "comparison"), on_cycle=ui, control=control
+        )
     assert result.cause == "stopped by the user"
     assert at["speed"] < 0.05
 
@@ -458,8 +486,24 @@ def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulato
     port, _ = emulator
     log = tmp_path / "goto.csv"
     goto = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "goto", "1.0", "0.8", "-0.8", "--duration", "4", "--port", port, "--log", str(log)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "manip.cli",
+            "goto",
+            "1.0",
+            "0.8",
+            "-0.8",
+            "--duration",
+            "4",
+            "--port",
+            port,
+            "--log",
+            str(log),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     while not (log.exists() and log.stat().st_size > 2000):  # the move is under way
         assert goto.poll() is None, goto.communicate()

@@ -130,7 +130,10 @@ def cases(p):
 
 
 def _ids():
-    return [" ".join(argv) for argv, _ in cases({k: k.upper() for k in ("missing", "folder", "fifo", "zero", "broken", "binary", "proc")})]
+    return [
+        " ".join(argv)
+        for argv, _ in cases({k: k.upper() for k in ("missing", "folder", "fifo", "zero", "broken", "binary", "proc")})
+    ]
 
 
 @pytest.mark.parametrize("index", range(len(_ids())), ids=_ids())
@@ -160,7 +163,13 @@ def test_an_unwritable_cache_folder_is_one_line_too(tmp_path):
     """The compiled dynamics kernel cannot be written: said in one line (in a fresh process:
     this one has its kernel loaded already)."""
     env = dict(os.environ, MANIP_CACHE_DIR="/proc/manip-cache", MANIP_LOGS=str(tmp_path / "logs"))
-    out = subprocess.run([sys.executable, "-m", "manip.cli", "goto", "0.3", "0", "0", "--fast"], capture_output=True, text=True, env=env, timeout=HANG)
+    out = subprocess.run(
+        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0", "0", "--fast"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=HANG,
+    )
     assert out.returncode != 0 and "Traceback" not in out.stderr, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "/proc/manip-cache" in out.stderr, out.stderr
 

@@ -100,7 +100,10 @@ def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(r
 
 def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot):
     emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
-    chunk = [P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch)), P.Message(P.MsgType.ESTOP, 2)]
+    chunk = [
+        P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch)),
+        P.Message(P.MsgType.ESTOP, 2),
+    ]
     ordered = emulator._emergency_first(chunk)
     assert ordered[0].type == P.MsgType.ESTOP and ordered[1].type == P.MsgType.ERROR
     for message in ordered:
@@ -123,14 +126,19 @@ def test_a_replayed_reset_and_enable_after_a_new_emergency_stop_are_refused(robo
     epoch = _reply(emulator, P.MsgType.HEARTBEAT, 1).epoch
     _reply(emulator, P.MsgType.ESTOP, 2)
     epoch = _reply(emulator, P.MsgType.HEARTBEAT, 3).epoch
-    recorded = [P.Message(P.MsgType.RESET, 4, P.pack_reset(epoch)), P.Message(P.MsgType.ENABLE, 5, P.pack_enable(Mode.STREAMING, epoch))]
+    recorded = [
+        P.Message(P.MsgType.RESET, 4, P.pack_reset(epoch)),
+        P.Message(P.MsgType.ENABLE, 5, P.pack_enable(Mode.STREAMING, epoch)),
+    ]
     for message in recorded:  # the host's own recovery: accepted
         assert isinstance(_reply(emulator, message.type, message.seq, message.body), P.State)
     assert emulator.device.enabled
     _reply(emulator, P.MsgType.ESTOP, 6)  # a new emergency stop
     code, text = _reply(emulator, recorded[0].type, recorded[0].seq, recorded[0].body)  # the old RESET, byte for byte
     assert code == ErrorCode.STALE and "epoch" in text
-    assert _reply(emulator, recorded[1].type, recorded[1].seq, recorded[1].body)[0] == ErrorCode.LATCHED  # still latched
+    assert (
+        _reply(emulator, recorded[1].type, recorded[1].seq, recorded[1].body)[0] == ErrorCode.LATCHED
+    )  # still latched
     _reply(emulator, P.MsgType.RESET, 7, P.pack_reset(emulator.device.epoch))  # a fresh RESET: drives stay off
     assert _reply(emulator, recorded[1].type, recorded[1].seq, recorded[1].body)[0] == ErrorCode.STALE  # the old ENABLE
     assert not emulator.device.enabled
@@ -191,7 +199,12 @@ def test_a_full_buffer_answers_buffer_full(robot):
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-1", "0", "1e9"])
 def test_watchdog_options_are_range_checked(value):
-    out = subprocess.run([sys.executable, "-m", "manip.cli", "emulator", "--watchdog-direct", value, "--duration", "0.1"], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "manip.cli", "emulator", "--watchdog-direct", value, "--duration", "0.1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "watchdog-direct" in out.stderr and "Traceback" not in out.stderr
 
 

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's measurements, in the repo
 from manip.drive import Drive, identify, read_motor_tests
 from manip.params import ParameterError, load_params
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's measurements, in the repo
 
 TESTS = DATA / "motor_tests_p1p2.yaml"
 THESIS_PAIRS = [(14.5, 21.3), (12.8, 16.2), (12.8, 9.4), (17.9, 21.3)]  # Table 5
@@ -81,14 +82,19 @@ GOOD_STALL = "stall_test:\n  lever_m: 0.72\n  gravity_m_s2: 9.81\n  rows:\n    -
 
 
 def test_missing_column_is_named(tmp_path):
-    path = write(tmp_path, GOOD_STALL + "no_load_runs:\n  resistance_ohm: 0.8\n  rows:\n    - {speed_rad_s: 9.4, voltage_V: 12}\n")
+    path = write(
+        tmp_path,
+        GOOD_STALL + "no_load_runs:\n  resistance_ohm: 0.8\n  rows:\n    - {speed_rad_s: 9.4, voltage_V: 12}\n",
+    )
     with pytest.raises(ParameterError, match=r"no_load_runs.rows\[0\].current_A: missing key"):
         read_motor_tests(path)
 
 
 def test_fewer_rows_than_unknowns(tmp_path):
     path = write(
-        tmp_path, GOOD_STALL + "no_load_runs:\n  resistance_ohm: 0.8\n  rows:\n    - {speed_rad_s: 9.4, current_A: 0.85, voltage_V: 12}\n"
+        tmp_path,
+        GOOD_STALL
+        + "no_load_runs:\n  resistance_ohm: 0.8\n  rows:\n    - {speed_rad_s: 9.4, current_A: 0.85, voltage_V: 12}\n",
     )
     with pytest.raises(ParameterError, match="at least 2 no-load rows"):
         read_motor_tests(path)

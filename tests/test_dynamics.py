@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's data, in the repo
 from manip import Robot
 from manip.commands.dynamics_cmd import compare, load_reference
 from manip.dynamics import lagrange
 from manip.params import load_params
 from manip.trajectory import movement
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's data, in the repo
 
 RNG = np.random.default_rng(3)
 REFERENCE = DATA / "reference_torques.csv"
@@ -80,8 +81,16 @@ def test_armature_adds_rotor_inertia_only_when_asked(robot):
     expected = np.array([0.45, 0.45, 0.05]) * ddq
     assert np.abs(extra - expected).max() < 1e-12
     for method in ("lagrange", "dh"):
-        assert np.abs(robot.inverse_dynamics(q, dq, ddq, method=method, armature=True) - robot.inverse_dynamics(q, dq, ddq, armature=True)).max() < 1e-9
-    assert np.abs(robot.mass_matrix(q, armature=True) - robot.mass_matrix(q) - np.diag([0.45, 0.45, 0.05])).max() < 1e-15
+        assert (
+            np.abs(
+                robot.inverse_dynamics(q, dq, ddq, method=method, armature=True)
+                - robot.inverse_dynamics(q, dq, ddq, armature=True)
+            ).max()
+            < 1e-9
+        )
+    assert (
+        np.abs(robot.mass_matrix(q, armature=True) - robot.mass_matrix(q) - np.diag([0.45, 0.45, 0.05])).max() < 1e-15
+    )
 
 
 def test_friction_by_name_exact_sign(robot):
@@ -144,7 +153,7 @@ def test_lagrange_cache_skips_the_derivation_and_follows_the_parameters(tmp_path
 
 
 def test_cached_lagrange_loads_without_sympy(robot):
-    robot.lagrange  # make sure the user cache holds it
+    assert robot.lagrange is not None  # loading it fills the user cache
     code = (
         "import sys, time; from manip import Robot; r = Robot.load(); t = time.perf_counter(); "
         "r.inverse_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [0, 0, 0], method='lagrange'); "
@@ -156,7 +165,10 @@ def test_cached_lagrange_loads_without_sympy(robot):
 
 def test_equations_command_prints_text_and_latex():
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "dynamics", "equations", "--latex"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "manip.cli", "dynamics", "equations", "--latex"],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
     assert "M[1,1] = " in out and "G[3] = " in out and "\\left[" in out and "m3" in out
 

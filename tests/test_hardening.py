@@ -66,7 +66,9 @@ def test_movement_names_ending_in_a_newline_are_refused():
 
 
 def _good(robot, name="good"):
-    return Movement(name, "manip3", robot.joint_names, waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.3, 0.5, -0.4), 2.0)))
+    return Movement(
+        name, "manip3", robot.joint_names, waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.3, 0.5, -0.4), 2.0))
+    )
 
 
 def _bad_files(folder: Path) -> dict[str, str]:
@@ -112,7 +114,9 @@ def test_the_cli_lists_and_plays_good_movements_beside_bad_files(tmp_path):
     folder.mkdir()
     _bad_files(folder)
     env = dict(os.environ, MANIP_LIBRARY=str(folder), MANIP_LOGS=str(tmp_path / "logs"))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120
+    )  # noqa: E731
     listed = run("library", "list")
     assert listed.returncode == 0 and "demo_wave" in listed.stdout, listed.stderr
     assert "nested.yaml" in listed.stdout + listed.stderr and "Traceback" not in listed.stderr
@@ -134,7 +138,11 @@ def test_every_reader_refuses_special_and_oversized_files(tmp_path, kind, reader
     (tmp_path / "zero.yaml").symlink_to("/dev/zero")
     with open(tmp_path / "huge.yaml", "wb") as handle:
         handle.truncate(2 << 20)
-    for name, message in (("fifo", "not a regular file"), ("zero", "not a regular file"), ("huge", f"more than a {kind} may be")):
+    for name, message in (
+        ("fifo", "not a regular file"),
+        ("zero", "not a regular file"),
+        ("huge", f"more than a {kind} may be"),
+    ):
         with pytest.raises(ParameterError, match=message):
             reader(tmp_path / f"{name}.yaml")
 
@@ -148,7 +156,13 @@ def test_run_logs_that_are_not_text_are_refused(tmp_path):
     (tmp_path / "nan.csv").write_text(header + "0,0,nan,0,0,0,0,1\n")
     (tmp_path / "long.csv").write_text(header + "0,0," + "x" * 5000 + ",0,0,0,0,1\n")
     os.mkfifo(tmp_path / "fifo.csv")
-    for name, message in (("nul", "q_a .* is not a number"), ("binary", "not a run log"), ("nan", "q_a is not finite"), ("long", "q_a is not a number"), ("fifo", "not a regular file")):
+    for name, message in (
+        ("nul", "q_a .* is not a number"),
+        ("binary", "not a run log"),
+        ("nan", "q_a is not finite"),
+        ("long", "q_a is not a number"),
+        ("fifo", "not a regular file"),
+    ):
         with pytest.raises(ValueError, match=message) as info:
             read_log(tmp_path / f"{name}.csv")
         assert len(str(info.value)) < 300
@@ -168,7 +182,6 @@ def test_a_quoted_number_is_refused_with_the_right_hint(edited_params):
         load_params(path)
 
 
-
 # --------------------------------------------------------------------------- runs that fail
 
 
@@ -177,7 +190,7 @@ def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
     before the error propagates, and it holds: drives on, latched."""
     from manip.arm.protocol import Mode
     from manip.arm.sim import SimArm
-    from manip.runner import RunOptions, Runner
+    from manip.runner import Runner, RunOptions
     from manip.trajectory import rest_to_rest
 
     for mode in (Mode.STREAMING, Mode.DIRECT):
@@ -188,7 +201,9 @@ def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
                     raise RuntimeError("a bug in the caller")
 
             with pytest.raises(RuntimeError):
-                Runner(arm, robot, RunOptions(mode=mode)).run(rest_to_rest([[0, 0, 0], [0.8, 0.4, -0.3]], 2.0), on_cycle=fail)
+                Runner(arm, robot, RunOptions(mode=mode)).run(
+                    rest_to_rest([[0, 0, 0], [0.8, 0.4, -0.3]], 2.0), on_cycle=fail
+                )
             arm.clock.sleep_until(arm.clock.now() + 1.5)
             state = arm.read_state()
             assert state.enabled and state.stopped, (mode, state.flags)
@@ -197,7 +212,7 @@ def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
 
 def test_a_run_log_that_cannot_be_written_is_refused_before_the_arm_moves(robot):
     from manip.arm.sim import SimArm
-    from manip.runner import RunOptions, Runner
+    from manip.runner import Runner, RunOptions
     from manip.trajectory import rest_to_rest
 
     with SimArm(robot.params) as arm:
@@ -214,15 +229,40 @@ def test_a_run_log_that_cannot_be_written_is_refused_before_the_arm_moves(robot)
 @pytest.mark.parametrize(
     "old,new,key,message",
     [
-        ("supply_voltage: {value: 24.0,", "supply_voltage: {value: 1.0e+300,", "control.supply_voltage.value", "implausible"),
-        ("supply_voltage: {value: 24.0,", "supply_voltage: {value: 40.0,", "control.supply_voltage.value", "at most 32.767"),
-        ("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 1099511627776,", "joints[0].encoder_resolution.value", "implausible"),
-        ("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 1,", "joints[0].encoder_resolution.value", "implausibly small"),
+        (
+            "supply_voltage: {value: 24.0,",
+            "supply_voltage: {value: 1.0e+300,",
+            "control.supply_voltage.value",
+            "implausible",
+        ),
+        (
+            "supply_voltage: {value: 24.0,",
+            "supply_voltage: {value: 40.0,",
+            "control.supply_voltage.value",
+            "at most 32.767",
+        ),
+        (
+            "encoder_resolution: {value: 63488,",
+            "encoder_resolution: {value: 1099511627776,",
+            "joints[0].encoder_resolution.value",
+            "implausible",
+        ),
+        (
+            "encoder_resolution: {value: 63488,",
+            "encoder_resolution: {value: 1,",
+            "joints[0].encoder_resolution.value",
+            "implausibly small",
+        ),
         ("rate: {value: 1000.0,", "rate: {value: 1.0e+300,", "control.rate.value", "implausible"),
         ("rate: {value: 1000.0,", "rate: {value: 999.5,", "control.rate", "whole hertz"),
         ("mass: {value: 11.947709639706664,", "mass: {value: 1.0e+300,", "links[0].mass.value", "implausible"),
         ("mass: {value: 11.947709639706664,", "mass: {value: 1.0e-300,", "links[0].mass.value", "implausibly small"),
-        ("position_limits: {value: [-3.0, 3.0],", "position_limits: {value: [-1.0e+300, 1.0e+300],", "joints[0].position_limits.value[0]", "implausible"),
+        (
+            "position_limits: {value: [-3.0, 3.0],",
+            "position_limits: {value: [-1.0e+300, 1.0e+300],",
+            "joints[0].position_limits.value[0]",
+            "implausible",
+        ),
     ],
 )
 def test_absurd_values_are_refused_by_the_loader(edited_params, old, new, key, message):
@@ -254,7 +294,12 @@ def test_the_host_refuses_a_device_that_is_not_the_arm_of_its_parameter_file(edi
     from manip.arm.serial_arm import SerialArm
 
     other = edited_params("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 4096,")
-    proc = subprocess.Popen([sys.executable, "-m", "manip.cli", "emulator", "--robot", str(other)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip.cli", "emulator", "--robot", str(other)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         port = proc.stdout.readline().strip()
         with pytest.raises(ArmLinkError, match=r"counts \[4096, 63488, 63488\] per revolution"):
@@ -270,7 +315,11 @@ def test_the_host_refuses_a_device_that_is_not_the_arm_of_its_parameter_file(edi
 def test_plans_are_bounded_before_anything_is_allocated():
     from manip.trajectory import hold, rest_to_rest
 
-    for make in (lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1e6), lambda: hold([0, 0, 0], 1e300), lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1.0, rate=1e9)):
+    for make in (
+        lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1e6),
+        lambda: hold([0, 0, 0], 1e300),
+        lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1.0, rate=1e9),
+    ):
         with pytest.raises(ValueError, match="3600|10000"):
             make()
 
@@ -297,7 +346,10 @@ def test_limits_are_checked_between_samples(robot):
         ("steps: []", "at least one step"),
         ("steps:\n  - wait: 1.0e+300", "implausible"),
         ("steps:\n  - repeat: 1000000000\n    steps:\n      - wait: 1", "implausible"),
-        ("steps:\n  - repeat: 1000\n    steps:\n      - repeat: 1000\n        steps:\n          - wait: 1", "more than 10000 steps"),
+        (
+            "steps:\n  - repeat: 1000\n    steps:\n      - repeat: 1000\n        steps:\n          - wait: 1",
+            "more than 10000 steps",
+        ),
         ("steps:\n  - play: demo_wave\n    speed: 1.0e-9", "must be within"),
     ],
 )
@@ -314,12 +366,20 @@ def test_movements_are_bounded(robot):
     from manip.library import parse
 
     data = {
-        "schema_version": 1, "name": "long", "robot": "manip3", "joints": list(robot.joint_names), "units": {"angle": "rad", "time": "s", "length": "m"},
-        "created": "2026-12-14", "taught": "waypoints", "waypoints": [{"q": [0, 0, 0], "duration": 0.0}, {"q": [0.1, 0, 0], "duration": 1e6}],
+        "schema_version": 1,
+        "name": "long",
+        "robot": "manip3",
+        "joints": list(robot.joint_names),
+        "units": {"angle": "rad", "time": "s", "length": "m"},
+        "created": "2026-12-14",
+        "taught": "waypoints",
+        "waypoints": [{"q": [0, 0, 0], "duration": 0.0}, {"q": [0.1, 0, 0], "duration": 1e6}],
     }
     with pytest.raises(ParameterError, match="implausible"):
         parse(data, "long.yaml", robot.params)
-    data["waypoints"] = [{"q": [0, 0, 0], "duration": 0.0}] + [{"q": [0.1 * (k % 2), 0, 0], "duration": 3000.0} for k in range(1, 3)]
+    data["waypoints"] = [{"q": [0, 0, 0], "duration": 0.0}] + [
+        {"q": [0.1 * (k % 2), 0, 0], "duration": 3000.0} for k in range(1, 3)
+    ]
     with pytest.raises(MovementError, match="more than the 3600 s"):
         parse(data, "long.yaml", robot.params)
 
@@ -338,7 +398,15 @@ def test_two_saves_of_one_new_name_never_both_succeed(robot, tmp_path):
     def save(k):
         barrier.wait()
         try:
-            lib.save(Movement("same", "manip3", robot.joint_names, description=f"writer {k}", waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.1 * k, 0, 0), 1.0))))
+            lib.save(
+                Movement(
+                    "same",
+                    "manip3",
+                    robot.joint_names,
+                    description=f"writer {k}",
+                    waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.1 * k, 0, 0), 1.0)),
+                )
+            )
             outcomes.append(k)
         except MovementError:
             pass
@@ -387,9 +455,28 @@ NAN = float("nan")
         lambda r: r.ik([0.2, 0.0, 0.3], q_near=[0, NAN, 0], method="placo"),
         lambda r: r.within_limits([NAN, 0, 0]),
         lambda r: __import__("manip.trajectory", fromlist=["hold"]).hold([NAN, 0, 0], 1.0),
-        lambda r: __import__("manip.trajectory", fromlist=["rest_to_rest"]).rest_to_rest([[0, 0, 0], [1, 0, 0]], 1.0).at([NAN]),
+        lambda r: (
+            __import__("manip.trajectory", fromlist=["rest_to_rest"])
+            .rest_to_rest([[0, 0, 0], [1, 0, 0]], 1.0)
+            .at([NAN])
+        ),
     ],
-    ids=["fk", "fk batch", "fk dh", "jacobian", "gravity", "coriolis", "mass matrix", "inverse dynamics", "friction", "ik q_near batch", "placo q_near", "within_limits", "hold", "at"],
+    ids=[
+        "fk",
+        "fk batch",
+        "fk dh",
+        "jacobian",
+        "gravity",
+        "coriolis",
+        "mass matrix",
+        "inverse dynamics",
+        "friction",
+        "ik q_near batch",
+        "placo q_near",
+        "within_limits",
+        "hold",
+        "at",
+    ],
 )
 def test_non_finite_input_is_refused_at_the_public_api(robot, call):
     with pytest.raises(ValueError, match="non-finite|finite|NaN"):

@@ -10,21 +10,23 @@ import numpy as np
 import pytest
 import yaml
 
-from manip import Robot
+from manip import Robot, kernels
 from manip.arm.protocol import Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.identify import Filtering, IdentifiedModel, base_parameters, excitation, identify_logs, regressor
-from manip.runner import RunOptions, Runner, read_log
+from manip.runner import Runner, RunOptions, read_log
 from manip.sim import Mismatch, simulate
-from manip import kernels
 from manip.sim.plant import Plant, true_params
 from manip.trajectory import movement, rest_to_rest
 from manip.tune import tune
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
 _PLANT = Plant.build(Robot.load("manip3").params, MISMATCH)
-TRUE_VISCOUS, TRUE_COULOMB = _PLANT.P[kernels.ROW_VISCOUS], _PLANT.P[kernels.ROW_COULOMB]  # what the simulated arm feels
+TRUE_VISCOUS, TRUE_COULOMB = (
+    _PLANT.P[kernels.ROW_VISCOUS],
+    _PLANT.P[kernels.ROW_COULOMB],
+)  # what the simulated arm feels
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +84,9 @@ def test_base_parameters_reproduce_every_column(robot):
     inertial = W[:, : base.to_inertial.shape[0]] @ (base.to_inertial @ base.of(full))
     n_inertial = base.to_inertial.shape[0]
     is_inertial = base.columns < n_inertial
-    assert np.allclose(inertial, W[:, base.columns[is_inertial]] @ base.of(full)[is_inertial], atol=1e-9 * np.abs(inertial).max())
+    assert np.allclose(
+        inertial, W[:, base.columns[is_inertial]] @ base.of(full)[is_inertial], atol=1e-9 * np.abs(inertial).max()
+    )
 
 
 def test_dominant_base_parameters_within_2_percent(robot, identified):
@@ -147,7 +151,9 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
     asserted above (`test_ticks_the_host_missed_are_filled_in_as_the_device_held_them`)."""
     port, _ = emulator
     log = tmp_path / "serial.csv"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=120, check=True)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=120, check=True
+    )  # noqa: E731
     run("identify", "--excite", "--port", port, "--duration", "10", str(log))
     rows = read_log(log)
     assert rows["t"][-1] - rows["t"][0] > 10.0  # the whole excitation, on the device's clock
@@ -174,7 +180,9 @@ def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot
     assert abs(k / 1.5 - 1) < 0.02 and abs(-c / k - 0.2) < 0.01, (k, c)  # stiffness and rest angle
     assert (with_spring.stiffness[1:] == 0).all() and np.isnan(with_spring.stiffness_se[1:]).all()
     assert without.residual_rms > 20 * with_spring.residual_rms  # the missing term shows in the residual
-    overlay = IdentifiedModel.load(robot, IdentifiedModel.from_estimate(robot, with_spring).save(tmp_path / "cable.yaml"))
+    overlay = IdentifiedModel.load(
+        robot, IdentifiedModel.from_estimate(robot, with_spring).save(tmp_path / "cable.yaml")
+    )
     assert overlay.stiffness[0] == k and overlay.spring_offset[0] == c
     traj = movement(robot.params, "comparison", robot.params.control.rate)
     nominal = simulate(robot, traj, "dynamic", cable)
@@ -193,7 +201,11 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     for name, text, message in (
         ("other.csv", "time,x\n1,2\n", "other.csv: not a run log"),
         ("broken.csv", header + "0,0,0,0,0,0,0,1\n0.001,0,x,0,0,0,0,1\n", r"broken.csv:3: broken row .*'x'"),
-        ("ragged.csv", header + "0,0,0,0,0,0,0,1\n0.001,0,0\n", "ragged.csv:3: broken row .*3 fields, the header has 8"),
+        (
+            "ragged.csv",
+            header + "0,0,0,0,0,0,0,1\n0.001,0,0\n",
+            "ragged.csv:3: broken row .*3 fields, the header has 8",
+        ),
         ("rig.csv", header + "0,0,0,0,0,0,0,1\n", "positions of 1 joint.*manip3 has 3"),
     ):
         (tmp_path / name).write_text(text)
@@ -201,13 +213,28 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
             identify_logs(robot, [tmp_path / name])
     from manip.cli import main
 
-    assert main(["identify", "--excite", "--duration", "2", "--port", str(tmp_path / "no-such-port"), str(tmp_path / "x.csv")]) == 1
+    assert (
+        main(
+            [
+                "identify",
+                "--excite",
+                "--duration",
+                "2",
+                "--port",
+                str(tmp_path / "no-such-port"),
+                str(tmp_path / "x.csv"),
+            ]
+        )
+        == 1
+    )
     assert not (tmp_path / "x.csv").exists()
     with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
         identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
     streamed = tmp_path / "streamed.csv"
     with SimArm(robot.params) as arm:
-        Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=streamed)).run(rest_to_rest([[0, 0, 0], [0.3, 0.3, 0.3]], 1.0))
+        Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=streamed)).run(
+            rest_to_rest([[0, 0, 0], [0.3, 0.3, 0.3]], 1.0)
+        )
     with pytest.raises(ValueError, match="streaming-mode log"):
         identify_logs(robot, [streamed])
     with pytest.raises(ValueError, match="no joint named 'wrist'"):
@@ -237,16 +264,35 @@ def test_tuned_gains_lower_the_mse(robot):
 
 def test_documented_command_sequence(tmp_path):
     """README: record an excitation, identify, and compare the feedforwards (manip CLI)."""
-    run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=300, check=True)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=300, check=True
+    )  # noqa: E731
     log = tmp_path / "excitation.csv"
     overlay = tmp_path / "identified.yaml"
-    run("identify", "--excite", "--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", "--cable-spring", "1.5", str(log))
+    run(
+        "identify",
+        "--excite",
+        "--mass",
+        "1.15",
+        "--inertia",
+        "1.15",
+        "--friction",
+        "1.3",
+        "--cable-spring",
+        "1.5",
+        str(log),
+    )
     out = json.loads(run("identify", str(log), "--spring", "column", "--out", str(overlay), "--json").stdout)
     assert abs(out["springs"]["column"]["stiffness"] - 1.5) < 0.03 and set(out["springs"]) == {"column"}
     assert set(out["friction"]) == {"column", "shoulder", "elbow"} and overlay.is_file()
     assert out["base_parameters"]["forearm.mcx"]["definition"] == {"forearm.mcx": 1.0}
     table = run("identify", str(log), "--spring", "column", "--out", str(overlay)).stdout
     assert "column     " in table and "in base parameter column.Izz" in table  # its rotor merges with the link
-    result = json.loads(run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout)
+    result = json.loads(
+        run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout
+    )
     nominal, identified = result["ff"]["mean_mse"], result["ff_identified"]["mean_mse"]
-    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (identified, nominal)  # the column too: its cable is identified
+    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (
+        identified,
+        nominal,
+    )  # the column too: its cable is identified

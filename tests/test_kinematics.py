@@ -115,7 +115,11 @@ def test_ik_unreachable_nan_and_limits_say_so(robot):
     assert len(up.solutions) == 4 and not up.within_limits.any()
     batch = robot.ik(np.array([[0.5, 0.0, 0.485], [math.nan, 0, 0], [0.0, 0.0, 0.785], [0.2, 0.1, 0.3]]))
     assert batch.success.tolist() == [False, False, False, True]
-    assert [r.split(":")[0] for r in batch.reason[:3]] == ["out of reach", "the target is not finite", "outside the joint limits"]
+    assert [r.split(":")[0] for r in batch.reason[:3]] == [
+        "out of reach",
+        "the target is not finite",
+        "outside the joint limits",
+    ]
     assert batch.reason[3] == "" and np.isnan(batch.q[:3]).all()
 
 

@@ -23,7 +23,12 @@ def lib(robot, tmp_path):
 
 
 def square(robot, name="mine"):
-    return Movement(name, "manip3", robot.joint_names, waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.3, 0.5, -0.4), 2.0, 0.5), Waypoint((0, 0, 0), 2.0)))
+    return Movement(
+        name,
+        "manip3",
+        robot.joint_names,
+        waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.3, 0.5, -0.4), 2.0, 0.5), Waypoint((0, 0, 0), 2.0)),
+    )
 
 
 def test_demos_are_shipped_and_plan_within_the_limits(robot, lib):
@@ -92,7 +97,12 @@ def test_bad_files_name_file_key_and_problem_without_hiding_the_others(robot, li
     lib.folder.joinpath("bad.yaml").write_text(text.replace(old, new))
     movements, problems = lib.scan()
     assert "good" in movements and "bad" not in movements
-    assert len(problems) == 1 and "bad.yaml" in problems[0].message and key in problems[0].message and message in problems[0].message
+    assert (
+        len(problems) == 1
+        and "bad.yaml" in problems[0].message
+        and key in problems[0].message
+        and message in problems[0].message
+    )
     with pytest.raises(MovementError, match=message):
         lib.load("bad")
 
@@ -130,7 +140,6 @@ def test_teaching_speed_is_capped_at_the_tool(robot):
         assert speed.max() < 0.1 * 1.15  # the tool stayed under the cap (measured, with tracking)
 
 
-
 def test_cartesian_jog_from_a_stretched_arm_is_refused(robot):
     from manip.trajectory import TrajectoryError
 
@@ -145,7 +154,6 @@ def test_recording_is_filtered_and_thinned(robot):
         teacher.start_recording()
         teacher.jog_joint(1, 0.5)
         teacher.jog_joint(2, -0.4)
-        teacher_t, teacher_q = list(teacher.recording.t), list(teacher.recording.q)
         path = teacher.stop_recording(rate=100.0)
     assert path.q.shape[1] == 3 and len(path.q) > 100
     waypoints = thin(path, tolerance=0.01)
@@ -171,7 +179,9 @@ def test_filter_removes_the_encoder_staircase_without_delay():
     interior = np.sqrt(np.mean((path.q - truth)[20:-20] ** 2))  # 0.2 s from the ends: no edge transient
     assert interior < raw_error / 3, (interior, raw_error)
     assert filtered_error < raw_error / 1.8, (filtered_error, raw_error)
-    lag = np.argmax(np.correlate(path.q[:, 0] - path.q[:, 0].mean(), truth[:, 0] - truth[:, 0].mean(), "full")) - (len(t) - 1)
+    lag = np.argmax(np.correlate(path.q[:, 0] - path.q[:, 0].mean(), truth[:, 0] - truth[:, 0].mean(), "full")) - (
+        len(t) - 1
+    )
     assert lag == 0  # zero-phase: no delay
 
 
@@ -189,7 +199,18 @@ def test_free_drive_holds_the_weight_and_follows_a_hand(robot):
 def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
     script = tmp_path / "show.yaml"
-    script.write_text(yaml.safe_dump({"schema_version": 1, "steps": [{"play": "demo_wave", "speed": 1.5}, {"wait": 0.2}, {"repeat": 2, "steps": [{"play": "demo_wave", "controller": "ff"}]}]}))
+    script.write_text(
+        yaml.safe_dump(
+            {
+                "schema_version": 1,
+                "steps": [
+                    {"play": "demo_wave", "speed": 1.5},
+                    {"wait": 0.2},
+                    {"repeat": 2, "steps": [{"play": "demo_wave", "controller": "ff"}]},
+                ],
+            }
+        )
+    )
     assert [s.get("play", s.get("wait")) for s in read_script(script)] == ["demo_wave", 0.2, "demo_wave", "demo_wave"]
     results = play(script=script, library=tmp_path / "lib")
     assert len(results) == 3 and all(r.result.completed for r in results)
@@ -204,9 +225,16 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
 
 def test_play_and_library_commands(tmp_path):
     env = dict(os.environ, MANIP_LIBRARY=str(tmp_path / "lib"), MANIP_LOGS=str(tmp_path / "logs"))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120
+    )  # noqa: E731
     out = run("play", "demo_wave", "--fast")
-    assert out.returncode == 0 and "demo_wave: completed" in out.stdout and "RMS tracking error" in out.stdout and "log:" in out.stdout
+    assert (
+        out.returncode == 0
+        and "demo_wave: completed" in out.stdout
+        and "RMS tracking error" in out.stdout
+        and "log:" in out.stdout
+    )
     assert "demo_square" in run("library", "list").stdout
     assert run("library", "duplicate", "demo_wave", "wave2").returncode == 0
     assert "name: wave2" in run("library", "show", "wave2").stdout

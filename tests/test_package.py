@@ -51,18 +51,52 @@ def test_a_wheel_install_loads_the_robot_and_plays_a_demo(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp_path / "wheel"), str(root)], check=True, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp_path / "wheel"), str(root)],
+        check=True,
+        timeout=600,
+    )
     (wheel,) = (tmp_path / "wheel").glob("manip-*.whl")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
-    purelib = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], capture_output=True, text=True, check=True).stdout.strip())
+    purelib = Path(
+        subprocess.run(
+            [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    )
     (purelib / "deps.pth").write_text(f"import site; site.addsitedir({sysconfig.get_paths()['purelib']!r})\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps", "--no-index", str(wheel)], check=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(python),
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-index",
+            str(wheel),
+        ],
+        check=True,
+        timeout=300,
+    )
     script = "import manip; r = manip.Robot.load('manip3'); print(manip.__file__); print(r.params.source_file); print(manip.__version__)"
-    out = subprocess.run([str(python), "-c", script], capture_output=True, text=True, cwd=tmp_path, check=True).stdout.split()
+    out = subprocess.run(
+        [str(python), "-c", script], capture_output=True, text=True, cwd=tmp_path, check=True
+    ).stdout.split()
     assert all(str(purelib) in line for line in out[:2]), out  # the wheel's files, not the checkout's
-    played = subprocess.run([str(venv / "bin" / "manip"), "play", "demo_wave", "--fast"], capture_output=True, text=True, cwd=tmp_path, env={"MANIP_LOGS": str(tmp_path / "logs"), "PATH": "/usr/bin:/bin"})
+    played = subprocess.run(
+        [str(venv / "bin" / "manip"), "play", "demo_wave", "--fast"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={"MANIP_LOGS": str(tmp_path / "logs"), "PATH": "/usr/bin:/bin"},
+    )
     assert played.returncode == 0 and "demo_wave: completed" in played.stdout, played.stderr
 
 
@@ -75,7 +109,18 @@ def test_every_error_manip_raises_on_purpose_is_a_manip_error():
     from manip.params import ParameterError
     from manip.trajectory import TrajectoryError
 
-    for error in (InputError, RunLogError, UnknownName, ParameterError, MovementError, TrajectoryError, UnreadableFile, ProtocolError, ArmLinkError, ArmRefused):
+    for error in (
+        InputError,
+        RunLogError,
+        UnknownName,
+        ParameterError,
+        MovementError,
+        TrajectoryError,
+        UnreadableFile,
+        ProtocolError,
+        ArmLinkError,
+        ArmRefused,
+    ):
         assert issubclass(error, ManipError), error
     assert issubclass(UnknownName, KeyError) and str(UnknownName("no drive 'x'")) == "no drive 'x'"
     with pytest.raises(ManipError):

@@ -65,12 +65,16 @@ BAD = [
     ("[-2.0, 2.0], unit: rad", "-2.0, unit: rad", "joints[1].position_limits.value", "list of 2"),
     ("drive: P3\n", "drive: P4\n", "joints[2].drive", "unknown drive"),
     ("plant_set: drive", "plant_set: table17", "friction.plant_set", "allowed"),
-    ("counts/rev, source: \"decision: as the column\"}\n    drive: P1P2_refined",
-     "counts/rev, source: \"decision: as the column\"}\n    drive: [P1]", "joints[1].drive", "string"),
+    (
+        'counts/rev, source: "decision: as the column"}\n    drive: P1P2_refined',
+        'counts/rev, source: "decision: as the column"}\n    drive: [P1]',
+        "joints[1].drive",
+        "string",
+    ),
     ("value: 63488,", "value: 63488.5,", "joints[0].encoder_resolution.value", "whole number"),
     ("schema_version: 1", "schema_version: 2", "schema_version", "schema version 1"),
     ("kind: rrr_arm", "kind: scara", "kind", "allowed: rrr_arm, single_link"),
-    ("a: {value: 0.180, unit: m, source: \"= L2\"}", "a: {value: 0.185, unit: m, source: \"= L2\"}", "dh", "DH table"),
+    ('a: {value: 0.180, unit: m, source: "= L2"}', 'a: {value: 0.185, unit: m, source: "= L2"}', "dh", "DH table"),
 ]
 
 

@@ -11,10 +11,10 @@ import pinocchio as pin
 import pytest
 
 from manip.control import PID, Feedforward
+from manip.model import Robot
 from manip.sim import Mismatch, Plant, SimOptions, simulate
 from manip.sim.plant import true_params
 from manip.trajectory import movement, rest_to_rest
-from manip.model import Robot
 
 RNG = np.random.default_rng(11)
 
@@ -29,7 +29,9 @@ def pinocchio_acceleration(robot, plant, q, dq, u):
     return pin.aba(model, data, q, dq, tau)
 
 
-@pytest.mark.parametrize("mismatch", [Mismatch(), Mismatch(mass=1.3, inertia=0.8, friction=2.0, cable_spring=3.0, cable_rest=0.2)])
+@pytest.mark.parametrize(
+    "mismatch", [Mismatch(), Mismatch(mass=1.3, inertia=0.8, friction=2.0, cable_spring=3.0, cable_rest=0.2)]
+)
 def test_plant_acceleration_equals_pinocchio_aba(robot, mismatch):
     plant = Plant.build(robot.params, mismatch)
     truth = Robot(true_params(robot.params, mismatch))
@@ -130,7 +132,10 @@ def test_feedforward_mode_checked(robot):
 def test_experiment_commands(tmp_path, which, controllers):
     out = subprocess.run(
         [sys.executable, "-m", "manip.cli", "experiment", which, "--runs", "2", "--json", "--out", str(tmp_path)],
-        capture_output=True, text=True, check=True, timeout=300,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
     ).stdout
     result = json.loads(out)
     for name in controllers:
@@ -157,7 +162,15 @@ def test_compiled_plant_is_cached_across_processes(tmp_path):
         "SimArm(r.params); simulate(r, rest_to_rest([[0, 0, 0], [0.1, 0.1, 0.1]], 0.2)); print(time.perf_counter() - t)"
     )
     env = os.environ | {"NUMBA_CACHE_DIR": str(tmp_path)}
-    runs = [float(subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True).stdout) for _ in range(3)]
-    entries = {k: len(list(tmp_path.rglob(f"kernels.{k}-*.nbc"))) for k in ("acceleration", "rk4_step", "advance", "closed_loop")}
+    runs = [
+        float(
+            subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True).stdout
+        )
+        for _ in range(3)
+    ]
+    entries = {
+        k: len(list(tmp_path.rglob(f"kernels.{k}-*.nbc")))
+        for k in ("acceleration", "rk4_step", "advance", "closed_loop")
+    }
     assert entries == dict.fromkeys(entries, 1), entries  # one compiled overload each, whatever the number of processes
     assert max(runs[1:]) < 0.5 * runs[0], runs  # the later processes did not compile

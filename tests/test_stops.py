@@ -16,7 +16,7 @@ from manip.arm.protocol import Flag, Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.dynamics.gravity import GravityModel
-from manip.runner import RunOptions, Runner
+from manip.runner import Runner, RunOptions
 from manip.sim.plant import Mismatch, true_params
 from manip.trajectory import rest_to_rest
 
@@ -34,7 +34,7 @@ def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued
     ff = Feedforward(robot, "dynamic").voltages(plan.q, plan.dq, plan.ddq)
     t0 = d.time + 0.01
     queue = [SetpointSI(t0 + t, q, dq, u) for t, q, dq, u in zip(plan.t, plan.q, plan.dq, ff)][:setpoints]
-    for k in range(ticks):
+    for _ in range(ticks):
         d.frame_received()
         if len(d.buffer) < queued and queue:
             assert d.add_setpoints(queue[:100]) is None

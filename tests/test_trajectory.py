@@ -98,7 +98,9 @@ def test_cartesian_arc_and_square_keep_one_branch(robot):
     arc = cartesian_trajectory(robot, Arc([0.22, 0.0, 0.27], [0.26, 0.0, 0.27], np.pi), 3.0)
     radius = np.linalg.norm(robot.fk(arc.q) - [0.22, 0.0, 0.27], axis=1)
     assert np.abs(radius - 0.04).max() < 1e-12
-    square = polyline([[0.17, -0.04, 0.27], [0.17, 0.04, 0.27], [0.25, 0.04, 0.27], [0.25, -0.04, 0.27], [0.17, -0.04, 0.27]])
+    square = polyline(
+        [[0.17, -0.04, 0.27], [0.17, 0.04, 0.27], [0.25, 0.04, 0.27], [0.25, -0.04, 0.27], [0.17, -0.04, 0.27]]
+    )
     traj = cartesian_trajectory(robot, square, 8.0, q_start=[0, 1.2, -1.0])
     assert (traj.q[:, 2] < 0).all()  # elbow up all the way, as at the start
     assert np.abs(np.diff(traj.q, axis=0)).max() < 0.01

@@ -55,7 +55,9 @@ def test_live_offers_never_block(preview):
 def test_preview_command_without_a_browser():
     out = subprocess.run(
         [sys.executable, "-m", "manip.cli", "preview", "demo_wave", "--no-browser", "--once", "--speed", "20"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert out.returncode == 0, out.stderr
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
@@ -67,12 +69,26 @@ def screenshot(url: str, path: Path, profile: Path) -> int:
 
     subprocess.run(
         [
-            CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
-            "--no-first-run", "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
-            "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--window-size=900,700",
-            "--virtual-time-budget=8000", f"--screenshot={path}", url,
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={profile}",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--window-size=900,700",
+            "--virtual-time-budget=8000",
+            f"--screenshot={path}",
+            url,
         ],
-        capture_output=True, timeout=90, check=False,
+        capture_output=True,
+        timeout=90,
+        check=False,
     )
     if not path.is_file():
         return 0
@@ -80,7 +96,9 @@ def screenshot(url: str, path: Path, profile: Path) -> int:
     return int((np.abs(rgb - np.array(COLUMN_RGB)).max(axis=2) < 40).sum())
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium on this machine: `sudo sh scripts/ensure-browser.sh` installs it (CI does)")
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="no Chromium on this machine: `sudo sh scripts/ensure-browser.sh` installs it (CI does)"
+)
 def test_browser_shows_the_arm(preview, tmp_path):
     ARTIFACT.parent.mkdir(exist_ok=True)
     shown = 0

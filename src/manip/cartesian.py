@@ -18,14 +18,14 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
+from .errors import InputError
 from .kinematics import tool_jacobians
 from .trajectory import Segment, Trajectory, TrajectoryError, quintic_coefficients
-from .errors import InputError
 
 _SINGULAR_CONDITION = 1e6  # a Jacobian worse conditioned than this is too close to a singularity
 
@@ -79,7 +79,9 @@ class Arc:
         n = n / np.linalg.norm(n)
         r = self.start - self.center
         if abs(r @ n) > 1e-9 * max(1.0, np.linalg.norm(r)) or np.linalg.norm(r) == 0:
-            raise InputError("the arc's start must lie in the plane through the center normal to `normal`, off the center")
+            raise InputError(
+                "the arc's start must lie in the plane through the center normal to `normal`, off the center"
+            )
         object.__setattr__(self, "normal", n)
 
     @property
@@ -138,7 +140,8 @@ class CartesianEvaluator:
         self.branch = branch
         self.q1_turns = q1_turns
         self.timings = [
-            Segment(0.0, float(T), quintic_coefficients([0.0], [path.length], float(T))) for path, T in zip(self.paths, self.durations)
+            Segment(0.0, float(T), quintic_coefficients([0.0], [path.length], float(T)))
+            for path, T in zip(self.paths, self.durations)
         ]
 
     def tool(self, t: np.ndarray):
@@ -166,7 +169,11 @@ class CartesianEvaluator:
         with np.errstate(all="ignore"):
             dq = _solve(J, dp)
             h = 1e-6  # dJ/dt dq by a central difference of J along dq
-            dJ_dq = np.einsum("nij,nj->ni", (tool_jacobians(g.L1, g.L2, g.L3, q + h * dq) - tool_jacobians(g.L1, g.L2, g.L3, q - h * dq)) / (2 * h), dq)
+            dJ_dq = np.einsum(
+                "nij,nj->ni",
+                (tool_jacobians(g.L1, g.L2, g.L3, q + h * dq) - tool_jacobians(g.L1, g.L2, g.L3, q - h * dq)) / (2 * h),
+                dq,
+            )
             ddq = _solve(J, ddp - dJ_dq)
         return q, dq, ddq
 
@@ -230,7 +237,10 @@ def _check_cartesian(robot, evaluator: CartesianEvaluator, traj: Trajectory) -> 
     if fails.any():
         k = int(np.argmax(fails))
         reason = sol.reason[k] or "the chosen elbow/reach branch has no solution there"
-        raise TrajectoryError(f"the path is not reachable at t = {traj.t[k]:.3f} s (p = {p[k].round(4).tolist()} m): {reason}", float(traj.t[k]))
+        raise TrajectoryError(
+            f"the path is not reachable at t = {traj.t[k]:.3f} s (p = {p[k].round(4).tolist()} m): {reason}",
+            float(traj.t[k]),
+        )
     g = robot.params.geometry
     conditions = np.linalg.cond(tool_jacobians(g.L1, g.L2, g.L3, traj.q))
     bad = ~(conditions < _SINGULAR_CONDITION)
@@ -244,4 +254,6 @@ def _check_cartesian(robot, evaluator: CartesianEvaluator, traj: Trajectory) -> 
     jumps = np.abs(np.diff(traj.q, axis=0)).max(axis=1) > 0.5
     if jumps.any():
         k = int(np.argmax(jumps))
-        raise TrajectoryError(f"the joints would jump between t = {traj.t[k]:.3f} and {traj.t[k + 1]:.3f} s", float(traj.t[k]))
+        raise TrajectoryError(
+            f"the joints would jump between t = {traj.t[k]:.3f} and {traj.t[k + 1]:.3f} s", float(traj.t[k])
+        )

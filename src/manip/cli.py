@@ -7,7 +7,8 @@ import json
 import math
 import os
 import sys
-from typing import Sequence
+from collections.abc import Sequence
+
 from .errors import InputError
 
 
@@ -35,7 +36,9 @@ _DURATION = _number(0.0, 3600.0, above=True)  # [s] (trajectory.MAX_DURATION)
 
 def _robot_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--robot", default="manip3", help="robot name in robot_description/ or path of a parameter file (default: manip3)"
+        "--robot",
+        default="manip3",
+        help="robot name in robot_description/ or path of a parameter file (default: manip3)",
     )
 
 
@@ -159,7 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("urdf", help="generate the URDFs from the parameter files (or --check they are in sync)")
-    p.add_argument("robots", nargs="*", help="robot names or parameter files (default: every file in robot_description/)")
+    p.add_argument(
+        "robots", nargs="*", help="robot names or parameter files (default: every file in robot_description/)"
+    )
     p.add_argument("--check", action="store_true", help="exit 1 if a committed URDF differs from its YAML")
     p.add_argument("--stdout", action="store_true", help="print the URDF instead of writing it")
     p.set_defaults(func=_cmd_urdf)
@@ -201,10 +206,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = drv.add_parser("identify", help="k_phi, c_phi, b, T from raw motor tests (format of motor_tests_p1p2.yaml)")
     p.add_argument("file")
     p.add_argument(
-        "--pair", nargs=2, type=_number(-1e4, 1e4), action="append", default=[], metavar=("SPEED1", "SPEED2"),
+        "--pair",
+        nargs=2,
+        type=_number(-1e4, 1e4),
+        action="append",
+        default=[],
+        metavar=("SPEED1", "SPEED2"),
         help="no-load rows (by speed, rad/s) for the thesis's pairwise b, T; repeat for more pairs",
     )
-    p.add_argument("--k-phi", type=_number(1e-4, 100.0), help="k_phi [N m/A] for the no-load torques (default: the stall-test value)")
+    p.add_argument(
+        "--k-phi",
+        type=_number(1e-4, 100.0),
+        help="k_phi [N m/A] for the no-load torques (default: the stall-test value)",
+    )
     p.add_argument("--json", action="store_true", help="k_phi, c_phi, b, T in SI units as JSON")
     p.set_defaults(func=_lazy("drive_cmd", "run_identify"))
     p = drv.add_parser("speeds", help="steady no-load speeds of the drives at given voltages")
@@ -218,18 +232,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=_number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
     p.add_argument("--json", action="store_true", help="mse of every run and mean_mse per controller as JSON")
-    p.add_argument("--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward")
+    p.add_argument(
+        "--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward"
+    )
     p.set_defaults(func=_lazy("experiment_cmd", "run_experiment"))
 
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
     _robot_arg(p)
     p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
     p.add_argument("--baudrate", type=_number(1, 100_000_000, integer=True), default=1_000_000)
-    p.add_argument("--watchdog-direct", type=_number(0.005, 10.0), default=0.1, help="[s] silence that cuts the drives in direct mode (0.1; 0.005-10)")
-    p.add_argument("--watchdog-streaming", type=_number(0.005, 10.0), default=0.5, help="[s] silence that stops the arm in streaming mode (0.5; 0.005-10)")
+    p.add_argument(
+        "--watchdog-direct",
+        type=_number(0.005, 10.0),
+        default=0.1,
+        help="[s] silence that cuts the drives in direct mode (0.1; 0.005-10)",
+    )
+    p.add_argument(
+        "--watchdog-streaming",
+        type=_number(0.005, 10.0),
+        default=0.5,
+        help="[s] silence that stops the arm in streaming mode (0.5; 0.005-10)",
+    )
     p.add_argument("--mass", type=_number(0.1, 10.0), default=1.0, help="plant mismatch: mass scale (0.1-10)")
     p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
-    p.add_argument("--cable-spring", type=_number(0.0, 100.0), default=0.0, help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)")
+    p.add_argument(
+        "--cable-spring",
+        type=_number(0.0, 100.0),
+        default=0.0,
+        help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)",
+    )
     p.add_argument("--duration", type=_number(0.0, 1e6, above=True), help="stop after this many seconds")
     p.set_defaults(func=_lazy("arm_cmd", "run_emulator"))
 
@@ -238,7 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("q", nargs="+", type=_ANGLE, metavar="Q", help="target joint angles [rad]")
     p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
     p.add_argument("--mode", choices=["streaming", "direct"], default="streaming")
-    p.add_argument("--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)")
+    p.add_argument(
+        "--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)"
+    )
     p.add_argument("--duration", type=_DURATION, help="[s] of the move (default: from the distance)")
     p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
     p.add_argument("--log", help="CSV log of every cycle")
@@ -257,8 +290,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     lib = sub.add_parser("library", help="the movement library: list, show, rename, duplicate, erase, export, import")
     lsub = lib.add_subparsers(dest="library_command", metavar="ACTION", required=True)
-    for name, extra in (("list", ()), ("show", ("name",)), ("rename", ("name", "new")), ("duplicate", ("name", "new")),
-                        ("erase", ("name",)), ("export", ("name", "target")), ("import", ("file",))):
+    for name, extra in (
+        ("list", ()),
+        ("show", ("name",)),
+        ("rename", ("name", "new")),
+        ("duplicate", ("name", "new")),
+        ("erase", ("name",)),
+        ("export", ("name", "target")),
+        ("import", ("file",)),
+    ):
         q = lsub.add_parser(name)
         _robot_arg(q)
         q.add_argument("--library", help="library folder (default: the user's data folder)")
@@ -285,12 +325,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_number(0, 2**31 - 1, integer=True), default=0)
     p.add_argument("--mass", type=_SCALE, default=1.0, help="excitation plant mismatch: mass scale (0.1-10)")
     p.add_argument("--inertia", type=_SCALE, default=1.0, help="excitation plant mismatch: inertia scale (0.1-10)")
-    p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="excitation plant mismatch: friction scale (0-10)")
-    p.add_argument("--cable-spring", type=_number(0.0, 100.0), default=0.0, help="excitation plant mismatch: [N m/rad] cable spring on the column (0-100)")
-    p.add_argument("--spring", action="append", metavar="JOINT", help="identify a spring (stiffness and offset) on this joint too (repeatable)")
+    p.add_argument(
+        "--friction", type=_number(0.0, 10.0), default=1.0, help="excitation plant mismatch: friction scale (0-10)"
+    )
+    p.add_argument(
+        "--cable-spring",
+        type=_number(0.0, 100.0),
+        default=0.0,
+        help="excitation plant mismatch: [N m/rad] cable spring on the column (0-100)",
+    )
+    p.add_argument(
+        "--spring",
+        action="append",
+        metavar="JOINT",
+        help="identify a spring (stiffness and offset) on this joint too (repeatable)",
+    )
     p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
-    p.add_argument("--state-cutoff", type=_number(0.1, 499.0), default=50.0, help="[Hz] zero-phase filter on the positions (50)")
-    p.add_argument("--regressor-cutoff", type=_number(0.1, 499.0), default=8.0, help="[Hz] parallel filter on the regressor and torques (8)")
+    p.add_argument(
+        "--state-cutoff", type=_number(0.1, 499.0), default=50.0, help="[Hz] zero-phase filter on the positions (50)"
+    )
+    p.add_argument(
+        "--regressor-cutoff",
+        type=_number(0.1, 499.0),
+        default=8.0,
+        help="[Hz] parallel filter on the regressor and torques (8)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_lazy("identify_cmd", "run_identify"))
 
@@ -300,7 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--feedforward", choices=["none", "static", "dynamic"], default="none")
     p.add_argument("--mass", type=_SCALE, default=1.0, help="plant mismatch: mass scale (0.1-10)")
     p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
-    p.add_argument("--iterations", type=_number(1, 10_000, integer=True), default=120, help="simulations at most (120; 1-10000)")
+    p.add_argument(
+        "--iterations", type=_number(1, 10_000, integer=True), default=120, help="simulations at most (120; 1-10000)"
+    )
     p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 
     p = sub.add_parser("preview", help="the arm, a movement's plan, or a live arm in a browser (meshcat)")
@@ -309,7 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", help="follow the serial arm on this port instead")
     p.add_argument("--no-browser", action="store_true", help="only print the address")
     p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
-    p.add_argument("--speed", type=_number(0.05, 100.0), default=1.0, help="animation time scaling (0.05-100; display only)")
+    p.add_argument(
+        "--speed", type=_number(0.05, 100.0), default=1.0, help="animation time scaling (0.05-100; display only)"
+    )
     p.add_argument("--library", help="library folder")
     p.add_argument("--once", action="store_true", help="play once and exit (scripts, tests)")
     p.set_defaults(func=_lazy("preview_cmd", "run_preview"))
@@ -362,7 +425,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a bug of ours: still one line, and the way to the traceback
         if os.environ.get("MANIP_DEBUG"):
             raise
-        print(f"manip: internal error: {type(exc).__name__}: {exc} (MANIP_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)
+        print(
+            f"manip: internal error: {type(exc).__name__}: {exc} (MANIP_DEBUG=1 shows the traceback; please report it)",
+            file=sys.stderr,
+        )
         return 70
 
 

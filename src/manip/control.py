@@ -12,15 +12,19 @@ The PID output is the drive voltage (parameters.md §7). Feedforward modes:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import kernels
 from .drive import Drive
 from .dynamics.friction import friction_torque
+from .errors import InputError
 from .model import Robot
 from .params import RobotParams
-from . import kernels
-from .errors import InputError
+
+if TYPE_CHECKING:
+    from .identify import IdentifiedModel
 
 FEEDFORWARD_MODES = ("none", "static", "dynamic")
 
@@ -60,7 +64,9 @@ class PID:
         """Zero the integral only (a new hold pose); the speed filter keeps running."""
         self.state[:, kernels.PID_INTEGRAL] = 0.0
 
-    def update(self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Voltages (n,) [V] applied (saturated at the supply), and their PID part.
 
         ``reference_speed`` [rad/s]: the planned speed, when known (see kernels.pid_step);
@@ -71,7 +77,9 @@ class PID:
         ff = np.zeros_like(ref) if feedforward is None else np.ascontiguousarray(feedforward, dtype=float)
         speed = np.zeros_like(ref) if reference_speed is None else np.ascontiguousarray(reference_speed, dtype=float)
         step = self.dt if dt is None else float(dt)
-        kernels.pid_step(self.state, self.gains, self.filter_tc, step, self.limit, ref, meas, ff, self._u, self._pid, speed)
+        kernels.pid_step(
+            self.state, self.gains, self.filter_tc, step, self.limit, ref, meas, ff, self._u, self._pid, speed
+        )
         return self._u.copy(), self._pid.copy()
 
 
@@ -88,7 +96,7 @@ class Feedforward:
     mode: str = "dynamic"
     friction: str | None = None
     sign_width: float | None = None
-    identified: object | None = None  #: a manip.identify.IdentifiedModel replacing the model's torques
+    identified: IdentifiedModel | None = None  #: replaces the model's torques
 
     def __post_init__(self):
         if self.mode not in FEEDFORWARD_MODES:

@@ -19,15 +19,15 @@ dphi / N, joint torque = N x drive torque. All public methods take joint-side va
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 import os
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from .params import DriveParams, ParameterError, _Node, _read_yaml
 from .errors import InputError
+from .params import DriveParams, ParameterError, _Node, _read_yaml
 
 
 def _sign(v, smooth_width: float | None):
@@ -208,9 +208,7 @@ def identify(
         for s1, s2 in pairs:
             missing = [s for s in (s1, s2) if s not in by_speed]
             if missing:
-                raise InputError(
-                    f"no no-load row at {missing[0]} rad/s in {tests.source}; speeds: {sorted(by_speed)}"
-                )
+                raise InputError(f"no no-load row at {missing[0]} rad/s in {tests.source}; speeds: {sorted(by_speed)}")
             if s1 == s2:
                 raise InputError(f"a pair needs two different speeds, got {s1} twice")
             r1, r2 = by_speed[s1], by_speed[s2]

@@ -90,10 +90,14 @@ class ExperimentResult:
             "mismatch": dataclasses.asdict(self.setup.mismatch),
             "noise_std": self.setup.noise_std,
             "seed": self.setup.seed,
-            "feedforward": {k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()},
+            "feedforward": {
+                k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()
+            },
         }
         # the thesis has no figure for the identified controller: null, not NaN (invalid JSON)
-        out["thesis_mean_mse"] = {k: [v if math.isfinite(v) else None for v in values] for k, values in self.setup.thesis.items()}
+        out["thesis_mean_mse"] = {
+            k: [v if math.isfinite(v) else None for v in values] for k, values in self.setup.thesis.items()
+        }
         return out
 
 
@@ -137,9 +141,16 @@ def table(result: ExperimentResult) -> str:
     header = "run " + "".join(f"  {c + ' ' + j:>17}" for c in setup.controllers for j in names)
     lines.append(header)
     for k in range(setup.runs):
-        lines.append(f"{k + 1:>3} " + "".join(f"  {result.mse[c][k, i]:17.3e}" for c in setup.controllers for i in range(len(names))))
-    lines.append("mean" + "".join(f"  {result.mean_mse(c)[i]:17.3e}" for c in setup.controllers for i in range(len(names))))
-    lines.append("thesis" + "".join(f"{setup.thesis[c][i]:17.3e}  " for c in setup.controllers for i in range(len(names)))[:-2])
+        lines.append(
+            f"{k + 1:>3} "
+            + "".join(f"  {result.mse[c][k, i]:17.3e}" for c in setup.controllers for i in range(len(names)))
+        )
+    lines.append(
+        "mean" + "".join(f"  {result.mean_mse(c)[i]:17.3e}" for c in setup.controllers for i in range(len(names)))
+    )
+    lines.append(
+        "thesis" + "".join(f"{setup.thesis[c][i]:17.3e}  " for c in setup.controllers for i in range(len(names)))[:-2]
+    )
     lines.append("")
     lines.append("ratio of means (first controller / each), per joint:")
     base = list(setup.controllers)[0]

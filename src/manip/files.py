@@ -17,6 +17,7 @@ import stat
 import tempfile
 import time
 from pathlib import Path
+
 from .errors import InputError
 
 KiB, MiB = 1 << 10, 1 << 20
@@ -90,7 +91,9 @@ def _decode(path: Path, data: bytes, kind: str) -> str:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise UnreadableFile(path, f"is not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}), so not a {kind}") from None
+        raise UnreadableFile(
+            path, f"is not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}), so not a {kind}"
+        ) from None
     nul = text.find("\0")
     if nul >= 0:
         raise UnreadableFile(path, f"holds a NUL byte at offset {nul}, so it is not a {kind}")

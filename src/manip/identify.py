@@ -36,9 +36,9 @@ import pinocchio as pin
 import yaml
 
 from .drive import Drive
+from .errors import InputError
 from .model import Robot
 from .runner import read_log
-from .errors import InputError
 
 
 @dataclass(frozen=True)
@@ -89,16 +89,22 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
 
     t, q, u, flags = log["t"], log["q"], log["u"], log["flags"]
     if q.shape[1] != robot.nq:
-        raise InputError(f"the log has positions of {q.shape[1]} joint(s), {robot.name} has {robot.nq}: a log of another robot?")
+        raise InputError(
+            f"the log has positions of {q.shape[1]} joint(s), {robot.name} has {robot.nq}: a log of another robot?"
+        )
     if (flags & Flag.STREAMING).any():
-        raise InputError("a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)")
+        raise InputError(
+            "a streaming-mode log: the device's own loops changed the voltage between the logged samples; record in direct mode (manip identify --excite does)"
+        )
     off = np.flatnonzero(~flags & Flag.ENABLED)
     end = off[0] if len(off) else len(t)
     dt, q, u = _on_tick_grid(t[:end], q[:end], u[:end])
     nyquist = 0.5 / dt
     for name in ("state_cutoff", "regressor_cutoff"):
         if not 0 < getattr(filtering, name) < nyquist:
-            raise InputError(f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms")
+            raise InputError(
+                f"{name} {getattr(filtering, name):g} Hz must lie in (0, {nyquist:g}) Hz for a log sampled every {dt * 1e3:g} ms"
+            )
     # a voltage logged beside the reading at t_k acts over [t_{k+1}, t_{k+2}] (the device applies a
     # command from its next tick): pair it with the states at the middle of that interval
     u_acting = u[:-2]
@@ -107,7 +113,9 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
     qf = filtfilt(b, a, q_mid, axis=0)
     dq = np.gradient(qf, dt, axis=0)
     ddq = np.gradient(dq, dt, axis=0)
-    tau = np.column_stack([Drive(joint.drive).electrical_torque(u_acting[:, j], dq[:, j]) for j, joint in enumerate(robot.params.joints)])
+    tau = np.column_stack(
+        [Drive(joint.drive).electrical_torque(u_acting[:, j], dq[:, j]) for j, joint in enumerate(robot.params.joints)]
+    )
     return Data(qf, dq, ddq, tau, dt)
 
 
@@ -129,7 +137,9 @@ def _on_tick_grid(t, q, u) -> tuple[float, np.ndarray, np.ndarray]:
     gaps = np.diff(ticks)
     if gaps.max() * dt > MAX_GAP:
         k = int(np.argmax(gaps))
-        raise InputError(f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)")
+        raise InputError(
+            f"the log misses {gaps[k] * dt * 1e3:.0f} ms of readings after t = {t[k]:.3f} s (at most {MAX_GAP * 1e3:.0f} ms is filled in)"
+        )
     grid = np.arange(ticks[-1] + 1)
     q = np.column_stack([np.interp(grid, ticks, q[:, j]) for j in range(q.shape[1])])
     u = u[np.searchsorted(ticks, grid, side="right") - 1]
@@ -161,11 +171,15 @@ def spring_joints(robot: Robot, names) -> tuple[int, ...]:
     names = list(names or ())
     unknown = [name for name in names if name not in robot.joint_names]
     if unknown:
-        raise InputError(f"no joint named {', '.join(map(repr, unknown))}: the joints are {', '.join(robot.joint_names)}")
+        raise InputError(
+            f"no joint named {', '.join(map(repr, unknown))}: the joints are {', '.join(robot.joint_names)}"
+        )
     return tuple(j for j, name in enumerate(robot.joint_names) if name in names)
 
 
-def observations(robot: Robot, data: Data, filtering: Filtering = Filtering(), springs: tuple[int, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+def observations(
+    robot: Robot, data: Data, filtering: Filtering = Filtering(), springs: tuple[int, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
     """Parallel-filtered, decimated regressor rows W (M, p) and torques y (M,) [N m] of one log."""
     from scipy.ndimage import binary_dilation
     from scipy.signal import butter, filtfilt
@@ -259,7 +273,9 @@ class Estimate:
     def as_dict(self, joint_names) -> dict:
         springs = {
             name: {"stiffness": float(k), "stiffness_se": float(ks), "offset": float(c), "offset_se": float(cs)}
-            for name, k, ks, c, cs in zip(joint_names, self.stiffness, self.stiffness_se, self.spring_offset, self.spring_offset_se)
+            for name, k, ks, c, cs in zip(
+                joint_names, self.stiffness, self.stiffness_se, self.spring_offset, self.spring_offset_se
+            )
             if np.isfinite(ks)
         }
         return {
@@ -290,7 +306,9 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
     y = np.concatenate([t for _, t in rows])
     base = base_parameters(robot, springs)
     if len(y) <= 2 * len(base.columns):
-        raise InputError(f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move")
+        raise InputError(
+            f"{len(y)} usable rows for {len(base.columns)} parameters: the logs are too short or hardly move"
+        )
     Wb = W[:, base.columns]
     sol, *_ = np.linalg.lstsq(Wb, y, rcond=None)
     residual = y - Wb @ sol
@@ -304,7 +322,9 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
     se_full[base.columns] = se
     names = column_names(robot, springs)
     is_base = base.columns < n_inertial + n
-    definitions = [{names[c]: float(f"{v:.12g}") for c, v in enumerate(row) if v != 0.0} for row in base.definitions[is_base]]
+    definitions = [
+        {names[c]: float(f"{v:.12g}") for c, v in enumerate(row) if v != 0.0} for row in base.definitions[is_base]
+    ]
     per_joint = lambda values, k: values[n_inertial + k * n : n_inertial + (k + 1) * n]  # noqa: E731
     stiffness, offset = np.zeros(n), np.zeros(n)
     stiffness_se, offset_se = np.full(n, np.nan), np.full(n, np.nan)
@@ -366,7 +386,9 @@ class IdentifiedModel:
         """Joint torques (N, n) [N m] the identified arm needs, friction with the exact sign."""
         q, dq, ddq = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, dq, ddq))
         model, data = self.robot.model, self.robot.data
-        tau = np.array([pin.computeJointTorqueRegressor(model, data, a, b, c) @ self.theta for a, b, c in zip(q, dq, ddq)])
+        tau = np.array(
+            [pin.computeJointTorqueRegressor(model, data, a, b, c) @ self.theta for a, b, c in zip(q, dq, ddq)]
+        )
         springs = self.stiffness * q + self.spring_offset
         return tau + self.armature * ddq + self.viscous * dq + self.coulomb * np.sign(dq) + springs
 
@@ -380,8 +402,16 @@ class IdentifiedModel:
             "kind": "identified_model",
             "source": "manip identify (least squares on the joint torque regressor)",
             "armature": {"value": self.armature.tolist(), "unit": "kg m^2"},
-            "friction": {"viscous": self.viscous.tolist(), "coulomb": self.coulomb.tolist(), "unit": {"viscous": "N m s/rad", "coulomb": "N m"}},
-            "springs": {"stiffness": self.stiffness.tolist(), "offset": self.spring_offset.tolist(), "unit": {"stiffness": "N m/rad", "offset": "N m"}},
+            "friction": {
+                "viscous": self.viscous.tolist(),
+                "coulomb": self.coulomb.tolist(),
+                "unit": {"viscous": "N m s/rad", "coulomb": "N m"},
+            },
+            "springs": {
+                "stiffness": self.stiffness.tolist(),
+                "offset": self.spring_offset.tolist(),
+                "unit": {"stiffness": "N m/rad", "offset": "N m"},
+            },
             "regressor_theta": self.theta.tolist(),
             "regressor_columns": column_names(self.robot)[: len(self.theta)],
         }
@@ -407,7 +437,13 @@ class IdentifiedModel:
             raise ParameterError(path, "", f"cannot use it as a model overlay: {exc}") from None
         if theta.shape != (10 * len(robot.params.links),) or not np.isfinite(theta).all():
             raise ParameterError(path, "regressor_theta", f"needs {10 * len(robot.params.links)} finite values")
-        for key, values in (("armature", armature), ("friction", viscous), ("friction", coulomb), ("springs", stiffness), ("springs", offset)):
+        for key, values in (
+            ("armature", armature),
+            ("friction", viscous),
+            ("friction", coulomb),
+            ("springs", stiffness),
+            ("springs", offset),
+        ):
             if values.shape != (robot.nq,) or not np.isfinite(values).all():
                 raise ParameterError(path, key, f"needs {robot.nq} finite values per entry, one per joint")
         return cls(robot, theta, armature, viscous, coulomb, stiffness, offset)
@@ -416,7 +452,14 @@ class IdentifiedModel:
 # --------------------------------------------------------------------------- excitation
 
 
-def excitation(robot: Robot, duration: float = 20.0, harmonics: int = 4, base_frequency: float = 0.1, seed: int = 0, tries: int = 40):
+def excitation(
+    robot: Robot,
+    duration: float = 20.0,
+    harmonics: int = 4,
+    base_frequency: float = 0.1,
+    seed: int = 0,
+    tries: int = 40,
+):
     """A finite-Fourier-series excitation within the joint limits, chosen for a well-conditioned regressor.
 
     q_j(t) = q0_j + sum_l (a_jl sin(w l t) - b_jl cos(w l t)) / (w l), w = 2 pi f, periodic;

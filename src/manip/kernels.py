@@ -39,6 +39,7 @@ def as_array(a) -> np.ndarray:
     """``a`` as the plant kernels' signatures need it: float64, C-contiguous, writeable (copied only if not)."""
     return np.require(a, np.float64, ["C_CONTIGUOUS", "WRITEABLE"])
 
+
 ROW_MOTOR_GAIN = 0  # N k_phi / R                 [N m/V]
 ROW_EMF_DAMPING = 1  # N^2 k_phi c_phi / R        [N m s/rad]
 ROW_VISCOUS = 2  # B                               [N m s/rad]
@@ -139,7 +140,9 @@ PID_INTEGRAL, PID_SPEED, PID_PREVIOUS, PID_PRIMED = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
-def pid_step(state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out, reference_speed=None):
+def pid_step(
+    state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out, reference_speed=None
+):
     """One discrete PID update per joint; voltages into u_out (saturated) and pid_out (PID part).
 
     u = Kp e + Ki integral + Kd (dr - y'_f) + u_ff, clipped to +-limit [V]. The
@@ -179,12 +182,29 @@ def quantize(q, resolution, out):
 
 
 @njit(
-    types.UniTuple(_MAT, 5)(TERMS, _VEC, _MAT, _VEC, _VEC, _MAT, _MAT, _MAT, _MAT, float64, float64, _VEC, _MAT, boolean, float64, int64),
+    types.UniTuple(_MAT, 5)(
+        TERMS, _VEC, _MAT, _VEC, _VEC, _MAT, _MAT, _MAT, _MAT, float64, float64, _VEC, _MAT, boolean, float64, int64
+    ),
     cache=True,
     nogil=True,
 )
 def closed_loop(
-    terms, theta, P, q0, dq0, reference, reference_speed, feedforward, gains, filter_tc, limit, resolution, noise, delay, dt, substeps
+    terms,
+    theta,
+    P,
+    q0,
+    dq0,
+    reference,
+    reference_speed,
+    feedforward,
+    gains,
+    filter_tc,
+    limit,
+    resolution,
+    noise,
+    delay,
+    dt,
+    substeps,
 ):
     """A whole run: PID (+ feedforward) at 1/dt on the plant, logging every control step.
 

@@ -13,9 +13,10 @@ table height). q = 0 hangs the arm straight down:
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
+
 from .errors import InputError
 
 ELBOWS = ("up", "down")
@@ -243,7 +244,7 @@ def solve_ik(
         sols = [(q1, alpha, 0.0), (q1_back, -alpha, 0.0)]
         elbows: tuple[str, ...] = ("both", "both")
         up_ok = down_ok = lo3 - tol <= 0.0 <= hi3 + tol
-        oks = (front_ok and up_ok, back_ok and up_ok)
+        oks: tuple[bool, ...] = (front_ok and up_ok, back_ok and up_ok)
     else:
         a = alpha + beta
         b = alpha - beta
@@ -366,7 +367,12 @@ def solve_ik_batch(
     q1_back = _into_limits_batch(q1_back, lower[0], upper[0])
     q1 = _into_limits_batch(q1, lower[0], upper[0])
     a_front = np.arctan2(p, h)  # eq. 5.15; the back reach has alpha = -a_front
-    q2s = [_wrap_batch(a_front + beta), _wrap_batch(a_front - beta), _wrap_batch(-a_front + beta), _wrap_batch(-a_front - beta)]
+    q2s = [
+        _wrap_batch(a_front + beta),
+        _wrap_batch(a_front - beta),
+        _wrap_batch(-a_front + beta),
+        _wrap_batch(-a_front - beta),
+    ]
     q1s = [q1, q1, q1_back, q1_back]
     q3s = [-gamma, gamma, -gamma, gamma]
     ok1 = [(q1 >= lo1) & (q1 <= hi1), (q1_back >= lo1) & (q1_back <= hi1)]

@@ -66,7 +66,7 @@ class Movement:
     robot: str
     joints: tuple[str, ...]
     taught: str = "waypoints"
-    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
     description: str = ""
     via: str = "stop"
     space: str = "joint"  #: interpolate waypoints in joint space, or along straight tool lines
@@ -102,12 +102,19 @@ class Movement:
             out["space"] = self.space
             out["waypoints"] = []
             for w in self.waypoints:
-                item: dict = {"q": [round(float(v), 9) for v in w.q], "duration": float(w.duration), "dwell": float(w.dwell)}
+                item: dict = {
+                    "q": [round(float(v), 9) for v in w.q],
+                    "duration": float(w.duration),
+                    "dwell": float(w.dwell),
+                }
                 if w.cartesian is not None:
                     item["cartesian"] = [round(float(v), 9) for v in w.cartesian]
                 out["waypoints"].append(item)
         if self.path is not None:
-            out["path"] = {"rate": float(self.path.rate), "q": [[round(float(v), 9) for v in row] for row in self.path.q]}
+            out["path"] = {
+                "rate": float(self.path.rate),
+                "q": [[round(float(v), 9) for v in row] for row in self.path.q],
+            }
         return out
 
 
@@ -145,7 +152,9 @@ def parse(data, path: str, params: RobotParams) -> Movement:
     top = _Node(data, "", path, {})
     version = top.raw("schema_version")
     if version != SCHEMA_VERSION or isinstance(version, bool):
-        raise MovementError(path, "schema_version", f"this manip reads movement schema {SCHEMA_VERSION}, got {version!r}")
+        raise MovementError(
+            path, "schema_version", f"this manip reads movement schema {SCHEMA_VERSION}, got {version!r}"
+        )
     name = top.string("name")
     if not is_name(name):
         raise MovementError(path, "name", f"{name!r} is not a usable movement name: {NAME_RULE_TEXT}")
@@ -177,8 +186,17 @@ def parse(data, path: str, params: RobotParams) -> Movement:
             _within_limits(node, "q", q, params)
             duration = node.number(node.raw("duration"), "duration", nonnegative=True, plausible=(0.0, MAX_DURATION))
             if i > 0 and duration <= 0:
-                raise MovementError(path, f"waypoints[{i}].duration", "must be > 0: times must strictly increase", node._line(key="duration"))
-            dwell = node.number(node.raw("dwell"), "dwell", nonnegative=True, plausible=(0.0, MAX_DURATION)) if "dwell" in node.data else 0.0
+                raise MovementError(
+                    path,
+                    f"waypoints[{i}].duration",
+                    "must be > 0: times must strictly increase",
+                    node._line(key="duration"),
+                )
+            dwell = (
+                node.number(node.raw("dwell"), "dwell", nonnegative=True, plausible=(0.0, MAX_DURATION))
+                if "dwell" in node.data
+                else 0.0
+            )
             cartesian = tuple(_vector(node, "cartesian", 3)) if "cartesian" in node.data else None
             node.done()
             waypoints.append(Waypoint(tuple(q), duration, dwell, cartesian))
@@ -200,14 +218,20 @@ def parse(data, path: str, params: RobotParams) -> Movement:
         node.done()
         recorded = RecordedPath(rate, q)
     top.done()
-    total = sum(w.duration + w.dwell for w in waypoints) + (len(recorded.q) / recorded.rate if recorded is not None else 0.0)
+    total = sum(w.duration + w.dwell for w in waypoints) + (
+        len(recorded.q) / recorded.rate if recorded is not None else 0.0
+    )
     if total > MAX_DURATION:
-        raise MovementError(path, "", f"the movement lasts {total:.0f} s, more than the {MAX_DURATION:.0f} s any plan may")
+        raise MovementError(
+            path, "", f"the movement lasts {total:.0f} s, more than the {MAX_DURATION:.0f} s any plan may"
+        )
     if not waypoints and recorded is None:
         raise MovementError(path, "", "a movement needs waypoints or a recorded path")
     if len(waypoints) == 1 and recorded is None:
         raise MovementError(path, "waypoints", "a movement needs at least 2 waypoints")
-    return Movement(name, robot, tuple(joints), taught, created, description, via, space, tuple(waypoints), recorded, path)
+    return Movement(
+        name, robot, tuple(joints), taught, created, description, via, space, tuple(waypoints), recorded, path
+    )
 
 
 def _vector(node: _Node, key: str, n: int) -> list[float]:
@@ -225,7 +249,10 @@ def _within_limits(node: _Node, key: str, q, params: RobotParams) -> None:
         joint = params.joints[j]
         where = f"{key}[{j}]" if q.shape[0] == 1 else f"{key}[{k}][{j}]"
         raise MovementError(
-            node.file, node._join(where), f"{joint.name} = {q[k, j]:+.4f} rad is outside its limits [{joint.lower:g}, {joint.upper:g}]", node._line(key=key)
+            node.file,
+            node._join(where),
+            f"{joint.name} = {q[k, j]:+.4f} rad is outside its limits [{joint.lower:g}, {joint.upper:g}]",
+            node._line(key=key),
         )
 
 
@@ -281,7 +308,9 @@ class Library:
                     problems.append(Problem(str(path), str(exc)))
                     continue
                 if m.name != path.stem:
-                    problems.append(Problem(str(path), f"{path}: name: the file is named {path.stem!r} but holds {m.name!r}"))
+                    problems.append(
+                        Problem(str(path), f"{path}: name: the file is named {path.stem!r} but holds {m.name!r}")
+                    )
                     continue
                 movements[m.name] = m
         return movements, problems
@@ -297,7 +326,9 @@ class Library:
         for p in problems:
             if Path(p.file).stem == name:
                 raise MovementError(p.file, "", p.message.split(": ", 1)[-1])
-        raise MovementError(str(self.folder), "", f"no movement named {name!r}; movements: {', '.join(sorted(movements)) or 'none'}")
+        raise MovementError(
+            str(self.folder), "", f"no movement named {name!r}; movements: {', '.join(sorted(movements)) or 'none'}"
+        )
 
     def exists(self, name: str) -> bool:
         return self._path(name).is_file() or (DEMO_DIR / f"{name}.yaml").is_file()
@@ -328,14 +359,23 @@ class Library:
     def duplicate(self, name: str, new: str) -> Path:
         m = self.load(name)
         taught = "waypoints" if m.is_demo else m.taught
-        return self.save(replace(m, name=check_name(new), taught=taught, created=Movement.__dataclass_fields__["created"].default_factory()))
+        return self.save(
+            replace(
+                m,
+                name=check_name(new),
+                taught=taught,
+                created=Movement.__dataclass_fields__["created"].default_factory(),
+            )
+        )
 
     def erase(self, name: str, confirm: bool = False) -> None:
         """Delete a movement file; ``confirm=True`` is required (the UI asks first)."""
         path = self._path(name)
         if not path.is_file():
             if (DEMO_DIR / f"{name}.yaml").is_file():
-                raise MovementError(str(DEMO_DIR / f"{name}.yaml"), "name", f"{name!r} is a shipped demo and cannot be erased")
+                raise MovementError(
+                    str(DEMO_DIR / f"{name}.yaml"), "name", f"{name!r} is a shipped demo and cannot be erased"
+                )
             raise MovementError(str(path), "name", f"no movement named {name!r} in {self.folder}")
         if not confirm:
             raise MovementError(str(path), "", "erasing needs confirmation")

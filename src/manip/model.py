@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -21,9 +21,9 @@ import pinocchio as pin
 from . import kinematics as kin
 from .dynamics import METHODS as DYNAMICS_METHODS
 from .dynamics.friction import friction_torque, resolve
+from .errors import InputError
 from .params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
 from .urdf import TOOL_FRAME, generate_urdf
-from .errors import InputError
 
 IK_METHODS = ("analytic", "placo")
 FK_METHODS = ("analytic", "pinocchio", "dh")

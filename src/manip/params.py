@@ -25,17 +25,21 @@ import hashlib
 import math
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
+
 from .errors import InputError, UnknownName
 
 SCHEMA_VERSION = 1
 
-DESCRIPTION_DIR = Path(os.environ.get("MANIP_DESCRIPTION_DIR") or Path(__file__).resolve().parent / "robot_description").resolve()
+DESCRIPTION_DIR = Path(
+    os.environ.get("MANIP_DESCRIPTION_DIR") or Path(__file__).resolve().parent / "robot_description"
+).resolve()
 """Folder of the shipped parameter files and URDFs (``$MANIP_DESCRIPTION_DIR`` overrides):
 the repository's top-level ``robot_description/``, which the package links to and a wheel
 carries as package data."""
@@ -78,6 +82,8 @@ NAME_RULE_TEXT = "1-64 letters, digits, '_', '-' or '.', starting with a letter 
 def is_name(value: object) -> bool:
     """Whether ``value`` is a string that follows :data:`NAME_RULE` (the whole string)."""
     return isinstance(value, str) and NAME_RULE.fullmatch(value) is not None
+
+
 """Name of the friction set built from each joint's drive (viscous b, Coulomb T)."""
 
 
@@ -416,9 +422,7 @@ class _Node:
         result is ``(value, {key: number})``.
         """
         node = self.child(key)
-        extras = {
-            name: node.number(node.raw(name), name, nonnegative=True) for name in optional if name in node.data
-        }
+        extras = {name: node.number(node.raw(name), name, nonnegative=True) for name in optional if name in node.data}
         source = node.string("source")
         got_unit = node.raw("unit")
         if str(got_unit) != unit:
@@ -432,12 +436,16 @@ class _Node:
         raw = node.raw("value")
         plausible = PLAUSIBLE[unit]
         if length is None:
-            value: Any = node.number(raw, "value", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible)
+            value: Any = node.number(
+                raw, "value", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible
+            )
         else:
             if not isinstance(raw, list) or len(raw) != length:
                 raise node.error("value", f"expected a list of {length} numbers, got {_describe(raw)}")
             value = tuple(
-                node.number(v, f"value[{i}]", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible)
+                node.number(
+                    v, f"value[{i}]", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible
+                )
                 for i, v in enumerate(raw)
             )
         node.done()
@@ -458,7 +466,9 @@ class _Node:
     ) -> float | int:
         """A finite number; ``plausible`` = (smallest positive, largest magnitude) bounds it."""
         if isinstance(value, bool):
-            raise self.error(key, f"expected a number, got the boolean {value!r} (YAML reads yes/no/on/off as booleans)")
+            raise self.error(
+                key, f"expected a number, got the boolean {value!r} (YAML reads yes/no/on/off as booleans)"
+            )
         if isinstance(value, str):
             hint = " (a number in quotes is text: write it without them)" if _looks_numeric(value) else ""
             raise self.error(key, f"expected a number, got the string {value!r}{hint}")
@@ -633,7 +643,9 @@ def _read_geometry(node: _Node, kind: str) -> ArmGeometry | SingleLinkGeometry:
             ik_singular_band=q("ik_singular_band", "m", positive=True),
         )
     else:
-        geometry = SingleLinkGeometry(pivot_height=q("pivot_height", "m", positive=True), length=q("length", "m", positive=True))
+        geometry = SingleLinkGeometry(
+            pivot_height=q("pivot_height", "m", positive=True), length=q("length", "m", positive=True)
+        )
     node.done()
     return geometry
 
@@ -683,7 +695,12 @@ def _read_control(node: _Node) -> ControlParams:
 def _read_visual(node: _Node) -> VisualParams:
     names = VisualParams.__dataclass_fields__
     visual = VisualParams(
-        **{name: node.quantity(name, "m", positive=not name.startswith("tablet"), nonnegative=name.startswith("tablet")) for name in names}
+        **{
+            name: node.quantity(
+                name, "m", positive=not name.startswith("tablet"), nonnegative=name.startswith("tablet")
+            )
+            for name in names
+        }
     )
     node.done()
     return visual
@@ -705,7 +722,8 @@ def _read_movements(node: _Node, joints: tuple[JointParams, ...]) -> dict[str, M
             for joint, v in zip(joints, values):
                 if not joint.lower <= v <= joint.upper:
                     raise pose_node.error(
-                        "value", f"pose {k}: {joint.name} = {v} rad is outside its limits [{joint.lower}, {joint.upper}]"
+                        "value",
+                        f"pose {k}: {joint.name} = {v} rad is outside its limits [{joint.lower}, {joint.upper}]",
                     )
             poses.append(values)
         if pose_node.raw("unit") != "rad":
@@ -770,7 +788,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     description = top.string("description")
     gravity = top.quantity("gravity", "m/s^2", positive=True)
     geometry = _read_geometry(top.child("geometry"), kind)
-    dh = _read_dh(top, geometry) if kind == "rrr_arm" else ()
+    dh = _read_dh(top, geometry) if isinstance(geometry, ArmGeometry) else ()
 
     drives_node = top.child("drives")
     drives = {dn: _read_drive(drives_node.child(dn), dn) for dn in drives_node.keys()}

@@ -50,7 +50,7 @@ class PlacoIK:
         self.wrapper.update_kinematics()
         self.task.target_world = np.asarray(p, dtype=float)
         error = math.inf
-        for iteration in range(1, self.max_iterations + 1):
+        for _ in range(self.max_iterations):
             self.solver.solve(True)
             self.wrapper.update_kinematics()
             error = float(np.linalg.norm(self.wrapper.get_T_world_frame(TOOL_FRAME)[:3, 3] - p))

@@ -18,22 +18,22 @@ From Python: ``manip.play("demo_square")`` or ``manip.play(script="show.yaml")``
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from .arm import open_arm
 from .arm.base import Arm
 from .arm.protocol import Mode
+from .errors import InputError
 from .folders import logs_folder
 from .library import Library, Movement, MovementError, plan, read
 from .model import Robot
 from .params import ParameterError, _Node, _read_yaml
-from .runner import SPEED_RANGE, RunControl, RunOptions, RunResult, Runner
+from .runner import SPEED_RANGE, RunControl, Runner, RunOptions, RunResult
 from .signals import stop_on_signals
-from .errors import InputError
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
 
@@ -78,7 +78,9 @@ def play_movement(
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
     options = RunOptions(mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path)
-    result = Runner(arm, robot, options).run(plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control)
+    result = Runner(arm, robot, options).run(
+        plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control
+    )
     return PlayResult(movement.name, result)
 
 
@@ -103,7 +105,11 @@ def _read_steps(node: _Node, key: str, path: str, depth: int) -> list[dict]:
     out: list[dict] = []
     items = node.list(key)
     if not items:
-        raise MovementError(path, node._join(key), "needs at least one step ({play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]})")
+        raise MovementError(
+            path,
+            node._join(key),
+            "needs at least one step ({play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]})",
+        )
     for i, raw in enumerate(items):
         item = node.item(key, i, raw)
         if "play" in item.data:
@@ -111,7 +117,11 @@ def _read_steps(node: _Node, key: str, path: str, depth: int) -> list[dict]:
             if "speed" in item.data:
                 step["speed"] = item.number(item.raw("speed"), "speed", positive=True)
                 if not SPEED_RANGE[0] <= step["speed"] <= SPEED_RANGE[1]:
-                    raise MovementError(path, item._join("speed"), f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {step['speed']!r}")
+                    raise MovementError(
+                        path,
+                        item._join("speed"),
+                        f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {step['speed']!r}",
+                    )
             if "controller" in item.data:
                 step["controller"] = item.string("controller", allowed=tuple(CONTROLLERS))
             out.append(step)
@@ -163,14 +173,18 @@ def play(
                     arm.read_state()
                 continue
             outcome = play_movement(
-                movements[step["play"]], arm, robot_model, step.get("speed", speed), step.get("controller", controller),
-                on_cycle=on_cycle, control=control,
+                movements[step["play"]],
+                arm,
+                robot_model,
+                step.get("speed", speed),
+                step.get("controller", controller),
+                on_cycle=on_cycle,
+                control=control,
             )
             results.append(outcome)
             if not outcome.result.completed:
                 break
     return results
-
 
 
 __all__ = ["play", "play_movement", "read_script", "PlayResult", "ParameterError"]

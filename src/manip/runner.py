@@ -19,19 +19,18 @@ from __future__ import annotations
 import csv
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from .arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from .arm.protocol import Flag, Mode
 from .control import PID, Feedforward
+from .errors import InputError, RunLogError
 from .model import Robot
 from .trajectory import Segment, Trajectory, quintic_coefficients
-from .errors import InputError, RunLogError
-
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
@@ -75,7 +74,12 @@ class RunResult:
         if not self.periods:
             return {}
         p = np.array(self.periods)
-        return {"median_ms": float(np.median(p) * 1e3), "p99_ms": float(np.percentile(p, 99) * 1e3), "max_ms": float(p.max() * 1e3), "overruns": self.overruns}
+        return {
+            "median_ms": float(np.median(p) * 1e3),
+            "p99_ms": float(np.percentile(p, 99) * 1e3),
+            "max_ms": float(p.max() * 1e3),
+            "overruns": self.overruns,
+        }
 
 
 class RunControl:
@@ -135,7 +139,11 @@ class Timeline:
         ``rates`` then holds the rate of each of them (with tau, what :meth:`restore` takes)."""
         taus, rates, drates = np.empty(count), np.empty(count), np.empty(count)
         for i in range(count):
-            new = min(self.rate + self.slew, self.target) if self.rate < self.target else max(self.rate - self.slew, self.target)
+            new = (
+                min(self.rate + self.slew, self.target)
+                if self.rate < self.target
+                else max(self.rate - self.slew, self.target)
+            )
             drates[i] = (new - self.rate) / self.dt
             self.rate = new
             self.tau = min(self.tau + self.rate * self.dt, self.plan.duration)
@@ -194,7 +202,8 @@ class _Scaled:
         """The segments in scaled time: q(s t) has the coefficients c_k s^k."""
         s = self.speed
         return tuple(
-            Segment(seg.t0 / s, seg.duration / s, seg.coeffs * (s ** np.arange(len(seg.coeffs)))[:, None]) for seg in self.traj.segments
+            Segment(seg.t0 / s, seg.duration / s, seg.coeffs * (s ** np.arange(len(seg.coeffs)))[:, None])
+            for seg in self.traj.segments
         )
 
     def __call__(self, t):
@@ -209,8 +218,12 @@ def ease_in(q_from, trajectory: Trajectory, speed: float) -> Trajectory:
     if distance < 1e-4:
         return trajectory
     duration = max(0.3, 1.875 * distance / speed)  # a quintic's peak speed is 1.875 x mean
-    approach = Trajectory.from_segments([Segment(0.0, duration, quintic_coefficients(q_from, trajectory.q[0], duration))], trajectory.rate)
-    return Trajectory(_Chain(approach, trajectory), approach.duration + trajectory.duration, trajectory.rate, trajectory.n_joints)
+    approach = Trajectory.from_segments(
+        [Segment(0.0, duration, quintic_coefficients(q_from, trajectory.q[0], duration))], trajectory.rate
+    )
+    return Trajectory(
+        _Chain(approach, trajectory), approach.duration + trajectory.duration, trajectory.rate, trajectory.n_joints
+    )
 
 
 def scaled(trajectory: Trajectory, speed: float) -> Trajectory:
@@ -306,20 +319,32 @@ def read_log(path: Path) -> dict:
 def _log_rows(path: Path, reader) -> tuple[list[list[float]], int]:
     header = next(reader, [])
     n = (len(header) - 2) // 6
-    if n < 1 or len(header) != 6 * n + 2 or header[0] != "t" or header[-1] != "flags" or not header[1].startswith("q_ref_"):
-        raise RunLogError(f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags")
+    if (
+        n < 1
+        or len(header) != 6 * n + 2
+        or header[0] != "t"
+        or header[-1] != "flags"
+        or not header[1].startswith("q_ref_")
+    ):
+        raise RunLogError(
+            f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags"
+        )
     rows = []
     for row in reader:
         if not row:
             continue
         if len(row) != len(header):
-            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}")
+            raise RunLogError(
+                f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}"
+            )
         try:
             values = [float(v) for v in row]
         except ValueError:
             column, text = next((name, v) for name, v in zip(header, row) if not _is_float(v))
             shown = f" {text!r}" if len(text) <= 20 else ""
-            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number") from None
+            raise RunLogError(
+                f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number"
+            ) from None
         if not all(math.isfinite(v) for v in values):
             column = next(name for name, v in zip(header, values) if not math.isfinite(v))
             raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {column} is not finite")
@@ -467,8 +492,13 @@ class Runner:
                 # reading: after a host stall the buffer is refilled in full at once
                 state = self.arm.read_state()
                 cause = self._control(control, timeline, state)
-                changed, requests = (timeline.target, control.stop_reason) != requests, (timeline.target, control.stop_reason)
-                replan = changed and not cause and self._rewind(timeline, state.time - t0, sent_refs, sent_ff, sent_plan)
+                changed, requests = (
+                    (timeline.target, control.stop_reason) != requests,
+                    (timeline.target, control.stop_reason),
+                )
+                replan = (
+                    changed and not cause and self._rewind(timeline, state.time - t0, sent_refs, sent_ff, sent_plan)
+                )
                 if replan:
                     settle_until = None  # the run's end moves with the queue's
                 horizon = state.time + opts.lookahead
@@ -598,7 +628,18 @@ class Runner:
         elif not cause:
             final = self.arm.read_state()
         as_array = lambda rows: np.array(rows).reshape(-1, n)  # noqa: E731
-        return RunResult(not cause, cause, log.path, np.array(ts), as_array(refs), as_array(qs), as_array(us), periods, overruns, final)
+        return RunResult(
+            not cause,
+            cause,
+            log.path,
+            np.array(ts),
+            as_array(refs),
+            as_array(qs),
+            as_array(us),
+            periods,
+            overruns,
+            final,
+        )
 
 
 def _stopped(state: ArmState) -> str:

@@ -22,18 +22,20 @@ import numpy as np
 from .arm.base import Arm, ArmState
 from .arm.protocol import Mode
 from .cartesian import Line, cartesian_trajectory
+from .errors import InputError
 from .library import Movement, RecordedPath, Waypoint
 from .model import Robot
-from .runner import RunControl, RunOptions, RunResult, Runner
+from .runner import RunControl, Runner, RunOptions, RunResult
 from .trajectory import Segment, Trajectory, quintic_coefficients
-from .errors import InputError
 
 TEACH_TOOL_SPEED = 0.25  # [m/s] at the tool point
 
 
 def tool_speed_cap(robot: Robot, traj: Trajectory, cap: float) -> float:
     """How much longer ``traj`` must take so the tool point stays under ``cap`` [m/s] (>= 1)."""
-    speeds = np.linalg.norm(np.einsum("nij,nj->ni", np.array([robot.jacobian(q) for q in traj.q[::10]]), traj.dq[::10]), axis=1)
+    speeds = np.linalg.norm(
+        np.einsum("nij,nj->ni", np.array([robot.jacobian(q) for q in traj.q[::10]]), traj.dq[::10]), axis=1
+    )
     return max(1.0, float(speeds.max()) / cap * 1.02)
 
 
@@ -205,10 +207,14 @@ class Teacher:
             return Movement(name, params.name, params.joint_names, "recording", description=description, path=path)
         if len(self.waypoints) < 2:
             raise InputError(f"capture at least 2 waypoints first ({len(self.waypoints)} so far)")
-        return Movement(name, params.name, params.joint_names, "waypoints", description=description, waypoints=tuple(self.waypoints))
+        return Movement(
+            name, params.name, params.joint_names, "waypoints", description=description, waypoints=tuple(self.waypoints)
+        )
 
 
-def free_drive(arm: Arm, robot: Robot, control: RunControl, on_cycle=None, duration: float = math.inf) -> list[ArmState]:
+def free_drive(
+    arm: Arm, robot: Robot, control: RunControl, on_cycle=None, duration: float = math.inf
+) -> list[ArmState]:
     """Free-drive until ``control`` stops it: the device carries the arm's weight itself (its
     gravity model, Mode.FREE_DRIVE) and a hand guides the arm; at the end the device holds
     the pose where the hand left it.

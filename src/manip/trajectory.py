@@ -11,10 +11,12 @@ it at any times.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from .errors import InputError, UnknownName
 
 
@@ -34,7 +36,7 @@ class Segment:
         powers = s ** np.arange(degree + 1)  # (len(s), degree+1)
         k = np.arange(degree + 1)
         q = powers @ c
-        dq = powers[:, : degree] @ (c[1:] * k[1:, None])
+        dq = powers[:, :degree] @ (c[1:] * k[1:, None])
         ddq = powers[:, : degree - 1] @ (c[2:] * (k[2:] * (k[2:] - 1))[:, None])
         return q, dq, ddq
 
@@ -133,7 +135,7 @@ class Trajectory:
     :meth:`at` evaluates the underlying motion (``evaluator``) at any times.
     """
 
-    evaluator: object  # callable: t (N,) -> q, dq, ddq (N, n)
+    evaluator: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]  # t (N,) -> q, dq, ddq (N, n)
     duration: float
     rate: float
     n_joints: int
@@ -201,7 +203,11 @@ class Trajectory:
             bad = ~np.isfinite(values)
             if bad.any():
                 k, j = np.argwhere(bad)[0]
-                raise TrajectoryError(f"{name} is not finite at t = {t[k]:.3f} s, joint {params.joints[j].name}", float(t[k]), params.joints[j].name)
+                raise TrajectoryError(
+                    f"{name} is not finite at t = {t[k]:.3f} s, joint {params.joints[j].name}",
+                    float(t[k]),
+                    params.joints[j].name,
+                )
         checks = (
             ("position", q, params.lower_limits, params.upper_limits, "rad"),
             ("velocity", dq, -params.velocity_limits, params.velocity_limits, "rad/s"),
@@ -238,7 +244,7 @@ def _poses_and_durations(poses, durations) -> tuple[np.ndarray, np.ndarray]:
     return poses, durations
 
 
-def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
+def rest_to_rest(poses: ArrayLike, durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
     """Through ``poses`` (K, n) [rad], stopping at each; ``durations`` [s] per segment (or one for all)."""
     poses, durations = _poses_and_durations(poses, durations)
     make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
@@ -251,7 +257,7 @@ def rest_to_rest(poses: Sequence[Sequence[float]], durations, rate: float = 1000
     return Trajectory.from_segments(segments, rate)
 
 
-def via_points(poses: Sequence[Sequence[float]], durations, mode: str = "pass", rate: float = 1000.0) -> Trajectory:
+def via_points(poses: ArrayLike, durations, mode: str = "pass", rate: float = 1000.0) -> Trajectory:
     """Quintic segments through ``poses`` (K, n) [rad], starting and ending at rest.
 
     ``mode="stop"``: at rest at every pose (as :func:`rest_to_rest`). ``mode="pass"``:
@@ -283,11 +289,13 @@ def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
     try:
         m = params.movements[name]
     except KeyError:
-        raise UnknownName(f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}") from None
+        raise UnknownName(
+            f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}"
+        ) from None
     return rest_to_rest(m.poses, m.segment_duration, rate)
 
 
-def hold(pose: Sequence[float], duration: float, rate: float = 1000.0) -> Trajectory:
+def hold(pose: ArrayLike, duration: float, rate: float = 1000.0) -> Trajectory:
     """Stand still at ``pose`` for ``duration`` [s]."""
     pose = np.atleast_1d(np.asarray(pose, dtype=float))
     if not np.isfinite(pose).all():

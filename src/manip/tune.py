@@ -16,7 +16,6 @@ from .control import gains_matrix
 from .model import Robot
 from .sim import Mismatch, Plant, SimOptions, simulate
 
-
 SPAN = np.log(5.0)  # gains stay within 1/5 and 5 times the thesis's: a simulated encoder is
 # perfect, and unbounded gains that win here would chatter on the real arm
 
@@ -36,7 +35,9 @@ def cost(result, limit: float) -> float:
     return float(result.mse.sum() + 1e-2 * saturated + 1e-3 * overshoot**2)
 
 
-def tune(robot: Robot, trajectory, feedforward: str = "none", mismatch: Mismatch = Mismatch(), iterations: int = 120) -> TuneResult:
+def tune(
+    robot: Robot, trajectory, feedforward: str = "none", mismatch: Mismatch = Mismatch(), iterations: int = 120
+) -> TuneResult:
     from scipy.optimize import minimize
 
     start = gains_matrix(robot.params)

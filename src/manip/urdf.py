@@ -32,7 +32,9 @@ def _f(*values: float) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def _cylinder(radius: float, length: float, xyz: tuple[float, float, float], along_y: bool = False, material="arm") -> str:
+def _cylinder(
+    radius: float, length: float, xyz: tuple[float, float, float], along_y: bool = False, material="arm"
+) -> str:
     rpy = _f(math.pi / 2, 0, 0) if along_y else _f(0, 0, 0)
     return (
         f'    <visual>\n      <origin xyz="{_f(*xyz)}" rpy="{rpy}"/>\n'

@@ -89,7 +89,11 @@ def connect(reuse: bool = True):
             pass
     vis = meshcat.Visualizer()  # starts meshcat-server on free localhost ports
     server = vis.window.server_proc
-    state = {"pid": server.pid if server is not None else os.getpid(), "zmq_url": vis.window.zmq_url, "web_url": vis.url()}
+    state = {
+        "pid": server.pid if server is not None else os.getpid(),
+        "zmq_url": vis.window.zmq_url,
+        "web_url": vis.url(),
+    }
     try:
         write_atomically(path, json.dumps(state))
     except OSError:
@@ -102,9 +106,8 @@ class Preview:
 
     def __init__(self, robot: Robot, vis=None):
         import pinocchio as pin
-        from pinocchio.visualize import MeshcatVisualizer
-
         import zmq
+        from pinocchio.visualize import MeshcatVisualizer
 
         self.robot = robot
         self._latest = None
@@ -136,7 +139,9 @@ class Preview:
 
         height = getattr(self.robot.params.geometry, "L1", 0.4)
         self.vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, 0.5 * height]))
-        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [1.1 * height, 0.45 * height, 1.3 * height])
+        self.vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", [1.1 * height, 0.45 * height, 1.3 * height]
+        )
 
     def draw_scene(self) -> None:
         import meshcat.geometry as g
@@ -144,11 +149,15 @@ class Preview:
 
         v = self.robot.params.visual
         table = self.vis["manip/table"]
-        table.set_object(g.Box([8 * v.base_radius, 8 * v.base_radius, 0.01]), g.MeshLambertMaterial(color=TABLE_COLOUR, opacity=0.6))
+        table.set_object(
+            g.Box([8 * v.base_radius, 8 * v.base_radius, 0.01]), g.MeshLambertMaterial(color=TABLE_COLOUR, opacity=0.6)
+        )
         table.set_transform(tf.translation_matrix([0.0, 0.0, -0.005]))
         if v.tablet_size > 0:
             tablet = self.vis["manip/tablet"]
-            tablet.set_object(g.Box([v.tablet_size, v.tablet_size, 0.004]), g.MeshLambertMaterial(color=TABLET_COLOUR, opacity=0.8))
+            tablet.set_object(
+                g.Box([v.tablet_size, v.tablet_size, 0.004]), g.MeshLambertMaterial(color=TABLET_COLOUR, opacity=0.8)
+            )
             tablet.set_transform(tf.translation_matrix([v.tablet_x, 0.0, v.tablet_height - 0.002]))
 
     def display(self, q) -> None:
@@ -159,7 +168,9 @@ class Preview:
         import meshcat.geometry as g
 
         points = np.asarray(points, dtype=float)
-        self.vis[f"manip/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)), g.LineBasicMaterial(color=PATH_COLOUR, linewidth=3)))
+        self.vis[f"manip/{name}"].set_object(
+            g.Line(g.PointsGeometry(points.T.astype(np.float32)), g.LineBasicMaterial(color=PATH_COLOUR, linewidth=3))
+        )
 
     def show_waypoints(self, points: np.ndarray, name: str = "waypoints") -> None:
         import meshcat.geometry as g
@@ -168,7 +179,9 @@ class Preview:
         self.vis[f"manip/{name}"].delete()
         for k, p in enumerate(np.asarray(points, dtype=float)):
             node = self.vis[f"manip/{name}/{k}"]
-            node.set_object(g.Sphere(self.robot.params.visual.tool_radius * 1.2), g.MeshLambertMaterial(color=WAYPOINT_COLOUR))
+            node.set_object(
+                g.Sphere(self.robot.params.visual.tool_radius * 1.2), g.MeshLambertMaterial(color=WAYPOINT_COLOUR)
+            )
             node.set_transform(tf.translation_matrix(p))
 
     def show_workspace(self) -> None:
@@ -180,7 +193,9 @@ class Preview:
         if not hasattr(geometry, "L2"):
             return
         node = self.vis["manip/workspace"]
-        node.set_object(g.Sphere(geometry.L2 + geometry.L3), g.MeshBasicMaterial(color=0x4C78A8, wireframe=True, opacity=0.25))
+        node.set_object(
+            g.Sphere(geometry.L2 + geometry.L3), g.MeshBasicMaterial(color=0x4C78A8, wireframe=True, opacity=0.25)
+        )
         node.set_transform(tf.translation_matrix([0.0, 0.0, geometry.L1]))
 
     def show_movement(self, trajectory, waypoints=None) -> None:
@@ -237,7 +252,16 @@ class Preview:
         return [umsgpack.unpackb(base64.b64decode(b)).get("path", "") for b in blobs]
 
 
-def run(robot: Robot, movement=None, follow=None, workspace: bool = False, open_browser: bool = True, speed: float = 1.0, once: bool = False, out=print):
+def run(
+    robot: Robot,
+    movement=None,
+    follow=None,
+    workspace: bool = False,
+    open_browser: bool = True,
+    speed: float = 1.0,
+    once: bool = False,
+    out=print,
+):
     """``manip preview``: show a movement's plan (looping) or follow an arm, until Ctrl-C."""
     preview = Preview(robot)
     out(f"meshcat preview at {preview.url}" + (" (reusing the running server)" if preview.reused else ""))
@@ -258,7 +282,9 @@ def run(robot: Robot, movement=None, follow=None, workspace: bool = False, open_
         plan = plan_movement(movement, robot, 100.0)
         waypoints = [w.cartesian if w.cartesian is not None else robot.fk(w.q) for w in movement.waypoints]
         preview.show_movement(plan, np.array(waypoints) if waypoints else None)
-        out(f"{movement.name}: {plan.duration:.1f} s, its tool path in orange{', waypoints in red' if waypoints else ''}")
+        out(
+            f"{movement.name}: {plan.duration:.1f} s, its tool path in orange{', waypoints in red' if waypoints else ''}"
+        )
     try:
         while True:
             if plan is not None:

@@ -5,12 +5,15 @@ from __future__ import annotations
 import abc
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .protocol import Flag, Mode
 from ..errors import ManipError
+from .protocol import Flag, Mode
 
+if TYPE_CHECKING:
+    from ..params import RobotParams
 
 #: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
 #: filtered speed's quantization noise: one encoder count per tick is 0.1 rad/s on manip3)
@@ -86,7 +89,7 @@ class Arm(abc.ABC):
     Commands return what was actually applied after clamping.
     """
 
-    params = None  # RobotParams of the arm
+    params: RobotParams  #: the parameter file of the arm
     clock: Clock
 
     def __enter__(self):

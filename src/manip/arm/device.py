@@ -36,10 +36,10 @@ import numpy as np
 from .. import kernels
 from ..control import PID
 from ..dynamics.gravity import GravityModel
+from ..errors import InputError
 from ..params import RobotParams
 from ..sim.plant import Mismatch, Plant
 from .protocol import ErrorCode, Flag, Mode
-from ..errors import InputError
 
 WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
@@ -178,7 +178,12 @@ class Device:
         rotors', is left to the PID)."""
         c = self._drive
         speed, accel = dq * c["gear"], ddq * c["gear"]
-        torque = self.gravity.torque(q) / c["gear"] + c["rotor"] * accel + c["viscous"] * speed + c["coulomb"] * np.sign(speed)
+        torque = (
+            self.gravity.torque(q) / c["gear"]
+            + c["rotor"] * accel
+            + c["viscous"] * speed
+            + c["coulomb"] * np.sign(speed)
+        )
         return c["ohm_per_k"] * torque + c["emf"] * speed
 
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
@@ -202,7 +207,10 @@ class Device:
         every frame from a host quotes one."""
         if epoch is None or epoch == self.epoch:
             return None
-        return Refusal(ErrorCode.STALE, f"{what} quotes epoch {epoch}, the device is at {self.epoch}: a stop or DISABLE came since; read STATE and decide again")
+        return Refusal(
+            ErrorCode.STALE,
+            f"{what} quotes epoch {epoch}, the device is at {self.epoch}: a stop or DISABLE came since; read STATE and decide again",
+        )
 
     def enable(self, mode: Mode, epoch: int | None = None) -> Refusal | None:
         """Drives on in ``mode``, holding the measured pose; refused (a reason) while a stop is
@@ -220,7 +228,10 @@ class Device:
         device_was_holding = self.enabled and self.mode == Mode.STREAMING
         self.mode = mode
         self.flags &= ~(Flag.STREAMING | Flag.FREE_DRIVE | Flag.UNDERRUN | Flag.LIMIT | Flag.SATURATED)
-        self.flags |= Flag.ENABLED | {Mode.DIRECT: Flag(0), Mode.STREAMING: Flag.STREAMING, Mode.FREE_DRIVE: Flag.FREE_DRIVE}[mode]
+        self.flags |= (
+            Flag.ENABLED
+            | {Mode.DIRECT: Flag(0), Mode.STREAMING: Flag.STREAMING, Mode.FREE_DRIVE: Flag.FREE_DRIVE}[mode]
+        )
         self.buffer.clear()
         # streaming starts by holding where the arm is: never from a stale setpoint
         self._last_setpoint = self._hold_at(self._previous)
@@ -285,7 +296,9 @@ class Device:
         if stale:
             return stale
         if self.flags & Flag.STOPPING:
-            return Refusal(ErrorCode.LATCHED, "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)")
+            return Refusal(
+                ErrorCode.LATCHED, "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)"
+            )
         self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
         self.cause = ""
         if self.enabled and self._hold is not None:  # held by a protective stop: hold on, unlatched
@@ -304,7 +317,10 @@ class Device:
 
     def _refuse_motion(self, needed: Mode, what: str) -> Refusal | None:
         if self.flags.latched:
-            return Refusal(ErrorCode.LATCHED, f"{what} refused: a stop is latched ({self.cause or 'unknown cause'}); send RESET first")
+            return Refusal(
+                ErrorCode.LATCHED,
+                f"{what} refused: a stop is latched ({self.cause or 'unknown cause'}); send RESET first",
+            )
         if not self.enabled or self.mode != needed:
             return Refusal(ErrorCode.NOT_ENABLED, f"{what} need the drives enabled in {needed.name.lower()} mode")
         return None
@@ -344,7 +360,9 @@ class Device:
                 self.protective_stop("a setpoint holds a non-finite value")
                 return Refusal(ErrorCode.BAD_REQUEST, "setpoints must be finite")
             if sp.t <= last_t:
-                return Refusal(ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)")
+                return Refusal(
+                    ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
+                )
             refusal = self._outside_limits(sp)
             if refusal:
                 return refusal
@@ -364,7 +382,10 @@ class Device:
             j = int(np.argmax(low | high | fast))
             name = self.params.joints[j].name
             if fast[j]:
-                return Refusal(ErrorCode.BAD_REQUEST, f"setpoint at t = {sp.t:.3f} s: {name} at {sp.dq[j]:+.3f} rad/s, limit {self.velocity_limits[j]:g} rad/s")
+                return Refusal(
+                    ErrorCode.BAD_REQUEST,
+                    f"setpoint at t = {sp.t:.3f} s: {name} at {sp.dq[j]:+.3f} rad/s, limit {self.velocity_limits[j]:g} rad/s",
+                )
             return Refusal(
                 ErrorCode.BAD_REQUEST,
                 f"setpoint at t = {sp.t:.3f} s: {name} at {sp.q[j]:+.4f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]",
@@ -422,6 +443,8 @@ class Device:
         """Whether host silence matters now: always, except to a streaming device idly holding."""
         if self.mode != Mode.STREAMING:
             return True
+        if self._last_setpoint is None:
+            return bool(self.buffer)
         return bool(self.buffer) or np.abs(self._last_setpoint.dq).max() > _AT_REST
 
     def _watchdog_trip(self, silent: float) -> None:
@@ -450,6 +473,7 @@ class Device:
         after a moving one it is an underrun: protective stop.
         """
         previous = self._last_setpoint
+        assert previous is not None  # ENABLE and RESET set it before streaming runs
         upcoming = self.buffer[0] if self.buffer else None
         if upcoming is None:
             if np.abs(previous.dq).max() > _AT_REST:
@@ -491,6 +515,7 @@ class Device:
     def _stopping_voltage(self, reading: np.ndarray) -> np.ndarray:
         """Track a deceleration to rest at the acceleration limits, hold its end until the arm
         is at rest, then latch the hold of the pose where the arm came to rest."""
+        assert self._stop_plan is not None  # set by protective_stop while STOPPING
         t0, q0, v0 = self._stop_plan
         tau = self.time - t0
         t_stop = np.abs(v0) / self.accel_limits
@@ -517,5 +542,6 @@ class Device:
 
     def _hold_voltage(self, reading: np.ndarray) -> np.ndarray:
         hold = self._hold
+        assert hold is not None  # set when a protective stop latches
         u, _ = self.pid.update(hold.q, reading, hold.u_ff, hold.dq)
         return u

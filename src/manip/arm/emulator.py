@@ -64,8 +64,12 @@ class Emulator:
 
     def hello_body(self) -> bytes:
         return P.Hello(
-            P.PROTOCOL_VERSION, self.params.n_joints, int(self.device.rate), self.device.capacity,
-            tuple(int(c) for c in self.counts), int(self.device.supply * 1000),
+            P.PROTOCOL_VERSION,
+            self.params.n_joints,
+            int(self.device.rate),
+            self.device.capacity,
+            tuple(int(c) for c in self.counts),
+            int(self.device.supply * 1000),
         ).pack()
 
     # ------------------------------------------------------------------ handling
@@ -81,7 +85,9 @@ class Emulator:
             if kind == P.MsgType.HELLO:
                 version = body[0] if body else 0
                 if version != P.PROTOCOL_VERSION:
-                    return self._error(seq, P.ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}")
+                    return self._error(
+                        seq, P.ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}"
+                    )
                 return P.Message(P.MsgType.HELLO_REPLY, seq, self.hello_body())
             if kind == P.MsgType.ENABLE:
                 refusal = d.enable(*P.unpack_enable(body))
@@ -96,14 +102,27 @@ class Emulator:
             elif kind == P.MsgType.VOLTAGES:
                 millivolts = P.unpack_voltages(body)
                 if len(millivolts) != d.n:
-                    return self._refused(seq, P.ErrorCode.BAD_REQUEST, f"VOLTAGES for {len(millivolts)} joints; the device has {d.n}")
+                    return self._refused(
+                        seq, P.ErrorCode.BAD_REQUEST, f"VOLTAGES for {len(millivolts)} joints; the device has {d.n}"
+                    )
                 refusal = d.set_voltages(np.array(millivolts, dtype=float) / 1000.0)
             elif kind in (P.MsgType.SETPOINTS, P.MsgType.REPLAN):
                 frame = P.unpack_setpoints(body)
-                if frame and len(frame[0].position) != d.n:  # before any arithmetic: numpy would broadcast one joint to all
-                    return self._refused(seq, P.ErrorCode.BAD_REQUEST, f"{kind.name} for {len(frame[0].position)} joints; the device has {d.n}")
+                if (
+                    frame and len(frame[0].position) != d.n
+                ):  # before any arithmetic: numpy would broadcast one joint to all
+                    return self._refused(
+                        seq,
+                        P.ErrorCode.BAD_REQUEST,
+                        f"{kind.name} for {len(frame[0].position)} joints; the device has {d.n}",
+                    )
                 setpoints = [
-                    SetpointSI(sp.time_us * 1e-6, np.array(sp.position) / self.scale, np.array(sp.speed) / self.scale, np.array(sp.feedforward_mv) / 1000.0)
+                    SetpointSI(
+                        sp.time_us * 1e-6,
+                        np.array(sp.position) / self.scale,
+                        np.array(sp.speed) / self.scale,
+                        np.array(sp.feedforward_mv) / 1000.0,
+                    )
                     for sp in frame
                 ]
                 refusal = d.add_setpoints(setpoints, replace=kind == P.MsgType.REPLAN)
@@ -162,7 +181,9 @@ class Emulator:
                 continue
             if i < last and m.type in (P.MsgType.RESET, P.MsgType.ENABLE):
                 self.device.frame_received()
-                m = self._refused(m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on")
+                m = self._refused(
+                    m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on"
+                )
             ordered.append(m)
         return ordered
 
@@ -221,7 +242,9 @@ def main(args) -> int:
     else:
         fd, path = open_pty()
         keep = None
-    device = Device(params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming)
+    device = Device(
+        params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming
+    )
     # the simulated arm starts held, as SimArm does: its plant's smoothed friction would let an
     # unpowered arm creep, where a real one rests (a firmware powers up with its drives off)
     device.enable(P.Mode.STREAMING)

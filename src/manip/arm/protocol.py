@@ -21,6 +21,7 @@ import struct
 from dataclasses import dataclass, field
 
 from cobs import cobs
+
 from ..errors import ManipError
 
 PROTOCOL_VERSION = 3  # 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
@@ -176,7 +177,15 @@ class Hello:
     supply_mv: int
 
     def pack(self) -> bytes:
-        return struct.pack(f"<BBHHH{self.n_joints}I", self.version, self.n_joints, self.rate_hz, self.buffer_capacity, self.supply_mv, *self.counts_per_rev)
+        return struct.pack(
+            f"<BBHHH{self.n_joints}I",
+            self.version,
+            self.n_joints,
+            self.rate_hz,
+            self.buffer_capacity,
+            self.supply_mv,
+            *self.counts_per_rev,
+        )
 
     @classmethod
     def unpack(cls, body: bytes) -> Hello:
@@ -205,8 +214,17 @@ class State:
     def pack(self) -> bytes:
         n = len(self.position)
         return struct.pack(
-            f"<IHHHHHB{n}i{n}i{n}h", self.time_us & 0xFFFFFFFF, self.flags, self.buffer_level, self.corrupt_frames & 0xFFFF,
-            self.acked_seq & 0xFFFF, self.epoch & 0xFFFF, n, *self.position, *self.speed, *self.voltage_mv,
+            f"<IHHHHHB{n}i{n}i{n}h",
+            self.time_us & 0xFFFFFFFF,
+            self.flags,
+            self.buffer_level,
+            self.corrupt_frames & 0xFFFF,
+            self.acked_seq & 0xFFFF,
+            self.epoch & 0xFFFF,
+            n,
+            *self.position,
+            *self.speed,
+            *self.voltage_mv,
         )
 
     @classmethod
@@ -293,4 +311,6 @@ def unpack_error(body: bytes) -> tuple[int, str]:
 
 def _check_length(body: bytes, needed: int, what: str, exact: bool = False) -> None:
     if len(body) < needed or (exact and len(body) != needed):
-        raise ProtocolError(f"{what} body of {len(body)} bytes, expected {'exactly ' if exact else 'at least '}{needed}")
+        raise ProtocolError(
+            f"{what} body of {len(body)} bytes, expected {'exactly ' if exact else 'at least '}{needed}"
+        )

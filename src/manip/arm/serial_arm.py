@@ -13,10 +13,10 @@ import time
 import numpy as np
 import serial
 
+from ..errors import InputError
 from ..params import RobotParams, load_params
 from . import protocol as P
 from .base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
-from ..errors import InputError
 
 
 class SerialArm(Arm):
@@ -39,7 +39,7 @@ class SerialArm(Arm):
         self._port: serial.Serial | None = None
         self._decoder = P.Decoder()
         self._seq = 0
-        self._scale = None
+        self._scale = np.ones(self.params.n_joints)  # counts per rad, from the device's HELLO
         self._supply = self.params.control.supply_voltage
         self._time_high = 0
         self._last_us = 0
@@ -56,7 +56,9 @@ class SerialArm(Arm):
 
     def connect(self) -> None:
         try:
-            self._port = serial.Serial(self.port_name, baudrate=self.baudrate, timeout=self.timeout, write_timeout=self.timeout)
+            self._port = serial.Serial(
+                self.port_name, baudrate=self.baudrate, timeout=self.timeout, write_timeout=self.timeout
+            )
         except (serial.SerialException, OSError) as exc:
             raise ArmLinkError(f"cannot open {self.port_name}: {exc}") from None
         self._port.reset_input_buffer()
@@ -64,7 +66,9 @@ class SerialArm(Arm):
         hello = P.Hello.unpack(reply.body)
         if hello.n_joints != self.params.n_joints:
             self._release()
-            raise ArmLinkError(f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}")
+            raise ArmLinkError(
+                f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}"
+            )
         expected = tuple(j.encoder_resolution for j in self.params.joints)
         mismatch = ""
         if hello.rate_hz != int(self.params.control.rate):
@@ -89,6 +93,8 @@ class SerialArm(Arm):
         self._release()
 
     def _release(self) -> None:
+        if self._port is None:
+            return
         try:
             self._port.close()
         except (serial.SerialException, OSError):
@@ -120,7 +126,9 @@ class SerialArm(Arm):
                 code, text = P.unpack_error(reply.body)
                 raise ArmRefused(f"the arm refused {kind.name}: {text}")
             if reply.type != expect:
-                raise ArmLinkError(f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}")
+                raise ArmLinkError(
+                    f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}"
+                )
             return reply
         raise ArmLinkError(
             f"no reply from {self.port_name} to {kind.name} after {self.retries + 1} tries of {self.timeout * 1e3:.0f} ms "
@@ -130,6 +138,7 @@ class SerialArm(Arm):
     def _await(self, seq: int) -> P.Message | None:
         deadline = time.perf_counter() + self.timeout
         port = self._port
+        assert port is not None  # _request checked it
         while True:
             waiting = port.in_waiting
             data = port.read(waiting or 1)

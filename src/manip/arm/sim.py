@@ -16,7 +16,6 @@ from .base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
 from .device import Device, Refusal, SetpointSI
 from .protocol import Flag, Mode
 
-
 #: [s] longest stretch of wall-clock time a real-time SimArm catches up in one go
 STALL_LIMIT = 0.25
 
@@ -118,7 +117,9 @@ class SimArm(Arm):
 
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         self._catch_up()
-        setpoints = [SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)]
+        setpoints = [
+            SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)
+        ]
         self._check(self.device.add_setpoints(setpoints, replace))
         return self._state()
 

@@ -32,7 +32,7 @@ GOAL_TOLERANCE = 0.02
 
 def run_goto(args) -> int:
     from ..model import Robot
-    from ..runner import RunControl, RunOptions, Runner
+    from ..runner import RunControl, Runner, RunOptions
     from ..signals import stop_on_signals
     from ..trajectory import rest_to_rest
 
@@ -42,13 +42,22 @@ def run_goto(args) -> int:
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     control = RunControl()
-    with stop_on_signals(control), open_arm(robot.params, args.port, realtime=not args.fast) as arm:  # a link error: manip.cli says it
+    with (
+        stop_on_signals(control),
+        open_arm(robot.params, args.port, realtime=not args.fast) as arm,
+    ):  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())
-        duration = args.duration if args.duration is not None else max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
+        duration = (
+            args.duration
+            if args.duration is not None
+            else max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
+        )
         plan = rest_to_rest([start.q, target], duration)
         log = Path(args.log) if args.log else None
-        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(plan, control=control)
+        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(
+            plan, control=control
+        )
         final = result.final_state
     names = robot.joint_names
     if not result.completed:
@@ -58,13 +67,23 @@ def run_goto(args) -> int:
         return 1
     off = float(np.abs(final.q - target).max())
     if off > GOAL_TOLERANCE:  # the plan ended, the arm did not get there: not "reached"
-        print(f"manip goto: the move ended {off * 1e3:.1f} mrad from the target (more than {GOAL_TOLERANCE * 1e3:.0f} mrad)", file=sys.stderr)
+        print(
+            f"manip goto: the move ended {off * 1e3:.1f} mrad from the target (more than {GOAL_TOLERANCE * 1e3:.0f} mrad)",
+            file=sys.stderr,
+        )
         return 1
     print(f"reached in {duration:.2f} s on the {arm.description} ({mode.name.lower()} mode):")
-    print("  " + ", ".join(f"{n} = {v:+.4f} rad (error {e * 1e3:+.2f} mrad)" for n, v, e in zip(names, final.q, final.q - target)))
+    print(
+        "  "
+        + ", ".join(
+            f"{n} = {v:+.4f} rad (error {e * 1e3:+.2f} mrad)" for n, v, e in zip(names, final.q, final.q - target)
+        )
+    )
     stats = result.period_stats()
     if stats:
-        print(f"  host loop: median period {stats['median_ms']:.2f} ms, p99 {stats['p99_ms']:.2f} ms, {stats['overruns']} overruns")
+        print(
+            f"  host loop: median period {stats['median_ms']:.2f} ms, p99 {stats['p99_ms']:.2f} ms, {stats['overruns']} overruns"
+        )
     if result.log_path:
         print(f"  log: {result.log_path}")
     return 0

@@ -21,11 +21,17 @@ def run_identify(args) -> int:
         return 0
     print(f"drive identification from {tests.source}")
     print(f"  k_phi = {estimate.k_phi:.4f} N m/A    (mean over {len(tests.stall)} stall rows, Table 4)")
-    print(f"  c_phi = {estimate.c_phi:.4f} V s/rad  (mean of (U - R I)/speed over {len(tests.no_load)} no-load rows, Table 6)")
-    print(f"  b     = {estimate.b:.4f} N m s/rad, T = {estimate.T:.4f} N m  (least squares, residual {estimate.residual_rms:.2e} N m rms)")
+    print(
+        f"  c_phi = {estimate.c_phi:.4f} V s/rad  (mean of (U - R I)/speed over {len(tests.no_load)} no-load rows, Table 6)"
+    )
+    print(
+        f"  b     = {estimate.b:.4f} N m s/rad, T = {estimate.T:.4f} N m  (least squares, residual {estimate.residual_rms:.2e} N m rms)"
+    )
     if pairwise is not None:
         pairs = ", ".join(f"{a:g} & {b:g}" for a, b in pairwise.pairs)
-        print(f"  b     = {pairwise.b:.4f} N m s/rad, T = {pairwise.T:.4f} N m  (pairwise, thesis Table 5 method: {pairs})")
+        print(
+            f"  b     = {pairwise.b:.4f} N m s/rad, T = {pairwise.T:.4f} N m  (pairwise, thesis Table 5 method: {pairs})"
+        )
     return 0
 
 

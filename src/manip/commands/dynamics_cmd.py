@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..model import Robot
 from ..trajectory import movement
-from ..errors import InputError
 
 METHOD_LABELS = {"rnea": "Pinocchio RNEA", "lagrange": "symbolic Lagrange", "dh": "DH Newton-Euler"}
 
@@ -36,7 +36,8 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
             raise InputError(f"{reference}: its times do not match the comparison movement sampled at {rate:g} Hz")
         states = (ref["q"], ref["dq"], ref["ddq"])
         result["reference"] = {
-            m: np.abs(robot.inverse_dynamics(*states, method=m) - ref["tau"]).max(axis=0).tolist() for m in METHOD_LABELS
+            m: np.abs(robot.inverse_dynamics(*states, method=m) - ref["tau"]).max(axis=0).tolist()
+            for m in METHOD_LABELS
         }
     return result
 
@@ -78,7 +79,12 @@ def run_compare(args) -> int:
     result = compare(robot, args.rate, reference)
     out = plot(result, Path(args.out), robot.joint_names)
     if args.json:
-        print(json.dumps({k: result[k] for k in ("max_difference", "reference") if k in result} | {"figure": str(out)}, allow_nan=False))
+        print(
+            json.dumps(
+                {k: result[k] for k in ("max_difference", "reference") if k in result} | {"figure": str(out)},
+                allow_nan=False,
+            )
+        )
         return 0
     print(f"comparison movement, {len(result['t'])} states at {args.rate:g} Hz; max |difference| per joint [N m]:")
     for pair, diff in result["max_difference"].items():
@@ -103,7 +109,9 @@ def run_equations(args) -> int:
         M, C, G = (X.xreplace(subs).applyfunc(lambda e: sp.N(sp.expand(e), 6)) for X in (M, C, G))
     out = sys.stdout
     out.write("Equations of motion (thesis eq. 3.14): tau = M(q) ddq + C(q, dq) dq + G(q)\n")
-    out.write("Joint convention of parameters.md §3; link i: mass m_i, centre of gravity c_i, inertia I_i in its proximal frame.\n\n")
+    out.write(
+        "Joint convention of parameters.md §3; link i: mass m_i, centre of gravity c_i, inertia I_i in its proximal frame.\n\n"
+    )
     for name, X in (("M", M), ("C", C), ("G", G)):
         rows, cols = X.shape
         for i in range(rows):

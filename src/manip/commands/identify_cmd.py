@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..model import Robot
 from ..errors import InputError
+from ..model import Robot
 
 
 def run_identify(args) -> int:
@@ -18,7 +18,7 @@ def run_identify(args) -> int:
         raise InputError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
     if args.excite:
         from ..arm.protocol import Mode
-        from ..runner import RunOptions, Runner
+        from ..runner import Runner, RunOptions
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
@@ -26,15 +26,28 @@ def run_identify(args) -> int:
             from ..arm.serial_arm import SerialArm
 
             if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
-                raise InputError("--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is")
-            arm, where, options = SerialArm(args.port, robot.params), f"the arm on {args.port}", RunOptions(mode=Mode.DIRECT, log_path=out)
+                raise InputError(
+                    "--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is"
+                )
+            arm, where, options = (
+                SerialArm(args.port, robot.params),
+                f"the arm on {args.port}",
+                RunOptions(mode=Mode.DIRECT, log_path=out),
+            )
         else:
             from ..arm.sim import SimArm
             from ..sim import Mismatch
 
-            mismatch = Mismatch(mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring)
-            arm, where = SimArm(robot.params, q0=traj.q[0], mismatch=mismatch), f"the simulated arm ({mismatch.describe()})"
-            options = RunOptions(mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0)  # no protective stop on a mismatched plant
+            mismatch = Mismatch(
+                mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring
+            )
+            arm, where = (
+                SimArm(robot.params, q0=traj.q[0], mismatch=mismatch),
+                f"the simulated arm ({mismatch.describe()})",
+            )
+            options = RunOptions(
+                mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0
+            )  # no protective stop on a mismatched plant
         with arm:
             result = Runner(arm, robot, options).run(traj)
         print(f"excitation: {traj.duration:g} s Fourier series (regressor condition {condition:.1f}) on {where}")
@@ -49,13 +62,31 @@ def run_identify(args) -> int:
     if args.json:
         print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}, allow_nan=False))
         return 0
-    print(f"identified from {len(args.logs)} log(s), {estimate.samples} rows; regressor condition {estimate.condition:.1f}, residual {estimate.residual_rms:.4f} N m rms")
+    print(
+        f"identified from {len(args.logs)} log(s), {estimate.samples} rows; regressor condition {estimate.condition:.1f}, residual {estimate.residual_rms:.4f} N m rms"
+    )
     print(f"  {'joint':<10} {'viscous B [N m s/rad]':>24} {'Coulomb Qc [N m]':>20}   rotor inertia [kg m^2]")
-    for name, b, bs, c, cs, a in zip(robot.joint_names, estimate.viscous, estimate.viscous_se, estimate.coulomb, estimate.coulomb_se, estimate.armature):
-        merged = next((base for base, d in zip(estimate.base_columns, estimate.base_definitions) if base != f"{name}.armature" and f"{name}.armature" in d), None)
+    for name, b, bs, c, cs, a in zip(
+        robot.joint_names,
+        estimate.viscous,
+        estimate.viscous_se,
+        estimate.coulomb,
+        estimate.coulomb_se,
+        estimate.armature,
+    ):
+        merged = next(
+            (
+                base
+                for base, d in zip(estimate.base_columns, estimate.base_definitions)
+                if base != f"{name}.armature" and f"{name}.armature" in d
+            ),
+            None,
+        )
         rotor = f"in base parameter {merged}" if merged else f"{a:.4f}"
         print(f"  {name:<10} {b:14.4f} ± {bs:.4f} {c:12.4f} ± {cs:.4f}   {rotor}")
-    for name, k, ks, c, cs in zip(robot.joint_names, estimate.stiffness, estimate.stiffness_se, estimate.spring_offset, estimate.spring_offset_se):
+    for name, k, ks, c, cs in zip(
+        robot.joint_names, estimate.stiffness, estimate.stiffness_se, estimate.spring_offset, estimate.spring_offset_se
+    ):
         if name in (args.spring or ()):
             rest = f", rest at {-c / k:+.3f} rad" if abs(k) > 3 * ks else ""
             print(f"  {name:<10} spring: stiffness {k:.4f} ± {ks:.4f} N m/rad, offset {c:+.4f} ± {cs:.4f} N m{rest}")
@@ -85,8 +116,14 @@ def run_tune(args) -> int:
     robot = Robot.load(args.robot)
     traj = movement(robot.params, args.movement, robot.params.control.rate)
     result = tune(robot, traj, args.feedforward, Mismatch(mass=args.mass, friction=args.friction), args.iterations)
-    print(f"PID tuning on the {args.movement} movement (feedforward: {args.feedforward}), {result.evaluations} simulations")
+    print(
+        f"PID tuning on the {args.movement} movement (feedforward: {args.feedforward}), {result.evaluations} simulations"
+    )
     print(f"  {'joint':<10} {'old P, I, D':>26} {'new P, I, D':>30} {'old MSE':>11} {'new MSE':>11}")
-    for name, old, new, mo, mn in zip(robot.joint_names, result.old_gains, result.new_gains, result.old_mse, result.new_mse):
-        print(f"  {name:<10} {', '.join(f'{v:7.3f}' for v in old):>26} {', '.join(f'{v:8.3f}' for v in new):>30} {mo:11.3e} {mn:11.3e}")
+    for name, old, new, mo, mn in zip(
+        robot.joint_names, result.old_gains, result.new_gains, result.old_mse, result.new_mse
+    ):
+        print(
+            f"  {name:<10} {', '.join(f'{v:7.3f}' for v in old):>26} {', '.join(f'{v:8.3f}' for v in new):>30} {mo:11.3e} {mn:11.3e}"
+        )
     return 0

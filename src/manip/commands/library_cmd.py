@@ -5,8 +5,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-
-
 from ..library import Library, MovementError, dump
 from ..model import Robot
 
@@ -30,7 +28,17 @@ def run_play(args) -> int:
         sys.stdout.flush()
 
     try:
-        results = play(args.movement, args.script, args.port, args.speed, args.controller, args.library, args.robot, realtime=not args.fast, on_cycle=bar)
+        results = play(
+            args.movement,
+            args.script,
+            args.port,
+            args.speed,
+            args.controller,
+            args.library,
+            args.robot,
+            realtime=not args.fast,
+            on_cycle=bar,
+        )
     except MovementError as exc:
         print(f"manip play: {exc}", file=sys.stderr)
         return 2
@@ -75,6 +83,3 @@ def run_library(args) -> int:
     elif action == "import":
         print(f"imported as {lib.import_file(Path(args.file), args.name)}")
     return 0
-
-
-

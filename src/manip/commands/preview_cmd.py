@@ -12,7 +12,11 @@ def run_preview(args) -> int:
     from ..playback import resolve_movement
 
     robot = Robot.load(args.robot)
-    movement = resolve_movement(args.movement, Library(robot.params, Path(args.library) if args.library else None)) if args.movement else None
+    movement = (
+        resolve_movement(args.movement, Library(robot.params, Path(args.library) if args.library else None))
+        if args.movement
+        else None
+    )
     follow = None
     if args.port:
         from ..arm.serial_arm import SerialArm
@@ -20,7 +24,16 @@ def run_preview(args) -> int:
         follow = SerialArm(args.port, robot.params)
         follow.connect()
     try:
-        viz.run(robot, movement, follow, args.workspace, not args.no_browser, args.speed, args.once, out=lambda s: print(s, flush=True))
+        viz.run(
+            robot,
+            movement,
+            follow,
+            args.workspace,
+            not args.no_browser,
+            args.speed,
+            args.once,
+            out=lambda s: print(s, flush=True),
+        )
     finally:
         if follow is not None:
             follow.close()

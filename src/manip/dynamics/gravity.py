@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import RobotParams
 from ..errors import InputError
+from ..params import RobotParams
 
 
 @dataclass(frozen=True)

@@ -22,14 +22,14 @@ import json
 import math
 import stat
 import types
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from ..params import ArmGeometry, RobotParams
 from ..errors import InputError
+from ..params import ArmGeometry, RobotParams
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
 MAX_GENERATED_BYTES = 4 << 20  #: a generated model is a few kB, a derivation ~50 kB; far larger is not ours
@@ -148,7 +148,9 @@ def _assemble(M, C, G) -> Derivation:
 
     n = M.shape[0]
     by_name = {s.name: s for s in (M.free_symbols | C.free_symbols | G.free_symbols)}
-    q, dq = (tuple(by_name.get(f"{p}{i}", sp.Symbol(f"{p}{i}", real=True)) for i in range(1, n + 1)) for p in ("q", "dq"))
+    q, dq = (
+        tuple(by_name.get(f"{p}{i}", sp.Symbol(f"{p}{i}", real=True)) for i in range(1, n + 1)) for p in ("q", "dq")
+    )
     ddq = sp.symbols(f"ddq1:{n + 1}", real=True)
     G = G.reshape(n, 1)
     tau = M * sp.Matrix(ddq) + C * sp.Matrix(dq) + G
@@ -262,7 +264,9 @@ class LagrangeModel:
 
     def coriolis(self, q, dq) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        return np.array(self.scalar.coriolis(*q.tolist(), *np.asarray(dq, dtype=float).tolist())).reshape(len(q), len(q))
+        return np.array(self.scalar.coriolis(*q.tolist(), *np.asarray(dq, dtype=float).tolist())).reshape(
+            len(q), len(q)
+        )
 
     def gravity(self, q) -> np.ndarray:
         return np.array(self.scalar.gravity(*np.asarray(q, dtype=float).tolist()))
@@ -280,7 +284,9 @@ def _bind(source: str, module: types.ModuleType | object, filename: str) -> type
     return types.SimpleNamespace(**{name: namespace[name] for name in _FUNCTIONS})
 
 
-def load(params: RobotParams, directory: Path | None = None, on_derive: Callable[[], None] | None = None) -> LagrangeModel:
+def load(
+    params: RobotParams, directory: Path | None = None, on_derive: Callable[[], None] | None = None
+) -> LagrangeModel:
     """The generated model for ``params``: from the cache, or derived and cached now.
 
     A cache file whose key does not match the parameters is never used: changing a

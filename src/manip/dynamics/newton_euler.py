@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..kinematics import dh_frames
 from ..params import ArmGeometry, DHRow, RobotParams
-from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -85,11 +85,19 @@ class _Rotation:
 
     def apply(self, v: Vec) -> Vec:  # R v
         ct, st, ca, sa = self.ct, self.st, self.ca, self.sa
-        return (ct * v[0] - st * ca * v[1] + st * sa * v[2], st * v[0] + ct * ca * v[1] - ct * sa * v[2], sa * v[1] + ca * v[2])
+        return (
+            ct * v[0] - st * ca * v[1] + st * sa * v[2],
+            st * v[0] + ct * ca * v[1] - ct * sa * v[2],
+            sa * v[1] + ca * v[2],
+        )
 
     def apply_transpose(self, v: Vec) -> Vec:  # R^T v
         ct, st, ca, sa = self.ct, self.st, self.ca, self.sa
-        return (ct * v[0] + st * v[1], -st * ca * v[0] + ct * ca * v[1] + sa * v[2], st * sa * v[0] - ct * sa * v[1] + ca * v[2])
+        return (
+            ct * v[0] + st * v[1],
+            -st * ca * v[0] + ct * ca * v[1] + sa * v[2],
+            st * sa * v[0] - ct * sa * v[1] + ca * v[2],
+        )
 
 
 class NewtonEulerDH:

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import lagrange
-from ..params import FrictionSet, RobotParams
 from .. import kernels
+from ..dynamics import lagrange
 from ..errors import InputError
+from ..params import FrictionSet, RobotParams
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,9 @@ class Mismatch:
 def true_params(params: RobotParams, mismatch: Mismatch) -> RobotParams:
     """The nominal parameters with the mismatch's masses and inertias applied."""
     links = tuple(
-        dataclasses.replace(link, mass=link.mass * mismatch.mass, inertia=tuple(v * mismatch.inertia for v in link.inertia))
+        dataclasses.replace(
+            link, mass=link.mass * mismatch.mass, inertia=tuple(v * mismatch.inertia for v in link.inertia)
+        )
         for link in params.links
     )
     return dataclasses.replace(params, links=links)

@@ -6,12 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import kernels
 from ..control import Feedforward, gains_matrix
+from ..errors import InputError
 from ..model import Robot
 from ..trajectory import Trajectory
-from .. import kernels
 from .plant import Mismatch, Plant
-from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,9 @@ def simulate(
     return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
 
 
-def closed_loop_arguments(robot: Robot, traj: Trajectory, u_ff: np.ndarray, plant: Plant, options: SimOptions = SimOptions(), gains=None) -> tuple:
+def closed_loop_arguments(
+    robot: Robot, traj: Trajectory, u_ff: np.ndarray, plant: Plant, options: SimOptions = SimOptions(), gains=None
+) -> tuple:
     """The arguments of :func:`manip.kernels.closed_loop` for ``traj`` (at the control rate) and
     its feedforward voltages ``u_ff`` (K, n) on ``plant``."""
     params = robot.params

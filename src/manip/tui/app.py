@@ -198,9 +198,19 @@ class ManipApp(App):
         if table.row_count != len(snap.waypoints):
             table.clear()
             for i, w in enumerate(snap.waypoints, start=1):
-                table.add_row(str(i), *(f"{v:+.3f}" for v in w.q), *(f"{v:+.3f}" for v in (w.cartesian or (np.nan,) * 3)), f"{w.duration:.2f}")
+                table.add_row(
+                    str(i),
+                    *(f"{v:+.3f}" for v in w.q),
+                    *(f"{v:+.3f}" for v in (w.cartesian or (np.nan,) * 3)),
+                    f"{w.duration:.2f}",
+                )
         now = time.monotonic()
-        if self.view == "execute" and snap.plot and snap.plot[-1][0] != self._plotted_until and now - self._plotted_at > 0.1:
+        if (
+            self.view == "execute"
+            and snap.plot
+            and snap.plot[-1][0] != self._plotted_until
+            and now - self._plotted_at > 0.1
+        ):
             self._plotted_until, self._plotted_at = snap.plot[-1][0], now  # new samples, visible, 10 Hz
             rows = snap.plot[-200:]
             ref = np.array([r[1] for r in rows])
@@ -208,7 +218,9 @@ class ManipApp(App):
             u = np.array([r[3] for r in rows])
             for j in range(self.robot.nq):
                 self.query_one(f"#chart-q{j}", Chart).plot([ref[:, j], q[:, j]], "grey: reference, green: actual")
-            self.query_one("#chart-u", Chart).plot([u[:, j] for j in range(self.robot.nq)], "red/yellow/cyan: joints 1-3")
+            self.query_one("#chart-u", Chart).plot(
+                [u[:, j] for j in range(self.robot.nq)], "red/yellow/cyan: joints 1-3"
+            )
 
     def refresh_library(self) -> None:
         movements, problems = self.library.scan()
@@ -281,7 +293,9 @@ class ManipApp(App):
         elif key == "g":
             self.worker.post("jog_continuous", self.last_joint, 1)
         elif key in ("left_square_bracket", "right_square_bracket"):
-            self.step_index = max(0, min(len(JOG_STEPS) - 1, self.step_index + (1 if key == "right_square_bracket" else -1)))
+            self.step_index = max(
+                0, min(len(JOG_STEPS) - 1, self.step_index + (1 if key == "right_square_bracket" else -1))
+            )
             self.update_teach_help()
         elif key == "enter":
             self.worker.post("capture")
@@ -322,7 +336,9 @@ class ManipApp(App):
         elif key == "space":
             self.worker.pause_resume()
         elif key in ("less_than_sign", "greater_than_sign"):
-            self.worker.speed = round(min(2.0, max(0.1, self.worker.speed + (0.1 if key == "greater_than_sign" else -0.1))), 1)
+            self.worker.speed = round(
+                min(2.0, max(0.1, self.worker.speed + (0.1 if key == "greater_than_sign" else -0.1))), 1
+            )
             self.update_run_settings()
         elif key == "c":
             self.worker.controller = "pid" if self.worker.controller == "ff" else "ff"
@@ -335,13 +351,23 @@ class ManipApp(App):
         name = self._selected("library-table")
         if key in ("m", "u") and name:
             verb = "Rename" if key == "m" else "Duplicate"
-            self.push_screen(NameScreen(f"{verb} {name!r} as:", name if key == "m" else f"{name}_copy"), lambda new: self._manage(key, name, new))
+            self.push_screen(
+                NameScreen(f"{verb} {name!r} as:", name if key == "m" else f"{name}_copy"),
+                lambda new: self._manage(key, name, new),
+            )
         elif key == "delete" and name:
-            self.push_screen(ConfirmScreen(f"Erase the movement {name!r} for good?"), lambda yes: self._manage("erase", name, yes))
+            self.push_screen(
+                ConfirmScreen(f"Erase the movement {name!r} for good?"), lambda yes: self._manage("erase", name, yes)
+            )
         elif key == "i":
-            self.push_screen(NameScreen("Import the movement file at:"), lambda path: self._manage("import", name, path))
+            self.push_screen(
+                NameScreen("Import the movement file at:"), lambda path: self._manage("import", name, path)
+            )
         elif key == "x" and name:
-            self.push_screen(NameScreen(f"Export {name!r} to (file or folder):", str(Path.cwd())), lambda path: self._manage("export", name, path))
+            self.push_screen(
+                NameScreen(f"Export {name!r} to (file or folder):", str(Path.cwd())),
+                lambda path: self._manage("export", name, path),
+            )
         else:
             return False
         return True
@@ -406,7 +432,9 @@ class ManipApp(App):
         self.exit()
 
 
-def build(port: str | None = None, robot: str = "manip3", library: str | None = None, realtime: bool = True) -> ManipApp:
+def build(
+    port: str | None = None, robot: str = "manip3", library: str | None = None, realtime: bool = True
+) -> ManipApp:
     """The app on the simulated arm, or on the serial arm at ``port``."""
     from ..arm import open_arm
 

@@ -151,9 +151,12 @@ Press ?, q or enter to close.
 
 
 class HelpScreen(ModalScreen[None]):
-
     AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
-    BINDINGS = [Binding("question_mark", "close", "close"), Binding("q", "close", "close"), Binding("enter", "close", "close")]
+    BINDINGS = [
+        Binding("question_mark", "close", "close"),
+        Binding("q", "close", "close"),
+        Binding("enter", "close", "close"),
+    ]
 
     def compose(self) -> ComposeResult:
         with Vertical(id="help"):

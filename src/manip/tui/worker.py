@@ -13,7 +13,7 @@ import queue
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -211,16 +211,25 @@ class ArmWorker(threading.Thread):
             elif kind == "jog_joint":
                 self._busy(f"jogging {self.robot.joint_names[args[0]]}", lambda: self.teacher.jog_joint(*args))
             elif kind == "jog_continuous":
-                self._busy(f"moving {self.robot.joint_names[args[0]]} until you press s", lambda: self.teacher.jog_joint_continuous(*args))
+                self._busy(
+                    f"moving {self.robot.joint_names[args[0]]} until you press s",
+                    lambda: self.teacher.jog_joint_continuous(*args),
+                )
             elif kind == "jog_tool":
                 self._busy(f"jogging the tool along {'xyz'[args[0]]}", lambda: self.teacher.jog_tool(*args))
             elif kind == "capture":
                 w = self.teacher.capture()
-                self._update(waypoints=tuple(self.teacher.waypoints), message=f"waypoint {len(self.teacher.waypoints)} captured at q = {np.round(w.q, 3).tolist()}", error=False)
+                self._update(
+                    waypoints=tuple(self.teacher.waypoints),
+                    message=f"waypoint {len(self.teacher.waypoints)} captured at q = {np.round(w.q, 3).tolist()}",
+                    error=False,
+                )
             elif kind == "drop_waypoint":
                 if self.teacher.waypoints:
                     self.teacher.waypoints.pop()
-                    self.teacher._last_capture_q = np.array(self.teacher.waypoints[-1].q) if self.teacher.waypoints else None
+                    self.teacher._last_capture_q = (
+                        np.array(self.teacher.waypoints[-1].q) if self.teacher.waypoints else None
+                    )
                 self._update(waypoints=tuple(self.teacher.waypoints), message="last waypoint removed", error=False)
             elif kind == "record":
                 self._record()
@@ -239,23 +248,42 @@ class ArmWorker(threading.Thread):
     def _busy(self, what: str, action) -> None:
         self._update(busy=what, message=what, error=False)
         result = action()
-        self._update(busy="", message="" if result.completed else result.cause, error=not result.completed and "jog stopped" not in result.cause)
+        self._update(
+            busy="",
+            message="" if result.completed else result.cause,
+            error=not result.completed and "jog stopped" not in result.cause,
+        )
         self._observe(self.arm.read_state())
 
     def _record(self) -> None:
         if self.teacher.recording is None:
             self.teacher.start_recording()
-            self._update(recording=True, message="recording: jog the arm (or guide it in free-drive), press r again to stop", error=False)
+            self._update(
+                recording=True,
+                message="recording: jog the arm (or guide it in free-drive), press r again to stop",
+                error=False,
+            )
             return
         path = self.teacher.stop_recording()
         self._recorded = path
         points = thin(path, tolerance=0.01)
-        self._update(recording=False, message=f"recorded {len(path.q)} samples ({len(points)} waypoints when thinned): press n to name it", error=False)
+        self._update(
+            recording=False,
+            message=f"recorded {len(path.q)} samples ({len(points)} waypoints when thinned): press n to name it",
+            error=False,
+        )
 
     def _free_drive(self) -> None:
-        self._update(free_drive=True, busy="free-drive: guide the arm by hand, press s to stop", message="free-drive", error=False)
+        self._update(
+            free_drive=True,
+            busy="free-drive: guide the arm by hand, press s to stop",
+            message="free-drive",
+            error=False,
+        )
         recording = self.teacher.recording
-        free_drive(self.arm, self.robot, self.control, on_cycle=(recording.add if recording is not None else self._observe))
+        free_drive(
+            self.arm, self.robot, self.control, on_cycle=(recording.add if recording is not None else self._observe)
+        )
         self._update(free_drive=False, busy="", message="free-drive ended", error=False)
         self._hold()
 
@@ -277,7 +305,13 @@ class ArmWorker(threading.Thread):
 
     def _execute(self, movement: Movement) -> None:
         self._plot.clear()
-        self._update(busy=f"executing {movement.name}", message=f"executing {movement.name}", error=False, result="", paused=False)
+        self._update(
+            busy=f"executing {movement.name}",
+            message=f"executing {movement.name}",
+            error=False,
+            result="",
+            paused=False,
+        )
         start = {}
 
         def cycle(state, reference):
@@ -285,11 +319,15 @@ class ArmWorker(threading.Thread):
             self._observe(state, reference)
             self._update(progress=(state.time - start["t"], movement.duration))
 
-        outcome = play_movement(movement, self.arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control)
+        outcome = play_movement(
+            movement, self.arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control
+        )
         r = outcome.result
         rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
         summary = f"{movement.name}: {'done' if r.completed else r.cause}. RMS error [mrad]: {rms}. Log: {r.log_path}"
         final = {} if r.final_state is None else {"state": r.final_state, "tool": self.robot.fk(r.final_state.q)}
-        self._update(busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False, **final)
+        self._update(
+            busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False, **final
+        )
         if not self.arm.read_state().stopped:
             self._hold()
