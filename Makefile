@@ -11,10 +11,11 @@ STAMP  := $(VENV)/.installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# the library (.) and its applications (apps/: the manip command, the app, the preview)
+$(STAMP): pyproject.toml apps/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test]' -e ./apps
 	@touch $(STAMP)
 
 run: install
@@ -37,10 +38,10 @@ test-fast: install
 # The benchmarks run in their own environment, .venv-bench: manip plus the peers they
 # are measured against (bench/requirements.txt), which manip itself does not depend on.
 BENCH_STAMP := .venv-bench/.installed
-$(BENCH_STAMP): pyproject.toml bench/requirements.txt
+$(BENCH_STAMP): pyproject.toml apps/pyproject.toml bench/requirements.txt
 	@test -x .venv-bench/bin/python || $(PYTHON) -m venv .venv-bench || python3 -m venv .venv-bench
 	.venv-bench/bin/python -m pip install --quiet --upgrade pip
-	.venv-bench/bin/python -m pip install --quiet -e . -r bench/requirements.txt
+	.venv-bench/bin/python -m pip install --quiet -e . -e ./apps -r bench/requirements.txt
 	@touch $(BENCH_STAMP)
 
 bench: $(BENCH_STAMP)

@@ -20,7 +20,7 @@ import time
 
 FIRST_SCREEN = """
 import asyncio, sys, time
-from manip.tui.app import build
+from manip_apps.tui.app import build
 app = build(library=sys.argv[1])
 start = time.perf_counter()
 async def main():
@@ -48,7 +48,7 @@ def first_screen(library: str, repeat: int = 5) -> tuple[list[float], list[float
 
 
 async def key_latency(library: str) -> tuple[list[float], list[float]]:
-    from manip.tui.app import build
+    from manip_apps.tui.app import build
 
     app = build(library=library, realtime=True)
     ui, through_worker = [], []

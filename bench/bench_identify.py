@@ -106,7 +106,7 @@ def serial(runs: int = 3) -> None:
     robot = Robot.load("manip3")
     nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
     print("\nidentification over the serial link, 10 s excitations in real time through the emulator")
-    cli = [sys.executable, "-m", "manip.cli"]
+    cli = [sys.executable, "-m", "manip_apps.cli"]
     with tempfile.TemporaryDirectory() as folder:
         for run in range(runs):
             emulator = subprocess.Popen(

@@ -104,8 +104,8 @@ def holds(robot: Robot) -> None:
 def executions_under_load(runs: int, separate_device: bool) -> None:
     """``separate_device``: the app on the emulator (a device process of its own, as a real
     arm is), rather than on the in-process simulated arm that freezes with the app."""
-    import manip.tui.worker as worker_module
-    from manip.tui.app import build
+    import manip_apps.tui.worker as worker_module
+    from manip_apps.tui.app import build
 
     outcomes = []
     original = worker_module.play_movement
@@ -122,7 +122,7 @@ def executions_under_load(runs: int, separate_device: bool) -> None:
         emulator = None
         if separate_device:
             emulator = subprocess.Popen(
-                [sys.executable, "-m", "manip.cli", "emulator"],
+                [sys.executable, "-m", "manip_apps.cli", "emulator"],
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 text=True,
@@ -197,7 +197,10 @@ def app_exit_after_terminal_closes(execute: bool, emulator_port: str) -> float:
 
 def emulator_exit_after_sigterm() -> float:
     p = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+        [sys.executable, "-m", "manip_apps.cli", "emulator"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
     )
     p.stdout.readline()
     time.sleep(0.5)
@@ -213,7 +216,7 @@ def ending(repeat: int = 5) -> None:
         loads = busy_loops() if loaded else []
         try:
             emulator = subprocess.Popen(
-                [sys.executable, "-m", "manip.cli", "emulator"],
+                [sys.executable, "-m", "manip_apps.cli", "emulator"],
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 text=True,

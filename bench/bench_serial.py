@@ -28,7 +28,7 @@ SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
 
 def start_emulator():
     proc = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "manip_apps.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     return proc, proc.stdout.readline().strip()
 

@@ -46,7 +46,7 @@ def edited_params(tmp_path):
 def emulator():
     """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "manip_apps.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     port = proc.stdout.readline().strip()
     assert port.startswith("/dev/"), proc.stderr.read()

@@ -19,8 +19,8 @@ import pytest
 
 from manip.arm.protocol import Flag
 from manip.runner import read_log
-from manip.tui.app import build
-from manip.tui.widgets import ConfirmScreen, NameScreen
+from manip_apps.tui.app import build
+from manip_apps.tui.widgets import ConfirmScreen, NameScreen
 
 pytestmark = pytest.mark.slow
 
@@ -243,7 +243,7 @@ def _app_in_a_terminal(*args: str, env: dict) -> tuple[int, int]:
     """``manip app`` under a make-like parent in a real pseudo-terminal: (parent pid, master fd)."""
     pid, master = pty.fork()
     if pid == 0:  # the child: a new session whose controlling terminal is the pty
-        command = [sys.executable, "-c", _LIKE_MAKE, sys.executable, "-m", "manip.cli", "app", *args]
+        command = [sys.executable, "-c", _LIKE_MAKE, sys.executable, "-m", "manip_apps.cli", "app", *args]
         os.execvpe(sys.executable, command, {**os.environ, **env, "TERM": "xterm-256color"})
     fcntl.ioctl(master, termios.TIOCSWINSZ, struct.pack("HHHH", 42, 150, 0, 0))
     return pid, master

@@ -370,7 +370,7 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
 def test_goto_command_through_the_emulator(emulator):
     port, _ = emulator
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0.2", "-0.2", "--port", port],
+        [sys.executable, "-m", "manip_apps.cli", "goto", "0.3", "0.2", "-0.2", "--port", port],
         capture_output=True,
         text=True,
         timeout=60,
@@ -489,7 +489,7 @@ def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulato
         [
             sys.executable,
             "-m",
-            "manip.cli",
+            "manip_apps.cli",
             "goto",
             "1.0",
             "0.8",

@@ -8,7 +8,7 @@ import sys
 
 
 def manip(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "manip.cli", *args], capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "manip_apps.cli", *args], capture_output=True, text=True, timeout=120)
 
 
 def test_help_lists_the_commands():

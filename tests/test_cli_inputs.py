@@ -1,7 +1,7 @@
 """Every subcommand, fed bad arguments and bad paths: one clear line on stderr, a non-zero
 exit, never a traceback or a hang.
 
-The cases run in this process through ``manip.cli.main`` (a subprocess each would cost a
+The cases run in this process through ``manip_apps.cli.main`` (a subprocess each would cost a
 second of imports); ``faulthandler`` ends the run if one of them hangs. Each case names a
 fragment its last stderr line must hold.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from manip import cli
+from manip_apps import cli
 
 HANG = 120  # [s] a case that takes longer is a hang: the whole run is ended with tracebacks
 
@@ -164,7 +164,7 @@ def test_an_unwritable_cache_folder_is_one_line_too(tmp_path):
     this one has its kernel loaded already)."""
     env = dict(os.environ, MANIP_CACHE_DIR="/proc/manip-cache", MANIP_LOGS=str(tmp_path / "logs"))
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "goto", "0.3", "0", "0", "--fast"],
+        [sys.executable, "-m", "manip_apps.cli", "goto", "0.3", "0", "0", "--fast"],
         capture_output=True,
         text=True,
         env=env,

@@ -200,7 +200,7 @@ def test_a_full_buffer_answers_buffer_full(robot):
 @pytest.mark.parametrize("value", ["nan", "inf", "-1", "0", "1e9"])
 def test_watchdog_options_are_range_checked(value):
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "emulator", "--watchdog-direct", value, "--duration", "0.1"],
+        [sys.executable, "-m", "manip_apps.cli", "emulator", "--watchdog-direct", value, "--duration", "0.1"],
         capture_output=True,
         text=True,
         timeout=60,

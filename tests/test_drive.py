@@ -64,7 +64,7 @@ def test_forward_and_inverse_drive_models_are_consistent():
 
 
 def test_identify_command_json(tmp_path):
-    args = [sys.executable, "-m", "manip.cli", "drive", "identify", str(TESTS), "--json"]
+    args = [sys.executable, "-m", "manip_apps.cli", "drive", "identify", str(TESTS), "--json"]
     for a, b in THESIS_PAIRS:
         args += ["--pair", str(a), str(b)]
     out = json.loads(subprocess.run(args, capture_output=True, text=True, check=True).stdout)

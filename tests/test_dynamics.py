@@ -12,10 +12,10 @@ import pinocchio as pin
 import pytest
 
 from manip import Robot
-from manip.commands.dynamics_cmd import compare, load_reference
 from manip.dynamics import lagrange
 from manip.params import load_params
 from manip.trajectory import movement
+from manip_apps.commands.dynamics_cmd import compare, load_reference
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "thesis"  # the thesis's data, in the repo
 
@@ -165,7 +165,7 @@ def test_cached_lagrange_loads_without_sympy(robot):
 
 def test_equations_command_prints_text_and_latex():
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "dynamics", "equations", "--latex"],
+        [sys.executable, "-m", "manip_apps.cli", "dynamics", "equations", "--latex"],
         capture_output=True,
         text=True,
         check=True,
@@ -177,7 +177,9 @@ def test_compare_command_writes_the_figure(tmp_path):
     png = tmp_path / "fig25.png"
     args = ["dynamics", "compare", "--out", str(png), "--json"]
     args += ["--reference", str(REFERENCE)]
-    out = subprocess.run([sys.executable, "-m", "manip.cli", *args], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", *args], capture_output=True, text=True, check=True
+    ).stdout
     import json
 
     result = json.loads(out)

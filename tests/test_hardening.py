@@ -115,7 +115,7 @@ def test_the_cli_lists_and_plays_good_movements_beside_bad_files(tmp_path):
     _bad_files(folder)
     env = dict(os.environ, MANIP_LIBRARY=str(folder), MANIP_LOGS=str(tmp_path / "logs"))
     run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, env=env, timeout=120
     )  # noqa: E731
     listed = run("library", "list")
     assert listed.returncode == 0 and "demo_wave" in listed.stdout, listed.stderr
@@ -295,7 +295,7 @@ def test_the_host_refuses_a_device_that_is_not_the_arm_of_its_parameter_file(edi
 
     other = edited_params("encoder_resolution: {value: 63488,", "encoder_resolution: {value: 4096,")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "manip.cli", "emulator", "--robot", str(other)],
+        [sys.executable, "-m", "manip_apps.cli", "emulator", "--robot", str(other)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

@@ -152,7 +152,7 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
     port, _ = emulator
     log = tmp_path / "serial.csv"
     run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=120, check=True
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=120, check=True
     )  # noqa: E731
     run("identify", "--excite", "--port", port, "--duration", "10", str(log))
     rows = read_log(log)
@@ -211,7 +211,7 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
         (tmp_path / name).write_text(text)
         with pytest.raises(ValueError, match=message):
             identify_logs(robot, [tmp_path / name])
-    from manip.cli import main
+    from manip_apps.cli import main
 
     assert (
         main(
@@ -265,7 +265,7 @@ def test_tuned_gains_lower_the_mse(robot):
 def test_documented_command_sequence(tmp_path):
     """README: record an excitation, identify, and compare the feedforwards (manip CLI)."""
     run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, timeout=300, check=True
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=300, check=True
     )  # noqa: E731
     log = tmp_path / "excitation.csv"
     overlay = tmp_path / "identified.yaml"

@@ -226,7 +226,7 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
 def test_play_and_library_commands(tmp_path):
     env = dict(os.environ, MANIP_LIBRARY=str(tmp_path / "lib"), MANIP_LOGS=str(tmp_path / "logs"))
     run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "manip.cli", *a], capture_output=True, text=True, env=env, timeout=120
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, env=env, timeout=120
     )  # noqa: E731
     out = run("play", "demo_wave", "--fast")
     assert (

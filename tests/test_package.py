@@ -40,7 +40,8 @@ def test_nothing_in_the_repo_reaches_outside_it():
 
 @pytest.mark.slow
 def test_a_wheel_install_loads_the_robot_and_plays_a_demo(tmp_path):
-    """`pip install .` (not editable): the wheel carries the robot files and the demos.
+    """`pip install .` (not editable): the wheel carries the robot files and the demos, and
+    plays a demo through the Python API (the `manip` command is the apps' distribution).
 
     The wheel goes into a fresh venv; its dependencies come from this environment (a .pth
     adds its site folder after the venv's own), so nothing is downloaded but the build
@@ -90,14 +91,10 @@ def test_a_wheel_install_loads_the_robot_and_plays_a_demo(tmp_path):
         [str(python), "-c", script], capture_output=True, text=True, cwd=tmp_path, check=True
     ).stdout.split()
     assert all(str(purelib) in line for line in out[:2]), out  # the wheel's files, not the checkout's
-    played = subprocess.run(
-        [str(venv / "bin" / "manip"), "play", "demo_wave", "--fast"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        env={"MANIP_LOGS": str(tmp_path / "logs"), "PATH": "/usr/bin:/bin"},
-    )
-    assert played.returncode == 0 and "demo_wave: completed" in played.stdout, played.stderr
+    play = "import manip; (result,) = manip.play('demo_wave'); print(result.result.completed)"
+    env = {"MANIP_LOGS": str(tmp_path / "logs"), "PATH": "/usr/bin:/bin"}
+    played = subprocess.run([str(python), "-c", play], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert played.returncode == 0 and played.stdout.strip() == "True", played.stderr
 
 
 def test_every_error_manip_raises_on_purpose_is_a_manip_error():
@@ -125,3 +122,19 @@ def test_every_error_manip_raises_on_purpose_is_a_manip_error():
     assert issubclass(UnknownName, KeyError) and str(UnknownName("no drive 'x'")) == "no drive 'x'"
     with pytest.raises(ManipError):
         manip.Robot.load("manip3").fk([float("nan"), 0, 0])
+
+
+def test_the_library_loads_neither_textual_nor_meshcat():
+    """The applications (apps/: the app, the preview) depend on the library, never the
+    other way: importing every module of manip loads neither of their toolkits."""
+    import subprocess
+    import sys
+
+    script = (
+        "import importlib, pkgutil, sys, manip\n"
+        "for info in pkgutil.walk_packages(manip.__path__, 'manip.'):\n"
+        "    importlib.import_module(info.name)\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'textual', 'meshcat', 'manip_apps'}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]", out

@@ -131,7 +131,7 @@ def test_feedforward_mode_checked(robot):
 @pytest.mark.parametrize("which,controllers", [("arm", ["pid", "ff"]), ("rig", ["pid", "static", "dynamic"])])
 def test_experiment_commands(tmp_path, which, controllers):
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "experiment", which, "--runs", "2", "--json", "--out", str(tmp_path)],
+        [sys.executable, "-m", "manip_apps.cli", "experiment", which, "--runs", "2", "--json", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         check=True,

@@ -26,7 +26,7 @@ def test_check_command_detects_a_stale_urdf(tmp_path):
     for suffix in (".yaml", ".urdf"):
         shutil.copy(DESCRIPTION_DIR / f"manip3{suffix}", tmp_path / f"manip3{suffix}")
     yaml_path = tmp_path / "manip3.yaml"
-    cmd = [sys.executable, "-m", "manip.cli", "urdf", "--check", str(yaml_path)]
+    cmd = [sys.executable, "-m", "manip_apps.cli", "urdf", "--check", str(yaml_path)]
     assert subprocess.run(cmd, capture_output=True).returncode == 0
     yaml_path.write_text(yaml_path.read_text().replace("value: 0.485", "value: 0.5", 1))
     yaml_path.write_text(yaml_path.read_text().replace("d: {value: 0.485", "d: {value: 0.5", 1))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from manip.library import Library, plan
-from manip.viz import Preview, connect
+from manip_apps.preview import Preview, connect
 
 ROOT = Path(__file__).resolve().parents[1]
 ARTIFACT = ROOT / "artifacts" / "preview_screenshot.png"
@@ -54,7 +54,7 @@ def test_live_offers_never_block(preview):
 
 def test_preview_command_without_a_browser():
     out = subprocess.run(
-        [sys.executable, "-m", "manip.cli", "preview", "demo_wave", "--no-browser", "--once", "--speed", "20"],
+        [sys.executable, "-m", "manip_apps.cli", "preview", "demo_wave", "--no-browser", "--once", "--speed", "20"],
         capture_output=True,
         text=True,
         timeout=120,

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arm import open_arm
-from ..arm.protocol import Mode
-from ..errors import InputError
+from manip.arm import open_arm
+from manip.arm.protocol import Mode
+from manip.errors import InputError
 
 
 def run_emulator(args) -> int:
@@ -18,7 +18,7 @@ def run_emulator(args) -> int:
     it holds no file the OS does not close for it."""
     import os
 
-    from ..arm import emulator
+    from manip.arm import emulator
 
     code = emulator.main(args)
     sys.stdout.flush()
@@ -31,10 +31,10 @@ GOAL_TOLERANCE = 0.02
 
 
 def run_goto(args) -> int:
-    from ..model import Robot
-    from ..runner import RunControl, Runner, RunOptions
-    from ..signals import stop_on_signals
-    from ..trajectory import rest_to_rest
+    from manip.model import Robot
+    from manip.runner import RunControl, Runner, RunOptions
+    from manip.signals import stop_on_signals
+    from manip.trajectory import rest_to_rest
 
     robot = Robot.load(args.robot)
     if len(args.q) != robot.nq:

@@ -5,25 +5,25 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..errors import InputError
-from ..model import Robot
+from manip.errors import InputError
+from manip.model import Robot
 
 
 def run_identify(args) -> int:
-    from .. import identify as ident
+    from manip import identify as ident
 
     robot = Robot.load(args.robot)
     unknown = sorted(set(args.spring or ()) - set(robot.joint_names))
     if unknown:
         raise InputError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
     if args.excite:
-        from ..arm.protocol import Mode
-        from ..runner import Runner, RunOptions
+        from manip.arm.protocol import Mode
+        from manip.runner import Runner, RunOptions
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
         if args.port:
-            from ..arm.serial_arm import SerialArm
+            from manip.arm.serial_arm import SerialArm
 
             if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
                 raise InputError(
@@ -35,8 +35,8 @@ def run_identify(args) -> int:
                 RunOptions(mode=Mode.DIRECT, log_path=out),
             )
         else:
-            from ..arm.sim import SimArm
-            from ..sim import Mismatch
+            from manip.arm.sim import SimArm
+            from manip.sim import Mismatch
 
             mismatch = Mismatch(
                 mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring
@@ -109,9 +109,9 @@ def _combination(terms: dict) -> str:
 
 
 def run_tune(args) -> int:
-    from ..sim import Mismatch
-    from ..trajectory import movement
-    from ..tune import tune
+    from manip.sim import Mismatch
+    from manip.trajectory import movement
+    from manip.tune import tune
 
     robot = Robot.load(args.robot)
     traj = movement(robot.params, args.movement, robot.params.control.rate)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .. import experiments
+from manip import experiments
 
 
 def run_experiment(args) -> int:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import write_atomically
-from .model import Robot
+from manip.files import write_atomically
+from manip.model import Robot
 
 DISPLAY_RATE = 30.0  # [Hz]
 TABLE_COLOUR = 0x8C7B6B
@@ -29,7 +29,7 @@ WAYPOINT_COLOUR = 0xD62728
 
 
 def _state_file() -> Path:
-    from .folders import cache_folder
+    from manip.folders import cache_folder
 
     return cache_folder() / "meshcat-server.json"
 
@@ -277,7 +277,7 @@ def run(
             out(f"no browser could be opened ({exc}): visit the address above")
     plan = None
     if movement is not None:
-        from .library import plan as plan_movement
+        from manip.library import plan as plan_movement
 
         plan = plan_movement(movement, robot, 100.0)
         waypoints = [w.cartesian if w.cartesian is not None else robot.fk(w.q) for w in movement.waypoints]

@@ -17,14 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..arm.base import Arm, ArmLinkError, ArmRefused, ArmState
-from ..arm.protocol import Flag, Mode
-from ..library import Library, Movement
-from ..model import Robot
-from ..playback import play_movement
-from ..runner import RunControl
-from ..teach import Teacher, free_drive, thin
-from ..trajectory import TrajectoryError
+from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
+from manip.arm.protocol import Flag, Mode
+from manip.library import Library, Movement
+from manip.model import Robot
+from manip.playback import play_movement
+from manip.runner import RunControl
+from manip.teach import Teacher, free_drive, thin
+from manip.trajectory import TrajectoryError
 
 
 class LockedArm:
@@ -297,7 +297,7 @@ class ArmWorker(threading.Thread):
         self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
 
     def _open_preview(self) -> None:
-        from ..viz import Preview
+        from ..preview import Preview
 
         if self.preview is None:
             self.preview = Preview(self.robot)

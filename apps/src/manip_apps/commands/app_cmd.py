@@ -6,7 +6,8 @@ import os
 
 
 def run_app(args) -> int:
-    from ..arm.base import ArmLinkError
+    from manip.arm.base import ArmLinkError
+
     from ..tui.app import build
 
     if args.port and not os.path.exists(args.port):  # said here, before the screen takes the terminal

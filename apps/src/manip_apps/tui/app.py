@@ -21,9 +21,10 @@ from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.widgets import DataTable, Footer, Header, Static, TabbedContent, TabPane, Tabs
 
-from ..library import Library, MovementError
-from ..model import Robot
-from ..signals import ENDING_SIGNALS, describe
+from manip.library import Library, MovementError
+from manip.model import Robot
+from manip.signals import ENDING_SIGNALS, describe
+
 from .widgets import Chart, ConfirmScreen, HelpScreen, NameScreen
 from .worker import ArmWorker
 
@@ -436,7 +437,7 @@ def build(
     port: str | None = None, robot: str = "manip3", library: str | None = None, realtime: bool = True
 ) -> ManipApp:
     """The app on the simulated arm, or on the serial arm at ``port``."""
-    from ..arm import open_arm
+    from manip.arm import open_arm
 
     model = Robot.load(robot)
     connection = f"serial arm on {port}" if port else "simulated arm"

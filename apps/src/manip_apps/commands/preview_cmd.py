@@ -6,10 +6,11 @@ from pathlib import Path
 
 
 def run_preview(args) -> int:
-    from .. import viz
-    from ..library import Library
-    from ..model import Robot
-    from ..playback import resolve_movement
+    from manip.library import Library
+    from manip.model import Robot
+    from manip.playback import resolve_movement
+
+    from .. import preview as viz
 
     robot = Robot.load(args.robot)
     movement = (
@@ -19,7 +20,7 @@ def run_preview(args) -> int:
     )
     follow = None
     if args.port:
-        from ..arm.serial_arm import SerialArm
+        from manip.arm.serial_arm import SerialArm
 
         follow = SerialArm(args.port, robot.params)
         follow.connect()

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import Robot
-from ..trajectory import movement
+from manip.errors import InputError
+from manip.model import Robot
+from manip.trajectory import movement
 
 METHOD_LABELS = {"rnea": "Pinocchio RNEA", "lagrange": "symbolic Lagrange", "dh": "DH Newton-Euler"}
 
@@ -44,7 +44,7 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
 
 def load_reference(path: Path) -> dict:
     """The outside reference CSV: t, q1..3, dq1..3, ddq1..3, tau1..3 (N m)."""
-    from ..files import read_text
+    from manip.files import read_text
 
     try:
         data = np.loadtxt(io.StringIO(read_text(path, "reference torque file")), delimiter=",", skiprows=1, ndmin=2)
@@ -56,7 +56,7 @@ def load_reference(path: Path) -> dict:
 
 
 def plot(result: dict, path: Path, joint_names) -> Path:
-    from ..plotting import pyplot, save
+    from manip.plotting import pyplot, save
 
     plt = pyplot()
     fig, axes = plt.subplots(len(joint_names), 1, figsize=(8, 7), sharex=True)
@@ -98,7 +98,7 @@ def run_compare(args) -> int:
 def run_equations(args) -> int:
     import sympy as sp
 
-    from ..dynamics import lagrange
+    from manip.dynamics import lagrange
 
     robot = Robot.load(args.robot)
     d = lagrange.derive_cached()
