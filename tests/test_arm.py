@@ -14,7 +14,7 @@ from manip.arm.base import ArmLinkError, ArmRefused
 from manip.arm.device import Device, SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.arm.sim import SimArm
-from manip.runner import Runner, RunOptions, read_log
+from manip.runner import Runner, RunOptions, StopCause, read_log
 from manip.trajectory import movement, rest_to_rest
 
 
@@ -167,7 +167,7 @@ def test_runner_stops_on_tracking_error(robot, tmp_path):
             mode=Mode.STREAMING, feedforward="none", tracking_tolerance=0.02, log_path=tmp_path / "stop.csv"
         )
         result = Runner(arm, robot, opts).run(movement(robot.params, "comparison"))
-        assert not result.completed and "tracking error" in result.cause
+        assert result.stop is StopCause.TRACKING_ERROR and "tracking error" in result.cause
         assert read_log(tmp_path / "stop.csv")["t"].size == result.t.size > 0
         assert wait(arm, 1.0).flags & (Flag.STOPPED | Flag.STOPPING)
         with pytest.raises(ArmRefused, match="reset it first"):
@@ -226,7 +226,7 @@ def test_an_emergency_stop_from_another_thread_ends_the_run_with_its_reason(robo
         result = Runner(arm, robot, RunOptions(mode=mode)).run(
             rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=screen_presses_escape
         )
-    assert not result.completed and "emergency stop" in result.cause, result.cause
+    assert result.stop is StopCause.EMERGENCY_STOP, result.cause
     assert result.final_state.flags & Flag.ESTOP
 
 
@@ -362,7 +362,7 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
         result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=log)).run(
             movement(robot.params, "comparison"), on_cycle=kill_midway
         )
-    assert not result.completed and "link to the arm lost" in result.cause
+    assert result.stop is StopCause.LINK_LOST, result.cause
     data = read_log(log)
     assert data["t"].size == result.t.size > 50  # every cycle before the loss is there, parseable
 
@@ -422,7 +422,7 @@ def test_pause_resume_and_stop(robot, mode):
         cut = Runner(arm, robot, RunOptions(mode=mode)).run(
             traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop
         )
-        assert "emergency stop" in cut.cause and arm.read_state().flags & Flag.ESTOP
+        assert cut.stop is StopCause.EMERGENCY_STOP and arm.read_state().flags & Flag.ESTOP
 
 
 def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
@@ -445,7 +445,7 @@ def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
         result = Runner(arm, robot, RunOptions(lookahead=1.0)).run(
             movement(robot.params, "comparison"), on_cycle=ui, control=control
         )
-    assert result.cause == "stopped by the user"
+    assert result.stop is StopCause.USER_STOP and result.cause == "stopped by the user"
     assert at["speed"] < 0.02  # 0.45 s after the pause: at rest (0.03 s margin + the 0.3 s ramp)
     assert result.t[-1] < at["pause"] + 1.0
 
@@ -470,7 +470,7 @@ def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
         result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(
             movement(robot.params, "comparison"), on_cycle=ui, control=control
         )
-    assert result.cause == "stopped by the user"
+    assert result.stop is StopCause.USER_STOP and result.cause == "stopped by the user"
     assert at["speed"] < 0.05
 
 

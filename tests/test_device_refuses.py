@@ -212,3 +212,23 @@ def test_the_device_refuses_a_watchdog_it_cannot_honour(robot):
     for value in (float("nan"), float("inf"), 0.0, 100.0):
         with pytest.raises(ValueError, match="watchdog_direct"):
             Device(robot.params, watchdog_direct=value)
+
+
+def test_a_refusal_reaches_the_host_with_its_code(robot, emulator):
+    """Code branches on the device's error code, never on its words."""
+    from manip.arm.base import ArmRefused
+    from manip.arm.serial_arm import SerialArm
+    from manip.arm.sim import SimArm
+
+    port, _ = emulator
+    with SerialArm(port, robot.params) as arm:
+        arm.emergency_stop()
+        with pytest.raises(ArmRefused) as info:
+            arm.enable(Mode.STREAMING)
+        assert info.value.code is ErrorCode.LATCHED
+        arm.reset()
+    with SimArm(robot.params, buffer_capacity=10) as sim:
+        times = sim.read_state().time + 0.1 + 0.001 * np.arange(11)
+        with pytest.raises(ArmRefused) as info:
+            sim.send_setpoints(times, np.zeros((11, 3)), np.zeros((11, 3)), np.zeros((11, 3)))
+        assert info.value.code is ErrorCode.BUFFER_FULL

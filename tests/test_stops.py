@@ -16,7 +16,7 @@ from manip.arm.protocol import Flag, Mode
 from manip.arm.sim import SimArm
 from manip.control import Feedforward
 from manip.dynamics.gravity import GravityModel
-from manip.runner import Runner, RunOptions
+from manip.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
 from manip.trajectory import rest_to_rest
 
@@ -135,7 +135,7 @@ def test_tracking_error_stop_holds(robot):
         arm.push([0.0, -1.5, 0.0])  # something leans on the upper arm during the run
         result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(rest_to_rest([RAISED, TARGET], 2.0))
         arm.push([0.0, 0.0, 0.0])
-        assert not result.completed and "tracking error" in result.cause
+        assert result.stop is StopCause.TRACKING_ERROR, result.cause
         run_until_held(arm.device)
         assert_holds(arm.device)
 

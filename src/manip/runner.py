@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import csv
+import enum
 import math
 import os
 from collections.abc import Callable
@@ -52,10 +53,35 @@ class RunOptions:
     log_path: Path | None = None
 
 
+class StopCause(enum.Enum):
+    """Why a run ended: what code branches on (the cause's text is for people)."""
+
+    COMPLETED = "completed"
+    USER_STOP = "user stop"  #: RunControl.stop: the plan came to rest along its path, the arm holds
+    PROTECTIVE_STOP = "protective stop"  #: RunControl.protective_stop: decelerated, latched, holding
+    EMERGENCY_STOP = "emergency stop"  #: drives cut
+    DEVICE_STOPPED = "device stopped"  #: the device latched a stop of its own (limit, watchdog, underrun, fault)
+    TRACKING_ERROR = "tracking error"  #: beyond the tolerance: protective stop
+    NON_FINITE = "non-finite"  #: the arm reported a non-finite position: protective stop
+    LINK_LOST = "link lost"  #: the serial link failed
+    REFUSED = "refused"  #: the arm refused a command mid-run
+
+
+class Cause(str):
+    """The text of why a run ended, with its :class:`StopCause` as ``kind``."""
+
+    kind: StopCause
+
+    def __new__(cls, text: str, kind: StopCause) -> Cause:
+        cause = super().__new__(cls, text)
+        cause.kind = kind
+        return cause
+
+
 @dataclass
 class RunResult:
     completed: bool
-    cause: str  #: why the run ended early, '' when completed
+    cause: str  #: why the run ended early, '' when completed (a :class:`Cause`)
     log_path: Path | None
     t: np.ndarray
     q_ref: np.ndarray
@@ -64,6 +90,13 @@ class RunResult:
     periods: list = field(default_factory=list)  #: [s] between host cycles
     overruns: int = 0
     final_state: ArmState | None = None
+
+    @property
+    def stop(self) -> StopCause:
+        """Why the run ended."""
+        if self.completed:
+            return StopCause.COMPLETED
+        return getattr(self.cause, "kind", StopCause.REFUSED)
 
     @property
     def mse(self) -> np.ndarray:
@@ -447,7 +480,7 @@ class Runner:
                     if timeline.finished or (timeline.halted and control.stop_reason):
                         settle -= ticks
                         if settle < 0:
-                            cause = control.stop_reason or ""
+                            cause = Cause(control.stop_reason, StopCause.USER_STOP) if control.stop_reason else ""
                             break
                 k += 1
                 now = clock.now()
@@ -458,7 +491,7 @@ class Runner:
                     k = int((now - start) / dt) + 1  # skip the slots already missed: no burst of catch-up cycles
                 clock.sleep_until(start + k * dt)
         except ArmLinkError as exc:
-            cause = f"link to the arm lost: {exc}"
+            cause = Cause(f"link to the arm lost: {exc}", StopCause.LINK_LOST)
         except ArmRefused as exc:
             cause = self._refused(exc, control)
         return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
@@ -534,7 +567,7 @@ class Runner:
                 if (timeline.finished or (timeline.halted and control.stop_reason)) and settle_until is None:
                     settle_until = t0 + len(sent_refs) * dt + opts.settle
                 if settle_until is not None and state.time >= settle_until:
-                    cause = control.stop_reason or ""
+                    cause = Cause(control.stop_reason, StopCause.USER_STOP) if control.stop_reason else ""
                     break
                 k += 1
                 deadline = start + k * opts.host_period
@@ -545,7 +578,7 @@ class Runner:
                     overruns += 1
                 clock.sleep_until(deadline)
         except ArmLinkError as exc:
-            cause = f"link to the arm lost: {exc}"
+            cause = Cause(f"link to the arm lost: {exc}", StopCause.LINK_LOST)
         except ArmRefused as exc:
             cause = self._refused(exc, control)
         return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
@@ -566,10 +599,10 @@ class Runner:
                 self.arm.emergency_stop()
             except (ArmLinkError, ArmRefused):
                 pass
-            return "emergency stop: drives cut"
+            return Cause("emergency stop: drives cut", StopCause.EMERGENCY_STOP)
         if control.halt_reason:
             self._stop()
-            return f"protective stop ({control.halt_reason}): the arm holds its pose"
+            return Cause(f"protective stop ({control.halt_reason}): the arm holds its pose", StopCause.PROTECTIVE_STOP)
         timeline.target = 0.0 if (control.paused or control.stop_reason) else 1.0
         return ""
 
@@ -590,25 +623,28 @@ class Runner:
         """Why the run ends when the arm refused a command mid-run: mostly a stop that came from
         elsewhere between two cycles (the screen's emergency stop), which says it better."""
         if control.estop:
-            return "emergency stop: drives cut"
+            return Cause("emergency stop: drives cut", StopCause.EMERGENCY_STOP)
         try:
             state = self.arm.read_state()
         except (ArmLinkError, ArmRefused):
-            return f"the arm refused a command: {exc}"
-        return _stopped(state) if state.flags.latched else f"the arm refused a command: {exc}"
+            return Cause(f"the arm refused a command: {exc}", StopCause.REFUSED)
+        return _stopped(state) if state.flags.latched else Cause(f"the arm refused a command: {exc}", StopCause.REFUSED)
 
     def _check(self, state: ArmState, reference: np.ndarray) -> str:
         if state.flags.latched:
             return _stopped(state)
         if not np.isfinite(state.q).all():
             self._stop()
-            return "the arm reported a non-finite position"
+            return Cause("the arm reported a non-finite position", StopCause.NON_FINITE)
         error = np.abs(reference - state.q)
         if (error > self.options.tracking_tolerance).any():
             j = int(np.argmax(error))
             self._stop()
             name = self.arm.params.joints[j].name
-            return f"tracking error of {name} reached {error[j]:.3f} rad (tolerance {self.options.tracking_tolerance:g} rad): protective stop"
+            return Cause(
+                f"tracking error of {name} reached {error[j]:.3f} rad (tolerance {self.options.tracking_tolerance:g} rad): protective stop",
+                StopCause.TRACKING_ERROR,
+            )
         return ""
 
     def _stop(self) -> None:
@@ -620,7 +656,7 @@ class Runner:
     def _finish(self, cause, log, ts, refs, qs, us, periods, overruns) -> RunResult:
         n = self.arm.params.n_joints
         final = None
-        if cause and "link" not in cause:
+        if cause and getattr(cause, "kind", None) is not StopCause.LINK_LOST:
             try:
                 final = self.arm.read_state()
             except (ArmLinkError, ArmRefused):
@@ -644,7 +680,8 @@ class Runner:
 
 def _stopped(state: ArmState) -> str:
     """Why a latched arm stopped, in plain words."""
-    return f"the arm stopped: {state.cause or _flag_words(state.flags)}"
+    kind = StopCause.EMERGENCY_STOP if state.flags & Flag.ESTOP else StopCause.DEVICE_STOPPED
+    return Cause(f"the arm stopped: {state.cause or _flag_words(state.flags)}", kind)
 
 
 def _flag_words(flags: Flag) -> str:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import ManipError
-from .protocol import Flag, Mode
+from .protocol import ErrorCode, Flag, Mode
 
 if TYPE_CHECKING:
     from ..params import RobotParams
@@ -25,7 +25,14 @@ class ArmLinkError(ManipError, RuntimeError):
 
 
 class ArmRefused(ManipError, RuntimeError):
-    """The arm refused a command (a stop is latched, wrong mode, buffer full): says why."""
+    """The arm refused a command (a stop is latched, wrong mode, buffer full, stale): says why.
+
+    ``code``: the device's :class:`~manip.arm.protocol.ErrorCode`, what code branches on
+    (None for a refusal of the host's own, such as an arm not yet connected)."""
+
+    def __init__(self, message: str, code: ErrorCode | None = None):
+        super().__init__(message)
+        self.code = code
 
 
 @dataclass(frozen=True)

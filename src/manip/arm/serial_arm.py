@@ -124,7 +124,8 @@ class SerialArm(Arm):
                 continue
             if reply.type == P.MsgType.ERROR:
                 code, text = P.unpack_error(reply.body)
-                raise ArmRefused(f"the arm refused {kind.name}: {text}")
+                known = code in P.ErrorCode._value2member_map_
+                raise ArmRefused(f"the arm refused {kind.name}: {text}", P.ErrorCode(code) if known else None)
             if reply.type != expect:
                 raise ArmLinkError(
                     f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}"

@@ -98,7 +98,7 @@ class SimArm(Arm):
 
     def _check(self, refusal: Refusal | None) -> None:
         if refusal:
-            raise ArmRefused(refusal.text)
+            raise ArmRefused(refusal.text, refusal.code)
 
     def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
         self._catch_up()

@@ -22,7 +22,7 @@ from manip.arm.protocol import Flag, Mode
 from manip.library import Library, Movement
 from manip.model import Robot
 from manip.playback import play_movement
-from manip.runner import RunControl
+from manip.runner import RunControl, StopCause
 from manip.teach import Teacher, free_drive, thin
 from manip.trajectory import TrajectoryError
 
@@ -251,7 +251,7 @@ class ArmWorker(threading.Thread):
         self._update(
             busy="",
             message="" if result.completed else result.cause,
-            error=not result.completed and "jog stopped" not in result.cause,
+            error=result.stop not in (StopCause.COMPLETED, StopCause.USER_STOP),  # a jog the user ended is no error
         )
         self._observe(self.arm.read_state())
 
