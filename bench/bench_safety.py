@@ -71,11 +71,11 @@ def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[Device, 
     out["joint limit"] = (d, True)
     d = Device(robot.params, q0=S.RAISED, mismatch=mismatch)
     d.enable(Mode.FREE_DRIVE)
-    d.plant._ext[:] = [0.0, 1.0, 0.0]
+    d.plant.external_torque[:] = [0.0, 1.0, 0.0]
     for _ in range(300):
         d.frame_received()
         d.tick()
-    d.plant._ext[:] = 0.0
+    d.plant.external_torque[:] = 0.0
     out["free-drive watchdog"] = (d, False)
     return out
 

@@ -252,6 +252,12 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     (tmp_path / "nan.yaml").write_text(text.replace("viscous:\n  - 1.0", "viscous:\n  - .nan"))
     with pytest.raises(ParameterError, match="friction"):
         IdentifiedModel.load(robot, tmp_path / "nan.yaml")
+    short = yaml.safe_load(text)
+    short["regressor_theta"] = short["regressor_theta"][:29]
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(short))
+    with pytest.raises(ParameterError, match="regressor_theta: expected 30 entries, got 29") as info:
+        IdentifiedModel.load(robot, tmp_path / "short.yaml")
+    assert info.value.line is not None  # the schema reader names the line
 
 
 def test_tuned_gains_lower_the_mse(robot):

@@ -119,11 +119,11 @@ def test_joint_limit_holds(robot):
 def test_free_drive_watchdog_holds(robot):
     d = Device(robot.params, q0=RAISED)
     d.enable(Mode.FREE_DRIVE)
-    d.plant._ext[:] = [0.0, 1.0, 0.0]  # a hand lifts the upper arm ...
+    d.plant.external_torque[:] = [0.0, 1.0, 0.0]  # a hand lifts the upper arm ...
     for _ in range(300):
         d.frame_received()
         d.tick()
-    d.plant._ext[:] = 0.0  # ... lets go, and the host stalls
+    d.plant.external_torque[:] = 0.0  # ... lets go, and the host stalls
     assert np.abs(d.plant.q - RAISED).max() > 0.01
     run_until_held(d, host_alive=False)
     assert d.flags & Flag.WATCHDOG

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .params import DriveParams, ParameterError, _Node, _read_yaml
+from .params import DriveParams
+from .schema import Node, ParameterError, read_yaml
 
 
 def _sign(v, smooth_width: float | None):
@@ -141,8 +142,8 @@ def read_motor_tests(path: str | Path) -> MotorTests:
     path = Path(path)
     if not os.path.lexists(path):
         raise ParameterError(path, "", "no such file")
-    data, _ = _read_yaml(path, "motor test file")
-    top = _Node(data, "", str(path), {})
+    data, _ = read_yaml(path, "motor test file")
+    top = Node(data, "", str(path), {})
     stall = top.child("stall_test")
     lever = stall.number(stall.raw("lever_m"), "lever_m", positive=True)
     gravity = stall.number(stall.raw("gravity_m_s2"), "gravity_m_s2", positive=True)

@@ -420,32 +420,32 @@ class IdentifiedModel:
 
     @classmethod
     def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
-        from .params import ParameterError, _read_yaml
+        """Read an overlay :meth:`save` wrote, checked key by key (:mod:`manip.schema`)."""
+        from .schema import Node, ParameterError, read_yaml
 
-        try:
-            data, _ = _read_yaml(Path(path), "identified model")
-            if data.get("kind") != "identified_model" or data.get("robot") != robot.name:
-                raise InputError(f"not an identified model of {robot.name}")
-            theta = np.array(data["regressor_theta"], dtype=float)
-            armature = np.array(data["armature"]["value"], dtype=float)
-            viscous = np.array(data["friction"]["viscous"], dtype=float)
-            coulomb = np.array(data["friction"]["coulomb"], dtype=float)
-            springs = data.get("springs") or {}  # optional: overlays written before springs existed have none
-            stiffness = np.array(springs.get("stiffness", np.zeros(robot.nq)), dtype=float)
-            offset = np.array(springs.get("offset", np.zeros(robot.nq)), dtype=float)
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise ParameterError(path, "", f"cannot use it as a model overlay: {exc}") from None
-        if theta.shape != (10 * len(robot.params.links),) or not np.isfinite(theta).all():
-            raise ParameterError(path, "regressor_theta", f"needs {10 * len(robot.params.links)} finite values")
-        for key, values in (
-            ("armature", armature),
-            ("friction", viscous),
-            ("friction", coulomb),
-            ("springs", stiffness),
-            ("springs", offset),
-        ):
-            if values.shape != (robot.nq,) or not np.isfinite(values).all():
-                raise ParameterError(path, key, f"needs {robot.nq} finite values per entry, one per joint")
+        data, _ = read_yaml(Path(path), "identified model")
+        top = Node(data, "", str(path), {})
+        if top.data.get("kind") != "identified_model":
+            raise top.error("kind", "not an identified model overlay (manip identify writes them)")
+        if top.string("robot") != robot.name:
+            raise top.error("robot", f"the model is of {top.string('robot')!r}, this robot is {robot.name!r}")
+
+        def numbers(node: Node, key: str, length: int) -> np.ndarray:
+            values = node.list(key, length=length)
+            return np.array([node.number(v, f"{key}[{i}]") for i, v in enumerate(values)])
+
+        n = robot.nq
+        theta = numbers(top, "regressor_theta", 10 * len(robot.params.links))
+        armature = numbers(top.child("armature"), "value", n)
+        friction = top.child("friction")
+        viscous, coulomb = numbers(friction, "viscous", n), numbers(friction, "coulomb", n)
+        if "springs" in top.data:  # optional: overlays written before springs existed have none
+            springs = top.child("springs")
+            stiffness, offset = numbers(springs, "stiffness", n), numbers(springs, "offset", n)
+        else:
+            stiffness, offset = np.zeros(n), np.zeros(n)
+        if not isinstance(top.data.get("schema_version"), int):
+            raise ParameterError(path, "schema_version", "missing or not a number")
         return cls(robot, theta, armature, viscous, coulomb, stiffness, offset)
 
 

@@ -34,7 +34,8 @@ import yaml
 
 from .files import remove_stale_temporaries, write_atomically
 from .folders import library_folder
-from .params import NAME_RULE_TEXT, ParameterError, RobotParams, _describe, _Node, _read_yaml, _StrictLoader, is_name
+from .params import RobotParams
+from .schema import NAME_RULE_TEXT, Node, ParameterError, StrictLoader, describe, is_name, read_yaml
 from .trajectory import MAX_DURATION, MAX_RATE
 
 SCHEMA_VERSION = 1
@@ -149,7 +150,7 @@ def check_name(name: str) -> str:
 
 def parse(data, path: str, params: RobotParams) -> Movement:
     """Validate a loaded YAML document as a movement of the robot ``params``."""
-    top = _Node(data, "", path, {})
+    top = Node(data, "", path, {})
     version = top.raw("schema_version")
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise MovementError(
@@ -212,7 +213,7 @@ def parse(data, path: str, params: RobotParams) -> Movement:
         q = np.empty((len(rows), n))
         for k, row in enumerate(rows):
             if not isinstance(row, list) or len(row) != n:
-                raise MovementError(path, f"path.q[{k}]", f"expected {n} joint angles, got {_describe(row)}")
+                raise MovementError(path, f"path.q[{k}]", f"expected {n} joint angles, got {describe(row)}")
             q[k] = [node.number(v, f"q[{k}][{j}]") for j, v in enumerate(row)]
         _within_limits(node, "q", q, params)
         node.done()
@@ -234,14 +235,14 @@ def parse(data, path: str, params: RobotParams) -> Movement:
     )
 
 
-def _vector(node: _Node, key: str, n: int) -> list[float]:
+def _vector(node: Node, key: str, n: int) -> list[float]:
     raw = node.raw(key)
     if not isinstance(raw, list) or len(raw) != n:
         raise MovementError(node.file, node._join(key), f"expected {n} numbers, got {raw!r}", node._line(key=key))
     return [node.number(v, f"{key}[{j}]") for j, v in enumerate(raw)]
 
 
-def _within_limits(node: _Node, key: str, q, params: RobotParams) -> None:
+def _within_limits(node: Node, key: str, q, params: RobotParams) -> None:
     q = np.atleast_2d(q)
     bad = (q < params.lower_limits) | (q > params.upper_limits)
     if bad.any():
@@ -257,7 +258,7 @@ def _within_limits(node: _Node, key: str, q, params: RobotParams) -> None:
 
 
 def read(path: Path, params: RobotParams) -> Movement:
-    data, _ = _read_yaml(Path(path), "movement")
+    data, _ = read_yaml(Path(path), "movement")
     try:
         return parse(data, str(path), params)
     except ParameterError as exc:
@@ -267,7 +268,7 @@ def read(path: Path, params: RobotParams) -> Movement:
 
 
 def _load_text(text: str, path: str):
-    loader = _StrictLoader(text)
+    loader = StrictLoader(text)
     loader.name = path
     try:
         return loader.get_single_data()

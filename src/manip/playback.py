@@ -31,8 +31,8 @@ from .errors import InputError
 from .folders import logs_folder
 from .library import Library, Movement, MovementError, plan, read
 from .model import Robot
-from .params import ParameterError, _Node, _read_yaml
 from .runner import SPEED_RANGE, RunControl, Runner, RunOptions, RunResult
+from .schema import Node, ParameterError, read_yaml
 from .signals import stop_on_signals
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
@@ -86,8 +86,8 @@ def play_movement(
 
 def read_script(path: Path) -> list[dict]:
     """Validate a playback script into a flat list of steps ({'play', 'speed', 'controller'} or {'wait'})."""
-    data, _ = _read_yaml(Path(path), "play script")
-    top = _Node(data, "", str(path), {})
+    data, _ = read_yaml(Path(path), "play script")
+    top = Node(data, "", str(path), {})
     if top.raw("schema_version") != 1:
         raise MovementError(str(path), "schema_version", "this manip reads playback scripts of schema 1")
     steps = _read_steps(top, "steps", str(path), depth=0)
@@ -99,7 +99,7 @@ def read_script(path: Path) -> list[dict]:
 MAX_WAIT, MAX_REPEAT, MAX_STEPS = 3600.0, 1000, 10_000
 
 
-def _read_steps(node: _Node, key: str, path: str, depth: int) -> list[dict]:
+def _read_steps(node: Node, key: str, path: str, depth: int) -> list[dict]:
     if depth > 4:
         raise MovementError(path, node._join(key), "repeats nest more than 4 deep")
     out: list[dict] = []

@@ -134,7 +134,6 @@ class Teacher:
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
         self.control = RunControl()
-        self._last_capture_q: np.ndarray | None = None
 
     @property
     def rate(self) -> float:
@@ -179,14 +178,13 @@ class Teacher:
     def capture(self, dwell: float = 0.0) -> Waypoint:
         """The present pose as a waypoint; its duration keeps the tool under the teaching speed."""
         q = self.arm.read_state().q
-        if self._last_capture_q is None:
+        if not self.waypoints:
             duration = 0.0
-        else:
-            probe = joint_move(self._last_capture_q, q, self.robot, self.tool_speed * 0.5, self.rate)
+        else:  # from the last waypoint kept (a dropped one no longer counts)
+            probe = joint_move(np.array(self.waypoints[-1].q), q, self.robot, self.tool_speed * 0.5, self.rate)
             duration = round(max(1.0, probe.duration), 2)
         waypoint = Waypoint(tuple(float(v) for v in q), duration, dwell, tuple(float(v) for v in self.robot.fk(q)))
         self.waypoints.append(waypoint)
-        self._last_capture_q = q
         return waypoint
 
     def start_recording(self) -> None:

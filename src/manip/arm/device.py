@@ -79,11 +79,11 @@ class PlantState:
         self.q = np.array(q0, dtype=float)
         self.dq = np.zeros_like(self.q)
         self.substeps = plant_substeps
-        self._ext = np.zeros_like(self.q)
+        self.external_torque = np.zeros_like(self.q)  #: [N m] (n,) a hand on the arm, held until changed
 
     def advance(self, u: np.ndarray, dt: float) -> None:
         p = self.plant
-        kernels.advance(p.terms, self.q, self.dq, u, self._ext, dt, self.substeps, p.theta, p.P)
+        kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
 
     def reading(self) -> np.ndarray:
         """Encoder reading [rad]: the position quantized to whole counts."""

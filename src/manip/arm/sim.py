@@ -140,7 +140,7 @@ class SimArm(Arm):
 
     def push(self, torque) -> None:
         """A hand on the simulated arm: an external joint torque [N m] (n,) held until changed."""
-        self.device.plant._ext[:] = np.asarray(torque, dtype=float)
+        self.device.plant.external_torque[:] = np.asarray(torque, dtype=float)
 
     @property
     def true_q(self) -> np.ndarray:

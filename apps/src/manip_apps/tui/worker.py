@@ -227,9 +227,6 @@ class ArmWorker(threading.Thread):
             elif kind == "drop_waypoint":
                 if self.teacher.waypoints:
                     self.teacher.waypoints.pop()
-                    self.teacher._last_capture_q = (
-                        np.array(self.teacher.waypoints[-1].q) if self.teacher.waypoints else None
-                    )
                 self._update(waypoints=tuple(self.teacher.waypoints), message="last waypoint removed", error=False)
             elif kind == "record":
                 self._record()
@@ -293,7 +290,6 @@ class ArmWorker(threading.Thread):
         saved = self.library.save(movement)
         self._recorded = None
         self.teacher.waypoints.clear()
-        self.teacher._last_capture_q = None
         self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
 
     def _open_preview(self) -> None:
