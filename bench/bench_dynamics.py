@@ -19,7 +19,7 @@ import pinocchio as pin
 from _util import per_call, report
 
 from manip import Robot
-from manip.dynamics.newton_euler import links_in_dh_frames
+from manip.model.dynamics.newton_euler import links_in_dh_frames
 
 
 def rtb_robot(params):
@@ -51,7 +51,7 @@ def rtb_robot(params):
 def timed_load(env: dict) -> float:
     """Seconds a fresh process spends in ``lagrange.load`` (deriving, or reading the cache)."""
     code = (
-        "import time; from manip.params import load_params; from manip.dynamics import lagrange; "
+        "import time; from manip.model.params import load_params; from manip.model.dynamics import lagrange; "
         "p = load_params(); t = time.perf_counter(); lagrange.load(p); print(time.perf_counter() - t)"
     )
     return float(

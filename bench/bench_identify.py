@@ -27,14 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from manip import Robot, kernels
+from manip.analysis.identify import IdentifiedModel, base_parameters, excitation, identify_logs
 from manip.arm.protocol import Mode
-from manip.arm.sim import SimArm
-from manip.control import Feedforward
-from manip.identify import IdentifiedModel, base_parameters, excitation, identify_logs
-from manip.runner import Runner, RunOptions, read_log
+from manip.arm.simulated import SimArm
+from manip.control.controllers import Feedforward
+from manip.motion.trajectory import movement
+from manip.run.runner import Runner, RunOptions, read_log
 from manip.sim import Mismatch, simulate
 from manip.sim.plant import Plant, true_params
-from manip.trajectory import movement
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
 CABLE = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5)

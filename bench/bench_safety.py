@@ -2,7 +2,7 @@
 host, and how fast the programs end when their terminal goes or they are told to.
 
 1. Drift of the held pose over 10 s after each stop cause, on the nominal plant and on
-   one 15 % heavier than the parameter file (the scenarios of tests/test_stops.py).
+   one 15 % heavier than the parameter file (the scenarios of tests/arm/test_stops.py).
 2. Executions of each demo in the app, in real time, with two busy loops (`yes >
    /dev/null`) beside it: underruns and the worst gap between two host cycles. On the
    simulated arm of `make run` (worker, screen and device in one process), and on the
@@ -30,7 +30,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))  # the stop scenarios and the terminal helpers of the tests
+sys.path[:0] = [
+    str(ROOT / "tests" / "apps"),
+    str(ROOT / "tests" / "arm"),
+]  # the stop scenarios and the terminal helpers of the tests
 
 import test_app  # noqa: E402
 import test_stops as S  # noqa: E402

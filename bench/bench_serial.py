@@ -20,8 +20,8 @@ import numpy as np
 from manip import Robot
 from manip.arm.protocol import Flag, Mode
 from manip.arm.serial_arm import SerialArm
-from manip.runner import Runner, RunOptions
-from manip.trajectory import via_points
+from manip.motion.trajectory import via_points
+from manip.run.runner import Runner, RunOptions
 
 SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
 

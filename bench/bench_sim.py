@@ -14,10 +14,10 @@ import pinocchio as pin
 from _util import per_call, report
 
 from manip import Robot, kernels
-from manip.control import Feedforward, gains_matrix
+from manip.control.controllers import Feedforward, gains_matrix
+from manip.motion.trajectory import movement
 from manip.sim import Mismatch, Plant, simulate
 from manip.sim.simulate import closed_loop_arguments
-from manip.trajectory import movement
 
 
 def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, substeps: int = 2) -> np.ndarray:
@@ -99,7 +99,7 @@ def main() -> None:
     print(
         "\ntracking of the shipped demos, PID + dynamic feedforward, RMS per joint [mrad] (issue 6: a taught movement <= 2)"
     )
-    from manip import library
+    from manip.movements import library
 
     for name in ("demo_wave", "demo_square", "demo_pick_place"):
         traj = library.plan(library.read(library.DEMO_DIR / f"{name}.yaml", robot.params), robot)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from manip.params import DESCRIPTION_DIR
+from manip.model.params import DESCRIPTION_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manip.dynamics import lagrange
-from manip.library import Library, Movement, MovementError, Waypoint, check_name
-from manip.params import ParameterError, load_params
+from manip.model.dynamics import lagrange
+from manip.model.params import ParameterError, load_params
+from manip.movements.library import Library, Movement, MovementError, Waypoint, check_name
 
 # --------------------------------------------------------------------------- names
 
@@ -130,7 +130,10 @@ def test_the_cli_lists_and_plays_good_movements_beside_bad_files(tmp_path):
     "kind,reader",
     [
         ("parameter file", lambda path: load_params(path)),
-        ("play script", lambda path: __import__("manip.playback", fromlist=["read_script"]).read_script(path)),
+        (
+            "play script",
+            lambda path: __import__("manip.movements.playback", fromlist=["read_script"]).read_script(path),
+        ),
     ],
 )
 def test_every_reader_refuses_special_and_oversized_files(tmp_path, kind, reader):
@@ -148,7 +151,7 @@ def test_every_reader_refuses_special_and_oversized_files(tmp_path, kind, reader
 
 
 def test_run_logs_that_are_not_text_are_refused(tmp_path):
-    from manip.runner import read_log
+    from manip.run.runner import read_log
 
     header = "t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n"
     (tmp_path / "nul.csv").write_text(header + "0,0,0\0,0,0,0,0,1\n")
@@ -189,9 +192,9 @@ def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
     """Whatever goes wrong in the host mid-run (here a callback's error), the arm is stopped
     before the error propagates, and it holds: drives on, latched."""
     from manip.arm.protocol import Mode
-    from manip.arm.sim import SimArm
-    from manip.runner import Runner, RunOptions
-    from manip.trajectory import rest_to_rest
+    from manip.arm.simulated import SimArm
+    from manip.motion.trajectory import rest_to_rest
+    from manip.run.runner import Runner, RunOptions
 
     for mode in (Mode.STREAMING, Mode.DIRECT):
         with SimArm(robot.params) as arm:
@@ -211,9 +214,9 @@ def test_an_error_mid_run_stops_the_arm_and_it_holds(robot):
 
 
 def test_a_run_log_that_cannot_be_written_is_refused_before_the_arm_moves(robot):
-    from manip.arm.sim import SimArm
-    from manip.runner import Runner, RunOptions
-    from manip.trajectory import rest_to_rest
+    from manip.arm.simulated import SimArm
+    from manip.motion.trajectory import rest_to_rest
+    from manip.run.runner import Runner, RunOptions
 
     with SimArm(robot.params) as arm:
         before = arm.read_state().q
@@ -273,7 +276,7 @@ def test_absurd_values_are_refused_by_the_loader(edited_params, old, new, key, m
 
 
 def test_the_plausible_ranges_fit_the_protocol_and_are_listed_in_the_files():
-    from manip.params import DESCRIPTION_DIR, PLAUSIBLE
+    from manip.model.params import DESCRIPTION_DIR, PLAUSIBLE
 
     lowest, highest = PLAUSIBLE["counts/rev"]
     per_rad = highest / (2 * np.pi)
@@ -313,7 +316,7 @@ def test_the_host_refuses_a_device_that_is_not_the_arm_of_its_parameter_file(edi
 
 
 def test_plans_are_bounded_before_anything_is_allocated():
-    from manip.trajectory import hold, rest_to_rest
+    from manip.motion.trajectory import hold, rest_to_rest
 
     for make in (
         lambda: rest_to_rest([[0, 0, 0], [0.1, 0, 0]], 1e6),
@@ -326,7 +329,7 @@ def test_plans_are_bounded_before_anything_is_allocated():
 
 def test_limits_are_checked_between_samples(robot):
     """A plan shorter than a sample period, or sampled coarsely, cannot hide its peak."""
-    from manip.trajectory import TrajectoryError, rest_to_rest
+    from manip.motion.trajectory import TrajectoryError, rest_to_rest
 
     with pytest.raises(TrajectoryError, match="velocity limit"):
         rest_to_rest([[0, 0, 0], [0.3, 0.2, 0.1]], 1e-12).check(robot.params)
@@ -354,7 +357,7 @@ def test_limits_are_checked_between_samples(robot):
     ],
 )
 def test_scripts_are_bounded(tmp_path, steps, message):
-    from manip.playback import read_script
+    from manip.movements.playback import read_script
 
     path = tmp_path / "show.yaml"
     path.write_text(f"schema_version: 1\n{steps}\n")
@@ -363,7 +366,7 @@ def test_scripts_are_bounded(tmp_path, steps, message):
 
 
 def test_movements_are_bounded(robot):
-    from manip.library import parse
+    from manip.movements.library import parse
 
     data = {
         "schema_version": 1,
@@ -454,9 +457,9 @@ NAN = float("nan")
         lambda r: r.ik(np.array([[0.2, 0.0, 0.3]]), q_near=[NAN, 0, 0]),
         lambda r: r.ik([0.2, 0.0, 0.3], q_near=[0, NAN, 0], method="placo"),
         lambda r: r.within_limits([NAN, 0, 0]),
-        lambda r: __import__("manip.trajectory", fromlist=["hold"]).hold([NAN, 0, 0], 1.0),
+        lambda r: __import__("manip.motion.trajectory", fromlist=["hold"]).hold([NAN, 0, 0], 1.0),
         lambda r: (
-            __import__("manip.trajectory", fromlist=["rest_to_rest"])
+            __import__("manip.motion.trajectory", fromlist=["rest_to_rest"])
             .rest_to_rest([[0, 0, 0], [1, 0, 0]], 1.0)
             .at([NAN])
         ),

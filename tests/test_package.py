@@ -102,9 +102,9 @@ def test_every_error_manip_raises_on_purpose_is_a_manip_error():
     from manip.arm.protocol import ProtocolError
     from manip.errors import InputError, ManipError, RunLogError, UnknownName
     from manip.files import UnreadableFile
-    from manip.library import MovementError
-    from manip.params import ParameterError
-    from manip.trajectory import TrajectoryError
+    from manip.model.params import ParameterError
+    from manip.motion.trajectory import TrajectoryError
+    from manip.movements.library import MovementError
 
     for error in (
         InputError,

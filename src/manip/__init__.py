@@ -14,12 +14,12 @@ import importlib.metadata
 __version__ = importlib.metadata.version("manip")  # stated once, in pyproject.toml
 
 _EXPORTS = {
-    "Robot": "manip.model",
-    "load_params": "manip.params",
-    "ParameterError": "manip.params",
-    "RobotParams": "manip.params",
-    "IKSolution": "manip.kinematics",
-    "play": "manip.playback",
+    "Robot": "manip.model.robot",
+    "load_params": "manip.model.params",
+    "ParameterError": "manip.model.params",
+    "RobotParams": "manip.model.params",
+    "IKSolution": "manip.model.kinematics",
+    "play": "manip.movements.playback",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -3,9 +3,9 @@
 | error | raised for |
 |---|---|
 | :class:`InputError` | a bad argument: wrong shape, non-finite, out of its range, an unknown name |
-| :class:`~manip.params.ParameterError` | a parameter file (and the YAML files read like one: motor tests, identified models) |
-| :class:`~manip.library.MovementError` | a movement file, a movement name, a playback script |
-| :class:`~manip.trajectory.TrajectoryError` | a plan that leaves the joint limits |
+| :class:`~manip.model.params.ParameterError` | a parameter file (and the YAML files read like one: motor tests, identified models) |
+| :class:`~manip.movements.library.MovementError` | a movement file, a movement name, a playback script |
+| :class:`~manip.motion.trajectory.TrajectoryError` | a plan that leaves the joint limits |
 | :class:`~manip.files.UnreadableFile` | a file that is not a regular, bounded, UTF-8 file |
 | :class:`RunLogError` | a file that is not a run log |
 | :class:`~manip.arm.base.ArmLinkError` | the serial link: a port that cannot be opened, a device that does not answer |

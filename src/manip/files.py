@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .errors import InputError
+from manip.errors import InputError
 
 KiB, MiB = 1 << 10, 1 << 20
 

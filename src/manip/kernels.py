@@ -12,7 +12,7 @@ The plant (parameters.md §6, eq. 3.14, 3.17):
     tau_spring   = -k (q - q_rest)                                   (the optional cable spring)
 
 M and C dq + G come from the generated Lagrange kernel (``terms``), identical to
-Pinocchio's CRBA/RNEA to round-off (tests/test_sim.py checks it against pin.aba).
+Pinocchio's CRBA/RNEA to round-off (tests/sim/test_sim.py checks it against pin.aba).
 Integration: classic RK4 at a fixed step, the voltage held over each control period.
 
 Plant constants are one (8, n) array ``P`` with the rows named by the ``ROW_*`` indices.

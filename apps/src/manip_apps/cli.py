@@ -43,7 +43,7 @@ def _robot_arg(parser: argparse.ArgumentParser) -> None:
 
 
 def _cmd_info(args) -> int:
-    from manip.params import load_params
+    from manip.model.params import load_params
 
     p = load_params(args.robot)
     print(f"{p.name} ({p.kind}): {p.description}")
@@ -72,8 +72,8 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_urdf(args) -> int:
-    from manip.params import DESCRIPTION_DIR, load_params
-    from manip.urdf import urdf_in_sync, urdf_path, write_urdf
+    from manip.model.params import DESCRIPTION_DIR, load_params
+    from manip.model.urdf import urdf_in_sync, urdf_path, write_urdf
 
     names = args.robots or sorted(p.stem for p in DESCRIPTION_DIR.glob("*.yaml"))
     stale = []
@@ -86,7 +86,7 @@ def _cmd_urdf(args) -> int:
                 stale.append(str(urdf_path(params)))
                 print(f"STALE  {urdf_path(params)}: differs from what {params.source_file} generates")
         elif args.stdout:
-            from manip.urdf import generate_urdf
+            from manip.model.urdf import generate_urdf
 
             sys.stdout.write(generate_urdf(params))
         else:
@@ -108,7 +108,7 @@ def _parse_floats(values: Sequence[str], what: str) -> list[float]:
 
 
 def _cmd_fk(args) -> int:
-    from manip.model import Robot
+    from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)
     q = _parse_floats(args.q, "joint angles")
@@ -121,7 +121,7 @@ def _cmd_fk(args) -> int:
 
 
 def _cmd_ik(args) -> int:
-    from manip.model import Robot
+    from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)
     p = _parse_floats(args.point, "the point")
@@ -399,7 +399,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     from manip.arm.base import ArmLinkError, ArmRefused
     from manip.errors import ManipError
-    from manip.params import ParameterError
+    from manip.model.params import ParameterError
 
     try:
         return args.func(args)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.files import write_atomically
-from manip.model import Robot
+from manip.model.robot import Robot
 
 DISPLAY_RATE = 30.0  # [Hz]
 TABLE_COLOUR = 0x8C7B6B
@@ -277,7 +277,7 @@ def run(
             out(f"no browser could be opened ({exc}): visit the address above")
     plan = None
     if movement is not None:
-        from manip.library import plan as plan_movement
+        from manip.movements.library import plan as plan_movement
 
         plan = plan_movement(movement, robot, 100.0)
         waypoints = [w.cartesian if w.cartesian is not None else robot.fk(w.q) for w in movement.waypoints]

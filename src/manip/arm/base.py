@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import ManipError
-from .protocol import ErrorCode, Flag, Mode
+from manip.arm.protocol import ErrorCode, Flag, Mode
+from manip.errors import ManipError
 
 if TYPE_CHECKING:
-    from ..params import RobotParams
+    from manip.model.params import RobotParams
 
 #: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
 #: filtered speed's quantization noise: one encoder count per tick is 0.1 rad/s on manip3)

@@ -4,12 +4,12 @@ One :class:`Device` runs behind every arm manip simulates: in-process for ``SimA
 behind a pseudo-terminal for the emulator. Each :meth:`Device.tick` is one 1 kHz control
 period: read the encoders, check the watchdog and the limits, take the voltage — the
 host's (direct mode), the PID's on the buffered setpoint (streaming mode, the same
-:class:`manip.control.PID` the host uses) or the arm's weight alone (free-drive) — clamp
+:class:`manip.control.controllers.PID` the host uses) or the arm's weight alone (free-drive) — clamp
 it to the supply, and advance the plant.
 
 The arm has no brakes, so the device holds it whenever it can. A *hold* is the PID on a
 fixed pose plus the gravity voltage of that pose from the device's own model
-(:class:`manip.dynamics.gravity.GravityModel` of the parameter file, turned into volts by
+(:class:`manip.model.dynamics.gravity.GravityModel` of the parameter file, turned into volts by
 the inverse drive model at rest). Stops, as IEC 60204-1 defines them:
 
 - emergency stop (category 0): drives off at once, latched; also a direct-mode watchdog
@@ -33,13 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels
-from ..control import PID
-from ..dynamics.gravity import GravityModel
-from ..errors import InputError
-from ..params import RobotParams
-from ..sim.plant import Mismatch, Plant
-from .protocol import ErrorCode, Flag, Mode
+from manip import kernels
+from manip.arm.protocol import ErrorCode, Flag, Mode
+from manip.control.controllers import PID
+from manip.errors import InputError
+from manip.model.dynamics.gravity import GravityModel
+from manip.model.params import RobotParams
+from manip.sim.plant import Mismatch, Plant
 
 WATCHDOG_DIRECT_S = 0.100
 WATCHDOG_STREAMING_S = 0.500
@@ -120,7 +120,7 @@ class Device:
         self.gravity = GravityModel.from_params(params)
         drives = [j.drive for j in params.joints]
         self.volts_per_newton_metre = np.array([d.resistance / (d.k_phi * d.gear_ratio) for d in drives])
-        self._drive = {  # the inverse drive model's constants (manip.drive.Drive.voltage), per joint
+        self._drive = {  # the inverse drive model's constants (manip.model.drive.Drive.voltage), per joint
             "gear": np.array([d.gear_ratio for d in drives]),
             "ohm_per_k": np.array([d.resistance / d.k_phi for d in drives]),
             "emf": np.array([d.c_phi for d in drives]),

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import RobotParams
-from ..sim.plant import Mismatch
-from . import protocol as P
-from .device import Device, SetpointSI
+from manip.arm import protocol as P
+from manip.arm.device import Device, SetpointSI
+from manip.model.params import RobotParams
+from manip.sim.plant import Mismatch
 
 
 @dataclass
@@ -230,7 +230,7 @@ def open_pty() -> tuple[int, str]:
 
 
 def main(args) -> int:
-    from ..params import load_params
+    from manip.model.params import load_params
 
     params = load_params(args.robot)
     mismatch = Mismatch(mass=args.mass, friction=args.friction, cable_spring=args.cable_spring)

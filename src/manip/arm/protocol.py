@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
-from ..errors import ManipError
+from manip.errors import ManipError
 
 PROTOCOL_VERSION = 3  # 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
 MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition

@@ -13,10 +13,10 @@ import time
 import numpy as np
 import serial
 
-from ..errors import InputError
-from ..params import RobotParams, load_params
-from . import protocol as P
-from .base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from manip.arm import protocol as P
+from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from manip.errors import InputError
+from manip.model.params import RobotParams, load_params
 
 
 class SerialArm(Arm):

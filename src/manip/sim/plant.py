@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels
-from ..dynamics import lagrange
-from ..errors import InputError
-from ..params import FrictionSet, RobotParams
+from manip import kernels
+from manip.errors import InputError
+from manip.model.dynamics import lagrange
+from manip.model.params import FrictionSet, RobotParams
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ class Plant:
     """Everything the compiled kernels need about one plant.
 
     ``theta``: the parameter vector of the generated dynamics kernel; ``P``: the (8, n)
-    constants of :mod:`manip.sim.kernels`; ``resolution`` (n,) [rad per encoder count].
+    constants of :mod:`manip.kernels`; ``resolution`` (n,) [rad per encoder count].
     """
 
     params: RobotParams  # the plant's own ("true") parameters

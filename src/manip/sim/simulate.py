@@ -6,12 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import kernels
-from ..control import Feedforward, gains_matrix
-from ..errors import InputError
-from ..model import Robot
-from ..trajectory import Trajectory
-from .plant import Mismatch, Plant
+from manip import kernels
+from manip.control.controllers import Feedforward, gains_matrix
+from manip.errors import InputError
+from manip.model.robot import Robot
+from manip.motion.trajectory import Trajectory
+from manip.sim.plant import Mismatch, Plant
 
 
 @dataclass(frozen=True)

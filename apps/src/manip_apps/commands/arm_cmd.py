@@ -31,10 +31,10 @@ GOAL_TOLERANCE = 0.02
 
 
 def run_goto(args) -> int:
-    from manip.model import Robot
-    from manip.runner import RunControl, Runner, RunOptions
-    from manip.signals import stop_on_signals
-    from manip.trajectory import rest_to_rest
+    from manip.model.robot import Robot
+    from manip.motion.trajectory import rest_to_rest
+    from manip.run.runner import RunControl, Runner, RunOptions
+    from manip.run.signals import stop_on_signals
 
     robot = Robot.load(args.robot)
     if len(args.q) != robot.nq:

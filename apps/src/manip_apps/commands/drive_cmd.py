@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 
-from manip.drive import Drive, identify, read_motor_tests
 from manip.errors import UnknownName
-from manip.params import load_params
+from manip.model.drive import Drive, identify, read_motor_tests
+from manip.model.params import load_params
 
 
 def run_identify(args) -> int:

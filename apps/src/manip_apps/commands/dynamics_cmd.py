@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from manip.errors import InputError
-from manip.model import Robot
-from manip.trajectory import movement
+from manip.model.robot import Robot
+from manip.motion.trajectory import movement
 
 METHOD_LABELS = {"rnea": "Pinocchio RNEA", "lagrange": "symbolic Lagrange", "dh": "DH Newton-Euler"}
 
@@ -56,7 +56,7 @@ def load_reference(path: Path) -> dict:
 
 
 def plot(result: dict, path: Path, joint_names) -> Path:
-    from manip.plotting import pyplot, save
+    from manip.analysis.plotting import pyplot, save
 
     plt = pyplot()
     fig, axes = plt.subplots(len(joint_names), 1, figsize=(8, 7), sharex=True)
@@ -98,7 +98,7 @@ def run_compare(args) -> int:
 def run_equations(args) -> int:
     import sympy as sp
 
-    from manip.dynamics import lagrange
+    from manip.model.dynamics import lagrange
 
     robot = Robot.load(args.robot)
     d = lagrange.derive_cached()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from manip import experiments
+from manip.analysis import experiments
 
 
 def run_experiment(args) -> int:

@@ -6,11 +6,11 @@ import json
 from pathlib import Path
 
 from manip.errors import InputError
-from manip.model import Robot
+from manip.model.robot import Robot
 
 
 def run_identify(args) -> int:
-    from manip import identify as ident
+    from manip.analysis import identify as ident
 
     robot = Robot.load(args.robot)
     unknown = sorted(set(args.spring or ()) - set(robot.joint_names))
@@ -18,7 +18,7 @@ def run_identify(args) -> int:
         raise InputError(f"--spring {unknown[0]}: no such joint; joints: {', '.join(robot.joint_names)}")
     if args.excite:
         from manip.arm.protocol import Mode
-        from manip.runner import Runner, RunOptions
+        from manip.run.runner import Runner, RunOptions
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
@@ -35,7 +35,7 @@ def run_identify(args) -> int:
                 RunOptions(mode=Mode.DIRECT, log_path=out),
             )
         else:
-            from manip.arm.sim import SimArm
+            from manip.arm.simulated import SimArm
             from manip.sim import Mismatch
 
             mismatch = Mismatch(
@@ -109,9 +109,9 @@ def _combination(terms: dict) -> str:
 
 
 def run_tune(args) -> int:
+    from manip.analysis.tune import tune
+    from manip.motion.trajectory import movement
     from manip.sim import Mismatch
-    from manip.trajectory import movement
-    from manip.tune import tune
 
     robot = Robot.load(args.robot)
     traj = movement(robot.params, args.movement, robot.params.control.rate)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from manip.library import Library, MovementError, dump
-from manip.model import Robot
+from manip.model.robot import Robot
+from manip.movements.library import Library, MovementError, dump
 
 
 def _library(args) -> Library:
@@ -14,7 +14,7 @@ def _library(args) -> Library:
 
 
 def run_play(args) -> int:
-    from manip.playback import play
+    from manip.movements.playback import play
 
     robot = Robot.load(args.robot)
     names = robot.joint_names

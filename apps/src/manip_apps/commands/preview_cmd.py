@@ -6,9 +6,9 @@ from pathlib import Path
 
 
 def run_preview(args) -> int:
-    from manip.library import Library
-    from manip.model import Robot
-    from manip.playback import resolve_movement
+    from manip.model.robot import Robot
+    from manip.movements.library import Library
+    from manip.movements.playback import resolve_movement
 
     from .. import preview as viz
 

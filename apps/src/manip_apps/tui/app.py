@@ -21,9 +21,9 @@ from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.widgets import DataTable, Footer, Header, Static, TabbedContent, TabPane, Tabs
 
-from manip.library import Library, MovementError
-from manip.model import Robot
-from manip.signals import ENDING_SIGNALS, describe
+from manip.model.robot import Robot
+from manip.movements.library import Library, MovementError
+from manip.run.signals import ENDING_SIGNALS, describe
 
 from .widgets import Chart, ConfirmScreen, HelpScreen, NameScreen
 from .worker import ArmWorker

@@ -19,12 +19,12 @@ import numpy as np
 
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
-from manip.library import Library, Movement
-from manip.model import Robot
-from manip.playback import play_movement
-from manip.runner import RunControl, StopCause
-from manip.teach import Teacher, free_drive, thin
-from manip.trajectory import TrajectoryError
+from manip.model.robot import Robot
+from manip.motion.trajectory import TrajectoryError
+from manip.movements.library import Library, Movement
+from manip.movements.playback import play_movement
+from manip.movements.teach import Teacher, free_drive, thin
+from manip.run.runner import RunControl, StopCause
 
 
 class LockedArm:

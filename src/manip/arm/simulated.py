@@ -1,0 +1,151 @@
+"""``SimArm``: the simulated arm behind the :class:`~manip.arm.base.Arm` interface.
+
+It runs the same :class:`~manip.arm.device.Device` the emulator runs, in-process: the
+device catches up with the arm's clock on every call (one tick per control period), so
+with a :class:`SimulatedClock` a movement runs as fast as the computer allows, and with
+the wall clock it runs in real time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from manip.arm.base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
+from manip.arm.device import Device, Refusal, SetpointSI
+from manip.arm.protocol import Flag, Mode
+from manip.model.params import RobotParams
+from manip.sim.plant import Mismatch
+
+#: [s] longest stretch of wall-clock time a real-time SimArm catches up in one go
+STALL_LIMIT = 0.25
+
+
+class SimArm(Arm):
+    """``stall_limit`` [s]: in real time, the simulated device runs only when this process
+    calls it, so when the whole process is frozen (the machine stalls it, a thread holds the
+    GIL) the device cannot run either. After a freeze longer than this its clock skips the
+    rest, as if the world had waited (default 0.25 s in real time, below the streaming
+    look-ahead; none with a simulated clock). A separate device, the emulator or a real
+    arm, runs on: that is where host stalls are tested. ``frozen`` [s] sums the skips.
+
+    ``held``: the arm starts with its drives on, holding ``q0`` (streaming mode, idle). The
+    simulated plant's Coulomb friction is smoothed, so unlike a real arm resting on its
+    friction, an unpowered simulated arm creeps under its own weight.
+    """
+
+    def __init__(
+        self,
+        params: RobotParams,
+        q0=None,
+        mismatch: Mismatch = Mismatch(),
+        realtime: bool = False,
+        clock: Clock | None = None,
+        stall_limit: float | None = None,
+        held: bool = True,
+        **device_options,
+    ):
+        self.params = params
+        self.clock = clock or (Clock() if realtime else SimulatedClock())
+        self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        if held:
+            self.device.enable(Mode.STREAMING)
+        self._epoch = self.device.epoch
+        simulated = isinstance(self.clock, SimulatedClock)
+        self.stall_limit = stall_limit if stall_limit is not None else (None if simulated else STALL_LIMIT)
+        self.frozen = 0.0
+        self._t0 = self.clock.now()
+        self._connected = False
+
+    @property
+    def description(self) -> str:
+        return "simulated arm"
+
+    def connect(self) -> None:
+        self._t0 = self.clock.now() - self.device.time
+        self._connected = True
+
+    def close(self) -> None:
+        if self._connected:
+            self.park()
+        self._connected = False
+
+    def _catch_up(self) -> None:
+        """Run the device's ticks up to the clock's present."""
+        if not self._connected:
+            raise ArmRefused("the simulated arm is not connected: use it as a context manager or call connect()")
+        target = self.clock.now() - self._t0
+        device = self.device
+        lag = target - device.time
+        if self.stall_limit is not None and lag > self.stall_limit:
+            skipped = lag - self.stall_limit
+            self._t0 += skipped
+            self.frozen += skipped
+            target -= skipped
+        steps = int((target - device.time) * device.rate + 1e-9)
+        for _ in range(max(steps, 0)):
+            device.tick()
+        device.frame_received()  # every call is a frame from the host
+
+    def _state(self) -> ArmState:
+        d = self.device
+        q, dq = d.measured()
+        self._epoch = d.epoch  # what a host last read, quoted by RESET and ENABLE as on the wire
+        return ArmState(d.reading_time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause, d.epoch)
+
+    def read_state(self) -> ArmState:
+        self._catch_up()
+        return self._state()
+
+    def _check(self, refusal: Refusal | None) -> None:
+        if refusal:
+            raise ArmRefused(refusal.text, refusal.code)
+
+    def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
+        self._catch_up()
+        self._check(self.device.enable(mode, self._epoch))
+        return self._state()
+
+    def disable(self) -> ArmState:
+        self._catch_up()
+        self.device.disable()
+        return self._state()
+
+    def command_voltages(self, u) -> np.ndarray:
+        self._catch_up()
+        self._check(self.device.set_voltages(np.asarray(u, dtype=float)))
+        return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply)
+
+    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
+        self._catch_up()
+        setpoints = [
+            SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)
+        ]
+        self._check(self.device.add_setpoints(setpoints, replace))
+        return self._state()
+
+    def emergency_stop(self) -> ArmState:
+        self._catch_up()
+        self.device.emergency_stop()
+        return self._state()
+
+    def protective_stop(self) -> ArmState:
+        self._catch_up()
+        self.device.protective_stop("protective stop requested by the host")
+        return self._state()
+
+    def reset(self) -> ArmState:
+        self._catch_up()
+        self._check(self.device.reset(self._epoch))
+        return self._state()
+
+    def push(self, torque) -> None:
+        """A hand on the simulated arm: an external joint torque [N m] (n,) held until changed."""
+        self.device.plant.external_torque[:] = np.asarray(torque, dtype=float)
+
+    @property
+    def true_q(self) -> np.ndarray:
+        """The plant's exact joint positions [rad] (a simulator's privilege, for tests)."""
+        return self.device.plant.q.copy()
+
+
+__all__ = ["SimArm", "Flag", "Mode"]

@@ -1,0 +1,1 @@
+"""Closing the loop: the PID per joint and the feedforward (:mod:`.controllers`)."""

@@ -1,0 +1,307 @@
+"""Joint trajectories: quintic (eq. 3.11-3.12) and cubic (eq. 3.9-3.10) segments.
+
+A :class:`Trajectory` is a piecewise polynomial in time; it carries ``t`` (N,) [s] and
+``q``, ``dq``, ``ddq`` (N, n) sampled at its rate, and :meth:`Trajectory.at` evaluates
+it at any times.
+
+>>> traj = rest_to_rest([[0.0], [1.0]], 2.0, rate=100.0)
+>>> traj.q[[0, 100, 200], 0].round(6).tolist(), float(traj.dq[100, 0])
+([0.0, 0.5, 1.0], 0.9375)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from manip.errors import InputError, UnknownName
+
+
+@dataclass(frozen=True)
+class Segment:
+    """q(t0 + s) = sum_k coeffs[k] s^k for s in [0, duration]; coeffs (degree+1, n)."""
+
+    t0: float  #: [s]
+    duration: float  #: [s]
+    coeffs: np.ndarray
+
+    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq (len(s), n) at local times s [s] (clipped to the segment)."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.duration)[:, None]
+        c = self.coeffs
+        degree = len(c) - 1
+        powers = s ** np.arange(degree + 1)  # (len(s), degree+1)
+        k = np.arange(degree + 1)
+        q = powers @ c
+        dq = powers[:, :degree] @ (c[1:] * k[1:, None])
+        ddq = powers[:, : degree - 1] @ (c[2:] * (k[2:] * (k[2:] - 1))[:, None])
+        return q, dq, ddq
+
+
+def quintic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
+    """Coefficients (6, n) of the fifth-order polynomial meeting position, velocity and
+    acceleration at both ends (eq. 3.11-3.12; Robotics Toolbox ``jtraj``)."""
+    if not duration > 0:
+        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
+    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+    v0, v1, a0, a1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1, a0, a1))
+    T = duration
+    h = q1 - q0
+    return np.array(
+        [
+            q0,
+            v0,
+            a0 / 2,
+            (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3),
+            (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4),
+            (12 * h - 6 * (v1 + v0) * T + (a1 - a0) * T**2) / (2 * T**5),
+        ]
+    )
+
+
+def cubic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0) -> np.ndarray:
+    """Coefficients (4, n) of the cubic meeting position and velocity at both ends (eq. 3.9-3.10)."""
+    if not duration > 0:
+        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
+    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+    v0, v1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1))
+    T = duration
+    h = q1 - q0
+    return np.array([q0, v0, (3 * h - (2 * v0 + v1) * T) / T**2, (-2 * h + (v0 + v1) * T) / T**3])
+
+
+class PiecewisePolynomial:
+    """Consecutive polynomial segments; evaluates q, dq, ddq at any times."""
+
+    def __init__(self, segments: Sequence[Segment]):
+        if not segments:
+            raise InputError("a trajectory needs at least one segment")
+        self.segments = tuple(segments)
+        self.starts = np.array([seg.t0 for seg in self.segments])
+        self.duration = self.segments[-1].t0 + self.segments[-1].duration - self.segments[0].t0
+        self.n_joints = self.segments[0].coeffs.shape[1]
+
+    def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        index = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        n = self.n_joints
+        q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
+        for k, segment in enumerate(self.segments):
+            mask = index == k
+            if mask.any():
+                q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
+        return q, dq, ddq
+
+
+#: Bounds of any trajectory: an hour of motion, sampled at 10 kHz at most. A plan beyond them
+#: is a typo or an attack (1e6 s at 1 kHz would be 7.5 GiB of samples), never a movement.
+MAX_DURATION = 3600.0  # [s]
+MAX_RATE = 10_000.0  # [Hz]
+
+
+def continuous_extremes(segments: Sequence[Segment]) -> np.ndarray:
+    """Times [s] (M,) where some joint's q, dq or ddq may peak: every segment's ends and the
+    real roots of dq, ddq and jerk inside it (a quintic's extrema are exact there)."""
+    times = []
+    for seg in segments:
+        times += [seg.t0, seg.t0 + seg.duration]
+        for j in range(seg.coeffs.shape[1]):
+            poly = np.polynomial.Polynomial(seg.coeffs[:, j])
+            for order in (1, 2, 3):
+                derivative = poly.deriv(order)
+                if derivative.degree() < 1 or not np.any(derivative.coef):
+                    continue
+                roots = derivative.roots()
+                real = roots.real[np.abs(roots.imag) <= 1e-9 * max(1.0, seg.duration)]
+                times += (seg.t0 + real[(real > 0) & (real < seg.duration)]).tolist()
+    return np.unique(times)
+
+
+class TrajectoryError(InputError):
+    """A trajectory that must not be run: says when, which joint and what is wrong."""
+
+    def __init__(self, message: str, t: float | None = None, joint: str | None = None):
+        self.t, self.joint = t, joint
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A joint trajectory of ``duration`` [s], sampled at ``rate`` [Hz].
+
+    ``t`` (N,) [s], ``q`` (N, n) [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2]: all filled;
+    :meth:`at` evaluates the underlying motion (``evaluator``) at any times.
+    """
+
+    evaluator: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]  # t (N,) -> q, dq, ddq (N, n)
+    duration: float
+    rate: float
+    n_joints: int
+    t: np.ndarray = field(init=False, repr=False)
+    q: np.ndarray = field(init=False, repr=False)
+    dq: np.ndarray = field(init=False, repr=False)
+    ddq: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if not 0 < self.rate <= MAX_RATE:
+            raise InputError(f"the sample rate must be within (0, {MAX_RATE:g}] Hz, got {self.rate!r} Hz")
+        if not 0 <= self.duration <= MAX_DURATION:
+            raise InputError(f"a trajectory lasts 0 to {MAX_DURATION:g} s, got {self.duration!r} s")
+        n_samples = int(round(self.duration * self.rate)) + 1
+        t = np.arange(n_samples) / self.rate
+        q, dq, ddq = self.at(t)
+        for name, value in (("t", t), ("q", q), ("dq", dq), ("ddq", ddq)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_segments(cls, segments: Sequence[Segment], rate: float = 1000.0) -> Trajectory:
+        poly = PiecewisePolynomial(segments)
+        return cls(poly, poly.duration, rate, poly.n_joints)
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        return getattr(self.evaluator, "segments", ())
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq (len(t), n) at times t [s]; held at the end pose, at rest, beyond it."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if np.isnan(t).any():
+            raise InputError("a trajectory cannot be evaluated at NaN seconds")
+        t = np.clip(t, 0.0, None)
+        beyond = t > self.duration
+        q, dq, ddq = self.evaluator(np.minimum(t, self.duration))
+        dq[beyond] = 0.0
+        ddq[beyond] = 0.0
+        return q, dq, ddq
+
+    def resample(self, rate: float) -> Trajectory:
+        """The same movement sampled at another rate [Hz]."""
+        return Trajectory(self.evaluator, self.duration, rate, self.n_joints)
+
+    def check(self, params, tolerance: float = 1e-9) -> None:
+        """Refuse (raise :class:`TrajectoryError`) a trajectory that leaves the joint limits.
+
+        Checks position, velocity and acceleration limits at every sample and, for
+        polynomial segments, at their analytic extrema between samples (so a plan shorter
+        than a sample period cannot hide its speed); says the first time and joint where
+        one is exceeded.
+        """
+        if self.n_joints != params.n_joints:
+            raise TrajectoryError(f"the trajectory has {self.n_joints} joints, {params.name} has {params.n_joints}")
+        t, q, dq, ddq = self.t, self.q, self.dq, self.ddq
+        if self.segments:
+            between = continuous_extremes(self.segments)
+            between = between[between <= self.duration]
+            t = np.concatenate([t, between])
+            order = np.argsort(t, kind="stable")
+            extra = self.at(between)
+            t, q, dq, ddq = t[order], *(np.concatenate([a, b])[order] for a, b in zip((q, dq, ddq), extra))
+        for name, values in (("q", q), ("dq", dq), ("ddq", ddq)):
+            bad = ~np.isfinite(values)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise TrajectoryError(
+                    f"{name} is not finite at t = {t[k]:.3f} s, joint {params.joints[j].name}",
+                    float(t[k]),
+                    params.joints[j].name,
+                )
+        checks = (
+            ("position", q, params.lower_limits, params.upper_limits, "rad"),
+            ("velocity", dq, -params.velocity_limits, params.velocity_limits, "rad/s"),
+            ("acceleration", ddq, -params.acceleration_limits, params.acceleration_limits, "rad/s^2"),
+        )
+        first = None  # the earliest violation of any kind
+        for what, values, lo, hi, unit in checks:
+            bad = (values < lo - tolerance) | (values > hi + tolerance)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                if first is None or k < first[0]:
+                    first = (k, j, what, values[k, j], lo[j], hi[j], unit)
+        if first is not None:
+            k, j, what, value, lo, hi, unit = first
+            joint = params.joints[j]
+            raise TrajectoryError(
+                f"{what} limit exceeded at t = {t[k]:.3f} s by joint {joint.name}: "
+                f"{value:+.4f} {unit}, allowed [{lo:+.4g}, {hi:+.4g}]",
+                float(t[k]),
+                joint.name,
+            )
+
+
+def _poses_and_durations(poses, durations) -> tuple[np.ndarray, np.ndarray]:
+    """Poses (K, n), K >= 2, finite, and one positive duration [s] per segment (K - 1,)."""
+    poses = np.asarray(poses, dtype=float)
+    if poses.ndim != 2 or len(poses) < 2:
+        raise InputError(f"poses must be (K, n) with K >= 2, got shape {poses.shape}")
+    if not np.isfinite(poses).all():
+        raise InputError("poses hold a non-finite value")
+    durations = np.broadcast_to(np.asarray(durations, dtype=float), (len(poses) - 1,))
+    if not ((durations > 0) & (durations <= MAX_DURATION)).all():
+        raise InputError(f"every segment needs a duration within (0, {MAX_DURATION:g}] s, got {durations.tolist()}")
+    return poses, durations
+
+
+def rest_to_rest(poses: ArrayLike, durations, rate: float = 1000.0, kind: str = "quintic") -> Trajectory:
+    """Through ``poses`` (K, n) [rad], stopping at each; ``durations`` [s] per segment (or one for all)."""
+    poses, durations = _poses_and_durations(poses, durations)
+    make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
+    if make is None:
+        raise InputError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
+    segments, t0 = [], 0.0
+    for start, end, T in zip(poses[:-1], poses[1:], durations):
+        segments.append(Segment(t0, float(T), make(start, end, float(T))))
+        t0 += float(T)
+    return Trajectory.from_segments(segments, rate)
+
+
+def via_points(poses: ArrayLike, durations, mode: str = "pass", rate: float = 1000.0) -> Trajectory:
+    """Quintic segments through ``poses`` (K, n) [rad], starting and ending at rest.
+
+    ``mode="stop"``: at rest at every pose (as :func:`rest_to_rest`). ``mode="pass"``:
+    through the interior poses without stopping — the velocity there is the mean of the
+    neighbouring segments' slopes where they agree in sign and 0 where the joint turns
+    back (so no joint overshoots a via point), the acceleration 0; velocity and
+    acceleration are continuous everywhere.
+    """
+    if mode == "stop":
+        return rest_to_rest(poses, durations, rate)
+    if mode != "pass":
+        raise InputError(f"mode must be 'stop' or 'pass', got {mode!r}")
+    poses, durations = _poses_and_durations(poses, durations)
+    slopes = np.diff(poses, axis=0) / durations[:, None]
+    velocities = np.zeros_like(poses)
+    inner = 0.5 * (slopes[:-1] + slopes[1:])
+    agree = np.sign(slopes[:-1]) == np.sign(slopes[1:])
+    velocities[1:-1] = np.where(agree, inner, 0.0)
+    segments, t0 = [], 0.0
+    for k, T in enumerate(durations):
+        coeffs = quintic_coefficients(poses[k], poses[k + 1], float(T), velocities[k], velocities[k + 1])
+        segments.append(Segment(t0, float(T), coeffs))
+        t0 += float(T)
+    return Trajectory.from_segments(segments, rate)
+
+
+def movement(params, name: str, rate: float = 1000.0) -> Trajectory:
+    """A reference movement of the parameter file (e.g. ``"comparison"``) as a quintic trajectory."""
+    try:
+        m = params.movements[name]
+    except KeyError:
+        raise UnknownName(
+            f"no movement {name!r} in {params.source_file}; movements: {', '.join(params.movements)}"
+        ) from None
+    return rest_to_rest(m.poses, m.segment_duration, rate)
+
+
+def hold(pose: ArrayLike, duration: float, rate: float = 1000.0) -> Trajectory:
+    """Stand still at ``pose`` for ``duration`` [s]."""
+    pose = np.atleast_1d(np.asarray(pose, dtype=float))
+    if not np.isfinite(pose).all():
+        raise InputError(f"the pose to hold must be finite, got {pose.tolist()}")
+    if not 0 < duration <= MAX_DURATION:
+        raise InputError(f"a hold lasts (0, {MAX_DURATION:g}] s, got {duration!r} s")
+    coeffs = np.zeros((6, len(pose)))
+    coeffs[0] = pose
+    return Trajectory.from_segments([Segment(0.0, float(duration), coeffs)], rate)

@@ -1,0 +1,190 @@
+"""Scripted playback: movements and playback scripts, headless, on any arm.
+
+A playback script (YAML)::
+
+    schema_version: 1
+    steps:
+      - play: demo_square        # a movement by name (library) or a file path
+        speed: 1.0               # optional time scaling
+        controller: ff           # optional: pid | ff
+      - wait: 1.5                # seconds, holding the pose
+      - repeat: 2
+        steps:
+          - play: demo_wave
+
+From Python: ``manip.play("demo_square")`` or ``manip.play(script="show.yaml")``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from manip.arm import open_arm
+from manip.arm.base import Arm
+from manip.arm.protocol import Mode
+from manip.errors import InputError
+from manip.folders import logs_folder
+from manip.model.robot import Robot
+from manip.model.schema import Node, ParameterError, read_yaml
+from manip.movements.library import Library, Movement, MovementError, plan, read
+from manip.run.runner import SPEED_RANGE, RunControl, Runner, RunOptions, RunResult
+from manip.run.signals import stop_on_signals
+
+CONTROLLERS = {"pid": "none", "ff": "dynamic"}
+
+
+@dataclass
+class PlayResult:
+    movement: str
+    result: RunResult
+
+    def summary(self, joint_names) -> str:
+        r = self.result
+        rms = np.sqrt(r.mse) * 1e3
+        status = "completed" if r.completed else f"stopped: {r.cause}"
+        lines = [f"{self.movement}: {status}"]
+        lines.append("  RMS tracking error: " + ", ".join(f"{n} {v:.2f} mrad" for n, v in zip(joint_names, rms)))
+        lines.append("  MSE [rad^2]: " + ", ".join(f"{n} {v:.3e}" for n, v in zip(joint_names, r.mse)))
+        if r.log_path:
+            lines.append(f"  log: {r.log_path}")
+        return "\n".join(lines)
+
+
+def resolve_movement(name_or_file: str, library: Library) -> Movement:
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        return read(path, library.params)
+    return library.load(name_or_file)
+
+
+def play_movement(
+    movement: Movement,
+    arm: Arm,
+    robot: Robot,
+    speed: float = 1.0,
+    controller: str = "ff",
+    log: bool = True,
+    on_cycle: Callable | None = None,
+    control: RunControl | None = None,
+) -> PlayResult:
+    """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``)."""
+    if controller not in CONTROLLERS:
+        raise InputError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
+    options = RunOptions(mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path)
+    result = Runner(arm, robot, options).run(
+        plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control
+    )
+    return PlayResult(movement.name, result)
+
+
+def read_script(path: Path) -> list[dict]:
+    """Validate a playback script into a flat list of steps ({'play', 'speed', 'controller'} or {'wait'})."""
+    data, _ = read_yaml(Path(path), "play script")
+    top = Node(data, "", str(path), {})
+    if top.raw("schema_version") != 1:
+        raise MovementError(str(path), "schema_version", "this manip reads playback scripts of schema 1")
+    steps = _read_steps(top, "steps", str(path), depth=0)
+    top.done()
+    return steps
+
+
+#: Bounds of a script: a wait of an hour at most, 1000 repeats, 10 000 steps once unrolled.
+MAX_WAIT, MAX_REPEAT, MAX_STEPS = 3600.0, 1000, 10_000
+
+
+def _read_steps(node: Node, key: str, path: str, depth: int) -> list[dict]:
+    if depth > 4:
+        raise MovementError(path, node._join(key), "repeats nest more than 4 deep")
+    out: list[dict] = []
+    items = node.list(key)
+    if not items:
+        raise MovementError(
+            path,
+            node._join(key),
+            "needs at least one step ({play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]})",
+        )
+    for i, raw in enumerate(items):
+        item = node.item(key, i, raw)
+        if "play" in item.data:
+            step = {"play": item.string("play")}
+            if "speed" in item.data:
+                step["speed"] = item.number(item.raw("speed"), "speed", positive=True)
+                if not SPEED_RANGE[0] <= step["speed"] <= SPEED_RANGE[1]:
+                    raise MovementError(
+                        path,
+                        item._join("speed"),
+                        f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {step['speed']!r}",
+                    )
+            if "controller" in item.data:
+                step["controller"] = item.string("controller", allowed=tuple(CONTROLLERS))
+            out.append(step)
+        elif "wait" in item.data:
+            out.append({"wait": item.number(item.raw("wait"), "wait", nonnegative=True, plausible=(0.0, MAX_WAIT))})
+        elif "repeat" in item.data:
+            times = item.number(item.raw("repeat"), "repeat", integer=True, plausible=(1, MAX_REPEAT))
+            inner = _read_steps(item, "steps", path, depth + 1)
+            if len(inner) * times + len(out) > MAX_STEPS:
+                raise MovementError(path, item._join("repeat"), f"the script would run more than {MAX_STEPS} steps")
+            out += inner * times
+        else:
+            raise MovementError(path, item.path, "a step is {play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]}")
+        item.done()
+        if len(out) > MAX_STEPS:
+            raise MovementError(path, node._join(key), f"the script would run more than {MAX_STEPS} steps")
+    return out
+
+
+def play(
+    name_or_file: str | None = None,
+    script: str | Path | None = None,
+    port: str | None = None,
+    speed: float = 1.0,
+    controller: str = "ff",
+    library: str | Path | None = None,
+    robot: str = "manip3",
+    realtime: bool = False,
+    on_cycle: Callable | None = None,
+) -> list[PlayResult]:
+    """Play a movement (by name or file) or a playback script, on the simulated arm or ``port``."""
+    robot_model = Robot.load(robot)
+    lib = Library(robot_model.params, Path(library) if library else None)
+    if (name_or_file is None) == (script is None):
+        raise InputError("give a movement or a script (one of them)")
+    steps = read_script(Path(script)) if script else [{"play": name_or_file}]
+    movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
+
+    results = []
+    control = RunControl()
+    with stop_on_signals(control), open_arm(robot_model.params, port, realtime) as arm:
+        for step in steps:
+            if control.ended:
+                break
+            if "wait" in step:
+                end = arm.clock.now() + step["wait"]
+                while arm.clock.now() < end and not control.ended:
+                    arm.clock.sleep_until(min(end, arm.clock.now() + 0.01))
+                    arm.read_state()
+                continue
+            outcome = play_movement(
+                movements[step["play"]],
+                arm,
+                robot_model,
+                step.get("speed", speed),
+                step.get("controller", controller),
+                on_cycle=on_cycle,
+                control=control,
+            )
+            results.append(outcome)
+            if not outcome.result.completed:
+                break
+    return results
+
+
+__all__ = ["play", "play_movement", "read_script", "PlayResult", "ParameterError"]

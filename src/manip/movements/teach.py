@@ -1,0 +1,245 @@
+"""Teaching: jog the arm, capture waypoints, record paths, guide the arm by hand.
+
+- Jog a joint by a step, or continuously until stopped; jog the tool point along x, y or
+  z through the IK (a straight tool line). Every jog is a short movement through the
+  runner, capped at the teaching speed (default 250 mm/s at the tool point, as
+  industrial reduced-speed teaching).
+- Capture the present pose as a waypoint.
+- Record the encoder signals while the arm moves (by jogging, or by hand in free-drive),
+  filter them (zero-phase low-pass: the thesis had to filter its encoder signals) and
+  thin them to waypoints on request.
+- Free-drive: the drives only hold the arm's weight (gravity feedforward, no position
+  loop), so on a real arm it can be guided by hand — the thesis's arm is not self-locking.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from manip.arm.base import Arm, ArmState
+from manip.arm.protocol import Mode
+from manip.errors import InputError
+from manip.model.robot import Robot
+from manip.motion.cartesian import Line, cartesian_trajectory
+from manip.motion.trajectory import Segment, Trajectory, quintic_coefficients
+from manip.movements.library import Movement, RecordedPath, Waypoint
+from manip.run.runner import RunControl, Runner, RunOptions, RunResult
+
+TEACH_TOOL_SPEED = 0.25  # [m/s] at the tool point
+
+
+def tool_speed_cap(robot: Robot, traj: Trajectory, cap: float) -> float:
+    """How much longer ``traj`` must take so the tool point stays under ``cap`` [m/s] (>= 1)."""
+    speeds = np.linalg.norm(
+        np.einsum("nij,nj->ni", np.array([robot.jacobian(q) for q in traj.q[::10]]), traj.dq[::10]), axis=1
+    )
+    return max(1.0, float(speeds.max()) / cap * 1.02)
+
+
+def within_limits(make, duration: float, robot: Robot, cap: float) -> Trajectory:
+    """``make(duration)`` stretched until the joints' speed and acceleration limits and the
+    tool speed ``cap`` [m/s] all hold (a teaching move is never refused for being fast)."""
+    params = robot.params
+    for _ in range(8):
+        traj = make(duration)
+        factor = max(
+            float((np.abs(traj.dq).max(axis=0) / params.velocity_limits).max()),
+            float(np.sqrt((np.abs(traj.ddq).max(axis=0) / params.acceleration_limits).max())),
+            tool_speed_cap(robot, traj, cap),
+        )
+        if factor <= 1.0:
+            return traj
+        duration *= factor * 1.02
+    return traj
+
+
+def joint_move(q_from, q_to, robot: Robot, cap: float, rate: float) -> Trajectory:
+    """A rest-to-rest quintic from q_from to q_to within the joint limits and the tool cap."""
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    duration = max(0.2, float((1.875 * np.abs(q_to - q_from) / (0.5 * robot.params.velocity_limits)).max()))
+
+    def make(T):
+        return Trajectory.from_segments([Segment(0.0, T, quintic_coefficients(q_from, q_to, T))], rate)
+
+    return within_limits(make, duration, robot, cap)
+
+
+@dataclass
+class Recording:
+    """Samples of a recorded path: device times [s] and positions [rad]."""
+
+    t: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+
+    def add(self, state: ArmState) -> None:
+        if not self.t or state.time > self.t[-1]:
+            self.t.append(state.time)
+            self.q.append(np.array(state.q))
+
+
+def filtered_path(recording: Recording, rate: float = 100.0, cutoff: float = 4.0) -> RecordedPath:
+    """The recording resampled at ``rate`` [Hz] and low-pass filtered without delay (filtfilt)."""
+    from scipy.signal import butter, filtfilt
+
+    if len(recording.t) < 2:
+        raise InputError("the recording holds fewer than 2 samples: nothing was recorded")
+    t = np.array(recording.t) - recording.t[0]
+    q = np.array(recording.q)
+    grid = np.arange(0.0, t[-1] + 0.5 / rate, 1.0 / rate)
+    resampled = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
+    b, a = butter(2, cutoff / (0.5 * rate))
+    if len(grid) > 3 * max(len(a), len(b)):
+        resampled = filtfilt(b, a, resampled, axis=0, padtype="odd")
+    return RecordedPath(rate, resampled)
+
+
+def thin(path: RecordedPath, tolerance: float = 0.01) -> list[Waypoint]:
+    """Waypoints keeping the path within ``tolerance`` [rad] (Ramer-Douglas-Peucker in joint space)."""
+    q = path.q
+    keep = np.zeros(len(q), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(q) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        w = np.linspace(0.0, 1.0, b - a + 1)[:, None]
+        chord = q[a] + w * (q[b] - q[a])
+        error = np.abs(q[a : b + 1] - chord).max(axis=1)
+        k = int(np.argmax(error))
+        if error[k] > tolerance:
+            keep[a + k] = True
+            stack += [(a, a + k), (a + k, b)]
+    index = np.flatnonzero(keep)
+    times = index / path.rate
+    waypoints = [Waypoint(tuple(q[index[0]]), 0.0)]
+    for i, t_prev in zip(index[1:], times[:-1]):
+        waypoints.append(Waypoint(tuple(q[i]), float(i / path.rate - t_prev)))
+    return waypoints
+
+
+class Teacher:
+    """Teaching session on one arm: jogs, waypoints, recordings."""
+
+    def __init__(self, arm: Arm, robot: Robot, tool_speed: float = TEACH_TOOL_SPEED, options: RunOptions | None = None):
+        self.arm = arm
+        self.robot = robot
+        self.tool_speed = tool_speed
+        # a stop replans the queue (REPLAN) and acts at once, so the jog's look-ahead only has
+        # to outlast the host's gaps
+        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=1.0, settle=0.05)
+        self.waypoints: list[Waypoint] = []
+        self.recording: Recording | None = None
+        self.control = RunControl()
+
+    @property
+    def rate(self) -> float:
+        return self.robot.params.control.rate
+
+    def _run(self, traj: Trajectory) -> RunResult:
+        self.control = RunControl()
+        on_cycle = (lambda state, ref: self.recording.add(state)) if self.recording is not None else None
+        return Runner(self.arm, self.robot, self.options).run(traj, on_cycle=on_cycle, control=self.control)
+
+    def jog_joint(self, joint: int, step: float) -> RunResult:
+        """Move one joint by ``step`` [rad] (clipped to its limits)."""
+        q = self.arm.read_state().q
+        target = q.copy()
+        p = self.robot.params
+        target[joint] = float(np.clip(q[joint] + step, p.lower_limits[joint], p.upper_limits[joint]))
+        return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
+
+    def jog_joint_continuous(self, joint: int, direction: int) -> RunResult:
+        """Move one joint towards its limit at teaching speed until :meth:`stop` (or the limit)."""
+        p = self.robot.params
+        q = self.arm.read_state().q
+        target = q.copy()
+        target[joint] = p.upper_limits[joint] - 0.02 if direction > 0 else p.lower_limits[joint] + 0.02
+        return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
+
+    def jog_tool(self, axis: int, step: float) -> RunResult:
+        """Move the tool point by ``step`` [m] along base axis 0, 1 or 2 (x, y, z), straight."""
+        q = self.arm.read_state().q
+        start = self.robot.fk(q)
+        end = start.copy()
+        end[axis] += step
+        line = Line(start, end)
+        duration = max(0.2, 1.875 * abs(step) / self.tool_speed)
+        make = lambda T: cartesian_trajectory(self.robot, line, T, self.rate, q_start=q)  # noqa: E731
+        return self._run(within_limits(make, duration, self.robot, self.tool_speed))
+
+    def stop(self) -> None:
+        """End a continuous jog (decelerates along the path)."""
+        self.control.stop("jog stopped")
+
+    def capture(self, dwell: float = 0.0) -> Waypoint:
+        """The present pose as a waypoint; its duration keeps the tool under the teaching speed."""
+        q = self.arm.read_state().q
+        if not self.waypoints:
+            duration = 0.0
+        else:  # from the last waypoint kept (a dropped one no longer counts)
+            probe = joint_move(np.array(self.waypoints[-1].q), q, self.robot, self.tool_speed * 0.5, self.rate)
+            duration = round(max(1.0, probe.duration), 2)
+        waypoint = Waypoint(tuple(float(v) for v in q), duration, dwell, tuple(float(v) for v in self.robot.fk(q)))
+        self.waypoints.append(waypoint)
+        return waypoint
+
+    def start_recording(self) -> None:
+        self.recording = Recording()
+        self.recording.add(self.arm.read_state())
+
+    def stop_recording(self, rate: float = 100.0) -> RecordedPath:
+        recording, self.recording = self.recording, None
+        if recording is None:
+            raise InputError("no recording in progress")
+        recording.add(self.arm.read_state())
+        return filtered_path(recording, rate)
+
+    def movement(self, name: str, description: str = "", path: RecordedPath | None = None) -> Movement:
+        """The taught waypoints (or a recorded path) as a movement to save."""
+        params = self.robot.params
+        if path is not None:
+            return Movement(name, params.name, params.joint_names, "recording", description=description, path=path)
+        if len(self.waypoints) < 2:
+            raise InputError(f"capture at least 2 waypoints first ({len(self.waypoints)} so far)")
+        return Movement(
+            name, params.name, params.joint_names, "waypoints", description=description, waypoints=tuple(self.waypoints)
+        )
+
+
+def free_drive(
+    arm: Arm, robot: Robot, control: RunControl, on_cycle=None, duration: float = math.inf
+) -> list[ArmState]:
+    """Free-drive until ``control`` stops it: the device carries the arm's weight itself (its
+    gravity model, Mode.FREE_DRIVE) and a hand guides the arm; at the end the device holds
+    the pose where the hand left it.
+
+    The host only watches (at the control rate): a host that stalls longer than the
+    device's watchdog gets a protective stop, which holds the arm. Returns the states seen;
+    feed them to a :class:`Recording`.
+    """
+    dt = 1.0 / arm.params.control.rate
+    arm.enable(Mode.FREE_DRIVE)
+    clock = arm.clock
+    start = clock.now()
+    states = []
+    k = 0
+    while not control.ended and clock.now() - start < duration:
+        state = arm.read_state()
+        if state.stopped:
+            break
+        states.append(state)
+        if on_cycle is not None:
+            on_cycle(state)
+        k += 1
+        clock.sleep_until(start + k * dt)
+    if control.estop:
+        arm.emergency_stop()
+    elif control.halt_reason:
+        arm.protective_stop()
+    elif not arm.read_state().stopped:
+        arm.enable(Mode.STREAMING)  # hold where the hand left the arm
+    return states

@@ -1,0 +1,51 @@
+"""Ending safely when the terminal goes away or the process is asked to end.
+
+The arm has no brakes and may be serial-linked: a command-line run that dies with its
+terminal must not leave the arm moving, nor drop it. :func:`stop_on_signals` turns SIGHUP
+(the terminal closed) and SIGTERM into a protective stop of the run in progress — the
+device decelerates and holds, the run's log is closed, the command returns.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from manip.run.runner import RunControl
+
+#: the signals that mean "end now, safely"
+ENDING_SIGNALS = (signal.SIGHUP, signal.SIGTERM)
+
+
+def describe(signum: int) -> str:
+    """Why a process ends, in plain words, for a signal number."""
+    if signum == signal.SIGHUP:
+        return "the terminal closed (SIGHUP)"
+    return f"the process was asked to end ({signal.Signals(signum).name})"
+
+
+@contextmanager
+def stop_on_signals(control: RunControl) -> Iterator[RunControl]:
+    """Within the block, SIGHUP and SIGTERM make ``control`` ask for a protective stop.
+
+    Python takes signal handlers only in the main thread: elsewhere (a UI's worker) this
+    does nothing, and the UI catches the signals itself. The previous handlers come back
+    at the end.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield control
+        return
+    previous = {}
+
+    def handler(signum, _frame):
+        control.protective_stop(describe(signum))
+
+    for sig in ENDING_SIGNALS:
+        previous[sig] = signal.signal(sig, handler)
+    try:
+        yield control
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)

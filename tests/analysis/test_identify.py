@@ -1,0 +1,304 @@
+"""Identification from execution logs, and PID tuning, on the simulated arm with known truth."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from manip import Robot, kernels
+from manip.analysis.identify import Filtering, IdentifiedModel, base_parameters, excitation, identify_logs, regressor
+from manip.analysis.tune import tune
+from manip.arm.protocol import Mode
+from manip.arm.simulated import SimArm
+from manip.control.controllers import Feedforward
+from manip.motion.trajectory import movement, rest_to_rest
+from manip.run.runner import Runner, RunOptions, read_log
+from manip.sim import Mismatch, simulate
+from manip.sim.plant import Plant, true_params
+
+MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
+_PLANT = Plant.build(Robot.load("manip3").params, MISMATCH)
+TRUE_VISCOUS, TRUE_COULOMB = (
+    _PLANT.P[kernels.ROW_VISCOUS],
+    _PLANT.P[kernels.ROW_COULOMB],
+)  # what the simulated arm feels
+
+
+@pytest.fixture(scope="module")
+def excitation_log(tmp_path_factory):
+    robot = Robot.load("manip3")
+    traj, condition = excitation(robot, 20.0)
+    assert condition < 500
+    traj.check(robot.params)
+    path = tmp_path_factory.mktemp("ident") / "excitation.csv"
+    assert _record(robot, traj, path, MISMATCH).completed  # no added noise: encoder counts only
+    return path
+
+
+def _record(robot, traj, path, mismatch, late_host=None):
+    """Run ``traj`` in direct mode on a SimArm under ``mismatch``, logging to ``path``;
+    ``late_host(arm)`` may give the runner a per-cycle callback (a host that is late)."""
+    with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
+        options = RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)
+        return Runner(arm, robot, options).run(traj, on_cycle=late_host(arm) if late_host else None)
+
+
+@pytest.fixture(scope="module")
+def identified(robot, excitation_log):
+    return identify_logs(robot, [excitation_log])
+
+
+def test_friction_recovered_within_5_percent(identified):
+    est = identified
+    assert np.abs(est.viscous / TRUE_VISCOUS - 1).max() < 0.05, est.viscous
+    assert np.abs(est.coulomb / TRUE_COULOMB - 1).max() < 0.05, est.coulomb
+    assert est.condition < 100 and est.residual_rms < 0.05
+    assert (est.viscous_se > 0).all() and (est.viscous_se < 0.2 * TRUE_VISCOUS).all()
+
+
+def _true_column_vector():
+    """The simulated arm's own values of every regressor column (inertial, armature, friction)."""
+    truth = Robot(true_params(Robot.load("manip3").params, MISMATCH))
+    theta_true = np.concatenate([truth.model.inertias[i].toDynamicParameters() for i in range(1, 4)])
+    return np.concatenate([theta_true, truth.armature * MISMATCH.inertia, TRUE_VISCOUS, TRUE_COULOMB])
+
+
+def _base_comparison(robot, est):
+    """Estimated and true base parameters (the true column vector through the base definitions)."""
+    return est, base_parameters(robot).of(_true_column_vector())[: len(est.base)]
+
+
+def test_base_parameters_reproduce_every_column(robot):
+    """Any parameter vector's torques equal those of its base parameters, at states never used to find them."""
+    base = base_parameters(robot)
+    rng = np.random.default_rng(7)
+    W = regressor(robot, *rng.uniform(-3, 3, (3, 20, 3)))
+    full = rng.normal(size=W.shape[1])
+    assert len(base.columns) < W.shape[1]  # some columns are not identifiable and were merged
+    assert np.allclose(W @ full, W[:, base.columns] @ base.of(full), atol=1e-9 * np.abs(W @ full).max())
+    inertial = W[:, : base.to_inertial.shape[0]] @ (base.to_inertial @ base.of(full))
+    n_inertial = base.to_inertial.shape[0]
+    is_inertial = base.columns < n_inertial
+    assert np.allclose(
+        inertial, W[:, base.columns[is_inertial]] @ base.of(full)[is_inertial], atol=1e-9 * np.abs(inertial).max()
+    )
+
+
+def test_dominant_base_parameters_within_2_percent(robot, identified):
+    est, base_true = _base_comparison(robot, identified)
+    assert len(est.base) >= 12
+    large = np.abs(base_true) > 0.01  # the dominant ones: masses, first moments, main inertias
+    assert large.sum() >= 6
+    assert (np.abs(est.base - base_true)[large] / np.abs(base_true)[large]).max() < 0.02
+
+
+def test_well_determined_base_parameters_within_10_percent(robot, identified):
+    est, base_true = _base_comparison(robot, identified)
+    determined = est.base_se < 0.05 * np.abs(est.base)
+    assert determined.sum() >= 8
+    relative = np.abs(est.base - base_true)[determined] / np.abs(base_true)[determined]
+    assert relative.max() < 0.10, dict(zip(np.array(est.base_columns)[determined], relative.round(3)))
+    # the standard errors are honest: no estimate, determined or not, is off by more than 4 of them
+    z = (est.base - base_true) / est.base_se
+    assert np.abs(z).max() < 4, dict(zip(est.base_columns, z.round(1)))
+
+
+def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, identified, tmp_path):
+    est = identified
+    overlay = IdentifiedModel.from_estimate(robot, est).save(tmp_path / "identified.yaml")
+    identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, overlay))
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    nominal = simulate(robot, traj, "dynamic", MISMATCH)
+    better = simulate(robot, traj, identified, MISMATCH)
+    assert (better.mse <= nominal.mse).all(), (better.mse, nominal.mse)
+    assert better.mse.sum() < 0.2 * nominal.mse.sum()
+
+
+def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_path):
+    """A late host cycle (the device held the last voltage for a few ticks) leaves gaps in a
+    direct-mode log: identification fills them in rather than refusing the log."""
+    path = tmp_path / "late.csv"
+
+    def late_now_and_then(arm):
+        def on_cycle(state, reference):
+            if int(round(state.time * 1e3)) % 37 == 0:
+                arm.clock.sleep_until(arm.clock.now() + 0.0025)  # the host wakes 2.5 ms late
+
+        return on_cycle
+
+    result = _record(robot, excitation(robot, 12.0)[0], path, MISMATCH, late_now_and_then)
+    assert result.completed and result.overruns > 100
+    steps = np.round(np.diff(read_log(path)["t"]) * 1e3)
+    assert (steps > 1).sum() > 100  # the log has gaps
+    est = identify_logs(robot, [path])
+    assert np.abs(est.viscous / TRUE_VISCOUS - 1).max() < 0.05 and np.abs(est.coulomb / TRUE_COULOMB - 1).max() < 0.05
+    base_true = base_parameters(robot).of(_true_column_vector())[: len(est.base)]
+    large = np.abs(base_true) > 0.01
+    assert (np.abs(est.base - base_true)[large] / np.abs(base_true)[large]).max() < 0.02
+
+
+@pytest.mark.slow
+def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp_path):
+    """`manip identify --excite --port`: the excitation in real time through the emulator (a
+    real pty), then identified from that log. How accurate that is depends on how late the
+    host's cycles come (the log assumes each command acts from the next tick): that figure is
+    measured by `bench/bench_identify.py serial`; the accuracy on the device's own clock is
+    asserted above (`test_ticks_the_host_missed_are_filled_in_as_the_device_held_them`)."""
+    port, _ = emulator
+    log = tmp_path / "serial.csv"
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=120, check=True
+    )  # noqa: E731
+    run("identify", "--excite", "--port", port, "--duration", "10", str(log))
+    rows = read_log(log)
+    assert rows["t"][-1] - rows["t"][0] > 10.0  # the whole excitation, on the device's clock
+    out = json.loads(run("identify", str(log), "--out", str(tmp_path / "serial.yaml"), "--json").stdout)
+    assert set(out["friction"]) == set(robot.joint_names)
+    IdentifiedModel.load(robot, tmp_path / "serial.yaml")  # the overlay it wrote loads
+    nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
+    viscous = np.array([out["friction"][j]["viscous"] for j in robot.joint_names])
+    coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
+    assert np.all(viscous > 0) and np.all(coulomb > 0), (viscous, coulomb)
+    # order of magnitude only: a model this far off would come from a broken log, not a late host
+    assert np.all(np.abs(np.log(viscous / nominal[kernels.ROW_VISCOUS])) < np.log(2)), viscous
+    assert np.all(np.abs(np.log(coulomb / nominal[kernels.ROW_COULOMB])) < np.log(2)), coulomb
+
+
+def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
+    """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
+    cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)
+    log = tmp_path / "cable.csv"
+    assert _record(robot, excitation(robot, 20.0)[0], log, cable).completed
+    with_spring = identify_logs(robot, [log], springs=["column"])
+    without = identify_logs(robot, [log])
+    k, c = with_spring.stiffness[0], with_spring.spring_offset[0]
+    assert abs(k / 1.5 - 1) < 0.02 and abs(-c / k - 0.2) < 0.01, (k, c)  # stiffness and rest angle
+    assert (with_spring.stiffness[1:] == 0).all() and np.isnan(with_spring.stiffness_se[1:]).all()
+    assert without.residual_rms > 20 * with_spring.residual_rms  # the missing term shows in the residual
+    overlay = IdentifiedModel.load(
+        robot, IdentifiedModel.from_estimate(robot, with_spring).save(tmp_path / "cable.yaml")
+    )
+    assert overlay.stiffness[0] == k and overlay.spring_offset[0] == c
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    nominal = simulate(robot, traj, "dynamic", cable)
+    identified = simulate(robot, traj, Feedforward(robot, "dynamic", identified=overlay), cable)
+    assert identified.mse[0] < 0.01 * nominal.mse[0], (identified.mse, nominal.mse)
+
+
+def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
+    from manip.model.params import ParameterError
+
+    short = tmp_path / "short.csv"
+    short.write_text("t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n0,0,0,0,0,0,0,0\n")
+    with pytest.raises(ValueError):
+        identify_logs(Robot.load("test_rig"), [short])
+    header = "t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n"
+    for name, text, message in (
+        ("other.csv", "time,x\n1,2\n", "other.csv: not a run log"),
+        ("broken.csv", header + "0,0,0,0,0,0,0,1\n0.001,0,x,0,0,0,0,1\n", r"broken.csv:3: broken row .*'x'"),
+        (
+            "ragged.csv",
+            header + "0,0,0,0,0,0,0,1\n0.001,0,0\n",
+            "ragged.csv:3: broken row .*3 fields, the header has 8",
+        ),
+        ("rig.csv", header + "0,0,0,0,0,0,0,1\n", "positions of 1 joint.*manip3 has 3"),
+    ):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError, match=message):
+            identify_logs(robot, [tmp_path / name])
+    from manip_apps.cli import main
+
+    assert (
+        main(
+            [
+                "identify",
+                "--excite",
+                "--duration",
+                "2",
+                "--port",
+                str(tmp_path / "no-such-port"),
+                str(tmp_path / "x.csv"),
+            ]
+        )
+        == 1
+    )
+    assert not (tmp_path / "x.csv").exists()
+    with pytest.raises(ValueError, match="regressor_cutoff 600 Hz must lie in"):
+        identify_logs(robot, [excitation_log], Filtering(regressor_cutoff=600.0))
+    streamed = tmp_path / "streamed.csv"
+    with SimArm(robot.params) as arm:
+        Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=streamed)).run(
+            rest_to_rest([[0, 0, 0], [0.3, 0.3, 0.3]], 1.0)
+        )
+    with pytest.raises(ValueError, match="streaming-mode log"):
+        identify_logs(robot, [streamed])
+    with pytest.raises(ValueError, match="no joint named 'wrist'"):
+        identify_logs(robot, [excitation_log], springs=["wrist"])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("kind: something_else\n")
+    with pytest.raises(ParameterError, match="model overlay"):
+        IdentifiedModel.load(robot, bad)
+    good = IdentifiedModel(robot, np.zeros(30), np.zeros(3), np.ones(3), np.ones(3)).save(tmp_path / "good.yaml")
+    text = good.read_text()
+    old = yaml.safe_load(text)
+    del old["springs"]  # an overlay written before springs existed still loads, without springs
+    (tmp_path / "old.yaml").write_text(yaml.safe_dump(old))
+    assert (IdentifiedModel.load(robot, tmp_path / "old.yaml").stiffness == 0).all()
+    (tmp_path / "nan.yaml").write_text(text.replace("viscous:\n  - 1.0", "viscous:\n  - .nan"))
+    with pytest.raises(ParameterError, match="friction"):
+        IdentifiedModel.load(robot, tmp_path / "nan.yaml")
+    short = yaml.safe_load(text)
+    short["regressor_theta"] = short["regressor_theta"][:29]
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(short))
+    with pytest.raises(ParameterError, match="regressor_theta: expected 30 entries, got 29") as info:
+        IdentifiedModel.load(robot, tmp_path / "short.yaml")
+    assert info.value.line is not None  # the schema reader names the line
+
+
+def test_tuned_gains_lower_the_mse(robot):
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    result = tune(robot, traj, iterations=40)
+    assert result.new_mse.sum() < result.old_mse.sum()
+    ratio = result.new_gains / result.old_gains
+    assert (ratio <= 5.0 + 1e-9).all() and (ratio >= 0.2 - 1e-9).all()
+
+
+def test_documented_command_sequence(tmp_path):
+    """README: record an excitation, identify, and compare the feedforwards (manip CLI)."""
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=300, check=True
+    )  # noqa: E731
+    log = tmp_path / "excitation.csv"
+    overlay = tmp_path / "identified.yaml"
+    run(
+        "identify",
+        "--excite",
+        "--mass",
+        "1.15",
+        "--inertia",
+        "1.15",
+        "--friction",
+        "1.3",
+        "--cable-spring",
+        "1.5",
+        str(log),
+    )
+    out = json.loads(run("identify", str(log), "--spring", "column", "--out", str(overlay), "--json").stdout)
+    assert abs(out["springs"]["column"]["stiffness"] - 1.5) < 0.03 and set(out["springs"]) == {"column"}
+    assert set(out["friction"]) == {"column", "shoulder", "elbow"} and overlay.is_file()
+    assert out["base_parameters"]["forearm.mcx"]["definition"] == {"forearm.mcx": 1.0}
+    table = run("identify", str(log), "--spring", "column", "--out", str(overlay)).stdout
+    assert "column     " in table and "in base parameter column.Izz" in table  # its rotor merges with the link
+    result = json.loads(
+        run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout
+    )
+    nominal, identified = result["ff"]["mean_mse"], result["ff_identified"]["mean_mse"]
+    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (
+        identified,
+        nominal,
+    )  # the column too: its cable is identified

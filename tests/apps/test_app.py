@@ -1,0 +1,303 @@
+"""The Textual app, driven by Textual's own Pilot, and snapshots of each view."""
+
+from __future__ import annotations
+
+import asyncio
+import fcntl
+import os
+import pty
+import signal
+import struct
+import sys
+import termios
+import time
+from pathlib import Path
+from select import select as wait_readable
+
+import numpy as np
+import pytest
+
+from manip.arm.protocol import Flag
+from manip.run.runner import read_log
+from manip_apps.tui.app import build
+from manip_apps.tui.widgets import ConfirmScreen, NameScreen
+
+pytestmark = pytest.mark.slow
+
+
+async def settle(pilot, predicate, timeout=30.0):
+    """Wait (pumping the app) until ``predicate()`` holds."""
+    loop = asyncio.get_running_loop()
+    end = loop.time() + timeout
+    while not predicate():
+        if loop.time() > end:
+            raise AssertionError(f"timed out; last message: {pilot.app.worker.snapshot.message!r}")
+        await pilot.pause(0.05)
+
+
+def row_names(table) -> list[str]:
+    return [str(k.value) for k in table.rows]
+
+
+def select(table, name: str) -> None:
+    """Put a DataTable's cursor on the row keyed ``name``."""
+    table.move_cursor(row=row_names(table).index(name))
+
+
+async def start_demo(pilot, name: str) -> None:
+    """From a fresh start: the Execute view, ``name`` selected, enter, and the run under way."""
+    worker = pilot.app.worker
+    await settle(pilot, lambda: worker.snapshot.message == "ready")
+    await pilot.press("e")
+    select(pilot.app.query_one("#run-list"), name)
+    await pilot.press("enter")
+    await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+
+
+def test_teach_save_execute_erase(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("enter")  # capture the start pose
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 1)
+            await pilot.press("2", "plus", "plus", "plus")  # shoulder up three steps
+            await pilot.press("3", "minus", "minus")  # elbow
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            await pilot.press("enter")
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 2)
+            assert app.query_one("#waypoints").row_count == 2
+            await pilot.press("n")
+            assert isinstance(app.screen, NameScreen)
+            await pilot.press(*"lift", "enter")
+            await settle(pilot, lambda: (tmp_path / "lib" / "lift.yaml").is_file())
+            await settle(pilot, lambda: "saved 'lift'" in worker.snapshot.message)
+            # execute it
+            await pilot.press("e")
+            await pilot.pause(0.7)  # the library list refreshes after saving
+            select(app.query_one("#run-list"), "lift")
+            await pilot.press("enter")
+            await settle(pilot, lambda: "lift: done" in worker.snapshot.result, timeout=60)
+            assert "RMS error [mrad]" in worker.snapshot.result and "Log:" in worker.snapshot.result
+            assert list((tmp_path / "logs").glob("lift-*.csv"))
+            # erase it, with the confirmation dialog
+            await pilot.press("l")
+            lib_table = app.query_one("#library-table")
+            select(lib_table, "lift")
+            await pilot.press("delete")
+            assert isinstance(app.screen, ConfirmScreen)
+            await pilot.press("y")
+            await settle(pilot, lambda: not (tmp_path / "lib" / "lift.yaml").exists())
+            assert "lift" not in row_names(lib_table)
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await start_demo(pilot, "demo_wave")
+            await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
+            await pilot.press("space")  # pause ...
+            await settle(pilot, lambda: worker.snapshot.paused)
+            await pilot.press("space")  # ... and resume
+            await settle(pilot, lambda: not worker.snapshot.paused)
+            await pilot.press("escape")  # E-STOP, while the movement runs
+            await settle(
+                pilot,
+                lambda: "EMERGENCY STOP" in worker.snapshot.message or "emergency stop" in worker.snapshot.message,
+            )
+            await settle(pilot, lambda: not worker.snapshot.busy)
+            assert worker.snapshot.state.flags.latched and not worker.snapshot.state.enabled
+            assert "error" in app.query_one("#message").classes
+            await pilot.press("ctrl+r")
+            await settle(pilot, lambda: worker.snapshot.message.startswith("reset"))
+            assert worker.snapshot.state.enabled
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+def test_bad_movement_file_is_shown_not_hidden(tmp_path, monkeypatch):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "broken.yaml").write_text("schema_version: 1\nname: broken\n")
+    app = build(library=str(lib), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await pilot.press("l")
+            problems = str(app.query_one("#library-problems").render())
+            assert "broken.yaml" in problems and "missing key" in problems
+            assert "demo_square" in row_names(app.query_one("#library-table"))
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
+SNAPSHOT_LIBRARY = str(Path("tests") / "snapshot-library-that-does-not-exist")
+
+
+async def _ready(pilot):
+    await settle(pilot, lambda: pilot.app.worker.snapshot.message == "ready")
+    await pilot.pause(0.2)
+
+
+@pytest.mark.parametrize("view", ["t", "e", "l", "question_mark"])
+def test_snapshot_of_each_view(snap_compare, view):
+    app = build(library=SNAPSHOT_LIBRARY, realtime=False)
+
+    async def run_before(pilot):
+        await _ready(pilot)
+        await pilot.press(view)
+        await pilot.pause(0.3)
+
+    assert snap_compare(app, terminal_size=(150, 42), run_before=run_before)
+
+
+def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path, monkeypatch):
+    """Issue 12: Right in Teach jogged *and* switched to Execute, and the next Enter (meant as
+    "capture a waypoint") started a demo. Replayed exactly: start, Right, Enter."""
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+    posted = []
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            original = worker.post
+            worker.post = lambda *command: (posted.append(command[0]), original(*command))
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            for key in ("right", "left", "down", "up"):
+                await pilot.press(key)
+                assert app.view == "teach", f"{key} changed the view"
+            await pilot.press("enter")
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            assert "execute" not in posted and posted[-1] == "capture"
+            assert not list(tmp_path.glob("logs/*.csv"))  # no run was started
+            await pilot.press("e", "t")  # the view changes only when asked
+            assert app.view == "teach"
+
+    asyncio.run(scenario())
+
+
+def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True)  # in real time: still running when s comes
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await start_demo(pilot, "demo_square")
+            await pilot.press("s")
+            await settle(pilot, lambda: not worker.snapshot.busy and worker.snapshot.result)
+            assert worker.snapshot.message.startswith("demo_square: stopped by the user"), worker.snapshot.message
+            assert "jog" not in worker.snapshot.message
+
+    asyncio.run(scenario())
+
+
+def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(
+        library=str(tmp_path / "lib"), realtime=True
+    )  # in real time: the run is under way when the terminal goes
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await start_demo(pilot, "demo_wave")
+            app.terminal_lost("the terminal closed (SIGHUP)")
+            await pilot.pause(0.1)
+        assert not worker.is_alive()
+        device = worker.arm.device  # the simulated device runs on where a real one would
+        for _ in range(2000):
+            device.tick()
+        assert device.flags & Flag.STOPPED and device.enabled  # held, not dropped
+        assert "terminal closed" in device.cause or "protective stop requested" in device.cause
+        logs = list(tmp_path.glob("logs/*.csv"))
+        assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log was closed whole
+
+    asyncio.run(scenario())
+
+
+#: the session leader of the app's terminal, as `make run` is: it outlives the hang-up (so the
+#: kernel's SIGHUP never reaches the app) and waits for the app in its own process group
+_LIKE_MAKE = """
+import signal, subprocess, sys
+signal.signal(signal.SIGHUP, signal.SIG_IGN)
+app = subprocess.Popen(sys.argv[1:], preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL))
+sys.exit(app.wait())
+"""
+
+
+def _app_in_a_terminal(*args: str, env: dict) -> tuple[int, int]:
+    """``manip app`` under a make-like parent in a real pseudo-terminal: (parent pid, master fd)."""
+    pid, master = pty.fork()
+    if pid == 0:  # the child: a new session whose controlling terminal is the pty
+        command = [sys.executable, "-c", _LIKE_MAKE, sys.executable, "-m", "manip_apps.cli", "app", *args]
+        os.execvpe(sys.executable, command, {**os.environ, **env, "TERM": "xterm-256color"})
+    fcntl.ioctl(master, termios.TIOCSWINSZ, struct.pack("HHHH", 42, 150, 0, 0))
+    return pid, master
+
+
+def _read_until(master: int, needle: bytes, timeout: float = 60.0) -> bytes:
+    seen = b""
+    end = time.monotonic() + timeout
+    while needle not in seen:
+        assert time.monotonic() < end, f"{needle!r} never appeared"
+        ready, _, _ = wait_readable([master], [], [], 0.2)
+        if ready:
+            seen += os.read(master, 65536)
+    return seen
+
+
+def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, emulator):
+    """Issue 12: under `make run`, the app outlived its terminal for 22 minutes, commanding the
+    arm (make takes the hang-up, the app only sees EOF). Now the terminal closes (the pty's
+    other end, as when tmux or an ssh session goes) during an execution on a serial-linked
+    arm: the app makes a protective stop and ends, and the arm is found holding its pose."""
+    port, _ = emulator
+    pid, master = _app_in_a_terminal(
+        "--port", port, env={"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")}
+    )
+    try:
+        _read_until(master, b"ready")
+        os.write(master, b"e")
+        time.sleep(0.5)
+        os.write(master, b"\r")
+        _read_until(master, b"executing")
+        time.sleep(0.5)
+    finally:
+        os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
+    deadline = time.monotonic() + 30.0  # generous: the figure (well under 1 s) is in bench/
+    try:
+        while os.waitpid(pid, os.WNOHANG) == (0, 0):
+            assert time.monotonic() < deadline, "the app lived on without its terminal"
+            time.sleep(0.02)
+    finally:  # never leave an app behind, whatever failed (its group outlives the parent)
+        try:
+            os.killpg(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    logs = list((tmp_path / "logs").glob("*.csv"))
+    assert len(logs) == 1 and read_log(logs[0])["t"].size > 0  # the run's log is whole
+    from manip.arm.serial_arm import SerialArm
+    from manip.model.params import load_params
+
+    with SerialArm(port, load_params("manip3")) as arm:
+        for _ in range(300):  # the device finishes its deceleration
+            state = arm.read_state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.enabled, state.flags  # held, drives on
+        assert np.abs(state.dq).max() < 0.05

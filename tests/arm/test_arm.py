@@ -1,0 +1,521 @@
+"""Arms, the device's safety, the runner — on SimArm, and through the emulator over a real pty."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from manip.arm.base import ArmLinkError, ArmRefused
+from manip.arm.device import Device, SetpointSI
+from manip.arm.protocol import Flag, Mode
+from manip.arm.simulated import SimArm
+from manip.motion.trajectory import movement, rest_to_rest
+from manip.run.runner import Runner, RunOptions, StopCause, read_log
+
+
+def wait(arm, seconds, every=0.01):
+    """Let simulated time pass like a host does: a frame every ``every`` seconds."""
+    end = arm.clock.now() + seconds
+    while arm.clock.now() < end:
+        arm.clock.sleep_until(min(end, arm.clock.now() + every))
+        state = arm.read_state()
+    return state
+
+
+def serial_arm(port, robot, **kw):
+    from manip.arm.serial_arm import SerialArm
+
+    return SerialArm(port, robot.params, **kw)
+
+
+# --------------------------------------------------------------------------- device safety
+
+
+def test_emergency_stop_is_immediate_and_latched(robot):
+    d = Device(robot.params, q0=[0.0, 0.5, 0.0])
+    d.enable(Mode.DIRECT)
+    d.set_voltages(np.array([5.0, 5.0, 5.0]))
+    for _ in range(50):
+        d.frame_received()
+        d.tick()
+    d.emergency_stop()
+    d.tick()
+    assert (d.applied == 0).all() and d.flags & Flag.ESTOP and not d.enabled
+    assert d.enable(Mode.DIRECT) is not None  # refused while latched
+    d.reset()
+    assert d.enable(Mode.DIRECT) is None
+
+
+def test_protective_stop_decelerates_then_holds(robot):
+    arm = SimArm(robot.params)
+    with arm:
+        arm.enable(Mode.STREAMING)
+        plan = rest_to_rest([arm.read_state().q, [1.5, 0.3, -0.4]], 2.0)
+        t0 = arm.read_state().time + 0.01
+        arm.send_setpoints(t0 + plan.t[:900], plan.q[:900], plan.dq[:900], np.zeros((900, 3)))
+        moving = wait(arm, 0.8)
+        assert np.abs(moving.dq).max() > 0.5
+        arm.protective_stop()
+        speeds = []
+        for _ in range(60):
+            state = wait(arm, 0.01)
+            speeds.append(np.abs(state.dq).max())
+        assert state.flags & Flag.STOPPED and state.enabled and (state.u != 0).any()  # holding, drives on
+        assert speeds[0] > 0.1 and max(speeds[-10:]) < 0.05  # it came to rest under control
+        with pytest.raises(ArmRefused, match="latched"):
+            arm.enable(Mode.STREAMING)
+        arm.reset()
+        arm.enable(Mode.STREAMING)  # after a reset the device holds where it is, not a stale setpoint
+        after = wait(arm, 0.3)
+        assert np.abs(after.dq).max() < 0.2
+
+
+def test_buffer_underrun_while_moving_is_a_protective_stop(robot):
+    with SimArm(robot.params) as arm:
+        arm.enable(Mode.STREAMING)
+        plan = rest_to_rest([arm.read_state().q, [0.8, 0.0, 0.0]], 2.0)
+        t0 = arm.read_state().time + 0.01
+        arm.send_setpoints(t0 + plan.t[:500], plan.q[:500], plan.dq[:500], np.zeros((500, 3)))
+        state = wait(arm, 1.5)
+        assert state.flags & Flag.UNDERRUN and state.flags.latched
+        assert "ran dry" in arm.device.cause
+
+
+def test_joint_limit_stops_the_arm(robot):
+    with SimArm(robot.params, q0=[2.95, 0.0, 0.0]) as arm:
+        arm.enable(Mode.DIRECT)
+        with pytest.raises(ArmRefused, match="latched"):  # once stopped, commands are refused
+            for _ in range(2000):
+                arm.command_voltages([12.0, 0.0, 0.0])
+                arm.clock.sleep_until(arm.clock.now() + 0.001)
+        state = wait(arm, 0.5)
+        assert state.flags & Flag.LIMIT and "column would pass its limit" in arm.device.cause
+
+
+def test_voltages_are_clamped_and_reported(robot):
+    with SimArm(robot.params) as arm:
+        arm.enable(Mode.DIRECT)
+        applied = arm.command_voltages([30.0, -30.0, 1.0])
+        assert applied.tolist() == [24.0, -24.0, 1.0]
+        arm.clock.sleep_until(arm.clock.now() + 0.002)
+        state = arm.read_state()
+        assert state.u.tolist() == [24.0, -24.0, 1.0] and state.flags & Flag.SATURATED
+
+
+def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
+    d = Device(robot.params)
+    d.enable(Mode.DIRECT)
+    d.set_voltages(np.array([3.0, 0.0, 0.0]))
+    for _ in range(99):
+        d.tick()
+    assert d.enabled
+    for _ in range(3):
+        d.tick()
+    assert not d.enabled and d.flags & Flag.WATCHDOG and (d.applied == 0).all()
+    # streaming waits longer (the buffer covers short stalls), then stops under control and holds
+    s = Device(robot.params)
+    s.enable(Mode.STREAMING)
+    plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0)
+    s.add_setpoints(
+        [
+            SetpointSI(s.time + 0.01 + t, q, dq, np.zeros(3))
+            for t, q, dq in zip(plan.t[:900], plan.q[:900], plan.dq[:900])
+        ]
+    )
+    for _ in range(450):
+        s.tick()
+    assert s.enabled and not s.flags & Flag.WATCHDOG
+    for _ in range(60):
+        s.tick()
+    assert s.flags & Flag.WATCHDOG and s.flags & (Flag.STOPPING | Flag.STOPPED) and s.enabled
+    # idle (an empty buffer, at rest), a streaming device holds through any silence
+    idle = Device(robot.params)
+    idle.enable(Mode.STREAMING)
+    for _ in range(2000):
+        idle.tick()
+    assert idle.enabled and not idle.flags.latched
+
+
+# --------------------------------------------------------------------------- runner
+
+
+@pytest.mark.parametrize("mode", [Mode.DIRECT, Mode.STREAMING])
+def test_runner_eases_in_and_logs_every_cycle(robot, tmp_path, mode):
+    log = tmp_path / "run.csv"
+    with SimArm(robot.params, q0=[0.2, -0.1, 0.1]) as arm:
+        result = Runner(arm, robot, RunOptions(mode=mode, log_path=log)).run(movement(robot.params, "comparison"))
+    assert result.completed and result.cause == ""
+    data = read_log(log)
+    assert len(data["t"]) == len(result.t) and np.allclose(data["q"], result.q, atol=1e-8)
+    assert np.allclose(data["q_ref"][0], [0.2, -0.1, 0.1], atol=1e-3)  # started from where the arm was
+    assert (result.mse < 1e-4).all()
+    # times are those of the encoder readings: only the very first cycle, before the device's
+    # first tick, reads sample 0 a second time
+    assert np.all(np.diff(data["t"])[1:] > 0) and np.diff(data["t"])[0] >= 0
+
+
+def test_runner_stops_on_tracking_error(robot, tmp_path):
+    from manip.sim import Mismatch
+
+    with SimArm(robot.params, mismatch=Mismatch(mass=4.0)) as arm:
+        opts = RunOptions(
+            mode=Mode.STREAMING, feedforward="none", tracking_tolerance=0.02, log_path=tmp_path / "stop.csv"
+        )
+        result = Runner(arm, robot, opts).run(movement(robot.params, "comparison"))
+        assert result.stop is StopCause.TRACKING_ERROR and "tracking error" in result.cause
+        assert read_log(tmp_path / "stop.csv")["t"].size == result.t.size > 0
+        assert wait(arm, 1.0).flags & (Flag.STOPPED | Flag.STOPPING)
+        with pytest.raises(ArmRefused, match="reset it first"):
+            Runner(arm, robot).run(movement(robot.params, "comparison"))
+
+
+def test_runner_refuses_a_trajectory_beyond_the_limits(robot):
+    from manip.motion.trajectory import TrajectoryError
+
+    with SimArm(robot.params) as arm:
+        with pytest.raises(TrajectoryError, match="velocity limit"):
+            Runner(arm, robot).run(rest_to_rest([[0, 0, 0], [2.04, 0, 0]], 1.2))  # 3.19 rad/s, 8.2 rad/s^2
+
+
+# --------------------------------------------------------------------------- through the emulator
+
+
+def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    traj = movement(robot.params, "comparison")
+    with serial_arm(port, robot) as arm:
+        start = arm.read_state().q  # the emulated arm has sagged a little with its drives off
+        remote = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    with SimArm(robot.params, q0=start) as sim:
+        local = Runner(sim, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    assert local.completed and remote.completed, remote.cause
+
+    # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time), in
+    # plan time: from where each reference starts to move (the serial link's first cycle, which
+    # fills the look-ahead frame by frame, logs its row later than the simulated arm's)
+    def plan_time(result):
+        moving = np.flatnonzero(np.abs(result.q_ref - result.q_ref[0]).max(axis=1) > 1e-6)[0]
+        return result.t - result.t[moving]
+
+    # compared at the ticks the host read through the link (the simulated arm is read at
+    # every tick; interpolating across a late host cycle would compare a chord to a curve)
+    t_local, t_remote = plan_time(local), plan_time(remote)
+    for j in range(3):
+        e_local = np.interp(t_remote, t_local, local.q_ref[:, j] - local.q[:, j])
+        e_remote = remote.q_ref[:, j] - remote.q[:, j]
+        along = (t_remote >= 0) & (t_remote <= t_local[-1] - 0.05)  # the movement, from its first step
+        assert np.abs(e_remote - e_local)[along].max() < 3e-3, j
+    assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
+
+
+@pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
+def test_an_emergency_stop_from_another_thread_ends_the_run_with_its_reason(robot, mode):
+    """The screen cuts the drives between two of the runner's cycles, before the runner sees
+    its request: the arm refuses the next command, and the run ends saying emergency stop."""
+    with SimArm(robot.params) as arm:
+
+        def screen_presses_escape(state, reference):
+            if state.time > 0.3 and state.enabled:
+                arm.emergency_stop()  # straight to the arm, as the app's screen thread does
+
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=screen_presses_escape
+        )
+    assert result.stop is StopCause.EMERGENCY_STOP, result.cause
+    assert result.final_state.flags & Flag.ESTOP
+
+
+def test_streaming_refills_the_whole_lookahead_right_after_a_host_stall(robot):
+    """A 0.28 s host stall (under the 0.3 s look-ahead), then a 50 ms one a cycle later: the
+    runner tops up from the device's present at once, so the buffer never runs dry."""
+    stalls = {}
+    with SimArm(robot.params) as arm:
+
+        def stall(state, reference):
+            if state.time > 0.5 and "first" not in stalls:
+                stalls["first"] = state.time
+                arm.clock.sleep_until(arm.clock.now() + 0.28)
+            elif "first" in stalls and "second" not in stalls:
+                stalls["second"] = state.time
+                arm.clock.sleep_until(arm.clock.now() + 0.05)
+
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.5), on_cycle=stall
+        )
+    assert set(stalls) == {"first", "second"} and result.completed, result.cause
+
+
+def test_realtime_simarm_waits_out_a_frozen_process(robot):
+    """In real time, a SimArm can only run while its process runs: a freeze longer than its
+    stall limit is skipped (the buffer does not run dry), a shorter one is lived through."""
+    with SimArm(robot.params, realtime=True) as arm:
+        state = arm.enable(Mode.STREAMING)
+        times = state.time + 0.01 + np.arange(300) * 1e-3
+        q = np.tile(state.q, (300, 1))
+        arm.send_setpoints(times, q, np.zeros_like(q), np.zeros_like(q))
+        before = arm.read_state().time
+        time.sleep(0.6)  # the whole process frozen for 0.6 s, past the 0.3 s of setpoints
+        after = arm.read_state()
+        assert not after.flags & Flag.UNDERRUN and after.enabled
+        assert 0.25 <= after.time - before < 0.30 and arm.frozen > 0.3
+        time.sleep(0.1)  # a short stall: lived through in full
+        assert arm.read_state().time - after.time >= 0.1
+
+
+def test_direct_mode_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT)).run(rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0))
+    assert result.completed, result.cause
+    assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
+
+
+def _stalling_host(after: float, seconds: float):
+    """An on_cycle that freezes the host once, ``after`` s of device time into the run, for
+    ``seconds``: on a simulated clock, the device runs on meanwhile (SimArm catches up with
+    every tick of the stall), exactly as a separate device would — and deterministically."""
+    seen = {"start": None, "done": False}
+
+    def on_cycle(state, reference, arm_clock):
+        seen["start"] = state.time if seen["start"] is None else seen["start"]
+        if not seen["done"] and state.time - seen["start"] > after:
+            seen["done"] = True
+            arm_clock.sleep_until(arm_clock.now() + seconds)
+
+    return seen, on_cycle
+
+
+def test_direct_mode_follows_the_device_clock_through_a_host_stall(robot):
+    """A host cycle 40 ms late (within the 100 ms watchdog): the reference and the PID catch up
+    with the ticks the device ran meanwhile, so the movement keeps its duration and its accuracy."""
+    seen, stall = _stalling_host(0.5, 0.040)
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, settle=0.2)).run(
+            rest_to_rest([[0, 0, 0], [0.4, 0.2, -0.3]], 1.0), on_cycle=lambda s, r: stall(s, r, arm.clock)
+        )
+    assert seen["done"] and result.completed, result.cause
+    assert np.diff(result.t).max() >= 0.040  # the stall happened, in device time
+    assert abs((result.t[-1] - result.t[0]) - 1.2) < 0.002  # device time: the plan's 1 s + the settle
+    assert np.abs(result.q_ref - result.q).max() < 0.01
+    assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.005
+
+
+def test_host_stall_of_250_ms_leaves_streaming_undisturbed(robot):
+    """Streaming: the device plays from its buffer through any host stall shorter than the look-ahead."""
+    traj = movement(robot.params, "comparison")
+    seen, stall = _stalling_host(3.0, 0.250)
+    with SimArm(robot.params) as arm:
+        smooth = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
+            traj, on_cycle=lambda s, r: stall(s, r, arm.clock)
+        )
+    assert seen["done"] and result.completed, result.cause
+    assert max(result.periods) >= 0.25  # the stall did happen on the host
+    assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-4
+
+
+def test_streaming_through_the_emulator_survives_a_host_stall(robot, emulator):
+    """The same over a real pseudo-terminal to a separate device process (a 150 ms stall)."""
+    port, _ = emulator
+    traj = movement(robot.params, "comparison")
+    stalled = {"done": False}
+
+    def stall(state, reference):
+        if not stalled["done"] and state.time > 3.0 + 1.5:  # in the middle of the movement
+            stalled["done"] = True
+            time.sleep(0.150)
+
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(traj, on_cycle=stall)
+    assert stalled["done"] and result.completed, result.cause
+    assert not result.final_state.flags & Flag.UNDERRUN
+
+
+def test_watchdog_through_the_emulator(robot, emulator):
+    port, _ = emulator
+    with serial_arm(port, robot) as arm:
+        arm.enable(Mode.DIRECT)
+        arm.command_voltages([2.0, 0.0, 0.0])
+        time.sleep(0.3)  # the host goes silent
+        state = arm.read_state()
+        assert state.flags & Flag.WATCHDOG and not state.enabled and (state.u == 0).all()
+
+
+def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_path):
+    port, proc = emulator
+    log = tmp_path / "killed.csv"
+
+    cycles = [0]
+
+    def kill_midway(state, reference):
+        cycles[0] += 1
+        if cycles[0] == 60 and proc.poll() is None:  # counted in host cycles: a loaded host runs fewer per second
+            proc.kill()
+
+    with serial_arm(port, robot, timeout=0.05, retries=2) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=log)).run(
+            movement(robot.params, "comparison"), on_cycle=kill_midway
+        )
+    assert result.stop is StopCause.LINK_LOST, result.cause
+    data = read_log(log)
+    assert data["t"].size == result.t.size > 50  # every cycle before the loss is there, parseable
+
+
+def test_goto_command_through_the_emulator(emulator):
+    port, _ = emulator
+    out = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "goto", "0.3", "0.2", "-0.2", "--port", port],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "reached in" in out.stdout and "serial arm" in out.stdout
+
+
+def test_vanished_port_is_a_clear_error(robot, tmp_path):
+    with pytest.raises(ArmLinkError, match="cannot open"):
+        serial_arm(str(tmp_path / "ttyNONE"), robot).connect()
+
+
+@pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
+def test_pause_resume_and_stop(robot, mode):
+    from manip.run.runner import RunControl
+
+    traj = movement(robot.params, "comparison")
+    control = RunControl()
+    seen = {"paused_at": None, "refs_paused": []}
+
+    def ui(state, reference):
+        t = state.time
+        if seen["paused_at"] is None and t > 1.0:
+            control.pause()
+            seen["paused_at"] = t
+        elif seen["paused_at"] is not None and t - seen["paused_at"] > 0.6 and control.paused:
+            seen["refs_paused"].append(reference.copy())
+            if t - seen["paused_at"] > 1.2:
+                control.resume()
+
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=ui, control=control)
+    assert result.completed
+    held = np.array(seen["refs_paused"])
+    assert len(held) > 5 and np.abs(held - held[0]).max() < 1e-9  # the reference stood still
+    assert result.t[-1] - result.t[0] > traj.duration + 1.0  # the pause made it longer
+    assert (result.mse < 1e-4).all()  # and the arm tracked through the deceleration
+
+    stop = RunControl()
+    with SimArm(robot.params) as arm:
+        stopped = Runner(arm, robot, RunOptions(mode=mode)).run(
+            traj, on_cycle=lambda s, r: s.time > 2.0 and stop.stop(), control=stop
+        )
+        assert not stopped.completed and stopped.cause == "stopped by the user"
+        assert np.abs(arm.read_state().dq).max() < 0.05  # decelerated to rest, drives still holding
+    estop = RunControl()
+    with SimArm(robot.params) as arm:
+        cut = Runner(arm, robot, RunOptions(mode=mode)).run(
+            traj, on_cycle=lambda s, r: s.time > 1.0 and estop.emergency_stop(), control=estop
+        )
+        assert cut.stop is StopCause.EMERGENCY_STOP and arm.read_state().flags & Flag.ESTOP
+
+
+def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
+    """Playback keeps 1 s queued on the device; a pause replans the queue (REPLAN) from
+    30 ms ahead, so the arm slows down at once — not after the queued second."""
+    from manip.run.runner import RunControl
+
+    control = RunControl()
+    at = {}
+
+    def ui(state, reference):
+        if "pause" not in at and state.time > 2.0:
+            at["pause"] = state.time
+            control.pause()
+        if "pause" in at and state.time > at["pause"] + 0.45 and "speed" not in at:
+            at["speed"] = np.abs(state.dq).max()
+            control.stop()
+
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(lookahead=1.0)).run(
+            movement(robot.params, "comparison"), on_cycle=ui, control=control
+        )
+    assert result.stop is StopCause.USER_STOP and result.cause == "stopped by the user"
+    assert at["speed"] < 0.02  # 0.45 s after the pause: at rest (0.03 s margin + the 0.3 s ramp)
+    assert result.t[-1] < at["pause"] + 1.0
+
+
+def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
+    """REPLAN over the real link: with 1.8 s queued, the arm is at rest 1 s after a pause."""
+    from manip.run.runner import RunControl
+
+    port, _ = emulator
+    control = RunControl()
+    at = {}
+
+    def ui(state, reference):
+        if "pause" not in at and state.time - at.setdefault("start", state.time) > 2.0:
+            at["pause"] = state.time
+            control.pause()
+        if "pause" in at and state.time > at["pause"] + 1.0 and "speed" not in at:
+            at["speed"] = np.abs(state.dq).max()
+            control.stop()
+
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(lookahead=1.8)).run(
+            movement(robot.params, "comparison"), on_cycle=ui, control=control
+        )
+    assert result.stop is StopCause.USER_STOP and result.cause == "stopped by the user"
+    assert at["speed"] < 0.05
+
+
+def test_emulator_ends_on_sigterm_with_its_counters(emulator):
+    _, proc = emulator
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=10)  # the figure (0.02 s idle) is in bench/bench_safety.py
+    assert proc.returncode == 0 and "frames" in err.splitlines()[-1]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulator, tmp_path, sig):
+    port, _ = emulator
+    log = tmp_path / "goto.csv"
+    goto = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "manip_apps.cli",
+            "goto",
+            "1.0",
+            "0.8",
+            "-0.8",
+            "--duration",
+            "4",
+            "--port",
+            port,
+            "--log",
+            str(log),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    while not (log.exists() and log.stat().st_size > 2000):  # the move is under way
+        assert goto.poll() is None, goto.communicate()
+        time.sleep(0.05)
+    goto.send_signal(sig)
+    _, err = goto.communicate(timeout=30)
+    assert goto.returncode == 1 and "protective stop" in err, err
+    assert read_log(log)["t"].size > 10  # closed whole
+    with serial_arm(port, robot) as arm:
+        for _ in range(200):
+            state = arm.read_state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.enabled  # held, not dropped

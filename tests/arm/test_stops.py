@@ -1,0 +1,215 @@
+"""Stops that hold: every protective stop decelerates and holds the arm with its drives on.
+
+The arm has no brakes. Each test raises the arm, makes one stop cause happen while it moves,
+and measures how far the held pose wanders over the next 10 s of device time (the plant's
+true position, with gravity). Only the emergency stop, the direct-mode watchdog and device
+faults may cut the drives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manip.arm.device import Device, SetpointSI
+from manip.arm.protocol import Flag, Mode
+from manip.arm.simulated import SimArm
+from manip.control.controllers import Feedforward
+from manip.model.dynamics.gravity import GravityModel
+from manip.motion.trajectory import rest_to_rest
+from manip.run.runner import Runner, RunOptions, StopCause
+from manip.sim.plant import Mismatch, true_params
+
+RAISED = np.array([0.3, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent
+TARGET = np.array([1.2, 0.6, -1.2])
+HOLD_DRIFT = 2e-3  # [rad] in any joint over 10 s (issue 12)
+
+
+def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300) -> Device:
+    """A device streaming a 2 s move from RAISED towards TARGET, ``ticks`` into it, from a
+    host that keeps ``queued`` setpoints ahead (and has only the first ``setpoints``)."""
+    d = Device(robot.params, q0=RAISED, mismatch=mismatch)
+    d.enable(Mode.STREAMING)
+    plan = rest_to_rest([RAISED, TARGET], 2.0)
+    ff = Feedforward(robot, "dynamic").voltages(plan.q, plan.dq, plan.ddq)
+    t0 = d.time + 0.01
+    queue = [SetpointSI(t0 + t, q, dq, u) for t, q, dq, u in zip(plan.t, plan.q, plan.dq, ff)][:setpoints]
+    for _ in range(ticks):
+        d.frame_received()
+        if len(d.buffer) < queued and queue:
+            assert d.add_setpoints(queue[:100]) is None
+            queue = queue[100:]
+        d.tick()
+    assert np.abs(d.plant.dq).max() > 0.3, "the arm should be moving when the stop comes"
+    return d
+
+
+def run_until_held(d: Device, host_alive: bool = True, limit_s: float = 3.0) -> None:
+    for _ in range(int(limit_s * d.rate)):
+        if d.flags & Flag.STOPPED:
+            return
+        if host_alive:
+            d.frame_received()
+        d.tick()
+    raise AssertionError(f"no hold within {limit_s} s: flags {d.flags!r}")
+
+
+def drift_over(d: Device, seconds: float = 10.0, host_alive: bool = True) -> np.ndarray:
+    """Largest excursion (n,) [rad] of the true position from where it is now."""
+    start = d.plant.q.copy()
+    worst = np.zeros(d.n)
+    for _ in range(int(seconds * d.rate)):
+        if host_alive:
+            d.frame_received()
+        d.tick()
+        worst = np.maximum(worst, np.abs(d.plant.q - start))
+    return worst
+
+
+def assert_holds(d: Device, host_alive: bool = True) -> np.ndarray:
+    assert d.enabled and d.flags & Flag.STOPPED and d.flags.latched, d.flags
+    drift = drift_over(d, host_alive=host_alive)
+    assert (drift <= HOLD_DRIFT).all(), f"held pose drifted {drift * 1e3} mrad"
+    assert d.enabled and (d.applied != 0).any()  # drives on all along
+    return drift
+
+
+def test_host_stop_decelerates_and_holds(robot):
+    d = moving_device(robot)
+    d.protective_stop("protective stop requested by the host")
+    speeds = []
+    for _ in range(300):
+        d.frame_received()
+        d.tick()
+        speeds.append(np.abs(d.plant.dq).max())
+    assert speeds[0] > 0.3 and max(speeds[-50:]) < 0.1  # decelerated under control
+    run_until_held(d)
+    assert_holds(d)
+
+
+def test_buffer_underrun_holds(robot):
+    d = moving_device(robot, ticks=600, setpoints=700)
+    run_until_held(d)
+    assert d.flags & Flag.UNDERRUN and "ran dry" in d.cause
+    assert_holds(d)
+
+
+def test_streaming_watchdog_holds_with_the_host_gone(robot):
+    d = moving_device(robot, ticks=400, queued=800)  # the buffer holds the rest of the move
+    run_until_held(d, host_alive=False)
+    assert d.flags & Flag.WATCHDOG and "watchdog" in d.cause
+    assert_holds(d, host_alive=False)
+
+
+def test_joint_limit_holds(robot):
+    d = Device(robot.params, q0=[2.7, 1.0, -0.7])
+    d.enable(Mode.DIRECT)
+    for _ in range(3000):
+        d.frame_received()
+        if d.flags.latched:
+            break
+        d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
+        d.tick()
+    assert d.flags & Flag.LIMIT and "column would pass its limit" in d.cause  # stopped before it
+    run_until_held(d)
+    assert_holds(d)
+    assert d.set_voltages(np.zeros(3)) is not None  # new motion refused while latched
+
+
+def test_free_drive_watchdog_holds(robot):
+    d = Device(robot.params, q0=RAISED)
+    d.enable(Mode.FREE_DRIVE)
+    d.plant.external_torque[:] = [0.0, 1.0, 0.0]  # a hand lifts the upper arm ...
+    for _ in range(300):
+        d.frame_received()
+        d.tick()
+    d.plant.external_torque[:] = 0.0  # ... lets go, and the host stalls
+    assert np.abs(d.plant.q - RAISED).max() > 0.01
+    run_until_held(d, host_alive=False)
+    assert d.flags & Flag.WATCHDOG
+    assert_holds(d, host_alive=False)
+
+
+def test_tracking_error_stop_holds(robot):
+    with SimArm(robot.params, q0=RAISED) as arm:
+        arm.push([0.0, -1.5, 0.0])  # something leans on the upper arm during the run
+        result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(rest_to_rest([RAISED, TARGET], 2.0))
+        arm.push([0.0, 0.0, 0.0])
+        assert result.stop is StopCause.TRACKING_ERROR, result.cause
+        run_until_held(arm.device)
+        assert_holds(arm.device)
+
+
+def test_the_simulated_arm_starts_held_and_holds_through_reset_and_enable(robot):
+    d = SimArm(robot.params, q0=RAISED).device
+    assert d.enabled and not d.flags.latched
+    assert (drift_over(d) <= HOLD_DRIFT).all()  # start-up: no sag
+    d = moving_device(robot)
+    d.protective_stop("host")
+    run_until_held(d)
+    held = d.plant.q.copy()
+    assert d.reset() is None  # RESET: unlatched, still holding the same pose
+    assert d.enabled and not d.flags.latched and d.flags & Flag.STREAMING
+    assert (drift_over(d) <= HOLD_DRIFT).all() and np.abs(d.plant.q - held).max() <= HOLD_DRIFT
+    assert d.enable(Mode.STREAMING) is None  # ENABLE after RESET holds the measured pose
+    assert (drift_over(d) <= HOLD_DRIFT).all()
+
+
+def test_reset_is_refused_while_decelerating_and_never_moves_the_arm(robot):
+    d = moving_device(robot)
+    d.protective_stop("host")
+    d.tick()
+    assert d.reset() is not None and d.flags & Flag.STOPPING
+
+
+def test_motion_is_refused_while_a_stop_holds(robot):
+    d = moving_device(robot)
+    d.protective_stop("host")
+    run_until_held(d)
+    assert "latched" in d.add_setpoints([SetpointSI(d.time + 1, RAISED, np.zeros(3), np.zeros(3))]).text
+    assert "latched" in d.enable(Mode.STREAMING).text
+
+
+@pytest.mark.parametrize("cause", ["estop", "direct watchdog", "fault"])
+def test_only_emergency_stop_direct_watchdog_and_faults_cut_the_drives(robot, cause):
+    d = Device(robot.params, q0=RAISED)
+    d.enable(Mode.DIRECT)
+    for _ in range(50):
+        d.frame_received()
+        d.tick()
+    if cause == "estop":
+        d.emergency_stop()
+    elif cause == "fault":
+        d.voltage_command[:] = np.nan  # a corrupted value inside the loop
+    for _ in range(150):  # the direct-mode watchdog: no frame for 100 ms
+        if cause != "direct watchdog":
+            d.frame_received()
+        d.tick()
+    assert not d.enabled and (d.applied == 0).all()
+    assert d.flags & {"estop": Flag.ESTOP, "direct watchdog": Flag.WATCHDOG, "fault": Flag.FAULT}[cause]
+    assert d.reset() is None and not d.enabled  # RESET leaves cut drives off
+
+
+def test_mismatched_plant_sags_no_more_than_the_p_term_allows(robot):
+    """With a plant 15 % heavier than the device's model, the hold sags until the P term
+    carries the missing weight: at most the gravity error's voltage over Kp."""
+    mismatch = Mismatch(mass=1.15)
+    d = moving_device(robot, mismatch=mismatch)
+    d.protective_stop("host")
+    run_until_held(d)
+    q = d.measured()[0]
+    true_gravity = GravityModel.from_params(true_params(robot.params, mismatch)).torque(q)
+    error_volts = np.abs(true_gravity - d.gravity.torque(q)) * d.volts_per_newton_metre
+    bound = error_volts / np.array([j.pid.kp for j in robot.params.joints]) + HOLD_DRIFT
+    drift = drift_over(d)
+    assert (drift <= bound).all(), (drift, bound)
+
+
+def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):
+    d = Device(robot.params, q0=RAISED)
+    d.enable(Mode.STREAMING)
+    for _ in range(200):
+        d.frame_received()
+        d.tick()
+    assert d.reset() is None and d.enabled and d.flags & Flag.STREAMING
+    assert (drift_over(d, 2.0) <= HOLD_DRIFT).all()

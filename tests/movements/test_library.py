@@ -1,0 +1,242 @@
+"""The movement library, teaching and scripted playback."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from manip.arm.simulated import SimArm
+from manip.movements.library import Library, Movement, MovementError, Waypoint, dump, plan
+from manip.movements.playback import play, read_script
+from manip.movements.teach import Teacher, filtered_path, free_drive, thin
+from manip.run.runner import RunControl
+
+
+@pytest.fixture
+def lib(robot, tmp_path):
+    return Library(robot.params, tmp_path / "movements")
+
+
+def square(robot, name="mine"):
+    return Movement(
+        name,
+        "manip3",
+        robot.joint_names,
+        waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((0.3, 0.5, -0.4), 2.0, 0.5), Waypoint((0, 0, 0), 2.0)),
+    )
+
+
+def test_demos_are_shipped_and_plan_within_the_limits(robot, lib):
+    movements, problems = lib.scan()
+    assert {"demo_square", "demo_pick_place", "demo_wave"} <= set(movements) and problems == []
+    for m in movements.values():
+        plan(m, robot).check(robot.params)
+    draw = plan(movements["demo_square"], robot)
+    assert np.abs(robot.fk(draw.q)[:, 2] - 0.27).max() < 1e-9  # the pen stays on the tablet
+
+
+def test_save_load_round_trip_and_management(robot, lib, tmp_path):
+    m = square(robot)
+    path = lib.save(m)
+    assert path.read_text().startswith("schema_version: 1")
+    loaded = lib.load("mine")
+    assert loaded.waypoints == m.waypoints and loaded.taught == "waypoints"
+    with pytest.raises(MovementError, match="exists already"):
+        lib.save(m)
+    lib.rename("mine", "mine2")
+    lib.duplicate("mine2", "mine3")
+    assert {"mine2", "mine3"} <= set(lib.names()) and "mine" not in lib.names()
+    with pytest.raises(MovementError, match="confirmation"):
+        lib.erase("mine2")
+    lib.erase("mine2", confirm=True)
+    exported = lib.export("mine3", tmp_path)
+    other = Library(robot.params, tmp_path / "elsewhere")
+    other.import_file(exported, "copied")
+    assert other.load("copied").waypoints == m.waypoints
+    with pytest.raises(MovementError, match="shipped demo"):
+        lib.erase("demo_wave", confirm=True)
+    with pytest.raises(MovementError, match="not a usable movement name"):
+        lib.save(square(robot, "../evil"))
+
+
+def test_saves_are_atomic(robot, lib, monkeypatch):
+    lib.save(square(robot))
+    before = (lib.folder / "mine.yaml").read_text()
+    import manip.files as L
+
+    def crash(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(L.os, "fsync", crash)
+    with pytest.raises(OSError):
+        lib.save(square(robot), overwrite=True)
+    assert (lib.folder / "mine.yaml").read_text() == before  # the old file is whole
+    assert [p.name for p in lib.folder.iterdir()] == ["mine.yaml"]  # no temporary left
+
+
+BAD = [
+    ("duration: 2.0\n  dwell: 0.5", "duration: 0.0\n  dwell: 0.5", "waypoints[1].duration", "strictly increase"),
+    ("robot: manip3", "robot: other_arm", "robot", "this robot is 'manip3'"),
+    ("joints: [column, shoulder, elbow]", "joints: [a, b, c]", "joints", "expected the joints"),
+    ("q: [0.3, 0.5, -0.4]", "q: [0.3, 2.5, -0.4]", "waypoints[1].q[1]", "outside its limits"),
+    ("q: [0.3, 0.5, -0.4]", "q: [0.3, .nan, -0.4]", "waypoints[1].q[1]", "finite"),
+    ("taught: waypoints", "taught: waypoints\ncolour: blue", "colour", "unknown key"),
+]
+
+
+@pytest.mark.parametrize("old,new,key,message", BAD, ids=[b[2] for b in BAD])
+def test_bad_files_name_file_key_and_problem_without_hiding_the_others(robot, lib, old, new, key, message):
+    lib.save(square(robot, "good"))
+    text = dump(square(robot, "bad"))
+    assert old in text, text
+    lib.folder.joinpath("bad.yaml").write_text(text.replace(old, new))
+    movements, problems = lib.scan()
+    assert "good" in movements and "bad" not in movements
+    assert (
+        len(problems) == 1
+        and "bad.yaml" in problems[0].message
+        and key in problems[0].message
+        and message in problems[0].message
+    )
+    with pytest.raises(MovementError, match=message):
+        lib.load("bad")
+
+
+def test_teach_by_jogging_and_replay_tracks_within_2_mrad(robot, lib):
+    with SimArm(robot.params) as arm:
+        teacher = Teacher(arm, robot)
+        teacher.capture()
+        teacher.jog_joint(1, 1.0)
+        teacher.jog_joint(2, -1.2)  # bend the elbow: Cartesian jogs need a bent arm
+        teacher.jog_tool(0, 0.03)
+        teacher.capture(dwell=0.3)
+        teacher.jog_joint(0, -0.4)
+        teacher.jog_tool(2, -0.03)
+        teacher.capture()
+        taught = teacher.movement("taught", "jogged")
+        lib.save(taught)
+        from manip.movements.playback import play_movement
+
+        outcome = play_movement(lib.load("taught"), arm, robot, controller="ff", log=False)
+    assert outcome.result.completed
+    rms = np.sqrt(outcome.result.mse)
+    assert (rms < 2e-3).all(), rms
+
+
+def test_teaching_speed_is_capped_at_the_tool(robot):
+    with SimArm(robot.params, q0=[0.0, 1.2, -0.6]) as arm:
+        teacher = Teacher(arm, robot, tool_speed=0.1)
+        result = teacher.jog_joint(0, 1.0)
+        assert result.completed
+        q = result.q
+        t = result.t
+        tool = robot.fk(q)
+        speed = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(t)
+        assert speed.max() < 0.1 * 1.15  # the tool stayed under the cap (measured, with tracking)
+
+
+def test_cartesian_jog_from_a_stretched_arm_is_refused(robot):
+    from manip.motion.trajectory import TrajectoryError
+
+    with SimArm(robot.params, q0=[0.0, 0.6, 0.0]) as arm:  # elbow straight: a singularity
+        with pytest.raises(TrajectoryError, match="singularity|not reachable"):
+            Teacher(arm, robot).jog_tool(0, -0.02)
+
+
+def test_recording_is_filtered_and_thinned(robot):
+    with SimArm(robot.params) as arm:
+        teacher = Teacher(arm, robot)
+        teacher.start_recording()
+        teacher.jog_joint(1, 0.5)
+        teacher.jog_joint(2, -0.4)
+        path = teacher.stop_recording(rate=100.0)
+    assert path.q.shape[1] == 3 and len(path.q) > 100
+    waypoints = thin(path, tolerance=0.01)
+    assert 2 <= len(waypoints) < 15
+    m = Movement("recorded", "manip3", robot.joint_names, "recording", path=path)
+    traj = plan(m, robot)
+    traj.check(robot.params)
+    assert np.abs(traj.q[-1] - path.q[-1]).max() < 1e-6
+
+
+def test_filter_removes_the_encoder_staircase_without_delay():
+    from manip.movements.teach import Recording
+
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 3.0, 0.01)
+    truth = np.column_stack([0.5 * np.sin(1.5 * t), 0.3 * (1 - np.cos(t)), -0.2 * t])
+    resolution = 2 * np.pi / 63488  # manip3's encoders
+    readings = np.round(truth / resolution) * resolution + rng.normal(0, 5e-4, truth.shape)  # encoder + noise
+    rec = Recording(list(t), list(readings))
+    path = filtered_path(rec, rate=100.0, cutoff=4.0)
+    raw_error = np.sqrt(np.mean((readings - truth) ** 2))
+    filtered_error = np.sqrt(np.mean((path.q - truth) ** 2))
+    interior = np.sqrt(np.mean((path.q - truth)[20:-20] ** 2))  # 0.2 s from the ends: no edge transient
+    assert interior < raw_error / 3, (interior, raw_error)
+    assert filtered_error < raw_error / 1.8, (filtered_error, raw_error)
+    lag = np.argmax(np.correlate(path.q[:, 0] - path.q[:, 0].mean(), truth[:, 0] - truth[:, 0].mean(), "full")) - (
+        len(t) - 1
+    )
+    assert lag == 0  # zero-phase: no delay
+
+
+def test_free_drive_holds_the_weight_and_follows_a_hand(robot):
+    with SimArm(robot.params, q0=[0.0, 0.8, -0.5]) as arm:
+        control = RunControl()
+        states = free_drive(arm, robot, control, duration=0.5)
+        held = states[-1].q
+        assert np.abs(held - [0.0, 0.8, -0.5]).max() < 0.01  # the arm does not sag
+        arm.push([0.0, 1.5, 0.0])  # a hand lifts the upper arm
+        moved = free_drive(arm, robot, control, duration=0.5)[-1].q
+        assert moved[1] > held[1] + 0.05
+
+
+def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    script = tmp_path / "show.yaml"
+    script.write_text(
+        yaml.safe_dump(
+            {
+                "schema_version": 1,
+                "steps": [
+                    {"play": "demo_wave", "speed": 1.5},
+                    {"wait": 0.2},
+                    {"repeat": 2, "steps": [{"play": "demo_wave", "controller": "ff"}]},
+                ],
+            }
+        )
+    )
+    assert [s.get("play", s.get("wait")) for s in read_script(script)] == ["demo_wave", 0.2, "demo_wave", "demo_wave"]
+    results = play(script=script, library=tmp_path / "lib")
+    assert len(results) == 3 and all(r.result.completed for r in results)
+    assert results[0].result.log_path.is_file()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("schema_version: 1\nsteps:\n  - dance: demo_wave\n")
+    with pytest.raises(MovementError, match=r"steps\[0\]"):
+        read_script(bad)
+    with pytest.raises(MovementError, match="no movement named 'nope'"):
+        play("nope", library=tmp_path / "lib")
+
+
+def test_play_and_library_commands(tmp_path):
+    env = dict(os.environ, MANIP_LIBRARY=str(tmp_path / "lib"), MANIP_LOGS=str(tmp_path / "logs"))
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, env=env, timeout=120
+    )  # noqa: E731
+    out = run("play", "demo_wave", "--fast")
+    assert (
+        out.returncode == 0
+        and "demo_wave: completed" in out.stdout
+        and "RMS tracking error" in out.stdout
+        and "log:" in out.stdout
+    )
+    assert "demo_square" in run("library", "list").stdout
+    assert run("library", "duplicate", "demo_wave", "wave2").returncode == 0
+    assert "name: wave2" in run("library", "show", "wave2").stdout
+    assert run("library", "erase", "wave2").returncode == 2  # no terminal to confirm on
+    assert run("library", "erase", "wave2", "--yes").returncode == 0

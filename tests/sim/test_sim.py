@@ -1,0 +1,176 @@
+"""The simulated arm against Pinocchio, the PID, the feedforward, and the experiments."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from manip.control.controllers import PID, Feedforward
+from manip.model.robot import Robot
+from manip.motion.trajectory import movement, rest_to_rest
+from manip.sim import Mismatch, Plant, SimOptions, simulate
+from manip.sim.plant import true_params
+
+RNG = np.random.default_rng(11)
+
+
+def pinocchio_acceleration(robot, plant, q, dq, u):
+    """The plant's acceleration written independently: Pinocchio ABA with armature + the drive torques."""
+    model = robot.model.copy()
+    model.armature = plant.P[4]
+    data = model.createData()
+    gain, emf, visc, coul, _, k, rest, width = plant.P
+    tau = gain * u - emf * dq - (visc * dq + coul * np.tanh(dq / width)) - k * (q - rest)
+    return pin.aba(model, data, q, dq, tau)
+
+
+@pytest.mark.parametrize(
+    "mismatch", [Mismatch(), Mismatch(mass=1.3, inertia=0.8, friction=2.0, cable_spring=3.0, cable_rest=0.2)]
+)
+def test_plant_acceleration_equals_pinocchio_aba(robot, mismatch):
+    plant = Plant.build(robot.params, mismatch)
+    truth = Robot(true_params(robot.params, mismatch))
+    for _ in range(200):
+        q, dq, u = RNG.uniform(-2, 2, 3), RNG.uniform(-3, 3, 3), RNG.uniform(-24, 24, 3)
+        assert np.abs(plant.acceleration(q, dq, u) - pinocchio_acceleration(truth, plant, q, dq, u)).max() < 1e-9
+
+
+def test_rig_plant_equals_pinocchio_aba(rig):
+    plant = Plant.build(rig.params)
+    for _ in range(50):
+        q, dq, u = RNG.uniform(-3, 3, 1), RNG.uniform(-3, 3, 1), RNG.uniform(-24, 24, 1)
+        assert np.abs(plant.acceleration(q, dq, u) - pinocchio_acceleration(rig, plant, q, dq, u)).max() < 1e-10
+
+
+def test_zero_gains_and_perfect_feedforward_track_the_plant(robot):
+    # no mismatch, no quantization, and the model's friction with the plant's own smooth sign
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    perfect = Feedforward(robot, "dynamic", sign_width=robot.params.smooth_sign_width)
+    result = simulate(robot, traj, perfect, options=SimOptions(quantize=False), gains=np.zeros((3, 3)))
+    assert result.mse.max() < 1e-6, result.mse
+    # the thesis's exact-sign feedforward differs only around zero speed
+    exact = simulate(robot, traj, "dynamic", options=SimOptions(quantize=False), gains=np.zeros((3, 3)))
+    assert exact.mse.max() < 1e-4
+
+
+def test_feedforward_lowers_the_error_several_fold_under_mismatch(robot):
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    mismatch = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
+    pid = simulate(robot, traj, "none", mismatch)
+    ff = simulate(robot, traj, "dynamic", mismatch)
+    assert (pid.mse / ff.mse > 3).all(), (pid.mse, ff.mse)
+    static = simulate(robot, traj, "static", mismatch)
+    assert static.mse[1] < pid.mse[1]  # gravity compensation helps the shoulder
+
+
+def test_pid_saturates_and_does_not_wind_up(robot):
+    pid = PID(robot.params)
+    u, parts = pid.update([10.0, -10.0, 0.0], [0.0, 0.0, 0.0])
+    assert u.tolist() == [24.0, -24.0, 0.0] and parts[0] == 250.0
+    integral = pid.state[:, 0].copy()
+    for _ in range(1000):  # held in saturation for a second: the integral must not grow
+        pid.update([10.0, -10.0, 0.0], [0.0, 0.0, 0.0])
+    assert np.array_equal(pid.state[:, 0], integral)
+    # unsaturated: it integrates the error
+    pid.reset()
+    for _ in range(1000):
+        pid.update([0.01, 0.0, 0.0], [0.0, 0.0, 0.0])
+    assert pid.state[0, 0] == pytest.approx(0.01, rel=1e-9)
+
+
+def test_pid_derivative_acts_on_the_measurement(robot):
+    pid = PID(robot.params)
+    pid.update([0.0] * 3, [0.0] * 3)
+    u_step, _ = pid.update([0.5, 0.0, 0.0], [0.0, 0.0, 0.0])  # a reference step: no derivative kick
+    assert u_step[0] == pytest.approx(25.0 * 0.5, abs=1e-12)
+    pid.reset()
+    pid.update([0.0] * 3, [0.0] * 3)
+    u_move, _ = pid.update([0.0] * 3, [0.001, 0.0, 0.0])  # the arm moves: the D term opposes it
+    assert u_move[0] < -25.0 * 0.001
+
+
+def test_quantization_noise_and_delay_options(robot):
+    traj = rest_to_rest([[0, 0, 0], [0.3, 0.2, -0.2]], 1.0, rate=1000.0)
+    exact = simulate(robot, traj, "dynamic", options=SimOptions(quantize=False))
+    counts = simulate(robot, traj, "dynamic")
+    resolution = 2 * np.pi / 63488
+    readings = counts.q_measured / resolution
+    assert np.abs(readings - np.round(readings)).max() < 1e-6  # whole encoder counts
+    assert np.abs(counts.q - exact.q).max() < 1e-3
+    noisy = simulate(robot, traj, "dynamic", options=SimOptions(noise_std=1e-3, seed=1))
+    again = simulate(robot, traj, "dynamic", options=SimOptions(noise_std=1e-3, seed=1))
+    assert np.array_equal(noisy.q, again.q) and not np.array_equal(noisy.q, counts.q)
+    delayed = simulate(robot, traj, "dynamic", options=SimOptions(delay=True))
+    previous_readings = np.round(delayed.q[:-1] / resolution) * resolution
+    assert np.abs(delayed.q_measured[1:] - previous_readings).max() < 1e-12  # one sample late
+
+
+def test_integration_converges(robot):
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    coarse = simulate(robot, traj, "none", options=SimOptions(plant_rate=1000.0))
+    fine = simulate(robot, traj, "none", options=SimOptions(plant_rate=8000.0))
+    default = simulate(robot, traj, "none")
+    assert np.abs(default.q - fine.q).max() < 1e-6
+    assert np.abs(coarse.q - fine.q).max() < 1e-4
+    with pytest.raises(ValueError, match="whole multiple"):
+        simulate(robot, traj, "none", options=SimOptions(plant_rate=1500.0))
+
+
+def test_feedforward_mode_checked(robot):
+    with pytest.raises(ValueError, match="feedforward mode"):
+        Feedforward(robot, "magic")
+    with pytest.raises(ValueError, match="mismatch mass"):
+        Mismatch(mass=0.0)
+
+
+@pytest.mark.parametrize("which,controllers", [("arm", ["pid", "ff"]), ("rig", ["pid", "static", "dynamic"])])
+def test_experiment_commands(tmp_path, which, controllers):
+    out = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "experiment", which, "--runs", "2", "--json", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    ).stdout
+    result = json.loads(out)
+    for name in controllers:
+        assert len(result[name]["mse"]) == 2 and len(result[name]["mean_mse"]) == (3 if which == "arm" else 1)
+    if which == "rig":  # the thesis's ranking
+        mean = {c: result[c]["mean_mse"][0] for c in controllers}
+        assert mean["pid"] > mean["static"] > mean["dynamic"]
+    else:
+        assert all(p > f for p, f in zip(result["pid"]["mean_mse"], result["ff"]["mean_mse"]))
+    for path in result["figures"]:
+        assert open(path, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_compiled_plant_is_cached_across_processes(tmp_path):
+    """A second process loads the plant kernels from numba's cache instead of compiling them
+    again (kernels typed from the ``terms`` dispatcher were recompiled, and their cache index
+    grew, in every process until numba could no longer write it)."""
+    import os
+
+    script = (
+        "import time; from manip import Robot; from manip.arm.simulated import SimArm; from manip.sim import simulate;"
+        "from manip.motion.trajectory import rest_to_rest; r = Robot.load('manip3'); t = time.perf_counter();"
+        "SimArm(r.params); simulate(r, rest_to_rest([[0, 0, 0], [0.1, 0.1, 0.1]], 0.2)); print(time.perf_counter() - t)"
+    )
+    env = os.environ | {"NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        float(
+            subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True).stdout
+        )
+        for _ in range(3)
+    ]
+    entries = {
+        k: len(list(tmp_path.rglob(f"kernels.{k}-*.nbc")))
+        for k in ("acceleration", "rk4_step", "advance", "closed_loop")
+    }
+    assert entries == dict.fromkeys(entries, 1), entries  # one compiled overload each, whatever the number of processes
+    assert max(runs[1:]) < 0.5 * runs[0], runs  # the later processes did not compile
