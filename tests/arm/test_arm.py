@@ -195,21 +195,27 @@ def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
         local = Runner(sim, robot, RunOptions(mode=Mode.STREAMING)).run(traj)
     assert local.completed and remote.completed, remote.cause
 
-    # the tracking errors along the movement agree (stated tolerance: 3 mrad at any time), in
-    # plan time: from where each reference starts to move (the serial link's first cycle, which
-    # fills the look-ahead frame by frame, logs its row later than the simulated arm's)
-    def plan_time(result):
-        moving = np.flatnonzero(np.abs(result.q_ref - result.q_ref[0]).max(axis=1) > 1e-6)[0]
-        return result.t - result.t[moving]
-
+    # the tracking errors along the movement agree within 1 mrad at any time (measured: 0.1 mrad,
+    # about an encoder count; it was stated as 3 mrad while the alignment below erred), in
+    # plan time. The two runs start their plans at different device times; both read on the
+    # device's 1 ms ticks and follow the same reference, so the offset between them is the
+    # whole number of ticks that makes the references coincide (found exactly, whatever the
+    # host's cycle jitter: aligning on a "first moving" sample would err by a host period)
+    t_local, t_remote = local.t, remote.t
+    shifts = np.round(np.arange(-0.5, 0.5, 0.001), 3)
+    mismatch = [
+        max(np.abs(np.interp(t_remote - s, t_local, local.q_ref[:, j]) - remote.q_ref[:, j]).max() for j in range(3))
+        for s in shifts
+    ]
+    offset = shifts[int(np.argmin(mismatch))]
+    assert min(mismatch) < 2e-4, min(mismatch)  # the same plan (its ease-in starts from each arm's own reading)
     # compared at the ticks the host read through the link (the simulated arm is read at
     # every tick; interpolating across a late host cycle would compare a chord to a curve)
-    t_local, t_remote = plan_time(local), plan_time(remote)
+    inside = (t_remote - offset >= t_local[0]) & (t_remote - offset <= t_local[-1] - 0.05)
     for j in range(3):
-        e_local = np.interp(t_remote, t_local, local.q_ref[:, j] - local.q[:, j])
+        e_local = np.interp(t_remote - offset, t_local, local.q_ref[:, j] - local.q[:, j])
         e_remote = remote.q_ref[:, j] - remote.q[:, j]
-        along = (t_remote >= 0) & (t_remote <= t_local[-1] - 0.05)  # the movement, from its first step
-        assert np.abs(e_remote - e_local)[along].max() < 3e-3, j
+        assert np.abs(e_remote - e_local)[inside].max() < 1e-3, (j, np.abs(e_remote - e_local)[inside].max())
     assert np.abs(np.sqrt(remote.mse) - np.sqrt(local.mse)).max() < 5e-4
 
 

@@ -97,6 +97,8 @@ class Arm(abc.ABC):
     """
 
     params: RobotParams  #: the parameter file of the arm
+    #: setpoints one send_setpoints call may carry (a serial frame's share; in-process, any)
+    max_setpoints: int = 100
     clock: Clock
 
     def __enter__(self):

@@ -39,6 +39,13 @@ REPLAN_MARGIN = 0.03
 #: after sending it (before the queue has filled) must not leave the device without setpoints
 START_LEAD = 0.15
 
+#: [s] a pause or resume ramps the plan's rate over this long (no jolt)
+RATE_RAMP = 0.3
+#: [s] the shortest ease-in from where the arm is to the plan's first pose
+EASE_IN_MIN_DURATION = 0.3
+#: rows a run log buffers before it flushes (a crash loses at most this many)
+LOG_FLUSH_ROWS = 200
+
 
 @dataclass(frozen=True)
 class RunOptions:
@@ -158,7 +165,7 @@ class Timeline:
     or a stop decelerates smoothly along the planned path.
     """
 
-    def __init__(self, plan: Trajectory, dt: float, ramp: float = 0.3):
+    def __init__(self, plan: Trajectory, dt: float, ramp: float = RATE_RAMP):
         self.plan, self.dt = plan, dt
         self.tau = 0.0
         self.rate = 1.0
@@ -250,7 +257,7 @@ def ease_in(q_from, trajectory: Trajectory, speed: float) -> Trajectory:
     distance = float(np.abs(trajectory.q[0] - q_from).max())
     if distance < 1e-4:
         return trajectory
-    duration = max(0.3, 1.875 * distance / speed)  # a quintic's peak speed is 1.875 x mean
+    duration = max(EASE_IN_MIN_DURATION, 1.875 * distance / speed)  # a quintic's peak speed is 1.875 x mean
     approach = Trajectory.from_segments(
         [Segment(0.0, duration, quintic_coefficients(q_from, trajectory.q[0], duration))], trajectory.rate
     )
@@ -305,7 +312,7 @@ class RunLog:
         try:
             self._writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in (*q_ref, *q, *dq, *u, *u_pid, *u_ff)), int(flags)])
             self.rows += 1
-            if self.rows % 200 == 0:
+            if self.rows % LOG_FLUSH_ROWS == 0:
                 self._file.flush()
         except OSError as exc:
             raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
@@ -517,7 +524,7 @@ class Runner:
         start = clock.now()
         last = start
         settle_until = None
-        per_frame = getattr(self.arm, "max_setpoints", 100)
+        per_frame = self.arm.max_setpoints
         k = 0
         try:
             while True:
