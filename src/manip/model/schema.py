@@ -113,17 +113,22 @@ def read_yaml(path: Path, kind: str = "parameter file") -> Any:
         text = read_text(path, kind)
     except UnreadableFile as exc:
         raise ParameterError(path, "", exc.reason) from None
+    return load_yaml(text, str(path)), text
+
+
+def load_yaml(text: str, source: str) -> Any:
+    """The document of YAML ``text`` read strictly; ``source`` names it in errors."""
     loader = StrictLoader(text)
-    loader.name = str(path)
+    loader.name = source
     try:
-        return loader.get_single_data(), text
+        return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise ParameterError(
-            path, "", f"not valid YAML: {getattr(exc, 'problem', exc)}", mark.line + 1 if mark else None
+            source, "", f"not valid YAML: {getattr(exc, 'problem', exc)}", mark.line + 1 if mark else None
         ) from None
     except RecursionError:
-        raise ParameterError(path, "", "not a usable YAML document: nested too deeply") from None
+        raise ParameterError(source, "", "not a usable YAML document: nested too deeply") from None
     finally:
         loader.dispose()
 

@@ -35,7 +35,7 @@ import yaml
 from manip.files import remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
 from manip.model.params import RobotParams
-from manip.model.schema import NAME_RULE_TEXT, Node, ParameterError, StrictLoader, describe, is_name, read_yaml
+from manip.model.schema import NAME_RULE_TEXT, Node, ParameterError, describe, is_name, load_yaml, read_yaml
 from manip.motion.trajectory import MAX_DURATION, MAX_RATE
 
 SCHEMA_VERSION = 1
@@ -267,15 +267,6 @@ def read(path: Path, params: RobotParams) -> Movement:
         raise MovementError(exc.file, exc.key, str(exc).split(": ", 2)[-1], exc.line) from None
 
 
-def _load_text(text: str, path: str):
-    loader = StrictLoader(text)
-    loader.name = path
-    try:
-        return loader.get_single_data()
-    finally:
-        loader.dispose()
-
-
 @dataclass(frozen=True)
 class Problem:
     """A file the library could not load, and why."""
@@ -339,7 +330,7 @@ class Library:
         if path.exists() and not overwrite:
             raise MovementError(str(path), "name", f"a movement named {movement.name!r} exists already")
         text = dump(movement)
-        parse(_load_text(text, str(path)), str(path), self.params)  # never write what cannot be read back
+        parse(load_yaml(text, str(path)), str(path), self.params)  # never write what cannot be read back
         if self.folder.is_dir():
             remove_stale_temporaries(self.folder)
         try:

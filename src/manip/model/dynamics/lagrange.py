@@ -138,7 +138,7 @@ def derive_cached(directory: Path | None = None, kind: str = "rrr_arm") -> Deriv
         pass
     d = derive(kind)
     text = json.dumps({k: sp.srepr(getattr(d, k).tolist()) for k in ("M", "C", "G")})
-    _write_atomically(directory, path, text)
+    _write_atomically(path, text)
     return d
 
 
@@ -301,7 +301,7 @@ def load(
         if on_derive is not None:
             on_derive()
         source = generated_source(params, derive_cached(directory, params.kind))
-        path = _write_atomically(directory, path, source)
+        path = _write_atomically(path, source)
     filename = str(path) if path is not None else "<manip-lagrange>"
     return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))
 
@@ -314,7 +314,7 @@ def _read_own(path: Path) -> str:
     return path.read_text(encoding="utf-8")
 
 
-def _write_atomically(directory: Path, path: Path, source: str) -> Path | None:
+def _write_atomically(path: Path, source: str) -> Path | None:
     """Write the cache file (:func:`manip.files.write_atomically`); a read-only cache just
     means no cache."""
     from manip.files import write_atomically
@@ -382,7 +382,7 @@ def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     path = directory / f"{name}.py"
     if not path.is_file():
         source, _ = kernel_source(derive_cached(directory, kind), kind)
-        written = _write_atomically(directory, path, source)
+        written = _write_atomically(path, source)
         if written is None:
             raise OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
     import importlib
