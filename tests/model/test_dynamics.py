@@ -12,10 +12,10 @@ import pinocchio as pin
 import pytest
 
 from manip import Robot
+from manip.analysis.dynamics_compare import compare, load_reference
 from manip.model.dynamics import lagrange
 from manip.model.params import load_params
 from manip.motion.trajectory import movement
-from manip_apps.commands.dynamics_cmd import compare, load_reference
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "thesis"  # the thesis's data, in the repo
 
