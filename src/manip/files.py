@@ -32,6 +32,7 @@ LIMITS = {
     "identified model": 1 * MiB,
     "run log": 512 * MiB,
     "reference torque file": 64 * MiB,
+    "generated code": 4 * MiB,  # a generated model is a few kB, a derivation ~50 kB
 }
 
 
@@ -43,12 +44,13 @@ class UnreadableFile(InputError):
         super().__init__(f"{path}: {reason}")
 
 
-def _open_checked(path: Path, kind: str) -> tuple[int, int]:
-    """An open descriptor of a regular file within the limit, and its size."""
+def _open_checked(path: Path, kind: str, follow_links: bool = True) -> int:
+    """An open descriptor of a regular file within the limit."""
     limit = LIMITS[kind]
+    # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused just after)
+    flags = os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC | (0 if follow_links else os.O_NOFOLLOW)
     try:
-        # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused just after)
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        fd = os.open(path, flags)
     except OSError as exc:
         raise UnreadableFile(path, f"cannot read the {kind}: {exc.strerror or exc}") from None
     try:
@@ -63,13 +65,14 @@ def _open_checked(path: Path, kind: str) -> tuple[int, int]:
     except BaseException:
         os.close(fd)
         raise
-    return fd, info.st_size
+    return fd
 
 
-def read_text(path: str | Path, kind: str) -> str:
-    """The whole text of a ``kind`` of file (a key of :data:`LIMITS`), checked as above."""
+def read_text(path: str | Path, kind: str, follow_links: bool = True) -> str:
+    """The whole text of a ``kind`` of file (a key of :data:`LIMITS`), checked as above;
+    ``follow_links=False`` refuses a symbolic link (a cache folder's own files)."""
     path = Path(path)
-    fd, _ = _open_checked(path, kind)
+    fd = _open_checked(path, kind, follow_links)
     with os.fdopen(fd, "rb") as handle:
         data = handle.read(LIMITS[kind] + 1)  # a file that grew while read is still bounded
     if len(data) > LIMITS[kind]:
@@ -83,7 +86,7 @@ def open_text(path: str | Path, kind: str) -> io.TextIOWrapper:
     Decoding errors surface while reading, as :class:`UnicodeDecodeError`; NUL bytes are
     the caller's to refuse (the csv module does).
     """
-    fd, _ = _open_checked(Path(path), kind)
+    fd = _open_checked(Path(path), kind)
     return io.TextIOWrapper(os.fdopen(fd, "rb"), encoding="utf-8", newline="")
 
 

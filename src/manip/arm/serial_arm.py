@@ -124,8 +124,7 @@ class SerialArm(Arm):
                 continue
             if reply.type == P.MsgType.ERROR:
                 code, text = P.unpack_error(reply.body)
-                known = code in P.ErrorCode._value2member_map_
-                raise ArmRefused(f"the arm refused {kind.name}: {text}", P.ErrorCode(code) if known else None)
+                raise ArmRefused(f"the arm refused {kind.name}: {text}", _error_code(code))
             if reply.type != expect:
                 raise ArmLinkError(
                     f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}"
@@ -207,3 +206,11 @@ class SerialArm(Arm):
 
     def reset(self) -> ArmState:
         return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))
+
+
+def _error_code(code: int) -> P.ErrorCode | None:
+    """The device's error code, None for one this host does not know (a newer firmware)."""
+    try:
+        return P.ErrorCode(code)
+    except ValueError:
+        return None

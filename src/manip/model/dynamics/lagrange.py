@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import stat
 import types
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,7 +31,6 @@ from manip.errors import InputError
 from manip.model.params import ArmGeometry, RobotParams
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
-MAX_GENERATED_BYTES = 4 << 20  #: a generated model is a few kB, a derivation ~50 kB; far larger is not ours
 
 _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
@@ -307,11 +305,14 @@ def load(
 
 
 def _read_own(path: Path) -> str:
-    """A cache file this module wrote: a regular file, not a link, of plausible size."""
-    info = path.lstat()
-    if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_GENERATED_BYTES:
-        raise OSError(f"{path} is not a generated file")
-    return path.read_text(encoding="utf-8")
+    """A cache file this module wrote: a regular file, not a link, of plausible size
+    (:func:`manip.files.read_text`); an OSError otherwise, so the caller derives it again."""
+    from manip.files import UnreadableFile, read_text
+
+    try:
+        return read_text(path, "generated code", follow_links=False)
+    except UnreadableFile as exc:
+        raise OSError(exc.reason) from None
 
 
 def _write_atomically(path: Path, source: str) -> Path | None:
