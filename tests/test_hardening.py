@@ -151,7 +151,7 @@ def test_every_reader_refuses_special_and_oversized_files(tmp_path, kind, reader
 
 
 def test_run_logs_that_are_not_text_are_refused(tmp_path):
-    from manip.run.runner import read_log
+    from manip.run.log import read_log
 
     header = "t,q_ref_a,q_a,dq_a,u_a,u_pid_a,u_ff_a,flags\n"
     (tmp_path / "nul.csv").write_text(header + "0,0,0\0,0,0,0,0,1\n")

@@ -17,7 +17,8 @@ from manip.arm.protocol import Mode
 from manip.arm.simulated import SimArm
 from manip.control.controllers import Feedforward
 from manip.motion.trajectory import movement, rest_to_rest
-from manip.run.runner import Runner, RunOptions, read_log
+from manip.run.log import read_log
+from manip.run.runner import Runner, RunOptions
 from manip.sim import Mismatch, simulate
 from manip.sim.plant import Plant, true_params
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from manip.arm.protocol import Flag
-from manip.run.runner import read_log
+from manip.run.log import read_log
 from manip_apps.tui.app import build
 from manip_apps.tui.widgets import ConfirmScreen, NameScreen
 

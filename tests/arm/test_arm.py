@@ -15,7 +15,8 @@ from manip.arm.device import Device, SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.arm.simulated import SimArm
 from manip.motion.trajectory import movement, rest_to_rest
-from manip.run.runner import Runner, RunOptions, StopCause, read_log
+from manip.run.log import read_log
+from manip.run.runner import Runner, RunOptions, StopCause
 
 
 def wait(arm, seconds, every=0.01):

@@ -12,7 +12,7 @@ import yaml
 
 from manip.arm.simulated import SimArm
 from manip.movements.library import Library, Movement, MovementError, Waypoint, dump, plan
-from manip.movements.playback import play, read_script
+from manip.movements.playback import PlayStep, WaitStep, play, read_script
 from manip.movements.teach import Teacher, filtered_path, free_drive, thin
 from manip.run.runner import RunControl
 
@@ -211,7 +211,12 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
             }
         )
     )
-    assert [s.get("play", s.get("wait")) for s in read_script(script)] == ["demo_wave", 0.2, "demo_wave", "demo_wave"]
+    assert read_script(script) == [
+        PlayStep("demo_wave", speed=1.5),
+        WaitStep(0.2),
+        PlayStep("demo_wave", controller="ff"),
+        PlayStep("demo_wave", controller="ff"),
+    ]
     results = play(script=script, library=tmp_path / "lib")
     assert len(results) == 3 and all(r.result.completed for r in results)
     assert results[0].result.log_path.is_file()

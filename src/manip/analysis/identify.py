@@ -38,7 +38,7 @@ import yaml
 from manip.errors import InputError
 from manip.model.drive import Drive
 from manip.model.robot import Robot
-from manip.run.runner import read_log
+from manip.run.log import read_log
 
 
 @dataclass(frozen=True)
@@ -490,6 +490,8 @@ def excitation(
         cond = np.linalg.cond(regressor(robot, q, dq, ddq)[:, columns])
         if cond < best_cond:
             best, best_cond = series, cond
+    if best is None:
+        raise InputError(f"none of {tries} excitation candidates gave a usable regressor (tries must be >= 1)")
     return Trajectory(best, duration, p.control.rate, p.n_joints), best_cond
 
 

@@ -25,11 +25,14 @@ ELBOWS = ("up", "down")
 REACHES = ("front", "back")
 """``front``: q1 = atan2(y, x); ``back``: q1 + pi with the arm swung over the column."""
 
+FloatVector = Sequence[float] | np.ndarray
+"""A vector of floats: a sequence or a 1-D array (joint angles [rad], a point [m], limits)."""
+
 _AXIS_TOL = 1e-12  # [m] a target closer than this to the column axis leaves q1 free
 _LIMIT_TOL = 1e-12  # [rad] slack on the joint limits for round-off
 
 
-def tool_point(L1: float, L2: float, L3: float, q: Sequence[float] | np.ndarray) -> np.ndarray:
+def tool_point(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
     """Tool point [m], (3,) or (N, 3), of joint angles q [rad], (3,) or (N, 3).
 
     p = L2 sin q2 + L3 sin(q2 + q3), z = L1 - L2 cos q2 - L3 cos(q2 + q3),
@@ -42,7 +45,7 @@ def tool_point(L1: float, L2: float, L3: float, q: Sequence[float] | np.ndarray)
     return np.stack([p * np.cos(q1), p * np.sin(q1), z], axis=-1)
 
 
-def tool_jacobian(L1: float, L2: float, L3: float, q: Sequence[float]) -> np.ndarray:
+def tool_jacobian(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
     """d(tool point)/dq, (3, 3) [m/rad], for one q (3,).
 
     >>> J = tool_jacobian(0.485, 0.18, 0.18, [0.0, 0.0, 0.0])
@@ -92,7 +95,7 @@ def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     )
 
 
-def dh_frames(rows, q: Sequence[float]) -> list[np.ndarray]:
+def dh_frames(rows, q: FloatVector) -> list[np.ndarray]:
     """``T_base_i`` for i = 1..n, the product of the DH transforms, each (4, 4).
 
     ``rows`` are :class:`manip.model.params.DHRow` (``theta = q + theta_offset``).
@@ -105,7 +108,7 @@ def dh_frames(rows, q: Sequence[float]) -> list[np.ndarray]:
     return frames
 
 
-def dh_tool_point(rows, q: Sequence[float]) -> np.ndarray:
+def dh_tool_point(rows, q: FloatVector) -> np.ndarray:
     """Tool point (3,) [m] as the origin of the last DH frame."""
     return dh_frames(rows, q)[-1][:3, 3].copy()
 
@@ -175,10 +178,10 @@ def solve_ik(
     L2: float,
     L3: float,
     band: float,
-    lower: Sequence[float],
-    upper: Sequence[float],
-    target: Sequence[float],
-    q_near: Sequence[float] | None = None,
+    lower: FloatVector,
+    upper: FloatVector,
+    target: FloatVector,
+    q_near: FloatVector | None = None,
     elbow: str | None = None,
     joint_names: Sequence[str] = ("q1", "q2", "q3"),
 ) -> IKSolution:
@@ -315,10 +318,10 @@ def solve_ik_batch(
     L2: float,
     L3: float,
     band: float,
-    lower: Sequence[float],
-    upper: Sequence[float],
+    lower: FloatVector,
+    upper: FloatVector,
     targets: np.ndarray,
-    q_near: np.ndarray | None = None,
+    q_near: FloatVector | None = None,
     elbow: str | None = None,
 ) -> IKSolution:
     """Vectorised :func:`solve_ik` for targets (N, 3) [m]; ``q_near`` (3,) or (N, 3).

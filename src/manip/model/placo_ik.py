@@ -39,8 +39,8 @@ class PlacoIK:
             results = [self.solve(pi, None if near is None else near[i]) for i, pi in enumerate(p)]
             q = np.array([r.q for r in results])
             success = np.array([r.success for r in results])
-            reason = np.array([r.reason for r in results], dtype=object)
-            return IKSolution(q, success, reason, q[:, None, :], success[:, None])
+            reasons = np.array([r.reason for r in results], dtype=object)
+            return IKSolution(q, success, reasons, q[:, None, :], success[:, None])
         nan = np.full(3, math.nan)
         if not np.isfinite(p).all():
             return IKSolution(nan, False, f"the target {p.tolist()} is not finite", np.empty((0, 3)), np.empty(0, bool))

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +24,11 @@ from manip.model.dynamics import METHODS as DYNAMICS_METHODS
 from manip.model.dynamics.friction import friction_torque, resolve
 from manip.model.params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
 from manip.model.urdf import TOOL_FRAME, generate_urdf
+
+if TYPE_CHECKING:  # loaded on first use: placo and sympy's cache are slow to import
+    from manip.model.dynamics.lagrange import LagrangeModel
+    from manip.model.dynamics.newton_euler import NewtonEulerDH
+    from manip.model.placo_ik import PlacoIK
 
 IK_METHODS = ("analytic", "placo")
 FK_METHODS = ("analytic", "pinocchio", "dh")
@@ -60,10 +65,10 @@ class Robot:
         self.nq = self.model.nq
         self._lower = tuple(params.lower_limits)
         self._upper = tuple(params.upper_limits)
-        self._placo = None
-        self._lagrange = None
-        self._newton_euler = None
-        self._model_armature = None
+        self._placo: PlacoIK | None = None  # the numeric IK, built on first use
+        self._lagrange: LagrangeModel | None = None
+        self._newton_euler: NewtonEulerDH | None = None
+        self._model_armature: tuple[pin.Model, pin.Data] | None = None
         self._single_shape = (self.nq,)
         self._friction_cache: dict = {}  # friction set or its name -> (B, Qc) lists
 
@@ -96,7 +101,7 @@ class Robot:
             raise InputError(f"{what} is analytic for the rrr_arm kind only; {self.name} is {self.params.kind}")
         return g
 
-    def fk(self, q: Sequence[float] | np.ndarray, method: str = "analytic") -> np.ndarray:
+    def fk(self, q: kin.FloatVector, method: str = "analytic") -> np.ndarray:
         """Tool point [m]: (3,) for q (n,), (N, 3) for q (N, n).
 
         ``method``: ``"analytic"`` (parameters.md §3; the default for the arm),
@@ -119,7 +124,7 @@ class Robot:
             return np.array([kin.dh_tool_point(self.params.dh, qi) for qi in q])
         raise InputError(f"unknown FK method {method!r}; choose one of {FK_METHODS}")
 
-    def frame_placement(self, q: Sequence[float], frame: str = TOOL_FRAME) -> np.ndarray:
+    def frame_placement(self, q: kin.FloatVector, frame: str = TOOL_FRAME) -> np.ndarray:
         """``T_base_frame`` (4, 4) of a URDF frame (a link or joint name, or ``"tool"``)."""
         q = as_joint_array(q, self.nq)
         if not self.model.existFrame(frame):
@@ -128,7 +133,7 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].homogeneous.copy()
 
-    def frame_placements(self, q: Sequence[float]) -> dict[str, np.ndarray]:
+    def frame_placements(self, q: kin.FloatVector) -> dict[str, np.ndarray]:
         """``T_base_<frame>`` (4, 4) of every link frame and the tool, by name."""
         q = as_joint_array(q, self.nq)
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -138,7 +143,7 @@ class Robot:
             if f.type == pin.FrameType.BODY
         }
 
-    def jacobian(self, q: Sequence[float], method: str = "analytic") -> np.ndarray:
+    def jacobian(self, q: kin.FloatVector, method: str = "analytic") -> np.ndarray:
         """Tool-point Jacobian d(p)/dq (3, n) [m/rad] in the base frame."""
         q = as_joint_array(q, self.nq)
         if method == "analytic" and isinstance(self.params.geometry, ArmGeometry):
@@ -151,8 +156,8 @@ class Robot:
 
     def ik(
         self,
-        p: Sequence[float] | np.ndarray,
-        q_near: Sequence[float] | np.ndarray | None = None,
+        p: kin.FloatVector,
+        q_near: kin.FloatVector | None = None,
         elbow: str | None = None,
         method: str = "analytic",
     ) -> kin.IKSolution:
@@ -329,11 +334,11 @@ class Robot:
         dq = as_joint_array(dq, self.nq, "dq")
         return friction_torque(chosen, dq, self.params.smooth_sign_width if smooth else None)
 
-    def within_limits(self, q: Sequence[float] | np.ndarray) -> np.ndarray | bool:
+    def within_limits(self, q: kin.FloatVector) -> np.ndarray | bool:
         """Whether q (n,) or each row of q (N, n) lies within the position limits."""
         q = as_joint_array(q, self.nq)
         ok = (q >= self.params.lower_limits) & (q <= self.params.upper_limits)
-        return bool(ok.all()) if q.ndim == 1 else ok.all(axis=1)
+        return bool(ok.all()) if q.ndim == 1 else np.asarray(ok.all(axis=1))
 
 
 def _add_friction(tau: list, dq: list, viscous: list, coulomb: list) -> list:

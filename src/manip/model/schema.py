@@ -136,10 +136,18 @@ def load_yaml(text: str, source: str) -> Any:
 class Node:
     """A mapping being read: tracks its key path, and which keys were consumed."""
 
-    def __init__(self, data: Any, path: str, file: str, provenance: dict[str, str]):
-        self.file, self.path, self.provenance = file, path, provenance
+    def __init__(
+        self,
+        data: Any,
+        path: str,
+        file: str,
+        provenance: dict[str, str],
+        error_type: type[ParameterError] = ParameterError,
+    ):
+        """``error_type``: the error its checks raise (a movement file's are MovementErrors)."""
+        self.file, self.path, self.provenance, self.error_type = file, path, provenance, error_type
         if not isinstance(data, dict):
-            raise ParameterError(file, path, f"expected a mapping, got {describe(data)}", self._line(data))
+            raise error_type(file, path, f"expected a mapping, got {describe(data)}", self._line(data))
         self.data = data
         self._used: set[str] = set()
 
@@ -151,7 +159,16 @@ class Node:
         return getattr(data, "line", None)
 
     def error(self, key: str | None, message: str) -> ParameterError:
-        return ParameterError(self.file, self._join(key), message, self._line(key=key))
+        """The error to raise about ``key`` (None: this mapping), with its file, key path and line."""
+        return self.error_type(self.file, self.where(key), message, self._line(key=key))
+
+    def line(self, key: str) -> int | None:
+        """The line of ``key`` in the file (None when the reader did not record it)."""
+        return self._line(key=key)
+
+    def where(self, key: str | None) -> str:
+        """The dotted key path of ``key`` in the file (None: this mapping's own)."""
+        return self._join(key)
 
     def _join(self, key: str | None) -> str:
         if key is None:
@@ -165,7 +182,7 @@ class Node:
         return self.data[key]
 
     def child(self, key: str) -> Node:
-        return Node(self.raw(key), self._join(key), self.file, self.provenance)
+        return Node(self.raw(key), self._join(key), self.file, self.provenance, self.error_type)
 
     def string(self, key: str, allowed: tuple[str, ...] | None = None) -> str:
         value = self.raw(key)
@@ -284,7 +301,7 @@ class Node:
         return value
 
     def item(self, key: str, index: int, data: Any) -> Node:
-        return Node(data, f"{self._join(key)}[{index}]", self.file, self.provenance)
+        return Node(data, f"{self._join(key)}[{index}]", self.file, self.provenance, self.error_type)
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self._used]

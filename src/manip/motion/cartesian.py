@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manip.errors import InputError
-from manip.model.kinematics import tool_jacobians
+from manip.model.kinematics import FloatVector, tool_jacobians
 from manip.motion.trajectory import Segment, Trajectory, TrajectoryError, quintic_coefficients
 
 _SINGULAR_CONDITION = 1e6  # a Jacobian worse conditioned than this is too close to a singularity
@@ -37,16 +37,16 @@ def _point(p, name: str) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Line:
-    """Straight line from ``start`` to ``end`` [m]."""
+    """Straight line from ``start`` to ``end`` (3,) [m]."""
 
-    start: Sequence[float]
-    end: Sequence[float]
+    start: np.ndarray
+    end: np.ndarray
 
-    def __post_init__(self):
-        object.__setattr__(self, "start", _point(self.start, "start"))
-        object.__setattr__(self, "end", _point(self.end, "end"))
+    def __init__(self, start: FloatVector, end: FloatVector):
+        object.__setattr__(self, "start", _point(start, "start"))
+        object.__setattr__(self, "end", _point(end, "end"))
         if self.length == 0:
             raise InputError("a line needs two different points")
 
@@ -61,24 +61,26 @@ class Line:
         return self.start + s * u, np.broadcast_to(u, (len(s), 3)).copy(), np.zeros((len(s), 3))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Arc:
-    """Circular arc about ``center`` [m] from ``start``, turning ``angle`` [rad] about ``normal``."""
+    """Circular arc about ``center`` (3,) [m] from ``start`` (3,) [m], turning ``angle`` [rad]
+    about ``normal`` (3,) (stored as a unit vector)."""
 
-    center: Sequence[float]
-    start: Sequence[float]
+    center: np.ndarray
+    start: np.ndarray
     angle: float
-    normal: Sequence[float] = (0.0, 0.0, 1.0)
+    normal: np.ndarray
 
-    def __post_init__(self):
-        object.__setattr__(self, "center", _point(self.center, "center"))
-        object.__setattr__(self, "start", _point(self.start, "start"))
-        n = _point(self.normal, "normal")
+    def __init__(self, center: FloatVector, start: FloatVector, angle: float, normal: FloatVector = (0.0, 0.0, 1.0)):
+        object.__setattr__(self, "center", _point(center, "center"))
+        object.__setattr__(self, "start", _point(start, "start"))
+        object.__setattr__(self, "angle", angle)
+        n = _point(normal, "normal")
         if np.linalg.norm(n) == 0 or not math.isfinite(self.angle) or self.angle == 0:
             raise InputError("an arc needs a non-zero normal and a non-zero finite angle")
         n = n / np.linalg.norm(n)
         r = self.start - self.center
-        if abs(r @ n) > 1e-9 * max(1.0, np.linalg.norm(r)) or np.linalg.norm(r) == 0:
+        if abs(r @ n) > 1e-9 * max(1.0, float(np.linalg.norm(r))) or np.linalg.norm(r) == 0:
             raise InputError(
                 "the arc's start must lie in the plane through the center normal to `normal`, off the center"
             )
@@ -104,14 +106,14 @@ class Arc:
         return p, dp, ddp
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Hold:
-    """Stay at ``point`` [m] (a dwell inside a Cartesian movement)."""
+    """Stay at ``point`` (3,) [m] (a dwell inside a Cartesian movement)."""
 
-    point: Sequence[float]
+    point: np.ndarray
 
-    def __post_init__(self):
-        object.__setattr__(self, "point", _point(self.point, "point"))
+    def __init__(self, point: FloatVector):
+        object.__setattr__(self, "point", _point(point, "point"))
 
     length = 0.0
 
@@ -195,7 +197,7 @@ def cartesian_trajectory(
     paths,
     durations,
     rate: float = 1000.0,
-    q_start: Sequence[float] | None = None,
+    q_start: FloatVector | None = None,
     elbow: str | None = None,
 ) -> Trajectory:
     """Joint trajectory moving the tool along ``paths`` (one path or a list), refused if it cannot.

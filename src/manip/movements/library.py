@@ -47,12 +47,17 @@ class MovementError(ParameterError):
     """A movement file or name is not acceptable: says which file, key and why."""
 
 
+def _now() -> str:
+    """The time a movement is created, as ISO 8601 in UTC to the second."""
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
 @dataclass(frozen=True)
 class Waypoint:
     q: tuple[float, ...]  #: joint pose [rad]
     duration: float  #: [s] to reach it from the previous one (or from the start pose)
     dwell: float = 0.0  #: [s] held there
-    cartesian: tuple[float, float, float] | None = None  #: the tool point taught [m], for reference
+    cartesian: tuple[float, ...] | None = None  #: the tool point taught (3,) [m], for reference
 
 
 @dataclass(frozen=True)
@@ -67,7 +72,7 @@ class Movement:
     robot: str
     joints: tuple[str, ...]
     taught: str = "waypoints"
-    created: str = field(default_factory=lambda: _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+    created: str = field(default_factory=_now)
     description: str = ""
     via: str = "stop"
     space: str = "joint"  #: interpolate waypoints in joint space, or along straight tool lines
@@ -150,7 +155,7 @@ def check_name(name: str) -> str:
 
 def parse(data, path: str, params: RobotParams) -> Movement:
     """Validate a loaded YAML document as a movement of the robot ``params``."""
-    top = Node(data, "", path, {})
+    top = Node(data, "", path, {}, MovementError)
     version = top.raw("schema_version")
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise MovementError(
@@ -191,7 +196,7 @@ def parse(data, path: str, params: RobotParams) -> Movement:
                     path,
                     f"waypoints[{i}].duration",
                     "must be > 0: times must strictly increase",
-                    node._line(key="duration"),
+                    node.line("duration"),
                 )
             dwell = (
                 node.number(node.raw("dwell"), "dwell", nonnegative=True, plausible=(0.0, MAX_DURATION))
@@ -210,14 +215,14 @@ def parse(data, path: str, params: RobotParams) -> Movement:
         rows = node.list("q")
         if len(rows) < 2:
             raise MovementError(path, "path.q", f"a recorded path needs at least 2 samples, got {len(rows)}")
-        q = np.empty((len(rows), n))
+        samples = np.empty((len(rows), n))
         for k, row in enumerate(rows):
             if not isinstance(row, list) or len(row) != n:
                 raise MovementError(path, f"path.q[{k}]", f"expected {n} joint angles, got {describe(row)}")
-            q[k] = [node.number(v, f"q[{k}][{j}]") for j, v in enumerate(row)]
-        _within_limits(node, "q", q, params)
+            samples[k] = [node.number(v, f"q[{k}][{j}]") for j, v in enumerate(row)]
+        _within_limits(node, "q", samples, params)
         node.done()
-        recorded = RecordedPath(rate, q)
+        recorded = RecordedPath(rate, samples)
     top.done()
     total = sum(w.duration + w.dwell for w in waypoints) + (
         len(recorded.q) / recorded.rate if recorded is not None else 0.0
@@ -238,7 +243,7 @@ def parse(data, path: str, params: RobotParams) -> Movement:
 def _vector(node: Node, key: str, n: int) -> list[float]:
     raw = node.raw(key)
     if not isinstance(raw, list) or len(raw) != n:
-        raise MovementError(node.file, node._join(key), f"expected {n} numbers, got {raw!r}", node._line(key=key))
+        raise MovementError(node.file, node.where(key), f"expected {n} numbers, got {raw!r}", node.line(key))
     return [node.number(v, f"{key}[{j}]") for j, v in enumerate(raw)]
 
 
@@ -251,9 +256,9 @@ def _within_limits(node: Node, key: str, q, params: RobotParams) -> None:
         where = f"{key}[{j}]" if q.shape[0] == 1 else f"{key}[{k}][{j}]"
         raise MovementError(
             node.file,
-            node._join(where),
+            node.where(where),
             f"{joint.name} = {q[k, j]:+.4f} rad is outside its limits [{joint.lower:g}, {joint.upper:g}]",
-            node._line(key=key),
+            node.line(key),
         )
 
 
@@ -356,7 +361,7 @@ class Library:
                 m,
                 name=check_name(new),
                 taught=taught,
-                created=Movement.__dataclass_fields__["created"].default_factory(),
+                created=_now(),
             )
         )
 
@@ -402,16 +407,22 @@ def plan(movement: Movement, robot, rate: float = 1000.0):
     if movement.waypoints:
         ws = movement.waypoints
         if movement.space == "cartesian":
-            paths, durations = [], []
+            points = [w.cartesian for w in ws if w.cartesian is not None]
+            if len(points) != len(ws):
+                raise MovementError(
+                    movement.source, "space", "a Cartesian movement needs a cartesian target on every waypoint"
+                )
+            paths: list[Line | Hold] = []
+            durations = []
             if ws[0].dwell:
-                paths.append(Hold(ws[0].cartesian))
+                paths.append(Hold(points[0]))
                 durations.append(ws[0].dwell)
-            for a, b in zip(ws[:-1], ws[1:]):
-                paths.append(Line(a.cartesian, b.cartesian))
-                durations.append(b.duration)
-                if b.dwell:
-                    paths.append(Hold(b.cartesian))
-                    durations.append(b.dwell)
+            for a, b, w in zip(points[:-1], points[1:], ws[1:]):
+                paths.append(Line(a, b))
+                durations.append(w.duration)
+                if w.dwell:
+                    paths.append(Hold(b))
+                    durations.append(w.dwell)
             return cartesian_trajectory(robot, paths, durations, rate, q_start=ws[0].q)
         poses, durations = [ws[0].q], []
         if ws[0].dwell:
@@ -425,6 +436,8 @@ def plan(movement: Movement, robot, rate: float = 1000.0):
                 durations.append(w.dwell)
         return via_points(poses, durations, mode=movement.via, rate=rate)
     recorded = movement.path
+    if recorded is None:
+        raise MovementError(movement.source, "", "the movement has neither waypoints nor a recorded path")
     return Trajectory(_SplinePath(recorded), (len(recorded.q) - 1) / recorded.rate, rate, recorded.q.shape[1])
 
 

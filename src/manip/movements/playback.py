@@ -32,8 +32,9 @@ from manip.folders import logs_folder
 from manip.model.robot import Robot
 from manip.model.schema import Node, ParameterError, read_yaml
 from manip.movements.library import Library, Movement, MovementError, plan, read
-from manip.run.runner import SPEED_RANGE, RunControl, Runner, RunOptions, RunResult
+from manip.run.runner import RunControl, Runner, RunOptions, RunResult
 from manip.run.signals import stop_on_signals
+from manip.run.timeline import SPEED_RANGE
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
 
@@ -84,61 +85,77 @@ def play_movement(
     return PlayResult(movement.name, result)
 
 
-def read_script(path: Path) -> list[dict]:
-    """Validate a playback script into a flat list of steps ({'play', 'speed', 'controller'} or {'wait'})."""
+@dataclass(frozen=True)
+class PlayStep:
+    """Play a movement (a library name or a file), at the step's speed and controller if it sets them."""
+
+    movement: str
+    speed: float | None = None
+    controller: str | None = None
+
+
+@dataclass(frozen=True)
+class WaitStep:
+    """Hold the pose for ``seconds`` [s]."""
+
+    seconds: float
+
+
+Step = PlayStep | WaitStep
+
+
+def read_script(path: Path) -> list[Step]:
+    """Validate a playback script into a flat list of steps (repeats unrolled)."""
     data, _ = read_yaml(Path(path), "play script")
-    top = Node(data, "", str(path), {})
+    top = Node(data, "", str(path), {}, MovementError)
     if top.raw("schema_version") != 1:
-        raise MovementError(str(path), "schema_version", "this manip reads playback scripts of schema 1")
-    steps = _read_steps(top, "steps", str(path), depth=0)
+        raise top.error("schema_version", "this manip reads playback scripts of schema 1")
+    steps = _read_steps(top, "steps", depth=0)
     top.done()
     return steps
 
 
 #: Bounds of a script: a wait of an hour at most, 1000 repeats, 10 000 steps once unrolled.
 MAX_WAIT, MAX_REPEAT, MAX_STEPS = 3600.0, 1000, 10_000
+_MAX_DEPTH = 4
+_STEP_FORMS = "{play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]}"
 
 
-def _read_steps(node: Node, key: str, path: str, depth: int) -> list[dict]:
-    if depth > 4:
-        raise MovementError(path, node._join(key), "repeats nest more than 4 deep")
-    out: list[dict] = []
+def _read_steps(node: Node, key: str, depth: int) -> list[Step]:
+    if depth > _MAX_DEPTH:
+        raise node.error(key, f"repeats nest more than {_MAX_DEPTH} deep")
+    out: list[Step] = []
     items = node.list(key)
     if not items:
-        raise MovementError(
-            path,
-            node._join(key),
-            "needs at least one step ({play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]})",
-        )
+        raise node.error(key, f"needs at least one step ({_STEP_FORMS})")
     for i, raw in enumerate(items):
         item = node.item(key, i, raw)
         if "play" in item.data:
-            step = {"play": item.string("play")}
-            if "speed" in item.data:
-                step["speed"] = item.number(item.raw("speed"), "speed", positive=True)
-                if not SPEED_RANGE[0] <= step["speed"] <= SPEED_RANGE[1]:
-                    raise MovementError(
-                        path,
-                        item._join("speed"),
-                        f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {step['speed']!r}",
-                    )
-            if "controller" in item.data:
-                step["controller"] = item.string("controller", allowed=tuple(CONTROLLERS))
-            out.append(step)
+            out.append(_read_play(item))
         elif "wait" in item.data:
-            out.append({"wait": item.number(item.raw("wait"), "wait", nonnegative=True, plausible=(0.0, MAX_WAIT))})
+            out.append(WaitStep(item.number(item.raw("wait"), "wait", nonnegative=True, plausible=(0.0, MAX_WAIT))))
         elif "repeat" in item.data:
-            times = item.number(item.raw("repeat"), "repeat", integer=True, plausible=(1, MAX_REPEAT))
-            inner = _read_steps(item, "steps", path, depth + 1)
+            times = int(item.number(item.raw("repeat"), "repeat", integer=True, plausible=(1, MAX_REPEAT)))
+            inner = _read_steps(item, "steps", depth + 1)
             if len(inner) * times + len(out) > MAX_STEPS:
-                raise MovementError(path, item._join("repeat"), f"the script would run more than {MAX_STEPS} steps")
+                raise item.error("repeat", f"the script would run more than {MAX_STEPS} steps")
             out += inner * times
         else:
-            raise MovementError(path, item.path, "a step is {play: NAME}, {wait: SECONDS} or {repeat: N, steps: [...]}")
+            raise item.error(None, f"a step is {_STEP_FORMS}")
         item.done()
         if len(out) > MAX_STEPS:
-            raise MovementError(path, node._join(key), f"the script would run more than {MAX_STEPS} steps")
+            raise node.error(key, f"the script would run more than {MAX_STEPS} steps")
     return out
+
+
+def _read_play(item: Node) -> PlayStep:
+    speed = None
+    if "speed" in item.data:
+        speed = item.number(item.raw("speed"), "speed", positive=True)
+        if not SPEED_RANGE[0] <= speed <= SPEED_RANGE[1]:
+            raise item.error("speed", f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {speed!r}")
+    controller = item.string("controller", allowed=tuple(CONTROLLERS)) if "controller" in item.data else None
+    return PlayStep(item.string("play"), speed, controller)
 
 
 def play(
@@ -155,10 +172,15 @@ def play(
     """Play a movement (by name or file) or a playback script, on the simulated arm or ``port``."""
     robot_model = Robot.load(robot)
     lib = Library(robot_model.params, Path(library) if library else None)
-    if (name_or_file is None) == (script is None):
+    steps: list[Step]
+    if script is not None and name_or_file is None:
+        steps = read_script(Path(script))
+    elif name_or_file is not None and script is None:
+        steps = [PlayStep(name_or_file)]
+    else:
         raise InputError("give a movement or a script (one of them)")
-    steps = read_script(Path(script)) if script else [{"play": name_or_file}]
-    movements = {s["play"]: resolve_movement(s["play"], lib) for s in steps if "play" in s}  # all checked up front
+    # every movement is read and checked before the arm moves
+    movements = {s.movement: resolve_movement(s.movement, lib) for s in steps if isinstance(s, PlayStep)}
 
     results = []
     control = RunControl()
@@ -166,18 +188,18 @@ def play(
         for step in steps:
             if control.ended:
                 break
-            if "wait" in step:
-                end = arm.clock.now() + step["wait"]
+            if isinstance(step, WaitStep):
+                end = arm.clock.now() + step.seconds
                 while arm.clock.now() < end and not control.ended:
                     arm.clock.sleep_until(min(end, arm.clock.now() + 0.01))
                     arm.read_state()
                 continue
             outcome = play_movement(
-                movements[step["play"]],
+                movements[step.movement],
                 arm,
                 robot_model,
-                step.get("speed", speed),
-                step.get("controller", controller),
+                speed if step.speed is None else step.speed,
+                controller if step.controller is None else step.controller,
                 on_cycle=on_cycle,
                 control=control,
             )
@@ -187,4 +209,4 @@ def play(
     return results
 
 
-__all__ = ["play", "play_movement", "read_script", "PlayResult", "ParameterError"]
+__all__ = ["play", "play_movement", "read_script", "PlayResult", "PlayStep", "WaitStep", "Step", "ParameterError"]

@@ -141,7 +141,8 @@ class Teacher:
 
     def _run(self, traj: Trajectory) -> RunResult:
         self.control = RunControl()
-        on_cycle = (lambda state, ref: self.recording.add(state)) if self.recording is not None else None
+        recording = self.recording
+        on_cycle = (lambda state, ref: recording.add(state)) if recording is not None else None
         return Runner(self.arm, self.robot, self.options).run(traj, on_cycle=on_cycle, control=self.control)
 
     def jog_joint(self, joint: int, step: float) -> RunResult:

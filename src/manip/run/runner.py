@@ -16,10 +16,8 @@
 
 from __future__ import annotations
 
-import csv
 import enum
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,22 +27,18 @@ import numpy as np
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
-from manip.errors import InputError, RunLogError
 from manip.model.robot import Robot
-from manip.motion.trajectory import Segment, Trajectory, quintic_coefficients
+from manip.motion.trajectory import Trajectory
+from manip.run.log import RunLog
+from manip.run.timeline import Timeline, ease_in, scaled
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
+#: a host cycle ending more than this many periods after the next slot's deadline is an overrun
+OVERRUN_SLACK = 0.5
 #: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
 #: after sending it (before the queue has filled) must not leave the device without setpoints
 START_LEAD = 0.15
-
-#: [s] a pause or resume ramps the plan's rate over this long (no jolt)
-RATE_RAMP = 0.3
-#: [s] the shortest ease-in from where the arm is to the plan's first pose
-EASE_IN_MIN_DURATION = 0.3
-#: rows a run log buffers before it flushes (a crash loses at most this many)
-LOG_FLUSH_ROWS = 200
 
 
 @dataclass(frozen=True)
@@ -131,7 +125,7 @@ class RunControl:
     ``emergency_stop`` cuts the drives at once and is also sent to the arm directly.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.paused = False
         self.stop_reason: str | None = None
         self.halt_reason: str | None = None
@@ -158,246 +152,63 @@ class RunControl:
         return bool(self.estop or self.halt_reason or self.stop_reason)
 
 
-class Timeline:
-    """Plan time tau advanced at a rate that ramps between 1 (run) and 0 (halt).
+class CycleRecorder:
+    """What every host cycle of a run leaves, in either mode: its log row, its samples of the
+    result, the ``on_cycle`` call, and the wait for the next cycle.
 
-    References at rate r: q(tau), r dq/dtau, r^2 d2q/dtau2 + (dr/dt) dq/dtau, so a pause
-    or a stop decelerates smoothly along the planned path.
+    Cycles are paced by absolute deadlines ``start + k period``, never by relative sleeps.
+    One overrun rule: a cycle that ends more than :data:`OVERRUN_SLACK` periods after the
+    next slot's deadline is an overrun, and the slots it missed are skipped (no burst of
+    catch-up cycles: both loops work from the device's present, not from a count of cycles).
     """
 
-    def __init__(self, plan: Trajectory, dt: float, ramp: float = RATE_RAMP):
-        self.plan, self.dt = plan, dt
-        self.tau = 0.0
-        self.rate = 1.0
-        self.target = 1.0
-        self.slew = dt / ramp
-        self.rates = np.empty(0)
+    def __init__(self, log: RunLog, clock, period: float, n_joints: int, on_cycle=None):
+        self.log, self.clock, self.period, self.on_cycle = log, clock, period, on_cycle
+        self.n_joints = n_joints
+        self.t: list[float] = []
+        self.q_ref: list[np.ndarray] = []
+        self.q: list[np.ndarray] = []
+        self.u: list[np.ndarray] = []
+        self.periods: list[float] = []  # [s] between the ends of consecutive cycles
+        self.overruns = 0
+        self._start = self._last = clock.now()
+        self._slot = 0
 
-    def step(self, count: int):
-        """The references of the next ``count`` control periods: tau, q, dq, ddq (count, n).
+    def record(self, state: ArmState, q_ref, u, u_pid, u_ff) -> None:
+        """One cycle's sample: the state read, the reference (n,) [rad] and the voltages (n,) [V]."""
+        self.log.write(state.time, q_ref, state.q, state.dq, u, u_pid, u_ff, state.flags)
+        self.t.append(state.time)
+        self.q_ref.append(q_ref)
+        self.q.append(state.q)
+        self.u.append(u)
+        if self.on_cycle is not None:
+            self.on_cycle(state, q_ref)
 
-        ``rates`` then holds the rate of each of them (with tau, what :meth:`restore` takes)."""
-        taus, rates, drates = np.empty(count), np.empty(count), np.empty(count)
-        for i in range(count):
-            new = (
-                min(self.rate + self.slew, self.target)
-                if self.rate < self.target
-                else max(self.rate - self.slew, self.target)
-            )
-            drates[i] = (new - self.rate) / self.dt
-            self.rate = new
-            self.tau = min(self.tau + self.rate * self.dt, self.plan.duration)
-            taus[i], rates[i] = self.tau, self.rate
-        self.rates = rates
-        q, dq, ddq = self.plan.at(taus)
-        return taus, q, dq * rates[:, None], ddq * (rates**2)[:, None] + dq * drates[:, None]
+    def wait_for_next(self) -> None:
+        """End this cycle: count it, then sleep until the next slot's deadline."""
+        self._slot += 1
+        now = self.clock.now()
+        self.periods.append(now - self._last)
+        self._last = now
+        if now > self._start + (self._slot + OVERRUN_SLACK) * self.period:
+            self.overruns += 1
+            self._slot = int((now - self._start) / self.period) + 1
+        self.clock.sleep_until(self._start + self._slot * self.period)
 
-    def restore(self, tau: float, rate: float) -> None:
-        """Go back to the plan time and rate of an earlier period (a replan from there)."""
-        self.tau, self.rate = tau, rate
-
-    @property
-    def finished(self) -> bool:
-        return self.tau >= self.plan.duration
-
-    @property
-    def halted(self) -> bool:
-        return self.rate == 0.0 and self.target == 0.0
-
-
-#: Time scaling a movement may be played at: a twentieth of its speed up to five times it
-#: (faster ones rarely stay within the limits, which every plan is checked against).
-SPEED_RANGE = (0.05, 5.0)
-
-
-class _Chain:
-    """Evaluator of two trajectories one after the other."""
-
-    def __init__(self, first: Trajectory, second: Trajectory):
-        self.first, self.second = first, second
-
-    @property
-    def segments(self) -> tuple[Segment, ...]:
-        """Both trajectories' polynomial segments, if both have them (for the limit check)."""
-        first, second = self.first.segments, self.second.segments
-        if not (first and second):
-            return ()
-        shift = self.first.duration
-        return first + tuple(Segment(seg.t0 + shift, seg.duration, seg.coeffs) for seg in second)
-
-    def __call__(self, t):
-        q, dq, ddq = self.first.at(t)
-        late = t > self.first.duration
-        if late.any():
-            q[late], dq[late], ddq[late] = self.second.at(t[late] - self.first.duration)
-        return q, dq, ddq
-
-
-class _Scaled:
-    def __init__(self, traj: Trajectory, speed: float):
-        self.traj, self.speed = traj, speed
-
-    @property
-    def segments(self) -> tuple[Segment, ...]:
-        """The segments in scaled time: q(s t) has the coefficients c_k s^k."""
-        s = self.speed
-        return tuple(
-            Segment(seg.t0 / s, seg.duration / s, seg.coeffs * (s ** np.arange(len(seg.coeffs)))[:, None])
-            for seg in self.traj.segments
+    def result(self, cause: str, final: ArmState | None) -> RunResult:
+        rows = lambda samples: np.array(samples).reshape(-1, self.n_joints)  # noqa: E731
+        return RunResult(
+            not cause,
+            cause,
+            self.log.path,
+            np.array(self.t),
+            rows(self.q_ref),
+            rows(self.q),
+            rows(self.u),
+            self.periods,
+            self.overruns,
+            final,
         )
-
-    def __call__(self, t):
-        q, dq, ddq = self.traj.at(t * self.speed)
-        return q, dq * self.speed, ddq * self.speed**2
-
-
-def ease_in(q_from, trajectory: Trajectory, speed: float) -> Trajectory:
-    """``trajectory`` preceded by a quintic from ``q_from`` to its first point at ``speed`` [rad/s] peak."""
-    q_from = np.asarray(q_from, dtype=float)
-    distance = float(np.abs(trajectory.q[0] - q_from).max())
-    if distance < 1e-4:
-        return trajectory
-    duration = max(EASE_IN_MIN_DURATION, 1.875 * distance / speed)  # a quintic's peak speed is 1.875 x mean
-    approach = Trajectory.from_segments(
-        [Segment(0.0, duration, quintic_coefficients(q_from, trajectory.q[0], duration))], trajectory.rate
-    )
-    return Trajectory(
-        _Chain(approach, trajectory), approach.duration + trajectory.duration, trajectory.rate, trajectory.n_joints
-    )
-
-
-def scaled(trajectory: Trajectory, speed: float) -> Trajectory:
-    """The same path in time scaled by ``speed`` (2.0: twice as fast)."""
-    low, high = SPEED_RANGE
-    if not low <= speed <= high:  # NaN fails too
-        raise InputError(f"speed scaling must be within {low:g} .. {high:g}, got {speed!r}")
-    if speed == 1.0:
-        return trajectory
-    return Trajectory(_Scaled(trajectory, speed), trajectory.duration / speed, trajectory.rate, trajectory.n_joints)
-
-
-class RunLog:
-    """The CSV log of a run: header of columns, one row per cycle, flushed as it goes.
-
-    A row holds the state read at device time ``t`` (its encoder reading) and the voltages
-    sent in that cycle; the device applies them from its next tick on.
-    """
-
-    def __init__(self, path: Path | None, joint_names):
-        self.path = path
-        self._file = None
-        if path is not None:
-            cols = ["t"]
-            for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
-                cols += [f"{prefix}_{name}" for name in joint_names]
-            try:  # written and flushed now: a log that cannot be written is said before the arm moves
-                path.parent.mkdir(parents=True, exist_ok=True)
-                self._file = open(path, "w", newline="", encoding="utf-8")
-                self._writer = csv.writer(self._file)
-                self._writer.writerow(cols + ["flags"])
-                self._file.flush()
-            except OSError as exc:
-                if self._file is not None:
-                    try:
-                        self._file.close()
-                    except OSError:
-                        pass  # the same error again, from the close's flush
-                    self._file = None
-                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(path)) from None
-        self.rows = 0
-
-    def write(self, t, q_ref, q, dq, u, u_pid, u_ff, flags) -> None:
-        if self._file is None:
-            return
-        try:
-            self._writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in (*q_ref, *q, *dq, *u, *u_pid, *u_ff)), int(flags)])
-            self.rows += 1
-            if self.rows % LOG_FLUSH_ROWS == 0:
-                self._file.flush()
-        except OSError as exc:
-            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
-
-    def close(self) -> None:
-        if self._file is not None and not self._file.closed:
-            try:
-                self._file.flush()
-                os.fsync(self._file.fileno())
-            except OSError as exc:
-                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
-            finally:
-                try:
-                    self._file.close()
-                except OSError:
-                    pass
-
-
-def read_log(path: Path) -> dict:
-    """A run log as arrays: ``t`` (K,), and ``q_ref``, ``q``, ``dq``, ``u``, ``u_pid``, ``u_ff`` (K, n).
-
-    A file that is not a run log, or has a broken row, is refused naming the file and line.
-    """
-    from manip.files import UnreadableFile, open_text
-
-    try:
-        handle = open_text(path, "run log")
-    except UnreadableFile as exc:
-        raise RunLogError(str(exc)) from None
-    with handle:
-        try:
-            rows, n = _log_rows(path, csv.reader(handle))
-        except (UnicodeDecodeError, csv.Error) as exc:
-            raise RunLogError(f"{path}: not a run log: {exc}") from None
-    if not rows:
-        raise RunLogError(f"{path}: the log has no rows")
-    rows = np.array(rows)
-    out = {"t": rows[:, 0], "flags": rows[:, -1].astype(int)}
-    for k, name in enumerate(("q_ref", "q", "dq", "u", "u_pid", "u_ff")):
-        out[name] = rows[:, 1 + k * n : 1 + (k + 1) * n]
-    return out
-
-
-def _log_rows(path: Path, reader) -> tuple[list[list[float]], int]:
-    header = next(reader, [])
-    n = (len(header) - 2) // 6
-    if (
-        n < 1
-        or len(header) != 6 * n + 2
-        or header[0] != "t"
-        or header[-1] != "flags"
-        or not header[1].startswith("q_ref_")
-    ):
-        raise RunLogError(
-            f"{path}: not a run log: its header must be t, then q_ref, q, dq, u, u_pid, u_ff per joint, then flags"
-        )
-    rows = []
-    for row in reader:
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise RunLogError(
-                f"{path}:{reader.line_num}: broken row of the run log: {len(row)} fields, the header has {len(header)}"
-            )
-        try:
-            values = [float(v) for v in row]
-        except ValueError:
-            column, text = next((name, v) for name, v in zip(header, row) if not _is_float(v))
-            shown = f" {text!r}" if len(text) <= 20 else ""
-            raise RunLogError(
-                f"{path}:{reader.line_num}: broken row of the run log: {column}{shown} is not a number"
-            ) from None
-        if not all(math.isfinite(v) for v in values):
-            column = next(name for name, v in zip(header, values) if not math.isfinite(v))
-            raise RunLogError(f"{path}:{reader.line_num}: broken row of the run log: {column} is not finite")
-        rows.append(values)
-    return rows, n
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 class Runner:
@@ -449,15 +260,11 @@ class Runner:
         pid = PID(params)
         clock = self.arm.clock
         self.arm.enable(Mode.DIRECT)
-        ts, refs, qs, us = [], [], [], []
-        periods, overruns = [], 0
+        cycles = CycleRecorder(log, clock, dt, params.n_joints, on_cycle)
         cause = ""
         settle = int(self.options.settle / dt)
-        start = clock.now()
-        last = start
         previous_reading = None
         u = np.zeros(params.n_joints)
-        k = 0
         try:
             while True:
                 state = self.arm.read_state()
@@ -477,31 +284,18 @@ class Runner:
                     u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
                     u, u_pid = pid.update(q_ref[0], state.q, u_ff, dq_ref[0], dt=ticks * dt)
                     applied = self.arm.command_voltages(u)
-                    log.write(state.time, q_ref[0], state.q, state.dq, applied, u_pid, u_ff, state.flags)
-                    ts.append(state.time)
-                    refs.append(q_ref[0])
-                    qs.append(state.q)
-                    us.append(applied)
-                    if on_cycle is not None:
-                        on_cycle(state, q_ref[0])
+                    cycles.record(state, q_ref[0], applied, u_pid, u_ff)
                     if timeline.finished or (timeline.halted and control.stop_reason):
                         settle -= ticks
                         if settle < 0:
                             cause = Cause(control.stop_reason, StopCause.USER_STOP) if control.stop_reason else ""
                             break
-                k += 1
-                now = clock.now()
-                periods.append(now - last)
-                last = now
-                if now > start + (k + 0.5) * dt:
-                    overruns += 1
-                    k = int((now - start) / dt) + 1  # skip the slots already missed: no burst of catch-up cycles
-                clock.sleep_until(start + k * dt)
+                cycles.wait_for_next()
         except ArmLinkError as exc:
             cause = Cause(f"link to the arm lost: {exc}", StopCause.LINK_LOST)
         except ArmRefused as exc:
             cause = self._refused(exc, control)
-        return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
+        return self._finish(cause, cycles)
 
     # ------------------------------------------------------------------ streaming
 
@@ -518,14 +312,10 @@ class Runner:
         sent_ff: list[np.ndarray] = []
         sent_plan: list[tuple[float, float]] = []  # the timeline's (tau, rate) of each
         requests = (timeline.target, control.stop_reason)  # a change replans the queue
-        ts, refs, qs, us = [], [], [], []
-        periods, overruns = [], 0
+        cycles = CycleRecorder(log, clock, opts.host_period, params.n_joints, on_cycle)
         cause = ""
-        start = clock.now()
-        last = start
         settle_until = None
         per_frame = self.arm.max_setpoints
-        k = 0
         try:
             while True:
                 # top up to a look-ahead from the device's present, not from the previous cycle's
@@ -562,13 +352,7 @@ class Runner:
                 reference = sent_refs[i] if sent_refs else state.q
                 ff = sent_ff[i] if sent_ff else np.zeros(params.n_joints)
                 cause = cause or self._check(state, reference)
-                log.write(state.time, reference, state.q, state.dq, state.u, state.u - ff, ff, state.flags)
-                ts.append(state.time)
-                refs.append(reference)
-                qs.append(state.q)
-                us.append(state.u)
-                if on_cycle is not None:
-                    on_cycle(state, reference)
+                cycles.record(state, reference, state.u, state.u - ff, ff)
                 if cause:
                     break
                 if (timeline.finished or (timeline.halted and control.stop_reason)) and settle_until is None:
@@ -576,19 +360,12 @@ class Runner:
                 if settle_until is not None and state.time >= settle_until:
                     cause = Cause(control.stop_reason, StopCause.USER_STOP) if control.stop_reason else ""
                     break
-                k += 1
-                deadline = start + k * opts.host_period
-                now = clock.now()
-                periods.append(now - last)
-                last = now
-                if now > deadline + opts.host_period:
-                    overruns += 1
-                clock.sleep_until(deadline)
+                cycles.wait_for_next()
         except ArmLinkError as exc:
             cause = Cause(f"link to the arm lost: {exc}", StopCause.LINK_LOST)
         except ArmRefused as exc:
             cause = self._refused(exc, control)
-        return self._finish(cause, log, ts, refs, qs, us, periods, overruns)
+        return self._finish(cause, cycles)
 
     # ------------------------------------------------------------------ shared
 
@@ -660,8 +437,7 @@ class Runner:
         except (ArmLinkError, ArmRefused):
             pass
 
-    def _finish(self, cause, log, ts, refs, qs, us, periods, overruns) -> RunResult:
-        n = self.arm.params.n_joints
+    def _finish(self, cause: str, cycles: CycleRecorder) -> RunResult:
         final = None
         if cause and getattr(cause, "kind", None) is not StopCause.LINK_LOST:
             try:
@@ -670,19 +446,7 @@ class Runner:
                 final = None
         elif not cause:
             final = self.arm.read_state()
-        as_array = lambda rows: np.array(rows).reshape(-1, n)  # noqa: E731
-        return RunResult(
-            not cause,
-            cause,
-            log.path,
-            np.array(ts),
-            as_array(refs),
-            as_array(qs),
-            as_array(us),
-            periods,
-            overruns,
-            final,
-        )
+        return cycles.result(cause, final)
 
 
 def _stopped(state: ArmState) -> str:

@@ -48,12 +48,16 @@ class Mismatch:
         return ", ".join(parts)
 
 
+def _scaled(inertia: tuple[float, float, float, float, float, float], k: float):
+    """The six inertia terms [kg m^2] times k."""
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    return (ixx * k, iyy * k, izz * k, ixy * k, ixz * k, iyz * k)
+
+
 def true_params(params: RobotParams, mismatch: Mismatch) -> RobotParams:
     """The nominal parameters with the mismatch's masses and inertias applied."""
     links = tuple(
-        dataclasses.replace(
-            link, mass=link.mass * mismatch.mass, inertia=tuple(v * mismatch.inertia for v in link.inertia)
-        )
+        dataclasses.replace(link, mass=link.mass * mismatch.mass, inertia=_scaled(link.inertia, mismatch.inertia))
         for link in params.links
     )
     return dataclasses.replace(params, links=links)

@@ -21,13 +21,13 @@ import numpy as np
 from manip.model.params import FrictionSet, RobotParams
 
 
-def resolve(params: RobotParams, friction: str | FrictionSet | None) -> FrictionSet | None:
-    """A friction set from its name in the parameter file, a set, or None."""
-    if friction is None or isinstance(friction, FrictionSet):
+def resolve(params: RobotParams, friction: str | FrictionSet) -> FrictionSet:
+    """A friction set from its name in the parameter file, or the set itself."""
+    if isinstance(friction, FrictionSet):
         return friction
     if isinstance(friction, str):
         return params.friction(friction)
-    raise TypeError(f"friction must be a set's name, a FrictionSet or None, got {type(friction).__name__}")
+    raise TypeError(f"friction must be a set's name or a FrictionSet, got {type(friction).__name__}")
 
 
 def friction_torque(friction: FrictionSet, dq, smooth_width: float | None = None) -> np.ndarray:

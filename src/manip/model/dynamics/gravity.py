@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manip.errors import InputError
-from manip.model.params import RobotParams
+from manip.model.params import ArmGeometry, RobotParams, SingleLinkGeometry
 
 
 @dataclass(frozen=True)
@@ -52,11 +52,13 @@ class GravityModel:
     def from_params(cls, params: RobotParams) -> GravityModel:
         """The model of a parameter file (the device's model: nominal, never the plant's truth)."""
         g = params.gravity
-        if params.kind == "rrr_arm":
-            geometry = params.geometry
+        geometry = params.geometry
+        joints: tuple[int, ...]
+        lengths: tuple[float, ...]
+        if isinstance(geometry, ArmGeometry):
             joints, lengths = (1, 2), (geometry.L2, geometry.L3)
-        elif params.kind == "single_link":
-            joints, lengths = (0,), (params.geometry.length,)
+        elif isinstance(geometry, SingleLinkGeometry):
+            joints, lengths = (0,), (geometry.length,)
         else:  # pragma: no cover - the loader accepts only the kinds above
             raise InputError(f"no gravity model for robot kind {params.kind!r}")
         links = [params.links[j] for j in joints]

@@ -24,6 +24,7 @@ import types
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -52,10 +53,10 @@ class Derivation:
     q: tuple
     dq: tuple
     ddq: tuple
-    M: object  # sympy Matrix (3, 3)
-    C: object  # sympy Matrix (3, 3)
-    G: object  # sympy Matrix (3, 1)
-    tau: object  # sympy Matrix (3, 1)
+    M: Any  # sympy Matrix (n, n)
+    C: Any  # sympy Matrix (n, n)
+    G: Any  # sympy Matrix (n, 1)
+    tau: Any  # sympy Matrix (n, 1)
     symbols: dict  # name -> sympy Symbol of every parameter
 
 
@@ -86,10 +87,10 @@ def derive(kind: str = "rrr_arm") -> Derivation:
         R2 = R1 * rot_minus_y(q2)
         R3 = R1 * rot_minus_y(q2 + q3)
         o2 = sp.Matrix([0, 0, L1])
-        frames = ((R1, zero), (R2, o2), (R3, o2 + R2 * sp.Matrix([0, 0, -L2])))
+        frames: tuple[tuple[Any, Any], ...] = ((R1, zero), (R2, o2), (R3, o2 + R2 * sp.Matrix([0, 0, -L2])))
         axis1, axis23 = sp.Matrix([0, 0, 1]), R1 * sp.Matrix([0, -1, 0])
         # eq. 3.16.1: angular-velocity Jacobians, joint i moves links i..3
-        Jw = (
+        Jw: tuple[Any, ...] = (
             sp.Matrix.hstack(axis1, zero, zero),
             sp.Matrix.hstack(axis1, axis23, zero),
             sp.Matrix.hstack(axis1, axis23, axis23),
@@ -276,7 +277,7 @@ def cache_key(params: RobotParams) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:24]
 
 
-def _bind(source: str, module: types.ModuleType | object, filename: str) -> types.SimpleNamespace:
+def _bind(source: str, module: Any, filename: str) -> types.SimpleNamespace:
     namespace: dict = {"sin": module.sin, "cos": module.cos}
     exec(compile(source, filename, "exec"), namespace)
     return types.SimpleNamespace(**{name: namespace[name] for name in _FUNCTIONS})
@@ -299,9 +300,11 @@ def load(
         if on_derive is not None:
             on_derive()
         source = generated_source(params, derive_cached(directory, params.kind))
-        path = _write_atomically(path, source)
-    filename = str(path) if path is not None else "<manip-lagrange>"
-    return LagrangeModel(source, path, _bind(source, math, filename), _bind(source, np, filename))
+        written = _write_atomically(path, source)
+    else:
+        written = path
+    filename = str(written) if written is not None else "<manip-lagrange>"
+    return LagrangeModel(source, written, _bind(source, math, filename), _bind(source, np, filename))
 
 
 def _read_own(path: Path) -> str:

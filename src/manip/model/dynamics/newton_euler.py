@@ -126,7 +126,7 @@ class NewtonEulerDH:
         n_links = len(self.rows)
         if single:  # columns as Python floats: ten times faster than size-1 arrays
             qc, dqc, ddqc = q.tolist(), dq.tolist(), ddq.tolist()
-            zeros = 0.0
+            zeros: float | np.ndarray = 0.0
         else:  # columns as (N,) arrays
             qc, dqc, ddqc = list(q.T), list(dq.T), list(ddq.T)
             zeros = np.zeros(q.shape[0])
