@@ -20,6 +20,7 @@ import pytest
 from manip.arm.protocol import Flag
 from manip.run.log import read_log
 from manip_apps.tui.app import build
+from manip_apps.tui.commands import Capture, Execute
 from manip_apps.tui.widgets import ConfirmScreen, NameScreen
 
 pytestmark = pytest.mark.slow
@@ -174,14 +175,14 @@ def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             original = worker.post
-            worker.post = lambda *command: (posted.append(command[0]), original(*command))
+            worker.post = lambda command: (posted.append(command), original(command))
             await settle(pilot, lambda: worker.snapshot.message == "ready")
             for key in ("right", "left", "down", "up"):
                 await pilot.press(key)
                 assert app.view == "teach", f"{key} changed the view"
             await pilot.press("enter")
             await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
-            assert "execute" not in posted and posted[-1] == "capture"
+            assert not any(isinstance(c, Execute) for c in posted) and isinstance(posted[-1], Capture)
             assert not list(tmp_path.glob("logs/*.csv"))  # no run was started
             await pilot.press("e", "t")  # the view changes only when asked
             assert app.view == "teach"

@@ -43,13 +43,13 @@ def _robot_arg(parser: argparse.ArgumentParser) -> None:
 
 
 def _cmd_info(args) -> int:
-    from manip.model.params import load_params
+    from manip.model.params import ArmGeometry, load_params
 
     p = load_params(args.robot)
     print(f"{p.name} ({p.kind}): {p.description}")
     print(f"  parameter file: {p.source_file}")
-    if p.kind == "rrr_arm":
-        g = p.geometry
+    g = p.geometry
+    if isinstance(g, ArmGeometry):
         print(f"  L1 = {g.L1} m, L2 = {g.L2} m, L3 = {g.L3} m   (reach {g.L2 + g.L3} m from the shoulder)")
     print(f"  {'joint':<10} {'limits [rad]':<16} {'v max':>6} {'a max':>6}  {'drive':<14} {'PID (P, I, D)'}")
     for j in p.joints:

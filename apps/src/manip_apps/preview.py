@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.files import write_atomically
+from manip.model.params import ArmGeometry
 from manip.model.robot import Robot
 
 DISPLAY_RATE = 30.0  # [Hz]
@@ -46,7 +47,7 @@ def _answers(zmq_url: str, timeout_ms: int = 1000) -> bool:
     """Whether a meshcat server answers on ``zmq_url`` within the timeout (a stale one may not)."""
     import zmq
 
-    context = zmq.Context.instance()
+    context: zmq.Context = zmq.Context.instance()
     socket = context.socket(zmq.REQ)
     socket.setsockopt(zmq.LINGER, 0)
     socket.setsockopt(zmq.RCVTIMEO, timeout_ms)
@@ -110,7 +111,7 @@ class Preview:
         from pinocchio.visualize import MeshcatVisualizer
 
         self.robot = robot
-        self._latest = None
+        self._latest: np.ndarray | None = None
         visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL)
         for attempt in (0, 1):
             if vis is None or attempt:
@@ -128,7 +129,7 @@ class Preview:
                 if attempt:
                     raise RuntimeError("the meshcat server does not answer") from None
         self._lock = threading.Lock()
-        self._thread = None
+        self._thread: threading.Thread | None = None
         self.draw_scene()
         self.frame_camera()
         self.display(np.zeros(robot.nq))
@@ -190,7 +191,7 @@ class Preview:
         import meshcat.transformations as tf
 
         geometry = self.robot.params.geometry
-        if not hasattr(geometry, "L2"):
+        if not isinstance(geometry, ArmGeometry):
             return
         node = self.vis["manip/workspace"]
         node.set_object(
@@ -221,8 +222,8 @@ class Preview:
         with self._lock:
             self._latest = np.array(q, dtype=float)
         if self._thread is None:
-            self._thread = threading.Thread(target=self._follow, name="manip-preview", daemon=True)
-            self._thread.start()
+            self._thread = follower = threading.Thread(target=self._follow, name="manip-preview", daemon=True)
+            follower.start()
 
     def _follow(self) -> None:
         shown = None

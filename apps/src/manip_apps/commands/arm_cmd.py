@@ -65,6 +65,9 @@ def run_goto(args) -> int:
         if result.log_path:
             print(f"log: {result.log_path}", file=sys.stderr)
         return 1
+    if final is None:  # pragma: no cover - a completed run always reads the final state
+        print("manip goto: the arm's final state could not be read", file=sys.stderr)
+        return 1
     off = float(np.abs(final.q - target).max())
     if off > GOAL_TOLERANCE:  # the plan ended, the arm did not get there: not "reached"
         print(

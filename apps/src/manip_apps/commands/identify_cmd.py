@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from manip.arm.base import Arm
 from manip.errors import InputError
 from manip.model.robot import Robot
 
@@ -22,6 +23,7 @@ def run_identify(args) -> int:
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
+        arm: Arm
         if args.port:
             from manip.arm.serial_arm import SerialArm
 

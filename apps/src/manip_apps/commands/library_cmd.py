@@ -56,7 +56,11 @@ def run_library(args) -> int:
         movements, problems = lib.scan()
         print(f"library: {lib.folder}")
         for name, m in sorted(movements.items()):
-            kind = f"{len(m.waypoints)} waypoints" if m.waypoints else f"recorded path, {len(m.path.q)} samples"
+            kind = (
+                f"{len(m.waypoints)} waypoints"
+                if m.waypoints
+                else f"recorded path, {len(m.path.q) if m.path else 0} samples"
+            )
             print(f"  {name:<24} {m.duration:6.1f} s  {kind:<24} {m.taught}{' (shipped)' if m.is_demo else ''}")
         for p in problems:
             print(f"  ! {p.message}", file=sys.stderr)

@@ -11,6 +11,8 @@ from textual.screen import ModalScreen
 from textual.widget import Widget
 from textual.widgets import Button, Input, Label, Static
 
+from .keys import help_text
+
 _BITS = np.array([[0x01, 0x08], [0x02, 0x10], [0x04, 0x20], [0x40, 0x80]], dtype=np.int32)  # [row % 4][col % 2]
 
 
@@ -121,35 +123,6 @@ class ConfirmScreen(ModalScreen[bool]):
         self.dismiss(value)
 
 
-HELP = """\
-[b]manip — keys[/b]
-
-[b]Everywhere[/b]
-  escape    EMERGENCY STOP (drives off at once)     ctrl+r   reset after a stop
-  t e l     Teach / Execute / Library view           ?        this help      ctrl+q  quit
-  v         open the 3D view (meshcat, in a browser) following the arm
-
-[b]Teach[/b]  (jogs are capped at the teaching speed, 250 mm/s at the tool)
-  1 2 3     choose the joint (column, shoulder, elbow)      - / +    jog it by one step
-  left/right  tool x  - / +      up/down tool y  + / -          pageup/pagedown  tool z  + / -
-  [ / ]     smaller / larger jog step           g        continuous jog of the joint (s stops)
-  enter     capture a waypoint                  backspace  remove the last waypoint
-  r         start / stop recording              f        free-drive: hold the weight only (s stops)
-  n         name and save the taught movement
-  s         stop the present motion
-
-[b]Execute[/b]
-  up/down   choose a movement    enter  execute it        space  pause / resume      s  stop
-  < / >     slower / faster      c      controller: PID or PID + feedforward
-
-[b]Library[/b]
-  up/down   choose    m  rename    u  duplicate    delete  erase (asks first)
-  i         import a file           x  export to a file
-
-Press ?, q or enter to close.
-"""
-
-
 class HelpScreen(ModalScreen[None]):
     AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
     BINDINGS = [
@@ -160,7 +133,7 @@ class HelpScreen(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="help"):
-            yield Static(HELP, markup=True)
+            yield Static(help_text(), markup=True)
 
     def action_close(self) -> None:
         self.dismiss(None)

@@ -14,6 +14,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -21,10 +22,30 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
 from manip.model.robot import Robot
 from manip.motion.trajectory import TrajectoryError
-from manip.movements.library import Library, Movement
+from manip.movements.library import Library, Movement, RecordedPath
 from manip.movements.playback import play_movement
 from manip.movements.teach import Teacher, free_drive, thin
 from manip.run.runner import RunControl, StopCause
+
+if TYPE_CHECKING:
+    from ..preview import Preview
+
+from .commands import (
+    MOVES,
+    Capture,
+    Command,
+    DropWaypoint,
+    Execute,
+    FreeDrive,
+    JogContinuous,
+    JogJoint,
+    JogTool,
+    OpenPreview,
+    Quit,
+    Reset,
+    Save,
+    ToggleRecording,
+)
 
 
 class LockedArm:
@@ -83,10 +104,10 @@ class ArmWorker(threading.Thread):
     def __init__(self, arm, robot: Robot, library: Library, connection: str):
         super().__init__(name="manip-arm", daemon=True)
         self._arm_source = arm
-        self.arm: LockedArm | None = None
+        self.arm: Arm | None = None  #: a LockedArm, once the thread has connected
         self.robot = robot
         self.library = library
-        self.commands: queue.Queue = queue.Queue()
+        self.commands: queue.Queue[Command] = queue.Queue()
         self.control = RunControl()
         self.snapshot = Snapshot(connection=connection)
         self._plot: deque = deque(maxlen=400)
@@ -96,11 +117,12 @@ class ArmWorker(threading.Thread):
         self.teacher: Teacher | None = None
         self.speed = 1.0
         self.controller = "ff"
-        self.preview = None  #: a manip.viz.Preview following the arm, once opened
+        self.preview: Preview | None = None  #: the 3D view following the arm, once opened
 
     # ------------------------------------------------------------------ from the screen
 
-    def post(self, *command) -> None:
+    def post(self, command: Command) -> None:
+        """Queue ``command`` for the worker's thread (which carries them out one at a time)."""
         self.commands.put(command)
 
     def emergency_stop(self) -> None:
@@ -146,7 +168,7 @@ class ArmWorker(threading.Thread):
 
     def shutdown(self) -> None:
         self._stop_event.set()
-        self.commands.put(("quit",))
+        self.commands.put(Quit())
 
     # ------------------------------------------------------------------ the thread
 
@@ -166,21 +188,35 @@ class ArmWorker(threading.Thread):
         if self.preview is not None:
             self.preview.offer(state.q)  # never blocks: the preview shows the newest pose at 30 Hz
 
+    @property
+    def connected_arm(self) -> Arm:
+        """The arm, from the worker's thread once it has connected (before it takes commands)."""
+        if self.arm is None:
+            raise ArmLinkError("the arm is not connected yet")
+        return self.arm
+
+    @property
+    def connected_teacher(self) -> Teacher:
+        """The teacher of the connected arm (set with it)."""
+        if self.teacher is None:
+            raise ArmLinkError("the arm is not connected yet")
+        return self.teacher
+
     def run(self) -> None:
         try:
             arm = self._arm_source() if callable(self._arm_source) else self._arm_source
-            self.arm = LockedArm(arm)
-            with self.arm:
-                self.teacher = Teacher(self.arm, self.robot)
+            self.arm = locked = cast(Arm, LockedArm(arm))
+            with locked:
+                self.teacher = Teacher(locked, self.robot)
                 self._hold()
                 self._update(connection=self.snapshot.connection.replace("connecting to ", ""), message="ready")
                 while not self._stop_event.is_set():
                     try:
                         command = self.commands.get(timeout=0.05)
                     except queue.Empty:
-                        self._observe(self.arm.read_state())
+                        self._observe(self.connected_arm.read_state())
                         continue
-                    if command[0] == "quit":
+                    if isinstance(command, Quit):
                         break
                     self._do(command)
         except ArmLinkError as exc:
@@ -191,51 +227,57 @@ class ArmWorker(threading.Thread):
     def _hold(self) -> None:
         """Drives on, the device holding the present pose (streaming mode, idle): never left
         to a host-closed loop or off while the app waits for the user."""
-        state = self.arm.read_state()
+        state = self.connected_arm.read_state()
         if not state.stopped and not (state.enabled and state.flags & Flag.STREAMING):
-            self.arm.enable(Mode.STREAMING)
+            self.connected_arm.enable(Mode.STREAMING)
 
-    def _do(self, command) -> None:
-        kind, *args = command
+    def _do(self, command: Command) -> None:
         self.control = RunControl()
-        self.teacher.control = self.control
+        self.connected_teacher.control = self.control
+        names = self.robot.joint_names
         try:
-            if kind == "reset":
-                self.arm.reset()
-                self._hold()
-                self._update(message="reset: drives on, holding the pose", error=False)
-            elif kind == "preview":
-                self._open_preview()
-            elif self.arm.read_state().stopped:
+            if isinstance(command, MOVES) and self.connected_arm.read_state().stopped:
                 self._update(message="the arm is stopped: press ctrl+r to reset it first", error=True)
-            elif kind == "jog_joint":
-                self._busy(f"jogging {self.robot.joint_names[args[0]]}", lambda: self.teacher.jog_joint(*args))
-            elif kind == "jog_continuous":
-                self._busy(
-                    f"moving {self.robot.joint_names[args[0]]} until you press s",
-                    lambda: self.teacher.jog_joint_continuous(*args),
-                )
-            elif kind == "jog_tool":
-                self._busy(f"jogging the tool along {'xyz'[args[0]]}", lambda: self.teacher.jog_tool(*args))
-            elif kind == "capture":
-                w = self.teacher.capture()
-                self._update(
-                    waypoints=tuple(self.teacher.waypoints),
-                    message=f"waypoint {len(self.teacher.waypoints)} captured at q = {np.round(w.q, 3).tolist()}",
-                    error=False,
-                )
-            elif kind == "drop_waypoint":
-                if self.teacher.waypoints:
-                    self.teacher.waypoints.pop()
-                self._update(waypoints=tuple(self.teacher.waypoints), message="last waypoint removed", error=False)
-            elif kind == "record":
-                self._record()
-            elif kind == "free_drive":
-                self._free_drive()
-            elif kind == "save":
-                self._save(*args)
-            elif kind == "execute":
-                self._execute(*args)
+                return
+            match command:
+                case Reset():
+                    self.connected_arm.reset()
+                    self._hold()
+                    self._update(message="reset: drives on, holding the pose", error=False)
+                case OpenPreview():
+                    self._open_preview()
+                case JogJoint(joint, step):
+                    self._busy(f"jogging {names[joint]}", lambda: self.connected_teacher.jog_joint(joint, step))
+                case JogContinuous(joint, direction):
+                    self._busy(
+                        f"moving {names[joint]} until you press s",
+                        lambda: self.connected_teacher.jog_joint_continuous(joint, direction),
+                    )
+                case JogTool(axis, step):
+                    self._busy(
+                        f"jogging the tool along {'xyz'[axis]}", lambda: self.connected_teacher.jog_tool(axis, step)
+                    )
+                case Capture():
+                    w = self.connected_teacher.capture()
+                    self._update(
+                        waypoints=tuple(self.connected_teacher.waypoints),
+                        message=f"waypoint {len(self.connected_teacher.waypoints)} captured at q = {np.round(w.q, 3).tolist()}",
+                        error=False,
+                    )
+                case DropWaypoint():
+                    if self.connected_teacher.waypoints:
+                        self.connected_teacher.waypoints.pop()
+                    self._update(
+                        waypoints=tuple(self.connected_teacher.waypoints), message="last waypoint removed", error=False
+                    )
+                case ToggleRecording():
+                    self._record()
+                case FreeDrive():
+                    self._free_drive()
+                case Save(name, description):
+                    self._save(name, description)
+                case Execute(movement):
+                    self._execute(movement)
         except (TrajectoryError, ArmRefused, ValueError) as exc:
             self._update(message=str(exc), error=True, busy="")
         finally:
@@ -250,19 +292,19 @@ class ArmWorker(threading.Thread):
             message="" if result.completed else result.cause,
             error=result.stop not in (StopCause.COMPLETED, StopCause.USER_STOP),  # a jog the user ended is no error
         )
-        self._observe(self.arm.read_state())
+        self._observe(self.connected_arm.read_state())
 
     def _record(self) -> None:
-        if self.teacher.recording is None:
-            self.teacher.start_recording()
+        if self.connected_teacher.recording is None:
+            self.connected_teacher.start_recording()
             self._update(
                 recording=True,
                 message="recording: jog the arm (or guide it in free-drive), press r again to stop",
                 error=False,
             )
             return
-        path = self.teacher.stop_recording()
-        self._recorded = path
+        path = self.connected_teacher.stop_recording()
+        self._recorded: RecordedPath | None = path
         points = thin(path, tolerance=0.01)
         self._update(
             recording=False,
@@ -277,19 +319,24 @@ class ArmWorker(threading.Thread):
             message="free-drive",
             error=False,
         )
-        recording = self.teacher.recording
+        recording = self.connected_teacher.recording
         free_drive(
-            self.arm, self.robot, self.control, on_cycle=(recording.add if recording is not None else self._observe)
+            self.connected_arm,
+            self.robot,
+            self.control,
+            on_cycle=(recording.add if recording is not None else self._observe),
         )
         self._update(free_drive=False, busy="", message="free-drive ended", error=False)
         self._hold()
 
     def _save(self, name: str, description: str = "") -> None:
         path = getattr(self, "_recorded", None)
-        movement = self.teacher.movement(name, description, path=path if not self.teacher.waypoints else None)
+        movement = self.connected_teacher.movement(
+            name, description, path=path if not self.connected_teacher.waypoints else None
+        )
         saved = self.library.save(movement)
         self._recorded = None
-        self.teacher.waypoints.clear()
+        self.connected_teacher.waypoints.clear()
         self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
 
     def _open_preview(self) -> None:
@@ -308,7 +355,7 @@ class ArmWorker(threading.Thread):
             result="",
             paused=False,
         )
-        start = {}
+        start: dict[str, float] = {}
 
         def cycle(state, reference):
             start.setdefault("t", state.time)
@@ -316,7 +363,7 @@ class ArmWorker(threading.Thread):
             self._update(progress=(state.time - start["t"], movement.duration))
 
         outcome = play_movement(
-            movement, self.arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control
+            movement, self.connected_arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control
         )
         r = outcome.result
         rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
@@ -325,5 +372,5 @@ class ArmWorker(threading.Thread):
         self._update(
             busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False, **final
         )
-        if not self.arm.read_state().stopped:
+        if not self.connected_arm.read_state().stopped:
             self._hold()
