@@ -99,6 +99,9 @@ class Arm(abc.ABC):
     params: RobotParams  #: the parameter file of the arm
     #: setpoints one send_setpoints call may carry (a serial frame's share; in-process, any)
     max_setpoints: int = 100
+    #: setpoints the device's buffer holds (HELLO_REPLY): the runner spaces its setpoints so
+    #: that its look-ahead fits
+    buffer_capacity: int
     clock: Clock
 
     def __enter__(self):

@@ -18,6 +18,9 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
 from manip.errors import InputError
 from manip.model.params import RobotParams, load_params
 
+#: the smallest setpoint buffer a device may report: a second of look-ahead at 20 ms spacing
+MIN_BUFFER_CAPACITY = 50
+
 
 class SerialArm(Arm):
     max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * 3)  # per SETPOINTS frame for 3 joints: 14
@@ -77,11 +80,14 @@ class SerialArm(Arm):
             mismatch = f"counts {list(hello.counts_per_rev)} per revolution, {self.params.name} {list(expected)}"
         elif not 0 < hello.supply_mv <= 32767:
             mismatch = f"reports a supply of {hello.supply_mv} mV"
+        elif hello.buffer_capacity < MIN_BUFFER_CAPACITY:
+            mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {MIN_BUFFER_CAPACITY} at least)"
         if mismatch:
             self._release()
             raise ArmLinkError(f"the device on {self.port_name} {mismatch}: is it the arm of this parameter file?")
         self.hello = hello
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
+        self.buffer_capacity = hello.buffer_capacity
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
         self._supply = hello.supply_mv / 1000.0
         self.read_state()  # learns the epoch a first RESET or ENABLE must quote

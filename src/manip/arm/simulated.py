@@ -47,6 +47,7 @@ class SimArm(Arm):
         self.params = params
         self.clock = clock or (Clock() if realtime else SimulatedClock())
         self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        self.buffer_capacity = self.device.capacity
         if held:
             self.device.enable(Mode.STREAMING)
         self._epoch = self.device.epoch

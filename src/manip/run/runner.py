@@ -34,6 +34,10 @@ from manip.run.timeline import Timeline, ease_in, scaled
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
+#: the share of the device's setpoint buffer a stream fills at most (a replan needs room)
+BUFFER_FILL = 0.9
+#: [s] the widest spacing of streamed setpoints (the device interpolates linearly between them)
+MAX_SETPOINT_SPACING = 0.02
 #: a host cycle ending more than this many periods after the next slot's deadline is an overrun
 OVERRUN_SLACK = 0.5
 #: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
@@ -302,7 +306,7 @@ class Runner:
     def _run_streaming(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
         params = self.arm.params
         opts = self.options
-        dt = 1.0 / params.control.rate
+        dt = setpoint_spacing(self.arm.buffer_capacity, opts.lookahead, params.control.rate)
         feedforward = self._feedforward(plan)
         timeline = Timeline(plan, dt)
         clock = self.arm.clock
@@ -348,9 +352,7 @@ class Runner:
                     sent_ff.extend(u_ff)
                     sent_plan.extend(zip(taus, timeline.rates))
                     wanted -= count
-                i = int(np.clip(round((state.time - t0) / dt), 0, len(sent_refs) - 1)) if sent_refs else 0
-                reference = sent_refs[i] if sent_refs else state.q
-                ff = sent_ff[i] if sent_ff else np.zeros(params.n_joints)
+                reference, ff = _between(sent_refs, sent_ff, (state.time - t0) / dt, state.q)
                 cause = cause or self._check(state, reference)
                 cycles.record(state, reference, state.u, state.u - ff, ff)
                 if cause:
@@ -447,6 +449,32 @@ class Runner:
         elif not cause:
             final = self.arm.read_state()
         return cycles.result(cause, final)
+
+
+def setpoint_spacing(capacity: int, lookahead: float, rate: float) -> float:
+    """[s] between streamed setpoints: one control period, or the whole number of them that
+    fits ``lookahead`` [s] into :data:`BUFFER_FILL` of a device buffer of ``capacity``."""
+    ticks = max(1, math.ceil(lookahead * rate / (capacity * BUFFER_FILL)))
+    spacing = ticks / rate
+    if spacing > MAX_SETPOINT_SPACING:
+        raise ArmRefused(
+            f"the device buffers {capacity} setpoints: too few for a look-ahead of {lookahead:g} s "
+            f"(they would be {spacing * 1e3:.0f} ms apart, {MAX_SETPOINT_SPACING * 1e3:.0f} ms at most)"
+        )
+    return spacing
+
+
+def _between(refs: list, ffs: list, position: float, default: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The reference and feedforward the device follows at ``position`` (in setpoint periods
+    after the first), interpolated between the setpoints sent as the device does."""
+    if not refs:
+        return default, np.zeros_like(default)
+    k = min(max(position, 0.0), len(refs) - 1.0)
+    i = min(int(k), len(refs) - 2) if len(refs) > 1 else 0
+    w = k - i if len(refs) > 1 else 0.0
+    if w == 0.0:
+        return refs[i], ffs[i]
+    return refs[i] + w * (refs[i + 1] - refs[i]), ffs[i] + w * (ffs[i + 1] - ffs[i])
 
 
 def _stopped(state: ArmState) -> str:

@@ -1,0 +1,664 @@
+/* The device's behaviour, step for step as src/manip/arm/device.py (the reference): the
+ * same names where they help the comparison. All in single precision. */
+#include "device.h"
+
+#include <math.h>
+#include <string.h>
+
+static const int32_t COUNTS[N_JOINTS] = COUNTS_PER_REV;
+static const float LOWER[N_JOINTS] = LOWER_LIMIT_RAD, UPPER[N_JOINTS] = UPPER_LIMIT_RAD;
+static const float VELOCITY_LIMIT[N_JOINTS] = VELOCITY_LIMIT_RAD_S;
+static const float ACCELERATION_LIMIT[N_JOINTS] = ACCELERATION_LIMIT_RAD_S2;
+static const int GRAVITY_JOINT[GRAVITY_COUNT] = GRAVITY_JOINTS;
+static const float GRAVITY_SIN[GRAVITY_COUNT] = GRAVITY_SIN_NM, GRAVITY_COS[GRAVITY_COUNT] = GRAVITY_COS_NM;
+static const float VOLTS_PER_NEWTON_METRE[N_JOINTS] = VOLTS_PER_NM;
+static const float GEAR[N_JOINTS] = DRIVE_GEAR, OHM_PER_K[N_JOINTS] = DRIVE_OHM_PER_K;
+static const float EMF[N_JOINTS] = DRIVE_EMF_V_S, ROTOR[N_JOINTS] = DRIVE_ROTOR_KG_M2;
+static const float VISCOUS[N_JOINTS] = DRIVE_VISCOUS, COULOMB[N_JOINTS] = DRIVE_COULOMB_NM;
+
+#define TWO_PI 6.28318530717958647692f
+
+static float counts_per_rad(int j) { return (float)COUNTS[j] / TWO_PI; }
+static float sign(float x) { return x > 0.0f ? 1.0f : (x < 0.0f ? -1.0f : 0.0f); }
+static uint32_t now_us(const struct device *d) { return d->ticks * TICK_US; }
+/* b - a in us for device times that wrap at 2^32 us (71 min): the host unwraps, we subtract */
+static int32_t us_between(uint32_t a, uint32_t b) { return (int32_t)(b - a); }
+
+/* ------------------------------------------------------------------ the model */
+
+/* G(q) [N m] (manip.model.dynamics.gravity.GravityModel.torque). */
+static void gravity_torque(const float q[N_JOINTS], float tau[N_JOINTS])
+{
+    float terms[GRAVITY_COUNT];
+    float phi = 0.0f;
+    memset(tau, 0, sizeof(float) * N_JOINTS);
+    for (int k = 0; k < GRAVITY_COUNT; k++) {
+        phi += q[GRAVITY_JOINT[k]];
+        terms[k] = GRAVITY_SIN[k] * sinf(phi) + GRAVITY_COS[k] * cosf(phi);
+    }
+    float total = 0.0f;
+    for (int k = GRAVITY_COUNT - 1; k >= 0; k--) {
+        total += terms[k];
+        tau[GRAVITY_JOINT[k]] = total;
+    }
+}
+
+/* Voltages [V] that carry the arm's weight at rest at q [rad]. */
+static void gravity_voltage(const float q[N_JOINTS], float u[N_JOINTS])
+{
+    gravity_torque(q, u);
+    for (int j = 0; j < N_JOINTS; j++)
+        u[j] *= VOLTS_PER_NEWTON_METRE[j];
+}
+
+/* Feedforward [V] of a decelerating joint: the weight at q, the drive's rotor inertia,
+ * friction and back-EMF (eq. 5.13 inverted). */
+static void stopping_feedforward(const float q[N_JOINTS], const float dq[N_JOINTS], const float ddq[N_JOINTS],
+                                 float u[N_JOINTS])
+{
+    float weight[N_JOINTS];
+    gravity_torque(q, weight);
+    for (int j = 0; j < N_JOINTS; j++) {
+        float speed = dq[j] * GEAR[j], accel = ddq[j] * GEAR[j];
+        float torque = weight[j] / GEAR[j] + ROTOR[j] * accel + VISCOUS[j] * speed + COULOMB[j] * sign(speed);
+        u[j] = OHM_PER_K[j] * torque + EMF[j] * speed;
+    }
+}
+
+static void hold_at(const struct device *d, const float q[N_JOINTS], struct setpoint *sp)
+{
+    sp->t_us = now_us(d);
+    memcpy(sp->q, q, sizeof sp->q);
+    memset(sp->dq, 0, sizeof sp->dq);
+    gravity_voltage(q, sp->u_ff);
+}
+
+/* ------------------------------------------------------------------ the buffer */
+
+static struct setpoint *queued(struct device *d, uint16_t k)
+{
+    return &d->buffer[(d->head + k) % BUFFER_CAPACITY];
+}
+
+static void buffer_clear(struct device *d) { d->head = d->count = 0; }
+
+static void buffer_pop(struct device *d, struct setpoint *out)
+{
+    *out = d->buffer[d->head];
+    d->head = (uint16_t)((d->head + 1) % BUFFER_CAPACITY);
+    d->count--;
+}
+
+/* ------------------------------------------------------------------ commands */
+
+static void next_epoch(struct device *d) { d->epoch = (uint16_t)(d->epoch + 1); }
+static bool latched(const struct device *d) { return (d->flags & FLAGS_LATCHED) != 0; }
+static bool enabled(const struct device *d) { return (d->flags & FLAG_ENABLED) != 0; }
+
+void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_JOINTS])
+{
+    memset(d, 0, sizeof *d);
+    d->epoch = epoch_seed;
+    d->mode = MODE_DIRECT;
+    d->cause = "";
+    for (int j = 0; j < N_JOINTS; j++) {
+        d->counts[j] = counts[j];
+        d->position[j] = (float)counts[j] / counts_per_rad(j);
+    }
+    pid_init(&d->pid);
+}
+
+enum error_code device_enable(struct device *d, uint8_t mode, uint16_t epoch, const char **why)
+{
+    if (latched(d)) {
+        *why = "a stop is latched: send RESET first";
+        return ERR_LATCHED;
+    }
+    if (epoch != d->epoch) {
+        *why = "ENABLE quotes another epoch: a stop or DISABLE came since; read STATE and decide again";
+        return ERR_STALE;
+    }
+    bool device_was_holding = enabled(d) && d->mode == MODE_STREAMING;
+    d->mode = mode;
+    d->flags &= (uint16_t)~(FLAG_STREAMING | FLAG_FREE_DRIVE | FLAG_UNDERRUN | FLAG_LIMIT | FLAG_SATURATED);
+    d->flags |= FLAG_ENABLED;
+    if (mode == MODE_STREAMING)
+        d->flags |= FLAG_STREAMING;
+    else if (mode == MODE_FREE_DRIVE)
+        d->flags |= FLAG_FREE_DRIVE;
+    buffer_clear(d);
+    hold_at(d, d->position, &d->last); /* streaming starts by holding where the arm is */
+    d->has_last = true;
+    memcpy(d->voltage_command, d->last.u_ff, sizeof d->voltage_command); /* direct: the weight */
+    if (!device_was_holding)
+        pid_reset(&d->pid);
+    d->last_frame_tick = d->ticks;
+    return ERR_NONE;
+}
+
+void device_disable(struct device *d)
+{
+    if (d->flags & FLAG_STOPPING)
+        d->flags |= FLAG_STOPPED;
+    next_epoch(d);
+    d->flags &= (uint16_t)~(FLAG_ENABLED | FLAG_STREAMING | FLAG_FREE_DRIVE | FLAG_STOPPING);
+    memset(d->voltage_command, 0, sizeof d->voltage_command);
+    buffer_clear(d);
+    d->stopping = false;
+}
+
+/* Drives off at once (the stop's flag is the caller's). */
+static void cut(struct device *d, const char *cause)
+{
+    next_epoch(d);
+    d->flags &= (uint16_t)~(FLAG_ENABLED | FLAG_STREAMING | FLAG_FREE_DRIVE | FLAG_STOPPING);
+    d->cause = cause;
+    memset(d->voltage_command, 0, sizeof d->voltage_command);
+    buffer_clear(d);
+    d->stopping = false;
+    d->holding = false;
+}
+
+void device_emergency_stop(struct device *d, const char *cause)
+{
+    d->flags |= FLAG_ESTOP;
+    cut(d, cause);
+}
+
+void device_protective_stop(struct device *d, const char *cause)
+{
+    if (latched(d)) /* the first cause wins */
+        return;
+    next_epoch(d);
+    d->cause = cause;
+    buffer_clear(d);
+    if (!enabled(d)) {
+        d->flags |= FLAG_STOPPED;
+        return;
+    }
+    d->flags |= FLAG_STOPPING;
+    if (d->mode != MODE_STREAMING) /* the device's PID was not running: it takes over now */
+        pid_reset(&d->pid);
+    d->stopping = true;
+    d->stop_tick = d->ticks;
+    memcpy(d->stop_q0, d->position, sizeof d->stop_q0);
+    memcpy(d->stop_v0, d->speed, sizeof d->stop_v0);
+}
+
+enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)
+{
+    if (epoch != d->epoch) {
+        *why = "RESET quotes another epoch: a stop or DISABLE came since; read STATE and decide again";
+        return ERR_STALE;
+    }
+    if (d->flags & FLAG_STOPPING) {
+        *why = "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)";
+        return ERR_LATCHED;
+    }
+    d->flags &= (uint16_t)~(FLAG_ESTOP | FLAG_STOPPED | FLAG_WATCHDOG | FLAG_FAULT | FLAG_UNDERRUN | FLAG_LIMIT);
+    d->cause = "";
+    if (enabled(d) && d->holding) { /* held by a protective stop: hold on, unlatched */
+        d->mode = MODE_STREAMING;
+        d->flags = (uint16_t)((d->flags | FLAG_STREAMING) & ~FLAG_FREE_DRIVE);
+        buffer_clear(d);
+        d->last = d->hold;
+        d->last.t_us = now_us(d);
+        d->has_last = true;
+    } else if (!enabled(d)) { /* cut drives stay off, and nothing stale survives */
+        buffer_clear(d);
+        d->has_last = false;
+        pid_reset(&d->pid);
+        memset(d->voltage_command, 0, sizeof d->voltage_command);
+    }
+    d->holding = false;
+    return ERR_NONE;
+}
+
+static enum error_code refuse_motion(const struct device *d, uint8_t needed, const char **why)
+{
+    if (latched(d)) {
+        *why = "motion refused: a stop is latched; send RESET first";
+        return ERR_LATCHED;
+    }
+    if (!enabled(d) || d->mode != needed) {
+        *why = needed == MODE_DIRECT ? "voltages need the drives enabled in direct mode"
+                                     : "setpoints need the drives enabled in streaming mode";
+        return ERR_NOT_ENABLED;
+    }
+    return ERR_NONE;
+}
+
+/* A setpoint beyond a joint's position or velocity limit (one encoder count of slack: the
+ * host's values arrive rounded to counts). */
+static bool outside_limits(const struct setpoint *sp)
+{
+    for (int j = 0; j < N_JOINTS; j++) {
+        float slack = 1.0f / counts_per_rad(j);
+        if (sp->q[j] < LOWER[j] - slack || sp->q[j] > UPPER[j] + slack)
+            return true;
+        if (fabsf(sp->dq[j]) > VELOCITY_LIMIT[j] * (1.0f + 1e-6f) + slack)
+            return true;
+    }
+    return false;
+}
+
+/* ------------------------------------------------------------------ frames */
+
+static void reply_error(struct reply *r, uint16_t seq, enum error_code code, const char *text)
+{
+    size_t length = strlen(text);
+    if (length > MAX_ERROR_TEXT)
+        length = MAX_ERROR_TEXT;
+    r->type = MSG_ERROR;
+    r->seq = seq;
+    r->body[0] = (uint8_t)code;
+    memcpy(r->body + 1, text, length);
+    r->length = (uint16_t)(1 + length);
+}
+
+static int32_t round_to_i32(float x) { return (int32_t)lroundf(x); }
+
+static void reply_state(const struct device *d, struct reply *r, uint16_t seq)
+{
+    uint8_t *p = r->body;
+    r->type = MSG_STATE;
+    r->seq = seq;
+    p = put_u32(p, d->ticks > 0 ? (d->ticks - 1) * TICK_US : 0); /* the time of the reading */
+    p = put_u16(p, d->flags);
+    p = put_u16(p, d->count);
+    p = put_u16(p, d->corrupt);
+    p = put_u16(p, seq);
+    p = put_u16(p, d->epoch);
+    *p++ = N_JOINTS;
+    for (int j = 0; j < N_JOINTS; j++)
+        p = put_u32(p, (uint32_t)d->counts[j]);
+    for (int j = 0; j < N_JOINTS; j++)
+        p = put_u32(p, (uint32_t)round_to_i32(d->speed[j] * counts_per_rad(j)));
+    for (int j = 0; j < N_JOINTS; j++) {
+        float mv = d->applied[j] * 1000.0f;
+        mv = mv > 32767.0f ? 32767.0f : (mv < -32767.0f ? -32767.0f : mv);
+        p = put_u16(p, (uint16_t)(int16_t)round_to_i32(mv));
+    }
+    r->length = (uint16_t)(p - r->body);
+}
+
+static void reply_hello(struct reply *r, uint16_t seq)
+{
+    uint8_t *p = r->body;
+    r->type = MSG_HELLO_REPLY;
+    r->seq = seq;
+    *p++ = PROTOCOL_VERSION;
+    *p++ = N_JOINTS;
+    p = put_u16(p, CONTROL_RATE_HZ);
+    p = put_u16(p, BUFFER_CAPACITY);
+    p = put_u16(p, SUPPLY_MV);
+    for (int j = 0; j < N_JOINTS; j++)
+        p = put_u32(p, (uint32_t)COUNTS[j]);
+    r->length = (uint16_t)(p - r->body);
+}
+
+void device_refuse(struct device *d, uint16_t seq, enum error_code code, const char *text, struct reply *r)
+{
+    d->last_frame_tick = d->ticks;
+    reply_error(r, seq, code, text);
+}
+
+static enum error_code take_voltages(struct device *d, const struct message *m, const char **why)
+{
+    if (m->length < 1 || m->length != 1 + 2 * m->body[0]) {
+        *why = "VOLTAGES body of the wrong length";
+        return ERR_BAD_FRAME;
+    }
+    if (m->body[0] != N_JOINTS) {
+        *why = "VOLTAGES for another joint count than the device's";
+        return ERR_BAD_REQUEST;
+    }
+    enum error_code refused = refuse_motion(d, MODE_DIRECT, why);
+    if (refused)
+        return refused;
+    for (int j = 0; j < N_JOINTS; j++)
+        d->voltage_command[j] = (float)get_i16(m->body + 1 + 2 * j) / 1000.0f;
+    return ERR_NONE;
+}
+
+static enum error_code take_setpoints(struct device *d, const struct message *m, bool replace, const char **why)
+{
+    if (m->length < 2) {
+        *why = "SETPOINTS body shorter than its count and joint count";
+        return ERR_BAD_FRAME;
+    }
+    uint8_t count = m->body[0], n = m->body[1];
+    size_t size = 4 + 10 * (size_t)n;
+    if (m->length != 2 + count * size) {
+        *why = "SETPOINTS body of the wrong length";
+        return ERR_BAD_FRAME;
+    }
+    if (count > 0 && n != N_JOINTS) {
+        *why = "setpoints for another joint count than the device's";
+        return ERR_BAD_REQUEST;
+    }
+    enum error_code refused = refuse_motion(d, MODE_STREAMING, why);
+    if (refused)
+        return refused;
+    uint16_t kept = d->count;
+    uint32_t first_t = count ? get_u32(m->body + 2) : 0;
+    if (replace && count) {
+        kept = 0; /* queued times increase: keep those before the first new one */
+        while (kept < d->count && us_between(first_t, queued(d, kept)->t_us) < 0)
+            kept++;
+    }
+    if (kept + count > BUFFER_CAPACITY) {
+        *why = "the setpoint buffer is full";
+        return ERR_BUFFER_FULL;
+    }
+    /* every setpoint is checked before any is queued: a refused frame queues nothing */
+    bool have_last = kept > 0;
+    uint32_t last_t = have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
+    for (uint8_t k = 0; k < count; k++) {
+        const uint8_t *p = m->body + 2 + k * size;
+        struct setpoint sp;
+        sp.t_us = get_u32(p);
+        for (int j = 0; j < N_JOINTS; j++) {
+            sp.q[j] = (float)get_i32(p + 4 + 4 * j) / counts_per_rad(j);
+            sp.dq[j] = (float)get_i32(p + 4 + 4 * N_JOINTS + 4 * j) / counts_per_rad(j);
+            sp.u_ff[j] = (float)get_i16(p + 4 + 8 * N_JOINTS + 2 * j) / 1000.0f;
+        }
+        if (have_last && us_between(last_t, sp.t_us) <= 0) {
+            *why = "setpoint times must increase";
+            return ERR_BAD_REQUEST;
+        }
+        if (outside_limits(&sp)) {
+            *why = "a setpoint beyond a joint's position or velocity limit";
+            return ERR_BAD_REQUEST;
+        }
+        have_last = true;
+        last_t = sp.t_us;
+    }
+    d->count = kept;
+    for (uint8_t k = 0; k < count; k++) {
+        const uint8_t *p = m->body + 2 + k * size;
+        struct setpoint *sp = queued(d, d->count);
+        sp->t_us = get_u32(p);
+        for (int j = 0; j < N_JOINTS; j++) {
+            sp->q[j] = (float)get_i32(p + 4 + 4 * j) / counts_per_rad(j);
+            sp->dq[j] = (float)get_i32(p + 4 + 4 * N_JOINTS + 4 * j) / counts_per_rad(j);
+            sp->u_ff[j] = (float)get_i16(p + 4 + 8 * N_JOINTS + 2 * j) / 1000.0f;
+        }
+        d->count++;
+    }
+    return ERR_NONE;
+}
+
+void device_handle(struct device *d, const struct message *m, struct reply *r)
+{
+    const char *why = "";
+    enum error_code refused = ERR_NONE;
+    d->last_frame_tick = d->ticks;
+    switch (m->type) {
+    case MSG_HELLO:
+        if (m->length < 1 || m->body[0] != PROTOCOL_VERSION) {
+            reply_error(r, m->seq, ERR_BAD_VERSION, "the device speaks protocol 3");
+            return;
+        }
+        reply_hello(r, m->seq);
+        return;
+    case MSG_HEARTBEAT:
+        break;
+    case MSG_ENABLE:
+        if (m->length != 3 || m->body[0] > MODE_FREE_DRIVE) {
+            refused = ERR_BAD_FRAME;
+            why = "ENABLE is mode u8 (0, 1 or 2) and epoch u16";
+        } else {
+            refused = device_enable(d, m->body[0], get_u16(m->body + 1), &why);
+        }
+        break;
+    case MSG_DISABLE:
+        device_disable(d);
+        break;
+    case MSG_ESTOP:
+        device_emergency_stop(d, "emergency stop requested by the host");
+        break;
+    case MSG_STOP:
+        device_protective_stop(d, "protective stop requested by the host");
+        break;
+    case MSG_RESET:
+        if (m->length != 2) {
+            refused = ERR_BAD_FRAME;
+            why = "RESET is epoch u16";
+        } else {
+            refused = device_reset(d, get_u16(m->body), &why);
+        }
+        break;
+    case MSG_VOLTAGES:
+        refused = take_voltages(d, m, &why);
+        break;
+    case MSG_SETPOINTS:
+    case MSG_REPLAN:
+        refused = take_setpoints(d, m, m->type == MSG_REPLAN, &why);
+        break;
+    default:
+        refused = ERR_BAD_REQUEST;
+        why = "the device does not take this message type";
+        break;
+    }
+    if (refused)
+        reply_error(r, m->seq, refused, why);
+    else
+        reply_state(d, r, m->seq);
+}
+
+/* ------------------------------------------------------------------ the 1 kHz cycle */
+
+static bool guarded(const struct device *d)
+{
+    if (d->mode != MODE_STREAMING)
+        return true;
+    if (!d->has_last)
+        return d->count > 0;
+    if (d->count > 0)
+        return true;
+    for (int j = 0; j < N_JOINTS; j++)
+        if (fabsf(d->last.dq[j]) > AT_REST_RAD_S)
+            return true;
+    return false;
+}
+
+static void watchdog_trip(struct device *d)
+{
+    static const char cause[] = "watchdog: no valid frame from the host in time";
+    if (d->mode == MODE_DIRECT) { /* nobody is closing the loop: drives off at once */
+        d->flags |= FLAG_WATCHDOG;
+        cut(d, cause);
+    } else { /* the device still controls: stop under control and hold */
+        device_protective_stop(d, cause);
+        d->flags |= FLAG_WATCHDOG;
+    }
+}
+
+/* The reference at the present device time: between the last reached and the next
+ * setpoint. False after an underrun (a dry buffer behind a moving setpoint: a stop). */
+static bool target(struct device *d, struct setpoint *out)
+{
+    uint32_t t = now_us(d);
+    while (d->count > 0 && us_between(queued(d, 0)->t_us, t) >= 0) {
+        buffer_pop(d, &d->last);
+        d->has_last = true;
+    }
+    const struct setpoint *previous = &d->last;
+    if (d->count == 0) {
+        for (int j = 0; j < N_JOINTS; j++) {
+            if (fabsf(previous->dq[j]) > AT_REST_RAD_S) {
+                d->flags |= FLAG_UNDERRUN;
+                device_protective_stop(d, "the setpoint buffer ran dry while the arm was moving");
+                return false;
+            }
+        }
+        *out = *previous;
+        return true;
+    }
+    const struct setpoint *upcoming = queued(d, 0);
+    int32_t span = us_between(previous->t_us, upcoming->t_us);
+    float w = 1.0f;
+    if (span > 0) {
+        w = (float)us_between(previous->t_us, t) / (float)span;
+        w = w < 0.0f ? 0.0f : (w > 1.0f ? 1.0f : w);
+    }
+    out->t_us = t;
+    for (int j = 0; j < N_JOINTS; j++) {
+        out->q[j] = previous->q[j] + w * (upcoming->q[j] - previous->q[j]);
+        out->dq[j] = previous->dq[j] + w * (upcoming->dq[j] - previous->dq[j]);
+        out->u_ff[j] = previous->u_ff[j] + w * (upcoming->u_ff[j] - previous->u_ff[j]);
+    }
+    return true;
+}
+
+static void streaming_voltage(struct device *d, float u[N_JOINTS])
+{
+    struct setpoint reference;
+    if (!target(d, &reference)) { /* stopping after an underrun */
+        memset(u, 0, sizeof(float) * N_JOINTS);
+        return;
+    }
+    pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
+}
+
+/* A protective stop for a joint beyond its position limit, one that could no longer stop
+ * before it at its acceleration limit, or one faster than VELOCITY_MARGIN x its limit. */
+static void check_limits(struct device *d)
+{
+    for (int j = 0; j < N_JOINTS; j++) {
+        float q = d->position[j], v = d->speed[j];
+        float ahead = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]); /* where a stop now would end */
+        const char *cause = NULL;
+        if (q < LOWER[j] || q > UPPER[j])
+            cause = "a joint reached its position limit";
+        else if (ahead < LOWER[j] || ahead > UPPER[j])
+            cause = "a joint would pass its position limit before it could stop";
+        else if (fabsf(v) > VELOCITY_LIMIT[j] * VELOCITY_MARGIN)
+            cause = "a joint moved faster than its velocity limit";
+        if (cause) {
+            device_protective_stop(d, cause);
+            d->flags |= FLAG_LIMIT;
+            return;
+        }
+    }
+}
+
+static void hold_voltage(struct device *d, float u[N_JOINTS])
+{
+    pid_update(&d->pid, d->hold.q, d->position, d->hold.u_ff, d->hold.dq, u);
+}
+
+static bool at_rest(const struct device *d)
+{
+    if (d->rest_filled < REST_WINDOW)
+        return false;
+    for (int j = 0; j < N_JOINTS; j++) {
+        int32_t low = d->rest[0][j], high = low;
+        for (int k = 1; k < REST_WINDOW; k++) {
+            int32_t c = d->rest[k][j];
+            low = c < low ? c : low;
+            high = c > high ? c : high;
+        }
+        if ((float)(high - low) / counts_per_rad(j) > REST_MOTION_RAD)
+            return false;
+    }
+    return true;
+}
+
+/* Track a deceleration to rest at the acceleration limits, hold its end until the arm is
+ * at rest, then latch the hold of the pose where the arm came to rest. */
+static void stopping_voltage(struct device *d, float u[N_JOINTS])
+{
+    float tau = (float)(d->ticks - d->stop_tick) * TICK_S;
+    float q_ref[N_JOINTS], dq_ref[N_JOINTS], ddq_ref[N_JOINTS], ff[N_JOINTS];
+    float t_stop_max = 0.0f;
+    for (int j = 0; j < N_JOINTS; j++) {
+        float v0 = d->stop_v0[j];
+        float t_stop = fabsf(v0) / ACCELERATION_LIMIT[j];
+        float a = -sign(v0) * ACCELERATION_LIMIT[j];
+        float tt = tau < t_stop ? tau : t_stop;
+        q_ref[j] = d->stop_q0[j] + v0 * tt + 0.5f * a * tt * tt;
+        bool decelerating = tau < t_stop;
+        dq_ref[j] = decelerating ? v0 + a * tt : 0.0f;
+        ddq_ref[j] = decelerating ? a : 0.0f;
+        t_stop_max = t_stop > t_stop_max ? t_stop : t_stop_max;
+    }
+    if (tau >= t_stop_max) {
+        memcpy(d->rest[d->rest_next], d->counts, sizeof d->counts);
+        d->rest_next = (uint16_t)((d->rest_next + 1) % REST_WINDOW);
+        if (d->rest_filled < REST_WINDOW)
+            d->rest_filled++;
+        if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
+            /* hold where the arm came to rest, on the model's gravity alone: the tracking
+             * history in the integral would push it away from there */
+            hold_at(d, d->position, &d->hold);
+            d->holding = true;
+            d->stopping = false;
+            d->rest_filled = d->rest_next = 0;
+            pid_forget_integral(&d->pid);
+            d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
+            hold_voltage(d, u);
+            return;
+        }
+    }
+    stopping_feedforward(q_ref, dq_ref, ddq_ref, ff);
+    pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);
+}
+
+static void control_voltage(struct device *d, float u[N_JOINTS])
+{
+    if (d->flags & FLAG_STOPPED) {
+        hold_voltage(d, u);
+        return;
+    }
+    memset(u, 0, sizeof(float) * N_JOINTS);
+    if (!(d->flags & FLAG_STOPPING)) {
+        uint32_t silent = d->ticks - d->last_frame_tick;
+        uint32_t limit = d->mode == MODE_DIRECT ? WATCHDOG_DIRECT_TICKS : WATCHDOG_STREAMING_TICKS;
+        if (silent > limit && guarded(d)) {
+            watchdog_trip(d);
+            if (!enabled(d))
+                return;
+        } else if (d->mode == MODE_DIRECT) {
+            memcpy(u, d->voltage_command, sizeof d->voltage_command);
+        } else if (d->mode == MODE_FREE_DRIVE) {
+            gravity_voltage(d->position, u);
+        } else {
+            streaming_voltage(d, u);
+        }
+        check_limits(d);
+    }
+    if (d->flags & FLAG_STOPPING)
+        stopping_voltage(d, u);
+}
+
+void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N_JOINTS])
+{
+    const float alpha = TICK_S / (SPEED_FILTER_S + TICK_S);
+    bool finite = true;
+    for (int j = 0; j < N_JOINTS; j++) {
+        float reading = (float)counts[j] / counts_per_rad(j);
+        d->speed[j] += alpha * ((reading - d->position[j]) / TICK_S - d->speed[j]);
+        d->position[j] = reading;
+        d->counts[j] = counts[j];
+    }
+    float u[N_JOINTS] = {0};
+    if (enabled(d))
+        control_voltage(d, u);
+    for (int j = 0; j < N_JOINTS; j++)
+        finite = finite && isfinite(u[j]) && isfinite(d->speed[j]);
+    if (!finite) {
+        d->flags |= FLAG_FAULT;
+        cut(d, "fault: a non-finite value in the control loop");
+        memset(u, 0, sizeof u);
+    }
+    bool saturated = false;
+    for (int j = 0; j < N_JOINTS; j++) {
+        float clamped = u[j] > SUPPLY_V ? SUPPLY_V : (u[j] < -SUPPLY_V ? -SUPPLY_V : u[j]);
+        saturated = saturated || clamped != u[j];
+        d->applied[j] = volts[j] = clamped;
+    }
+    d->flags = saturated ? (uint16_t)(d->flags | FLAG_SATURATED) : (uint16_t)(d->flags & ~FLAG_SATURATED);
+    d->ticks++;
+}

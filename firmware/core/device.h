@@ -1,0 +1,87 @@
+/* What the arm's microcontroller does: the device of docs/protocol.md, as
+ * src/manip/arm/device.py does it — modes, watchdog, setpoint buffer with linear
+ * interpolation, three PID loops with the setpoints' feedforward, joint limits, clamping
+ * to the supply, flags, error codes, the stop categories, the epoch.
+ *
+ * The arm has no brakes, so the device holds it whenever it can: a hold is the PID on a
+ * fixed pose plus the gravity voltage of that pose. An emergency stop, a direct-mode
+ * watchdog and faults cut the drives; every other stop decelerates at the acceleration
+ * limits, then holds, latched. Nothing clears itself: RESET, which never moves the arm. */
+#ifndef MANIP_DEVICE_H
+#define MANIP_DEVICE_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "manip_config.h"
+#include "pid.h"
+#include "protocol.h"
+
+/* One queued setpoint: device time [us], position [rad], speed [rad/s], feedforward [V]. */
+struct setpoint {
+    uint32_t t_us;
+    float q[N_JOINTS];
+    float dq[N_JOINTS];
+    float u_ff[N_JOINTS];
+};
+
+/* A reply frame's content: STATE, HELLO_REPLY or ERROR. */
+struct reply {
+    uint8_t type;
+    uint16_t seq;
+    uint16_t length;
+    uint8_t body[MAX_ERROR_TEXT + 16];
+};
+
+struct device {
+    uint32_t ticks;        /* control periods since power-up */
+    uint16_t flags;        /* enum flag */
+    uint8_t mode;          /* enum mode */
+    uint16_t epoch;        /* every stop and DISABLE advance it (docs/protocol.md, Stale commands) */
+    uint16_t corrupt;      /* the link's count of dropped frames, reported in STATE */
+    uint32_t last_frame_tick;
+    const char *cause;     /* why the last stop happened */
+
+    struct setpoint buffer[BUFFER_CAPACITY]; /* a ring: `count` setpoints from `head` */
+    uint16_t head, count;
+    struct setpoint last;  /* the last setpoint whose time has come (streaming) */
+    bool has_last;
+    float voltage_command[N_JOINTS]; /* direct mode: the host's voltages [V] */
+    float applied[N_JOINTS];         /* what the drives got this tick [V] */
+
+    int32_t counts[N_JOINTS]; /* the encoders at the start of the last tick */
+    float position[N_JOINTS]; /* the same in rad */
+    float speed[N_JOINTS];    /* rad/s, filtered */
+    struct pid pid;
+
+    bool stopping;            /* a protective stop's deceleration: from stop_q0 at stop_v0 */
+    uint32_t stop_tick;
+    float stop_q0[N_JOINTS], stop_v0[N_JOINTS];
+    bool holding;             /* the pose a latched protective stop holds */
+    struct setpoint hold;
+    int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
+    uint16_t rest_filled, rest_next;
+};
+
+/* Power-up: drives off, the epoch starting at `epoch_seed` (a random number), the encoders
+ * reading `counts`. */
+void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_JOINTS]);
+
+/* The reply to one valid frame; every frame feeds the watchdog. */
+void device_handle(struct device *d, const struct message *m, struct reply *r);
+
+/* An ERROR reply without acting (a RESET or ENABLE older than an emergency stop). */
+void device_refuse(struct device *d, uint16_t seq, enum error_code code, const char *text, struct reply *r);
+
+/* One control period: measure `counts`, decide the voltages [V] for the drives (clamped to
+ * the supply; zero with the drives off) into `volts`. */
+void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N_JOINTS]);
+
+/* Commands, as the frames ask for them (also for a simulator's own start). */
+enum error_code device_enable(struct device *d, uint8_t mode, uint16_t epoch, const char **why);
+void device_disable(struct device *d);
+void device_emergency_stop(struct device *d, const char *cause);
+void device_protective_stop(struct device *d, const char *cause);
+enum error_code device_reset(struct device *d, uint16_t epoch, const char **why);
+
+#endif

@@ -1,0 +1,47 @@
+/* The core's codec for Python's ctypes (tests/firmware): the same C that the
+ * microcontroller runs, fuzzed against the Python reference. */
+#include <string.h>
+
+#include "cobs.h"
+#include "crc16.h"
+#include "protocol.h"
+
+size_t fw_cobs_encode(const uint8_t *in, size_t length, uint8_t *out) { return cobs_encode(in, length, out); }
+
+int fw_cobs_decode(const uint8_t *in, size_t length, uint8_t *out, size_t capacity)
+{
+    return cobs_decode(in, length, out, capacity);
+}
+
+uint16_t fw_crc16(const uint8_t *data, size_t length) { return crc16_ccitt_false(data, length); }
+
+size_t fw_encode_frame(uint8_t type, uint16_t seq, const uint8_t *body, size_t length, uint8_t *out)
+{
+    return encode_frame(type, seq, body, length, out);
+}
+
+/* Feeds `length` bytes to a fresh decoder; the frames it finds go to `out` as records
+ * (type u8, seq u16, body length u16, body), as many as fit in `capacity` bytes. Returns
+ * the number of frames; `corrupt` gets the decoder's count of dropped frames. */
+int fw_decode_stream(const uint8_t *bytes, size_t length, uint8_t *out, size_t capacity, uint16_t *corrupt)
+{
+    static struct decoder decoder;
+    static struct message message;
+    decoder_init(&decoder);
+    int frames = 0;
+    size_t used = 0;
+    for (size_t i = 0; i < length; i++) {
+        if (!decoder_feed(&decoder, bytes[i], &message))
+            continue;
+        if (used + 5 + message.length > capacity)
+            break;
+        out[used] = message.type;
+        put_u16(out + used + 1, message.seq);
+        put_u16(out + used + 3, message.length);
+        memcpy(out + used + 5, message.body, message.length);
+        used += 5 + message.length;
+        frames++;
+    }
+    *corrupt = decoder.corrupt;
+    return frames;
+}
