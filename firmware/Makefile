@@ -21,8 +21,8 @@ ARM_OBJCOPY ?= arm-none-eabi-objcopy
 ARM_CFLAGS := -std=c11 -O2 -g $(WARNINGS) $(INCLUDES) -Itargets/stm32f405 \
 	-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -fsingle-precision-constant \
 	-ffunction-sections -fdata-sections -fno-common
-ARM_LDFLAGS := -Ttargets/stm32f405/stm32f405.ld -Wl,--gc-sections -nostartfiles --specs=nano.specs \
-	--specs=nosys.specs -Wl,-Map=$(@:.elf=.map)
+ARM_LDFLAGS = -Ttargets/stm32f405/stm32f405.ld -Wl,--gc-sections -nostartfiles --specs=nano.specs \
+	--specs=nosys.specs -Wl,-Map=$(basename $@).map
 CHIP := targets/stm32f405/startup.c targets/stm32f405/chip.c targets/stm32f405/firmware.c
 
 HOST_OUT := build/host

@@ -25,23 +25,24 @@ size_t cobs_encode(const uint8_t *in, size_t length, uint8_t *out)
 
 int cobs_decode(const uint8_t *in, size_t length, uint8_t *out, size_t capacity)
 {
-    size_t read = 0;
-    size_t written = 0;
-    while (read < length) {
-        uint8_t code = in[read++];
-        if (code == 0)
+    const uint8_t *end = in + length;
+    uint8_t *const first = out, *const limit = out + capacity;
+    while (in < end) {
+        uint8_t code = *in++;
+        if (code == 0 || (size_t)(code - 1) > (size_t)(end - in) || (size_t)(code - 1) > (size_t)(limit - out))
             return -1;
-        for (uint8_t k = 1; k < code; k++) {
-            if (read >= length || in[read] == 0 || written >= capacity)
+        for (const uint8_t *block_end = in + code - 1; in < block_end;) {
+            uint8_t byte = *in++;
+            if (byte == 0) /* a frame holds no zero: 0x00 delimits frames */
                 return -1;
-            out[written++] = in[read++];
+            *out++ = byte;
         }
         /* a block shorter than 254 data bytes implies a zero, except at the very end */
-        if (code != 0xFF && read < length) {
-            if (written >= capacity)
+        if (code != 0xFF && in < end) {
+            if (out >= limit)
                 return -1;
-            out[written++] = 0;
+            *out++ = 0;
         }
     }
-    return (int)written;
+    return (int)(out - first);
 }

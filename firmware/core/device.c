@@ -75,16 +75,38 @@ static void hold_at(const struct device *d, const float q[N_JOINTS], struct setp
 
 /* ------------------------------------------------------------------ the buffer */
 
-static struct setpoint *queued(struct device *d, uint16_t k)
+static struct queued_setpoint *queued(struct device *d, uint16_t k)
 {
     return &d->buffer[(d->head + k) % BUFFER_CAPACITY];
+}
+
+/* A queued setpoint in SI units. */
+static void expand(const struct queued_setpoint *in, struct setpoint *out)
+{
+    out->t_us = in->t_us;
+    for (int j = 0; j < N_JOINTS; j++) {
+        out->q[j] = (float)in->position[j] / counts_per_rad(j);
+        out->dq[j] = (float)in->speed[j] / counts_per_rad(j);
+        out->u_ff[j] = (float)in->feedforward_mv[j] / 1000.0f;
+    }
+}
+
+/* The setpoint at `p` of a SETPOINTS body, as it is queued. */
+static void read_setpoint(const uint8_t *p, struct queued_setpoint *out)
+{
+    out->t_us = get_u32(p);
+    for (int j = 0; j < N_JOINTS; j++) {
+        out->position[j] = get_i32(p + 4 + 4 * j);
+        out->speed[j] = get_i32(p + 4 + 4 * N_JOINTS + 4 * j);
+        out->feedforward_mv[j] = get_i16(p + 4 + 8 * N_JOINTS + 2 * j);
+    }
 }
 
 static void buffer_clear(struct device *d) { d->head = d->count = 0; }
 
 static void buffer_pop(struct device *d, struct setpoint *out)
 {
-    *out = d->buffer[d->head];
+    expand(&d->buffer[d->head], out);
     d->head = (uint16_t)((d->head + 1) % BUFFER_CAPACITY);
     d->count--;
 }
@@ -355,14 +377,10 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     bool have_last = kept > 0;
     uint32_t last_t = have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
     for (uint8_t k = 0; k < count; k++) {
-        const uint8_t *p = m->body + 2 + k * size;
+        struct queued_setpoint raw;
         struct setpoint sp;
-        sp.t_us = get_u32(p);
-        for (int j = 0; j < N_JOINTS; j++) {
-            sp.q[j] = (float)get_i32(p + 4 + 4 * j) / counts_per_rad(j);
-            sp.dq[j] = (float)get_i32(p + 4 + 4 * N_JOINTS + 4 * j) / counts_per_rad(j);
-            sp.u_ff[j] = (float)get_i16(p + 4 + 8 * N_JOINTS + 2 * j) / 1000.0f;
-        }
+        read_setpoint(m->body + 2 + k * size, &raw);
+        expand(&raw, &sp);
         if (have_last && us_between(last_t, sp.t_us) <= 0) {
             *why = "setpoint times must increase";
             return ERR_BAD_REQUEST;
@@ -376,14 +394,7 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     }
     d->count = kept;
     for (uint8_t k = 0; k < count; k++) {
-        const uint8_t *p = m->body + 2 + k * size;
-        struct setpoint *sp = queued(d, d->count);
-        sp->t_us = get_u32(p);
-        for (int j = 0; j < N_JOINTS; j++) {
-            sp->q[j] = (float)get_i32(p + 4 + 4 * j) / counts_per_rad(j);
-            sp->dq[j] = (float)get_i32(p + 4 + 4 * N_JOINTS + 4 * j) / counts_per_rad(j);
-            sp->u_ff[j] = (float)get_i16(p + 4 + 8 * N_JOINTS + 2 * j) / 1000.0f;
-        }
+        read_setpoint(m->body + 2 + k * size, queued(d, d->count));
         d->count++;
     }
     return ERR_NONE;
@@ -496,7 +507,9 @@ static bool target(struct device *d, struct setpoint *out)
         *out = *previous;
         return true;
     }
-    const struct setpoint *upcoming = queued(d, 0);
+    struct setpoint next;
+    expand(queued(d, 0), &next);
+    const struct setpoint *upcoming = &next;
     int32_t span = us_between(previous->t_us, upcoming->t_us);
     float w = 1.0f;
     if (span > 0) {

@@ -25,6 +25,15 @@ struct setpoint {
     float u_ff[N_JOINTS];
 };
 
+/* A setpoint as it waits in the buffer: the wire's numbers (counts, counts/s, mV), 34
+ * bytes instead of the 40 of floats (the buffer is most of the RAM). */
+struct queued_setpoint {
+    uint32_t t_us;
+    int32_t position[N_JOINTS];
+    int32_t speed[N_JOINTS];
+    int16_t feedforward_mv[N_JOINTS];
+};
+
 /* A reply frame's content: STATE, HELLO_REPLY or ERROR. */
 struct reply {
     uint8_t type;
@@ -42,7 +51,7 @@ struct device {
     uint32_t last_frame_tick;
     const char *cause;     /* why the last stop happened */
 
-    struct setpoint buffer[BUFFER_CAPACITY]; /* a ring: `count` setpoints from `head` */
+    struct queued_setpoint buffer[BUFFER_CAPACITY]; /* a ring: `count` setpoints from `head` */
     uint16_t head, count;
     struct setpoint last;  /* the last setpoint whose time has come (streaming) */
     bool has_last;

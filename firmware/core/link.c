@@ -8,56 +8,79 @@ void link_init(struct link *l)
     decoder_init(&l->decoder);
 }
 
-static void send_reply(struct link *l, struct device *d, const struct link_io *io)
+static void send_reply(struct link *l, const struct link_io *io)
 {
     size_t length = encode_frame(l->reply.type, l->reply.seq, l->reply.body, l->reply.length, l->wire);
     if (l->reply.type == MSG_ERROR && l->reply.body[0] != ERR_BAD_FRAME && l->reply.body[0] != ERR_BAD_VERSION)
         l->refused++;
     if (length == 0 || !io->send(l->wire, length))
         l->dropped_replies++;
-    (void)d;
+}
+
+/* The watcher: every byte that arrived since it last looked; an ESTOP is acted on now. */
+static unsigned watch(struct link *l, struct device *d, const struct link_io *io)
+{
+    unsigned acted = 0;
+    const uint8_t *bytes;
+    size_t n;
+    while ((n = io->span(l->watched - l->decoded, &bytes)) > 0) {
+        l->watched += (uint32_t)n;
+        const uint8_t *end = bytes + n;
+        while (bytes < end) {
+            const uint8_t *zero = memchr(bytes, 0, (size_t)(end - bytes));
+            size_t piece = (size_t)((zero ? zero : end) - bytes);
+            if (l->run_length + piece <= SHORT_FRAME)
+                memcpy(l->run + l->run_length, bytes, piece);
+            l->run_length = (uint16_t)(l->run_length + piece > SHORT_FRAME ? SHORT_FRAME + 1 : l->run_length + piece);
+            if (!zero)
+                break;
+            struct message m;
+            if (l->run_length <= SHORT_FRAME
+                && decode_frame(l->run, l->run_length, l->short_payload, sizeof l->short_payload, &m)
+                && m.type == MSG_ESTOP) {
+                device_handle(d, &m, &l->reply);
+                send_reply(l, io);
+                l->estop_seen = true;
+                l->last_estop_end = l->watched - (uint32_t)(end - zero) + 1u;
+                acted++;
+            }
+            l->run_length = 0;
+            bytes = zero + 1;
+        }
+    }
+    return acted;
 }
 
 unsigned link_service(struct link *l, struct device *d, const struct link_io *io)
 {
-    /* First pass, on a copy of the decoder, without consuming: act on every ESTOP at once
-     * and note the position of the last one. */
-    static struct decoder scan; /* static: a second decoder on the stack is half a kB */
-    scan = l->decoder;
-    size_t available = 0;
-    unsigned frames = 0, last_estop = 0;
-    bool estop = false;
-    uint8_t byte;
-    while (io->peek(available, &byte)) {
-        available++;
-        if (decoder_feed(&scan, byte, &l->message)) {
+    unsigned frames = watch(l, d, io);
+    size_t taken = 0;
+    const uint8_t *bytes;
+    size_t n;
+    while (taken < LINK_BYTES_PER_TICK && (n = io->span(taken, &bytes)) > 0) {
+        n = n < LINK_BYTES_PER_TICK - taken ? n : LINK_BYTES_PER_TICK - taken;
+        for (size_t i = 0; i < n;) {
+            bool valid;
+            i += decoder_feed_span(&l->decoder, bytes + i, n - i, &l->message, &valid);
+            if (!valid)
+                continue;
+            uint32_t frame_end = l->decoded + (uint32_t)(taken + i);
+            uint8_t type = l->message.type;
+            l->frames++;
+            if (type == MSG_ESTOP)
+                continue; /* the watcher acted on it when it came */
             frames++;
-            if (l->message.type == MSG_ESTOP) {
-                estop = true;
-                last_estop = frames;
+            bool before_estop = l->estop_seen && (int32_t)(l->last_estop_end - frame_end) > 0;
+            if (before_estop && (type == MSG_RESET || type == MSG_ENABLE))
+                device_refuse(d, l->message.seq, ERR_LATCHED, "sent before an emergency stop: not acted on", &l->reply);
+            else
                 device_handle(d, &l->message, &l->reply);
-                send_reply(l, d, io);
-            }
+            send_reply(l, io);
         }
+        taken += n;
     }
-    /* Second pass, consuming: everything else in order. */
-    unsigned index = 0;
-    for (size_t k = 0; k < available; k++) {
-        io->peek(0, &byte);
-        io->consume(1);
-        if (!decoder_feed(&l->decoder, byte, &l->message))
-            continue;
-        index++;
-        l->frames++;
-        uint8_t type = l->message.type;
-        if (type == MSG_ESTOP)
-            continue; /* acted on in the first pass */
-        if (estop && index < last_estop && (type == MSG_RESET || type == MSG_ENABLE))
-            device_refuse(d, l->message.seq, ERR_LATCHED, "sent before an emergency stop: not acted on", &l->reply);
-        else
-            device_handle(d, &l->message, &l->reply);
-        send_reply(l, d, io);
-    }
+    io->consume(taken);
+    l->decoded += (uint32_t)taken;
     d->corrupt = l->decoder.corrupt;
     return frames;
 }

@@ -1,23 +1,33 @@
 /* The serial link of the device: the bytes that arrived become frames, the frames replies.
  *
  * Frames are acted on in the order they arrive, but for one rule (docs/protocol.md): an
- * ESTOP is acted on before everything else that arrived with it — in the same service
- * call — and a RESET or ENABLE that arrived before it is refused (LATCHED), never acted on
- * after it. A reply that does not fit the transmit buffer (the host does not read) is
- * dropped and counted: output never blocks input. */
+ * ESTOP is acted on before everything else that arrived with it, and a RESET or ENABLE that
+ * arrived before it is refused (LATCHED), never acted on after it. Two readers share the
+ * received bytes: the ESTOP watcher looks at every byte as soon as it is there (an ESTOP is
+ * a 6-byte frame: nothing else needs decoding that early), and the decoder follows behind
+ * at LINK_BYTES_PER_TICK at most, so that no tick does more than a fixed share of the work
+ * of a long frame. A reply that does not fit the transmit buffer (the host does not read)
+ * is dropped and counted: output never blocks input. */
 #ifndef MANIP_LINK_H
 #define MANIP_LINK_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
 #include "device.h"
 #include "protocol.h"
 
+/* bytes decoded per tick at most: twice what 921600 baud brings in a millisecond */
+#define LINK_BYTES_PER_TICK 192
+/* the longest run of bytes the watcher decodes: an ESTOP is 6 bytes and its delimiter */
+#define SHORT_FRAME 8
+
 /* Where the bytes come from and go: the HAL's receive and transmit buffers. */
 struct link_io {
-    /* the byte `offset` places after the oldest unread one; false when there is none */
-    bool (*peek)(size_t offset, uint8_t *byte);
+    /* the unread bytes that lie in one piece from `offset` places after the oldest one:
+     * their count (0 when there are none), and where they start */
+    size_t (*span)(size_t offset, const uint8_t **start);
     /* forget the oldest `count` bytes */
     void (*consume)(size_t count);
     /* queue `length` bytes for sending, all or none; false when they do not fit */
@@ -26,15 +36,22 @@ struct link_io {
 
 struct link {
     struct decoder decoder;
-    struct message message;         /* the frame being acted on */
+    struct message message;
     struct reply reply;
     uint8_t wire[MAX_WIRE_FRAME + 1]; /* a reply's encoding */
+    /* the watcher: how far it has looked, the run of bytes since the last delimiter */
+    uint32_t watched, decoded;        /* stream positions (bytes since power-up, wrapping) */
+    uint8_t run[SHORT_FRAME], short_payload[SHORT_FRAME];
+    uint16_t run_length;
+    bool estop_seen;
+    uint32_t last_estop_end;          /* the position just after the last ESTOP acted on */
     uint32_t frames, refused, dropped_replies;
 };
 
 void link_init(struct link *l);
 
-/* Act on every complete frame that has arrived; returns the number of frames. */
+/* Act on what has arrived: every ESTOP, and the frames in the next LINK_BYTES_PER_TICK
+ * bytes; returns the number of frames acted on. */
 unsigned link_service(struct link *l, struct device *d, const struct link_io *io);
 
 #endif

@@ -12,7 +12,7 @@
 #define TICK_S 0.001f
 #define SUPPLY_V 24.0f
 #define SUPPLY_MV 24000
-#define BUFFER_CAPACITY 300
+#define BUFFER_CAPACITY 256
 
 /* the device's own constants (manip.arm.device) */
 #define WATCHDOG_DIRECT_TICKS 100u

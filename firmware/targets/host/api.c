@@ -20,13 +20,28 @@ size_t fw_encode_frame(uint8_t type, uint16_t seq, const uint8_t *body, size_t l
     return encode_frame(type, seq, body, length, out);
 }
 
+/* Decodes one whole frame (no delimiter) as the ESTOP watcher does: the record of
+ * fw_decode_stream, or 0 when it is corrupt. */
+int fw_decode_frame(const uint8_t *raw, size_t length, uint8_t *out)
+{
+    static uint8_t payload[MAX_FRAME];
+    struct message message;
+    if (!decode_frame(raw, length, payload, sizeof payload, &message))
+        return 0;
+    out[0] = message.type;
+    put_u16(out + 1, message.seq);
+    put_u16(out + 3, message.length);
+    memcpy(out + 5, message.body, message.length);
+    return 1;
+}
+
 /* Feeds `length` bytes to a fresh decoder; the frames it finds go to `out` as records
  * (type u8, seq u16, body length u16, body), as many as fit in `capacity` bytes. Returns
  * the number of frames; `corrupt` gets the decoder's count of dropped frames. */
 int fw_decode_stream(const uint8_t *bytes, size_t length, uint8_t *out, size_t capacity, uint16_t *corrupt)
 {
     static struct decoder decoder;
-    static struct message message;
+    struct message message;
     decoder_init(&decoder);
     int frames = 0;
     size_t used = 0;

@@ -41,12 +41,10 @@ static void receive(void)
     }
 }
 
-static bool peek(size_t offset, uint8_t *byte)
+static size_t span(size_t offset, const uint8_t **start)
 {
-    if (offset >= rx_length)
-        return false;
-    *byte = rx[offset];
-    return true;
+    *start = rx + offset;
+    return offset < rx_length ? rx_length - offset : 0;
 }
 
 static void consume(size_t count)
@@ -118,7 +116,7 @@ int main(void)
     link_init(&link);
     /* the simulated arm starts held, as the Python emulator's: a real one powers up cut */
     device_enable(&device, MODE_STREAMING, device.epoch, &why);
-    const struct link_io io = {peek, consume, send};
+    const struct link_io io = {span, consume, send};
 
     printf("%s\n", ptsname(port));
     fflush(stdout);

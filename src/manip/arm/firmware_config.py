@@ -24,9 +24,9 @@ from manip.arm.protocol import MAX_FRAME, PROTOCOL_VERSION
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 
-#: setpoints the firmware buffers: 36 bytes each, 10.8 kB of the 16 kB RAM budget (the
+#: setpoints the firmware buffers: 36 bytes each, 9.2 kB of the 16 kB RAM budget (the
 #: Python device keeps 2000); the host spaces its setpoints to fit (manip.run.runner)
-FIRMWARE_BUFFER_CAPACITY = 300
+FIRMWARE_BUFFER_CAPACITY = 256
 
 HEADER_NAME = "manip_config.h"
 PLANT_NAME = "plant_model.c"
