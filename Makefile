@@ -7,7 +7,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test test-fast test-all lint bench urdf clean
+.PHONY: install run test test-fast test-all lint bench urdf firmware firmware-config clean
 
 install: $(STAMP)
 
@@ -23,8 +23,18 @@ run: install
 
 # Never installs system packages: the tests that need one (Chromium for the 3D view's
 # browser test) skip and say why; `scripts/ensure-browser.sh` (run by .ci/run) installs it.
-test: install
+test: install firmware
 	$(BIN)/python -m pytest -q
+
+# The C firmware (docs/firmware.md): the host build always (the machine's gcc); the STM32
+# builds when arm-none-eabi-gcc is here (`sh scripts/ensure-firmware-tools.sh` installs it
+# and QEMU, as root; the tests that need them skip without them and say why).
+firmware:
+	$(MAKE) --no-print-directory -C firmware
+
+# firmware/generated/ from robot_description/manip3.yaml (the tests check it is in sync)
+firmware-config: install
+	$(BIN)/manip firmware config
 
 # ruff (lint and format) over the repo, mypy over the modules pyproject.toml lists
 lint: install
@@ -52,3 +62,4 @@ urdf: install
 
 clean:
 	rm -rf $(VENV) .venv-bench build src/*.egg-info .pytest_cache
+	$(MAKE) --no-print-directory -C firmware clean

@@ -71,6 +71,24 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _cmd_firmware_config(args) -> int:
+    from pathlib import Path
+
+    from manip.arm import firmware, firmware_config
+    from manip.model.params import load_params
+
+    params = load_params(args.robot)
+    folder = Path(args.out) if args.out else firmware.FIRMWARE_DIR / "generated"
+    if args.check:
+        stale = firmware_config.out_of_sync(params, folder)
+        for name in firmware_config.generated(params):
+            print(f"{'STALE ' if name in stale else 'ok    '} {folder / name}")
+        return 1 if stale else 0
+    for path in firmware_config.write(params, folder):
+        print(f"wrote  {path}")
+    return 0
+
+
 def _cmd_urdf(args) -> int:
     from manip.model.params import DESCRIPTION_DIR, load_params
     from manip.model.urdf import urdf_in_sync, urdf_path, write_urdf
@@ -169,6 +187,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stdout", action="store_true", help="print the URDF instead of writing it")
     p.set_defaults(func=_cmd_urdf)
 
+    p = sub.add_parser("firmware", help="the C firmware's generated files (firmware/generated/)")
+    actions = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    config = actions.add_parser(
+        "config", help="write manip_config.h and plant_model.c from the parameter file (or --check they are in sync)"
+    )
+    _robot_arg(config)
+    config.add_argument("--check", action="store_true", help="exit 1 if the committed files differ")
+    config.add_argument("--out", help="folder to write them to (default: firmware/generated of this checkout)")
+    config.set_defaults(func=_cmd_firmware_config)
+
     p = sub.add_parser("fk", help="tool point of a joint pose")
     _robot_arg(p)
     p.add_argument("q", nargs=3, metavar="Q", help="joint angles q1 q2 q3 [rad]")
@@ -262,6 +290,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)",
     )
     p.add_argument("--duration", type=_number(0.0, 1e6, above=True), help="stop after this many seconds")
+    p.add_argument(
+        "--firmware",
+        nargs="?",
+        const="sim",
+        metavar="ELF",
+        help="run the C firmware instead (docs/firmware.md): the simulated-arm build under QEMU (no value), "
+        "an ELF of it, or 'host' for the host build; built by `make firmware`",
+    )
+    p.add_argument("--console", help="with --firmware under QEMU: the file that gets the firmware's console")
+    p.add_argument(
+        "--icount",
+        type=_number(0, 10, integer=True),
+        help="with --firmware under QEMU: -icount shift=N, each instruction 2^N ns (to measure the tick)",
+    )
     p.set_defaults(func=_lazy("arm_cmd", "run_emulator"))
 
     p = sub.add_parser("goto", help="a quintic move to a joint pose, on the simulated arm or --port")

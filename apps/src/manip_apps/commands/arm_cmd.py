@@ -20,7 +20,22 @@ def run_emulator(args) -> int:
 
     from manip.arm import emulator
 
-    code = emulator.main(args)
+    if args.firmware is not None:
+        from manip.arm import firmware
+
+        shaped = (args.mass, args.friction, args.cable_spring, args.watchdog_direct, args.watchdog_streaming)
+        if args.port or shaped != (1.0, 1.0, 0.0, 0.1, 0.5):
+            raise InputError(
+                "--firmware runs the firmware as it is built: its arm, watchdogs and port come from the "
+                "parameter file and QEMU (--port, --mass, --friction, --cable-spring, --watchdog-* are for the Python emulator)"
+            )
+        if args.robot != "manip3":
+            raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
+        code = firmware.main(args)
+    else:
+        if args.console or args.icount is not None:
+            raise InputError("--console and --icount go with --firmware")
+        code = emulator.main(args)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -1,0 +1,201 @@
+"""The C firmware (``firmware/``) as a device on this machine: the simulated-arm build under
+QEMU (``qemu-system-arm -M netduinoplus2``), or the host build, behind a pseudo-terminal.
+
+``manip emulator --firmware`` runs one and prints the terminal's path as its first line,
+exactly as the Python emulator does, so every host command works against it unchanged.
+
+QEMU's pty backend notices a host only by polling (once a second) and drops what it sends
+until then, and it counts every close of the terminal as the host going away. This
+module therefore keeps the terminal's other end open itself for as long as the device
+runs: a host can then connect at once, and as often as it likes.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from manip.errors import ManipError
+
+#: the repository's firmware folder (a source checkout; a wheel ships no firmware)
+FIRMWARE_DIR = Path(__file__).resolve().parents[3] / "firmware"
+SIM_ELF = FIRMWARE_DIR / "build" / "stm32f405-sim" / "manip-fw-sim.elf"
+REAL_ELF = FIRMWARE_DIR / "build" / "stm32f405" / "manip-fw.elf"
+HOST_BINARY = FIRMWARE_DIR / "build" / "host" / "manip-fw-host"
+HOST_LIBRARY = FIRMWARE_DIR / "build" / "host" / "libmanipfw.so"
+QEMU = "qemu-system-arm"
+QEMU_MACHINE = "netduinoplus2"
+#: where the chip support reads its random seed (the last 16 bytes of SRAM: stm32f405.ld)
+SEED_ADDRESS = 0x2001FFF0
+START_TIMEOUT = 10.0  #: [s] for QEMU to say which terminal it took
+
+
+class FirmwareError(ManipError):
+    """The firmware cannot run here: not built, no QEMU, or it did not start."""
+
+
+def qemu_available() -> bool:
+    return shutil.which(QEMU) is not None
+
+
+def resolve(which: str | None) -> tuple[str, Path]:
+    """The kind ("qemu" or "host") and file of a firmware: None or "sim" for the simulated-arm
+    build under QEMU, "host" for the host build, or the path of an ELF."""
+    if which in (None, "", "sim"):
+        kind, path = "qemu", SIM_ELF
+    elif which == "host":
+        kind, path = "host", HOST_BINARY
+    else:
+        kind, path = "qemu", Path(which)
+    if not path.is_file():
+        raise FirmwareError(f"no firmware at {path}: build it with `make firmware` (docs/firmware.md)")
+    if kind == "qemu" and not qemu_available():
+        raise FirmwareError(f"{QEMU} is not installed: `sh scripts/ensure-firmware-tools.sh` installs it (as root)")
+    return kind, path
+
+
+def qemu_command(
+    elf: Path, console: Path | None = None, icount: int | None = None, seed: int | None = None
+) -> list[str]:
+    """The QEMU command line of a simulated-arm ELF: USART1 on a new pty, USART2 (the
+    firmware's console) to ``console``; ``icount``: deterministic instruction timing
+    (-icount shift=N, each instruction 2^N ns), for measuring the tick."""
+    seed = secrets.randbits(32) if seed is None else seed
+    command = [QEMU, "-M", QEMU_MACHINE, "-nographic", "-monitor", "none", "-kernel", str(elf)]
+    command += ["-serial", "pty", "-serial", f"file:{console}" if console else "null"]
+    command += ["-device", f"loader,addr={SEED_ADDRESS:#x},data={seed:#x},data-len=4"]
+    if icount is not None:
+        command += ["-icount", f"shift={icount}"]
+    return command
+
+
+class FirmwareDevice:
+    """A running firmware behind a pseudo-terminal: ``port`` is the path a host opens.
+
+    A context manager; :meth:`stop` ends it (SIGTERM, then SIGKILL).
+    """
+
+    def __init__(self, which: str | None = None, console: Path | None = None, icount: int | None = None):
+        self.kind, self.path = resolve(which)
+        self.console = console
+        self.icount = icount
+        self.process: subprocess.Popen | None = None
+        self.port = ""
+        self._held: int | None = None
+
+    def __enter__(self) -> FirmwareDevice:
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def start(self) -> str:
+        if self.kind == "host":
+            self.process = subprocess.Popen([str(self.path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            assert self.process.stdout is not None
+            self.port = self.process.stdout.readline().strip()
+        else:
+            self.process = subprocess.Popen(
+                qemu_command(self.path, self.console, self.icount),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+            self.port = self._qemu_port()
+        if not self.port.startswith("/dev/"):
+            output = self._output()
+            self.stop()
+            raise FirmwareError(f"the firmware did not start ({self.path}): {output or 'no output'}")
+        # keep the terminal open from this side: QEMU then never sees the host go away
+        self._held = os.open(self.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        if self.kind == "qemu":
+            time.sleep(1.2)  # QEMU's pty backend polls for a connection once a second
+        return self.port
+
+    def _qemu_port(self) -> str:
+        assert self.process is not None and self.process.stdout is not None
+        deadline = time.monotonic() + START_TIMEOUT
+        while time.monotonic() < deadline:
+            line = self.process.stdout.readline()
+            if not line:
+                break
+            found = re.search(r"char device redirected to (/dev/pts/\d+)", line)
+            if found:
+                return found.group(1)
+        return ""
+
+    def _output(self) -> str:
+        if self.process is None:
+            return ""
+        try:
+            out, err = self.process.communicate(timeout=2)
+        except subprocess.TimeoutExpired:
+            return ""
+        return " ".join(text.strip() for text in (out, err) if text)[:500]
+
+    def alive(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def stop(self) -> None:
+        if self._held is not None:
+            os.close(self._held)
+            self._held = None
+        if self.process is None:
+            return
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGTERM)
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=5)
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream is not None:
+                stream.close()
+        self.process = None
+
+
+def main(args) -> int:
+    """``manip emulator --firmware [ELF|host]``: run it, print the terminal first, until a signal."""
+    console = Path(args.console) if getattr(args, "console", None) else None
+    if console is None:
+        console = Path(tempfile.gettempdir()) / f"manip-firmware-console-{os.getpid()}.txt"
+    device = FirmwareDevice(args.firmware, console=console, icount=getattr(args, "icount", None))
+    stopping = {"now": False}
+
+    def end(*_):
+        stopping["now"] = True
+
+    signal.signal(signal.SIGTERM, end)
+    signal.signal(signal.SIGINT, end)
+    try:
+        port = device.start()
+    except FirmwareError as exc:
+        print(f"manip emulator: {exc}", file=sys.stderr)
+        return 1
+    print(port, flush=True)
+    where = "the host build" if device.kind == "host" else f"QEMU {QEMU_MACHINE} (console: {console})"
+    print(f"manip emulator: the firmware {device.path.name} on {port}, in {where}; Ctrl-C to stop", file=sys.stderr)
+    try:
+        start = time.monotonic()
+        while not stopping["now"] and device.alive():
+            if args.duration is not None and time.monotonic() - start >= args.duration:
+                break
+            time.sleep(0.05)
+        ended_by_itself = not device.alive()
+    finally:
+        device.stop()
+    if ended_by_itself:
+        print("manip emulator: the firmware ended by itself", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,376 @@
+"""One conformance suite for every device that speaks docs/protocol.md: the Python emulator,
+the C firmware's host build, and the C firmware for the STM32F405 under QEMU (netduinoplus2).
+
+Each device runs as the user runs it (`manip emulator`, `manip emulator --firmware host`,
+`manip emulator --firmware`), and the suite talks to it over the pseudo-terminal with
+pyserial and the protocol's own codec. Times are the device's: a test that needs a silence
+checks the device's clock, not the wall clock, before it judges.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from manip.arm import firmware
+from manip.arm import protocol as P
+from manip.arm.protocol import ErrorCode, Flag, Mode, MsgType
+from manip.model.params import load_params
+
+PARAMS = load_params("manip3")
+COUNTS = np.array([j.encoder_resolution for j in PARAMS.joints], dtype=float)
+SCALE = COUNTS / (2 * np.pi)  # counts per rad
+
+pytestmark = pytest.mark.slow
+
+
+def _unavailable(kind: str) -> str:
+    """Why a device cannot run here ('' when it can)."""
+    if kind == "python":
+        return ""
+    which = "host" if kind == "firmware-host" else None
+    try:
+        firmware.resolve(which)
+    except firmware.FirmwareError as exc:
+        return str(exc)
+    return ""
+
+
+DEVICES = ["python", "firmware-host", "firmware-qemu"]
+
+
+@pytest.fixture(scope="module", params=DEVICES)
+def device(request):
+    """A running device: (kind, port path)."""
+    kind = request.param
+    why = _unavailable(kind)
+    if why:
+        pytest.skip(why)
+    proc = _start(kind)
+    port = proc.stdout.readline().strip()
+    assert port.startswith("/dev/"), proc.stderr.read()
+    yield kind, port
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+class Link:
+    """The host side, by hand: frames in, replies out, nothing hidden."""
+
+    def __init__(self, port: str):
+        self.serial = serial.Serial(port, baudrate=1_000_000, timeout=0.05)
+        self.decoder = P.Decoder()
+        self.seq = 100
+        self.serial.reset_input_buffer()
+
+    def close(self) -> None:
+        self.serial.close()
+
+    def write(self, data: bytes) -> None:
+        self.serial.write(data)
+        self.serial.flush()
+
+    def frame(self, kind: MsgType, body: bytes = b"", seq: int | None = None) -> bytes:
+        if seq is None:
+            self.seq = (self.seq + 1) & 0xFFFF
+            seq = self.seq
+        return P.encode(P.Message(kind, seq, body))
+
+    def replies(self, count: int, timeout: float = 2.0) -> list[P.Message]:
+        got: list[P.Message] = []
+        deadline = time.monotonic() + timeout
+        while len(got) < count and time.monotonic() < deadline:
+            got += self.decoder.feed(self.serial.read(max(1, self.serial.in_waiting)))
+        return got
+
+    def request(self, kind: MsgType, body: bytes = b"", timeout: float = 2.0) -> P.Message:
+        self.write(self.frame(kind, body))
+        seq = self.seq
+        for reply in self.replies(1, timeout):
+            assert reply.seq == seq, f"reply to seq {reply.seq}, asked {seq}"
+            return reply
+        raise AssertionError(f"no reply to {kind.name}")
+
+    def state(self) -> P.State:
+        reply = self.request(MsgType.HEARTBEAT)
+        assert reply.type == MsgType.STATE
+        return P.State.unpack(reply.body)
+
+    def error(self, reply: P.Message) -> int:
+        assert reply.type == MsgType.ERROR, f"expected ERROR, got {reply.type.name}"
+        return P.unpack_error(reply.body)[0]
+
+    def fresh(self, mode: Mode = Mode.STREAMING) -> P.State:
+        """Back to a known state: no stop latched, drives on in ``mode``, holding."""
+        for _ in range(300):
+            state = self.state()
+            if not state.flags & Flag.STOPPING:
+                break
+            time.sleep(0.01)
+        if Flag(state.flags).latched:
+            reply = self.request(MsgType.RESET, P.pack_reset(state.epoch))
+            assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
+            state = P.State.unpack(reply.body)
+        reply = self.request(MsgType.ENABLE, P.pack_enable(mode, state.epoch))
+        assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
+        return P.State.unpack(reply.body)
+
+    def setpoints(self, state: P.State, q, dq, start: float = 0.1, step: float = 0.001, kind=MsgType.SETPOINTS):
+        """A SETPOINTS (or REPLAN) frame body: rows of q [rad] and dq [rad/s] from ``start`` s
+        after the state's time, ``step`` s apart."""
+        rows = []
+        for k, (qk, dqk) in enumerate(zip(q, dq)):
+            t = state.time_us + int((start + k * step) * 1e6)
+            rows.append(
+                P.Setpoint(
+                    t & 0xFFFFFFFF,
+                    tuple(int(v) for v in np.round(np.asarray(qk) * SCALE)),
+                    tuple(int(v) for v in np.round(np.asarray(dqk) * SCALE)),
+                    (0, 0, 0),
+                )
+            )
+        return self.request(kind, P.pack_setpoints(rows))
+
+
+@pytest.fixture
+def link(device):
+    link = Link(device[1])
+    yield link
+    link.close()
+
+
+def _q(state: P.State) -> np.ndarray:
+    return np.array(state.position) / SCALE
+
+
+# ---------------------------------------------------------------------------- the messages
+
+
+def test_hello_says_what_the_device_is(link, device):
+    reply = link.request(MsgType.HELLO, bytes([P.PROTOCOL_VERSION]))
+    assert reply.type == MsgType.HELLO_REPLY
+    hello = P.Hello.unpack(reply.body)
+    assert (hello.version, hello.n_joints, hello.rate_hz) == (P.PROTOCOL_VERSION, 3, 1000)
+    assert hello.counts_per_rev == (63488, 63488, 63488)
+    assert hello.supply_mv == 24000
+    expected = 2000 if device[0] == "python" else firmware_capacity()
+    assert hello.buffer_capacity == expected
+    assert link.error(link.request(MsgType.HELLO, bytes([2]))) == ErrorCode.BAD_VERSION
+
+
+def firmware_capacity() -> int:
+    from manip.arm.firmware_config import FIRMWARE_BUFFER_CAPACITY
+
+    return FIRMWARE_BUFFER_CAPACITY
+
+
+def test_every_request_gets_one_reply_with_its_sequence_number(link):
+    state = link.fresh(Mode.STREAMING)
+    frames = [
+        (MsgType.HEARTBEAT, b"", MsgType.STATE),
+        (MsgType.STOP, b"", MsgType.STATE),
+        (MsgType.DISABLE, b"", MsgType.STATE),
+        (MsgType.ESTOP, b"", MsgType.STATE),
+        (MsgType.STATE, b"", MsgType.ERROR),  # a device-bound type it does not take
+        (MsgType.ENABLE, b"\x09\x00\x00", MsgType.ERROR),  # no such mode
+    ]
+    for seq, (kind, body, expect) in enumerate(frames, start=7000):
+        link.write(link.frame(kind, body, seq=seq))
+        (reply,) = link.replies(1)
+        assert (reply.type, reply.seq) == (expect, seq), kind.name
+        if reply.type == MsgType.STATE:
+            assert P.State.unpack(reply.body).acked_seq == seq
+    del state
+
+
+def test_bad_frames_are_dropped_and_counted_and_the_link_resyncs(link):
+    before = link.state().corrupt_frames
+    good = link.frame(MsgType.HEARTBEAT)
+    bad_crc = bytearray(good)
+    bad_crc[-3] ^= 0x55
+    truncated = good[:3] + b"\x00"
+    oversize = bytes([0xFF] + [0x11] * 254) * 3 + b"\x00"
+    garbage = bytes(range(1, 200)) + b"\x00"
+    link.write(bytes(bad_crc) + truncated + oversize + garbage)
+    time.sleep(0.2)
+    assert link.replies(1, timeout=0.3) == []  # nothing answers a corrupt frame
+    state = link.state()  # a good frame right after is answered
+    assert (state.corrupt_frames - before) & 0xFFFF == 4
+
+
+# ---------------------------------------------------------------------------- stops
+
+
+def test_emergency_stop_cuts_and_latches_reset_never_moves(link):
+    link.fresh(Mode.STREAMING)
+    reply = link.request(MsgType.ESTOP)
+    state = P.State.unpack(reply.body)
+    assert state.flags & Flag.ESTOP and not state.flags & Flag.ENABLED
+    assert link.error(link.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, state.epoch))) == ErrorCode.LATCHED
+    assert link.error(link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 0]))) == ErrorCode.LATCHED
+    assert link.error(link.request(MsgType.RESET, P.pack_reset(state.epoch - 1))) == ErrorCode.STALE
+    reply = link.request(MsgType.RESET, P.pack_reset(state.epoch))
+    after = P.State.unpack(reply.body)
+    assert not after.flags & (Flag.ESTOP | Flag.ENABLED)  # cut drives stay off until ENABLE
+
+
+def test_protective_stop_decelerates_then_holds_and_enable_holds_the_measured_pose(link):
+    state = link.fresh(Mode.STREAMING)
+    q0 = _q(state)
+    t = np.arange(0, 0.4, 0.005)  # 80 setpoints: what every device's buffer holds
+    q = q0 + np.outer(0.5 * t, [1.0, 0.0, 0.0])  # the column at 0.5 rad/s
+    dq = np.tile([0.5, 0.0, 0.0], (len(t), 1))
+    for k in range(0, len(t), 14):
+        reply = link.setpoints(state, q[k : k + 14], dq[k : k + 14], start=0.3 + k * 0.005, step=0.005)
+        assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
+    time.sleep(0.45)  # moving now
+    stopped = P.State.unpack(link.request(MsgType.STOP).body)
+    assert stopped.flags & (Flag.STOPPING | Flag.STOPPED) and stopped.flags & Flag.ENABLED
+    for _ in range(300):
+        held = link.state()
+        if held.flags & Flag.STOPPED:
+            break
+        time.sleep(0.01)
+    assert held.flags & Flag.STOPPED and held.flags & Flag.ENABLED  # category 2: the drives hold
+    time.sleep(0.3)
+    later = link.state()
+    assert np.abs(_q(later) - _q(held)).max() < 1e-3  # holding, not falling
+    reset = P.State.unpack(link.request(MsgType.RESET, P.pack_reset(later.epoch)).body)
+    assert not Flag(reset.flags).latched and reset.flags & Flag.ENABLED
+    time.sleep(0.2)
+    assert np.abs(_q(link.state()) - _q(later)).max() < 1e-3  # RESET never moves the arm
+    enabled = P.State.unpack(link.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, reset.epoch)).body)
+    time.sleep(0.2)
+    assert np.abs(_q(link.state()) - _q(enabled)).max() < 1e-3  # ENABLE holds where it is
+
+
+def test_an_enable_sent_before_an_emergency_stop_is_refused_not_acted_on_after_it(link):
+    state = link.fresh(Mode.STREAMING)
+    link.write(link.frame(MsgType.ENABLE, P.pack_enable(Mode.DIRECT, state.epoch)) + link.frame(MsgType.ESTOP))
+    replies = link.replies(2)
+    kinds = {r.type for r in replies}
+    assert kinds == {MsgType.STATE, MsgType.ERROR}
+    refused = next(r for r in replies if r.type == MsgType.ERROR)
+    assert P.unpack_error(refused.body)[0] == ErrorCode.LATCHED
+    after = link.state()
+    assert after.flags & Flag.ESTOP and not after.flags & Flag.ENABLED
+
+
+def _silence_until_the_device_ticked(link, seconds: float, ticked: float) -> P.State:
+    """Stay silent ``seconds`` of wall time, then read the state; repeated with a longer
+    silence while the device's own clock advanced less than ``ticked`` [s] (a starved QEMU)."""
+    for attempt in range(5):
+        before = link.state()
+        time.sleep(seconds * (attempt + 1))
+        after = link.state()
+        if (after.time_us - before.time_us) / 1e6 >= ticked:
+            return after
+    pytest.fail("the device's clock did not advance enough to judge its watchdog")
+
+
+def test_direct_mode_watchdog_cuts_the_drives(link):
+    link.fresh(Mode.DIRECT)
+    after = _silence_until_the_device_ticked(link, 0.3, 0.15)
+    assert after.flags & Flag.WATCHDOG and not after.flags & Flag.ENABLED
+
+
+def test_streaming_watchdog_stops_a_moving_arm_and_holds_it(link):
+    state = link.fresh(Mode.STREAMING)
+    q0 = _q(state)
+    t = np.arange(0, 3.0, 0.02)  # setpoints queued for 3 s of slow motion
+    q = q0 + np.outer(0.05 * t, [1.0, 0.0, 0.0])
+    dq = np.tile([0.05, 0.0, 0.0], (len(t), 1))
+    for k in range(0, len(t), 14):
+        reply = link.setpoints(state, q[k : k + 14], dq[k : k + 14], start=0.3 + k * 0.02, step=0.02)
+        assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
+    after = _silence_until_the_device_ticked(link, 0.8, 0.6)
+    assert after.flags & Flag.WATCHDOG and after.flags & Flag.ENABLED  # stopped under control, held
+
+
+# ---------------------------------------------------------------------------- limits and buffer
+
+
+def test_setpoints_beyond_a_limit_are_refused_and_nothing_is_queued(link):
+    state = link.fresh(Mode.STREAMING)
+    beyond = np.array([[3.2, 0.0, 0.0]])
+    reply = link.setpoints(state, beyond, np.zeros((1, 3)))
+    assert link.error(reply) == ErrorCode.BAD_REQUEST
+    fast = link.setpoints(state, np.zeros((1, 3)), np.array([[4.0, 0.0, 0.0]]))
+    assert link.error(fast) == ErrorCode.BAD_REQUEST
+    assert link.state().buffer_level == 0
+
+
+def test_voltages_are_clamped_to_the_supply(link):
+    link.fresh(Mode.DIRECT)
+    reply = link.request(MsgType.VOLTAGES, P.pack_voltages([30000, 0, 0]))
+    assert reply.type == MsgType.STATE
+    for _ in range(20):
+        state = P.State.unpack(link.request(MsgType.VOLTAGES, P.pack_voltages([30000, 0, 0])).body)
+        if state.flags & Flag.SATURATED:
+            break
+    assert state.flags & Flag.SATURATED and abs(state.voltage_mv[0]) <= 24000
+    link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 0]))
+    link.fresh(Mode.STREAMING)  # hold again before the column has gone far
+
+
+def test_a_full_buffer_answers_buffer_full(link, device):
+    state = link.fresh(Mode.STREAMING)
+    capacity = 2000 if device[0] == "python" else firmware_capacity()
+    q = np.tile(_q(state), (14, 1))
+    dq = np.zeros((14, 3))
+    codes = []
+    for k in range(0, capacity + 28, 14):
+        reply = link.setpoints(state, q, dq, start=30.0 + k * 0.001)
+        codes.append(reply.type if reply.type == MsgType.STATE else link.error(reply))
+    assert ErrorCode.BUFFER_FULL in codes
+    assert capacity - 14 < link.state().buffer_level <= capacity
+
+
+# ---------------------------------------------------------------------------- a demo end to end
+
+
+def _start(kind: str) -> subprocess.Popen:
+    command = [sys.executable, "-m", "manip_apps.cli", "emulator"]
+    if kind == "firmware-host":
+        command += ["--firmware", "host"]
+    elif kind == "firmware-qemu":
+        command += ["--firmware"]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _play_demo_on_a_new(kind: str) -> np.ndarray:
+    """demo_square's RMS tracking error per joint [mrad] on a device just started."""
+    from manip.movements.playback import play
+
+    proc = _start(kind)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/"), proc.stderr.read()
+        (result,) = play("demo_square", port=port)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+    assert result.result.completed, result.result.cause
+    return np.sqrt(result.result.mse) * 1e3
+
+
+@pytest.fixture(scope="module")
+def python_demo_rms(tmp_path_factory):
+    """demo_square's tracking on the Python emulator: the reference."""
+    return _play_demo_on_a_new("python")
+
+
+def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(device, python_demo_rms, tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path))
+    rms = _play_demo_on_a_new(device[0])
+    assert np.all(rms < 5.0), rms
+    assert np.abs(rms - python_demo_rms).max() < 1.0, (rms, python_demo_rms)

@@ -1,0 +1,136 @@
+"""The C firmware: its generated numbers are the parameter file's, its codec is the Python
+reference's byte for byte (fuzzed through ctypes on the host build), and the real target
+keeps its flash and RAM budget."""
+
+from __future__ import annotations
+
+import ctypes
+import random
+import re
+import shutil
+import subprocess
+
+import pytest
+from cobs import cobs
+
+from manip.arm import firmware, firmware_config
+from manip.arm import protocol as P
+from manip.model.params import load_params
+
+
+def test_the_generated_files_are_what_the_parameter_file_generates():
+    assert firmware_config.out_of_sync(load_params("manip3"), firmware.FIRMWARE_DIR / "generated") == []
+
+
+def test_the_header_carries_the_parameter_files_numbers():
+    params = load_params("manip3")
+    header = firmware_config.config_header(params)
+    assert "#define COUNTS_PER_REV {63488, 63488, 63488}" in header
+    assert f"#define SUPPLY_MV {int(params.control.supply_voltage * 1000)}" in header
+    assert "#define PID_KP {25.0f, 10.5f, 18.3f}" in header  # Table 19
+    assert "#define WATCHDOG_DIRECT_TICKS 100u" in header  # manip.arm.device's 0.1 s at 1 kHz
+
+
+@pytest.fixture(scope="module")
+def codec():
+    if not firmware.HOST_LIBRARY.is_file():
+        pytest.skip(f"{firmware.HOST_LIBRARY} is not built: run `make firmware`")
+    lib = ctypes.CDLL(str(firmware.HOST_LIBRARY))
+    lib.fw_crc16.restype = ctypes.c_uint16
+    lib.fw_cobs_encode.restype = ctypes.c_size_t
+    lib.fw_encode_frame.restype = ctypes.c_size_t
+    return lib
+
+
+def _c_stream(lib, data: bytes) -> tuple[list[P.Message], int]:
+    out = ctypes.create_string_buffer(len(data) + 64)
+    corrupt = ctypes.c_uint16()
+    count = lib.fw_decode_stream(data, len(data), out, len(out), ctypes.byref(corrupt))
+    raw, messages, at = out.raw, [], 0
+    for _ in range(count):
+        kind, seq, length = (
+            raw[at],
+            int.from_bytes(raw[at + 1 : at + 3], "little"),
+            int.from_bytes(raw[at + 3 : at + 5], "little"),
+        )
+        messages.append(P.Message(P.MsgType(kind), seq, raw[at + 5 : at + 5 + length]))
+        at += 5 + length
+    return messages, corrupt.value
+
+
+def _random_stream(rng: random.Random) -> bytes:
+    parts = []
+    for _ in range(rng.randint(1, 6)):
+        kind = rng.choice(list(P.MsgType))
+        body = bytes(
+            rng.getrandbits(8) if rng.random() < 0.5 else 0 for _ in range(rng.choice([0, 1, 3, 30, 200, 505]))
+        )
+        frame = bytearray(P.encode(P.Message(kind, rng.getrandbits(16), body)))
+        roll = rng.random()
+        if roll < 0.15 and len(frame) > 2:  # a flipped bit
+            i = rng.randrange(len(frame) - 1)
+            frame[i] ^= 1 << rng.randrange(8)
+        elif roll < 0.25:  # truncated
+            frame = frame[: rng.randrange(1, len(frame))] + b"\x00"
+        elif roll < 0.3:  # garbage without a delimiter, then a delimiter
+            frame = bytearray(rng.getrandbits(8) | 1 for _ in range(rng.choice([10, 600, 1200]))) + b"\x00"
+        elif roll < 0.35:  # an unknown type
+            frame = bytearray(cobs.encode(b"\x42\x01\x00\x11\x22") + b"\x00")
+        parts.append(bytes(frame))
+    return b"".join(parts)
+
+
+def test_the_c_decoder_agrees_with_the_python_reference_on_10000_streams(codec):
+    rng = random.Random(20261215)
+    for case in range(10_000):
+        data = _random_stream(rng)
+        reference = P.Decoder()
+        expected = reference.feed(data)
+        got, corrupt = _c_stream(codec, data)
+        assert got == expected, f"case {case}: {data.hex()}"
+        assert corrupt == reference.corrupt, f"case {case}: corrupt {corrupt} vs {reference.corrupt}"
+
+
+def test_the_c_cobs_crc_and_encoder_agree_with_the_python_ones(codec):
+    rng = random.Random(7)
+    for _ in range(3000):
+        data = bytes(rng.choice([0, rng.getrandbits(8)]) for _ in range(rng.randint(0, 600)))
+        out = ctypes.create_string_buffer(len(data) + len(data) // 254 + 2)
+        n = codec.fw_cobs_encode(data, len(data), out)
+        assert out.raw[:n] == cobs.encode(data)
+        assert codec.fw_crc16(data, len(data)) == P.crc16(data)
+        if len(data) <= P.MAX_FRAME - 5:
+            wire = ctypes.create_string_buffer(P.MAX_FRAME + 8)
+            n = codec.fw_encode_frame(0x82, 0x1234, data, len(data), wire)
+            assert wire.raw[:n] == P.encode(P.Message(P.MsgType.STATE, 0x1234, data))
+
+
+def test_the_watchers_whole_frame_decoder_agrees_too(codec):
+    rng = random.Random(11)
+    out = ctypes.create_string_buffer(P.MAX_FRAME + 8)
+    for _ in range(3000):
+        raw = bytes(rng.getrandbits(8) | 1 for _ in range(rng.randint(1, 12)))
+        if rng.random() < 0.5:
+            raw = P.encode(P.Message(P.MsgType.ESTOP, rng.getrandbits(16)))[:-1]
+        try:
+            expected = P.decode_frame(raw)
+        except P.ProtocolError:
+            expected = None
+        got = codec.fw_decode_frame(raw, len(raw), out)
+        assert bool(got) == (expected is not None)
+        if expected is not None:
+            assert out.raw[0] == expected.type and out.raw[5 : 5 + len(expected.body)] == expected.body
+
+
+def test_the_real_target_keeps_its_flash_and_ram_budget():
+    size = shutil.which("arm-none-eabi-size")
+    if size is None or not firmware.REAL_ELF.is_file():
+        pytest.skip(
+            "the STM32 build needs arm-none-eabi-gcc: `sh scripts/ensure-firmware-tools.sh`, then `make firmware`"
+        )
+    text = subprocess.run([size, "-A", str(firmware.REAL_ELF)], capture_output=True, text=True, check=True).stdout
+    sections = {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\.\S+)\s+(\d+)", text, re.M)}
+    flash = sections[".vectors"] + sections[".text"] + sections.get(".ARM.exidx", 0) + sections.get(".data", 0)
+    ram = sections.get(".data", 0) + sections[".bss"] + sections[".stack"]
+    assert flash <= 64 * 1024, f"flash {flash} bytes"
+    assert ram <= 16 * 1024, f"RAM {ram} bytes (stack included)"
