@@ -18,7 +18,7 @@
 #include "device.h"
 #include "protocol.h"
 
-/* bytes decoded per tick at most: twice what 921600 baud brings in a millisecond */
+/* bytes decoded per tick at most: about twice what 1 Mbaud brings in a millisecond */
 #define LINK_BYTES_PER_TICK 192
 /* the longest run of bytes the watcher decodes: an ESTOP is 6 bytes and its delimiter */
 #define SHORT_FRAME 8

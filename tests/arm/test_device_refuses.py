@@ -105,11 +105,31 @@ def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot)
         P.Message(P.MsgType.ESTOP, 2),
     ]
     ordered = emulator._emergency_first(chunk)
-    assert ordered[0].type == P.MsgType.ESTOP and ordered[1].type == P.MsgType.ERROR
-    for message in ordered:
-        if message.type != P.MsgType.ERROR:
+    (first, none), (second, refusal) = ordered
+    assert first.type == P.MsgType.ESTOP and none is None
+    assert second.type == P.MsgType.ENABLE and refusal.type == P.MsgType.ERROR
+    for message, refused in ordered:
+        if refused is None:
             emulator.handle(message)
     assert emulator.device.flags & Flag.ESTOP and not emulator.device.enabled
+
+
+def test_an_error_frame_from_the_host_is_answered_not_echoed(robot):
+    """The device takes no ERROR frames: it says so (BAD_REQUEST), as the firmware does."""
+    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    ((message, refusal),) = emulator._emergency_first([P.Message(P.MsgType.ERROR, 5, b"\x01x")])
+    assert refusal is None
+    reply = emulator.handle(message)
+    assert reply.type == P.MsgType.ERROR and P.unpack_error(reply.body)[0] == P.ErrorCode.BAD_REQUEST
+
+
+def test_setpoint_times_are_read_across_the_wrap_of_the_devices_microseconds(robot):
+    """The wire's u32 time wraps after 71 min: a setpoint just after the wrap is in the
+    device's near future, not 71 minutes in its past."""
+    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator.device.ticks = (2**32 - 500) // 1000  # 0.5 ms before the wrap, in whole ticks
+    now = emulator.device.time
+    assert abs(emulator._device_time((int(now * 1e6) + 10_000) & 0xFFFFFFFF) - (now + 0.01)) < 1e-9
 
 
 def _reply(emulator, kind, seq, body=b""):

@@ -12,7 +12,7 @@ static struct device device;
 static struct link link;
 static const struct link_io io = {link_span, link_consume, link_send};
 /* the measured part of the tick, without the link's interrupt (which preempts it: under
- * QEMU the bytes of a frame arrive all at once, on the chip one per 11 us at 921600 baud) */
+ * QEMU the bytes of a frame arrive all at once, on the chip one per 10 us at 1 Mbaud) */
 static uint32_t worst_cycles, total_cycles, measured_ticks, core_hz, worst_interrupt, worst_frames;
 
 /* `value` in decimal at `out`; returns the end */

@@ -7,8 +7,9 @@
 #define PORT_B 1
 #define PORT_C 2
 
-/* host link: USART1, PA9 TX / PA10 RX (AF7), 921600 baud 8N1; console: USART2 TX on PA2 */
-#define LINK_BAUD 921600u
+/* host link: USART1, PA9 TX / PA10 RX (AF7), 1 Mbaud 8N1 (exact from the 84 MHz APB2; the
+ * host's default); console: USART2 TX on PA2 */
+#define LINK_BAUD 1000000u
 #define CONSOLE_BAUD 115200u
 
 /* quadrature encoders (timer encoder mode, x4): column TIM2 on PA0/PA1 (AF1, 32 bit),

@@ -118,7 +118,7 @@ class Emulator:
                     )
                 setpoints = [
                     SetpointSI(
-                        sp.time_us * 1e-6,
+                        self._device_time(sp.time_us),
                         np.array(sp.position) / self.scale,
                         np.array(sp.speed) / self.scale,
                         np.array(sp.feedforward_mv) / 1000.0,
@@ -133,6 +133,13 @@ class Emulator:
         except (P.ProtocolError, ValueError, IndexError) as exc:
             return self._error(seq, P.ErrorCode.BAD_FRAME, str(exc))
         return P.Message(P.MsgType.STATE, seq, self.state_body(seq))
+
+    def _device_time(self, time_us: int) -> float:
+        """[s] of a setpoint's u32 time on the device's unwrapped clock: the instant nearest
+        the present with those low 32 bits (the wire's time wraps after 71 min)."""
+        now = int(round(self.device.time * 1e6))
+        offset = (time_us - now + 2**31) % 2**32 - 2**31
+        return (now + offset) * 1e-6
 
     def _error(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
         return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
@@ -159,32 +166,33 @@ class Emulator:
                 return
             if not data:
                 return
-            for message in self._emergency_first(self.decoder.feed(data)):
-                reply = P.encode(message if message.type == P.MsgType.ERROR else self.handle(message))
+            for message, refusal in self._emergency_first(self.decoder.feed(data)):
+                reply = P.encode(refusal or self.handle(message))
                 try:
                     os.write(self.fd, reply)
                 except OSError:
                     self.counters.dropped_replies += 1
             self.counters.corrupt = self.decoder.corrupt
 
-    def _emergency_first(self, messages: list[P.Message]) -> list[P.Message]:
-        """The frames of one chunk in the order to act on them: an emergency stop before all
-        the rest; a RESET or ENABLE sent before it (older than the stop) is refused, not
-        acted on after it (as a reply ERROR in the list)."""
+    def _emergency_first(self, messages: list[P.Message]) -> list[tuple[P.Message, P.Message | None]]:
+        """The frames of one chunk in the order to act on them, each with its refusal (None:
+        act on it): an emergency stop before all the rest; a RESET or ENABLE sent before it
+        (older than the stop) is refused, not acted on after it."""
         stops = [i for i, m in enumerate(messages) if m.type == P.MsgType.ESTOP]
         if not stops:
-            return messages
+            return [(m, None) for m in messages]
         last = stops[-1]
-        ordered = [messages[i] for i in stops]
+        ordered: list[tuple[P.Message, P.Message | None]] = [(messages[i], None) for i in stops]
         for i, m in enumerate(messages):
             if m.type == P.MsgType.ESTOP:
                 continue
+            refusal = None
             if i < last and m.type in (P.MsgType.RESET, P.MsgType.ENABLE):
                 self.device.frame_received()
-                m = self._refused(
+                refusal = self._refused(
                     m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on"
                 )
-            ordered.append(m)
+            ordered.append((m, refusal))
         return ordered
 
     def run(self, duration: float | None = None) -> None:
