@@ -54,11 +54,15 @@ static unsigned watch(struct link *l, struct device *d, const struct link_io *io
 unsigned link_service(struct link *l, struct device *d, const struct link_io *io)
 {
     unsigned frames = watch(l, d, io);
+    /* the decoder never passes the watcher: bytes that arrive from here on (the receive
+     * interrupt does not wait) are the watcher's first, at the next service */
+    size_t budget = l->watched - l->decoded;
+    budget = budget < LINK_BYTES_PER_TICK ? budget : LINK_BYTES_PER_TICK;
     size_t taken = 0;
     const uint8_t *bytes;
     size_t n;
-    while (taken < LINK_BYTES_PER_TICK && (n = io->span(taken, &bytes)) > 0) {
-        n = n < LINK_BYTES_PER_TICK - taken ? n : LINK_BYTES_PER_TICK - taken;
+    while (taken < budget && (n = io->span(taken, &bytes)) > 0) {
+        n = n < budget - taken ? n : budget - taken;
         for (size_t i = 0; i < n;) {
             bool valid;
             i += decoder_feed_span(&l->decoder, bytes + i, n - i, &l->message, &valid);

@@ -45,6 +45,56 @@ def _unavailable(kind: str) -> str:
 DEVICES = ["python", "firmware-host", "firmware-qemu"]
 
 
+def _start(kind: str) -> subprocess.Popen:
+    command = [sys.executable, "-m", "manip_apps.cli", "emulator"]
+    if kind == "firmware-host":
+        command += ["--firmware", "host"]
+    elif kind == "firmware-qemu":
+        command += ["--firmware"]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+# ---------------------------------------------------------------------------- a demo end to end
+# First in the file, so that no other device of the suite runs meanwhile: each is started
+# for its run alone.
+
+
+def _play_demo_on_a_new(kind: str) -> np.ndarray:
+    """demo_square's RMS tracking error per joint [mrad] on a device just started."""
+    from manip.movements.playback import play
+
+    proc = _start(kind)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/"), proc.stderr.read()
+        (result,) = play("demo_square", port=port)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+    assert result.result.completed, result.result.cause
+    return np.sqrt(result.result.mse) * 1e3
+
+
+@pytest.fixture(scope="module")
+def python_demo_rms(tmp_path_factory):
+    """demo_square's tracking on the Python emulator: the reference."""
+    return _play_demo_on_a_new("python")
+
+
+@pytest.mark.parametrize("kind", DEVICES)
+def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(kind, python_demo_rms, tmp_path, monkeypatch):
+    why = _unavailable(kind)
+    if why:
+        pytest.skip(why)
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path))
+    rms = _play_demo_on_a_new(kind)
+    assert np.all(rms < 5.0), rms
+    assert np.abs(rms - python_demo_rms).max() < 1.0, (rms, python_demo_rms)
+
+
+# ---------------------------------------------------------------------------- one device each
+
+
 @pytest.fixture(scope="module", params=DEVICES)
 def device(request):
     """A running device: (kind, port path)."""
@@ -253,14 +303,17 @@ def test_protective_stop_decelerates_then_holds_and_enable_holds_the_measured_po
     assert np.abs(_q(link.state()) - _q(enabled)).max() < 1e-3  # ENABLE holds where it is
 
 
-def test_an_enable_sent_before_an_emergency_stop_is_refused_not_acted_on_after_it(link):
+def test_an_enable_sent_with_an_emergency_stop_never_comes_after_it(link):
+    """ENABLE then ESTOP in one write: the ENABLE is acted on before the stop (its bytes were
+    decoded before the stop's arrived) or refused (LATCHED), never acted on after it: the
+    drives end cut either way. (Which one depends on how the bytes arrive: the strict order
+    within one read is tests/arm/test_device_refuses.py's.)"""
     state = link.fresh(Mode.STREAMING)
     link.write(link.frame(MsgType.ENABLE, P.pack_enable(Mode.DIRECT, state.epoch)) + link.frame(MsgType.ESTOP))
     replies = link.replies(2)
-    kinds = {r.type for r in replies}
-    assert kinds == {MsgType.STATE, MsgType.ERROR}
-    refused = next(r for r in replies if r.type == MsgType.ERROR)
-    assert P.unpack_error(refused.body)[0] == ErrorCode.LATCHED
+    assert len(replies) == 2
+    for reply in replies:
+        assert reply.type == MsgType.STATE or P.unpack_error(reply.body)[0] == ErrorCode.LATCHED
     after = link.state()
     assert after.flags & Flag.ESTOP and not after.flags & Flag.ENABLED
 
@@ -309,6 +362,34 @@ def test_setpoints_beyond_a_limit_are_refused_and_nothing_is_queued(link):
     assert link.state().buffer_level == 0
 
 
+def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
+    """Direct mode, the elbow driven at 8 V towards its upper limit: the device's own limit
+    checks (speed, braking distance, position) stop it, whatever the host sends, and it
+    holds. On a device of its own: the arm ends at its limit, where the next tests could not
+    move it (docs/firmware.md)."""
+    proc = _start(device[0])
+    try:
+        link = Link(proc.stdout.readline().strip())
+        link.fresh(Mode.DIRECT)
+        for _ in range(4000):
+            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 8000]))
+            if reply.type == MsgType.ERROR or P.State.unpack(reply.body).flags & Flag.LIMIT:
+                break
+        state = link.state()
+        assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
+        for _ in range(300):
+            state = link.state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
+        assert _q(state)[2] <= PARAMS.upper_limits[2] + 0.05
+        link.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+
+
 def test_voltages_are_clamped_to_the_supply(link):
     link.fresh(Mode.DIRECT)
     reply = link.request(MsgType.VOLTAGES, P.pack_voltages([30000, 0, 0]))
@@ -333,44 +414,3 @@ def test_a_full_buffer_answers_buffer_full(link, device):
         codes.append(reply.type if reply.type == MsgType.STATE else link.error(reply))
     assert ErrorCode.BUFFER_FULL in codes
     assert capacity - 14 < link.state().buffer_level <= capacity
-
-
-# ---------------------------------------------------------------------------- a demo end to end
-
-
-def _start(kind: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "manip_apps.cli", "emulator"]
-    if kind == "firmware-host":
-        command += ["--firmware", "host"]
-    elif kind == "firmware-qemu":
-        command += ["--firmware"]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _play_demo_on_a_new(kind: str) -> np.ndarray:
-    """demo_square's RMS tracking error per joint [mrad] on a device just started."""
-    from manip.movements.playback import play
-
-    proc = _start(kind)
-    try:
-        port = proc.stdout.readline().strip()
-        assert port.startswith("/dev/"), proc.stderr.read()
-        (result,) = play("demo_square", port=port)
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=10)
-    assert result.result.completed, result.result.cause
-    return np.sqrt(result.result.mse) * 1e3
-
-
-@pytest.fixture(scope="module")
-def python_demo_rms(tmp_path_factory):
-    """demo_square's tracking on the Python emulator: the reference."""
-    return _play_demo_on_a_new("python")
-
-
-def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(device, python_demo_rms, tmp_path, monkeypatch):
-    monkeypatch.setenv("MANIP_LOGS", str(tmp_path))
-    rms = _play_demo_on_a_new(device[0])
-    assert np.all(rms < 5.0), rms
-    assert np.abs(rms - python_demo_rms).max() < 1.0, (rms, python_demo_rms)

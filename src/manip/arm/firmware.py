@@ -15,12 +15,15 @@ from __future__ import annotations
 import os
 import re
 import secrets
+import select
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
+import termios
 import time
+import tty
 from pathlib import Path
 
 from manip.errors import ManipError
@@ -36,6 +39,11 @@ QEMU_MACHINE = "netduinoplus2"
 #: where the chip support reads its random seed (the last 16 bytes of SRAM: stm32f405.ld)
 SEED_ADDRESS = 0x2001FFF0
 START_TIMEOUT = 10.0  #: [s] for QEMU to say which terminal it took
+#: QEMU's clock: -icount shift=3, each guest instruction 8 ns (the chip's pace at 125 MIPS),
+#: and real time while the firmware waits for its tick. On the host's clock instead, a QEMU
+#: starved by a loaded machine would run the firmware's ticks late in a burst, without the
+#: bytes the host sent meanwhile: watchdogs would trip that no real device would trip.
+ICOUNT_SHIFT = 3
 
 
 class FirmwareError(ManipError):
@@ -66,14 +74,14 @@ def qemu_command(
     elf: Path, console: Path | None = None, icount: int | None = None, seed: int | None = None
 ) -> list[str]:
     """The QEMU command line of a simulated-arm ELF: USART1 on a new pty, USART2 (the
-    firmware's console) to ``console``; ``icount``: deterministic instruction timing
-    (-icount shift=N, each instruction 2^N ns), for measuring the tick."""
+    firmware's console) to ``console``; ``icount``: its clock, -icount shift=N, each
+    instruction 2^N ns (:data:`ICOUNT_SHIFT` unless given)."""
     seed = secrets.randbits(32) if seed is None else seed
-    command = [QEMU, "-M", QEMU_MACHINE, "-nographic", "-monitor", "none", "-kernel", str(elf)]
+    command = [QEMU, "-M", QEMU_MACHINE, "-accel", "tcg,thread=single", "-nographic", "-monitor", "none"]
+    command += ["-kernel", str(elf)]
     command += ["-serial", "pty", "-serial", f"file:{console}" if console else "null"]
     command += ["-device", f"loader,addr={SEED_ADDRESS:#x},data={seed:#x},data-len=4"]
-    if icount is not None:
-        command += ["-icount", f"shift={icount}"]
+    command += ["-icount", f"shift={ICOUNT_SHIFT if icount is None else icount},sleep=on"]
     return command
 
 
@@ -118,9 +126,37 @@ class FirmwareDevice:
             raise FirmwareError(f"the firmware did not start ({self.path}): {output or 'no output'}")
         # keep the terminal open from this side: QEMU then never sees the host go away
         self._held = os.open(self.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        if self.kind == "qemu":
-            time.sleep(1.2)  # QEMU's pty backend polls for a connection once a second
+        tty.setraw(self._held)
+        if self.kind == "qemu" and not self._answers():
+            self.stop()
+            raise FirmwareError(f"the firmware under QEMU did not answer within {START_TIMEOUT:g} s")
         return self.port
+
+    def _answers(self) -> bool:
+        """Whether the device answers a HEARTBEAT: QEMU's pty backend notices a connection only
+        at its next poll (once a second, later on a loaded machine) and drops replies until then."""
+        from manip.arm import protocol as P
+
+        assert self._held is not None
+        decoder = P.Decoder()
+        deadline = time.monotonic() + START_TIMEOUT
+        seq = 0xFF00
+        while time.monotonic() < deadline and self.alive():
+            seq += 1
+            os.write(self._held, P.encode(P.Message(P.MsgType.HEARTBEAT, seq)))
+            waited = time.monotonic() + 0.2
+            while time.monotonic() < waited:
+                ready, _, _ = select.select([self._held], [], [], 0.02)
+                if not ready:
+                    continue
+                try:
+                    data = os.read(self._held, 4096)
+                except BlockingIOError:
+                    continue
+                if any(m.type == P.MsgType.STATE for m in decoder.feed(data)):
+                    termios.tcflush(self._held, termios.TCIOFLUSH)  # no stray reply for the host
+                    return True
+        return False
 
     def _qemu_port(self) -> str:
         assert self.process is not None and self.process.stdout is not None

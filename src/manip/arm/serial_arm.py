@@ -9,6 +9,7 @@ resynchronises on the next frame delimiter); a vanished port or a silent device 
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 import serial
@@ -18,6 +19,13 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
 from manip.errors import InputError
 from manip.model.params import RobotParams, load_params
 
+#: [s] a request's reply may take longer by this for every byte of its frame: a device takes
+#: a long frame in over several ticks, and QEMU's emulated UART moves a byte per 75 us, more
+#: on a loaded machine (a full SETPOINTS frame: 37-60 ms; at 1 Mbaud, 5 ms). Retrying a long
+#: frame too soon only queues it twice.
+REPLY_TIME_PER_BYTE = 400e-6
+ROUND_TRIPS_KEPT = 50
+MAX_REPLY_WAIT = 1.0  #: [s] the longest wait for one reply, however slow the link has been
 #: the smallest setpoint buffer a device may report: a second of look-ahead at 20 ms spacing
 MIN_BUFFER_CAPACITY = 50
 
@@ -50,6 +58,9 @@ class SerialArm(Arm):
         self.hello: P.Hello | None = None
         self.retried = 0
         self.write_timeouts = 0
+        #: [s] the last round trips: a link that is slow all the time (QEMU's UART on a loaded
+        #: machine) waits twice the slowest of them before it retries
+        self._round_trips: deque[float] = deque(maxlen=ROUND_TRIPS_KEPT)
 
     @property
     def description(self) -> str:
@@ -112,12 +123,17 @@ class SerialArm(Arm):
             raise ArmLinkError(f"{self.port_name} is not open")
         self._seq = (self._seq + 1) & 0xFFFF
         frame = P.encode(P.Message(kind, self._seq, body))
+        slow_link = min(2 * max(self._round_trips, default=0.0), MAX_REPLY_WAIT)
+        waited = max(self.timeout + REPLY_TIME_PER_BYTE * len(frame), slow_link)
         for attempt in range(self.retries + 1):
             if attempt:
                 self.retried += 1
             try:
+                sent = time.perf_counter()
                 self._port.write(frame)
-                reply = self._await(self._seq)
+                reply = self._await(self._seq, waited)
+                if reply is not None and not attempt:
+                    self._round_trips.append(time.perf_counter() - sent)
             except serial.SerialTimeoutException:
                 # the device did not take the bytes in time (a busy emulator, a full USB buffer):
                 # retried like a lost reply, after a delimiter that ends any part already sent
@@ -137,12 +153,12 @@ class SerialArm(Arm):
                 )
             return reply
         raise ArmLinkError(
-            f"no reply from {self.port_name} to {kind.name} after {self.retries + 1} tries of {self.timeout * 1e3:.0f} ms "
+            f"no reply from {self.port_name} to {kind.name} after {self.retries + 1} tries of {waited * 1e3:.0f} ms "
             "(device off, emulator stopped, or wrong port)"
         )
 
-    def _await(self, seq: int) -> P.Message | None:
-        deadline = time.perf_counter() + self.timeout
+    def _await(self, seq: int, timeout: float) -> P.Message | None:
+        deadline = time.perf_counter() + timeout
         port = self._port
         assert port is not None  # _request checked it
         while True:
