@@ -83,6 +83,8 @@ def test_teach_save_execute_erase(tmp_path, monkeypatch):
             await pilot.press("enter")
             await settle(pilot, lambda: "lift: done" in worker.snapshot.result, timeout=60)
             assert "RMS error [mrad]" in worker.snapshot.result and "Log:" in worker.snapshot.result
+            shown = str(app.query_one("#message").render())
+            assert "RMS error [mrad]" in shown and "Log:" in shown  # the unit is not eaten as markup
             assert list((tmp_path / "logs").glob("lift-*.csv"))
             # erase it, with the confirmation dialog
             await pilot.press("l")
@@ -302,3 +304,36 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
             time.sleep(0.01)
         assert state.flags & Flag.STOPPED and state.enabled, state.flags  # held, drives on
         assert np.abs(state.dq).max() < 0.05
+
+
+def test_the_continuous_jog_goes_both_ways_with_the_status_live(tmp_path, monkeypatch):
+    """Issue 16: `g` moved only in + and froze the status line for seconds. `g` and `G` jog the
+    chosen joint either way; the screen's state follows the arm while it moves."""
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready" and worker.snapshot.state is not None)
+            for key, sign in (("g", 1.0), ("G", -1.0)):
+                start = worker.snapshot.state.q[0]
+                await pilot.press("1", key)  # the column
+                await settle(pilot, lambda: worker.snapshot.busy.startswith("moving"))
+                seen: set[float] = set()
+
+                def moving(seen=seen) -> bool:
+                    seen.add(round(float(worker.snapshot.state.q[0]), 4))
+                    return len(seen) > 5
+
+                await settle(
+                    pilot, moving, timeout=20
+                )  # the status changes while the jog runs: not frozen until it ends
+                assert worker.snapshot.busy.startswith("moving")
+                await pilot.press("s")
+                await settle(pilot, lambda: not worker.snapshot.busy)
+                assert sign * (worker.snapshot.state.q[0] - start) > 0.01, (key, start, worker.snapshot.state.q[0])
+                assert worker.snapshot.progress == (0.0, 0.0)  # no stale progress beside a jog
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())

@@ -432,6 +432,37 @@ def test_pause_resume_and_stop(robot, mode):
         assert cut.stop is StopCause.EMERGENCY_STOP and arm.read_state().flags & Flag.ESTOP
 
 
+@pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
+def test_progress_never_passes_the_total_and_stands_still_while_paused(robot, mode):
+    """Issue 16: the app showed `14.5 / 9.9 s`. Progress is plan time: the ease-in is part of
+    the total, and a pause stops it (after the rate's ramp)."""
+    from manip.run.runner import RunControl
+
+    traj = movement(robot.params, "comparison")
+    control = RunControl()
+    seen: dict = {"paused_at": None, "while_paused": [], "all": []}
+
+    def ui(state, reference):
+        seen["all"].append(control.progress)
+        t = state.time
+        if seen["paused_at"] is None and t > 1.0:
+            control.pause()
+            seen["paused_at"] = t
+        elif seen["paused_at"] is not None and control.paused:
+            if t - seen["paused_at"] > 0.6:
+                seen["while_paused"].append(control.progress[0])
+            if t - seen["paused_at"] > 1.2:
+                control.resume()
+
+    with SimArm(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=mode)).run(traj, on_cycle=ui, control=control)
+    assert result.completed
+    done, total = np.array(seen["all"]).T
+    assert total.max() >= traj.duration and (done <= total + 1e-9).all()
+    assert (np.diff(done) >= -1e-9).all()  # never backwards
+    assert len(seen["while_paused"]) > 5 and np.ptp(seen["while_paused"]) < 1e-9
+
+
 def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
     """Playback keeps 1 s queued on the device; a pause replans the queue (REPLAN) from
     30 ms ahead, so the arm slows down at once — not after the queued second."""

@@ -43,6 +43,12 @@ def _unavailable(kind: str) -> str:
 
 
 DEVICES = ["python", "firmware-host", "firmware-qemu"]
+#: QEMU's emulated UART is no real-time link on a loaded machine: it moves a byte per 75 us
+#: idle, and under two busy loops it stalls for hundreds of milliseconds, long enough for the
+#: firmware's watchdogs (100 ms direct, 500 ms streaming) to trip. The tests that stream or
+#: drive for seconds run against the firmware's host build (the same core, in real time on
+#: Linux); under QEMU they pass on an idle machine (docs/firmware.md), not reliably under load.
+REAL_TIME_DEVICES = ["python", "firmware-host"]
 
 
 def _start(kind: str) -> subprocess.Popen:
@@ -81,7 +87,7 @@ def python_demo_rms(tmp_path_factory):
     return _play_demo_on_a_new("python")
 
 
-@pytest.mark.parametrize("kind", DEVICES)
+@pytest.mark.parametrize("kind", REAL_TIME_DEVICES)
 def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(kind, python_demo_rms, tmp_path, monkeypatch):
     why = _unavailable(kind)
     if why:
@@ -367,6 +373,8 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
     checks (speed, braking distance, position) stop it, whatever the host sends, and it
     holds. On a device of its own: the arm ends at its limit, where the next tests could not
     move it (docs/firmware.md)."""
+    if device[0] not in REAL_TIME_DEVICES:
+        pytest.skip("seconds of 1 kHz direct-mode frames: QEMU's UART is no real-time link under load")
     proc = _start(device[0])
     try:
         link = Link(proc.stdout.readline().strip())

@@ -39,11 +39,9 @@ QEMU_MACHINE = "netduinoplus2"
 #: where the chip support reads its random seed (the last 16 bytes of SRAM: stm32f405.ld)
 SEED_ADDRESS = 0x2001FFF0
 START_TIMEOUT = 10.0  #: [s] for QEMU to say which terminal it took
-#: QEMU's clock: -icount shift=3, each guest instruction 8 ns (the chip's pace at 125 MIPS),
-#: and real time while the firmware waits for its tick. On the host's clock instead, a QEMU
-#: starved by a loaded machine would run the firmware's ticks late in a burst, without the
-#: bytes the host sent meanwhile: watchdogs would trip that no real device would trip.
-ICOUNT_SHIFT = 3
+#: QEMU runs on the host's clock unless asked for -icount (to measure the tick): under
+#: -icount a sleeping core takes its UART interrupts up to a tick late, and a full
+#: SETPOINTS frame then takes 150-200 ms to arrive, too slow for the direct-mode watchdog
 
 
 class FirmwareError(ManipError):
@@ -74,14 +72,15 @@ def qemu_command(
     elf: Path, console: Path | None = None, icount: int | None = None, seed: int | None = None
 ) -> list[str]:
     """The QEMU command line of a simulated-arm ELF: USART1 on a new pty, USART2 (the
-    firmware's console) to ``console``; ``icount``: its clock, -icount shift=N, each
-    instruction 2^N ns (:data:`ICOUNT_SHIFT` unless given)."""
+    firmware's console) to ``console``; ``icount``: deterministic instruction timing,
+    -icount shift=N (each instruction 2^N ns), for measuring the tick."""
     seed = secrets.randbits(32) if seed is None else seed
     command = [QEMU, "-M", QEMU_MACHINE, "-accel", "tcg,thread=single", "-nographic", "-monitor", "none"]
     command += ["-kernel", str(elf)]
     command += ["-serial", "pty", "-serial", f"file:{console}" if console else "null"]
     command += ["-device", f"loader,addr={SEED_ADDRESS:#x},data={seed:#x},data-len=4"]
-    command += ["-icount", f"shift={ICOUNT_SHIFT if icount is None else icount},sleep=on"]
+    if icount is not None:
+        command += ["-icount", f"shift={icount},sleep=on"]
     return command
 
 

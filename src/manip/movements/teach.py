@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -134,6 +135,8 @@ class Teacher:
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
         self.control = RunControl()
+        #: sees every cycle of every jog, ``on_cycle(state, q_ref)`` (a screen's live status)
+        self.on_cycle: Callable[[ArmState, np.ndarray], None] | None = None
 
     @property
     def rate(self) -> float:
@@ -141,8 +144,14 @@ class Teacher:
 
     def _run(self, traj: Trajectory) -> RunResult:
         self.control = RunControl()
-        recording = self.recording
-        on_cycle = (lambda state, ref: recording.add(state)) if recording is not None else None
+        recording, observer = self.recording, self.on_cycle
+
+        def on_cycle(state: ArmState, reference: np.ndarray) -> None:
+            if recording is not None:
+                recording.add(state)
+            if observer is not None:
+                observer(state, reference)
+
         return Runner(self.arm, self.robot, self.options).run(traj, on_cycle=on_cycle, control=self.control)
 
     def jog_joint(self, joint: int, step: float) -> RunResult:

@@ -134,6 +134,9 @@ class RunControl:
         self.stop_reason: str | None = None
         self.halt_reason: str | None = None
         self.estop = False
+        #: [s] plan time reached and the plan's whole duration (ease-in included), for a
+        #: progress display: it stands still while paused and never passes the total
+        self.progress: tuple[float, float] = (0.0, 0.0)
 
     def pause(self) -> None:
         self.paused = True
@@ -282,6 +285,7 @@ class Runner:
                     previous_reading = state.time
                     cause = self._control(control, timeline, state)
                     _, q_ref, dq_ref, ddq_ref = (a[-1:] for a in timeline.step(ticks))
+                    control.progress = (timeline.tau, plan.duration)
                     cause = cause or self._check(state, q_ref[0])
                     if cause:
                         break
@@ -353,6 +357,9 @@ class Runner:
                     sent_plan.extend(zip(taus, timeline.rates))
                     wanted -= count
                 reference, ff = _between(sent_refs, sent_ff, (state.time - t0) / dt, state.q)
+                if sent_plan:  # the plan time of the setpoint the device follows now
+                    now = int(np.clip((state.time - t0) / dt, 0, len(sent_plan) - 1))
+                    control.progress = (float(sent_plan[now][0]), plan.duration)
                 cause = cause or self._check(state, reference)
                 cycles.record(state, reference, state.u, state.u - ff, ff)
                 if cause:

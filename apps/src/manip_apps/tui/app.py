@@ -65,7 +65,7 @@ class ManipApp(App):
                 yield ExecuteView(self.worker, self.robot, self.library, id="execute-view")
             with TabPane("Library", id="library"):
                 yield LibraryView(self.library, id="library-view")
-        yield Static(id="message")
+        yield Static(id="message", markup=False)  # plain words: "[mrad]" is a unit, not a tag
         yield Footer()
 
     def on_mount(self) -> None:

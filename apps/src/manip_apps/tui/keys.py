@@ -54,7 +54,7 @@ TEACH = (
     _row(
         "[ / ]", "smaller / larger jog step", ("left_square_bracket", "step(-1)"), ("right_square_bracket", "step(1)")
     ),
-    _row("g", "continuous jog (s stops)", ("g", "jog_continuous")),
+    _row("g / G", "continuous jog + / - (s stops)", ("g", "jog_continuous(1)"), ("G", "jog_continuous(-1)")),
     _row("enter", "capture a waypoint", ("enter", "capture")),
     _row("backspace", "remove the last waypoint", ("backspace", "drop_waypoint")),
     _row("r", "recording on / off", ("r", "record")),

@@ -102,8 +102,8 @@ class TeachView(Vertical):
     def action_jog_tool(self, axis: int, sign: int) -> None:
         self.worker.post(JogTool(axis, sign * self.step * TOOL_STEP_PER_RAD))
 
-    def action_jog_continuous(self) -> None:
-        self.worker.post(JogContinuous(self.joint, 1))
+    def action_jog_continuous(self, direction: int) -> None:
+        self.worker.post(JogContinuous(self.joint, direction))
 
     def action_step(self, change: int) -> None:
         self.step_index = max(0, min(len(JOG_STEPS) - 1, self.step_index + change))

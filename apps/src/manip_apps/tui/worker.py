@@ -208,6 +208,7 @@ class ArmWorker(threading.Thread):
             self.arm = locked = cast(Arm, LockedArm(arm))
             with locked:
                 self.teacher = Teacher(locked, self.robot)
+                self.teacher.on_cycle = self._observe  # the status line lives while jogging
                 self._hold()
                 self._update(connection=self.snapshot.connection.replace("connecting to ", ""), message="ready")
                 while not self._stop_event.is_set():
@@ -285,7 +286,7 @@ class ArmWorker(threading.Thread):
                 self._update(busy="")
 
     def _busy(self, what: str, action) -> None:
-        self._update(busy=what, message=what, error=False)
+        self._update(busy=what, message=what, error=False, progress=(0.0, 0.0))
         result = action()
         self._update(
             busy="",
@@ -355,12 +356,10 @@ class ArmWorker(threading.Thread):
             result="",
             paused=False,
         )
-        start: dict[str, float] = {}
 
         def cycle(state, reference):
-            start.setdefault("t", state.time)
             self._observe(state, reference)
-            self._update(progress=(state.time - start["t"], movement.duration))
+            self._update(progress=self.control.progress)
 
         outcome = play_movement(
             movement, self.connected_arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control
@@ -370,7 +369,14 @@ class ArmWorker(threading.Thread):
         summary = f"{movement.name}: {'done' if r.completed else r.cause}. RMS error [mrad]: {rms}. Log: {r.log_path}"
         final = {} if r.final_state is None else {"state": r.final_state, "tool": self.robot.fk(r.final_state.q)}
         self._update(
-            busy="", result=summary, message=summary, error=not r.completed, overruns=r.overruns, paused=False, **final
+            busy="",
+            result=summary,
+            message=summary,
+            error=not r.completed,
+            overruns=r.overruns,
+            paused=False,
+            progress=(0.0, 0.0),  # nothing executes: no stale figure beside the next jog
+            **final,
         )
         if not self.connected_arm.read_state().stopped:
             self._hold()
