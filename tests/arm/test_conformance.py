@@ -378,10 +378,13 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
     proc = _start(device[0])
     try:
         link = Link(proc.stdout.readline().strip())
-        link.fresh(Mode.DIRECT)
-        for _ in range(4000):
+        start = link.fresh(Mode.DIRECT).time_us
+        while True:  # on the device's clock: 5 s are far more than the elbow needs
             reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 8000]))
-            if reply.type == MsgType.ERROR or P.State.unpack(reply.body).flags & Flag.LIMIT:
+            if reply.type == MsgType.ERROR:
+                break
+            state = P.State.unpack(reply.body)
+            if state.flags & Flag.LIMIT or (state.time_us - start) & 0xFFFFFFFF > 5_000_000:
                 break
         state = link.state()
         assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
