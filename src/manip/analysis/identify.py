@@ -130,7 +130,7 @@ def _on_tick_grid(t, q, u) -> tuple[float, np.ndarray, np.ndarray]:
     t, q, u = t[fresh], q[fresh], u[fresh]
     if len(t) < 50:
         raise InputError(f"a log of {len(t)} samples with the drives on is too short to identify anything (need >= 50)")
-    dt = float(np.median(np.diff(t)))
+    dt = float(np.diff(t).min())  # one tick: the median is two on a host late every other cycle
     ticks = np.round((t - t[0]) / dt).astype(int)
     if not np.allclose(t - t[0], ticks * dt, rtol=0.0, atol=0.05 * dt):
         raise InputError("identification needs a log on the device's tick grid (a direct-mode run log)")
