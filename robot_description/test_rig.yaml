@@ -58,6 +58,7 @@ control:
   rate: {value: 1000.0, unit: Hz, source: "decision: 1 kHz control loop"}
   supply_voltage: {value: 24.0, unit: V, source: "decision: +-24 V supply limit"}
   derivative_filter_time_constant: {value: 0.002, unit: s, source: "decision: first-order filter on the D term"}
+  feedforward_sign_width: {value: 0.005, unit: rad/s, source: "decision: the feedforward's Coulomb sign is tanh(dq_ref / width), so its voltage ramps through a reversal instead of stepping ~4 V (half the simulated plant's friction width: bench/bench_feedforward.py)"}
 
 movements:
   test:

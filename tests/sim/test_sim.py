@@ -54,8 +54,27 @@ def test_zero_gains_and_perfect_feedforward_track_the_plant(robot):
     result = simulate(robot, traj, perfect, options=SimOptions(quantize=False), gains=np.zeros((3, 3)))
     assert result.mse.max() < 1e-6, result.mse
     # the thesis's exact-sign feedforward differs only around zero speed
-    exact = simulate(robot, traj, "dynamic", options=SimOptions(quantize=False), gains=np.zeros((3, 3)))
+    exact_sign = Feedforward(robot, "dynamic", sign_width=0.0)
+    exact = simulate(robot, traj, exact_sign, options=SimOptions(quantize=False), gains=np.zeros((3, 3)))
     assert exact.mse.max() < 1e-4
+
+
+def test_the_feedforward_ramps_through_a_reversal_and_tracks_the_demo_within_2_mrad(robot):
+    from manip.movements import library
+
+    traj = library.plan(library.read(library.DEMO_DIR / "demo_square.yaml", robot.params), robot)
+    width = robot.params.control.feedforward_sign_width
+    assert width > 0
+    smooth = simulate(robot, traj, "dynamic")  # the file's width
+    exact = simulate(robot, traj, Feedforward(robot, "dynamic", sign_width=0.0))
+    step = {name: np.abs(np.diff(r.u_ff, axis=0)).max() for name, r in (("smooth", smooth), ("exact", exact))}
+    assert step["exact"] > 3.0, step  # [V]: the exact sign steps by 2 T_c at a reversal, in one period
+    assert step["smooth"] < 0.2, step  # [V] per 1 ms period
+    rms = np.sqrt(smooth.mse) * 1e3
+    assert rms.max() <= 2.0, rms  # [mrad]; the exact sign: 3.9 on the shoulder
+    assert np.sqrt(exact.mse[1]) * 1e3 > 2.0
+    with pytest.raises(Exception, match="sign width"):
+        Feedforward(robot, "dynamic", sign_width=-1.0)
 
 
 def test_feedforward_lowers_the_error_several_fold_under_mismatch(robot):

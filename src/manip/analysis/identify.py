@@ -382,15 +382,17 @@ class IdentifiedModel:
     def from_estimate(cls, robot: Robot, est: Estimate) -> IdentifiedModel:
         return cls(robot, est.theta, est.armature, est.viscous, est.coulomb, est.stiffness, est.spring_offset)
 
-    def torque(self, q, dq, ddq) -> np.ndarray:
-        """Joint torques (N, n) [N m] the identified arm needs, friction with the exact sign."""
+    def torque(self, q, dq, ddq, sign_width: float = 0.0) -> np.ndarray:
+        """Joint torques (N, n) [N m] the identified arm needs; the Coulomb friction's sign is
+        exact (the regression's), or tanh(dq / sign_width) for ``sign_width`` > 0 [rad/s]."""
         q, dq, ddq = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, dq, ddq))
         model, data = self.robot.model, self.robot.data
         tau = np.array(
             [pin.computeJointTorqueRegressor(model, data, a, b, c) @ self.theta for a, b, c in zip(q, dq, ddq)]
         )
         springs = self.stiffness * q + self.spring_offset
-        return tau + self.armature * ddq + self.viscous * dq + self.coulomb * np.sign(dq) + springs
+        sign = np.tanh(dq / sign_width) if sign_width > 0 else np.sign(dq)
+        return tau + self.armature * ddq + self.viscous * dq + self.coulomb * sign + springs
 
     def save(self, path: Path) -> Path:
         """The overlay file: friction per joint and the inertial parameter vector, with provenance."""

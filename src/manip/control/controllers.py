@@ -88,8 +88,10 @@ class Feedforward:
     """Feedforward voltages from the controller's model (which may differ from the plant).
 
     ``friction``: the model's friction set for ``dynamic`` (default the file's plant set,
-    i.e. the drives' b and T); ``sign_width``: None for the exact sign (the thesis's
-    feedforward), or a tanh width [rad/s].
+    i.e. the drives' b and T); ``sign_width`` [rad/s]: the Coulomb sign is
+    tanh(dq_ref / sign_width), so the voltage ramps through a velocity reversal instead
+    of stepping by 2 T_c; None takes the file's ``control.feedforward_sign_width``, 0 the
+    exact sign (the thesis's feedforward, eq. 3.17).
     """
 
     robot: Robot
@@ -101,6 +103,8 @@ class Feedforward:
     def __post_init__(self):
         if self.mode not in FEEDFORWARD_MODES:
             raise InputError(f"feedforward mode must be one of {FEEDFORWARD_MODES}, got {self.mode!r}")
+        if self.sign_width is not None and not self.sign_width >= 0:
+            raise InputError(f"the feedforward's sign width must be >= 0 rad/s, got {self.sign_width!r}")
 
     def voltages(self, q, dq, ddq) -> np.ndarray:
         """u_ff (N, n) [V] along a reference q, dq, ddq (N, n)."""
@@ -109,14 +113,15 @@ class Feedforward:
         if self.mode == "none":
             return np.zeros_like(q)
         rotor = True  # the drive adds its rotor inertia, unless the torques hold it already
+        width = params.control.feedforward_sign_width if self.sign_width is None else self.sign_width
         if self.mode == "static":
             torque, speed, accel = self.robot.gravity(q), np.zeros_like(q), np.zeros_like(q)
         elif self.identified is not None:  # identified torques hold friction and rotor inertia
-            torque, speed, accel, rotor = self.identified.torque(q, dq, ddq), dq, ddq, False
+            torque, speed, accel, rotor = self.identified.torque(q, dq, ddq, width), dq, ddq, False
         else:
             model_friction = params.friction(self.friction)
             torque = self.robot.inverse_dynamics(q, dq, ddq, method="lagrange") + friction_torque(
-                model_friction, dq, self.sign_width
+                model_friction, dq, width or None
             )
             speed, accel = dq, ddq
         out = np.empty_like(q)

@@ -157,6 +157,8 @@ class ControlParams:
     rate: float  #: control loop rate [Hz]
     supply_voltage: float  #: drive voltage limit, +- [V]
     derivative_filter_time_constant: float  #: [s]
+    #: [rad/s] width w of the feedforward's Coulomb sign, tanh(dq_ref / w); 0 for the exact sign
+    feedforward_sign_width: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -405,6 +407,7 @@ def _read_control(node: Node) -> ControlParams:
         rate=node.quantity("rate", "Hz", positive=True),
         supply_voltage=node.quantity("supply_voltage", "V", positive=True),
         derivative_filter_time_constant=node.quantity("derivative_filter_time_constant", "s", nonnegative=True),
+        feedforward_sign_width=node.quantity("feedforward_sign_width", "rad/s", nonnegative=True),
     )
     node.done()
     return control
