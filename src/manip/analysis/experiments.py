@@ -132,38 +132,58 @@ def run(setup: ExperimentSetup, runs: int | None = None, model_params: Path | No
     return ExperimentResult(setup, mse, first)
 
 
+TABLE_WIDTH = 100  #: [characters] the widest line :func:`table` writes
+
+
 def table(result: ExperimentResult) -> str:
-    """The MSE table (analogue of Table 20 / Table 3), with the thesis's means beside."""
+    """The MSE table (analogue of Table 20 / Table 3) within :data:`TABLE_WIDTH` columns.
+
+    A row per controller and source (this simulation: mean ± standard deviation over the
+    runs; the thesis's mean, or "none" where the thesis has no such controller), a column
+    per joint, then the ratios of the means to the first controller's. MSE in rad^2."""
     setup = result.setup
-    robot = Robot.load(setup.robot)
-    names = robot.joint_names
-    lines = [f"{setup.robot}: {setup.movement} movement. {setup.describe()}", ""]
-    header = "run " + "".join(f"  {c + ' ' + j:>17}" for c in setup.controllers for j in names)
-    lines.append(header)
-    for k in range(setup.runs):
-        lines.append(
-            f"{k + 1:>3} "
-            + "".join(f"  {result.mse[c][k, i]:17.3e}" for c in setup.controllers for i in range(len(names)))
-        )
-    lines.append(
-        "mean" + "".join(f"  {result.mean_mse(c)[i]:17.3e}" for c in setup.controllers for i in range(len(names)))
-    )
-    lines.append(
-        "thesis" + "".join(f"{setup.thesis[c][i]:17.3e}  " for c in setup.controllers for i in range(len(names)))[:-2]
-    )
+    names = Robot.load(setup.robot).joint_names
+    label_width, cell_width = 26, 22
+    lines = [*_wrap(f"{setup.robot}: {setup.movement} movement. {setup.describe()}"), ""]
+    lines.append(f"tracking MSE per joint [rad^2]: simulation mean ± standard deviation of {setup.runs} runs")
     lines.append("")
-    lines.append("ratio of means (first controller / each), per joint:")
+    lines.append(" " * label_width + "".join(f"{name:>{cell_width}}" for name in names))
+    for controller in setup.controllers:
+        runs = result.mse[controller]
+        spread = runs.std(axis=0, ddof=1) if len(runs) > 1 else np.zeros(len(names))
+        cells = [f"{m:.3e} ± {s:.1e}" for m, s in zip(runs.mean(axis=0), spread)]
+        lines.append(f"{controller:<14}{'simulation':<12}" + "".join(f"{c:>{cell_width}}" for c in cells))
+        thesis = [_sci(v) for v in setup.thesis[controller]]
+        lines.append(f"{'':<14}{'thesis':<12}" + "".join(f"{c:>{cell_width}}" for c in thesis))
     base = list(setup.controllers)[0]
-    for c in list(setup.controllers)[1:]:
-        ratios = result.mean_mse(base) / result.mean_mse(c)
-        thesis = np.array(setup.thesis[base]) / np.array(setup.thesis[c])
-        lines.append(
-            f"  {base}/{c}: simulation "
-            + ", ".join(f"{names[i]} {ratios[i]:.1f}x" for i in range(len(names)))
-            + "; thesis "
-            + ", ".join(f"{names[i]} {thesis[i]:.1f}x" for i in range(len(names)))
-        )
+    if len(setup.controllers) > 1:
+        lines.append("")
+        lines.append(f"ratio of the mean MSEs, {base} / each (above 1: better than {base}):")
+        lines.append(" " * label_width + "".join(f"{name:>{cell_width}}" for name in names))
+        for controller in list(setup.controllers)[1:]:
+            sim = result.mean_mse(base) / result.mean_mse(controller)
+            thesis = np.array(setup.thesis[base]) / np.array(setup.thesis[controller])
+            lines.append(
+                f"{controller:<14}{'simulation':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in sim)
+            )
+            lines.append(f"{'':<14}{'thesis':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in thesis))
     return "\n".join(lines)
+
+
+def _sci(value: float) -> str:
+    return f"{value:.3e}" if math.isfinite(value) else "none"
+
+
+def _ratio(value: float) -> str:
+    if not math.isfinite(value):
+        return "none"
+    return f"{value:.1f}x" if value < 1000 else f"{value:,.0f}x"
+
+
+def _wrap(text: str) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, TABLE_WIDTH)
 
 
 def figures(result: ExperimentResult, directory: Path) -> list[Path]:

@@ -18,6 +18,6 @@ def run_experiment(args) -> int:
     print(experiments.table(result))
     print()
     print("The simulation reproduces the thesis's setting, not its hardware: compare the ranking of")
-    print("the controllers, not the absolute MSE (parameters.md §7, §9).")
+    print("the controllers, not the absolute MSE (docs/parameters.md §7, §9).")
     print("figures: " + ", ".join(str(p) for p in paths))
     return 0
