@@ -261,12 +261,46 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     assert info.value.line is not None  # the schema reader names the line
 
 
-def test_tuned_gains_lower_the_mse(robot):
+def test_tuned_gains_lower_the_cost_on_a_real_encoder_and_stay_inside_the_bounds(robot):
+    from manip.analysis.tune import KP_RANGE, TD_RANGE, TI_RANGE
+
     traj = movement(robot.params, "comparison", robot.params.control.rate)
-    result = tune(robot, traj, iterations=40)
-    assert result.new_mse.sum() < result.old_mse.sum()
-    ratio = result.new_gains / result.old_gains
-    assert (ratio <= 5.0 + 1e-9).all() and (ratio >= 0.2 - 1e-9).all()
+    result = tune(robot, traj, iterations=80)
+    assert result.evaluations <= 80
+    assert result.new.cost < 0.1 * result.old.cost and result.new_mse.sum() < result.old_mse.sum()
+    kp, ki, kd = result.new_gains.T
+    ratio = kp / result.old_gains[:, 0]
+    assert (ratio >= KP_RANGE[0] - 1e-9).all() and (ratio <= KP_RANGE[1] + 1e-9).all()
+    assert (kp / ki >= TI_RANGE[0] * (1 - 1e-9)).all() and (kd / kp <= TD_RANGE[1] * (1 + 1e-9)).all()
+    assert not any("Kp at" in line for line in result.at_bounds), result.at_bounds  # noise and delay cap the gain
+    assert (result.new.chatter > result.old.chatter).all()  # what the gain costs, shown
+
+
+def test_an_ideal_encoder_drives_the_gain_to_its_bound_and_says_so(robot):
+    from manip.analysis.tune import KP_RANGE
+    from manip.sim import SimOptions
+
+    traj = movement(robot.params, "comparison", robot.params.control.rate)
+    ideal = tune(robot, traj, iterations=20, options=SimOptions(quantize=False), chatter_weight=0.0)
+    top = [line for line in ideal.at_bounds if "Kp at its upper bound" in line]
+    assert top, ideal.at_bounds  # more gain always wins on a noiseless, delay-free plant
+    assert np.allclose(ideal.new_gains[:, 0], ideal.old_gains[:, 0] * KP_RANGE[1])
+
+
+def _cli(*args, check=True):
+    return subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", *args], capture_output=True, text=True, timeout=300, check=check
+    )
+
+
+def test_tune_command_prints_units_and_bounds(tmp_path):
+    run = _cli
+    text = run("tune", "--iterations", "20", "--movement", "demo_wave").stdout
+    for unit in ("Kp [V/rad]", "Ki [V/(rad s)]", "Kd [V s/rad]", "RMS error [mrad]", "chatter [V]"):
+        assert unit in text
+    assert "on a bound of the search" in text or "the optimum is inside them" in text
+    bad = run("tune", "--movement", "no_such", check=False)
+    assert bad.returncode == 2 and "no movement 'no_such'" in bad.stderr and "demo_square" in bad.stderr
 
 
 def test_documented_command_sequence(tmp_path):

@@ -395,14 +395,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_lazy("identify_cmd", "run_identify"))
 
-    p = sub.add_parser("tune", help="PID gains by optimisation in simulation")
+    p = sub.add_parser(
+        "tune",
+        help="PID gains by optimisation in simulation",
+        description="Search the PID gains of every joint that track a movement best on a simulated arm with a "
+        "real encoder (counts, noise, one sample of delay) and supply, penalising voltage chatter; prints the "
+        "old and new gains, errors and chatter, and every gain the search left on one of its bounds.",
+    )
     _robot_arg(p)
-    p.add_argument("--movement", default="comparison")
-    p.add_argument("--feedforward", choices=["none", "static", "dynamic"], default="none")
-    p.add_argument("--mass", type=_SCALE, default=1.0, help="plant mismatch: mass scale (0.1-10)")
-    p.add_argument("--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
     p.add_argument(
-        "--iterations", type=_number(1, 10_000, integer=True), default=120, help="simulations at most (120; 1-10000)"
+        "--movement",
+        default="comparison",
+        help="a movement of the parameter file (comparison) or of the library by name (default comparison)",
+    )
+    p.add_argument("--library", help="library folder, for --movement (default: the user's)")
+    p.add_argument(
+        "--feedforward",
+        choices=["none", "static", "dynamic"],
+        default="none",
+        help="feedforward beside the PID: none, static (gravity) or dynamic (inverse dynamics + friction)",
+    )
+    p.add_argument("--mass", type=_SCALE, default=1.0, help="plant mismatch: link masses x this (0.1-10; default 1)")
+    p.add_argument(
+        "--friction", type=_number(0.0, 10.0), default=1.0, help="plant mismatch: friction x this (0-10; default 1)"
+    )
+    p.add_argument(
+        "--iterations", type=_number(1, 10_000, integer=True), default=250, help="simulations at most (250; 1-10000)"
     )
     p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 

@@ -163,9 +163,7 @@ def table(result: ExperimentResult) -> str:
         for controller in list(setup.controllers)[1:]:
             sim = result.mean_mse(base) / result.mean_mse(controller)
             thesis = np.array(setup.thesis[base]) / np.array(setup.thesis[controller])
-            lines.append(
-                f"{controller:<14}{'simulation':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in sim)
-            )
+            lines.append(f"{controller:<14}{'simulation':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in sim))
             lines.append(f"{'':<14}{'thesis':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in thesis))
     return "\n".join(lines)
 

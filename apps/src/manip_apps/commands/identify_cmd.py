@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from manip.arm.base import Arm
 from manip.errors import InputError
 from manip.model.robot import Robot
@@ -111,21 +113,60 @@ def _combination(terms: dict) -> str:
 
 
 def run_tune(args) -> int:
-    from manip.analysis.tune import tune
-    from manip.motion.trajectory import movement
+    from manip.analysis.tune import REAL_ENCODER, tune
     from manip.sim import Mismatch
 
     robot = Robot.load(args.robot)
-    traj = movement(robot.params, args.movement, robot.params.control.rate)
+    traj = _tune_movement(robot, args.movement, args.library)
     result = tune(robot, traj, args.feedforward, Mismatch(mass=args.mass, friction=args.friction), args.iterations)
+    supply = robot.params.control.supply_voltage
     print(
-        f"PID tuning on the {args.movement} movement (feedforward: {args.feedforward}), {result.evaluations} simulations"
+        f"PID tuning on the {args.movement} movement ({traj.duration:.1f} s, feedforward: {args.feedforward}), "
+        f"{result.evaluations} simulations"
     )
-    print(f"  {'joint':<10} {'old P, I, D':>26} {'new P, I, D':>30} {'old MSE':>11} {'new MSE':>11}")
-    for name, old, new, mo, mn in zip(
-        robot.joint_names, result.old_gains, result.new_gains, result.old_mse, result.new_mse
-    ):
-        print(
-            f"  {name:<10} {', '.join(f'{v:7.3f}' for v in old):>26} {', '.join(f'{v:8.3f}' for v in new):>30} {mo:11.3e} {mn:11.3e}"
-        )
+    print(
+        f"plant: encoder counts, {REAL_ENCODER.noise_std:g} rad noise per reading, one sample of delay, "
+        f"+-{supply:g} V supply; mass x{args.mass:g}, friction x{args.friction:g}"
+    )
+    print()
+    columns = ("Kp [V/rad]", "Ki [V/(rad s)]", "Kd [V s/rad]", "RMS error [mrad]", "chatter [V]")
+    print(f"{'joint':<10}" + "".join(f"{c:>18}" for c in columns))
+    for j, name in enumerate(robot.joint_names):
+        cells = [f"{_g(result.old_gains[j, k])} -> {_g(result.new_gains[j, k])}" for k in range(3)]
+        cells.append(f"{np.sqrt(result.old.mse[j]) * 1e3:.2f} -> {np.sqrt(result.new.mse[j]) * 1e3:.2f}")
+        cells.append(f"{result.old.chatter[j]:.3f} -> {result.new.chatter[j]:.3f}")
+        print(f"{name:<10}" + "".join(f"{c:>18}" for c in cells))
+    print()
+    print(
+        f"cost {result.old.cost:.3e} -> {result.new.cost:.3e} rad^2 (MSE + chatter + saturation; "
+        f"saturated {result.old.saturated:.1%} -> {result.new.saturated:.1%} of the time)"
+    )
+    if result.at_bounds:
+        print("on a bound of the search:")
+        for line in result.at_bounds:
+            print(f"  {line}")
+    else:
+        print("no gain is on a bound of the search: the optimum is inside them")
+    print("Try new gains on the simulated arm first; they go in the joints' pid entries of the parameter file.")
     return 0
+
+
+def _g(value: float) -> str:
+    """A gain in 4 significant digits, without an exponent for the usual sizes."""
+    return f"{value:.4g}" if 1e-3 <= abs(value) < 1e5 or value == 0 else f"{value:.2e}"
+
+
+def _tune_movement(robot: Robot, name: str, library_folder: str | None):
+    """A movement of the parameter file (``comparison``), or one of the library's by name."""
+    from manip.errors import InputError
+    from manip.motion.trajectory import movement
+    from manip.movements.library import Library, plan
+
+    rate = robot.params.control.rate
+    if name in robot.params.movements:
+        return movement(robot.params, name, rate)
+    library = Library(robot.params, Path(library_folder) if library_folder else None)
+    if not library.exists(name):
+        known = sorted(robot.params.movements) + library.names()
+        raise InputError(f"no movement {name!r}: the parameter file's and the library's are {', '.join(known)}")
+    return plan(library.load(name), robot, rate)
