@@ -163,7 +163,10 @@ def tune(
     n = robot.nq
     old = evaluate(start)
     points = max(1, min(SCAN_POINTS, iterations // 3))
-    scan = [x0] + [x0 + np.r_[np.full(n, s), np.zeros(2 * n)] for s in np.linspace(*np.log(KP_RANGE), points)]
+    scan = [x0] + [
+        x0 + np.r_[np.full(n, s), np.zeros(2 * n)]
+        for s in np.linspace(np.log(KP_RANGE[0]), np.log(KP_RANGE[1]), points)
+    ]
     costs = [old.cost] + [objective(x) for x in scan[1:]]
     best_x, best_cost = scan[int(np.argmin(costs))], min(costs)
     remaining = iterations - evaluations[0] - 1  # one more scores the result
