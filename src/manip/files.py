@@ -128,6 +128,7 @@ def write_atomically(path: Path, text: str, exclusive: bool = False) -> None:
         reason = f"{_first_file(path.parent)} is not a folder" if isinstance(exc, FileExistsError) else exc.strerror
         raise OSError(exc.errno, f"cannot write here: {reason}", str(path)) from None
     try:
+        os.fchmod(fd, _mode_for(path))  # mkstemp makes it 0600; the user's umask decides
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
             handle.flush()
@@ -143,6 +144,27 @@ def write_atomically(path: Path, text: str, exclusive: bool = False) -> None:
         if isinstance(exc, OSError) and not isinstance(exc, FileExistsError):
             raise OSError(exc.errno, f"cannot write it: {exc.strerror}", str(path)) from None
         raise
+
+
+def _mode_for(path: Path) -> int:
+    """The permissions a new file gets from the user's umask, or those of the file it replaces."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        return 0o666 & ~current_umask()
+
+
+def current_umask() -> int:
+    """The process's umask (read from /proc on Linux: setting it to read it races other threads)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _first_file(folder: Path) -> Path:

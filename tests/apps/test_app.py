@@ -146,6 +146,53 @@ def test_bad_movement_file_is_shown_not_hidden(tmp_path, monkeypatch):
     asyncio.run(scenario())
 
 
+def test_library_cursor_follows_a_rename_and_an_import_asks_before_a_name_is_reused(tmp_path):
+    from manip.movements.library import DEMO_DIR
+    from manip_apps.tui.widgets import ChoiceScreen
+
+    lib = tmp_path / "lib"
+    app = build(library=str(lib), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await pilot.press("l")
+            table = app.query_one("#library-table")
+            select(table, "demo_wave")
+            await pilot.press("u")  # duplicate it: the cursor goes to the copy
+            assert isinstance(app.screen, NameScreen)
+            await pilot.press("enter")  # "demo_wave_copy"
+            await settle(pilot, lambda: "demo_wave_copy" in row_names(table))
+            assert row_names(table)[table.cursor_row] == "demo_wave_copy"
+            await pilot.press("m")  # rename it to a name sorted elsewhere: the cursor follows
+            await pilot.press(*["backspace"] * 20, *"aaa_first", "enter")
+            await settle(pilot, lambda: "aaa_first" in row_names(table))
+            assert row_names(table)[table.cursor_row] == "aaa_first"
+            await pilot.press("u", *["backspace"] * 20, *"zzz", "enter")  # `u` acts on the renamed one
+            await settle(pilot, lambda: "zzz" in row_names(table))
+            assert (lib / "zzz.yaml").is_file() and row_names(table)[table.cursor_row] == "zzz"
+            # importing a file under a demo's name: keep both or cancel, never replace
+            await pilot.press("i", *str(DEMO_DIR / "demo_pick_place.yaml"), "enter")
+            assert isinstance(app.screen, ChoiceScreen)
+            assert "shipped demo" in str(app.screen.query_one("Label").render())
+            await pilot.press("r")  # no replace offered: nothing happens
+            assert isinstance(app.screen, ChoiceScreen)
+            await pilot.press("c")
+            await pilot.pause(0.2)
+            assert not list(lib.glob("demo_pick_place*.yaml"))
+            await pilot.press("i", *str(DEMO_DIR / "demo_pick_place.yaml"), "enter", "k")
+            await settle(pilot, lambda: "demo_pick_place_2" in row_names(table))
+            assert row_names(table)[table.cursor_row] == "demo_pick_place_2"
+            # a user's movement of that name: replace is offered, and does
+            await pilot.press("i", *str(lib / "zzz.yaml"), "enter")
+            assert isinstance(app.screen, ChoiceScreen)
+            await pilot.press("r")
+            await pilot.pause(0.3)
+            assert sorted(p.name for p in lib.glob("zzz*.yaml")) == ["zzz.yaml"]
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
 SNAPSHOT_LIBRARY = str(Path("tests") / "snapshot-library-that-does-not-exist")
 
 

@@ -47,3 +47,28 @@ def test_bad_numbers_and_bad_files_get_clear_errors(tmp_path):
 def test_info_shows_provenance():
     result = manip("info", "--sources")
     assert result.returncode == 0 and "Table 19" in result.stdout and "(estimated)" in result.stdout
+
+
+def test_every_subcommand_documents_its_actions_and_arguments():
+    """`manip X --help` lists every action with a line, and every argument says what it is."""
+    import argparse
+
+    from manip_apps.cli import build_parser
+
+    missing = []
+
+    def walk(parser: argparse.ArgumentParser, path: str) -> None:
+        for action in parser._actions:  # argparse keeps no public list of them
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if isinstance(action, argparse._SubParsersAction):
+                helps = {a.dest: a.help for a in action._choices_actions}
+                for name, sub in action.choices.items():
+                    if not helps.get(name):
+                        missing.append(f"{path} {name} (no line in {path} --help)")
+                    walk(sub, f"{path} {name}")
+            elif not action.help:
+                missing.append(f"{path} {'/'.join(action.option_strings) or action.dest}")
+
+    walk(build_parser(), "manip")
+    assert not missing, missing

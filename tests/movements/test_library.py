@@ -64,6 +64,51 @@ def test_save_load_round_trip_and_management(robot, lib, tmp_path):
         lib.save(square(robot, "../evil"))
 
 
+def test_importing_a_taken_name_asks_and_never_replaces_a_demo(robot, lib, tmp_path):
+    from manip.movements.library import DEMO_DIR
+
+    demo = DEMO_DIR / "demo_pick_place.yaml"
+    with pytest.raises(MovementError, match="shipped demo named 'demo_pick_place' exists already"):
+        lib.import_file(demo)
+    with pytest.raises(MovementError, match="shipped demo"):
+        lib.import_file(demo, existing="replace")  # not even when asked
+    assert not (lib.folder / "demo_pick_place.yaml").exists()
+    kept = lib.import_file(demo, existing="keep_both")
+    assert kept.name == "demo_pick_place_2.yaml" and lib.load("demo_pick_place").is_demo
+    assert lib.import_file(demo, existing="keep_both").name == "demo_pick_place_3.yaml"
+    # a user's own movement: refused by default, replaced or kept beside on request
+    lib.save(square(robot))
+    other = square(robot)
+    other = Movement(other.name, other.robot, other.joints, waypoints=other.waypoints[:2])
+    source = tmp_path / "mine.yaml"
+    source.write_text(dump(other))
+    with pytest.raises(MovementError, match="exists already: keep both, or import under another name, or replace"):
+        lib.import_file(source)
+    assert len(lib.load("mine").waypoints) == 3
+    lib.import_file(source, existing="replace")
+    assert len(lib.load("mine").waypoints) == 2
+    assert lib.import_file(source, existing="keep_both").name == "mine_2.yaml"
+    with pytest.raises(MovementError, match="shipped demo"):
+        lib.save(square(robot, "demo_wave"))  # no user movement takes a demo's name
+    with pytest.raises(MovementError, match="shipped demo"):
+        lib.rename("mine", "demo_wave")
+
+
+def test_saved_and_exported_files_follow_the_umask(robot, lib, tmp_path):
+    old = os.umask(0o022)
+    try:
+        path = lib.save(square(robot))
+        assert (path.stat().st_mode & 0o777) == 0o644
+        os.umask(0o077)
+        exported = lib.export("mine", tmp_path / "out.yaml")
+        assert (exported.stat().st_mode & 0o777) == 0o600
+        os.chmod(exported, 0o640)
+        lib.export("mine", exported)  # replacing a file keeps its mode
+        assert (exported.stat().st_mode & 0o777) == 0o640
+    finally:
+        os.umask(old)
+
+
 def test_saves_are_atomic(robot, lib, monkeypatch):
     lib.save(square(robot))
     before = (lib.folder / "mine.yaml").read_text()

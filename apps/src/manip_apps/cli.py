@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fk", help="tool point of a joint pose")
     _robot_arg(p)
     p.add_argument("q", nargs=3, metavar="Q", help="joint angles q1 q2 q3 [rad]")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="the tool point [m] and its pose as JSON")
     p.set_defaults(func=_cmd_fk)
 
     p = sub.add_parser("ik", help="joint angles reaching a tool point")
@@ -208,8 +208,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("point", nargs=3, metavar="X", help="tool point x y z [m]")
     p.add_argument("--near", nargs=3, metavar="Q", help="prefer the solution closest to this pose [rad]")
     p.add_argument("--elbow", choices=["up", "down"], help="elbow branch (default: either)")
-    p.add_argument("--method", choices=["analytic", "placo"], default="analytic")
-    p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--method",
+        choices=["analytic", "placo"],
+        default="analytic",
+        help="analytic (eq. 5.14-5.17, all solutions) or placo (numeric)",
+    )
+    p.add_argument("--json", action="store_true", help="the solutions [rad] and which are within the limits, as JSON")
     p.set_defaults(func=_cmd_ik)
 
     dyn = sub.add_parser("dynamics", help="equations of motion, and the three formulations compared").add_subparsers(
@@ -225,14 +230,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=_number(1.0, 10_000.0), default=100.0, help="sample rate [Hz] (default 100; 1-10000)")
     p.add_argument("--reference", help="CSV of outside reference torques to compare with (t, q, dq, ddq, tau)")
     p.add_argument("--out", default="artifacts/fig25_dynamics_compare.png", help="PNG to write")
-    p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--json", action="store_true", help="the largest differences [N m] between the formulations, as JSON"
+    )
     p.set_defaults(func=_lazy("dynamics_cmd", "run_compare"))
 
     drv = sub.add_parser("drive", help="DC drive model and identification").add_subparsers(
         dest="drive_command", metavar="SUBCOMMAND", required=True
     )
     p = drv.add_parser("identify", help="k_phi, c_phi, b, T from raw motor tests (format of motor_tests_p1p2.yaml)")
-    p.add_argument("file")
+    p.add_argument("file", help="the motor tests (YAML, the format of data/thesis/motor_tests_p1p2.yaml)")
     p.add_argument(
         "--pair",
         nargs=2,
@@ -252,7 +259,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = drv.add_parser("speeds", help="steady no-load speeds of the drives at given voltages")
     _robot_arg(p)
     p.add_argument("--drive", help="one drive by name (default: all of the robot's)")
-    p.add_argument("voltages", nargs="*", type=_number(-100.0, 100.0), default=[14, 18, 22, 24, 26, 28])
+    p.add_argument(
+        "voltages",
+        nargs="*",
+        type=_number(-100.0, 100.0),
+        default=[14, 18, 22, 24, 26, 28],
+        help="[V] (default 14 18 22 24 26 28)",
+    )
     p.set_defaults(func=_lazy("drive_cmd", "run_speeds"))
 
     p = sub.add_parser("experiment", help="the thesis's control experiments on the simulated arm or rig")
@@ -268,7 +281,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
     _robot_arg(p)
     p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
-    p.add_argument("--baudrate", type=_number(1, 100_000_000, integer=True), default=1_000_000)
+    p.add_argument(
+        "--baudrate",
+        type=_number(1, 100_000_000, integer=True),
+        default=1_000_000,
+        help="[bit/s] of --port (default 1000000)",
+    )
     p.add_argument(
         "--watchdog-direct",
         type=_number(0.005, 10.0),
@@ -310,7 +328,12 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_arg(p)
     p.add_argument("q", nargs="+", type=_ANGLE, metavar="Q", help="target joint angles [rad]")
     p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
-    p.add_argument("--mode", choices=["streaming", "direct"], default="streaming")
+    p.add_argument(
+        "--mode",
+        choices=["streaming", "direct"],
+        default="streaming",
+        help="streaming: setpoints the device tracks (default); direct: the host closes the loop",
+    )
     p.add_argument(
         "--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)"
     )
@@ -330,26 +353,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
     p.set_defaults(func=_lazy("library_cmd", "run_play"))
 
-    lib = sub.add_parser("library", help="the movement library: list, show, rename, duplicate, erase, export, import")
+    lib = sub.add_parser(
+        "library",
+        help="the movement library: list, show, rename, duplicate, erase, export, import",
+        description="The movements the app teaches and executes: the shipped demos (never changed) and the "
+        "user's own, one YAML file each in the library folder.",
+    )
     lsub = lib.add_subparsers(dest="library_command", metavar="ACTION", required=True)
-    for name, extra in (
-        ("list", ()),
-        ("show", ("name",)),
-        ("rename", ("name", "new")),
-        ("duplicate", ("name", "new")),
-        ("erase", ("name",)),
-        ("export", ("name", "target")),
-        ("import", ("file",)),
-    ):
-        q = lsub.add_parser(name)
+    actions = {
+        "list": ("every movement: duration, waypoints or samples, how it was taught", ()),
+        "show": ("print a movement's file", (("name", "the movement's name"),)),
+        "rename": ("rename a movement of the user's", (("name", "its name now"), ("new", "its new name"))),
+        "duplicate": (
+            "copy a movement (a demo too) under a new name",
+            (("name", "the movement"), ("new", "the copy's name")),
+        ),
+        "erase": ("delete a movement of the user's (asks first)", (("name", "the movement"),)),
+        "export": ("write a movement to a file or folder", (("name", "the movement"), ("target", "a file or folder"))),
+        "import": ("copy a movement file into the library", (("file", "the movement file (YAML)"),)),
+    }
+    for name, (summary, arguments) in actions.items():
+        q = lsub.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
         _robot_arg(q)
         q.add_argument("--library", help="library folder (default: the user's data folder)")
-        for arg in extra:
-            q.add_argument(arg)
+        for arg, text in arguments:
+            q.add_argument(arg, help=text)
         if name == "erase":
             q.add_argument("--yes", action="store_true", help="do not ask for confirmation")
         if name == "import":
-            q.add_argument("--name", help="store under this name")
+            q.add_argument("--name", help="store under this name (default: the file's)")
+            taken = q.add_mutually_exclusive_group()
+            taken.add_argument(
+                "--replace",
+                action="store_true",
+                help="if the name is taken, replace the user's movement (never a demo)",
+            )
+            taken.add_argument(
+                "--keep-both", action="store_true", help="if the name is taken, store it as NAME_2, NAME_3..."
+            )
         q.set_defaults(func=_lazy("library_cmd", "run_library"))
 
     p = sub.add_parser("app", help="the teach / execute app (Textual) on the simulated arm or --port")
@@ -364,7 +405,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--excite", action="store_true", help="run an excitation movement (direct mode) and log it")
     p.add_argument("--port", help="with --excite: the serial port of the arm (default: the simulated arm)")
     p.add_argument("--duration", type=_number(1.0, 3600.0), default=20.0, help="[s] of the excitation (20; 1-3600)")
-    p.add_argument("--seed", type=_number(0, 2**31 - 1, integer=True), default=0)
+    p.add_argument(
+        "--seed",
+        type=_number(0, 2**31 - 1, integer=True),
+        default=0,
+        help="seed of the excitation's random phases (default 0)",
+    )
     p.add_argument("--mass", type=_SCALE, default=1.0, help="excitation plant mismatch: mass scale (0.1-10)")
     p.add_argument("--inertia", type=_SCALE, default=1.0, help="excitation plant mismatch: inertia scale (0.1-10)")
     p.add_argument(
@@ -392,7 +438,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=8.0,
         help="[Hz] parallel filter on the regressor and torques (8)",
     )
-    p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--json", action="store_true", help="friction, springs and base parameters with standard errors, as JSON"
+    )
     p.set_defaults(func=_lazy("identify_cmd", "run_identify"))
 
     p = sub.add_parser(

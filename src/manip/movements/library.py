@@ -26,6 +26,7 @@ is reported beside the good ones, never hiding them. The package ships demo move
 from __future__ import annotations
 
 import datetime as _dt
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -280,6 +281,9 @@ class Problem:
     message: str
 
 
+IMPORT_CHOICES = ("refuse", "replace", "keep_both")
+
+
 class Library:
     """The movements of one robot in one folder, plus the shipped demos (read-only)."""
 
@@ -328,10 +332,31 @@ class Library:
         )
 
     def exists(self, name: str) -> bool:
-        return self._path(name).is_file() or (DEMO_DIR / f"{name}.yaml").is_file()
+        return self._path(name).is_file() or self.is_shipped(name)
+
+    @staticmethod
+    def is_shipped(name: str) -> bool:
+        """A demo that ships with manip: its name is never taken by a user's movement."""
+        return (DEMO_DIR / f"{name}.yaml").is_file()
+
+    def free_name(self, name: str) -> str:
+        """``name``, or ``name_2``, ``name_3``... the first that no movement has."""
+        if not self.exists(name):
+            return name
+        stem = re.sub(r"_\d+$", "", name)
+        k = 2
+        while self.exists(f"{stem}_{k}"):
+            k += 1
+        return check_name(f"{stem}_{k}")
 
     def save(self, movement: Movement, overwrite: bool = False) -> Path:
         path = self._path(movement.name)
+        if self.is_shipped(movement.name):
+            raise MovementError(
+                str(path),
+                "name",
+                f"{movement.name!r} is a shipped demo: choose another name (a demo is never replaced)",
+            )
         if path.exists() and not overwrite:
             raise MovementError(str(path), "name", f"a movement named {movement.name!r} exists already")
         text = dump(movement)
@@ -378,9 +403,33 @@ class Library:
             raise MovementError(str(path), "", "erasing needs confirmation")
         path.unlink()
 
-    def import_file(self, source: Path, name: str | None = None) -> Path:
+    def import_file(self, source: Path, name: str | None = None, existing: str = "refuse") -> Path:
+        """Copy a movement file into the library, under ``name`` (default: the file's).
+
+        ``existing``: what to do when the name is taken — ``refuse`` (a MovementError),
+        ``replace`` (the user's movement of that name; never a shipped demo) or
+        ``keep_both`` (store it as ``name_2``, ``name_3``...)."""
+        if existing not in IMPORT_CHOICES:
+            raise MovementError(str(source), "", f"existing must be one of {IMPORT_CHOICES}, got {existing!r}")
         m = read(Path(source), self.params)
-        return self.save(replace(m, name=check_name(name or m.name), taught="import" if m.is_demo else m.taught))
+        target = check_name(name or m.name)
+        if self.exists(target):
+            if existing == "keep_both":
+                target = self.free_name(target)
+            elif existing == "refuse" or self.is_shipped(target):
+                what = "a shipped demo" if self.is_shipped(target) else "a movement"
+                raise MovementError(
+                    str(source),
+                    "name",
+                    f"{what} named {target!r} exists already: keep both, or import under another name"
+                    + ("" if self.is_shipped(target) else ", or replace it"),
+                )
+        taught = "import" if m.is_demo else m.taught
+        return self.save(replace(m, name=target, taught=taught), overwrite=existing == "replace")
+
+    def import_name(self, source: Path) -> str:
+        """The name a movement file would be imported under (its own), checked readable."""
+        return read(Path(source), self.params).name
 
     def export(self, name: str, target: Path) -> Path:
         target = Path(target)

@@ -50,6 +50,14 @@ def run_play(args) -> int:
 
 
 def run_library(args) -> int:
+    try:
+        return _library_action(args)
+    except MovementError as exc:  # a name taken, a demo, a file that is not a movement
+        print(f"manip library {args.library_command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _library_action(args) -> int:
     lib = _library(args)
     action = args.library_command
     if action == "list":
@@ -85,5 +93,6 @@ def run_library(args) -> int:
     elif action == "export":
         print(f"exported to {lib.export(args.name, Path(args.target))}")
     elif action == "import":
-        print(f"imported as {lib.import_file(Path(args.file), args.name)}")
+        existing = "replace" if args.replace else "keep_both" if args.keep_both else "refuse"
+        print(f"imported as {lib.import_file(Path(args.file), args.name, existing)}")
     return 0

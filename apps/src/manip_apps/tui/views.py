@@ -20,7 +20,7 @@ from manip.movements.library import Library, Movement, MovementError
 
 from . import keys
 from .commands import Capture, DropWaypoint, Execute, FreeDrive, JogContinuous, JogJoint, JogTool, Save, ToggleRecording
-from .widgets import Chart, ConfirmScreen, NameScreen
+from .widgets import Chart, ChoiceScreen, ConfirmScreen, NameScreen
 from .worker import ArmWorker, Snapshot
 
 JOG_STEPS = (0.01, 0.02, 0.05, 0.1, 0.2)  #: [rad]; tool steps are a fifth of them in metres
@@ -212,6 +212,7 @@ class LibraryView(Vertical):
     def __init__(self, library: Library, **kwargs):
         super().__init__(**kwargs)
         self.library = library
+        self.follow: str | None = None  #: the movement the cursor goes to at the next refresh
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="panel"):
@@ -224,7 +225,11 @@ class LibraryView(Vertical):
         )
 
     def show_movements(self, movements: dict[str, Movement], problems: list) -> None:
+        """The list, with the cursor on the movement just made (renamed, copied, imported),
+        or still on the one it was on."""
         table = self.query_one("#library-table", DataTable)
+        keep = self.follow or self.selected
+        self.follow = None
         table.clear()
         for name in sorted(movements):
             m = movements[name]
@@ -233,6 +238,8 @@ class LibraryView(Vertical):
             table.add_row(name, f"{m.duration:.1f}", count, kind, m.created[:16], Path(m.source).name, key=name)
         text = "\n".join(f"[red]unreadable:[/red] {p.message}" for p in problems)
         self.query_one("#library-problems", Static).update(text or f"library folder: {self.library.folder}")
+        if keep in movements:
+            table.move_cursor(row=table.get_row_index(keep))
 
     @property
     def selected(self) -> str | None:
@@ -262,8 +269,30 @@ class LibraryView(Vertical):
             )
 
     def action_import_file(self) -> None:
+        self.app.push_screen(NameScreen("Import the movement file at:"), self._import_from)
+
+    def _import_from(self, answer: str | None) -> None:
+        if not answer:
+            return
+        source = Path(answer).expanduser()
+        try:
+            name = self.library.import_name(source)
+        except (MovementError, OSError) as exc:
+            self.app.notify(str(exc), severity="error", timeout=8)
+            return
+        if not self.library.exists(name):
+            self._manage("import", None, (source, "refuse"))
+            return
+        if self.library.is_shipped(name):
+            question = f"{name!r} is a shipped demo (never replaced). Import the file beside it?"
+            choices = [("k", "keep both"), ("c", "cancel")]
+        else:
+            question = f"A movement named {name!r} exists. Replace it with the file, or keep both?"
+            choices = [("r", "replace"), ("k", "keep both"), ("c", "cancel")]
+        existing = {"r": "replace", "k": "keep_both"}
         self.app.push_screen(
-            NameScreen("Import the movement file at:"), lambda path: self._manage("import", None, path)
+            ChoiceScreen(question, choices),
+            lambda key: self._manage("import", None, (source, existing[key])) if key in existing else None,
         )
 
     def action_export(self) -> None:
@@ -279,13 +308,15 @@ class LibraryView(Vertical):
             return
         try:
             if action == "rename" and name:
-                self.library.rename(name, answer)
+                self.follow = Path(self.library.rename(name, answer)).stem
             elif action == "duplicate" and name:
-                self.library.duplicate(name, answer)
+                self.follow = Path(self.library.duplicate(name, answer)).stem
             elif action == "erase" and name:
                 self.library.erase(name, confirm=True)
             elif action == "import":
-                self.library.import_file(Path(answer))
+                source, existing = answer
+                self.follow = Path(self.library.import_file(source, existing=existing)).stem
+                self.app.notify(f"imported as {self.follow}")
             elif action == "export" and name:
                 self.app.notify(f"exported to {self.library.export(name, Path(answer))}")
         except (MovementError, OSError) as exc:

@@ -123,6 +123,36 @@ class ConfirmScreen(ModalScreen[bool]):
         self.dismiss(value)
 
 
+class ChoiceScreen(ModalScreen[str | None]):
+    """A question with a few answers, each a button with its key; escape cancels (None)."""
+
+    AUTO_FOCUS = "*"
+
+    BINDINGS = [Binding("escape", "choose('')", "cancel")]
+
+    def __init__(self, question: str, choices: list[tuple[str, str]]):
+        """``choices``: (key, label) pairs; the key is typed or the button pressed."""
+        super().__init__()
+        self.question, self.choices = question, choices
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog"):
+            yield Label(self.question)
+            for key, label in self.choices:
+                yield Button(f"{label} ({key})", id=f"choice-{key}")
+
+    def on_key(self, event) -> None:
+        if any(event.key == key for key, _ in self.choices):
+            event.stop()
+            self.dismiss(event.key)
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss((event.button.id or "").removeprefix("choice-"))
+
+    def action_choose(self, key: str) -> None:
+        self.dismiss(key or None)
+
+
 class HelpScreen(ModalScreen[None]):
     AUTO_FOCUS = "*"  # the app focuses nothing by itself; a dialog focuses its first field
     BINDINGS = [
