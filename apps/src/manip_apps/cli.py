@@ -360,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
         "user's own, one YAML file each in the library folder.",
     )
     lsub = lib.add_subparsers(dest="library_command", metavar="ACTION", required=True)
-    actions = {
+    library_actions = {
         "list": ("every movement: duration, waypoints or samples, how it was taught", ()),
         "show": ("print a movement's file", (("name", "the movement's name"),)),
         "rename": ("rename a movement of the user's", (("name", "its name now"), ("new", "its new name"))),
@@ -372,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         "export": ("write a movement to a file or folder", (("name", "the movement"), ("target", "a file or folder"))),
         "import": ("copy a movement file into the library", (("file", "the movement file (YAML)"),)),
     }
-    for name, (summary, arguments) in actions.items():
+    for name, (summary, arguments) in library_actions.items():
         q = lsub.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
         _robot_arg(q)
         q.add_argument("--library", help="library folder (default: the user's data folder)")
