@@ -1,10 +1,10 @@
 """Scripted playback: movements and playback scripts, headless, on any arm.
 
-A playback script (YAML)::
+A playback script (YAML; ``examples/`` holds some, and ``examples/README.md`` the format)::
 
     schema_version: 1
     steps:
-      - play: demo_square        # a movement by name (library) or a file path
+      - play: demo_square        # a movement by name (library) or a file (relative: from the script's folder)
         speed: 1.0               # optional time scaling
         controller: ff           # optional: pid | ff
       - wait: 1.5                # seconds, holding the pose
@@ -56,9 +56,15 @@ class PlayResult:
         return "\n".join(lines)
 
 
-def resolve_movement(name_or_file: str, library: Library) -> Movement:
-    path = Path(name_or_file)
-    if path.suffix in (".yaml", ".yml") and path.is_file():
+def resolve_movement(name_or_file: str, library: Library, folder: Path | None = None) -> Movement:
+    """A movement file (``.yaml``; a relative path is read from ``folder``, the script's, if
+    given) or a library movement by name."""
+    path = Path(name_or_file).expanduser()
+    if path.suffix in (".yaml", ".yml"):
+        if folder is not None and not path.is_absolute():
+            path = folder / path
+        if not path.is_file():
+            raise MovementError(str(path), "", "no such movement file")
         return read(path, library.params)
     return library.load(name_or_file)
 
@@ -173,14 +179,16 @@ def play(
     robot_model = Robot.load(robot)
     lib = Library(robot_model.params, Path(library) if library else None)
     steps: list[Step]
+    folder = None
     if script is not None and name_or_file is None:
         steps = read_script(Path(script))
+        folder = Path(script).expanduser().resolve().parent
     elif name_or_file is not None and script is None:
         steps = [PlayStep(name_or_file)]
     else:
         raise InputError("give a movement or a script (one of them)")
     # every movement is read and checked before the arm moves
-    movements = {s.movement: resolve_movement(s.movement, lib) for s in steps if isinstance(s, PlayStep)}
+    movements = {s.movement: resolve_movement(s.movement, lib, folder) for s in steps if isinstance(s, PlayStep)}
 
     results = []
     control = RunControl()
