@@ -193,6 +193,55 @@ def test_library_cursor_follows_a_rename_and_an_import_asks_before_a_name_is_reu
     asyncio.run(scenario())
 
 
+def test_the_arm_views_follow_the_jog_and_show_the_selected_path(tmp_path):
+    from manip_apps.tui.arm_view import STYLES, ArmView
+
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    def cells(view: ArmView, style: str) -> set[tuple[int, int]]:
+        text = view.render()
+        out = set()
+        for r, line in enumerate(text.split()[1:-1]):  # between the titles and the legend
+            for span in line.spans:
+                if str(span.style) == style:
+                    out |= {(r, c) for c in range(span.start, span.end) if line.plain[c] != " "}
+        return out
+
+    async def scenario():
+        async with app.run_test(size=(160, 48)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            view = app.query_one("#teach-arm", ArmView)
+            await pilot.pause(0.3)
+            tool_before = cells(view, STYLES["tool"])
+            assert tool_before and cells(view, STYLES["tablet"]) and cells(view, STYLES["reach"])
+            await pilot.press("2", *["plus"] * 6)  # the shoulder up: the tool swings outward
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            await settle(pilot, lambda: worker.snapshot.state.q[1] > 0.25)
+            await pilot.pause(0.3)
+            tool_after = cells(view, STYLES["tool"])
+            side_width = view.size.width // 2
+            column = lambda cs: np.mean([c for _, c in cs if c < side_width])  # noqa: E731
+            assert column(tool_after) > column(tool_before) + 2  # outward in the side view
+            await pilot.press("enter")  # two waypoints: a planned path through them
+            await pilot.press("3", *["plus"] * 10, "enter")  # the elbow: the tool's arc in the side view
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 2)
+            await pilot.pause(0.3)
+            assert cells(view, STYLES["waypoint"]) and cells(view, STYLES["path"])
+            await pilot.press("e")
+            execute = app.query_one("#execute-arm", ArmView)
+            select(app.query_one("#run-list"), "demo_square")
+            await pilot.pause(0.3)
+            square = cells(execute, STYLES["path"])
+            select(app.query_one("#run-list"), "demo_wave")
+            await pilot.pause(0.3)
+            wave = cells(execute, STYLES["path"])
+            assert square and wave and square != wave
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
+
+
 SNAPSHOT_LIBRARY = str(Path("tests") / "snapshot-library-that-does-not-exist")
 
 

@@ -161,6 +161,10 @@ class ManipApp(App):
         message.update(snap.message)
         message.set_class(snap.error, "error")
         self.query_one(TeachView).show_waypoints(snap)
+        if self.view == "teach":
+            self.query_one(TeachView).show_arm(snap)
+        elif self.view == "execute":
+            self.query_one(ExecuteView).show_arm(snap)
         now = time.monotonic()
         if (
             self.view == "execute"

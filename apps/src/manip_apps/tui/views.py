@@ -16,13 +16,16 @@ from textual.message import Message
 from textual.widgets import DataTable, Static
 
 from manip.model.robot import Robot
-from manip.movements.library import Library, Movement, MovementError
+from manip.motion.trajectory import TrajectoryError
+from manip.movements.library import Library, Movement, MovementError, plan
 
 from . import keys
+from .arm_view import ArmView
 from .commands import Capture, DropWaypoint, Execute, FreeDrive, JogContinuous, JogJoint, JogTool, Save, ToggleRecording
 from .widgets import Chart, ChoiceScreen, ConfirmScreen, NameScreen
 from .worker import ArmWorker, Snapshot
 
+PATH_RATE = 50.0  #: [Hz] samples of a planned path drawn in the arm views
 JOG_STEPS = (0.01, 0.02, 0.05, 0.1, 0.2)  #: [rad]; tool steps are a fifth of them in metres
 TOOL_STEP_PER_RAD = 0.2  #: [m/rad] a tool jog's step per joint jog step
 SPEED_STEP, SPEED_MIN, SPEED_MAX = 0.1, 0.1, 2.0  #: the Execute view's time scaling
@@ -48,6 +51,7 @@ class TeachView(Vertical):
         with Horizontal():
             yield Static(id="teach-help", classes="panel")
             with Vertical(classes="panel"):
+                yield ArmView(self.robot.params, id="teach-arm")
                 yield Static("Captured waypoints", classes="heading")
                 yield DataTable(id="waypoints", cursor_type="row")
 
@@ -77,10 +81,22 @@ class TeachView(Vertical):
             )
         )
 
+    def show_arm(self, snap: Snapshot) -> None:
+        """The arm views follow the arm; the path goes through the captured waypoints."""
+        if snap.state is not None:
+            self.query_one("#teach-arm", ArmView).show(q=snap.state.q)
+
     def show_waypoints(self, snap: Snapshot) -> None:
         table = self.query_one("#waypoints", DataTable)
         if table.row_count == len(snap.waypoints):
             return
+        path = None
+        if len(snap.waypoints) >= 2:
+            taught = Movement("taught", self.robot.name, self.robot.joint_names, waypoints=tuple(snap.waypoints))
+            path = planned_path(taught, self.robot)
+        self.query_one("#teach-arm", ArmView).show(
+            path=path, waypoints=np.array([w.q for w in snap.waypoints]).reshape(-1, 3), keep_path=False
+        )
         table.clear()
         for i, w in enumerate(snap.waypoints, start=1):
             table.add_row(
@@ -142,11 +158,13 @@ class ExecuteView(Horizontal):
     def __init__(self, worker: ArmWorker, robot: Robot, library: Library, **kwargs):
         super().__init__(**kwargs)
         self.worker, self.robot, self.library = worker, robot, library
+        self.movements: dict[str, Movement] = {}
 
     def compose(self) -> ComposeResult:
         with Vertical(id="execute-left", classes="panel"):
             yield Static("Movements (enter executes)", classes="heading")
             yield DataTable(id="run-list", cursor_type="row")
+            yield ArmView(self.robot.params, id="execute-arm")
             yield Static(id="run-settings")
         with Vertical(id="charts", classes="panel"):
             for j, name in enumerate(self.robot.joint_names):
@@ -167,10 +185,33 @@ class ExecuteView(Horizontal):
 
     def show_movements(self, movements: dict[str, Movement]) -> None:
         table = self.query_one("#run-list", DataTable)
+        keep = _selected(table)
+        self.movements = movements
         table.clear()
         for name in sorted(movements):
             m = movements[name]
             table.add_row(name, f"{m.duration:.1f}", "demo" if m.is_demo else m.taught, key=name)
+        if keep in movements:
+            table.move_cursor(row=table.get_row_index(keep))
+        self.show_selected_path()
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        self.show_selected_path()
+
+    def show_selected_path(self) -> None:
+        """The arm views show the plan of the movement under the cursor, and its waypoints."""
+        name = _selected(self.query_one("#run-list", DataTable))
+        movement = self.movements.get(name) if name else None
+        if movement is None:
+            return
+        waypoints = np.array([w.q for w in movement.waypoints]).reshape(-1, 3)
+        self.query_one("#execute-arm", ArmView).show(
+            path=planned_path(movement, self.robot), waypoints=waypoints, keep_path=False
+        )
+
+    def show_arm(self, snap: Snapshot) -> None:
+        if snap.state is not None:
+            self.query_one("#execute-arm", ArmView).show(q=snap.state.q)
 
     def show_plot(self, snap: Snapshot) -> None:
         rows = snap.plot[-200:]
@@ -322,6 +363,15 @@ class LibraryView(Vertical):
         except (MovementError, OSError) as exc:
             self.app.notify(str(exc), severity="error", timeout=8)
         self.post_message(LibraryChanged())
+
+
+def planned_path(movement: Movement, robot: Robot) -> np.ndarray | None:
+    """The joint angles (N, 3) [rad] of a movement's plan at :data:`PATH_RATE`, or None if it
+    has none (a movement that cannot be planned is refused when executed, with the reason)."""
+    try:
+        return plan(movement, robot, PATH_RATE).q
+    except (MovementError, TrajectoryError, ValueError):
+        return None
 
 
 def _selected(table: DataTable) -> str | None:
