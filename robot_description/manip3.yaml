@@ -145,7 +145,7 @@ visual:
   column_radius: {value: 0.03, unit: m, source: "decision (display only)"}
   arm_radius: {value: 0.015, unit: m, source: "decision (display only)"}
   joint_radius: {value: 0.025, unit: m, source: "decision (display only)"}
-  tool_radius: {value: 0.008, unit: m, source: "decision (display only)"}
+  tool_radius: {value: 0.012, unit: m, source: "decision (display only)"}
   tablet_x: {value: 0.21, unit: m, source: "decision (display only): the drawing tablet under demo_square"}
   tablet_height: {value: 0.27, unit: m, source: "decision (display only): the tablet plane the demos draw on"}
   tablet_size: {value: 0.2, unit: m, source: "decision (display only)"}

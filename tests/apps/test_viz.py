@@ -17,7 +17,15 @@ from manip_apps.preview import Preview, connect
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACT = ROOT / "artifacts" / "preview_screenshot.png"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-COLUMN_RGB = (204, 115, 25)  # the URDF's column colour, 0.80 0.45 0.10
+#: the URDF's colours (src/manip/model/urdf.py) as 8-bit RGB: every link must show in the screenshot
+LINK_RGB = {
+    "base": (64, 64, 71),
+    "column": (204, 115, 25),
+    "upper arm and forearm": (38, 115, 204),
+    "joints": (25, 25, 25),
+    "tool": (217, 25, 25),
+}
+CONTROLS_BAR = 25  #: [px] meshcat's "Open Controls" bar at the top, black like the joints
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +45,23 @@ def test_scene_holds_the_arm_and_the_path(preview):
     for item in ("path", "table", "tablet", "workspace"):
         assert f"/meshcat/manip/{item}" in paths
     assert sum(p.startswith("/meshcat/manip/waypoints/") for p in paths) >= 5
+
+
+def test_meshcat_grid_is_hidden_and_the_preview_starts_in_a_pose_showing_every_link(preview, robot):
+    import base64
+    import re
+
+    import umsgpack
+
+    from manip_apps.preview import show_pose
+
+    blobs = re.findall(r'"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', preview.scene_html())
+    commands = [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+    grid = [c for c in commands if c.get("path") == "/Grid" and c.get("property") == "visible"]
+    assert grid and grid[-1]["value"] is False  # the grey band across the top of the view
+    pose = show_pose(robot)
+    points = robot.fk(pose)
+    assert pose[1] > 0.3 and points[2] > robot.params.visual.tablet_height  # out of the column, above the tablet
 
 
 def test_a_second_preview_reuses_the_running_server(preview):
@@ -63,8 +88,8 @@ def test_preview_command_without_a_browser():
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
 
 
-def screenshot(url: str, path: Path, profile: Path) -> int:
-    """Headless Chromium screenshot of the page; returns how many pixels show the column's colour."""
+def screenshot(url: str, path: Path, profile: Path) -> dict[str, int]:
+    """Headless Chromium screenshot of the page; how many pixels show each link's colour."""
     from PIL import Image
 
     subprocess.run(
@@ -91,19 +116,25 @@ def screenshot(url: str, path: Path, profile: Path) -> int:
         check=False,
     )
     if not path.is_file():
-        return 0
-    rgb = np.asarray(Image.open(path).convert("RGB")).astype(int)
-    return int((np.abs(rgb - np.array(COLUMN_RGB)).max(axis=2) < 40).sum())
+        return dict.fromkeys(LINK_RGB, 0)
+    rgb = np.asarray(Image.open(path).convert("RGB")).astype(int)[CONTROLS_BAR:]
+    # within 60 per channel: the links are lit (Lambert shading), the column is translucent
+    return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
 
 
 @pytest.mark.skipif(
     CHROMIUM is None, reason="no Chromium on this machine: `sudo sh scripts/ensure-browser.sh` installs it (CI does)"
 )
-def test_browser_shows_the_arm(preview, tmp_path):
+def test_browser_shows_every_link_of_the_arm(preview, tmp_path):
+    """Issue 16: at q = 0 the links hung inside the column and only the column showed; the
+    preview's own pose shows every link (the column is translucent for q = 0 too)."""
+    from manip_apps.preview import show_pose
+
+    preview.display(show_pose(preview.robot))  # other tests (the command) may have moved it
     ARTIFACT.parent.mkdir(exist_ok=True)
-    shown = 0
+    shown = dict.fromkeys(LINK_RGB, 0)
     for attempt in range(3):  # the scene streams in over a websocket: give it a few chances
         shown = screenshot(preview.url, ARTIFACT, tmp_path / f"profile{attempt}")
-        if shown > 150:
+        if min(shown.values()) > 30:
             break
-    assert shown > 150, f"the screenshot {ARTIFACT} shows {shown} pixels of the arm's colour"
+    assert min(shown.values()) > 30, f"the screenshot {ARTIFACT} shows these pixels of each link's colour: {shown}"

@@ -102,6 +102,20 @@ def connect(reuse: bool = True):
     return vis, state["web_url"], False
 
 
+#: [rad] the pose the preview shows until it plays a plan or follows an arm: every link in
+#: sight (at q = 0 the arms hang along the column, which is drawn translucent for them)
+SHOW_POSE = (0.5, 0.9, 0.9)
+
+
+def show_pose(robot: Robot) -> np.ndarray:
+    """:data:`SHOW_POSE` for an arm of three joints, clipped into the joint limits; zeros else."""
+    if robot.nq != len(SHOW_POSE):
+        return np.zeros(robot.nq)
+    lower = np.array([j.lower for j in robot.params.joints])
+    upper = np.array([j.upper for j in robot.params.joints])
+    return np.clip(np.array(SHOW_POSE), lower, upper)
+
+
 class Preview:
     """The arm in a meshcat scene, with paths, markers and motion."""
 
@@ -132,22 +146,28 @@ class Preview:
         self._thread: threading.Thread | None = None
         self.draw_scene()
         self.frame_camera()
-        self.display(np.zeros(robot.nq))
+        self.display(show_pose(robot))
 
     def frame_camera(self) -> None:
         """Look at the arm from the front-right, at its mid height (meshcat's camera is y-up)."""
         import meshcat.transformations as tf
 
         height = getattr(self.robot.params.geometry, "L1", 0.4)
-        self.vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, 0.5 * height]))
+        self.vis["/Cameras/default"].set_transform(tf.translation_matrix([0.1 * height, 0.0, 0.75 * height]))
         self.vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [1.1 * height, 0.45 * height, 1.3 * height]
+            "position", [0.75 * height, 0.3 * height, 1.4 * height]
         )
 
     def draw_scene(self) -> None:
         import meshcat.geometry as g
         import meshcat.transformations as tf
 
+        # meshcat's own ground grid: edge-on from our camera it crossed the view as a grey
+        # band above the arm; the table below stands for the ground
+        self.vis["/Grid"].set_property("visible", False)
+        # a plain light background: the links' colours stand out (meshcat's is a blue gradient)
+        self.vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
+        self.vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.85])
         v = self.robot.params.visual
         table = self.vis["manip/table"]
         table.set_object(
@@ -286,6 +306,8 @@ def run(
         out(
             f"{movement.name}: {plan.duration:.1f} s, its tool path in orange{', waypoints in red' if waypoints else ''}"
         )
+    if movement is None and follow is None:
+        out(f"no movement and no arm: the arm in a display pose, q = {list(show_pose(robot))} rad")
     try:
         while True:
             if plan is not None:

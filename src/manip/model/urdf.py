@@ -21,7 +21,7 @@ BASE_LINK = "base"
 
 _COLOURS = {  # display only
     "base": "0.25 0.25 0.28 1",
-    "column": "0.80 0.45 0.10 1",
+    "column": "0.80 0.45 0.10 0.4",  # translucent: the arms hanging at q = 0 show through
     "arm": "0.15 0.45 0.80 1",
     "joint": "0.10 0.10 0.10 1",
     "tool": "0.85 0.10 0.10 1",
