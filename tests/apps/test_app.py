@@ -251,7 +251,9 @@ async def _ready(pilot):
 
 
 @pytest.mark.parametrize("view", ["t", "e", "l", "question_mark"])
-def test_snapshot_of_each_view(snap_compare, view):
+@pytest.mark.parametrize("size", [(160, 48), (100, 30)], ids=lambda s: f"{s[0]}x{s[1]}")
+def test_snapshot_of_each_view(snap_compare, view, size):
+    """Each view at a large and a small terminal: every word whole (issue 16, layout)."""
     app = build(library=SNAPSHOT_LIBRARY, realtime=False)
 
     async def run_before(pilot):
@@ -259,7 +261,7 @@ def test_snapshot_of_each_view(snap_compare, view):
         await pilot.press(view)
         await pilot.pause(0.3)
 
-    assert snap_compare(app, terminal_size=(150, 42), run_before=run_before)
+    assert snap_compare(app, terminal_size=size, run_before=run_before)
 
 
 def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path, monkeypatch):

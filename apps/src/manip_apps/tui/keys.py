@@ -94,6 +94,11 @@ def lines(rows: tuple[KeyRow, ...], label_width: int = 11) -> list[str]:
     return [f"  {_escape(f'{row.label:<{label_width}}')} {row.description}" for row in rows]
 
 
+def hints(rows: tuple[KeyRow, ...]) -> list[str]:
+    """The rows as short hints, ``key what``, for a view's foot (plain text, not markup)."""
+    return [f"{row.label} {row.description}" for row in rows]
+
+
 def _escape(text: str) -> str:
     """``text`` shown as it is by Textual markup (``[`` would open a tag)."""
     return text.replace("[", r"\[")

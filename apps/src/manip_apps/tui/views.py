@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
@@ -22,7 +23,7 @@ from manip.movements.library import Library, Movement, MovementError, plan
 from . import keys
 from .arm_view import ArmView
 from .commands import Capture, DropWaypoint, Execute, FreeDrive, JogContinuous, JogJoint, JogTool, Save, ToggleRecording
-from .widgets import Chart, ChoiceScreen, ConfirmScreen, NameScreen
+from .widgets import Chart, ChoiceScreen, ConfirmScreen, KeyHints, NameScreen
 from .worker import ArmWorker, Snapshot
 
 PATH_RATE = 50.0  #: [Hz] samples of a planned path drawn in the arm views
@@ -57,7 +58,8 @@ class TeachView(Vertical):
 
     def on_mount(self) -> None:
         table = self.query_one("#waypoints", DataTable)
-        table.add_columns("#", *self.robot.joint_names, "x (m)", "y (m)", "z (m)", "after (s)")
+        # Text, not markup: "[rad]" is a unit; narrow columns, so the table fits 100 columns
+        table.add_columns("#", *(Text(label) for label in ("q [rad]", "tool [mm]", "after [s]")))
         table.can_focus = False  # the view keeps the focus: its arrows jog
         self.show_help()
 
@@ -99,12 +101,8 @@ class TeachView(Vertical):
         )
         table.clear()
         for i, w in enumerate(snap.waypoints, start=1):
-            table.add_row(
-                str(i),
-                *(f"{v:+.3f}" for v in w.q),
-                *(f"{v:+.3f}" for v in (w.cartesian or (np.nan,) * 3)),
-                f"{w.duration:.2f}",
-            )
+            tool = " ".join(f"{v * 1e3:.0f}" for v in w.cartesian) if w.cartesian is not None else "-"
+            table.add_row(str(i), " ".join(f"{v:.2f}" for v in w.q), tool, f"{w.duration:.2f}")
 
     # ------------------------------------------------------------------ actions
 
@@ -259,6 +257,7 @@ class LibraryView(Vertical):
         with Vertical(classes="panel"):
             yield DataTable(id="library-table", cursor_type="row")
             yield Static(id="library-problems")
+            yield KeyHints(keys.hints(keys.LIBRARY), id="library-keys")
 
     def on_mount(self) -> None:
         self.query_one("#library-table", DataTable).add_columns(

@@ -80,6 +80,31 @@ class Chart(Widget):
         return header + Text("\n") + braille_lines(self.series, width, height, self.series_colors)
 
 
+class KeyHints(Widget):
+    """Key hints ``key what``, packed into lines of the widget's width: a hint never breaks."""
+
+    DEFAULT_CSS = "KeyHints { height: auto; color: $text-muted; }"
+
+    def __init__(self, hints: list[str], **kwargs):
+        super().__init__(**kwargs)
+        self.hints = hints
+
+    def lines(self, width: int) -> list[str]:
+        out: list[str] = []
+        for hint in self.hints:
+            if out and len(out[-1]) + 3 + len(hint) <= width:
+                out[-1] += "   " + hint
+            else:
+                out.append(hint)
+        return out
+
+    def get_content_height(self, container, viewport, width: int) -> int:
+        return len(self.lines(width))
+
+    def render(self) -> Text:
+        return Text("\n".join(self.lines(self.size.width)))
+
+
 class NameScreen(ModalScreen[str | None]):
     """Asks for a name (a new movement, a rename, a file path)."""
 
