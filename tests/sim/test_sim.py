@@ -193,3 +193,30 @@ def test_compiled_plant_is_cached_across_processes(tmp_path):
     }
     assert entries == dict.fromkeys(entries, 1), entries  # one compiled overload each, whatever the number of processes
     assert max(runs[1:]) < 0.5 * runs[0], runs  # the later processes did not compile
+
+
+@pytest.mark.parametrize("which", ["arm", "rig"])
+def test_experiment_figure_text_overlaps_nothing(which):
+    """Issue 16: the rig figure's title lay over the panel titles, and the error axis labels
+    crowded the panels to their left. Every text's box must stay clear of the others and of
+    the axes it does not belong to."""
+    from manip.analysis import experiments
+    from manip.analysis.plotting import pyplot
+
+    fig = experiments.figure(experiments.run(experiments.SETUPS[which], runs=1))
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [("suptitle", fig._suptitle.get_window_extent(renderer))]  # matplotlib keeps it there
+    for k, ax in enumerate(fig.axes):
+        boxes += [(f"axes {k} title", ax.title.get_window_extent(renderer))]
+        boxes += [(f"axes {k} y label", ax.yaxis.label.get_window_extent(renderer))]
+    texts = [(name, box) for name, box in boxes if box.width > 0]
+    for i, (a, box_a) in enumerate(texts):
+        for b, box_b in texts[i + 1 :]:
+            assert not box_a.overlaps(box_b), f"{a} overlaps {b}"
+    for name, box in texts:
+        for k, ax in enumerate(fig.axes):
+            if name.startswith(f"axes {k} "):
+                continue
+            assert not box.overlaps(ax.get_window_extent(renderer)), f"{name} overlaps axes {k}"
+    pyplot().close(fig)

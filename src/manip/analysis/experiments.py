@@ -185,14 +185,22 @@ def _wrap(text: str) -> list[str]:
 
 
 def figures(result: ExperimentResult, directory: Path) -> list[Path]:
-    """Reference vs actual position and the action value per joint (thesis Fig. 30-37, 12-14)."""
-    from manip.analysis.plotting import pyplot, save
+    """The experiment's figure as ``experiment_<robot>.png`` in ``directory``."""
+    from manip.analysis.plotting import save
+
+    return [save(figure(result), Path(directory) / f"experiment_{result.setup.robot}.png")]
+
+
+def figure(result: ExperimentResult):
+    """Reference vs actual position, tracking error and action value per joint (thesis Fig.
+    30-37, 12-14) of run 1 of each controller: a matplotlib Figure, laid out (constrained)."""
+    from manip.analysis.plotting import pyplot
 
     plt = pyplot()
     setup = result.setup
     names = Robot.load(setup.robot).joint_names
     n = len(names)
-    fig, axes = plt.subplots(n, 3, figsize=(14, 3.2 * n), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(n, 3, figsize=(14, 3.2 * n), squeeze=False, sharex=True, layout="constrained")
     for i in range(n):
         ref = next(iter(result.first_runs.values()))
         axes[i, 0].plot(ref.t, ref.q_ref[:, i], "k--", linewidth=1.5, label="reference")
@@ -213,4 +221,4 @@ def figures(result: ExperimentResult, directory: Path) -> list[Path]:
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(f"{setup.robot}: {setup.movement} movement, run 1 ({setup.mismatch.describe()})", fontsize=10)
-    return [save(fig, Path(directory) / f"experiment_{setup.robot}.png")]
+    return fig
