@@ -147,25 +147,67 @@ def test_feedforward_mode_checked(robot):
         Mismatch(mass=0.0)
 
 
-@pytest.mark.parametrize("which,controllers", [("arm", ["pid", "ff"]), ("rig", ["pid", "static", "dynamic"])])
-def test_experiment_commands(tmp_path, which, controllers):
-    out = subprocess.run(
-        [sys.executable, "-m", "manip_apps.cli", "experiment", which, "--runs", "2", "--json", "--out", str(tmp_path)],
+def _experiment(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "experiment", *args],
         capture_output=True,
         text=True,
         check=True,
         timeout=300,
-    ).stdout
-    result = json.loads(out)
+    )
+
+
+@pytest.mark.parametrize("which,controllers", [("arm", ["pid", "ff"]), ("rig", ["pid", "static", "dynamic"])])
+def test_experiment_commands(tmp_path, which, controllers):
+    result = json.loads(_experiment(which, "--runs", "3", "--json", "--out", str(tmp_path)).stdout)
     for name in controllers:
-        assert len(result[name]["mse"]) == 2 and len(result[name]["mean_mse"]) == (3 if which == "arm" else 1)
-    if which == "rig":  # the thesis's ranking
-        mean = {c: result[c]["mean_mse"][0] for c in controllers}
-        assert mean["pid"] > mean["static"] > mean["dynamic"]
-    else:
-        assert all(p > f for p, f in zip(result["pid"]["mean_mse"], result["ff"]["mean_mse"]))
+        assert len(result[name]["mse"]) == 3 and len(result[name]["mean_mse"]) == (3 if which == "arm" else 1)
+        # the runs differ as a real arm's would (friction, cable preload, start pose), not by noise alone
+        assert min(result[name]["relative_spread"]) > 0.005, result[name]["relative_spread"]
     for path in result["figures"]:
         assert open(path, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    # the agreement says what the numbers say
+    for a in result["agreement"]:
+        j = 0 if which == "rig" else ["column", "shoulder", "elbow"].index(a["joint"])
+        sim = result[a["worse"]]["mean_mse"][j] / result[a["better"]]["mean_mse"][j]
+        thesis = result["thesis_mean_mse"][a["worse"]][j] / result["thesis_mean_mse"][a["better"]][j]
+        assert sim == pytest.approx(a["simulation_ratio"]) and thesis == pytest.approx(a["thesis_ratio"])
+        assert thesis > 1
+        assert a["agrees"] == (sim > 1)
+    verdicts = {(a["joint"], a["better"], a["worse"]): a["agrees"] for a in result["agreement"]}
+    if which == "rig":  # the thesis's ranking, every pair
+        assert len(verdicts) == 3 and all(verdicts.values())
+    else:  # the thesis ranks PID first on the column; the simulation does not (docs/fidelity.md)
+        assert verdicts == {
+            ("column", "pid", "ff"): False,
+            ("shoulder", "ff", "pid"): True,
+            ("elbow", "ff", "pid"): True,
+        }
+
+
+def test_the_table18_friction_variant_reproduces_the_thesis_column_and_says_so(tmp_path):
+    text = _experiment("arm", "--runs", "2", "--variant", "table18-friction", "--out", str(tmp_path)).stdout
+    lines = {line.split()[0]: line for line in text.splitlines() if line.rstrip().endswith(("agrees", "DISAGREES"))}
+    assert lines["column"].endswith("-> agrees") and "pid better than ff" in lines["column"]
+    assert lines["elbow"].endswith("-> DISAGREES")  # the price: Table 18's elbow friction is far off its drive's
+    assert "Variant table18-friction" in text and "2 of 3 rankings agree" in text
+
+
+def test_one_reading_puts_both_tables_pid_figures_within_3x(robot):
+    from manip.analysis.calibration import search
+    from manip.analysis.experiments import CALIBRATED_GAIN_SCALE, CALIBRATED_SEGMENTS
+
+    readings = search(gain_scales=(1.0, CALIBRATED_GAIN_SCALE, 180 / np.pi), segments=(1.5, 2.0, 4.0))
+    best = readings[0]
+    assert (best.gain_scale, best.arm_segment, best.rig_segment) == (
+        CALIBRATED_GAIN_SCALE,
+        CALIBRATED_SEGMENTS["manip3"],
+        CALIBRATED_SEGMENTS["test_rig"],
+    )
+    assert best.worst < 3.0, best.ratios  # docs/fidelity.md: 2.56x
+    volts_per_rad = min(r.worst for r in readings if r.gain_scale == 1.0)
+    volts_per_degree = min(r.worst for r in readings if r.gain_scale > 50)
+    assert volts_per_rad > 100 and volts_per_degree > 10  # neither natural unit comes near
 
 
 @pytest.mark.slow

@@ -16,17 +16,56 @@ from pathlib import Path
 
 import numpy as np
 
+from manip.errors import InputError
 from manip.model.robot import Robot
 from manip.motion.trajectory import movement
 from manip.sim import Mismatch, SimOptions, simulate
 
 THESIS_TABLE_20 = {"pid": [4.6e-5, 1.58e-4, 1.05e-4], "ff": [2.0e-4, 2.38e-5, 8.42e-6]}  # rad^2
 THESIS_TABLE_3 = {"pid": [5.881e-4], "static": [5.003e-4], "dynamic": [3.276e-5]}  # rad^2
+THESIS_RUN_SPREAD = 0.03  #: the runs of the thesis's Table 3 spread about +-3 % about their mean
+
+#: The one reading of the thesis's unknowns that puts every simulated PID figure of both
+#: tables within 3x of the thesis's at once (docs/fidelity.md, `manip experiment calibrate`):
+#: the Table 19 / Table 2 gains x 11.22, the comparison movement's segments 1.5 s, the
+#: rig's 4 s (worst factor 2.56). No unit we can name gives the factor (V/deg: 57.3).
+CALIBRATED_GAIN_SCALE = 11.22
+CALIBRATED_SEGMENTS = {"manip3": 1.5, "test_rig": 4.0}  #: [s]
+
+
+@dataclass(frozen=True)
+class RunVariation:
+    """What differs between the runs of an experiment, as on a real arm; drawn per run from
+    the run's seed. ``friction``: relative standard deviation of the plant's friction;
+    ``cable_rest`` [rad]: standard deviation of the cable's rest angle (its preload), when
+    a cable is modelled; ``start`` [rad]: of the start pose's offset from the movement's
+    first point, per joint."""
+
+    friction: float = 0.03
+    cable_rest: float = 0.1
+    start: float = 0.002
+
+    def draw(self, seed: int, mismatch: Mismatch, n: int) -> tuple[Mismatch, tuple[float, ...]]:
+        rng = np.random.default_rng(seed)
+        friction = mismatch.friction * max(0.0, 1.0 + self.friction * rng.standard_normal())
+        rest = mismatch.cable_rest + (self.cable_rest * rng.standard_normal() if mismatch.cable_spring else 0.0)
+        offset = tuple(float(v) for v in self.start * rng.standard_normal(n))
+        return dataclasses.replace(mismatch, friction=friction, cable_rest=rest), offset
+
+    def describe(self) -> str:
+        return (
+            f"per run: friction ±{self.friction:.0%}, cable preload ±{self.cable_rest:g} rad, "
+            f"start pose ±{self.start * 1e3:g} mrad (standard deviations)"
+        )
 
 
 @dataclass(frozen=True)
 class ExperimentSetup:
-    """What an experiment runs: controllers (name -> feedforward mode), runs, plant, noise."""
+    """What an experiment runs: controllers (name -> feedforward mode), runs, plant, noise.
+
+    ``ff_friction``: the friction set the dynamic feedforward uses (default the drives');
+    ``gain_scale``: the file's PID gains times this; ``segment_duration`` [s]: the
+    movement's segments (default the file's)."""
 
     robot: str
     movement: str
@@ -36,12 +75,21 @@ class ExperimentSetup:
     noise_std: float  #: [rad] per encoder reading
     seed: int
     thesis: dict
+    variation: RunVariation = RunVariation()
+    variant: str = "default"
+    ff_friction: str | None = None
+    gain_scale: float = 1.0
+    segment_duration: float | None = None
 
     def describe(self) -> str:
-        return (
+        text = (
             f"{self.runs} runs per controller; plant vs model: {self.mismatch.describe()}; "
-            f"encoder quantization + noise {self.noise_std:g} rad (seeds {self.seed}..{self.seed + self.runs - 1})"
+            f"encoder quantization + noise {self.noise_std:g} rad (seeds {self.seed}..{self.seed + self.runs - 1}); "
+            f"{self.variation.describe()}"
         )
+        if self.variant != "default":
+            text += f". Variant {self.variant}: {VARIANTS[self.variant][0]}"
+        return text
 
 
 ARM = ExperimentSetup(
@@ -68,6 +116,47 @@ RIG = ExperimentSetup(
 
 SETUPS = {"arm": ARM, "rig": RIG}
 
+#: Named variants of the experiments: (what changes, the changes). `manip experiment arm
+#: --variant NAME`.
+VARIANTS: dict[str, tuple[str, dict]] = {
+    "table18-friction": (
+        "the feedforward uses the thesis's hand-tuned Table 18 friction (viscous only) instead of the drives' "
+        "model: it reproduces the thesis's column ranking (PID better), and ruins the elbow's",
+        {"ff_friction": "table18_viscous"},
+    ),
+    "stiff-cable": (
+        "the column's cable 5 N m/rad instead of 1.5: PID and PID + feedforward tie on the column",
+        {"mismatch": Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=5.0)},
+    ),
+    "calibrated": (
+        f"gains x{CALIBRATED_GAIN_SCALE:g} and the segment durations of docs/fidelity.md, the one reading "
+        "that puts both tables' PID figures within 3x of the thesis's",
+        {"gain_scale": CALIBRATED_GAIN_SCALE},
+    ),
+}
+
+
+def with_variant(setup: ExperimentSetup, name: str) -> ExperimentSetup:
+    """``setup`` changed as the variant ``name`` says (``default``: unchanged)."""
+    if name == "default":
+        return setup
+    if name not in VARIANTS:
+        raise InputError(f"no experiment variant {name!r}; variants: default, {', '.join(VARIANTS)}")
+    changes = dict(VARIANTS[name][1])
+    if name == "calibrated":
+        changes["segment_duration"] = CALIBRATED_SEGMENTS[setup.robot]
+    elif "ff_friction" in changes:
+        try:
+            Robot.load(setup.robot).params.friction(changes["ff_friction"])
+        except InputError:
+            raise InputError(
+                f"the variant {name!r} is for the arm: {setup.robot}'s parameter file has no friction set "
+                f"{changes['ff_friction']!r}"
+            ) from None
+    elif "mismatch" in changes and not setup.mismatch.cable_spring:
+        raise InputError(f"the variant {name!r} changes the column's cable, and {setup.robot} has none")
+    return dataclasses.replace(setup, variant=name, **changes)
+
 
 @dataclass(frozen=True)
 class ExperimentResult:
@@ -78,18 +167,32 @@ class ExperimentResult:
     def mean_mse(self, controller: str) -> np.ndarray:
         return self.mse[controller].mean(axis=0)
 
+    def spread(self, controller: str) -> np.ndarray:
+        """Relative standard deviation (n,) of the runs' MSE about their mean."""
+        runs = self.mse[controller]
+        if len(runs) < 2:
+            return np.zeros(runs.shape[1])
+        return runs.std(axis=0, ddof=1) / runs.mean(axis=0)
+
     def as_dict(self) -> dict:
-        out = {
-            name: {"mse": self.mse[name].tolist(), "mean_mse": self.mean_mse(name).tolist()}
+        out: dict = {
+            name: {
+                "mse": self.mse[name].tolist(),
+                "mean_mse": self.mean_mse(name).tolist(),
+                "relative_spread": self.spread(name).tolist(),
+            }
             for name in self.setup.controllers
         }
         out["setup"] = {
             "robot": self.setup.robot,
             "movement": self.setup.movement,
+            "variant": self.setup.variant,
             "runs": self.setup.runs,
             "mismatch": dataclasses.asdict(self.setup.mismatch),
+            "variation": dataclasses.asdict(self.setup.variation),
             "noise_std": self.setup.noise_std,
             "seed": self.setup.seed,
+            "gain_scale": self.setup.gain_scale,
             "feedforward": {
                 k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()
             },
@@ -98,33 +201,100 @@ class ExperimentResult:
         out["thesis_mean_mse"] = {
             k: [v if math.isfinite(v) else None for v in values] for k, values in self.setup.thesis.items()
         }
+        out["agreement"] = [dataclasses.asdict(a) for a in agreement(self)]
         return out
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """Whether the simulation ranks two controllers on a joint as the thesis does."""
+
+    joint: str
+    better: str  #: the controller with the lower MSE in the thesis
+    worse: str
+    simulation_ratio: float  #: mean MSE of ``worse`` / of ``better`` in the simulation (> 1: the order holds)
+    thesis_ratio: float  #: the same of the thesis's means (> 1 by the choice of names)
+    agrees: bool
+
+
+def agreement(result: ExperimentResult) -> list[Agreement]:
+    """For every joint and pair of controllers the thesis has figures for: the thesis's
+    order (lower MSE first) and whether the simulation's is the same."""
+    setup = result.setup
+    names = Robot.load(setup.robot).joint_names
+    known = [c for c in setup.controllers if all(math.isfinite(v) for v in setup.thesis[c])]
+    out = []
+    for j, joint in enumerate(names):
+        for i, a in enumerate(known):
+            for b in known[i + 1 :]:
+                ta, tb = setup.thesis[a][j], setup.thesis[b][j]
+                better, worse = (a, b) if ta <= tb else (b, a)
+                thesis_ratio = max(ta, tb) / min(ta, tb)
+                sim = result.mean_mse(worse)[j] / result.mean_mse(better)[j]
+                out.append(Agreement(joint, better, worse, float(sim), float(thesis_ratio), bool(sim > 1.0)))
+    return out
+
+
+def agreement_lines(result: ExperimentResult) -> list[str]:
+    """The agreement in words, a line per joint and pair, and a count."""
+    found = agreement(result)
+    table = "Table 20" if result.setup.robot == "manip3" else "Table 3"
+    lines = [f"ranking against the thesis's {table} (per joint, each pair of controllers):"]
+    for a in found:
+        verdict = "agrees" if a.agrees else "DISAGREES"
+        lines.append(
+            f"  {a.joint:<9} thesis: {a.better} better than {a.worse} ({a.thesis_ratio:.1f}x); simulation: "
+            + (
+                f"the same ({a.simulation_ratio:.1f}x)"
+                if a.agrees
+                else f"{a.worse} better ({1 / a.simulation_ratio:.1f}x)"
+            )
+            + f"  -> {verdict}"
+        )
+    agree = sum(a.agrees for a in found)
+    lines.append(f"  {agree} of {len(found)} rankings agree with the thesis")
+    return lines
 
 
 def run(setup: ExperimentSetup, runs: int | None = None, model_params: Path | None = None) -> ExperimentResult:
     """Run every controller ``runs`` times (default: the setup's) and collect the MSEs.
 
+    Run k of every controller meets the same plant (seed + k draws its friction, cable
+    preload and start pose, :class:`RunVariation`) and the same encoder noise.
     ``model_params``: an identified model overlay (``manip identify``); it adds the
     controller ``ff_identified`` (PID + feedforward from the identified model).
     """
-    from manip.control.controllers import Feedforward
+    from manip.control.controllers import Feedforward, gains_matrix
+    from manip.motion.trajectory import rest_to_rest
 
     setup = setup if runs is None else dataclasses.replace(setup, runs=runs)
     robot = Robot.load(setup.robot)
+    controllers: dict = {
+        name: Feedforward(robot, mode, friction=setup.ff_friction) if mode == "dynamic" else mode
+        for name, mode in setup.controllers.items()
+    }
     if model_params is not None:
         from manip.analysis.identify import IdentifiedModel
 
         identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(model_params)))
-        controllers = dict(setup.controllers) | {"ff_identified": identified}
+        controllers["ff_identified"] = identified
         thesis = dict(setup.thesis) | {"ff_identified": [float("nan")] * robot.nq}
-        setup = dataclasses.replace(setup, controllers=controllers, thesis=thesis)
-    traj = movement(robot.params, setup.movement, robot.params.control.rate)
+        setup = dataclasses.replace(
+            setup, controllers=dict(setup.controllers) | {"ff_identified": identified}, thesis=thesis
+        )
+    rate = robot.params.control.rate
+    if setup.segment_duration is None:
+        traj = movement(robot.params, setup.movement, rate)
+    else:
+        traj = rest_to_rest(robot.params.movements[setup.movement].poses, setup.segment_duration, rate)
+    gains = gains_matrix(robot.params) * setup.gain_scale
     mse, first = {}, {}
-    for name, mode in setup.controllers.items():
+    for name, mode in controllers.items():
         rows = []
         for k in range(setup.runs):
-            options = SimOptions(noise_std=setup.noise_std, seed=setup.seed + k)
-            result = simulate(robot, traj, mode, setup.mismatch, options)
+            plant, offset = setup.variation.draw(setup.seed + k, setup.mismatch, robot.nq)
+            options = SimOptions(noise_std=setup.noise_std, seed=setup.seed + k, start_offset=offset)
+            result = simulate(robot, traj, mode, plant, options, gains=gains)
             rows.append(result.mse)
             if k == 0:
                 first[name] = result
@@ -138,20 +308,20 @@ TABLE_WIDTH = 100  #: [characters] the widest line :func:`table` writes
 def table(result: ExperimentResult) -> str:
     """The MSE table (analogue of Table 20 / Table 3) within :data:`TABLE_WIDTH` columns.
 
-    A row per controller and source (this simulation: mean ± standard deviation over the
-    runs; the thesis's mean, or "none" where the thesis has no such controller), a column
-    per joint, then the ratios of the means to the first controller's. MSE in rad^2."""
+    A row per controller and source (this simulation: mean and the runs' relative spread;
+    the thesis's mean, or "none" where the thesis has no such controller), a column per
+    joint, the ratios of the means to the first controller's, then whether each ranking
+    agrees with the thesis's. MSE in rad^2."""
     setup = result.setup
     names = Robot.load(setup.robot).joint_names
     label_width, cell_width = 26, 22
     lines = [*_wrap(f"{setup.robot}: {setup.movement} movement. {setup.describe()}"), ""]
-    lines.append(f"tracking MSE per joint [rad^2]: simulation mean ± standard deviation of {setup.runs} runs")
+    lines.append(f"tracking MSE per joint [rad^2]: simulation mean ± relative spread of {setup.runs} runs")
+    lines.append(f"(the thesis's Table 3 runs spread about ±{THESIS_RUN_SPREAD:.0%})")
     lines.append("")
     lines.append(" " * label_width + "".join(f"{name:>{cell_width}}" for name in names))
     for controller in setup.controllers:
-        runs = result.mse[controller]
-        spread = runs.std(axis=0, ddof=1) if len(runs) > 1 else np.zeros(len(names))
-        cells = [f"{m:.3e} ± {s:.1e}" for m, s in zip(runs.mean(axis=0), spread)]
+        cells = [f"{m:.3e} ± {s:.1%}" for m, s in zip(result.mean_mse(controller), result.spread(controller))]
         lines.append(f"{controller:<14}{'simulation':<12}" + "".join(f"{c:>{cell_width}}" for c in cells))
         thesis = [_sci(v) for v in setup.thesis[controller]]
         lines.append(f"{'':<14}{'thesis':<12}" + "".join(f"{c:>{cell_width}}" for c in thesis))
@@ -165,6 +335,8 @@ def table(result: ExperimentResult) -> str:
             thesis = np.array(setup.thesis[base]) / np.array(setup.thesis[controller])
             lines.append(f"{controller:<14}{'simulation':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in sim))
             lines.append(f"{'':<14}{'thesis':<12}" + "".join(f"{_ratio(v):>{cell_width}}" for v in thesis))
+        lines.append("")
+        lines += agreement_lines(result)
     return "\n".join(lines)
 
 

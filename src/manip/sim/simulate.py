@@ -20,7 +20,9 @@ class SimOptions:
 
     ``plant_rate`` [Hz]: RK4 integration rate (a multiple of the control rate, >= it);
     ``quantize``: encoder counts of the parameter file; ``noise_std`` [rad]: Gaussian
-    noise on each reading; ``delay``: the controller sees the previous sample; ``seed``.
+    noise on each reading; ``delay``: the controller sees the previous sample; ``seed``;
+    ``start_offset`` (n,) [rad]: the arm starts at rest this far from the trajectory's
+    first point (empty: on it).
     """
 
     plant_rate: float = 2000.0
@@ -28,6 +30,7 @@ class SimOptions:
     noise_std: float = 0.0
     delay: bool = False
     seed: int = 0
+    start_offset: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,7 @@ def closed_loop_arguments(
         plant.terms,
         kernels.as_array(plant.theta),
         kernels.as_array(plant.P),
-        kernels.as_array(traj.q[0]),
+        kernels.as_array(traj.q[0] + (np.asarray(options.start_offset) if options.start_offset else 0.0)),
         np.zeros(params.n_joints),
         kernels.as_array(traj.q),
         kernels.as_array(traj.dq),

@@ -29,6 +29,7 @@ from .views import ExecuteView, LibraryChanged, LibraryView, TeachView
 from .widgets import HelpScreen
 from .worker import ArmWorker
 
+ARM_VIEW_PERIOD = 0.1  #: [s] the arm views follow the arm at most this often
 TERMINAL_LOST_JOIN = 0.6  #: [s] the arm worker gets to stop the run and park the arm when the terminal goes
 #: what takes the focus in each view: Teach itself (its arrows jog), the others their list
 VIEW_FOCUS = {"teach": "#teach-view", "execute": "#run-list", "library": "#library-table"}
@@ -49,6 +50,7 @@ class ManipApp(App):
         self._shown_version = -1
         self._plotted_until = None
         self._plotted_at = 0.0
+        self._drawn_at = 0.0
         self._status_text = ""
         self._ending = ""
         self._ttys: list[int] = []
@@ -161,11 +163,13 @@ class ManipApp(App):
         message.update(snap.message)
         message.set_class(snap.error, "error")
         self.query_one(TeachView).show_waypoints(snap)
-        if self.view == "teach":
-            self.query_one(TeachView).show_arm(snap)
-        elif self.view == "execute":
-            self.query_one(ExecuteView).show_arm(snap)
         now = time.monotonic()
+        if now - self._drawn_at >= ARM_VIEW_PERIOD:  # the arm views: 10 Hz is smooth enough, and cheaper
+            self._drawn_at = now
+            if self.view == "teach":
+                self.query_one(TeachView).show_arm(snap)
+            elif self.view == "execute":
+                self.query_one(ExecuteView).show_arm(snap)
         if (
             self.view == "execute"
             and snap.plot

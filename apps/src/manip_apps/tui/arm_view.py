@@ -18,14 +18,16 @@ is the arm's plane wherever the column points.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
-from rich.text import Text
+from rich.text import Span, Text
 from textual.widget import Widget
 
 from manip.model.params import ArmGeometry, RobotParams
 
+_BRAILLE = np.array([" "] + [chr(0x2800 + v) for v in range(1, 256)])  #: the character of each dot pattern
 _BITS = np.array([[0x01, 0x08], [0x02, 0x10], [0x04, 0x20], [0x40, 0x80]], dtype=np.int32)  # [row % 4][col % 2]
 
 #: Layers, drawn in this order: a cell takes the style of the last one with a dot in it.
@@ -74,15 +76,16 @@ class BrailleCanvas:
         self.dots[LAYERS.index(layer), rows[inside], cols[inside]] = True
 
     def polyline(self, layer: str, points: np.ndarray) -> None:
-        """Straight segments through ``points`` (N, 2) [m]; finite points only."""
+        """Straight segments through ``points`` (N, 2) [m]; finite points only. Sampled
+        along its length at half a dot, in one vectorised pass."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         points = points[np.isfinite(points).all(axis=1)]
-        if len(points) == 1:
-            self.point(layer, points[0])
-        for a, b in zip(points[:-1], points[1:]):
-            steps = int(np.ceil(np.abs(b - a).max() * self.scale)) + 1
-            t = np.linspace(0.0, 1.0, steps + 1)
-            self._plot(layer, a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+        if len(points) == 0:
+            return
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        samples = max(2, int(np.ceil(along[-1] * self.scale * 2)) + 1)
+        at = np.linspace(0.0, along[-1], samples)
+        self._plot(layer, np.interp(at, along, points[:, 0]), np.interp(at, along, points[:, 1]))
 
     def point(self, layer: str, at, size: int = 0) -> None:
         """A dot at ``at`` (2,) [m], or a (2 size + 1)-dot square."""
@@ -95,27 +98,24 @@ class BrailleCanvas:
         self._plot(layer, centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t))
 
     def rows(self) -> list[Text]:
-        """The drawing, a Text per character row."""
-        h, w = self.height, self.width
-        cells = np.zeros((len(LAYERS), h, w), dtype=np.int32)
-        bits = np.tile(_BITS, (h, w))  # (4h, 2w): each dot's bit in its cell
-        for k in range(len(LAYERS)):
-            weighted = np.where(self.dots[k], bits, 0).reshape(h, 4, w, 2)
-            cells[k] = weighted.sum(axis=(1, 3))
+        """The drawing, a Text per character row (vectorised: a few numpy passes, then one
+        span per run of a style)."""
+        h, w, layers = self.height, self.width, len(LAYERS)
+        dots = self.dots.reshape(layers, h, 4, w, 2)
+        cells = np.zeros((layers, h, w), dtype=np.int32)
+        for i in range(4):  # each of a cell's 8 dots sets its bit
+            for j in range(2):
+                cells |= dots[:, :, i, :, j] * np.int32(_BITS[i, j])
         code = np.bitwise_or.reduce(cells, axis=0)
         has = cells > 0
-        top = np.where(has.any(axis=0), len(LAYERS) - 1 - np.argmax(has[::-1], axis=0), -1)
+        top = np.where(has.any(axis=0), layers - 1 - np.argmax(has[::-1], axis=0), -1)  # (h, w)
         out = []
         for r in range(h):
-            text = Text()
-            chars = "".join(chr(0x2800 + v) if v else " " for v in code[r].tolist())
-            start = 0
-            for c in range(1, w + 1):
-                if c == w or top[r, c] != top[r, start]:
-                    layer = top[r, start]
-                    text.append(chars[start:c], style=STYLES[LAYERS[layer]] if layer >= 0 else "")
-                    start = c
-            out.append(text)
+            plain = "".join(_BRAILLE[code[r]].tolist())
+            row = top[r]
+            edges = np.concatenate([[0], np.flatnonzero(np.diff(row)) + 1, [w]])
+            spans = [Span(int(a), int(b), STYLES[LAYERS[row[a]]]) for a, b in zip(edges[:-1], edges[1:]) if row[a] >= 0]
+            out.append(Text(plain, spans=spans))
         return out
 
 
@@ -170,6 +170,32 @@ class ArmSketch:
         return (-self.reach - margin, self.reach + margin), (-self.reach - margin, self.reach + margin)
 
     def draw_side(self, canvas: BrailleCanvas, scene: Scene) -> None:
+        self.draw_background(canvas, scene, "side")
+        self.draw_arm(canvas, scene, "side")
+
+    def draw_top(self, canvas: BrailleCanvas, scene: Scene) -> None:
+        self.draw_background(canvas, scene, "top")
+        self.draw_arm(canvas, scene, "top")
+
+    def draw_background(self, canvas: BrailleCanvas, scene: Scene, view: str) -> None:
+        """What stays while the arm moves: the reach, the table, the tablet, the path, the waypoints."""
+        if view == "side":
+            self._side_background(canvas)
+        else:
+            self._top_background(canvas)
+        if scene.path is not None and len(scene.path):
+            canvas.polyline("path", self.points(scene.path)[view][:, 3])
+        if scene.waypoints is not None:
+            for at in self.points(scene.waypoints)[view][:, 3]:
+                canvas.point("waypoint", at, size=1)
+
+    def draw_arm(self, canvas: BrailleCanvas, scene: Scene, view: str) -> None:
+        if scene.q is not None:
+            arm = self.points(scene.q)[view]
+            canvas.polyline("arm", arm)
+            canvas.point("tool", arm[3], size=1)
+
+    def _side_background(self, canvas: BrailleCanvas) -> None:
         shoulder = (0.0, self.L1)
         canvas.circle("reach", shoulder, self.reach)
         canvas.polyline("table", np.array([[-self.reach, 0.0], [self.reach, 0.0]]))
@@ -179,9 +205,8 @@ class ArmSketch:
             canvas.polyline(
                 "tablet", np.array([[v.tablet_x - half, v.tablet_height], [v.tablet_x + half, v.tablet_height]])
             )
-        self._draw_scene(canvas, scene, "side")
 
-    def draw_top(self, canvas: BrailleCanvas, scene: Scene) -> None:
+    def _top_background(self, canvas: BrailleCanvas) -> None:
         canvas.circle("reach", (0.0, 0.0), self.reach)
         v = self.visual
         if v.tablet_size > 0:
@@ -189,18 +214,6 @@ class ArmSketch:
             x0, x1 = v.tablet_x - half, v.tablet_x + half
             canvas.polyline("tablet", np.array([[x0, -half], [x1, -half], [x1, half], [x0, half], [x0, -half]]))
         canvas.circle("table", (0.0, 0.0), v.column_radius)
-        self._draw_scene(canvas, scene, "top")
-
-    def _draw_scene(self, canvas: BrailleCanvas, scene: Scene, view: str) -> None:
-        if scene.path is not None and len(scene.path):
-            canvas.polyline("path", self.points(scene.path)[view][:, 3])
-        if scene.waypoints is not None:
-            for at in self.points(scene.waypoints)[view][:, 3]:
-                canvas.point("waypoint", at, size=1)
-        if scene.q is not None:
-            arm = self.points(scene.q)[view]
-            canvas.polyline("arm", arm)
-            canvas.point("tool", arm[3], size=1)
 
 
 class ArmView(Widget):
@@ -212,6 +225,8 @@ class ArmView(Widget):
         super().__init__(**kwargs)
         self.sketch = ArmSketch(params)
         self.scene = Scene()
+        #: (size, path, waypoints, side, top): the drawing without the arm, for that size and scene
+        self._backgrounds: tuple | None = None
 
     def show(self, q=None, path=None, waypoints=None, *, keep_path: bool = True) -> None:
         """Update the pose (3,) [rad], the planned path (N, 3) and the waypoints (M, 3); None
@@ -232,10 +247,24 @@ class ArmView(Widget):
         gap = 2
         left = (width - gap) // 2
         right = width - gap - left
-        side = BrailleCanvas(left, body, *self.sketch.side_range())
-        self.sketch.draw_side(side, self.scene)
-        top = BrailleCanvas(right, body, *self.sketch.top_range())
-        self.sketch.draw_top(top, self.scene)
+        key = (left, right, body)
+        cached = self._backgrounds
+        if (
+            cached is None
+            or cached[0] != key
+            or cached[1] is not self.scene.path  # the very arrays drawn (identity, not an id that may be reused)
+            or cached[2] is not self.scene.waypoints
+        ):
+            backgrounds = []
+            for view, width_ in (("side", left), ("top", right)):
+                extent = self.sketch.side_range() if view == "side" else self.sketch.top_range()
+                canvas = BrailleCanvas(width_, body, *extent)
+                self.sketch.draw_background(canvas, self.scene, view)
+                backgrounds.append(canvas)
+            cached = self._backgrounds = (key, self.scene.path, self.scene.waypoints, *backgrounds)
+        side, top = (copy.deepcopy(c) for c in cached[3:])
+        self.sketch.draw_arm(side, self.scene, "side")
+        self.sketch.draw_arm(top, self.scene, "top")
         dot = max(side.metres_per_dot, top.metres_per_dot) * 1e3
         top_title = next(t for t in (f"top, {dot:.0f} mm/dot", "top") if len(t) <= right or t == "top")
         titles = Text(f"{'side (arm plane)':<{left}}{'':<{gap}}{top_title:<{right}}"[:width], style="bold")
@@ -249,9 +278,10 @@ class ArmView(Widget):
 
 
 def _same(a: Scene, b: Scene) -> bool:
-    def eq(x, y):
+    def eq(x, y, tolerance=1e-9):
         if x is None or y is None:
             return x is y
-        return x.shape == y.shape and bool(np.allclose(x, y, atol=1e-4))
+        return x.shape == y.shape and bool(np.allclose(x, y, rtol=0.0, atol=tolerance))
 
-    return eq(a.q, b.q) and eq(a.path, b.path) and eq(a.waypoints, b.waypoints)
+    # a pose within 2 mrad (under 1 mm at the tool, a tenth of a dot) draws the same
+    return eq(a.q, b.q, 2e-3) and eq(a.path, b.path) and eq(a.waypoints, b.waypoints)
