@@ -52,6 +52,21 @@ def test_steady_speeds_of_table_7_with_the_original_parameters():
         assert abs(speed - measured) <= 0.4, volts
 
 
+def test_both_p1p2_sets_beside_table_7():
+    """Issue 17: the simulated arm's refined set is 0.24 rad/s off Table 7's model column at
+    14 V (the test above passed with the original set only); both are shown, with the numbers."""
+    from manip.model.drive import THESIS_TABLE_7 as T7
+    from manip_apps.commands.drive_cmd import table_7_lines
+
+    params = load_params("manip3")
+    refined = [Drive(params.drives["P1P2_refined"]).steady_speed(u) for u in T7["voltage"]]
+    off = [a - b for a, b in zip(refined, T7["model"])]
+    assert 0.1 < min(off) and max(off) < 0.25  # above the model column by 0.12-0.24, as the note says
+    text = "\n".join(table_7_lines([params.drives["P1P2_original"], params.drives["P1P2_refined"]]))
+    assert "P1P2_original      11.24" in text and "P1P2_refined       11.44" in text
+    assert "0.17 / 0.37" in text and "0.24 / 0.44" in text and "0.12-0.24 rad/s" in text
+
+
 def test_forward_and_inverse_drive_models_are_consistent():
     drive = Drive(load_params("manip3").drives["P3"])
     rng = np.random.default_rng(5)

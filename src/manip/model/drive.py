@@ -231,3 +231,12 @@ def identify(
         residual_rms=float(np.sqrt(np.mean(residual**2))),
         pairs=tuple((float(a), float(c)) for a, c in (pairs or ())),
     )
+
+
+#: Table 7: steady no-load speeds of the P1/P2 drives [rad/s] by voltage [V], measured and
+#: the thesis's model.
+THESIS_TABLE_7 = {
+    "voltage": (14.0, 18.0, 22.0, 26.0, 28.0),
+    "measured": (11.0, 14.5, 17.9, 21.3, 23.2),
+    "model": (11.2, 14.6, 18.0, 21.3, 23.0),
+}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import textwrap
 
 from manip.errors import UnknownName
 from manip.model.drive import Drive, identify, read_motor_tests
@@ -44,4 +45,34 @@ def run_speeds(args) -> int:
         model = Drive(drive)
         speeds = ", ".join(f"{u:g} V: {model.steady_speed(u):.2f}" for u in args.voltages)
         print(f"{drive.name:<14} steady no-load speed [rad/s]  {speeds}")
+    table7 = [d for d in drives if d.name.startswith("P1P2")]
+    if table7:
+        print()
+        print("\n".join(table_7_lines(table7)))
     return 0
+
+
+def table_7_lines(drives) -> list[str]:
+    """The P1/P2 parameter sets beside the thesis's Table 7 (measured and model speeds)."""
+    from manip.model.drive import THESIS_TABLE_7 as T7
+
+    volts = T7["voltage"]
+    lines = ["Table 7: steady no-load speeds of P1/P2 [rad/s]; max |difference| to the thesis's model / measured"]
+    lines.append(f"  {'voltage [V]':<16}" + "".join(f"{u:>8g}" for u in volts))
+    lines.append(f"  {'measured':<16}" + "".join(f"{v:>8.2f}" for v in T7["measured"]))
+    lines.append(f"  {'thesis model':<16}" + "".join(f"{v:>8.2f}" for v in T7["model"]))
+    for drive in drives:
+        speeds = [Drive(drive).steady_speed(u) for u in volts]
+        to_model = max(abs(a - b) for a, b in zip(speeds, T7["model"]))
+        to_measured = max(abs(a - b) for a, b in zip(speeds, T7["measured"]))
+        lines.append(
+            f"  {drive.name:<16}" + "".join(f"{v:>8.2f}" for v in speeds) + f"   {to_model:.2f} / {to_measured:.2f}"
+        )
+    note = (
+        "Neither set gives Table 7's model column exactly, and the thesis does not say how it was computed. "
+        "The refined set (the one Table 7 prints, and the simulated arm's) runs 0.12-0.24 rad/s (1-2 %) above "
+        "it; a back-EMF constant of 1.19 instead of 1.18 V s/rad would give it within 0.15. The first estimate "
+        "(Tables 4-6) is closer to both columns."
+    )
+    lines += textwrap.wrap(note, 98, initial_indent="  ", subsequent_indent="  ")
+    return lines
