@@ -173,6 +173,31 @@ def test_equations_command_prints_text_and_latex():
     assert "M[1,1] = " in out and "G[3] = " in out and "\\left[" in out and "m3" in out
 
 
+def test_printed_equations_are_compact_and_the_same_equations(robot):
+    """Issue 17: M[2,2] printed q2 terms that cancel; the printed form is as compact as the
+    thesis's eq. 3.16 (the shoulder-elbow block depends on q3 alone) and equal to M(q)."""
+    import sympy as sp
+
+    from manip.model.dynamics import lagrange
+
+    out = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "dynamics", "equations", "--numeric"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rows = dict(line.split(" = ", 1) for line in out.splitlines() if " = " in line)
+    for key in ("M[2,2]", "M[2,3]", "M[3,2]", "M[3,3]"):
+        assert "q2" not in rows[key] and "q1" not in rows[key], rows[key]
+    assert rows["C[3,3]"] == "0" and rows["G[1]"] == "0"
+    d = lagrange.derive_cached()
+    q1, q2, q3 = sp.symbols("q1 q2 q3")
+    printed = sp.Matrix(3, 3, lambda i, j: sp.sympify(rows[f"M[{i + 1},{j + 1}]"]))
+    f = sp.lambdify((q1, q2, q3), printed, "numpy")
+    for q in np.random.default_rng(4).uniform(-2, 2, (20, 3)):
+        assert np.abs(np.array(f(*q), dtype=float) - robot.mass_matrix(q)).max() < 1e-5  # 6 digits printed
+
+
 def test_compare_command_writes_the_figure(tmp_path):
     png = tmp_path / "fig25.png"
     args = ["dynamics", "compare", "--out", str(png), "--json"]

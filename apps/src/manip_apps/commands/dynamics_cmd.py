@@ -42,8 +42,12 @@ def run_equations(args) -> int:
     M, C, G = d.M, d.C, d.G
     if args.numeric:
         values = lagrange.parameter_values(robot.params)
-        subs = {d.symbols[k]: sp.Float(v, 6) for k, v in values.items() if k in d.symbols}
-        M, C, G = (X.xreplace(subs).applyfunc(lambda e: sp.N(sp.expand(e), 6)) for X in (M, C, G))
+        subs = {d.symbols[k]: sp.Float(v, 15) for k, v in values.items() if k in d.symbols}
+        M, C, G = (X.xreplace(subs) for X in (M, C, G))
+    # products of sines and cosines as sums (terms that cancel vanish: the thesis's compact eq. 3.16)
+    M, C, G = (X.applyfunc(lagrange.compact) for X in (M, C, G))
+    if args.numeric:
+        M, C, G = (X.applyfunc(lambda e: sp.N(e, 6)) for X in (M, C, G))
     out = sys.stdout
     out.write("Equations of motion (thesis eq. 3.14): tau = M(q) ddq + C(q, dq) dq + G(q)\n")
     out.write(

@@ -123,6 +123,18 @@ def derive(kind: str = "rrr_arm") -> Derivation:
     return Derivation(q, dq, ddq, M, C, G, tau, syms)
 
 
+def compact(expr, tiny: float = 1e-12):
+    """``expr`` as a sum of sines and cosines of whole combinations of the joint angles
+    (products turned into sums: the form is unique, so terms that cancel vanish, as they
+    do in the thesis's eq. 3.16), numbers below ``tiny`` dropped; for display."""
+    import sympy as sp
+    from sympy.simplify.fu import TR8
+
+    out = sp.expand(TR8(sp.expand_trig(sp.expand(expr))))
+    small = {c: 0 for c in out.atoms(sp.Float) if abs(c) < tiny}
+    return sp.expand(out.xreplace(small)) if small else out
+
+
 def derive_cached(directory: Path | None = None, kind: str = "rrr_arm") -> Derivation:
     """:func:`derive`, kept on disk as sympy ``srepr`` text (loads in well under a second)."""
     import sympy as sp
