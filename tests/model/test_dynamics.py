@@ -178,8 +178,6 @@ def test_printed_equations_are_compact_and_the_same_equations(robot):
     thesis's eq. 3.16 (the shoulder-elbow block depends on q3 alone) and equal to M(q)."""
     import sympy as sp
 
-    from manip.model.dynamics import lagrange
-
     out = subprocess.run(
         [sys.executable, "-m", "manip_apps.cli", "dynamics", "equations", "--numeric"],
         capture_output=True,
@@ -190,7 +188,6 @@ def test_printed_equations_are_compact_and_the_same_equations(robot):
     for key in ("M[2,2]", "M[2,3]", "M[3,2]", "M[3,3]"):
         assert "q2" not in rows[key] and "q1" not in rows[key], rows[key]
     assert rows["C[3,3]"] == "0" and rows["G[1]"] == "0"
-    d = lagrange.derive_cached()
     q1, q2, q3 = sp.symbols("q1 q2 q3")
     printed = sp.Matrix(3, 3, lambda i, j: sp.sympify(rows[f"M[{i + 1},{j + 1}]"]))
     f = sp.lambdify((q1, q2, q3), printed, "numpy")
@@ -210,6 +207,32 @@ def test_compare_command_writes_the_figure(tmp_path):
     result = json.loads(out)
     assert max(max(d) for d in result["max_difference"].values()) < 1e-9
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_the_fig25_figure_shows_the_reference_and_the_differences(robot, tmp_path):
+    from manip.analysis.dynamics_compare import SHIPPED_REFERENCE, compare, figure
+    from manip.analysis.plotting import pyplot
+
+    fig = figure(compare(robot, 100.0, SHIPPED_REFERENCE), robot.joint_names)
+    torques, differences = fig.axes[0::2], fig.axes[1::2]
+    assert len(torques) == len(differences) == 3
+    assert all(ax.get_yscale() == "log" for ax in differences)
+    assert "outside reference (RTB rne)" in [line.get_label() for line in torques[0].get_lines()]
+    labels = [line.get_label() for line in differences[0].get_lines()]
+    assert labels == ["Lagrange - RNEA", "DH - RNEA", "RNEA - reference"]
+    for ax in differences:  # every difference is drawn, and all are tiny
+        for line in ax.get_lines():
+            assert 0 < line.get_ydata().max() < 1e-10
+    pyplot().close(fig)
+    import json
+
+    out = subprocess.run(  # the command compares with the shipped reference by default
+        [sys.executable, "-m", "manip_apps.cli", "dynamics", "compare", "--json", "--out", str(tmp_path / "f.png")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert max(json.loads(out)["reference"]["rnea"]) < 1e-10
 
 
 @pytest.mark.parametrize("name", ["manip3", "test_rig"])

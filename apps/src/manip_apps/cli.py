@@ -228,7 +228,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = dyn.add_parser("compare", help="RNEA, Lagrange and DH Newton-Euler along the comparison movement (Fig. 25)")
     _robot_arg(p)
     p.add_argument("--rate", type=_number(1.0, 10_000.0), default=100.0, help="sample rate [Hz] (default 100; 1-10000)")
-    p.add_argument("--reference", help="CSV of outside reference torques to compare with (t, q, dq, ddq, tau)")
+    p.add_argument(
+        "--reference",
+        help="CSV of outside reference torques (t, q, dq, ddq, tau); default for manip3 at 100 Hz: "
+        "data/thesis/reference_torques.csv of the checkout; 'none' for none",
+    )
     p.add_argument("--out", default="artifacts/fig25_dynamics_compare.png", help="PNG to write")
     p.add_argument(
         "--json", action="store_true", help="the largest differences [N m] between the formulations, as JSON"

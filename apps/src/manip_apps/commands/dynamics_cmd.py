@@ -11,8 +11,12 @@ from manip.model.robot import Robot
 
 
 def run_compare(args) -> int:
+    from manip.analysis.dynamics_compare import SHIPPED_REFERENCE, SHIPPED_REFERENCE_RATE
+
     robot = Robot.load(args.robot)
-    reference = Path(args.reference) if args.reference else None
+    reference = Path(args.reference) if args.reference and args.reference != "none" else None
+    if args.reference is None and robot.name == "manip3" and args.rate == SHIPPED_REFERENCE_RATE:
+        reference = SHIPPED_REFERENCE if SHIPPED_REFERENCE.is_file() else None  # the checkout's
     result = compare(robot, args.rate, reference)
     out = plot(result, Path(args.out), robot.joint_names)
     if args.json:
@@ -23,7 +27,10 @@ def run_compare(args) -> int:
             )
         )
         return 0
-    print(f"comparison movement, {len(result['t'])} states at {args.rate:g} Hz; max |difference| per joint [N m]:")
+    against = f", against {reference}" if reference is not None else ", no outside reference"
+    print(
+        f"comparison movement, {len(result['t'])} states at {args.rate:g} Hz{against}; max |difference| per joint [N m]:"
+    )
     for pair, diff in result["max_difference"].items():
         print(f"  {pair:<14} " + "  ".join(f"{d:.2e}" for d in diff))
     for method, diff in result.get("reference", {}).items():
