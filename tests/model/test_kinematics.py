@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -200,3 +201,15 @@ def test_placo_ik_agrees_with_the_analytic_one(robot):
 def test_placo_ik_reports_unreachable(robot):
     sol = robot.ik([0.8, 0.0, 0.3], method="placo")
     assert not sol.success and "did not converge" in sol.reason and np.isnan(sol.q).all()
+
+
+def test_an_out_of_reach_reason_shows_the_excess(robot):
+    """Issue 17: 2 um beyond the reach read '0.3600 m ..., more than ... 0.3600 m'."""
+    g = robot.params.geometry
+    reach = g.L2 + g.L3
+    near = robot.ik([0.0, reach + 2e-6, g.L1])
+    assert not near.success
+    distance, limit = re.findall(r"(\d+\.\d+) m", near.reason)
+    assert float(distance) > float(limit) and "2 um more" in near.reason
+    far = robot.ik([1.0, 0.0, g.L1])
+    assert "640.0 mm more than L2 + L3 = 0.3600 m" in far.reason

@@ -160,6 +160,18 @@ class IKSolution:
 _NAN3 = (math.nan, math.nan, math.nan)
 
 
+def _beyond_reach(distance: float, reach: float) -> str:
+    """The reason, with digits enough to show the excess (a target 2 um out must not read
+    "0.3600 m, more than 0.3600 m")."""
+    excess = distance - reach
+    digits = max(4, int(math.ceil(-math.log10(excess))) + 1) if excess > 0 else 4
+    size = f"{excess * 1e3:.1f} mm" if excess >= 1e-3 else f"{excess * 1e6:.2g} um"
+    return (
+        f"out of reach: the target is {distance:.{digits}f} m from the shoulder, "
+        f"{size} more than L2 + L3 = {reach:.{digits}f} m"
+    )
+
+
 def _fail(reason: str, solutions=(), within=()) -> IKSolution:
     return IKSolution(np.array(_NAN3), False, reason, solutions, within)
 
@@ -198,7 +210,7 @@ def solve_ik(
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
     (True, [0.4636, 1.5128, -1.2663], 4)
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
-    'out of reach: the target is 1.1114 m from the shoulder, more than L2 + L3 = 0.3600 m'
+    'out of reach: the target is 1.1114 m from the shoulder, 751.4 mm more than L2 + L3 = 0.3600 m'
     """
     if elbow is not None and elbow not in ELBOWS:
         raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
@@ -214,7 +226,7 @@ def solve_ik(
     h = L1 - z
     c = math.sqrt(p * p + h * h)
     if c > L2 + L3 + band:
-        return _fail(f"out of reach: the target is {c:.4f} m from the shoulder, more than L2 + L3 = {L2 + L3:.4f} m")
+        return _fail(_beyond_reach(c, L2 + L3))
     fold = abs(L2 - L3)
     if c < fold + band:
         where = "at the shoulder itself (singular)" if fold < band else f"closer than |L2 - L3| = {fold:.4f} m"
