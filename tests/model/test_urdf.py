@@ -54,3 +54,21 @@ def test_urdf_has_visual_geometry_for_every_link():
     for link in ("base", "column", "upper_arm", "forearm", "tool"):
         start = text.index(f'<link name="{link}">')
         assert "<visual>" in text[start : text.index("</link>", start)]
+
+
+def test_an_outside_urdf_loader_reads_our_kinematics(robot):
+    """Interop: yourdfpy (an independent URDF reader) puts every frame of the committed URDF
+    where manip's kinematics and Pinocchio do, -y joint axes included (docs/conventions.md:
+    roboticstoolbox-python's URDF loader does not)."""
+    yourdfpy = pytest.importorskip("yourdfpy")
+    urdf = yourdfpy.URDF.load(str(urdf_path(robot.params)), load_meshes=False, build_scene_graph=True)
+    assert urdf.actuated_joint_names == list(robot.joint_names)
+    g = robot.params.geometry
+    for q in np.random.default_rng(8).uniform(-2.0, 2.0, (50, 3)):
+        urdf.update_cfg(q)
+        tool = urdf.get_transform(frame_to="tool", frame_from=urdf.base_link)[:3, 3]
+        assert np.abs(tool - robot.fk(q)).max() < 1e-12
+        elbow = urdf.get_transform(frame_to="forearm", frame_from=urdf.base_link)[:3, 3]
+        p = g.L2 * np.sin(q[1])
+        expected = [p * np.cos(q[0]), p * np.sin(q[0]), g.L1 - g.L2 * np.cos(q[1])]
+        assert np.abs(elbow - expected).max() < 1e-12
