@@ -27,14 +27,36 @@ def random_states(n):
     return RNG.uniform(-math.pi, math.pi, (n, 3)), RNG.uniform(-3, 3, (n, 3)), RNG.uniform(-10, 10, (n, 3))
 
 
-@pytest.mark.parametrize("method", ["lagrange", "dh"])
+@pytest.mark.parametrize("method", ["lagrange", "dh", "compiled", "auto"])
 def test_methods_agree_with_rnea_on_1000_random_states(robot, method):
     q, dq, ddq = random_states(1000)
-    rnea = robot.inverse_dynamics(q, dq, ddq)
+    rnea = robot.inverse_dynamics(q, dq, ddq, method="rnea")
     other = robot.inverse_dynamics(q, dq, ddq, method=method)
     assert np.abs(rnea - other).max() < 1e-9
     for i in range(0, 1000, 97):  # the single-state path too
         assert np.abs(robot.inverse_dynamics(q[i], dq[i], ddq[i], method=method) - rnea[i]).max() < 1e-9
+
+
+@pytest.mark.parametrize("name", ["manip3", "test_rig"])
+def test_the_compiled_batch_equals_pinocchio_to_1e12_with_friction_and_rotors(name):
+    """Issue 18: batches go through one compiled kernel by default; the same torques."""
+    from manip.model.robot import COMPILED_BATCH
+
+    robot = Robot.load(name)
+    n = robot.nq
+    q, dq, ddq = (RNG.uniform(-3, 3, (5000, n)) for _ in range(3))
+    for friction in (None, "drive"):
+        for armature in (False, True):
+            rnea = robot.inverse_dynamics(q, dq, ddq, method="rnea", friction=friction, armature=armature)
+            compiled = robot.inverse_dynamics(q, dq, ddq, method="compiled", friction=friction, armature=armature)
+            assert np.abs(compiled - rnea).max() < 1e-12 * max(1.0, np.abs(rnea).max()), (friction, armature)
+    assert robot._compiled is not None  # the kernel is loaded once, kept by the robot
+    small = robot.inverse_dynamics(q[: COMPILED_BATCH - 1], dq[: COMPILED_BATCH - 1], ddq[: COMPILED_BATCH - 1])
+    assert np.abs(small - robot.inverse_dynamics(q[:7], dq[:7], ddq[:7], method="rnea")).max() < 1e-12
+    bad = q.copy()
+    bad[17, 0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        robot.inverse_dynamics(bad, dq, ddq)  # a NaN is not lost in the compiled loop
 
 
 def test_methods_agree_along_the_comparison_movement(robot):

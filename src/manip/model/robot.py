@@ -32,6 +32,9 @@ if TYPE_CHECKING:  # loaded on first use: placo and sympy's cache are slow to im
 
 IK_METHODS = ("analytic", "placo")
 FK_METHODS = ("analytic", "pinocchio", "dh")
+#: batches of at least this many states go through the compiled kernel (method "auto"):
+#: below it, loading the kernel and the call overhead cost more than Pinocchio per state
+COMPILED_BATCH = 8
 
 
 def as_joint_array(value, n: int, name: str = "q") -> np.ndarray:
@@ -71,6 +74,7 @@ class Robot:
         self._model_armature: tuple[pin.Model, pin.Data] | None = None
         self._single_shape = (self.nq,)
         self._friction_cache: dict = {}  # friction set or its name -> (B, Qc) lists
+        self._compiled: tuple | None = None  # the compiled batch kernel and its parameter vector
 
     @classmethod
     def load(cls, name_or_path: str | Path = "manip3") -> Robot:
@@ -237,14 +241,16 @@ class Robot:
         q,
         dq,
         ddq,
-        method: str = "rnea",
+        method: str = "auto",
         friction: str | FrictionSet | None = None,
         armature: bool = False,
     ) -> np.ndarray:
         """Joint torques tau [N m] of eq. 3.14 (+ eq. 3.17 friction): (n,) or (N, n).
 
         ``q`` [rad], ``dq`` [rad/s], ``ddq`` [rad/s^2] of shape (n,) or (N, n).
-        ``method``: ``"rnea"`` (Pinocchio, default), ``"lagrange"`` or ``"dh"``.
+        ``method``: ``"auto"`` (the default: Pinocchio's RNEA for one state, the compiled
+        Lagrange kernel for a batch, ~0.1 us per state), ``"rnea"``, ``"lagrange"``,
+        ``"compiled"`` or ``"dh"`` (:mod:`manip.model.dynamics`; all agree to 1e-12).
         ``friction``: None, or a friction set (its name in the parameter file, e.g.
         ``"drive"`` or ``"table18_coulomb_viscous"``), added with the exact sign.
         ``armature``: add the drives' rotor inertias I N^2 on the diagonal of M. By
@@ -252,14 +258,19 @@ class Robot:
         the simulated plant adds them exactly once.
         """
         if (
-            method == "rnea"
+            method in ("auto", "rnea")
             and not armature
             and q.__class__ is dq.__class__ is ddq.__class__ is np.ndarray
             and q.shape == dq.shape == ddq.shape == self._single_shape
         ):
             return self._rnea_single(q, dq, ddq, friction)
         q, dq, ddq = self._states(q, dq, ddq)
-        if method == "rnea":
+        if method == "auto":
+            method = "compiled" if q.ndim == 2 and len(q) >= COMPILED_BATCH else "rnea"
+        if method == "compiled":
+            tau = self._compiled_batch(q, dq, ddq, friction, armature)
+            friction = None  # added in the kernel
+        elif method == "rnea":
             model, data = self._pinocchio(armature)
             if q.ndim == 1:
                 tau = pin.rnea(model, data, q, dq, ddq)
@@ -276,6 +287,25 @@ class Robot:
         if not np.isfinite(tau).all():
             raise InputError(_nonfinite_message(q=q, dq=dq, ddq=ddq))
         return tau
+
+    def _compiled_batch(self, q, dq, ddq, friction, armature: bool) -> np.ndarray:
+        """tau (N, n) or (n,) from the compiled Lagrange kernel, friction and rotor inertia in it."""
+        if self._compiled is None:
+            from manip.model.dynamics import lagrange
+
+            module = lagrange.load_kernel(self.params.kind)
+            self._compiled = (module.inverse_dynamics, lagrange.parameter_vector(self.params, module.PARAMETERS))
+        kernel, theta = self._compiled
+        batch = [np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64) for a in (q, dq, ddq)]
+        zeros = np.zeros(self.nq)
+        viscous, coulomb = zeros, zeros
+        if friction is not None:
+            chosen = resolve(self.params, friction)
+            viscous, coulomb = np.asarray(chosen.viscous, dtype=float), np.asarray(chosen.coulomb, dtype=float)
+        rotor = self.armature if armature else zeros
+        out = np.empty_like(batch[0])
+        kernel(*batch, theta, viscous, coulomb, rotor, out)
+        return out if q.ndim == 2 else out[0]
 
     def _rnea_single(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, friction) -> np.ndarray:
         """The hot path of feedforward: one state as (n,) arrays, friction on Python floats (~2 us)."""

@@ -32,6 +32,7 @@ from manip.errors import InputError
 from manip.model.params import ArmGeometry, RobotParams
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
+KERNEL_VERSION = 4  # bump when the compiled kernel's source template changes (not the derivation)
 
 _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
@@ -359,6 +360,9 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
     names = tuple(sorted(d.symbols))
     h = d.C * sp.Matrix(d.dq) + d.G
     exprs = [d.M[i, j] for i in range(n) for j in range(i, n)] + list(h)
+    # sines and cosines of sums expanded: the kernel then takes the sine and cosine of each
+    # joint angle once (4 calls per state for the arm instead of 8; they dominate its cost)
+    exprs = [sp.expand_trig(e) for e in exprs]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic")
     printer = _Printer()
     lines = [
@@ -366,12 +370,17 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
         "# Do not edit: regenerated when the derivation changes.",
         "from math import cos, sin",
         "",
+        "import numpy as np",
         "from numba import njit",
         "",
         f"PARAMETERS = {names!r}",
         "",
         "",
-        "@njit(cache=True, nogil=True)",
+        "# reassociation and contraction, never 'no NaN / no inf': a NaN input still gives NaN",
+        'FAST = {"contract", "afn", "reassoc", "arcp", "nsz"}',
+        "",
+        "",
+        "@njit(cache=True, nogil=True, fastmath=FAST)",
         "def terms(q, dq, p, M, h):",
         '    """M(q) into M (n, n); C(q, dq) dq + G(q) into h (n,) (eq. 3.14-3.16)."""',
     ]
@@ -387,6 +396,29 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
                 lines.append(f"    M[{j}, {i}] = M[{i}, {j}]")
             k += 1
     lines += [f"    h[{i}] = {printer.doprint(reduced[k + i])}" for i in range(n)]
+    lines += [
+        "",
+        "",
+        "@njit(cache=True, nogil=True, fastmath=FAST)",
+        "def inverse_dynamics(q, dq, ddq, p, viscous, coulomb, armature, out):",
+        '    """tau (N, n) of N states into out: M ddq + C dq + G (eq. 3.14) + B dq + Qc sign(dq)',
+        '    (eq. 3.17, exact sign) + armature ddq, in one compiled loop (terms inlined)."""',
+        "    N = q.shape[0]",
+        f"    M = np.empty(({n}, {n}))",
+        f"    h = np.empty({n})",
+        "    for k in range(N):",
+        "        terms(q[k], dq[k], p, M, h)",
+        f"        for i in range({n}):",
+        "            v = dq[k, i]",
+        "            s = h[i] + armature[i] * ddq[k, i] + viscous[i] * v",
+        "            if v > 0.0:",
+        "                s += coulomb[i]",
+        "            elif v < 0.0:",
+        "                s -= coulomb[i]",
+        f"            for j in range({n}):",
+        "                s += M[i, j] * ddq[k, j]",
+        "            out[k, i] = s",
+    ]
     return "\n".join(lines) + "\n", names
 
 
@@ -394,7 +426,7 @@ def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     """The compiled ``terms`` kernel of a kind (generated once per derivation version)."""
 
     directory = cache_dir() if directory is None else Path(directory)
-    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}"
+    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}k{KERNEL_VERSION}"
     path = directory / f"{name}.py"
     if not path.is_file():
         source, _ = kernel_source(derive_cached(directory, kind), kind)
