@@ -3,8 +3,9 @@
 The peer is RTB 1.5's ``DHRobot.rne`` (its C implementation, the outside reference's own
 tool) on the same arm: the DH table and the link parameters moved into DH frames.
 Targets (issue 3): ``inverse_dynamics`` with friction <= 3 us per call and >= 5x faster
-than the peer; 10,000 states <= 5 ms; the generated Lagrange function <= 5 us per call;
-cold derivation <= 60 s, cached load <= 1 s.
+than the peer; the generated Lagrange function <= 5 us per call; cold derivation <= 60 s,
+cached load <= 1 s. Issue 18: 10,000 states (the default, the compiled kernel) <= 1 ms
+and >= 5x the peer's batch.
 """
 
 from __future__ import annotations
@@ -102,14 +103,25 @@ def main() -> None:
             "",
         )
     )
-    batch_rnea = per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, friction="drive"), 3, repeat=7)
-    batch_note = f"peer rtb rne {peer_batch * 1e3:.1f} ms" if peer is not None else ""
-    rows.append(("10,000 states, rnea + friction (Pinocchio per state)", batch_rnea, "target <= 5 ms; " + batch_note))
+    batch_auto = per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, friction="drive"), 20, repeat=15)
+    batch_note = (
+        f"peer rtb rne batch {peer_batch * 1e3:.1f} ms: x{peer_batch / batch_auto:.1f} faster (target >= 5x); "
+        if peer is not None
+        else ""
+    )
+    rows.append(("10,000 states + friction, default (compiled kernel)", batch_auto, batch_note + "target <= 1 ms"))
+    rows.append(
+        (
+            "10,000 states, rnea + friction (Pinocchio per state)",
+            per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="rnea", friction="drive"), 3, repeat=7),
+            "",
+        )
+    )
     rows.append(
         (
             "10,000 states, lagrange + friction (numpy, vectorised)",
             per_call(lambda: robot.inverse_dynamics(Q, DQ, DDQ, method="lagrange", friction="drive"), 3, repeat=7),
-            "target <= 5 ms",
+            "",
         )
     )
     rows.append(
