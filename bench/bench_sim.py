@@ -1,7 +1,7 @@
 """Closed-loop simulation of the 6 s comparison movement with dynamic feedforward at 1 kHz.
 
 Target (issue 4): >= 100x faster than real time. Peer in the same run: the
-straightforward Python loop over Pinocchio (pin.aba in an RK4 at the same 2 kHz plant
+straightforward Python loop over Pinocchio (pin.aba in an RK4 at the same plant
 rate, a numpy PID), computing the same closed loop.
 """
 
@@ -17,7 +17,7 @@ from manip import Robot, kernels
 from manip.control.controllers import Feedforward, gains_matrix
 from manip.motion.trajectory import movement
 from manip.sim import Mismatch, Plant, simulate
-from manip.sim.simulate import closed_loop_arguments
+from manip.sim.simulate import SimOptions, closed_loop_arguments
 
 
 def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, substeps: int = 2) -> np.ndarray:
@@ -75,17 +75,19 @@ def main() -> None:
     args = closed_loop_arguments(robot, traj, u_ff, plant)
     loop_only = per_call(lambda: kernels.closed_loop(*args), 1, repeat=15)
     start = time.perf_counter()
-    peer_q = python_pinocchio_loop(robot, plant, traj, u_ff)
+    substeps = int(round(SimOptions().plant_rate / robot.params.control.rate))
+    peer_q = python_pinocchio_loop(robot, plant, traj, u_ff, substeps)
     peer = time.perf_counter() - start
     ours = simulate(robot, traj, "dynamic")
     agreement = np.abs(peer_q - ours.q).max()
     report(
-        f"closed loop, comparison movement ({duration:g} s, {steps} control steps at 1 kHz, RK4 plant at 2 kHz)",
+        f"closed loop, comparison movement ({duration:g} s, {steps} control steps at 1 kHz, "
+        f"RK4 plant at {SimOptions().plant_rate / 1e3:g} kHz)",
         [
             (
                 "simulate(), dynamic feedforward, everything",
                 whole,
-                f"{duration / whole:.0f}x real time (target >= 100x)",
+                f"{duration / whole:.0f}x real time (target >= 500x)",
             ),
             ("  of which the compiled loop", loop_only, f"{loop_only / steps * 1e6:.2f} us per control step"),
             (

@@ -51,11 +51,27 @@ ROW_SIGN_WIDTH = 7  # width of tanh(dq / width)     [rad/s]
 N_ROWS = 8
 
 
-@njit(cache=True, nogil=True)
-def _solve_spd(A, b, out):
-    """Solve A x = b for a small symmetric positive definite A (Cholesky, in place of out)."""
+#: fast-math without "no NaN / no inf": reassociation, contraction, approximate functions
+FAST = {"contract", "afn", "reassoc", "arcp", "nsz"}
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def _solve_spd(A, b, out, L):
+    """Solve A x = b for a small symmetric positive definite A (cofactors for 3 x 3,
+    Cholesky into the work matrix L otherwise), the solution into out."""
     n = A.shape[0]
-    L = np.zeros((n, n))
+    if n == 3:  # the arm: the symmetric 3 x 3 inverse by cofactors (no square roots, one division)
+        c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[1, 2]
+        c01 = A[0, 2] * A[1, 2] - A[0, 1] * A[2, 2]
+        c02 = A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]
+        c11 = A[0, 0] * A[2, 2] - A[0, 2] * A[0, 2]
+        c12 = A[0, 1] * A[0, 2] - A[0, 0] * A[1, 2]
+        c22 = A[0, 0] * A[1, 1] - A[0, 1] * A[0, 1]
+        inv_det = 1.0 / (A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02)
+        out[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) * inv_det
+        out[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) * inv_det
+        out[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv_det
+        return
     for i in range(n):
         for j in range(i + 1):
             s = A[i, j]
@@ -77,14 +93,27 @@ def _solve_spd(A, b, out):
         out[i] = s / L[i, i]
 
 
-@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC), cache=True, nogil=True)
-def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
-    """Joint accelerations ddq (n,) of the plant under voltages u (n,) [V] into ``out``."""
+# Work arrays of the plant's step, allocated once per run (not once per evaluation: at
+# 8 evaluations per control step the allocations cost as much as the dynamics). Vectors:
+# rows of a (W_ROWS, n) array; matrices: M and L of an (2, n, n) array.
+W_RHS, W_H, W_K1, W_K2, W_K3, W_K4, W_Q, W_V, W_K2Q, W_K3Q, W_K4Q = range(11)
+W_ROWS = 11
+
+
+@njit(cache=True, nogil=True)
+def work_arrays(n):
+    """The (vectors, matrices) work arrays of :func:`_rk4_into` for n joints."""
+    return np.empty((W_ROWS, n)), np.empty((2, n, n))
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def _acceleration_into(terms, q, dq, u, tau_ext, theta, P, out, vec, mat):
+    """ddq (n,) into ``out`` (no allocation: ``vec``, ``mat`` are :func:`work_arrays`)."""
     n = q.shape[0]
-    M = np.empty((n, n))
-    h = np.empty(n)
+    M = mat[0]
+    h = vec[W_H]
+    rhs = vec[W_RHS]
     terms(q, dq, theta, M, h)
-    rhs = np.empty(n)
     for i in range(n):
         M[i, i] += P[ROW_ARMATURE, i]
         v = dq[i]
@@ -92,46 +121,58 @@ def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
         friction = P[ROW_VISCOUS, i] * v + P[ROW_COULOMB, i] * np.tanh(v / P[ROW_SIGN_WIDTH, i])
         spring = -P[ROW_SPRING, i] * (q[i] - P[ROW_SPRING_REST, i])
         rhs[i] = drive - friction + spring + tau_ext[i] - h[i]
-    _solve_spd(M, rhs, out)
+    _solve_spd(M, rhs, out, mat[1])
+
+
+@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC), cache=True, nogil=True)
+def acceleration(terms, q, dq, u, tau_ext, theta, P, out):
+    """Joint accelerations ddq (n,) of the plant under voltages u (n,) [V] into ``out``."""
+    vec, mat = work_arrays(q.shape[0])
+    _acceleration_into(terms, q, dq, u, tau_ext, theta, P, out, vec, mat)
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def _rk4_into(terms, q, dq, u, tau_ext, dt, theta, P, vec, mat):
+    """Advance (q, dq) in place by one RK4 step of dt [s] with u, tau_ext held (no allocation)."""
+    n = q.shape[0]
+    k1v, k2v, k3v, k4v = vec[W_K1], vec[W_K2], vec[W_K3], vec[W_K4]
+    qt, vt = vec[W_Q], vec[W_V]
+    k2q, k3q, k4q = vec[W_K2Q], vec[W_K3Q], vec[W_K4Q]
+    _acceleration_into(terms, q, dq, u, tau_ext, theta, P, k1v, vec, mat)
+    for i in range(n):
+        qt[i] = q[i] + 0.5 * dt * dq[i]
+        vt[i] = dq[i] + 0.5 * dt * k1v[i]
+        k2q[i] = vt[i]
+    _acceleration_into(terms, qt, vt, u, tau_ext, theta, P, k2v, vec, mat)
+    for i in range(n):
+        qt[i] = q[i] + 0.5 * dt * k2q[i]
+        vt[i] = dq[i] + 0.5 * dt * k2v[i]
+        k3q[i] = vt[i]
+    _acceleration_into(terms, qt, vt, u, tau_ext, theta, P, k3v, vec, mat)
+    for i in range(n):
+        qt[i] = q[i] + dt * k3q[i]
+        vt[i] = dq[i] + dt * k3v[i]
+        k4q[i] = vt[i]
+    _acceleration_into(terms, qt, vt, u, tau_ext, theta, P, k4v, vec, mat)
+    for i in range(n):
+        q[i] += dt / 6.0 * (dq[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
+        dq[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
 
 
 @njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, _VEC, _MAT), cache=True, nogil=True)
 def rk4_step(terms, q, dq, u, tau_ext, dt, theta, P):
     """Advance (q, dq) in place by one RK4 step of dt [s] with u, tau_ext held."""
-    n = q.shape[0]
-    k1v = np.empty(n)
-    k2v = np.empty(n)
-    k3v = np.empty(n)
-    k4v = np.empty(n)
-    qt = np.empty(n)
-    vt = np.empty(n)
-    acceleration(terms, q, dq, u, tau_ext, theta, P, k1v)
-    for i in range(n):
-        qt[i] = q[i] + 0.5 * dt * dq[i]
-        vt[i] = dq[i] + 0.5 * dt * k1v[i]
-    k2q = vt.copy()
-    acceleration(terms, qt, vt, u, tau_ext, theta, P, k2v)
-    for i in range(n):
-        qt[i] = q[i] + 0.5 * dt * k2q[i]
-        vt[i] = dq[i] + 0.5 * dt * k2v[i]
-    k3q = vt.copy()
-    acceleration(terms, qt, vt, u, tau_ext, theta, P, k3v)
-    for i in range(n):
-        qt[i] = q[i] + dt * k3q[i]
-        vt[i] = dq[i] + dt * k3v[i]
-    k4q = vt.copy()
-    acceleration(terms, qt, vt, u, tau_ext, theta, P, k4v)
-    for i in range(n):
-        q[i] += dt / 6.0 * (dq[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
-        dq[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+    vec, mat = work_arrays(q.shape[0])
+    _rk4_into(terms, q, dq, u, tau_ext, dt, theta, P, vec, mat)
 
 
 @njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, int64, _VEC, _MAT), cache=True, nogil=True)
 def advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P):
     """``substeps`` RK4 steps of dt / substeps with u held (zero-order hold)."""
     h = dt / substeps
+    vec, mat = work_arrays(q.shape[0])
     for _ in range(substeps):
-        rk4_step(terms, q, dq, u, tau_ext, h, theta, P)
+        _rk4_into(terms, q, dq, u, tau_ext, h, theta, P, vec, mat)
 
 
 # PID state: one row per joint: integral of the error [rad s], filtered measured speed
@@ -225,16 +266,19 @@ def closed_loop(
     pid_log = np.empty((K, n))
     reading = np.empty(n)
     previous = np.empty(n)
+    measured = np.empty(n)
     u = np.empty(n)
     pid = np.empty(n)
+    vec, mat = work_arrays(n)
+    h = dt / substeps
     for k in range(K):
         quantize(q, resolution, reading)
         for i in range(n):
             reading[i] += noise[k, i]
         if delay and k > 0:
-            measured = previous.copy()
+            measured[:] = previous
         else:
-            measured = reading.copy()
+            measured[:] = reading
         previous[:] = reading
         pid_step(state, gains, filter_tc, dt, limit, reference[k], measured, feedforward[k], u, pid, reference_speed[k])
         q_log[k] = q
@@ -242,5 +286,6 @@ def closed_loop(
         y_log[k] = measured
         u_log[k] = u
         pid_log[k] = pid
-        advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P)
+        for _ in range(substeps):
+            _rk4_into(terms, q, dq, u, tau_ext, h, theta, P, vec, mat)
     return q_log, dq_log, y_log, u_log, pid_log

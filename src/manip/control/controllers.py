@@ -120,9 +120,7 @@ class Feedforward:
             torque, speed, accel, rotor = self.identified.torque(q, dq, ddq, width), dq, ddq, False
         else:
             model_friction = params.friction(self.friction)
-            torque = self.robot.inverse_dynamics(q, dq, ddq, method="lagrange") + friction_torque(
-                model_friction, dq, width or None
-            )
+            torque = self.robot.inverse_dynamics(q, dq, ddq) + friction_torque(model_friction, dq, width or None)
             speed, accel = dq, ddq
         out = np.empty_like(q)
         for i, joint in enumerate(params.joints):

@@ -18,14 +18,16 @@ from manip.sim.plant import Mismatch, Plant
 class SimOptions:
     """How the simulated arm behaves, beyond its parameters.
 
-    ``plant_rate`` [Hz]: RK4 integration rate (a multiple of the control rate, >= it);
+    ``plant_rate`` [Hz]: RK4 integration rate (a multiple of the control rate, >= it; at
+    the 1 kHz control rate the arm's positions are within 1e-8 rad of a 16 kHz
+    integration, 1e-4 of an encoder count, so one step per period is the default);
     ``quantize``: encoder counts of the parameter file; ``noise_std`` [rad]: Gaussian
     noise on each reading; ``delay``: the controller sees the previous sample; ``seed``;
     ``start_offset`` (n,) [rad]: the arm starts at rest this far from the trajectory's
     first point (empty: on it).
     """
 
-    plant_rate: float = 2000.0
+    plant_rate: float = 1000.0
     quantize: bool = True
     noise_std: float = 0.0
     delay: bool = False
