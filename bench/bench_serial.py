@@ -4,7 +4,9 @@
 - streaming for 60 s with host stalls of 50, 100 and 150 ms injected every 5 s:
   target zero buffer underruns and zero watchdog trips;
 - direct voltage at 1 kHz for 60 s: median and p99 period error, overruns; goal p99 <= 0.3 ms.
-Set BENCH_SECONDS to shorten the two long runs.
+Set BENCH_SECONDS to shorten the two long runs, BENCH_DEVICE=host to run them against the C
+firmware's host build instead of the Python emulator. Direct mode takes one round trip per
+cycle (the VOLTAGES reply's state).
 """
 
 from __future__ import annotations
@@ -26,9 +28,16 @@ from manip.run.runner import Runner, RunOptions
 SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
 
 
+DEVICE = os.environ.get("BENCH_DEVICE", "python")  #: python (the emulator) or host (the C firmware's host build)
+
+
 def start_emulator():
+    extra = ["--firmware", "host"] if DEVICE == "host" else []
     proc = subprocess.Popen(
-        [sys.executable, "-m", "manip_apps.cli", "emulator"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "manip_apps.cli", "emulator", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     return proc, proc.stdout.readline().strip()
 

@@ -557,3 +557,31 @@ def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulato
                 break
             time.sleep(0.01)
         assert state.flags & Flag.STOPPED and state.enabled  # held, not dropped
+
+
+def test_direct_mode_takes_one_round_trip_per_cycle(robot):
+    """Issue 18: the VOLTAGES reply carries the state the next cycle uses (one sample older
+    than a separate read), so a cycle is one request, not two; a stalled host reads afresh."""
+
+    class Counting(SimArm):
+        reads = drives = 0
+
+        def read_state(self):
+            Counting.reads += 1
+            return super().read_state()
+
+        def drive(self, u):
+            Counting.drives += 1
+            return super().drive(u)
+
+    with Counting(robot.params) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT, settle=0.1)).run(
+            rest_to_rest([[0, 0, 0], [0.3, 0.2, -0.2]], 1.0)
+        )
+    assert result.completed
+    cycles = len(result.t)
+    # reads: before the run, its first cycle and its end (a fixed few, none per cycle)
+    assert Counting.drives >= cycles and Counting.reads <= 5, (Counting.reads, Counting.drives, cycles)
+    assert np.abs(result.q_ref - result.q).max() < 0.005  # the older sample costs little accuracy
+    ticks = np.round(np.diff(result.t) * robot.params.control.rate).astype(int)
+    assert (ticks == 1).mean() > 0.99  # a fresh tick every cycle, none acted on twice

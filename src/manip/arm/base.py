@@ -152,6 +152,15 @@ class Arm(abc.ABC):
     def command_voltages(self, u) -> np.ndarray:
         """DIRECT mode: apply voltages [V] (n,); returns them as clamped to the supply."""
 
+    def drive(self, u) -> tuple[np.ndarray, ArmState]:
+        """DIRECT mode, one round trip: apply voltages [V] (n,) and return them as clamped,
+        with the state the device's reply carries — its reading at the last tick before the
+        voltages arrived, so one sample old when the host next uses it (the device's own
+        measurement delay, docs/protocol.md). This default takes two round trips; arms
+        whose reply carries a state override it."""
+        applied = self.command_voltages(u)
+        return applied, self.read_state()
+
     @abc.abstractmethod
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         """STREAMING mode: queue setpoints at device times [s] (K,), q, dq, u_ff (K, n);

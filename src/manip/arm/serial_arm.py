@@ -200,12 +200,15 @@ class SerialArm(Arm):
         return self._state(self._request(P.MsgType.DISABLE))
 
     def command_voltages(self, u) -> np.ndarray:
+        return self.drive(u)[0]
+
+    def drive(self, u) -> tuple[np.ndarray, ArmState]:
         u = np.asarray(u, dtype=float)
         if u.shape != (self.params.n_joints,) or not np.isfinite(u).all():
             raise InputError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
         applied = np.clip(u, -self._supply, self._supply)
-        self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
-        return applied
+        reply = self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
+        return applied, self._state(reply)
 
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         setpoints = [

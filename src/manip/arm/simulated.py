@@ -112,9 +112,13 @@ class SimArm(Arm):
         return self._state()
 
     def command_voltages(self, u) -> np.ndarray:
+        return self.drive(u)[0]
+
+    def drive(self, u) -> tuple[np.ndarray, ArmState]:
+        """The voltages applied, and the state the device replies with (as on the wire)."""
         self._catch_up()
         self._check(self.device.set_voltages(np.asarray(u, dtype=float)))
-        return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply)
+        return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply), self._state()
 
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         self._catch_up()

@@ -40,6 +40,9 @@ BUFFER_FILL = 0.9
 MAX_SETPOINT_SPACING = 0.02
 #: a host cycle ending more than this many periods after the next slot's deadline is an overrun
 OVERRUN_SLACK = 0.5
+#: direct mode: a VOLTAGES reply older than this many periods (the host stalled after it) is
+#: not used; the cycle reads a fresh state instead (two round trips, that cycle only)
+STALE_REPLY = 1.5
 #: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
 #: after sending it (before the queue has filled) must not leave the device without setpoints
 START_LEAD = 0.15
@@ -273,14 +276,20 @@ class Runner:
         previous_reading = None
         u = np.zeros(params.n_joints)
         try:
+            # one round trip per cycle: the state of a cycle is the one the previous cycle's
+            # VOLTAGES reply carried (the device's reading at its last tick: one sample old)
+            state = self.arm.read_state()
+            received = clock.now()
             while True:
-                state = self.arm.read_state()
+                if clock.now() - received > STALE_REPLY * dt:
+                    state = self.arm.read_state()  # the host stalled: a fresh reading, not the stale reply
                 # the reference and the PID follow the device's clock: a host cycle that came
                 # late advances them by the ticks it missed, one that read the same sample again
                 # only keeps the link alive
                 ticks = 1 if previous_reading is None else int(round((state.time - previous_reading) / dt))
                 if ticks <= 0:
-                    self.arm.command_voltages(u)
+                    _, state = self.arm.drive(u)
+                    received = clock.now()
                 else:
                     previous_reading = state.time
                     cause = self._control(control, timeline, state)
@@ -291,7 +300,10 @@ class Runner:
                         break
                     u_ff = feedforward.voltages(q_ref, dq_ref, ddq_ref)[0]
                     u, u_pid = pid.update(q_ref[0], state.q, u_ff, dq_ref[0], dt=ticks * dt)
-                    applied = self.arm.command_voltages(u)
+                    applied, state = self.arm.drive(u)
+                    received = clock.now()
+                    # the log pairs the voltages with the newest reading, as the device sees
+                    # them: the reply's tick, after which they apply (what identification needs)
                     cycles.record(state, q_ref[0], applied, u_pid, u_ff)
                     if timeline.finished or (timeline.halted and control.stop_reason):
                         settle -= ticks
