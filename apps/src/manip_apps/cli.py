@@ -34,6 +34,22 @@ _SCALE = _number(0.1, 10.0)  # a plant mismatch factor
 _DURATION = _number(0.0, 3600.0, above=True)  # [s] (trajectory.MAX_DURATION)
 
 
+def _workers_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--workers",
+        type=_number(1, 256, integer=True),
+        default=1,
+        help="simulations in parallel processes (1; the numbers do not depend on it)",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=["processes", "dask"],
+        default="processes",
+        help="processes on this machine, or a Dask cluster (pip install 'manip[cluster]'; DASK_SCHEDULER_ADDRESS "
+        "for an existing one, else a local cluster of --workers)",
+    )
+
+
 def _robot_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--robot",
@@ -293,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward"
     )
+    _workers_args(p)
     p.set_defaults(func=_lazy("experiment_cmd", "run_experiment"))
 
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
@@ -486,6 +503,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--iterations", type=_number(1, 10_000, integer=True), default=250, help="simulations at most (250; 1-10000)"
+    )
+    p.add_argument(
+        "--workers",
+        type=_number(1, 256, integer=True),
+        default=1,
+        help="processes for the first scan's simulations (1; Nelder-Mead itself is sequential)",
     )
     p.set_defaults(func=_lazy("identify_cmd", "run_tune"))
 

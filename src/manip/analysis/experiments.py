@@ -194,7 +194,8 @@ class ExperimentResult:
             "seed": self.setup.seed,
             "gain_scale": self.setup.gain_scale,
             "feedforward": {
-                k: v if isinstance(v, str) else "dynamic (identified model)" for k, v in self.setup.controllers.items()
+                k: v if isinstance(v, str) else f"dynamic (identified model {v[1]})"
+                for k, v in self.setup.controllers.items()
             },
         }
         # the thesis has no figure for the identified controller: null, not NaN (invalid JSON)
@@ -256,50 +257,75 @@ def agreement_lines(result: ExperimentResult) -> list[str]:
     return lines
 
 
-def run(setup: ExperimentSetup, runs: int | None = None, model_params: Path | None = None) -> ExperimentResult:
+def run(
+    setup: ExperimentSetup,
+    runs: int | None = None,
+    model_params: Path | None = None,
+    workers: int = 1,
+    engine: str = "processes",
+    progress: bool = False,
+) -> ExperimentResult:
     """Run every controller ``runs`` times (default: the setup's) and collect the MSEs.
 
     Run k of every controller meets the same plant (seed + k draws its friction, cable
     preload and start pose, :class:`RunVariation`) and the same encoder noise.
     ``model_params``: an identified model overlay (``manip identify``); it adds the
     controller ``ff_identified`` (PID + feedforward from the identified model).
+    ``workers``, ``engine``: the runs in parallel (:mod:`manip.analysis.sweep`); the
+    numbers do not depend on them. ``progress``: a count on the terminal.
     """
-    from manip.control.controllers import Feedforward, gains_matrix
-    from manip.motion.trajectory import rest_to_rest
+    from manip.analysis.sweep import Progress, run_tasks
 
     setup = setup if runs is None else dataclasses.replace(setup, runs=runs)
-    robot = Robot.load(setup.robot)
-    controllers: dict = {
-        name: Feedforward(robot, mode, friction=setup.ff_friction) if mode == "dynamic" else mode
-        for name, mode in setup.controllers.items()
-    }
     if model_params is not None:
-        from manip.analysis.identify import IdentifiedModel
-
-        identified = Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(model_params)))
-        controllers["ff_identified"] = identified
+        robot = Robot.load(setup.robot)
         thesis = dict(setup.thesis) | {"ff_identified": [float("nan")] * robot.nq}
+        identified = ("identified", str(Path(model_params)))
+        _controller(robot, identified, None)  # a bad overlay is refused here, before any run
         setup = dataclasses.replace(
             setup, controllers=dict(setup.controllers) | {"ff_identified": identified}, thesis=thesis
         )
+    tasks = [(setup, name, k) for name in setup.controllers for k in range(setup.runs)]
+    counter = Progress(f"{setup.robot} runs", len(tasks)) if progress else None
+    outcomes = run_tasks(_one_run, tasks, workers, engine, progress=counter)
+    mse: dict[str, list] = {}
+    first: dict = {}
+    for (_, name, k), (row, result) in zip(tasks, outcomes):
+        mse.setdefault(name, []).append(row)
+        if k == 0:
+            first[name] = result
+    return ExperimentResult(setup, {name: np.array(rows) for name, rows in mse.items()}, first)
+
+
+def _controller(robot: Robot, spec, ff_friction: str | None):
+    """A feedforward mode, or the Feedforward a spec asks for (built where the run runs)."""
+    from manip.control.controllers import Feedforward
+
+    if isinstance(spec, tuple) and spec[0] == "identified":
+        from manip.analysis.identify import IdentifiedModel
+
+        return Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(spec[1])))
+    if spec == "dynamic":
+        return Feedforward(robot, "dynamic", friction=ff_friction)
+    return spec
+
+
+def _one_run(setup: ExperimentSetup, name: str, k: int):
+    """Run k of one controller: its MSE (n,), and the whole result for run 1 (the figures)."""
+    from manip.control.controllers import gains_matrix
+    from manip.motion.trajectory import rest_to_rest
+
+    robot = Robot.load(setup.robot)
     rate = robot.params.control.rate
     if setup.segment_duration is None:
         traj = movement(robot.params, setup.movement, rate)
     else:
         traj = rest_to_rest(robot.params.movements[setup.movement].poses, setup.segment_duration, rate)
-    gains = gains_matrix(robot.params) * setup.gain_scale
-    mse, first = {}, {}
-    for name, mode in controllers.items():
-        rows = []
-        for k in range(setup.runs):
-            plant, offset = setup.variation.draw(setup.seed + k, setup.mismatch, robot.nq)
-            options = SimOptions(noise_std=setup.noise_std, seed=setup.seed + k, start_offset=offset)
-            result = simulate(robot, traj, mode, plant, options, gains=gains)
-            rows.append(result.mse)
-            if k == 0:
-                first[name] = result
-        mse[name] = np.array(rows)
-    return ExperimentResult(setup, mse, first)
+    plant, offset = setup.variation.draw(setup.seed + k, setup.mismatch, robot.nq)
+    options = SimOptions(noise_std=setup.noise_std, seed=setup.seed + k, start_offset=offset)
+    mode = _controller(robot, setup.controllers[name], setup.ff_friction)
+    result = simulate(robot, traj, mode, plant, options, gains=gains_matrix(robot.params) * setup.gain_scale)
+    return result.mse, (result if k == 0 else None)
 
 
 TABLE_WIDTH = 100  #: [characters] the widest line :func:`table` writes

@@ -130,6 +130,13 @@ class _Space:
         return out
 
 
+def _score_of(robot_name: str, trajectory, feedforward, mismatch, options, gains, chatter_weight) -> Score:
+    """:func:`score` of one gain set (a top-level function: a sweep's task)."""
+    robot = Robot.load(robot_name)
+    run = simulate(robot, trajectory, feedforward, mismatch, options, gains=gains)
+    return score(run, robot.params.control.supply_voltage, chatter_weight)
+
+
 def tune(
     robot: Robot,
     trajectory,
@@ -138,12 +145,16 @@ def tune(
     iterations: int = 250,
     options: SimOptions = REAL_ENCODER,
     chatter_weight: float = CHATTER_WEIGHT,
+    workers: int = 1,
 ) -> TuneResult:
     """PID gains (n, 3) that lower :func:`score` of ``trajectory`` from the file's gains.
 
     ``iterations``: simulations at most (the scan's included); ``options``: the plant's
-    readings (default :data:`REAL_ENCODER`: counts, 1e-4 rad noise, one-sample delay)."""
+    readings (default :data:`REAL_ENCODER`: counts, 1e-4 rad noise, one-sample delay);
+    ``workers``: the scan's simulations in parallel processes (Nelder-Mead is sequential)."""
     from scipy.optimize import minimize
+
+    from manip.analysis.sweep import run_tasks
 
     start = gains_matrix(robot.params)
     plant = Plant.build(robot.params, mismatch)
@@ -163,11 +174,13 @@ def tune(
     n = robot.nq
     old = evaluate(start)
     points = max(1, min(SCAN_POINTS, iterations // 3))
-    scan = [x0] + [
-        x0 + np.r_[np.full(n, s), np.zeros(2 * n)]
-        for s in np.linspace(np.log(KP_RANGE[0]), np.log(KP_RANGE[1]), points)
-    ]
-    costs = [old.cost] + [objective(x) for x in scan[1:]]
+    scales = np.linspace(np.log(KP_RANGE[0]), np.log(KP_RANGE[1]), points)
+    scan = [x0] + [x0 + np.r_[np.full(n, s), np.zeros(2 * n)] for s in scales]
+    name = str(robot.params.source_file)
+    tasks = [(name, trajectory, feedforward, mismatch, options, space.decode(x), chatter_weight) for x in scan[1:]]
+    scanned = run_tasks(_score_of, tasks, workers)
+    evaluations[0] += len(scanned)
+    costs = [old.cost] + [sc.cost for sc in scanned]
     best_x, best_cost = scan[int(np.argmin(costs))], min(costs)
     remaining = iterations - evaluations[0] - 1  # one more scores the result
     if remaining > len(best_x):

@@ -12,7 +12,14 @@ def run_experiment(args) -> int:
     if args.which == "calibrate":
         return _calibrate(args)
     setup = experiments.with_variant(experiments.SETUPS[args.which], args.variant)
-    result = experiments.run(setup, runs=args.runs, model_params=Path(args.model_params) if args.model_params else None)
+    result = experiments.run(
+        setup,
+        runs=args.runs,
+        model_params=Path(args.model_params) if args.model_params else None,
+        workers=args.workers,
+        engine=args.engine,
+        progress=not args.json,
+    )
     paths = experiments.figures(result, Path(args.out))
     if args.json:
         print(json.dumps(result.as_dict() | {"figures": [str(p) for p in paths]}, allow_nan=False))

@@ -118,7 +118,8 @@ def run_tune(args) -> int:
 
     robot = Robot.load(args.robot)
     traj = _tune_movement(robot, args.movement, args.library)
-    result = tune(robot, traj, args.feedforward, Mismatch(mass=args.mass, friction=args.friction), args.iterations)
+    mismatch = Mismatch(mass=args.mass, friction=args.friction)
+    result = tune(robot, traj, args.feedforward, mismatch, args.iterations, workers=args.workers)
     supply = robot.params.control.supply_voltage
     print(
         f"PID tuning on the {args.movement} movement ({traj.duration:.1f} s, feedforward: {args.feedforward}), "
