@@ -54,10 +54,10 @@ def main() -> None:
         [
             ("fk single, analytic", fk_single, f"peer Pinocchio FK {fk_pin * 1e6:.2f} us: x{fk_pin / fk_single:.1f}"),
             ("fk batch 100,000, analytic (numpy)", fk_batch, ""),
-            ("ik single, analytic (all 4 solutions)", ik_single, "target <= 5 us"),
+            ("ik single, analytic (all 4 solutions)", ik_single, "target <= 3 us (issue 18)"),
             ("ik single, analytic, nearest to q_near", ik_single_near, ""),
-            ("ik batch 100,000, analytic", ik_batch, "target <= 20 ms"),
-            ("ik batch 100,000, analytic, nearest to q_near (N, 3)", ik_batch_near, "target <= 20 ms"),
+            ("ik batch 100,000, analytic", ik_batch, "target <= 8 ms (issue 18)"),
+            ("ik batch 100,000, analytic, nearest to q_near (N, 3)", ik_batch_near, "target <= 8 ms (issue 18)"),
             ("ik single, PlaCo numeric (peer)", placo_single, f"analytic is x{placo_single / ik_single:.0f} faster"),
             ("import manip (fresh interpreter, incl. start-up)", import_time(), "target <= 0.5 s"),
         ],

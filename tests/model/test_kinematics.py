@@ -213,3 +213,28 @@ def test_an_out_of_reach_reason_shows_the_excess(robot):
     assert float(distance) > float(limit) and "2 um more" in near.reason
     far = robot.ik([1.0, 0.0, g.L1])
     assert "640.0 mm more than L2 + L3 = 0.3600 m" in far.reason
+
+
+@pytest.mark.parametrize("elbow", [None, "up", "down"])
+def test_the_compiled_batch_ik_equals_its_numpy_reference(robot, elbow):
+    """Issue 18: the batch IK is one compiled loop; the same solutions, choice and reasons as
+    the numpy form, on random targets with the awkward ones among them."""
+    from manip.model import kinematics as K
+
+    g = robot.params.geometry
+    rng = np.random.default_rng(12)
+    targets = rng.uniform(-0.5, 0.8, (20_000, 3))
+    targets[::997] = np.nan  # not finite
+    targets[1] = [0.0, 0.0, 0.3]  # on the column's axis: q1 free
+    targets[2] = [g.L2 + g.L3, 0.0, g.L1]  # full stretch: one elbow only
+    targets[3] = [0.0, 0.0, g.L1 - 1e-4]  # at the shoulder
+    near = rng.uniform(-2.0, 2.0, (20_000, 3))
+    args = (g.L1, g.L2, g.L3, g.ik_singular_band, robot._lower, robot._upper, targets)
+    for q_near in (None, near, near[0]):
+        compiled = K.solve_ik_batch(*args, q_near, elbow)
+        reference = K.solve_ik_batch_numpy(*args, q_near, elbow)
+        assert np.array_equal(compiled.success, reference.success)
+        assert np.array_equal(compiled.within_limits, reference.within_limits)
+        assert list(compiled.reason) == list(reference.reason)
+        for a, b in ((compiled.q, reference.q), (compiled.solutions, reference.solutions)):
+            assert np.array_equal(np.isnan(a), np.isnan(b)) and np.nanmax(np.abs(a - b)) < 1e-12

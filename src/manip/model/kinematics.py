@@ -340,8 +340,62 @@ def solve_ik_batch(
 
     Same solutions and choice as the single form; ``reason`` holds a short sentence
     per target. Solution order along axis 1: front-up, front-down, back-up, back-down.
-    Works on (N,) columns throughout: about 0.15 us per target.
+    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~50 ns each); the
+    numpy form, :func:`solve_ik_batch_numpy`, is its reference.
     """
+    from manip.model import ik_kernel
+
+    if elbow is not None and elbow not in ELBOWS:
+        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
+    P = np.ascontiguousarray(targets, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise InputError(f"targets must have shape (N, 3), got {P.shape}")
+    n = P.shape[0]
+    if q_near is None:
+        near = np.zeros((1, 3))
+    else:
+        near = np.ascontiguousarray(q_near, dtype=float)
+        if near.shape not in ((3,), (n, 3)):
+            raise InputError(f"q_near must have shape (3,) or ({n}, 3), got {near.shape}")
+        near = near.reshape(-1, 3)
+    q = np.empty((n, 3))
+    S = np.empty((n, 4, 3))
+    within = np.empty((n, 4), dtype=bool)
+    code = np.empty(n, dtype=np.intp)
+    ik_kernel.solve(
+        P,
+        float(L1),
+        float(L2),
+        float(L3),
+        float(band),
+        np.asarray(lower, dtype=float),
+        np.asarray(upper, dtype=float),
+        _LIMIT_TOL,
+        _AXIS_TOL,
+        near,
+        q_near is not None,
+        {None: 0, "up": 1, "down": 2}[elbow],
+        q,
+        S,
+        within,
+        code,
+    )
+    return IKSolution(q, code == 0, _BATCH_REASONS[code], S, within)
+
+
+def solve_ik_batch_numpy(
+    L1: float,
+    L2: float,
+    L3: float,
+    band: float,
+    lower: FloatVector,
+    upper: FloatVector,
+    targets: np.ndarray,
+    q_near: FloatVector | None = None,
+    elbow: str | None = None,
+) -> IKSolution:
+    """:func:`solve_ik_batch` in numpy columns (about 0.2 us per target): the reference
+    the compiled form is tested against."""
     if elbow is not None and elbow not in ELBOWS:
         raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
     P = np.asarray(targets, dtype=float)
