@@ -126,6 +126,7 @@ class Link:
         self.serial = serial.Serial(port, baudrate=1_000_000, timeout=0.05)
         self.decoder = P.Decoder()
         self.seq = 100
+        self.retried = 0
         self.serial.reset_input_buffer()
 
     def close(self) -> None:
@@ -148,12 +149,18 @@ class Link:
             got += self.decoder.feed(self.serial.read(max(1, self.serial.in_waiting)))
         return got
 
-    def request(self, kind: MsgType, body: bytes = b"", timeout: float = 2.0) -> P.Message:
-        self.write(self.frame(kind, body))
+    def request(self, kind: MsgType, body: bytes = b"", timeout: float = 2.0, retries: int = 0) -> P.Message:
+        """Send, and return the reply; ``retries``: send the same frame again (the same seq)
+        after a timeout, as a real host does for a lost reply (counted in ``retried``)."""
+        frame = self.frame(kind, body)
         seq = self.seq
-        for reply in self.replies(1, timeout):
-            assert reply.seq == seq, f"reply to seq {reply.seq}, asked {seq}"
-            return reply
+        for attempt in range(retries + 1):
+            if attempt:
+                self.retried += 1
+            self.write(frame)
+            for reply in self.replies(1, timeout):
+                assert reply.seq == seq, f"reply to seq {reply.seq}, asked {seq}"
+                return reply
         raise AssertionError(f"no reply to {kind.name}")
 
     def state(self) -> P.State:
@@ -380,7 +387,8 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
         link = Link(proc.stdout.readline().strip())
         start = link.fresh(Mode.DIRECT).time_us
         while True:  # on the device's clock: 5 s are far more than the elbow needs
-            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 8000]))
+            # a lost reply is sent for again (two busy loops beside a pty lose one, rarely)
+            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 8000]), timeout=0.5, retries=2)
             if reply.type == MsgType.ERROR:
                 break
             state = P.State.unpack(reply.body)
@@ -390,6 +398,7 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
         if state.flags & Flag.WATCHDOG and not state.flags & Flag.LIMIT:
             pytest.skip("inconclusive: the host stalled and the direct-mode watchdog cut the drives first")
         assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
+        assert link.retried <= 3, link.retried  # a lost reply now and then, not a link that fails
         for _ in range(300):
             state = link.state()
             if state.flags & Flag.STOPPED:
