@@ -42,6 +42,7 @@ from manip import Robot  # noqa: E402
 from manip.arm.device import Device  # noqa: E402
 from manip.arm.protocol import Mode  # noqa: E402
 from manip.sim.plant import Mismatch  # noqa: E402
+from manip_apps.tui.commands import Execute, Reset  # noqa: E402
 
 
 def busy_loops(count: int = 2) -> list[subprocess.Popen]:
@@ -146,8 +147,8 @@ def executions_under_load(runs: int, separate_device: bool) -> None:
                     for name in demos:
                         before = len(outcomes)
                         if worker.arm.read_state().stopped:  # a stop ended the last run: reset, as a user would
-                            worker.post("reset")
-                        worker.post("execute", app.library.load(name))
+                            worker.post(Reset())
+                        worker.post(Execute(app.library.load(name)))
                         while len(outcomes) == before or worker.snapshot.busy:
                             await pilot.pause(0.05)
                         print(f"  {name}: {outcomes[-1].result.cause or 'completed'}", file=sys.stderr, flush=True)
