@@ -325,6 +325,16 @@ def _into_limits_batch(angle: np.ndarray, lower: float, upper: float) -> np.ndar
     return np.where((angle < lower) & (angle + turn <= upper), angle + turn, angle)
 
 
+def _batch_targets(targets, elbow: str | None) -> np.ndarray:
+    """The targets (N, 3) [m] as a C-contiguous float array, and the elbow, checked."""
+    if elbow is not None and elbow not in ELBOWS:
+        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
+    P = np.ascontiguousarray(targets, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise InputError(f"targets must have shape (N, 3), got {P.shape}")
+    return P
+
+
 def solve_ik_batch(
     L1: float,
     L2: float,
@@ -340,16 +350,12 @@ def solve_ik_batch(
 
     Same solutions and choice as the single form; ``reason`` holds a short sentence
     per target. Solution order along axis 1: front-up, front-down, back-up, back-down.
-    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~50 ns each); the
+    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each); the
     numpy form, :func:`solve_ik_batch_numpy`, is its reference.
     """
     from manip.model import ik_kernel
 
-    if elbow is not None and elbow not in ELBOWS:
-        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
-    P = np.ascontiguousarray(targets, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InputError(f"targets must have shape (N, 3), got {P.shape}")
+    P = _batch_targets(targets, elbow)
     n = P.shape[0]
     if q_near is None:
         near = np.zeros((1, 3))
@@ -396,11 +402,7 @@ def solve_ik_batch_numpy(
 ) -> IKSolution:
     """:func:`solve_ik_batch` in numpy columns (about 0.2 us per target): the reference
     the compiled form is tested against."""
-    if elbow is not None and elbow not in ELBOWS:
-        raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
-    P = np.asarray(targets, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InputError(f"targets must have shape (N, 3), got {P.shape}")
+    P = _batch_targets(targets, elbow)
     n = P.shape[0]
     x, y, z = P[:, 0], P[:, 1], P[:, 2]
     with np.errstate(invalid="ignore"):
