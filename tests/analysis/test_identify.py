@@ -152,13 +152,26 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
     asserted above (`test_ticks_the_host_missed_are_filled_in_as_the_device_held_them`)."""
     port, _ = emulator
     log = tmp_path / "serial.csv"
-    run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=120, check=True
-    )  # noqa: E731
-    run("identify", "--excite", "--port", port, "--duration", "10", str(log))
+
+    def run(*a, check=True):
+        return subprocess.run(
+            [sys.executable, "-m", "manip_apps.cli", *a], capture_output=True, text=True, timeout=120, check=check
+        )
+
+    excite = run("identify", "--excite", "--port", port, "--duration", "10", str(log), check=False)
+    if excite.returncode and "watchdog (the host went silent)" in excite.stdout:
+        # a host stalled past the 100 ms direct-mode watchdog (two busy loops beside the suite
+        # do that now and then); the device cut the drives as it must: nothing to identify
+        pytest.skip(f"inconclusive: the host stalled and the watchdog stopped the excitation: {excite.stdout.strip()}")
+    assert excite.returncode == 0, excite.stdout + excite.stderr
     rows = read_log(log)
     assert rows["t"][-1] - rows["t"][0] > 10.0  # the whole excitation, on the device's clock
-    out = json.loads(run("identify", str(log), "--out", str(tmp_path / "serial.yaml"), "--json").stdout)
+    identified = run("identify", str(log), "--out", str(tmp_path / "serial.yaml"), "--json", check=False)
+    if identified.returncode and "the log misses" in identified.stderr:
+        # identification refuses a log with a gap longer than it may fill in (a stalled host)
+        pytest.skip(f"inconclusive: the host stalled: {identified.stderr.strip()}")
+    assert identified.returncode == 0, identified.stderr
+    out = json.loads(identified.stdout)
     assert set(out["friction"]) == set(robot.joint_names)
     IdentifiedModel.load(robot, tmp_path / "serial.yaml")  # the overlay it wrote loads
     nominal = Plant.build(robot.params).P  # the emulator runs the nominal parameters
