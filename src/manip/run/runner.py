@@ -391,10 +391,14 @@ class Runner:
     # ------------------------------------------------------------------ shared
 
     def _feedforward(self, plan: Trajectory) -> Feedforward:
-        """The run's feedforward, its first call (which loads the model's kernels, ~10 ms) made
-        now rather than in the first control cycle."""
+        """The run's feedforward, its first calls made now rather than in the real-time loop:
+        one state (Pinocchio) and one batch (the compiled kernel, which a fresh install
+        compiles once: seconds that would starve the loop and run the device's buffer dry)."""
+        from manip.model.robot import COMPILED_BATCH
+
         feedforward = Feedforward(self.model, self.options.feedforward)
         feedforward.voltages(*plan.at(np.zeros(1)))
+        feedforward.voltages(*plan.at(np.linspace(0.0, plan.duration, COMPILED_BATCH)))
         return feedforward
 
     def _control(self, control: RunControl, timeline: Timeline, state: ArmState) -> str:

@@ -32,7 +32,7 @@ from manip.errors import InputError
 from manip.model.params import ArmGeometry, RobotParams
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
-KERNEL_VERSION = 4  # bump when the compiled kernel's source template changes (not the derivation)
+KERNEL_VERSION = 5  # bump when the compiled kernel's source template changes (not the derivation)
 
 _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
@@ -371,7 +371,7 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
         "from math import cos, sin",
         "",
         "import numpy as np",
-        "from numba import njit",
+        "from numba import float64, njit, void",
         "",
         f"PARAMETERS = {names!r}",
         "",
@@ -380,7 +380,12 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
         'FAST = {"contract", "afn", "reassoc", "arcp", "nsz"}',
         "",
         "",
-        "@njit(cache=True, nogil=True, fastmath=FAST)",
+        "# declared signatures: compiled (or loaded from numba's cache) on import, never in a first call",
+        "V = float64[::1]",
+        "A = float64[:, ::1]",
+        "",
+        "",
+        "@njit(void(V, V, V, A, V), cache=True, nogil=True, fastmath=FAST)",
         "def terms(q, dq, p, M, h):",
         '    """M(q) into M (n, n); C(q, dq) dq + G(q) into h (n,) (eq. 3.14-3.16)."""',
     ]
@@ -399,7 +404,7 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
     lines += [
         "",
         "",
-        "@njit(cache=True, nogil=True, fastmath=FAST)",
+        "@njit(void(A, A, A, V, V, V, V, A), cache=True, nogil=True, fastmath=FAST)",
         "def inverse_dynamics(q, dq, ddq, p, viscous, coulomb, armature, out):",
         '    """tau (N, n) of N states into out: M ddq + C dq + G (eq. 3.14) + B dq + Qc sign(dq)',
         '    (eq. 3.17, exact sign) + armature ddq, in one compiled loop (terms inlined)."""',
