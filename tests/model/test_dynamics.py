@@ -265,3 +265,12 @@ def test_closed_form_gravity_of_the_device_equals_pinocchio(name):
     gravity, robot = GravityModel.from_params(params), Robot(params)
     for q in RNG.uniform(-math.pi, math.pi, (500, params.n_joints)):
         assert np.abs(gravity.torque(q) - robot.gravity(q)).max() < 1e-12
+
+
+def test_the_compiled_batch_takes_read_only_arrays(robot):
+    """A trajectory's arrays are read-only: the kernel's declared signature must not refuse them."""
+    q = RNG.uniform(-1, 1, (20, 3))
+    frozen = q.copy()
+    frozen.flags.writeable = False
+    tau = robot.inverse_dynamics(frozen, frozen, frozen, method="compiled")
+    assert np.abs(tau - robot.inverse_dynamics(q, q, q, method="rnea")).max() < 1e-12

@@ -296,7 +296,9 @@ class Robot:
             module = lagrange.load_kernel(self.params.kind)
             self._compiled = (module.inverse_dynamics, lagrange.parameter_vector(self.params, module.PARAMETERS))
         kernel, theta = self._compiled
-        batch = [np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64) for a in (q, dq, ddq)]
+        # float64, C-contiguous and writeable, as the kernel's declared signature asks (a
+        # trajectory's arrays are read-only views: those are copied)
+        batch = [np.require(np.atleast_2d(a), np.float64, ["C_CONTIGUOUS", "WRITEABLE"]) for a in (q, dq, ddq)]
         zeros = np.zeros(self.nq)
         viscous, coulomb = zeros, zeros
         if friction is not None:
