@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from manip.arm import firmware
+from manip.arm import firmware_device
 
 SHIFT = 3
 PERIOD_CYCLES = 168_000
@@ -33,10 +33,12 @@ PERIOD_CYCLES = 168_000
 
 def sizes() -> None:
     size = shutil.which("arm-none-eabi-size")
-    if size is None or not firmware.REAL_ELF.is_file():
+    if size is None or not firmware_device.REAL_ELF.is_file():
         print("sizes: skipped (no arm-none-eabi-size or no build: make firmware)")
         return
-    text = subprocess.run([size, "-A", str(firmware.REAL_ELF)], capture_output=True, text=True, check=True).stdout
+    text = subprocess.run(
+        [size, "-A", str(firmware_device.REAL_ELF)], capture_output=True, text=True, check=True
+    ).stdout
     s = {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\.\S+)\s+(\d+)", text, re.M)}
     flash = s[".vectors"] + s[".text"] + s.get(".ARM.exidx", 0) + s.get(".data", 0)
     ram = s.get(".data", 0) + s[".bss"] + s[".stack"]
@@ -46,7 +48,7 @@ def sizes() -> None:
 
 
 def tick() -> None:
-    if not firmware.qemu_available() or not firmware.SIM_ELF.is_file():
+    if not firmware_device.qemu_available() or not firmware_device.SIM_ELF.is_file():
         print("tick: skipped (no qemu-system-arm or no simulated-arm build)")
         return
     console = Path(tempfile.mkdtemp()) / "console.txt"

@@ -39,8 +39,8 @@ import test_app  # noqa: E402
 import test_stops as S  # noqa: E402
 
 from manip import Robot  # noqa: E402
-from manip.arm.device import Device  # noqa: E402
 from manip.arm.protocol import Mode  # noqa: E402
+from manip.arm.simulated import SimulatedDevice  # noqa: E402
 from manip.sim.plant import Mismatch  # noqa: E402
 from manip_apps.tui.commands import Execute, Reset  # noqa: E402
 
@@ -58,7 +58,7 @@ def end(processes: list[subprocess.Popen]) -> None:
 # --------------------------------------------------------------------------- 1. holds
 
 
-def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[Device, bool]]:
+def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[SimulatedDevice, bool]]:
     """Each stop cause, brought about on a moving (or guided) arm: (device, host alive)."""
     out = {}
     d = S.moving_device(robot, mismatch)
@@ -66,20 +66,20 @@ def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[Device, 
     out["host STOP"] = (d, True)
     out["underrun"] = (S.moving_device(robot, mismatch, ticks=600, setpoints=700), True)
     out["streaming watchdog"] = (S.moving_device(robot, mismatch, ticks=400, queued=800), False)
-    d = Device(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
+    d = SimulatedDevice(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
     d.enable(Mode.DIRECT)
     while not d.flags.latched:
         d.frame_received()
         d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
         d.tick()
     out["joint limit"] = (d, True)
-    d = Device(robot.params, q0=S.RAISED, mismatch=mismatch)
+    d = SimulatedDevice(robot.params, q0=S.RAISED, mismatch=mismatch)
     d.enable(Mode.FREE_DRIVE)
-    d.plant.external_torque[:] = [0.0, 1.0, 0.0]
+    d.motors.external_torque[:] = [0.0, 1.0, 0.0]
     for _ in range(300):
         d.frame_received()
         d.tick()
-    d.plant.external_torque[:] = 0.0
+    d.motors.external_torque[:] = 0.0
     out["free-drive watchdog"] = (d, False)
     return out
 
@@ -88,7 +88,7 @@ def holds(robot: Robot) -> None:
     print("\n1. Drift of the held pose over 10 s after the stop [mrad], column / shoulder / elbow")
     for label, mismatch in (("nominal plant", Mismatch()), ("plant mass x1.15", Mismatch(mass=1.15))):
         print(f"  {label}:")
-        d = Device(robot.params, q0=S.RAISED, mismatch=mismatch)
+        d = SimulatedDevice(robot.params, q0=S.RAISED, mismatch=mismatch)
         d.enable(Mode.STREAMING)
         print(f"    {'start-up (enabled, idle)':<24} " + " / ".join(f"{v * 1e3:6.3f}" for v in S.drift_over(d)))
         for cause, (d, alive) in stop_scenarios(robot, mismatch).items():

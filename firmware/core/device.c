@@ -408,7 +408,7 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
     switch (m->type) {
     case MSG_HELLO:
         if (m->length < 1 || m->body[0] != PROTOCOL_VERSION) {
-            reply_error(r, m->seq, ERR_BAD_VERSION, "the device speaks protocol 3");
+            reply_error(r, m->seq, ERR_BAD_VERSION, "the device speaks protocol " PROTOCOL_VERSION_TEXT);
             return;
         }
         reply_hello(r, m->seq);

@@ -1,6 +1,7 @@
-/* The serial protocol of docs/protocol.md (version 3): message types, flags, error codes,
- * little-endian fields, and the framing — COBS(payload | crc16) 0x00 — in both directions.
- * The reference implementation is src/manip/arm/protocol.py. */
+/* The serial protocol of docs/protocol.md: little-endian fields and the framing —
+ * COBS(payload | crc16) 0x00 — in both directions. Its version, sizes, message types, modes,
+ * flags and error codes are generated from src/manip/arm/protocol.py (manip_protocol.h);
+ * that module is the reference implementation of the codec too. */
 #ifndef MANIP_PROTOCOL_H
 #define MANIP_PROTOCOL_H
 
@@ -8,57 +9,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define PROTOCOL_VERSION 3
-#define MAX_FRAME 512                 /* bytes of payload + CRC; longer frames are corrupt */
-#define MAX_BODY (MAX_FRAME - 3 - 2)  /* after type, seq and the CRC */
-#define MAX_WIRE_FRAME (MAX_FRAME + 3) /* COBS of MAX_FRAME bytes; the decoder's limit too */
-#define MAX_ERROR_TEXT 200
-
-enum msg_type {
-    MSG_HELLO = 0x01,
-    MSG_HEARTBEAT = 0x02,
-    MSG_ENABLE = 0x03,
-    MSG_DISABLE = 0x04,
-    MSG_ESTOP = 0x05,
-    MSG_STOP = 0x06,
-    MSG_RESET = 0x07,
-    MSG_VOLTAGES = 0x10,
-    MSG_SETPOINTS = 0x11,
-    MSG_REPLAN = 0x12,
-    MSG_HELLO_REPLY = 0x81,
-    MSG_STATE = 0x82,
-    MSG_ERROR = 0x83,
-};
-
-enum mode { MODE_DIRECT = 0, MODE_STREAMING = 1, MODE_FREE_DRIVE = 2 };
-
-enum flag {
-    FLAG_ENABLED = 1u << 0,
-    FLAG_STREAMING = 1u << 1,
-    FLAG_WATCHDOG = 1u << 2,
-    FLAG_ESTOP = 1u << 3,
-    FLAG_STOPPING = 1u << 4,
-    FLAG_STOPPED = 1u << 5,
-    FLAG_LIMIT = 1u << 6,
-    FLAG_UNDERRUN = 1u << 7,
-    FLAG_SATURATED = 1u << 8,
-    FLAG_FAULT = 1u << 9,
-    FLAG_FREE_DRIVE = 1u << 10,
-};
-
-/* The flags of a latched stop: only RESET clears them. */
-#define FLAGS_LATCHED (FLAG_WATCHDOG | FLAG_ESTOP | FLAG_STOPPED | FLAG_STOPPING | FLAG_FAULT)
-
-enum error_code {
-    ERR_NONE = 0,
-    ERR_BAD_FRAME = 1,
-    ERR_BAD_VERSION = 2,
-    ERR_NOT_ENABLED = 3,
-    ERR_LATCHED = 4,
-    ERR_BUFFER_FULL = 5,
-    ERR_BAD_REQUEST = 6,
-    ERR_STALE = 7,
-};
+#include "manip_protocol.h"
 
 /* One decoded frame: its type, sequence number and body. The body points into the
  * buffer that decoded it (a decoder's, valid until its next byte). */

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from manip.arm.base import ArmLinkError, ArmRefused
-from manip.arm.device import Device, SetpointSI
+from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
-from manip.arm.simulated import SimArm
+from manip.arm.simulated import SimArm, SimulatedDevice
 from manip.motion.trajectory import movement, rest_to_rest
 from manip.run.log import read_log
 from manip.run.runner import Runner, RunOptions, StopCause
@@ -38,7 +38,7 @@ def serial_arm(port, robot, **kw):
 
 
 def test_emergency_stop_is_immediate_and_latched(robot):
-    d = Device(robot.params, q0=[0.0, 0.5, 0.0])
+    d = SimulatedDevice(robot.params, q0=[0.0, 0.5, 0.0])
     d.enable(Mode.DIRECT)
     d.set_voltages(np.array([5.0, 5.0, 5.0]))
     for _ in range(50):
@@ -109,7 +109,7 @@ def test_voltages_are_clamped_and_reported(robot):
 
 
 def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
-    d = Device(robot.params)
+    d = SimulatedDevice(robot.params)
     d.enable(Mode.DIRECT)
     d.set_voltages(np.array([3.0, 0.0, 0.0]))
     for _ in range(99):
@@ -119,7 +119,7 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
         d.tick()
     assert not d.enabled and d.flags & Flag.WATCHDOG and (d.applied == 0).all()
     # streaming waits longer (the buffer covers short stalls), then stops under control and holds
-    s = Device(robot.params)
+    s = SimulatedDevice(robot.params)
     s.enable(Mode.STREAMING)
     plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0)
     s.add_setpoints(
@@ -135,7 +135,7 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
         s.tick()
     assert s.flags & Flag.WATCHDOG and s.flags & (Flag.STOPPING | Flag.STOPPED) and s.enabled
     # idle (an empty buffer, at rest), a streaming device holds through any silence
-    idle = Device(robot.params)
+    idle = SimulatedDevice(robot.params)
     idle.enable(Mode.STREAMING)
     for _ in range(2000):
         idle.tick()

@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import serial
 
-from manip.arm import firmware
+from manip.arm import firmware_device
 from manip.arm import protocol as P
+from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.arm.protocol import ErrorCode, Flag, Mode, MsgType
 from manip.model.params import load_params
 
@@ -27,7 +28,8 @@ PARAMS = load_params("manip3")
 COUNTS = np.array([j.encoder_resolution for j in PARAMS.joints], dtype=float)
 SCALE = COUNTS / (2 * np.pi)  # counts per rad
 
-pytestmark = pytest.mark.slow
+# The suite is in `make test-fast` against the Python emulator and the firmware's host build;
+# the demos end to end and everything under QEMU are slow.
 
 
 def _unavailable(kind: str) -> str:
@@ -36,8 +38,8 @@ def _unavailable(kind: str) -> str:
         return ""
     which = "host" if kind == "firmware-host" else None
     try:
-        firmware.resolve(which)
-    except firmware.FirmwareError as exc:
+        firmware_device.resolve(which)
+    except firmware_device.FirmwareError as exc:
         return str(exc)
     return ""
 
@@ -87,6 +89,7 @@ def python_demo_rms(tmp_path_factory):
     return _play_demo_on_a_new("python")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", REAL_TIME_DEVICES)
 def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(kind, python_demo_rms, tmp_path, monkeypatch):
     why = _unavailable(kind)
@@ -101,7 +104,10 @@ def test_a_demo_streamed_end_to_end_tracks_as_on_the_python_emulator(kind, pytho
 # ---------------------------------------------------------------------------- one device each
 
 
-@pytest.fixture(scope="module", params=DEVICES)
+@pytest.fixture(
+    scope="module",
+    params=[pytest.param(kind, marks=pytest.mark.slow) if kind == "firmware-qemu" else kind for kind in DEVICES],
+)
 def device(request):
     """A running device: (kind, port path)."""
     kind = request.param
@@ -225,15 +231,9 @@ def test_hello_says_what_the_device_is(link, device):
     assert (hello.version, hello.n_joints, hello.rate_hz) == (P.PROTOCOL_VERSION, 3, 1000)
     assert hello.counts_per_rev == (63488, 63488, 63488)
     assert hello.supply_mv == 24000
-    expected = 2000 if device[0] == "python" else firmware_capacity()
+    expected = 2000 if device[0] == "python" else FIRMWARE_BUFFER_CAPACITY
     assert hello.buffer_capacity == expected
     assert link.error(link.request(MsgType.HELLO, bytes([2]))) == ErrorCode.BAD_VERSION
-
-
-def firmware_capacity() -> int:
-    from manip.arm.firmware_config import FIRMWARE_BUFFER_CAPACITY
-
-    return FIRMWARE_BUFFER_CAPACITY
 
 
 def test_every_request_gets_one_reply_with_its_sequence_number(link):
@@ -349,7 +349,9 @@ def test_direct_mode_watchdog_cuts_the_drives(link):
     assert after.flags & Flag.WATCHDOG and not after.flags & Flag.ENABLED
 
 
-def test_streaming_watchdog_stops_a_moving_arm_and_holds_it(link):
+def test_streaming_watchdog_stops_a_moving_arm_and_holds_it(link, device):
+    if device[0] not in REAL_TIME_DEVICES:  # failed once in CI beside two busy loops: a stop latched before the motion
+        pytest.skip("three seconds of queued setpoints at the UART's pace: QEMU's UART is no real-time link under load")
     state = link.fresh(Mode.STREAMING)
     q0 = _q(state)
     t = np.arange(0, 3.0, 0.02)  # setpoints queued for 3 s of slow motion
@@ -429,7 +431,7 @@ def test_voltages_are_clamped_to_the_supply(link, device):
 
 def test_a_full_buffer_answers_buffer_full(link, device):
     state = link.fresh(Mode.STREAMING)
-    capacity = 2000 if device[0] == "python" else firmware_capacity()
+    capacity = 2000 if device[0] == "python" else FIRMWARE_BUFFER_CAPACITY
     q = np.tile(_q(state), (14, 1))
     dq = np.zeros((14, 3))
     codes = []

@@ -1,6 +1,6 @@
 """The device trusts nothing (issue 13, the device's part): limits, counts, stale and blocked frames.
 
-Each test drives the device as a host would — through :class:`Device` or the emulator's own
+Each test drives the device as a host would — through :class:`SimulatedDevice` or the emulator's own
 frame handling over a real pseudo-terminal — with input a broken or hostile host could send.
 """
 
@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from manip.arm import protocol as P
-from manip.arm.device import VELOCITY_MARGIN, Device, SetpointSI
+from manip.arm.constants import VELOCITY_MARGIN
+from manip.arm.device import SetpointSI
 from manip.arm.emulator import Emulator, open_pty
 from manip.arm.protocol import ErrorCode, Flag, Mode
+from manip.arm.simulated import SimulatedDevice
 
 #: [rad] how far past its position limit a joint may get when a host drives it there with
 #: the full supply in direct mode (measured here, docs/protocol.md quotes it)
@@ -27,8 +29,8 @@ def setpoint(t, q, dq=(0.0, 0.0, 0.0)):
     return SetpointSI(t, np.array(q, dtype=float), np.array(dq, dtype=float), np.zeros(len(q)))
 
 
-def streaming_device(robot) -> Device:
-    d = Device(robot.params)
+def streaming_device(robot) -> SimulatedDevice:
+    d = SimulatedDevice(robot.params)
     d.enable(Mode.STREAMING)
     return d
 
@@ -44,7 +46,7 @@ def test_setpoints_beyond_a_position_or_velocity_limit_are_refused(robot):
 
 @pytest.mark.parametrize("joint", [0, 1, 2])
 def test_full_supply_in_direct_mode_stops_before_the_limit_and_holds(robot, joint):
-    d = Device(robot.params, q0=[0.0, 0.3, -0.3])
+    d = SimulatedDevice(robot.params, q0=[0.0, 0.3, -0.3])
     d.enable(Mode.DIRECT)
     u = d.gravity_voltage(d.measured()[0])
     u[joint] = robot.params.control.supply_voltage
@@ -54,12 +56,12 @@ def test_full_supply_in_direct_mode_stops_before_the_limit_and_holds(robot, join
         if not d.flags.latched:
             d.set_voltages(u)
         d.tick()
-        top_speed = max(top_speed, abs(d.plant.dq[joint]))
-        overshoot = d.plant.q[joint] - robot.params.upper_limits[joint]
+        top_speed = max(top_speed, abs(d.motors.dq[joint]))
+        overshoot = d.motors.q[joint] - robot.params.upper_limits[joint]
         assert overshoot <= LIMIT_OVERSHOOT, f"{robot.joint_names[joint]} passed its limit by {overshoot:.3f} rad"
     assert d.flags & Flag.LIMIT and d.flags & Flag.STOPPED and d.enabled  # stopped, and held
     assert top_speed <= robot.params.velocity_limits[joint] * VELOCITY_MARGIN * 1.1
-    assert abs(d.plant.dq[joint]) < 0.01
+    assert abs(d.motors.dq[joint]) < 0.01
 
 
 @pytest.mark.parametrize("n", [0, 1, 2])
@@ -80,7 +82,7 @@ def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(r
     master, slave_path = open_pty()
     host = os.open(slave_path, os.O_RDWR | os.O_NOCTTY)
     try:
-        device = Device(robot.params)
+        device = SimulatedDevice(robot.params)
         device.enable(Mode.DIRECT)
         emulator = Emulator(robot.params, master, device)
         heartbeat = P.encode(P.Message(P.MsgType.HEARTBEAT, 1))
@@ -99,7 +101,7 @@ def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(r
 
 
 def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot):
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     chunk = [
         P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch)),
         P.Message(P.MsgType.ESTOP, 2),
@@ -116,7 +118,7 @@ def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot)
 
 def test_an_error_frame_from_the_host_is_answered_not_echoed(robot):
     """The device takes no ERROR frames: it says so (BAD_REQUEST), as the firmware does."""
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     ((message, refusal),) = emulator._emergency_first([P.Message(P.MsgType.ERROR, 5, b"\x01x")])
     assert refusal is None
     reply = emulator.handle(message)
@@ -126,10 +128,10 @@ def test_an_error_frame_from_the_host_is_answered_not_echoed(robot):
 def test_setpoint_times_are_read_across_the_wrap_of_the_devices_microseconds(robot):
     """The wire's u32 time wraps after 71 min: a setpoint just after the wrap is in the
     device's near future, not 71 minutes in its past."""
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     emulator.device.ticks = (2**32 - 500) // 1000  # 0.5 ms before the wrap, in whole ticks
     now = emulator.device.time
-    assert abs(emulator._device_time((int(now * 1e6) + 10_000) & 0xFFFFFFFF) - (now + 0.01)) < 1e-9
+    assert abs(emulator.device._device_time((int(now * 1e6) + 10_000) & 0xFFFFFFFF) - (now + 0.01)) < 1e-9
 
 
 def _reply(emulator, kind, seq, body=b""):
@@ -142,7 +144,7 @@ def _reply(emulator, kind, seq, body=b""):
 def test_a_replayed_reset_and_enable_after_a_new_emergency_stop_are_refused(robot):
     """RESET and ENABLE quote the device's epoch (stops and DISABLEs counted): frames recorded
     before the latest stop, replayed after it, are refused as STALE and the drives stay off."""
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     epoch = _reply(emulator, P.MsgType.HEARTBEAT, 1).epoch
     _reply(emulator, P.MsgType.ESTOP, 2)
     epoch = _reply(emulator, P.MsgType.HEARTBEAT, 3).epoch
@@ -165,7 +167,7 @@ def test_a_replayed_reset_and_enable_after_a_new_emergency_stop_are_refused(robo
 
 
 def test_a_replayed_enable_after_a_disable_is_refused(robot):
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     epoch = _reply(emulator, P.MsgType.HEARTBEAT, 1).epoch
     enable = P.pack_enable(Mode.DIRECT, epoch)
     assert isinstance(_reply(emulator, P.MsgType.ENABLE, 2, enable), P.State)
@@ -177,7 +179,7 @@ def test_a_replayed_enable_after_a_disable_is_refused(robot):
 
 @pytest.mark.parametrize("body", [b"", bytes([1]), bytes([1, 2, 3, 4])])
 def test_an_enable_or_reset_without_its_epoch_is_refused(robot, body):
-    emulator = Emulator(robot.params, fd=-1, device=Device(robot.params))
+    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
     for kind in (P.MsgType.ENABLE, P.MsgType.RESET):
         code, _ = _reply(emulator, kind, 1, body)
         assert code == ErrorCode.BAD_FRAME
@@ -186,7 +188,7 @@ def test_an_enable_or_reset_without_its_epoch_is_refused(robot, body):
 
 def test_the_epoch_starts_anywhere_at_power_up(robot):
     """A frame recorded before a power cycle cannot match the new epoch but by 1 chance in 65536."""
-    assert len({Device(robot.params).epoch for _ in range(8)}) > 1
+    assert len({SimulatedDevice(robot.params).epoch for _ in range(8)}) > 1
 
 
 def test_the_serial_arm_quotes_the_epoch_it_read(robot, emulator):
@@ -201,7 +203,7 @@ def test_the_serial_arm_quotes_the_epoch_it_read(robot, emulator):
 
 
 def test_disable_during_a_protective_stop_cuts_the_voltage(robot):
-    d = Device(robot.params, q0=[0.0, 1.0, -0.5])
+    d = SimulatedDevice(robot.params, q0=[0.0, 1.0, -0.5])
     d.enable(Mode.STREAMING)
     d.protective_stop("host")
     d.tick()
@@ -211,7 +213,7 @@ def test_disable_during_a_protective_stop_cuts_the_voltage(robot):
 
 
 def test_a_full_buffer_answers_buffer_full(robot):
-    d = Device(robot.params, buffer_capacity=10)
+    d = SimulatedDevice(robot.params, buffer_capacity=10)
     d.enable(Mode.STREAMING)
     assert d.add_setpoints([setpoint(0.1 + 0.001 * k, [0.0, 0.0, 0.0]) for k in range(10)]) is None
     assert d.add_setpoints([setpoint(0.2, [0.0, 0.0, 0.0])]).code == ErrorCode.BUFFER_FULL
@@ -231,7 +233,7 @@ def test_watchdog_options_are_range_checked(value):
 def test_the_device_refuses_a_watchdog_it_cannot_honour(robot):
     for value in (float("nan"), float("inf"), 0.0, 100.0):
         with pytest.raises(ValueError, match="watchdog_direct"):
-            Device(robot.params, watchdog_direct=value)
+            SimulatedDevice(robot.params, watchdog_direct=value)
 
 
 def test_a_refusal_reaches_the_host_with_its_code(robot, emulator):

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manip.arm.device import Device, SetpointSI
+from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
-from manip.arm.simulated import SimArm
+from manip.arm.simulated import SimArm, SimulatedDevice
 from manip.control.controllers import Feedforward
 from manip.model.dynamics.gravity import GravityModel
 from manip.motion.trajectory import rest_to_rest
@@ -25,10 +25,10 @@ TARGET = np.array([1.2, 0.6, -1.2])
 HOLD_DRIFT = 2e-3  # [rad] in any joint over 10 s (issue 12)
 
 
-def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300) -> Device:
+def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300) -> SimulatedDevice:
     """A device streaming a 2 s move from RAISED towards TARGET, ``ticks`` into it, from a
     host that keeps ``queued`` setpoints ahead (and has only the first ``setpoints``)."""
-    d = Device(robot.params, q0=RAISED, mismatch=mismatch)
+    d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
     d.enable(Mode.STREAMING)
     plan = rest_to_rest([RAISED, TARGET], 2.0)
     ff = Feedforward(robot, "dynamic").voltages(plan.q, plan.dq, plan.ddq)
@@ -40,11 +40,11 @@ def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued
             assert d.add_setpoints(queue[:100]) is None
             queue = queue[100:]
         d.tick()
-    assert np.abs(d.plant.dq).max() > 0.3, "the arm should be moving when the stop comes"
+    assert np.abs(d.motors.dq).max() > 0.3, "the arm should be moving when the stop comes"
     return d
 
 
-def run_until_held(d: Device, host_alive: bool = True, limit_s: float = 3.0) -> None:
+def run_until_held(d: SimulatedDevice, host_alive: bool = True, limit_s: float = 3.0) -> None:
     for _ in range(int(limit_s * d.rate)):
         if d.flags & Flag.STOPPED:
             return
@@ -54,19 +54,19 @@ def run_until_held(d: Device, host_alive: bool = True, limit_s: float = 3.0) -> 
     raise AssertionError(f"no hold within {limit_s} s: flags {d.flags!r}")
 
 
-def drift_over(d: Device, seconds: float = 10.0, host_alive: bool = True) -> np.ndarray:
+def drift_over(d: SimulatedDevice, seconds: float = 10.0, host_alive: bool = True) -> np.ndarray:
     """Largest excursion (n,) [rad] of the true position from where it is now."""
-    start = d.plant.q.copy()
+    start = d.motors.q.copy()
     worst = np.zeros(d.n)
     for _ in range(int(seconds * d.rate)):
         if host_alive:
             d.frame_received()
         d.tick()
-        worst = np.maximum(worst, np.abs(d.plant.q - start))
+        worst = np.maximum(worst, np.abs(d.motors.q - start))
     return worst
 
 
-def assert_holds(d: Device, host_alive: bool = True) -> np.ndarray:
+def assert_holds(d: SimulatedDevice, host_alive: bool = True) -> np.ndarray:
     assert d.enabled and d.flags & Flag.STOPPED and d.flags.latched, d.flags
     drift = drift_over(d, host_alive=host_alive)
     assert (drift <= HOLD_DRIFT).all(), f"held pose drifted {drift * 1e3} mrad"
@@ -81,7 +81,7 @@ def test_host_stop_decelerates_and_holds(robot):
     for _ in range(300):
         d.frame_received()
         d.tick()
-        speeds.append(np.abs(d.plant.dq).max())
+        speeds.append(np.abs(d.motors.dq).max())
     assert speeds[0] > 0.3 and max(speeds[-50:]) < 0.1  # decelerated under control
     run_until_held(d)
     assert_holds(d)
@@ -102,7 +102,7 @@ def test_streaming_watchdog_holds_with_the_host_gone(robot):
 
 
 def test_joint_limit_holds(robot):
-    d = Device(robot.params, q0=[2.7, 1.0, -0.7])
+    d = SimulatedDevice(robot.params, q0=[2.7, 1.0, -0.7])
     d.enable(Mode.DIRECT)
     for _ in range(3000):
         d.frame_received()
@@ -117,14 +117,14 @@ def test_joint_limit_holds(robot):
 
 
 def test_free_drive_watchdog_holds(robot):
-    d = Device(robot.params, q0=RAISED)
+    d = SimulatedDevice(robot.params, q0=RAISED)
     d.enable(Mode.FREE_DRIVE)
-    d.plant.external_torque[:] = [0.0, 1.0, 0.0]  # a hand lifts the upper arm ...
+    d.motors.external_torque[:] = [0.0, 1.0, 0.0]  # a hand lifts the upper arm ...
     for _ in range(300):
         d.frame_received()
         d.tick()
-    d.plant.external_torque[:] = 0.0  # ... lets go, and the host stalls
-    assert np.abs(d.plant.q - RAISED).max() > 0.01
+    d.motors.external_torque[:] = 0.0  # ... lets go, and the host stalls
+    assert np.abs(d.motors.q - RAISED).max() > 0.01
     run_until_held(d, host_alive=False)
     assert d.flags & Flag.WATCHDOG
     assert_holds(d, host_alive=False)
@@ -147,10 +147,10 @@ def test_the_simulated_arm_starts_held_and_holds_through_reset_and_enable(robot)
     d = moving_device(robot)
     d.protective_stop("host")
     run_until_held(d)
-    held = d.plant.q.copy()
+    held = d.motors.q.copy()
     assert d.reset() is None  # RESET: unlatched, still holding the same pose
     assert d.enabled and not d.flags.latched and d.flags & Flag.STREAMING
-    assert (drift_over(d) <= HOLD_DRIFT).all() and np.abs(d.plant.q - held).max() <= HOLD_DRIFT
+    assert (drift_over(d) <= HOLD_DRIFT).all() and np.abs(d.motors.q - held).max() <= HOLD_DRIFT
     assert d.enable(Mode.STREAMING) is None  # ENABLE after RESET holds the measured pose
     assert (drift_over(d) <= HOLD_DRIFT).all()
 
@@ -172,7 +172,7 @@ def test_motion_is_refused_while_a_stop_holds(robot):
 
 @pytest.mark.parametrize("cause", ["estop", "direct watchdog", "fault"])
 def test_only_emergency_stop_direct_watchdog_and_faults_cut_the_drives(robot, cause):
-    d = Device(robot.params, q0=RAISED)
+    d = SimulatedDevice(robot.params, q0=RAISED)
     d.enable(Mode.DIRECT)
     for _ in range(50):
         d.frame_received()
@@ -206,7 +206,7 @@ def test_mismatched_plant_sags_no_more_than_the_p_term_allows(robot):
 
 
 def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):
-    d = Device(robot.params, q0=RAISED)
+    d = SimulatedDevice(robot.params, q0=RAISED)
     d.enable(Mode.STREAMING)
     for _ in range(200):
         d.frame_received()

@@ -13,18 +13,18 @@ import subprocess
 import pytest
 from cobs import cobs
 
-from manip.arm import firmware, firmware_config
+from manip.arm import firmware_codegen, firmware_device
 from manip.arm import protocol as P
 from manip.model.params import load_params
 
 
 def test_the_generated_files_are_what_the_parameter_file_generates():
-    assert firmware_config.out_of_sync(load_params("manip3"), firmware.FIRMWARE_DIR / "generated") == []
+    assert firmware_codegen.out_of_sync(load_params("manip3"), firmware_device.FIRMWARE_DIR / "generated") == []
 
 
 def test_the_header_carries_the_parameter_files_numbers():
     params = load_params("manip3")
-    header = firmware_config.config_header(params)
+    header = firmware_codegen.config_header(params)
     assert "#define COUNTS_PER_REV {63488, 63488, 63488}" in header
     assert f"#define SUPPLY_MV {int(params.control.supply_voltage * 1000)}" in header
     assert "#define PID_KP {25.0f, 10.5f, 18.3f}" in header  # Table 19
@@ -33,9 +33,9 @@ def test_the_header_carries_the_parameter_files_numbers():
 
 @pytest.fixture(scope="module")
 def codec():
-    if not firmware.HOST_LIBRARY.is_file():
-        pytest.skip(f"{firmware.HOST_LIBRARY} is not built: run `make firmware`")
-    lib = ctypes.CDLL(str(firmware.HOST_LIBRARY))
+    if not firmware_device.HOST_LIBRARY.is_file():
+        pytest.skip(f"{firmware_device.HOST_LIBRARY} is not built: run `make firmware`")
+    lib = ctypes.CDLL(str(firmware_device.HOST_LIBRARY))
     lib.fw_crc16.restype = ctypes.c_uint16
     lib.fw_cobs_encode.restype = ctypes.c_size_t
     lib.fw_encode_frame.restype = ctypes.c_size_t
@@ -124,13 +124,47 @@ def test_the_watchers_whole_frame_decoder_agrees_too(codec):
 
 def test_the_real_target_keeps_its_flash_and_ram_budget():
     size = shutil.which("arm-none-eabi-size")
-    if size is None or not firmware.REAL_ELF.is_file():
+    if size is None or not firmware_device.REAL_ELF.is_file():
         pytest.skip(
             "the STM32 build needs arm-none-eabi-gcc: `sh scripts/ensure-firmware-tools.sh`, then `make firmware`"
         )
-    text = subprocess.run([size, "-A", str(firmware.REAL_ELF)], capture_output=True, text=True, check=True).stdout
+    text = subprocess.run(
+        [size, "-A", str(firmware_device.REAL_ELF)], capture_output=True, text=True, check=True
+    ).stdout
     sections = {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\.\S+)\s+(\d+)", text, re.M)}
     flash = sections[".vectors"] + sections[".text"] + sections.get(".ARM.exidx", 0) + sections.get(".data", 0)
     ram = sections.get(".data", 0) + sections[".bss"] + sections[".stack"]
     assert flash <= 64 * 1024, f"flash {flash} bytes"
     assert ram <= 16 * 1024, f"RAM {ram} bytes (stack included)"
+
+
+def test_the_c_pid_and_the_python_pid_agree_to_float_precision_on_random_inputs(codec):
+    """One PID law in each language (firmware/core/pid.c, manip.control.controllers.PID): fed
+    the same random runs — steps, noise, saturation both ways, reversals — they give the same
+    voltages to float32 precision at every step."""
+    import numpy as np
+
+    from manip.control.controllers import PID
+
+    params = load_params("manip3")
+    n, steps = params.n_joints, 400
+    rng = np.random.default_rng(20261217)
+    f32 = ctypes.POINTER(ctypes.c_float)
+    worst = 0.0
+    for _ in range(50):
+        scale = rng.choice([0.01, 0.3, 2.0])  # [rad] small errors, large ones, saturating ones
+        reference = np.cumsum(rng.normal(0.0, scale / 20, (steps, n)), axis=0)
+        measured = reference + rng.normal(0.0, scale, (steps, n)) * (rng.random((steps, n)) < 0.7)
+        feedforward = rng.normal(0.0, 5.0, (steps, n))
+        speed = rng.normal(0.0, 1.0, (steps, n))
+        inputs = [np.ascontiguousarray(a, dtype=np.float32) for a in (reference, measured, feedforward, speed)]
+        u_c = np.empty((steps, n), dtype=np.float32)
+        codec.fw_pid_run(ctypes.c_size_t(steps), *(a.ctypes.data_as(f32) for a in inputs), u_c.ctypes.data_as(f32))
+        pid = PID(params)
+        u_py = np.array(
+            [pid.update(*(a[k].astype(float) for a in inputs[:3]), inputs[3][k].astype(float))[0] for k in range(steps)]
+        )
+        saturated = np.abs(u_py) >= params.control.supply_voltage
+        assert saturated.any() or scale < 2.0  # the saturating runs do saturate
+        worst = max(worst, float(np.abs(u_c - u_py).max()))
+    assert worst < 1e-4, f"C and Python PIDs differ by {worst:.3g} V"  # float32 of volts near 24 V: 2e-6 each step

@@ -90,17 +90,17 @@ def _cmd_info(args) -> int:
 def _cmd_firmware_config(args) -> int:
     from pathlib import Path
 
-    from manip.arm import firmware, firmware_config
+    from manip.arm import firmware_codegen, firmware_device
     from manip.model.params import load_params
 
     params = load_params(args.robot)
-    folder = Path(args.out) if args.out else firmware.FIRMWARE_DIR / "generated"
+    folder = Path(args.out) if args.out else firmware_device.FIRMWARE_DIR / "generated"
     if args.check:
-        stale = firmware_config.out_of_sync(params, folder)
-        for name in firmware_config.generated(params):
+        stale = firmware_codegen.out_of_sync(params, folder)
+        for name in firmware_codegen.generated(params):
             print(f"{'STALE ' if name in stale else 'ok    '} {folder / name}")
         return 1 if stale else 0
-    for path in firmware_config.write(params, folder):
+    for path in firmware_codegen.write(params, folder):
         print(f"wrote  {path}")
     return 0
 

@@ -4,6 +4,7 @@
 
 #include "cobs.h"
 #include "crc16.h"
+#include "pid.h"
 #include "protocol.h"
 
 size_t fw_cobs_encode(const uint8_t *in, size_t length, uint8_t *out) { return cobs_encode(in, length, out); }
@@ -59,4 +60,18 @@ int fw_decode_stream(const uint8_t *bytes, size_t length, uint8_t *out, size_t c
     }
     *corrupt = decoder.corrupt;
     return frames;
+}
+
+/* Runs the core's PID from a fresh start over `steps` periods of inputs (rows of N_JOINTS
+ * floats each: reference, measured, feedforward, reference speed), the voltages into `u`:
+ * the twin of manip.control.controllers.PID, compared on random inputs by tests/firmware. */
+void fw_pid_run(size_t steps, const float *reference, const float *measured, const float *feedforward,
+                const float *reference_speed, float *u)
+{
+    struct pid pid;
+    pid_init(&pid);
+    for (size_t k = 0; k < steps; k++) {
+        size_t at = k * N_JOINTS;
+        pid_update(&pid, reference + at, measured + at, feedforward + at, reference_speed + at, u + at);
+    }
 }

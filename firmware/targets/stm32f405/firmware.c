@@ -96,7 +96,7 @@ int main(void)
     const char *why;
     device_enable(&device, MODE_STREAMING, device.epoch, &why);
 #endif
-    console_write("manip firmware: " MANIP_ROBOT_NAME ", protocol 3\r\n");
+    console_write("manip firmware: " MANIP_ROBOT_NAME ", protocol " PROTOCOL_VERSION_TEXT "\r\n");
     tick_start(core_hz, tick);
     for (;;)
         __asm volatile("wfi");

@@ -7,9 +7,10 @@
 #define PORT_B 1
 #define PORT_C 2
 
-/* host link: USART1, PA9 TX / PA10 RX (AF7), 1 Mbaud 8N1 (exact from the 84 MHz APB2; the
- * host's default); console: USART2 TX on PA2 */
-#define LINK_BAUD 1000000u
+#include "manip_protocol.h"
+
+/* host link: USART1, PA9 TX / PA10 RX (AF7), LINK_BAUD 8N1 (manip_protocol.h: 1 Mbaud, exact
+ * from the 84 MHz APB2); console: USART2 TX on PA2 */
 #define CONSOLE_BAUD 115200u
 
 /* quadrature encoders (timer encoder mode, x4): column TIM2 on PA0/PA1 (AF1, 32 bit),

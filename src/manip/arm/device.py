@@ -1,11 +1,13 @@
-"""What the arm's microcontroller does, in Python: the "firmware" of the simulated arm.
+"""What the arm's microcontroller does, in Python: the twin of ``firmware/core/device.c``.
 
 One :class:`Device` runs behind every arm manip simulates: in-process for ``SimArm``,
-behind a pseudo-terminal for the emulator. Each :meth:`Device.tick` is one 1 kHz control
-period: read the encoders, check the watchdog and the limits, take the voltage — the
-host's (direct mode), the PID's on the buffered setpoint (streaming mode, the same
-:class:`manip.control.controllers.PID` the host uses) or the arm's weight alone (free-drive) — clamp
-it to the supply, and advance the plant.
+behind a pseudo-terminal for the emulator, each wired to simulated motors
+(:class:`manip.arm.simulated.SimulatedDevice`). Like the C core it never touches the
+plant: :meth:`Device.tick` is one 1 kHz control period — take the encoders' counts, check
+the watchdog and the limits, decide the voltage — the host's (direct mode), the PID's on
+the buffered setpoint (streaming mode, the same :class:`manip.control.controllers.PID`
+the host uses) or the arm's weight alone (free-drive) — clamp it to the supply and return
+it; :meth:`Device.handle` answers one valid frame of the wire (``device_handle``).
 
 The arm has no brakes, so the device holds it whenever it can. A *hold* is the PID on a
 fixed pose plus the gravity voltage of that pose from the device's own model
@@ -33,23 +35,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip import kernels
+from manip.arm import protocol as P
+from manip.arm.constants import (
+    AT_REST,
+    BUFFER_CAPACITY,
+    REST_MOTION,
+    REST_WINDOW,
+    SETTLE_TIMEOUT,
+    VELOCITY_MARGIN,
+    WATCHDOG_DIRECT_S,
+    WATCHDOG_RANGE,
+    WATCHDOG_STREAMING_S,
+)
 from manip.arm.protocol import ErrorCode, Flag, Mode
 from manip.control.controllers import PID
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
-from manip.sim.plant import Mismatch, Plant
-
-WATCHDOG_DIRECT_S = 0.100
-WATCHDOG_STREAMING_S = 0.500
-WATCHDOG_RANGE = (0.005, 10.0)  # [s] what a device accepts: never off (inf, NaN), never absurd
-BUFFER_CAPACITY = 2000  # setpoints (2 s at 1 kHz; 80 kB of float32 on a microcontroller)
-_AT_REST = 1e-3  # [rad/s] a setpoint slower than this ends a stream without an underrun
-REST_WINDOW = 50  # [ticks] a stopping arm is at rest when no joint moved more than
-REST_MOTION = 5e-4  # [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
-SETTLE_TIMEOUT = 1.0  # [s] after the deceleration, the hold is latched even if not at rest
-VELOCITY_MARGIN = 1.25  # a joint faster than this x its velocity limit is stopped (the plans keep within 1 x)
 
 
 @dataclass(frozen=True)
@@ -71,35 +73,15 @@ class SetpointSI:
     u_ff: np.ndarray  #: [V]
 
 
-class PlantState:
-    """The simulated arm's physical state, advanced by the compiled RK4."""
-
-    def __init__(self, plant: Plant, q0, plant_substeps: int = 2):
-        self.plant = plant
-        self.q = np.array(q0, dtype=float)
-        self.dq = np.zeros_like(self.q)
-        self.substeps = plant_substeps
-        self.external_torque = np.zeros_like(self.q)  #: [N m] (n,) a hand on the arm, held until changed
-
-    def advance(self, u: np.ndarray, dt: float) -> None:
-        p = self.plant
-        kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
-
-    def reading(self) -> np.ndarray:
-        """Encoder reading [rad]: the position quantized to whole counts."""
-        out = np.empty_like(self.q)
-        kernels.quantize(self.q, self.plant.resolution, out)
-        return out
-
-
 class Device:
-    """The arm's controller board: state machine, setpoint buffer, PID loops, safety."""
+    """The arm's controller board: state machine, setpoint buffer, PID loops, safety.
+
+    ``counts`` (n,): what the encoders read at power-up (default all zero)."""
 
     def __init__(
         self,
         params: RobotParams,
-        q0=None,
-        mismatch: Mismatch = Mismatch(),
+        counts=None,
         watchdog_direct: float = WATCHDOG_DIRECT_S,
         watchdog_streaming: float = WATCHDOG_STREAMING_S,
         buffer_capacity: int = BUFFER_CAPACITY,
@@ -116,7 +98,9 @@ class Device:
         self.supply = params.control.supply_voltage
         self.lower, self.upper = params.lower_limits, params.upper_limits
         self.accel_limits = params.acceleration_limits
-        self.plant = PlantState(Plant.build(params, mismatch), np.zeros(self.n) if q0 is None else q0)
+        #: [counts/rad] (n,) of the encoders the parameter file names, and its inverse
+        self.counts_per_rad = np.array([j.encoder_resolution for j in params.joints]) / (2 * np.pi)
+        self.rad_per_count = 2 * np.pi / np.array([j.encoder_resolution for j in params.joints], dtype=float)
         self.gravity = GravityModel.from_params(params)
         drives = [j.drive for j in params.joints]
         self.volts_per_newton_metre = np.array([d.resistance / (d.k_phi * d.gear_ratio) for d in drives])
@@ -140,6 +124,8 @@ class Device:
         self.applied = np.zeros(self.n)
         self.last_frame_tick = 0
         self.cause = ""  # why the last stop happened, in plain words
+        self.corrupt = 0  #: the link's count of dropped frames, reported in STATE (the link sets it)
+        self.refused = 0  #: commands refused with an ERROR reply
         #: counts every stop and DISABLE (u16), from a random start at power-up: a RESET or
         #: ENABLE must quote the present one, so a stale or replayed one is refused (STALE)
         self.epoch = int.from_bytes(os.urandom(2), "little")
@@ -148,8 +134,7 @@ class Device:
         self._hold: SetpointSI | None = None  #: the pose a latched protective stop holds
         self._rest_window: deque[np.ndarray] = deque(maxlen=REST_WINDOW)
         self._speed = np.zeros(self.n)
-        self._previous = self.plant.reading()
-        self.plant.advance(np.zeros(self.n), 0.0)  # load the compiled kernels before any clock runs
+        self._previous = self._reading(np.zeros(self.n, dtype=np.int64) if counts is None else counts)
 
     # ------------------------------------------------------------------ time and state
 
@@ -161,6 +146,13 @@ class Device:
     @property
     def enabled(self) -> bool:
         return bool(self.flags & Flag.ENABLED)
+
+    def _reading(self, counts) -> np.ndarray:
+        """Encoder counts (n,) as a position [rad]."""
+        counts = np.asarray(counts)
+        if counts.shape != (self.n,):
+            raise InputError(f"encoder counts for {counts.size} joints; the device has {self.n}")
+        return counts * self.rad_per_count
 
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """Encoder position [rad] and its filtered speed [rad/s] (what a firmware knows)."""
@@ -375,7 +367,7 @@ class Device:
     def _outside_limits(self, sp: SetpointSI) -> Refusal | None:
         """A setpoint beyond a joint's position or velocity limit (one encoder count of slack:
         the host's values arrive rounded to counts)."""
-        slack = self.plant.plant.resolution
+        slack = self.rad_per_count
         low, high = sp.q < self.lower - slack, sp.q > self.upper + slack
         fast = np.abs(sp.dq) > self.velocity_limits * (1 + 1e-6) + slack
         if (low | high | fast).any():
@@ -392,6 +384,105 @@ class Device:
             )
         return None
 
+    # ------------------------------------------------------------------ frames (device_handle)
+
+    def handle(self, message: P.Message) -> P.Message:
+        """The reply to one valid frame (STATE, HELLO_REPLY or ERROR), same seq; every frame
+        feeds the watchdog."""
+        self.frame_received()
+        kind, seq, body = message.type, message.seq, message.body
+        try:
+            refusal = None
+            if kind == P.MsgType.HELLO:
+                version = body[0] if body else 0
+                if version != P.PROTOCOL_VERSION:
+                    return self._error(
+                        seq, ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}"
+                    )
+                return P.Message(P.MsgType.HELLO_REPLY, seq, self.hello_body())
+            if kind == P.MsgType.ENABLE:
+                refusal = self.enable(*P.unpack_enable(body))
+            elif kind == P.MsgType.DISABLE:
+                self.disable()
+            elif kind == P.MsgType.ESTOP:
+                self.emergency_stop("emergency stop requested by the host")
+            elif kind == P.MsgType.STOP:
+                self.protective_stop("protective stop requested by the host")
+            elif kind == P.MsgType.RESET:
+                refusal = self.reset(P.unpack_reset(body))
+            elif kind == P.MsgType.VOLTAGES:
+                millivolts = P.unpack_voltages(body)
+                if len(millivolts) != self.n:
+                    return self.refuse(
+                        seq, ErrorCode.BAD_REQUEST, f"VOLTAGES for {len(millivolts)} joints; the device has {self.n}"
+                    )
+                refusal = self.set_voltages(np.array(millivolts, dtype=float) / 1000.0)
+            elif kind in (P.MsgType.SETPOINTS, P.MsgType.REPLAN):
+                frame = P.unpack_setpoints(body)
+                if frame and len(frame[0].position) != self.n:  # before any arithmetic: numpy would broadcast
+                    return self.refuse(
+                        seq,
+                        ErrorCode.BAD_REQUEST,
+                        f"{kind.name} for {len(frame[0].position)} joints; the device has {self.n}",
+                    )
+                setpoints = [
+                    SetpointSI(
+                        self._device_time(sp.time_us),
+                        np.array(sp.position) / self.counts_per_rad,
+                        np.array(sp.speed) / self.counts_per_rad,
+                        np.array(sp.feedforward_mv) / 1000.0,
+                    )
+                    for sp in frame
+                ]
+                refusal = self.add_setpoints(setpoints, replace=kind == P.MsgType.REPLAN)
+            elif kind != P.MsgType.HEARTBEAT:
+                return self._error(seq, ErrorCode.BAD_REQUEST, f"the device does not take {kind.name}")
+            if refusal:
+                return self.refuse(seq, refusal.code, refusal.text)
+        except (P.ProtocolError, ValueError, IndexError) as exc:
+            return self._error(seq, ErrorCode.BAD_FRAME, str(exc))
+        return P.Message(P.MsgType.STATE, seq, self.state_body(seq))
+
+    def refuse(self, seq: int, code: ErrorCode, text: str) -> P.Message:
+        """An ERROR reply without acting (also for a RESET or ENABLE older than an emergency stop)."""
+        self.refused += 1
+        return self._error(seq, code, text)
+
+    def _error(self, seq: int, code: ErrorCode, text: str) -> P.Message:
+        return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
+
+    def state_body(self, seq: int) -> bytes:
+        """STATE: the last reading in counts and counts/s, the applied voltages in mV."""
+        q, dq = self.measured()
+        return P.State(
+            time_us=int(round(self.reading_time * 1e6)),
+            flags=int(self.flags),
+            buffer_level=len(self.buffer),
+            corrupt_frames=self.corrupt,
+            acked_seq=seq,
+            epoch=self.epoch,
+            position=tuple(int(v) for v in np.round(q * self.counts_per_rad)),
+            speed=tuple(int(v) for v in np.round(dq * self.counts_per_rad)),
+            voltage_mv=tuple(int(v) for v in np.round(np.clip(self.applied, -32.767, 32.767) * 1000)),
+        ).pack()
+
+    def hello_body(self) -> bytes:
+        return P.Hello(
+            P.PROTOCOL_VERSION,
+            self.n,
+            int(self.rate),
+            self.capacity,
+            tuple(j.encoder_resolution for j in self.params.joints),
+            int(self.supply * 1000),
+        ).pack()
+
+    def _device_time(self, time_us: int) -> float:
+        """[s] of a setpoint's u32 time on the device's unwrapped clock: the instant nearest
+        the present with those low 32 bits (the wire's time wraps after 71 min)."""
+        now = int(round(self.time * 1e6))
+        offset = (time_us - now + 2**31) % 2**32 - 2**31
+        return (now + offset) * 1e-6
+
     # ------------------------------------------------------------------ the 1 kHz cycle
 
     @property
@@ -399,23 +490,24 @@ class Device:
         """Device time [s] of the last encoder reading (the start of the last tick)."""
         return max(self.ticks - 1, 0) * self.dt
 
-    def tick(self) -> None:
-        """One control period: measure at its start, decide the voltage, keep it safe, move the
-        plant to the period's end. A voltage commanded now acts from the next tick on."""
-        reading = self.plant.reading()
+    def tick(self, counts) -> np.ndarray:
+        """One control period: the encoders' ``counts`` (n,) at its start in, the voltages [V]
+        (n,) for the drives over the period out (clamped to the supply; zero with the drives
+        off). A voltage commanded now acts from the next tick on."""
+        reading = self._reading(counts)
         alpha = self.dt / (self.params.control.derivative_filter_time_constant + self.dt)
         self._speed += alpha * ((reading - self._previous) / self.dt - self._speed)
         self._previous = reading
         u = self._control_voltage(reading) if self.enabled else np.zeros(self.n)
-        if not np.isfinite(u).all() or not np.isfinite(self.plant.q).all():
+        if not (np.isfinite(u).all() and np.isfinite(self._speed).all()):
             self.flags |= Flag.FAULT
             self._cut("fault: a non-finite value in the control loop")
             u = np.zeros(self.n)
         clamped = np.clip(u, -self.supply, self.supply)
         self.flags = (self.flags | Flag.SATURATED) if (clamped != u).any() else (self.flags & ~Flag.SATURATED)
         self.applied = clamped
-        self.plant.advance(clamped, self.dt)
         self.ticks += 1
+        return clamped.copy()
 
     def _control_voltage(self, reading: np.ndarray) -> np.ndarray:
         """The voltage of enabled drives this tick: stopping, holding, or the mode's own."""
@@ -445,7 +537,7 @@ class Device:
             return True
         if self._last_setpoint is None:
             return bool(self.buffer)
-        return bool(self.buffer) or np.abs(self._last_setpoint.dq).max() > _AT_REST
+        return bool(self.buffer) or np.abs(self._last_setpoint.dq).max() > AT_REST
 
     def _watchdog_trip(self, silent: float) -> None:
         cause = f"watchdog: no valid frame from the host for {silent * 1e3:.0f} ms"
@@ -476,7 +568,7 @@ class Device:
         assert previous is not None  # ENABLE and RESET set it before streaming runs
         upcoming = self.buffer[0] if self.buffer else None
         if upcoming is None:
-            if np.abs(previous.dq).max() > _AT_REST:
+            if np.abs(previous.dq).max() > AT_REST:
                 self.flags |= Flag.UNDERRUN
                 self.protective_stop(f"the setpoint buffer ran dry at t = {t:.3f} s while the arm was moving")
                 return None

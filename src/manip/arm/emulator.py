@@ -1,8 +1,10 @@
 """The device emulator: the simulated arm behind a serial port, in real time, as a firmware would.
 
 ``manip emulator`` opens a pseudo-terminal (its path is the first line printed) or a
-given serial port, and runs a :class:`~manip.arm.device.Device` at its control rate,
-paced by absolute deadlines: frames are read and answered between ticks.
+given serial port, and runs a :class:`~manip.arm.simulated.SimulatedDevice` at its control
+rate, paced by absolute deadlines: frames are read and answered between ticks. This module
+is the link (``firmware/core/link.c`` and the host build's ``main.c``): bytes, frames, the
+emergency stop first; the device answers each frame itself (:meth:`Device.handle`).
 """
 
 from __future__ import annotations
@@ -15,10 +17,8 @@ import time
 import tty
 from dataclasses import dataclass
 
-import numpy as np
-
 from manip.arm import protocol as P
-from manip.arm.device import Device, SetpointSI
+from manip.arm.simulated import SimulatedDevice
 from manip.model.params import RobotParams
 from manip.sim.plant import Mismatch
 
@@ -33,120 +33,22 @@ class Counters:
 
 
 class Emulator:
-    """Serves one :class:`Device` on a file descriptor (a pty master or a serial port)."""
+    """Serves one :class:`SimulatedDevice` on a file descriptor (a pty master or a serial port)."""
 
-    def __init__(self, params: RobotParams, fd: int, device: Device | None = None):
+    def __init__(self, params: RobotParams, fd: int, device: SimulatedDevice | None = None):
         self.params = params
         self.fd = fd
-        self.device = device or Device(params)
+        self.device = device or SimulatedDevice(params)
         self.decoder = P.Decoder()
         self.counters = Counters()
-        self.counts = np.array([j.encoder_resolution for j in params.joints])
-        self.scale = self.counts / (2 * np.pi)  # counts per rad
         self._running = True
 
-    # ------------------------------------------------------------------ encoding
-
-    def state_body(self, seq: int) -> bytes:
-        d = self.device
-        q, dq = d.measured()
-        return P.State(
-            time_us=int(round(d.reading_time * 1e6)),
-            flags=int(d.flags),
-            buffer_level=len(d.buffer),
-            corrupt_frames=self.decoder.corrupt,
-            acked_seq=seq,
-            epoch=d.epoch,
-            position=tuple(int(v) for v in np.round(q * self.scale)),
-            speed=tuple(int(v) for v in np.round(dq * self.scale)),
-            voltage_mv=tuple(int(v) for v in np.round(np.clip(d.applied, -32.767, 32.767) * 1000)),
-        ).pack()
-
-    def hello_body(self) -> bytes:
-        return P.Hello(
-            P.PROTOCOL_VERSION,
-            self.params.n_joints,
-            int(self.device.rate),
-            self.device.capacity,
-            tuple(int(c) for c in self.counts),
-            int(self.device.supply * 1000),
-        ).pack()
-
-    # ------------------------------------------------------------------ handling
-
     def handle(self, message: P.Message) -> P.Message:
-        """The reply to one valid frame (STATE, HELLO_REPLY or ERROR), same seq."""
-        d = self.device
-        d.frame_received()
+        """The device's reply to one valid frame (:meth:`Device.handle`), counted."""
         self.counters.frames += 1
-        kind, seq, body = message.type, message.seq, message.body
-        try:
-            refusal = None
-            if kind == P.MsgType.HELLO:
-                version = body[0] if body else 0
-                if version != P.PROTOCOL_VERSION:
-                    return self._error(
-                        seq, P.ErrorCode.BAD_VERSION, f"device speaks protocol {P.PROTOCOL_VERSION}, host {version}"
-                    )
-                return P.Message(P.MsgType.HELLO_REPLY, seq, self.hello_body())
-            if kind == P.MsgType.ENABLE:
-                refusal = d.enable(*P.unpack_enable(body))
-            elif kind == P.MsgType.DISABLE:
-                d.disable()
-            elif kind == P.MsgType.ESTOP:
-                d.emergency_stop("emergency stop requested by the host")
-            elif kind == P.MsgType.STOP:
-                d.protective_stop("protective stop requested by the host")
-            elif kind == P.MsgType.RESET:
-                refusal = d.reset(P.unpack_reset(body))
-            elif kind == P.MsgType.VOLTAGES:
-                millivolts = P.unpack_voltages(body)
-                if len(millivolts) != d.n:
-                    return self._refused(
-                        seq, P.ErrorCode.BAD_REQUEST, f"VOLTAGES for {len(millivolts)} joints; the device has {d.n}"
-                    )
-                refusal = d.set_voltages(np.array(millivolts, dtype=float) / 1000.0)
-            elif kind in (P.MsgType.SETPOINTS, P.MsgType.REPLAN):
-                frame = P.unpack_setpoints(body)
-                if (
-                    frame and len(frame[0].position) != d.n
-                ):  # before any arithmetic: numpy would broadcast one joint to all
-                    return self._refused(
-                        seq,
-                        P.ErrorCode.BAD_REQUEST,
-                        f"{kind.name} for {len(frame[0].position)} joints; the device has {d.n}",
-                    )
-                setpoints = [
-                    SetpointSI(
-                        self._device_time(sp.time_us),
-                        np.array(sp.position) / self.scale,
-                        np.array(sp.speed) / self.scale,
-                        np.array(sp.feedforward_mv) / 1000.0,
-                    )
-                    for sp in frame
-                ]
-                refusal = d.add_setpoints(setpoints, replace=kind == P.MsgType.REPLAN)
-            elif kind != P.MsgType.HEARTBEAT:
-                return self._error(seq, P.ErrorCode.BAD_REQUEST, f"the device does not take {kind.name}")
-            if refusal:
-                return self._refused(seq, refusal.code, refusal.text)
-        except (P.ProtocolError, ValueError, IndexError) as exc:
-            return self._error(seq, P.ErrorCode.BAD_FRAME, str(exc))
-        return P.Message(P.MsgType.STATE, seq, self.state_body(seq))
-
-    def _device_time(self, time_us: int) -> float:
-        """[s] of a setpoint's u32 time on the device's unwrapped clock: the instant nearest
-        the present with those low 32 bits (the wire's time wraps after 71 min)."""
-        now = int(round(self.device.time * 1e6))
-        offset = (time_us - now + 2**31) % 2**32 - 2**31
-        return (now + offset) * 1e-6
-
-    def _error(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
-        return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
-
-    def _refused(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
-        self.counters.refused += 1
-        return self._error(seq, code, text)
+        reply = self.device.handle(message)
+        self.counters.refused = self.device.refused
+        return reply
 
     def service(self) -> None:
         """Read what has arrived and act on every complete frame, an emergency stop first.
@@ -172,7 +74,7 @@ class Emulator:
                     os.write(self.fd, reply)
                 except OSError:
                     self.counters.dropped_replies += 1
-            self.counters.corrupt = self.decoder.corrupt
+            self.counters.corrupt = self.device.corrupt = self.decoder.corrupt
 
     def _emergency_first(self, messages: list[P.Message]) -> list[tuple[P.Message, P.Message | None]]:
         """The frames of one chunk in the order to act on them, each with its refusal (None:
@@ -189,9 +91,10 @@ class Emulator:
             refusal = None
             if i < last and m.type in (P.MsgType.RESET, P.MsgType.ENABLE):
                 self.device.frame_received()
-                refusal = self._refused(
+                refusal = self.device.refuse(
                     m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on"
                 )
+                self.counters.refused = self.device.refused
             ordered.append((m, refusal))
         return ordered
 
@@ -250,7 +153,7 @@ def main(args) -> int:
     else:
         fd, path = open_pty()
         keep = None
-    device = Device(
+    device = SimulatedDevice(
         params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming
     )
     # the simulated arm starts held, as SimArm does: its plant's smoothed friction would let an

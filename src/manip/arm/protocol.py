@@ -22,11 +22,15 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
+from manip.arm.constants import MAX_ERROR_TEXT, MAX_FRAME
+from manip.arm.constants import PROTOCOL_VERSION as PROTOCOL_VERSION
 from manip.errors import ManipError
 
-PROTOCOL_VERSION = 3  # 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
-MAX_FRAME = 512  # bytes of payload + CRC; longer frames are corrupt by definition
 DELIMITER = b"\x00"
+
+
+# The enums below are the protocol's one definition: firmware/generated/manip_protocol.h is
+# written from them (manip.arm.firmware_codegen), with the C names of C_PREFIX.
 
 
 class MsgType(enum.IntEnum):
@@ -71,7 +75,7 @@ class Flag(enum.IntFlag):
     @property
     def latched(self) -> bool:
         """True when a stop holds and only RESET clears it."""
-        return bool(self & (Flag.WATCHDOG | Flag.ESTOP | Flag.STOPPED | Flag.STOPPING | Flag.FAULT))
+        return bool(self & LATCHED_FLAGS)
 
 
 class ErrorCode(enum.IntEnum):
@@ -82,6 +86,13 @@ class ErrorCode(enum.IntEnum):
     BUFFER_FULL = 5
     BAD_REQUEST = 6
     STALE = 7  # a RESET or ENABLE for an older epoch: a stop or DISABLE came since
+
+
+#: the C name of each enum's members: MSG_HELLO, MODE_DIRECT, FLAG_ENABLED, ERR_BAD_FRAME
+C_PREFIX = {"MsgType": "MSG", "Mode": "MODE", "Flag": "FLAG", "ErrorCode": "ERR"}
+
+#: the flags of a latched stop: only RESET clears them (Flag.latched)
+LATCHED_FLAGS = Flag.WATCHDOG | Flag.ESTOP | Flag.STOPPED | Flag.STOPPING | Flag.FAULT
 
 
 class ProtocolError(ManipError, ValueError):
@@ -301,7 +312,7 @@ def unpack_setpoints(body: bytes) -> list[Setpoint]:
 
 
 def pack_error(code: ErrorCode, text: str) -> bytes:
-    return struct.pack("<B", int(code)) + text.encode("utf-8")[:200]
+    return struct.pack("<B", int(code)) + text.encode("utf-8")[:MAX_ERROR_TEXT]
 
 
 def unpack_error(body: bytes) -> tuple[int, str]:

@@ -1,9 +1,12 @@
-"""``SimArm``: the simulated arm behind the :class:`~manip.arm.base.Arm` interface.
+"""The simulated arm: the device wired to simulated motors, and ``SimArm`` around it.
 
-It runs the same :class:`~manip.arm.device.Device` the emulator runs, in-process: the
-device catches up with the arm's clock on every call (one tick per control period), so
-with a :class:`SimulatedClock` a movement runs as fast as the computer allows, and with
-the wall clock it runs in real time.
+:class:`SimulatedDevice` is what the firmware's sim builds are — the device's core
+(:class:`~manip.arm.device.Device`, the twin of ``device.c``) and the simulated plant
+(:class:`~manip.sim.motors.SimulatedMotors`, the twin of ``sim/plant.c``), one tick at a
+time. The emulator serves one behind a serial port; :class:`SimArm` runs one in-process
+behind the :class:`~manip.arm.base.Arm` interface: the device catches up with the arm's
+clock on every call (one tick per control period), so with a :class:`SimulatedClock` a
+movement runs as fast as the computer allows, and with the wall clock in real time.
 """
 
 from __future__ import annotations
@@ -14,10 +17,28 @@ from manip.arm.base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
 from manip.arm.device import Device, Refusal, SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.model.params import RobotParams
-from manip.sim.plant import Mismatch
+from manip.sim.motors import SimulatedMotors
+from manip.sim.plant import Mismatch, Plant
 
 #: [s] longest stretch of wall-clock time a real-time SimArm catches up in one go
 STALL_LIMIT = 0.25
+
+
+class SimulatedDevice(Device):
+    """A :class:`Device` wired to :class:`SimulatedMotors` starting at rest at ``q0`` [rad]
+    (default zero) on the plant of ``params`` under ``mismatch``: each :meth:`tick` reads
+    the motors' encoders, lets the device decide, and holds its voltages on the motors for
+    one period (as ``motors_sim.c`` and the host build's loop do)."""
+
+    def __init__(self, params: RobotParams, q0=None, mismatch: Mismatch = Mismatch(), **device_options):
+        self.motors = SimulatedMotors(Plant.build(params, mismatch), np.zeros(params.n_joints) if q0 is None else q0)
+        super().__init__(params, counts=self.motors.counts(), **device_options)
+
+    def tick(self, counts=None) -> np.ndarray:
+        """One period; ``counts``: what the encoders read (default: the motors' own)."""
+        volts = super().tick(self.motors.counts() if counts is None else counts)
+        self.motors.advance(volts, self.dt)
+        return volts
 
 
 class SimArm(Arm):
@@ -46,7 +67,7 @@ class SimArm(Arm):
     ):
         self.params = params
         self.clock = clock or (Clock() if realtime else SimulatedClock())
-        self.device = Device(params, q0=q0, mismatch=mismatch, **device_options)
+        self.device = SimulatedDevice(params, q0=q0, mismatch=mismatch, **device_options)
         self.buffer_capacity = self.device.capacity
         if held:
             self.device.enable(Mode.STREAMING)
@@ -145,12 +166,12 @@ class SimArm(Arm):
 
     def push(self, torque) -> None:
         """A hand on the simulated arm: an external joint torque [N m] (n,) held until changed."""
-        self.device.plant.external_torque[:] = np.asarray(torque, dtype=float)
+        self.device.motors.external_torque[:] = np.asarray(torque, dtype=float)
 
     @property
     def true_q(self) -> np.ndarray:
         """The plant's exact joint positions [rad] (a simulator's privilege, for tests)."""
-        return self.device.plant.q.copy()
+        return self.device.motors.q.copy()
 
 
-__all__ = ["SimArm", "Flag", "Mode"]
+__all__ = ["SimArm", "SimulatedDevice", "Flag", "Mode"]

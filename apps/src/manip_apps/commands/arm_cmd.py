@@ -21,7 +21,7 @@ def run_emulator(args) -> int:
     from manip.arm import emulator
 
     if args.firmware is not None:
-        from manip.arm import firmware
+        from manip.arm import firmware_device
 
         shaped = (args.mass, args.friction, args.cable_spring, args.watchdog_direct, args.watchdog_streaming)
         if args.port or shaped != (1.0, 1.0, 0.0, 0.1, 0.5):
@@ -31,7 +31,7 @@ def run_emulator(args) -> int:
             )
         if args.robot != "manip3":
             raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
-        code = firmware.main(args)
+        code = firmware_device.main(args)
     else:
         if args.console or args.icount is not None:
             raise InputError("--console and --icount go with --firmware")

@@ -1,0 +1,32 @@
+"""What the host and the device share, written once: the protocol's version and sizes, the
+link's speed, the device's watchdogs, buffers and rest detection.
+
+Every other place reads them from here: :mod:`manip.arm.protocol` (the codec),
+:mod:`manip.arm.device` (the Python device), the command line's defaults and help, and
+the firmware through ``firmware/generated/`` (:mod:`manip.arm.firmware_codegen` writes
+``manip_protocol.h`` and ``manip_config.h`` from this module; a test checks the
+checkout's copies are in sync).
+"""
+
+from __future__ import annotations
+
+#: 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
+PROTOCOL_VERSION = 3
+MAX_FRAME = 512  #: [bytes] of payload + CRC; longer frames are corrupt by definition
+MAX_ERROR_TEXT = 200  #: [bytes] of an ERROR's text (UTF-8); longer texts are cut
+BAUD_RATE = 1_000_000  #: [bit/s] of the serial link (8N1)
+
+WATCHDOG_DIRECT_S = 0.100  #: [s] host silence that cuts the drives in direct mode
+WATCHDOG_STREAMING_S = 0.500  #: [s] host silence that stops a moving arm in streaming mode
+WATCHDOG_RANGE = (0.005, 10.0)  #: [s] what a device accepts: never off (inf, NaN), never absurd
+
+BUFFER_CAPACITY = 2000  #: setpoints the Python device buffers (2 s at 1 kHz)
+#: setpoints the firmware buffers: 36 bytes each (34 aligned to 4), 9.2 kB of the 16 kB RAM budget; the host
+#: spaces its setpoints to fit (manip.run.runner)
+FIRMWARE_BUFFER_CAPACITY = 256
+
+AT_REST = 1e-3  #: [rad/s] a setpoint slower than this ends a stream without an underrun
+REST_WINDOW = 50  #: [ticks] a stopping arm is at rest when no joint moved more than
+REST_MOTION = 5e-4  #: [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
+SETTLE_TIMEOUT = 1.0  #: [s] after the deceleration, the hold is latched even if not at rest
+VELOCITY_MARGIN = 1.25  #: a joint faster than this x its velocity limit is stopped (plans keep within 1 x)

@@ -1,0 +1,41 @@
+"""The simulated arm as a device's drives and encoders see it: voltages in, counts out.
+
+The Python twin of ``firmware/sim/plant.c`` (the plant behind the firmware's sim builds):
+the device never touches the plant, it reads :meth:`SimulatedMotors.counts` at the start
+of a tick and hands back the voltages, which :meth:`SimulatedMotors.advance` holds over
+the period. ``SimArm`` and the emulator wire the two together
+(:class:`manip.arm.simulated.SimulatedDevice`), as ``motors_sim.c`` and the host build do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from manip import kernels
+from manip.sim.plant import Plant
+
+
+class SimulatedMotors:
+    """The plant's physical state (q, dq) [rad, rad/s] (n,), advanced by the compiled RK4.
+
+    ``substeps``: RK4 steps per :meth:`advance`. ``external_torque`` [N m] (n,): a hand on
+    the arm, held until changed.
+    """
+
+    def __init__(self, plant: Plant, q0, substeps: int = 2):
+        self.plant = plant
+        self.q = kernels.as_array(np.array(q0, dtype=float))
+        self.dq = np.zeros_like(self.q)
+        self.substeps = substeps
+        self.external_torque = np.zeros_like(self.q)
+        self.advance(np.zeros_like(self.q), 0.0)  # load the compiled kernels before any clock runs
+
+    def advance(self, volts: np.ndarray, dt: float) -> None:
+        """Hold ``volts`` [V] (n,) on the drives for ``dt`` [s]."""
+        p = self.plant
+        u = kernels.as_array(volts)
+        kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
+
+    def counts(self) -> np.ndarray:
+        """What the encoders read (n,) int64: the position in whole counts."""
+        return np.round(self.q / self.plant.resolution).astype(np.int64)
