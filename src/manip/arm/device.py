@@ -50,6 +50,7 @@ from manip.arm.constants import (
 from manip.arm.protocol import ErrorCode, Flag, Mode
 from manip.control.controllers import PID
 from manip.errors import InputError
+from manip.model.drive import Drive
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 
@@ -102,16 +103,10 @@ class Device:
         self.counts_per_rad = np.array([j.encoder_resolution for j in params.joints]) / (2 * np.pi)
         self.rad_per_count = 2 * np.pi / np.array([j.encoder_resolution for j in params.joints], dtype=float)
         self.gravity = GravityModel.from_params(params)
-        drives = [j.drive for j in params.joints]
-        self.volts_per_newton_metre = np.array([d.resistance / (d.k_phi * d.gear_ratio) for d in drives])
-        self._drive = {  # the inverse drive model's constants (manip.model.drive.Drive.voltage), per joint
-            "gear": np.array([d.gear_ratio for d in drives]),
-            "ohm_per_k": np.array([d.resistance / d.k_phi for d in drives]),
-            "emf": np.array([d.c_phi for d in drives]),
-            "rotor": np.array([d.rotor_inertia for d in drives]),
-            "viscous": np.array([d.viscous for d in drives]),
-            "coulomb": np.array([d.coulomb for d in drives]),
-        }
+        #: the inverse drive model (eq. 5.13) of every joint, for the holds' and stops' feedforward
+        self.drives = Drive.of_joints([j.drive for j in params.joints])
+        #: [V/(N m)] (n,) at rest: the joint torque a volt holds
+        self.volts_per_newton_metre = self.drives.voltage(np.ones(self.n), 0.0, friction=False, rotor=False)
         self.velocity_limits = params.velocity_limits
         self.pid = PID(params)
         self.watchdog = {Mode.DIRECT: watchdog_direct, Mode.STREAMING: watchdog_streaming}
@@ -168,15 +163,7 @@ class Device:
         """Feedforward (n,) [V] of a decelerating joint: the weight at q, the drive's own rotor
         inertia, friction and back-EMF (eq. 5.13 inverted; the links' inertia, small beside the
         rotors', is left to the PID)."""
-        c = self._drive
-        speed, accel = dq * c["gear"], ddq * c["gear"]
-        torque = (
-            self.gravity.torque(q) / c["gear"]
-            + c["rotor"] * accel
-            + c["viscous"] * speed
-            + c["coulomb"] * np.sign(speed)
-        )
-        return c["ohm_per_k"] * torque + c["emf"] * speed
+        return self.drives.voltage(self.gravity.torque(q), dq, ddq)
 
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
         """A setpoint that holds pose q [rad] at rest against gravity."""

@@ -23,6 +23,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +41,20 @@ class Drive:
     """One drive, built from :class:`~manip.model.params.DriveParams`; vectorises over numpy arrays."""
 
     params: DriveParams
+
+    @classmethod
+    def of_joints(cls, drives: Sequence[DriveParams]) -> Drive:
+        """One Drive over several joints' drives: each parameter an (n,) array, so every method
+        takes and returns (n,) arrays, one entry per joint (the device's holds and stops).
+
+        >>> from manip.model.params import load_params
+        >>> drives = Drive.of_joints([j.drive for j in load_params("manip3").joints])
+        >>> drives.voltage(np.array([1.0, 1.0, 1.0]), 0.0).round(2).tolist()  # R / k_phi [V per N m]
+        [0.75, 0.75, 6.85]
+        """
+        fields = ("k_phi", "c_phi", "resistance", "viscous", "coulomb", "rotor_inertia", "gear_ratio")
+        stacked: dict[str, Any] = {f: np.array([getattr(d, f) for d in drives], dtype=float) for f in fields}
+        return cls(DriveParams(name="+".join(d.name for d in drives), **stacked))
 
     def electrical_torque(self, u, joint_speed):
         """k_phi (u - c_phi dphi) / R at the joint [N m] (eq. 3.18-3.20, back-EMF included)."""

@@ -30,6 +30,8 @@ FloatVector = Sequence[float] | np.ndarray
 
 _AXIS_TOL = 1e-12  # [m] a target closer than this to the column axis leaves q1 free
 _LIMIT_TOL = 1e-12  # [rad] slack on the joint limits for round-off
+_ELBOW_CODE = {None: 0, "up": 1, "down": 2}  # ik_kernel.solve's elbow argument
+_NO_NEAR = np.zeros((1, 3))
 
 
 def tool_point(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
@@ -176,15 +178,6 @@ def _fail(reason: str, solutions=(), within=()) -> IKSolution:
     return IKSolution(np.array(_NAN3), False, reason, solutions, within)
 
 
-def _into_limits(angle: float, lower: float, upper: float) -> float:
-    """``angle`` or its twin a turn away, whichever lies in [lower, upper] (else ``angle``)."""
-    if angle > upper and angle - 2 * math.pi >= lower:
-        return angle - 2 * math.pi
-    if angle < lower and angle + 2 * math.pi <= upper:
-        return angle + 2 * math.pi
-    return angle
-
-
 def solve_ik(
     L1: float,
     L2: float,
@@ -204,7 +197,8 @@ def solve_ik(
     returns the one closest to ``q_near`` — or, without ``q_near``, the first in the
     order front-up (the thesis's branch), front-down, back-up, back-down. A target
     up to ``band`` [m] beyond full stretch gets the straight arm (eq. 5.18-5.20);
-    inside full stretch the solution is exact, no band needed.
+    inside full stretch the solution is exact, no band needed. The solutions are the
+    compiled kernel's (:func:`solve_ik_batch` of one target); this adds the reasons in full.
 
     >>> s = solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [0.2, 0.1, 0.3])
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
@@ -212,80 +206,49 @@ def solve_ik(
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
     'out of reach: the target is 1.1114 m from the shoulder, 751.4 mm more than L2 + L3 = 0.3600 m'
     """
+    x, y, z = (float(v) for v in target)
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return _fail(f"the target {[x, y, z]} is not finite")
+    if q_near is not None:
+        near = [float(v) for v in q_near]
+        if not all(math.isfinite(v) for v in near):
+            return _fail(f"q_near {near} is not finite")
     if elbow is not None and elbow not in ELBOWS:
         raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
-    # Written out flat on purpose: this is the hot path of Cartesian planning (~4 us).
-    x, y, z = target
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-        return _fail(f"the target {[float(x), float(y), float(z)]} is not finite")
-    if q_near is not None:
-        n1, n2, n3 = q_near
-        if not (math.isfinite(n1) and math.isfinite(n2) and math.isfinite(n3)):
-            return _fail(f"q_near {[float(n1), float(n2), float(n3)]} is not finite")
-    p = math.sqrt(x * x + y * y)
-    h = L1 - z
-    c = math.sqrt(p * p + h * h)
+    ik_kernel = _ik_kernel()
+    q, S, within_all, code = np.empty((1, 3)), np.empty((1, 4, 3)), np.empty((1, 4), dtype=bool), np.empty(1, np.intp)
+    ik_kernel.solve(
+        np.array([[x, y, z]]),
+        float(L1),
+        float(L2),
+        float(L3),
+        float(band),
+        np.asarray(lower, dtype=float),
+        np.asarray(upper, dtype=float),
+        _LIMIT_TOL,
+        _AXIS_TOL,
+        _NO_NEAR if q_near is None else np.array([near]),
+        q_near is not None,
+        _ELBOW_CODE[elbow],
+        q,
+        S,
+        within_all,
+        code,
+    )
+    # at full stretch (eq. 5.18-5.20) the elbow-down rows are empty: two solutions, not four
+    sols, within = (S[0], within_all[0]) if S[0, 1, 0] == S[0, 1, 0] else (S[0, ::2], within_all[0, ::2])
+    if code[0] == ik_kernel.OK:
+        return IKSolution(q[0], True, "", sols, within)
+    if not np.isfinite(sols).all():
+        sols, within = sols[:0], within[:0]
+    c = math.sqrt(x * x + y * y + (L1 - z) ** 2)
     if c > L2 + L3 + band:
         return _fail(_beyond_reach(c, L2 + L3))
     fold = abs(L2 - L3)
     if c < fold + band:
         where = "at the shoulder itself (singular)" if fold < band else f"closer than |L2 - L3| = {fold:.4f} m"
         return _fail(f"out of reach: the target is {c:.4g} m from the shoulder, {where}")
-    lo1, lo2, lo3 = lower
-    hi1, hi2, hi3 = upper
-    pi = math.pi
-    if p > _AXIS_TOL:
-        q1 = math.atan2(y, x)
-        q1_back = q1 - pi if q1 > 0 else q1 + pi
-        if q1 > hi1 or q1 < lo1:
-            q1 = _into_limits(q1, lo1, hi1)
-        if q1_back > hi1 or q1_back < lo1:
-            q1_back = _into_limits(q1_back, lo1, hi1)
-    else:  # on the column axis any q1 will do: keep the present one; "back" needs no turn
-        q1 = q1_back = min(max(n1, lo1), hi1) if q_near is not None else 0.0
-    # beta (eq. 5.16) and the elbow bend gamma = pi - interior angle (eq. 5.17), in the
-    # half-angle (Heron) forms of the thesis's arccos expressions: exact to round-off up
-    # to full stretch, where arccos loses half the digits. Beyond full stretch (within
-    # the band only) s - c < 0 is clamped and both are 0: the straight arm.
-    s = 0.5 * (L2 + L3 + c)
-    sc, s2, s3 = max(s - c, 0.0), s - L2, s - L3
-    beta = 2.0 * math.atan2(math.sqrt(s2 * sc), math.sqrt(s * s3))
-    gamma = 2.0 * math.atan2(math.sqrt(s * sc), math.sqrt(s2 * s3))
-    alpha = math.atan2(p, h)  # eq. 5.15; the back reach has -alpha
-    tol = _LIMIT_TOL
-    front_ok = lo1 - tol <= q1 <= hi1 + tol
-    back_ok = lo1 - tol <= q1_back <= hi1 + tol
-    if gamma == 0.0:  # eq. 5.18-5.20: straight elbow, one solution per reach
-        sols = [(q1, alpha, 0.0), (q1_back, -alpha, 0.0)]
-        elbows: tuple[str, ...] = ("both", "both")
-        up_ok = down_ok = lo3 - tol <= 0.0 <= hi3 + tol
-        oks: tuple[bool, ...] = (front_ok and up_ok, back_ok and up_ok)
-    else:
-        a = alpha + beta
-        b = alpha - beta
-        a = a - 2 * pi if a > pi else a
-        b = b + 2 * pi if b <= -pi else b
-        sols = [(q1, a, -gamma), (q1, b, gamma), (q1_back, -b, -gamma), (q1_back, -a, gamma)]
-        elbows = ("up", "down", "up", "down")
-        up_ok = lo3 - tol <= -gamma <= hi3 + tol
-        down_ok = lo3 - tol <= gamma <= hi3 + tol
-        oks = (front_ok and up_ok, front_ok and down_ok, back_ok and up_ok, back_ok and down_ok)
-    within = [ok and lo2 - tol <= sol[1] <= hi2 + tol for ok, sol in zip(oks, sols)]
-    best = None
-    best_d = math.inf
-    for k in range(len(sols)):
-        if not within[k] or (elbow is not None and elbows[k] != elbow and elbows[k] != "both"):
-            continue
-        if q_near is None:
-            best = sols[k]
-            break
-        s1, s2_, s3_ = sols[k]
-        d = (s1 - n1) ** 2 + (s2_ - n2) ** 2 + (s3_ - n3) ** 2
-        if d < best_d:
-            best, best_d = sols[k], d
-    if best is None:
-        return _fail(_limits_reason(sols, within, elbow, lower, upper, joint_names), sols, within)
-    return IKSolution(np.array(best), True, "", sols, within)
+    return _fail(_limits_reason(sols, within, elbow, lower, upper, joint_names), sols, within)
 
 
 def _limits_reason(sols, within, elbow, lower, upper, names) -> str:
@@ -318,11 +281,17 @@ _BATCH_REASONS = np.array(
 )
 
 
-def _into_limits_batch(angle: np.ndarray, lower: float, upper: float) -> np.ndarray:
-    """Vectorised :func:`_into_limits`."""
-    turn = 2 * np.pi
-    angle = np.where((angle > upper) & (angle - turn >= lower), angle - turn, angle)
-    return np.where((angle < lower) & (angle + turn <= upper), angle + turn, angle)
+def _ik_kernel():
+    """:mod:`manip.model.ik_kernel`, imported on first use (``import manip`` loads no numba)."""
+    global _KERNEL
+    if _KERNEL is None:
+        from manip.model import ik_kernel
+
+        _KERNEL = ik_kernel
+    return _KERNEL
+
+
+_KERNEL = None
 
 
 def _batch_targets(targets, elbow: str | None) -> np.ndarray:
@@ -350,11 +319,10 @@ def solve_ik_batch(
 
     Same solutions and choice as the single form; ``reason`` holds a short sentence
     per target. Solution order along axis 1: front-up, front-down, back-up, back-down.
-    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each); the
-    numpy form, :func:`solve_ik_batch_numpy`, is its reference.
+    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each), the
+    one implementation of eq. 5.14-5.20 (a numpy form in tests/model is its reference).
     """
-    from manip.model import ik_kernel
-
+    ik_kernel = _ik_kernel()
     P = _batch_targets(targets, elbow)
     n = P.shape[0]
     if q_near is None:
@@ -380,119 +348,10 @@ def solve_ik_batch(
         _AXIS_TOL,
         near,
         q_near is not None,
-        {None: 0, "up": 1, "down": 2}[elbow],
+        _ELBOW_CODE[elbow],
         q,
         S,
         within,
         code,
     )
     return IKSolution(q, code == 0, _BATCH_REASONS[code], S, within)
-
-
-def solve_ik_batch_numpy(
-    L1: float,
-    L2: float,
-    L3: float,
-    band: float,
-    lower: FloatVector,
-    upper: FloatVector,
-    targets: np.ndarray,
-    q_near: FloatVector | None = None,
-    elbow: str | None = None,
-) -> IKSolution:
-    """:func:`solve_ik_batch` in numpy columns (about 0.2 us per target): the reference
-    the compiled form is tested against."""
-    P = _batch_targets(targets, elbow)
-    n = P.shape[0]
-    x, y, z = P[:, 0], P[:, 1], P[:, 2]
-    with np.errstate(invalid="ignore"):
-        p = np.sqrt(x * x + y * y)
-        h = L1 - z
-        c = np.sqrt(p * p + h * h)
-        finite = np.isfinite(c)
-        too_far = c > L2 + L3 + band
-        too_near = c < abs(L2 - L3) + band
-        exists = finite & ~too_far & ~too_near
-        # half-angle forms of eq. 5.16-5.17, as in solve_ik
-        half = 0.5 * (L2 + L3 + c)
-        sc = np.maximum(half - c, 0.0)
-        s2, s3 = np.maximum(half - L2, 0.0), np.maximum(half - L3, 0.0)
-        beta = 2.0 * np.arctan2(np.sqrt(s2 * sc), np.sqrt(half * s3))
-        gamma = 2.0 * np.arctan2(np.sqrt(half * sc), np.sqrt(s2 * s3))
-    straight = gamma == 0.0  # eq. 5.18-5.20: one elbow solution only
-    lo1, lo2, lo3 = (float(v) - _LIMIT_TOL for v in lower)
-    hi1, hi2, hi3 = (float(v) + _LIMIT_TOL for v in upper)
-
-    near = None
-    if q_near is not None:  # columns: floats for one pose, contiguous (N,) arrays for N
-        near_arr = np.asarray(q_near, dtype=float)
-        if near_arr.shape not in ((3,), (n, 3)):
-            raise InputError(f"q_near must have shape (3,) or ({n}, 3), got {near_arr.shape}")
-        near = [float(v) for v in near_arr] if near_arr.ndim == 1 else [near_arr[:, j].copy() for j in range(3)]
-    off_axis = p > _AXIS_TOL
-    q1 = np.arctan2(y, x)
-    if not off_axis.all():  # on the axis q1 is free: keep the present one
-        q1_free = np.zeros(n) if near is None else np.clip(near[0], lower[0], upper[0])
-        q1 = np.where(off_axis, q1, q1_free)
-    q1_back = np.where(off_axis, np.where(q1 > 0, q1 - np.pi, q1 + np.pi), q1)
-    q1_back = _into_limits_batch(q1_back, lower[0], upper[0])
-    q1 = _into_limits_batch(q1, lower[0], upper[0])
-    a_front = np.arctan2(p, h)  # eq. 5.15; the back reach has alpha = -a_front
-    q2s = [
-        _wrap_batch(a_front + beta),
-        _wrap_batch(a_front - beta),
-        _wrap_batch(-a_front + beta),
-        _wrap_batch(-a_front - beta),
-    ]
-    q1s = [q1, q1, q1_back, q1_back]
-    q3s = [-gamma, gamma, -gamma, gamma]
-    ok1 = [(q1 >= lo1) & (q1 <= hi1), (q1_back >= lo1) & (q1_back <= hi1)]
-    ok3 = [(gamma <= -lo3) & (-gamma <= hi3), (gamma >= lo3) & (gamma <= hi3)]
-    not_straight = ~straight
-    within = [
-        (exists if k % 2 == 0 else exists & not_straight) & ok1[k // 2] & (q2s[k] >= lo2) & (q2s[k] <= hi2) & ok3[k % 2]
-        for k in range(4)
-    ]
-    allowed = list(within)
-    if elbow is not None:
-        for k in (1, 3) if elbow == "up" else (0, 2):
-            allowed[k] = allowed[k] & straight
-    success = allowed[0] | allowed[1] | allowed[2] | allowed[3]
-    if near is None:  # the first allowed in the preference order
-        pick = np.where(allowed[0], 0, np.where(allowed[1], 1, np.where(allowed[2], 2, 3)))
-    else:
-        # squared distance = (q1 part, shared by reach) + (q2 part) + (q3 part, shared by elbow)
-        e1 = [np.square(q1 - near[0]), np.square(q1_back - near[0])]
-        e3 = [np.square(gamma + near[2]), np.square(gamma - near[2])]
-        dist = [np.where(allowed[k], e1[k // 2] + np.square(q2s[k] - near[1]) + e3[k % 2], np.inf) for k in range(4)]
-        best = np.minimum(np.minimum(dist[0], dist[1]), np.minimum(dist[2], dist[3]))
-        pick = np.where(dist[0] == best, 0, np.where(dist[1] == best, 1, np.where(dist[2] == best, 2, 3)))
-
-    q = np.empty((n, 3))
-    q[:, 0] = np.where(pick < 2, q1, q1_back)
-    q[:, 1] = np.choose(pick, q2s)
-    q[:, 2] = np.where(pick % 2 == 0, -gamma, gamma)
-    q[~success] = np.nan
-    S = np.empty((4, 3, n))  # solution k, joint j, target i; viewed as (N, 4, 3)
-    for k in range(4):
-        S[k, 0], S[k, 1], S[k, 2] = q1s[k], q2s[k], q3s[k]
-    S[:, :, ~exists] = np.nan
-    S[1, :, straight] = S[3, :, straight] = np.nan  # at full stretch elbow-down is elbow-up
-    within_arr = np.stack(within, axis=1)
-
-    code = np.zeros(n, dtype=np.intp)
-    if not success.all():
-        any_within = within[0] | within[1] | within[2] | within[3]
-        code[~success & any_within] = 5
-        code[~success & ~any_within] = 4
-        code[too_near] = 3
-        code[too_far] = 2
-        code[~finite] = 1
-    return IKSolution(q, success, _BATCH_REASONS[code], S.transpose(2, 0, 1), within_arr)
-
-
-def _wrap_batch(angle: np.ndarray) -> np.ndarray:
-    """``angle`` [rad] into (-pi, pi], in place; alpha +- beta leaves it by up to pi."""
-    angle[angle > np.pi] -= 2 * np.pi
-    angle[angle <= -np.pi] += 2 * np.pi
-    return angle

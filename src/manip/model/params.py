@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.errors import UnknownName
+from manip.model import limits
 from manip.model.schema import (  # noqa: F401  (re-exported: the loader's public names)
     NAME_RULE,
     NAME_RULE_TEXT,
@@ -440,12 +441,13 @@ def _read_movements(node: Node, joints: tuple[JointParams, ...]) -> dict[str, Mo
             if not isinstance(pose, list) or len(pose) != len(joints):
                 raise pose_node.error("value", f"pose {k} must list {len(joints)} joint angles, got {describe(pose)}")
             values = tuple(pose_node.number(v, f"value[{k}][{j}]") for j, v in enumerate(pose))
-            for joint, v in zip(joints, values):
-                if not joint.lower <= v <= joint.upper:
-                    raise pose_node.error(
-                        "value",
-                        f"pose {k}: {joint.name} = {v} rad is outside its limits [{joint.lower}, {joint.upper}]",
-                    )
+            bad = limits.first_violation(values, [j.lower for j in joints], [j.upper for j in joints])
+            if bad is not None:
+                joint = joints[bad.joint]
+                raise pose_node.error(
+                    "value",
+                    f"pose {k}: {joint.name} = {values[bad.joint]} rad is outside its limits [{joint.lower}, {joint.upper}]",
+                )
             poses.append(values)
         if pose_node.raw("unit") != "rad":
             raise pose_node.error("unit", f"unit must be 'rad', got {pose_node.raw('unit')!r}")

@@ -20,6 +20,7 @@ import pinocchio as pin
 
 from manip.errors import InputError
 from manip.model import kinematics as kin
+from manip.model import limits
 from manip.model.dynamics import METHODS as DYNAMICS_METHODS
 from manip.model.dynamics.friction import friction_torque, resolve
 from manip.model.params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
@@ -368,9 +369,7 @@ class Robot:
 
     def within_limits(self, q: kin.FloatVector) -> np.ndarray | bool:
         """Whether q (n,) or each row of q (N, n) lies within the position limits."""
-        q = as_joint_array(q, self.nq)
-        ok = (q >= self.params.lower_limits) & (q <= self.params.upper_limits)
-        return bool(ok.all()) if q.ndim == 1 else np.asarray(ok.all(axis=1))
+        return limits.within(as_joint_array(q, self.nq), self.params.lower_limits, self.params.upper_limits)
 
 
 def _add_friction(tau: list, dq: list, viscous: list, coulomb: list) -> list:

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from manip.errors import InputError, UnknownName
+from manip.model import limits
 
 
 @dataclass(frozen=True)
@@ -215,11 +216,9 @@ class Trajectory:
         )
         first = None  # the earliest violation of any kind
         for what, values, lo, hi, unit in checks:
-            bad = (values < lo - tolerance) | (values > hi + tolerance)
-            if bad.any():
-                k, j = np.argwhere(bad)[0]
-                if first is None or k < first[0]:
-                    first = (k, j, what, values[k, j], lo[j], hi[j], unit)
+            bad = limits.first_violation(values, lo, hi, tolerance)
+            if bad is not None and (first is None or bad.row < first[0]):
+                first = (bad.row, bad.joint, what, bad.value, bad.lower, bad.upper, unit)
         if first is not None:
             k, j, what, value, lo, hi, unit = first
             joint = params.joints[j]

@@ -35,6 +35,7 @@ import yaml
 
 from manip.files import remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
+from manip.model import limits
 from manip.model.params import RobotParams
 from manip.model.schema import NAME_RULE_TEXT, Node, ParameterError, describe, is_name, load_yaml, read_yaml
 from manip.motion.trajectory import MAX_DURATION, MAX_RATE
@@ -250,15 +251,15 @@ def _vector(node: Node, key: str, n: int) -> list[float]:
 
 def _within_limits(node: Node, key: str, q, params: RobotParams) -> None:
     q = np.atleast_2d(q)
-    bad = (q < params.lower_limits) | (q > params.upper_limits)
-    if bad.any():
-        k, j = np.argwhere(bad)[0]
+    bad = limits.first_violation(q, params.lower_limits, params.upper_limits)
+    if bad is not None:
+        k, j = bad.row, bad.joint
         joint = params.joints[j]
         where = f"{key}[{j}]" if q.shape[0] == 1 else f"{key}[{k}][{j}]"
         raise MovementError(
             node.file,
             node.where(where),
-            f"{joint.name} = {q[k, j]:+.4f} rad is outside its limits [{joint.lower:g}, {joint.upper:g}]",
+            f"{joint.name} = {bad.value:+.4f} rad is outside its limits [{joint.lower:g}, {joint.upper:g}]",
             node.line(key),
         )
 

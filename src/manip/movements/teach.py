@@ -40,6 +40,10 @@ def tool_speed_cap(robot: Robot, traj: Trajectory, cap: float) -> float:
     return max(1.0, float(speeds.max()) / cap * 1.02)
 
 
+#: [rad] a continuous joint jog ends this far inside the limit it runs towards
+JOG_STOPS_SHORT_OF_LIMIT = 0.02
+
+
 def within_limits(make, duration: float, robot: Robot, cap: float) -> Trajectory:
     """``make(duration)`` stretched until the joints' speed and acceleration limits and the
     tool speed ``cap`` [m/s] all hold (a teaching move is never refused for being fast)."""
@@ -167,7 +171,8 @@ class Teacher:
         p = self.robot.params
         q = self.arm.read_state().q
         target = q.copy()
-        target[joint] = p.upper_limits[joint] - 0.02 if direction > 0 else p.lower_limits[joint] + 0.02
+        short = JOG_STOPS_SHORT_OF_LIMIT
+        target[joint] = p.upper_limits[joint] - short if direction > 0 else p.lower_limits[joint] + short
         return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
 
     def jog_tool(self, axis: int, step: float) -> RunResult:
