@@ -4,6 +4,10 @@ The public names load lazily, so ``import manip`` stays fast::
 
     import manip
     robot = manip.Robot.load("manip3")
+    with manip.open_arm(robot.params) as arm:   # the simulated arm; port="/dev/ttyUSB0" for a real one
+        print(arm.read_state().q)
+
+Every error it raises on purpose is a :class:`manip.ManipError` (``manip.errors``).
 """
 
 from __future__ import annotations
@@ -20,6 +24,10 @@ _EXPORTS = {
     "RobotParams": "manip.model.params",
     "IKSolution": "manip.model.kinematics",
     "play": "manip.movements.playback",
+    "open_arm": "manip.arm",
+    "SimArm": "manip.arm.simulated",
+    "ManipError": "manip.errors",
+    "InputError": "manip.errors",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from manip.errors import InputError
+from manip.errors import UnreadableFile as UnreadableFile
 
 KiB, MiB = 1 << 10, 1 << 20
 
@@ -34,14 +34,6 @@ LIMITS = {
     "reference torque file": 64 * MiB,
     "generated code": 4 * MiB,  # a generated model is a few kB, a derivation ~50 kB
 }
-
-
-class UnreadableFile(InputError):
-    """A file manip will not read: ``path`` and ``reason`` (no contents)."""
-
-    def __init__(self, path: str | Path, reason: str):
-        self.path, self.reason = str(path), reason
-        super().__init__(f"{path}: {reason}")
 
 
 def _open_checked(path: Path, kind: str, follow_links: bool = True) -> int:

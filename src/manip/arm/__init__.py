@@ -1,14 +1,25 @@
-"""Arms behind one interface: the simulated one and the serial-linked one."""
+"""Arms behind one interface: the simulated one and the serial-linked one, opened by
+:func:`open_arm`, the one factory every command and app uses."""
 
 from __future__ import annotations
 
 
-def open_arm(params, port: str | None = None, realtime: bool = True):
-    """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can)."""
+def open_arm(params, port: str | None = None, realtime: bool = True, mismatch=None, q0=None):
+    """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can),
+    starting held at ``q0`` [rad] (default zero) on a plant under ``mismatch``
+    (:class:`manip.sim.Mismatch`; default none). A real arm is what it is: ``mismatch`` and
+    ``q0`` with a ``port`` are refused. Use it as a context manager (it connects and closes)."""
     if port:
         from manip.arm.serial_arm import SerialArm
 
+        if mismatch is not None or q0 is not None:
+            from manip.errors import InputError
+
+            raise InputError(
+                f"the arm on {port} is what it is: a plant mismatch or a start pose shape the simulated arm"
+            )
         return SerialArm(port, params)
     from manip.arm.simulated import SimArm
+    from manip.sim.plant import Mismatch
 
-    return SimArm(params, realtime=realtime)
+    return SimArm(params, q0=q0, mismatch=mismatch or Mismatch(), realtime=realtime)

@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip.arm.protocol import ErrorCode, Flag, Mode
-from manip.errors import ManipError
+from manip.arm.protocol import Flag, Mode
+from manip.errors import ArmLinkError as ArmLinkError
+from manip.errors import ArmRefused as ArmRefused
 
 if TYPE_CHECKING:
     from manip.model.params import RobotParams
@@ -18,21 +19,6 @@ if TYPE_CHECKING:
 #: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
 #: filtered speed's quantization noise: one encoder count per tick is 0.1 rad/s on manip3)
 PARK_SPEED = 0.2
-
-
-class ArmLinkError(ManipError, RuntimeError):
-    """The link to the arm is gone (port vanished, device silent, unanswerable frames)."""
-
-
-class ArmRefused(ManipError, RuntimeError):
-    """The arm refused a command (a stop is latched, wrong mode, buffer full, stale): says why.
-
-    ``code``: the device's :class:`~manip.arm.protocol.ErrorCode`, what code branches on
-    (None for a refusal of the host's own, such as an arm not yet connected)."""
-
-    def __init__(self, message: str, code: ErrorCode | None = None):
-        super().__init__(message)
-        self.code = code
 
 
 @dataclass(frozen=True)

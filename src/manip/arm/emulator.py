@@ -18,6 +18,7 @@ import tty
 from dataclasses import dataclass
 
 from manip.arm import protocol as P
+from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.arm.simulated import SimulatedDevice
 from manip.model.params import RobotParams
 from manip.sim.plant import Mismatch
@@ -140,21 +141,40 @@ def open_pty() -> tuple[int, str]:
     return master, path
 
 
-def main(args) -> int:
+@dataclass(frozen=True)
+class EmulatorOptions:
+    """What ``manip emulator`` serves: the robot (a name or a parameter file), the plant's
+    mismatch, where (``port``: a serial port; None: a new pseudo-terminal), the device's
+    watchdogs [s], and for how long [s] (None: until a signal)."""
+
+    robot: str = "manip3"
+    mismatch: Mismatch = Mismatch()
+    port: str | None = None
+    baudrate: int = BAUD_RATE
+    watchdog_direct: float = WATCHDOG_DIRECT_S
+    watchdog_streaming: float = WATCHDOG_STREAMING_S
+    duration: float | None = None
+
+
+def serve(options: EmulatorOptions) -> int:
+    """Run the emulator in real time, its terminal's path the first line on stdout, until a
+    signal (SIGTERM, SIGINT) or ``options.duration``; its counters on stderr at the end."""
     from manip.model.params import load_params
 
-    params = load_params(args.robot)
-    mismatch = Mismatch(mass=args.mass, friction=args.friction, cable_spring=args.cable_spring)
-    if args.port:
+    params = load_params(options.robot)
+    if options.port:
         import serial
 
-        port = serial.Serial(args.port, baudrate=args.baudrate, timeout=0)
-        fd, path, keep = port.fileno(), args.port, port
+        port = serial.Serial(options.port, baudrate=options.baudrate, timeout=0)
+        fd, path, keep = port.fileno(), options.port, port
     else:
         fd, path = open_pty()
         keep = None
     device = SimulatedDevice(
-        params, mismatch=mismatch, watchdog_direct=args.watchdog_direct, watchdog_streaming=args.watchdog_streaming
+        params,
+        mismatch=options.mismatch,
+        watchdog_direct=options.watchdog_direct,
+        watchdog_streaming=options.watchdog_streaming,
     )
     # the simulated arm starts held, as SimArm does: its plant's smoothed friction would let an
     # unpowered arm creep, where a real one rests (a firmware powers up with its drives off)
@@ -164,13 +184,13 @@ def main(args) -> int:
     signal.signal(signal.SIGINT, emulator.stop)
     print(path, flush=True)
     print(
-        f"manip emulator: {params.name} on {path}, {device.rate:g} Hz, watchdog {args.watchdog_direct * 1e3:.0f} ms direct / "
-        f"{args.watchdog_streaming * 1e3:.0f} ms streaming; Ctrl-C to stop",
+        f"manip emulator: {params.name} on {path}, {device.rate:g} Hz, watchdog "
+        f"{options.watchdog_direct * 1e3:.0f} ms direct / {options.watchdog_streaming * 1e3:.0f} ms streaming; Ctrl-C to stop",
         file=sys.stderr,
         flush=True,
     )
     try:
-        emulator.run(args.duration)
+        emulator.run(options.duration)
     finally:
         c = emulator.counters
         print(

@@ -26,7 +26,7 @@ import time
 import tty
 from pathlib import Path
 
-from manip.errors import ManipError
+from manip.errors import FirmwareError as FirmwareError
 
 #: the repository's firmware folder (a source checkout; a wheel ships no firmware)
 FIRMWARE_DIR = Path(__file__).resolve().parents[3] / "firmware"
@@ -42,10 +42,6 @@ START_TIMEOUT = 10.0  #: [s] for QEMU to say which terminal it took
 #: QEMU runs on the host's clock unless asked for -icount (to measure the tick): under
 #: -icount a sleeping core takes its UART interrupts up to a tick late, and a full
 #: SETPOINTS frame then takes 150-200 ms to arrive, too slow for the direct-mode watchdog
-
-
-class FirmwareError(ManipError):
-    """The firmware cannot run here: not built, no QEMU, or it did not start."""
 
 
 def qemu_available() -> bool:
@@ -200,12 +196,16 @@ class FirmwareDevice:
         self.process = None
 
 
-def main(args) -> int:
-    """``manip emulator --firmware [ELF|host]``: run it, print the terminal first, until a signal."""
-    console = Path(args.console) if getattr(args, "console", None) else None
+def serve(
+    which: str | None, duration: float | None = None, console: Path | None = None, icount: int | None = None
+) -> int:
+    """``manip emulator --firmware [ELF|host]``: run ``which`` (:func:`resolve`), its terminal's
+    path the first line on stdout, until a signal or ``duration`` [s]; under QEMU, ``console``
+    gets the firmware's console (default: a file in the temporary folder) and ``icount``
+    sets QEMU's -icount shift."""
     if console is None:
         console = Path(tempfile.gettempdir()) / f"manip-firmware-console-{os.getpid()}.txt"
-    device = FirmwareDevice(args.firmware, console=console, icount=getattr(args, "icount", None))
+    device = FirmwareDevice(which, console=console, icount=icount)
     stopping = {"now": False}
 
     def end(*_):
@@ -224,7 +224,7 @@ def main(args) -> int:
     try:
         start = time.monotonic()
         while not stopping["now"] and device.alive():
-            if args.duration is not None and time.monotonic() - start >= args.duration:
+            if duration is not None and time.monotonic() - start >= duration:
                 break
             time.sleep(0.05)
         ended_by_itself = not device.alive()

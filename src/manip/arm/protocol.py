@@ -24,7 +24,7 @@ from cobs import cobs
 
 from manip.arm.constants import MAX_ERROR_TEXT, MAX_FRAME
 from manip.arm.constants import PROTOCOL_VERSION as PROTOCOL_VERSION
-from manip.errors import ManipError
+from manip.errors import ProtocolError as ProtocolError
 
 DELIMITER = b"\x00"
 
@@ -93,10 +93,6 @@ C_PREFIX = {"MsgType": "MSG", "Mode": "MODE", "Flag": "FLAG", "ErrorCode": "ERR"
 
 #: the flags of a latched stop: only RESET clears them (Flag.latched)
 LATCHED_FLAGS = Flag.WATCHDOG | Flag.ESTOP | Flag.STOPPED | Flag.STOPPING | Flag.FAULT
-
-
-class ProtocolError(ManipError, ValueError):
-    """A frame that cannot be decoded (bad COBS, CRC, length or layout)."""
 
 
 @dataclass(frozen=True)

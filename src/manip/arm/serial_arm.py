@@ -16,6 +16,7 @@ import serial
 
 from manip.arm import protocol as P
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from manip.arm.constants import BAUD_RATE
 from manip.errors import InputError
 from manip.model.params import RobotParams, load_params
 
@@ -39,7 +40,7 @@ class SerialArm(Arm):
         params: RobotParams | None = None,
         timeout: float = 0.05,
         retries: int = 3,
-        baudrate: int = 1_000_000,
+        baudrate: int = BAUD_RATE,
     ):
         self.port_name = port
         self.params = params or load_params("manip3")

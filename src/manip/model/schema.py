@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from manip.errors import InputError
+from manip.errors import ParameterError as ParameterError
 
 #: The plausible range of each quantity, by unit: (smallest positive value, largest
 #: magnitude). Wider than any small arm needs and narrower than any typo: 1e300 V, a mass
@@ -53,15 +53,6 @@ NAME_RULE_TEXT = "1-64 letters, digits, '_', '-' or '.', starting with a letter 
 def is_name(value: object) -> bool:
     """Whether ``value`` is a string that follows :data:`NAME_RULE` (the whole string)."""
     return isinstance(value, str) and NAME_RULE.fullmatch(value) is not None
-
-
-class ParameterError(InputError):
-    """A parameter file is malformed: says which file, which key, and what is allowed."""
-
-    def __init__(self, file: str | Path, key: str, message: str, line: int | None = None):
-        self.file, self.key, self.line = str(file), key, line
-        where = f"{self.file}:{line}" if line is not None else self.file
-        super().__init__(f"{where}: {key or '<top>'}: {message}")
 
 
 # --------------------------------------------------------------------------- YAML reading

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from manip.errors import InputError, UnknownName
+from manip.errors import TrajectoryError as TrajectoryError
 from manip.model import limits
 
 
@@ -118,14 +119,6 @@ def continuous_extremes(segments: Sequence[Segment]) -> np.ndarray:
                 real = roots.real[np.abs(roots.imag) <= 1e-9 * max(1.0, seg.duration)]
                 times += (seg.t0 + real[(real > 0) & (real < seg.duration)]).tolist()
     return np.unique(times)
-
-
-class TrajectoryError(InputError):
-    """A trajectory that must not be run: says when, which joint and what is wrong."""
-
-    def __init__(self, message: str, t: float | None = None, joint: str | None = None):
-        self.t, self.joint = t, joint
-        super().__init__(message)
 
 
 @dataclass(frozen=True)

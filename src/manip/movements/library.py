@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from manip.errors import MovementError as MovementError
 from manip.files import remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
 from manip.model import limits
@@ -43,10 +44,6 @@ from manip.motion.trajectory import MAX_DURATION, MAX_RATE
 SCHEMA_VERSION = 1
 TAUGHT = ("waypoints", "recording", "demo", "import")
 DEMO_DIR = Path(__file__).resolve().parent / "demos"
-
-
-class MovementError(ParameterError):
-    """A movement file or name is not acceptable: says which file, key and why."""
 
 
 def _now() -> str:

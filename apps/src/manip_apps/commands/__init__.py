@@ -1,1 +1,1 @@
-"""Implementations of the ``manip`` subcommands (argument parsing lives in manip.cli)."""
+"""The ``manip`` subcommands: each module declares its parsers (``add_parsers``) beside their bodies."""

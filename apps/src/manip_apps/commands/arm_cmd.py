@@ -5,11 +5,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from manip.arm import open_arm
-from manip.arm.protocol import Mode
+from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.errors import InputError
+
+from .options import ANGLE, DURATION, number, robot_arg
 
 
 def run_emulator(args) -> int:
@@ -24,18 +23,30 @@ def run_emulator(args) -> int:
         from manip.arm import firmware_device
 
         shaped = (args.mass, args.friction, args.cable_spring, args.watchdog_direct, args.watchdog_streaming)
-        if args.port or shaped != (1.0, 1.0, 0.0, 0.1, 0.5):
+        if args.port or shaped != (1.0, 1.0, 0.0, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S):
             raise InputError(
                 "--firmware runs the firmware as it is built: its arm, watchdogs and port come from the "
                 "parameter file and QEMU (--port, --mass, --friction, --cable-spring, --watchdog-* are for the Python emulator)"
             )
         if args.robot != "manip3":
             raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
-        code = firmware_device.main(args)
+        console = Path(args.console) if args.console else None
+        code = firmware_device.serve(args.firmware, args.duration, console, args.icount)
     else:
         if args.console or args.icount is not None:
             raise InputError("--console and --icount go with --firmware")
-        code = emulator.main(args)
+        from manip.sim.plant import Mismatch
+
+        options = emulator.EmulatorOptions(
+            robot=args.robot,
+            mismatch=Mismatch(mass=args.mass, friction=args.friction, cable_spring=args.cable_spring),
+            port=args.port,
+            baudrate=args.baudrate,
+            watchdog_direct=args.watchdog_direct,
+            watchdog_streaming=args.watchdog_streaming,
+            duration=args.duration,
+        )
+        code = emulator.serve(options)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
@@ -46,6 +57,10 @@ GOAL_TOLERANCE = 0.02
 
 
 def run_goto(args) -> int:
+    import numpy as np
+
+    from manip.arm import open_arm
+    from manip.arm.protocol import Mode
     from manip.model.robot import Robot
     from manip.motion.trajectory import rest_to_rest
     from manip.run.runner import RunControl, Runner, RunOptions
@@ -105,3 +120,70 @@ def run_goto(args) -> int:
     if result.log_path:
         print(f"  log: {result.log_path}")
     return 0
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
+    robot_arg(p)
+    p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
+    p.add_argument(
+        "--baudrate",
+        type=number(1, 100_000_000, integer=True),
+        default=BAUD_RATE,
+        help=f"[bit/s] of --port (default {BAUD_RATE})",
+    )
+    p.add_argument(
+        "--watchdog-direct",
+        type=number(*WATCHDOG_RANGE),
+        default=WATCHDOG_DIRECT_S,
+        help=f"[s] silence that cuts the drives in direct mode ({WATCHDOG_DIRECT_S:g}; {WATCHDOG_RANGE[0]:g}-{WATCHDOG_RANGE[1]:g})",
+    )
+    p.add_argument(
+        "--watchdog-streaming",
+        type=number(*WATCHDOG_RANGE),
+        default=WATCHDOG_STREAMING_S,
+        help=f"[s] silence that stops the arm in streaming mode ({WATCHDOG_STREAMING_S:g}; {WATCHDOG_RANGE[0]:g}-{WATCHDOG_RANGE[1]:g})",
+    )
+    p.add_argument("--mass", type=number(0.1, 10.0), default=1.0, help="plant mismatch: mass scale (0.1-10)")
+    p.add_argument("--friction", type=number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
+    p.add_argument(
+        "--cable-spring",
+        type=number(0.0, 100.0),
+        default=0.0,
+        help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)",
+    )
+    p.add_argument("--duration", type=number(0.0, 1e6, above=True), help="stop after this many seconds")
+    p.add_argument(
+        "--firmware",
+        nargs="?",
+        const="sim",
+        metavar="ELF",
+        help="run the C firmware instead (docs/firmware.md): the simulated-arm build under QEMU (no value), "
+        "an ELF of it, or 'host' for the host build; built by `make firmware`",
+    )
+    p.add_argument("--console", help="with --firmware under QEMU: the file that gets the firmware's console")
+    p.add_argument(
+        "--icount",
+        type=number(0, 10, integer=True),
+        help="with --firmware under QEMU: -icount shift=N, each instruction 2^N ns (to measure the tick)",
+    )
+    p.set_defaults(func=run_emulator)
+
+    p = sub.add_parser("goto", help="a quintic move to a joint pose, on the simulated arm or --port")
+    robot_arg(p)
+    p.add_argument("q", nargs="+", type=ANGLE, metavar="Q", help="target joint angles [rad]")
+    p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
+    p.add_argument(
+        "--mode",
+        choices=["streaming", "direct"],
+        default="streaming",
+        help="streaming: setpoints the device tracks (default); direct: the host closes the loop",
+    )
+    p.add_argument(
+        "--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)"
+    )
+    p.add_argument("--duration", type=DURATION, help="[s] of the move (default: from the distance)")
+    p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
+    p.add_argument("--log", help="CSV log of every cycle")
+    p.set_defaults(func=run_goto)

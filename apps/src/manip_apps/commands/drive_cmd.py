@@ -6,11 +6,13 @@ import json
 import textwrap
 
 from manip.errors import UnknownName
-from manip.model.drive import Drive, identify, read_motor_tests
-from manip.model.params import load_params
+
+from .options import number, robot_arg
 
 
 def run_identify(args) -> int:
+    from manip.model.drive import identify, read_motor_tests
+
     tests = read_motor_tests(args.file)
     estimate = identify(tests, k_phi=args.k_phi)
     pairwise = identify(tests, pairs=[tuple(p) for p in args.pair], k_phi=args.k_phi) if args.pair else None
@@ -37,6 +39,9 @@ def run_identify(args) -> int:
 
 
 def run_speeds(args) -> int:
+    from manip.model.drive import Drive
+    from manip.model.params import load_params
+
     params = load_params(args.robot)
     if args.drive and args.drive not in params.drives:
         raise UnknownName(f"no drive {args.drive!r} in {params.name}; drives: {', '.join(params.drives)}")
@@ -55,6 +60,7 @@ def run_speeds(args) -> int:
 def table_7_lines(drives) -> list[str]:
     """The P1/P2 parameter sets beside the thesis's Table 7 (measured and model speeds)."""
     from manip.model.drive import THESIS_TABLE_7 as T7
+    from manip.model.drive import Drive
 
     volts = T7["voltage"]
     lines = ["Table 7: steady no-load speeds of P1/P2 [rad/s]; max |difference| to the thesis's model / measured"]
@@ -76,3 +82,39 @@ def table_7_lines(drives) -> list[str]:
     )
     lines += textwrap.wrap(note, 98, initial_indent="  ", subsequent_indent="  ")
     return lines
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    drv = sub.add_parser("drive", help="DC drive model and identification").add_subparsers(
+        dest="drive_command", metavar="SUBCOMMAND", required=True
+    )
+    p = drv.add_parser("identify", help="k_phi, c_phi, b, T from raw motor tests (format of motor_tests_p1p2.yaml)")
+    p.add_argument("file", help="the motor tests (YAML, the format of data/thesis/motor_tests_p1p2.yaml)")
+    p.add_argument(
+        "--pair",
+        nargs=2,
+        type=number(-1e4, 1e4),
+        action="append",
+        default=[],
+        metavar=("SPEED1", "SPEED2"),
+        help="no-load rows (by speed, rad/s) for the thesis's pairwise b, T; repeat for more pairs",
+    )
+    p.add_argument(
+        "--k-phi",
+        type=number(1e-4, 100.0),
+        help="k_phi [N m/A] for the no-load torques (default: the stall-test value)",
+    )
+    p.add_argument("--json", action="store_true", help="k_phi, c_phi, b, T in SI units as JSON")
+    p.set_defaults(func=run_identify)
+    p = drv.add_parser("speeds", help="steady no-load speeds of the drives at given voltages")
+    robot_arg(p)
+    p.add_argument("--drive", help="one drive by name (default: all of the robot's)")
+    p.add_argument(
+        "voltages",
+        nargs="*",
+        type=number(-100.0, 100.0),
+        default=[14, 18, 22, 24, 26, 28],
+        help="[V] (default 14 18 22 24 26 28)",
+    )
+    p.set_defaults(func=run_speeds)

@@ -6,12 +6,12 @@ import json
 import sys
 from pathlib import Path
 
-from manip.analysis.dynamics_compare import compare, plot
-from manip.model.robot import Robot
+from .options import number, robot_arg
 
 
 def run_compare(args) -> int:
-    from manip.analysis.dynamics_compare import SHIPPED_REFERENCE, SHIPPED_REFERENCE_RATE
+    from manip.analysis.dynamics_compare import SHIPPED_REFERENCE, SHIPPED_REFERENCE_RATE, compare, plot
+    from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)
     reference = Path(args.reference) if args.reference and args.reference != "none" else None
@@ -43,6 +43,7 @@ def run_equations(args) -> int:
     import sympy as sp
 
     from manip.model.dynamics import lagrange
+    from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)
     d = lagrange.derive_cached()
@@ -72,3 +73,28 @@ def run_equations(args) -> int:
         for name, X in (("M", M), ("C", C), ("G", G)):
             out.write(f"{name} = {sp.latex(X)}\n\n")
     return 0
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    dyn = sub.add_parser("dynamics", help="equations of motion, and the three formulations compared").add_subparsers(
+        dest="dynamics_command", metavar="SUBCOMMAND", required=True
+    )
+    p = dyn.add_parser("equations", help="print M(q), C(q, dq), G(q) of the symbolic Lagrange derivation")
+    robot_arg(p)
+    p.add_argument("--latex", action="store_true", help="also print them as LaTeX")
+    p.add_argument("--numeric", action="store_true", help="with the robot's numbers substituted")
+    p.set_defaults(func=run_equations)
+    p = dyn.add_parser("compare", help="RNEA, Lagrange and DH Newton-Euler along the comparison movement (Fig. 25)")
+    robot_arg(p)
+    p.add_argument("--rate", type=number(1.0, 10_000.0), default=100.0, help="sample rate [Hz] (default 100; 1-10000)")
+    p.add_argument(
+        "--reference",
+        help="CSV of outside reference torques (t, q, dq, ddq, tau); default for manip3 at 100 Hz: "
+        "data/thesis/reference_torques.csv of the checkout; 'none' for none",
+    )
+    p.add_argument("--out", default="artifacts/fig25_dynamics_compare.png", help="PNG to write")
+    p.add_argument(
+        "--json", action="store_true", help="the largest differences [N m] between the formulations, as JSON"
+    )
+    p.set_defaults(func=run_compare)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from manip.analysis import experiments
+from .options import number, workers_args
 
 
 def run_experiment(args) -> int:
+    from manip.analysis import experiments
+
     if args.which == "calibrate":
         return _calibrate(args)
     setup = experiments.with_variant(experiments.SETUPS[args.which], args.variant)
@@ -33,6 +35,7 @@ def run_experiment(args) -> int:
 
 
 def _calibrate(args) -> int:
+
     from manip.analysis.calibration import GAIN_SCALES, SEGMENTS, search
 
     readings = search()
@@ -64,3 +67,30 @@ def _calibrate(args) -> int:
             f"(segments {nearest.arm_segment:g} s / {nearest.rig_segment:g} s)"
         )
     return 0
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    p = sub.add_parser(
+        "experiment",
+        help="the thesis's control experiments on the simulated arm or rig",
+        description="arm: Table 20 (PID vs PID + feedforward); rig: Table 3 (PID, static, dynamic compensation); "
+        "calibrate: which gain scale and movement timing make the simulated PID errors the thesis's "
+        "(docs/fidelity.md). Prints the MSE table, the ranking against the thesis, and writes a figure.",
+    )
+    p.add_argument("which", choices=["arm", "rig", "calibrate"], help="arm, rig, or calibrate")
+    p.add_argument("--runs", type=number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
+    p.add_argument(
+        "--variant",
+        choices=["default", "table18-friction", "stiff-cable", "calibrated"],
+        default="default",
+        help="a named change of the experiment (docs/fidelity.md): table18-friction (the thesis's friction in "
+        "the feedforward), stiff-cable (arm), calibrated (the gain scale and timing of `calibrate`)",
+    )
+    p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
+    p.add_argument("--json", action="store_true", help="mse of every run, mean_mse and the agreement as JSON")
+    p.add_argument(
+        "--model-params", help="an identified model overlay (manip identify): adds PID + identified feedforward"
+    )
+    workers_args(p)
+    p.set_defaults(func=run_experiment)

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from manip.arm.base import Arm
 from manip.errors import InputError
-from manip.model.robot import Robot
+
+from .options import SCALE, number, robot_arg
+
+if TYPE_CHECKING:
+    from manip.model.robot import Robot
 
 
 def run_identify(args) -> int:
     from manip.analysis import identify as ident
+    from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)
     unknown = sorted(set(args.spring or ()) - set(robot.joint_names))
@@ -25,33 +28,25 @@ def run_identify(args) -> int:
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
-        arm: Arm
-        if args.port:
-            from manip.arm.serial_arm import SerialArm
+        from manip.arm import open_arm
+        from manip.sim import Mismatch
 
+        if args.port:
             if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
                 raise InputError(
                     "--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is"
                 )
-            arm, where, options = (
-                SerialArm(args.port, robot.params),
-                f"the arm on {args.port}",
-                RunOptions(mode=Mode.DIRECT, log_path=out),
-            )
+            arm, where = open_arm(robot.params, args.port), f"the arm on {args.port}"
+            options = RunOptions(mode=Mode.DIRECT, log_path=out)
         else:
-            from manip.arm.simulated import SimArm
-            from manip.sim import Mismatch
-
             mismatch = Mismatch(
                 mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring
             )
-            arm, where = (
-                SimArm(robot.params, q0=traj.q[0], mismatch=mismatch),
-                f"the simulated arm ({mismatch.describe()})",
-            )
+            arm = open_arm(robot.params, realtime=False, mismatch=mismatch, q0=traj.q[0])
+            where = f"the simulated arm ({mismatch.describe()})"
             options = RunOptions(
                 mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0
-            )  # no protective stop on a mismatched plant
+            )  # no stop on a mismatched plant
         with arm:
             result = Runner(arm, robot, options).run(traj)
         print(f"excitation: {traj.duration:g} s Fourier series (regressor condition {condition:.1f}) on {where}")
@@ -113,7 +108,10 @@ def _combination(terms: dict) -> str:
 
 
 def run_tune(args) -> int:
+    import numpy as np
+
     from manip.analysis.tune import REAL_ENCODER, tune
+    from manip.model.robot import Robot
     from manip.sim import Mismatch
 
     robot = Robot.load(args.robot)
@@ -171,3 +169,85 @@ def _tune_movement(robot: Robot, name: str, library_folder: str | None):
         known = sorted(robot.params.movements) + library.names()
         raise InputError(f"no movement {name!r}: the parameter file's and the library's are {', '.join(known)}")
     return plan(library.load(name), robot, rate)
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    p = sub.add_parser("identify", help="friction and base parameters from run logs (or --excite to record one)")
+    robot_arg(p)
+    p.add_argument("logs", nargs="*", help="run logs (CSV, direct mode); with --excite: where to write the log")
+    p.add_argument("--excite", action="store_true", help="run an excitation movement (direct mode) and log it")
+    p.add_argument("--port", help="with --excite: the serial port of the arm (default: the simulated arm)")
+    p.add_argument("--duration", type=number(1.0, 3600.0), default=20.0, help="[s] of the excitation (20; 1-3600)")
+    p.add_argument(
+        "--seed",
+        type=number(0, 2**31 - 1, integer=True),
+        default=0,
+        help="seed of the excitation's random phases (default 0)",
+    )
+    p.add_argument("--mass", type=SCALE, default=1.0, help="excitation plant mismatch: mass scale (0.1-10)")
+    p.add_argument("--inertia", type=SCALE, default=1.0, help="excitation plant mismatch: inertia scale (0.1-10)")
+    p.add_argument(
+        "--friction", type=number(0.0, 10.0), default=1.0, help="excitation plant mismatch: friction scale (0-10)"
+    )
+    p.add_argument(
+        "--cable-spring",
+        type=number(0.0, 100.0),
+        default=0.0,
+        help="excitation plant mismatch: [N m/rad] cable spring on the column (0-100)",
+    )
+    p.add_argument(
+        "--spring",
+        action="append",
+        metavar="JOINT",
+        help="identify a spring (stiffness and offset) on this joint too (repeatable)",
+    )
+    p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
+    p.add_argument(
+        "--state-cutoff", type=number(0.1, 499.0), default=50.0, help="[Hz] zero-phase filter on the positions (50)"
+    )
+    p.add_argument(
+        "--regressor-cutoff",
+        type=number(0.1, 499.0),
+        default=8.0,
+        help="[Hz] parallel filter on the regressor and torques (8)",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="friction, springs and base parameters with standard errors, as JSON"
+    )
+    p.set_defaults(func=run_identify)
+
+    p = sub.add_parser(
+        "tune",
+        help="PID gains by optimisation in simulation",
+        description="Search the PID gains of every joint that track a movement best on a simulated arm with a "
+        "real encoder (counts, noise, one sample of delay) and supply, penalising voltage chatter; prints the "
+        "old and new gains, errors and chatter, and every gain the search left on one of its bounds.",
+    )
+    robot_arg(p)
+    p.add_argument(
+        "--movement",
+        default="comparison",
+        help="a movement of the parameter file (comparison) or of the library by name (default comparison)",
+    )
+    p.add_argument("--library", help="library folder, for --movement (default: the user's)")
+    p.add_argument(
+        "--feedforward",
+        choices=["none", "static", "dynamic"],
+        default="none",
+        help="feedforward beside the PID: none, static (gravity) or dynamic (inverse dynamics + friction)",
+    )
+    p.add_argument("--mass", type=SCALE, default=1.0, help="plant mismatch: link masses x this (0.1-10; default 1)")
+    p.add_argument(
+        "--friction", type=number(0.0, 10.0), default=1.0, help="plant mismatch: friction x this (0-10; default 1)"
+    )
+    p.add_argument(
+        "--iterations", type=number(1, 10_000, integer=True), default=250, help="simulations at most (250; 1-10000)"
+    )
+    p.add_argument(
+        "--workers",
+        type=number(1, 256, integer=True),
+        default=1,
+        help="processes for the first scan's simulations (1; Nelder-Mead itself is sequential)",
+    )
+    p.set_defaults(func=run_tune)

@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from manip.model.robot import Robot
-from manip.movements.library import Library, MovementError, dump
+from .options import SPEED, robot_arg
+
+if TYPE_CHECKING:
+    from manip.movements.library import Library
 
 
 def _library(args) -> Library:
+    from manip.model.robot import Robot
+    from manip.movements.library import Library
+
     return Library(Robot.load(args.robot).params, Path(args.library) if args.library else None)
 
 
 def run_play(args) -> int:
+    from manip.model.robot import Robot
+    from manip.movements.library import MovementError
     from manip.movements.playback import play
 
     robot = Robot.load(args.robot)
@@ -50,6 +58,8 @@ def run_play(args) -> int:
 
 
 def run_library(args) -> int:
+    from manip.movements.library import MovementError
+
     try:
         return _library_action(args)
     except MovementError as exc:  # a name taken, a demo, a file that is not a movement
@@ -58,6 +68,8 @@ def run_library(args) -> int:
 
 
 def _library_action(args) -> int:
+    from manip.movements.library import dump
+
     lib = _library(args)
     action = args.library_command
     if action == "list":
@@ -96,3 +108,57 @@ def _library_action(args) -> int:
         existing = "replace" if args.replace else "keep_both" if args.keep_both else "refuse"
         print(f"imported as {lib.import_file(Path(args.file), args.name, existing)}")
     return 0
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    p = sub.add_parser("play", help="play a movement or a playback script, headless")
+    robot_arg(p)
+    p.add_argument("movement", nargs="?", help="movement name in the library, or a movement file")
+    p.add_argument("--script", help="a playback script (YAML: movements, waits, repeats)")
+    p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
+    p.add_argument("--speed", type=SPEED, default=1.0, help="time scaling (0.5: half speed; 0.05-5)")
+    p.add_argument("--controller", choices=["pid", "ff"], default="ff", help="PID alone or PID + feedforward (default)")
+    p.add_argument("--library", help="library folder (default: the user's data folder)")
+    p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
+    p.set_defaults(func=run_play)
+
+    lib = sub.add_parser(
+        "library",
+        help="the movement library: list, show, rename, duplicate, erase, export, import",
+        description="The movements the app teaches and executes: the shipped demos (never changed) and the "
+        "user's own, one YAML file each in the library folder.",
+    )
+    lsub = lib.add_subparsers(dest="library_command", metavar="ACTION", required=True)
+    library_actions = {
+        "list": ("every movement: duration, waypoints or samples, how it was taught", ()),
+        "show": ("print a movement's file", (("name", "the movement's name"),)),
+        "rename": ("rename a movement of the user's", (("name", "its name now"), ("new", "its new name"))),
+        "duplicate": (
+            "copy a movement (a demo too) under a new name",
+            (("name", "the movement"), ("new", "the copy's name")),
+        ),
+        "erase": ("delete a movement of the user's (asks first)", (("name", "the movement"),)),
+        "export": ("write a movement to a file or folder", (("name", "the movement"), ("target", "a file or folder"))),
+        "import": ("copy a movement file into the library", (("file", "the movement file (YAML)"),)),
+    }
+    for name, (summary, arguments) in library_actions.items():
+        q = lsub.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".")
+        robot_arg(q)
+        q.add_argument("--library", help="library folder (default: the user's data folder)")
+        for arg, text in arguments:
+            q.add_argument(arg, help=text)
+        if name == "erase":
+            q.add_argument("--yes", action="store_true", help="do not ask for confirmation")
+        if name == "import":
+            q.add_argument("--name", help="store under this name (default: the file's)")
+            taken = q.add_mutually_exclusive_group()
+            taken.add_argument(
+                "--replace",
+                action="store_true",
+                help="if the name is taken, replace the user's movement (never a demo)",
+            )
+            taken.add_argument(
+                "--keep-both", action="store_true", help="if the name is taken, store it as NAME_2, NAME_3..."
+            )
+        q.set_defaults(func=run_library)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .options import number, robot_arg
+
 
 def run_preview(args) -> int:
     from manip.model.robot import Robot
@@ -20,9 +22,9 @@ def run_preview(args) -> int:
     )
     follow = None
     if args.port:
-        from manip.arm.serial_arm import SerialArm
+        from manip.arm import open_arm
 
-        follow = SerialArm(args.port, robot.params)
+        follow = open_arm(robot.params, args.port)
         follow.connect()
     try:
         viz.run(
@@ -39,3 +41,19 @@ def run_preview(args) -> int:
         if follow is not None:
             follow.close()
     return 0
+
+
+def add_parsers(sub) -> None:
+    """Its subcommands and their options."""
+    p = sub.add_parser("preview", help="the arm, a movement's plan, or a live arm in a browser (meshcat)")
+    robot_arg(p)
+    p.add_argument("movement", nargs="?", help="a movement name or file to preview (plays its plan in a loop)")
+    p.add_argument("--port", help="follow the serial arm on this port instead")
+    p.add_argument("--no-browser", action="store_true", help="only print the address")
+    p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
+    p.add_argument(
+        "--speed", type=number(0.05, 100.0), default=1.0, help="animation time scaling (0.05-100; display only)"
+    )
+    p.add_argument("--library", help="library folder")
+    p.add_argument("--once", action="store_true", help="play once and exit (scripts, tests)")
+    p.set_defaults(func=run_preview)
