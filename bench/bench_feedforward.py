@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from manip import Robot, kernels
+from manip import Robot
 from manip.control.controllers import Feedforward
 from manip.movements import library
-from manip.sim import Mismatch, Plant, simulate
+from manip.sim import Mismatch, Plant, plant_kernels, simulate
 
 WIDTHS = (0.0, 0.002, 0.005, 0.01, 0.02)  #: [rad/s]; 0 is the exact sign
 SHARP_PLANT_WIDTH = 0.001  #: [rad/s]
@@ -27,7 +27,7 @@ SHARP_PLANT_WIDTH = 0.001  #: [rad/s]
 
 def plants(robot: Robot) -> dict[str, Plant]:
     sharp = Plant.build(robot.params)
-    sharp.P[kernels.ROW_SIGN_WIDTH] = SHARP_PLANT_WIDTH
+    sharp.P[plant_kernels.ROW_SIGN_WIDTH] = SHARP_PLANT_WIDTH
     return {
         "nominal": Plant.build(robot.params),
         "sharp Coulomb": sharp,

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from manip import Robot, kernels
+from manip import Robot
 from manip.analysis.identify import IdentifiedModel, base_parameters, excitation, identify_logs
 from manip.arm.protocol import Mode
 from manip.arm.simulated import SimArm
@@ -34,7 +34,7 @@ from manip.control.controllers import Feedforward
 from manip.motion.trajectory import movement
 from manip.run.log import read_log
 from manip.run.runner import Runner, RunOptions
-from manip.sim import Mismatch, simulate
+from manip.sim import Mismatch, plant_kernels, simulate
 from manip.sim.plant import Plant, true_params
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
@@ -54,7 +54,12 @@ def truth(robot: Robot, mismatch: Mismatch) -> tuple[np.ndarray, np.ndarray]:
     true = Robot(true_params(robot.params, mismatch))
     theta = np.concatenate([true.model.inertias[i].toDynamicParameters() for i in range(1, len(true.model.inertias))])
     full = np.concatenate(
-        [theta, true.armature * mismatch.inertia, plant.P[kernels.ROW_VISCOUS], plant.P[kernels.ROW_COULOMB]]
+        [
+            theta,
+            true.armature * mismatch.inertia,
+            plant.P[plant_kernels.ROW_VISCOUS],
+            plant.P[plant_kernels.ROW_COULOMB],
+        ]
     )
     return full, plant.P
 
@@ -85,8 +90,8 @@ def main() -> None:
                 MISMATCH,
             ).mse
             print(
-                f"  seed {seed}: friction B {np.abs(est.viscous / P[kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
-                f"Qc {np.abs(est.coulomb / P[kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
+                f"  seed {seed}: friction B {np.abs(est.viscous / P[plant_kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
+                f"Qc {np.abs(est.coulomb / P[plant_kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
                 f"dominant base ({dominant.sum()}) {relative[dominant].max() * 100:.2f} %, "
                 f"well-determined ({determined.sum()}) {relative[determined].max() * 100:.2f} %, "
                 f"largest error {(error / est.base_se).max():.1f} standard errors; condition {est.condition:.1f}, "
@@ -133,8 +138,8 @@ def serial(runs: int = 3) -> None:
             coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
             steps = np.round(np.diff(read_log(log)["t"]) * 1e3)
             print(
-                f"  run {run}: friction B {np.abs(viscous / nominal[kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
-                f"Qc {np.abs(coulomb / nominal[kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
+                f"  run {run}: friction B {np.abs(viscous / nominal[plant_kernels.ROW_VISCOUS] - 1).max() * 100:.2f} %, "
+                f"Qc {np.abs(coulomb / nominal[plant_kernels.ROW_COULOMB] - 1).max() * 100:.2f} %; "
                 f"{(steps > 1).sum()} of {len(steps)} host cycles late (longest {steps.max():.0f} ms)"
             )
 

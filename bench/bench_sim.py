@@ -13,17 +13,17 @@ import numpy as np
 import pinocchio as pin
 from _util import per_call, report
 
-from manip import Robot, kernels
+from manip import Robot
 from manip.control.controllers import Feedforward, gains_matrix
 from manip.motion.trajectory import movement
-from manip.sim import Mismatch, Plant, simulate
+from manip.sim import Mismatch, Plant, plant_kernels, simulate
 from manip.sim.simulate import SimOptions, closed_loop_arguments
 
 
 def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, substeps: int = 2) -> np.ndarray:
     """The peer: the same closed loop written plainly in Python with Pinocchio's ABA."""
     model = robot.model.copy()
-    model.armature = plant.P[kernels.ROW_ARMATURE]
+    model.armature = plant.P[plant_kernels.ROW_ARMATURE]
     data = model.createData()
     gain, emf, visc, coul, _, k, rest, width = plant.P
     gains = gains_matrix(robot.params)
@@ -73,7 +73,7 @@ def main() -> None:
     q_mid, dq_mid, ddq_mid = traj.at(traj.t + 0.5 * dt)
     u_ff = np.ascontiguousarray(Feedforward(robot, "dynamic").voltages(q_mid, dq_mid, ddq_mid))
     args = closed_loop_arguments(robot, traj, u_ff, plant)
-    loop_only = per_call(lambda: kernels.closed_loop(*args), 1, repeat=15)
+    loop_only = per_call(lambda: plant_kernels.closed_loop(*args), 1, repeat=15)
     start = time.perf_counter()
     substeps = int(round(SimOptions().plant_rate / robot.params.control.rate))
     peer_q = python_pinocchio_loop(robot, plant, traj, u_ff, substeps)

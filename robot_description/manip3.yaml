@@ -5,10 +5,10 @@
 #   {value: ..., unit: ..., source: ...}
 # where `source` names the thesis table/equation or says "decision" (ours, see
 # docs/parameters.md, whose § numbers the sources cite). The loader
-# (manip.params) refuses unknown, missing or duplicate keys, wrong units, NaN/inf and
+# (manip.model.params) refuses unknown, missing or duplicate keys, wrong units, NaN/inf and
 # physically impossible values.
 #
-# Plausible ranges (manip.params.PLAUSIBLE), by unit: a positive value at least the first
+# Plausible ranges (manip.model.schema.PLAUSIBLE), by unit: a positive value at least the first
 # number, any value at most the second in magnitude; outside them a value is refused.
 #  m: 1e-09 .. 10; kg: 0.0001 .. 1000; kg m^2: 1e-09 .. 100; rad: 1e-06 .. 100
 #  rad/s: 1e-06 .. 100; rad/s^2: 0.001 .. 10000; counts/rev: 4 .. 16777216

@@ -2,7 +2,7 @@
 # holder about a horizontal axis; q = 0 hangs the holder straight down. Same value
 # format and rules as manip3.yaml. The joint turns about -y like the arm's shoulder.
 #
-# Plausible ranges (manip.params.PLAUSIBLE), by unit: a positive value at least the first
+# Plausible ranges (manip.model.schema.PLAUSIBLE), by unit: a positive value at least the first
 # number, any value at most the second in magnitude; outside them a value is refused.
 #  m: 1e-09 .. 10; kg: 0.0001 .. 1000; kg m^2: 1e-09 .. 100; rad: 1e-06 .. 100
 #  rad/s: 1e-06 .. 100; rad/s^2: 0.001 .. 10000; counts/rev: 4 .. 16777216

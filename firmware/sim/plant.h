@@ -9,7 +9,7 @@
 
 #include "manip_config.h"
 
-/* generated constants per joint (manip.kernels' rows) */
+/* generated constants per joint (the rows of manip.sim.plant_kernels) */
 extern const float PLANT_MOTOR_GAIN[N_JOINTS];  /* N k_phi / R [N m/V] */
 extern const float PLANT_EMF_DAMPING[N_JOINTS]; /* N^2 k_phi c_phi / R [N m s/rad] */
 extern const float PLANT_VISCOUS[N_JOINTS];     /* B [N m s/rad] */

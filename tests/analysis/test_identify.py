@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from manip import Robot, kernels
+from manip import Robot
 from manip.analysis.identify import Filtering, IdentifiedModel, base_parameters, excitation, identify_logs, regressor
 from manip.analysis.tune import tune
 from manip.arm.protocol import Mode
@@ -19,14 +19,14 @@ from manip.control.controllers import Feedforward
 from manip.motion.trajectory import movement, rest_to_rest
 from manip.run.log import read_log
 from manip.run.runner import Runner, RunOptions
-from manip.sim import Mismatch, simulate
+from manip.sim import Mismatch, plant_kernels, simulate
 from manip.sim.plant import Plant, true_params
 
 MISMATCH = Mismatch(mass=1.15, inertia=1.15, friction=1.3)
 _PLANT = Plant.build(Robot.load("manip3").params, MISMATCH)
 TRUE_VISCOUS, TRUE_COULOMB = (
-    _PLANT.P[kernels.ROW_VISCOUS],
-    _PLANT.P[kernels.ROW_COULOMB],
+    _PLANT.P[plant_kernels.ROW_VISCOUS],
+    _PLANT.P[plant_kernels.ROW_COULOMB],
 )  # what the simulated arm feels
 
 
@@ -179,8 +179,8 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
     coulomb = np.array([out["friction"][j]["coulomb"] for j in robot.joint_names])
     assert np.all(viscous > 0) and np.all(coulomb > 0), (viscous, coulomb)
     # order of magnitude only: a model this far off would come from a broken log, not a late host
-    assert np.all(np.abs(np.log(viscous / nominal[kernels.ROW_VISCOUS])) < np.log(2)), viscous
-    assert np.all(np.abs(np.log(coulomb / nominal[kernels.ROW_COULOMB])) < np.log(2)), coulomb
+    assert np.all(np.abs(np.log(viscous / nominal[plant_kernels.ROW_VISCOUS])) < np.log(2)), viscous
+    assert np.all(np.abs(np.log(coulomb / nominal[plant_kernels.ROW_COULOMB])) < np.log(2)), coulomb
 
 
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):

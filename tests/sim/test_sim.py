@@ -230,8 +230,7 @@ def test_compiled_plant_is_cached_across_processes(tmp_path):
         for _ in range(3)
     ]
     entries = {
-        k: len(list(tmp_path.rglob(f"kernels.{k}-*.nbc")))
-        for k in ("acceleration", "rk4_step", "advance", "closed_loop")
+        k: len(list(tmp_path.rglob(f"plant_kernels.{k}-*.nbc"))) for k in ("acceleration", "advance", "closed_loop")
     }
     assert entries == dict.fromkeys(entries, 1), entries  # one compiled overload each, whatever the number of processes
     assert max(runs[1:]) < 0.5 * runs[0], runs  # the later processes did not compile

@@ -302,7 +302,7 @@ def _controller(robot: Robot, spec, ff_friction: str | None):
     from manip.control.controllers import Feedforward
 
     if isinstance(spec, tuple) and spec[0] == "identified":
-        from manip.analysis.identify import IdentifiedModel
+        from manip.model.dynamics.identified import IdentifiedModel
 
         return Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(spec[1])))
     if spec == "dynamic":

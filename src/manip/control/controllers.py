@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip import kernels
+from manip.control import pid_kernel
 from manip.errors import InputError
 from manip.model.drive import Drive
 from manip.model.dynamics.friction import friction_torque
@@ -24,7 +24,7 @@ from manip.model.params import RobotParams
 from manip.model.robot import Robot
 
 if TYPE_CHECKING:
-    from manip.analysis.identify import IdentifiedModel
+    from manip.model.dynamics.identified import IdentifiedModel
 
 FEEDFORWARD_MODES = ("none", "static", "dynamic")
 
@@ -62,14 +62,14 @@ class PID:
 
     def forget_integral(self) -> None:
         """Zero the integral only (a new hold pose); the speed filter keeps running."""
-        self.state[:, kernels.PID_INTEGRAL] = 0.0
+        self.state[:, pid_kernel.PID_INTEGRAL] = 0.0
 
     def update(
         self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Voltages (n,) [V] applied (saturated at the supply), and their PID part.
 
-        ``reference_speed`` [rad/s]: the planned speed, when known (see kernels.pid_step);
+        ``reference_speed`` [rad/s]: the planned speed, when known (see pid_kernel.pid_step);
         ``dt`` [s]: the time since the previous measurement, when it was not one period
         (a host that missed device ticks)."""
         ref = np.ascontiguousarray(reference, dtype=float)
@@ -77,7 +77,7 @@ class PID:
         ff = np.zeros_like(ref) if feedforward is None else np.ascontiguousarray(feedforward, dtype=float)
         speed = np.zeros_like(ref) if reference_speed is None else np.ascontiguousarray(reference_speed, dtype=float)
         step = self.dt if dt is None else float(dt)
-        kernels.pid_step(
+        pid_kernel.pid_step(
             self.state, self.gains, self.filter_tc, step, self.limit, ref, meas, ff, self._u, self._pid, speed
         )
         return self._u.copy(), self._pid.copy()

@@ -1,7 +1,9 @@
-"""The simulated arm: a plant with its own "true" parameters, and closed-loop runs.
+"""The simulated plant: the arm's physics with its own "true" parameters, and closed-loop runs.
 
-``simulate(...)`` runs a whole movement in one compiled loop (experiments, tests);
-``manip.arm.simulated.SimArm`` steps the same plant from Python (the runner, the app).
+``Plant`` holds the true parameters and the compiled kernels' constants
+(:mod:`manip.sim.plant_kernels`); ``simulate(...)`` runs a whole movement in one compiled
+loop (experiments, tests); :class:`manip.sim.motors.SimulatedMotors` steps the same plant
+one control period at a time under a device (``manip.arm.simulated``: SimArm, the emulator).
 """
 
 from manip.sim.plant import Mismatch, Plant

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from manip import kernels
+from manip.sim import plant_kernels
 from manip.sim.plant import Plant
 
 
@@ -24,7 +24,7 @@ class SimulatedMotors:
 
     def __init__(self, plant: Plant, q0, substeps: int = 2):
         self.plant = plant
-        self.q = kernels.as_array(np.array(q0, dtype=float))
+        self.q = plant_kernels.as_array(np.array(q0, dtype=float))
         self.dq = np.zeros_like(self.q)
         self.substeps = substeps
         self.external_torque = np.zeros_like(self.q)
@@ -33,8 +33,8 @@ class SimulatedMotors:
     def advance(self, volts: np.ndarray, dt: float) -> None:
         """Hold ``volts`` [V] (n,) on the drives for ``dt`` [s]."""
         p = self.plant
-        u = kernels.as_array(volts)
-        kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
+        u = plant_kernels.as_array(volts)
+        plant_kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
 
     def counts(self) -> np.ndarray:
         """What the encoders read (n,) int64: the position in whole counts."""

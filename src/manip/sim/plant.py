@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip import kernels
 from manip.errors import InputError
 from manip.model.dynamics import lagrange
 from manip.model.params import FrictionSet, RobotParams
+from manip.sim import plant_kernels
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class Plant:
     """Everything the compiled kernels need about one plant.
 
     ``theta``: the parameter vector of the generated dynamics kernel; ``P``: the (8, n)
-    constants of :mod:`manip.kernels`; ``resolution`` (n,) [rad per encoder count].
+    constants of :mod:`manip.sim.plant_kernels`; ``resolution`` (n,) [rad per encoder count].
     """
 
     params: RobotParams  # the plant's own ("true") parameters
@@ -87,17 +87,17 @@ class Plant:
         chosen = params.friction(friction)
         module = lagrange.load_kernel(params.kind)
         n = params.n_joints
-        P = np.zeros((kernels.N_ROWS, n))
+        P = np.zeros((plant_kernels.N_ROWS, n))
         for i, joint in enumerate(params.joints):
             d = joint.drive
-            P[kernels.ROW_MOTOR_GAIN, i] = d.gear_ratio * d.k_phi / d.resistance
-            P[kernels.ROW_EMF_DAMPING, i] = d.gear_ratio**2 * d.k_phi * d.c_phi / d.resistance
-            P[kernels.ROW_ARMATURE, i] = d.rotor_inertia * d.gear_ratio**2 * mismatch.inertia
-        P[kernels.ROW_VISCOUS] = np.asarray(chosen.viscous) * mismatch.friction
-        P[kernels.ROW_COULOMB] = np.asarray(chosen.coulomb) * mismatch.friction
-        P[kernels.ROW_SPRING, 0] = mismatch.cable_spring
-        P[kernels.ROW_SPRING_REST, 0] = mismatch.cable_rest
-        P[kernels.ROW_SIGN_WIDTH] = params.smooth_sign_width
+            P[plant_kernels.ROW_MOTOR_GAIN, i] = d.gear_ratio * d.k_phi / d.resistance
+            P[plant_kernels.ROW_EMF_DAMPING, i] = d.gear_ratio**2 * d.k_phi * d.c_phi / d.resistance
+            P[plant_kernels.ROW_ARMATURE, i] = d.rotor_inertia * d.gear_ratio**2 * mismatch.inertia
+        P[plant_kernels.ROW_VISCOUS] = np.asarray(chosen.viscous) * mismatch.friction
+        P[plant_kernels.ROW_COULOMB] = np.asarray(chosen.coulomb) * mismatch.friction
+        P[plant_kernels.ROW_SPRING, 0] = mismatch.cable_spring
+        P[plant_kernels.ROW_SPRING_REST, 0] = mismatch.cable_rest
+        P[plant_kernels.ROW_SIGN_WIDTH] = params.smooth_sign_width
         resolution = np.array([2 * math.pi / j.encoder_resolution for j in params.joints])
         theta = lagrange.parameter_vector(truth, module.PARAMETERS)
         return cls(truth, mismatch, chosen, module.terms, theta, P, resolution)
@@ -108,8 +108,8 @@ class Plant:
 
     def acceleration(self, q, dq, u, tau_ext=None) -> np.ndarray:
         """ddq (n,) [rad/s^2] at state (q, dq) under voltages u [V] (and external torques [N m])."""
-        q, dq, u = (kernels.as_array(a) for a in (q, dq, u))
-        ext = np.zeros(self.n_joints) if tau_ext is None else kernels.as_array(tau_ext)
+        q, dq, u = (plant_kernels.as_array(a) for a in (q, dq, u))
+        ext = np.zeros(self.n_joints) if tau_ext is None else plant_kernels.as_array(tau_ext)
         out = np.empty(self.n_joints)
-        kernels.acceleration(self.terms, q, dq, u, ext, self.theta, self.P, out)
+        plant_kernels.acceleration(self.terms, q, dq, u, ext, self.theta, self.P, out)
         return out

@@ -6,11 +6,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip import kernels
 from manip.control.controllers import Feedforward, gains_matrix
 from manip.errors import InputError
 from manip.model.robot import Robot
 from manip.motion.trajectory import Trajectory
+from manip.sim import plant_kernels
 from manip.sim.plant import Mismatch, Plant
 
 
@@ -92,14 +92,14 @@ def simulate(
     if not isinstance(feedforward, Feedforward):
         feedforward = Feedforward(model or robot, feedforward)
     u_ff = feedforward.voltages(q_mid, dq_mid, ddq_mid)
-    q, dq, y, u, u_pid = kernels.closed_loop(*closed_loop_arguments(robot, traj, u_ff, plant, options, gains))
+    q, dq, y, u, u_pid = plant_kernels.closed_loop(*closed_loop_arguments(robot, traj, u_ff, plant, options, gains))
     return SimResult(traj.t, np.asarray(traj.q), q, dq, y, u, u_pid, u_ff, feedforward.mode, mismatch, options)
 
 
 def closed_loop_arguments(
     robot: Robot, traj: Trajectory, u_ff: np.ndarray, plant: Plant, options: SimOptions = SimOptions(), gains=None
 ) -> tuple:
-    """The arguments of :func:`manip.kernels.closed_loop` for ``traj`` (at the control rate) and
+    """The arguments of :func:`manip.plant_kernels.closed_loop` for ``traj`` (at the control rate) and
     its feedforward voltages ``u_ff`` (K, n) on ``plant``."""
     params = robot.params
     rate = params.control.rate
@@ -108,18 +108,18 @@ def closed_loop_arguments(
     resolution = plant.resolution if options.quantize else np.zeros(params.n_joints)
     return (
         plant.terms,
-        kernels.as_array(plant.theta),
-        kernels.as_array(plant.P),
-        kernels.as_array(traj.q[0] + (np.asarray(options.start_offset) if options.start_offset else 0.0)),
+        plant_kernels.as_array(plant.theta),
+        plant_kernels.as_array(plant.P),
+        plant_kernels.as_array(traj.q[0] + (np.asarray(options.start_offset) if options.start_offset else 0.0)),
         np.zeros(params.n_joints),
-        kernels.as_array(traj.q),
-        kernels.as_array(traj.dq),
-        kernels.as_array(u_ff),
-        kernels.as_array(gains_matrix(params) if gains is None else gains),
+        plant_kernels.as_array(traj.q),
+        plant_kernels.as_array(traj.dq),
+        plant_kernels.as_array(u_ff),
+        plant_kernels.as_array(gains_matrix(params) if gains is None else gains),
         float(params.control.derivative_filter_time_constant),
         float(params.control.supply_voltage),
-        kernels.as_array(resolution),
-        kernels.as_array(noise),
+        plant_kernels.as_array(resolution),
+        plant_kernels.as_array(noise),
         bool(options.delay),
         1.0 / rate,
         _substeps(options.plant_rate, rate),

@@ -1,8 +1,9 @@
-"""Compiled (numba) numerical kernels of the simulated arm and the PID loops.
+"""Compiled (numba) kernels of the simulated plant, and the closed loop that runs on it.
 
-One implementation serves both ways of running: step by step from Python (``SimArm``,
-``PID``; each call costs about a microsecond) and a whole closed-loop run in one
-compiled loop (:func:`closed_loop`, about 1 us per 1 kHz step on this machine).
+One implementation serves both ways of running: step by step from Python (the simulated
+motors of ``SimArm`` and the emulator, :mod:`manip.sim.motors`; each call costs about a
+microsecond) and a whole closed-loop run in one compiled loop (:func:`closed_loop`, with
+the PID law of :mod:`manip.control.pid_kernel`; about 1 us per 1 kHz step on this machine).
 
 The plant (parameters.md §6, eq. 3.14, 3.17):
 
@@ -28,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import boolean, float64, int64, njit, types, void
+
+from manip.control.pid_kernel import pid_step
 
 _VEC = float64[::1]
 _MAT = float64[:, ::1]
@@ -159,13 +162,6 @@ def _rk4_into(terms, q, dq, u, tau_ext, dt, theta, P, vec, mat):
         dq[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
 
 
-@njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, _VEC, _MAT), cache=True, nogil=True)
-def rk4_step(terms, q, dq, u, tau_ext, dt, theta, P):
-    """Advance (q, dq) in place by one RK4 step of dt [s] with u, tau_ext held."""
-    vec, mat = work_arrays(q.shape[0])
-    _rk4_into(terms, q, dq, u, tau_ext, dt, theta, P, vec, mat)
-
-
 @njit(void(TERMS, _VEC, _VEC, _VEC, _VEC, float64, int64, _VEC, _MAT), cache=True, nogil=True)
 def advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P):
     """``substeps`` RK4 steps of dt / substeps with u held (zero-order hold)."""
@@ -173,45 +169,6 @@ def advance(terms, q, dq, u, tau_ext, dt, substeps, theta, P):
     vec, mat = work_arrays(q.shape[0])
     for _ in range(substeps):
         _rk4_into(terms, q, dq, u, tau_ext, h, theta, P, vec, mat)
-
-
-# PID state: one row per joint: integral of the error [rad s], filtered measured speed
-# [rad/s], previous measurement [rad], and 1.0 once the loop has a previous measurement.
-PID_INTEGRAL, PID_SPEED, PID_PREVIOUS, PID_PRIMED = 0, 1, 2, 3
-
-
-@njit(cache=True, nogil=True)
-def pid_step(
-    state, gains, filter_tc, dt, limit, reference, measured, feedforward, u_out, pid_out, reference_speed=None
-):
-    """One discrete PID update per joint; voltages into u_out (saturated) and pid_out (PID part).
-
-    u = Kp e + Ki integral + Kd (dr - y'_f) + u_ff, clipped to +-limit [V]. The
-    derivative acts on the filtered measured speed y'_f (first order, time constant
-    ``filter_tc``), never on a differentiated reference, so reference steps give no
-    kick; when the planned speed dr is known (``reference_speed``) it is added, so the
-    D term does not brake a tracked motion (0 when not given). The integral stops
-    growing while the output is saturated in the direction the error pushes
-    (conditional integration: no wind-up). ``gains`` is (n, 3): Kp [V/rad],
-    Ki [V/(rad s)], Kd [V s/rad].
-    """
-    n = reference.shape[0]
-    alpha = dt / (filter_tc + dt)
-    for i in range(n):
-        e = reference[i] - measured[i]
-        if state[i, PID_PRIMED] > 0.0:
-            raw_speed = (measured[i] - state[i, PID_PREVIOUS]) / dt
-            state[i, PID_SPEED] += alpha * (raw_speed - state[i, PID_SPEED])
-        state[i, PID_PREVIOUS] = measured[i]
-        state[i, PID_PRIMED] = 1.0
-        planned = 0.0 if reference_speed is None else reference_speed[i]
-        p_part = gains[i, 0] * e + gains[i, 1] * state[i, PID_INTEGRAL] + gains[i, 2] * (planned - state[i, PID_SPEED])
-        unsat = p_part + feedforward[i]
-        u = min(max(unsat, -limit), limit)
-        if u == unsat or unsat * e < 0.0:  # not saturated, or the error pulls back out
-            state[i, PID_INTEGRAL] += e * dt
-        u_out[i] = u
-        pid_out[i] = p_part
 
 
 @njit(cache=True, nogil=True)

@@ -1,0 +1,123 @@
+"""The arm's dynamics as identified on the arm itself: the model overlay ``manip identify``
+writes and every feedforward can use in place of the parameter file's.
+
+tau = Y(q, dq, ddq) theta + I_a ddq + B dq + Qc sign(dq) + k q + c, with Y Pinocchio's joint
+torque regressor and theta the identified inertial parameters (the identification itself:
+:mod:`manip.analysis.identify`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from manip.model.robot import Robot
+
+if TYPE_CHECKING:
+    from manip.analysis.identify import Estimate
+
+
+def column_names(robot: Robot, springs: tuple[int, ...] = ()) -> list[str]:
+    names = []
+    for link in robot.params.links:
+        names += [f"{link.name}.{p}" for p in ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")]
+    names += [f"{j}.armature" for j in robot.joint_names]
+    names += [f"{j}.viscous" for j in robot.joint_names] + [f"{j}.coulomb" for j in robot.joint_names]
+    for j in springs:
+        names += [f"{robot.joint_names[j]}.stiffness", f"{robot.joint_names[j]}.spring_offset"]
+    return names
+
+
+class IdentifiedModel:
+    """Inverse dynamics from identified parameters: tau = Y theta + I_a ddq + friction + k q + c.
+
+    ``torque`` is the joint torque the drives must deliver (the rotor inertia included),
+    so a feedforward built on it must not add the rotor inertia again. ``stiffness`` and
+    ``spring_offset`` (n,): the springs identified (zeros: none).
+    """
+
+    def __init__(self, robot: Robot, theta, armature, viscous, coulomb, stiffness=None, spring_offset=None):
+        self.robot = robot
+        self.theta = np.asarray(theta, dtype=float)
+        self.armature = np.asarray(armature, dtype=float)
+        self.viscous = np.asarray(viscous, dtype=float)
+        self.coulomb = np.asarray(coulomb, dtype=float)
+        self.stiffness = np.zeros(robot.nq) if stiffness is None else np.asarray(stiffness, dtype=float)
+        self.spring_offset = np.zeros(robot.nq) if spring_offset is None else np.asarray(spring_offset, dtype=float)
+
+    @classmethod
+    def from_estimate(cls, robot: Robot, est: Estimate) -> IdentifiedModel:
+        """The model of an identification's estimate (:func:`manip.analysis.identify.estimate`)."""
+        return cls(robot, est.theta, est.armature, est.viscous, est.coulomb, est.stiffness, est.spring_offset)
+
+    def torque(self, q, dq, ddq, sign_width: float = 0.0) -> np.ndarray:
+        """Joint torques (N, n) [N m] the identified arm needs; the Coulomb friction's sign is
+        exact (the regression's), or tanh(dq / sign_width) for ``sign_width`` > 0 [rad/s]."""
+        q, dq, ddq = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, dq, ddq))
+        model, data = self.robot.model, self.robot.data
+        tau = np.array(
+            [pin.computeJointTorqueRegressor(model, data, a, b, c) @ self.theta for a, b, c in zip(q, dq, ddq)]
+        )
+        springs = self.stiffness * q + self.spring_offset
+        sign = np.tanh(dq / sign_width) if sign_width > 0 else np.sign(dq)
+        return tau + self.armature * ddq + self.viscous * dq + self.coulomb * sign + springs
+
+    def save(self, path: Path) -> Path:
+        """The overlay file: friction per joint and the inertial parameter vector, with provenance."""
+        from manip.files import write_atomically
+
+        data = {
+            "schema_version": 1,
+            "robot": self.robot.name,
+            "kind": "identified_model",
+            "source": "manip identify (least squares on the joint torque regressor)",
+            "armature": {"value": self.armature.tolist(), "unit": "kg m^2"},
+            "friction": {
+                "viscous": self.viscous.tolist(),
+                "coulomb": self.coulomb.tolist(),
+                "unit": {"viscous": "N m s/rad", "coulomb": "N m"},
+            },
+            "springs": {
+                "stiffness": self.stiffness.tolist(),
+                "offset": self.spring_offset.tolist(),
+                "unit": {"stiffness": "N m/rad", "offset": "N m"},
+            },
+            "regressor_theta": self.theta.tolist(),
+            "regressor_columns": column_names(self.robot)[: len(self.theta)],
+        }
+        write_atomically(Path(path), yaml.safe_dump(data, sort_keys=False))
+        return Path(path)
+
+    @classmethod
+    def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
+        """Read an overlay :meth:`save` wrote, checked key by key (:mod:`manip.model.schema`)."""
+        from manip.model.schema import Node, ParameterError, read_yaml
+
+        data, _ = read_yaml(Path(path), "identified model")
+        top = Node(data, "", str(path), {})
+        if top.data.get("kind") != "identified_model":
+            raise top.error("kind", "not an identified model overlay (manip identify writes them)")
+        if top.string("robot") != robot.name:
+            raise top.error("robot", f"the model is of {top.string('robot')!r}, this robot is {robot.name!r}")
+
+        def numbers(node: Node, key: str, length: int) -> np.ndarray:
+            values = node.list(key, length=length)
+            return np.array([node.number(v, f"{key}[{i}]") for i, v in enumerate(values)])
+
+        n = robot.nq
+        theta = numbers(top, "regressor_theta", 10 * len(robot.params.links))
+        armature = numbers(top.child("armature"), "value", n)
+        friction = top.child("friction")
+        viscous, coulomb = numbers(friction, "viscous", n), numbers(friction, "coulomb", n)
+        if "springs" in top.data:  # optional: overlays written before springs existed have none
+            springs = top.child("springs")
+            stiffness, offset = numbers(springs, "stiffness", n), numbers(springs, "offset", n)
+        else:
+            stiffness, offset = np.zeros(n), np.zeros(n)
+        if not isinstance(top.data.get("schema_version"), int):
+            raise ParameterError(path, "schema_version", "missing or not a number")
+        return cls(robot, theta, armature, viscous, coulomb, stiffness, offset)
