@@ -56,3 +56,22 @@ def test_the_python_example_runs(tmp_path):
         check=True,
     ).stdout
     assert out.count("completed") == 4, out  # square, wave twice, pick and place
+
+
+@pytest.mark.slow
+def test_the_circle_example_draws_a_circle(tmp_path):
+    """examples/draw_a_circle.py: a Cartesian arc (manip.motion.cartesian.Arc) through
+    manip.open_arm and the runner; the drawn radius within 1 mm of 30 mm, on its plane."""
+    import re
+
+    env = os.environ | {"MANIP_LOGS": str(tmp_path / "logs")}
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / "draw_a_circle.py")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        check=True,
+    ).stdout
+    radius, plane = (float(v) for v in re.findall(r"within (\d+\.\d+) mm", out))
+    assert radius < 1.0 and plane < 1.0, out

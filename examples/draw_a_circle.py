@@ -1,0 +1,31 @@
+"""Draw a circle of 3 cm radius on the tablet's plane with the tool point, from Python, on
+the simulated arm as fast as it computes, and say how closely the arm followed it.
+
+    .venv/bin/python examples/draw_a_circle.py
+
+On a real arm, pass ``port="/dev/ttyUSB0"`` to ``open_arm`` (and drop ``realtime=False``).
+"""
+
+import numpy as np
+
+import manip
+from manip.motion.cartesian import Arc, cartesian_trajectory
+from manip.motion.trajectory import rest_to_rest
+from manip.run.runner import Runner, RunOptions
+
+if __name__ == "__main__":
+    robot = manip.Robot.load("manip3")
+    centre, start = np.array([0.25, 0.0, 0.27]), np.array([0.28, 0.0, 0.27])  # [m]
+    circle = cartesian_trajectory(robot, [Arc(centre, start, 2 * np.pi)], 6.0)  # one turn in 6 s
+    with manip.open_arm(robot.params, realtime=False) as arm:
+        approach = rest_to_rest([arm.read_state().q, circle.q[0]], 3.0)
+        for plan in (approach, circle):
+            result = Runner(arm, robot, RunOptions()).run(plan)
+            if not result.completed:
+                raise SystemExit(f"stopped: {result.cause}")
+        drawn = np.array([robot.fk(q) for q in result.q])
+    radius_error = np.abs(np.linalg.norm((drawn - centre)[:, :2], axis=1) - 0.03)
+    print(
+        f"circle drawn: radius within {radius_error.max() * 1e3:.2f} mm of 30 mm, plane within "
+        f"{np.abs(drawn[:, 2] - centre[2]).max() * 1e3:.2f} mm"
+    )
