@@ -193,6 +193,66 @@ def test_the_table18_friction_variant_reproduces_the_thesis_column_and_says_so(t
     assert "Variant table18-friction" in text and "2 of 3 rankings agree" in text
 
 
+@pytest.mark.parametrize("which", ["arm", "rig"])
+def test_the_duty_cycle_variant_runs_the_thesis_feedforward_beside_the_drive_models(tmp_path, which):
+    """Issue 29: gains x24 (a duty cycle of the 24 V supply) and every feedforward twice: as
+    the thesis built it (torque / 31, the gravity of the rig's dynamic one x5.6, under the
+    thesis's name and figure) and the drive model's exact voltage beside it (*_model, no thesis figure)."""
+    result = json.loads(
+        _experiment(which, "--runs", "2", "--variant", "duty-cycle", "--json", "--out", str(tmp_path)).stdout
+    )
+    n = 3 if which == "arm" else 1
+    assert result["setup"]["gain_scale"] == [24.0] * n
+    built = ["ff"] if which == "arm" else ["static", "dynamic"]
+    for name in built:
+        assert (
+            "as the thesis built it" in result["setup"]["feedforward"][name]
+            and "/ 31" in result["setup"]["feedforward"][name]
+        )
+        assert result["setup"]["feedforward"][f"{name}_model"] in ("static", "dynamic")
+        assert result["thesis_mean_mse"][f"{name}_model"] == [None] * n
+    if which == "rig":
+        assert "gravity x 5.6" in result["setup"]["feedforward"]["dynamic"]
+        assert "x 5.6" not in result["setup"]["feedforward"]["static"]
+    compared = {(a["better"], a["worse"]) for a in result["agreement"]}
+    assert not any(name.endswith("_model") for pair in compared for name in pair)  # only the thesis's own figures
+    text = _experiment(which, "--runs", "2", "--variant", "duty-cycle", "--out", str(tmp_path)).stdout
+    assert "Variant duty-cycle" in text and "rankings agree with the thesis" in text
+
+
+def test_the_duty_cycle_feedforward_is_the_thesis_path(robot):
+    """u_ff = (model torque, its gravity x strengthening) / 31 x volts per unit: no drive model."""
+    from manip.control.controllers import DutyCycle, Feedforward
+
+    q = np.array([[0.3, 0.9, -0.4], [0.0, 0.5, 0.2]])
+    rest = 0 * q
+    static = Feedforward(robot, "static", duty=DutyCycle((24.0, 24.0, 24.0), 31.0)).voltages(q, rest, rest)
+    assert np.allclose(static, robot.gravity(q) / 31.0 * 24.0, rtol=1e-12, atol=1e-15)
+    duty = DutyCycle((24.0, 24.0, 24.0), 31.0, 5.6)
+    dynamic = Feedforward(robot, "dynamic", sign_width=0.0, duty=duty).voltages(q, rest, rest)  # at rest: gravity
+    assert np.allclose(dynamic, 5.6 * robot.gravity(q) / 31.0 * 24.0, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(static, Feedforward(robot, "static").voltages(q, rest, rest))
+
+
+def test_the_calibration_says_how_well_the_scale_is_determined_and_the_duty_cycle_reading(robot):
+    """Issue 29: within 10 % of the best score the scale is pinned to a grid step; a duty cycle
+    of 24 V puts the column, the elbow and the rig within 1.4x of the thesis (the shoulder
+    is off in every reading), at a worst factor below V/rad's and V/deg's."""
+    from manip.analysis.calibration import Reading, determined_range, named_readings
+
+    made = [
+        Reading(k, 1.0, 1.0, np.array([w, 1.0, 1.0, 1.0]))
+        for k, w in ((5.0, 2.9), (10.0, 2.05), (12.0, 2.0), (20.0, 2.5))
+    ]
+    assert determined_range(made, 0.10) == (10.0, 12.0) and determined_range(made, 0.5) == (5.0, 20.0)
+    by_name = {r.name.split(" (")[0]: r.best for r in named_readings(segments=(1.0, 2.0))}
+    duty = by_name["duty cycle of 24 V"]
+    column, shoulder, elbow, rig = duty.ratios
+    assert all(1 / 1.4 < v < 1.4 for v in (column, elbow, rig)), duty.ratios
+    assert shoulder < 0.3
+    assert duty.worst < min(by_name["V/rad"].worst, by_name["V/deg"].worst) / 5
+
+
 def test_one_reading_puts_both_tables_pid_figures_within_3x(robot):
     from manip.analysis.calibration import search
     from manip.analysis.experiments import CALIBRATED_GAIN_SCALE, CALIBRATED_SEGMENTS

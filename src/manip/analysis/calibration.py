@@ -12,12 +12,13 @@ Nothing is fitted per table: the gain scale is shared.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from manip.analysis.experiments import ARM, RIG, ExperimentSetup
-from manip.control.controllers import gains_matrix
 from manip.model.robot import Robot
 from manip.motion.trajectory import rest_to_rest
 from manip.sim import SimOptions, simulate
@@ -39,12 +40,13 @@ class Reading:
         return float(np.exp(np.abs(np.log(self.ratios)).max()))
 
 
-def pid_mse(setup: ExperimentSetup, gain_scale: float, segment: float) -> np.ndarray:
-    """MSE (n,) [rad^2] of run 1 of the setup's PID-only controller."""
+def pid_mse(setup: ExperimentSetup, gain_scale, segment: float) -> np.ndarray:
+    """MSE (n,) [rad^2] of run 1 of the setup's PID-only controller; ``gain_scale``: one
+    factor, or one per joint."""
     robot = Robot.load(setup.robot)
     traj = rest_to_rest(robot.params.movements[setup.movement].poses, segment, robot.params.control.rate)
     options = SimOptions(noise_std=setup.noise_std, seed=setup.seed)
-    gains = gains_matrix(robot.params) * gain_scale
+    gains = dataclasses.replace(setup, gain_scale=gain_scale).gains(robot)
     return simulate(robot, traj, "none", setup.mismatch, options, gains=gains).mse
 
 
@@ -60,3 +62,48 @@ def search(gain_scales=GAIN_SCALES, segments=SEGMENTS) -> list[Reading]:
         for dr in segments
     ]
     return sorted(readings, key=lambda r: r.worst)
+
+
+def determined_range(readings: list[Reading], within: float = 0.10) -> tuple[float, float]:
+    """How well the search determines the scale: the smallest and largest gain scale of the
+    readings whose worst factor is within ``within`` (relative) of the best's."""
+    best = min(r.worst for r in readings)
+    scales = [r.gain_scale for r in readings if r.worst <= best * (1.0 + within)]
+    return min(scales), max(scales)
+
+
+@dataclass(frozen=True)
+class NamedReading:
+    """A unit reading of the gains, at its own exact scale (not the grid's): its best segments."""
+
+    name: str
+    arm_scale: tuple[float, ...]  #: per joint of the arm
+    rig_scale: float
+    best: Reading  #: the best segment durations for this scale (``gain_scale``: the rig's)
+
+
+def named_readings(segments=SEGMENTS) -> list[NamedReading]:
+    """The readings the docs discuss (fidelity.md): volts per rad (the parameter file's), a duty
+    cycle of 24 V, the same with P1/P2 at 28 V, volts per degree."""
+    from manip.analysis.experiments import DUTY_VOLTS, DUTY_VOLTS_P1P2
+
+    arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
+    out = []
+    for name, arm_scale, rig_scale in (
+        ("V/rad (the parameter file's)", (1.0,) * 3, 1.0),
+        (f"duty cycle of {DUTY_VOLTS:g} V", (DUTY_VOLTS,) * 3, DUTY_VOLTS),
+        (
+            f"duty cycle, P1/P2 {DUTY_VOLTS_P1P2:g} V, P3 {DUTY_VOLTS:g} V",
+            (DUTY_VOLTS_P1P2, DUTY_VOLTS_P1P2, DUTY_VOLTS),
+            DUTY_VOLTS,
+        ),
+        ("V/deg", (180 / math.pi,) * 3, 180 / math.pi),
+    ):
+        arm = {d: pid_mse(ARM, arm_scale, d) / arm_thesis for d in segments}
+        rig = {d: pid_mse(RIG, rig_scale, d) / rig_thesis for d in segments}
+        best = min(
+            (Reading(rig_scale, da, dr, np.concatenate([arm[da], rig[dr]])) for da in segments for dr in segments),
+            key=lambda r: r.worst,
+        )
+        out.append(NamedReading(name, arm_scale, rig_scale, best))
+    return out

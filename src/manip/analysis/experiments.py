@@ -28,9 +28,20 @@ THESIS_RUN_SPREAD = 0.03  #: the runs of the thesis's Table 3 spread about +-3 %
 #: The one reading of the thesis's unknowns that puts every simulated PID figure of both
 #: tables within 3x of the thesis's at once (docs/fidelity.md, `manip experiment calibrate`):
 #: the Table 19 / Table 2 gains x 11.22, the comparison movement's segments 1.5 s, the
-#: rig's 4 s (worst factor 2.56). No unit we can name gives the factor (V/deg: 57.3).
+#: rig's 4 s (worst factor 2.56). The nearest unit, a duty cycle of 24 V (DUTY_VOLTS), scores 5.9.
 CALIBRATED_GAIN_SCALE = 11.22
 CALIBRATED_SEGMENTS = {"manip3": 1.5, "test_rig": 4.0}  #: [s]
+
+#: The duty-cycle reading (docs/fidelity.md): the controller's output is a duty cycle, one
+#: unit the supply's volts. Its feedforward is the thesis's own path: the model torque "reduced
+#: in ratio of gear constant" by a gain block of 1/31 (chapters 4 and 6); in the rig's dynamic
+#: compensator the "effect of static compensation is strengthened by a factor of 5,6" (§4.4).
+DUTY_VOLTS = 24.0  #: [V per unit] the arm's and the rig's supply
+DUTY_VOLTS_P1P2 = 28.0  #: [V per unit] P1/P2 measured up to 28 V (Table 7): their supply, read as such
+THESIS_FF_GEAR = 31.0  #: the thesis's 1/31 gain block in the feedforward path
+THESIS_GRAVITY_STRENGTHENING = 5.6  #: the gravity part of the rig's dynamic compensator, §4.4
+#: the friction each thesis feedforward used: Table 18's viscous + Coulomb (arm), b = 5.5 (rig)
+THESIS_FF_FRICTION = {"manip3": "table18_coulomb_viscous", "test_rig": "thesis_rig_viscous"}
 
 
 @dataclass(frozen=True)
@@ -64,8 +75,8 @@ class ExperimentSetup:
     """What an experiment runs: controllers (name -> feedforward mode), runs, plant, noise.
 
     ``ff_friction``: the friction set the dynamic feedforward uses (default the drives');
-    ``gain_scale``: the file's PID gains times this; ``segment_duration`` [s]: the
-    movement's segments (default the file's)."""
+    ``gain_scale``: the file's PID gains times this, one factor or one per joint;
+    ``segment_duration`` [s]: the movement's segments (default the file's)."""
 
     robot: str
     movement: str
@@ -78,8 +89,16 @@ class ExperimentSetup:
     variation: RunVariation = RunVariation()
     variant: str = "default"
     ff_friction: str | None = None
-    gain_scale: float = 1.0
+    gain_scale: float | tuple[float, ...] = 1.0
     segment_duration: float | None = None
+
+    def gains(self, robot: Robot) -> np.ndarray:
+        """The PID gains (n, 3) the runs use: the file's times the gain scale."""
+        from manip.control.controllers import gains_matrix
+
+        return (
+            gains_matrix(robot.params) * np.broadcast_to(np.asarray(self.gain_scale, dtype=float), (robot.nq,))[:, None]
+        )
 
     def describe(self) -> str:
         text = (
@@ -133,7 +152,36 @@ VARIANTS: dict[str, tuple[str, dict]] = {
         "that puts both tables' PID figures within 3x of the thesis's",
         {"gain_scale": CALIBRATED_GAIN_SCALE},
     ),
+    "duty-cycle": (
+        f"the controller's output read as a duty cycle of the {DUTY_VOLTS:g} V supply: gains x{DUTY_VOLTS:g}; the "
+        f"thesis's own feedforward (model torque / {THESIS_FF_GEAR:g}, the rig's dynamic one with gravity x{THESIS_GRAVITY_STRENGTHENING:g}, "
+        "the thesis's friction, x the volts of a unit); *_model: the drive model's exact voltage beside it",
+        {"gain_scale": DUTY_VOLTS},
+    ),
+    "duty-cycle-28": (
+        f"as duty-cycle, with P1/P2 (column, shoulder) a duty cycle of {DUTY_VOLTS_P1P2:g} V (Table 7 drove them to "
+        f"{DUTY_VOLTS_P1P2:g} V) and P3 of {DUTY_VOLTS:g} V",
+        {"gain_scale": (DUTY_VOLTS_P1P2, DUTY_VOLTS_P1P2, DUTY_VOLTS)},
+    ),
 }
+
+
+def _duty_cycle(setup: ExperimentSetup, volts: tuple[float, ...]) -> dict:
+    """The controllers and thesis figures of a duty-cycle variant: each feedforward of the
+    setup as the thesis built it (under its own name, with the thesis's figure), and the
+    drive model's exact one beside it (``<name>_model``, no thesis figure)."""
+    friction = THESIS_FF_FRICTION[setup.robot]
+    controllers: dict = {}
+    thesis: dict = {}
+    for name, mode in setup.controllers.items():
+        if mode == "none":
+            controllers[name], thesis[name] = mode, setup.thesis[name]
+            continue
+        strengthening = THESIS_GRAVITY_STRENGTHENING if (mode == "dynamic" and setup.robot == "test_rig") else 1.0
+        controllers[name] = ("duty", mode, friction, strengthening, volts)
+        thesis[name] = setup.thesis[name]
+        controllers[f"{name}_model"], thesis[f"{name}_model"] = mode, [float("nan")] * len(volts)
+    return {"controllers": controllers, "thesis": thesis}
 
 
 def with_variant(setup: ExperimentSetup, name: str) -> ExperimentSetup:
@@ -143,7 +191,14 @@ def with_variant(setup: ExperimentSetup, name: str) -> ExperimentSetup:
     if name not in VARIANTS:
         raise InputError(f"no experiment variant {name!r}; variants: default, {', '.join(VARIANTS)}")
     changes = dict(VARIANTS[name][1])
-    if name == "calibrated":
+    if name.startswith("duty-cycle"):
+        n = Robot.load(setup.robot).nq
+        per_drive = np.atleast_1d(np.asarray(changes["gain_scale"], dtype=float))
+        if len(per_drive) not in (1, n):  # per P1, P2, P3: the rig's one drive is a P3 (the last)
+            per_drive = per_drive[-n:]
+        volts = tuple(float(v) for v in np.broadcast_to(per_drive, (n,)))
+        changes = {"gain_scale": volts, **_duty_cycle(setup, volts)}
+    elif name == "calibrated":
         changes["segment_duration"] = CALIBRATED_SEGMENTS[setup.robot]
     elif "ff_friction" in changes:
         try:
@@ -193,10 +248,7 @@ class ExperimentResult:
             "noise_std": self.setup.noise_std,
             "seed": self.setup.seed,
             "gain_scale": self.setup.gain_scale,
-            "feedforward": {
-                k: v if isinstance(v, str) else f"dynamic (identified model {v[1]})"
-                for k, v in self.setup.controllers.items()
-            },
+            "feedforward": {k: describe_controller(v) for k, v in self.setup.controllers.items()},
         }
         # the thesis has no figure for the identified controller: null, not NaN (invalid JSON)
         out["thesis_mean_mse"] = {
@@ -204,6 +256,17 @@ class ExperimentResult:
         }
         out["agreement"] = [dataclasses.asdict(a) for a in agreement(self)]
         return out
+
+
+def describe_controller(spec) -> str:
+    """A controller's feedforward in words (a mode, an identified model, the thesis's own path)."""
+    if isinstance(spec, str):
+        return spec
+    if spec[0] == "identified":
+        return f"dynamic (identified model {spec[1]})"
+    _, mode, friction, strengthening, volts = spec
+    times = f", its gravity x {strengthening:g}," if strengthening != 1 else ""
+    return f"{mode} as the thesis built it: torque ({friction}){times} / {THESIS_FF_GEAR:g}, one unit = {list(volts)} V"
 
 
 @dataclass(frozen=True)
@@ -305,6 +368,12 @@ def _controller(robot: Robot, spec, ff_friction: str | None):
         from manip.model.dynamics.identified import IdentifiedModel
 
         return Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(spec[1])))
+    if isinstance(spec, tuple) and spec[0] == "duty":
+        from manip.control.controllers import DutyCycle
+
+        _, mode, friction, strengthening, volts = spec
+        duty = DutyCycle(volts, THESIS_FF_GEAR, strengthening)
+        return Feedforward(robot, mode, friction=friction, sign_width=0.0, duty=duty)
     if spec == "dynamic":
         return Feedforward(robot, "dynamic", friction=ff_friction)
     return spec
@@ -312,7 +381,6 @@ def _controller(robot: Robot, spec, ff_friction: str | None):
 
 def _one_run(setup: ExperimentSetup, name: str, k: int):
     """Run k of one controller: its MSE (n,), and the whole result for run 1 (the figures)."""
-    from manip.control.controllers import gains_matrix
     from manip.motion.trajectory import rest_to_rest
 
     robot = Robot.load(setup.robot)
@@ -324,7 +392,7 @@ def _one_run(setup: ExperimentSetup, name: str, k: int):
     plant, offset = setup.variation.draw(setup.seed + k, setup.mismatch, robot.nq)
     options = SimOptions(noise_std=setup.noise_std, seed=setup.seed + k, start_offset=offset)
     mode = _controller(robot, setup.controllers[name], setup.ff_friction)
-    result = simulate(robot, traj, mode, plant, options, gains=gains_matrix(robot.params) * setup.gain_scale)
+    result = simulate(robot, traj, mode, plant, options, gains=setup.gains(robot))
     return result.mse, (result if k == 0 else None)
 
 

@@ -84,6 +84,20 @@ class PID:
 
 
 @dataclass(frozen=True)
+class DutyCycle:
+    """The feedforward as the thesis built it, read as a duty cycle (docs/fidelity.md): the
+    model's joint torque, its gravity part times ``gravity_strengthening`` (the rig's dynamic
+    compensator: "effect of static compensation is strengthened by a factor of 5,6"),
+    "reduced in ratio of gear constant" (÷ ``gear``, its 1/31 gain block), in units of the
+    controller's output, one unit worth ``volts_per_unit`` (n,) [V] (the supply: 24 V). No
+    drive model: no back-EMF, no resistance, what the thesis's Simulink path did."""
+
+    volts_per_unit: tuple[float, ...]
+    gear: float = 31.0
+    gravity_strengthening: float = 1.0
+
+
+@dataclass(frozen=True)
 class Feedforward:
     """Feedforward voltages from the controller's model (which may differ from the plant).
 
@@ -99,6 +113,7 @@ class Feedforward:
     friction: str | None = None
     sign_width: float | None = None
     identified: IdentifiedModel | None = None  #: replaces the model's torques
+    duty: DutyCycle | None = None  #: the thesis's own feedforward path instead of the drive model
 
     def __post_init__(self):
         if self.mode not in FEEDFORWARD_MODES:
@@ -122,6 +137,10 @@ class Feedforward:
             model_friction = params.friction(self.friction)
             torque = self.robot.inverse_dynamics(q, dq, ddq) + friction_torque(model_friction, dq, width or None)
             speed, accel = dq, ddq
+        if self.duty is not None:
+            if self.duty.gravity_strengthening != 1.0:
+                torque = torque + (self.duty.gravity_strengthening - 1.0) * self.robot.gravity(q)
+            return torque / self.duty.gear * np.asarray(self.duty.volts_per_unit)
         out = np.empty_like(q)
         for i, joint in enumerate(params.joints):
             out[:, i] = Drive(joint.drive).voltage(torque[:, i], speed[:, i], accel[:, i], friction=False, rotor=rotor)

@@ -36,9 +36,11 @@ def run_experiment(args) -> int:
 
 def _calibrate(args) -> int:
 
-    from manip.analysis.calibration import GAIN_SCALES, SEGMENTS, search
+    from manip.analysis.calibration import GAIN_SCALES, SEGMENTS, determined_range, named_readings, search
 
     readings = search()
+    ranges = {within: determined_range(readings, within) for within in (0.10, 0.5, 1.0)}
+    named = named_readings()
     if args.json:
         rows = [
             {
@@ -50,7 +52,20 @@ def _calibrate(args) -> int:
             }
             for r in readings
         ]
-        print(json.dumps({"readings": rows}, allow_nan=False))
+        units = [
+            {
+                "name": u.name,
+                "arm_scale": list(u.arm_scale),
+                "rig_scale": u.rig_scale,
+                "arm_segment": u.best.arm_segment,
+                "rig_segment": u.best.rig_segment,
+                "ratios": u.best.ratios.tolist(),
+                "worst": u.best.worst,
+            }
+            for u in named
+        ]
+        determined = {f"{w:g}": list(span) for w, span in ranges.items()}
+        print(json.dumps({"readings": rows, "determined_range": determined, "units": units}, allow_nan=False))
         return 0
     print(
         f"PID-only MSE, simulated / thesis, over {len(GAIN_SCALES)} gain scales x {len(SEGMENTS)} segment durations "
@@ -60,11 +75,15 @@ def _calibrate(args) -> int:
     for r in readings[:8]:
         ratios = ", ".join(f"{v:.2f}" for v in r.ratios[:3]) + f" | {r.ratios[3]:.2f}"
         print(f"{r.gain_scale:>10.2f} {r.arm_segment:>10.1f} s {r.rig_segment:>10.1f} s   {ratios:<32} {r.worst:.2f}x")
-    for label, scale in (("V/rad (our reading)", 1.0), ("V/deg", 180 / 3.141592653589793)):
-        nearest = min(readings, key=lambda r: (abs(r.gain_scale / scale - 1), r.worst))
+    spans = ", ".join(f"within {w:.0%}: {low:.2f} .. {high:.2f}" for w, (low, high) in ranges.items())
+    print(f"how well the scale is determined (the scales whose best score is within x of {readings[0].worst:.2f}x):")
+    print(f"  {spans} (the grid's steps are 12 %)")
+    print("each unit reading at its own scale (arm joints | rig), with its best segments:")
+    for u in named:
+        ratios = ", ".join(f"{v:.2f}" for v in u.best.ratios[:3]) + f" | {u.best.ratios[3]:.2f}"
+        scale = ", ".join(f"{v:.3g}" for v in u.arm_scale) + f" | {u.rig_scale:.3g}"
         print(
-            f"best at {label}, gain scale {nearest.gain_scale:.2f}: worst {nearest.worst:.1f}x "
-            f"(segments {nearest.arm_segment:g} s / {nearest.rig_segment:g} s)"
+            f"  {u.name:<32} x {scale:<19} {u.best.arm_segment:.1f} s {u.best.rig_segment:.1f} s  {ratios}  {u.best.worst:.2f}x"
         )
     return 0
 
@@ -82,10 +101,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--runs", type=number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument(
         "--variant",
-        choices=["default", "table18-friction", "stiff-cable", "calibrated"],
+        choices=["default", "table18-friction", "stiff-cable", "calibrated", "duty-cycle", "duty-cycle-28"],
         default="default",
         help="a named change of the experiment (docs/fidelity.md): table18-friction (the thesis's friction in "
-        "the feedforward), stiff-cable (arm), calibrated (the gain scale and timing of `calibrate`)",
+        "the feedforward), stiff-cable (arm), calibrated (the gain scale and timing of `calibrate`), duty-cycle "
+        "(the controller's output a duty cycle of 24 V, the thesis's own feedforward), duty-cycle-28 (P1/P2 at 28 V)",
     )
     p.add_argument("--out", default="artifacts", help="folder for the PNG figures (default artifacts/)")
     p.add_argument("--json", action="store_true", help="mse of every run, mean_mse and the agreement as JSON")
