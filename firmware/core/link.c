@@ -17,6 +17,13 @@ static void send_reply(struct link *l, const struct link_io *io)
         l->dropped_replies++;
 }
 
+/* Whether the watcher decoded this frame too: its wire form (COBS of type, seq, body, CRC)
+ * fits SHORT_FRAME. A longer ESTOP (a body of 3 bytes or more) is the decoder's to act on. */
+static bool watched_frame(const struct message *m)
+{
+    return 1u + 3u + m->length + 2u <= SHORT_FRAME;
+}
+
 /* The watcher: every byte that arrived since it last looked; an ESTOP is acted on now. */
 static unsigned watch(struct link *l, struct device *d, const struct link_io *io)
 {
@@ -71,7 +78,7 @@ unsigned link_service(struct link *l, struct device *d, const struct link_io *io
             uint32_t frame_end = l->decoded + (uint32_t)(taken + i);
             uint8_t type = l->message.type;
             l->frames++;
-            if (type == MSG_ESTOP)
+            if (type == MSG_ESTOP && watched_frame(&l->message))
                 continue; /* the watcher acted on it when it came */
             frames++;
             bool before_estop = l->estop_seen && (int32_t)(l->last_estop_end - frame_end) > 0;

@@ -20,7 +20,8 @@
 
 /* bytes decoded per tick at most: about twice what 1 Mbaud brings in a millisecond */
 #define LINK_BYTES_PER_TICK 192
-/* the longest run of bytes the watcher decodes: an ESTOP is 6 bytes and its delimiter */
+/* the longest run of bytes the watcher decodes: an ESTOP is 6 bytes and its delimiter (one
+ * with a body of up to 2 bytes fits too; a longer one is acted on when the decoder reaches it) */
 #define SHORT_FRAME 8
 
 /* Where the bytes come from and go: the HAL's receive and transmit buffers. */

@@ -286,6 +286,18 @@ def test_emergency_stop_cuts_and_latches_reset_never_moves(link):
     assert not after.flags & (Flag.ESTOP | Flag.ENABLED)  # cut drives stay off until ENABLE
 
 
+@pytest.mark.parametrize("body_length", [1, 2, 3, 30, 200])
+def test_every_valid_estop_acts_whatever_its_body(link, body_length):
+    """Issue 27: the firmware ignored an ESTOP whose body was 3 bytes or more (its early
+    watcher decodes only short frames, and the decoder skipped every ESTOP as handled)."""
+    link.fresh(Mode.STREAMING)
+    reply = link.request(MsgType.ESTOP, bytes(range(1, body_length + 1)))
+    assert reply.type == MsgType.STATE, P.unpack_error(reply.body) if reply.type == MsgType.ERROR else reply
+    state = P.State.unpack(reply.body)
+    assert state.flags & Flag.ESTOP and not state.flags & Flag.ENABLED
+    assert link.replies(1, timeout=0.2) == []  # one reply, not two
+
+
 def test_protective_stop_decelerates_then_holds_and_enable_holds_the_measured_pose(link):
     state = link.fresh(Mode.STREAMING)
     q0 = _q(state)
