@@ -138,3 +138,25 @@ def test_the_library_loads_neither_textual_nor_meshcat():
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]", out
+
+
+def test_every_error_class_is_defined_in_manip_errors_and_in_its_table():
+    """Issue 26: one home for the errors — every ManipError subclass of the library lives in
+    manip.errors (its old homes re-export it) and its docstring's table names it."""
+    import manip.errors
+    from manip.errors import ManipError
+
+    for info in pkgutil.walk_packages(manip.__path__, "manip."):
+        importlib.import_module(info.name)
+    found, todo = set(), [ManipError]
+    while todo:
+        cls = todo.pop()
+        for sub in cls.__subclasses__():
+            if sub.__module__.startswith("manip."):
+                found.add(sub)
+                todo.append(sub)
+    assert len(found) >= 10
+    for cls in found:
+        assert cls.__module__ == "manip.errors", f"{cls.__name__} is defined in {cls.__module__}"
+        assert f":class:`{cls.__name__}`" in manip.errors.__doc__, f"{cls.__name__} is missing from the table"
+    assert manip.ManipError is ManipError and manip.open_arm and manip.SimArm

@@ -1,20 +1,21 @@
 """The errors manip raises on purpose, one family: catch :class:`ManipError` for all of them.
 
-| error | raised for |
-|---|---|
-| :class:`InputError` | a bad argument: wrong shape, non-finite, out of its range, an unknown name |
-| :class:`UnknownName` | a name that is not there (also a :class:`KeyError`) |
-| :class:`ParameterError` | a parameter file (and the YAML files read like one: motor tests, identified models) |
-| :class:`MovementError` | a movement file, a movement name, a playback script |
-| :class:`TrajectoryError` | a plan that leaves the joint limits |
-| :class:`UnreadableFile` | a file that is not a regular, bounded, UTF-8 file |
-| :class:`RunLogError` | a file that is not a run log |
-| :class:`ProtocolError` | a frame of the serial protocol that cannot be decoded (COBS, CRC, length, layout) |
-| :class:`ArmLinkError` | the serial link: a port that cannot be opened, a device that does not answer |
-| :class:`ArmRefused` | the arm said no (it names the device's error code) |
-| :class:`FirmwareError` | the C firmware cannot run here: not built, no QEMU, an ELF that is not ours |
+| error | raised for | `manip` exits with |
+|---|---|---|
+| :class:`InputError` | a bad argument: wrong shape, non-finite, out of its range, an unknown name | 2 |
+| :class:`UnknownName` | a name that is not there (also a :class:`KeyError`) | 2 |
+| :class:`ParameterError` | a parameter file (and the YAML files read like one: motor tests, identified models) | 2 |
+| :class:`MovementError` | a movement file, a movement name, a playback script | 2 |
+| :class:`TrajectoryError` | a plan that leaves the joint limits | 2 |
+| :class:`UnreadableFile` | a file that is not a regular, bounded, UTF-8 file | 2 |
+| :class:`RunLogError` | a file that is not a run log | 2 |
+| :class:`ProtocolError` | a frame of the serial protocol that cannot be decoded (COBS, CRC, length, layout) | 2 |
+| :class:`ArmLinkError` | the serial link: a port that cannot be opened, a device that does not answer | 1 |
+| :class:`ArmRefused` | the arm said no (it names the device's error code) | 1 |
+| :class:`FirmwareError` | the C firmware cannot run here: not built, no QEMU, an ELF that is not ours | 2 |
 
-Each is defined here, once; the modules that raise them import them from here (and the
+The exit codes are the command line's (``manip_apps.cli.main``: "manip: ..." on stderr,
+one line); an unexpected exception exits 70. Each is defined here, once; the modules that raise them import them from here (and the
 older homes, such as ``manip.model.params.ParameterError``, still name them). The input
 errors are also :class:`ValueError`, the arm's :class:`RuntimeError`, so code written
 against those still catches them.
