@@ -249,6 +249,31 @@ def test_the_compiled_batch_ik_equals_its_numpy_reference(robot, elbow):
             assert np.array_equal(np.isnan(a), np.isnan(b)) and np.nanmax(np.abs(a - b)) < 1e-12
 
 
+@pytest.mark.parametrize("elbow", [None, "up", "down"])
+def test_the_scalar_ik_and_the_compiled_batch_agree(robot, elbow):
+    """The two forms of eq. 5.14-5.20 (issue 26: the scalar one stays, for one target without
+    loading numba): on random targets, awkward ones among them, the same success, the same
+    chosen q, the same solutions and the same limit flags."""
+    from manip.model import kinematics as K
+
+    g = robot.params.geometry
+    rng = np.random.default_rng(26)
+    targets = rng.uniform(-0.5, 0.8, (3000, 3))
+    targets[1] = [0.0, 0.0, 0.3]  # on the column's axis
+    targets[2] = [g.L2 + g.L3, 0.0, g.L1]  # full stretch
+    near = rng.uniform(-2.0, 2.0, (3000, 3))
+    args = (g.L1, g.L2, g.L3, g.ik_singular_band, robot._lower, robot._upper)
+    batch = K.solve_ik_batch(*args, targets, near, elbow)
+    for i in range(len(targets)):
+        one = K.solve_ik(*args, targets[i].tolist(), near[i].tolist(), elbow)
+        assert one.success == batch.success[i], (i, one.reason, batch.reason[i])
+        found = ~np.isnan(batch.solutions[i, :, 0])
+        assert np.allclose(one.solutions, batch.solutions[i][found], atol=1e-12)
+        assert np.array_equal(one.within_limits, batch.within_limits[i][found])
+        if one.success:
+            assert np.allclose(one.q, batch.q[i], atol=1e-12)
+
+
 # ---------------------------------------------------------------------------- the reference
 # The batch IK in numpy columns, written apart from the compiled kernel (manip.model.ik_kernel,
 # the one IK of manip), formula by formula: the oracle of the test above.

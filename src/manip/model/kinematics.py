@@ -31,7 +31,6 @@ FloatVector = Sequence[float] | np.ndarray
 _AXIS_TOL = 1e-12  # [m] a target closer than this to the column axis leaves q1 free
 _LIMIT_TOL = 1e-12  # [rad] slack on the joint limits for round-off
 _ELBOW_CODE = {None: 0, "up": 1, "down": 2}  # ik_kernel.solve's elbow argument
-_NO_NEAR = np.zeros((1, 3))
 
 
 def tool_point(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
@@ -178,6 +177,15 @@ def _fail(reason: str, solutions=(), within=()) -> IKSolution:
     return IKSolution(np.array(_NAN3), False, reason, solutions, within)
 
 
+def _into_limits(angle: float, lower: float, upper: float) -> float:
+    """``angle`` or its twin a turn away, whichever lies in [lower, upper] (else ``angle``)."""
+    if angle > upper and angle - 2 * math.pi >= lower:
+        return angle - 2 * math.pi
+    if angle < lower and angle + 2 * math.pi <= upper:
+        return angle + 2 * math.pi
+    return angle
+
+
 def solve_ik(
     L1: float,
     L2: float,
@@ -197,8 +205,12 @@ def solve_ik(
     returns the one closest to ``q_near`` — or, without ``q_near``, the first in the
     order front-up (the thesis's branch), front-down, back-up, back-down. A target
     up to ``band`` [m] beyond full stretch gets the straight arm (eq. 5.18-5.20);
-    inside full stretch the solution is exact, no band needed. The solutions are the
-    compiled kernel's (:func:`solve_ik_batch` of one target); this adds the reasons in full.
+    inside full stretch the solution is exact, no band needed.
+
+    The scalar twin of the compiled batch (:func:`solve_ik_batch`, :mod:`manip.model.ik_kernel`):
+    the same formulas on Python floats, for one target without loading numba (its first
+    call in a process costs about a second; this costs microseconds). tests/model holds the
+    two to the same solutions, choices and limits on random targets.
 
     >>> s = solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [0.2, 0.1, 0.3])
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
@@ -206,49 +218,80 @@ def solve_ik(
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
     'out of reach: the target is 1.1114 m from the shoulder, 751.4 mm more than L2 + L3 = 0.3600 m'
     """
-    x, y, z = (float(v) for v in target)
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-        return _fail(f"the target {[x, y, z]} is not finite")
-    if q_near is not None:
-        near = [float(v) for v in q_near]
-        if not all(math.isfinite(v) for v in near):
-            return _fail(f"q_near {near} is not finite")
     if elbow is not None and elbow not in ELBOWS:
         raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
-    ik_kernel = _ik_kernel()
-    q, S, within_all, code = np.empty((1, 3)), np.empty((1, 4, 3)), np.empty((1, 4), dtype=bool), np.empty(1, np.intp)
-    ik_kernel.solve(
-        np.array([[x, y, z]]),
-        float(L1),
-        float(L2),
-        float(L3),
-        float(band),
-        np.asarray(lower, dtype=float),
-        np.asarray(upper, dtype=float),
-        _LIMIT_TOL,
-        _AXIS_TOL,
-        _NO_NEAR if q_near is None else np.array([near]),
-        q_near is not None,
-        _ELBOW_CODE[elbow],
-        q,
-        S,
-        within_all,
-        code,
-    )
-    # at full stretch (eq. 5.18-5.20) the elbow-down rows are empty: two solutions, not four
-    sols, within = (S[0], within_all[0]) if S[0, 1, 0] == S[0, 1, 0] else (S[0, ::2], within_all[0, ::2])
-    if code[0] == ik_kernel.OK:
-        return IKSolution(q[0], True, "", sols, within)
-    if not np.isfinite(sols).all():
-        sols, within = sols[:0], within[:0]
-    c = math.sqrt(x * x + y * y + (L1 - z) ** 2)
+    # Written out flat on purpose: this is the hot path of Cartesian planning (~4 us).
+    x, y, z = target
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        return _fail(f"the target {[float(x), float(y), float(z)]} is not finite")
+    if q_near is not None:
+        n1, n2, n3 = q_near
+        if not (math.isfinite(n1) and math.isfinite(n2) and math.isfinite(n3)):
+            return _fail(f"q_near {[float(n1), float(n2), float(n3)]} is not finite")
+    p = math.sqrt(x * x + y * y)
+    h = L1 - z
+    c = math.sqrt(p * p + h * h)
     if c > L2 + L3 + band:
         return _fail(_beyond_reach(c, L2 + L3))
     fold = abs(L2 - L3)
     if c < fold + band:
         where = "at the shoulder itself (singular)" if fold < band else f"closer than |L2 - L3| = {fold:.4f} m"
         return _fail(f"out of reach: the target is {c:.4g} m from the shoulder, {where}")
-    return _fail(_limits_reason(sols, within, elbow, lower, upper, joint_names), sols, within)
+    lo1, lo2, lo3 = lower
+    hi1, hi2, hi3 = upper
+    pi = math.pi
+    if p > _AXIS_TOL:
+        q1 = math.atan2(y, x)
+        q1_back = q1 - pi if q1 > 0 else q1 + pi
+        if q1 > hi1 or q1 < lo1:
+            q1 = _into_limits(q1, lo1, hi1)
+        if q1_back > hi1 or q1_back < lo1:
+            q1_back = _into_limits(q1_back, lo1, hi1)
+    else:  # on the column axis any q1 will do: keep the present one; "back" needs no turn
+        q1 = q1_back = min(max(n1, lo1), hi1) if q_near is not None else 0.0
+    # beta (eq. 5.16) and the elbow bend gamma = pi - interior angle (eq. 5.17), in the
+    # half-angle (Heron) forms of the thesis's arccos expressions: exact to round-off up
+    # to full stretch, where arccos loses half the digits. Beyond full stretch (within
+    # the band only) s - c < 0 is clamped and both are 0: the straight arm.
+    s = 0.5 * (L2 + L3 + c)
+    sc, s2, s3 = max(s - c, 0.0), s - L2, s - L3
+    beta = 2.0 * math.atan2(math.sqrt(s2 * sc), math.sqrt(s * s3))
+    gamma = 2.0 * math.atan2(math.sqrt(s * sc), math.sqrt(s2 * s3))
+    alpha = math.atan2(p, h)  # eq. 5.15; the back reach has -alpha
+    tol = _LIMIT_TOL
+    front_ok = lo1 - tol <= q1 <= hi1 + tol
+    back_ok = lo1 - tol <= q1_back <= hi1 + tol
+    if gamma == 0.0:  # eq. 5.18-5.20: straight elbow, one solution per reach
+        sols = [(q1, alpha, 0.0), (q1_back, -alpha, 0.0)]
+        elbows: tuple[str, ...] = ("both", "both")
+        up_ok = down_ok = lo3 - tol <= 0.0 <= hi3 + tol
+        oks: tuple[bool, ...] = (front_ok and up_ok, back_ok and up_ok)
+    else:
+        a = alpha + beta
+        b = alpha - beta
+        a = a - 2 * pi if a > pi else a
+        b = b + 2 * pi if b <= -pi else b
+        sols = [(q1, a, -gamma), (q1, b, gamma), (q1_back, -b, -gamma), (q1_back, -a, gamma)]
+        elbows = ("up", "down", "up", "down")
+        up_ok = lo3 - tol <= -gamma <= hi3 + tol
+        down_ok = lo3 - tol <= gamma <= hi3 + tol
+        oks = (front_ok and up_ok, front_ok and down_ok, back_ok and up_ok, back_ok and down_ok)
+    within = [ok and lo2 - tol <= sol[1] <= hi2 + tol for ok, sol in zip(oks, sols)]
+    best = None
+    best_d = math.inf
+    for k in range(len(sols)):
+        if not within[k] or (elbow is not None and elbows[k] != elbow and elbows[k] != "both"):
+            continue
+        if q_near is None:
+            best = sols[k]
+            break
+        s1, s2_, s3_ = sols[k]
+        d = (s1 - n1) ** 2 + (s2_ - n2) ** 2 + (s3_ - n3) ** 2
+        if d < best_d:
+            best, best_d = sols[k], d
+    if best is None:
+        return _fail(_limits_reason(sols, within, elbow, lower, upper, joint_names), sols, within)
+    return IKSolution(np.array(best), True, "", sols, within)
 
 
 def _limits_reason(sols, within, elbow, lower, upper, names) -> str:
@@ -281,19 +324,6 @@ _BATCH_REASONS = np.array(
 )
 
 
-def _ik_kernel():
-    """:mod:`manip.model.ik_kernel`, imported on first use (``import manip`` loads no numba)."""
-    global _KERNEL
-    if _KERNEL is None:
-        from manip.model import ik_kernel
-
-        _KERNEL = ik_kernel
-    return _KERNEL
-
-
-_KERNEL = None
-
-
 def _batch_targets(targets, elbow: str | None) -> np.ndarray:
     """The targets (N, 3) [m] as a C-contiguous float array, and the elbow, checked."""
     if elbow is not None and elbow not in ELBOWS:
@@ -322,7 +352,8 @@ def solve_ik_batch(
     One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each), the
     one implementation of eq. 5.14-5.20 (a numpy form in tests/model is its reference).
     """
-    ik_kernel = _ik_kernel()
+    from manip.model import ik_kernel
+
     P = _batch_targets(targets, elbow)
     n = P.shape[0]
     if q_near is None:
