@@ -83,6 +83,8 @@ def test_teach_save_execute_erase(tmp_path, monkeypatch):
             await pilot.press("enter")
             await settle(pilot, lambda: "lift: done" in worker.snapshot.result, timeout=60)
             assert "RMS error [mrad]" in worker.snapshot.result and "Log:" in worker.snapshot.result
+            # the view shows the worker's snapshot at its next refresh (10 Hz; later under load)
+            await settle(pilot, lambda: "lift: done" in str(app.query_one("#message").render()))
             shown = str(app.query_one("#message").render())
             assert "RMS error [mrad]" in shown and "Log:" in shown  # the unit is not eaten as markup
             assert list((tmp_path / "logs").glob("lift-*.csv"))
