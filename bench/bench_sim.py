@@ -61,6 +61,39 @@ def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, su
     return log
 
 
+def step_by_step(robot: Robot, plant: Plant) -> None:
+    """The simulated arm one control period at a time (SimArm, the emulator): a device tick on
+    the simulated motors, and the motors' RK4 step alone, against the same step handed numba's
+    dispatcher (the address looked up in every call, as before TermsAddress)."""
+    from manip.arm.protocol import Mode
+    from manip.arm.simulated import SimulatedDevice
+    from manip.sim.motors import SimulatedMotors
+
+    device = SimulatedDevice(robot.params)
+    device.enable(Mode.STREAMING)
+
+    def tick():
+        device.frame_received()
+        device.tick()
+
+    motors = SimulatedMotors(plant, np.zeros(3))
+    u = np.zeros(3)
+    q, dq, ext = np.zeros(3), np.zeros(3), np.zeros(3)
+    tick_time = per_call(tick, 2000, repeat=7)
+    step = per_call(lambda: motors.advance(u, 1e-3), 2000, repeat=7)
+    peer = per_call(
+        lambda: plant_kernels.advance(plant.terms, q, dq, u, ext, 1e-3, 2, plant.theta, plant.P), 500, repeat=7
+    )
+    report(
+        "step by step, one 1 kHz period per call (SimArm, the emulator)",
+        [
+            ("device tick on the simulated motors", tick_time, f"{1e-3 / tick_time:.0f}x real time"),
+            ("  the motors' RK4 step (TermsAddress)", step, ""),
+            ("  peer: the same step handed the dispatcher", peer, f"ours x{peer / step:.1f} faster"),
+        ],
+    )
+
+
 def main() -> None:
     robot = Robot.load("manip3")
     traj = movement(robot.params, "comparison", robot.params.control.rate)
@@ -98,6 +131,7 @@ def main() -> None:
         ],
     )
     print(f"  max |q| difference ours vs peer over the run: {agreement:.1e} rad (same plant, same PID)")
+    step_by_step(robot, plant)
     print(
         "\ntracking of the shipped demos, PID + dynamic feedforward, RMS per joint [mrad] (issue 6: a taught movement <= 2)"
     )

@@ -321,3 +321,22 @@ def test_experiment_figure_text_overlaps_nothing(which):
                 continue
             assert not box.overlaps(ax.get_window_extent(renderer)), f"{name} overlaps axes {k}"
     pyplot().close(fig)
+
+
+def test_the_motors_step_with_the_cached_address_is_the_dispatchers_step():
+    """SimulatedMotors hands the RK4 kernel a TermsAddress (the compiled terms' address
+    looked up once) instead of the dispatcher: bit for bit the same plant."""
+    from manip.model.params import load_params
+    from manip.sim import plant_kernels
+    from manip.sim.motors import SimulatedMotors
+    from manip.sim.plant import Mismatch, Plant
+
+    plant = Plant.build(load_params("manip3"), Mismatch(mass=1.15, friction=1.3, cable_spring=1.5))
+    motors = SimulatedMotors(plant, [0.2, 0.9, -0.5])
+    q, dq, ext = motors.q.copy(), motors.dq.copy(), np.zeros(3)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        u = rng.uniform(-24, 24, 3)
+        motors.advance(u, 1e-3)
+        plant_kernels.advance(plant.terms, q, dq, u, ext, 1e-3, motors.substeps, plant.theta, plant.P)
+    assert np.array_equal(motors.q, q) and np.array_equal(motors.dq, dq)

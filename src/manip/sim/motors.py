@@ -24,6 +24,7 @@ class SimulatedMotors:
 
     def __init__(self, plant: Plant, q0, substeps: int = 2):
         self.plant = plant
+        self._terms = plant_kernels.TermsAddress(plant.terms)
         self.q = plant_kernels.as_array(np.array(q0, dtype=float))
         self.dq = np.zeros_like(self.q)
         self.substeps = substeps
@@ -34,7 +35,7 @@ class SimulatedMotors:
         """Hold ``volts`` [V] (n,) on the drives for ``dt`` [s]."""
         p = self.plant
         u = plant_kernels.as_array(volts)
-        plant_kernels.advance(p.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
+        plant_kernels.advance(self._terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
 
     def counts(self) -> np.ndarray:
         """What the encoders read (n,) int64: the position in whole counts."""

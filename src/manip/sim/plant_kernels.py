@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import boolean, float64, int64, njit, types, void
+from numba.core.types.function_type import WrapperAddressProtocol
 
 from manip.control.pid_kernel import pid_step
 
@@ -36,6 +37,28 @@ _VEC = float64[::1]
 _MAT = float64[:, ::1]
 #: ``terms(q, dq, theta, M, h)`` of a generated Lagrange kernel module: M(q) into M, C dq + G into h
 TERMS = types.FunctionType(void(_VEC, _VEC, _VEC, _MAT, _VEC))
+
+
+class TermsAddress(WrapperAddressProtocol):
+    """A compiled ``terms`` with its machine address looked up once: what a kernel called
+    from Python once per control period takes in its place. Handed the dispatcher itself,
+    numba looks the address up again in every call (about 100 us, fifty times the RK4
+    step); handed this, it reads the cached number."""
+
+    def __init__(self, terms):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self.terms = terms
+        self._address = _get_wrapper_address(terms, TERMS.signature)
+
+    #: numba's typeof reads this first: no type is built per call
+    _numba_type_ = TERMS
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return TERMS.signature
 
 
 def as_array(a) -> np.ndarray:
