@@ -204,7 +204,9 @@ void device_protective_stop(struct device *d, const char *cause)
     d->stopping = true;
     d->stop_tick = d->ticks;
     memcpy(d->stop_q0, d->position, sizeof d->stop_q0);
-    memcpy(d->stop_v0, d->speed, sizeof d->stop_v0);
+    /* a joint slower than AT_REST is at rest: no deceleration (as the Python device) */
+    for (int j = 0; j < N_JOINTS; j++)
+        d->stop_v0[j] = fabsf(d->speed[j]) < AT_REST_RAD_S ? 0.0f : d->speed[j];
 }
 
 enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)

@@ -4,6 +4,7 @@
 
 #include "cobs.h"
 #include "crc16.h"
+#include "device.h"
 #include "pid.h"
 #include "protocol.h"
 
@@ -75,3 +76,31 @@ void fw_pid_run(size_t steps, const float *reference, const float *measured, con
         pid_update(&pid, reference + at, measured + at, feedforward + at, reference_speed + at, u + at);
     }
 }
+
+/* The core's device for Python's ctypes (tests/firmware/test_differential.py): the same
+ * device the firmware runs, fed the same frames and encoder counts as the Python device
+ * in lockstep, on a clock of ticks (no real time). One device, owned here. */
+static struct device twin;
+
+void fw_device_init(uint16_t epoch_seed, const int32_t *counts) { device_init(&twin, epoch_seed, counts); }
+
+/* Acts on one decoded frame (type, seq, body); the reply's type, seq and body into `out`
+ * (type u8, seq u16, length u16, body), its total length returned. */
+size_t fw_device_handle(uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length, uint8_t *out)
+{
+    static struct reply reply;
+    const struct message message = {type, seq, length, body};
+    device_handle(&twin, &message, &reply);
+    out[0] = reply.type;
+    put_u16(out + 1, reply.seq);
+    put_u16(out + 3, reply.length);
+    memcpy(out + 5, reply.body, reply.length);
+    return 5u + reply.length;
+}
+
+void fw_device_tick(const int32_t *counts, float *volts) { device_tick(&twin, counts, volts); }
+
+uint16_t fw_device_flags(void) { return twin.flags; }
+
+/* The device's clock, for a run that starts just before the 32-bit microsecond wrap. */
+void fw_device_set_ticks(uint32_t ticks) { twin.ticks = ticks; }

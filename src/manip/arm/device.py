@@ -262,7 +262,10 @@ class Device:
         self.flags |= Flag.STOPPING
         if self.mode != Mode.STREAMING:  # the device's PID was not running: it takes over now
             self.pid.reset()
-        self._stop_plan = (self.time, self._previous.copy(), self._speed.copy())
+        # a joint slower than AT_REST is at rest: no deceleration (a 1e-79 rad/s tail of the
+        # speed filter would otherwise plan a full-rate deceleration for no time: a 1 ms kick)
+        speed = np.where(np.abs(self._speed) < AT_REST, 0.0, self._speed)
+        self._stop_plan = (self.time, self._previous.copy(), speed)
 
     def reset(self, epoch: int | None = None) -> Refusal | None:
         """Clear a latched stop without moving the arm (a reason when refused).

@@ -1,0 +1,193 @@
+"""The two devices as twins: the Python device (manip.arm.device) and the firmware's C core
+(through ctypes on the host build) fed the same random requests — valid and invalid: right
+and wrong epochs, times in the past, far ahead and around the 32-bit wrap, counts and joint
+counts out of range, speeds past the limit — and the same encoder counts, in lockstep on a
+clock of ticks. Every reply must agree in type, error code, flags, buffer level and epoch,
+and the drives' voltages to float precision (issue 27, 1.2).
+
+A conformance suite checks what docs/protocol.md says; this finds what neither the document
+nor the suite thought of.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import struct
+
+import numpy as np
+import pytest
+
+from manip.arm import firmware_device
+from manip.arm import protocol as P
+from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
+from manip.arm.device import Device
+from manip.arm.protocol import Mode, MsgType
+from manip.model.params import load_params
+from manip.sim.motors import SimulatedMotors
+from manip.sim.plant import Plant
+
+PARAMS = load_params("manip3")
+N = PARAMS.n_joints
+COUNTS_PER_RAD = np.array([j.encoder_resolution for j in PARAMS.joints]) / (2 * np.pi)
+SEQUENCES, STEPS = 60, 40
+VOLTS_TOLERANCE = 0.02  # [V] float32 against float64 through the PID and the gravity model
+
+
+@pytest.fixture(scope="module")
+def c_device():
+    if not firmware_device.HOST_LIBRARY.is_file():
+        pytest.skip(f"{firmware_device.HOST_LIBRARY} is not built: run `make firmware`")
+    lib = ctypes.CDLL(str(firmware_device.HOST_LIBRARY))
+    lib.fw_device_handle.restype = ctypes.c_size_t
+    lib.fw_device_flags.restype = ctypes.c_uint16
+    return lib
+
+
+class Twins:
+    """Both devices on one simulated arm (driven by the Python device's voltages): the same
+    counts reach both at every tick."""
+
+    def __init__(self, lib, rng: np.random.Generator, start_ticks: int):
+        self.lib, self.rng = lib, rng
+        self.motors = SimulatedMotors(Plant.build(PARAMS), [0.0, 0.6, -0.5])
+        counts = self.motors.counts()
+        epoch = int(rng.integers(0, 0x10000))
+        self.py = Device(PARAMS, counts=counts, buffer_capacity=FIRMWARE_BUFFER_CAPACITY)
+        self.py.epoch = epoch
+        self.py.ticks = start_ticks
+        lib.fw_device_init(ctypes.c_uint16(epoch), (ctypes.c_int32 * N)(*counts))
+        lib.fw_device_set_ticks(ctypes.c_uint32(start_ticks))
+        self.seq = 0
+        self.divergences: list[str] = []
+
+    # ------------------------------------------------------------------ lockstep
+
+    def tick(self, count: int) -> None:
+        for _ in range(count):
+            counts = self.motors.counts()
+            volts_py = self.py.tick(counts)
+            volts_c = (ctypes.c_float * N)()
+            self.lib.fw_device_tick((ctypes.c_int32 * N)(*counts), volts_c)
+            if np.abs(np.array(volts_c[:]) - volts_py).max() > VOLTS_TOLERANCE:
+                self.diverged(f"tick {self.py.ticks}: volts {volts_py.round(3)} vs {np.round(volts_c[:], 3)}")
+            flags_c = self.lib.fw_device_flags()
+            if int(self.py.flags) != flags_c:
+                self.diverged(f"tick {self.py.ticks}: flags {self.py.flags!r} vs {P.Flag(flags_c)!r}")
+            self.motors.advance(volts_py, self.py.dt)
+
+    def request(self, kind: MsgType, body: bytes) -> None:
+        self.seq = (self.seq + 1) & 0xFFFF
+        reply_py = self.py.handle(P.Message(kind, self.seq, body))
+        out = ctypes.create_string_buffer(P.MAX_FRAME + 8)
+        self.lib.fw_device_handle(kind, self.seq, body, len(body), out)
+        kind_c, length = out.raw[0], int.from_bytes(out.raw[3:5], "little")
+        body_c = out.raw[5 : 5 + length]
+        what = f"{kind.name} {body.hex()[:40]}"
+        if reply_py.type != kind_c:
+            detail = P.unpack_error(reply_py.body)[1] if reply_py.type == MsgType.ERROR else ""
+            c_detail = body_c[1:].decode(errors="replace") if kind_c == MsgType.ERROR else ""
+            self.diverged(f"{what}: {reply_py.type.name} {detail!r} vs {P.MsgType(kind_c).name} {c_detail!r}")
+        elif reply_py.type == MsgType.ERROR and reply_py.body[0] != body_c[0]:
+            self.diverged(f"{what}: error {P.ErrorCode(reply_py.body[0]).name} vs {P.ErrorCode(body_c[0]).name}")
+        elif reply_py.type == MsgType.STATE:
+            a, b = P.State.unpack(reply_py.body), P.State.unpack(body_c)
+            same = (a.time_us, a.flags, a.buffer_level, a.acked_seq, a.epoch, a.position) == (
+                b.time_us,
+                b.flags,
+                b.buffer_level,
+                b.acked_seq,
+                b.epoch,
+                b.position,
+            )
+            if not same:
+                self.diverged(f"{what}: STATE {a} vs {b}")
+        elif reply_py.type == MsgType.HELLO_REPLY and reply_py.body != body_c:
+            self.diverged(f"{what}: HELLO_REPLY {reply_py.body.hex()} vs {body_c.hex()}")
+
+    def diverged(self, text: str) -> None:
+        self.divergences.append(text)
+
+    # ------------------------------------------------------------------ random requests
+
+    def random_request(self) -> tuple[MsgType, bytes]:
+        rng, d = self.rng, self.py
+        epoch = d.epoch if rng.random() < 0.8 else int(rng.integers(0, 0x10000))
+        roll = rng.random()
+        if roll < 0.05:
+            return MsgType.HELLO, bytes([P.PROTOCOL_VERSION if rng.random() < 0.7 else int(rng.integers(0, 9))])
+        if roll < 0.12:
+            return MsgType.HEARTBEAT, b""
+        if roll < 0.25:
+            mode = int(rng.choice([0, 1, 1, 2]))
+            return MsgType.ENABLE, P.pack_enable(Mode(mode), epoch)
+        if roll < 0.28:
+            return MsgType.DISABLE, b""
+        if roll < 0.33:
+            return MsgType.STOP, b""
+        if roll < 0.36:
+            return MsgType.ESTOP, bytes(int(rng.integers(0, 5)))
+        if roll < 0.46:
+            return MsgType.RESET, P.pack_reset(epoch)
+        if roll < 0.58:
+            n = N if rng.random() < 0.9 else int(rng.integers(0, 6))
+            scale = rng.choice([500, 5000, 32000])
+            return MsgType.VOLTAGES, P.pack_voltages([int(v) for v in rng.integers(-scale, scale, n)])
+        if roll < 0.97:
+            return (MsgType.REPLAN if rng.random() < 0.2 else MsgType.SETPOINTS), self.random_setpoints()
+        return MsgType(int(rng.choice([0x81, 0x82, 0x83]))), b""  # a device's own types, sent to it
+
+    def random_setpoints(self) -> bytes:
+        rng, d = self.rng, self.py
+        n = N if rng.random() < 0.93 else int(rng.integers(1, 6))
+        count = int(rng.integers(0, 8))
+        now_us = int(round(d.time * 1e6))
+        when = rng.random()
+        if when < 0.7:
+            start = now_us + int(rng.integers(1_000, 300_000))  # the near future, as a host sends
+        elif when < 0.8:
+            start = now_us - int(rng.integers(0, 10**7))  # the past
+        elif when < 0.9:
+            start = now_us + int(rng.integers(2**30, 2**32))  # far ahead, or past by the wrap
+        else:
+            start = now_us + int(rng.integers(10**6, 10**8))  # seconds to minutes ahead
+        step = int(rng.choice([1_000, 5_000, 20_000, 0]))
+        q0, _ = d.measured()
+        rows = []
+        for k in range(count):
+            q = q0[:n] if n <= N else np.concatenate([q0, np.zeros(n - N)])
+            spread = rng.choice([0.0, 0.02, 0.5, 3.5])
+            q = q + rng.normal(0.0, spread, n)
+            speed = rng.normal(0.0, rng.choice([0.0, 0.5, 4.0]), n)
+            ff = rng.normal(0.0, rng.choice([0.0, 2000.0, 30000.0]), n)
+            rows.append(
+                P.Setpoint(
+                    (start + k * step) & 0xFFFFFFFF,
+                    tuple(int(v) for v in np.round(q * COUNTS_PER_RAD[0])),
+                    tuple(int(v) for v in np.round(speed * COUNTS_PER_RAD[0])),
+                    tuple(int(v) for v in np.clip(ff, -32767, 32767)),
+                )
+            )
+        if not rows:
+            return struct.pack("<BB", 0, 0)
+        return P.pack_setpoints(rows)
+
+
+def run_sequence(lib, seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    near_wrap = rng.random() < 0.25  # a clock that starts 0.3 s before the 32-bit wrap
+    start = (2**32 - 300_000) // 1000 if near_wrap else int(rng.integers(0, 10**6))
+    twins = Twins(lib, rng, start)
+    for _ in range(STEPS):
+        twins.request(*twins.random_request())
+        twins.tick(int(rng.choice([1, 5, 20, 100])))
+    return twins.divergences
+
+
+def test_the_python_device_and_the_c_core_agree_on_random_requests(c_device):
+    diverged = {}
+    for seed in range(SEQUENCES):
+        found = run_sequence(c_device, seed)
+        if found:
+            diverged[seed] = found
+    summary = "; ".join(f"sequence {s}: {found[0]} (+{len(found) - 1})" for s, found in diverged.items())
+    assert not diverged, f"{len(diverged)} of {SEQUENCES} sequences diverge: {summary}"
