@@ -266,6 +266,37 @@ static bool outside_limits(const struct setpoint *sp)
     return false;
 }
 
+/* A setpoint the device cannot mean to follow (as manip.arm.device._implausible): due beyond
+ * the horizon or too far in the past (wrap-safe), a feedforward beyond the supply, or a jump
+ * from `previous` (the setpoint before it, or the reference followed now; NULL: none), from
+ * the time `since_us`, faster than the velocity limit or a change of speed faster than the
+ * acceleration limit allows (with their margins and two counts of slack). NULL when fine. */
+static const char *implausible(const struct device *d, const struct setpoint *sp, const struct setpoint *previous,
+                               uint32_t since_us)
+{
+    int32_t lead = us_between(now_us(d), sp->t_us);
+    if (lead > SETPOINT_HORIZON_US || lead < -SETPOINT_LATE_US)
+        return "a setpoint due beyond the device's horizon, or too far in the past";
+    for (int j = 0; j < N_JOINTS; j++)
+        if (fabsf(sp->u_ff[j]) > SUPPLY_V + 1e-3f)
+            return "a setpoint's feedforward beyond the supply";
+    if (previous == NULL)
+        return NULL;
+    int32_t span = us_between(since_us, sp->t_us);
+    float dt = (float)(span > (int32_t)TICK_US ? span : (int32_t)TICK_US) * 1e-6f;
+    for (int j = 0; j < N_JOINTS; j++) {
+        float slack = 2.0f / counts_per_rad(j) / dt;
+        if (fabsf(sp->q[j] - previous->q[j]) / dt > VELOCITY_LIMIT[j] * VELOCITY_MARGIN + slack)
+            return "a setpoint implies a speed beyond a joint's velocity limit";
+    }
+    for (int j = 0; j < N_JOINTS; j++) {
+        float slack = 2.0f / counts_per_rad(j) / dt;
+        if (fabsf(sp->dq[j] - previous->dq[j]) / dt > ACCELERATION_LIMIT[j] * ACCELERATION_MARGIN + slack)
+            return "a setpoint changes a joint's speed faster than its acceleration limit allows";
+    }
+    return NULL;
+}
+
 /* ------------------------------------------------------------------ frames */
 
 static void reply_error(struct reply *r, uint16_t seq, enum error_code code, const char *text)
@@ -378,6 +409,19 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     /* every setpoint is checked before any is queued: a refused frame queues nothing */
     bool have_last = kept > 0;
     uint32_t last_t = have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
+    /* what the arm follows before the first new setpoint: the one queued before it, from its
+     * time; else the reference it follows now, from now */
+    struct setpoint previous;
+    bool have_previous = true;
+    uint32_t since_us = now_us(d);
+    if (kept > 0) {
+        expand(queued(d, (uint16_t)(kept - 1)), &previous);
+        since_us = previous.t_us;
+    } else if (d->has_last) {
+        previous = d->last;
+    } else {
+        have_previous = false;
+    }
     for (uint8_t k = 0; k < count; k++) {
         struct queued_setpoint raw;
         struct setpoint sp;
@@ -391,8 +435,14 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = "a setpoint beyond a joint's position or velocity limit";
             return ERR_BAD_REQUEST;
         }
-        have_last = true;
-        last_t = sp.t_us;
+        const char *wrong = implausible(d, &sp, have_previous ? &previous : NULL, since_us);
+        if (wrong) {
+            *why = wrong;
+            return ERR_BAD_REQUEST;
+        }
+        have_last = have_previous = true;
+        last_t = since_us = sp.t_us;
+        previous = sp;
     }
     d->count = kept;
     for (uint8_t k = 0; k < count; k++) {

@@ -20,6 +20,9 @@
 #define REST_MOTION_RAD 0.0005f
 #define SETTLE_TIMEOUT_S 1.0f
 #define VELOCITY_MARGIN 1.25f
+#define ACCELERATION_MARGIN 2.5f
+#define SETPOINT_HORIZON_US 10000000
+#define SETPOINT_LATE_US 500000
 #define SPEED_FILTER_S 0.002f
 
 /* per joint: column, shoulder, elbow */

@@ -389,6 +389,59 @@ def test_setpoints_beyond_a_limit_are_refused_and_nothing_is_queued(link):
     assert link.state().buffer_level == 0
 
 
+def _one_setpoint(state: P.State, lead_us: int, q, dq=(0.0, 0.0, 0.0), ff_mv=(0, 0, 0)) -> bytes:
+    return P.pack_setpoints(
+        [
+            P.Setpoint(
+                (state.time_us + lead_us) & 0xFFFFFFFF,
+                tuple(int(v) for v in np.round(np.asarray(q) * SCALE)),
+                tuple(int(v) for v in np.round(np.asarray(dq) * SCALE)),
+                tuple(ff_mv),
+            )
+        ]
+    )
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["2^31 us ahead", "11 s ahead", "1 s in the past", "a 2.5 rad step in 1 ms", "a speed jump", "-32768 mV"],
+)
+def test_setpoints_the_device_cannot_mean_are_refused_and_nothing_moves(link, case):
+    """Issue 27, 1.3-1.4: a setpoint 2^31 us or more ahead was read as due (a u32 difference
+    read as negative) and the firmware drove to it at once; the devices checked the speed
+    field, not the speed a setpoint implies; a feedforward past the supply was taken. Each is
+    refused (BAD_REQUEST), nothing is queued, and the arm goes on holding where it was."""
+    state = link.fresh(Mode.STREAMING)
+    q0 = np.asarray(_q(state))
+    step = q0 + np.array([0.0, 0.0, 0.3])
+    body = {
+        "2^31 us ahead": _one_setpoint(state, 2**31 + 1000, step),
+        "11 s ahead": _one_setpoint(state, 11_000_000, step),
+        "1 s in the past": _one_setpoint(state, -1_000_000, q0),
+        "a 2.5 rad step in 1 ms": P.pack_setpoints(
+            [
+                P.Setpoint(
+                    (state.time_us + 100_000 + k * 1000) & 0xFFFFFFFF,
+                    tuple(int(v) for v in np.round(q * SCALE)),
+                    (0, 0, 0),
+                    (0, 0, 0),
+                )
+                for k, q in enumerate([q0, q0 + np.array([2.5, 0.0, 0.0])])
+            ]
+        ),
+        "a speed jump": _one_setpoint(state, 1000, q0, dq=(0.0, 0.0, 2.9)),
+        "-32768 mV": _one_setpoint(state, 100_000, q0, ff_mv=(-32768, 0, 0)),
+    }[case]
+    reply = link.request(MsgType.SETPOINTS, body)
+    assert link.error(reply) == ErrorCode.BAD_REQUEST, case
+    time.sleep(0.3)
+    after = link.state()
+    assert after.buffer_level == 0 and not Flag(after.flags).latched
+    assert np.abs(np.asarray(_q(after)) - q0).max() < 0.01  # held where it was
+    fine = link.request(MsgType.SETPOINTS, _one_setpoint(after, 100_000, _q(after)))
+    assert fine.type == MsgType.STATE  # a setpoint it can follow is taken
+
+
 def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
     """Direct mode, the elbow driven at 8 V towards its upper limit: the device's own limit
     checks (speed, braking distance, position) stop it, whatever the host sends, and it
@@ -448,7 +501,7 @@ def test_a_full_buffer_answers_buffer_full(link, device):
     dq = np.zeros((14, 3))
     codes = []
     for k in range(0, capacity + 28, 14):
-        reply = link.setpoints(state, q, dq, start=30.0 + k * 0.001)
+        reply = link.setpoints(state, q, dq, start=8.0 + k * 0.001)  # ahead, within the 10 s horizon
         codes.append(reply.type if reply.type == MsgType.STATE else link.error(reply))
     assert ErrorCode.BUFFER_FULL in codes
     assert capacity - 14 < link.state().buffer_level <= capacity

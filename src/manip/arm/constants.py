@@ -30,3 +30,12 @@ REST_WINDOW = 50  #: [ticks] a stopping arm is at rest when no joint moved more 
 REST_MOTION = 5e-4  #: [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
 SETTLE_TIMEOUT = 1.0  #: [s] after the deceleration, the hold is latched even if not at rest
 VELOCITY_MARGIN = 1.25  #: a joint faster than this x its velocity limit is stopped (plans keep within 1 x)
+
+# What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
+SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)
+SETPOINT_LATE_S = WATCHDOG_STREAMING_S  #: [s] at most this far behind it (a host that stalled)
+#: the speed a setpoint implies (from the previous one, or the reference the device follows)
+#: may exceed the velocity limit by VELOCITY_MARGIN; the change of its speed field may exceed
+#: the acceleration limit by this: a pause ramps the plan's rate over 0.3 s on top of the
+#: plan's own acceleration, up to twice the limit
+ACCELERATION_MARGIN = 2.5

@@ -37,10 +37,13 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.constants import (
+    ACCELERATION_MARGIN,
     AT_REST,
     BUFFER_CAPACITY,
     REST_MOTION,
     REST_WINDOW,
+    SETPOINT_HORIZON_S,
+    SETPOINT_LATE_S,
     SETTLE_TIMEOUT,
     VELOCITY_MARGIN,
     WATCHDOG_DIRECT_S,
@@ -335,6 +338,10 @@ class Device:
         if kept + len(setpoints) > self.capacity:
             return Refusal(ErrorCode.BUFFER_FULL, f"the setpoint buffer holds {self.capacity}; {kept} are queued")
         last_t = self.buffer[kept - 1].t if kept else -math.inf
+        # what the arm follows before the first new setpoint: the one queued before it, from its
+        # time; else the reference it follows now, from now
+        previous = self.buffer[kept - 1] if kept else self._last_setpoint
+        since = previous.t if kept and previous is not None else self.time
         for sp in setpoints:
             if not sp.q.shape == sp.dq.shape == sp.u_ff.shape == (self.n,):
                 return Refusal(ErrorCode.BAD_REQUEST, f"a setpoint for {sp.q.size} joints; the device has {self.n}")
@@ -345,10 +352,10 @@ class Device:
                 return Refusal(
                     ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
                 )
-            refusal = self._outside_limits(sp)
+            refusal = self._outside_limits(sp) or self._implausible(sp, previous, since)
             if refusal:
                 return refusal
-            last_t = sp.t
+            last_t, previous, since = sp.t, sp, sp.t
         while len(self.buffer) > kept:
             self.buffer.pop()
         self.buffer.extend(setpoints)
@@ -371,6 +378,49 @@ class Device:
             return Refusal(
                 ErrorCode.BAD_REQUEST,
                 f"setpoint at t = {sp.t:.3f} s: {name} at {sp.q[j]:+.4f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]",
+            )
+        return None
+
+    def _implausible(self, sp: SetpointSI, previous: SetpointSI | None, since: float) -> Refusal | None:
+        """A setpoint the device cannot mean to follow: due too far ahead of its present or
+        too far behind it (wrap-safe: ``sp.t`` is on the unwrapped clock), a feedforward
+        beyond the supply, or a jump from ``previous`` (the setpoint before it, or the
+        reference the device follows), from the time ``since`` [s], faster than the velocity
+        limit or a change of speed faster than the acceleration limit allows (with their
+        margins, and two encoder counts of slack: the values arrive rounded to counts)."""
+        lead = sp.t - self.time
+        if lead > SETPOINT_HORIZON_S or lead < -SETPOINT_LATE_S:
+            where = f"{lead:.3f} s ahead" if lead > 0 else f"{-lead:.3f} s in the past"
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"setpoint due {where}: allowed from {SETPOINT_LATE_S:g} s behind to {SETPOINT_HORIZON_S:g} s ahead",
+            )
+        if (np.abs(sp.u_ff) > self.supply + 1e-3).any():
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"setpoint feedforward {np.round(sp.u_ff, 3).tolist()} V beyond the {self.supply:g} V supply",
+            )
+        if previous is None:
+            return None
+        dt = max(sp.t - since, self.dt)
+        slack = 2 * self.rad_per_count / dt
+        speed = np.abs(sp.q - previous.q) / dt
+        accel = np.abs(sp.dq - previous.dq) / dt
+        fast = speed > self.velocity_limits * VELOCITY_MARGIN + slack
+        sudden = accel > self.accel_limits * ACCELERATION_MARGIN + slack
+        if fast.any():
+            j = int(np.argmax(fast))
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"setpoint at t = {sp.t:.3f} s implies {self.params.joints[j].name} at {speed[j]:.2f} rad/s "
+                f"from the one before, limit {self.velocity_limits[j]:g} rad/s",
+            )
+        if sudden.any():
+            j = int(np.argmax(sudden))
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"setpoint at t = {sp.t:.3f} s changes {self.params.joints[j].name}'s speed at {accel[j]:.1f} rad/s^2, "
+                f"limit {self.accel_limits[j]:g} rad/s^2",
             )
         return None
 
