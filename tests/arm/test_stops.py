@@ -213,3 +213,24 @@ def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):
         d.tick()
     assert d.reset() is None and d.enabled and d.flags & Flag.STREAMING
     assert (drift_over(d, 2.0) <= HOLD_DRIFT).all()
+
+
+def test_a_frame_the_device_refuses_mid_run_ends_the_run_with_the_arm_held(robot):
+    """A refused frame stops nothing on the device (docs/protocol.md): the runner, whose run it
+    ends, makes the protective stop. The controller's model here is 40x heavier than the arm,
+    so its feedforward passes the supply and the device refuses the setpoints that carry it."""
+    from manip.model.robot import Robot as ModelRobot
+
+    heavy = ModelRobot(true_params(robot.params, Mismatch(mass=40.0)))
+    with SimArm(robot.params, q0=RAISED) as arm:
+        plan = rest_to_rest([RAISED, TARGET], 2.0)
+        result = Runner(arm, heavy, RunOptions()).run(plan)
+        assert result.stop is StopCause.REFUSED and "beyond the 24 V supply" in result.cause
+        assert "protective stop requested by the host" in arm.read_state().cause
+        arm.clock.sleep_until(arm.clock.now() + 2.0)  # the device finishes its deceleration
+        state = arm.read_state()
+        assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
+        held = arm.true_q
+        arm.clock.sleep_until(arm.clock.now() + 2.0)
+        arm.read_state()
+        assert np.abs(arm.true_q - held).max() < 2e-3

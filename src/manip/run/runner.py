@@ -436,8 +436,13 @@ class Runner:
         try:
             state = self.arm.read_state()
         except (ArmLinkError, ArmRefused):
-            return Cause(f"the arm refused a command: {exc}", StopCause.REFUSED)
-        return _stopped(state) if state.flags.latched else Cause(f"the arm refused a command: {exc}", StopCause.REFUSED)
+            state = None
+        if state is not None and state.flags.latched:
+            return _stopped(state)
+        # a refused frame stops nothing on the device (it goes on with what was queued): the
+        # run is over, so the arm decelerates and holds now
+        self._stop()
+        return Cause(f"the arm refused a command: {exc}", StopCause.REFUSED)
 
     def _check(self, state: ArmState, reference: np.ndarray) -> str:
         if state.flags.latched:
