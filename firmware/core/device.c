@@ -73,6 +73,23 @@ static void hold_at(const struct device *d, const float q[N_JOINTS], struct setp
     gravity_voltage(q, sp->u_ff);
 }
 
+/* How far [rad] joint j at q lies past its position limit (<= 0: inside). */
+static float past_limit(int j, float q)
+{
+    float below = LOWER[j] - q, above = q - UPPER[j];
+    return below > above ? below : above;
+}
+
+/* Drives enabled (or a hold resumed) at pose q: a joint past its limit, by up to
+ * LIMIT_OVERTRAVEL_RAD, may stay there and come back inside (check_limits). */
+static void allow_overtravel(struct device *d, const float q[N_JOINTS])
+{
+    for (int j = 0; j < N_JOINTS; j++) {
+        float past = past_limit(j, q[j]);
+        d->overtravel[j] = past > 0.0f && past <= LIMIT_OVERTRAVEL_RAD ? past + LIMIT_SLACK_RAD : 0.0f;
+    }
+}
+
 /* ------------------------------------------------------------------ the buffer */
 
 static struct queued_setpoint *queued(struct device *d, uint16_t k)
@@ -151,6 +168,7 @@ enum error_code device_enable(struct device *d, uint8_t mode, uint16_t epoch, co
     buffer_clear(d);
     hold_at(d, d->position, &d->last); /* streaming starts by holding where the arm is */
     d->has_last = true;
+    allow_overtravel(d, d->position);
     memcpy(d->voltage_command, d->last.u_ff, sizeof d->voltage_command); /* direct: the weight */
     if (!device_was_holding)
         pid_reset(&d->pid);
@@ -228,6 +246,7 @@ enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)
         d->last = d->hold;
         d->last.t_us = now_us(d);
         d->has_last = true;
+        allow_overtravel(d, d->position);
     } else if (!enabled(d)) { /* cut drives stay off, and nothing stale survives */
         buffer_clear(d);
         d->has_last = false;
@@ -253,12 +272,19 @@ static enum error_code refuse_motion(const struct device *d, uint8_t needed, con
 }
 
 /* A setpoint beyond a joint's position or velocity limit (one encoder count of slack: the
- * host's values arrive rounded to counts). */
-static bool outside_limits(const struct setpoint *sp)
+ * host's values arrive rounded to counts). Past a position limit, a setpoint no farther out
+ * than `previous` (the setpoint before it, or the reference followed now; NULL: none) is
+ * taken: an arm that a stop left beyond its limit may be brought back inside. */
+static bool outside_limits(const struct setpoint *sp, const struct setpoint *previous)
 {
     for (int j = 0; j < N_JOINTS; j++) {
         float slack = 1.0f / counts_per_rad(j);
-        if (sp->q[j] < LOWER[j] - slack || sp->q[j] > UPPER[j] + slack)
+        float allowed = slack;
+        if (previous != NULL) {
+            float past = past_limit(j, previous->q[j]);
+            allowed += past > 0.0f ? past : 0.0f;
+        }
+        if (past_limit(j, sp->q[j]) > allowed)
             return true;
         if (fabsf(sp->dq[j]) > VELOCITY_LIMIT[j] * (1.0f + 1e-6f) + slack)
             return true;
@@ -431,7 +457,7 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = "setpoint times must increase";
             return ERR_BAD_REQUEST;
         }
-        if (outside_limits(&sp)) {
+        if (outside_limits(&sp, have_previous ? &previous : NULL)) {
             *why = "a setpoint beyond a joint's position or velocity limit";
             return ERR_BAD_REQUEST;
         }
@@ -587,17 +613,30 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
     pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
 }
 
-/* A protective stop for a joint beyond its position limit, one that could no longer stop
- * before it at its acceleration limit, or one faster than VELOCITY_MARGIN x its limit. */
+/* A protective stop for a joint past its position limit by more than its allowance, one
+ * inside that could no longer stop before its limit at its acceleration limit, or one faster
+ * than VELOCITY_MARGIN x its limit. The allowance is none, but for a joint enabled past its
+ * limit: there it may rest and move back inside, the allowance shrinking with every step in
+ * (LIMIT_SLACK_RAD of give), and not move out (as manip.arm.device._check_limits). */
 static void check_limits(struct device *d)
 {
     for (int j = 0; j < N_JOINTS; j++) {
+        float past = past_limit(j, d->position[j]);
+        if (past > 0.0f) {
+            float in = past + LIMIT_SLACK_RAD;
+            d->overtravel[j] = in < d->overtravel[j] ? in : d->overtravel[j];
+        } else {
+            d->overtravel[j] = 0.0f;
+        }
+    }
+    for (int j = 0; j < N_JOINTS; j++) {
         float q = d->position[j], v = d->speed[j];
+        float past = past_limit(j, q);
         float ahead = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]); /* where a stop now would end */
         const char *cause = NULL;
-        if (q < LOWER[j] || q > UPPER[j])
+        if (past > d->overtravel[j])
             cause = "a joint reached its position limit";
-        else if (ahead < LOWER[j] || ahead > UPPER[j])
+        else if (past <= 0.0f && (ahead < LOWER[j] || ahead > UPPER[j]))
             cause = "a joint would pass its position limit before it could stop";
         else if (fabsf(v) > VELOCITY_LIMIT[j] * VELOCITY_MARGIN)
             cause = "a joint moved faster than its velocity limit";

@@ -69,6 +69,7 @@ struct device {
     bool holding;             /* the pose a latched protective stop holds */
     struct setpoint hold;
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
+    float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     uint16_t rest_filled, rest_next;
 };
 

@@ -234,3 +234,28 @@ def test_a_frame_the_device_refuses_mid_run_ends_the_run_with_the_arm_held(robot
         arm.clock.sleep_until(arm.clock.now() + 2.0)
         arm.read_state()
         assert np.abs(arm.true_q - held).max() < 2e-3
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_the_host_brings_a_joint_left_past_its_limit_back_inside(robot, joint):
+    """Issue 24, 6: the host's plan check refused an ease-in that started outside the limits.
+    A joint 0.04 rad past its upper limit (where a stop left it) is brought back inside by a
+    run to a pose inside; a plan that would take it farther out is refused before anything
+    moves."""
+    from manip.motion.trajectory import TrajectoryError
+
+    start = np.array([0.0, 0.6, -0.5])
+    start[joint] = robot.params.upper_limits[joint] + 0.04
+    target = start.copy()
+    target[joint] = robot.params.upper_limits[joint] - 0.3
+    with SimArm(robot.params, q0=start) as arm:
+        result = Runner(arm, robot, RunOptions()).run(rest_to_rest([target, target], 0.5))
+        assert result.completed, result.cause
+        assert arm.true_q[joint] < robot.params.upper_limits[joint]
+    with SimArm(robot.params, q0=start) as arm:
+        farther = start.copy()
+        farther[joint] += 0.02
+        before = arm.true_q
+        with pytest.raises(TrajectoryError, match="position limit exceeded"):
+            Runner(arm, robot, RunOptions()).run(rest_to_rest([farther, farther], 0.5))
+        assert np.abs(arm.true_q - before).max() < 1e-3  # nothing moved

@@ -47,9 +47,9 @@ class Twins:
     """Both devices on one simulated arm (driven by the Python device's voltages): the same
     counts reach both at every tick."""
 
-    def __init__(self, lib, rng: np.random.Generator, start_ticks: int):
+    def __init__(self, lib, rng: np.random.Generator, start_ticks: int, q0=(0.0, 0.6, -0.5)):
         self.lib, self.rng = lib, rng
-        self.motors = SimulatedMotors(Plant.build(PARAMS), [0.0, 0.6, -0.5])
+        self.motors = SimulatedMotors(Plant.build(PARAMS), q0)
         counts = self.motors.counts()
         epoch = int(rng.integers(0, 0x10000))
         self.py = Device(PARAMS, counts=counts, buffer_capacity=FIRMWARE_BUFFER_CAPACITY)
@@ -191,3 +191,67 @@ def test_the_python_device_and_the_c_core_agree_on_random_requests(c_device):
             diverged[seed] = found
     summary = "; ".join(f"sequence {s}: {found[0]} (+{len(found) - 1})" for s, found in diverged.items())
     assert not diverged, f"{len(diverged)} of {SEQUENCES} sequences diverge: {summary}"
+
+
+def _setpoints_body(twins: Twins, times_s, q_rows) -> bytes:
+    """SETPOINTS at rest speeds with the weight's feedforward (the device's own gravity model)."""
+    now_us = int(round(twins.py.time * 1e6))
+    rows = []
+    for t, q in zip(times_s, q_rows):
+        rows.append(
+            P.Setpoint(
+                (now_us + int(round(t * 1e6))) & 0xFFFFFFFF,
+                tuple(int(v) for v in np.round(np.asarray(q) * COUNTS_PER_RAD)),
+                (0, 0, 0),
+                tuple(int(v) for v in np.round(twins.py.gravity_voltage(np.asarray(q)) * 1000)),
+            )
+        )
+    return P.pack_setpoints(rows)
+
+
+def _past_the_limit(lib, joint: int) -> Twins:
+    """Both devices enabled (streaming) with ``joint`` 0.04 rad past its upper limit, as a stop
+    may leave it, held there 0.3 s."""
+    q0 = np.array([0.0, 0.6, -0.5])
+    q0[joint] = PARAMS.upper_limits[joint] + 0.04
+    twins = Twins(lib, np.random.default_rng(joint), 1000, q0)
+    twins.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, twins.py.epoch))
+    twins.tick(300)
+    return twins
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_a_joint_left_past_its_limit_comes_back_inside_and_never_goes_farther(c_device, joint):
+    """Issue 24, 6: a stop leaves a joint up to 0.05 rad past its limit, and every ENABLE then
+    stopped again. Both devices, in lockstep: enabled 0.04 rad past its upper limit the joint
+    holds there; setpoints farther out are refused; setpoints back inside are taken and the
+    arm comes in; and pushed farther out by a hand, it trips LIMIT."""
+    from manip.motion.trajectory import rest_to_rest
+
+    twins = _past_the_limit(c_device, joint)
+    assert not twins.py.flags.latched, twins.py.cause  # it holds where it was, past the limit
+    start = twins.py.measured()[0]
+    farther = start.copy()
+    farther[joint] += 0.02
+    twins.request(MsgType.SETPOINTS, _setpoints_body(twins, [0.5], [farther]))
+    assert len(twins.py.buffer) == 0  # refused: farther out
+    inside = start.copy()
+    inside[joint] = PARAMS.upper_limits[joint] - 0.3  # the elbow's PID alone needs an error that beats its friction
+    plan = rest_to_rest([start, inside], 1.0, 50.0)
+    for k in range(0, len(plan.t), 14):
+        twins.request(MsgType.SETPOINTS, _setpoints_body(twins, 0.05 + plan.t[k : k + 14], plan.q[k : k + 14]))
+    assert len(twins.py.buffer) == len(plan.t)  # taken: back inside
+    for _ in range(16):
+        twins.tick(100)
+        twins.request(MsgType.HEARTBEAT, b"")  # the host is there
+    assert not twins.py.flags.latched, twins.py.cause
+    assert twins.motors.q[joint] < PARAMS.upper_limits[joint] - 0.05  # inside again
+    assert twins.divergences == [], twins.divergences[:3]
+
+    pushed = _past_the_limit(c_device, joint)
+    pushed.motors.external_torque[joint] = 3.0  # [N m] outward: the hold gives, more than its slack
+    for _ in range(10):
+        pushed.tick(100)
+        pushed.request(MsgType.HEARTBEAT, b"")
+    assert pushed.py.flags & P.Flag.LIMIT and "reached its limit" in pushed.py.cause
+    assert pushed.divergences == [], pushed.divergences[:3]

@@ -144,3 +144,14 @@ def test_every_shipped_file_loads():
     for path in DESCRIPTION_DIR.glob("*.yaml"):
         p = load_params(path)
         assert math.isfinite(p.gravity)
+
+
+def test_a_motion_may_come_back_inside_the_limits_never_go_farther_out():
+    import numpy as np
+
+    from manip.model.limits import first_violation_coming_back
+
+    lower, upper = np.array([-1.0]), np.array([1.0])
+    assert first_violation_coming_back([[1.05], [1.04], [1.0], [0.5]], lower, upper) is None
+    assert first_violation_coming_back([[1.05], [1.04], [1.045]], lower, upper).row == 2  # out again
+    assert first_violation_coming_back([[0.5], [1.01]], lower, upper).row == 1  # inside: the limits hold

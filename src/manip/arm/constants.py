@@ -30,6 +30,13 @@ REST_WINDOW = 50  #: [ticks] a stopping arm is at rest when no joint moved more 
 REST_MOTION = 5e-4  #: [rad] within the last REST_WINDOW ticks (5 encoder counts of manip3)
 SETTLE_TIMEOUT = 1.0  #: [s] after the deceleration, the hold is latched even if not at rest
 VELOCITY_MARGIN = 1.25  #: a joint faster than this x its velocity limit is stopped (plans keep within 1 x)
+#: [rad] a joint past its position limit (a stop ends up to 0.05 rad beyond it) may be
+#: enabled there, up to this far out, and move back inside, and only that: once it moves out
+#: by more than LIMIT_SLACK from the farthest-in point it reached, it trips LIMIT
+LIMIT_OVERTRAVEL = 0.1
+#: [rad] what a hold may give outward there (a hold on a plant 15 % heavier than its model
+#: sags 10-16 mrad: bench/bench_safety.py holds)
+LIMIT_SLACK = 0.02
 
 # What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
 SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)

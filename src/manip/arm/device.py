@@ -40,6 +40,8 @@ from manip.arm.constants import (
     ACCELERATION_MARGIN,
     AT_REST,
     BUFFER_CAPACITY,
+    LIMIT_OVERTRAVEL,
+    LIMIT_SLACK,
     REST_MOTION,
     REST_WINDOW,
     SETPOINT_HORIZON_S,
@@ -132,6 +134,7 @@ class Device:
         self._hold: SetpointSI | None = None  #: the pose a latched protective stop holds
         self._rest_window: deque[np.ndarray] = deque(maxlen=REST_WINDOW)
         self._speed = np.zeros(self.n)
+        self._overtravel = np.zeros(self.n)  #: [rad] how far past its limit each joint may be (_check_limits)
         self._previous = self._reading(np.zeros(self.n, dtype=np.int64) if counts is None else counts)
 
     # ------------------------------------------------------------------ time and state
@@ -217,6 +220,7 @@ class Device:
         self.buffer.clear()
         # streaming starts by holding where the arm is: never from a stale setpoint
         self._last_setpoint = self._hold_at(self._previous)
+        self._allow_overtravel(self._previous)
         # direct mode: the arm's weight is carried until the host's first VOLTAGES
         self.voltage_command = self._last_setpoint.u_ff.copy()
         if not device_was_holding:
@@ -291,6 +295,7 @@ class Device:
             self.flags = (self.flags | Flag.STREAMING) & ~Flag.FREE_DRIVE
             self.buffer.clear()
             self._last_setpoint = SetpointSI(self.time, self._hold.q, self._hold.dq, self._hold.u_ff)
+            self._allow_overtravel(self._previous)
         elif not self.enabled:  # cut drives stay off, and nothing stale survives
             self.buffer.clear()
             self._last_setpoint = None
@@ -352,7 +357,7 @@ class Device:
                 return Refusal(
                     ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
                 )
-            refusal = self._outside_limits(sp) or self._implausible(sp, previous, since)
+            refusal = self._outside_limits(sp, previous) or self._implausible(sp, previous, since)
             if refusal:
                 return refusal
             last_t, previous, since = sp.t, sp, sp.t
@@ -361,14 +366,17 @@ class Device:
         self.buffer.extend(setpoints)
         return None
 
-    def _outside_limits(self, sp: SetpointSI) -> Refusal | None:
+    def _outside_limits(self, sp: SetpointSI, previous: SetpointSI | None) -> Refusal | None:
         """A setpoint beyond a joint's position or velocity limit (one encoder count of slack:
-        the host's values arrive rounded to counts)."""
+        the host's values arrive rounded to counts). Past a position limit, a setpoint no
+        farther out than ``previous`` (the setpoint before it, or the reference followed now)
+        is taken: an arm that a stop left beyond its limit may be brought back inside."""
         slack = self.rad_per_count
-        low, high = sp.q < self.lower - slack, sp.q > self.upper + slack
+        allowed = slack if previous is None else np.maximum(self._past_limits(previous.q), 0.0) + slack
+        out = self._past_limits(sp.q) > allowed
         fast = np.abs(sp.dq) > self.velocity_limits * (1 + 1e-6) + slack
-        if (low | high | fast).any():
-            j = int(np.argmax(low | high | fast))
+        if (out | fast).any():
+            j = int(np.argmax(out | fast))
             name = self.params.joints[j].name
             if fast[j]:
                 return Refusal(
@@ -377,9 +385,14 @@ class Device:
                 )
             return Refusal(
                 ErrorCode.BAD_REQUEST,
-                f"setpoint at t = {sp.t:.3f} s: {name} at {sp.q[j]:+.4f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]",
+                f"setpoint at t = {sp.t:.3f} s: {name} at {sp.q[j]:+.4f} rad, allowed [{self.lower[j]:g}, {self.upper[j]:g}]"
+                + (" (or no farther out than the arm is)" if previous is not None and allowed[j] > slack[j] else ""),
             )
         return None
+
+    def _past_limits(self, q: np.ndarray) -> np.ndarray:
+        """How far (n,) [rad] each joint of pose q lies past its position limit (<= 0: inside)."""
+        return np.maximum(self.lower - q, q - self.upper)
 
     def _implausible(self, sp: SetpointSI, previous: SetpointSI | None, since: float) -> Refusal | None:
         """A setpoint the device cannot mean to follow: due too far ahead of its present or
@@ -623,13 +636,18 @@ class Device:
         )
 
     def _check_limits(self, reading: np.ndarray) -> None:
-        """A protective stop for a joint beyond its position limit, one that could no longer stop
-        before it at its acceleration limit, or one faster than VELOCITY_MARGIN x its velocity
-        limit — in every mode, whatever the host commands."""
+        """A protective stop for a joint past its position limit by more than its allowance,
+        one inside that could no longer stop before its limit at its acceleration limit, or
+        one faster than VELOCITY_MARGIN x its velocity limit — in every mode, whatever the
+        host commands. The allowance is none, but for a joint enabled past its limit (where a
+        stop left it): there it may rest and move back inside, the allowance shrinking with
+        every step in (LIMIT_SLACK of give), and not move out."""
         speed = self._speed
+        past = self._past_limits(reading)
+        self._overtravel = np.where(past > 0, np.minimum(self._overtravel, past + LIMIT_SLACK), 0.0)
+        beyond = past > self._overtravel
         ahead = reading + speed * np.abs(speed) / (2 * self.accel_limits)  # where a stop now would end
-        beyond = (reading < self.lower) | (reading > self.upper)
-        braking = (ahead < self.lower) | (ahead > self.upper)
+        braking = (past <= 0) & ((ahead < self.lower) | (ahead > self.upper))
         fast = np.abs(speed) > self.velocity_limits * VELOCITY_MARGIN
         if not (beyond | braking | fast).any():
             return
@@ -643,6 +661,12 @@ class Device:
             cause = f"joint {name} moved at {speed[j]:+.2f} rad/s, limit {self.velocity_limits[j]:g} rad/s"
         self.protective_stop(cause)
         self.flags |= Flag.LIMIT
+
+    def _allow_overtravel(self, q: np.ndarray) -> None:
+        """Drives enabled (or a hold resumed) at pose q [rad]: a joint past its limit, by up to
+        LIMIT_OVERTRAVEL, may stay there and come back inside (:meth:`_check_limits`)."""
+        past = self._past_limits(q)
+        self._overtravel = np.where((past > 0) & (past <= LIMIT_OVERTRAVEL), past + LIMIT_SLACK, 0.0)
 
     def _stopping_voltage(self, reading: np.ndarray) -> np.ndarray:
         """Track a deceleration to rest at the acceleration limits, hold its end until the arm

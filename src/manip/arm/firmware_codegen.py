@@ -128,6 +128,8 @@ def config_header(params: RobotParams) -> str:
         f"#define SETTLE_TIMEOUT_S {_float(K.SETTLE_TIMEOUT)}",
         f"#define VELOCITY_MARGIN {_float(K.VELOCITY_MARGIN)}",
         f"#define ACCELERATION_MARGIN {_float(K.ACCELERATION_MARGIN)}",
+        f"#define LIMIT_OVERTRAVEL_RAD {_float(K.LIMIT_OVERTRAVEL)}",
+        f"#define LIMIT_SLACK_RAD {_float(K.LIMIT_SLACK)}",
         f"#define SETPOINT_HORIZON_US {int(round(K.SETPOINT_HORIZON_S * 1e6))}",
         f"#define SETPOINT_LATE_US {int(round(K.SETPOINT_LATE_S * 1e6))}",
         f"#define SPEED_FILTER_S {_float(params.control.derivative_filter_time_constant)}",

@@ -49,3 +49,17 @@ def first_violation(values, lower, upper, tolerance: float = 0.0) -> LimitViolat
         return None
     k, j = np.argwhere(bad)[0]
     return LimitViolation(int(k), int(j), float(values[k, j]), float(np.asarray(lower)[j]), float(np.asarray(upper)[j]))
+
+
+def first_violation_coming_back(values, lower, upper, tolerance: float = 0.0) -> LimitViolation | None:
+    """As :func:`first_violation` for positions (N, n) along a motion that may start past a
+    limit (where a stop left the arm): a joint past its limit may stay or move back inside,
+    never farther out than it has already been; inside, the limits hold as ever."""
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    past = np.maximum(np.asarray(lower) - values, values - np.asarray(upper))
+    allowed = np.minimum.accumulate(np.maximum(past, 0.0), axis=0)  # the farthest-in point so far
+    bad = past > allowed + tolerance
+    if not bad.any():
+        return None
+    k, j = np.argwhere(bad)[0]
+    return LimitViolation(int(k), int(j), float(values[k, j]), float(np.asarray(lower)[j]), float(np.asarray(upper)[j]))

@@ -175,13 +175,15 @@ class Trajectory:
         """The same movement sampled at another rate [Hz]."""
         return Trajectory(self.evaluator, self.duration, rate, self.n_joints)
 
-    def check(self, params, tolerance: float = 1e-9) -> None:
+    def check(self, params, tolerance: float = 1e-9, from_outside: bool = False) -> None:
         """Refuse (raise :class:`TrajectoryError`) a trajectory that leaves the joint limits.
 
         Checks position, velocity and acceleration limits at every sample and, for
         polynomial segments, at their analytic extrema between samples (so a plan shorter
         than a sample period cannot hide its speed); says the first time and joint where
-        one is exceeded.
+        one is exceeded. ``from_outside``: the trajectory may start past a position limit
+        (an ease-in from where a stop left the arm) and come back inside, never going
+        farther out (:func:`manip.model.limits.first_violation_coming_back`).
         """
         if self.n_joints != params.n_joints:
             raise TrajectoryError(f"the trajectory has {self.n_joints} joints, {params.name} has {params.n_joints}")
@@ -209,7 +211,10 @@ class Trajectory:
         )
         first = None  # the earliest violation of any kind
         for what, values, lo, hi, unit in checks:
-            bad = limits.first_violation(values, lo, hi, tolerance)
+            if what == "position" and from_outside:
+                bad = limits.first_violation_coming_back(values, lo, hi, tolerance)
+            else:
+                bad = limits.first_violation(values, lo, hi, tolerance)
             if bad is not None and (first is None or bad.row < first[0]):
                 first = (bad.row, bad.joint, what, bad.value, bad.lower, bad.upper, unit)
         if first is not None:

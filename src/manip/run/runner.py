@@ -245,7 +245,7 @@ class Runner:
         if not np.isfinite(state.q).all():
             raise ArmRefused("the arm reports a non-finite position")
         plan = ease_in(state.q, scaled(trajectory, opts.speed), opts.ease_in_speed)
-        plan.check(self.arm.params)
+        plan.check(self.arm.params, from_outside=True)  # an arm a stop left past a limit comes back
         log = RunLog(opts.log_path, self.arm.params.joint_names)
         try:
             control = control or RunControl()
