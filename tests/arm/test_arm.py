@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -384,6 +385,39 @@ def test_goto_command_through_the_emulator(emulator):
     )
     assert out.returncode == 0, out.stderr
     assert "reached in" in out.stdout and "serial arm" in out.stdout
+
+
+def test_a_latched_arm_names_its_cause_and_manip_reset_clears_it(emulator, robot, tmp_path):
+    """Issue 24, 7: after a latched stop `manip goto` said "reset it first" and no command
+    reset it; the cause the device's flags carry was not named. Now goto names it from the
+    flags and says how to clear it, and `manip reset --port` shows the state, clears it
+    (quoting the epoch), and the arm holds where it was; goto then runs."""
+    port, _ = emulator
+
+    def manip(*args):
+        env = os.environ | {"MANIP_LOGS": str(tmp_path / "logs")}
+        return subprocess.run(
+            [sys.executable, "-m", "manip_apps.cli", *args], capture_output=True, text=True, timeout=60, env=env
+        )
+
+    with serial_arm(port, robot) as arm:
+        arm.enable(Mode.STREAMING)
+        arm.emergency_stop()
+    refused = manip("goto", "0.1", "0.2", "-0.2", "--port", port)
+    assert refused.returncode == 1
+    assert "emergency stop: drives cut" in refused.stderr and "manip reset" in refused.stderr
+    out = manip("reset", "--port", port)
+    assert out.returncode == 0, out.stderr
+    assert "latched: emergency stop" in out.stdout and "reset (epoch" in out.stdout and "ESTOP" in out.stdout
+    assert "drives off" in out.stdout  # an emergency stop's cut drives stay off until ENABLE
+    with serial_arm(port, robot) as arm:
+        assert not arm.read_state().stopped
+    assert manip("goto", "0.1", "0.2", "-0.2", "--port", port).returncode == 0
+    with serial_arm(port, robot) as arm:
+        arm.protective_stop()
+    out = manip("reset", "--port", port)
+    assert "latched: protective stop" in out.stdout and "holding the pose, drives on" in out.stdout
+    assert "nothing to reset" in manip("reset", "--port", port).stdout
 
 
 def test_vanished_port_is_a_clear_error(robot, tmp_path):

@@ -43,6 +43,34 @@ class ArmState:
     def stopped(self) -> bool:
         return self.flags.latched
 
+    @property
+    def stop_cause(self) -> str:
+        """Why a latched stop holds, in words: the device's own text where it sends one (the
+        simulated arm), else what its flags say (a serial arm's STATE carries no text)."""
+        if not self.stopped:
+            return ""
+        return self.cause or describe_stop(self.flags)
+
+
+#: what each flag of a latched stop says, most specific first
+_STOP_WORDS = (
+    (Flag.ESTOP, "emergency stop: drives cut"),
+    (Flag.FAULT, "device fault: drives cut"),
+    (Flag.LIMIT, "joint limit"),
+    (Flag.UNDERRUN, "the setpoint buffer ran dry while the arm moved"),
+    (Flag.WATCHDOG, "watchdog: the host went silent"),
+)
+
+
+def describe_stop(flags: Flag) -> str:
+    """A latched stop's cause from the device's flags (docs/protocol.md, Flags)."""
+    for flag, words in _STOP_WORDS:
+        if flags & flag:
+            return words
+    if flags & Flag.STOPPING:
+        return "protective stop: decelerating"
+    return "protective stop: holding the pose"
+
 
 class Clock:
     """Wall-clock time for arms that run in real time."""

@@ -43,6 +43,8 @@ OVERRUN_SLACK = 0.5
 #: direct mode: a VOLTAGES reply older than this many periods (the host stalled after it) is
 #: not used; the cycle reads a fresh state instead (two round trips, that cycle only)
 STALE_REPLY = 1.5
+#: how a user clears a latched stop (it never moves the arm)
+RESET_HINT = "reset it first (`manip reset`, with --port for a serial arm; ctrl+r in the app)"
 #: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
 #: after sending it (before the queue has filled) must not leave the device without setpoints
 START_LEAD = 0.15
@@ -241,7 +243,7 @@ class Runner:
         trajectory.check(self.arm.params)
         state = self.arm.read_state()
         if state.stopped:
-            raise ArmRefused(f"the arm is stopped ({state.cause or 'latched stop'}): reset it first")
+            raise ArmRefused(f"the arm is stopped ({state.stop_cause}): {RESET_HINT}")
         if not np.isfinite(state.q).all():
             raise ArmRefused("the arm reports a non-finite position")
         plan = ease_in(state.q, scaled(trajectory, opts.speed), opts.ease_in_speed)

@@ -1,4 +1,4 @@
-"""``manip emulator`` and ``manip goto``."""
+"""``manip emulator``, ``manip goto`` and ``manip reset``."""
 
 from __future__ import annotations
 
@@ -122,6 +122,41 @@ def run_goto(args) -> int:
     return 0
 
 
+def _state_lines(state, names) -> list[str]:
+    q = ", ".join(f"{n} {v:+.4f}" for n, v in zip(names, state.q))
+    flags = " ".join(f.name for f in type(state.flags) if f in state.flags and f.name) or "none"
+    return [f"  flags: {flags}; epoch {state.epoch}", f"  q [rad]: {q}"]
+
+
+def run_reset(args) -> int:
+    """Show the latched stop, then clear it (quoting the epoch just read): the arm goes on
+    holding the same pose, unlatched; it never moves. Drives a stop cut stay off."""
+    import time
+
+    from manip.arm import open_arm
+    from manip.arm.protocol import Flag
+    from manip.model.params import load_params
+
+    params = load_params(args.robot)
+    with open_arm(params, args.port) as arm:
+        state = arm.read_state()
+        print(f"the arm on {args.port}:" if args.port else "the simulated arm (this process's own):")
+        print("\n".join(_state_lines(state, params.joint_names)))
+        if not state.stopped:
+            print("nothing to reset: no stop is latched")
+            return 0
+        print(f"  latched: {state.stop_cause}")
+        deadline = time.monotonic() + 5.0
+        while state.flags & Flag.STOPPING and time.monotonic() < deadline:  # a RESET waits for the hold
+            time.sleep(0.05)
+            state = arm.read_state()
+        after = arm.reset()
+        held = "holding the pose, drives on" if after.enabled else "drives off (ENABLE, or run a movement, to hold)"
+        print(f"reset (epoch {state.epoch}): {held}")
+        print("\n".join(_state_lines(after, params.joint_names)))
+    return 0
+
+
 def add_parsers(sub) -> None:
     """Its subcommands and their options."""
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
@@ -187,3 +222,15 @@ def add_parsers(sub) -> None:
     p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
     p.add_argument("--log", help="CSV log of every cycle")
     p.set_defaults(func=run_goto)
+
+    p = sub.add_parser(
+        "reset",
+        help="clear a latched stop (it never moves the arm)",
+        description="Show the arm's state and the stop that holds it (emergency stop, watchdog, joint limit, "
+        "underrun, fault, protective stop), then clear it, quoting the epoch just read: a held arm goes on holding "
+        "its pose, unlatched; drives a stop cut stay off. After a limit stop a joint may rest past its limit: a "
+        "goto or a movement inside brings it back.",
+    )
+    robot_arg(p)
+    p.add_argument("--port", help="serial port of the arm (or the emulator's pty); default: the simulated arm")
+    p.set_defaults(func=run_reset)

@@ -237,8 +237,9 @@ class ArmWorker(threading.Thread):
         self.connected_teacher.control = self.control
         names = self.robot.joint_names
         try:
-            if isinstance(command, MOVES) and self.connected_arm.read_state().stopped:
-                self._update(message="the arm is stopped: press ctrl+r to reset it first", error=True)
+            state = self.connected_arm.read_state() if isinstance(command, MOVES) else None
+            if state is not None and state.stopped:
+                self._update(message=f"the arm is stopped ({state.stop_cause}): press ctrl+r to reset it", error=True)
                 return
             match command:
                 case Reset():
