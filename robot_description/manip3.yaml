@@ -84,7 +84,8 @@ links:
     com: {value: [0.0242, -0.0136, -0.0433], unit: m, source: "Table 14 moved to the proximal frame (parameters.md §4)"}
     inertia: {value: [0.0021, 0.0021, 0.00001, 0.0, 0.0, 0.0], unit: kg m^2, source: "Table 13"}
 
-# DC gear-motors, joint-side values of I*ddphi = k_phi*(u - c_phi*dphi)/R - b*dphi - T*sign(dphi) + M_load
+# DC gear-motors, values at their output shafts of I*ddphi = k_phi*(u - c_phi*dphi)/R - b*dphi - T*sign(dphi) + M_load
+# (a further gear_ratio N to the joint: friction b N^2, T N at the joint; docs/parameters.md §6)
 # (eq. 3.18-3.20, 5.1-5.13).
 drives:
   P1P2_original:

@@ -125,3 +125,35 @@ def test_bad_number_in_measurements(tmp_path):
     path = write(tmp_path, text + "no_load_runs:\n  resistance_ohm: 0.8\n  rows: []\n")
     with pytest.raises(ParameterError, match="finite"):
         read_motor_tests(path)
+
+
+def test_one_reading_of_the_drives_friction_through_a_gear_of_1_5(tmp_path):
+    """Issue 24, 8: the plant read b and T as joint-side values, Drive, the device's stopping
+    voltage and the firmware as drive-side ones (x N^2, x N): with a transmission of 1.5 they
+    differed. Now, at rest speed excepted, the voltage the device feeds forward to hold a
+    moving joint against gravity and friction makes the plant's drives deliver exactly that
+    load, and the plant's friction is Drive's."""
+    from manip.arm.device import Device
+    from manip.model.dynamics.gravity import GravityModel
+    from manip.model.params import DESCRIPTION_DIR
+    from manip.sim import plant_kernels
+    from manip.sim.plant import Plant
+
+    text = (DESCRIPTION_DIR / "manip3.yaml").read_text(encoding="utf-8")
+    geared = text.replace("gear_ratio: {value: 1.0,", "gear_ratio: {value: 1.5,")
+    assert geared.count("value: 1.5,") == 3
+    (tmp_path / "geared.yaml").write_text(geared, encoding="utf-8")
+    params = load_params(tmp_path / "geared.yaml")
+    plant, device = Plant.build(params), Device(params)
+    gravity = GravityModel.from_params(params)
+    rng = np.random.default_rng(15)
+    P = plant.P
+    for _ in range(20):
+        q = rng.uniform(-1.0, 1.0, 3)
+        dq = rng.choice([-1, 1], 3) * rng.uniform(0.3, 2.0, 3)  # far from the smooth sign's 0.01 rad/s
+        u = device.stopping_voltage(q, dq, np.zeros(3))
+        drive_torque = P[plant_kernels.ROW_MOTOR_GAIN] * u - P[plant_kernels.ROW_EMF_DAMPING] * dq
+        friction = P[plant_kernels.ROW_VISCOUS] * dq + P[plant_kernels.ROW_COULOMB] * np.tanh(dq / 0.01)
+        assert np.allclose(drive_torque - friction, gravity.torque(q), atol=1e-9)
+        for j, joint in enumerate(params.joints):
+            assert Drive(joint.drive).friction_torque(dq[j]) == pytest.approx(friction[j], abs=1e-9)

@@ -63,9 +63,14 @@ DRIVE_FRICTION_SET = "drive"
 
 @dataclass(frozen=True)
 class DriveParams:
-    """A DC gear-motor, joint-side values (eq. 3.18-3.20, 5.1-5.13).
-
+    """A DC gear-motor (eq. 3.18-3.20, 5.1-5.13), its values at its output shaft (the
+    gearbox's output, where the thesis measured them):
     ``I ddphi = k_phi (u - c_phi dphi)/R - b dphi - T sign(dphi) + M_load``.
+
+    A further transmission ``gear_ratio`` N between that shaft and the joint (1 for manip3)
+    turns the shaft N times per joint turn: at the joint the drive's friction is b N^2 and
+    T N, its rotor inertia I N^2, its torque N times the shaft's (docs/parameters.md §6).
+    Friction *sets* (:class:`FrictionSet`) are joint-side torques, eq. 3.17.
     """
 
     name: str
@@ -330,10 +335,12 @@ def _check_inertia(node: Node, inertia: tuple[float, ...], precision: float) -> 
 def _read_friction(node: Node, joints: tuple[JointParams, ...]) -> tuple[dict[str, FrictionSet], str, float]:
     n = len(joints)
     sets: dict[str, FrictionSet] = {
+        # the drives' own b and T are at their output shafts; at the joint, through a further
+        # transmission N, they are b N^2 and T N (docs/parameters.md §6)
         DRIVE_FRICTION_SET: FrictionSet(
             DRIVE_FRICTION_SET,
-            tuple(j.drive.viscous for j in joints),
-            tuple(j.drive.coulomb for j in joints),
+            tuple(j.drive.viscous * j.drive.gear_ratio**2 for j in joints),
+            tuple(j.drive.coulomb * j.drive.gear_ratio for j in joints),
         )
     }
     sets_node = node.child("sets")
