@@ -295,10 +295,11 @@ static bool outside_limits(const struct setpoint *sp, const struct setpoint *pre
 /* A setpoint the device cannot mean to follow (as manip.arm.device._implausible): due beyond
  * the horizon or too far in the past (wrap-safe), a feedforward beyond the supply, or a jump
  * from `previous` (the setpoint before it, or the reference followed now; NULL: none), from
- * the time `since_us`, faster than the velocity limit or a change of speed faster than the
- * acceleration limit allows (with their margins and two counts of slack). NULL when fine. */
+ * the time `since_us` and over `span_us` at least, faster than the velocity limit or a change
+ * of speed faster than the acceleration limit allows (with their margins and two counts of
+ * slack). NULL when fine. */
 static const char *implausible(const struct device *d, const struct setpoint *sp, const struct setpoint *previous,
-                               uint32_t since_us)
+                               uint32_t since_us, int32_t span_us)
 {
     int32_t lead = us_between(now_us(d), sp->t_us);
     if (lead > SETPOINT_HORIZON_US || lead < -SETPOINT_LATE_US)
@@ -309,7 +310,7 @@ static const char *implausible(const struct device *d, const struct setpoint *sp
     if (previous == NULL)
         return NULL;
     int32_t span = us_between(since_us, sp->t_us);
-    float dt = (float)(span > (int32_t)TICK_US ? span : (int32_t)TICK_US) * 1e-6f;
+    float dt = (float)(span > span_us ? span : span_us) * 1e-6f;
     for (int j = 0; j < N_JOINTS; j++) {
         float slack = 2.0f / counts_per_rad(j) / dt;
         if (fabsf(sp->q[j] - previous->q[j]) / dt > VELOCITY_LIMIT[j] * VELOCITY_MARGIN + slack)
@@ -440,9 +441,11 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     struct setpoint previous;
     bool have_previous = true;
     uint32_t since_us = now_us(d);
+    int32_t span_us = SETPOINT_FIRST_SPAN_US;
     if (kept > 0) {
         expand(queued(d, (uint16_t)(kept - 1)), &previous);
         since_us = previous.t_us;
+        span_us = (int32_t)TICK_US;
     } else if (d->has_last) {
         previous = d->last;
     } else {
@@ -461,13 +464,14 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = "a setpoint beyond a joint's position or velocity limit";
             return ERR_BAD_REQUEST;
         }
-        const char *wrong = implausible(d, &sp, have_previous ? &previous : NULL, since_us);
+        const char *wrong = implausible(d, &sp, have_previous ? &previous : NULL, since_us, span_us);
         if (wrong) {
             *why = wrong;
             return ERR_BAD_REQUEST;
         }
         have_last = have_previous = true;
         last_t = since_us = sp.t_us;
+        span_us = (int32_t)TICK_US;
         previous = sp;
     }
     d->count = kept;

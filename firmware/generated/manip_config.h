@@ -25,6 +25,7 @@
 #define LIMIT_SLACK_RAD 0.02f
 #define SETPOINT_HORIZON_US 10000000
 #define SETPOINT_LATE_US 500000
+#define SETPOINT_FIRST_SPAN_US 50000
 #define SPEED_FILTER_S 0.002f
 
 /* per joint: column, shoulder, elbow */

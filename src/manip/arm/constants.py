@@ -46,3 +46,8 @@ SETPOINT_LATE_S = WATCHDOG_STREAMING_S  #: [s] at most this far behind it (a hos
 #: the acceleration limit by this: a pause ramps the plan's rate over 0.3 s on top of the
 #: plan's own acceleration, up to twice the limit
 ACCELERATION_MARGIN = 2.5
+#: [s] the first setpoint of a frame that queues after none is judged against the reference the
+#: device follows now over at least this long: a host's frame arrives tens of ms after it was
+#: planned (a replan's first setpoint may even be due already), so a shorter span would read
+#: the plan's own motion as a jump
+SETPOINT_FIRST_SPAN_S = 0.05

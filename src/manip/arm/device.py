@@ -44,6 +44,7 @@ from manip.arm.constants import (
     LIMIT_SLACK,
     REST_MOTION,
     REST_WINDOW,
+    SETPOINT_FIRST_SPAN_S,
     SETPOINT_HORIZON_S,
     SETPOINT_LATE_S,
     SETTLE_TIMEOUT,
@@ -344,9 +345,9 @@ class Device:
             return Refusal(ErrorCode.BUFFER_FULL, f"the setpoint buffer holds {self.capacity}; {kept} are queued")
         last_t = self.buffer[kept - 1].t if kept else -math.inf
         # what the arm follows before the first new setpoint: the one queued before it, from its
-        # time; else the reference it follows now, from now
+        # time; else the reference it follows now, from now and over SETPOINT_FIRST_SPAN_S at least
         previous = self.buffer[kept - 1] if kept else self._last_setpoint
-        since = previous.t if kept and previous is not None else self.time
+        since, span = (previous.t, self.dt) if kept and previous is not None else (self.time, SETPOINT_FIRST_SPAN_S)
         for sp in setpoints:
             if not sp.q.shape == sp.dq.shape == sp.u_ff.shape == (self.n,):
                 return Refusal(ErrorCode.BAD_REQUEST, f"a setpoint for {sp.q.size} joints; the device has {self.n}")
@@ -357,10 +358,10 @@ class Device:
                 return Refusal(
                     ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
                 )
-            refusal = self._outside_limits(sp, previous) or self._implausible(sp, previous, since)
+            refusal = self._outside_limits(sp, previous) or self._implausible(sp, previous, since, span)
             if refusal:
                 return refusal
-            last_t, previous, since = sp.t, sp, sp.t
+            last_t, previous, since, span = sp.t, sp, sp.t, self.dt
         while len(self.buffer) > kept:
             self.buffer.pop()
         self.buffer.extend(setpoints)
@@ -394,13 +395,14 @@ class Device:
         """How far (n,) [rad] each joint of pose q lies past its position limit (<= 0: inside)."""
         return np.maximum(self.lower - q, q - self.upper)
 
-    def _implausible(self, sp: SetpointSI, previous: SetpointSI | None, since: float) -> Refusal | None:
+    def _implausible(self, sp: SetpointSI, previous: SetpointSI | None, since: float, span: float) -> Refusal | None:
         """A setpoint the device cannot mean to follow: due too far ahead of its present or
         too far behind it (wrap-safe: ``sp.t`` is on the unwrapped clock), a feedforward
         beyond the supply, or a jump from ``previous`` (the setpoint before it, or the
-        reference the device follows), from the time ``since`` [s], faster than the velocity
-        limit or a change of speed faster than the acceleration limit allows (with their
-        margins, and two encoder counts of slack: the values arrive rounded to counts)."""
+        reference the device follows), from the time ``since`` [s] and over ``span`` [s] at
+        least, faster than the velocity limit or a change of speed faster than the
+        acceleration limit allows (with their margins, and two encoder counts of slack: the
+        values arrive rounded to counts)."""
         lead = sp.t - self.time
         if lead > SETPOINT_HORIZON_S or lead < -SETPOINT_LATE_S:
             where = f"{lead:.3f} s ahead" if lead > 0 else f"{-lead:.3f} s in the past"
@@ -415,7 +417,7 @@ class Device:
             )
         if previous is None:
             return None
-        dt = max(sp.t - since, self.dt)
+        dt = max(sp.t - since, span)
         slack = 2 * self.rad_per_count / dt
         speed = np.abs(sp.q - previous.q) / dt
         accel = np.abs(sp.dq - previous.dq) / dt

@@ -132,6 +132,7 @@ def config_header(params: RobotParams) -> str:
         f"#define LIMIT_SLACK_RAD {_float(K.LIMIT_SLACK)}",
         f"#define SETPOINT_HORIZON_US {int(round(K.SETPOINT_HORIZON_S * 1e6))}",
         f"#define SETPOINT_LATE_US {int(round(K.SETPOINT_LATE_S * 1e6))}",
+        f"#define SETPOINT_FIRST_SPAN_US {int(round(K.SETPOINT_FIRST_SPAN_S * 1e6))}",
         f"#define SPEED_FILTER_S {_float(params.control.derivative_filter_time_constant)}",
         "",
         "/* per joint: " + ", ".join(j.name for j in params.joints) + " */",
