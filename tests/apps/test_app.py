@@ -127,11 +127,11 @@ def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             await start_demo(pilot, "demo_wave")
-            await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
+            await settle_unless_starved(pilot, lambda: worker.snapshot.progress[0] > 1.0)
             await pilot.press("space")  # pause ...
-            await settle(pilot, lambda: worker.snapshot.paused)
+            await settle_unless_starved(pilot, lambda: worker.snapshot.paused)
             await pilot.press("space")  # ... and resume
-            await settle(pilot, lambda: not worker.snapshot.paused)
+            await settle_unless_starved(pilot, lambda: not worker.snapshot.paused)
             await pilot.press("escape")  # E-STOP, while the movement runs
             await settle(
                 pilot,
