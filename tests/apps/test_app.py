@@ -69,7 +69,7 @@ async def start_demo(pilot, name: str) -> None:
     await pilot.press("e")
     select(pilot.app.query_one("#run-list"), name)
     await pilot.press("enter")
-    await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+    await settle_unless_starved(pilot, lambda: worker.snapshot.busy.startswith("executing"))
 
 
 def test_teach_save_execute_erase(tmp_path, monkeypatch):
@@ -335,6 +335,7 @@ def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkey
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             await start_demo(pilot, "demo_wave")
+            await settle_unless_starved(pilot, lambda: worker.snapshot.progress[0] > 0.0)  # the run is under way
             app.terminal_lost("the terminal closed (SIGHUP)")
             await pilot.pause(0.1)
         assert not worker.is_alive()
@@ -395,7 +396,10 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
         time.sleep(0.5)
         os.write(master, b"\r")
         _read_until(master, b"executing")
-        time.sleep(0.5)
+        deadline = time.monotonic() + 30.0  # mid-run: once the run has logged a cycle (later under load)
+        while not any(len(p.read_text().splitlines()) > 1 for p in (tmp_path / "logs").glob("*.csv")):
+            assert time.monotonic() < deadline, "the run never logged a cycle"
+            time.sleep(0.05)
     finally:
         os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
     deadline = time.monotonic() + 30.0  # generous: the figure (well under 1 s) is in bench/
