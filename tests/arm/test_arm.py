@@ -270,7 +270,8 @@ def test_realtime_simarm_waits_out_a_frozen_process(robot):
         time.sleep(0.6)  # the whole process frozen for 0.6 s, past the 0.3 s of setpoints
         after = arm.read_state()
         assert not after.flags & Flag.UNDERRUN and after.enabled
-        assert 0.25 <= after.time - before < 0.30 and arm.frozen > 0.3
+        ran = round((after.time - before) * 1000)  # [ticks]: device times are floats
+        assert 250 <= ran < 300 and arm.frozen > 0.3
         time.sleep(0.1)  # a short stall: lived through in full
         assert arm.read_state().time - after.time >= 0.1
 
