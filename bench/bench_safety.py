@@ -27,8 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [
     str(ROOT / "tests" / "apps"),
@@ -39,8 +37,6 @@ import test_app  # noqa: E402
 import test_stops as S  # noqa: E402
 
 from manip import Robot  # noqa: E402
-from manip.arm.protocol import Mode  # noqa: E402
-from manip.arm.simulated import SimulatedDevice  # noqa: E402
 from manip.sim.plant import Mismatch  # noqa: E402
 from manip_apps.tui.commands import Execute, Reset  # noqa: E402
 
@@ -58,45 +54,29 @@ def end(processes: list[subprocess.Popen]) -> None:
 # --------------------------------------------------------------------------- 1. holds
 
 
-def stop_scenarios(robot: Robot, mismatch: Mismatch) -> dict[str, tuple[SimulatedDevice, bool]]:
-    """Each stop cause, brought about on a moving (or guided) arm: (device, host alive)."""
-    out = {}
-    d = S.moving_device(robot, mismatch)
-    d.protective_stop("protective stop requested by the host")
-    out["host STOP"] = (d, True)
-    out["underrun"] = (S.moving_device(robot, mismatch, ticks=600, setpoints=700), True)
-    out["streaming watchdog"] = (S.moving_device(robot, mismatch, ticks=400, queued=800), False)
-    d = SimulatedDevice(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
-    d.enable(Mode.DIRECT)
-    while not d.flags.latched:
-        d.frame_received()
-        d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
-        d.tick()
-    out["joint limit"] = (d, True)
-    d = SimulatedDevice(robot.params, q0=S.RAISED, mismatch=mismatch)
-    d.enable(Mode.FREE_DRIVE)
-    d.motors.external_torque[:] = [0.0, 1.0, 0.0]
-    for _ in range(300):
-        d.frame_received()
-        d.tick()
-    d.motors.external_torque[:] = 0.0
-    out["free-drive watchdog"] = (d, False)
-    return out
-
-
 def holds(robot: Robot) -> None:
-    print("\n1. Drift of the held pose over 10 s after the stop [mrad], column / shoulder / elbow")
-    for label, mismatch in (("nominal plant", Mismatch()), ("plant mass x1.15", Mismatch(mass=1.15))):
+    print(
+        "\n1. Holds after each stop cause [mrad], column / shoulder / elbow: the largest sag in"
+        "\n   the first 2 s, then the drift over the next 10 s (target, issue 24: < 2 mrad)"
+    )
+    plants = (
+        ("nominal plant", Mismatch()),
+        ("plant mass x1.15", Mismatch(mass=1.15)),
+        ("plant mass x0.85", Mismatch(mass=0.85)),
+    )
+    for label, mismatch in plants:
         print(f"  {label}:")
-        d = SimulatedDevice(robot.params, q0=S.RAISED, mismatch=mismatch)
-        d.enable(Mode.STREAMING)
-        print(f"    {'start-up (enabled, idle)':<24} " + " / ".join(f"{v * 1e3:6.3f}" for v in S.drift_over(d)))
-        for cause, (d, alive) in stop_scenarios(robot, mismatch).items():
-            S.run_until_held(d, host_alive=alive)
+        for cause in S.HOLD_CAUSES:
+            d, alive = S.stop_by(cause, robot, mismatch)
+            if cause != "enable":
+                S.run_until_held(d, host_alive=alive)
             held_at = d.time
-            drift = S.drift_over(d, host_alive=alive)
+            sag = S.drift_over(d, 2.0, host_alive=alive)
+            drift = S.drift_over(d, 10.0, host_alive=alive)
             print(
-                f"    {cause:<24} "
+                f"    {cause:<20} sag "
+                + " / ".join(f"{v * 1e3:6.3f}" for v in sag)
+                + "   drift "
                 + " / ".join(f"{v * 1e3:6.3f}" for v in drift)
                 + f"   (held {held_at:.2f} s into the run)"
             )

@@ -73,6 +73,48 @@ static void hold_at(const struct device *d, const float q[N_JOINTS], struct setp
     gravity_voltage(q, sp->u_ff);
 }
 
+/* A new hold starts from the model's gravity alone, its stiffening ramping in. */
+static void forget_hold(struct device *d)
+{
+    memset(d->hold_correction, 0, sizeof d->hold_correction);
+    d->hold_ticks = 0;
+}
+
+/* Motion resumes from a hold: its correction goes into the PID's integral (no voltage step). */
+static void release_hold(struct device *d)
+{
+    if (d->hold_ticks) {
+        pid_absorb(&d->pid, d->hold_correction);
+        forget_hold(d);
+    }
+}
+
+/* Hold pose `hold`: the PID, stiffened by HOLD_STIFFENING (ramped in over HOLD_RAMP_TICKS),
+ * on the model's gravity voltage plus the correction learned so far, which integrates the
+ * error at HOLD_STIFFENING kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
+ * the error's direction, within +-HOLD_CORRECTION_LIMIT_V (as Device._holding). */
+static void holding_voltage(struct device *d, const struct setpoint *hold, float u[N_JOINTS])
+{
+    float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
+    float feedforward[N_JOINTS], error[N_JOINTS];
+    d->hold_ticks++;
+    for (int j = 0; j < N_JOINTS; j++) {
+        error[j] = hold->q[j] - d->position[j];
+        float stiffening = ramp * d->pid.kp[j] * (HOLD_STIFFENING - 1.0f) * error[j];
+        feedforward[j] = hold->u_ff[j] + d->hold_correction[j] + stiffening;
+    }
+    pid_update(&d->pid, hold->q, d->position, feedforward, hold->dq, u);
+    for (int j = 0; j < N_JOINTS; j++) {
+        if (fabsf(u[j]) < SUPPLY_V || u[j] * error[j] < 0.0f) {
+            float gain = d->pid.kp[j] * HOLD_STIFFENING / HOLD_INTEGRAL_TIME_S;
+            float grown = d->hold_correction[j] + gain * error[j] * TICK_S;
+            d->hold_correction[j] = grown > HOLD_CORRECTION_LIMIT_V    ? HOLD_CORRECTION_LIMIT_V
+                                    : grown < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V
+                                                                       : grown;
+        }
+    }
+}
+
 /* How far [rad] joint j at q lies past its position limit (<= 0: inside). */
 static float past_limit(int j, float q)
 {
@@ -170,8 +212,10 @@ enum error_code device_enable(struct device *d, uint8_t mode, uint16_t epoch, co
     d->has_last = true;
     allow_overtravel(d, d->position);
     memcpy(d->voltage_command, d->last.u_ff, sizeof d->voltage_command); /* direct: the weight */
-    if (!device_was_holding)
+    if (!device_was_holding) {
         pid_reset(&d->pid);
+        forget_hold(d);
+    }
     d->last_frame_tick = d->ticks;
     return ERR_NONE;
 }
@@ -197,6 +241,7 @@ static void cut(struct device *d, const char *cause)
     buffer_clear(d);
     d->stopping = false;
     d->holding = false;
+    forget_hold(d);
 }
 
 void device_emergency_stop(struct device *d, const char *cause)
@@ -217,6 +262,7 @@ void device_protective_stop(struct device *d, const char *cause)
         return;
     }
     d->flags |= FLAG_STOPPING;
+    release_hold(d);
     if (d->mode != MODE_STREAMING) /* the device's PID was not running: it takes over now */
         pid_reset(&d->pid);
     d->stopping = true;
@@ -251,6 +297,7 @@ enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)
         buffer_clear(d);
         d->has_last = false;
         pid_reset(&d->pid);
+        forget_hold(d);
         memset(d->voltage_command, 0, sizeof d->voltage_command);
     }
     d->holding = false;
@@ -614,6 +661,14 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
         memset(u, 0, sizeof(float) * N_JOINTS);
         return;
     }
+    bool idle = d->count == 0; /* nothing queued, the last setpoint at rest: a hold */
+    for (int j = 0; j < N_JOINTS; j++)
+        idle = idle && fabsf(reference.dq[j]) <= AT_REST_RAD_S;
+    if (idle) {
+        holding_voltage(d, &reference, u);
+        return;
+    }
+    release_hold(d);
     pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
 }
 
@@ -654,7 +709,7 @@ static void check_limits(struct device *d)
 
 static void hold_voltage(struct device *d, float u[N_JOINTS])
 {
-    pid_update(&d->pid, d->hold.q, d->position, d->hold.u_ff, d->hold.dq, u);
+    holding_voltage(d, &d->hold, u);
 }
 
 static bool at_rest(const struct device *d)
@@ -705,6 +760,7 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
             d->stopping = false;
             d->rest_filled = d->rest_next = 0;
             pid_forget_integral(&d->pid);
+            forget_hold(d);
             d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
             hold_voltage(d, u);
             return;

@@ -68,6 +68,8 @@ struct device {
     float stop_q0[N_JOINTS], stop_v0[N_JOINTS];
     bool holding;             /* the pose a latched protective stop holds */
     struct setpoint hold;
+    float hold_correction[N_JOINTS]; /* V: what the present hold learned its gravity misses */
+    uint32_t hold_ticks;             /* ticks the present hold has run (its stiffening's ramp) */
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     uint16_t rest_filled, rest_next;

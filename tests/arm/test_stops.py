@@ -15,7 +15,6 @@ from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.arm.simulated import SimArm, SimulatedDevice
 from manip.control.controllers import Feedforward
-from manip.model.dynamics.gravity import GravityModel
 from manip.motion.trajectory import rest_to_rest
 from manip.run.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
@@ -190,19 +189,85 @@ def test_only_emergency_stop_direct_watchdog_and_faults_cut_the_drives(robot, ca
     assert d.reset() is None and not d.enabled  # RESET leaves cut drives off
 
 
-def test_mismatched_plant_sags_no_more_than_the_p_term_allows(robot):
-    """With a plant 15 % heavier than the device's model, the hold sags until the P term
-    carries the missing weight: at most the gravity error's voltage over Kp."""
-    mismatch = Mismatch(mass=1.15)
-    d = moving_device(robot, mismatch=mismatch)
-    d.protective_stop("host")
-    run_until_held(d)
-    q = d.measured()[0]
-    true_gravity = GravityModel.from_params(true_params(robot.params, mismatch)).torque(q)
-    error_volts = np.abs(true_gravity - d.gravity.torque(q)) * d.volts_per_newton_metre
-    bound = error_volts / np.array([j.pid.kp for j in robot.params.joints]) + HOLD_DRIFT
-    drift = drift_over(d)
-    assert (drift <= bound).all(), (drift, bound)
+HOLD_CAUSES = ("enable", "host stop", "underrun", "streaming watchdog", "joint limit", "free-drive watchdog")
+
+
+def stop_by(cause: str, robot, mismatch: Mismatch) -> tuple[SimulatedDevice, bool]:
+    """A device brought to a hold by ``cause`` on a plant that differs by ``mismatch``, and
+    whether the host is still there."""
+    if cause == "enable":  # no stop: ENABLE's own hold of the raised arm
+        d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
+        d.enable(Mode.STREAMING)
+        return d, True
+    if cause == "host stop":
+        d = moving_device(robot, mismatch)
+        d.protective_stop("protective stop requested by the host")
+        return d, True
+    if cause == "underrun":
+        return moving_device(robot, mismatch, ticks=600, setpoints=700), True
+    if cause == "streaming watchdog":
+        return moving_device(robot, mismatch, ticks=400, queued=800), False
+    if cause == "joint limit":
+        d = SimulatedDevice(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
+        d.enable(Mode.DIRECT)
+        while not d.flags.latched:
+            d.frame_received()
+            d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
+            d.tick()
+        return d, True
+    assert cause == "free-drive watchdog"
+    d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
+    d.enable(Mode.FREE_DRIVE)
+    d.motors.external_torque[:] = [0.0, 1.0, 0.0]
+    for _ in range(300):
+        d.tick()  # no frames: the watchdog stops the guided arm
+    d.motors.external_torque[:] = 0.0
+    return d, False
+
+
+MISMATCH_HOLD_DRIFT = 2e-3  # [rad] over 10 s after the first 2 s, without a profile (issue 24, 4)
+
+
+@pytest.mark.parametrize("mass", [1.15, 0.85])
+@pytest.mark.parametrize("cause", HOLD_CAUSES)
+def test_holds_on_a_plant_heavier_or_lighter_than_the_model_settle_in_seconds(robot, cause, mass):
+    """Issue 24, 4: a hold on a plant 15 % heavier than the device's model sagged 12-16 mrad
+    and crept back over minutes (the PID's integral time at the shoulder is 17 s). The hold
+    stiffens and learns its gravity's error: within 2 s it has settled, and over the next
+    10 s it moves less than 2 mrad."""
+    d, alive = stop_by(cause, robot, Mismatch(mass=mass))
+    if cause != "enable":
+        run_until_held(d, host_alive=alive)
+        assert d.flags & Flag.STOPPED and d.enabled
+    drift_over(d, 2.0, host_alive=alive)
+    drift = drift_over(d, 10.0, host_alive=alive)
+    assert (drift <= MISMATCH_HOLD_DRIFT).all(), f"{cause}: the hold moved {drift * 1e3} mrad after its first 2 s"
+    assert d.enabled and np.abs(d.hold_correction).max() > 0.05  # it learned something
+
+
+def test_a_run_after_a_hold_starts_without_a_step(robot):
+    """What a hold learned goes into the PID's integral when motion resumes: the voltage
+    does not step between the hold's last tick and the run's first."""
+    d = SimulatedDevice(robot.params, q0=RAISED, mismatch=Mismatch(mass=1.15))
+    d.enable(Mode.STREAMING)
+    for _ in range(3000):
+        d.frame_received()
+        d.tick()
+    learned = d.hold_correction.copy()
+    assert np.abs(learned).max() > 0.1
+    plan = rest_to_rest([d.measured()[0], TARGET], 2.0)
+    t0 = d.time + 0.002
+    assert (
+        d.add_setpoints(
+            [SetpointSI(t0 + t, q, dq, d.gravity_voltage(q)) for t, q, dq in zip(plan.t, plan.q, plan.dq)][:1000]
+        )
+        is None
+    )
+    before = d.applied.copy()
+    d.frame_received()
+    after = d.tick()
+    assert np.abs(after - before).max() < 0.05, (before, after)
+    assert (d.hold_correction == 0).all()
 
 
 def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):

@@ -24,7 +24,7 @@ from manip.arm.device import Device
 from manip.arm.protocol import Mode, MsgType
 from manip.model.params import load_params
 from manip.sim.motors import SimulatedMotors
-from manip.sim.plant import Plant
+from manip.sim.plant import Mismatch, Plant
 
 PARAMS = load_params("manip3")
 N = PARAMS.n_joints
@@ -47,9 +47,9 @@ class Twins:
     """Both devices on one simulated arm (driven by the Python device's voltages): the same
     counts reach both at every tick."""
 
-    def __init__(self, lib, rng: np.random.Generator, start_ticks: int, q0=(0.0, 0.6, -0.5)):
+    def __init__(self, lib, rng: np.random.Generator, start_ticks: int, q0=(0.0, 0.6, -0.5), mismatch=Mismatch()):
         self.lib, self.rng = lib, rng
-        self.motors = SimulatedMotors(Plant.build(PARAMS), q0)
+        self.motors = SimulatedMotors(Plant.build(PARAMS, mismatch), q0)
         counts = self.motors.counts()
         epoch = int(rng.integers(0, 0x10000))
         self.py = Device(PARAMS, counts=counts, buffer_capacity=FIRMWARE_BUFFER_CAPACITY)
@@ -249,9 +249,36 @@ def test_a_joint_left_past_its_limit_comes_back_inside_and_never_goes_farther(c_
     assert twins.divergences == [], twins.divergences[:3]
 
     pushed = _past_the_limit(c_device, joint)
-    pushed.motors.external_torque[joint] = 3.0  # [N m] outward: the hold gives, more than its slack
+    # [N m] outward, more than the stiffened hold gives within its slack (the column's and
+    # shoulder's drives hold 9 N m there: the stiffening's 5 and the correction's 4)
+    pushed.motors.external_torque[joint] = (15.0, 15.0, 3.0)[joint]
     for _ in range(10):
         pushed.tick(100)
         pushed.request(MsgType.HEARTBEAT, b"")
     assert pushed.py.flags & P.Flag.LIMIT and "reached its limit" in pushed.py.cause
     assert pushed.divergences == [], pushed.divergences[:3]
+
+
+@pytest.mark.parametrize("mass", [1.15, 0.85])
+def test_both_devices_hold_a_heavier_or_lighter_arm_alike(c_device, mass):
+    """Issue 24, 4 on both devices, in lockstep: on a plant 15 % heavier (lighter) than their
+    model, ENABLE's hold and then a host STOP's hold settle within 2 s and move less than
+    2 mrad over the next 10 s, the two devices' voltages equal to float precision all along
+    (the correction each integrates included)."""
+    twins = Twins(c_device, np.random.default_rng(7), 1000, (0.3, 1.05, -0.7), Mismatch(mass=mass))
+    twins.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, twins.py.epoch))
+    for phase in ("enable", "host stop"):
+        if phase == "host stop":
+            twins.request(MsgType.STOP, b"")
+        worst = np.zeros(N)
+        for second in range(12):
+            if second == 2:
+                settled = twins.motors.q.copy()
+            for _ in range(10):
+                twins.tick(100)
+                twins.request(MsgType.HEARTBEAT, b"")
+                if second >= 2:
+                    worst = np.maximum(worst, np.abs(twins.motors.q - settled))
+        assert (worst <= 2e-3).all(), f"{phase}: the hold moved {worst * 1e3} mrad after its first 2 s"
+    assert twins.py.flags & P.Flag.STOPPED and twins.py.enabled
+    assert twins.divergences == [], twins.divergences[:3]

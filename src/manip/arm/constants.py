@@ -37,6 +37,21 @@ LIMIT_OVERTRAVEL = 0.1
 #: [rad] what a hold may give outward there (a hold on a plant 15 % heavier than its model
 #: sags 10-16 mrad: bench/bench_safety.py holds)
 LIMIT_SLACK = 0.02
+# A hold (a latched stop's, or a streaming device's with nothing queued) must not sag on an
+# arm heavier or lighter than its model: the plant's friction creeps like a damping of
+# tens of N m s/rad at hold speeds, so the PID's own gains (Table 19) settle a residual
+# gravity error in minutes (bench/bench_safety.py holds). A hold stiffens the PID
+# proportionally, ramped in so that a run's last tracking error is not a voltage step, and
+# integrates what its model's gravity misses.
+HOLD_STIFFENING = 8.0  #: a hold's proportional gain is this x the PID's Kp
+HOLD_RAMP_S = 0.25  #: [s] over which the stiffening ramps in
+HOLD_INTEGRAL_TIME_S = 0.5  #: [s] the hold's integral gain is HOLD_STIFFENING x Kp / this
+#: [V] how far that integral may move a joint's holding voltage from the model's: more than
+#: manip3's whole weight (2.3 V at the outstretched pose), never a runaway
+HOLD_CORRECTION_LIMIT_V = 3.0
+#: [V] how far that correction may move a joint's holding voltage from the model's: more
+#: than manip3's whole weight (2.3 V at the outstretched pose), never a runaway
+HOLD_CORRECTION_LIMIT_V = 3.0
 
 # What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
 SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)

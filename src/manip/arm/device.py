@@ -40,6 +40,10 @@ from manip.arm.constants import (
     ACCELERATION_MARGIN,
     AT_REST,
     BUFFER_CAPACITY,
+    HOLD_CORRECTION_LIMIT_V,
+    HOLD_INTEGRAL_TIME_S,
+    HOLD_RAMP_S,
+    HOLD_STIFFENING,
     LIMIT_OVERTRAVEL,
     LIMIT_SLACK,
     REST_MOTION,
@@ -115,6 +119,14 @@ class Device:
         self.volts_per_newton_metre = self.drives.voltage(np.ones(self.n), 0.0, friction=False, rotor=False)
         self.velocity_limits = params.velocity_limits
         self.pid = PID(params)
+        #: [V/(rad s)] (n,) of the holds' own integral (:meth:`_learn_hold`)
+        self.hold_gain = self.pid.gains[:, 0] * HOLD_STIFFENING / HOLD_INTEGRAL_TIME_S
+        #: [V/rad] (n,) a hold's stiffness on top of the PID's proportional gain
+        self.hold_stiffness = self.pid.gains[:, 0] * (HOLD_STIFFENING - 1.0)
+        #: [V] (n,) what the present hold learned its model's gravity voltage misses
+        self.hold_correction = np.zeros(self.n)
+        self._hold_ticks = 0  #: ticks the present hold has run (its stiffening's ramp)
+        self._hold_ramp_ticks = max(round(HOLD_RAMP_S * self.rate), 1)
         self.watchdog = {Mode.DIRECT: watchdog_direct, Mode.STREAMING: watchdog_streaming}
         self.capacity = buffer_capacity
         self.ticks = 0
@@ -172,6 +184,40 @@ class Device:
         rotors', is left to the PID)."""
         return self.drives.voltage(self.gravity.torque(q), dq, ddq)
 
+    def _learn_hold(self, error: np.ndarray, u: np.ndarray) -> None:
+        """One tick of a hold's integral on its position ``error`` [rad] (n,), given the
+        voltage ``u`` [V] (n,) the drives got: the correction grows at ``hold_gain`` while
+        the output is not saturated in the error's direction (as the PID's integral, no
+        wind-up), within +-HOLD_CORRECTION_LIMIT_V. A hold on an arm heavier or lighter than
+        its model settles in a second instead of the PID's integral time (Kp / Ki: 17 s at
+        manip3's shoulder)."""
+        free = (np.abs(u) < self.supply) | (u * error < 0.0)
+        grown = self.hold_correction + np.where(free, self.hold_gain * error * self.dt, 0.0)
+        self.hold_correction = np.clip(grown, -HOLD_CORRECTION_LIMIT_V, HOLD_CORRECTION_LIMIT_V)
+
+    def _holding(self, hold: SetpointSI, reading: np.ndarray) -> np.ndarray:
+        """Voltages (n,) [V] that hold ``hold``'s pose: the PID, stiffened, on the model's
+        gravity voltage and the correction learned so far."""
+        error = hold.q - reading
+        ramp = min(self._hold_ticks / self._hold_ramp_ticks, 1.0)
+        self._hold_ticks += 1
+        stiffening = ramp * self.hold_stiffness * error
+        u, _ = self.pid.update(hold.q, reading, hold.u_ff + self.hold_correction + stiffening, hold.dq)
+        self._learn_hold(error, u)
+        return u
+
+    def _release_hold(self) -> None:
+        """Motion resumes from a hold: its correction goes into the PID's integral (no step
+        in the voltage; a joint without integral gain drops it)."""
+        if self._hold_ticks:
+            self.pid.absorb(self.hold_correction)
+            self._forget_hold()
+
+    def _forget_hold(self) -> None:
+        """A new hold starts from the model's gravity alone, its stiffening ramping in."""
+        self.hold_correction[:] = 0.0
+        self._hold_ticks = 0
+
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
         """A setpoint that holds pose q [rad] at rest against gravity."""
         q = np.array(q, dtype=float)
@@ -226,6 +272,7 @@ class Device:
         self.voltage_command = self._last_setpoint.u_ff.copy()
         if not device_was_holding:
             self.pid.reset()
+            self._forget_hold()
         self.last_frame_tick = self.ticks
         return None
 
@@ -254,6 +301,7 @@ class Device:
         self.buffer.clear()
         self._stop_plan = None
         self._hold = None
+        self._forget_hold()
 
     def protective_stop(self, cause: str) -> None:
         """Category 2: decelerate at the acceleration limits, then hold the pose, latched.
@@ -268,6 +316,7 @@ class Device:
             self.flags |= Flag.STOPPED
             return
         self.flags |= Flag.STOPPING
+        self._release_hold()
         if self.mode != Mode.STREAMING:  # the device's PID was not running: it takes over now
             self.pid.reset()
         # a joint slower than AT_REST is at rest: no deceleration (a 1e-79 rad/s tail of the
@@ -301,6 +350,7 @@ class Device:
             self.buffer.clear()
             self._last_setpoint = None
             self.pid.reset()
+            self._forget_hold()
             self.voltage_command[:] = 0.0
         # enabled and not stopped: nothing was latched, the arm goes on as it was
         self._hold = None
@@ -604,13 +654,20 @@ class Device:
             self.flags |= Flag.WATCHDOG
 
     def _streaming_voltage(self, reading: np.ndarray) -> np.ndarray:
+        """The PID on the buffer's reference; idle (nothing queued, the last setpoint at
+        rest), a hold that learns its gravity's error (:meth:`_learn_hold`)."""
         t = self.time
         while self.buffer and self.buffer[0].t <= t:
             self._last_setpoint = self.buffer.popleft()
         target = self._target(t)
         if target is None:  # stopping after an underrun
             return np.zeros(self.n)
-        u, _ = self.pid.update(target.q, reading, target.u_ff, target.dq)
+        idle = not self.buffer and np.abs(target.dq).max() <= AT_REST
+        if not idle:
+            self._release_hold()
+            u, _ = self.pid.update(target.q, reading, target.u_ff, target.dq)
+            return u
+        u = self._holding(target, reading)
         return u
 
     def _target(self, t: float) -> SetpointSI | None:
@@ -691,6 +748,7 @@ class Device:
                 self._stop_plan = None
                 self._rest_window.clear()
                 self.pid.forget_integral()
+                self._forget_hold()
                 self.flags = (self.flags | Flag.STOPPED) & ~Flag.STOPPING
                 return self._hold_voltage(reading)
         decelerating = tau < t_stop
@@ -701,5 +759,4 @@ class Device:
     def _hold_voltage(self, reading: np.ndarray) -> np.ndarray:
         hold = self._hold
         assert hold is not None  # set when a protective stop latches
-        u, _ = self.pid.update(hold.q, reading, hold.u_ff, hold.dq)
-        return u
+        return self._holding(hold, reading)

@@ -60,6 +60,11 @@ class Robot:
     """
 
     def __init__(self, params: RobotParams):
+        if not isinstance(params, RobotParams):
+            raise InputError(
+                f"Robot() takes the RobotParams of a loaded file, got {type(params).__name__} {params!r}: "
+                "Robot.load(name_or_path) loads one by name or path"
+            )
         self.params = params
         self.urdf = generate_urdf(params)
         self.model = pin.buildModelFromXML(self.urdf)
