@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -12,6 +14,10 @@ import pytest
 from manip.model.params import DESCRIPTION_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# the user's own arm profile must never reach a test (every command takes it by default);
+# a test that needs one writes it here (manip.folders.config_folder)
+os.environ["MANIP_CONFIG"] = tempfile.mkdtemp(prefix="manip-test-config-")
 
 
 @pytest.fixture(scope="session")

@@ -5,9 +5,11 @@
 | movements (the library) | ``<user data>/manip/movements`` | ``MANIP_LIBRARY`` |
 | run logs | ``<user data>/manip/logs`` | ``MANIP_LOGS`` |
 | caches (generated dynamics code, the meshcat server's address) | ``<user cache>/manip`` | ``MANIP_CACHE_DIR`` |
+| configuration (the arms' profiles) | ``<user config>/manip`` | ``MANIP_CONFIG`` |
 
-``<user data>`` and ``<user cache>`` are the platform's (``platformdirs``): on Linux
-``~/.local/share`` and ``~/.cache``, or ``$XDG_DATA_HOME`` and ``$XDG_CACHE_HOME``.
+``<user data>``, ``<user cache>`` and ``<user config>`` are the platform's
+(``platformdirs``): on Linux ``~/.local/share``, ``~/.cache`` and ``~/.config``, or
+``$XDG_DATA_HOME``, ``$XDG_CACHE_HOME`` and ``$XDG_CONFIG_HOME``.
 """
 
 from __future__ import annotations
@@ -19,7 +21,12 @@ from pathlib import Path
 def _user(kind: str) -> Path:
     import platformdirs
 
-    return Path(platformdirs.user_data_dir("manip") if kind == "data" else platformdirs.user_cache_dir("manip"))
+    folder = {
+        "data": platformdirs.user_data_dir,
+        "cache": platformdirs.user_cache_dir,
+        "config": platformdirs.user_config_dir,
+    }
+    return Path(folder[kind]("manip"))
 
 
 def library_folder() -> Path:
@@ -36,3 +43,8 @@ def cache_folder(part: str = "") -> Path:
     """The cache folder, or its sub-folder ``part``."""
     root = Path(os.environ.get("MANIP_CACHE_DIR") or _user("cache"))
     return root / part if part else root
+
+
+def config_folder() -> Path:
+    """The user's configuration: the arms' profiles (:mod:`manip.arm.profile`)."""
+    return Path(os.environ.get("MANIP_CONFIG") or _user("config"))

@@ -18,6 +18,7 @@ from .commands import (
     library_cmd,
     model_cmd,
     preview_cmd,
+    profile_cmd,
 )
 
 #: the modules of the subcommands, each with its ``add_parsers(sub)``
@@ -30,6 +31,7 @@ COMMANDS = (
     library_cmd,
     app_cmd,
     identify_cmd,
+    profile_cmd,
     preview_cmd,
 )
 

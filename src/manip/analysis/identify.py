@@ -260,6 +260,27 @@ class Estimate:
     residual_rms: float  #: [N m], of the filtered torques
     samples: int
 
+    def physical_problems(self, joint_names, springs=()) -> list[str]:
+        """Why the estimate cannot be an arm's (empty: it can): a friction that is negative by
+        more than two standard errors, a negative rotor inertia; each says what is likely
+        missing. Such an estimate is never written into a profile."""
+        problems = []
+        for j, name in enumerate(joint_names):
+            for what, value, se in (
+                ("viscous friction", self.viscous[j], self.viscous_se[j]),
+                ("Coulomb friction", self.coulomb[j], self.coulomb_se[j]),
+            ):
+                if value < -2.0 * se:
+                    hint = (
+                        "a spring the fit does not have (--spring " + name + ": a cable pulls the column)"
+                        if name not in springs
+                        else "a wrong sign of its motor or encoder, or a log too short to excite it"
+                    )
+                    problems.append(f"{name}: {what} {value:.4g} ± {se:.2g} is negative: likely missing: {hint}")
+            if self.armature[j] < 0.0:
+                problems.append(f"{name}: rotor inertia {self.armature[j]:.4g} kg m^2 is negative")
+        return problems
+
     def as_dict(self, joint_names) -> dict:
         springs = {
             name: {"stiffness": float(k), "stiffness_se": float(ks), "offset": float(c), "offset_se": float(cs)}

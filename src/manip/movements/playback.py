@@ -21,6 +21,7 @@ import datetime as _dt
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +36,11 @@ from manip.movements.library import Library, Movement, MovementError, plan, read
 from manip.run.runner import RunControl, Runner, RunOptions, RunResult
 from manip.run.signals import stop_on_signals
 from manip.run.timeline import SPEED_RANGE
+
+if TYPE_CHECKING:
+    from manip.arm.profile import ArmProfile
+    from manip.model.dynamics.identified import IdentifiedModel
+    from manip.sim.plant import Mismatch
 
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
 
@@ -78,13 +84,17 @@ def play_movement(
     log: bool = True,
     on_cycle: Callable | None = None,
     control: RunControl | None = None,
+    identified: IdentifiedModel | None = None,
 ) -> PlayResult:
-    """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``)."""
+    """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``),
+    the feedforward built on ``identified`` (an arm profile's model) when given."""
     if controller not in CONTROLLERS:
         raise InputError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
-    options = RunOptions(mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path)
+    options = RunOptions(
+        mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path, identified=identified
+    )
     result = Runner(arm, robot, options).run(
         plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control
     )
@@ -174,9 +184,21 @@ def play(
     robot: str = "manip3",
     realtime: bool = False,
     on_cycle: Callable | None = None,
+    profile: ArmProfile | str | None = "default",
+    mismatch: Mismatch | None = None,
 ) -> list[PlayResult]:
-    """Play a movement (by name or file) or a playback script, on the simulated arm or ``port``."""
+    """Play a movement (by name or file) or a playback script, on the simulated arm (its plant
+    under ``mismatch``) or ``port``. ``profile``: the arm profile to use — ``"default"`` the
+    robot's own if it has one (:func:`manip.arm.profile.choose`), a path, ``"none"`` or None
+    for none, or an :class:`~manip.arm.profile.ArmProfile`."""
+    from manip.arm.profile import ArmProfile, choose
+
     robot_model = Robot.load(robot)
+    if isinstance(profile, str):
+        profile = choose(robot_model, None if profile == "default" else profile)
+    assert profile is None or isinstance(profile, ArmProfile)
+    params = profile.params(robot_model.params) if profile else robot_model.params
+    identified = profile.identified if profile else None
     lib = Library(robot_model.params, Path(library) if library else None)
     steps: list[Step]
     folder = None
@@ -192,7 +214,7 @@ def play(
 
     results = []
     control = RunControl()
-    with stop_on_signals(control), open_arm(robot_model.params, port, realtime) as arm:
+    with stop_on_signals(control), open_arm(params, port, realtime, mismatch=mismatch) as arm:
         for step in steps:
             if control.ended:
                 break
@@ -210,6 +232,7 @@ def play(
                 controller if step.controller is None else step.controller,
                 on_cycle=on_cycle,
                 control=control,
+                identified=identified,
             )
             results.append(outcome)
             if not outcome.result.completed:

@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,9 @@ from manip.model.robot import Robot
 from manip.motion.trajectory import Trajectory
 from manip.run.log import RunLog
 from manip.run.timeline import Timeline, ease_in, scaled
+
+if TYPE_CHECKING:
+    from manip.model.dynamics.identified import IdentifiedModel
 
 #: [s] a replanned stream starts this far ahead of the device: the new setpoints must reach it first
 REPLAN_MARGIN = 0.03
@@ -61,6 +65,9 @@ class RunOptions:
     host_period: float = 0.01  #: [s] host cycle in streaming mode
     settle: float = 0.2  #: [s] held at the end before the run counts as finished
     log_path: Path | None = None
+    #: the arm's identified model (its profile's, :mod:`manip.arm.profile`): the dynamic
+    #: feedforward is built on it instead of the parameter file's model
+    identified: IdentifiedModel | None = None
 
 
 class StopCause(enum.Enum):
@@ -398,7 +405,9 @@ class Runner:
         compiles once: seconds that would starve the loop and run the device's buffer dry)."""
         from manip.model.robot import COMPILED_BATCH
 
-        feedforward = Feedforward(self.model, self.options.feedforward)
+        mode = self.options.feedforward
+        identified = self.options.identified if mode == "dynamic" else None
+        feedforward = Feedforward(self.model, mode, identified=identified)
         feedforward.voltages(*plan.at(np.zeros(1)))
         feedforward.voltages(*plan.at(np.linspace(0.0, plan.duration, COMPILED_BATCH)))
         return feedforward

@@ -8,7 +8,7 @@ from pathlib import Path
 from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.errors import InputError
 
-from .options import ANGLE, DURATION, number, robot_arg
+from .options import ANGLE, DURATION, mismatch_args, mismatch_of, number, profile_arg, robot_arg, use_profile
 
 
 def run_emulator(args) -> int:
@@ -22,11 +22,15 @@ def run_emulator(args) -> int:
     if args.firmware is not None:
         from manip.arm import firmware_device
 
-        shaped = (args.mass, args.friction, args.cable_spring, args.watchdog_direct, args.watchdog_streaming)
-        if args.port or shaped != (1.0, 1.0, 0.0, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S):
+        shaped = mismatch_of(args) is not None or (args.watchdog_direct, args.watchdog_streaming) != (
+            WATCHDOG_DIRECT_S,
+            WATCHDOG_STREAMING_S,
+        )
+        if args.port or shaped:
             raise InputError(
                 "--firmware runs the firmware as it is built: its arm, watchdogs and port come from the "
-                "parameter file and QEMU (--port, --mass, --friction, --cable-spring, --watchdog-* are for the Python emulator)"
+                "parameter file and QEMU (--port, --mass, --inertia, --friction, --cable-spring, --watchdog-* are "
+                "for the Python emulator)"
             )
         if args.robot != "manip3":
             raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
@@ -39,7 +43,7 @@ def run_emulator(args) -> int:
 
         options = emulator.EmulatorOptions(
             robot=args.robot,
-            mismatch=Mismatch(mass=args.mass, friction=args.friction, cable_spring=args.cable_spring),
+            mismatch=mismatch_of(args) or Mismatch(),
             port=args.port,
             baudrate=args.baudrate,
             watchdog_direct=args.watchdog_direct,
@@ -71,10 +75,19 @@ def run_goto(args) -> int:
         raise InputError(f"goto needs {robot.nq} joint angles ({', '.join(robot.joint_names)}), got {len(args.q)}")
     target = np.array(args.q, dtype=float)
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
+    mismatch = mismatch_of(args, args.port)
+    profile = use_profile(robot, args.profile)
+    params = profile.params(robot.params) if profile else robot.params
+    options = RunOptions(
+        mode=mode,
+        feedforward=args.controller,
+        log_path=Path(args.log) if args.log else None,
+        identified=profile.identified if profile else None,
+    )
     control = RunControl()
     with (
         stop_on_signals(control),
-        open_arm(robot.params, args.port, realtime=not args.fast) as arm,
+        open_arm(params, args.port, realtime=not args.fast, mismatch=mismatch) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())
@@ -84,10 +97,7 @@ def run_goto(args) -> int:
             else max(1.0, 1.875 * distance / (0.5 * robot.params.velocity_limits.min()))
         )
         plan = rest_to_rest([start.q, target], duration)
-        log = Path(args.log) if args.log else None
-        result = Runner(arm, robot, RunOptions(mode=mode, feedforward=args.controller, log_path=log)).run(
-            plan, control=control
-        )
+        result = Runner(arm, robot, options).run(plan, control=control)
         final = result.final_state
     names = robot.joint_names
     if not result.completed:
@@ -180,14 +190,7 @@ def add_parsers(sub) -> None:
         default=WATCHDOG_STREAMING_S,
         help=f"[s] silence that stops the arm in streaming mode ({WATCHDOG_STREAMING_S:g}; {WATCHDOG_RANGE[0]:g}-{WATCHDOG_RANGE[1]:g})",
     )
-    p.add_argument("--mass", type=number(0.1, 10.0), default=1.0, help="plant mismatch: mass scale (0.1-10)")
-    p.add_argument("--friction", type=number(0.0, 10.0), default=1.0, help="plant mismatch: friction scale (0-10)")
-    p.add_argument(
-        "--cable-spring",
-        type=number(0.0, 100.0),
-        default=0.0,
-        help="plant mismatch: cable spring on joint 1 [N m/rad] (0-100)",
-    )
+    mismatch_args(p, "the emulated plant")
     p.add_argument("--duration", type=number(0.0, 1e6, above=True), help="stop after this many seconds")
     p.add_argument(
         "--firmware",
@@ -221,6 +224,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--duration", type=DURATION, help="[s] of the move (default: from the distance)")
     p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
     p.add_argument("--log", help="CSV log of every cycle")
+    mismatch_args(p)
+    profile_arg(p)
     p.set_defaults(func=run_goto)
 
     p = sub.add_parser(

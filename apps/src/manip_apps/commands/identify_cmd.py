@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from manip.errors import InputError
 
-from .options import SCALE, number, robot_arg
+from .options import mismatch_args, mismatch_of, number, profile_arg, robot_arg, use_profile, write_profile_arg
 
 if TYPE_CHECKING:
     from manip.model.robot import Robot
@@ -31,21 +31,19 @@ def run_identify(args) -> int:
         from manip.arm import open_arm
         from manip.sim import Mismatch
 
+        mismatch = mismatch_of(args, args.port)
+        profile = use_profile(robot, args.profile)
+        params = profile.params(robot.params) if profile else robot.params
+        identified = profile.identified if profile else None
         if args.port:
-            if (args.mass, args.inertia, args.friction, args.cable_spring) != (1.0, 1.0, 1.0, 0.0):
-                raise InputError(
-                    "--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is"
-                )
-            arm, where = open_arm(robot.params, args.port), f"the arm on {args.port}"
-            options = RunOptions(mode=Mode.DIRECT, log_path=out)
+            arm, where = open_arm(params, args.port), f"the arm on {args.port}"
+            options = RunOptions(mode=Mode.DIRECT, log_path=out, identified=identified)
         else:
-            mismatch = Mismatch(
-                mass=args.mass, inertia=args.inertia, friction=args.friction, cable_spring=args.cable_spring
-            )
-            arm = open_arm(robot.params, realtime=False, mismatch=mismatch, q0=traj.q[0])
+            mismatch = mismatch or Mismatch()
+            arm = open_arm(params, realtime=False, mismatch=mismatch, q0=traj.q[0])
             where = f"the simulated arm ({mismatch.describe()})"
             options = RunOptions(
-                mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0
+                mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0, identified=identified
             )  # no stop on a mismatched plant
         with arm:
             result = Runner(arm, robot, options).run(traj)
@@ -57,7 +55,12 @@ def run_identify(args) -> int:
     filtering = ident.Filtering(state_cutoff=args.state_cutoff, regressor_cutoff=args.regressor_cutoff)
     estimate = ident.identify_logs(robot, args.logs, filtering, springs=args.spring)
     model = ident.IdentifiedModel.from_estimate(robot, estimate)
+    problems = estimate.physical_problems(robot.joint_names, args.spring or ())
+    if problems:  # never written: a feedforward built on it would be worse than the file's
+        raise InputError("the identification is not physical, so nothing was written:\n  " + "\n  ".join(problems))
     overlay = model.save(Path(args.out))
+    if args.write_profile is not None:
+        _write_profile(robot, args.write_profile, f"manip identify {' '.join(args.logs)}", identified=model)
     if args.json:
         print(json.dumps(estimate.as_dict(robot.joint_names) | {"overlay": str(overlay)}, allow_nan=False))
         return 0
@@ -97,6 +100,17 @@ def run_identify(args) -> int:
     return 0
 
 
+def _write_profile(robot, where: str, source: str, identified=None, gains=None) -> None:
+    """Put ``identified`` and/or ``gains`` into the arm profile at ``where`` ("" the robot's
+    default), atomically, and print what it changes against the parameter file."""
+    from manip.arm.profile import updated
+
+    profile, old = updated(robot, Path(where) if where else None, source, identified=identified, gains=gains)
+    profile.save(profile.path)
+    print(f"{'updated' if old else 'wrote'} the arm profile {profile.path}; against the parameter file:")
+    print("\n".join(profile.diff(robot.params)))
+
+
 def _combination(terms: dict) -> str:
     """{"a": 1, "b": -0.18} -> "a - 0.18 b"."""
     text = ""
@@ -114,9 +128,12 @@ def run_tune(args) -> int:
     from manip.model.robot import Robot
     from manip.sim import Mismatch
 
-    robot = Robot.load(args.robot)
+    robot = base_robot = Robot.load(args.robot)
+    profile = use_profile(robot, args.profile)
+    if profile is not None and profile.gains is not None:  # the search starts from the arm's own gains
+        robot = Robot(profile.params(robot.params))
     traj = _tune_movement(robot, args.movement, args.library)
-    mismatch = Mismatch(mass=args.mass, friction=args.friction)
+    mismatch = mismatch_of(args) or Mismatch()
     result = tune(robot, traj, args.feedforward, mismatch, args.iterations, workers=args.workers)
     supply = robot.params.control.supply_voltage
     print(
@@ -125,7 +142,7 @@ def run_tune(args) -> int:
     )
     print(
         f"plant: encoder counts, {REAL_ENCODER.noise_std:g} rad noise per reading, one sample of delay, "
-        f"+-{supply:g} V supply; mass x{args.mass:g}, friction x{args.friction:g}"
+        f"+-{supply:g} V supply; {mismatch.describe()}"
     )
     print()
     columns = ("Kp [V/rad]", "Ki [V/(rad s)]", "Kd [V s/rad]", "RMS error [mrad]", "chatter [V]")
@@ -146,7 +163,10 @@ def run_tune(args) -> int:
             print(f"  {line}")
     else:
         print("no gain is on a bound of the search: the optimum is inside them")
-    print("Try new gains on the simulated arm first; they go in the joints' pid entries of the parameter file.")
+    if args.write_profile is not None:
+        _write_profile(base_robot, args.write_profile, f"manip tune {args.movement}", gains=result.new_gains)
+    else:
+        print("Try new gains on the simulated arm first; --write-profile puts them in the arm profile.")
     return 0
 
 
@@ -185,17 +205,8 @@ def add_parsers(sub) -> None:
         default=0,
         help="seed of the excitation's random phases (default 0)",
     )
-    p.add_argument("--mass", type=SCALE, default=1.0, help="excitation plant mismatch: mass scale (0.1-10)")
-    p.add_argument("--inertia", type=SCALE, default=1.0, help="excitation plant mismatch: inertia scale (0.1-10)")
-    p.add_argument(
-        "--friction", type=number(0.0, 10.0), default=1.0, help="excitation plant mismatch: friction scale (0-10)"
-    )
-    p.add_argument(
-        "--cable-spring",
-        type=number(0.0, 100.0),
-        default=0.0,
-        help="excitation plant mismatch: [N m/rad] cable spring on the column (0-100)",
-    )
+    mismatch_args(p, "with --excite, the simulated arm's plant")
+    profile_arg(p)
     p.add_argument(
         "--spring",
         action="append",
@@ -203,6 +214,7 @@ def add_parsers(sub) -> None:
         help="identify a spring (stiffness and offset) on this joint too (repeatable)",
     )
     p.add_argument("--out", default="artifacts/identified.yaml", help="the model overlay file to write")
+    write_profile_arg(p, "the identified model")
     p.add_argument(
         "--state-cutoff", type=number(0.1, 499.0), default=50.0, help="[Hz] zero-phase filter on the positions (50)"
     )
@@ -237,10 +249,9 @@ def add_parsers(sub) -> None:
         default="none",
         help="feedforward beside the PID: none, static (gravity) or dynamic (inverse dynamics + friction)",
     )
-    p.add_argument("--mass", type=SCALE, default=1.0, help="plant mismatch: link masses x this (0.1-10; default 1)")
-    p.add_argument(
-        "--friction", type=number(0.0, 10.0), default=1.0, help="plant mismatch: friction x this (0-10; default 1)"
-    )
+    mismatch_args(p, "the tuning's plant", inertia=False)
+    profile_arg(p)
+    write_profile_arg(p, "the tuned gains")
     p.add_argument(
         "--iterations", type=number(1, 10_000, integer=True), default=250, help="simulations at most (250; 1-10000)"
     )

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .options import SPEED, robot_arg
+from .options import SPEED, mismatch_args, mismatch_of, profile_arg, robot_arg, use_profile
 
 if TYPE_CHECKING:
     from manip.movements.library import Library
@@ -26,6 +26,8 @@ def run_play(args) -> int:
 
     robot = Robot.load(args.robot)
     names = robot.joint_names
+    mismatch = mismatch_of(args, args.port)
+    profile = use_profile(robot, args.profile)
     progress = {"last": -1.0}
 
     def bar(state, reference):
@@ -46,6 +48,8 @@ def run_play(args) -> int:
             args.robot,
             realtime=not args.fast,
             on_cycle=bar,
+            profile=profile,
+            mismatch=mismatch,
         )
     except MovementError as exc:
         print(f"manip play: {exc}", file=sys.stderr)
@@ -121,6 +125,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--controller", choices=["pid", "ff"], default="ff", help="PID alone or PID + feedforward (default)")
     p.add_argument("--library", help="library folder (default: the user's data folder)")
     p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
+    mismatch_args(p)
+    profile_arg(p)
     p.set_defaults(func=run_play)
 
     lib = sub.add_parser(

@@ -68,3 +68,73 @@ def parse_floats(values: Sequence[str], what: str) -> list[float]:
     if not all(math.isfinite(v) for v in numbers):
         raise InputError(f"{what} must be finite numbers, got {' '.join(values)}")
     return numbers
+
+
+def mismatch_args(
+    parser: argparse.ArgumentParser, what: str = "the simulated arm's plant", inertia: bool = True
+) -> None:
+    """``--mass``, ``--inertia``, ``--friction``, ``--cable-spring``: how the simulated arm
+    differs from its parameter file (:class:`manip.sim.Mismatch`)."""
+    parser.add_argument("--mass", type=SCALE, default=1.0, help=f"{what}: link masses x this (0.1-10; default 1)")
+    if inertia:
+        parser.add_argument("--inertia", type=SCALE, default=1.0, help=f"{what}: inertias x this (0.1-10; default 1)")
+    parser.add_argument(
+        "--friction", type=number(0.0, 10.0), default=1.0, help=f"{what}: friction x this (0-10; default 1)"
+    )
+    parser.add_argument(
+        "--cable-spring",
+        type=number(0.0, 100.0),
+        default=0.0,
+        help=f"{what}: a cable's spring on the column [N m/rad] (0-100; default 0)",
+    )
+
+
+def mismatch_of(args, port: str | None = None):
+    """The :class:`manip.sim.Mismatch` the options ask for; None when they ask for none.
+    With a ``port`` any is refused: a real arm is what it is."""
+    from manip.sim import Mismatch
+
+    mismatch = Mismatch(
+        mass=args.mass,
+        inertia=getattr(args, "inertia", 1.0),
+        friction=args.friction,
+        cable_spring=args.cable_spring,
+    )
+    if mismatch == Mismatch():
+        return None
+    if port:
+        raise InputError(
+            "--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is"
+        )
+    return mismatch
+
+
+def profile_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile",
+        metavar="PATH|none",
+        help="the arm profile (identified model, gains) to use: default the robot's own in the config folder "
+        "(manip profile show), 'none' for the parameter file alone",
+    )
+
+
+def use_profile(robot, option: str | None, out=None):
+    """The profile a command uses (:func:`manip.arm.profile.choose`), named on its first line."""
+    import sys
+
+    from manip.arm.profile import choose, describe_choice
+
+    profile = choose(robot, option)
+    print(describe_choice(profile, robot, option), file=out or sys.stdout)
+    return profile
+
+
+def write_profile_arg(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--write-profile",
+        nargs="?",
+        const="",
+        metavar="PATH",
+        help=f"put {what} into the arm profile (default: the robot's own in the config folder), written "
+        "atomically, with what it changes against the parameter file",
+    )

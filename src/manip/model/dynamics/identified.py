@@ -66,11 +66,9 @@ class IdentifiedModel:
         sign = np.tanh(dq / sign_width) if sign_width > 0 else np.sign(dq)
         return tau + self.armature * ddq + self.viscous * dq + self.coulomb * sign + springs
 
-    def save(self, path: Path) -> Path:
-        """The overlay file: friction per joint and the inertial parameter vector, with provenance."""
-        from manip.files import write_atomically
-
-        data = {
+    def as_dict(self) -> dict:
+        """The overlay's content: friction per joint and the inertial parameter vector, with provenance."""
+        return {
             "schema_version": 1,
             "robot": self.robot.name,
             "kind": "identified_model",
@@ -89,20 +87,34 @@ class IdentifiedModel:
             "regressor_theta": self.theta.tolist(),
             "regressor_columns": column_names(self.robot)[: len(self.theta)],
         }
-        write_atomically(Path(path), yaml.safe_dump(data, sort_keys=False))
+
+    def save(self, path: Path) -> Path:
+        """The overlay file (:meth:`as_dict`), written atomically."""
+        from manip.files import write_atomically
+
+        write_atomically(Path(path), yaml.safe_dump(self.as_dict(), sort_keys=False))
         return Path(path)
 
     @classmethod
     def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
         """Read an overlay :meth:`save` wrote, checked key by key (:mod:`manip.model.schema`)."""
-        from manip.model.schema import Node, ParameterError, read_yaml
+        from manip.model.schema import Node, read_yaml
 
         data, _ = read_yaml(Path(path), "identified model")
-        top = Node(data, "", str(path), {})
+        return cls.from_node(robot, Node(data, "", str(path), {}))
+
+    @classmethod
+    def from_node(cls, robot: Robot, top) -> IdentifiedModel:
+        """The model of an overlay's content (:meth:`as_dict`) as a schema node (a file's
+        top, or an arm profile's ``identified`` entry)."""
+        from manip.model.schema import Node
+
         if top.data.get("kind") != "identified_model":
             raise top.error("kind", "not an identified model overlay (manip identify writes them)")
         if top.string("robot") != robot.name:
             raise top.error("robot", f"the model is of {top.string('robot')!r}, this robot is {robot.name!r}")
+        if not isinstance(top.data.get("schema_version"), int):
+            raise top.error("schema_version", "missing or not a number")
 
         def numbers(node: Node, key: str, length: int) -> np.ndarray:
             values = node.list(key, length=length)
@@ -118,6 +130,4 @@ class IdentifiedModel:
             stiffness, offset = numbers(springs, "stiffness", n), numbers(springs, "offset", n)
         else:
             stiffness, offset = np.zeros(n), np.zeros(n)
-        if not isinstance(top.data.get("schema_version"), int):
-            raise ParameterError(path, "schema_version", "missing or not a number")
         return cls(robot, theta, armature, viscous, coulomb, stiffness, offset)

@@ -1,0 +1,267 @@
+"""The arm profile: what was measured on one arm, which every command then uses.
+
+No arm matches its parameter file. A profile holds what was found on the arm itself — its
+identified dynamics, friction and springs (:class:`~manip.model.dynamics.identified.IdentifiedModel`),
+PID gains tuned on that model, and the device it was measured on (the HELLO fields) —
+with the date and what wrote it. It lives in the user's configuration folder, one per
+robot (``<config>/profiles/<robot>.yaml``, :func:`default_path`); ``play``, ``goto``,
+``app``, ``identify --excite`` and ``tune`` take it by default and name it in their first
+line, and ``--profile PATH|none`` chooses another or none (:func:`choose`).
+
+What it changes: the runs' feedforward is built on the identified model instead of the
+parameter file's; the host's PID (direct mode) and the simulated device's run on the
+profile's gains. A device on a serial link keeps its own gains (the protocol sets none).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import yaml
+
+from manip.errors import InputError
+
+if TYPE_CHECKING:
+    from manip.arm.protocol import Hello
+    from manip.model.dynamics.identified import IdentifiedModel
+    from manip.model.params import RobotParams
+    from manip.model.robot import Robot
+
+SCHEMA_VERSION = 1
+GAIN_UNITS = ("V/rad", "V/(rad s)", "V s/rad")
+#: [V/rad, V/(rad s), V s/rad] what a profile's gains may be: finite, >= 0, and no more than these
+GAIN_BOUNDS = (1000.0, 1000.0, 10.0)
+
+
+def default_path(robot_name: str) -> Path:
+    """Where the profile of a robot's arm lives: ``<config>/profiles/<robot>.yaml``."""
+    from manip.folders import config_folder
+
+    return config_folder() / "profiles" / f"{robot_name}.yaml"
+
+
+@dataclass(frozen=True)
+class ArmProfile:
+    """One arm's measured model. ``gains`` (n, 3): Kp [V/rad], Ki [V/(rad s)], Kd [V s/rad]
+    per joint, or None (the parameter file's); ``device``: the HELLO fields of the device it
+    was measured on, or None; ``created``: ISO date and time; ``path``: the file it was
+    read from or written to."""
+
+    robot: str
+    created: str
+    source: str
+    identified: IdentifiedModel | None = None
+    gains: np.ndarray | None = None
+    device: dict | None = None
+    path: Path | None = None
+
+    def __post_init__(self):
+        if self.gains is not None:
+            gains = np.asarray(self.gains, dtype=float)
+            if gains.ndim != 2 or gains.shape[1] != 3:
+                raise InputError(f"a profile's gains are (joints, 3): Kp, Ki, Kd per joint; got shape {gains.shape}")
+            for k, (bound, unit) in enumerate(zip(GAIN_BOUNDS, GAIN_UNITS)):
+                column = gains[:, k]
+                if not (np.isfinite(column).all() and (column >= 0).all() and (column <= bound).all()):
+                    raise InputError(
+                        f"a profile's {('Kp', 'Ki', 'Kd')[k]} must be 0 to {bound:g} {unit}, got {column.tolist()}"
+                    )
+            object.__setattr__(self, "gains", gains)
+
+    # ------------------------------------------------------------------ making one
+
+    @classmethod
+    def new(
+        cls,
+        robot: Robot,
+        source: str,
+        identified: IdentifiedModel | None = None,
+        gains=None,
+        hello: Hello | None = None,
+    ) -> ArmProfile:
+        """A profile made now, of the device that answered ``hello`` (None: not known)."""
+        device = None if hello is None else device_fields(hello)
+        created = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+        if gains is not None and np.asarray(gains).shape[0] != robot.nq:
+            raise InputError(f"gains for {np.asarray(gains).shape[0]} joints; {robot.name} has {robot.nq}")
+        return cls(robot.name, created, source, identified, gains, device)
+
+    # ------------------------------------------------------------------ using it
+
+    def params(self, params: RobotParams) -> RobotParams:
+        """The parameter file's parameters with this profile's gains (for a PID the host or a
+        simulated device runs)."""
+        if self.gains is None:
+            return params
+        from manip.model.params import PIDGains
+
+        joints = tuple(replace(j, pid=PIDGains(*map(float, g))) for j, g in zip(params.joints, self.gains))
+        return replace(params, joints=joints)
+
+    def describe(self) -> str:
+        """One line: the file, when it was made, what it holds."""
+        held = [
+            part
+            for part, present in (("identified dynamics", self.identified), ("gains", self.gains is not None))
+            if present is not None and present is not False
+        ]
+        where = str(self.path) if self.path else "(not saved)"
+        return f"arm profile {where} ({self.created[:10]}, {self.source}): {', '.join(held) or 'nothing measured'}"
+
+    def check_device(self, hello: Hello | None) -> str | None:
+        """Why this profile is not of the device that answered ``hello`` (None: it is, or
+        either is not known)."""
+        if hello is None or self.device is None:
+            return None
+        now = device_fields(hello)
+        changed = [f"{k} {self.device.get(k)} -> {v}" for k, v in now.items() if self.device.get(k) != v]
+        return f"measured on another device ({'; '.join(changed)})" if changed else None
+
+    def diff(self, params: RobotParams) -> list[str]:
+        """What it changes against the parameter file, one line per quantity and joint."""
+        lines = []
+        names = params.joint_names
+        if self.identified is not None:
+            model = self.identified
+            file_friction = params.friction(None)
+            for j, name in enumerate(names):
+                lines.append(
+                    f"  {name}: viscous {file_friction.viscous[j]:.4g} -> {model.viscous[j]:.4g} N m s/rad, "
+                    f"Coulomb {file_friction.coulomb[j]:.4g} -> {model.coulomb[j]:.4g} N m"
+                )
+                if model.stiffness[j] != 0.0:
+                    lines.append(
+                        f"  {name}: spring {model.stiffness[j]:+.4g} N m/rad, offset {model.spring_offset[j]:+.4g} N m (none in the file)"
+                    )
+        if self.gains is not None:
+            for name, joint, gains in zip(names, params.joints, self.gains):
+                old = (joint.pid.kp, joint.pid.ki, joint.pid.kd)
+                if tuple(gains) != old:
+                    lines.append(
+                        f"  {name}: PID "
+                        + ", ".join(f"{a:.4g} -> {b:.4g} {u}" for a, b, u in zip(old, gains, GAIN_UNITS))
+                    )
+        return lines or ["  nothing differs from the parameter file"]
+
+    # ------------------------------------------------------------------ the file
+
+    def as_dict(self) -> dict:
+        data: dict = {
+            "schema_version": SCHEMA_VERSION,
+            "kind": "arm_profile",
+            "robot": self.robot,
+            "created": self.created,
+            "source": self.source,
+        }
+        if self.device is not None:
+            data["device"] = dict(self.device)
+        if self.identified is not None:
+            data["identified"] = self.identified.as_dict()
+        if self.gains is not None:
+            data["gains"] = {"value": self.gains.tolist(), "unit": list(GAIN_UNITS)}
+        return data
+
+    def save(self, path: Path | None = None) -> ArmProfile:
+        """Write it atomically (default: :func:`default_path`); the profile as saved."""
+        from manip.files import write_atomically
+
+        target = Path(path) if path is not None else default_path(self.robot)
+        write_atomically(target, yaml.safe_dump(self.as_dict(), sort_keys=False))
+        return replace(self, path=target)
+
+    @classmethod
+    def load(cls, robot: Robot, path: Path) -> ArmProfile:
+        """Read a profile, checked key by key; a clear error (file, key, line) otherwise."""
+        from manip.model.dynamics.identified import IdentifiedModel
+        from manip.model.schema import Node, read_yaml
+
+        path = Path(path).expanduser()
+        if not path.is_file():
+            raise InputError(f"no arm profile at {path}")
+        data, _ = read_yaml(path, "arm profile")
+        top = Node(data, "", str(path), {})
+        if top.data.get("kind") != "arm_profile":
+            raise top.error("kind", "not an arm profile (manip profile and manip bringup write them)")
+        version = top.raw("schema_version")
+        if version != SCHEMA_VERSION:
+            raise top.error("schema_version", f"this manip reads version {SCHEMA_VERSION}, the file is {version!r}")
+        if top.string("robot") != robot.name:
+            raise top.error("robot", f"the profile is of {top.string('robot')!r}, this robot is {robot.name!r}")
+        identified = IdentifiedModel.from_node(robot, top.child("identified")) if "identified" in top.data else None
+        gains = None
+        if "gains" in top.data:
+            node = top.child("gains")
+            rows = node.list("value", length=robot.nq)
+            for i, row in enumerate(rows):
+                if not isinstance(row, list) or len(row) != 3:
+                    raise node.error(f"value[{i}]", "expected [Kp, Ki, Kd]")
+            gains = np.array(
+                [[node.number(v, f"value[{i}][{k}]") for k, v in enumerate(row)] for i, row in enumerate(rows)]
+            )
+        device = None
+        if "device" in top.data:
+            raw = top.raw("device")
+            if not isinstance(raw, dict):
+                raise top.error("device", "expected the HELLO fields as a mapping")
+            device = dict(raw)
+        try:
+            return cls(robot.name, top.string("created"), top.string("source"), identified, gains, device, path)
+        except InputError as exc:
+            raise top.error("gains", str(exc)) from None
+
+
+def device_fields(hello: Hello) -> dict:
+    """The HELLO fields that identify a device, as a profile records them."""
+    return {
+        "protocol_version": hello.version,
+        "joints": hello.n_joints,
+        "rate_hz": hello.rate_hz,
+        "counts_per_rev": list(hello.counts_per_rev),
+        "supply_mv": hello.supply_mv,
+    }
+
+
+def choose(robot: Robot, option: str | None) -> ArmProfile | None:
+    """The profile a command uses: ``option`` None takes the robot's default one if there is
+    one, ``"none"`` takes none, anything else is the path of one."""
+    if option is not None and option.strip().lower() == "none":
+        return None
+    if option is None:
+        path = default_path(robot.name)
+        return ArmProfile.load(robot, path) if path.is_file() else None
+    return ArmProfile.load(robot, Path(option))
+
+
+def describe_choice(profile: ArmProfile | None, robot: Robot, option: str | None = None) -> str:
+    """The first line of a command: the profile it uses, or that it uses none and why."""
+    if profile is not None:
+        return profile.describe()
+    why = (
+        "--profile none"
+        if option is not None
+        else f"{default_path(robot.name)} does not exist: `manip identify --write-profile` and `manip tune --write-profile` write one"
+    )
+    return f"no arm profile: the parameter file's model and gains ({why})"
+
+
+def updated(
+    robot: Robot, path: Path | None, source: str, identified=None, gains=None, hello=None
+) -> tuple[ArmProfile, ArmProfile | None]:
+    """The profile at ``path`` (default :func:`default_path`) with ``identified`` and/or
+    ``gains`` replaced (a new one if there is none), and the one it replaces (None)."""
+    target = Path(path) if path is not None else default_path(robot.name)
+    old = ArmProfile.load(robot, target) if target.is_file() else None
+    fresh = ArmProfile.new(
+        robot,
+        source if old is None else f"{old.source}; {source}",
+        identified if identified is not None else (old.identified if old else None),
+        gains if gains is not None else (old.gains if old else None),
+        hello,
+    )
+    if hello is None and old is not None:
+        fresh = replace(fresh, device=old.device)
+    return replace(fresh, path=target), old

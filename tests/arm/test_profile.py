@@ -1,0 +1,138 @@
+"""The arm profile (issue 24, 2): written atomically, read back key by key, refused with the
+file, key and line when wrong, taken by default by every command, and worth what it
+claims: on a simulated arm heavier, more inert and with more friction than its file, with
+a cable's spring, the profile identified on that arm brings demo_square's tracking to
+within 2x the nominal arm's."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manip.arm.profile import ArmProfile, choose, default_path
+from manip.errors import InputError
+from manip.model.params import ParameterError
+from manip_apps import cli
+
+MISMATCH = ["--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", "--cable-spring", "1.5"]
+GAINS = [[30.0, 2.0, 0.05], [12.0, 1.0, 0.03], [20.0, 0.5, 0.01]]
+
+
+@pytest.fixture
+def config(tmp_path, monkeypatch):
+    """A config folder of the test's own."""
+    monkeypatch.setenv("MANIP_CONFIG", str(tmp_path / "config"))
+    return tmp_path / "config"
+
+
+def test_a_profile_round_trips_and_gives_its_gains_to_the_parameters(robot, config):
+    profile = ArmProfile.new(robot, "a test", gains=GAINS).save()
+    assert profile.path == default_path("manip3") == config / "profiles" / "manip3.yaml"
+    back = choose(robot, None)  # the default
+    assert back is not None and back.path == profile.path
+    np.testing.assert_array_equal(back.gains, GAINS)
+    params = back.params(robot.params)
+    assert [(j.pid.kp, j.pid.ki, j.pid.kd) for j in params.joints] == [tuple(g) for g in GAINS]
+    assert robot.params.joints[0].pid.kp == 25.0  # the file's own are untouched
+    assert "gains" in back.describe() and "a test" in back.describe()
+    assert any("PID 25 -> 30 V/rad" in line for line in back.diff(robot.params))
+    assert choose(robot, "none") is None
+    assert choose(robot, str(profile.path)).gains is not None
+
+
+def test_no_profile_is_none_and_says_where_one_would_be(robot, config, capsys):
+    assert choose(robot, None) is None
+    assert cli.main(["profile", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "no arm profile" in out and str(config / "profiles" / "manip3.yaml") in out
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ("kind: identified_model\n", "not an arm profile"),
+        ("kind: arm_profile\nschema_version: 9\nrobot: manip3\n", "reads version 1"),
+        ("kind: arm_profile\nschema_version: 1\nrobot: test_rig\ncreated: x\nsource: y\n", "profile is of 'test_rig'"),
+        (
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2], [1, 2, 3]]}\n",
+            "value[1]",
+        ),
+        (
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [-1, 2, 3]]}\n",
+            "Kp must be 0 to 1000",
+        ),
+        (
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [.nan, 2, 3]]}\n",
+            "gains",
+        ),
+        ("kind: [arm_profile\n", "not valid YAML"),
+    ],
+)
+def test_a_bad_profile_is_refused_saying_what_and_where(robot, tmp_path, text, says):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises((ParameterError, InputError)) as err:
+        choose(robot, str(path))
+    assert says in str(err.value) and str(path) in str(err.value)
+
+
+def test_a_missing_profile_is_refused(robot, tmp_path):
+    with pytest.raises(InputError, match="no arm profile at"):
+        choose(robot, str(tmp_path / "nowhere.yaml"))
+
+
+def _play(args, capsys) -> tuple[str, np.ndarray]:
+    """`manip play demo_square --fast ARGS`: its first line and RMS per joint [mrad]."""
+    assert cli.main(["play", "demo_square", "--fast", *args]) == 0
+    out = capsys.readouterr().out.splitlines()
+    rms_line = next(line for line in out if "RMS tracking error" in line)
+    rms = np.array([float(part.split()[-2]) for part in rms_line.split(":", 1)[1].split(",")])
+    return out[0], rms
+
+
+@pytest.fixture(scope="module")
+def excitation(tmp_path_factory):
+    """An excitation log recorded on the mismatched simulated arm."""
+    folder = tmp_path_factory.mktemp("excitation")
+    log = folder / "excitation.csv"
+    assert cli.main(["identify", "--excite", str(log), "--profile", "none", *MISMATCH]) == 0
+    return log
+
+
+def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_nominal(
+    robot, config, excitation, capsys, tmp_path, monkeypatch
+):
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    monkeypatch.chdir(tmp_path)
+    _, nominal = _play(["--profile", "none"], capsys)
+    first, before = _play(MISMATCH, capsys)
+    assert first.startswith("no arm profile")
+    assert (before > 10 * nominal).any()  # the parameter file is not this arm
+
+    # without the cable's spring in the fit the result is not physical: refused, nothing written
+    assert cli.main(["identify", str(excitation), "--write-profile", "--out", str(tmp_path / "a.yaml")]) != 0
+    err = capsys.readouterr().err
+    assert "not physical, so nothing was written" in err and "viscous friction -1." in err and "--spring column" in err
+    assert not default_path("manip3").exists() and not (tmp_path / "a.yaml").exists()
+
+    assert cli.main(["identify", str(excitation), "--spring", "column", "--write-profile"]) == 0
+    written = capsys.readouterr().out
+    assert "wrote the arm profile" in written and "column: spring +1.5" in written
+    first, after = _play(MISMATCH, capsys)
+    assert first.startswith(f"arm profile {default_path('manip3')}")
+    assert (after <= 2.0 * nominal).all(), f"with the profile {after} mrad, nominal {nominal} mrad"
+    _, ignored = _play([*MISMATCH, "--profile", "none"], capsys)
+    np.testing.assert_allclose(ignored, before, rtol=0.02)
+
+
+def test_tune_writes_its_gains_into_the_profile_and_starts_from_them(robot, config, capsys):
+    ArmProfile.new(robot, "a test", gains=GAINS).save()
+    assert cli.main(["tune", "--iterations", "3", "--write-profile"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("arm profile") and "updated the arm profile" in out
+    profile = choose(robot, None)
+    assert profile is not None and profile.gains is not None and "manip tune" in profile.source
+    assert os.path.getsize(Path(profile.path)) > 0
