@@ -458,3 +458,33 @@ def test_the_continuous_jog_goes_both_ways_with_the_status_live(tmp_path, monkey
             await pilot.press("ctrl+q")
 
     asyncio.run(scenario())
+
+
+def test_the_status_bar_names_the_arm_profile_and_its_runs_use_it(tmp_path, monkeypatch):
+    """Issue 24, 2: the app takes the robot's profile by default, names it in its status bar,
+    and builds its runs' feedforward on the profile's model and its simulated device on the
+    profile's gains."""
+    from manip import Robot
+    from manip.arm.profile import ArmProfile
+    from manip.model.dynamics.identified import IdentifiedModel
+
+    monkeypatch.setenv("MANIP_CONFIG", str(tmp_path / "config"))
+    robot = Robot.load("manip3")
+    n = robot.nq
+    model = IdentifiedModel(robot, np.zeros(10 * n), np.zeros(n), np.full(n, 0.03), np.full(n, 0.4))
+    gains = [[30.0, 2.0, 0.05], [12.0, 1.0, 0.03], [20.0, 0.5, 0.01]]
+    ArmProfile.new(robot, "a test", identified=model, gains=gains).save()
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await _ready(pilot)
+            status = str(app.query_one("#status").render())
+            assert "profile manip3.yaml" in status, status
+            np.testing.assert_array_equal(app.worker.identified.viscous, model.viscous)  # read from the file
+            assert app.worker.teacher.options.identified is app.worker.identified
+            assert app.worker.connected_arm.params.joints[0].pid.kp == 30.0
+
+    asyncio.run(scenario())
+    none = build(library=str(tmp_path / "lib"), realtime=False, profile="none")
+    assert none.worker.identified is None and none.connection.endswith("no profile")

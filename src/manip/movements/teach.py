@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from manip.motion.cartesian import Line, cartesian_trajectory
 from manip.motion.trajectory import Segment, Trajectory, quintic_coefficients
 from manip.movements.library import Movement, RecordedPath, Waypoint
 from manip.run.runner import RunControl, Runner, RunOptions, RunResult
+
+if TYPE_CHECKING:
+    from manip.model.dynamics.identified import IdentifiedModel
 
 TEACH_TOOL_SPEED = 0.25  # [m/s] at the tool point
 
@@ -129,13 +133,24 @@ def thin(path: RecordedPath, tolerance: float = 0.01) -> list[Waypoint]:
 class Teacher:
     """Teaching session on one arm: jogs, waypoints, recordings."""
 
-    def __init__(self, arm: Arm, robot: Robot, tool_speed: float = TEACH_TOOL_SPEED, options: RunOptions | None = None):
+    def __init__(
+        self,
+        arm: Arm,
+        robot: Robot,
+        tool_speed: float = TEACH_TOOL_SPEED,
+        options: RunOptions | None = None,
+        identified: IdentifiedModel | None = None,
+    ):
+        """``identified``: the arm profile's model, for the jogs' feedforward (with the
+        default ``options``)."""
         self.arm = arm
         self.robot = robot
         self.tool_speed = tool_speed
         # a stop replans the queue (REPLAN) and acts at once, so the jog's look-ahead only has
         # to outlast the host's gaps
-        self.options = options or RunOptions(mode=Mode.STREAMING, feedforward="dynamic", lookahead=1.0, settle=0.05)
+        self.options = options or RunOptions(
+            mode=Mode.STREAMING, feedforward="dynamic", lookahead=1.0, settle=0.05, identified=identified
+        )
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
         self.control = RunControl()

@@ -41,12 +41,13 @@ class ManipApp(App):
     TITLE = "manip"
     BINDINGS = keys.bindings(keys.EVERYWHERE)
 
-    def __init__(self, arm, robot: Robot, library: Library, connection: str):
+    def __init__(self, arm, robot: Robot, library: Library, connection: str, identified=None):
+        """``identified``: the arm profile's model (None: the parameter file's)."""
         super().__init__()
         self.robot = robot
         self.library = library
         self.connection = connection
-        self.worker = ArmWorker(arm, robot, library, f"connecting to {connection}")
+        self.worker = ArmWorker(arm, robot, library, f"connecting to {connection}", identified)
         self._shown_version = -1
         self._plotted_until = None
         self._plotted_at = 0.0
@@ -236,12 +237,28 @@ class ManipApp(App):
 
 
 def build(
-    port: str | None = None, robot: str = "manip3", library: str | None = None, realtime: bool = True
+    port: str | None = None,
+    robot: str = "manip3",
+    library: str | None = None,
+    realtime: bool = True,
+    profile: str | None = None,
+    mismatch=None,
 ) -> ManipApp:
-    """The app on the simulated arm, or on the serial arm at ``port``."""
+    """The app on the simulated arm (its plant under ``mismatch``), or on the serial arm at
+    ``port``; ``profile``: the arm profile's option (:func:`manip.arm.profile.choose`: None
+    the robot's own if it has one, "none", or a path), named in the status bar."""
     from manip.arm import open_arm
+    from manip.arm.profile import choose
 
     model = Robot.load(robot)
-    connection = f"serial arm on {port}" if port else "simulated arm"
-    arm = lambda: open_arm(model.params, port, realtime)  # noqa: E731  (built in the worker thread)
-    return ManipApp(arm, model, Library(model.params, Path(library) if library else None), connection)
+    chosen = choose(model, profile)
+    params = chosen.params(model.params) if chosen else model.params
+    where = f"serial arm on {port}" if port else "simulated arm" + (f" ({mismatch.describe()})" if mismatch else "")
+    connection = where + (
+        f" · profile {chosen.path.name} ({chosen.created[:10]})" if chosen and chosen.path else " · no profile"
+    )
+    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch)  # noqa: E731  (built in the worker thread)
+    library_folder = Path(library) if library else None
+    return ManipApp(
+        arm, model, Library(model.params, library_folder), connection, chosen.identified if chosen else None
+    )

@@ -101,8 +101,10 @@ class ArmWorker(threading.Thread):
     """``arm`` is an Arm, or a callable making one: it is then built in this thread, so the
     screen appears at once while the arm connects (loading the compiled simulator takes ~1 s)."""
 
-    def __init__(self, arm, robot: Robot, library: Library, connection: str):
+    def __init__(self, arm, robot: Robot, library: Library, connection: str, identified=None):
+        """``identified``: the arm profile's model, for every run's feedforward (None: the file's)."""
         super().__init__(name="manip-arm", daemon=True)
+        self.identified = identified
         self._arm_source = arm
         self.arm: Arm | None = None  #: a LockedArm, once the thread has connected
         self.robot = robot
@@ -207,7 +209,7 @@ class ArmWorker(threading.Thread):
             arm = self._arm_source() if callable(self._arm_source) else self._arm_source
             self.arm = locked = cast(Arm, LockedArm(arm))
             with locked:
-                self.teacher = Teacher(locked, self.robot)
+                self.teacher = Teacher(locked, self.robot, identified=self.identified)
                 self.teacher.on_cycle = self._observe  # the status line lives while jogging
                 self._hold()
                 self._update(connection=self.snapshot.connection.replace("connecting to ", ""), message="ready")
@@ -363,7 +365,14 @@ class ArmWorker(threading.Thread):
             self._update(progress=self.control.progress)
 
         outcome = play_movement(
-            movement, self.connected_arm, self.robot, self.speed, self.controller, on_cycle=cycle, control=self.control
+            movement,
+            self.connected_arm,
+            self.robot,
+            self.speed,
+            self.controller,
+            on_cycle=cycle,
+            control=self.control,
+            identified=self.identified,
         )
         r = outcome.result
         rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
