@@ -73,20 +73,37 @@ static void hold_at(const struct device *d, const float q[N_JOINTS], struct setp
     gravity_voltage(q, sp->u_ff);
 }
 
-/* A new hold starts from the model's gravity alone, its stiffening ramping in. */
+/* A new hold starts from the model's gravity alone, its stiffening ramping in (and nothing
+ * of an earlier one fades on). */
 static void forget_hold(struct device *d)
 {
     memset(d->hold_correction, 0, sizeof d->hold_correction);
     d->hold_ticks = 0;
+    d->fade_ticks = HOLD_RAMP_TICKS;
 }
 
-/* Motion resumes from a hold: its correction goes into the PID's integral (no voltage step). */
+/* Motion resumes from a hold: its correction fades out over HOLD_RAMP_TICKS (no voltage step,
+ * and no stale bias: part of what a hold learns is the friction it rested on). */
 static void release_hold(struct device *d)
 {
     if (d->hold_ticks) {
-        pid_absorb(&d->pid, d->hold_correction);
+        float fading[N_JOINTS];
+        memcpy(fading, d->hold_correction, sizeof fading);
         forget_hold(d);
+        memcpy(d->fading, fading, sizeof fading);
+        d->fade_ticks = 0;
     }
+}
+
+/* Add the released hold's correction, fading linearly to zero, to `u_ff` [V]. */
+static void add_fade(struct device *d, float u_ff[N_JOINTS])
+{
+    if (d->fade_ticks >= HOLD_RAMP_TICKS)
+        return;
+    d->fade_ticks++;
+    float left = 1.0f - (float)d->fade_ticks / (float)HOLD_RAMP_TICKS;
+    for (int j = 0; j < N_JOINTS; j++)
+        u_ff[j] += d->fading[j] * left;
 }
 
 /* Hold pose `hold`: the PID, stiffened by HOLD_STIFFENING (ramped in over HOLD_RAMP_TICKS),
@@ -97,6 +114,15 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
 {
     float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
     float feedforward[N_JOINTS], error[N_JOINTS];
+    if (d->hold_ticks == 0) { /* the PID's integral (a run's bias) becomes the hold's to keep or unlearn */
+        for (int j = 0; j < N_JOINTS; j++) {
+            float integral = d->pid.ki[j] * d->pid.integral[j];
+            d->hold_correction[j] = integral > HOLD_CORRECTION_LIMIT_V    ? HOLD_CORRECTION_LIMIT_V
+                                    : integral < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V
+                                                                          : integral;
+        }
+        pid_forget_integral(&d->pid);
+    }
     d->hold_ticks++;
     for (int j = 0; j < N_JOINTS; j++) {
         error[j] = hold->q[j] - d->position[j];
@@ -182,6 +208,7 @@ void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_J
     d->epoch = epoch_seed;
     d->mode = MODE_DIRECT;
     d->cause = "";
+    d->fade_ticks = HOLD_RAMP_TICKS; /* no released hold fades at power-up */
     for (int j = 0; j < N_JOINTS; j++) {
         d->counts[j] = counts[j];
         d->position[j] = (float)counts[j] / counts_per_rad(j);
@@ -669,6 +696,7 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
         return;
     }
     release_hold(d);
+    add_fade(d, reference.u_ff);
     pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
 }
 
@@ -767,6 +795,7 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
         }
     }
     stopping_feedforward(q_ref, dq_ref, ddq_ref, ff);
+    add_fade(d, ff);
     pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);
 }
 

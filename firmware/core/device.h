@@ -70,6 +70,8 @@ struct device {
     struct setpoint hold;
     float hold_correction[N_JOINTS]; /* V: what the present hold learned its gravity misses */
     uint32_t hold_ticks;             /* ticks the present hold has run (its stiffening's ramp) */
+    float fading[N_JOINTS];          /* V: a released hold's correction, fading out */
+    uint32_t fade_ticks;             /* ticks it has faded (HOLD_RAMP_TICKS: gone) */
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     uint16_t rest_filled, rest_next;

@@ -24,13 +24,6 @@ void pid_forget_integral(struct pid *pid)
     memset(pid->integral, 0, sizeof pid->integral);
 }
 
-void pid_absorb(struct pid *pid, const float volts[N_JOINTS])
-{
-    for (int i = 0; i < N_JOINTS; i++)
-        if (pid->ki[i] != 0.0f)
-            pid->integral[i] += volts[i] / pid->ki[i];
-}
-
 void pid_update(struct pid *pid, const float reference[N_JOINTS], const float measured[N_JOINTS],
                 const float feedforward[N_JOINTS], const float reference_speed[N_JOINTS], float u[N_JOINTS])
 {

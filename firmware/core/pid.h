@@ -24,10 +24,6 @@ void pid_reset(struct pid *pid);
 /* Zero the integral only (a new hold pose); the speed filter keeps running. */
 void pid_forget_integral(struct pid *pid);
 
-/* Take `volts` [V] into the integral: its part of the output, ki x integral, grows by them
- * (a hold's correction handed over when motion resumes); a joint with ki = 0 drops them. */
-void pid_absorb(struct pid *pid, const float volts[N_JOINTS]);
-
 /* One update of period TICK_S: the voltages [V] into u (clamped to +-SUPPLY_V). */
 void pid_update(struct pid *pid, const float reference[N_JOINTS], const float measured[N_JOINTS],
                 const float feedforward[N_JOINTS], const float reference_speed[N_JOINTS], float u[N_JOINTS]);

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from .commands import (
     app_cmd,
     arm_cmd,
+    bringup_cmd,
     drive_cmd,
     dynamics_cmd,
     experiment_cmd,
@@ -28,6 +29,7 @@ COMMANDS = (
     drive_cmd,
     experiment_cmd,
     arm_cmd,
+    bringup_cmd,
     library_cmd,
     app_cmd,
     identify_cmd,

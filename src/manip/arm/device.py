@@ -58,6 +58,7 @@ from manip.arm.constants import (
     WATCHDOG_STREAMING_S,
 )
 from manip.arm.protocol import ErrorCode, Flag, Mode
+from manip.control import pid_kernel
 from manip.control.controllers import PID
 from manip.errors import InputError
 from manip.model.drive import Drive
@@ -127,6 +128,8 @@ class Device:
         self.hold_correction = np.zeros(self.n)
         self._hold_ticks = 0  #: ticks the present hold has run (its stiffening's ramp)
         self._hold_ramp_ticks = max(round(HOLD_RAMP_S * self.rate), 1)
+        self._fading = np.zeros(self.n)  #: [V] a released hold's correction, fading out (:meth:`_fade`)
+        self._fade_ticks = self._hold_ramp_ticks
         self.watchdog = {Mode.DIRECT: watchdog_direct, Mode.STREAMING: watchdog_streaming}
         self.capacity = buffer_capacity
         self.ticks = 0
@@ -199,6 +202,10 @@ class Device:
         """Voltages (n,) [V] that hold ``hold``'s pose: the PID, stiffened, on the model's
         gravity voltage and the correction learned so far."""
         error = hold.q - reading
+        if self._hold_ticks == 0:  # the PID's integral (a run's bias) becomes the hold's to keep or unlearn
+            integral = self.pid.gains[:, 1] * self.pid.state[:, pid_kernel.PID_INTEGRAL]
+            self.hold_correction = np.clip(integral, -HOLD_CORRECTION_LIMIT_V, HOLD_CORRECTION_LIMIT_V)
+            self.pid.forget_integral()
         ramp = min(self._hold_ticks / self._hold_ramp_ticks, 1.0)
         self._hold_ticks += 1
         stiffening = ramp * self.hold_stiffness * error
@@ -207,16 +214,27 @@ class Device:
         return u
 
     def _release_hold(self) -> None:
-        """Motion resumes from a hold: its correction goes into the PID's integral (no step
-        in the voltage; a joint without integral gain drops it)."""
+        """Motion resumes from a hold: its correction fades out over HOLD_RAMP_S (no step in
+        the voltage, and no stale bias in the motion: part of what a hold learns is the
+        friction it rested on, which the next motion does not meet)."""
         if self._hold_ticks:
-            self.pid.absorb(self.hold_correction)
+            fading = self.hold_correction.copy()
             self._forget_hold()
+            self._fading, self._fade_ticks = fading, 0
+
+    def _fade(self) -> np.ndarray:
+        """The released hold's correction [V] (n,) this tick, fading linearly to zero."""
+        if self._fade_ticks >= self._hold_ramp_ticks:
+            return np.zeros(self.n)
+        self._fade_ticks += 1
+        return self._fading * (1.0 - self._fade_ticks / self._hold_ramp_ticks)
 
     def _forget_hold(self) -> None:
-        """A new hold starts from the model's gravity alone, its stiffening ramping in."""
+        """A new hold starts from the model's gravity alone, its stiffening ramping in (and
+        nothing of an earlier one fades on)."""
         self.hold_correction[:] = 0.0
         self._hold_ticks = 0
+        self._fade_ticks = self._hold_ramp_ticks
 
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
         """A setpoint that holds pose q [rad] at rest against gravity."""
@@ -665,7 +683,7 @@ class Device:
         idle = not self.buffer and np.abs(target.dq).max() <= AT_REST
         if not idle:
             self._release_hold()
-            u, _ = self.pid.update(target.q, reading, target.u_ff, target.dq)
+            u, _ = self.pid.update(target.q, reading, target.u_ff + self._fade(), target.dq)
             return u
         u = self._holding(target, reading)
         return u
@@ -753,7 +771,7 @@ class Device:
                 return self._hold_voltage(reading)
         decelerating = tau < t_stop
         dq_ref, ddq_ref = np.where(decelerating, v0 + a * tt, 0.0), np.where(decelerating, a, 0.0)
-        u, _ = self.pid.update(q_ref, reading, self.stopping_voltage(q_ref, dq_ref, ddq_ref), dq_ref)
+        u, _ = self.pid.update(q_ref, reading, self.stopping_voltage(q_ref, dq_ref, ddq_ref) + self._fade(), dq_ref)
         return u
 
     def _hold_voltage(self, reading: np.ndarray) -> np.ndarray:

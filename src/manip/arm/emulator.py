@@ -177,8 +177,10 @@ def serve(options: EmulatorOptions) -> int:
         watchdog_streaming=options.watchdog_streaming,
     )
     # the simulated arm starts held, as SimArm does: its plant's smoothed friction would let an
-    # unpowered arm creep, where a real one rests (a firmware powers up with its drives off)
-    device.enable(P.Mode.STREAMING)
+    # unpowered arm creep, where a real one rests (a firmware powers up with its drives off);
+    # a miswired one with its drives off, as a firmware: a hold on it may run away
+    if not options.mismatch.miswired:
+        device.enable(P.Mode.STREAMING)
     emulator = Emulator(params, fd, device)
     signal.signal(signal.SIGTERM, emulator.stop)  # before the path is out: a host may signal at once
     signal.signal(signal.SIGINT, emulator.stop)

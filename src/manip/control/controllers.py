@@ -64,14 +64,6 @@ class PID:
         """Zero the integral only (a new hold pose); the speed filter keeps running."""
         self.state[:, pid_kernel.PID_INTEGRAL] = 0.0
 
-    def absorb(self, volts) -> None:
-        """Take the voltages ``volts`` (n,) [V] into the integral: its part of the output,
-        Ki x integral, grows by them (a hold's correction handed over when motion resumes);
-        a joint with Ki = 0 has no integral to take them."""
-        ki = self.gains[:, 1]
-        taken = np.divide(volts, ki, out=np.zeros(len(ki)), where=ki != 0.0)
-        self.state[:, pid_kernel.PID_INTEGRAL] += taken
-
     def update(
         self, reference, measured, feedforward=None, reference_speed=None, dt: float | None = None
     ) -> tuple[np.ndarray, np.ndarray]:

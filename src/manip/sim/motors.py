@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from manip.errors import InputError
 from manip.sim import plant_kernels
 from manip.sim.plant import Plant
 
@@ -29,14 +30,19 @@ class SimulatedMotors:
         self.dq = np.zeros_like(self.q)
         self.substeps = substeps
         self.external_torque = np.zeros_like(self.q)
+        n = len(self.q)
+        if plant.mismatch.encoder_scale and len(plant.mismatch.encoder_scale) != n:
+            raise InputError(f"encoder scales for {len(plant.mismatch.encoder_scale)} joints; the arm has {n}")
+        self._motor_signs = plant.mismatch.motor_signs(n)  #: the wiring (Mismatch's faults)
+        self._counts_per_rad = plant.mismatch.count_scales(n) / plant.resolution
         self.advance(np.zeros_like(self.q), 0.0)  # load the compiled kernels before any clock runs
 
     def advance(self, volts: np.ndarray, dt: float) -> None:
         """Hold ``volts`` [V] (n,) on the drives for ``dt`` [s]."""
         p = self.plant
-        u = plant_kernels.as_array(volts)
+        u = plant_kernels.as_array(volts * self._motor_signs)
         plant_kernels.advance(self._terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
 
     def counts(self) -> np.ndarray:
         """What the encoders read (n,) int64: the position in whole counts."""
-        return np.round(self.q / self.plant.resolution).astype(np.int64)
+        return np.round(self.q * self._counts_per_rad).astype(np.int64)

@@ -22,6 +22,11 @@ class Mismatch:
     inertia, ``friction`` the plant's viscous and Coulomb friction; ``cable_spring``
     [N m/rad] pulls the column (joint 1) back towards ``cable_rest`` [rad] — the stiff
     cable the thesis blames for its joint-1 result.
+
+    And the wiring faults a new arm may have (what ``manip bringup`` must find):
+    ``reversed_motors``, the joints (indexes) whose motor leads are swapped, and
+    ``encoder_scale`` (n,) or empty (all 1), each joint's encoder counts per radian over the
+    file's: -1 a reversed encoder, 2 one that counts twice as many.
     """
 
     mass: float = 1.0
@@ -29,6 +34,8 @@ class Mismatch:
     friction: float = 1.0
     cable_spring: float = 0.0
     cable_rest: float = 0.0
+    reversed_motors: tuple[int, ...] = ()
+    encoder_scale: tuple[float, ...] = ()
 
     def __post_init__(self):
         for name in ("mass", "inertia", "friction", "cable_spring", "cable_rest"):
@@ -40,11 +47,30 @@ class Mismatch:
                 raise InputError(f"mismatch {name} scale must be > 0, got {getattr(self, name)!r}")
         if self.friction < 0 or self.cable_spring < 0:
             raise InputError("mismatch friction scale and cable spring must be >= 0")
+        if not all(isinstance(j, int) and j >= 0 for j in self.reversed_motors):
+            raise InputError(f"reversed motors are joint indexes, got {self.reversed_motors!r}")
+        if not all(math.isfinite(k) and k != 0 for k in self.encoder_scale):
+            raise InputError(f"encoder scales must be finite and not zero, got {self.encoder_scale!r}")
+
+    @property
+    def miswired(self) -> bool:
+        """Whether the arm has a wiring fault: a hold closed on it may run away."""
+        return bool(self.reversed_motors) or any(k != 1.0 for k in self.encoder_scale)
+
+    def motor_signs(self, n: int) -> np.ndarray:
+        """+1 per joint, -1 where the motor's leads are swapped (n,)."""
+        return np.array([-1.0 if j in self.reversed_motors else 1.0 for j in range(n)])
+
+    def count_scales(self, n: int) -> np.ndarray:
+        """The encoders' counts per radian over the file's (n,)."""
+        return np.asarray(self.encoder_scale, dtype=float) if self.encoder_scale else np.ones(n)
 
     def describe(self) -> str:
         parts = [f"mass x{self.mass:g}", f"inertia x{self.inertia:g}", f"friction x{self.friction:g}"]
         if self.cable_spring:
             parts.append(f"cable spring {self.cable_spring:g} N m/rad on joint 1")
+        parts += [f"joint {j + 1}'s motor reversed" for j in self.reversed_motors]
+        parts += [f"joint {j + 1}'s encoder x{k:g}" for j, k in enumerate(self.encoder_scale) if k != 1.0]
         return ", ".join(parts)
 
 

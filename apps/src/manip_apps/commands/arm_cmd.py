@@ -190,7 +190,7 @@ def add_parsers(sub) -> None:
         default=WATCHDOG_STREAMING_S,
         help=f"[s] silence that stops the arm in streaming mode ({WATCHDOG_STREAMING_S:g}; {WATCHDOG_RANGE[0]:g}-{WATCHDOG_RANGE[1]:g})",
     )
-    mismatch_args(p, "the emulated plant")
+    mismatch_args(p, "the emulated arm", wiring=True)
     p.add_argument("--duration", type=number(0.0, 1e6, above=True), help="stop after this many seconds")
     p.add_argument(
         "--firmware",

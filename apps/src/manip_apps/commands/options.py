@@ -71,10 +71,11 @@ def parse_floats(values: Sequence[str], what: str) -> list[float]:
 
 
 def mismatch_args(
-    parser: argparse.ArgumentParser, what: str = "the simulated arm's plant", inertia: bool = True
+    parser: argparse.ArgumentParser, what: str = "the simulated arm's plant", inertia: bool = True, wiring: bool = False
 ) -> None:
     """``--mass``, ``--inertia``, ``--friction``, ``--cable-spring``: how the simulated arm
-    differs from its parameter file (:class:`manip.sim.Mismatch`)."""
+    differs from its parameter file (:class:`manip.sim.Mismatch`); with ``wiring``, its
+    wiring faults too (``--reverse-motor``, ``--reverse-encoder``, ``--encoder-scale``)."""
     parser.add_argument("--mass", type=SCALE, default=1.0, help=f"{what}: link masses x this (0.1-10; default 1)")
     if inertia:
         parser.add_argument("--inertia", type=SCALE, default=1.0, help=f"{what}: inertias x this (0.1-10; default 1)")
@@ -87,24 +88,58 @@ def mismatch_args(
         default=0.0,
         help=f"{what}: a cable's spring on the column [N m/rad] (0-100; default 0)",
     )
+    if wiring:
+        parser.add_argument(
+            "--reverse-motor", action="append", metavar="JOINT", help=f"{what}: this joint's motor leads swapped"
+        )
+        parser.add_argument(
+            "--reverse-encoder", action="append", metavar="JOINT", help=f"{what}: this joint's encoder reversed"
+        )
+        parser.add_argument(
+            "--encoder-scale",
+            action="append",
+            metavar="JOINT=K",
+            help=f"{what}: this joint's encoder counts K x the file's counts per radian (4: edges counted as lines)",
+        )
 
 
-def mismatch_of(args, port: str | None = None):
+def mismatch_of(args, port: str | None = None, joint_names: Sequence[str] = ("column", "shoulder", "elbow")):
     """The :class:`manip.sim.Mismatch` the options ask for; None when they ask for none.
     With a ``port`` any is refused: a real arm is what it is."""
     from manip.sim import Mismatch
 
+    def joint(name: str, option: str) -> int:
+        if name not in joint_names:
+            raise InputError(f"{option} {name}: no such joint; joints: {', '.join(joint_names)}")
+        return list(joint_names).index(name)
+
+    scales = [1.0] * len(joint_names)
+    for name in getattr(args, "reverse_encoder", None) or ():
+        scales[joint(name, "--reverse-encoder")] *= -1.0
+    for item in getattr(args, "encoder_scale", None) or ():
+        name, _, value = item.partition("=")
+        try:
+            factor = float(value)
+        except ValueError:
+            raise InputError(f"--encoder-scale {item}: expected JOINT=K, K a number") from None
+        if not (math.isfinite(factor) and factor != 0):
+            raise InputError(f"--encoder-scale {item}: K must be a finite number, not zero")
+        scales[joint(name, "--encoder-scale")] *= factor
+    motors = tuple(sorted({joint(name, "--reverse-motor") for name in getattr(args, "reverse_motor", None) or ()}))
     mismatch = Mismatch(
         mass=args.mass,
         inertia=getattr(args, "inertia", 1.0),
         friction=args.friction,
         cable_spring=args.cable_spring,
+        reversed_motors=motors,
+        encoder_scale=tuple(scales) if any(k != 1.0 for k in scales) else (),
     )
     if mismatch == Mismatch():
         return None
     if port:
         raise InputError(
-            "--mass, --inertia, --friction and --cable-spring shape the simulated arm; a real arm on --port is what it is"
+            "--mass, --inertia, --friction, --cable-spring and the wiring faults shape the simulated arm; "
+            "a real arm on --port is what it is"
         )
     return mismatch
 

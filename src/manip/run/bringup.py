@@ -1,0 +1,405 @@
+"""``manip bringup``: from a new arm to a trusted one (issue 24, 1; docs/bringup.md).
+
+A guided sequence over any :class:`~manip.arm.base.Arm` — a serial arm, the emulator, the
+simulated arm with its mismatch and wiring faults. Each step says what it does and how far
+the arm may move, asks before it moves (``ask``), and refuses, saying what to do, when the
+arm is not what its parameter file says:
+
+1. ``link``: the device's HELLO against the parameter file;
+2. ``wiring``: per joint, open loop from rest, a voltage pulse the model says moves the
+   joint about 0.05 rad (never more than 0.1 rad: the pulse ends there): a joint moving the
+   wrong way has a reversed motor or encoder, one moving several times more or less than
+   the model says an encoder of another resolution. Nothing closes a loop on a joint
+   before this step passed: a hold on a reversed encoder runs away;
+3. ``gravity``: the device holds a few poses; its holding voltages against the model's;
+4. ``identify``: an excitation in direct mode and the least-squares fit of its log, with
+   the column's spring when a fit without it is not physical; a fit that is not physical
+   is refused, never written;
+5. ``validate``: demo_square with the parameter file's feedforward and with the identified
+   one: the identified model must track better;
+6. ``profile``: the arm profile (:mod:`manip.arm.profile`) with the identified model and the
+   device's HELLO, written atomically, with what it changes against the parameter file.
+
+What each step found is kept beside the profile (``<robot>.bringup.json``), so a step can
+be run again alone (``steps``) and a later one uses what an earlier run found.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from manip.arm.base import Arm
+from manip.arm.protocol import Hello, Mode
+from manip.errors import InputError
+from manip.model.robot import Robot
+
+STEPS = ("link", "wiring", "gravity", "identify", "validate", "profile")
+PULSE_TARGET = 0.05  #: [rad] the model's displacement a wiring pulse aims for
+PULSE_WINDOW = 0.1  #: [rad] a pulse ends once its joint moved this far
+PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
+#: a joint's measured pulse displacement over the model's: inside this, friction explains it
+SCALE_WINDOW = (0.4, 2.5)
+GRAVITY_POSES = ((0.0, 0.6, -0.5), (0.0, 1.0, -0.2), (0.0, -0.6, 0.6))  #: [rad] the gravity step holds
+GRAVITY_HOLD_S = 2.5  #: [s] each is held before its voltages are read (the hold's integral has settled)
+GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far below and above
+GRAVITY_WINDOW = (0.5, 2.0)  #: holding voltage over the model's: inside this, identification refines it
+EXCITATION_S = 20.0
+VALIDATION_MOVEMENT = "demo_square"
+
+
+@dataclass
+class Outcome:
+    """What a step found: ``ok``, its report's lines, and what later steps need (JSON)."""
+
+    step: str
+    ok: bool
+    lines: list[str] = field(default_factory=list)
+    data: dict = field(default_factory=dict)
+
+
+def hello_of(arm: Arm) -> Hello:
+    """The device's HELLO: a serial arm's reply, the simulated device's own."""
+    hello = getattr(arm, "hello", None)
+    if hello is not None:
+        return hello
+    device = getattr(arm, "device", None)
+    if device is None:
+        raise TypeError(f"{arm.description} tells no HELLO")
+    return Hello.unpack(device.hello_body())
+
+
+class Bringup:
+    """The sequence on one connected ``arm`` of ``robot``. ``ask(question)`` -> whether to go
+    on (the user, or always yes); ``say(line)`` prints; ``state_path``: where what the steps
+    found is kept."""
+
+    def __init__(
+        self,
+        arm: Arm,
+        robot: Robot,
+        ask: Callable[[str], bool],
+        say: Callable[[str], None],
+        state_path: Path,
+        profile_path: Path | None = None,
+        excitation_s: float = EXCITATION_S,
+        library=None,
+    ):
+        self.arm, self.robot, self.ask, self.say = arm, robot, ask, say
+        self.state_path, self.profile_path = state_path, profile_path
+        self.excitation_s = excitation_s
+        self.library = library
+        self.found: dict = json.loads(state_path.read_text()) if state_path.is_file() else {}
+
+    # ------------------------------------------------------------------ the sequence
+
+    def run(self, steps=STEPS) -> bool:
+        """Run ``steps`` in order; False at the first refusal (the arm is left held or, when
+        no loop may be closed on it, with its drives off)."""
+        for step in steps:
+            self.say(f"\n== {step}: {STEP_TEXT[step]}")
+            if STEP_MOVES[step] and not self.ask(f"{STEP_MOVES[step]} Go on?"):
+                self.say("  skipped: not confirmed")
+                return False
+            outcome: Outcome = getattr(self, f"_{step}")()
+            for line in outcome.lines:
+                self.say(f"  {line}")
+            if not outcome.ok:
+                self.say(
+                    f"  REFUSED at {step}: nothing further runs; fix it and run `manip bringup --step {step}` again"
+                )
+                return False
+            self.found[step] = outcome.data
+            self._save()
+        return True
+
+    def _save(self) -> None:
+        from manip.files import write_atomically
+
+        write_atomically(self.state_path, json.dumps(self.found, indent=1))
+
+    def _needs(self, step: str) -> dict:
+        if step not in self.found:
+            raise _Missing(step)
+        return self.found[step]
+
+    # ------------------------------------------------------------------ 1. link
+
+    def _link(self) -> Outcome:
+        hello = hello_of(self.arm)
+        params = self.robot.params
+        lines = [
+            f"protocol version {hello.version}, {hello.n_joints} joints at {hello.rate_hz} Hz, "
+            f"buffer {hello.buffer_capacity} setpoints, supply {hello.supply_mv / 1000:g} V",
+            "counts per revolution "
+            + ", ".join(f"{n} {c}" for n, c in zip(params.joint_names, hello.counts_per_rev))
+            + " (as the parameter file)",
+        ]
+        expected = tuple(j.encoder_resolution for j in params.joints)
+        ok = hello.n_joints == params.n_joints and tuple(hello.counts_per_rev) == expected
+        if not ok:
+            lines.append(f"the parameter file says {params.n_joints} joints with counts {list(expected)}")
+        return Outcome("link", ok, lines, {"hello": _hello_dict(hello)})
+
+    # ------------------------------------------------------------------ 2. wiring
+
+    def _wiring(self) -> Outcome:
+        arm, robot = self.arm, self.robot
+        lines, ratios, ok = [], [], True
+        state = arm.read_state()
+        for j, name in enumerate(robot.joint_names):
+            volts, predicted = _calibrated_pulse(robot.params, state.q, j)
+            measured = _pulse(arm, j, volts)
+            ratio = measured[j] / predicted[j]
+            ratios.append(float(ratio))
+            words = f"{name}: {volts:+.2f} V for {PULSE_S:g} s moved it {measured[j] * 1e3:+.1f} mrad; the model says {predicted[j] * 1e3:+.1f} mrad"
+            if ratio < 0:
+                ok = False
+                lines.append(
+                    f"{words}: it moved the WRONG WAY: its motor or its encoder is reversed. Swap the motor's two "
+                    "leads (or the encoder's A and B channels) and run this step again"
+                )
+            elif not SCALE_WINDOW[0] <= ratio <= SCALE_WINDOW[1]:
+                ok = False
+                lines.append(
+                    f"{words}: {ratio:.2f}x: its encoder does not count {robot.params.joints[j].encoder_resolution} "
+                    "per revolution of the joint, as the parameter file says (lines x 4 edges x the gear "
+                    "behind it): correct encoder_resolution, or the wiring"
+                )
+            else:
+                lines.append(f"{words}: the right way, {ratio:.2f}x (friction explains up to {SCALE_WINDOW[1]:g}x)")
+            state = arm.read_state()
+        if ok:
+            state = arm.enable(Mode.STREAMING)  # every joint's sign is right: the device may hold now
+            lines.append(f"the device holds the arm at {np.round(state.q, 3).tolist()} rad")
+        else:
+            arm.disable()
+            lines.append(
+                "drives off: the device's hold closes its loops on these encoders, and on a reversed one it runs away"
+            )
+        return Outcome("wiring", ok, lines, {"ratios": ratios})
+
+    # ------------------------------------------------------------------ 3. gravity
+
+    def _gravity(self) -> Outcome:
+        """Each pose is reached once from below and once from above (every joint GRAVITY_SIDE
+        away): friction holds part of the weight, on the side the arm came from, so the mean
+        of the two holding voltages is the weight's."""
+        from manip.arm.device import Device
+        from manip.motion.trajectory import rest_to_rest
+        from manip.run.runner import Runner, RunOptions
+
+        self._needs("wiring")
+        arm, robot = self.arm, self.robot
+        model = Device(robot.params)
+        lines, ratios, ok = [], [], True
+        moving = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, settle=0.1))
+        holding = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, settle=GRAVITY_HOLD_S))
+        for pose in map(np.array, GRAVITY_POSES):
+            held = []
+            for side in (-1.0, 1.0):
+                for runner, goal in ((moving, pose + side * GRAVITY_SIDE), (holding, pose)):
+                    start = arm.read_state().q
+                    result = runner.run(rest_to_rest([start, goal], _move_duration(robot, start, goal)))
+                    if not result.completed:
+                        return Outcome(
+                            "gravity",
+                            False,
+                            lines + [f"the move to {np.round(goal, 2).tolist()} stopped: {result.cause}"],
+                        )
+                held.append(arm.read_state())
+            q = np.mean([s.q for s in held], axis=0)
+            u = np.mean([s.u for s in held], axis=0)
+            expected = model.gravity_voltage(q)
+            loaded = np.abs(expected) > 0.3  # [V] where the weight shows
+            ratio = np.where(loaded, u / np.where(loaded, expected, 1.0), np.nan)
+            ratios.append([None if np.isnan(r) else float(r) for r in ratio])
+            cells = ", ".join(
+                f"{n} {v:+.2f} V (model {e:+.2f} V{f', x{r:.2f}' if np.isfinite(r) else ''})"
+                for n, v, e, r in zip(robot.joint_names, u, expected, ratio)
+            )
+            lines.append(f"held at {np.round(q, 2).tolist()}: {cells}")
+            bad = loaded & ~((ratio >= GRAVITY_WINDOW[0]) & (ratio <= GRAVITY_WINDOW[1]))
+            if bad.any():
+                ok = False
+                j = int(np.argmax(bad))
+                lines.append(
+                    f"{robot.joint_names[j]} holds with {ratio[j]:.2f}x the model's voltage: the arm's weight is not "
+                    "its file's (masses, centres of mass) or the drive's constants are wrong"
+                )
+        return Outcome("gravity", ok, lines, {"ratios": ratios})
+
+    # ------------------------------------------------------------------ 4. identify
+
+    def _identify(self) -> Outcome:
+        from manip.analysis import identify as ident
+        from manip.run.runner import Runner, RunOptions
+
+        self._needs("wiring")
+        robot = self.robot
+        traj, condition = ident.excitation(robot, self.excitation_s)
+        log = self.state_path.with_name(f"{robot.name}.excitation.csv")
+        options = RunOptions(mode=Mode.DIRECT, log_path=log, tracking_tolerance=0.5)
+        result = Runner(self.arm, robot, options).run(traj)
+        lines = [
+            f"excitation: {traj.duration:g} s, regressor condition {condition:.1f}: {'completed' if result.completed else result.cause}"
+        ]
+        if not result.completed:
+            return Outcome("identify", False, lines)
+        springs: tuple[str, ...] = ()
+        estimate = ident.identify_logs(robot, [log])
+        problems = estimate.physical_problems(robot.joint_names)
+        if problems and any("--spring column" in p for p in problems):
+            lines += [f"without a spring: {p}" for p in problems]
+            springs = ("column",)
+            estimate = ident.identify_logs(robot, [log], springs=springs)
+            problems = estimate.physical_problems(robot.joint_names, springs)
+            lines.append("so the fit takes a spring on the column (a cable pulling it)")
+        if problems:
+            return Outcome("identify", False, lines + problems + ["not physical: nothing is written"])
+        model = ident.IdentifiedModel.from_estimate(robot, estimate)
+        overlay = model.save(self.state_path.with_name(f"{robot.name}.identified.yaml"))
+        lines.append(f"residual {estimate.residual_rms:.4f} N m rms over {estimate.samples} rows; model: {overlay}")
+        for j, name in enumerate(robot.joint_names):
+            spring = f", spring {estimate.stiffness[j]:.3f} N m/rad" if name in springs else ""
+            lines.append(
+                f"{name}: viscous {estimate.viscous[j]:.4f} ± {estimate.viscous_se[j]:.4f} N m s/rad, "
+                f"Coulomb {estimate.coulomb[j]:.4f} ± {estimate.coulomb_se[j]:.4f} N m{spring}"
+            )
+        return Outcome("identify", True, lines, {"overlay": str(overlay), "springs": list(springs)})
+
+    def _identified(self):
+        from manip.model.dynamics.identified import IdentifiedModel
+
+        return IdentifiedModel.load(self.robot, Path(self._needs("identify")["overlay"]))
+
+    # ------------------------------------------------------------------ 5. validate
+
+    def _validate(self) -> Outcome:
+        from manip.movements.library import Library, plan
+        from manip.run.runner import Runner, RunOptions
+
+        identified = self._identified()
+        robot = self.robot
+        library = self.library or Library(robot.params)
+        trajectory = plan(library.load(VALIDATION_MOVEMENT), robot, robot.params.control.rate)
+        rms = {}
+        # the identified model first: a run leaves the device's hold a bias learned on the
+        # model it ran with (it fades as the next run starts), which the better model should
+        # not inherit from the worse
+        for label, model in (("identified", identified), ("parameter file", None)):
+            result = Runner(self.arm, robot, RunOptions(mode=Mode.STREAMING, identified=model)).run(trajectory)
+            if not result.completed:
+                return Outcome(
+                    "validate", False, [f"{VALIDATION_MOVEMENT} with the {label}'s model stopped: {result.cause}"]
+                )
+            rms[label] = np.sqrt(result.mse) * 1e3
+        before, after = rms["parameter file"], rms["identified"]
+        lines = [
+            f"{VALIDATION_MOVEMENT}, RMS tracking [mrad]: "
+            + ", ".join(f"{n} {b:.2f} -> {a:.2f}" for n, b, a in zip(robot.joint_names, before, after))
+            + " (the parameter file's feedforward -> the identified one)"
+        ]
+        better = bool(after.sum() < before.sum())
+        if not better:
+            lines.append(
+                "the parameter file's model tracks this arm better than the identified one: the profile keeps it"
+            )
+        return Outcome("validate", True, lines, {"before": before.tolist(), "after": after.tolist(), "better": better})
+
+    # ------------------------------------------------------------------ 6. profile
+
+    def _profile(self) -> Outcome:
+        from manip.arm.profile import ArmProfile
+
+        better = self._needs("validate")["better"]
+        identified = self._identified() if better else None
+        profile = ArmProfile.new(self.robot, "manip bringup", identified=identified, hello=hello_of(self.arm))
+        saved = profile.save(self.profile_path)
+        lines = [f"wrote {saved.path}; against the parameter file:"] + [
+            line.strip() for line in saved.diff(self.robot.params)
+        ]
+        lines.append("PID gains: the parameter file's (`manip tune --write-profile` tunes them on the simulated arm)")
+        return Outcome("profile", True, lines, {"path": str(saved.path)})
+
+
+class _Missing(InputError):
+    def __init__(self, step: str):
+        super().__init__(f"this step needs what the {step} step finds: run `manip bringup --step {step}` first")
+
+
+STEP_TEXT = {
+    "link": "the device's HELLO against the parameter file",
+    "wiring": "each joint's direction and encoder scale, from a small open-loop voltage pulse",
+    "gravity": "the device holds three poses; its holding voltages against the model's",
+    "identify": "an excitation movement in direct mode, and the fit of the arm's dynamics to it",
+    "validate": f"{VALIDATION_MOVEMENT} with the parameter file's model and with the identified one",
+    "profile": "the arm profile every command then uses",
+}
+STEP_MOVES = {
+    "link": "",
+    "wiring": f"Each joint in turn gets a voltage pulse, open loop, that moves it about {PULSE_TARGET:g} rad "
+    f"(at most {PULSE_WINDOW:g} rad: the pulse ends there).",
+    "gravity": "The arm moves to " + ", ".join(str(list(p)) for p in GRAVITY_POSES) + " rad, holding each.",
+    "identify": f"The arm runs a {EXCITATION_S:g} s excitation movement across its joint ranges (direct mode).",
+    "validate": f"The arm plays {VALIDATION_MOVEMENT} twice.",
+    "profile": "",
+}
+
+
+def _hello_dict(hello: Hello) -> dict:
+    from manip.arm.profile import device_fields
+
+    return device_fields(hello)
+
+
+def _move_duration(robot: Robot, start: np.ndarray, goal: np.ndarray) -> float:
+    """[s] of a quintic move at a quarter of the slowest joint's velocity limit at its peak
+    (1 s at least)."""
+    return max(1.0, 1.875 * float(np.abs(goal - start).max()) / (0.25 * robot.params.velocity_limits.min()))
+
+
+def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndarray:
+    """Open loop from where the arm is: the model's gravity voltage on every joint, plus
+    ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is PULSE_WINDOW
+    away, no voltage on it at all (its back-EMF and friction brake it).
+    The displacement (n,) [rad] it made."""
+    from manip.arm.device import Device
+
+    gravity = Device(arm.params).gravity_voltage
+    state = arm.enable(Mode.DIRECT)
+    q0, t0 = state.q.copy(), state.time
+    pulsing, released = True, False
+    while state.time - t0 < PULSE_S + COAST_S:
+        if state.time - t0 >= PULSE_S:
+            pulsing = False
+        if abs(state.q[joint] - q0[joint]) > PULSE_WINDOW:  # too far: no voltage on it at all
+            pulsing, released = False, True  # (a reversed motor turns any voltage against it)
+        u = gravity(state.q)
+        if pulsing:
+            u[joint] += volts
+        if released:
+            u[joint] = 0.0
+        _, state = arm.drive(u)
+        arm.clock.sleep_until(arm.clock.now() + period)
+    return state.q - q0
+
+
+def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.ndarray]:
+    """The smallest pulse voltage [V] the model (the nominal simulated arm, at rest at ``q0``)
+    says moves ``joint`` PULSE_TARGET (from 0.5 V up, x1.4 a step, a third of the supply at
+    most), and the displacement (n,) [rad] it makes."""
+    from manip.arm.simulated import SimArm
+
+    supply = params.control.supply_voltage
+    volts = 0.5
+    while True:
+        with SimArm(params, q0=q0, held=False) as trial:
+            moved = _pulse(trial, joint, volts)
+        if abs(moved[joint]) >= PULSE_TARGET or volts * 1.4 > supply / 3:
+            return volts, moved
+        volts *= 1.4

@@ -1,0 +1,84 @@
+"""``manip bringup`` (issue 24, 1) on the simulated arm: a new arm's wiring faults are found
+and refused before any loop closes on them; an arm heavier, more inert and with more
+friction than its file, with a cable on its column, is identified (the spring found when
+a fit without it is not physical), validated and profiled, after which it tracks within
+2x the nominal arm's RMS."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from manip.arm.profile import choose, default_path
+from manip_apps import cli
+
+MISMATCH = ["--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", "--cable-spring", "1.5"]
+
+
+@pytest.fixture
+def config(tmp_path, monkeypatch):
+    monkeypatch.setenv("MANIP_CONFIG", str(tmp_path / "config"))
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    return tmp_path / "config"
+
+
+@pytest.mark.parametrize(
+    "fault, joint, says",
+    [
+        (["--reverse-encoder", "shoulder"], "shoulder", "WRONG WAY: its motor or its encoder is reversed"),
+        (["--reverse-motor", "elbow"], "elbow", "WRONG WAY: its motor or its encoder is reversed"),
+        (["--encoder-scale", "column=4"], "column", "its encoder does not count 63488 per revolution"),
+    ],
+)
+def test_a_miswired_joint_is_refused_before_any_loop_closes_on_it(robot, config, capsys, fault, joint, says):
+    assert cli.main(["bringup", "--fast", "--yes", *fault]) == 1
+    out = capsys.readouterr().out
+    line = next(line for line in out.splitlines() if line.strip().startswith(f"{joint}:"))
+    assert says in line, line
+    others = [line for line in out.splitlines() if line.strip().startswith(("column:", "shoulder:", "elbow:")) and joint not in line]
+    assert len(others) == 2 and all("the right way" in line for line in others), others
+    assert "drives off" in out and "REFUSED at wiring" in out and "bring-up not done" in out
+    assert not default_path("manip3").exists()  # nothing written
+    assert "== gravity" not in out  # nothing more ran
+
+
+def test_bringup_asks_before_it_moves_and_a_no_moves_nothing(robot, config, capsys, monkeypatch):
+    monkeypatch.setattr("sys.stdin.isatty", lambda: False)
+    assert cli.main(["bringup", "--fast"]) == 1
+    out = capsys.readouterr().out
+    assert "not a terminal to ask on" in out and "skipped: not confirmed" in out and "moved it" not in out
+
+
+def test_a_step_that_needs_an_earlier_one_says_so(robot, config, capsys):
+    assert cli.main(["bringup", "--fast", "--yes", "--step", "validate"]) == 2
+    assert "needs what the identify step finds" in capsys.readouterr().err
+
+
+def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nominal_arm(robot, config, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["play", "demo_square", "--fast", "--profile", "none"]) == 0
+    nominal = _rms(capsys.readouterr().out)
+
+    assert cli.main(["bringup", "--fast", "--yes", *MISMATCH]) == 0
+    out = capsys.readouterr().out
+    assert "bring-up done" in out
+    found = json.loads((config / "profiles" / "manip3.bringup.json").read_text())
+    shoulder = [pose[1] for pose in found["gravity"]["ratios"]]
+    assert all(1.05 < r < 1.3 for r in shoulder), shoulder  # the arm is 15 % heavier than its file
+    assert found["identify"]["springs"] == ["column"] and "without a spring: column: viscous friction -" in out
+    before, after = np.array(found["validate"]["before"]), np.array(found["validate"]["after"])
+    assert (after < before / 5).all(), (before, after)
+    profile = choose(robot, None)
+    assert profile is not None and profile.identified is not None and profile.device["counts_per_rev"] == [63488] * 3
+
+    assert cli.main(["play", "demo_square", "--fast", *MISMATCH]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"arm profile {default_path('manip3')}")
+    assert (_rms(out) <= 2.0 * nominal).all(), (_rms(out), nominal)
+
+
+def _rms(out: str) -> np.ndarray:
+    line = next(line for line in out.splitlines() if "RMS tracking error" in line)
+    return np.array([float(part.split()[-2]) for part in line.split(":", 1)[1].split(",")])
