@@ -37,7 +37,11 @@ def test_a_miswired_joint_is_refused_before_any_loop_closes_on_it(robot, config,
     out = capsys.readouterr().out
     line = next(line for line in out.splitlines() if line.strip().startswith(f"{joint}:"))
     assert says in line, line
-    others = [line for line in out.splitlines() if line.strip().startswith(("column:", "shoulder:", "elbow:")) and joint not in line]
+    others = [
+        line
+        for line in out.splitlines()
+        if line.strip().startswith(("column:", "shoulder:", "elbow:")) and joint not in line
+    ]
     assert len(others) == 2 and all("the right way" in line for line in others), others
     assert "drives off" in out and "REFUSED at wiring" in out and "bring-up not done" in out
     assert not default_path("manip3").exists()  # nothing written
@@ -56,7 +60,9 @@ def test_a_step_that_needs_an_earlier_one_says_so(robot, config, capsys):
     assert "needs what the identify step finds" in capsys.readouterr().err
 
 
-def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nominal_arm(robot, config, capsys, tmp_path, monkeypatch):
+def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nominal_arm(
+    robot, config, capsys, tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
     assert cli.main(["play", "demo_square", "--fast", "--profile", "none"]) == 0
     nominal = _rms(capsys.readouterr().out)

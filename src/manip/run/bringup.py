@@ -149,7 +149,9 @@ class Bringup:
 
     def _wiring(self) -> Outcome:
         arm, robot = self.arm, self.robot
-        lines, ratios, ok = [], [], True
+        lines: list[str] = []
+        ratios: list[float] = []
+        ok = True
         state = arm.read_state()
         for j, name in enumerate(robot.joint_names):
             volts, predicted = _calibrated_pulse(robot.params, state.q, j)
@@ -196,7 +198,9 @@ class Bringup:
         self._needs("wiring")
         arm, robot = self.arm, self.robot
         model = Device(robot.params)
-        lines, ratios, ok = [], [], True
+        lines: list[str] = []
+        ratios: list[list[float | None]] = []
+        ok = True
         moving = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, settle=0.1))
         holding = Runner(arm, robot, RunOptions(mode=Mode.STREAMING, settle=GRAVITY_HOLD_S))
         for pose in map(np.array, GRAVITY_POSES):

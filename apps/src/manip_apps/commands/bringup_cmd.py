@@ -9,6 +9,7 @@ from .options import mismatch_args, mismatch_of, number, robot_arg
 
 
 def run_bringup(args) -> int:
+    from manip.arm.base import Arm
     from manip.arm.profile import default_path
     from manip.model.robot import Robot
     from manip.run.bringup import STEPS, Bringup
@@ -28,6 +29,7 @@ def run_bringup(args) -> int:
             return False
         return input(f"  {question} [y/N] ").strip().lower() in ("y", "yes")
 
+    arm: Arm
     if args.port:
         from manip.arm.serial_arm import SerialArm
 
