@@ -26,15 +26,15 @@ static int32_t us_between(uint32_t a, uint32_t b) { return (int32_t)(b - a); }
 
 /* ------------------------------------------------------------------ the model */
 
-/* G(q) [N m] (manip.model.dynamics.gravity.GravityModel.torque). */
-static void gravity_torque(const float q[N_JOINTS], float tau[N_JOINTS])
+/* G(q) [N m] on the hold model's coefficients (manip.model.dynamics.gravity.GravityModel.torque). */
+static void gravity_torque(const struct device *d, const float q[N_JOINTS], float tau[N_JOINTS])
 {
     float terms[GRAVITY_COUNT];
     float phi = 0.0f;
     memset(tau, 0, sizeof(float) * N_JOINTS);
     for (int k = 0; k < GRAVITY_COUNT; k++) {
         phi += q[GRAVITY_JOINT[k]];
-        terms[k] = GRAVITY_SIN[k] * sinf(phi) + GRAVITY_COS[k] * cosf(phi);
+        terms[k] = d->gravity_sin[k] * sinf(phi) + d->gravity_cos[k] * cosf(phi);
     }
     float total = 0.0f;
     for (int k = GRAVITY_COUNT - 1; k >= 0; k--) {
@@ -44,20 +44,20 @@ static void gravity_torque(const float q[N_JOINTS], float tau[N_JOINTS])
 }
 
 /* Voltages [V] that carry the arm's weight at rest at q [rad]. */
-static void gravity_voltage(const float q[N_JOINTS], float u[N_JOINTS])
+static void gravity_voltage(const struct device *d, const float q[N_JOINTS], float u[N_JOINTS])
 {
-    gravity_torque(q, u);
+    gravity_torque(d, q, u);
     for (int j = 0; j < N_JOINTS; j++)
         u[j] *= VOLTS_PER_NEWTON_METRE[j];
 }
 
 /* Feedforward [V] of a decelerating joint: the weight at q, the drive's rotor inertia,
  * friction and back-EMF (eq. 5.13 inverted). */
-static void stopping_feedforward(const float q[N_JOINTS], const float dq[N_JOINTS], const float ddq[N_JOINTS],
-                                 float u[N_JOINTS])
+static void stopping_feedforward(const struct device *d, const float q[N_JOINTS], const float dq[N_JOINTS],
+                                 const float ddq[N_JOINTS], float u[N_JOINTS])
 {
     float weight[N_JOINTS];
-    gravity_torque(q, weight);
+    gravity_torque(d, q, weight);
     for (int j = 0; j < N_JOINTS; j++) {
         float speed = dq[j] * GEAR[j], accel = ddq[j] * GEAR[j];
         float torque = weight[j] / GEAR[j] + ROTOR[j] * accel + VISCOUS[j] * speed + COULOMB[j] * sign(speed);
@@ -70,7 +70,7 @@ static void hold_at(const struct device *d, const float q[N_JOINTS], struct setp
     sp->t_us = now_us(d);
     memcpy(sp->q, q, sizeof sp->q);
     memset(sp->dq, 0, sizeof sp->dq);
-    gravity_voltage(q, sp->u_ff);
+    gravity_voltage(d, q, sp->u_ff);
 }
 
 /* A new hold starts from the model's gravity alone, its stiffening ramping in (and nothing
@@ -209,6 +209,8 @@ void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_J
     d->mode = MODE_DIRECT;
     d->cause = "";
     d->fade_ticks = HOLD_RAMP_TICKS; /* no released hold fades at power-up */
+    memcpy(d->gravity_sin, GRAVITY_SIN, sizeof d->gravity_sin); /* the built-in hold model (id 0) */
+    memcpy(d->gravity_cos, GRAVITY_COS, sizeof d->gravity_cos);
     for (int j = 0; j < N_JOINTS; j++) {
         d->counts[j] = counts[j];
         d->position[j] = (float)counts[j] / counts_per_rad(j);
@@ -438,7 +440,7 @@ static void reply_state(const struct device *d, struct reply *r, uint16_t seq)
     r->length = (uint16_t)(p - r->body);
 }
 
-static void reply_hello(struct reply *r, uint16_t seq)
+static void reply_hello(const struct device *d, struct reply *r, uint16_t seq)
 {
     uint8_t *p = r->body;
     r->type = MSG_HELLO_REPLY;
@@ -450,6 +452,7 @@ static void reply_hello(struct reply *r, uint16_t seq)
     p = put_u16(p, SUPPLY_MV);
     for (int j = 0; j < N_JOINTS; j++)
         p = put_u32(p, (uint32_t)COUNTS[j]);
+    p = put_u16(p, d->hold_model);
     r->length = (uint16_t)(p - r->body);
 }
 
@@ -556,6 +559,72 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     return ERR_NONE;
 }
 
+static bool guarded(const struct device *d);
+
+static float get_f32(const uint8_t *p)
+{
+    uint32_t bits = get_u32(p);
+    float value;
+    memcpy(&value, &bits, sizeof value);
+    return value;
+}
+
+/* HOLD_MODEL (as Device.set_hold_model): hold and stop with the host's gravity coefficients
+ * until power-up, if they are finite and near the built-in ones, and the arm is still (drives
+ * off, a latched hold, or streaming idly). A hold in progress keeps its voltage: its
+ * correction takes the difference. */
+static enum error_code take_hold_model(struct device *d, const struct message *m, const char **why)
+{
+    if (m->length < 3 || m->length != 3 + 8 * m->body[2]) {
+        *why = "HOLD_MODEL is id u16, count u8 and count pairs of f32";
+        return ERR_BAD_FRAME;
+    }
+    uint16_t model_id = get_u16(m->body);
+    bool built_in = model_id == 0 && m->body[2] == 0;
+    if (model_id == 0 && !built_in) {
+        *why = "HOLD_MODEL id 0 is the built-in model: it takes no coefficients";
+        return ERR_BAD_REQUEST;
+    }
+    if (!built_in && m->body[2] != GRAVITY_COUNT) {
+        *why = "HOLD_MODEL for another count of loaded joints than the device's model";
+        return ERR_BAD_REQUEST;
+    }
+    float largest = 0.0f, sin_k[GRAVITY_COUNT], cos_k[GRAVITY_COUNT];
+    for (int k = 0; k < GRAVITY_COUNT; k++) {
+        largest = fabsf(GRAVITY_SIN[k]) > largest ? fabsf(GRAVITY_SIN[k]) : largest;
+        largest = fabsf(GRAVITY_COS[k]) > largest ? fabsf(GRAVITY_COS[k]) : largest;
+    }
+    float allowed = HOLD_MODEL_CHANGE * largest;
+    for (int k = 0; k < GRAVITY_COUNT; k++) {
+        sin_k[k] = built_in ? GRAVITY_SIN[k] : get_f32(m->body + 3 + 8 * k);
+        cos_k[k] = built_in ? GRAVITY_COS[k] : get_f32(m->body + 7 + 8 * k);
+        /* written so that NaN fails too */
+        if (!(fabsf(sin_k[k] - GRAVITY_SIN[k]) <= allowed && fabsf(cos_k[k] - GRAVITY_COS[k]) <= allowed)) {
+            *why = "HOLD_MODEL coefficients must be finite and near the built-in ones (HOLD_MODEL_CHANGE)";
+            return ERR_BAD_REQUEST;
+        }
+    }
+    bool idle = d->mode == MODE_STREAMING && !guarded(d);
+    bool stopped = (d->flags & FLAG_STOPPED) != 0;
+    if (enabled(d) && !(stopped || idle)) {
+        *why = "HOLD_MODEL only while the arm is still: held, or drives off";
+        return ERR_BAD_REQUEST;
+    }
+    memcpy(d->gravity_sin, sin_k, sizeof sin_k);
+    memcpy(d->gravity_cos, cos_k, sizeof cos_k);
+    d->hold_model = model_id;
+    struct setpoint *holding = stopped ? &d->hold : (idle ? &d->last : NULL);
+    if (enabled(d) && holding) {
+        float now[N_JOINTS];
+        gravity_voltage(d, holding->q, now);
+        for (int j = 0; j < N_JOINTS; j++) {
+            d->hold_correction[j] -= now[j] - holding->u_ff[j]; /* the same voltage now: no step */
+            holding->u_ff[j] = now[j];
+        }
+    }
+    return ERR_NONE;
+}
+
 void device_handle(struct device *d, const struct message *m, struct reply *r)
 {
     const char *why = "";
@@ -567,7 +636,7 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
             reply_error(r, m->seq, ERR_BAD_VERSION, "the device speaks protocol " PROTOCOL_VERSION_TEXT);
             return;
         }
-        reply_hello(r, m->seq);
+        reply_hello(d, r, m->seq);
         return;
     case MSG_HEARTBEAT:
         break;
@@ -595,6 +664,9 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         } else {
             refused = device_reset(d, get_u16(m->body), &why);
         }
+        break;
+    case MSG_HOLD_MODEL:
+        refused = take_hold_model(d, m, &why);
         break;
     case MSG_VOLTAGES:
         refused = take_voltages(d, m, &why);
@@ -794,7 +866,7 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
             return;
         }
     }
-    stopping_feedforward(q_ref, dq_ref, ddq_ref, ff);
+    stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);
     pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);
 }
@@ -816,7 +888,7 @@ static void control_voltage(struct device *d, float u[N_JOINTS])
         } else if (d->mode == MODE_DIRECT) {
             memcpy(u, d->voltage_command, sizeof d->voltage_command);
         } else if (d->mode == MODE_FREE_DRIVE) {
-            gravity_voltage(d->position, u);
+            gravity_voltage(d, d->position, u);
         } else {
             streaming_voltage(d, u);
         }

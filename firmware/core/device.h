@@ -73,6 +73,8 @@ struct device {
     float fading[N_JOINTS];          /* V: a released hold's correction, fading out */
     uint32_t fade_ticks;             /* ticks it has faded (HOLD_RAMP_TICKS: gone) */
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
+    float gravity_sin[GRAVITY_COUNT], gravity_cos[GRAVITY_COUNT]; /* N m: the hold model (GRAVITY_*_NM at power-up) */
+    uint16_t hold_model;                                           /* its id: 0 the built-in one */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     uint16_t rest_filled, rest_next;
 };

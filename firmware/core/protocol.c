@@ -5,17 +5,7 @@
 #include "cobs.h"
 #include "crc16.h"
 
-static bool known_type(uint8_t type)
-{
-    switch (type) {
-    case MSG_HELLO: case MSG_HEARTBEAT: case MSG_ENABLE: case MSG_DISABLE: case MSG_ESTOP:
-    case MSG_STOP: case MSG_RESET: case MSG_VOLTAGES: case MSG_SETPOINTS: case MSG_REPLAN:
-    case MSG_HELLO_REPLY: case MSG_STATE: case MSG_ERROR:
-        return true;
-    default:
-        return false;
-    }
-}
+static bool known_type(uint8_t type) { return MSG_TYPE_KNOWN(type); }
 
 bool decode_frame(const uint8_t *raw, size_t length, uint8_t *payload, size_t capacity, struct message *out)
 {

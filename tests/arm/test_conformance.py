@@ -236,6 +236,69 @@ def test_hello_says_what_the_device_is(link, device):
     assert link.error(link.request(MsgType.HELLO, bytes([2]))) == ErrorCode.BAD_VERSION
 
 
+def _hold_model_in_hello(link) -> int:
+    return P.Hello.unpack(link.request(MsgType.HELLO, bytes([P.PROTOCOL_VERSION])).body).hold_model
+
+
+def test_the_hold_model_is_checked_taken_while_still_named_in_hello_and_used(link):
+    """HOLD_MODEL (protocol 4): refused for a wrong count, NaN, a model far from the built-in
+    one, id 0 with coefficients, and while setpoints are queued; taken at an idle hold (no
+    step: tests/arm/test_stops.py); named in HELLO; free-drive then carries the new model's weight; id 0
+    brings the built-in model back."""
+    from manip.model.dynamics.gravity import GravityModel
+
+    built_in = GravityModel.from_params(PARAMS)
+    volts_per_nm = firmware_device_volts_per_nm()
+    state = link.fresh(Mode.STREAMING)
+    assert link.request(MsgType.HOLD_MODEL, P.pack_hold_model(0)).type == MsgType.STATE
+    assert _hold_model_in_hello(link) == 0
+    heavier = GravityModel(built_in.n, built_in.joints, *(tuple(1.2 * v for v in c) for c in (built_in.sin, built_in.cos)))
+    model_id = P.hold_model_id(heavier.sin, heavier.cos)
+    far = [built_in.sin[0] + 0.6 * max(map(abs, built_in.sin + built_in.cos)), built_in.sin[1]]
+    refused = {
+        "one joint": P.pack_hold_model(5, heavier.sin[:1], heavier.cos[:1]),
+        "NaN": P.pack_hold_model(5, (float("nan"), heavier.sin[1]), heavier.cos),
+        "far": P.pack_hold_model(5, far, built_in.cos),
+        "id 0 with values": P.pack_hold_model(0, heavier.sin, heavier.cos),
+    }
+    for why, body in refused.items():
+        assert link.error(link.request(MsgType.HOLD_MODEL, body)) == ErrorCode.BAD_REQUEST, why
+    short = P.pack_hold_model(model_id, heavier.sin, heavier.cos)[:-1]
+    assert link.error(link.request(MsgType.HOLD_MODEL, short)) == ErrorCode.BAD_FRAME
+    q0 = _q(state)
+    ahead = link.setpoints(state, [q0, q0 + [0.002, 0, 0]], [[0.0] * 3] * 2, start=0.3, step=0.1)
+    assert ahead.type == MsgType.STATE, P.unpack_error(ahead.body)
+    body = P.pack_hold_model(model_id, heavier.sin, heavier.cos)
+    assert link.error(link.request(MsgType.HOLD_MODEL, body)) == ErrorCode.BAD_REQUEST  # something is queued
+    assert _hold_model_in_hello(link) == 0
+    for _ in range(200):  # the two setpoints played out: an idle hold again
+        before = link.state()
+        if before.buffer_level == 0:
+            break
+        time.sleep(0.01)
+    taken = link.request(MsgType.HOLD_MODEL, body)
+    assert taken.type == MsgType.STATE, P.unpack_error(taken.body)
+    after = P.State.unpack(taken.body)
+    assert _hold_model_in_hello(link) == model_id
+    free = P.State.unpack(link.request(MsgType.ENABLE, P.pack_enable(Mode.FREE_DRIVE, after.epoch)).body)
+    time.sleep(0.02)
+    carried = link.state()
+    link.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, free.epoch))
+    q = _q(carried)
+    expected_mv = heavier.torque(q) * volts_per_nm * 1000
+    assert np.abs(np.subtract(carried.voltage_mv, expected_mv)).max() < 3, (carried.voltage_mv, expected_mv)
+    assert abs(carried.voltage_mv[2] - built_in.torque(q)[2] * volts_per_nm[2] * 1000) > 100
+    assert link.request(MsgType.HOLD_MODEL, P.pack_hold_model(0)).type == MsgType.STATE
+    assert _hold_model_in_hello(link) == 0
+
+
+def firmware_device_volts_per_nm() -> np.ndarray:
+    """[V/(N m)] (n,) the holding voltage of a joint torque, as both devices compute it."""
+    from manip.arm.device import Device
+
+    return Device(PARAMS).volts_per_newton_metre
+
+
 def test_every_request_gets_one_reply_with_its_sequence_number(link):
     state = link.fresh(Mode.STREAMING)
     frames = [

@@ -73,6 +73,6 @@ def test_decoder_fuzz_never_raises_never_invents(sent, noise, seed):
 
 
 def test_the_documented_hello_and_reset_frames():
-    """docs/protocol.md, *A worked frame*: HELLO (version 3), seq 1; RESET for epoch 0x1234, seq 8."""
-    assert P.encode(P.Message(P.MsgType.HELLO, 1, bytes([P.PROTOCOL_VERSION]))).hex(" ") == "03 01 01 04 03 27 f5 00"
+    """docs/protocol.md, *A worked frame*: HELLO (version 4), seq 1; RESET for epoch 0x1234, seq 8."""
+    assert P.encode(P.Message(P.MsgType.HELLO, 1, bytes([P.PROTOCOL_VERSION]))).hex(" ") == "03 01 01 04 04 c0 85 00"
     assert P.encode(P.Message(P.MsgType.RESET, 8, P.pack_reset(0x1234))).hex(" ") == "03 07 08 05 34 12 39 08 00"

@@ -14,11 +14,14 @@ from manip.errors import ArmLinkError as ArmLinkError
 from manip.errors import ArmRefused as ArmRefused
 
 if TYPE_CHECKING:
+    from manip.model.dynamics.gravity import GravityModel
     from manip.model.params import RobotParams
 
 #: [rad/s] an arm slower than this in every joint is at rest for :meth:`Arm.park` (above the
 #: filtered speed's quantization noise: one encoder count per tick is 0.1 rad/s on manip3)
 PARK_SPEED = 0.2
+#: an arm opened with this hold model leaves the device's as it is (a command without a profile)
+KEEP_HOLD_MODEL = "device"
 
 
 @dataclass(frozen=True)
@@ -179,6 +182,13 @@ class Arm(abc.ABC):
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
         """STREAMING mode: queue setpoints at device times [s] (K,), q, dq, u_ff (K, n);
         ``replace``: in place of those queued from ``times[0]`` on (REPLAN)."""
+
+    @abc.abstractmethod
+    def set_hold_model(self, gravity: GravityModel | None | str) -> ArmState:
+        """HOLD_MODEL: the device holds and stops with ``gravity`` (an arm profile's,
+        :meth:`manip.arm.profile.ArmProfile.hold_model`) until it powers up again, or with its
+        built-in model for None (or anything not a GravityModel). It refuses (:class:`ArmRefused`) a model far from its own, or
+        while the arm may be moving."""
 
     @abc.abstractmethod
     def emergency_stop(self) -> ArmState: ...

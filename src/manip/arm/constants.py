@@ -10,8 +10,9 @@ checkout's copies are in sync).
 
 from __future__ import annotations
 
-#: 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch
-PROTOCOL_VERSION = 3
+#: 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch. 4: HOLD_MODEL,
+#: and HELLO_REPLY names the model the device holds with
+PROTOCOL_VERSION = 4
 MAX_FRAME = 512  #: [bytes] of payload + CRC; longer frames are corrupt by definition
 MAX_ERROR_TEXT = 200  #: [bytes] of an ERROR's text (UTF-8); longer texts are cut
 BAUD_RATE = 1_000_000  #: [bit/s] of the serial link (8N1)
@@ -49,9 +50,10 @@ HOLD_INTEGRAL_TIME_S = 0.5  #: [s] the hold's integral gain is HOLD_STIFFENING x
 #: [V] how far that integral may move a joint's holding voltage from the model's: more than
 #: manip3's whole weight (2.3 V at the outstretched pose), never a runaway
 HOLD_CORRECTION_LIMIT_V = 3.0
-#: [V] how far that correction may move a joint's holding voltage from the model's: more
-#: than manip3's whole weight (2.3 V at the outstretched pose), never a runaway
-HOLD_CORRECTION_LIMIT_V = 3.0
+#: how far a HOLD_MODEL's gravity coefficients may lie from the device's built-in ones, as a
+#: share of the largest built-in one [N m]: an arm half again as heavy as its file is
+#: plausible, a model in other units (or another arm's) is not
+HOLD_MODEL_CHANGE = 0.5
 
 # What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
 SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)

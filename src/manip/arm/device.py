@@ -42,6 +42,7 @@ from manip.arm.constants import (
     BUFFER_CAPACITY,
     HOLD_CORRECTION_LIMIT_V,
     HOLD_INTEGRAL_TIME_S,
+    HOLD_MODEL_CHANGE,
     HOLD_RAMP_S,
     HOLD_STIFFENING,
     LIMIT_OVERTRAVEL,
@@ -114,6 +115,8 @@ class Device:
         self.counts_per_rad = np.array([j.encoder_resolution for j in params.joints]) / (2 * np.pi)
         self.rad_per_count = 2 * np.pi / np.array([j.encoder_resolution for j in params.joints], dtype=float)
         self.gravity = GravityModel.from_params(params)
+        self._built_in_gravity = self.gravity
+        self.hold_model = 0  #: the gravity model's id: 0 the built-in one, else the last HOLD_MODEL's
         #: the inverse drive model (eq. 5.13) of every joint, for the holds' and stops' feedforward
         self.drives = Drive.of_joints([j.drive for j in params.joints])
         #: [V/(N m)] (n,) at rest: the joint torque a volt holds
@@ -235,6 +238,48 @@ class Device:
         self.hold_correction[:] = 0.0
         self._hold_ticks = 0
         self._fade_ticks = self._hold_ramp_ticks
+
+    def set_hold_model(self, model_id: int, sin, cos) -> Refusal | None:
+        """HOLD_MODEL: hold and stop with the gravity coefficients ``sin``, ``cos`` [N m] (one
+        of each per loaded joint, :class:`GravityModel`) under ``model_id`` until power-up;
+        id 0 with no coefficients brings back the built-in model. Refused (a reason) for
+        another count of joints, a value not finite or farther than HOLD_MODEL_CHANGE of the
+        largest built-in coefficient from the built-in one, and while the arm may be moving
+        (anything but drives off, a latched hold, or streaming with nothing queued at rest).
+        A hold in progress goes on without a step: its correction takes the difference."""
+        built_in = self._built_in_gravity
+        sin, cos = np.asarray(sin, dtype=float), np.asarray(cos, dtype=float)
+        if model_id == 0 and len(sin) == 0:
+            sin, cos = np.array(built_in.sin), np.array(built_in.cos)
+        elif model_id == 0:
+            return Refusal(ErrorCode.BAD_REQUEST, "HOLD_MODEL id 0 is the built-in model: it takes no coefficients")
+        if len(sin) != len(built_in.joints):
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"HOLD_MODEL for {len(sin)} loaded joints; the device's model has {len(built_in.joints)}",
+            )
+        reference = np.concatenate([built_in.sin, built_in.cos])
+        given = np.concatenate([sin, cos])
+        allowed = HOLD_MODEL_CHANGE * np.abs(reference).max()
+        if not (np.abs(given - reference) <= allowed).all():  # NaN fails too
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"HOLD_MODEL coefficients {np.round(given, 4).tolist()} N m: each must be finite and within "
+                f"{allowed:.3g} N m of the built-in {np.round(reference, 4).tolist()}",
+            )
+        idle = self.mode == Mode.STREAMING and not self.buffer and not self._guarded()
+        if self.enabled and not (self.flags & Flag.STOPPED or idle):
+            return Refusal(ErrorCode.BAD_REQUEST, "HOLD_MODEL only while the arm is still: held, or drives off")
+        self.gravity = GravityModel(self.n, built_in.joints, tuple(map(float, sin)), tuple(map(float, cos)))
+        if model_id == 0:
+            self.gravity = built_in
+        self.hold_model = model_id & 0xFFFF
+        holding = self._hold if self.flags & Flag.STOPPED else (self._last_setpoint if idle else None)
+        if self.enabled and holding is not None:
+            new = self.gravity_voltage(holding.q)
+            self.hold_correction -= new - holding.u_ff  # the same voltage now: no step
+            holding.u_ff = new
+        return None
 
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
         """A setpoint that holds pose q [rad] at rest against gravity."""
@@ -533,6 +578,8 @@ class Device:
                 self.protective_stop("protective stop requested by the host")
             elif kind == P.MsgType.RESET:
                 refusal = self.reset(P.unpack_reset(body))
+            elif kind == P.MsgType.HOLD_MODEL:
+                refusal = self.set_hold_model(*P.unpack_hold_model(body))
             elif kind == P.MsgType.VOLTAGES:
                 millivolts = P.unpack_voltages(body)
                 if len(millivolts) != self.n:
@@ -597,6 +644,7 @@ class Device:
             self.capacity,
             tuple(j.encoder_resolution for j in self.params.joints),
             int(self.supply * 1000),
+            self.hold_model,
         ).pack()
 
     def _device_time(self, time_us: int) -> float:

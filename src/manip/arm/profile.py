@@ -10,7 +10,9 @@ line, and ``--profile PATH|none`` chooses another or none (:func:`choose`).
 
 What it changes: the runs' feedforward is built on the identified model instead of the
 parameter file's; the host's PID (direct mode) and the simulated device's run on the
-profile's gains. A device on a serial link keeps its own gains (the protocol sets none).
+profile's gains; the device holds and stops with the identified gravity (:meth:`ArmProfile.hold_model`,
+sent at connect as HOLD_MODEL). A device on a serial link keeps its own gains (the protocol
+sets none).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from manip.errors import InputError
 
 if TYPE_CHECKING:
     from manip.arm.protocol import Hello
+    from manip.model.dynamics.gravity import GravityModel
     from manip.model.dynamics.identified import IdentifiedModel
     from manip.model.params import RobotParams
     from manip.model.robot import Robot
@@ -35,6 +38,9 @@ SCHEMA_VERSION = 1
 GAIN_UNITS = ("V/rad", "V/(rad s)", "V s/rad")
 #: [V/rad, V/(rad s), V s/rad] what a profile's gains may be: finite, >= 0, and no more than these
 GAIN_BOUNDS = (1000.0, 1000.0, 10.0)
+#: [N m] the worst residual of an identified G(q) as the device's chain form: an identified
+#: model of the same arm fits it to rounding (1e-12); anything near this is another structure
+HOLD_MODEL_FIT_NM = 1e-6
 
 
 def default_path(robot_name: str) -> Path:
@@ -101,6 +107,22 @@ class ArmProfile:
 
         joints = tuple(replace(j, pid=PIDGains(*map(float, g))) for j, g in zip(params.joints, self.gains))
         return replace(params, joints=joints)
+
+    def hold_model(self, params: RobotParams) -> GravityModel | None:
+        """The gravity model a device is to hold with: the identified dynamics' G(q) in the
+        device's form (:meth:`GravityModel.fitted`); None without identified dynamics. A fit
+        whose residual passes HOLD_MODEL_FIT_NM is not the chain's and is refused."""
+        if self.identified is None:
+            return None
+        from manip.model.dynamics.gravity import GravityModel
+
+        fit, residual = GravityModel.from_params(params).fitted(self.identified.gravity)
+        if residual > HOLD_MODEL_FIT_NM:
+            raise InputError(
+                f"the profile's identified gravity is no planar chain of {params.name}'s loaded joints "
+                f"(worst residual {residual:.3g} N m): it cannot be the device's hold model"
+            )
+        return fit
 
     def describe(self) -> str:
         """One line: the file, when it was made, what it holds."""
@@ -234,6 +256,12 @@ def choose(robot: Robot, option: str | None) -> ArmProfile | None:
         path = default_path(robot.name)
         return ArmProfile.load(robot, path) if path.is_file() else None
     return ArmProfile.load(robot, Path(option))
+
+
+def hold_model_of(profile: ArmProfile | None, params: RobotParams) -> GravityModel | None:
+    """What a command that uses ``profile`` has the device hold with: the profile's model, or
+    the device's built-in one (None) without a profile or without identified dynamics."""
+    return profile.hold_model(params) if profile is not None else None
 
 
 def describe_choice(profile: ArmProfile | None, robot: Robot, option: str | None = None) -> str:

@@ -42,6 +42,7 @@ class MsgType(enum.IntEnum):
     ESTOP = 0x05
     STOP = 0x06
     RESET = 0x07
+    HOLD_MODEL = 0x08  # the gravity model the device holds and stops with (protocol 4)
     VOLTAGES = 0x10
     SETPOINTS = 0x11
     REPLAN = 0x12  # SETPOINTS that replace the queue from their first time on
@@ -182,25 +183,28 @@ class Hello:
     buffer_capacity: int
     counts_per_rev: tuple[int, ...]
     supply_mv: int
+    hold_model: int = 0  #: the gravity model it holds with: 0 its built-in one, else a HOLD_MODEL's id
 
     def pack(self) -> bytes:
         return struct.pack(
-            f"<BBHHH{self.n_joints}I",
+            f"<BBHHH{self.n_joints}IH",
             self.version,
             self.n_joints,
             self.rate_hz,
             self.buffer_capacity,
             self.supply_mv,
             *self.counts_per_rev,
+            self.hold_model,
         )
 
     @classmethod
     def unpack(cls, body: bytes) -> Hello:
         _check_length(body, 8, "HELLO_REPLY")
         version, n, rate, capacity, supply = struct.unpack_from("<BBHHH", body)
-        _check_length(body, 8 + 4 * n, "HELLO_REPLY")
+        _check_length(body, 8 + 4 * n + 2, "HELLO_REPLY")
         counts = struct.unpack_from(f"<{n}I", body, 8)
-        return cls(version, n, rate, capacity, counts, supply)
+        (hold_model,) = struct.unpack_from("<H", body, 8 + 4 * n)
+        return cls(version, n, rate, capacity, counts, supply, hold_model)
 
 
 @dataclass(frozen=True)
@@ -262,6 +266,32 @@ def pack_reset(epoch: int) -> bytes:
 def unpack_reset(body: bytes) -> int:
     _check_length(body, 2, "RESET", exact=True)
     return struct.unpack_from("<H", body)[0]
+
+
+def pack_hold_model(model_id: int, sin=(), cos=()) -> bytes:
+    """HOLD_MODEL body: the model's id (u16), its count of loaded joints (u8), then per loaded
+    joint in chain order its gravity coefficients a_k, b_k [N m] (f32 each;
+    :class:`manip.model.dynamics.gravity.GravityModel`). Id 0 with no coefficients brings
+    back the device's built-in model."""
+    if len(sin) != len(cos):
+        raise ProtocolError(f"HOLD_MODEL needs as many sin as cos coefficients, got {len(sin)} and {len(cos)}")
+    pairs = [v for a, b in zip(sin, cos) for v in (a, b)]
+    return struct.pack(f"<HB{len(pairs)}f", model_id & 0xFFFF, len(sin), *pairs)
+
+
+def hold_model_id(sin, cos) -> int:
+    """The id a host gives a hold model: the CRC of its coefficients as sent (f32), never 0
+    (the built-in model's), so that equal models have equal ids and a HELLO tells whether a
+    device already holds with one."""
+    return crc16(pack_hold_model(0, sin, cos)[2:]) or 1
+
+
+def unpack_hold_model(body: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+    _check_length(body, 3, "HOLD_MODEL")
+    model_id, count = struct.unpack_from("<HB", body)
+    _check_length(body, 3 + 8 * count, "HOLD_MODEL", exact=True)
+    values = struct.unpack_from(f"<{2 * count}f", body, 3)
+    return model_id, values[0::2], values[1::2]
 
 
 def pack_voltages(millivolts) -> bytes:

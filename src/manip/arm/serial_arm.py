@@ -15,9 +15,10 @@ import numpy as np
 import serial
 
 from manip.arm import protocol as P
-from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmLinkError, ArmRefused, ArmState, Clock
 from manip.arm.constants import BAUD_RATE
 from manip.errors import InputError
+from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams, load_params
 
 #: [s] a request's reply may take longer by this for every byte of its frame: a device takes
@@ -41,7 +42,11 @@ class SerialArm(Arm):
         timeout: float = 0.05,
         retries: int = 3,
         baudrate: int = BAUD_RATE,
+        hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
     ):
+        """``hold_model``: the gravity model the device is to hold with (an arm profile's),
+        sent at connect unless the device's HELLO says it holds with it already; None: its
+        built-in one; ``"device"`` (KEEP_HOLD_MODEL): whichever it holds with."""
         self.port_name = port
         self.params = params or load_params("manip3")
         self.timeout = timeout
@@ -57,6 +62,7 @@ class SerialArm(Arm):
         self._last_us = 0
         self._epoch = 0  # the device's epoch as last read (every STATE carries it)
         self.hello: P.Hello | None = None
+        self.hold_model = hold_model
         self.retried = 0
         self.write_timeouts = 0
         #: [s] the last round trips: a link that is slow all the time (QEMU's UART on a loaded
@@ -103,6 +109,14 @@ class SerialArm(Arm):
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
         self._supply = hello.supply_mv / 1000.0
         self.read_state()  # learns the epoch a first RESET or ENABLE must quote
+        if self.hold_model != KEEP_HOLD_MODEL and hello.hold_model != _hold_model_id(self.hold_model):
+            try:
+                self.set_hold_model(self.hold_model)
+            except ArmRefused as exc:
+                self._release()
+                raise ArmRefused(
+                    f"{exc} (the arm profile's gravity model; --profile none holds with the device's own)", exc.code
+                ) from None
 
     def close(self) -> None:
         if self._port is None:
@@ -224,6 +238,13 @@ class SerialArm(Arm):
         kind = P.MsgType.REPLAN if replace else P.MsgType.SETPOINTS
         return self._state(self._request(kind, P.pack_setpoints(setpoints)))
 
+    def set_hold_model(self, gravity) -> ArmState:
+        sin, cos = (gravity.sin, gravity.cos) if isinstance(gravity, GravityModel) else ((), ())
+        body = P.pack_hold_model(_hold_model_id(gravity), sin, cos)
+        state = self._state(self._request(P.MsgType.HOLD_MODEL, body))
+        self.hold_model = gravity
+        return state
+
     def emergency_stop(self) -> ArmState:
         return self._state(self._request(P.MsgType.ESTOP))
 
@@ -232,6 +253,10 @@ class SerialArm(Arm):
 
     def reset(self) -> ArmState:
         return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))
+
+
+def _hold_model_id(gravity) -> int:
+    return P.hold_model_id(gravity.sin, gravity.cos) if isinstance(gravity, GravityModel) else 0
 
 
 def _error_code(code: int) -> P.ErrorCode | None:

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from manip.arm.base import Arm, ArmRefused, ArmState, Clock, SimulatedClock
+from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmRefused, ArmState, Clock, SimulatedClock
 from manip.arm.device import Device, Refusal, SetpointSI
-from manip.arm.protocol import Flag, Mode
+from manip.arm.protocol import Flag, Mode, hold_model_id
+from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 from manip.sim.motors import SimulatedMotors
 from manip.sim.plant import Mismatch, Plant
@@ -49,6 +50,9 @@ class SimArm(Arm):
     look-ahead; none with a simulated clock). A separate device, the emulator or a real
     arm, runs on: that is where host stalls are tested. ``frozen`` [s] sums the skips.
 
+    ``hold_model``: the gravity model its device is to hold with (an arm profile's), set at
+    connect; None: the parameter file's; ``"device"`` (the default): left as the device has it.
+
     ``held``: the arm starts with its drives on, holding ``q0`` (streaming mode, idle). The
     simulated plant's Coulomb friction is smoothed, so unlike a real arm resting on its
     friction, an unpowered simulated arm creeps under its own weight.
@@ -63,6 +67,7 @@ class SimArm(Arm):
         clock: Clock | None = None,
         stall_limit: float | None = None,
         held: bool = True,
+        hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
         **device_options,
     ):
         self.params = params
@@ -77,6 +82,7 @@ class SimArm(Arm):
         self.frozen = 0.0
         self._t0 = self.clock.now()
         self._connected = False
+        self.hold_model = hold_model
 
     @property
     def description(self) -> str:
@@ -85,6 +91,8 @@ class SimArm(Arm):
     def connect(self) -> None:
         self._t0 = self.clock.now() - self.device.time
         self._connected = True
+        if self.hold_model != KEEP_HOLD_MODEL:
+            self.set_hold_model(self.hold_model)
 
     def close(self) -> None:
         if self._connected:
@@ -147,6 +155,15 @@ class SimArm(Arm):
             SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)
         ]
         self._check(self.device.add_setpoints(setpoints, replace))
+        return self._state()
+
+    def set_hold_model(self, gravity) -> ArmState:
+        self._catch_up()
+        if not isinstance(gravity, GravityModel):
+            self._check(self.device.set_hold_model(0, (), ()))
+        else:
+            self._check(self.device.set_hold_model(hold_model_id(gravity.sin, gravity.cos), gravity.sin, gravity.cos))
+        self.hold_model = gravity
         return self._state()
 
     def emergency_stop(self) -> ArmState:

@@ -328,6 +328,13 @@ class Bringup:
             line.strip() for line in saved.diff(self.robot.params)
         ]
         lines.append("PID gains: the parameter file's (`manip tune --write-profile` tunes them on the simulated arm)")
+        hold = saved.hold_model(self.robot.params)
+        if hold is not None:
+            self.arm.set_hold_model(hold)
+            lines.append(
+                "the device now holds with the identified gravity (until it powers up; every command sends it "
+                "again): " + ", ".join(f"a{k} {a:.4g}, b{k} {b:.4g} N m" for k, (a, b) in enumerate(zip(hold.sin, hold.cos), 1))
+            )
         return Outcome("profile", True, lines, {"path": str(saved.path)})
 
 

@@ -67,6 +67,7 @@ def run_goto(args) -> int:
     from manip.arm.protocol import Mode
     from manip.model.robot import Robot
     from manip.motion.trajectory import rest_to_rest
+    from manip.arm.profile import hold_model_of
     from manip.run.runner import RunControl, Runner, RunOptions
     from manip.run.signals import stop_on_signals
 
@@ -87,7 +88,9 @@ def run_goto(args) -> int:
     control = RunControl()
     with (
         stop_on_signals(control),
-        open_arm(params, args.port, realtime=not args.fast, mismatch=mismatch) as arm,
+        open_arm(
+            params, args.port, realtime=not args.fast, mismatch=mismatch, hold_model=hold_model_of(profile, robot.params)
+        ) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())

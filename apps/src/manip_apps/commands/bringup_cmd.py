@@ -33,7 +33,7 @@ def run_bringup(args) -> int:
     if args.port:
         from manip.arm.serial_arm import SerialArm
 
-        arm = SerialArm(args.port, robot.params)
+        arm = SerialArm(args.port, robot.params, hold_model=None)  # measured against the file's model
         where = f"the arm on {args.port}"
     else:
         from manip.arm.simulated import SimArm
@@ -41,7 +41,7 @@ def run_bringup(args) -> int:
 
         mismatch = mismatch or Mismatch()
         # a new arm powers up with its drives off: nothing holds it before its wiring is known
-        arm = SimArm(robot.params, mismatch=mismatch, held=False, realtime=not args.fast)
+        arm = SimArm(robot.params, mismatch=mismatch, held=False, realtime=not args.fast, hold_model=None)
         where = f"the simulated arm ({mismatch.describe()})"
     print(f"manip bringup of {robot.name} on {where}: {', '.join(steps)}; what it finds goes to {state_path}")
     with arm:

@@ -248,7 +248,7 @@ def build(
     ``port``; ``profile``: the arm profile's option (:func:`manip.arm.profile.choose`: None
     the robot's own if it has one, "none", or a path), named in the status bar."""
     from manip.arm import open_arm
-    from manip.arm.profile import choose
+    from manip.arm.profile import choose, hold_model_of
 
     model = Robot.load(robot)
     chosen = choose(model, profile)
@@ -257,7 +257,8 @@ def build(
     connection = where + (
         f" · profile {chosen.path.name} ({chosen.created[:10]})" if chosen and chosen.path else " · no profile"
     )
-    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch)  # noqa: E731  (built in the worker thread)
+    hold_model = hold_model_of(chosen, model.params)
+    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model)  # noqa: E731  (built in the worker thread)
     library_folder = Path(library) if library else None
     return ManipApp(
         arm, model, Library(model.params, library_folder), connection, chosen.identified if chosen else None

@@ -83,3 +83,25 @@ class GravityModel:
             total += terms[k]
             out[self.joints[k]] = total
         return out
+
+    def fitted(self, torque, poses: int = 200, seed: int = 0) -> tuple[GravityModel, float]:
+        """The model of this one's chain that fits ``torque`` best: a function of q (N, n)
+        [rad] giving the holding torques (N, n) [N m] of another model of the same arm (an
+        identified one), least squares over ``poses`` random poses in [-pi, pi). Returns it
+        and the worst residual [N m]: near zero when ``torque`` is such a chain too."""
+        q = np.random.default_rng(seed).uniform(-np.pi, np.pi, (poses, self.n))
+        tau = np.asarray(torque(q), dtype=float)
+        phi = np.cumsum(q[:, list(self.joints)], axis=1)
+        m = len(self.joints)
+        rows, rhs = [], []
+        for k, j in enumerate(self.joints):  # tau_j = sum_{i >= k} a_i sin(phi_i) + b_i cos(phi_i)
+            block = np.zeros((poses, 2 * m))
+            block[:, 2 * k : 2 * m : 2] = np.sin(phi[:, k:])
+            block[:, 2 * k + 1 : 2 * m : 2] = np.cos(phi[:, k:])
+            rows.append(block)
+            rhs.append(tau[:, j])
+        design, target = np.vstack(rows), np.concatenate(rhs)
+        coefficients = np.linalg.lstsq(design, target, rcond=None)[0]
+        residual = float(np.abs(design @ coefficients - target).max())
+        fit = GravityModel(self.n, self.joints, tuple(map(float, coefficients[0::2])), tuple(map(float, coefficients[1::2])))
+        return fit, residual

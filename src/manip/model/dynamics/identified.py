@@ -66,6 +66,14 @@ class IdentifiedModel:
         sign = np.tanh(dq / sign_width) if sign_width > 0 else np.sign(dq)
         return tau + self.armature * ddq + self.viscous * dq + self.coulomb * sign + springs
 
+    def gravity(self, q) -> np.ndarray:
+        """G(q) (N, n) [N m] of the identified arm: the weight its drives carry at rest,
+        without its springs (what a device's hold model takes, :meth:`GravityModel.fitted`)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        model, data = self.robot.model, self.robot.data
+        zero = np.zeros(self.robot.nv)
+        return np.array([pin.computeJointTorqueRegressor(model, data, a, zero, zero) @ self.theta for a in q])
+
     def as_dict(self) -> dict:
         """The overlay's content: friction per joint and the inertial parameter vector, with provenance."""
         return {
