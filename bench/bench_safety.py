@@ -60,14 +60,16 @@ def holds(robot: Robot) -> None:
         "\n   the first 2 s, then the drift over the next 10 s (target, issue 24: < 2 mrad)"
     )
     plants = (
-        ("nominal plant", Mismatch()),
-        ("plant mass x1.15", Mismatch(mass=1.15)),
-        ("plant mass x0.85", Mismatch(mass=0.85)),
+        ("nominal plant", Mismatch(), False),
+        ("plant mass x1.15", Mismatch(mass=1.15), False),
+        ("plant mass x0.85", Mismatch(mass=0.85), False),
+        ("plant mass x1.15, its own gravity as HOLD_MODEL (a profile; target < 0.5 mrad)", Mismatch(mass=1.15), True),
+        ("plant mass x0.85, its own gravity as HOLD_MODEL (a profile; target < 0.5 mrad)", Mismatch(mass=0.85), True),
     )
-    for label, mismatch in plants:
+    for label, mismatch, profile in plants:
         print(f"  {label}:")
         for cause in S.HOLD_CAUSES:
-            d, alive = S.stop_by(cause, robot, mismatch)
+            d, alive = S.stop_by(cause, robot, mismatch, S.true_gravity(robot, mismatch) if profile else None)
             if cause != "enable":
                 S.run_until_held(d, host_alive=alive)
             held_at = d.time

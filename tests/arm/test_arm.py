@@ -421,6 +421,32 @@ def test_a_latched_arm_names_its_cause_and_manip_reset_clears_it(emulator, robot
     assert "nothing to reset" in manip("reset", "--port", port).stdout
 
 
+def test_an_arm_opened_with_a_hold_model_sends_it_and_none_brings_back_the_built_in(robot, emulator):
+    """Issue 24, 3: the host sends its profile's hold model at connect; the device names it in
+    HELLO, so another connection sees it (and a command without a profile leaves it); one
+    the device refuses ends the connection saying so and how to go on; None (`--profile
+    none`) brings the built-in model back."""
+    from manip.arm.protocol import hold_model_id
+    from manip.model.dynamics.gravity import GravityModel
+
+    port, _ = emulator
+    built_in = GravityModel.from_params(robot.params)
+    heavier = GravityModel(
+        built_in.n, built_in.joints, *(tuple(1.1 * v for v in c) for c in (built_in.sin, built_in.cos))
+    )
+    with serial_arm(port, robot, hold_model=heavier) as arm:
+        assert arm.hello.hold_model == 0  # what it held with before
+    with serial_arm(port, robot) as arm:  # no profile: as the device has it
+        assert arm.hello.hold_model == hold_model_id(heavier.sin, heavier.cos)
+    wrong = GravityModel(built_in.n, built_in.joints, tuple(10 * v for v in built_in.sin), built_in.cos)
+    with pytest.raises(ArmRefused, match="HOLD_MODEL.*--profile none"):
+        serial_arm(port, robot, hold_model=wrong).connect()
+    with serial_arm(port, robot, hold_model=None) as arm:  # the port was released
+        assert arm.hello.hold_model == hold_model_id(heavier.sin, heavier.cos)
+    with serial_arm(port, robot) as arm:
+        assert arm.hello.hold_model == 0
+
+
 def test_vanished_port_is_a_clear_error(robot, tmp_path):
     with pytest.raises(ArmLinkError, match="cannot open"):
         serial_arm(str(tmp_path / "ttyNONE"), robot).connect()

@@ -252,7 +252,9 @@ def test_the_hold_model_is_checked_taken_while_still_named_in_hello_and_used(lin
     state = link.fresh(Mode.STREAMING)
     assert link.request(MsgType.HOLD_MODEL, P.pack_hold_model(0)).type == MsgType.STATE
     assert _hold_model_in_hello(link) == 0
-    heavier = GravityModel(built_in.n, built_in.joints, *(tuple(1.2 * v for v in c) for c in (built_in.sin, built_in.cos)))
+    heavier = GravityModel(
+        built_in.n, built_in.joints, *(tuple(1.2 * v for v in c) for c in (built_in.sin, built_in.cos))
+    )
     model_id = P.hold_model_id(heavier.sin, heavier.cos)
     far = [built_in.sin[0] + 0.6 * max(map(abs, built_in.sin + built_in.cos)), built_in.sin[1]]
     refused = {

@@ -14,6 +14,7 @@ import pytest
 
 from manip.arm.profile import ArmProfile, choose, default_path
 from manip.errors import InputError
+from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import ParameterError
 from manip_apps import cli
 
@@ -121,6 +122,11 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     assert cli.main(["identify", str(excitation), "--spring", "column", "--write-profile"]) == 0
     written = capsys.readouterr().out
     assert "wrote the arm profile" in written and "column: spring +1.5" in written
+    assert "the device's hold model" in written
+    # the device holds with the identified gravity: the plant's own, its masses x1.15
+    held = ArmProfile.load(robot, default_path("manip3")).hold_model(robot.params)
+    built_in = GravityModel.from_params(robot.params)
+    np.testing.assert_allclose(held.sin + held.cos, 1.15 * np.array(built_in.sin + built_in.cos), rtol=0.01, atol=2e-3)
     first, after = _play(MISMATCH, capsys)
     assert first.startswith(f"arm profile {default_path('manip3')}")
     assert (after <= 2.0 * nominal).all(), f"with the profile {after} mrad, nominal {nominal} mrad"

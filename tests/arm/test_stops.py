@@ -15,6 +15,7 @@ from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.arm.simulated import SimArm, SimulatedDevice
 from manip.control.controllers import Feedforward
+from manip.model.dynamics.gravity import GravityModel
 from manip.motion.trajectory import rest_to_rest
 from manip.run.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
@@ -24,10 +25,13 @@ TARGET = np.array([1.2, 0.6, -1.2])
 HOLD_DRIFT = 2e-3  # [rad] in any joint over 10 s (issue 12)
 
 
-def moving_device(robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300) -> SimulatedDevice:
-    """A device streaming a 2 s move from RAISED towards TARGET, ``ticks`` into it, from a
-    host that keeps ``queued`` setpoints ahead (and has only the first ``setpoints``)."""
-    d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
+def moving_device(
+    robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300, hold_model=None
+) -> SimulatedDevice:
+    """A device (holding with ``hold_model``, default its built-in one) streaming a 2 s move
+    from RAISED towards TARGET, ``ticks`` into it, from a host that keeps ``queued``
+    setpoints ahead (and has only the first ``setpoints``)."""
+    d = _device(robot, RAISED, mismatch, hold_model)
     d.enable(Mode.STREAMING)
     plan = rest_to_rest([RAISED, TARGET], 2.0)
     ff = Feedforward(robot, "dynamic").voltages(plan.q, plan.dq, plan.ddq)
@@ -192,23 +196,42 @@ def test_only_emergency_stop_direct_watchdog_and_faults_cut_the_drives(robot, ca
 HOLD_CAUSES = ("enable", "host stop", "underrun", "streaming watchdog", "joint limit", "free-drive watchdog")
 
 
-def stop_by(cause: str, robot, mismatch: Mismatch) -> tuple[SimulatedDevice, bool]:
-    """A device brought to a hold by ``cause`` on a plant that differs by ``mismatch``, and
-    whether the host is still there."""
+def true_gravity(robot, mismatch: Mismatch) -> GravityModel:
+    """The plant's own gravity when ``mismatch`` scales only its masses (every coefficient
+    scales with them): what a profile of that arm gives its device (HOLD_MODEL)."""
+    built_in = GravityModel.from_params(robot.params)
+    scale = mismatch.mass
+    return GravityModel(
+        built_in.n, built_in.joints, *(tuple(scale * v for v in c) for c in (built_in.sin, built_in.cos))
+    )
+
+
+def _device(robot, q0, mismatch: Mismatch, hold_model: GravityModel | None) -> SimulatedDevice:
+    d = SimulatedDevice(robot.params, q0=q0, mismatch=mismatch)
+    if hold_model is not None:
+        assert d.set_hold_model(7, hold_model.sin, hold_model.cos) is None
+    return d
+
+
+def stop_by(
+    cause: str, robot, mismatch: Mismatch, hold_model: GravityModel | None = None
+) -> tuple[SimulatedDevice, bool]:
+    """A device (holding with ``hold_model``, default its built-in one) brought to a hold by
+    ``cause`` on a plant that differs by ``mismatch``, and whether the host is still there."""
     if cause == "enable":  # no stop: ENABLE's own hold of the raised arm
-        d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
+        d = _device(robot, RAISED, mismatch, hold_model)
         d.enable(Mode.STREAMING)
         return d, True
     if cause == "host stop":
-        d = moving_device(robot, mismatch)
+        d = moving_device(robot, mismatch, hold_model=hold_model)
         d.protective_stop("protective stop requested by the host")
         return d, True
     if cause == "underrun":
-        return moving_device(robot, mismatch, ticks=600, setpoints=700), True
+        return moving_device(robot, mismatch, ticks=600, setpoints=700, hold_model=hold_model), True
     if cause == "streaming watchdog":
-        return moving_device(robot, mismatch, ticks=400, queued=800), False
+        return moving_device(robot, mismatch, ticks=400, queued=800, hold_model=hold_model), False
     if cause == "joint limit":
-        d = SimulatedDevice(robot.params, q0=[2.7, 1.0, -0.7], mismatch=mismatch)
+        d = _device(robot, [2.7, 1.0, -0.7], mismatch, hold_model)
         d.enable(Mode.DIRECT)
         while not d.flags.latched:
             d.frame_received()
@@ -216,7 +239,7 @@ def stop_by(cause: str, robot, mismatch: Mismatch) -> tuple[SimulatedDevice, boo
             d.tick()
         return d, True
     assert cause == "free-drive watchdog"
-    d = SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch)
+    d = _device(robot, RAISED, mismatch, hold_model)
     d.enable(Mode.FREE_DRIVE)
     d.motors.external_torque[:] = [0.0, 1.0, 0.0]
     for _ in range(300):
@@ -226,23 +249,55 @@ def stop_by(cause: str, robot, mismatch: Mismatch) -> tuple[SimulatedDevice, boo
 
 
 MISMATCH_HOLD_DRIFT = 2e-3  # [rad] over 10 s after the first 2 s, without a profile (issue 24, 4)
+PROFILE_HOLD_DRIFT = 0.5e-3  # [rad] the same with the arm's own gravity as the hold model
 
 
+@pytest.mark.parametrize("profile", [False, True], ids=["built-in model", "true model"])
 @pytest.mark.parametrize("mass", [1.15, 0.85])
 @pytest.mark.parametrize("cause", HOLD_CAUSES)
-def test_holds_on_a_plant_heavier_or_lighter_than_the_model_settle_in_seconds(robot, cause, mass):
-    """Issue 24, 4: a hold on a plant 15 % heavier than the device's model sagged 12-16 mrad
-    and crept back over minutes (the PID's integral time at the shoulder is 17 s). The hold
-    stiffens and learns its gravity's error: within 2 s it has settled, and over the next
-    10 s it moves less than 2 mrad."""
-    d, alive = stop_by(cause, robot, Mismatch(mass=mass))
+def test_holds_on_a_plant_heavier_or_lighter_than_the_model_settle_in_seconds(robot, cause, mass, profile):
+    """Issue 24, 3 and 4: a hold on a plant 15 % heavier than the device's model sagged
+    12-16 mrad and crept back over minutes (the PID's integral time at the shoulder is 17 s).
+    The hold stiffens and learns its gravity's error: within 2 s it has settled, and over the
+    next 10 s it moves less than 2 mrad; holding with the plant's own gravity (a profile's
+    HOLD_MODEL), less than 0.5 mrad."""
+    mismatch = Mismatch(mass=mass)
+    d, alive = stop_by(cause, robot, mismatch, true_gravity(robot, mismatch) if profile else None)
     if cause != "enable":
         run_until_held(d, host_alive=alive)
         assert d.flags & Flag.STOPPED and d.enabled
     drift_over(d, 2.0, host_alive=alive)
     drift = drift_over(d, 10.0, host_alive=alive)
-    assert (drift <= MISMATCH_HOLD_DRIFT).all(), f"{cause}: the hold moved {drift * 1e3} mrad after its first 2 s"
-    assert d.enabled and np.abs(d.hold_correction).max() > 0.05  # it learned something
+    bound = PROFILE_HOLD_DRIFT if profile else MISMATCH_HOLD_DRIFT
+    assert (drift <= bound).all(), f"{cause}: the hold moved {drift * 1e3} mrad after its first 2 s"
+    assert d.enabled
+    if not profile:
+        assert np.abs(d.hold_correction).max() > 0.05  # it learned something
+
+
+def test_a_hold_model_taken_during_a_hold_changes_no_voltage_and_is_used_after(robot):
+    """HOLD_MODEL during a hold: the correction takes the difference, so the next tick's
+    voltage is the one a device without it applies; the next hold (a stop) starts from the
+    new model. Refused while setpoints are queued."""
+    mismatch = Mismatch(mass=1.15)
+    twins = [SimulatedDevice(robot.params, q0=RAISED, mismatch=mismatch) for _ in range(2)]
+    for d in twins:
+        d.enable(Mode.STREAMING)
+        for _ in range(1500):
+            d.frame_received()
+            d.tick()
+    model = true_gravity(robot, mismatch)
+    assert twins[0].set_hold_model(9, model.sin, model.cos) is None and twins[0].hold_model == 9
+    first = [d.tick() for d in twins]
+    assert np.abs(first[0] - first[1]).max() < 1e-9, first
+    step = twins[0].gravity_voltage(RAISED) - twins[1].gravity_voltage(RAISED)
+    assert np.abs(step).max() > 0.2  # what a step would have been
+    plan = rest_to_rest([twins[0].measured()[0], TARGET], 2.0)
+    t0 = twins[0].time + 0.1
+    setpoints = [SetpointSI(t0 + t, q, dq, twins[0].gravity_voltage(q)) for t, q, dq in zip(plan.t, plan.q, plan.dq)]
+    assert twins[0].add_setpoints(setpoints[:500]) is None
+    refusal = twins[0].set_hold_model(10, model.sin, model.cos)
+    assert refusal is not None and "still" in refusal.text and twins[0].hold_model == 9
 
 
 def test_a_run_after_a_hold_starts_without_a_step(robot):

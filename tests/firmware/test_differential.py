@@ -132,11 +132,29 @@ class Twins:
             n = N if rng.random() < 0.9 else int(rng.integers(0, 6))
             scale = rng.choice([500, 5000, 32000])
             return MsgType.VOLTAGES, P.pack_voltages([int(v) for v in rng.integers(-scale, scale, n)])
-        if roll < 0.97:
+        if roll < 0.94:
             return (MsgType.REPLAN if rng.random() < 0.2 else MsgType.SETPOINTS), self.random_setpoints()
+        if roll < 0.97:
+            return MsgType.HOLD_MODEL, self.random_hold_model()
         return MsgType(int(rng.choice([0x81, 0x82, 0x83]))), b""  # a device's own types, sent to it
 
+    def random_hold_model(self) -> bytes:
+        """A HOLD_MODEL: mostly a plausible one (the built-in scaled by 0.8-1.3) or the
+        built-in back; now and then one too far off, NaN, or for another count of joints."""
+        rng, built_in = self.rng, self.py._built_in_gravity
+        kind = rng.random()
+        if kind < 0.25:
+            return P.pack_hold_model(0)
+        scale = rng.uniform(0.8, 1.3, 2 * len(built_in.sin))
+        sin, cos = np.array(built_in.sin) * scale[0::2], np.array(built_in.cos) * scale[1::2]
+        if kind > 0.9:
+            sin[int(rng.integers(0, len(sin)))] = rng.choice([np.nan, 10.0, -10.0])
+        elif kind > 0.85:
+            sin, cos = sin[:1], cos[:1]
+        return P.pack_hold_model(int(rng.integers(0, 0x10000)) if kind > 0.8 else P.hold_model_id(sin, cos), sin, cos)
+
     def random_setpoints(self) -> bytes:
+
         rng, d = self.rng, self.py
         n = N if rng.random() < 0.93 else int(rng.integers(1, 6))
         count = int(rng.integers(0, 8))
@@ -259,13 +277,24 @@ def test_a_joint_left_past_its_limit_comes_back_inside_and_never_goes_farther(c_
     assert pushed.divergences == [], pushed.divergences[:3]
 
 
+@pytest.mark.parametrize("profile", [False, True], ids=["built-in model", "identified model"])
 @pytest.mark.parametrize("mass", [1.15, 0.85])
-def test_both_devices_hold_a_heavier_or_lighter_arm_alike(c_device, mass):
-    """Issue 24, 4 on both devices, in lockstep: on a plant 15 % heavier (lighter) than their
-    model, ENABLE's hold and then a host STOP's hold settle within 2 s and move less than
-    2 mrad over the next 10 s, the two devices' voltages equal to float precision all along
-    (the correction each integrates included)."""
+def test_both_devices_hold_a_heavier_or_lighter_arm_alike(c_device, mass, profile):
+    """Issue 24, 3 and 4 on both devices, in lockstep: on a plant 15 % heavier (lighter) than
+    their model, ENABLE's hold and then a host STOP's hold settle within 2 s and move less
+    than 2 mrad over the next 10 s; with the arm's true gravity as their HOLD_MODEL (what a
+    profile sends), less than 0.5 mrad. The two devices' voltages equal to float precision
+    all along (the correction each integrates included)."""
+    from manip.model.dynamics.gravity import GravityModel
+
     twins = Twins(c_device, np.random.default_rng(7), 1000, (0.3, 1.05, -0.7), Mismatch(mass=mass))
+    bound = 2e-3
+    if profile:  # the masses scale every coefficient: the true model of this plant
+        built_in = GravityModel.from_params(PARAMS)
+        sin, cos = (tuple(mass * v for v in c) for c in (built_in.sin, built_in.cos))
+        twins.request(MsgType.HOLD_MODEL, P.pack_hold_model(P.hold_model_id(sin, cos), sin, cos))
+        assert twins.py.hold_model == P.hold_model_id(sin, cos)
+        bound = 0.5e-3
     twins.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, twins.py.epoch))
     for phase in ("enable", "host stop"):
         if phase == "host stop":
@@ -279,6 +308,6 @@ def test_both_devices_hold_a_heavier_or_lighter_arm_alike(c_device, mass):
                 twins.request(MsgType.HEARTBEAT, b"")
                 if second >= 2:
                     worst = np.maximum(worst, np.abs(twins.motors.q - settled))
-        assert (worst <= 2e-3).all(), f"{phase}: the hold moved {worst * 1e3} mrad after its first 2 s"
+        assert (worst <= bound).all(), f"{phase}: the hold moved {worst * 1e3} mrad after its first 2 s"
     assert twins.py.flags & P.Flag.STOPPED and twins.py.enabled
     assert twins.divergences == [], twins.divergences[:3]

@@ -159,6 +159,17 @@ class ArmProfile:
                     lines.append(
                         f"  {name}: spring {model.stiffness[j]:+.4g} N m/rad, offset {model.spring_offset[j]:+.4g} N m (none in the file)"
                     )
+            from manip.model.dynamics.gravity import GravityModel
+
+            built_in, held = GravityModel.from_params(params), self.hold_model(params)
+            assert held is not None  # identified dynamics give one
+            lines.append(
+                "  the device's hold model (gravity, HOLD_MODEL): "
+                + ", ".join(
+                    f"{names[j]} a {a0:.4g} -> {a1:.4g}, b {b0:.4g} -> {b1:.4g} N m"
+                    for j, a0, a1, b0, b1 in zip(built_in.joints, built_in.sin, held.sin, built_in.cos, held.cos)
+                )
+            )
         if self.gains is not None:
             for name, joint, gains in zip(names, params.joints, self.gains):
                 old = (joint.pid.kp, joint.pid.ki, joint.pid.kd)

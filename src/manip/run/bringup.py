@@ -333,7 +333,8 @@ class Bringup:
             self.arm.set_hold_model(hold)
             lines.append(
                 "the device now holds with the identified gravity (until it powers up; every command sends it "
-                "again): " + ", ".join(f"a{k} {a:.4g}, b{k} {b:.4g} N m" for k, (a, b) in enumerate(zip(hold.sin, hold.cos), 1))
+                "again): "
+                + ", ".join(f"a{k} {a:.4g}, b{k} {b:.4g} N m" for k, (a, b) in enumerate(zip(hold.sin, hold.cos), 1))
             )
         return Outcome("profile", True, lines, {"path": str(saved.path)})
 

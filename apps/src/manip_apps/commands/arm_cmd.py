@@ -64,10 +64,10 @@ def run_goto(args) -> int:
     import numpy as np
 
     from manip.arm import open_arm
+    from manip.arm.profile import hold_model_of
     from manip.arm.protocol import Mode
     from manip.model.robot import Robot
     from manip.motion.trajectory import rest_to_rest
-    from manip.arm.profile import hold_model_of
     from manip.run.runner import RunControl, Runner, RunOptions
     from manip.run.signals import stop_on_signals
 
@@ -89,7 +89,11 @@ def run_goto(args) -> int:
     with (
         stop_on_signals(control),
         open_arm(
-            params, args.port, realtime=not args.fast, mismatch=mismatch, hold_model=hold_model_of(profile, robot.params)
+            params,
+            args.port,
+            realtime=not args.fast,
+            mismatch=mismatch,
+            hold_model=hold_model_of(profile, robot.params),
         ) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()

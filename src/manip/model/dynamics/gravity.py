@@ -103,5 +103,7 @@ class GravityModel:
         design, target = np.vstack(rows), np.concatenate(rhs)
         coefficients = np.linalg.lstsq(design, target, rcond=None)[0]
         residual = float(np.abs(design @ coefficients - target).max())
-        fit = GravityModel(self.n, self.joints, tuple(map(float, coefficients[0::2])), tuple(map(float, coefficients[1::2])))
+        fit = GravityModel(
+            self.n, self.joints, tuple(map(float, coefficients[0::2])), tuple(map(float, coefficients[1::2]))
+        )
         return fit, residual

@@ -71,7 +71,7 @@ class IdentifiedModel:
         without its springs (what a device's hold model takes, :meth:`GravityModel.fitted`)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         model, data = self.robot.model, self.robot.data
-        zero = np.zeros(self.robot.nv)
+        zero = np.zeros(self.robot.model.nv)
         return np.array([pin.computeJointTorqueRegressor(model, data, a, zero, zero) @ self.theta for a in q])
 
     def as_dict(self) -> dict:
