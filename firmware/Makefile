@@ -8,7 +8,9 @@
 # `make` builds every target whose compiler is here and says which it skipped.
 
 CORE := core/cobs.c core/crc16.c core/protocol.c core/pid.c core/device.c core/link.c
-SIM := sim/plant.c generated/plant_model.c
+# the simulated arm's dynamics: the parameter file's, or a mismatched arm's (firmware_device)
+PLANT_MODEL ?= generated/plant_model.c
+SIM := sim/plant.c $(PLANT_MODEL)
 INCLUDES := -Icore -Isim -Igenerated -Ihal
 WARNINGS := -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wno-unused-parameter
 
@@ -25,18 +27,19 @@ ARM_LDFLAGS = -Ttargets/stm32f405/stm32f405.ld -Wl,--gc-sections -nostartfiles -
 	--specs=nosys.specs -Wl,-Map=$(basename $@).map
 CHIP := targets/stm32f405/startup.c targets/stm32f405/chip.c targets/stm32f405/firmware.c
 
-HOST_OUT := build/host
+HOST_OUT ?= build/host
 REAL_OUT := build/stm32f405
 SIM_OUT := build/stm32f405-sim
 HEADERS := $(wildcard core/*.h sim/*.h generated/*.h hal/*.h targets/stm32f405/*.h)
 
-.PHONY: all host stm32f405 stm32f405-sim size clean
+.PHONY: all host host-device stm32f405 stm32f405-sim size clean
 
 all: host
 	@if command -v $(ARM_CC) >/dev/null 2>&1; then $(MAKE) --no-print-directory stm32f405 stm32f405-sim; \
 	else echo "firmware: $(ARM_CC) not found: the STM32 targets are skipped (sh scripts/ensure-firmware-tools.sh installs it)"; fi
 
 host: $(HOST_OUT)/manip-fw-host $(HOST_OUT)/libmanipfw.so
+host-device: $(HOST_OUT)/manip-fw-host
 
 $(HOST_OUT)/manip-fw-host: $(CORE) $(SIM) targets/host/main.c $(HEADERS)
 	@mkdir -p $(@D)

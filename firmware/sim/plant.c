@@ -37,7 +37,7 @@ static void solve_spd(float A[N_JOINTS][N_JOINTS], const float b[N_JOINTS], floa
     }
 }
 
-/* ddq under voltages u (manip.kernels.acceleration, without the cable spring). */
+/* ddq under voltages u (manip.sim.plant_kernels.acceleration). */
 static void acceleration(const float q[N_JOINTS], const float dq[N_JOINTS], const float u[N_JOINTS],
                          float ddq[N_JOINTS])
 {
@@ -48,7 +48,8 @@ static void acceleration(const float q[N_JOINTS], const float dq[N_JOINTS], cons
         M[i][i] += PLANT_ARMATURE[i];
         float drive = PLANT_MOTOR_GAIN[i] * u[i] - PLANT_EMF_DAMPING[i] * v;
         float friction = PLANT_VISCOUS[i] * v + PLANT_COULOMB[i] * tanhf(v / PLANT_SIGN_WIDTH[i]);
-        rhs[i] = drive - friction - h[i];
+        float spring = -PLANT_SPRING[i] * (q[i] - PLANT_SPRING_REST[i]);
+        rhs[i] = drive - friction + spring - h[i];
     }
     solve_spd(M, rhs, ddq);
 }

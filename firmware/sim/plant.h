@@ -1,7 +1,8 @@
 /* The simulated arm inside the sim builds (stm32f405-sim, host): the plant of manip.sim —
  * coupled rigid-body dynamics (eq. 3.14-3.16, generated into plant_model.c from the
  * parameter file), the drives with back-EMF (eq. 5.13), viscous and smoothed Coulomb
- * friction (eq. 3.17), integrated by RK4, read through quantizing encoders. */
+ * friction (eq. 3.17), an optional spring (a stiff cable), integrated by RK4, read through
+ * quantizing encoders. */
 #ifndef MANIP_PLANT_H
 #define MANIP_PLANT_H
 
@@ -16,6 +17,8 @@ extern const float PLANT_VISCOUS[N_JOINTS];     /* B [N m s/rad] */
 extern const float PLANT_COULOMB[N_JOINTS];     /* Qc [N m] */
 extern const float PLANT_ARMATURE[N_JOINTS];    /* I_rotor N^2 [kg m^2] */
 extern const float PLANT_SIGN_WIDTH[N_JOINTS];  /* of tanh(dq / width) [rad/s] */
+extern const float PLANT_SPRING[N_JOINTS];      /* k of a spring (a stiff cable) [N m/rad]; 0: none */
+extern const float PLANT_SPRING_REST[N_JOINTS]; /* where it rests [rad] */
 
 /* M(q) [kg m^2] and C(q, dq) dq + G(q) [N m], generated */
 void plant_terms(const float q[N_JOINTS], const float dq[N_JOINTS], float M[N_JOINTS][N_JOINTS], float h[N_JOINTS]);

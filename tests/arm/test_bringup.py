@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from manip.arm.profile import choose, default_path
+from manip.arm.protocol import Flag
 from manip_apps import cli
 
 MISMATCH = ["--mass", "1.15", "--inertia", "1.15", "--friction", "1.3", "--cable-spring", "1.5"]
@@ -46,6 +47,23 @@ def test_a_miswired_joint_is_refused_before_any_loop_closes_on_it(robot, config,
     assert "drives off" in out and "REFUSED at wiring" in out and "bring-up not done" in out
     assert not default_path("manip3").exists()  # nothing written
     assert "== gravity" not in out  # nothing more ran
+
+
+def test_the_wiring_step_through_the_emulator_keeps_the_link_alive_and_ends_held(emulator, config, capsys):
+    """Over a port the device runs on its own clock: between two joints' pulses the arm is in
+    direct mode, and a host that stopped sending to plan the next pulse (it did, for
+    seconds) had the watchdog cut the drives. Each pulse is planned first; the step ends
+    with the device holding the arm."""
+    from manip.arm.serial_arm import SerialArm
+    from manip.model.params import load_params
+
+    port, _ = emulator
+    assert cli.main(["bringup", "--port", port, "--yes", "--step", "link", "--step", "wiring"]) == 0, capsys.readouterr()
+    out = capsys.readouterr().out
+    assert out.count("the right way") == 3 and "the device holds the arm" in out
+    with SerialArm(port, load_params("manip3")) as arm:
+        state = arm.read_state()
+        assert state.enabled and not state.stopped and state.flags & Flag.STREAMING
 
 
 def test_bringup_asks_before_it_moves_and_a_no_moves_nothing(robot, config, capsys, monkeypatch):

@@ -64,6 +64,37 @@ def resolve(which: str | None) -> tuple[str, Path]:
     return kind, path
 
 
+def mismatched_host_binary(mismatch) -> Path:
+    """The host build with its simulated arm under ``mismatch`` (masses, inertias, friction,
+    a cable spring: :class:`manip.sim.Mismatch`; the wiring faults are the Python
+    emulator's): plant_model.c generated for that arm and built beside the others, once per
+    mismatch (build/host-plants/<digest>/). The device's own model stays the parameter file's."""
+    import hashlib
+
+    from manip.arm.firmware_codegen import plant_source
+    from manip.model.params import load_params
+
+    if mismatch.miswired:
+        raise FirmwareError("the firmware's simulated arm has no wiring faults: the Python emulator emulates them")
+    source = plant_source(load_params("manip3"), mismatch)
+    folder = FIRMWARE_DIR / "build" / "host-plants" / hashlib.sha256(source.encode()).hexdigest()[:16]
+    binary = folder / "manip-fw-host"
+    if binary.is_file():
+        return binary
+    from manip.files import write_atomically
+
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomically(folder / "plant_model.c", source)
+    make = ["make", "-s", "-C", str(FIRMWARE_DIR), "host-device", f"PLANT_MODEL={folder / 'plant_model.c'}", f"HOST_OUT={folder}"]
+    try:
+        built = subprocess.run(make, capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise FirmwareError(f"could not build the mismatched host build: {exc}") from None
+    if built.returncode != 0 or not binary.is_file():
+        raise FirmwareError(f"building the mismatched host build failed: {(built.stderr or built.stdout).strip()[:500]}")
+    return binary
+
+
 def qemu_command(
     elf: Path, console: Path | None = None, icount: int | None = None, seed: int | None = None
 ) -> list[str]:
@@ -86,8 +117,15 @@ class FirmwareDevice:
     A context manager; :meth:`stop` ends it (SIGTERM, then SIGKILL).
     """
 
-    def __init__(self, which: str | None = None, console: Path | None = None, icount: int | None = None):
+    def __init__(
+        self, which: str | None = None, console: Path | None = None, icount: int | None = None, mismatch=None
+    ):
+        """``mismatch``: the host build's simulated arm differs from the file so (None: not)."""
         self.kind, self.path = resolve(which)
+        if mismatch is not None:
+            if self.kind != "host":
+                raise FirmwareError("a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU")
+            self.path = mismatched_host_binary(mismatch)
         self.console = console
         self.icount = icount
         self.process: subprocess.Popen | None = None
@@ -197,15 +235,23 @@ class FirmwareDevice:
 
 
 def serve(
-    which: str | None, duration: float | None = None, console: Path | None = None, icount: int | None = None
+    which: str | None,
+    duration: float | None = None,
+    console: Path | None = None,
+    icount: int | None = None,
+    mismatch=None,
 ) -> int:
     """``manip emulator --firmware [ELF|host]``: run ``which`` (:func:`resolve`), its terminal's
     path the first line on stdout, until a signal or ``duration`` [s]; under QEMU, ``console``
     gets the firmware's console (default: a file in the temporary folder) and ``icount``
-    sets QEMU's -icount shift."""
+    sets QEMU's -icount shift; ``mismatch``: the host build's arm differs from its file so."""
     if console is None:
         console = Path(tempfile.gettempdir()) / f"manip-firmware-console-{os.getpid()}.txt"
-    device = FirmwareDevice(which, console=console, icount=icount)
+    try:
+        device = FirmwareDevice(which, console=console, icount=icount, mismatch=mismatch)
+    except FirmwareError as exc:
+        print(f"manip emulator: {exc}", file=sys.stderr)
+        return 1
     stopping = {"now": False}
 
     def end(*_):
@@ -220,6 +266,8 @@ def serve(
         return 1
     print(port, flush=True)
     where = "the host build" if device.kind == "host" else f"QEMU {QEMU_MACHINE} (console: {console})"
+    if mismatch is not None:
+        where += f", its arm {mismatch.describe()}"
     print(f"manip emulator: the firmware {device.path.name} on {port}, in {where}; Ctrl-C to stop", file=sys.stderr)
     try:
         start = time.monotonic()

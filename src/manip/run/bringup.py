@@ -153,8 +153,11 @@ class Bringup:
         ratios: list[float] = []
         ok = True
         state = arm.read_state()
+        # every pulse is planned before the first: between pulses the arm is in direct mode,
+        # where the host must send voltages every few ms (the watchdog cuts the drives at 100 ms)
+        pulses = [_calibrated_pulse(robot.params, state.q, j) for j in range(robot.nq)]
         for j, name in enumerate(robot.joint_names):
-            volts, predicted = _calibrated_pulse(robot.params, state.q, j)
+            volts, predicted = pulses[j]
             measured = _pulse(arm, j, volts)
             ratio = measured[j] / predicted[j]
             ratios.append(float(ratio))

@@ -22,20 +22,22 @@ def run_emulator(args) -> int:
     if args.firmware is not None:
         from manip.arm import firmware_device
 
-        shaped = mismatch_of(args) is not None or (args.watchdog_direct, args.watchdog_streaming) != (
-            WATCHDOG_DIRECT_S,
-            WATCHDOG_STREAMING_S,
-        )
+        mismatch = mismatch_of(args)
+        shaped = (args.watchdog_direct, args.watchdog_streaming) != (WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S)
         if args.port or shaped:
             raise InputError(
-                "--firmware runs the firmware as it is built: its arm, watchdogs and port come from the "
-                "parameter file and QEMU (--port, --mass, --inertia, --friction, --cable-spring, --watchdog-* are "
-                "for the Python emulator)"
+                "--firmware runs the firmware as it is built: its watchdogs and port come from the "
+                "parameter file and QEMU (--port and --watchdog-* are for the Python emulator)"
+            )
+        if mismatch is not None and args.firmware != "host":
+            raise InputError(
+                "a mismatched arm (--mass, --inertia, --friction, --cable-spring) runs in the firmware's host build: "
+                "--firmware host"
             )
         if args.robot != "manip3":
             raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
         console = Path(args.console) if args.console else None
-        code = firmware_device.serve(args.firmware, args.duration, console, args.icount)
+        code = firmware_device.serve(args.firmware, args.duration, console, args.icount, mismatch)
     else:
         if args.console or args.icount is not None:
             raise InputError("--console and --icount go with --firmware")
