@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.arm.base import Arm
-from manip.arm.protocol import Hello, Mode
+from manip.arm.protocol import Flag, Hello, Mode
 from manip.errors import InputError
 from manip.model.robot import Robot
 
@@ -42,8 +42,11 @@ STEPS = ("link", "wiring", "gravity", "identify", "validate", "profile")
 PULSE_TARGET = 0.05  #: [rad] the model's displacement a wiring pulse aims for
 PULSE_WINDOW = 0.1  #: [rad] a pulse ends once its joint moved this far
 PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
-#: a joint's measured pulse displacement over the model's: inside this, friction explains it
-SCALE_WINDOW = (0.4, 2.5)
+#: a joint's measured pulse displacement over the model's: inside this, friction explains it.
+#: A small pulse is mostly spent on friction: an arm with 1.3x the file's friction and 1.15x
+#: its masses and inertias read 0.38-0.45 at the shoulder and elbow, correctly wired. Outside
+#: it: an encoder decoded x1 instead of x4 (0.25, 4), or a gear forgotten
+SCALE_WINDOW = (0.3, 2.5)
 GRAVITY_POSES = ((0.0, 0.6, -0.5), (0.0, 1.0, -0.2), (0.0, -0.6, 0.6))  #: [rad] the gravity step holds
 GRAVITY_HOLD_S = 2.5  #: [s] each is held before its voltages are read (the hold's integral has settled)
 GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far below and above
@@ -379,13 +382,19 @@ def _move_duration(robot: Robot, start: np.ndarray, goal: np.ndarray) -> float:
 
 
 def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndarray:
-    """Open loop from where the arm is: the model's gravity voltage on every joint, plus
-    ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is PULSE_WINDOW
-    away, no voltage on it at all (its back-EMF and friction brake it).
+    """Open loop from where the arm is: the voltage that holds it there (the device's, when
+    it holds the arm; else the model's gravity voltage), following the model's gravity as
+    it moves, plus ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is
+    PULSE_WINDOW away, no voltage on it at all (its back-EMF and friction brake it).
     The displacement (n,) [rad] it made."""
     from manip.arm.device import Device
 
-    gravity = Device(arm.params).gravity_voltage
+    model_gravity = Device(arm.params).gravity_voltage
+    offset = _holding_offset(arm, model_gravity)
+
+    def gravity(q: np.ndarray) -> np.ndarray:
+        return model_gravity(q) + offset
+
     state = arm.enable(Mode.DIRECT)
     q0, t0 = state.q.copy(), state.time
     pulsing, released = True, False
@@ -402,6 +411,22 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndar
         _, state = arm.drive(u)
         arm.clock.sleep_until(arm.clock.now() + period)
     return state.q - q0
+
+
+def _holding_offset(arm: Arm, model_gravity, samples: int = 20) -> np.ndarray:
+    """[V] (n,) what the device's hold applies beyond the model's gravity voltage (an arm
+    heavier than its file, a cable's spring), the mean over ``samples`` readings; zeros when
+    nothing holds the arm (a new arm, its drives off: it hangs where gravity pulls least)."""
+    state = arm.read_state()
+    held = state.enabled and state.flags & Flag.STREAMING and not state.buffer_level
+    if not held:
+        return np.zeros(arm.params.n_joints)
+    readings = []
+    for _ in range(samples):
+        readings.append(state.u - model_gravity(state.q))
+        arm.clock.sleep_until(arm.clock.now() + 0.002)
+        state = arm.read_state()
+    return np.mean(readings, axis=0)
 
 
 def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.ndarray]:
