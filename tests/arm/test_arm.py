@@ -284,6 +284,24 @@ def test_direct_mode_through_the_emulator(robot, emulator):
     assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
 
 
+def test_a_direct_mode_run_ends_with_the_device_holding_the_arm(robot, emulator):
+    """A direct-mode run left the arm in direct mode: the host went on to something else (bring-up
+    fitting its excitation for seconds) and the device's 100 ms watchdog cut the drives of an
+    arm without brakes. The run now hands the hold to the device; seconds later it still holds."""
+    port, _ = emulator
+    target = [0.3, 0.5, -0.4]
+    with serial_arm(port, robot) as arm:
+        result = Runner(arm, robot, RunOptions(mode=Mode.DIRECT)).run(rest_to_rest([arm.read_state().q, target], 1.0))
+        assert result.completed, result.cause
+        held = arm.read_state()
+        deadline = held.time + 1.0
+        while arm.read_state().time < deadline:  # the host busy elsewhere: no frames for a second
+            time.sleep(0.25)
+        later = arm.read_state()
+    assert held.flags & Flag.STREAMING and later.enabled and not later.stopped
+    assert np.abs(later.q - held.q).max() < 2e-3
+
+
 def _stalling_host(after: float, seconds: float):
     """An on_cycle that freezes the host once, ``after`` s of device time into the run, for
     ``seconds``: on a simulated clock, the device runs on meanwhile (SimArm catches up with

@@ -58,7 +58,9 @@ def test_the_wiring_step_through_the_emulator_keeps_the_link_alive_and_ends_held
     from manip.model.params import load_params
 
     port, _ = emulator
-    assert cli.main(["bringup", "--port", port, "--yes", "--step", "link", "--step", "wiring"]) == 0, capsys.readouterr()
+    assert cli.main(["bringup", "--port", port, "--yes", "--step", "link", "--step", "wiring"]) == 0, (
+        capsys.readouterr()
+    )
     out = capsys.readouterr().out
     assert out.count("the right way") == 3 and "the device holds the arm" in out
     with SerialArm(port, load_params("manip3")) as arm:

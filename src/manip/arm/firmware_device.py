@@ -85,13 +85,23 @@ def mismatched_host_binary(mismatch) -> Path:
 
     folder.mkdir(parents=True, exist_ok=True)
     write_atomically(folder / "plant_model.c", source)
-    make = ["make", "-s", "-C", str(FIRMWARE_DIR), "host-device", f"PLANT_MODEL={folder / 'plant_model.c'}", f"HOST_OUT={folder}"]
+    make = [
+        "make",
+        "-s",
+        "-C",
+        str(FIRMWARE_DIR),
+        "host-device",
+        f"PLANT_MODEL={folder / 'plant_model.c'}",
+        f"HOST_OUT={folder}",
+    ]
     try:
         built = subprocess.run(make, capture_output=True, text=True, timeout=300)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise FirmwareError(f"could not build the mismatched host build: {exc}") from None
     if built.returncode != 0 or not binary.is_file():
-        raise FirmwareError(f"building the mismatched host build failed: {(built.stderr or built.stdout).strip()[:500]}")
+        raise FirmwareError(
+            f"building the mismatched host build failed: {(built.stderr or built.stdout).strip()[:500]}"
+        )
     return binary
 
 
@@ -117,14 +127,14 @@ class FirmwareDevice:
     A context manager; :meth:`stop` ends it (SIGTERM, then SIGKILL).
     """
 
-    def __init__(
-        self, which: str | None = None, console: Path | None = None, icount: int | None = None, mismatch=None
-    ):
+    def __init__(self, which: str | None = None, console: Path | None = None, icount: int | None = None, mismatch=None):
         """``mismatch``: the host build's simulated arm differs from the file so (None: not)."""
         self.kind, self.path = resolve(which)
         if mismatch is not None:
             if self.kind != "host":
-                raise FirmwareError("a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU")
+                raise FirmwareError(
+                    "a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU"
+                )
             self.path = mismatched_host_binary(mismatch)
         self.console = console
         self.icount = icount

@@ -242,7 +242,7 @@ class State:
     def unpack(cls, body: bytes) -> State:
         _check_length(body, 15, "STATE")
         t, flags, level, corrupt, acked, epoch, n = struct.unpack_from("<IHHHHHB", body)
-        _check_length(body, 15 + 10 * n, "STATE")
+        _check_length(body, 15 + 10 * n, "STATE", exact=True)
         values = struct.unpack_from(f"<{n}i{n}i{n}h", body, 15)
         return cls(t, flags, level, corrupt, acked, epoch, values[:n], values[n : 2 * n], values[2 * n :])
 

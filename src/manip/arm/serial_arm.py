@@ -83,10 +83,20 @@ class SerialArm(Arm):
         except (serial.SerialException, OSError) as exc:
             raise ArmLinkError(f"cannot open {self.port_name}: {exc}") from None
         self._port.reset_input_buffer()
+        try:
+            self._handshake()
+        except BaseException:
+            self._release()  # nothing half-open: a refused or broken device leaves the port free
+            raise
+
+    def _handshake(self) -> None:
+        """HELLO checked against the parameter file, the first STATE, the hold model."""
         reply = self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), expect=P.MsgType.HELLO_REPLY)
-        hello = P.Hello.unpack(reply.body)
+        try:
+            hello = P.Hello.unpack(reply.body)
+        except P.ProtocolError as exc:
+            raise ArmLinkError(f"{self.port_name}: a malformed HELLO_REPLY (protocol error: {exc})") from None
         if hello.n_joints != self.params.n_joints:
-            self._release()
             raise ArmLinkError(
                 f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}"
             )
@@ -101,7 +111,6 @@ class SerialArm(Arm):
         elif hello.buffer_capacity < MIN_BUFFER_CAPACITY:
             mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {MIN_BUFFER_CAPACITY} at least)"
         if mismatch:
-            self._release()
             raise ArmLinkError(f"the device on {self.port_name} {mismatch}: is it the arm of this parameter file?")
         self.hello = hello
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
@@ -113,7 +122,6 @@ class SerialArm(Arm):
             try:
                 self.set_hold_model(self.hold_model)
             except ArmRefused as exc:
-                self._release()
                 raise ArmRefused(
                     f"{exc} (the arm profile's gravity model; --profile none holds with the device's own)", exc.code
                 ) from None
@@ -188,7 +196,29 @@ class SerialArm(Arm):
     # ------------------------------------------------------------------ state
 
     def _state(self, reply: P.Message) -> ArmState:
-        s = P.State.unpack(reply.body)
+        """The arm's state from a STATE reply, checked: its length, its joint count (HELLO's)
+        and positions that are a pose of this arm (within 2 pi of its limits); anything else
+        is a protocol error of the device, an :class:`ArmLinkError` naming it."""
+        try:
+            s = P.State.unpack(reply.body)
+        except P.ProtocolError as exc:
+            raise ArmLinkError(f"{self.port_name}: a malformed STATE from the device (protocol error: {exc})") from None
+        n = self.params.n_joints
+        if len(s.position) != n:
+            raise ArmLinkError(
+                f"{self.port_name}: the device's STATE has {len(s.position)} joints, its HELLO said {n} "
+                "(protocol error)"
+            )
+        q = np.array(s.position) / self._scale
+        lower, upper = self.params.lower_limits, self.params.upper_limits
+        wild = (q < lower - 2 * np.pi) | (q > upper + 2 * np.pi)
+        if wild.any():
+            j = int(np.argmax(wild))
+            raise ArmLinkError(
+                f"{self.port_name}: the device reports the {self.params.joint_names[j]} at {s.position[j]} counts "
+                f"({q[j]:.1f} rad): no pose of this arm (limits [{lower[j]:g}, {upper[j]:g}] rad); its encoder "
+                "counts or the link are wrong"
+            )
         if s.time_us < self._last_us:  # the device's u32 microseconds wrapped
             self._time_high += 1 << 32
         self._last_us = s.time_us
@@ -196,7 +226,7 @@ class SerialArm(Arm):
         self._epoch = s.epoch
         return ArmState(
             (self._time_high + s.time_us) * 1e-6,
-            np.array(s.position) / self._scale,
+            q,
             np.array(s.speed) / self._scale,
             np.array(s.voltage_mv) / 1000.0,
             flags,

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
+from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
 from manip.model.robot import Robot
@@ -52,6 +53,11 @@ RESET_HINT = "reset it first (`manip reset`, with --port for a serial arm; ctrl+
 #: [s] the first setpoint of a stream lies this far ahead of the device: a host stalled right
 #: after sending it (before the queue has filled) must not leave the device without setpoints
 START_LEAD = 0.15
+
+
+#: [rad] how far a pose reported at ENABLE may lie from the one read just before, beyond what
+#: the arm can move between: a falling arm's few counts, a hold's first sag
+ENABLE_JUMP_SLACK = 0.01
 
 
 @dataclass(frozen=True)
@@ -259,8 +265,8 @@ class Runner:
         try:
             control = control or RunControl()
             if opts.mode == Mode.DIRECT:
-                return self._run_direct(plan, log, on_cycle, control)
-            return self._run_streaming(plan, log, on_cycle, control)
+                return self._run_direct(plan, log, on_cycle, control, state)
+            return self._run_streaming(plan, log, on_cycle, control, state)
         except BaseException:
             # anything unforeseen mid-run (a log that cannot be written, a callback's error,
             # Ctrl-C): the arm decelerates and holds before the error goes on
@@ -271,14 +277,47 @@ class Runner:
 
     # ------------------------------------------------------------------ direct
 
-    def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
+    def _enable(self, mode: Mode, before: ArmState) -> ArmState:
+        """ENABLE, and refuse (ArmRefused, the arm held by a protective stop) when the pose it
+        reports is not where the plan starts: farther from the pose read just before than
+        the arm can move in the device time between (velocity limits x 1.25, plus
+        ENABLE_JUMP_SLACK), or past a limit by more than a stop can leave it. A plan from
+        the old pose would snap the arm back at full voltage."""
+        after = self.arm.enable(mode)
+        params = self.arm.params
+        names = params.joint_names
+        elapsed = max(after.time - before.time, 0.0)
+        reach = 1.25 * params.velocity_limits * elapsed + ENABLE_JUMP_SLACK
+        jump = np.abs(after.q - before.q)
+        problem = ""
+        if not np.isfinite(after.q).all():
+            problem = f"reports a position that is not a number, {after.q.tolist()}"
+        elif (jump > reach).any():
+            j = int(np.argmax(jump - reach))
+            problem = (
+                f"reported the {names[j]} at {after.q[j]:+.4f} rad on ENABLE, {before.q[j]:+.4f} rad "
+                f"{elapsed * 1e3:.0f} ms before: farther than it can move"
+            )
+        else:
+            past = np.maximum(params.lower_limits - after.q, after.q - params.upper_limits)
+            if (past > LIMIT_OVERTRAVEL).any():
+                j = int(np.argmax(past))
+                problem = f"reports the {names[j]} at {after.q[j]:+.4f} rad, {past[j]:.3f} rad past its limit"
+        if problem:
+            self._stop()
+            raise ArmRefused(
+                f"the arm {problem}: nothing was sent (the encoders, their wiring or the link may be at fault)"
+            )
+        return after
+
+    def _run_direct(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl, before: ArmState) -> RunResult:
         params = self.arm.params
         dt = 1.0 / params.control.rate
         feedforward = self._feedforward(plan)
         timeline = Timeline(plan, dt)
         pid = PID(params)
         clock = self.arm.clock
-        self.arm.enable(Mode.DIRECT)
+        self._enable(Mode.DIRECT, before)
         cycles = CycleRecorder(log, clock, dt, params.n_joints, on_cycle)
         cause = ""
         settle = int(self.options.settle / dt)
@@ -324,18 +363,33 @@ class Runner:
             cause = Cause(f"link to the arm lost: {exc}", StopCause.LINK_LOST)
         except ArmRefused as exc:
             cause = self._refused(exc, control)
+        if getattr(cause, "kind", None) is not StopCause.LINK_LOST:
+            self._hand_over_hold()
         return self._finish(cause, cycles)
+
+    def _hand_over_hold(self) -> None:
+        """After a direct-mode run the device holds the arm where it is (streaming mode, idle):
+        direct mode needs a host sending every cycle, and a host that goes on to something
+        else (a fit, a prompt) would have the watchdog cut the drives of an arm without brakes."""
+        try:
+            state = self.arm.read_state()
+            if state.enabled and not state.stopped and not state.flags & Flag.STREAMING:
+                self.arm.enable(Mode.STREAMING)
+        except (ArmLinkError, ArmRefused):
+            pass
 
     # ------------------------------------------------------------------ streaming
 
-    def _run_streaming(self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl) -> RunResult:
+    def _run_streaming(
+        self, plan: Trajectory, log: RunLog, on_cycle, control: RunControl, before: ArmState
+    ) -> RunResult:
         params = self.arm.params
         opts = self.options
         dt = setpoint_spacing(self.arm.buffer_capacity, opts.lookahead, params.control.rate)
         feedforward = self._feedforward(plan)
         timeline = Timeline(plan, dt)
         clock = self.arm.clock
-        state = self.arm.enable(Mode.STREAMING)
+        state = self._enable(Mode.STREAMING, before)
         t0 = state.time + START_LEAD  # device time of the first setpoint; until then the device holds
         sent_refs: list[np.ndarray] = []  # the reference of every setpoint sent, by index
         sent_ff: list[np.ndarray] = []

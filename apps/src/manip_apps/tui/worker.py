@@ -20,6 +20,7 @@ import numpy as np
 
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
+from manip.errors import ManipError
 from manip.model.robot import Robot
 from manip.motion.trajectory import TrajectoryError
 from manip.movements.library import Library, Movement, RecordedPath
@@ -224,6 +225,8 @@ class ArmWorker(threading.Thread):
                     self._do(command)
         except ArmLinkError as exc:
             self._update(message=f"link to the arm lost: {exc}", error=True, busy="", connection="disconnected")
+        except ManipError as exc:  # a refusal at connect (a hold model the device will not take)
+            self._update(message=str(exc), error=True, busy="", connection="disconnected")
         except Exception as exc:  # the screen must hear about anything, never hang
             self._update(message=f"internal error in the arm worker: {exc!r}", error=True, busy="")
 
