@@ -489,3 +489,22 @@ def test_non_finite_input_is_refused_at_the_public_api(robot, call):
 def test_a_non_finite_ik_target_is_reported_not_solved(robot):
     assert not robot.ik([NAN, 0.0, 0.3]).success and "not finite" in robot.ik([NAN, 0.0, 0.3]).reason
     assert not robot.ik(np.array([[NAN, 0.0, 0.3], [0.2, 0.0, 0.3]])).success[0]
+
+
+def test_a_library_that_is_a_file_and_a_log_that_is_a_fifo_are_refused(tmp_path):
+    """Issue 27, 4.1: MANIP_LIBRARY naming a file listed the demos without a word (and
+    `duplicate` said the name existed); `goto --log FIFO` blocked for ever in its open."""
+    env = os.environ | {"MANIP_LIBRARY": str(tmp_path / "a-file")}
+    (tmp_path / "a-file").write_text("not a folder\n")
+    listed = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "library", "list"], capture_output=True, text=True, env=env, timeout=60
+    )
+    assert listed.returncode == 2 and "is a file, not a folder" in listed.stderr
+    os.mkfifo(tmp_path / "log.csv")
+    went = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "goto", "0.1", "0", "0", "--fast", "--log", str(tmp_path / "log.csv")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert went.returncode == 1 and "not a regular file" in went.stderr

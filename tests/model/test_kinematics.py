@@ -218,10 +218,13 @@ def test_an_out_of_reach_reason_shows_the_excess(robot):
     reach = g.L2 + g.L3
     near = robot.ik([0.0, reach + 2e-6, g.L1])
     assert not near.success
-    distance, limit = re.findall(r"(\d+\.\d+) m", near.reason)
-    assert float(distance) > float(limit) and "2 um more" in near.reason
+    distance, excess, limit = re.findall(r"(\d+\.\d+) m", near.reason)
+    assert float(distance) > float(limit) and float(excess) == pytest.approx(2e-6)
     far = robot.ik([1.0, 0.0, g.L1])
-    assert "640.0 mm more than L2 + L3 = 0.3600 m" in far.reason
+    assert "0.6400 m more than L2 + L3 = 0.3600 m" in far.reason  # metres throughout (issue 27, 4.5)
+    for target, q_near in (([1e308, 0.0, 0.5], None), ([1e308, 1e308, 0.5], None), ([0.2, 0.0, 0.3], [1e308, 0, 0])):
+        answer = robot.ik(target, q_near=q_near)  # overflowed (issue 27, 4.1)
+        assert not answer.success and ("far beyond" in answer.reason or "is no pose" in answer.reason)
 
 
 @pytest.mark.parametrize("elbow", [None, "up", "down"])

@@ -159,14 +159,18 @@ class IKSolution:
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
+#: [rad] a q_near (the pose a solution should be near) beyond this is no pose but a typing error
+Q_NEAR_BOUND = 100.0
 
 
 def _beyond_reach(distance: float, reach: float) -> str:
     """The reason, with digits enough to show the excess (a target 2 um out must not read
     "0.3600 m, more than 0.3600 m")."""
     excess = distance - reach
+    if excess >= 1e3:  # (a target a kilometre or 1e308 m away: no digits to show, no overflow)
+        return f"out of reach: the target is {distance:.4g} m from the shoulder, far beyond L2 + L3 = {reach:.4f} m"
     digits = max(4, int(math.ceil(-math.log10(excess))) + 1) if excess > 0 else 4
-    size = f"{excess * 1e3:.1f} mm" if excess >= 1e-3 else f"{excess * 1e6:.2g} um"
+    size = f"{excess:.{digits}f} m"  # (in metres like the rest: mm beside m misread)
     return (
         f"out of reach: the target is {distance:.{digits}f} m from the shoulder, "
         f"{size} more than L2 + L3 = {reach:.{digits}f} m"
@@ -216,7 +220,7 @@ def solve_ik(
     >>> s.success, s.q.round(4).tolist(), len(s.solutions)
     (True, [0.4636, 1.5128, -1.2663], 4)
     >>> solve_ik(0.485, 0.18, 0.18, 1e-6, [-3, -2, -2.6], [3, 2, 2.6], [1.0, 0, 0]).reason
-    'out of reach: the target is 1.1114 m from the shoulder, 751.4 mm more than L2 + L3 = 0.3600 m'
+    'out of reach: the target is 1.1114 m from the shoulder, 0.7514 m more than L2 + L3 = 0.3600 m'
     """
     if elbow is not None and elbow not in ELBOWS:
         raise InputError(f"elbow must be one of {ELBOWS} or None, got {elbow!r}")
@@ -228,9 +232,11 @@ def solve_ik(
         n1, n2, n3 = q_near
         if not (math.isfinite(n1) and math.isfinite(n2) and math.isfinite(n3)):
             return _fail(f"q_near {[float(n1), float(n2), float(n3)]} is not finite")
-    p = math.sqrt(x * x + y * y)
+        if max(abs(n1), abs(n2), abs(n3)) > Q_NEAR_BOUND:
+            return _fail(f"q_near {[float(n1), float(n2), float(n3)]} rad is no pose (beyond {Q_NEAR_BOUND:g} rad)")
+    p = math.hypot(x, y)  # (hypot: a target of 1e308 m overflows no square)
     h = L1 - z
-    c = math.sqrt(p * p + h * h)
+    c = math.hypot(p, h)
     if c > L2 + L3 + band:
         return _fail(_beyond_reach(c, L2 + L3))
     fold = abs(L2 - L3)

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from manip.errors import InputError
 from manip.errors import MovementError as MovementError
 from manip.files import remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
@@ -286,8 +287,21 @@ class Library:
     """The movements of one robot in one folder, plus the shipped demos (read-only)."""
 
     def __init__(self, params: RobotParams, folder: Path | None = None):
+        """``folder``: the library's (default :func:`manip.folders.library_folder`, which
+        ``MANIP_LIBRARY`` sets); one that exists as something else than a folder is refused."""
         self.params = params
-        self.folder = Path(folder) if folder is not None else library_folder()
+        self.folder = Path(folder).expanduser() if folder is not None else library_folder()
+        if self.folder.exists() and not self.folder.is_dir():
+            import os
+
+            where = (
+                "--library"
+                if folder is not None
+                else "MANIP_LIBRARY"
+                if os.environ.get("MANIP_LIBRARY")
+                else "the default"
+            )
+            raise InputError(f"the movement library {self.folder} (from {where}) is a file, not a folder")
 
     def _path(self, name: str) -> Path:
         return self.folder / f"{check_name(name)}.yaml"

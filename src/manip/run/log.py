@@ -8,6 +8,7 @@ device's ``flags``. The experiments and the identification read it back with :fu
 from __future__ import annotations
 
 import csv
+import errno
 import math
 import os
 from pathlib import Path
@@ -34,6 +35,8 @@ class RunLog:
             cols = ["t"]
             for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
                 cols += [f"{prefix}_{name}" for name in joint_names]
+            if path.exists() and not path.is_file():  # a FIFO would block the open until a reader came
+                raise OSError(errno.EINVAL, "cannot write the run log: not a regular file", str(path))
             try:  # written and flushed now: a log that cannot be written is said before the arm moves
                 path.parent.mkdir(parents=True, exist_ok=True)
                 self._file = open(path, "w", newline="", encoding="utf-8")
