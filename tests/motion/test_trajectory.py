@@ -67,7 +67,9 @@ def test_via_points_pass_through_with_continuous_velocity():
 
 def test_limits_are_refused_with_time_and_joint(robot):
     fast = via_points([[0, 0, 0], [2.04, 0, 0]], 1.2, mode="stop")  # peak 3.19 rad/s, 8.2 rad/s^2
-    with pytest.raises(TrajectoryError, match=r"velocity limit exceeded at t = 0\.\d+ s by joint column") as info:
+    with pytest.raises(
+        TrajectoryError, match=r"velocity limit exceeded at t = 0\.\d+ s into the plan by joint column"
+    ) as info:
         fast.check(robot.params)
     assert info.value.joint == "column" and 0 < info.value.t < 0.6
     far = via_points([[0, 0, 0], [0, 0, 2.7]], 3.0, mode="stop")

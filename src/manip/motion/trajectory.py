@@ -221,7 +221,7 @@ class Trajectory:
             k, j, what, value, lo, hi, unit = first
             joint = params.joints[j]
             raise TrajectoryError(
-                f"{what} limit exceeded at t = {t[k]:.3f} s by joint {joint.name}: "
+                f"{what} limit exceeded at t = {t[k]:.3f} s into the plan by joint {joint.name}: "
                 f"{value:+.4f} {unit}, allowed [{lo:+.4g}, {hi:+.4g}]",
                 float(t[k]),
                 joint.name,

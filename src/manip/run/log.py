@@ -35,7 +35,7 @@ class RunLog:
             cols = ["t"]
             for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
                 cols += [f"{prefix}_{name}" for name in joint_names]
-            if path.exists() and not path.is_file():  # a FIFO would block the open until a reader came
+            if path.exists() and not (path.is_file() or path.is_dir()):  # a FIFO: the open blocks till a reader comes
                 raise OSError(errno.EINVAL, "cannot write the run log: not a regular file", str(path))
             try:  # written and flushed now: a log that cannot be written is said before the arm moves
                 path.parent.mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,7 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
+from manip.errors import TrajectoryError
 from manip.model.robot import Robot
 from manip.motion.trajectory import Trajectory
 from manip.run.log import RunLog
@@ -253,14 +254,24 @@ class Runner:
         """Run a trajectory to the end or to a stop; ``on_cycle(state, q_ref)`` sees every
         cycle; ``control`` takes pause / resume / stop / emergency stop from another thread."""
         opts = self.options
-        trajectory.check(self.arm.params)
+        try:
+            trajectory.check(self.arm.params)
+        except TrajectoryError as exc:
+            raise TrajectoryError(f"{exc}; nothing was sent: the arm has not moved", exc.t, exc.joint) from None
         state = self.arm.read_state()
         if state.stopped:
             raise ArmRefused(f"the arm is stopped ({state.stop_cause}): {RESET_HINT}")
         if not np.isfinite(state.q).all():
             raise ArmRefused("the arm reports a non-finite position")
         plan = ease_in(state.q, scaled(trajectory, opts.speed), opts.ease_in_speed)
-        plan.check(self.arm.params, from_outside=True)  # an arm a stop left past a limit comes back
+        try:
+            plan.check(self.arm.params, from_outside=True)  # an arm a stop left past a limit comes back
+        except TrajectoryError as exc:
+            raise TrajectoryError(
+                f"{exc} (the ease-in from where the arm is included); nothing was sent: the arm has not moved",
+                exc.t,
+                exc.joint,
+            ) from None
         log = RunLog(opts.log_path, self.arm.params.joint_names)
         try:
             control = control or RunControl()

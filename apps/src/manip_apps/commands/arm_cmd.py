@@ -68,6 +68,7 @@ def run_goto(args) -> int:
     from manip.arm import open_arm
     from manip.arm.profile import hold_model_of
     from manip.arm.protocol import Mode
+    from manip.model import limits
     from manip.model.robot import Robot
     from manip.motion.trajectory import rest_to_rest
     from manip.run.runner import RunControl, Runner, RunOptions
@@ -77,6 +78,13 @@ def run_goto(args) -> int:
     if len(args.q) != robot.nq:
         raise InputError(f"goto needs {robot.nq} joint angles ({', '.join(robot.joint_names)}), got {len(args.q)}")
     target = np.array(args.q, dtype=float)
+    outside = limits.first_violation(target[None, :], robot.params.lower_limits, robot.params.upper_limits)
+    if outside is not None:
+        j = outside.joint
+        raise InputError(
+            f"the target {robot.joint_names[j]} = {target[j]:+g} rad is outside its limits "
+            f"[{outside.lower:+g}, {outside.upper:+g}]: nothing moved"
+        )
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     mismatch = mismatch_of(args, args.port)
     profile = use_profile(robot, args.profile)
