@@ -168,3 +168,26 @@ def test_the_c_pid_and_the_python_pid_agree_to_float_precision_on_random_inputs(
         assert saturated.any() or scale < 2.0  # the saturating runs do saturate
         worst = max(worst, float(np.abs(u_c - u_py).max()))
     assert worst < 1e-4, f"C and Python PIDs differ by {worst:.3g} V"  # float32 of volts near 24 V: 2e-6 each step
+
+
+def test_ctrl_c_ends_the_firmware_emulator_cleanly_and_a_mismatched_host_build_runs():
+    """Issue 27, 4.7: Ctrl-C (SIGINT to the terminal's whole process group) reached the
+    firmware first, and `manip emulator --firmware` said it had 'ended by itself', exit 1.
+    And 1.7: the host build takes the mismatch options, naming its arm."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from manip.arm import firmware_device
+
+    if not firmware_device.HOST_BINARY.is_file():
+        pytest.skip(f"{firmware_device.HOST_BINARY} is not built: run `make firmware`")
+    command = [sys.executable, "-m", "manip_apps.cli", "emulator", "--firmware", "host", "--mass", "1.15"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    port = proc.stdout.readline().strip()
+    assert port.startswith("/dev/"), proc.stderr.read()
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert "ended by itself" not in err and "its arm mass x1.15" in err

@@ -151,7 +151,11 @@ class FirmwareDevice:
 
     def start(self) -> str:
         if self.kind == "host":
-            self.process = subprocess.Popen([str(self.path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            # a session of its own: a Ctrl-C at the terminal reaches this process, which stops the
+            # firmware itself, and never the firmware first (it then read as ended by itself)
+            self.process = subprocess.Popen(
+                [str(self.path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+            )
             assert self.process.stdout is not None
             self.port = self.process.stdout.readline().strip()
         else:
@@ -161,6 +165,7 @@ class FirmwareDevice:
                 stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT,
                 text=True,
+                start_new_session=True,
             )
             self.port = self._qemu_port()
         if not self.port.startswith("/dev/"):
