@@ -15,9 +15,13 @@ from manip.model.params import DESCRIPTION_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# the user's own arm profile must never reach a test (every command takes it by default);
-# a test that needs one writes it here (manip.folders.config_folder)
-os.environ["MANIP_CONFIG"] = tempfile.mkdtemp(prefix="manip-test-config-")
+# the user's own folders never reach a test: their arm profile (every command takes it by
+# default), their movements, and their run logs (a module fixture that played a demo before
+# its test set MANIP_LOGS wrote into the user's data folder, issue 27, 5.1). A test that needs
+# one writes it here, or sets its own.
+_SCRATCH = Path(tempfile.mkdtemp(prefix="manip-test-"))
+for _variable, _part in (("MANIP_CONFIG", "config"), ("MANIP_LOGS", "logs"), ("MANIP_LIBRARY", "movements")):
+    os.environ[_variable] = str(_SCRATCH / _part)
 
 
 @pytest.fixture(scope="session")

@@ -94,6 +94,25 @@ def test_importing_a_taken_name_asks_and_never_replaces_a_demo(robot, lib, tmp_p
         lib.rename("mine", "demo_wave")
 
 
+def test_a_movement_the_player_would_refuse_is_not_imported_and_is_marked_in_the_list(robot, lib, tmp_path, capsys):
+    """Issue 27, 4.4: `library import` took a movement that `play` then refused (2.5 rad in
+    1e-9 s): the library's check is the player's."""
+    from manip_apps import cli
+
+    jump = Movement(
+        "jump", "manip3", robot.joint_names, waypoints=(Waypoint((0, 0, 0), 0.0), Waypoint((2.5, 0, 0), 1e-9))
+    )
+    source = tmp_path / "jump.yaml"
+    source.write_text(dump(jump))
+    with pytest.raises(MovementError, match="cannot be played, so it is not imported: .*limit exceeded"):
+        lib.import_file(source)
+    assert not lib.exists("jump")
+    (lib.folder / "jump.yaml").parent.mkdir(parents=True, exist_ok=True)
+    (lib.folder / "jump.yaml").write_text(dump(jump))  # put there by hand
+    assert cli.main(["library", "list", "--library", str(lib.folder)]) == 0
+    assert "jump: cannot be played: velocity limit exceeded" in capsys.readouterr().err
+
+
 def test_saved_and_exported_files_follow_the_umask(robot, lib, tmp_path):
     old = os.umask(0o022)
     try:

@@ -424,6 +424,11 @@ class Library:
         if existing not in IMPORT_CHOICES:
             raise MovementError(str(source), "", f"existing must be one of {IMPORT_CHOICES}, got {existing!r}")
         m = read(Path(source), self.params)
+        from manip.model.robot import Robot
+
+        problem = playable_problem(m, Robot(self.params))
+        if problem is not None:
+            raise MovementError(str(source), "", f"it cannot be played, so it is not imported: {problem}")
         target = check_name(name or m.name)
         if self.exists(target):
             if existing == "keep_both":
@@ -452,6 +457,17 @@ class Library:
 
 
 # --------------------------------------------------------------------------- planning
+
+
+def playable_problem(movement: Movement, robot) -> str | None:
+    """Why the player would refuse ``movement`` (its plan past a position, velocity or
+    acceleration limit, a Cartesian target out of reach), or None: the library's check is
+    the player's (the ease-in from wherever the arm is excepted)."""
+    try:
+        plan(movement, robot, robot.params.control.rate).check(robot.params)
+    except InputError as exc:  # a TrajectoryError, a MovementError (a Cartesian target out of reach)
+        return str(exc)
+    return None
 
 
 def plan(movement: Movement, robot, rate: float = 1000.0):

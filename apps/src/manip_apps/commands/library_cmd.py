@@ -72,14 +72,21 @@ def run_library(args) -> int:
 
 
 def _library_action(args) -> int:
-    from manip.movements.library import dump
+    from manip.movements.library import Problem, dump
 
     lib = _library(args)
     action = args.library_command
     if action == "list":
+        from manip.model.robot import Robot
+        from manip.movements.library import playable_problem
+
         movements, problems = lib.scan()
+        robot = Robot(lib.params)
         print(f"library: {lib.folder}")
         for name, m in sorted(movements.items()):
+            unplayable = playable_problem(m, robot)
+            if unplayable is not None:
+                problems.append(Problem(m.source, f"{name}: cannot be played: {unplayable}"))
             kind = (
                 f"{len(m.waypoints)} waypoints"
                 if m.waypoints
