@@ -488,3 +488,37 @@ def test_the_status_bar_names_the_arm_profile_and_its_runs_use_it(tmp_path, monk
     asyncio.run(scenario())
     none = build(library=str(tmp_path / "lib"), realtime=False, profile="none")
     assert none.worker.identified is None and none.connection.endswith("no profile")
+
+
+def test_no_error_ends_the_app_and_the_waypoints_survive(tmp_path, monkeypatch):
+    """Issue 27, 3.1: Library -> i with a path that does not exist, and Teach -> n with a name
+    the library refuses ('my move'), each ended the app with a traceback, the captured
+    waypoints lost. Each is now a message; the app goes on and the waypoints are saved later."""
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    lib = tmp_path / "lib"
+    app = build(library=str(lib), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            await pilot.press("enter")  # two waypoints
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 1)
+            await pilot.press("2", "plus")
+            await settle(pilot, lambda: worker.commands.empty() and not worker.snapshot.busy)
+            await pilot.press("enter")
+            await settle(pilot, lambda: len(worker.snapshot.waypoints) == 2)
+            await pilot.press("n", *"my move", "enter")  # a space: not a movement name
+            await pilot.pause(0.3)
+            assert app.is_running and len(worker.snapshot.waypoints) == 2
+            notes = [n.message for n in app._notifications]
+            assert any("the waypoints are kept" in m for m in notes), notes
+            await pilot.press("l", "i", *str(tmp_path / "no" / "such.yaml"), "enter")
+            await pilot.pause(0.3)
+            assert app.is_running
+            assert any("no such" in m or "cannot read" in m for m in (n.message for n in app._notifications))
+            await pilot.press("t", "n", *"my_move", "enter")
+            await settle(pilot, lambda: (lib / "my_move.yaml").is_file())
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())

@@ -16,6 +16,7 @@ from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.widgets import DataTable, Static
 
+from manip.errors import ManipError
 from manip.model.robot import Robot
 from manip.motion.trajectory import TrajectoryError
 from manip.movements.library import Library, Movement, MovementError, plan
@@ -141,7 +142,12 @@ class TeachView(Vertical):
     def _save_named(self, name: str | None) -> None:
         if not name:
             return
-        if self.library.exists(name):
+        try:
+            taken = self.library.exists(name)  # (checks the name too)
+        except ManipError as exc:  # a name the library refuses: said, and the waypoints stay
+            self.app.notify(f"{exc}; the waypoints are kept: n to save them under another name", severity="error")
+            return
+        if taken:
             self.app.notify(f"a movement named {name!r} exists already", severity="error")
             return
         self.worker.post(Save(name))
@@ -228,7 +234,7 @@ class ExecuteView(Horizontal):
             return
         try:
             self.worker.post(Execute(self.library.load(name)))
-        except MovementError as exc:
+        except ManipError as exc:
             self.app.notify(str(exc), severity="error")
 
     def action_pause_resume(self) -> None:
@@ -317,7 +323,7 @@ class LibraryView(Vertical):
         source = Path(answer).expanduser()
         try:
             name = self.library.import_name(source)
-        except (MovementError, OSError) as exc:
+        except (ManipError, OSError) as exc:
             self.app.notify(str(exc), severity="error", timeout=8)
             return
         if not self.library.exists(name):
@@ -359,7 +365,7 @@ class LibraryView(Vertical):
                 self.app.notify(f"imported as {self.follow}")
             elif action == "export" and name:
                 self.app.notify(f"exported to {self.library.export(name, Path(answer))}")
-        except (MovementError, OSError) as exc:
+        except (ManipError, OSError) as exc:
             self.app.notify(str(exc), severity="error", timeout=8)
         self.post_message(LibraryChanged())
 

@@ -22,7 +22,6 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
 from manip.errors import ManipError
 from manip.model.robot import Robot
-from manip.motion.trajectory import TrajectoryError
 from manip.movements.library import Library, Movement, RecordedPath
 from manip.movements.playback import play_movement
 from manip.movements.teach import Teacher, free_drive, thin
@@ -285,7 +284,9 @@ class ArmWorker(threading.Thread):
                     self._save(name, description)
                 case Execute(movement):
                     self._execute(movement)
-        except (TrajectoryError, ArmRefused, ValueError) as exc:
+        except ArmLinkError:
+            raise  # the link is gone: run() says so and ends
+        except (ManipError, ValueError, OSError) as exc:  # said; the worker, its waypoints and recording go on
             self._update(message=str(exc), error=True, busy="")
         finally:
             if self.snapshot.busy:
@@ -342,9 +343,13 @@ class ArmWorker(threading.Thread):
             name, description, path=path if not self.connected_teacher.waypoints else None
         )
         saved = self.library.save(movement)
-        self._recorded = None
+        kept = ""
+        if path is not None and self.connected_teacher.waypoints:  # the waypoints went: the recording stays
+            kept = f"; the recording ({len(path.q)} samples) is kept: n again (no waypoints) saves it"
+        else:
+            self._recorded = None
         self.connected_teacher.waypoints.clear()
-        self._update(waypoints=(), message=f"saved {name!r} to {saved}", error=False)
+        self._update(waypoints=(), message=f"saved {name!r} to {saved}{kept}", error=False)
 
     def _open_preview(self) -> None:
         from ..preview import Preview
