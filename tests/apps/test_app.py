@@ -471,7 +471,8 @@ def test_the_status_bar_names_the_arm_profile_and_its_runs_use_it(tmp_path, monk
     monkeypatch.setenv("MANIP_CONFIG", str(tmp_path / "config"))
     robot = Robot.load("manip3")
     n = robot.nq
-    model = IdentifiedModel(robot, np.zeros(10 * n), np.zeros(n), np.full(n, 0.03), np.full(n, 0.4))
+    theta = np.concatenate([robot.model.inertias[i].toDynamicParameters() for i in range(1, n + 1)])  # the file's
+    model = IdentifiedModel(robot, theta, np.zeros(n), np.full(n, 0.03), np.full(n, 0.4))
     gains = [[30.0, 2.0, 0.05], [12.0, 1.0, 0.03], [20.0, 0.5, 0.01]]
     ArmProfile.new(robot, "a test", identified=model, gains=gains).save()
     app = build(library=str(tmp_path / "lib"), realtime=False)
