@@ -24,7 +24,7 @@ run: install
 # Never installs system packages: the tests that need one (Chromium for the 3D view's
 # browser test) skip and say why; `scripts/ensure-browser.sh` (run by .ci/run) installs it.
 test: install firmware
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 # The C firmware (docs/firmware.md): the host build always (the machine's gcc); the STM32
 # builds when arm-none-eabi-gcc is here (`sh scripts/ensure-firmware-tools.sh` installs it
