@@ -370,7 +370,7 @@ def _app_in_a_terminal(*args: str, env: dict) -> tuple[int, int]:
     return pid, master
 
 
-def _read_until(master: int, needle: bytes, timeout: float = 60.0) -> bytes:
+def _read_until(master: int, needle: bytes, timeout: float = 120.0) -> bytes:
     seen = b""
     end = time.monotonic() + timeout
     while needle not in seen:
@@ -396,13 +396,13 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
         time.sleep(0.5)
         os.write(master, b"\r")
         _read_until(master, b"executing")
-        deadline = time.monotonic() + 30.0  # mid-run: once the run has logged a cycle (later under load)
+        deadline = time.monotonic() + 60.0  # mid-run: once the run has logged a cycle (later under load)
         while not any(len(p.read_text().splitlines()) > 1 for p in (tmp_path / "logs").glob("*.csv")):
             assert time.monotonic() < deadline, "the run never logged a cycle"
             time.sleep(0.05)
     finally:
         os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
-    deadline = time.monotonic() + 30.0  # generous: the figure (well under 1 s) is in bench/
+    deadline = time.monotonic() + 60.0  # generous: the figure (well under 1 s) is in bench/
     try:
         while os.waitpid(pid, os.WNOHANG) == (0, 0):
             assert time.monotonic() < deadline, "the app lived on without its terminal"

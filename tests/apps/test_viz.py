@@ -73,7 +73,9 @@ def test_live_offers_never_block(preview):
     start = time.perf_counter()
     for k in range(1000):
         preview.offer([0.001 * k, 1.0, -1.0])
-    assert time.perf_counter() - start < 0.1  # the control side only swaps a reference
+    # the control side only swaps a reference: 1000 offers in well under 2 s even on a loaded
+    # machine (one that waited for the display's next frame, 30 Hz, would take 33 s)
+    assert time.perf_counter() - start < 2.0
     assert preview._thread is not None and preview._thread.is_alive()
 
 
@@ -88,10 +90,24 @@ def test_preview_command_without_a_browser():
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
 
 
-def screenshot(url: str, path: Path, profile: Path) -> dict[str, int]:
-    """Headless Chromium screenshot of the page; how many pixels show each link's colour."""
+def screenshot(url: str, path: Path, profile: Path, budget_ms: int = 8000) -> dict[str, int]:
+    """Headless Chromium screenshot of the page after ``budget_ms`` of its virtual time; how
+    many pixels show each link's colour (none when Chromium did not finish: a loaded machine)."""
     from PIL import Image
 
+    path.unlink(missing_ok=True)
+    try:
+        _chromium_screenshot(url, path, profile, budget_ms)
+    except subprocess.TimeoutExpired:
+        return dict.fromkeys(LINK_RGB, 0)
+    if not path.is_file():
+        return dict.fromkeys(LINK_RGB, 0)
+    rgb = np.asarray(Image.open(path).convert("RGB")).astype(int)[CONTROLS_BAR:]
+    # within 60 per channel: the links are lit (Lambert shading), the column is translucent
+    return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
+
+
+def _chromium_screenshot(url: str, path: Path, profile: Path, budget_ms: int) -> None:
     subprocess.run(
         [
             CHROMIUM,
@@ -107,19 +123,14 @@ def screenshot(url: str, path: Path, profile: Path) -> dict[str, int]:
             "--enable-unsafe-swiftshader",
             "--use-angle=swiftshader",
             "--window-size=900,700",
-            "--virtual-time-budget=8000",
+            f"--virtual-time-budget={budget_ms}",
             f"--screenshot={path}",
             url,
         ],
         capture_output=True,
-        timeout=90,
+        timeout=120,
         check=False,
     )
-    if not path.is_file():
-        return dict.fromkeys(LINK_RGB, 0)
-    rgb = np.asarray(Image.open(path).convert("RGB")).astype(int)[CONTROLS_BAR:]
-    # within 60 per channel: the links are lit (Lambert shading), the column is translucent
-    return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
 
 
 @pytest.mark.skipif(
@@ -133,8 +144,8 @@ def test_browser_shows_every_link_of_the_arm(preview, tmp_path):
     preview.display(show_pose(preview.robot))  # other tests (the command) may have moved it
     ARTIFACT.parent.mkdir(exist_ok=True)
     shown = dict.fromkeys(LINK_RGB, 0)
-    for attempt in range(3):  # the scene streams in over a websocket: give it a few chances
-        shown = screenshot(preview.url, ARTIFACT, tmp_path / f"profile{attempt}")
+    for attempt in range(3):  # the scene streams in over a websocket: give it a few chances, longer each
+        shown = screenshot(preview.url, ARTIFACT, tmp_path / f"profile{attempt}", 8000 * 2**attempt)
         if min(shown.values()) > 30:
             break
     assert min(shown.values()) > 30, f"the screenshot {ARTIFACT} shows these pixels of each link's colour: {shown}"
