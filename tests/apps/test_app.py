@@ -393,7 +393,8 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
     try:
         _read_until(master, b"ready")
         os.write(master, b"e")
-        time.sleep(0.5)
+        _read_until(master, b"enter executes")  # the Execute view is up (a fixed 0.5 s was not, under load:
+        time.sleep(0.2)  # enter then captured a waypoint in the Teach view and nothing executed)
         os.write(master, b"\r")
         _read_until(master, b"executing")
         deadline = time.monotonic() + 60.0  # mid-run: once the run has logged a cycle (later under load)

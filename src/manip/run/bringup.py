@@ -127,7 +127,7 @@ class Bringup:
 
     def _needs(self, step: str) -> dict:
         if step not in self.found:
-            raise _Missing(step)
+            raise InputError(f"this step needs what the {step} step finds: run `manip bringup --step {step}` first")
         return self.found[step]
 
     # ------------------------------------------------------------------ 1. link
@@ -343,11 +343,6 @@ class Bringup:
                 + ", ".join(f"a{k} {a:.4g}, b{k} {b:.4g} N m" for k, (a, b) in enumerate(zip(hold.sin, hold.cos), 1))
             )
         return Outcome("profile", True, lines, {"path": str(saved.path)})
-
-
-class _Missing(InputError):
-    def __init__(self, step: str):
-        super().__init__(f"this step needs what the {step} step finds: run `manip bringup --step {step}` first")
 
 
 STEP_TEXT = {
