@@ -18,17 +18,10 @@ import tempfile
 from pathlib import Path
 
 MISMATCHES = {
-    "A: mass x1.15, inertia x1.15, friction x1.3, cable 1.5 N m/rad": [
-        "--mass",
-        "1.15",
-        "--inertia",
-        "1.15",
-        "--friction",
-        "1.3",
-        "--cable-spring",
-        "1.5",
-    ],  # fmt: skip
-    "B: mass x0.85, inertia x1.3, friction x0.7": ["--mass", "0.85", "--inertia", "1.3", "--friction", "0.7"],
+    "A: mass x1.15, inertia x1.15, friction x1.3, cable 1.5 N m/rad": (
+        "--mass 1.15 --inertia 1.15 --friction 1.3 --cable-spring 1.5".split()
+    ),
+    "B: mass x0.85, inertia x1.3, friction x0.7": "--mass 0.85 --inertia 1.3 --friction 0.7".split(),
 }
 
 

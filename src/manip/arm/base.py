@@ -24,6 +24,18 @@ PARK_SPEED = 0.2
 KEEP_HOLD_MODEL = "device"
 
 
+def hold_model_fields(gravity) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+    """The id and the coefficients a HOLD_MODEL carries for ``gravity``: its own for a
+    :class:`~manip.model.dynamics.gravity.GravityModel`, (0, (), ()) — the device's built-in
+    model — for anything else (None)."""
+    from manip.arm.protocol import hold_model_id
+    from manip.model.dynamics.gravity import GravityModel
+
+    if not isinstance(gravity, GravityModel):
+        return 0, (), ()
+    return hold_model_id(gravity.sin, gravity.cos), gravity.sin, gravity.cos
+
+
 @dataclass(frozen=True)
 class ArmState:
     """What the arm reports: device time [s], positions [rad], speeds [rad/s] (n,),

@@ -15,7 +15,7 @@ import numpy as np
 import serial
 
 from manip.arm import protocol as P
-from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmLinkError, ArmRefused, ArmState, Clock
+from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmLinkError, ArmRefused, ArmState, Clock, hold_model_fields
 from manip.arm.constants import BAUD_RATE
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
@@ -118,7 +118,7 @@ class SerialArm(Arm):
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
         self._supply = hello.supply_mv / 1000.0
         self.read_state()  # learns the epoch a first RESET or ENABLE must quote
-        if self.hold_model != KEEP_HOLD_MODEL and hello.hold_model != _hold_model_id(self.hold_model):
+        if self.hold_model != KEEP_HOLD_MODEL and hello.hold_model != hold_model_fields(self.hold_model)[0]:
             try:
                 self.set_hold_model(self.hold_model)
             except ArmRefused as exc:
@@ -269,8 +269,7 @@ class SerialArm(Arm):
         return self._state(self._request(kind, P.pack_setpoints(setpoints)))
 
     def set_hold_model(self, gravity) -> ArmState:
-        sin, cos = (gravity.sin, gravity.cos) if isinstance(gravity, GravityModel) else ((), ())
-        body = P.pack_hold_model(_hold_model_id(gravity), sin, cos)
+        body = P.pack_hold_model(*hold_model_fields(gravity))
         state = self._state(self._request(P.MsgType.HOLD_MODEL, body))
         self.hold_model = gravity
         return state
@@ -283,10 +282,6 @@ class SerialArm(Arm):
 
     def reset(self) -> ArmState:
         return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))
-
-
-def _hold_model_id(gravity) -> int:
-    return P.hold_model_id(gravity.sin, gravity.cos) if isinstance(gravity, GravityModel) else 0
 
 
 def _error_code(code: int) -> P.ErrorCode | None:

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmRefused, ArmState, Clock, SimulatedClock
+from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmRefused, ArmState, Clock, SimulatedClock, hold_model_fields
 from manip.arm.device import Device, Refusal, SetpointSI
-from manip.arm.protocol import Flag, Mode, hold_model_id
+from manip.arm.protocol import Flag, Mode
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 from manip.sim.motors import SimulatedMotors
@@ -159,10 +159,7 @@ class SimArm(Arm):
 
     def set_hold_model(self, gravity) -> ArmState:
         self._catch_up()
-        if not isinstance(gravity, GravityModel):
-            self._check(self.device.set_hold_model(0, (), ()))
-        else:
-            self._check(self.device.set_hold_model(hold_model_id(gravity.sin, gravity.cos), gravity.sin, gravity.cos))
+        self._check(self.device.set_hold_model(*hold_model_fields(gravity)))
         self.hold_model = gravity
         return self._state()
 

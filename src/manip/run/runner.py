@@ -30,6 +30,7 @@ from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
 from manip.errors import TrajectoryError
+from manip.model import limits
 from manip.model.robot import Robot
 from manip.motion.trajectory import Trajectory
 from manip.run.log import RunLog
@@ -310,10 +311,11 @@ class Runner:
                 f"{elapsed * 1e3:.0f} ms before: farther than it can move"
             )
         else:
-            past = np.maximum(params.lower_limits - after.q, after.q - params.upper_limits)
-            if (past > LIMIT_OVERTRAVEL).any():
-                j = int(np.argmax(past))
-                problem = f"reports the {names[j]} at {after.q[j]:+.4f} rad, {past[j]:.3f} rad past its limit"
+            beyond = limits.first_violation(after.q, params.lower_limits, params.upper_limits, LIMIT_OVERTRAVEL)
+            if beyond is not None:
+                j = beyond.joint
+                past = max(beyond.lower - beyond.value, beyond.value - beyond.upper)
+                problem = f"reports the {names[j]} at {after.q[j]:+.4f} rad, {past:.3f} rad past its limit"
         if problem:
             self._stop()
             raise ArmRefused(
