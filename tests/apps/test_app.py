@@ -165,6 +165,21 @@ def test_bad_movement_file_is_shown_not_hidden(tmp_path, monkeypatch):
     asyncio.run(scenario())
 
 
+def test_the_arm_thread_ends_with_the_app_however_it_ends(tmp_path):
+    """An app ended without its quit key (here a test's pilot leaving; an embedding program's
+    exit alike) left its worker running: each went on ticking its arm, sharing the GIL, and a
+    suite of app tests slowed to a crawl (13 such threads, one test 180 s instead of 13 s)."""
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await settle(pilot, lambda: app.worker.snapshot.message == "ready")
+            assert app.worker.is_alive()
+
+    asyncio.run(scenario())
+    assert not app.worker.is_alive()
+
+
 def test_library_cursor_follows_a_rename_and_an_import_asks_before_a_name_is_reused(tmp_path):
     from manip.movements.library import DEMO_DIR
     from manip_apps.tui.widgets import ChoiceScreen

@@ -53,6 +53,7 @@ class ManipApp(App):
         self._plotted_at = 0.0
         self._drawn_at = 0.0
         self._status_text = ""
+        self._shown_message: tuple[str, bool] | None = None
         self._ending = ""
         self._ttys: list[int] = []
 
@@ -157,12 +158,15 @@ class ManipApp(App):
                 status += f"  {snap.progress[0]:.1f} / {snap.progress[1]:.1f} s" + ("  PAUSED" if snap.paused else "")
         if snap.recording:
             status += "  [b red]● REC[/b red]"
-        if status != self._status_text:
+        if status != self._status_text:  # a new layout only when it may wrap differently: the
+            resized = len(status) != len(self._status_text)  # numbers have fixed widths
             self._status_text = status
-            status_line.update(status)
-        message = self.query_one("#message", Static)
-        message.update(snap.message)
-        message.set_class(snap.error, "error")
+            status_line.update(status, layout=resized)
+        if (snap.message, snap.error) != self._shown_message:  # an update lays the screen out again
+            self._shown_message = (snap.message, snap.error)
+            message = self.query_one("#message", Static)
+            message.update(snap.message)
+            message.set_class(snap.error, "error")
         self.query_one(TeachView).show_waypoints(snap)
         now = time.monotonic()
         if now - self._drawn_at >= ARM_VIEW_PERIOD:  # the arm views: 10 Hz is smooth enough, and cheaper
@@ -231,9 +235,18 @@ class ManipApp(App):
         self.query_one(shown, Widget).focus()
 
     async def action_quit(self) -> None:
-        self.worker.shutdown()
-        self.worker.join(timeout=3)
+        self._end_worker()
         self.exit()
+
+    def on_unmount(self) -> None:
+        """However the app ends (quit, a test's pilot, an embedding program), its arm's thread
+        ends with it: a worker left running would go on commanding the arm, and share the GIL."""
+        self._end_worker()
+
+    def _end_worker(self) -> None:
+        self.worker.shutdown()
+        if self.worker.is_alive():
+            self.worker.join(timeout=3)
 
 
 def build(
