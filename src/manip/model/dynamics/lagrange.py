@@ -343,6 +343,18 @@ def _write_atomically(path: Path, source: str) -> Path | None:
         return None
 
 
+def _can_write(directory: Path) -> bool:
+    """Whether files can be created in ``directory`` (made if missing)."""
+    import tempfile
+
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=directory, prefix=".probe-"):
+            return True
+    except OSError:
+        return False
+
+
 # --------------------------------------------------------------------------- compiled kernel
 
 
@@ -434,10 +446,12 @@ def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}k{KERNEL_VERSION}"
     path = directory / f"{name}.py"
     if not path.is_file():
+        unwritable = OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
+        if not _can_write(directory):  # said before a derivation of a minute, not after it
+            raise unwritable
         source, _ = kernel_source(derive_cached(directory, kind), kind)
-        written = _write_atomically(path, source)
-        if written is None:
-            raise OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
+        if _write_atomically(path, source) is None:
+            raise unwritable
     import importlib
     import sys
 
