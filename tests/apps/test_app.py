@@ -405,25 +405,26 @@ def test_closing_the_terminal_mid_run_holds_the_arm_and_ends_the_app(tmp_path, e
     pid, master = _app_in_a_terminal(
         "--port", port, env={"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")}
     )
-    try:
-        _read_until(master, b"ready")
-        os.write(master, b"e")
-        _read_until(master, b"enter executes")  # the Execute view is up (a fixed 0.5 s was not, under load:
-        time.sleep(0.2)  # enter then captured a waypoint in the Teach view and nothing executed)
-        os.write(master, b"\r")
-        _read_until(master, b"executing")
-        deadline = time.monotonic() + 60.0  # mid-run: once the run has logged a cycle (later under load)
-        while not any(len(p.read_text().splitlines()) > 1 for p in (tmp_path / "logs").glob("*.csv")):
-            assert time.monotonic() < deadline, "the run never logged a cycle"
-            time.sleep(0.05)
-    finally:
-        os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
-    deadline = time.monotonic() + 60.0  # generous: the figure (well under 1 s) is in bench/
-    try:
+    try:  # never leave an app behind, whatever failed (its group outlives the parent): one left
+        # running by a failed step here went on loading the machine for the rest of the suite
+        try:
+            _read_until(master, b"ready")
+            os.write(master, b"e")
+            _read_until(master, b"enter executes")  # the Execute view is up (a fixed 0.5 s was not,
+            time.sleep(0.2)  # under load: enter then captured a waypoint in the Teach view)
+            os.write(master, b"\r")
+            _read_until(master, b"executing")
+            deadline = time.monotonic() + 60.0  # mid-run: once the run has logged a cycle (later under load)
+            while not any(len(p.read_text().splitlines()) > 1 for p in (tmp_path / "logs").glob("*.csv")):
+                assert time.monotonic() < deadline, "the run never logged a cycle"
+                time.sleep(0.05)
+        finally:
+            os.close(master)  # the terminal goes away: SIGHUP, then EIO on every read and write
+        deadline = time.monotonic() + 60.0  # generous: the figure (well under 1 s) is in bench/
         while os.waitpid(pid, os.WNOHANG) == (0, 0):
             assert time.monotonic() < deadline, "the app lived on without its terminal"
             time.sleep(0.02)
-    finally:  # never leave an app behind, whatever failed (its group outlives the parent)
+    finally:
         try:
             os.killpg(pid, signal.SIGKILL)
         except ProcessLookupError:
