@@ -88,12 +88,16 @@ class PiecewisePolynomial:
 
     def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         index = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        first, last = (int(index[0]), int(index[-1])) if len(t) else (0, 0)
+        if first == last and (index == first).all():  # a control loop's batch: mostly one segment
+            segment = self.segments[first]
+            return segment.evaluate(t - segment.t0)
         n = self.n_joints
         q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
-        for k, segment in enumerate(self.segments):
+        for k in np.unique(index):  # only the segments the times fall in (an excitation has hundreds)
+            segment = self.segments[k]
             mask = index == k
-            if mask.any():
-                q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
+            q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
         return q, dq, ddq
 
 
