@@ -90,47 +90,93 @@ def test_preview_command_without_a_browser():
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
 
 
-def screenshot(url: str, path: Path, profile: Path, budget_ms: int = 8000) -> dict[str, int]:
-    """Headless Chromium screenshot of the page after ``budget_ms`` of its virtual time; how
-    many pixels show each link's colour (none when Chromium did not finish: a loaded machine)."""
+#: counts the scene's meshes in meshcat's page (its script keeps the viewer in a global)
+MESH_COUNT = "(() => { let n = 0; viewer.scene.traverse(o => { if (o.isMesh) n += 1; }); return n; })()"
+
+
+def screenshot(url: str, path: Path, profile: Path, meshes: int, patience: float = 120.0) -> dict[str, int]:
+    """Headless Chromium's screenshot of the page once its scene holds ``meshes`` meshes (the
+    scene streams in over meshcat's websocket: a fixed virtual-time budget took the picture
+    before it came, on a loaded machine); how many pixels show each link's colour.
+
+    Driven through the DevTools protocol (tornado, meshcat's own dependency, is the
+    websocket client); ``patience`` [s] bounds the wait, as liveness, not speed."""
+    import asyncio
+    import base64
+    import io
+    import json
+
     from PIL import Image
+    from tornado.websocket import websocket_connect
 
-    path.unlink(missing_ok=True)
-    try:
-        _chromium_screenshot(url, path, profile, budget_ms)
-    except subprocess.TimeoutExpired:
-        return dict.fromkeys(LINK_RGB, 0)
-    if not path.is_file():
-        return dict.fromkeys(LINK_RGB, 0)
-    rgb = np.asarray(Image.open(path).convert("RGB")).astype(int)[CONTROLS_BAR:]
-    # within 60 per channel: the links are lit (Lambert shading), the column is translucent
-    return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
-
-
-def _chromium_screenshot(url: str, path: Path, profile: Path, budget_ms: int) -> None:
-    subprocess.run(
+    browser = subprocess.Popen(
         [
             CHROMIUM,
             "--headless",
             "--no-sandbox",
             "--disable-gpu",
             "--disable-background-networking",
-            "--disable-quic",
             "--no-first-run",
             "--disable-component-update",
             "--disable-sync",
             f"--user-data-dir={profile}",
             "--enable-unsafe-swiftshader",
             "--use-angle=swiftshader",
-            "--window-size=900,700",
-            f"--virtual-time-budget={budget_ms}",
-            f"--screenshot={path}",
-            url,
+            "--remote-debugging-port=0",
+            "about:blank",
         ],
-        capture_output=True,
-        timeout=120,
-        check=False,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
     )
+
+    async def capture() -> bytes:
+        endpoint = ""
+        while not endpoint.startswith("ws://"):  # Chromium names its DevTools address first thing
+            line = await asyncio.to_thread(browser.stderr.readline)
+            assert line or browser.poll() is None, "Chromium ended before it offered its DevTools"
+            endpoint = line.partition("DevTools listening on ")[2].strip()
+        socket = await websocket_connect(endpoint, max_message_size=64 << 20)
+        ids = iter(range(1, 1 << 30))
+
+        async def call(method: str, session: str | None = None, **params):
+            request = {"id": next(ids), "method": method, "params": params}
+            if session:
+                request["sessionId"] = session
+            await socket.write_message(json.dumps(request))
+            while True:
+                reply = json.loads(await socket.read_message())
+                if reply.get("id") == request["id"]:
+                    assert "error" not in reply, reply
+                    return reply["result"]
+
+        target = (await call("Target.createTarget", url="about:blank"))["targetId"]
+        session = (await call("Target.attachToTarget", targetId=target, flatten=True))["sessionId"]
+        await call(
+            "Emulation.setDeviceMetricsOverride", session, width=900, height=700, deviceScaleFactor=1, mobile=False
+        )
+        await call("Page.navigate", session, url=url)
+        end = time.monotonic() + patience
+        while True:
+            found = await call("Runtime.evaluate", session, expression=MESH_COUNT, returnByValue=True)
+            if found["result"].get("value", 0) >= meshes:
+                break
+            assert time.monotonic() < end, f"the page's scene never held {meshes} meshes: {found['result']}"
+            await asyncio.sleep(0.2)
+        await asyncio.sleep(1.0)  # a few frames drawn with the whole scene
+        shot = await call("Page.captureScreenshot", session, format="png")
+        socket.close()
+        return base64.b64decode(shot["data"])
+
+    try:
+        png = asyncio.run(capture())
+    finally:
+        browser.kill()
+        browser.wait(timeout=30)
+    path.write_bytes(png)
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)[CONTROLS_BAR:]
+    # within 60 per channel: the links are lit (Lambert shading), the column is translucent
+    return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
 
 
 @pytest.mark.skipif(
@@ -143,9 +189,6 @@ def test_browser_shows_every_link_of_the_arm(preview, tmp_path):
 
     preview.display(show_pose(preview.robot))  # other tests (the command) may have moved it
     ARTIFACT.parent.mkdir(exist_ok=True)
-    shown = dict.fromkeys(LINK_RGB, 0)
-    for attempt in range(3):  # the scene streams in over a websocket: give it a few chances, longer each
-        shown = screenshot(preview.url, ARTIFACT, tmp_path / f"profile{attempt}", 8000 * 2**attempt)
-        if min(shown.values()) > 30:
-            break
+    arm = len(preview.viz.visual_model.geometryObjects)  # the arm's meshes, at least, in the page
+    shown = screenshot(preview.url, ARTIFACT, tmp_path / "profile", arm)
     assert min(shown.values()) > 30, f"the screenshot {ARTIFACT} shows these pixels of each link's colour: {shown}"

@@ -115,17 +115,13 @@ class Emulator:
                 continue  # behind: catch up without sleeping, answering frames between ticks
             if duration is not None and now - start >= duration:
                 break
-            while True:  # until the next tick, answer frames as soon as they arrive
-                remaining = deadline - time.perf_counter()
-                if remaining <= 0:
-                    break
-                ready, _, _ = select.select([self.fd], [], [], max(remaining - 0.0002, 0.0))
+            # until the next tick, answer frames as soon as they arrive; no spinning to meet the
+            # deadline to the microsecond: the device's time is its tick count whatever the wall
+            # clock says, and a spin took a third of a core from the host on a loaded machine
+            while (remaining := deadline - time.perf_counter()) > 0:
+                ready, _, _ = select.select([self.fd], [], [], remaining)
                 if ready:
                     self.service()
-                elif remaining < 0.0003:
-                    while time.perf_counter() < deadline:
-                        pass
-                    break
 
     def stop(self, *_):
         self._running = False
