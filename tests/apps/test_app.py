@@ -540,3 +540,12 @@ def test_no_error_ends_the_app_and_the_waypoints_survive(tmp_path, monkeypatch):
             await pilot.press("ctrl+q")
 
     asyncio.run(scenario())
+
+
+def test_the_help_explains_the_status_line():
+    """Issue 27, 3.6: `loop 1160 Hz` and a plan time longer than the listed duration were
+    explained nowhere; the help says what each part of the status line is."""
+    from manip_apps.tui.keys import help_text
+
+    text = help_text()
+    assert "host loop N Hz" in text and "ease-in" in text and "joint angles [rad]" in text

@@ -664,3 +664,16 @@ def test_direct_mode_takes_one_round_trip_per_cycle(robot):
     assert np.abs(result.q_ref - result.q).max() < 0.005  # the older sample costs little accuracy
     ticks = np.round(np.diff(result.t) * robot.params.control.rate).astype(int)
     assert (ticks == 1).mean() > 0.99  # a fresh tick every cycle, none acted on twice
+
+
+def test_a_run_log_writes_a_subnormal_as_zero(tmp_path):
+    """Issue 27, 3.4: logs held values such as -4.94065646e-324 (a PID state's last decay):
+    physically zero, and written so."""
+    from manip.run.log import RunLog, read_log
+
+    log = RunLog(tmp_path / "tiny.csv", ["a"])
+    log.write(0.5, [5e-324], [1.0], [-4.94e-324], [0.0], [2e-310], [1e-200], 0)
+    log.close()
+    row = (tmp_path / "tiny.csv").read_text().splitlines()[1]
+    assert row == "0.500000,0,1,0,0,0,1e-200,0", row
+    assert read_log(tmp_path / "tiny.csv")["u_ff"][0, 0] == 1e-200

@@ -19,6 +19,8 @@ from manip.errors import RunLogError
 
 #: rows a run log buffers before it flushes (a crash loses at most this many)
 LOG_FLUSH_ROWS = 200
+#: below this a logged value is written as 0 (the smallest normal double is 2.2e-308)
+TINY = 1e-300
 
 
 class RunLog:
@@ -57,7 +59,8 @@ class RunLog:
         if self._file is None:
             return
         try:
-            self._writer.writerow([f"{t:.6f}", *(f"{v:.9g}" for v in (*q_ref, *q, *dq, *u, *u_pid, *u_ff)), int(flags)])
+            values = (*q_ref, *q, *dq, *u, *u_pid, *u_ff)  # a subnormal is a zero (4.9e-324 V was printed)
+            self._writer.writerow([f"{t:.6f}", *(f"{v if abs(v) >= TINY else 0.0:.9g}" for v in values), int(flags)])
             self.rows += 1
             if self.rows % LOG_FLUSH_ROWS == 0:
                 self._file.flush()

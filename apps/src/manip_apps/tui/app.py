@@ -149,13 +149,12 @@ class ManipApp(App):
             tool = " ".join(f"{v:+.3f}" for v in (snap.tool if snap.tool is not None else ()))
             status += f"  |  {flags}  |  q (rad): {q}  |  tool (m): {tool}"
             if snap.busy:
-                status += f"  |  loop {snap.loop_hz:.0f} Hz"
-            if snap.overruns:
-                status += f", {snap.overruns} overruns"
+                status += f"  |  host loop {snap.loop_hz:.0f} Hz"
         if snap.busy:
             status += f"\n[b yellow]{snap.busy}[/b yellow]"
             if snap.progress[1]:
-                status += f"  {snap.progress[0]:.1f} / {snap.progress[1]:.1f} s" + ("  PAUSED" if snap.paused else "")
+                a, b = snap.progress
+                status += f"  plan {a:.1f} / {b:.1f} s, ease-in included" + ("  PAUSED" if snap.paused else "")
         if snap.recording:
             status += "  [b red]● REC[/b red]"
         if status != self._status_text:  # a new layout only when it may wrap differently: the

@@ -80,6 +80,14 @@ LIBRARY = (
     _row("x", "export to a file", ("x", "export")),
 )
 
+#: what the status line at the top shows, for the help screen
+STATUS_LINE = (
+    "connection | the device's flags (drives off, ENABLED, STREAMING, STOPPED ...) | q: joint angles [rad]",
+    "| tool: the tool's x y z [m]; while a movement runs: host loop N Hz, how often this computer",
+    "reads the arm and tops up its queue, and the plan time t / T s, its ease-in from where the arm",
+    "stood included (so T is longer than the movement's own duration in the list).",
+)
+
 #: the rows whose bindings the list widgets of a view already have (they move its cursor)
 _LIST_ACTIONS = {"cursor_up", "cursor_down"}
 
@@ -119,5 +127,7 @@ def help_text() -> str:
         half = (len(cells) + 1) // 2
         for left, right in zip(cells[:half], [*cells[half:], ""]):
             out.append(_escape(f"  {left:<48}{right}".rstrip()))
+    out += ["", "[b]The status line[/b]"]
+    out += [_escape(f"  {line}") for line in STATUS_LINE]
     out += ["", "Press ?, q or enter to close."]
     return "\n".join(out)

@@ -91,7 +91,6 @@ class Snapshot:
     paused: bool = False
     progress: tuple[float, float] = (0.0, 0.0)  #: elapsed, total [s] of the running movement
     loop_hz: float = 0.0
-    overruns: int = 0
     result: str = ""  #: summary of the last execution (MSE per joint, log path)
     plot: tuple = ()  #: recent (t, q_ref, q, u) rows for the live charts
     version: int = 0
@@ -384,14 +383,17 @@ class ArmWorker(threading.Thread):
         )
         r = outcome.result
         rms = ", ".join(f"{n} {v:.2f}" for n, v in zip(self.robot.joint_names, np.sqrt(r.mse) * 1e3))
-        summary = f"{movement.name}: {'done' if r.completed else r.cause}. RMS error [mrad]: {rms}. Log: {r.log_path}"
+        tracking = f"RMS error [mrad]: {rms}." if len(r.t) else "No cycle ran: no tracking error to give."
+        summary = f"{movement.name}: {'done' if r.completed else r.cause}. {tracking}"
+        if r.overruns:  # a host loop that missed its period: worth knowing, rarely the cause of a stop
+            summary += f" The host loop missed its period {r.overruns} times."
+        summary += f" Log: {r.log_path}"
         final = {} if r.final_state is None else {"state": r.final_state, "tool": self.robot.fk(r.final_state.q)}
         self._update(
             busy="",
             result=summary,
             message=summary,
             error=not r.completed,
-            overruns=r.overruns,
             paused=False,
             progress=(0.0, 0.0),  # nothing executes: no stale figure beside the next jog
             **final,
