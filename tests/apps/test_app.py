@@ -545,7 +545,9 @@ def test_no_error_ends_the_app_and_the_waypoints_survive(tmp_path, monkeypatch):
 def test_the_help_explains_the_status_line():
     """Issue 27, 3.6: `loop 1160 Hz` and a plan time longer than the listed duration were
     explained nowhere; the help says what each part of the status line is."""
+    from rich.text import Text
+
     from manip_apps.tui.keys import help_text
 
-    text = help_text()
+    text = Text.from_markup(help_text()).plain  # as shown
     assert "host loop N Hz" in text and "ease-in" in text and "joint angles [rad]" in text
