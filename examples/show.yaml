@@ -9,4 +9,4 @@ steps:
       - play: demo_wave
         speed: 1.5           # half again as fast (time scaling, 0.05 .. 5)
   - play: demo_pick_place
-    controller: ff           # PID + the model's feedforward (the default; pid: PID alone)
+    feedforward: dynamic     # beside the PID: the model's inverse dynamics (the default; none: the PID alone)

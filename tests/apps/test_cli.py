@@ -72,3 +72,17 @@ def test_every_subcommand_documents_its_actions_and_arguments():
 
     walk(build_parser(), "manip")
     assert not missing, missing
+
+
+def test_every_command_names_the_feedforward_alike():
+    """Issue 27, 4.5: goto said --controller none|static|dynamic and play --controller pid|ff.
+    Now each takes --feedforward none|static|dynamic (and the older words, as before)."""
+    from manip.movements.playback import feedforward_of
+    from manip_apps import cli
+
+    parser = cli.build_parser()
+    for command in (["goto", "0", "0", "0"], ["play", "demo_wave"], ["tune"]):
+        for word in ("none", "static", "dynamic"):
+            assert feedforward_of(parser.parse_args([*command, "--feedforward", word]).feedforward) == word
+    assert feedforward_of(parser.parse_args(["play", "demo_wave", "--controller", "pid"]).feedforward) == "none"
+    assert feedforward_of(parser.parse_args(["goto", "0", "0", "0", "--controller", "ff"]).feedforward) == "dynamic"

@@ -270,7 +270,7 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
                 "steps": [
                     {"play": "demo_wave", "speed": 1.5},
                     {"wait": 0.2},
-                    {"repeat": 2, "steps": [{"play": "demo_wave", "controller": "ff"}]},
+                    {"repeat": 2, "steps": [{"play": "demo_wave", "controller": "ff"}]},  # the older word
                 ],
             }
         )
@@ -278,12 +278,18 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
     assert read_script(script) == [
         PlayStep("demo_wave", speed=1.5),
         WaitStep(0.2),
-        PlayStep("demo_wave", controller="ff"),
-        PlayStep("demo_wave", controller="ff"),
+        PlayStep("demo_wave", controller="dynamic"),
+        PlayStep("demo_wave", controller="dynamic"),
     ]
     results = play(script=script, library=tmp_path / "lib")
     assert len(results) == 3 and all(r.result.completed for r in results)
     assert results[0].result.log_path.is_file()
+    one_word = tmp_path / "one_word.yaml"  # every command's words: none | static | dynamic
+    one_word.write_text("schema_version: 1\nsteps:\n  - play: demo_wave\n    feedforward: static\n")
+    assert read_script(one_word) == [PlayStep("demo_wave", controller="static")]
+    one_word.write_text("schema_version: 1\nsteps:\n  - play: demo_wave\n    feedforward: ff\n")
+    with pytest.raises(MovementError, match="feedforward"):
+        read_script(one_word)
     bad = tmp_path / "bad.yaml"
     bad.write_text("schema_version: 1\nsteps:\n  - dance: demo_wave\n")
     with pytest.raises(MovementError, match=r"steps\[0\]"):

@@ -6,7 +6,7 @@ A playback script (YAML; ``examples/`` holds some, and ``examples/README.md`` th
     steps:
       - play: demo_square        # a movement by name (library) or a file (relative: from the script's folder)
         speed: 1.0               # optional time scaling
-        controller: ff           # optional: pid | ff
+        feedforward: dynamic     # optional: none | static | dynamic (the older controller: pid | ff, still read)
       - wait: 1.5                # seconds, holding the pose
       - repeat: 2
         steps:
@@ -42,7 +42,20 @@ if TYPE_CHECKING:
     from manip.model.dynamics.identified import IdentifiedModel
     from manip.sim.plant import Mismatch
 
+#: The feedforward beside the PID, one vocabulary for every command and script: ``none`` (the
+#: PID alone), ``static`` (gravity) or ``dynamic`` (inverse dynamics and friction).
+FEEDFORWARDS = ("none", "static", "dynamic")
+#: play's and its scripts' first words, still read: ``pid`` is ``none``, ``ff`` is ``dynamic``
 CONTROLLERS = {"pid": "none", "ff": "dynamic"}
+
+
+def feedforward_of(word: str) -> str:
+    """The feedforward a word names (:data:`FEEDFORWARDS`, or the older :data:`CONTROLLERS`)."""
+    if word in FEEDFORWARDS:
+        return word
+    if word in CONTROLLERS:
+        return CONTROLLERS[word]
+    raise InputError(f"the feedforward is one of {', '.join(FEEDFORWARDS)} (or pid / ff), got {word!r}")
 
 
 @dataclass
@@ -86,14 +99,14 @@ def play_movement(
     control: RunControl | None = None,
     identified: IdentifiedModel | None = None,
 ) -> PlayResult:
-    """Ease in, then play the movement's plan with PID (``pid``) or PID + feedforward (``ff``),
-    the feedforward built on ``identified`` (an arm profile's model) when given."""
-    if controller not in CONTROLLERS:
-        raise InputError(f"controller must be one of {sorted(CONTROLLERS)}, got {controller!r}")
+    """Ease in, then play the movement's plan with the PID and the feedforward ``controller``
+    names (:func:`feedforward_of`: none, static, dynamic; or pid, ff), the feedforward built on
+    ``identified`` (an arm profile's model) when given."""
+    feedforward = feedforward_of(controller)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     log_path = logs_folder() / f"{movement.name}-{stamp}.csv" if log else None
     options = RunOptions(
-        mode=Mode.STREAMING, feedforward=CONTROLLERS[controller], speed=speed, log_path=log_path, identified=identified
+        mode=Mode.STREAMING, feedforward=feedforward, speed=speed, log_path=log_path, identified=identified
     )
     result = Runner(arm, robot, options).run(
         plan(movement, robot, robot.params.control.rate), on_cycle=on_cycle, control=control
@@ -170,7 +183,13 @@ def _read_play(item: Node) -> PlayStep:
         speed = item.number(item.raw("speed"), "speed", positive=True)
         if not SPEED_RANGE[0] <= speed <= SPEED_RANGE[1]:
             raise item.error("speed", f"must be within {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g}, got {speed!r}")
-    controller = item.string("controller", allowed=tuple(CONTROLLERS)) if "controller" in item.data else None
+    if "feedforward" in item.data and "controller" in item.data:
+        raise item.error("controller", "a step sets its feedforward once: feedforward (or the older controller)")
+    controller = None
+    if "feedforward" in item.data:
+        controller = item.string("feedforward", allowed=FEEDFORWARDS)
+    elif "controller" in item.data:
+        controller = CONTROLLERS[item.string("controller", allowed=tuple(CONTROLLERS))]
     return PlayStep(item.string("play"), speed, controller)
 
 

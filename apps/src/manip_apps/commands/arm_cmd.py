@@ -8,7 +8,17 @@ from pathlib import Path
 from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.errors import InputError
 
-from .options import ANGLE, DURATION, mismatch_args, mismatch_of, number, profile_arg, robot_arg, use_profile
+from .options import (
+    ANGLE,
+    DURATION,
+    feedforward_arg,
+    mismatch_args,
+    mismatch_of,
+    number,
+    profile_arg,
+    robot_arg,
+    use_profile,
+)
 
 
 def run_emulator(args) -> int:
@@ -85,13 +95,15 @@ def run_goto(args) -> int:
             f"the target {robot.joint_names[j]} = {target[j]:+g} rad is outside its limits "
             f"[{outside.lower:+g}, {outside.upper:+g}]: nothing moved"
         )
+    from manip.movements.playback import feedforward_of
+
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     mismatch = mismatch_of(args, args.port)
     profile = use_profile(robot, args.profile)
     params = profile.params(robot.params) if profile else robot.params
     options = RunOptions(
         mode=mode,
-        feedforward=args.controller,
+        feedforward=feedforward_of(args.feedforward),
         log_path=Path(args.log) if args.log else None,
         identified=profile.identified if profile else None,
     )
@@ -235,9 +247,7 @@ def add_parsers(sub) -> None:
         default="streaming",
         help="streaming: setpoints the device tracks (default); direct: the host closes the loop",
     )
-    p.add_argument(
-        "--controller", choices=["none", "static", "dynamic"], default="dynamic", help="feedforward (default dynamic)"
-    )
+    feedforward_arg(p, "dynamic")
     p.add_argument("--duration", type=DURATION, help="[s] of the move (default: from the distance)")
     p.add_argument("--fast", action="store_true", help="simulated arm only: as fast as possible, not in real time")
     p.add_argument("--log", help="CSV log of every cycle")

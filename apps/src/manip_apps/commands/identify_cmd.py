@@ -8,7 +8,16 @@ from typing import TYPE_CHECKING
 
 from manip.errors import InputError
 
-from .options import mismatch_args, mismatch_of, number, profile_arg, robot_arg, use_profile, write_profile_arg
+from .options import (
+    feedforward_arg,
+    mismatch_args,
+    mismatch_of,
+    number,
+    profile_arg,
+    robot_arg,
+    use_profile,
+    write_profile_arg,
+)
 
 if TYPE_CHECKING:
     from manip.model.robot import Robot
@@ -128,6 +137,7 @@ def run_tune(args) -> int:
 
     from manip.analysis.tune import REAL_ENCODER, tune
     from manip.model.robot import Robot
+    from manip.movements.playback import feedforward_of
     from manip.sim import Mismatch
 
     robot = base_robot = Robot.load(args.robot)
@@ -136,10 +146,11 @@ def run_tune(args) -> int:
         robot = Robot(profile.params(robot.params))
     traj = _tune_movement(robot, args.movement, args.library)
     mismatch = mismatch_of(args) or Mismatch()
-    result = tune(robot, traj, args.feedforward, mismatch, args.iterations, workers=args.workers)
+    feedforward = feedforward_of(args.feedforward)
+    result = tune(robot, traj, feedforward, mismatch, args.iterations, workers=args.workers)
     supply = robot.params.control.supply_voltage
     print(
-        f"PID tuning on the {args.movement} movement ({traj.duration:.1f} s, feedforward: {args.feedforward}), "
+        f"PID tuning on the {args.movement} movement ({traj.duration:.1f} s, feedforward: {feedforward}), "
         f"{result.evaluations} simulations"
     )
     print(
@@ -245,12 +256,7 @@ def add_parsers(sub) -> None:
         help="a movement of the parameter file (comparison) or of the library by name (default comparison)",
     )
     p.add_argument("--library", help="library folder, for --movement (default: the user's)")
-    p.add_argument(
-        "--feedforward",
-        choices=["none", "static", "dynamic"],
-        default="none",
-        help="feedforward beside the PID: none, static (gravity) or dynamic (inverse dynamics + friction)",
-    )
+    feedforward_arg(p, "none")
     mismatch_args(p, "the tuning's plant", inertia=False)
     profile_arg(p)
     write_profile_arg(p, "the tuned gains")

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .options import SPEED, mismatch_args, mismatch_of, profile_arg, robot_arg, use_profile
+from .options import SPEED, feedforward_arg, mismatch_args, mismatch_of, profile_arg, robot_arg, use_profile
 
 if TYPE_CHECKING:
     from manip.movements.library import Library
@@ -43,7 +43,7 @@ def run_play(args) -> int:
             args.script,
             args.port,
             args.speed,
-            args.controller,
+            args.feedforward,
             args.library,
             args.robot,
             realtime=not args.fast,
@@ -129,7 +129,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--script", help="a playback script (YAML: movements, waits, repeats)")
     p.add_argument("--port", help="serial port of the arm (default: the simulated arm)")
     p.add_argument("--speed", type=SPEED, default=1.0, help="time scaling (0.5: half speed; 0.05-5)")
-    p.add_argument("--controller", choices=["pid", "ff"], default="ff", help="PID alone or PID + feedforward (default)")
+    feedforward_arg(p, "dynamic")
     p.add_argument("--library", help="library folder (default: the user's data folder)")
     p.add_argument("--fast", action="store_true", help="simulated arm: as fast as possible, not in real time")
     mismatch_args(p)

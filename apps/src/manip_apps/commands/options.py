@@ -144,6 +144,22 @@ def mismatch_of(args, port: str | None = None, joint_names: Sequence[str] = ("co
     return mismatch
 
 
+def feedforward_arg(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--feedforward none|static|dynamic`` (``args.feedforward``), the one vocabulary of every
+    command; ``--controller`` is its older name and also takes play's first words, pid and ff."""
+    from manip.movements.playback import CONTROLLERS, FEEDFORWARDS
+
+    parser.add_argument(
+        "--feedforward",
+        "--controller",
+        dest="feedforward",
+        choices=[*FEEDFORWARDS, *CONTROLLERS],
+        default=default,
+        metavar="{" + ",".join(FEEDFORWARDS) + "}",
+        help=f"beside the PID: none, static (gravity) or dynamic (inverse dynamics + friction; default {default})",
+    )
+
+
 def profile_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--profile",
