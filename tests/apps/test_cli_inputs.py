@@ -196,3 +196,20 @@ def _with(parser, func):
 
 def test_the_paths_are_what_they_claim(paths):
     assert Path(paths["fifo"]).is_fifo() and Path(paths["folder"]).is_dir() and not Path(paths["missing"]).exists()
+
+
+def test_the_first_use_on_a_machine_says_it_compiles(tmp_path, monkeypatch, capsys):
+    """Issue 27, 4.6: the first play on a fresh cache was a minute of blank screen (the
+    kernels derived and compiled). It says so first; once the kernel is there, nothing."""
+    from manip.model.dynamics.lagrange import kernel_path
+    from manip_apps.cli import _say_if_first_run
+
+    monkeypatch.setenv("MANIP_CACHE_DIR", str(tmp_path))
+    _say_if_first_run("play")
+    assert "deriving and compiling the dynamics kernels" in capsys.readouterr().err
+    _say_if_first_run("info")  # no dynamics: nothing to say
+    assert capsys.readouterr().err == ""
+    kernel_path("rrr_arm").parent.mkdir(parents=True, exist_ok=True)
+    kernel_path("rrr_arm").write_text("")
+    _say_if_first_run("play")
+    assert capsys.readouterr().err == ""

@@ -49,6 +49,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the commands that simulate or control an arm: the first of them on a machine derives and
+#: compiles the dynamics kernels (about a minute), which would otherwise be a silent wait
+DYNAMICS_COMMANDS = {
+    "dynamics",
+    "experiment",
+    "emulator",
+    "goto",
+    "bringup",
+    "play",
+    "app",
+    "identify",
+    "tune",
+    "preview",
+}
+
+
+def _say_if_first_run(command: str) -> None:
+    from manip.model.dynamics.lagrange import kernel_path
+
+    if command in DYNAMICS_COMMANDS and not kernel_path("rrr_arm").is_file():
+        print(
+            "manip: first use on this machine: deriving and compiling the dynamics kernels "
+            "(once, about a minute; kept in the cache folder)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -60,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from manip.model.params import ParameterError
 
     try:
+        _say_if_first_run(args.command)
         return args.func(args)
     except ParameterError as exc:
         print(f"manip: invalid input file: {exc}", file=sys.stderr)

@@ -439,12 +439,17 @@ def kernel_source(derivation: Derivation, kind: str) -> tuple[str, tuple[str, ..
     return "\n".join(lines) + "\n", names
 
 
+def kernel_path(kind: str, directory: Path | None = None) -> Path:
+    """Where the generated kernel of a kind is kept (absent until its first use)."""
+    directory = cache_dir() if directory is None else Path(directory)
+    return directory / f"manip_kernel_{kind}_v{DERIVATION_VERSION}k{KERNEL_VERSION}.py"
+
+
 def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     """The compiled ``terms`` kernel of a kind (generated once per derivation version)."""
 
-    directory = cache_dir() if directory is None else Path(directory)
-    name = f"manip_kernel_{kind}_v{DERIVATION_VERSION}k{KERNEL_VERSION}"
-    path = directory / f"{name}.py"
+    path = kernel_path(kind, directory)
+    directory, name = path.parent, path.stem
     if not path.is_file():
         unwritable = OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
         if not _can_write(directory):  # said before a derivation of a minute, not after it
