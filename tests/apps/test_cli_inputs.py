@@ -213,3 +213,20 @@ def test_the_first_use_on_a_machine_says_it_compiles(tmp_path, monkeypatch, caps
     kernel_path("rrr_arm").write_text("")
     _say_if_first_run("play")
     assert capsys.readouterr().err == ""
+
+
+def test_firmware_config_of_another_arm_never_overwrites_the_checkouts(tmp_path, capsys):
+    """Issue 27, 4.8: `manip firmware config --robot X` without --out overwrote manip3's
+    generated files in the checkout. It refuses, naming --out; with --out it writes there."""
+    from manip.arm.firmware_device import FIRMWARE_DIR
+    from manip_apps import cli
+
+    mine = tmp_path / "myarm.yaml"
+    text = (Path(__file__).resolve().parents[2] / "robot_description" / "manip3.yaml").read_text()
+    mine.write_text(text.replace("\nname: manip3\n", "\nname: myarm\n"))
+    before = {p.name: p.read_bytes() for p in (FIRMWARE_DIR / "generated").iterdir()}
+    assert cli.main(["firmware", "config", "--robot", str(mine)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in (FIRMWARE_DIR / "generated").iterdir()} == before
+    assert cli.main(["firmware", "config", "--robot", str(mine), "--out", str(tmp_path / "gen")]) == 0
+    assert 'MANIP_ROBOT_NAME "myarm"' in (tmp_path / "gen" / "manip_config.h").read_text()

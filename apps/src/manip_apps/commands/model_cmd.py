@@ -37,14 +37,24 @@ def run_info(args) -> int:
     return 0
 
 
+#: the robot whose generated files the checkout's firmware/generated/ holds
+CHECKOUT_FIRMWARE_ROBOT = "manip3"
+
+
 def run_firmware_config(args) -> int:
     from pathlib import Path
 
     from manip.arm import firmware_codegen, firmware_device
+    from manip.errors import InputError
     from manip.model.params import load_params
 
     params = load_params(args.robot)
     folder = Path(args.out) if args.out else firmware_device.FIRMWARE_DIR / "generated"
+    if not args.out and not args.check and params.name != CHECKOUT_FIRMWARE_ROBOT:
+        raise InputError(
+            f"firmware/generated/ of this checkout is {CHECKOUT_FIRMWARE_ROBOT}'s firmware (the tests and builds use it): "
+            f"write {params.name}'s elsewhere with --out DIR"
+        )
     if args.check:
         stale = firmware_codegen.out_of_sync(params, folder)
         for name in firmware_codegen.generated(params):
