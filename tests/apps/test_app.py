@@ -186,6 +186,9 @@ def test_library_cursor_follows_a_rename_and_an_import_asks_before_a_name_is_reu
 
     lib = tmp_path / "lib"
     app = build(library=str(lib), realtime=False)
+    said: list[str] = []  # every notification (the screen's own list drops them as they expire)
+    notify = app.notify
+    app.notify = lambda message, **options: (said.append(message), notify(message, **options))[1]
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
@@ -204,6 +207,12 @@ def test_library_cursor_follows_a_rename_and_an_import_asks_before_a_name_is_reu
             await pilot.press("u", *["backspace"] * 20, *"zzz", "enter")  # `u` acts on the renamed one
             await settle(pilot, lambda: "zzz" in row_names(table))
             assert (lib / "zzz.yaml").is_file() and row_names(table)[table.cursor_row] == "zzz"
+            # each says what it did (issue 27, 3.8)
+            assert "duplicated demo_wave as demo_wave_copy" in said and "renamed demo_wave_copy as aaa_first" in said
+            select(table, "demo_square")
+            await pilot.press("delete")  # a demo: said at once, no question first
+            assert not isinstance(app.screen, ConfirmScreen)
+            assert "cannot be erased" in said[-1]
             # importing a file under a demo's name: keep both or cancel, never replace
             await pilot.press("i", *str(DEMO_DIR / "demo_pick_place.yaml"), "enter")
             assert isinstance(app.screen, ChoiceScreen)

@@ -309,7 +309,13 @@ class LibraryView(Vertical):
 
     def action_erase(self) -> None:
         name = self.selected
-        if name:
+        if name and self.library.is_shipped(name):  # said before any question, not after a yes
+            self.app.notify(
+                f"{name!r} ships with manip and cannot be erased (u duplicates it, to change a copy)",
+                severity="warning",
+                timeout=8,
+            )
+        elif name:
             self.app.push_screen(
                 ConfirmScreen(f"Erase the movement {name!r} for good?"), lambda yes: self._manage("erase", name, yes)
             )
@@ -345,7 +351,7 @@ class LibraryView(Vertical):
         name = self.selected
         if name:
             self.app.push_screen(
-                NameScreen(f"Export {name!r} to (file or folder):", str(Path.cwd())),
+                NameScreen(f"Export {name!r} to (file or folder):", str(Path.home() / f"{name}.yaml")),
                 lambda path: self._manage("export", name, path),
             )
 
@@ -355,10 +361,13 @@ class LibraryView(Vertical):
         try:
             if action == "rename" and name:
                 self.follow = Path(self.library.rename(name, answer)).stem
+                self.app.notify(f"renamed {name} as {self.follow}")
             elif action == "duplicate" and name:
                 self.follow = Path(self.library.duplicate(name, answer)).stem
+                self.app.notify(f"duplicated {name} as {self.follow}")
             elif action == "erase" and name:
                 self.library.erase(name, confirm=True)
+                self.app.notify(f"erased {name}")
             elif action == "import":
                 source, existing = answer
                 self.follow = Path(self.library.import_file(source, existing=existing)).stem
