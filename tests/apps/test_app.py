@@ -560,3 +560,33 @@ def test_the_help_explains_the_status_line():
 
     text = Text.from_markup(help_text()).plain  # as shown
     assert "host loop N Hz" in text and "ease-in" in text and "joint angles [rad]" in text
+
+
+def test_an_arm_found_latched_at_start_says_why(tmp_path):
+    """Issue 27, 3.9: an arm already latched when the app connected showed `ready` beside
+    `ENABLED STREAMING STOPPED`, and nothing said why or what to do."""
+    from manip.arm.simulated import SimArm
+    from manip.model.params import load_params
+
+    def latched_arm():
+        arm = SimArm(load_params("manip3"))
+        arm.connect()
+        arm.protective_stop()
+        arm.clock.sleep_until(arm.clock.now() + 2.0)  # the stop decelerates, then latches its hold
+        assert arm.read_state().stopped
+        return arm
+
+    app = build(library=str(tmp_path / "lib"), realtime=False)
+    app.worker._arm_source = latched_arm
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            await settle(pilot, lambda: app.worker.snapshot.message.startswith("ready"))
+            message = app.worker.snapshot.message
+            assert "protective stop requested by the host" in message and "ctrl+r" in message, message
+            assert app.worker.snapshot.error
+            await pilot.press("ctrl+r")
+            await settle(pilot, lambda: app.worker.snapshot.message.startswith("reset"))
+            assert not app.worker.connected_arm.read_state().stopped
+
+    asyncio.run(scenario())

@@ -211,7 +211,18 @@ class ArmWorker(threading.Thread):
                 self.teacher = Teacher(locked, self.robot, identified=self.identified)
                 self.teacher.on_cycle = self._observe  # the status line lives while jogging
                 self._hold()
-                self._update(connection=self.snapshot.connection.replace("connecting to ", ""), message="ready")
+                state = self.connected_arm.read_state()
+                ready = (  # an arm found latched (a stop before the app came) says why, at start too
+                    ("ready", False)
+                    if not state.stopped
+                    else (f"ready; the arm is stopped ({state.stop_cause}): press ctrl+r to reset it", True)
+                )
+                self._update(
+                    connection=self.snapshot.connection.replace("connecting to ", ""),
+                    message=ready[0],
+                    error=ready[1],
+                    state=state,
+                )
                 while not self._stop_event.is_set():
                     try:
                         command = self.commands.get(timeout=0.05)
