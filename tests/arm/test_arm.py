@@ -677,3 +677,40 @@ def test_a_run_log_writes_a_subnormal_as_zero(tmp_path):
     row = (tmp_path / "tiny.csv").read_text().splitlines()[1]
     assert row == "0.500000,0,1,0,0,0,1e-200,0", row
     assert read_log(tmp_path / "tiny.csv")["u_ff"][0, 0] == 1e-200
+
+
+def test_a_full_disk_leaves_no_empty_log_and_a_log_whole_to_its_last_row(tmp_path, monkeypatch):
+    """Issue 27, 4.3: a log that could not start left a 0-byte CSV; a disk that filled
+    mid-run left a half-written last row. Neither now, and the error says the disk is full."""
+    import errno
+
+    from manip.run import log as log_module
+
+    real_write = log_module._write
+    room = {"bytes": 0}
+
+    def disk(fd, data):
+        if len(data) > room["bytes"]:
+            written = real_write(fd, bytes(data[: room["bytes"]]))  # a part lands, then the disk is full
+            room["bytes"] = 0
+            if written:
+                return written
+            raise OSError(errno.ENOSPC, "No space left on device")
+        room["bytes"] -= len(data)
+        return real_write(fd, data)
+
+    monkeypatch.setattr(log_module, "_write", disk)
+    path = tmp_path / "full.csv"
+    with pytest.raises(OSError, match="disk is full"):
+        log_module.RunLog(path, ["a"])
+    assert not path.exists()
+
+    room["bytes"] = 10_000
+    log = log_module.RunLog(path, ["a"])
+    with pytest.raises(OSError, match="disk is full.*whole to its last row"):
+        for k in range(10_000):
+            log.write(0.001 * k, [1.0], [1.0], [0.0], [0.5], [0.25], [0.25], 3)
+    log.close()
+    text = path.read_text()
+    assert text.endswith("\n") and 0 < read_log(path)["t"].size < 10_000
+    assert all(line.count(",") == 7 for line in text.splitlines())

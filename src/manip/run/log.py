@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import errno
+import io
 import math
 import os
 from pathlib import Path
@@ -17,8 +18,12 @@ import numpy as np
 
 from manip.errors import RunLogError
 
-#: rows a run log buffers before it flushes (a crash loses at most this many)
+#: rows a run log buffers before it flushes (a crash loses at most this many), and the bytes
+#: (a file's buffer: a log grows as the run goes, which a watcher of the file can see)
 LOG_FLUSH_ROWS = 200
+LOG_FLUSH_BYTES = 8192
+
+_write = os.write  #: the system call that writes a block (a test's disk fills up here)
 #: below this a logged value is written as 0 (the smallest normal double is 2.2e-308)
 TINY = 1e-300
 
@@ -28,57 +33,92 @@ class RunLog:
 
     A row holds the state read at device time ``t`` (its encoder reading) and the voltages
     sent in that cycle; the device applies them from its next tick on.
+
+    The file is always whole up to its last complete row: rows are written in blocks, and a
+    block the disk cannot take (full, gone) is cut back off before the error is raised. A
+    log that cannot even start leaves no file.
     """
 
     def __init__(self, path: Path | None, joint_names):
         self.path = path
-        self._file = None
-        if path is not None:
-            cols = ["t"]
-            for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
-                cols += [f"{prefix}_{name}" for name in joint_names]
-            if path.exists() and not (path.is_file() or path.is_dir()):  # a FIFO: the open blocks till a reader comes
-                raise OSError(errno.EINVAL, "cannot write the run log: not a regular file", str(path))
-            try:  # written and flushed now: a log that cannot be written is said before the arm moves
-                path.parent.mkdir(parents=True, exist_ok=True)
-                self._file = open(path, "w", newline="", encoding="utf-8")
-                self._writer = csv.writer(self._file)
-                self._writer.writerow(cols + ["flags"])
-                self._file.flush()
-            except OSError as exc:
-                if self._file is not None:
-                    try:
-                        self._file.close()
-                    except OSError:
-                        pass  # the same error again, from the close's flush
-                    self._file = None
-                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(path)) from None
+        self._fd: int | None = None
+        self._pending = io.StringIO()
+        self._writer = csv.writer(self._pending)
+        self._whole = 0  #: [bytes] of the file that end with a complete row
         self.rows = 0
+        if path is None:
+            return
+        cols = ["t"]
+        for prefix in ("q_ref", "q", "dq", "u", "u_pid", "u_ff"):
+            cols += [f"{prefix}_{name}" for name in joint_names]
+        if path.exists() and not (path.is_file() or path.is_dir()):  # a FIFO: the open blocks till a reader comes
+            raise OSError(errno.EINVAL, "cannot write the run log: not a regular file", str(path))
+        try:  # written now: a log that cannot be written is said before the arm moves
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        except OSError as exc:
+            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(path)) from None
+        self._writer.writerow(cols + ["flags"])
+        try:
+            self._flush()
+        except OSError:
+            self._abandon()
+            path.unlink(missing_ok=True)  # no empty CSV left behind
+            raise
 
     def write(self, t, q_ref, q, dq, u, u_pid, u_ff, flags) -> None:
-        if self._file is None:
+        if self._fd is None:
             return
+        values = (*q_ref, *q, *dq, *u, *u_pid, *u_ff)  # a subnormal is a zero (4.9e-324 V was printed)
+        self._writer.writerow([f"{t:.6f}", *(f"{v if abs(v) >= TINY else 0.0:.9g}" for v in values), int(flags)])
+        self.rows += 1
+        if self.rows % LOG_FLUSH_ROWS == 0 or self._pending.tell() >= LOG_FLUSH_BYTES:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Write the pending rows; on failure, cut the file back to its last complete row."""
+        assert self._fd is not None
+        data = self._pending.getvalue().encode("utf-8")
+        self._pending.seek(0)
+        self._pending.truncate()
+        view = memoryview(data)
         try:
-            values = (*q_ref, *q, *dq, *u, *u_pid, *u_ff)  # a subnormal is a zero (4.9e-324 V was printed)
-            self._writer.writerow([f"{t:.6f}", *(f"{v if abs(v) >= TINY else 0.0:.9g}" for v in values), int(flags)])
-            self.rows += 1
-            if self.rows % LOG_FLUSH_ROWS == 0:
-                self._file.flush()
+            while view:
+                view = view[_write(self._fd, view) :]
         except OSError as exc:
-            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
+            try:
+                os.ftruncate(self._fd, self._whole)
+                os.lseek(self._fd, self._whole, os.SEEK_SET)
+            except OSError:
+                pass
+            full = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
+            raise OSError(
+                exc.errno,
+                f"cannot write the run log{full}: {exc.strerror}; it is whole to its last row",
+                str(self.path),
+            ) from None
+        self._whole += len(data)
+
+    def _abandon(self) -> None:
+        if self._fd is not None:
+            try:
+                os.close(self._fd)
+            except OSError:
+                pass
+            self._fd = None
 
     def close(self) -> None:
-        if self._file is not None and not self._file.closed:
-            try:
-                self._file.flush()
-                os.fsync(self._file.fileno())
-            except OSError as exc:
-                raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
-            finally:
-                try:
-                    self._file.close()
-                except OSError:
-                    pass
+        if self._fd is None:
+            return
+        try:
+            self._flush()
+            os.fsync(self._fd)
+        except OSError as exc:
+            if "cannot write the run log" in str(exc):
+                raise
+            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
+        finally:
+            self._abandon()
 
 
 def read_log(path: Path) -> dict:
