@@ -66,9 +66,10 @@ DYNAMICS_COMMANDS = {
 
 
 def _say_if_first_run(command: str) -> None:
-    from manip.model.dynamics.lagrange import kernel_path
+    from manip.model.dynamics.lagrange import can_write, kernel_path
 
-    if command in DYNAMICS_COMMANDS and not kernel_path("rrr_arm").is_file():
+    kernel = kernel_path("rrr_arm")  # an unwritable cache is said at once instead (one line)
+    if command in DYNAMICS_COMMANDS and not kernel.is_file() and can_write(kernel.parent):
         print(
             "manip: first use on this machine: deriving and compiling the dynamics kernels "
             "(once, about a minute; kept in the cache folder)",

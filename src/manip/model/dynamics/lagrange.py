@@ -343,7 +343,7 @@ def _write_atomically(path: Path, source: str) -> Path | None:
         return None
 
 
-def _can_write(directory: Path) -> bool:
+def can_write(directory: Path) -> bool:
     """Whether files can be created in ``directory`` (made if missing)."""
     import tempfile
 
@@ -452,7 +452,7 @@ def load_kernel(kind: str, directory: Path | None = None) -> types.ModuleType:
     directory, name = path.parent, path.stem
     if not path.is_file():
         unwritable = OSError(f"cannot write the compiled dynamics kernel to {directory} (set MANIP_CACHE_DIR)")
-        if not _can_write(directory):  # said before a derivation of a minute, not after it
+        if not can_write(directory):  # said before a derivation of a minute, not after it
             raise unwritable
         source, _ = kernel_source(derive_cached(directory, kind), kind)
         if _write_atomically(path, source) is None:
