@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -158,6 +159,11 @@ def test_rig_dynamics_is_a_pendulum_on_its_drive(rig):
 
 def test_lagrange_cache_skips_the_derivation_and_follows_the_parameters(tmp_path, edited_params):
     params = load_params("manip3")
+    # the symbolic derivation (the same for any numbers) from the user's cache, derived once per
+    # machine: what is tested here is the model of each parameter set (two derivations took 40 s)
+    lagrange.derive_cached(kind=params.kind)
+    shared = lagrange.cache_dir() / f"derivation-{params.kind}-v{lagrange.DERIVATION_VERSION}.json"
+    shutil.copy(shared, tmp_path / shared.name)
     derived = []
     model = lagrange.load(params, tmp_path, on_derive=lambda: derived.append(1))
     assert derived == [1] and model.path is not None and model.path.is_file()
