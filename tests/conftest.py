@@ -53,6 +53,23 @@ def edited_params(tmp_path):
 
 
 @pytest.fixture
+def lagrange_cache(tmp_path) -> Path:
+    """An empty cache folder but for the symbolic derivation of the arm's kind (the same for
+    every parameter set), copied from the user's cache where it is derived once per machine:
+    a test of the generated models then derives no equations (half a minute each)."""
+    import shutil
+
+    from manip.model.dynamics import lagrange
+
+    lagrange.derive_cached(kind="rrr_arm")
+    name = f"derivation-rrr_arm-v{lagrange.DERIVATION_VERSION}.json"
+    folder = tmp_path / "lagrange-cache"
+    folder.mkdir()
+    shutil.copy(lagrange.cache_dir() / name, folder / name)
+    return folder
+
+
+@pytest.fixture
 def emulator():
     """A real `manip emulator` process on a pseudo-terminal; yields (port path, process)."""
     proc = subprocess.Popen(

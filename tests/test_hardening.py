@@ -40,11 +40,11 @@ def test_every_name_in_a_parameter_file_follows_the_rule(edited_params, old, new
     assert info.value.key == key
 
 
-def test_generated_code_is_named_by_its_hash_and_read_only_from_its_own_folder(tmp_path, monkeypatch):
+def test_generated_code_is_named_by_its_hash_and_read_only_from_its_own_folder(tmp_path, lagrange_cache):
     """A model's cache file is found by the hash of its numbers: whatever the robot is
     called, nothing is written or executed outside the cache folder."""
     params = load_params("manip3")
-    cache = tmp_path / "cache"
+    cache = lagrange_cache
     model = lagrange.load(params, cache)
     assert model.path.parent == cache and model.path.name == f"model-{lagrange.cache_key(params)}.py"
     # a link planted where the model would be is not followed, and the model is derived again

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -157,13 +156,9 @@ def test_rig_dynamics_is_a_pendulum_on_its_drive(rig):
     assert tau[0] == pytest.approx((inertia + m * x_t**2) * 2.0 + m * 9.81 * x_t * math.sin(0.7), rel=1e-12)
 
 
-def test_lagrange_cache_skips_the_derivation_and_follows_the_parameters(tmp_path, edited_params):
+def test_lagrange_cache_skips_the_derivation_and_follows_the_parameters(lagrange_cache, edited_params):
     params = load_params("manip3")
-    # the symbolic derivation (the same for any numbers) from the user's cache, derived once per
-    # machine: what is tested here is the model of each parameter set (two derivations took 40 s)
-    lagrange.derive_cached(kind=params.kind)
-    shared = lagrange.cache_dir() / f"derivation-{params.kind}-v{lagrange.DERIVATION_VERSION}.json"
-    shutil.copy(shared, tmp_path / shared.name)
+    tmp_path = lagrange_cache  # the model of each parameter set is what is cached and tested here
     derived = []
     model = lagrange.load(params, tmp_path, on_derive=lambda: derived.append(1))
     assert derived == [1] and model.path is not None and model.path.is_file()
