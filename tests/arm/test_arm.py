@@ -714,3 +714,19 @@ def test_a_full_disk_leaves_no_empty_log_and_a_log_whole_to_its_last_row(tmp_pat
     text = path.read_text()
     assert text.endswith("\n") and 0 < read_log(path)["t"].size < 10_000
     assert all(line.count(",") == 7 for line in text.splitlines())
+
+
+def test_a_run_leaves_the_host_programs_heap_out_of_the_collector(robot):
+    """A full collection of a large host program's heap (a test session's late in the suite)
+    can hold the loop longer than the device's watchdog: during a run what existed before it
+    is frozen out of the collector, and afterwards it is not."""
+    import gc
+
+    frozen = []
+    with SimArm(robot.params) as arm:
+        Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
+            rest_to_rest([[0, 0.1, 1.2], [0.05, 0.15, 1.2]], 0.3),
+            on_cycle=lambda *_: frozen.append(gc.get_freeze_count()),
+        )
+    assert frozen and min(frozen) > 1000, min(frozen) if frozen else None
+    assert gc.get_freeze_count() == 0

@@ -16,8 +16,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import gc
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -276,9 +279,10 @@ class Runner:
         log = RunLog(opts.log_path, self.arm.params.joint_names)
         try:
             control = control or RunControl()
-            if opts.mode == Mode.DIRECT:
-                return self._run_direct(plan, log, on_cycle, control, state)
-            return self._run_streaming(plan, log, on_cycle, control, state)
+            with frozen_heap():
+                if opts.mode == Mode.DIRECT:
+                    return self._run_direct(plan, log, on_cycle, control, state)
+                return self._run_streaming(plan, log, on_cycle, control, state)
         except BaseException:
             # anything unforeseen mid-run (a log that cannot be written, a callback's error,
             # Ctrl-C): the arm decelerates and holds before the error goes on
@@ -555,6 +559,31 @@ class Runner:
         elif not cause:
             final = self.arm.read_state()
         return cycles.result(cause, final)
+
+
+_frozen_runs = 0
+_frozen_lock = threading.Lock()
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """Within the block, what the host program had allocated before it is left out of the
+    garbage collector's passes (:func:`gc.freeze`): a full collection of a large program's
+    heap (a test session's, an application's) can hold the real-time loop for longer than
+    the device's watchdog; the run's own garbage is collected as usual. Runs in several
+    threads share one freeze, lifted when the last ends."""
+    global _frozen_runs
+    with _frozen_lock:
+        if _frozen_runs == 0:
+            gc.freeze()
+        _frozen_runs += 1
+    try:
+        yield
+    finally:
+        with _frozen_lock:
+            _frozen_runs -= 1
+            if _frozen_runs == 0:
+                gc.unfreeze()
 
 
 def setpoint_spacing(capacity: int, lookahead: float, rate: float) -> float:
