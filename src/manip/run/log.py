@@ -57,7 +57,7 @@ class RunLog:
             path.parent.mkdir(parents=True, exist_ok=True)
             self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
         except OSError as exc:
-            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(path)) from None
+            raise self._error(exc) from None
         self._writer.writerow(cols + ["flags"])
         try:
             self._flush()
@@ -92,12 +92,12 @@ class RunLog:
             except OSError:
                 pass
             full = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
-            raise OSError(
-                exc.errno,
-                f"cannot write the run log{full}: {exc.strerror}; it is whole to its last row",
-                str(self.path),
-            ) from None
+            raise self._error(exc, full, "; it is whole to its last row") from None
         self._whole += len(data)
+
+    def _error(self, exc: OSError, why: str = "", after: str = "") -> OSError:
+        """``exc`` said as the run log's: the file, what failed, and ``why`` / ``after`` it."""
+        return OSError(exc.errno, f"cannot write the run log{why}: {exc.strerror}{after}", str(self.path))
 
     def _abandon(self) -> None:
         if self._fd is not None:
@@ -112,11 +112,10 @@ class RunLog:
             return
         try:
             self._flush()
-            os.fsync(self._fd)
-        except OSError as exc:
-            if "cannot write the run log" in str(exc):
-                raise
-            raise OSError(exc.errno, f"cannot write the run log: {exc.strerror}", str(self.path)) from None
+            try:
+                os.fsync(self._fd)
+            except OSError as exc:
+                raise self._error(exc) from None
         finally:
             self._abandon()
 

@@ -212,15 +212,13 @@ class ArmWorker(threading.Thread):
                 self.teacher.on_cycle = self._observe  # the status line lives while jogging
                 self._hold()
                 state = self.connected_arm.read_state()
-                ready = (  # an arm found latched (a stop before the app came) says why, at start too
-                    ("ready", False)
-                    if not state.stopped
-                    else (f"ready; the arm is stopped ({state.stop_cause}): press ctrl+r to reset it", True)
-                )
+                message = "ready"
+                if state.stopped:  # an arm found latched (a stop before the app came) says why, at start too
+                    message += f"; the arm is stopped ({state.stop_cause}): press ctrl+r to reset it"
                 self._update(
                     connection=self.snapshot.connection.replace("connecting to ", ""),
-                    message=ready[0],
-                    error=ready[1],
+                    message=message,
+                    error=state.stopped,
                     state=state,
                 )
                 while not self._stop_event.is_set():
