@@ -24,6 +24,8 @@ static uint32_t now_us(const struct device *d) { return d->ticks * TICK_US; }
 /* b - a in us for device times that wrap at 2^32 us (71 min): the host unwraps, we subtract */
 static int32_t us_between(uint32_t a, uint32_t b) { return (int32_t)(b - a); }
 
+const char device_identity[] = "manip-firmware-identity: robot=" MANIP_ROBOT_NAME " protocol=" PROTOCOL_VERSION_TEXT;
+
 /* ------------------------------------------------------------------ the model */
 
 /* G(q) [N m] on the hold model's coefficients (manip.model.dynamics.gravity.GravityModel.torque). */

@@ -81,6 +81,10 @@ struct device {
 
 /* Power-up: drives off, the epoch starting at `epoch_seed` (a random number), the encoders
  * reading `counts`. */
+/* What this firmware is, in words a tool finds in its binary (manip.arm.firmware_device.identity):
+ * "manip-firmware-identity: robot=<name> protocol=<version>". Each target prints it at start. */
+extern const char device_identity[];
+
 void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_JOINTS]);
 
 /* The reply to one valid frame; every frame feeds the watchdog. */

@@ -29,20 +29,21 @@ def test_tasks_come_back_in_order_on_any_number_of_workers():
         run_tasks(_square, arguments, 0)
 
 
+class Terminal:
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+
 def test_progress_counts_every_task(tmp_path):
-    class Terminal:
-        def __init__(self):
-            self.text = ""
-
-        def isatty(self):
-            return True
-
-        def write(self, text):
-            self.text += text
-
-        def flush(self):
-            pass
-
     terminal = Terminal()
     run_tasks(_square, [(1.0,), (2.0,), (3.0,)], 2, progress=Progress("runs", 3, terminal))
     assert terminal.text.endswith("runs: 3/3\n") and "runs: 1/3" in terminal.text
@@ -70,3 +71,18 @@ def test_the_same_sweep_on_a_local_dask_cluster():
     dask = experiments.run(experiments.RIG, runs=3, workers=2, engine="dask")
     for name in local.mse:
         assert np.array_equal(local.mse[name], dask.mse[name]), name
+
+
+def test_the_calibration_counts_its_simulations_and_gives_the_same_readings_on_two_workers(monkeypatch):
+    """Issue 27 §4.6: `manip experiment calibrate` ran 12 s without a word."""
+    from manip.analysis.calibration import search
+
+    terminal = Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
+    one = search(gain_scales=(1.0, 24.0), segments=(1.0, 2.0), progress=True)
+    assert terminal.text.endswith("calibrate: PID-only simulations: 8/8\n")
+    two = search(gain_scales=(1.0, 24.0), segments=(1.0, 2.0), workers=2)
+    assert [(r.gain_scale, r.arm_segment, r.rig_segment) for r in one] == [
+        (r.gain_scale, r.arm_segment, r.rig_segment) for r in two
+    ]
+    assert all(np.array_equal(a.ratios, b.ratios) for a, b in zip(one, two, strict=True))

@@ -176,6 +176,29 @@ def test_runner_stops_on_tracking_error(robot, tmp_path):
             Runner(arm, robot).run(movement(robot.params, "comparison"))
 
 
+@pytest.mark.parametrize("feedforward", ["none", "static", "dynamic"])
+@pytest.mark.parametrize("mass", [1.0, 1.15])
+def test_a_run_ends_with_the_arm_at_rest_and_it_stays_there(robot, feedforward, mass):
+    """Issue 27 §3.5: a PID-only run ended 0.2 s after its last setpoint with the arm still
+    lagging, which the device's hold then pulled in unannounced (the shoulder 1.307 -> 1.336 rad
+    in the app; 13-45 mrad here, for every controller but the nominal arm's dynamic one). A run
+    now ends once the arm has come to rest at its end (or after settle_timeout), and what
+    follows is a hold: under 8 mrad in the next 3 s, on the nominal arm and a heavier one."""
+    from manip.run.runner import SETTLED
+    from manip.sim import Mismatch
+
+    mismatch = Mismatch(mass=mass, inertia=mass, friction=1.3 if mass != 1.0 else 1.0)
+    with SimArm(robot.params, mismatch=mismatch) as arm:
+        end = np.array([0.5, 1.3, -0.6])
+        traj = rest_to_rest([np.zeros(3), end], 3.0, robot.params.control.rate)
+        result = Runner(arm, robot, RunOptions(feedforward=feedforward)).run(traj)
+        assert result.stop is StopCause.COMPLETED
+        final = arm.read_state()
+        assert np.abs(final.q - end).max() <= SETTLED[0] and np.abs(final.dq).max() <= SETTLED[1]
+        drift = np.abs(wait(arm, 3.0).q - final.q).max()
+    assert drift < 0.008, f"the arm moved {drift * 1e3:.1f} mrad after the run had ended"
+
+
 def test_runner_refuses_a_trajectory_beyond_the_limits(robot):
     from manip.motion.trajectory import TrajectoryError
 

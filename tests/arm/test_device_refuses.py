@@ -6,6 +6,7 @@ frame handling over a real pseudo-terminal — with input a broken or hostile ho
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -100,28 +101,82 @@ def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(r
         os.close(master)
 
 
+@contextlib.contextmanager
+def emulator_on_a_pty(robot, device=None):
+    """(emulator, the host's end of its pseudo-terminal, non-blocking)."""
+    master, slave_path = open_pty()
+    host = os.open(slave_path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    try:
+        yield Emulator(robot.params, master, device or SimulatedDevice(robot.params)), host
+    finally:
+        os.close(host)
+        os.close(master)
+
+
+def replies(host) -> list[P.Message]:
+    data = b""
+    with contextlib.suppress(BlockingIOError):
+        while chunk := os.read(host, 65536):
+            data += chunk
+    return P.Decoder().feed(data)
+
+
 def test_an_enable_sent_before_an_emergency_stop_is_not_acted_on_after_it(robot):
-    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
-    chunk = [
-        P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch)),
-        P.Message(P.MsgType.ESTOP, 2),
-    ]
-    ordered = emulator._emergency_first(chunk)
-    (first, none), (second, refusal) = ordered
-    assert first.type == P.MsgType.ESTOP and none is None
-    assert second.type == P.MsgType.ENABLE and refusal.type == P.MsgType.ERROR
-    for message, refused in ordered:
-        if refused is None:
-            emulator.handle(message)
+    with emulator_on_a_pty(robot) as (emulator, host):
+        enable = P.Message(P.MsgType.ENABLE, 1, P.pack_enable(Mode.STREAMING, emulator.device.epoch))
+        os.write(host, P.encode(enable) + P.encode(P.Message(P.MsgType.ESTOP, 2)))
+        emulator.service()
+        first, second = replies(host)
+    assert first.seq == 2 and first.type == P.MsgType.STATE  # the stop, first
+    assert second.seq == 1 and P.unpack_error(second.body)[0] == ErrorCode.LATCHED
     assert emulator.device.flags & Flag.ESTOP and not emulator.device.enabled
+
+
+@pytest.mark.parametrize("body", [b"", b"\x01\x02\x03", bytes(range(1, 40))])
+def test_an_emergency_stop_acts_before_every_frame_of_a_flood_ahead_of_it(robot, body):
+    """Issue 27 §1.6: 3000 frames, then an ESTOP of any body, in the port at once: the stop
+    acts before any of them is handled, and its reply is the first the host reads."""
+    device = SimulatedDevice(robot.params)
+    device.enable(Mode.STREAMING)
+    with emulator_on_a_pty(robot, device) as (emulator, host):
+        flood = b"".join(P.encode(P.Message(P.MsgType.HEARTBEAT, 1 + i)) for i in range(3000))
+        emulator.take(flood + P.encode(P.Message(P.MsgType.ESTOP, 9999, body)))
+        assert emulator.counters.frames == 1 and device.flags & Flag.ESTOP and not device.enabled
+        assert len(emulator.pending) == 3000
+        emulator.service()
+        assert emulator.counters.frames == 3001 and not emulator.pending
+        assert replies(host)[0].seq == 9999
+
+
+def test_an_emergency_stop_that_arrives_while_a_flood_is_handled_waits_for_a_few_frames(robot):
+    """The link looks at the port again every FRAMES_PER_LOOK frames it acts on: a stop written
+    while the 100th frame of a flood is being handled acts before the 100 + FRAMES_PER_LOOK th."""
+    from manip.arm.emulator import FRAMES_PER_LOOK
+
+    with emulator_on_a_pty(robot) as (emulator, host):
+        handle = emulator.handle
+        at_stop = []
+
+        def handle_and_stop_at_the_100th(message):
+            if message.type == P.MsgType.ESTOP:
+                at_stop.append(emulator.counters.frames)
+            elif emulator.counters.frames == 100:
+                os.write(host, P.encode(P.Message(P.MsgType.ESTOP, 9999)))
+            return handle(message)
+
+        emulator.handle = handle_and_stop_at_the_100th
+        emulator.take(b"".join(P.encode(P.Message(P.MsgType.HEARTBEAT, 1 + i)) for i in range(1000)))
+        emulator.service()
+    assert at_stop and 100 < at_stop[0] <= 101 + FRAMES_PER_LOOK, at_stop
+    assert emulator.counters.frames == 1001
 
 
 def test_an_error_frame_from_the_host_is_answered_not_echoed(robot):
     """The device takes no ERROR frames: it says so (BAD_REQUEST), as the firmware does."""
-    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
-    ((message, refusal),) = emulator._emergency_first([P.Message(P.MsgType.ERROR, 5, b"\x01x")])
-    assert refusal is None
-    reply = emulator.handle(message)
+    with emulator_on_a_pty(robot) as (emulator, host):
+        os.write(host, P.encode(P.Message(P.MsgType.ERROR, 5, b"\x01x")))
+        emulator.service()
+        (reply,) = replies(host)
     assert reply.type == P.MsgType.ERROR and P.unpack_error(reply.body)[0] == P.ErrorCode.BAD_REQUEST
 
 
@@ -254,3 +309,13 @@ def test_a_refusal_reaches_the_host_with_its_code(robot, emulator):
         with pytest.raises(ArmRefused) as info:
             sim.send_setpoints(times, np.zeros((11, 3)), np.zeros((11, 3)), np.zeros((11, 3)))
         assert info.value.code is ErrorCode.BUFFER_FULL
+
+
+def test_a_flood_past_the_receive_limit_loses_frames_counted_but_never_an_emergency_stop(robot):
+    from manip.arm.emulator import PENDING_LIMIT
+
+    with emulator_on_a_pty(robot) as (emulator, host):
+        heartbeat = P.encode(P.Message(P.MsgType.HEARTBEAT, 1))
+        emulator.take(heartbeat * (PENDING_LIMIT + 10) + P.encode(P.Message(P.MsgType.ESTOP, 2)))
+        assert len(emulator.pending) == PENDING_LIMIT and emulator.counters.corrupt == 10
+        assert emulator.device.flags & Flag.ESTOP

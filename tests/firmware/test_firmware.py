@@ -191,3 +191,23 @@ def test_ctrl_c_ends_the_firmware_emulator_cleanly_and_a_mismatched_host_build_r
     _, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert "ended by itself" not in err and "its arm mass x1.15" in err
+
+
+def test_a_firmware_says_what_it_is_and_the_emulator_refuses_another_arms_label(tmp_path, capsys):
+    """Issue 27, 4.8: `manip emulator --firmware host --robot X` refused by the robot's name,
+    and an X firmware ran under the manip3 label. The firmware's binary now carries its
+    identity (its robot, its protocol), and the emulator holds --robot against it."""
+    if not firmware_device.HOST_BINARY.is_file():
+        pytest.skip(f"{firmware_device.HOST_BINARY} is not built: run `make firmware`")
+    assert firmware_device.identity(firmware_device.HOST_BINARY) == ("manip3", P.PROTOCOL_VERSION)
+    other = tmp_path / "manip-fw-host"  # the same firmware, as if generated for another arm
+    other.write_bytes(firmware_device.HOST_BINARY.read_bytes().replace(b"robot=manip3 ", b"robot=other3 "))
+    assert firmware_device.identity(other) == ("other3", P.PROTOCOL_VERSION)
+    not_one = tmp_path / "not-a-firmware"
+    not_one.write_bytes(b"\x7fELF nothing here")
+    with pytest.raises(firmware_device.FirmwareError, match="says nothing of what it is"):
+        firmware_device.identity(not_one)
+
+    assert firmware_device.serve("host", duration=0.01, robot="test_rig") == 1
+    err = capsys.readouterr().err
+    assert "is built for manip3 (its own identity), not test_rig" in err and "manip firmware config" in err

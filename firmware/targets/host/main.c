@@ -18,7 +18,10 @@
 #include "link.h"
 #include "plant.h"
 
-#define RX_CAPACITY 4096
+/* Everything the pseudo-terminal holds and more (it takes about 20 KiB): the link's watcher
+ * sees an emergency stop behind any flood a host can write at once. A chip's ring is
+ * smaller, and its line slower than its decoder. */
+#define RX_CAPACITY 65536
 
 static volatile sig_atomic_t running = 1;
 static int port = -1;
@@ -120,7 +123,7 @@ int main(void)
 
     printf("%s\n", ptsname(port));
     fflush(stdout);
-    fprintf(stderr, "manip-fw-host: %s on %s, %d Hz; Ctrl-C to stop\n", MANIP_ROBOT_NAME, ptsname(port),
+    fprintf(stderr, "manip-fw-host: %s on %s, %d Hz; Ctrl-C to stop\n", device_identity, ptsname(port),
             CONTROL_RATE_HZ);
 
     struct timespec deadline, now;

@@ -96,7 +96,8 @@ int main(void)
     const char *why;
     device_enable(&device, MODE_STREAMING, device.epoch, &why);
 #endif
-    console_write("manip firmware: " MANIP_ROBOT_NAME ", protocol " PROTOCOL_VERSION_TEXT "\r\n");
+    console_write(device_identity);
+    console_write("\r\n");
     tick_start(core_hz, tick);
     for (;;)
         __asm volatile("wfi");

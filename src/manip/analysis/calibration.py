@@ -50,11 +50,20 @@ def pid_mse(setup: ExperimentSetup, gain_scale, segment: float) -> np.ndarray:
     return simulate(robot, traj, "none", setup.mismatch, options, gains=gains).mse
 
 
-def search(gain_scales=GAIN_SCALES, segments=SEGMENTS) -> list[Reading]:
-    """Every reading of the grid, best (smallest worst factor) first."""
+def search(
+    gain_scales=GAIN_SCALES, segments=SEGMENTS, workers: int = 1, engine: str = "processes", progress: bool = False
+) -> list[Reading]:
+    """Every reading of the grid, best (smallest worst factor) first: 2 x scales x segments
+    simulations (:func:`manip.analysis.sweep.run_tasks`), counted on the terminal with ``progress``."""
+    from manip.analysis.sweep import Progress, run_tasks
+
     arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
-    arm = {(k, d): pid_mse(ARM, k, d) / arm_thesis for k in gain_scales for d in segments}
-    rig = {(k, d): pid_mse(RIG, k, d) / rig_thesis for k in gain_scales for d in segments}
+    grid = [(k, d) for k in gain_scales for d in segments]
+    tasks = [(setup, k, d) for setup in (ARM, RIG) for k, d in grid]
+    counter = Progress("calibrate: PID-only simulations", len(tasks)) if progress else None
+    mse = run_tasks(pid_mse, tasks, workers=workers, engine=engine, progress=counter)
+    arm = {key: m / arm_thesis for key, m in zip(grid, mse[: len(grid)], strict=True)}
+    rig = {key: m / rig_thesis for key, m in zip(grid, mse[len(grid) :], strict=True)}
     readings = [
         Reading(k, da, dr, np.concatenate([arm[(k, da)], rig[(k, dr)]]))
         for k in gain_scales

@@ -15,6 +15,7 @@ import signal
 import sys
 import time
 import tty
+from collections import deque
 from dataclasses import dataclass
 
 from manip.arm import protocol as P
@@ -22,6 +23,13 @@ from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING
 from manip.arm.simulated import SimulatedDevice
 from manip.model.params import RobotParams
 from manip.sim.plant import Mismatch
+
+#: frames acted on between two looks at the port for emergency stops: behind a flood, a
+#: stop waits for at most these (each well under 0.1 ms)
+FRAMES_PER_LOOK = 16
+#: frames received and not yet acted on, at most: past it a flood's frames are lost (counted
+#: as corrupt, as a firmware's receive ring overruns), its emergency stops never
+PENDING_LIMIT = 8192
 
 
 @dataclass
@@ -42,6 +50,10 @@ class Emulator:
         self.device = device or SimulatedDevice(params)
         self.decoder = P.Decoder()
         self.counters = Counters()
+        #: frames received and not yet acted on (still encoded), each with the count of
+        #: emergency stops acted on before it arrived
+        self.pending: deque[tuple[bytes, int]] = deque()
+        self.emergency_stops = 0
         self._running = True
 
     def handle(self, message: P.Message) -> P.Message:
@@ -52,52 +64,75 @@ class Emulator:
         return reply
 
     def service(self) -> None:
-        """Read what has arrived and act on every complete frame, an emergency stop first.
+        """Act on what has arrived: every emergency stop at once, however many frames lie
+        ahead of it; then the others in order, looking for new input (and its emergency
+        stops) again every :data:`FRAMES_PER_LOOK` frames.
 
         Input is never dropped because output is blocked: a reply the host does not take in
         time (it does not read, or it is gone) is dropped and counted, and the next frame is
         handled all the same."""
-        while True:
-            ready, _, _ = select.select([self.fd], [], [], 0)
-            if not ready:
-                return
-            try:
-                data = os.read(self.fd, 4096)
-            except BlockingIOError:
-                return
-            except OSError:  # the other end closed the port
-                return
-            if not data:
-                return
-            for message, refusal in self._emergency_first(self.decoder.feed(data)):
-                reply = P.encode(refusal or self.handle(message))
-                try:
-                    os.write(self.fd, reply)
-                except OSError:
-                    self.counters.dropped_replies += 1
-            self.counters.corrupt = self.device.corrupt = self.decoder.corrupt
+        self.take(self._read())
+        while self.pending:
+            for _ in range(min(FRAMES_PER_LOOK, len(self.pending))):
+                self._act(*self.pending.popleft())
+            self.take(self._read())
 
-    def _emergency_first(self, messages: list[P.Message]) -> list[tuple[P.Message, P.Message | None]]:
-        """The frames of one chunk in the order to act on them, each with its refusal (None:
-        act on it): an emergency stop before all the rest; a RESET or ENABLE sent before it
-        (older than the stop) is refused, not acted on after it."""
-        stops = [i for i, m in enumerate(messages) if m.type == P.MsgType.ESTOP]
-        if not stops:
-            return [(m, None) for m in messages]
-        last = stops[-1]
-        ordered: list[tuple[P.Message, P.Message | None]] = [(messages[i], None) for i in stops]
-        for i, m in enumerate(messages):
-            if m.type == P.MsgType.ESTOP:
-                continue
-            refusal = None
-            if i < last and m.type in (P.MsgType.RESET, P.MsgType.ENABLE):
-                self.device.frame_received()
-                refusal = self.device.refuse(
-                    m.seq, P.ErrorCode.LATCHED, f"{m.type.name} sent before an emergency stop: not acted on"
-                )
-                self.counters.refused = self.device.refused
-            ordered.append((m, refusal))
-        return ordered
+    def _read(self) -> bytes:
+        """All the port holds now (nothing if it is closed)."""
+        chunks = []
+        while True:
+            try:
+                data = os.read(self.fd, 65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # the other end closed the port
+                break
+            if not data:
+                break
+            chunks.append(data)
+        return b"".join(chunks)
+
+    def take(self, data: bytes) -> None:
+        """The link's watcher (``link.c``'s ``watch``): an emergency stop in ``data`` acts now,
+        before any frame that arrived ahead of it is decoded; every other frame is queued
+        (:attr:`pending`) with the count of emergency stops acted on before it arrived."""
+        for raw in self.decoder.frames(data):
+            if P.may_be(raw, P.MsgType.ESTOP):
+                message = self.decoder.decode(raw)
+                if message is None:
+                    continue
+                if message.type == P.MsgType.ESTOP:
+                    self._send(self.handle(message))
+                    self.emergency_stops += 1
+                    continue
+            if len(self.pending) < PENDING_LIMIT:
+                self.pending.append((raw, self.emergency_stops))
+            else:  # an overrun, as a firmware's full receive ring: the frame is lost, and counted
+                self.decoder.corrupt += 1
+        self.counters.corrupt = self.device.corrupt = self.decoder.corrupt
+
+    def _act(self, raw: bytes, stops_before: int) -> None:
+        """One queued frame: decoded, and answered; a RESET or ENABLE that arrived before an
+        emergency stop acted (older than the stop) is refused, not acted on after it."""
+        message = self.decoder.decode(raw)
+        self.counters.corrupt = self.device.corrupt = self.decoder.corrupt
+        if message is None:
+            return
+        if stops_before < self.emergency_stops and message.type in (P.MsgType.RESET, P.MsgType.ENABLE):
+            self.device.frame_received()
+            reply = self.device.refuse(
+                message.seq, P.ErrorCode.LATCHED, f"{message.type.name} sent before an emergency stop: not acted on"
+            )
+            self.counters.refused = self.device.refused
+        else:
+            reply = self.handle(message)
+        self._send(reply)
+
+    def _send(self, reply: P.Message) -> None:
+        try:
+            os.write(self.fd, P.encode(reply))
+        except OSError:
+            self.counters.dropped_replies += 1
 
     def run(self, duration: float | None = None) -> None:
         """Tick in real time until stopped (SIGTERM/SIGINT) or ``duration`` [s] elapsed."""

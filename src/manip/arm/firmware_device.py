@@ -64,7 +64,22 @@ def resolve(which: str | None) -> tuple[str, Path]:
     return kind, path
 
 
-def mismatched_host_binary(mismatch) -> Path:
+IDENTITY = re.compile(rb"manip-firmware-identity: robot=([^\s\x00]+) protocol=(\d+)")
+
+
+def identity(path: Path) -> tuple[str, int]:
+    """(robot, protocol version) a firmware's binary (an ELF, the host build) says it was built
+    for: its ``device_identity`` string (``firmware/core/device.c``)."""
+    try:
+        found = IDENTITY.search(Path(path).read_bytes())
+    except OSError as exc:
+        raise FirmwareError(f"cannot read the firmware {path}: {exc.strerror}") from None
+    if found is None:
+        raise FirmwareError(f"{path} says nothing of what it is: not a manip firmware, or one older than its identity")
+    return found.group(1).decode(errors="replace"), int(found.group(2))
+
+
+def mismatched_host_binary(mismatch, params=None) -> Path:
     """The host build with its simulated arm under ``mismatch`` (masses, inertias, friction,
     a cable spring: :class:`manip.sim.Mismatch`; the wiring faults are the Python
     emulator's): plant_model.c generated for that arm and built beside the others, once per
@@ -76,7 +91,7 @@ def mismatched_host_binary(mismatch) -> Path:
 
     if mismatch.miswired:
         raise FirmwareError("the firmware's simulated arm has no wiring faults: the Python emulator emulates them")
-    source = plant_source(load_params("manip3"), mismatch)
+    source = plant_source(params or load_params("manip3"), mismatch)
     folder = FIRMWARE_DIR / "build" / "host-plants" / hashlib.sha256(source.encode()).hexdigest()[:16]
     binary = folder / "manip-fw-host"
     if binary.is_file():
@@ -127,15 +142,24 @@ class FirmwareDevice:
     A context manager; :meth:`stop` ends it (SIGTERM, then SIGKILL).
     """
 
-    def __init__(self, which: str | None = None, console: Path | None = None, icount: int | None = None, mismatch=None):
-        """``mismatch``: the host build's simulated arm differs from the file so (None: not)."""
+    def __init__(
+        self,
+        which: str | None = None,
+        console: Path | None = None,
+        icount: int | None = None,
+        mismatch=None,
+        params=None,
+    ):
+        """``mismatch``: the host build's simulated arm differs from the file so (None: not);
+        ``params``: the parameter file the firmware was generated from (default manip3)."""
         self.kind, self.path = resolve(which)
+        self.robot, self.protocol = identity(self.path)
         if mismatch is not None:
             if self.kind != "host":
                 raise FirmwareError(
                     "a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU"
                 )
-            self.path = mismatched_host_binary(mismatch)
+            self.path = mismatched_host_binary(mismatch, params)
         self.console = console
         self.icount = icount
         self.process: subprocess.Popen | None = None
@@ -255,15 +279,30 @@ def serve(
     console: Path | None = None,
     icount: int | None = None,
     mismatch=None,
+    robot: str | None = None,
 ) -> int:
     """``manip emulator --firmware [ELF|host]``: run ``which`` (:func:`resolve`), its terminal's
     path the first line on stdout, until a signal or ``duration`` [s]; under QEMU, ``console``
     gets the firmware's console (default: a file in the temporary folder) and ``icount``
-    sets QEMU's -icount shift; ``mismatch``: the host build's arm differs from its file so."""
+    sets QEMU's -icount shift; ``mismatch``: the host build's arm differs from its file so;
+    ``robot``: the arm the user expects, refused when the firmware says it is another's
+    (None: the firmware's own)."""
     if console is None:
         console = Path(tempfile.gettempdir()) / f"manip-firmware-console-{os.getpid()}.txt"
     try:
-        device = FirmwareDevice(which, console=console, icount=icount, mismatch=mismatch)
+        built_for, _ = identity(resolve(which)[1])
+        if robot is not None and robot != built_for:
+            raise FirmwareError(
+                f"the firmware {resolve(which)[1]} is built for {built_for} (its own identity), not {robot}: "
+                f"generate and build it for {robot} (`manip firmware config --robot {robot} --out FOLDER`, "
+                "docs/firmware.md), or leave out --robot"
+            )
+        params = None
+        if mismatch is not None:
+            from manip.model.params import load_params
+
+            params = load_params(built_for)
+        device = FirmwareDevice(which, console=console, icount=icount, mismatch=mismatch, params=params)
     except FirmwareError as exc:
         print(f"manip emulator: {exc}", file=sys.stderr)
         return 1
@@ -283,7 +322,11 @@ def serve(
     where = "the host build" if device.kind == "host" else f"QEMU {QEMU_MACHINE} (console: {console})"
     if mismatch is not None:
         where += f", its arm {mismatch.describe()}"
-    print(f"manip emulator: the firmware {device.path.name} on {port}, in {where}; Ctrl-C to stop", file=sys.stderr)
+    print(
+        f"manip emulator: the firmware {device.path.name} ({device.robot}, protocol {device.protocol}) on {port}, "
+        f"in {where}; Ctrl-C to stop",
+        file=sys.stderr,
+    )
     try:
         start = time.monotonic()
         while not stopping["now"] and device.alive():

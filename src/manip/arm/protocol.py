@@ -148,26 +148,39 @@ class Decoder:
     last_error: str = ""
 
     def feed(self, data: bytes) -> list[Message]:
+        """The valid messages completed by ``data``, in order."""
+        return [m for raw in self.frames(data) if (m := self.decode(raw)) is not None]
+
+    def frames(self, data: bytes) -> list[bytes]:
+        """The frames ``data`` completes, still encoded and without their delimiters (for a
+        link that looks at each before it decodes it: :func:`may_be`)."""
         self.buffer += data
-        messages = []
-        while True:
-            end = self.buffer.find(0)
-            if end < 0:
-                if len(self.buffer) > MAX_FRAME + 3:  # garbage with no delimiter: drop it
-                    self.buffer.clear()
-                    self.corrupt += 1
-                    self.last_error = "oversized frame"
-                break
-            raw = bytes(self.buffer[:end])
+        end = self.buffer.rfind(0)
+        complete = b""
+        if end >= 0:
+            complete = bytes(self.buffer[:end])
             del self.buffer[: end + 1]
-            if not raw:
-                continue  # back-to-back delimiters (a resync)
-            try:
-                messages.append(decode_frame(raw))
-            except ProtocolError as exc:
-                self.corrupt += 1
-                self.last_error = str(exc)
-        return messages
+        if len(self.buffer) > MAX_FRAME + 3:  # garbage with no delimiter: drop it
+            self.buffer.clear()
+            self.corrupt += 1
+            self.last_error = "oversized frame"
+        return [raw for raw in complete.split(DELIMITER) if raw]  # empty: back-to-back delimiters (a resync)
+
+    def decode(self, raw: bytes) -> Message | None:
+        """One frame of :meth:`frames`, or None when it is corrupt (counted)."""
+        try:
+            return decode_frame(raw)
+        except ProtocolError as exc:
+            self.corrupt += 1
+            self.last_error = str(exc)
+            return None
+
+
+def may_be(raw: bytes, kind: MsgType) -> bool:
+    """Whether an encoded frame (COBS, no delimiter) can be of type ``kind``, from its first two
+    bytes: COBS's first byte counts to the payload's first zero, so from 2 on the second byte
+    is the payload's first, the type. Cheap enough to look at every frame of a flood."""
+    return len(raw) > 1 and raw[0] >= 2 and raw[1] == kind
 
 
 # --------------------------------------------------------------------------- bodies

@@ -75,6 +75,10 @@ class RunOptions:
     lookahead: float = 1.5  #: [s] of setpoints kept queued on the device (streaming); pauses and stops replan it
     host_period: float = 0.01  #: [s] host cycle in streaming mode
     settle: float = 0.2  #: [s] held at the end before the run counts as finished
+    #: [s] longest the run waits after ``settle`` for the arm to come to rest at its end
+    #: (:data:`SETTLED`): a run that ends lagging (PID only, a heavy arm) finishes its motion
+    #: inside the run, where it is shown, not after it
+    settle_timeout: float = 3.0
     log_path: Path | None = None
     #: the arm's identified model (its profile's, :mod:`manip.arm.profile`): the dynamic
     #: feedforward is built on it instead of the parameter file's model
@@ -458,7 +462,11 @@ class Runner:
                     break
                 if (timeline.finished or (timeline.halted and control.stop_reason)) and settle_until is None:
                     settle_until = t0 + len(sent_refs) * dt + opts.settle
-                if settle_until is not None and state.time >= settle_until:
+                if (
+                    settle_until is not None
+                    and state.time >= settle_until
+                    and (_settled(state, reference) or state.time >= settle_until + opts.settle_timeout)
+                ):
                     cause = Cause(control.stop_reason, StopCause.USER_STOP) if control.stop_reason else ""
                     break
                 cycles.wait_for_next()
@@ -563,6 +571,15 @@ class Runner:
 
 _frozen_runs = 0
 _frozen_lock = threading.Lock()
+
+
+#: (position [rad], speed [rad/s]): a run's end is reached when every joint is this near its
+#: last setpoint and this slow
+SETTLED = (0.005, 0.02)
+
+
+def _settled(state: ArmState, reference: np.ndarray) -> bool:
+    return bool((np.abs(state.q - reference) <= SETTLED[0]).all() and (np.abs(state.dq) <= SETTLED[1]).all())
 
 
 @contextlib.contextmanager

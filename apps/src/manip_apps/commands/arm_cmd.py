@@ -44,17 +44,15 @@ def run_emulator(args) -> int:
                 "a mismatched arm (--mass, --inertia, --friction, --cable-spring) runs in the firmware's host build: "
                 "--firmware host"
             )
-        if args.robot != "manip3":
-            raise InputError("the firmware is generated for manip3 (firmware/generated/manip_config.h)")
         console = Path(args.console) if args.console else None
-        code = firmware_device.serve(args.firmware, args.duration, console, args.icount, mismatch)
+        code = firmware_device.serve(args.firmware, args.duration, console, args.icount, mismatch, args.robot)
     else:
         if args.console or args.icount is not None:
             raise InputError("--console and --icount go with --firmware")
         from manip.sim.plant import Mismatch
 
         options = emulator.EmulatorOptions(
-            robot=args.robot,
+            robot=args.robot or emulator.EmulatorOptions.robot,
             mismatch=mismatch_of(args) or Mismatch(),
             port=args.port,
             baudrate=args.baudrate,
@@ -200,6 +198,7 @@ def add_parsers(sub) -> None:
     """Its subcommands and their options."""
     p = sub.add_parser("emulator", help="the simulated arm behind a pseudo-terminal (or a port), in real time")
     robot_arg(p)
+    p.set_defaults(robot=None)  # with --firmware: the firmware's own (its identity); else manip3
     p.add_argument("--port", help="serve on this serial port instead of a new pseudo-terminal")
     p.add_argument(
         "--baudrate",

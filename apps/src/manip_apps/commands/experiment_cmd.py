@@ -35,10 +35,9 @@ def run_experiment(args) -> int:
 
 
 def _calibrate(args) -> int:
-
     from manip.analysis.calibration import GAIN_SCALES, SEGMENTS, determined_range, named_readings, search
 
-    readings = search()
+    readings = search(workers=args.workers, engine=args.engine, progress=not args.json)
     ranges = {within: determined_range(readings, within) for within in (0.10, 0.5, 1.0)}
     named = named_readings()
     if args.json:
