@@ -508,3 +508,32 @@ def test_a_library_that_is_a_file_and_a_log_that_is_a_fifo_are_refused(tmp_path)
         timeout=60,
     )
     assert went.returncode == 1 and "not a regular file" in went.stderr
+
+
+def test_sigterm_ends_a_command_that_is_still_planning(tmp_path):
+    """Issue 27 §4.2: `play` of a long movement ignored SIGTERM while it planned (the signal
+    only asked the run, not yet under way, for a protective stop). Outside a run it ends
+    the command now, saying so: nothing moves then, the device holds the arm."""
+    import signal
+
+    folder = tmp_path / "lib"
+    folder.mkdir()
+    demo = (Path(__file__).parents[1] / "src/manip/movements/demos/demo_pick_place.yaml").read_text()
+    header = demo.split("waypoints:")[0].replace("name: demo_pick_place", "name: long")
+    (folder / "long.yaml").write_text(
+        header + "waypoints:\n- q: [0.0, 0.0, 0.0]\n  duration: 0.0\n- q: [0.5, 0.5, -0.5]\n  duration: 3000.0\n"
+    )
+    env = dict(os.environ, MANIP_LIBRARY=str(folder), MANIP_LOGS=str(tmp_path / "logs"))
+    play = subprocess.Popen(
+        [sys.executable, "-m", "manip_apps.cli", "play", "long", "--fast"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    line = play.stdout.readline()  # the profile it plays with, said before the movements are read
+    assert "profile" in line, line
+    play.send_signal(signal.SIGTERM)
+    _, err = play.communicate(timeout=60)
+    assert play.returncode == 128 + signal.SIGTERM, err
+    assert "ended: the process was asked to end (SIGTERM)" in err and "Traceback" not in err

@@ -22,11 +22,13 @@ from manip.errors import UnreadableFile as UnreadableFile
 
 KiB, MiB = 1 << 10, 1 << 20
 
-#: Largest file manip reads, by kind [bytes]. The shipped parameter file is 10 kB; a
-#: movement recorded for 10 minutes at 100 Hz ~3 MB; a 10-minute run log at 1 kHz ~100 MB.
+#: Largest file manip reads, by kind [bytes]. The shipped parameter file is 10 kB; a taught
+#: movement a few kB, a recording (thinned to 0.01 rad) tens of kB; a 10-minute run log at
+#: 1 kHz ~100 MB. A movement is YAML, read and checked at ~0.3 MB/s: 1 MiB (about 20 000
+#: waypoints) is read in about 3 s, where 15 MiB took 44 s and 1.5 GB (issue 27 §4.2).
 LIMITS = {
     "parameter file": 1 * MiB,
-    "movement": 16 * MiB,
+    "movement": 1 * MiB,
     "play script": 1 * MiB,
     "motor test file": 1 * MiB,
     "identified model": 1 * MiB,

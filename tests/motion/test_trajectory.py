@@ -121,3 +121,63 @@ def test_cartesian_refusals(robot):
         Line([0.2, 0, 0.3], [0.2, 0, 0.3])
     with pytest.raises(ValueError, match="one positive duration per path"):
         cartesian_trajectory(robot, polyline([[0.2, 0, 0.3], [0.25, 0, 0.3], [0.25, 0.05, 0.3]]), [1.0, -1.0])
+
+
+def _extremes_one_by_one(segments):
+    """The extremes as numpy's Polynomial finds them, segment by segment and joint by joint."""
+    times = []
+    for seg in segments:
+        times += [seg.t0, seg.t0 + seg.duration]
+        for j in range(seg.coeffs.shape[1]):
+            poly = np.polynomial.Polynomial(seg.coeffs[:, j])
+            for order in (1, 2, 3):
+                derivative = poly.deriv(order)
+                if derivative.degree() < 1 or not np.any(derivative.coef):
+                    continue
+                roots = derivative.roots()
+                real = roots.real[np.abs(roots.imag) <= 1e-9 * max(1.0, seg.duration)]
+                times += (seg.t0 + real[(real > 0) & (real < seg.duration)]).tolist()
+    return np.unique(times)
+
+
+def test_the_extremes_of_thousands_of_segments_are_each_segments_own():
+    """Issue 27 §4.2: a 1 MiB movement (20 000 segments) took 164 s to list, most of it in
+    finding every segment's extremes one polynomial at a time; they are found in batches now.
+    Quintics and cubics, joints at rest (zero polynomials) and lower degrees among them."""
+    from manip.motion.trajectory import continuous_extremes
+
+    rng = np.random.default_rng(7)
+    segments, t0 = [], 0.0
+    for k in range(300):
+        T = float(rng.uniform(0.05, 2.0))
+        q0, q1 = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+        if k % 3 == 0:
+            q1[1] = q0[1]  # a joint that does not move: its derivatives are zero
+        make = cubic_coefficients if k % 5 == 0 else quintic_coefficients
+        segments.append(Segment(t0, T, make(q0, q1, T, rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3))))
+        t0 += T
+    batched, reference = continuous_extremes(segments), _extremes_one_by_one(segments)
+    assert len(batched) > 600
+    # the same times, but for roots an ulp apart that one way or the other counts twice
+    assert np.abs(batched[:, None] - reference[None, :]).min(axis=1).max() < 1e-9
+    assert np.abs(reference[:, None] - batched[None, :]).min(axis=1).max() < 1e-9
+
+
+def test_a_plan_of_many_segments_evaluates_each_once_and_to_the_bit(monkeypatch):
+    """Every segment was evaluated against every sample (20 000 segments: 93 s); each now
+    evaluates its own slice, once, and the samples are those of one segment at a time."""
+    rng = np.random.default_rng(3)
+    poses, durations = rng.uniform(-1, 1, (400, 3)), rng.uniform(0.01, 0.1, 399)
+    calls = []
+    evaluate = Segment.evaluate
+    monkeypatch.setattr(Segment, "evaluate", lambda self, s: calls.append(1) or evaluate(self, s))
+    traj = rest_to_rest(poses, durations, rate=1000.0)
+    assert len(calls) == len(traj.segments)  # the samples: each segment once
+    calls.clear()
+    t = rng.permutation(traj.t)  # in any order
+    q, dq, ddq = traj.at(t)
+    assert len(calls) <= len(traj.segments)
+    order = np.argsort(t)
+    assert np.array_equal(q[order], traj.q) and np.array_equal(ddq[order], traj.ddq)
+    one_by_one = [quintic_coefficients(poses[k], poses[k + 1], durations[k]) for k in range(399)]
+    assert all(np.array_equal(seg.coeffs, c) for seg, c in zip(traj.segments, one_by_one, strict=True))

@@ -315,3 +315,18 @@ def test_play_and_library_commands(tmp_path):
     assert "name: wave2" in run("library", "show", "wave2").stdout
     assert run("library", "erase", "wave2").returncode == 2  # no terminal to confirm on
     assert run("library", "erase", "wave2", "--yes").returncode == 0
+
+
+def test_a_recording_too_long_to_read_back_is_refused_before_anything_is_written(robot, lib):
+    """Issue 27 §4.2: the loader's cap (1 MiB, about 5 minutes of a 100 Hz recording) is
+    what the tools read in seconds; saving past it would leave a file that cannot be read."""
+    from manip.movements.library import RecordedPath
+
+    t = np.arange(0.0, 8 * 60.0, 0.01)  # 8 minutes at 100 Hz
+    q = np.column_stack([0.3 * np.sin(0.2 * t), 0.5 + 0.3 * np.sin(0.3 * t), -0.5 + 0.2 * np.sin(0.5 * t)])
+    long = Movement("long", "manip3", robot.joint_names, taught="recording", path=RecordedPath(100.0, q))
+    with pytest.raises(MovementError, match=r"more than a movement may be \(1 MiB.*shorter parts"):
+        lib.save(long)
+    assert not list(lib.folder.glob("*")) if lib.folder.exists() else True
+    short = Movement("short", "manip3", robot.joint_names, taught="recording", path=RecordedPath(100.0, q[:5000]))
+    assert lib.load(lib.save(short).stem).path.q.shape == (5000, 3)

@@ -87,7 +87,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from manip.arm.base import ArmLinkError, ArmRefused
     from manip.errors import ManipError
     from manip.model.params import ParameterError
+    from manip.run.signals import Ended, end_on_signals
 
+    end_on_signals()
     try:
         _say_if_first_run(args.command)
         return args.func(args)
@@ -110,6 +112,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("manip: interrupted", file=sys.stderr)
         return 130
+    except Ended as exc:  # SIGTERM or SIGHUP while no run was under way
+        print(f"manip: ended: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except Exception as exc:  # a bug of ours: still one line, and the way to the traceback
         if os.environ.get("MANIP_DEBUG"):
             raise

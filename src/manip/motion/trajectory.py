@@ -43,36 +43,56 @@ class Segment:
         return q, dq, ddq
 
 
-def quintic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
+def quintic_coefficients(q0, q1, duration, v0=0.0, v1=0.0, a0=0.0, a1=0.0) -> np.ndarray:
     """Coefficients (6, n) of the fifth-order polynomial meeting position, velocity and
-    acceleration at both ends (eq. 3.11-3.12; Robotics Toolbox ``jtraj``)."""
-    if not duration > 0:
-        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
-    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+    acceleration at both ends (eq. 3.11-3.12; Robotics Toolbox ``jtraj``). Many segments at
+    once: ``duration`` (S,) and the ends (S, n) give (6, S, n), to the bit as one at a time."""
+    q0, q1, T = _ends(q0, q1, duration, 5)
     v0, v1, a0, a1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1, a0, a1))
-    T = duration
     h = q1 - q0
     return np.array(
         [
             q0,
             v0,
             a0 / 2,
-            (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T**2) / (2 * T**3),
-            (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T**2) / (2 * T**4),
-            (12 * h - 6 * (v1 + v0) * T + (a1 - a0) * T**2) / (2 * T**5),
+            (20 * h - (8 * v1 + 12 * v0) * T[1] - (3 * a0 - a1) * T[2]) / (2 * T[3]),
+            (-30 * h + (14 * v1 + 16 * v0) * T[1] + (3 * a0 - 2 * a1) * T[2]) / (2 * T[4]),
+            (12 * h - 6 * (v1 + v0) * T[1] + (a1 - a0) * T[2]) / (2 * T[5]),
         ]
     )
 
 
-def cubic_coefficients(q0, q1, duration: float, v0=0.0, v1=0.0) -> np.ndarray:
-    """Coefficients (4, n) of the cubic meeting position and velocity at both ends (eq. 3.9-3.10)."""
-    if not duration > 0:
-        raise InputError(f"a segment needs a positive duration, got {duration!r} s")
-    q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+def cubic_coefficients(q0, q1, duration, v0=0.0, v1=0.0) -> np.ndarray:
+    """Coefficients (4, n) of the cubic meeting position and velocity at both ends (eq. 3.9-3.10);
+    (4, S, n) for ``duration`` (S,) and ends (S, n)."""
+    q0, q1, T = _ends(q0, q1, duration, 3)
     v0, v1 = (np.broadcast_to(np.asarray(v, float), q0.shape) for v in (v0, v1))
-    T = duration
     h = q1 - q0
-    return np.array([q0, v0, (3 * h - (2 * v0 + v1) * T) / T**2, (-2 * h + (v0 + v1) * T) / T**3])
+    return np.array([q0, v0, (3 * h - (2 * v0 + v1) * T[1]) / T[2], (-2 * h + (v0 + v1) * T[1]) / T[3]])
+
+
+def _ends(q0, q1, duration, degree: int):
+    """(q0, q1, [1, T, T^2, ..., T^degree]) of one segment (powers: floats) or of many (each
+    power (S, 1) beside ends (S, n)); the powers are Python's, so a batch is to the bit what
+    its segments are one by one."""
+    if np.ndim(duration) == 0:
+        if not duration > 0:
+            raise InputError(f"a segment needs a positive duration, got {duration!r} s")
+        q0, q1 = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(q1, float))
+        T = float(duration)
+        return q0, q1, [T**k for k in range(degree + 1)]
+    durations = np.asarray(duration, dtype=float)
+    if not (durations > 0).all():
+        raise InputError(f"every segment needs a positive duration, got {durations[~(durations > 0)][:3].tolist()} s")
+    values = durations.tolist()
+    powers = [np.array([T**k for T in values])[:, None] for k in range(degree + 1)]
+    return np.asarray(q0, float), np.asarray(q1, float), powers
+
+
+def _chain(durations: np.ndarray, coeffs: np.ndarray) -> list[Segment]:
+    """Segments end to end from t = 0: ``durations`` (S,) [s], ``coeffs`` (degree+1, S, n)."""
+    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    return [Segment(float(t0), float(T), coeffs[:, k]) for k, (t0, T) in enumerate(zip(starts, durations, strict=True))]
 
 
 class PiecewisePolynomial:
@@ -92,12 +112,21 @@ class PiecewisePolynomial:
         if first == last and (index == first).all():  # a control loop's batch: mostly one segment
             segment = self.segments[first]
             return segment.evaluate(t - segment.t0)
+        order = None if (np.diff(index) >= 0).all() else np.argsort(index, kind="stable")
+        if order is not None:
+            t, index = t[order], index[order]
         n = self.n_joints
         q, dq, ddq = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
-        for k in np.unique(index):  # only the segments the times fall in (an excitation has hundreds)
-            segment = self.segments[k]
-            mask = index == k
-            q[mask], dq[mask], ddq[mask] = segment.evaluate(t[mask] - segment.t0)
+        # the times of one segment lie together: each is evaluated on its slice, linear in the
+        # samples and the segments (a recording has thousands)
+        bounds = np.flatnonzero(np.diff(index)) + 1
+        for a, b in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [len(t)]]), strict=True):
+            segment = self.segments[index[a]]
+            q[a:b], dq[a:b], ddq[a:b] = segment.evaluate(t[a:b] - segment.t0)
+        if order is not None:
+            back = np.empty_like(order)
+            back[order] = np.arange(len(order))
+            q, dq, ddq = q[back], dq[back], ddq[back]
         return q, dq, ddq
 
 
@@ -109,20 +138,49 @@ MAX_RATE = 10_000.0  # [Hz]
 
 def continuous_extremes(segments: Sequence[Segment]) -> np.ndarray:
     """Times [s] (M,) where some joint's q, dq or ddq may peak: every segment's ends and the
-    real roots of dq, ddq and jerk inside it (a quintic's extrema are exact there)."""
-    times = []
-    for seg in segments:
-        times += [seg.t0, seg.t0 + seg.duration]
-        for j in range(seg.coeffs.shape[1]):
-            poly = np.polynomial.Polynomial(seg.coeffs[:, j])
-            for order in (1, 2, 3):
-                derivative = poly.deriv(order)
-                if derivative.degree() < 1 or not np.any(derivative.coef):
-                    continue
-                roots = derivative.roots()
-                real = roots.real[np.abs(roots.imag) <= 1e-9 * max(1.0, seg.duration)]
-                times += (seg.t0 + real[(real > 0) & (real < seg.duration)]).tolist()
-    return np.unique(times)
+    real roots of dq, ddq and jerk inside it (a quintic's extrema are exact there). All the
+    segments of one degree at once: a recording's thousands take milliseconds."""
+    starts = np.array([seg.t0 for seg in segments])
+    durations = np.array([seg.duration for seg in segments])
+    times = [starts, starts + durations]
+    by_size: dict[int, list[int]] = {}
+    for i, seg in enumerate(segments):
+        by_size.setdefault(len(seg.coeffs), []).append(i)
+    for size, members in by_size.items():
+        coeffs = np.stack([segments[i].coeffs for i in members])  # (S, size, n)
+        n = coeffs.shape[2]
+        polys = coeffs.transpose(0, 2, 1).reshape(-1, size)  # (S n, size): each joint's, ascending powers
+        t0, duration = np.repeat(starts[members], n), np.repeat(durations[members], n)
+        for order in (1, 2, 3):
+            if size - order < 2:
+                continue
+            k = np.arange(order, size)
+            falling = np.prod([k - i for i in range(order)], axis=0)  # d^order/ds^order of s^k
+            times.append(_roots_within(polys[:, order:] * falling, t0, duration))
+    return np.unique(np.concatenate(times))
+
+
+def _roots_within(polys: np.ndarray, t0: np.ndarray, duration: np.ndarray) -> np.ndarray:
+    """t0 + the real roots inside (0, duration) of each polynomial (M, k) (ascending powers;
+    its degree is that of its last non-zero coefficient): companion matrices' eigenvalues,
+    batched by degree."""
+    nonzero = polys != 0.0
+    degree = np.where(nonzero.any(axis=1), polys.shape[1] - 1 - np.argmax(nonzero[:, ::-1], axis=1), 0)
+    out = []
+    for g in range(1, polys.shape[1]):
+        rows = np.flatnonzero(degree == g)
+        if not len(rows):
+            continue
+        monic = polys[rows, :g] / polys[rows, g : g + 1]  # (R, g)
+        companion = np.zeros((len(rows), g, g))
+        companion[:, np.arange(1, g), np.arange(g - 1)] = 1.0
+        companion[:, :, -1] = -monic
+        roots = np.linalg.eigvals(companion)  # (R, g)
+        span = duration[rows, None]
+        real = np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, span)
+        inside = real & (roots.real > 0.0) & (roots.real < span)
+        out.append((t0[rows, None] + roots.real)[inside])
+    return np.concatenate(out) if out else np.empty(0)
 
 
 @dataclass(frozen=True)
@@ -251,11 +309,7 @@ def rest_to_rest(poses: ArrayLike, durations, rate: float = 1000.0, kind: str = 
     make = {"quintic": quintic_coefficients, "cubic": cubic_coefficients}.get(kind)
     if make is None:
         raise InputError(f"kind must be 'quintic' or 'cubic', got {kind!r}")
-    segments, t0 = [], 0.0
-    for start, end, T in zip(poses[:-1], poses[1:], durations):
-        segments.append(Segment(t0, float(T), make(start, end, float(T))))
-        t0 += float(T)
-    return Trajectory.from_segments(segments, rate)
+    return Trajectory.from_segments(_chain(durations, make(poses[:-1], poses[1:], durations)), rate)
 
 
 def via_points(poses: ArrayLike, durations, mode: str = "pass", rate: float = 1000.0) -> Trajectory:
@@ -277,12 +331,8 @@ def via_points(poses: ArrayLike, durations, mode: str = "pass", rate: float = 10
     inner = 0.5 * (slopes[:-1] + slopes[1:])
     agree = np.sign(slopes[:-1]) == np.sign(slopes[1:])
     velocities[1:-1] = np.where(agree, inner, 0.0)
-    segments, t0 = [], 0.0
-    for k, T in enumerate(durations):
-        coeffs = quintic_coefficients(poses[k], poses[k + 1], float(T), velocities[k], velocities[k + 1])
-        segments.append(Segment(t0, float(T), coeffs))
-        t0 += float(T)
-    return Trajectory.from_segments(segments, rate)
+    coeffs = quintic_coefficients(poses[:-1], poses[1:], durations, velocities[:-1], velocities[1:])
+    return Trajectory.from_segments(_chain(durations, coeffs), rate)
 
 
 def movement(params, name: str, rate: float = 1000.0) -> Trajectory:

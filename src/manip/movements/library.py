@@ -35,7 +35,7 @@ import yaml
 
 from manip.errors import InputError
 from manip.errors import MovementError as MovementError
-from manip.files import remove_stale_temporaries, write_atomically
+from manip.files import LIMITS, MiB, remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
 from manip.model import limits
 from manip.model.params import RobotParams
@@ -306,26 +306,32 @@ class Library:
     def _path(self, name: str) -> Path:
         return self.folder / f"{check_name(name)}.yaml"
 
-    def scan(self) -> tuple[dict[str, Movement], list[Problem]]:
-        """Every movement by name (demos first, the user's own shadowing them) and the files that failed."""
-        movements: dict[str, Movement] = {}
-        problems: list[Problem] = []
+    def files(self) -> list[Path]:
+        """The movement files, demos first (the user's own shadow them by name)."""
         sources = [DEMO_DIR] if DEMO_DIR.is_dir() else []
         if self.folder.is_dir():
             sources.append(self.folder)
-        for folder in sources:
-            for path in sorted(folder.glob("*.yaml")):
-                try:
-                    m = read(path, self.params)
-                except ParameterError as exc:
-                    problems.append(Problem(str(path), str(exc)))
-                    continue
-                if m.name != path.stem:
-                    problems.append(
-                        Problem(str(path), f"{path}: name: the file is named {path.stem!r} but holds {m.name!r}")
-                    )
-                    continue
-                movements[m.name] = m
+        return [path for folder in sources for path in sorted(folder.glob("*.yaml"))]
+
+    def scan(self, on_file=None) -> tuple[dict[str, Movement], list[Problem]]:
+        """Every movement by name (demos first, the user's own shadowing them) and the files
+        that failed; ``on_file(path)`` is called as each is read (a progress display)."""
+        movements: dict[str, Movement] = {}
+        problems: list[Problem] = []
+        for path in self.files():
+            if on_file is not None:
+                on_file(path)
+            try:
+                m = read(path, self.params)
+            except ParameterError as exc:
+                problems.append(Problem(str(path), str(exc)))
+                continue
+            if m.name != path.stem:
+                problems.append(
+                    Problem(str(path), f"{path}: name: the file is named {path.stem!r} but holds {m.name!r}")
+                )
+                continue
+            movements[m.name] = m
         return movements, problems
 
     def names(self) -> list[str]:
@@ -372,7 +378,15 @@ class Library:
         if path.exists() and not overwrite:
             raise MovementError(str(path), "name", f"a movement named {movement.name!r} exists already")
         text = dump(movement)
-        parse(load_yaml(text, str(path)), str(path), self.params)  # never write what cannot be read back
+        size, limit = len(text.encode()), LIMITS["movement"]
+        if size > limit:  # never write what cannot be read back
+            raise MovementError(
+                str(path),
+                "",
+                f"the movement would be {size / MiB:.1f} MiB, more than a movement may be ({limit / MiB:.0f} MiB, "
+                "about 20 000 waypoints or 5 minutes of recording): save it in shorter parts",
+            )
+        parse(load_yaml(text, str(path)), str(path), self.params)
         if self.folder.is_dir():
             remove_stale_temporaries(self.folder)
         try:

@@ -164,6 +164,7 @@ class RunControl:
         #: [s] plan time reached and the plan's whole duration (ease-in included), for a
         #: progress display: it stands still while paused and never passes the total
         self.progress: tuple[float, float] = (0.0, 0.0)
+        self.running = False  #: a run is under way (:meth:`Runner.run` sets it)
 
     def pause(self) -> None:
         self.paused = True
@@ -281,8 +282,9 @@ class Runner:
                 exc.joint,
             ) from None
         log = RunLog(opts.log_path, self.arm.params.joint_names)
+        control = control or RunControl()
         try:
-            control = control or RunControl()
+            control.running = True
             with frozen_heap():
                 if opts.mode == Mode.DIRECT:
                     return self._run_direct(plan, log, on_cycle, control, state)
@@ -293,6 +295,7 @@ class Runner:
             self._stop()
             raise
         finally:
+            control.running = False
             log.close()
 
     # ------------------------------------------------------------------ direct

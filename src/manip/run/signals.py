@@ -26,9 +26,32 @@ def describe(signum: int) -> str:
     return f"the process was asked to end ({signal.Signals(signum).name})"
 
 
+class Ended(BaseException):
+    """An ending signal outside a run (:func:`stop_on_signals`): the command ends now. Not an
+    Exception, so that no ``except Exception`` on the way swallows it."""
+
+    def __init__(self, signum: int):
+        super().__init__(describe(signum))
+        self.signum = signum
+
+
+def _end(signum, _frame):
+    raise Ended(signum)
+
+
+def end_on_signals() -> None:
+    """From now on SIGHUP and SIGTERM end the process through :class:`Ended` (its ``finally``
+    blocks run, a file being written is not left half-written), not at once: a command-line
+    program's default, which a run replaces by :func:`stop_on_signals` for its length."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in ENDING_SIGNALS:
+            signal.signal(sig, _end)
+
+
 @contextmanager
 def stop_on_signals(control: RunControl) -> Iterator[RunControl]:
-    """Within the block, SIGHUP and SIGTERM make ``control`` ask for a protective stop.
+    """Within the block, SIGHUP and SIGTERM make ``control`` ask for a protective stop of the
+    run under way, and outside a run (reading, planning, between two) raise :class:`Ended`.
 
     Python takes signal handlers only in the main thread: elsewhere (a UI's worker) this
     does nothing, and the UI catches the signals itself. The previous handlers come back
@@ -41,6 +64,8 @@ def stop_on_signals(control: RunControl) -> Iterator[RunControl]:
 
     def handler(signum, _frame):
         control.protective_stop(describe(signum))
+        if not control.running:  # reading, planning, between runs: nothing moves, end now
+            raise Ended(signum)
 
     for sig in ENDING_SIGNALS:
         previous[sig] = signal.signal(sig, handler)

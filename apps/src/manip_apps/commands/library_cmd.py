@@ -80,11 +80,22 @@ def _library_action(args) -> int:
         from manip.model.robot import Robot
         from manip.movements.library import playable_problem
 
-        movements, problems = lib.scan()
+        from manip.analysis.sweep import Progress
+
+        # reading and checking is linear in the files, ~0.3 MB/s: a count on the terminal
+        files = lib.files()
+        counter = Progress("library: reading and checking", 2 * len(files))
+        movements, problems = lib.scan(on_file=lambda _: counter.step())
         robot = Robot(lib.params)
+        checked = {}
+        for name, m in sorted(movements.items()):
+            checked[name] = playable_problem(m, robot)
+            counter.step()
+        while counter.done < counter.total:  # the files that were not read, or are shadowed
+            counter.step()
         print(f"library: {lib.folder}")
         for name, m in sorted(movements.items()):
-            unplayable = playable_problem(m, robot)
+            unplayable = checked[name]
             if unplayable is not None:
                 problems.append(Problem(m.source, f"{name}: cannot be played: {unplayable}"))
             kind = (
