@@ -77,10 +77,9 @@ def _library_action(args) -> int:
     lib = _library(args)
     action = args.library_command
     if action == "list":
+        from manip.analysis.sweep import Progress
         from manip.model.robot import Robot
         from manip.movements.library import playable_problem
-
-        from manip.analysis.sweep import Progress
 
         # reading and checking is linear in the files, ~0.3 MB/s: a count on the terminal
         files = lib.files()
