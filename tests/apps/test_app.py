@@ -36,23 +36,6 @@ async def settle(pilot, predicate, timeout=30.0):
         await pilot.pause(0.05)
 
 
-#: what the simulated arm says when the host starved it (the worker thread, sharing the GIL
-#: with the screen, not scheduled for longer than the look-ahead): not what a test here tests
-STARVED = "the setpoint buffer ran dry"
-
-
-async def settle_unless_starved(pilot, predicate, timeout=30.0):
-    """:func:`settle`, but a run the loaded machine starved into an underrun (the device then
-    rightly stops and holds) makes the test inconclusive, saying so, rather than failed."""
-
-    def done() -> bool:
-        return predicate() or STARVED in pilot.app.worker.snapshot.message
-
-    await settle(pilot, done, timeout)
-    if STARVED in pilot.app.worker.snapshot.message:
-        pytest.skip(f"inconclusive: the host starved the real-time simulated arm ({pilot.app.worker.snapshot.message})")
-
-
 def row_names(table) -> list[str]:
     return [str(k.value) for k in table.rows]
 
@@ -69,7 +52,7 @@ async def start_demo(pilot, name: str) -> None:
     await pilot.press("e")
     select(pilot.app.query_one("#run-list"), name)
     await pilot.press("enter")
-    await settle_unless_starved(pilot, lambda: worker.snapshot.busy.startswith("executing"))
+    await settle(pilot, lambda: worker.snapshot.busy.startswith("executing"))
 
 
 def test_teach_save_execute_erase(tmp_path, monkeypatch):
@@ -121,17 +104,17 @@ def test_teach_save_execute_erase(tmp_path, monkeypatch):
 
 def test_emergency_stop_key_always_works(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(library=str(tmp_path / "lib"), realtime=True)
+    app = build(library=str(tmp_path / "lib"), realtime=True, paced=True)
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             await start_demo(pilot, "demo_wave")
-            await settle_unless_starved(pilot, lambda: worker.snapshot.progress[0] > 1.0)
+            await settle(pilot, lambda: worker.snapshot.progress[0] > 1.0)
             await pilot.press("space")  # pause ...
-            await settle_unless_starved(pilot, lambda: worker.snapshot.paused)
+            await settle(pilot, lambda: worker.snapshot.paused)
             await pilot.press("space")  # ... and resume
-            await settle_unless_starved(pilot, lambda: not worker.snapshot.paused)
+            await settle(pilot, lambda: not worker.snapshot.paused)
             await pilot.press("escape")  # E-STOP, while the movement runs
             await settle(
                 pilot,
@@ -335,14 +318,14 @@ def test_arrow_keys_never_change_the_view_and_enter_then_starts_nothing(tmp_path
 
 def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(library=str(tmp_path / "lib"), realtime=True)  # in real time: still running when s comes
+    app = build(library=str(tmp_path / "lib"), realtime=True, paced=True)  # in real time: still running when s comes
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             await start_demo(pilot, "demo_square")
             await pilot.press("s")
-            await settle_unless_starved(pilot, lambda: not worker.snapshot.busy and worker.snapshot.result)
+            await settle(pilot, lambda: not worker.snapshot.busy and worker.snapshot.result)
             assert worker.snapshot.message.startswith("demo_square: stopped by the user"), worker.snapshot.message
             assert "jog" not in worker.snapshot.message
 
@@ -351,15 +334,14 @@ def test_a_stop_message_names_what_was_stopped(tmp_path, monkeypatch):
 
 def test_terminal_lost_makes_a_protective_stop_and_ends_the_app(tmp_path, monkeypatch):
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(
-        library=str(tmp_path / "lib"), realtime=True
-    )  # in real time: the run is under way when the terminal goes
+    # in real time (paced): the run is under way when the terminal goes
+    app = build(library=str(tmp_path / "lib"), realtime=True, paced=True)
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
             worker = app.worker
             await start_demo(pilot, "demo_wave")
-            await settle_unless_starved(pilot, lambda: worker.snapshot.progress[0] > 0.0)  # the run is under way
+            await settle(pilot, lambda: worker.snapshot.progress[0] > 0.0)  # the run is under way
             app.terminal_lost("the terminal closed (SIGHUP)")
             await pilot.pause(0.1)
         assert not worker.is_alive()
@@ -457,7 +439,7 @@ def test_the_continuous_jog_goes_both_ways_with_the_status_live(tmp_path, monkey
     """Issue 16: `g` moved only in + and froze the status line for seconds. `g` and `G` jog the
     chosen joint either way; the screen's state follows the arm while it moves."""
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
-    app = build(library=str(tmp_path / "lib"), realtime=True)
+    app = build(library=str(tmp_path / "lib"), realtime=True, paced=True)
 
     async def scenario():
         async with app.run_test(size=(150, 42)) as pilot:
@@ -466,14 +448,14 @@ def test_the_continuous_jog_goes_both_ways_with_the_status_live(tmp_path, monkey
             for key, sign in (("g", 1.0), ("G", -1.0)):
                 start = worker.snapshot.state.q[0]
                 await pilot.press("1", key)  # the column
-                await settle_unless_starved(pilot, lambda: worker.snapshot.busy.startswith("moving"))
+                await settle(pilot, lambda: worker.snapshot.busy.startswith("moving"))
                 seen: set[float] = set()
 
                 def moving(seen=seen) -> bool:
                     seen.add(round(float(worker.snapshot.state.q[0]), 4))
                     return len(seen) > 5
 
-                await settle_unless_starved(
+                await settle(
                     pilot, moving, timeout=20
                 )  # the status changes while the jog runs: not frozen until it ends
                 assert worker.snapshot.busy.startswith("moving")

@@ -4,13 +4,23 @@
 from __future__ import annotations
 
 
-def open_arm(params, port: str | None = None, realtime: bool = True, mismatch=None, q0=None, hold_model="device"):
+def open_arm(
+    params,
+    port: str | None = None,
+    realtime: bool = True,
+    mismatch=None,
+    q0=None,
+    hold_model="device",
+    stall_limit: float | None = None,
+):
     """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can),
     starting held at ``q0`` [rad] (default zero) on a plant under ``mismatch``
     (:class:`manip.sim.Mismatch`; default none). A real arm is what it is: ``mismatch`` and
     ``q0`` with a ``port`` are refused. ``hold_model``: the gravity model its device is to
     hold with (:meth:`manip.arm.profile.ArmProfile.hold_model`), sent at connect; None: the
-    device's built-in one; ``"device"``: the device's as it is. Use it as a context manager (it connects and closes)."""
+    device's built-in one; ``"device"``: the device's as it is. ``stall_limit`` [s]: the
+    simulated arm's (:class:`~manip.arm.simulated.SimArm`). Use it as a context manager (it
+    connects and closes)."""
     if port:
         from manip.arm.serial_arm import SerialArm
 
@@ -24,4 +34,11 @@ def open_arm(params, port: str | None = None, realtime: bool = True, mismatch=No
     from manip.arm.simulated import SimArm
     from manip.sim.plant import Mismatch
 
-    return SimArm(params, q0=q0, mismatch=mismatch or Mismatch(), realtime=realtime, hold_model=hold_model)
+    return SimArm(
+        params,
+        q0=q0,
+        mismatch=mismatch or Mismatch(),
+        realtime=realtime,
+        hold_model=hold_model,
+        stall_limit=stall_limit,
+    )

@@ -248,6 +248,11 @@ class ManipApp(App):
             self.worker.join(timeout=3)
 
 
+#: [s] the longest stretch a paced simulated arm runs between two calls of its host: two of
+#: the host's 10 ms cycles, far inside the streaming look-ahead and the watchdogs
+PACED_STALL = 0.02
+
+
 def build(
     port: str | None = None,
     robot: str = "manip3",
@@ -255,10 +260,14 @@ def build(
     realtime: bool = True,
     profile: str | None = None,
     mismatch=None,
+    paced: bool = False,
 ) -> ManipApp:
     """The app on the simulated arm (its plant under ``mismatch``), or on the serial arm at
     ``port``; ``profile``: the arm profile's option (:func:`manip.arm.profile.choose`: None
-    the robot's own if it has one, "none", or a path), named in the status bar."""
+    the robot's own if it has one, "none", or a path), named in the status bar. ``paced``:
+    the real-time simulated arm waits for a host the machine starves (its clock skips what
+    lies past PACED_STALL between two calls, :class:`~manip.arm.simulated.SimArm`), so that
+    no underrun or watchdog comes of a loaded machine: for what tests the app's own logic."""
     from manip.arm import open_arm
     from manip.arm.profile import choose, hold_model_of
 
@@ -270,7 +279,8 @@ def build(
         f" · profile {chosen.path.name} ({chosen.created[:10]})" if chosen and chosen.path else " · no profile"
     )
     hold_model = hold_model_of(chosen, model.params)
-    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model)  # noqa: E731  (built in the worker thread)
+    stall_limit = PACED_STALL if paced else None
+    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model, stall_limit=stall_limit)  # noqa: E731  (built in the worker thread)
     library_folder = Path(library) if library else None
     return ManipApp(
         arm, model, Library(model.params, library_folder), connection, chosen.identified if chosen else None
