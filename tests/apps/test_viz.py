@@ -90,6 +90,39 @@ def test_preview_command_without_a_browser():
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
 
 
+def test_following_an_arm_names_the_profile_it_is_held_with(emulator):
+    """Issue 24 §2: `preview --port` opened the arm without a word of its profile; like every
+    command on a live arm it names it first and takes --profile (none: the built-in hold)."""
+    port, _ = emulator
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "manip_apps.cli",
+            "preview",
+            "--port",
+            port,
+            "--no-browser",
+            "--once",
+            "--profile",
+            "none",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    first = out.stdout.splitlines()[0]
+    assert first.startswith("no arm profile") and "--profile none" in first, out.stdout
+    refused = subprocess.run(
+        [sys.executable, "-m", "manip_apps.cli", "preview", "demo_wave", "--no-browser", "--profile", "none"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert refused.returncode == 2 and "--profile goes with --port" in refused.stderr
+
+
 #: counts the scene's meshes in meshcat's page (its script keeps the viewer in a global)
 MESH_COUNT = "(() => { let n = 0; viewer.scene.traverse(o => { if (o.isMesh) n += 1; }); return n; })()"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .options import number, robot_arg
+from .options import number, profile_arg, robot_arg, use_profile
 
 
 def run_preview(args) -> int:
@@ -21,11 +21,18 @@ def run_preview(args) -> int:
         else None
     )
     follow = None
-    if args.port:
+    if args.port:  # a live arm: the profile it is held with, named first, as every command does
         from manip.arm import open_arm
+        from manip.arm.profile import hold_model_of
 
-        follow = open_arm(robot.params, args.port)
+        profile = use_profile(robot, args.profile)
+        params = profile.params(robot.params) if profile else robot.params
+        follow = open_arm(params, args.port, hold_model=hold_model_of(profile, robot.params))
         follow.connect()
+    elif args.profile is not None:
+        from manip.errors import InputError
+
+        raise InputError("--profile goes with --port: a plan's preview shows the parameter file's arm")
     try:
         viz.run(
             robot,
@@ -49,6 +56,7 @@ def add_parsers(sub) -> None:
     robot_arg(p)
     p.add_argument("movement", nargs="?", help="a movement name or file to preview (plays its plan in a loop)")
     p.add_argument("--port", help="follow the serial arm on this port instead")
+    profile_arg(p)
     p.add_argument("--no-browser", action="store_true", help="only print the address")
     p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
     p.add_argument(
