@@ -12,6 +12,7 @@ def open_arm(
     q0=None,
     hold_model="device",
     stall_limit: float | None = None,
+    held: bool = True,
 ):
     """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can),
     starting held at ``q0`` [rad] (default zero) on a plant under ``mismatch``
@@ -19,16 +20,18 @@ def open_arm(
     ``q0`` with a ``port`` are refused. ``hold_model``: the gravity model its device is to
     hold with (:meth:`manip.arm.profile.ArmProfile.hold_model`), sent at connect; None: the
     device's built-in one; ``"device"``: the device's as it is. ``stall_limit`` [s]: the
-    simulated arm's (:class:`~manip.arm.simulated.SimArm`). Use it as a context manager (it
+    simulated arm's (:class:`~manip.arm.simulated.SimArm`); ``held=False``: the simulated arm
+    starts with its drives off, as a new arm powers up. Use it as a context manager (it
     connects and closes)."""
     if port:
         from manip.arm.serial_arm import SerialArm
 
-        if mismatch is not None or q0 is not None:
+        if mismatch is not None or q0 is not None or not held:
             from manip.errors import InputError
 
             raise InputError(
-                f"the arm on {port} is what it is: a plant mismatch or a start pose shape the simulated arm"
+                f"the arm on {port} is what it is: a plant mismatch, a start pose or its drives off at the "
+                "start shape the simulated arm"
             )
         return SerialArm(port, params, hold_model=hold_model)
     from manip.arm.simulated import SimArm
@@ -41,4 +44,5 @@ def open_arm(
         realtime=realtime,
         hold_model=hold_model,
         stall_limit=stall_limit,
+        held=held,
     )

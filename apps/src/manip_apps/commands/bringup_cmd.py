@@ -29,20 +29,19 @@ def run_bringup(args) -> int:
             return False
         return input(f"  {question} [y/N] ").strip().lower() in ("y", "yes")
 
-    arm: Arm
-    if args.port:
-        from manip.arm.serial_arm import SerialArm
+    from manip.arm import open_arm
 
-        arm = SerialArm(args.port, robot.params, hold_model=None)  # measured against the file's model
+    # measured against the file's model (hold_model None); a new simulated arm powers up with
+    # its drives off, as a real one does: nothing holds it before its wiring is known
+    arm: Arm = open_arm(
+        robot.params, args.port, not args.fast, mismatch=mismatch, hold_model=None, held=bool(args.port)
+    )
+    if args.port:
         where = f"the arm on {args.port}"
     else:
-        from manip.arm.simulated import SimArm
         from manip.sim import Mismatch
 
-        mismatch = mismatch or Mismatch()
-        # a new arm powers up with its drives off: nothing holds it before its wiring is known
-        arm = SimArm(robot.params, mismatch=mismatch, held=False, realtime=not args.fast, hold_model=None)
-        where = f"the simulated arm ({mismatch.describe()})"
+        where = f"the simulated arm ({(mismatch or Mismatch()).describe()})"
     print(f"manip bringup of {robot.name} on {where}: {', '.join(steps)}; what it finds goes to {state_path}")
     with arm:
         done = Bringup(arm, robot, ask, print, state_path, profile_path, args.excitation).run(steps)
