@@ -455,6 +455,7 @@ static void reply_hello(const struct device *d, struct reply *r, uint16_t seq)
     for (int j = 0; j < N_JOINTS; j++)
         p = put_u32(p, (uint32_t)COUNTS[j]);
     p = put_u16(p, d->hold_model);
+    p = put_u16(p, d->gains_id);
     r->length = (uint16_t)(p - r->body);
 }
 
@@ -627,6 +628,53 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
     return ERR_NONE;
 }
 
+/* GAINS (as Device.set_gains): the PID loops run with the host's gains until power-up, if
+ * each is finite and within the bounds (GAINS_KP_MAX x the built-in Kp, Ki up to Kp /
+ * GAINS_TI_MIN_S, Kd up to Kp x GAINS_TD_MAX_S), and the arm is still (as HOLD_MODEL). */
+static enum error_code take_gains(struct device *d, const struct message *m, const char **why)
+{
+    if (m->length < 3 || m->length != 3 + 12 * m->body[2]) {
+        *why = "GAINS is id u16, count u8 and count triples of f32";
+        return ERR_BAD_FRAME;
+    }
+    uint16_t gains_id = get_u16(m->body);
+    bool built_in = gains_id == 0 && m->body[2] == 0;
+    if (gains_id == 0 && !built_in) {
+        *why = "GAINS id 0 is the built-in gains: it takes none";
+        return ERR_BAD_REQUEST;
+    }
+    if (!built_in && m->body[2] != N_JOINTS) {
+        *why = "GAINS for another joint count than the device's";
+        return ERR_BAD_REQUEST;
+    }
+    static const float built_kp[N_JOINTS] = PID_KP, built_ki[N_JOINTS] = PID_KI, built_kd[N_JOINTS] = PID_KD;
+    float kp[N_JOINTS], ki[N_JOINTS], kd[N_JOINTS];
+    for (int j = 0; j < N_JOINTS; j++) {
+        kp[j] = built_in ? built_kp[j] : get_f32(m->body + 3 + 12 * j);
+        ki[j] = built_in ? built_ki[j] : get_f32(m->body + 7 + 12 * j);
+        kd[j] = built_in ? built_kd[j] : get_f32(m->body + 11 + 12 * j);
+        /* written so that NaN fails too */
+        bool within = kp[j] > 0.0f && kp[j] <= GAINS_KP_MAX * built_kp[j] && ki[j] >= 0.0f
+                      && ki[j] <= kp[j] / GAINS_TI_MIN_S && kd[j] >= 0.0f && kd[j] <= kp[j] * GAINS_TD_MAX_S;
+        if (!within) {
+            *why = "GAINS must be finite, 0 < Kp <= GAINS_KP_MAX x the built-in, 0 <= Ki <= Kp / GAINS_TI_MIN_S, "
+                   "0 <= Kd <= Kp x GAINS_TD_MAX_S";
+            return ERR_BAD_REQUEST;
+        }
+    }
+    bool idle = d->mode == MODE_STREAMING && !guarded(d);
+    bool stopped = (d->flags & FLAG_STOPPED) != 0;
+    if (enabled(d) && !(stopped || idle)) {
+        *why = "GAINS only while the arm is still: held, or drives off";
+        return ERR_BAD_REQUEST;
+    }
+    memcpy(d->pid.kp, kp, sizeof kp);
+    memcpy(d->pid.ki, ki, sizeof ki);
+    memcpy(d->pid.kd, kd, sizeof kd);
+    d->gains_id = gains_id;
+    return ERR_NONE;
+}
+
 void device_handle(struct device *d, const struct message *m, struct reply *r)
 {
     const char *why = "";
@@ -669,6 +717,9 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         break;
     case MSG_HOLD_MODEL:
         refused = take_hold_model(d, m, &why);
+        break;
+    case MSG_GAINS:
+        refused = take_gains(d, m, &why);
         break;
     case MSG_VOLTAGES:
         refused = take_voltages(d, m, &why);

@@ -75,6 +75,7 @@ struct device {
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
     float gravity_sin[GRAVITY_COUNT], gravity_cos[GRAVITY_COUNT]; /* N m: the hold model (GRAVITY_*_NM at power-up) */
     uint16_t hold_model;                                           /* its id: 0 the built-in one */
+    uint16_t gains_id; /* the PID gains' id: 0 the built-in ones, else the last GAINS's */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     uint16_t rest_filled, rest_next;
 };

@@ -4,8 +4,8 @@
 #ifndef MANIP_PROTOCOL_DEFS_H
 #define MANIP_PROTOCOL_DEFS_H
 
-#define PROTOCOL_VERSION 4
-#define PROTOCOL_VERSION_TEXT "4"
+#define PROTOCOL_VERSION 5
+#define PROTOCOL_VERSION_TEXT "5"
 #define MAX_FRAME 512                 /* bytes of payload + CRC; longer frames are corrupt */
 #define MAX_BODY (MAX_FRAME - 3 - 2)  /* after type, seq and the CRC */
 #define MAX_WIRE_FRAME (MAX_FRAME + 3) /* COBS of MAX_FRAME bytes; the decoder's limit too */
@@ -21,6 +21,7 @@ enum msg_type {
     MSG_STOP = 0x06,
     MSG_RESET = 0x07,
     MSG_HOLD_MODEL = 0x08,
+    MSG_GAINS = 0x09,
     MSG_VOLTAGES = 0x10,
     MSG_SETPOINTS = 0x11,
     MSG_REPLAN = 0x12,
@@ -31,7 +32,7 @@ enum msg_type {
 
 /* Whether a frame's type byte is one of the protocol's (a decoder drops the others). */
 #define MSG_TYPE_KNOWN(type) \
-    ((type) == MSG_HELLO || (type) == MSG_HEARTBEAT || (type) == MSG_ENABLE || (type) == MSG_DISABLE || (type) == MSG_ESTOP || (type) == MSG_STOP || (type) == MSG_RESET || (type) == MSG_HOLD_MODEL || (type) == MSG_VOLTAGES || (type) == MSG_SETPOINTS || (type) == MSG_REPLAN || (type) == MSG_HELLO_REPLY || (type) == MSG_STATE || (type) == MSG_ERROR)
+    ((type) == MSG_HELLO || (type) == MSG_HEARTBEAT || (type) == MSG_ENABLE || (type) == MSG_DISABLE || (type) == MSG_ESTOP || (type) == MSG_STOP || (type) == MSG_RESET || (type) == MSG_HOLD_MODEL || (type) == MSG_GAINS || (type) == MSG_VOLTAGES || (type) == MSG_SETPOINTS || (type) == MSG_REPLAN || (type) == MSG_HELLO_REPLY || (type) == MSG_STATE || (type) == MSG_ERROR)
 
 enum mode {
     MODE_DIRECT = 0,

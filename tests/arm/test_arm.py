@@ -488,6 +488,31 @@ def test_an_arm_opened_with_a_hold_model_sends_it_and_none_brings_back_the_built
         assert arm.hello.hold_model == 0
 
 
+def test_an_arm_opened_with_gains_sends_them_and_none_brings_back_the_built_in(robot, emulator):
+    """Issue 24: the PID gains of a profile (`manip tune --write-profile`) could not reach a
+    device on a serial link. The host sends them at connect (GAINS, protocol 5) unless HELLO
+    names them already; a command without a profile leaves them; gains the device refuses
+    end the connection saying so; None (`--profile none`) brings the built-in ones back. The
+    simulated arm takes them the same way."""
+    from manip.arm.protocol import gains_id
+
+    port, _ = emulator
+    built_in = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in robot.params.joints])
+    tuned = built_in * [[1.5, 1.0, 2.0]]
+    with serial_arm(port, robot, gains=tuned) as arm:
+        assert arm.hello.gains == 0  # what it ran with before
+    with serial_arm(port, robot) as arm:  # no profile: as the device has them
+        assert arm.hello.gains == gains_id(tuned.tolist())
+    with pytest.raises(ArmRefused, match="GAINS.*--profile none"):
+        serial_arm(port, robot, gains=built_in * 1000).connect()
+    with serial_arm(port, robot, gains=None) as arm:  # the port was released
+        assert arm.hello.gains == gains_id(tuned.tolist())
+    with serial_arm(port, robot) as arm:
+        assert arm.hello.gains == 0
+    with SimArm(robot.params, gains=tuned) as sim:
+        assert np.allclose(sim.device.pid.gains, tuned) and sim.device.gains_id == gains_id(tuned.tolist())
+
+
 def test_vanished_port_is_a_clear_error(robot, tmp_path):
     with pytest.raises(ArmLinkError, match="cannot open"):
         serial_arm(str(tmp_path / "ttyNONE"), robot).connect()

@@ -294,6 +294,59 @@ def test_the_hold_model_is_checked_taken_while_still_named_in_hello_and_used(lin
     assert _hold_model_in_hello(link) == 0
 
 
+def _gains_in_hello(link) -> int:
+    return P.Hello.unpack(link.request(MsgType.HELLO, bytes([P.PROTOCOL_VERSION])).body).gains
+
+
+def test_the_gains_are_checked_taken_while_still_and_named_in_hello(link):
+    """GAINS (protocol 5): refused for a wrong count, NaN, a negative gain, Kp past
+    GAINS_KP_MAX x the built-in one, Ki or Kd past their bounds, id 0 with gains, and while
+    setpoints are queued; taken at an idle hold, named in HELLO; id 0 brings the built-in
+    gains back (tests/firmware/test_differential.py: both devices run on them alike)."""
+    from manip.arm.constants import GAINS_KP_MAX, GAINS_TD_MAX_S, GAINS_TI_MIN_S
+
+    built_in = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in PARAMS.joints])
+    state = link.fresh(Mode.STREAMING)
+    assert link.request(MsgType.GAINS, P.pack_gains(0)).type == MsgType.STATE
+    assert _gains_in_hello(link) == 0
+    tuned = built_in * [[2.0, 1.5, 1.2]]
+    gains_id = P.gains_id(tuned.tolist())
+
+    def changed(j: int, k: int, value: float) -> list:
+        g = tuned.copy()
+        g[j, k] = value
+        return g.tolist()
+
+    refused = {
+        "one joint": P.pack_gains(5, tuned[:1].tolist()),
+        "NaN": P.pack_gains(5, changed(1, 0, float("nan"))),
+        "negative Ki": P.pack_gains(5, changed(0, 1, -0.1)),
+        "Kp too large": P.pack_gains(5, changed(2, 0, 1.01 * GAINS_KP_MAX * built_in[2, 0])),
+        "Ki too large": P.pack_gains(5, changed(0, 1, 1.01 * tuned[0, 0] / GAINS_TI_MIN_S)),
+        "Kd too large": P.pack_gains(5, changed(1, 2, 1.01 * tuned[1, 0] * GAINS_TD_MAX_S)),
+        "id 0 with gains": P.pack_gains(0, tuned.tolist()),
+    }
+    for why, body in refused.items():
+        assert link.error(link.request(MsgType.GAINS, body)) == ErrorCode.BAD_REQUEST, why
+    short = P.pack_gains(gains_id, tuned.tolist())[:-1]
+    assert link.error(link.request(MsgType.GAINS, short)) == ErrorCode.BAD_FRAME
+    q0 = _q(state)
+    ahead = link.setpoints(state, [q0, q0 + [0.002, 0, 0]], [[0.0] * 3] * 2, start=0.3, step=0.1)
+    assert ahead.type == MsgType.STATE, P.unpack_error(ahead.body)
+    body = P.pack_gains(gains_id, tuned.tolist())
+    assert link.error(link.request(MsgType.GAINS, body)) == ErrorCode.BAD_REQUEST  # something is queued
+    assert _gains_in_hello(link) == 0
+    for _ in range(200):  # the two setpoints played out: an idle hold again
+        if link.state().buffer_level == 0:
+            break
+        time.sleep(0.01)
+    taken = link.request(MsgType.GAINS, body)
+    assert taken.type == MsgType.STATE, P.unpack_error(taken.body)
+    assert _gains_in_hello(link) == gains_id
+    assert link.request(MsgType.GAINS, P.pack_gains(0)).type == MsgType.STATE
+    assert _gains_in_hello(link) == 0
+
+
 def firmware_device_volts_per_nm() -> np.ndarray:
     """[V/(N m)] (n,) the holding voltage of a joint torque, as both devices compute it."""
     from manip.arm.device import Device

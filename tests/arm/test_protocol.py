@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -73,6 +74,13 @@ def test_decoder_fuzz_never_raises_never_invents(sent, noise, seed):
 
 
 def test_the_documented_hello_and_reset_frames():
-    """docs/protocol.md, *A worked frame*: HELLO (version 4), seq 1; RESET for epoch 0x1234, seq 8."""
-    assert P.encode(P.Message(P.MsgType.HELLO, 1, bytes([P.PROTOCOL_VERSION]))).hex(" ") == "03 01 01 04 04 c0 85 00"
+    """docs/protocol.md, *A worked frame*: HELLO of this version, seq 1; RESET for epoch
+    0x1234, seq 8 — the document's bytes are the encoder's, and its version the protocol's."""
+    import re
+
+    doc = (Path(__file__).parents[2] / "docs" / "protocol.md").read_text()
+    assert doc.startswith(f"# manip serial protocol, version {P.PROTOCOL_VERSION}\n")
+    hello = re.search(r"HELLO \(version (\d+)\), seq 1, is\s*`([0-9a-f ]+)`", doc)
+    assert hello and int(hello.group(1)) == P.PROTOCOL_VERSION
+    assert P.encode(P.Message(P.MsgType.HELLO, 1, bytes([P.PROTOCOL_VERSION]))).hex(" ") == hello.group(2)
     assert P.encode(P.Message(P.MsgType.RESET, 8, P.pack_reset(0x1234))).hex(" ") == "03 07 08 05 34 12 39 08 00"

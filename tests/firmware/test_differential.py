@@ -134,8 +134,10 @@ class Twins:
             return MsgType.VOLTAGES, P.pack_voltages([int(v) for v in rng.integers(-scale, scale, n)])
         if roll < 0.94:
             return (MsgType.REPLAN if rng.random() < 0.2 else MsgType.SETPOINTS), self.random_setpoints()
-        if roll < 0.97:
+        if roll < 0.955:
             return MsgType.HOLD_MODEL, self.random_hold_model()
+        if roll < 0.97:
+            return MsgType.GAINS, self.random_gains()
         return MsgType(int(rng.choice([0x81, 0x82, 0x83]))), b""  # a device's own types, sent to it
 
     def random_hold_model(self) -> bytes:
@@ -152,6 +154,21 @@ class Twins:
         elif kind > 0.85:
             sin, cos = sin[:1], cos[:1]
         return P.pack_hold_model(int(rng.integers(0, 0x10000)) if kind > 0.8 else P.hold_model_id(sin, cos), sin, cos)
+
+    def random_gains(self) -> bytes:
+        """A GAINS: mostly plausible ones (the built-in times 0.3-3) or the built-in back; now
+        and then a gain out of bounds, NaN, negative, or for another count of joints."""
+        rng = self.rng
+        kind = rng.random()
+        if kind < 0.25:
+            return P.pack_gains(0)
+        gains = self.py._built_in_gains * rng.uniform(0.3, 3.0, (N, 3))
+        if kind > 0.9:
+            gains[int(rng.integers(0, N)), int(rng.integers(0, 3))] = rng.choice([np.nan, -1.0, 1e5])
+        elif kind > 0.85:
+            gains = gains[:1]
+        gains_id = int(rng.integers(0, 0x10000)) if kind > 0.8 else P.gains_id(gains.tolist())
+        return P.pack_gains(gains_id, gains.tolist())
 
     def random_setpoints(self) -> bytes:
 
@@ -311,3 +328,42 @@ def test_both_devices_hold_a_heavier_or_lighter_arm_alike(c_device, mass, profil
         assert (worst <= bound).all(), f"{phase}: the hold moved {worst * 1e3} mrad after its first 2 s"
     assert twins.py.flags & P.Flag.STOPPED and twins.py.enabled
     assert twins.divergences == [], twins.divergences[:3]
+
+
+def test_both_devices_run_their_loops_on_the_gains_a_host_sets(c_device):
+    """GAINS (protocol 5): taken at an idle hold by both devices, which then run a step of the
+    reference on them alike (voltages within float precision), and not on the built-in ones."""
+
+    def step_response(gains) -> np.ndarray:
+        twins = Twins(c_device, np.random.default_rng(5), 1000)
+        twins.request(MsgType.ENABLE, P.pack_enable(Mode.STREAMING, twins.py.epoch))
+        twins.tick(50)
+        if gains is not None:
+            twins.request(MsgType.GAINS, P.pack_gains(P.gains_id(gains.tolist()), gains.tolist()))
+            assert twins.py.gains_id == P.gains_id(gains.tolist())
+        q0, _ = twins.py.measured()
+        now_us = int(round(twins.py.time * 1e6))
+        rows = [
+            P.Setpoint(
+                now_us + 20_000 + 10_000 * k,
+                tuple(int(v) for v in np.round((q0 + [0.0, 0.004 * k, 0.0]) * COUNTS_PER_RAD[0])),
+                (0, 0, 0),
+                (0, 0, 0),
+            )
+            for k in range(6)
+        ]
+        twins.request(MsgType.SETPOINTS, P.pack_setpoints(rows))
+        volts = []
+        for _ in range(60):
+            twins.tick(1)
+            volts.append(twins.py.applied.copy())
+        assert not twins.divergences, twins.divergences[:3]
+        return np.array(volts)
+
+    built_in = step_response(None)
+    stiffer = PARAMS_GAINS * [[2.5, 1.0, 1.0]]
+    tuned = step_response(stiffer)
+    assert np.abs(tuned[:, 1] - built_in[:, 1]).max() > 0.05  # the shoulder's Kp x2.5 shows
+
+
+PARAMS_GAINS = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in PARAMS.joints])

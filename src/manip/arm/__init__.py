@@ -13,13 +13,15 @@ def open_arm(
     hold_model="device",
     stall_limit: float | None = None,
     held: bool = True,
+    gains="device",
 ):
     """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can),
     starting held at ``q0`` [rad] (default zero) on a plant under ``mismatch``
     (:class:`manip.sim.Mismatch`; default none). A real arm is what it is: ``mismatch`` and
     ``q0`` with a ``port`` are refused. ``hold_model``: the gravity model its device is to
     hold with (:meth:`manip.arm.profile.ArmProfile.hold_model`), sent at connect; None: the
-    device's built-in one; ``"device"``: the device's as it is. ``stall_limit`` [s]: the
+    device's built-in one; ``"device"``: the device's as it is. ``gains`` (n, 3): the PID
+    gains its loops are to run with (an arm profile's), the same way. ``stall_limit`` [s]: the
     simulated arm's (:class:`~manip.arm.simulated.SimArm`); ``held=False``: the simulated arm
     starts with its drives off, as a new arm powers up. Use it as a context manager (it
     connects and closes)."""
@@ -33,7 +35,7 @@ def open_arm(
                 f"the arm on {port} is what it is: a plant mismatch, a start pose or its drives off at the "
                 "start shape the simulated arm"
             )
-        return SerialArm(port, params, hold_model=hold_model)
+        return SerialArm(port, params, hold_model=hold_model, gains=gains)
     from manip.arm.simulated import SimArm
     from manip.sim.plant import Mismatch
 
@@ -45,4 +47,5 @@ def open_arm(
         hold_model=hold_model,
         stall_limit=stall_limit,
         held=held,
+        gains=gains,
     )

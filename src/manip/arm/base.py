@@ -36,6 +36,21 @@ def hold_model_fields(gravity) -> tuple[int, tuple[float, ...], tuple[float, ...
     return hold_model_id(gravity.sin, gravity.cos), gravity.sin, gravity.cos
 
 
+#: an arm opened with these gains leaves the device's as they are (a command without a profile)
+KEEP_GAINS = "device"
+
+
+def gains_fields(gains) -> tuple[int, tuple[tuple[float, float, float], ...]]:
+    """The id and the gains a GAINS message carries for ``gains`` (n, 3) [Kp, Ki, Kd], or
+    (0, ()) — the device's built-in gains — for None."""
+    from manip.arm.protocol import gains_id
+
+    if gains is None or isinstance(gains, str):
+        return 0, ()
+    rows = tuple(tuple(float(v) for v in row) for row in np.asarray(gains, dtype=float))
+    return gains_id(rows), rows  # type: ignore[return-value]
+
+
 @dataclass(frozen=True)
 class ArmState:
     """What the arm reports: device time [s], positions [rad], speeds [rad/s] (n,),
@@ -201,6 +216,13 @@ class Arm(abc.ABC):
         :meth:`manip.arm.profile.ArmProfile.hold_model`) until it powers up again, or with its
         built-in model for None (or anything not a GravityModel). It refuses (:class:`ArmRefused`) a model far from its own, or
         while the arm may be moving."""
+
+    @abc.abstractmethod
+    def set_gains(self, gains) -> ArmState:
+        """GAINS: the device's PID loops run with ``gains`` (n, 3) [Kp V/rad, Ki V/(rad s), Kd
+        V s/rad] (an arm profile's) until it powers up again, or with its built-in gains for
+        None. It refuses (:class:`ArmRefused`) gains out of its bounds, or while the arm may be
+        moving."""
 
     @abc.abstractmethod
     def emergency_stop(self) -> ArmState: ...

@@ -11,8 +11,9 @@ checkout's copies are in sync).
 from __future__ import annotations
 
 #: 2: protective stops hold the pose (category 2); free-drive mode. 3: the epoch. 4: HOLD_MODEL,
-#: and HELLO_REPLY names the model the device holds with
-PROTOCOL_VERSION = 4
+#: and HELLO_REPLY names the model the device holds with. 5: GAINS, the PID gains the device's
+#: loops run with (an arm profile's), named in HELLO_REPLY too
+PROTOCOL_VERSION = 5
 MAX_FRAME = 512  #: [bytes] of payload + CRC; longer frames are corrupt by definition
 MAX_ERROR_TEXT = 200  #: [bytes] of an ERROR's text (UTF-8); longer texts are cut
 BAUD_RATE = 1_000_000  #: [bit/s] of the serial link (8N1)
@@ -54,6 +55,12 @@ HOLD_CORRECTION_LIMIT_V = 3.0
 #: share of the largest built-in one [N m]: an arm half again as heavy as its file is
 #: plausible, a model in other units (or another arm's) is not
 HOLD_MODEL_CHANGE = 0.5
+#: the PID gains a GAINS message may set, per joint: 0 < Kp <= GAINS_KP_MAX x the built-in Kp,
+#: 0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S (manip tune's own bounds:
+#: what a search may give, never a gain in other units or another arm's)
+GAINS_KP_MAX = 300.0
+GAINS_TI_MIN_S = 0.01
+GAINS_TD_MAX_S = 0.05
 
 # What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
 SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)

@@ -40,6 +40,9 @@ from manip.arm.constants import (
     ACCELERATION_MARGIN,
     AT_REST,
     BUFFER_CAPACITY,
+    GAINS_KP_MAX,
+    GAINS_TD_MAX_S,
+    GAINS_TI_MIN_S,
     HOLD_CORRECTION_LIMIT_V,
     HOLD_INTEGRAL_TIME_S,
     HOLD_MODEL_CHANGE,
@@ -123,10 +126,9 @@ class Device:
         self.volts_per_newton_metre = self.drives.voltage(np.ones(self.n), 0.0, friction=False, rotor=False)
         self.velocity_limits = params.velocity_limits
         self.pid = PID(params)
-        #: [V/(rad s)] (n,) of the holds' own integral (:meth:`_learn_hold`)
-        self.hold_gain = self.pid.gains[:, 0] * HOLD_STIFFENING / HOLD_INTEGRAL_TIME_S
-        #: [V/rad] (n,) a hold's stiffness on top of the PID's proportional gain
-        self.hold_stiffness = self.pid.gains[:, 0] * (HOLD_STIFFENING - 1.0)
+        self._built_in_gains = self.pid.gains.copy()
+        self.gains_id = 0  #: the PID gains' id: 0 the built-in ones, else the last GAINS's
+        self._derive_hold_gains()
         #: [V] (n,) what the present hold learned its model's gravity voltage misses
         self.hold_correction = np.zeros(self.n)
         self._hold_ticks = 0  #: ticks the present hold has run (its stiffening's ramp)
@@ -279,6 +281,50 @@ class Device:
             new = self.gravity_voltage(holding.q)
             self.hold_correction -= new - holding.u_ff  # the same voltage now: no step
             holding.u_ff = new
+        return None
+
+    def _derive_hold_gains(self) -> None:
+        """The holds' gains from the PID's proportional gain: ``hold_gain`` [V/(rad s)] (n,) of
+        their own integral (:meth:`_learn_hold`), ``hold_stiffness`` [V/rad] (n,) on top of Kp."""
+        self.hold_gain = self.pid.gains[:, 0] * HOLD_STIFFENING / HOLD_INTEGRAL_TIME_S
+        self.hold_stiffness = self.pid.gains[:, 0] * (HOLD_STIFFENING - 1.0)
+
+    def set_gains(self, gains_id: int, gains) -> Refusal | None:
+        """GAINS: the PID loops run with ``gains`` (n, 3) [Kp V/rad, Ki V/(rad s), Kd V s/rad]
+        under ``gains_id`` until power-up; id 0 with no gains brings back the built-in ones.
+        Refused (a reason) for another joint count, a gain not finite or outside the bounds
+        (GAINS_KP_MAX x the built-in Kp, Ki up to Kp / GAINS_TI_MIN_S, Kd up to Kp x
+        GAINS_TD_MAX_S), and while the arm may be moving (as HOLD_MODEL)."""
+        gains = np.asarray(gains, dtype=float).reshape(-1, 3) if len(gains) else np.empty((0, 3))
+        if gains_id == 0 and len(gains) == 0:
+            gains = self._built_in_gains
+        elif gains_id == 0:
+            return Refusal(ErrorCode.BAD_REQUEST, "GAINS id 0 is the built-in gains: it takes none")
+        if len(gains) != self.n:
+            return Refusal(ErrorCode.BAD_REQUEST, f"GAINS for {len(gains)} joints; the device has {self.n}")
+        kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
+        within = (
+            (kp > 0.0)
+            & (kp <= GAINS_KP_MAX * self._built_in_gains[:, 0])
+            & (ki >= 0.0)
+            & (ki <= kp / GAINS_TI_MIN_S)
+            & (kd >= 0.0)
+            & (kd <= kp * GAINS_TD_MAX_S)
+        )  # NaN fails too
+        if not within.all():
+            j = int(np.flatnonzero(~within)[0])
+            return Refusal(
+                ErrorCode.BAD_REQUEST,
+                f"GAINS of joint {j + 1} {np.round(gains[j], 4).tolist()}: each finite, 0 < Kp <= "
+                f"{GAINS_KP_MAX:g} x the built-in {self._built_in_gains[j, 0]:g} V/rad, 0 <= Ki <= Kp / "
+                f"{GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s",
+            )
+        idle = self.mode == Mode.STREAMING and not self.buffer and not self._guarded()
+        if self.enabled and not (self.flags & Flag.STOPPED or idle):
+            return Refusal(ErrorCode.BAD_REQUEST, "GAINS only while the arm is still: held, or drives off")
+        self.pid.gains = np.ascontiguousarray(gains, dtype=float)
+        self._derive_hold_gains()
+        self.gains_id = gains_id & 0xFFFF
         return None
 
     def _hold_at(self, q: np.ndarray) -> SetpointSI:
@@ -580,6 +626,8 @@ class Device:
                 refusal = self.reset(P.unpack_reset(body))
             elif kind == P.MsgType.HOLD_MODEL:
                 refusal = self.set_hold_model(*P.unpack_hold_model(body))
+            elif kind == P.MsgType.GAINS:
+                refusal = self.set_gains(*P.unpack_gains(body))
             elif kind == P.MsgType.VOLTAGES:
                 millivolts = P.unpack_voltages(body)
                 if len(millivolts) != self.n:
@@ -645,6 +693,7 @@ class Device:
             tuple(j.encoder_resolution for j in self.params.joints),
             int(self.supply * 1000),
             self.hold_model,
+            self.gains_id,
         ).pack()
 
     def _device_time(self, time_us: int) -> float:

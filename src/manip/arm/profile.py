@@ -9,10 +9,10 @@ robot (``<config>/profiles/<robot>.yaml``, :func:`default_path`); ``play``, ``go
 line, and ``--profile PATH|none`` chooses another or none (:func:`choose`).
 
 What it changes: the runs' feedforward is built on the identified model instead of the
-parameter file's; the host's PID (direct mode) and the simulated device's run on the
-profile's gains; the device holds and stops with the identified gravity (:meth:`ArmProfile.hold_model`,
-sent at connect as HOLD_MODEL). A device on a serial link keeps its own gains (the protocol
-sets none).
+parameter file's; the host's PID (direct mode) and every device's loops run on the
+profile's gains (:func:`gains_of`, sent at connect as GAINS, protocol 5); the device holds
+and stops with the identified gravity (:meth:`ArmProfile.hold_model`, sent at connect as
+HOLD_MODEL).
 """
 
 from __future__ import annotations
@@ -273,6 +273,12 @@ def hold_model_of(profile: ArmProfile | None, params: RobotParams) -> GravityMod
     """What a command that uses ``profile`` has the device hold with: the profile's model, or
     the device's built-in one (None) without a profile or without identified dynamics."""
     return profile.hold_model(params) if profile is not None else None
+
+
+def gains_of(profile: ArmProfile | None):
+    """The PID gains (n, 3) a command that uses ``profile`` has the device run with: the
+    profile's, or the device's built-in ones (None) without a profile or without gains."""
+    return profile.gains if profile is not None else None
 
 
 def describe_choice(profile: ArmProfile | None, robot: Robot, option: str | None = None) -> str:

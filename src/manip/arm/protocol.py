@@ -43,6 +43,7 @@ class MsgType(enum.IntEnum):
     STOP = 0x06
     RESET = 0x07
     HOLD_MODEL = 0x08  # the gravity model the device holds and stops with (protocol 4)
+    GAINS = 0x09  # the PID gains the device's loops run with (protocol 5)
     VOLTAGES = 0x10
     SETPOINTS = 0x11
     REPLAN = 0x12  # SETPOINTS that replace the queue from their first time on
@@ -197,10 +198,11 @@ class Hello:
     counts_per_rev: tuple[int, ...]
     supply_mv: int
     hold_model: int = 0  #: the gravity model it holds with: 0 its built-in one, else a HOLD_MODEL's id
+    gains: int = 0  #: the PID gains its loops run with: 0 its built-in ones, else a GAINS's id
 
     def pack(self) -> bytes:
         return struct.pack(
-            f"<BBHHH{self.n_joints}IH",
+            f"<BBHHH{self.n_joints}IHH",
             self.version,
             self.n_joints,
             self.rate_hz,
@@ -208,16 +210,17 @@ class Hello:
             self.supply_mv,
             *self.counts_per_rev,
             self.hold_model,
+            self.gains,
         )
 
     @classmethod
     def unpack(cls, body: bytes) -> Hello:
         _check_length(body, 8, "HELLO_REPLY")
         version, n, rate, capacity, supply = struct.unpack_from("<BBHHH", body)
-        _check_length(body, 8 + 4 * n + 2, "HELLO_REPLY")
+        _check_length(body, 8 + 4 * n + 4, "HELLO_REPLY")
         counts = struct.unpack_from(f"<{n}I", body, 8)
-        (hold_model,) = struct.unpack_from("<H", body, 8 + 4 * n)
-        return cls(version, n, rate, capacity, counts, supply, hold_model)
+        hold_model, gains = struct.unpack_from("<HH", body, 8 + 4 * n)
+        return cls(version, n, rate, capacity, counts, supply, hold_model, gains)
 
 
 @dataclass(frozen=True)
@@ -305,6 +308,27 @@ def unpack_hold_model(body: bytes) -> tuple[int, tuple[float, ...], tuple[float,
     _check_length(body, 3 + 8 * count, "HOLD_MODEL", exact=True)
     values = struct.unpack_from(f"<{2 * count}f", body, 3)
     return model_id, values[0::2], values[1::2]
+
+
+def pack_gains(gains_id: int, gains=()) -> bytes:
+    """GAINS body: the gains' id (u16), the joint count (u8), then per joint Kp [V/rad], Ki
+    [V/(rad s)], Kd [V s/rad] (f32 each). Id 0 with no joints brings back the built-in gains."""
+    values = [float(v) for row in gains for v in row]
+    return struct.pack(f"<HB{len(values)}f", gains_id & 0xFFFF, len(gains), *values)
+
+
+def gains_id(gains) -> int:
+    """The id a host gives a set of gains: the CRC of the gains as sent (f32), never 0 (the
+    built-in gains'), so that a HELLO tells whether a device already runs with them."""
+    return crc16(pack_gains(0, gains)[2:]) or 1
+
+
+def unpack_gains(body: bytes) -> tuple[int, tuple[tuple[float, float, float], ...]]:
+    _check_length(body, 3, "GAINS")
+    gains_id_, count = struct.unpack_from("<HB", body)
+    _check_length(body, 3 + 12 * count, "GAINS", exact=True)
+    values = struct.unpack_from(f"<{3 * count}f", body, 3)
+    return gains_id_, tuple(tuple(values[3 * j : 3 * j + 3]) for j in range(count))  # type: ignore[misc]
 
 
 def pack_voltages(millivolts) -> bytes:

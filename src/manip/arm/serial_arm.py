@@ -15,7 +15,17 @@ import numpy as np
 import serial
 
 from manip.arm import protocol as P
-from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmLinkError, ArmRefused, ArmState, Clock, hold_model_fields
+from manip.arm.base import (
+    KEEP_GAINS,
+    KEEP_HOLD_MODEL,
+    Arm,
+    ArmLinkError,
+    ArmRefused,
+    ArmState,
+    Clock,
+    gains_fields,
+    hold_model_fields,
+)
 from manip.arm.constants import BAUD_RATE
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
@@ -43,10 +53,12 @@ class SerialArm(Arm):
         retries: int = 3,
         baudrate: int = BAUD_RATE,
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
+        gains=KEEP_GAINS,
     ):
         """``hold_model``: the gravity model the device is to hold with (an arm profile's),
         sent at connect unless the device's HELLO says it holds with it already; None: its
-        built-in one; ``"device"`` (KEEP_HOLD_MODEL): whichever it holds with."""
+        built-in one; ``"device"`` (KEEP_HOLD_MODEL): whichever it holds with. ``gains`` (n, 3):
+        the PID gains its loops are to run with, the same way (KEEP_GAINS: whichever they run with)."""
         self.port_name = port
         self.params = params or load_params("manip3")
         self.timeout = timeout
@@ -63,6 +75,7 @@ class SerialArm(Arm):
         self._epoch = 0  # the device's epoch as last read (every STATE carries it)
         self.hello: P.Hello | None = None
         self.hold_model = hold_model
+        self.gains = gains
         self.retried = 0
         self.write_timeouts = 0
         #: [s] the last round trips: a link that is slow all the time (QEMU's UART on a loaded
@@ -118,13 +131,18 @@ class SerialArm(Arm):
         self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
         self._supply = hello.supply_mv / 1000.0
         self.read_state()  # learns the epoch a first RESET or ENABLE must quote
+        # what a profile asks of the device, sent unless HELLO names it already
         if self.hold_model != KEEP_HOLD_MODEL and hello.hold_model != hold_model_fields(self.hold_model)[0]:
-            try:
-                self.set_hold_model(self.hold_model)
-            except ArmRefused as exc:
-                raise ArmRefused(
-                    f"{exc} (the arm profile's gravity model; --profile none holds with the device's own)", exc.code
-                ) from None
+            self._at_connect(self.set_hold_model, self.hold_model, "gravity model; --profile none holds with")
+        if not isinstance(self.gains, str) and hello.gains != gains_fields(self.gains)[0]:
+            self._at_connect(self.set_gains, self.gains, "gains; --profile none runs")
+
+    @staticmethod
+    def _at_connect(send, value, what: str) -> None:
+        try:
+            send(value)
+        except ArmRefused as exc:
+            raise ArmRefused(f"{exc} (the arm profile's {what} the device's own)", exc.code) from None
 
     def close(self) -> None:
         if self._port is None:
@@ -272,6 +290,11 @@ class SerialArm(Arm):
         body = P.pack_hold_model(*hold_model_fields(gravity))
         state = self._state(self._request(P.MsgType.HOLD_MODEL, body))
         self.hold_model = gravity
+        return state
+
+    def set_gains(self, gains) -> ArmState:
+        state = self._state(self._request(P.MsgType.GAINS, P.pack_gains(*gains_fields(gains))))
+        self.gains = gains
         return state
 
     def emergency_stop(self) -> ArmState:

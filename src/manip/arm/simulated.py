@@ -13,7 +13,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from manip.arm.base import KEEP_HOLD_MODEL, Arm, ArmRefused, ArmState, Clock, SimulatedClock, hold_model_fields
+from manip.arm.base import (
+    KEEP_GAINS,
+    KEEP_HOLD_MODEL,
+    Arm,
+    ArmRefused,
+    ArmState,
+    Clock,
+    SimulatedClock,
+    gains_fields,
+    hold_model_fields,
+)
 from manip.arm.device import Device, Refusal, SetpointSI
 from manip.arm.protocol import Flag, Mode
 from manip.model.dynamics.gravity import GravityModel
@@ -52,6 +62,7 @@ class SimArm(Arm):
 
     ``hold_model``: the gravity model its device is to hold with (an arm profile's), set at
     connect; None: the parameter file's; ``"device"`` (the default): left as the device has it.
+    ``gains`` (n, 3): the PID gains its device's loops are to run with, the same way.
 
     ``held``: the arm starts with its drives on, holding ``q0`` (streaming mode, idle). The
     simulated plant's Coulomb friction is smoothed, so unlike a real arm resting on its
@@ -68,6 +79,7 @@ class SimArm(Arm):
         stall_limit: float | None = None,
         held: bool = True,
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
+        gains=KEEP_GAINS,
         **device_options,
     ):
         self.params = params
@@ -83,6 +95,7 @@ class SimArm(Arm):
         self._t0 = self.clock.now()
         self._connected = False
         self.hold_model = hold_model
+        self.gains = gains
 
     @property
     def description(self) -> str:
@@ -93,6 +106,8 @@ class SimArm(Arm):
         self._connected = True
         if self.hold_model != KEEP_HOLD_MODEL:
             self.set_hold_model(self.hold_model)
+        if not isinstance(self.gains, str):
+            self.set_gains(self.gains)
 
     def close(self) -> None:
         if self._connected:
@@ -161,6 +176,12 @@ class SimArm(Arm):
         self._catch_up()
         self._check(self.device.set_hold_model(*hold_model_fields(gravity)))
         self.hold_model = gravity
+        return self._state()
+
+    def set_gains(self, gains) -> ArmState:
+        self._catch_up()
+        self._check(self.device.set_gains(*gains_fields(gains)))
+        self.gains = gains
         return self._state()
 
     def emergency_stop(self) -> ArmState:

@@ -210,7 +210,7 @@ def play(
     under ``mismatch``) or ``port``. ``profile``: the arm profile to use — ``"default"`` the
     robot's own if it has one (:func:`manip.arm.profile.choose`), a path, ``"none"`` or None
     for none, or an :class:`~manip.arm.profile.ArmProfile`."""
-    from manip.arm.profile import ArmProfile, choose, hold_model_of
+    from manip.arm.profile import ArmProfile, choose, gains_of, hold_model_of
 
     robot_model = Robot.load(robot)
     if isinstance(profile, str):
@@ -234,7 +234,11 @@ def play(
     results = []
     control = RunControl()
     hold_model = hold_model_of(profile, robot_model.params)
-    with stop_on_signals(control), open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model) as arm:
+    gains = gains_of(profile)
+    with (
+        stop_on_signals(control),
+        open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model, gains=gains) as arm,
+    ):
         for step in steps:
             if control.ended:
                 break

@@ -74,7 +74,7 @@ def run_goto(args) -> int:
     import numpy as np
 
     from manip.arm import open_arm
-    from manip.arm.profile import hold_model_of
+    from manip.arm.profile import gains_of, hold_model_of
     from manip.arm.protocol import Mode
     from manip.model import limits
     from manip.model.robot import Robot
@@ -114,6 +114,7 @@ def run_goto(args) -> int:
             realtime=not args.fast,
             mismatch=mismatch,
             hold_model=hold_model_of(profile, robot.params),
+            gains=gains_of(profile),
         ) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()

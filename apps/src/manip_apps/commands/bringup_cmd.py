@@ -34,7 +34,7 @@ def run_bringup(args) -> int:
     # measured against the file's model (hold_model None); a new simulated arm powers up with
     # its drives off, as a real one does: nothing holds it before its wiring is known
     arm: Arm = open_arm(
-        robot.params, args.port, not args.fast, mismatch=mismatch, hold_model=None, held=bool(args.port)
+        robot.params, args.port, not args.fast, mismatch=mismatch, hold_model=None, gains=None, held=bool(args.port)
     )
     if args.port:
         where = f"the arm on {args.port}"

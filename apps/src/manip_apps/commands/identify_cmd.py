@@ -38,7 +38,7 @@ def run_identify(args) -> int:
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
         from manip.arm import open_arm
-        from manip.arm.profile import hold_model_of
+        from manip.arm.profile import gains_of, hold_model_of
         from manip.sim import Mismatch
 
         mismatch = mismatch_of(args, args.port)
@@ -47,11 +47,16 @@ def run_identify(args) -> int:
         identified = profile.identified if profile else None
         hold_model = hold_model_of(profile, robot.params)
         if args.port:
-            arm, where = open_arm(params, args.port, hold_model=hold_model), f"the arm on {args.port}"
+            arm, where = (
+                open_arm(params, args.port, hold_model=hold_model, gains=gains_of(profile)),
+                f"the arm on {args.port}",
+            )
             options = RunOptions(mode=Mode.DIRECT, log_path=out, identified=identified)
         else:
             mismatch = mismatch or Mismatch()
-            arm = open_arm(params, realtime=False, mismatch=mismatch, q0=traj.q[0], hold_model=hold_model)
+            arm = open_arm(
+                params, realtime=False, mismatch=mismatch, q0=traj.q[0], hold_model=hold_model, gains=gains_of(profile)
+            )
             where = f"the simulated arm ({mismatch.describe()})"
             options = RunOptions(
                 mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0, identified=identified

@@ -269,7 +269,7 @@ def build(
     lies past PACED_STALL between two calls, :class:`~manip.arm.simulated.SimArm`), so that
     no underrun or watchdog comes of a loaded machine: for what tests the app's own logic."""
     from manip.arm import open_arm
-    from manip.arm.profile import choose, hold_model_of
+    from manip.arm.profile import choose, gains_of, hold_model_of
 
     model = Robot.load(robot)
     chosen = choose(model, profile)
@@ -280,7 +280,10 @@ def build(
     )
     hold_model = hold_model_of(chosen, model.params)
     stall_limit = PACED_STALL if paced else None
-    arm = lambda: open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model, stall_limit=stall_limit)  # noqa: E731  (built in the worker thread)
+    gains = gains_of(chosen)
+    arm = lambda: open_arm(  # noqa: E731  (built in the worker thread)
+        params, port, realtime, mismatch=mismatch, hold_model=hold_model, stall_limit=stall_limit, gains=gains
+    )
     library_folder = Path(library) if library else None
     return ManipApp(
         arm, model, Library(model.params, library_folder), connection, chosen.identified if chosen else None
