@@ -63,7 +63,11 @@ def test_no_profile_is_none_and_says_where_one_would_be(robot, config, capsys):
         ),
         (
             "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [-1, 2, 3]]}\n",
-            "Kp must be 0 to 1000",
+            "Kp must be finite and >= 0",
+        ),
+        (  # Kd 3 V s/rad on a Kp of 1 V/rad: a derivative time of 3 s, no device takes it
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [1, 2, 3]]}\n",
+            "what a device takes: of joint 1",
         ),
         (
             "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [.nan, 2, 3]]}\n",

@@ -89,6 +89,29 @@ class SetpointSI:
     u_ff: np.ndarray  #: [V]
 
 
+def gains_problem(gains: np.ndarray, built_in_kp: np.ndarray) -> str | None:
+    """What is wrong with PID gains (n, 3) [Kp V/rad, Ki V/(rad s), Kd V s/rad] for a device
+    whose built-in Kp are ``built_in_kp`` (n,), or None: each finite, 0 < Kp <= GAINS_KP_MAX x
+    the built-in, 0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S (the bounds of
+    ``manip tune``'s search, so that what it finds a device takes)."""
+    kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
+    within = (
+        (kp > 0.0)
+        & (kp <= GAINS_KP_MAX * built_in_kp)
+        & (ki >= 0.0)
+        & (ki <= kp / GAINS_TI_MIN_S)
+        & (kd >= 0.0)
+        & (kd <= kp * GAINS_TD_MAX_S)
+    )  # NaN fails too
+    if within.all():
+        return None
+    j = int(np.flatnonzero(~within)[0])
+    return (
+        f"of joint {j + 1} {np.round(gains[j], 4).tolist()}: each finite, 0 < Kp <= {GAINS_KP_MAX:g} x the "
+        f"built-in {built_in_kp[j]:g} V/rad, 0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
+    )
+
+
 class Device:
     """The arm's controller board: state machine, setpoint buffer, PID loops, safety.
 
@@ -302,23 +325,9 @@ class Device:
             return Refusal(ErrorCode.BAD_REQUEST, "GAINS id 0 is the built-in gains: it takes none")
         if len(gains) != self.n:
             return Refusal(ErrorCode.BAD_REQUEST, f"GAINS for {len(gains)} joints; the device has {self.n}")
-        kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
-        within = (
-            (kp > 0.0)
-            & (kp <= GAINS_KP_MAX * self._built_in_gains[:, 0])
-            & (ki >= 0.0)
-            & (ki <= kp / GAINS_TI_MIN_S)
-            & (kd >= 0.0)
-            & (kd <= kp * GAINS_TD_MAX_S)
-        )  # NaN fails too
-        if not within.all():
-            j = int(np.flatnonzero(~within)[0])
-            return Refusal(
-                ErrorCode.BAD_REQUEST,
-                f"GAINS of joint {j + 1} {np.round(gains[j], 4).tolist()}: each finite, 0 < Kp <= "
-                f"{GAINS_KP_MAX:g} x the built-in {self._built_in_gains[j, 0]:g} V/rad, 0 <= Ki <= Kp / "
-                f"{GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s",
-            )
+        problem = gains_problem(gains, self._built_in_gains[:, 0])
+        if problem is not None:
+            return Refusal(ErrorCode.BAD_REQUEST, f"GAINS {problem}")
         idle = self.mode == Mode.STREAMING and not self.buffer and not self._guarded()
         if self.enabled and not (self.flags & Flag.STOPPED or idle):
             return Refusal(ErrorCode.BAD_REQUEST, "GAINS only while the arm is still: held, or drives off")

@@ -36,8 +36,6 @@ if TYPE_CHECKING:
 
 SCHEMA_VERSION = 1
 GAIN_UNITS = ("V/rad", "V/(rad s)", "V s/rad")
-#: [V/rad, V/(rad s), V s/rad] what a profile's gains may be: finite, >= 0, and no more than these
-GAIN_BOUNDS = (1000.0, 1000.0, 10.0)
 #: [N m] the worst residual of an identified G(q) as the device's chain form: an identified
 #: model of the same arm fits it to rounding (1e-12); anything near this is another structure
 HOLD_MODEL_FIT_NM = 1e-6
@@ -70,13 +68,26 @@ class ArmProfile:
             gains = np.asarray(self.gains, dtype=float)
             if gains.ndim != 2 or gains.shape[1] != 3:
                 raise InputError(f"a profile's gains are (joints, 3): Kp, Ki, Kd per joint; got shape {gains.shape}")
-            for k, (bound, unit) in enumerate(zip(GAIN_BOUNDS, GAIN_UNITS)):
+            for k, unit in enumerate(GAIN_UNITS):
                 column = gains[:, k]
-                if not (np.isfinite(column).all() and (column >= 0).all() and (column <= bound).all()):
+                if not (np.isfinite(column).all() and (column >= 0).all()):
                     raise InputError(
-                        f"a profile's {('Kp', 'Ki', 'Kd')[k]} must be 0 to {bound:g} {unit}, got {column.tolist()}"
+                        f"a profile's {('Kp', 'Ki', 'Kd')[k]} must be finite and >= 0 {unit}, got {column.tolist()}"
                     )
             object.__setattr__(self, "gains", gains)
+
+    def _check_gains(self, robot: Robot) -> ArmProfile:
+        """This profile, if a device of ``robot`` takes its gains (:func:`manip.arm.device.gains_problem`)."""
+        from manip.arm.device import gains_problem
+
+        if self.gains is not None:
+            if len(self.gains) != robot.nq:
+                raise InputError(f"gains for {len(self.gains)} joints; {robot.name} has {robot.nq}")
+            built_in = np.array([j.pid.kp for j in robot.params.joints])
+            problem = gains_problem(self.gains, built_in)
+            if problem is not None:
+                raise InputError(f"a profile's gains must be what a device takes: {problem}")
+        return self
 
     # ------------------------------------------------------------------ making one
 
@@ -92,9 +103,7 @@ class ArmProfile:
         """A profile made now, of the device that answered ``hello`` (None: not known)."""
         device = None if hello is None else device_fields(hello)
         created = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
-        if gains is not None and np.asarray(gains).shape[0] != robot.nq:
-            raise InputError(f"gains for {np.asarray(gains).shape[0]} joints; {robot.name} has {robot.nq}")
-        return cls(robot.name, created, source, identified, gains, device)
+        return cls(robot.name, created, source, identified, gains, device)._check_gains(robot)
 
     # ------------------------------------------------------------------ using it
 
@@ -242,7 +251,8 @@ class ArmProfile:
                 raise top.error("device", "expected the HELLO fields as a mapping")
             device = dict(raw)
         try:
-            return cls(robot.name, top.string("created"), top.string("source"), identified, gains, device, path)
+            profile = cls(robot.name, top.string("created"), top.string("source"), identified, gains, device, path)
+            return profile._check_gains(robot)
         except InputError as exc:
             raise top.error("gains", str(exc)) from None
 
