@@ -96,6 +96,10 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
     assert found["identify"]["springs"] == ["column"] and "without a spring: column: viscous friction -" in out
     before, after = np.array(found["validate"]["before"]), np.array(found["validate"]["after"])
     assert (after < before / 5).all(), (before, after)
+    arm = found["tune"]["arm"]  # the arm the gains were tuned on: what identification found
+    assert 1.05 < arm["mass"] < 1.3 and 1.05 < arm["inertia"] < 1.3 and 1.1 < arm["friction"] < 1.5, arm
+    assert 1.2 < arm["cable_spring"] < 1.8, arm
+    assert "with the tuned gains:" in out and isinstance(found["validate"]["keep_gains"], bool)
     profile = choose(robot, None)
     assert profile is not None and profile.identified is not None and profile.device["counts_per_rev"] == [63488] * 3
 

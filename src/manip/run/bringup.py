@@ -30,6 +30,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,8 +38,12 @@ from manip.arm.base import Arm
 from manip.arm.protocol import Flag, Hello, Mode
 from manip.errors import InputError
 from manip.model.robot import Robot
+from manip.sim.plant import Mismatch
 
-STEPS = ("link", "wiring", "gravity", "identify", "validate", "profile")
+if TYPE_CHECKING:
+    from manip.model.dynamics.identified import IdentifiedModel
+
+STEPS = ("link", "wiring", "gravity", "identify", "tune", "validate", "profile")
 PULSE_TARGET = 0.05  #: [rad] the model's displacement a wiring pulse aims for
 PULSE_WINDOW = 0.1  #: [rad] a pulse ends once its joint moved this far
 PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
@@ -53,6 +58,8 @@ GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far b
 GRAVITY_WINDOW = (0.5, 2.0)  #: holding voltage over the model's: inside this, identification refines it
 EXCITATION_S = 20.0
 VALIDATION_MOVEMENT = "demo_square"
+TUNE_ITERATIONS = 60  #: simulations of the tuning step's search (manip tune's default is 250)
+FIT_RANGE = (0.3, 3.0)  #: the factors of the arm over its file the tuning step believes
 
 
 @dataclass
@@ -287,13 +294,40 @@ class Bringup:
 
         return IdentifiedModel.load(self.robot, Path(self._needs("identify")["overlay"]))
 
-    # ------------------------------------------------------------------ 5. validate
+    # ------------------------------------------------------------------ 5. tune
+
+    def _tune(self) -> Outcome:
+        """PID gains tuned in simulation (:func:`manip.analysis.tune.tune`) on the parameter
+        file's arm scaled to what identification found (:func:`fitted_mismatch`), on the
+        validation movement with the dynamic feedforward. Nothing moves; the validation step
+        then runs them on the arm and the profile keeps them only if they track better."""
+        from manip.analysis.tune import tune
+        from manip.movements.library import Library, plan
+
+        robot = self.robot
+        mismatch, lines = fitted_mismatch(robot, self._identified())
+        library = self.library or Library(robot.params)
+        trajectory = plan(library.load(VALIDATION_MOVEMENT), robot, robot.params.control.rate)
+        result = tune(robot, trajectory, "dynamic", mismatch, TUNE_ITERATIONS)
+        for j, name in enumerate(robot.joint_names):
+            old, new = result.old_gains[j], result.new_gains[j]
+            lines.append(
+                f"{name}: Kp {old[0]:.4g} -> {new[0]:.4g} V/rad, Ki {old[1]:.4g} -> {new[1]:.4g} V/(rad s), "
+                f"Kd {old[2]:.4g} -> {new[2]:.4g} V s/rad; simulated RMS {np.sqrt(result.old.mse[j]) * 1e3:.2f} -> "
+                f"{np.sqrt(result.new.mse[j]) * 1e3:.2f} mrad"
+            )
+        lines += [f"on a bound of the search: {b}" for b in result.at_bounds]
+        fitted = {k: getattr(mismatch, k) for k in ("mass", "inertia", "friction", "cable_spring", "cable_rest")}
+        return Outcome("tune", True, lines, {"gains": result.new_gains.tolist(), "arm": fitted})
+
+    # ------------------------------------------------------------------ 6. validate
 
     def _validate(self) -> Outcome:
         from manip.movements.library import Library, plan
         from manip.run.runner import Runner, RunOptions
 
         identified = self._identified()
+        tuned = np.array(self.found["tune"]["gains"]) if "tune" in self.found else None
         robot = self.robot
         library = self.library or Library(robot.params)
         trajectory = plan(library.load(VALIDATION_MOVEMENT), robot, robot.params.control.rate)
@@ -301,13 +335,20 @@ class Bringup:
         # the identified model first: a run leaves the device's hold a bias learned on the
         # model it ran with (it fades as the next run starts), which the better model should
         # not inherit from the worse
-        for label, model in (("identified", identified), ("parameter file", None)):
+        runs: list[tuple[str, IdentifiedModel | None, np.ndarray | None]] = [
+            ("identified", identified, None),
+            ("parameter file", None, None),
+        ]
+        if tuned is not None:
+            runs.insert(0, ("identified, tuned gains", identified, tuned))
+        for label, model, gains in runs:
+            self.arm.set_gains(gains)
             result = Runner(self.arm, robot, RunOptions(mode=Mode.STREAMING, identified=model)).run(trajectory)
             if not result.completed:
-                return Outcome(
-                    "validate", False, [f"{VALIDATION_MOVEMENT} with the {label}'s model stopped: {result.cause}"]
-                )
+                self.arm.set_gains(None)
+                return Outcome("validate", False, [f"{VALIDATION_MOVEMENT} with the {label} stopped: {result.cause}"])
             rms[label] = np.sqrt(result.mse) * 1e3
+        self.arm.set_gains(None)
         before, after = rms["parameter file"], rms["identified"]
         lines = [
             f"{VALIDATION_MOVEMENT}, RMS tracking [mrad]: "
@@ -319,21 +360,38 @@ class Bringup:
             lines.append(
                 "the parameter file's model tracks this arm better than the identified one: the profile keeps it"
             )
-        return Outcome("validate", True, lines, {"before": before.tolist(), "after": after.tolist(), "better": better})
+        keep_gains = False
+        if tuned is not None:
+            with_gains = rms["identified, tuned gains"]
+            keep_gains = bool(better and with_gains.sum() < after.sum())
+            lines.append(
+                "with the tuned gains: "
+                + ", ".join(f"{n} {a:.2f} -> {g:.2f}" for n, a, g in zip(robot.joint_names, after, with_gains))
+                + (" mrad: the profile keeps them" if keep_gains else " mrad: no better, the profile keeps the file's")
+            )
+        data = {"before": before.tolist(), "after": after.tolist(), "better": better, "keep_gains": keep_gains}
+        return Outcome("validate", True, lines, data)
 
     # ------------------------------------------------------------------ 6. profile
 
     def _profile(self) -> Outcome:
         from manip.arm.profile import ArmProfile
 
-        better = self._needs("validate")["better"]
-        identified = self._identified() if better else None
-        profile = ArmProfile.new(self.robot, "manip bringup", identified=identified, hello=hello_of(self.arm))
+        validated = self._needs("validate")
+        identified = self._identified() if validated["better"] else None
+        gains = np.array(self.found["tune"]["gains"]) if validated.get("keep_gains") else None
+        profile = ArmProfile.new(
+            self.robot, "manip bringup", identified=identified, gains=gains, hello=hello_of(self.arm)
+        )
         saved = profile.save(self.profile_path)
         lines = [f"wrote {saved.path}; against the parameter file:"] + [
             line.strip() for line in saved.diff(self.robot.params)
         ]
-        lines.append("PID gains: the parameter file's (`manip tune --write-profile` tunes them on the simulated arm)")
+        if gains is None:
+            lines.append("PID gains: the parameter file's")
+        else:
+            self.arm.set_gains(gains)
+            lines.append("PID gains: the tuned ones; the device now runs on them (every command sends them again)")
         hold = saved.hold_model(self.robot.params)
         if hold is not None:
             self.arm.set_hold_model(hold)
@@ -345,12 +403,49 @@ class Bringup:
         return Outcome("profile", True, lines, {"path": str(saved.path)})
 
 
+def fitted_mismatch(robot: Robot, identified) -> tuple[Mismatch, list[str]]:
+    """How the identified arm differs from its parameter file, as the simulated plant's
+    :class:`~manip.sim.plant.Mismatch` (least-squares factors, each within FIT_RANGE): the
+    mass from the gravity at sample poses, the inertia from the mass matrix there (the rotors'
+    included), the friction from the viscous and Coulomb terms, and the column's spring as
+    identified. With the lines that say so."""
+    from manip.sim.plant import Plant
+    from manip.sim.plant_kernels import ROW_COULOMB, ROW_VISCOUS
+
+    def factor(found, nominal) -> float:
+        found, nominal = np.ravel(found), np.ravel(nominal)
+        k = float(found @ nominal / (nominal @ nominal)) if nominal @ nominal > 0 else 1.0
+        return float(np.clip(k, *FIT_RANGE))
+
+    plant = Plant.build(robot.params)
+    poses = np.array(GRAVITY_POSES)
+    mass = factor(identified.gravity(poses), [robot.gravity(q) for q in poses])
+    # M(q), the rotors' inertia included: the identified one's columns are its torque at rest
+    # for a unit acceleration, less its torque at rest (gravity and springs)
+    eye, zero = np.eye(robot.nq), np.zeros(robot.nq)
+    found_m = [
+        identified.torque(np.tile(q, (robot.nq, 1)), np.zeros((robot.nq, robot.nq)), eye)
+        - identified.torque(q, zero, zero)
+        for q in poses
+    ]
+    inertia = factor(found_m, [robot.mass_matrix(q, armature=True) for q in poses])
+    friction = factor(
+        np.concatenate([identified.viscous, identified.coulomb]),
+        np.concatenate([plant.P[ROW_VISCOUS], plant.P[ROW_COULOMB]]),
+    )
+    spring = float(max(identified.stiffness[0], 0.0))
+    rest = float(-identified.spring_offset[0] / spring) if spring > 0 else 0.0
+    mismatch = Mismatch(mass=mass, inertia=inertia, friction=friction, cable_spring=spring, cable_rest=rest)
+    return mismatch, [f"the arm, as identification found it: {mismatch.describe()} (against its parameter file)"]
+
+
 STEP_TEXT = {
     "link": "the device's HELLO against the parameter file",
     "wiring": "each joint's direction and encoder scale, from a small open-loop voltage pulse",
     "gravity": "the device holds three poses; its holding voltages against the model's",
     "identify": "an excitation movement in direct mode, and the fit of the arm's dynamics to it",
-    "validate": f"{VALIDATION_MOVEMENT} with the parameter file's model and with the identified one",
+    "tune": "PID gains tuned in simulation on the arm as identified (nothing moves)",
+    "validate": f"{VALIDATION_MOVEMENT} with the parameter file's model, with the identified one, and with the tuned gains",
     "profile": "the arm profile every command then uses",
 }
 STEP_MOVES = {
@@ -359,7 +454,8 @@ STEP_MOVES = {
     f"(at most {PULSE_WINDOW:g} rad: the pulse ends there).",
     "gravity": "The arm moves to " + ", ".join(str(list(p)) for p in GRAVITY_POSES) + " rad, holding each.",
     "identify": f"The arm runs a {EXCITATION_S:g} s excitation movement across its joint ranges (direct mode).",
-    "validate": f"The arm plays {VALIDATION_MOVEMENT} twice.",
+    "tune": "",
+    "validate": f"The arm plays {VALIDATION_MOVEMENT} three times.",
     "profile": "",
 }
 
