@@ -49,6 +49,18 @@ def test_a_miswired_joint_is_refused_before_any_loop_closes_on_it(robot, config,
     assert "== gravity" not in out  # nothing more ran
 
 
+@pytest.mark.parametrize("joint, refused_at", [("shoulder", "gravity"), ("elbow", "gravity"), ("column", "identify")])
+def test_an_encoder_counting_twice_is_refused_and_named(robot, config, capsys, joint, refused_at):
+    """Issue 24 §1.2: a x2 encoder moves a pulse 1.6-2.0x the model's, inside what the wiring
+    step lets pass (a freer arm's); the gravity step (shoulder, elbow: half the holding voltage)
+    or the fit (the column carries no weight) refuses the arm, and the refusal names the
+    encoder the wiring step read as moving too far, not only the masses."""
+    assert cli.main(["bringup", "--fast", "--yes", "--encoder-scale", f"{joint}=2"]) == 1
+    out = capsys.readouterr().out
+    assert f"REFUSED at {refused_at}" in out and not default_path("manip3").exists()
+    assert f"{joint} moved" in out and "its encoder may count twice what the file says" in out, out
+
+
 def test_the_wiring_step_through_the_emulator_keeps_the_link_alive_and_ends_held(emulator, config, capsys):
     """Over a port the device runs on its own clock: between two joints' pulses the arm is in
     direct mode, and a host that stopped sending to plan the next pulse (it did, for

@@ -52,6 +52,11 @@ PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
 #: its masses and inertias read 0.38-0.45 at the shoulder and elbow, correctly wired. Outside
 #: it: an encoder decoded x1 instead of x4 (0.25, 4), or a gear forgotten
 SCALE_WINDOW = (0.3, 2.5)
+#: a measured/model pulse ratio above this is more motion than a lighter or freer arm gives
+#: (friction only takes motion away; mass x0.85 and friction x0.7 read 1.1-1.3): a joint whose
+#: encoder counts twice what the file says reads 1.6-2.0. The gravity and identify steps
+#: refuse such an arm; their refusal names it
+ENCODER_SUSPECT = 1.5
 GRAVITY_POSES = ((0.0, 0.6, -0.5), (0.0, 1.0, -0.2), (0.0, -0.6, 0.6))  #: [rad] the gravity step holds
 GRAVITY_HOLD_S = 2.5  #: [s] each is held before its voltages are read (the hold's integral has settled)
 GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far below and above
@@ -185,6 +190,11 @@ class Bringup:
                     "per revolution of the joint, as the parameter file says (lines x 4 edges x the gear "
                     "behind it): correct encoder_resolution, or the wiring"
                 )
+            elif ratio > ENCODER_SUSPECT:
+                lines.append(
+                    f"{words}: the right way, {ratio:.2f}x: more than a lighter or freer arm moves; if its encoder "
+                    "counts twice what the file says, the gravity and identify steps will refuse it"
+                )
             else:
                 lines.append(f"{words}: the right way, {ratio:.2f}x (friction explains up to {SCALE_WINDOW[1]:g}x)")
             state = arm.read_state()
@@ -197,6 +207,18 @@ class Bringup:
                 "drives off: the device's hold closes its loops on these encoders, and on a reversed one it runs away"
             )
         return Outcome("wiring", ok, lines, {"ratios": ratios})
+
+    def _suspect_encoders(self) -> list[str]:
+        """What the wiring step's pulses say of a refusal that follows: each joint that moved
+        more than ENCODER_SUSPECT x the model's."""
+        ratios = self.found.get("wiring", {}).get("ratios", [])
+        return [
+            f"{self.robot.joint_names[j]} moved {r:.2f}x the model's in the wiring step: its encoder may count twice "
+            f"what the file says ({self.robot.params.joints[j].encoder_resolution} per revolution: decoded x2, or a "
+            "gear behind it): check encoder_resolution before the masses"
+            for j, r in enumerate(ratios)
+            if r > ENCODER_SUSPECT
+        ]
 
     # ------------------------------------------------------------------ 3. gravity
 
@@ -248,6 +270,8 @@ class Bringup:
                     f"{robot.joint_names[j]} holds with {ratio[j]:.2f}x the model's voltage: the arm's weight is not "
                     "its file's (masses, centres of mass) or the drive's constants are wrong"
                 )
+        if not ok:
+            lines += self._suspect_encoders()
         return Outcome("gravity", ok, lines, {"ratios": ratios})
 
     # ------------------------------------------------------------------ 4. identify
@@ -277,7 +301,9 @@ class Bringup:
             problems = estimate.physical_problems(robot.joint_names, springs)
             lines.append("so the fit takes a spring on the column (a cable pulling it)")
         if problems:
-            return Outcome("identify", False, lines + problems + ["not physical: nothing is written"])
+            return Outcome(
+                "identify", False, lines + problems + self._suspect_encoders() + ["not physical: nothing is written"]
+            )
         model = ident.IdentifiedModel.from_estimate(robot, estimate)
         overlay = model.save(self.state_path.with_name(f"{robot.name}.identified.yaml"))
         lines.append(f"residual {estimate.residual_rms:.4f} N m rms over {estimate.samples} rows; model: {overlay}")
