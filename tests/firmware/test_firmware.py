@@ -211,3 +211,20 @@ def test_a_firmware_says_what_it_is_and_the_emulator_refuses_another_arms_label(
     assert firmware_device.serve("host", duration=0.01, robot="test_rig") == 1
     err = capsys.readouterr().err
     assert "is built for manip3 (its own identity), not test_rig" in err and "manip firmware config" in err
+
+
+def test_a_mismatched_host_build_is_built_again_when_the_firmware_changes():
+    """A host build kept for one mismatch spoke the protocol of the day it was built (the
+    bench's firmware runs met 'the device speaks protocol 4' after protocol 5): it is made
+    again, by make, whenever the firmware's sources are newer than it."""
+    import os
+
+    from manip.sim.plant import Mismatch
+
+    if not firmware_device.HOST_BINARY.is_file():
+        pytest.skip(f"{firmware_device.HOST_BINARY} is not built: run `make firmware`")
+    mismatch = Mismatch(mass=1.07)
+    binary = firmware_device.mismatched_host_binary(mismatch)
+    os.utime(binary, (0, 0))  # as if built before the core's last change
+    assert firmware_device.mismatched_host_binary(mismatch) == binary
+    assert binary.stat().st_mtime > 0 and firmware_device.identity(binary) == ("manip3", P.PROTOCOL_VERSION)

@@ -82,8 +82,8 @@ def identity(path: Path) -> tuple[str, int]:
 def mismatched_host_binary(mismatch, params=None) -> Path:
     """The host build with its simulated arm under ``mismatch`` (masses, inertias, friction,
     a cable spring: :class:`manip.sim.Mismatch`; the wiring faults are the Python
-    emulator's): plant_model.c generated for that arm and built beside the others, once per
-    mismatch (build/host-plants/<digest>/). The device's own model stays the parameter file's."""
+    emulator's): plant_model.c generated for that arm and built beside the others, a folder
+    per mismatch (build/host-plants/<digest>/), again whenever the firmware's sources change. The device's own model stays the parameter file's."""
     import hashlib
 
     from manip.arm.firmware_codegen import plant_source
@@ -94,12 +94,14 @@ def mismatched_host_binary(mismatch, params=None) -> Path:
     source = plant_source(params or load_params("manip3"), mismatch)
     folder = FIRMWARE_DIR / "build" / "host-plants" / hashlib.sha256(source.encode()).hexdigest()[:16]
     binary = folder / "manip-fw-host"
-    if binary.is_file():
-        return binary
     from manip.files import write_atomically
 
     folder.mkdir(parents=True, exist_ok=True)
-    write_atomically(folder / "plant_model.c", source)
+    plant = folder / "plant_model.c"
+    if not plant.is_file() or plant.read_text() != source:  # an unchanged plant keeps its date for make
+        write_atomically(plant, source)
+    # make every time: it rebuilds what the firmware's core changed since (a build kept for this
+    # plant alone spoke the protocol of its day), and takes a tenth of a second when nothing did
     make = [
         "make",
         "-s",
