@@ -111,7 +111,7 @@ def main() -> None:
     parser.add_argument("--stall", type=float, default=1.0, help="[s] the host reads nothing (default 1)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--qemu", action="store_true", help="the firmware under QEMU too")
-    args = parser.parse_args()
+    args, _ = parser.parse_known_args()  # run_all.py passes its own arguments on
     devices = {"python emulator": [MANIP, "emulator"], "firmware host build": [MANIP, "emulator", "--firmware", "host"]}
     if args.qemu:
         devices["firmware under QEMU"] = [MANIP, "emulator", "--firmware"]
