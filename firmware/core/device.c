@@ -572,6 +572,16 @@ static float get_f32(const uint8_t *p)
     return value;
 }
 
+/* Streaming with nothing queued, the last setpoint at rest: a stream's end, held. */
+static bool idly_holding(const struct device *d) { return d->mode == MODE_STREAMING && !guarded(d); }
+
+/* Whether the arm is still, so that its hold model or gains may change: drives off, a latched
+ * hold, or an idle streaming hold (as Device._still). */
+static bool still(const struct device *d)
+{
+    return !enabled(d) || (d->flags & FLAG_STOPPED) != 0 || idly_holding(d);
+}
+
 /* HOLD_MODEL (as Device.set_hold_model): hold and stop with the host's gravity coefficients
  * until power-up, if they are finite and near the built-in ones, and the arm is still (drives
  * off, a latched hold, or streaming idly). A hold in progress keeps its voltage: its
@@ -607,12 +617,11 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
             return ERR_BAD_REQUEST;
         }
     }
-    bool idle = d->mode == MODE_STREAMING && !guarded(d);
-    bool stopped = (d->flags & FLAG_STOPPED) != 0;
-    if (enabled(d) && !(stopped || idle)) {
+    if (!still(d)) {
         *why = "HOLD_MODEL only while the arm is still: held, or drives off";
         return ERR_BAD_REQUEST;
     }
+    bool idle = idly_holding(d), stopped = (d->flags & FLAG_STOPPED) != 0;
     memcpy(d->gravity_sin, sin_k, sizeof sin_k);
     memcpy(d->gravity_cos, cos_k, sizeof cos_k);
     d->hold_model = model_id;
@@ -662,9 +671,7 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
             return ERR_BAD_REQUEST;
         }
     }
-    bool idle = d->mode == MODE_STREAMING && !guarded(d);
-    bool stopped = (d->flags & FLAG_STOPPED) != 0;
-    if (enabled(d) && !(stopped || idle)) {
+    if (!still(d)) {
         *why = "GAINS only while the arm is still: held, or drives off";
         return ERR_BAD_REQUEST;
     }

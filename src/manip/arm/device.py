@@ -292,19 +292,27 @@ class Device:
                 f"HOLD_MODEL coefficients {np.round(given, 4).tolist()} N m: each must be finite and within "
                 f"{allowed:.3g} N m of the built-in {np.round(reference, 4).tolist()}",
             )
-        idle = self.mode == Mode.STREAMING and not self.buffer and not self._guarded()
-        if self.enabled and not (self.flags & Flag.STOPPED or idle):
+        if not self._still():
             return Refusal(ErrorCode.BAD_REQUEST, "HOLD_MODEL only while the arm is still: held, or drives off")
         self.gravity = GravityModel(self.n, built_in.joints, tuple(map(float, sin)), tuple(map(float, cos)))
         if model_id == 0:
             self.gravity = built_in
         self.hold_model = model_id & 0xFFFF
-        holding = self._hold if self.flags & Flag.STOPPED else (self._last_setpoint if idle else None)
+        holding = self._hold if self.flags & Flag.STOPPED else (self._last_setpoint if self._idly_holding() else None)
         if self.enabled and holding is not None:
             new = self.gravity_voltage(holding.q)
             self.hold_correction -= new - holding.u_ff  # the same voltage now: no step
             holding.u_ff = new
         return None
+
+    def _idly_holding(self) -> bool:
+        """Streaming with nothing queued, the last setpoint at rest: a stream's end, held."""
+        return self.mode == Mode.STREAMING and not self._guarded()
+
+    def _still(self) -> bool:
+        """Whether the arm is still, so that its hold model or gains may change: drives off, a
+        latched hold, or an idle streaming hold."""
+        return not self.enabled or bool(self.flags & Flag.STOPPED) or self._idly_holding()
 
     def _derive_hold_gains(self) -> None:
         """The holds' gains from the PID's proportional gain: ``hold_gain`` [V/(rad s)] (n,) of
@@ -328,8 +336,7 @@ class Device:
         problem = gains_problem(gains, self._built_in_gains[:, 0])
         if problem is not None:
             return Refusal(ErrorCode.BAD_REQUEST, f"GAINS {problem}")
-        idle = self.mode == Mode.STREAMING and not self.buffer and not self._guarded()
-        if self.enabled and not (self.flags & Flag.STOPPED or idle):
+        if not self._still():
             return Refusal(ErrorCode.BAD_REQUEST, "GAINS only while the arm is still: held, or drives off")
         self.pid.gains = np.ascontiguousarray(gains, dtype=float)
         self._derive_hold_gains()

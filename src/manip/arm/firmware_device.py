@@ -150,18 +150,27 @@ class FirmwareDevice:
         console: Path | None = None,
         icount: int | None = None,
         mismatch=None,
-        params=None,
+        robot: str | None = None,
     ):
-        """``mismatch``: the host build's simulated arm differs from the file so (None: not);
-        ``params``: the parameter file the firmware was generated from (default manip3)."""
+        """``mismatch``: the host build's simulated arm differs from its file so (None: not);
+        ``robot``: the arm the user expects, refused when the firmware says it is another's
+        (None: the firmware's own, its :func:`identity`)."""
         self.kind, self.path = resolve(which)
         self.robot, self.protocol = identity(self.path)
+        if robot is not None and robot != self.robot:
+            raise FirmwareError(
+                f"the firmware {self.path} is built for {self.robot} (its own identity), not {robot}: "
+                f"generate and build it for {robot} (`manip firmware config --robot {robot} --out FOLDER`, "
+                "docs/firmware.md), or leave out --robot"
+            )
         if mismatch is not None:
             if self.kind != "host":
                 raise FirmwareError(
                     "a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU"
                 )
-            self.path = mismatched_host_binary(mismatch, params)
+            from manip.model.params import load_params
+
+            self.path = mismatched_host_binary(mismatch, load_params(self.robot))
         self.console = console
         self.icount = icount
         self.process: subprocess.Popen | None = None
@@ -292,19 +301,7 @@ def serve(
     if console is None:
         console = Path(tempfile.gettempdir()) / f"manip-firmware-console-{os.getpid()}.txt"
     try:
-        built_for, _ = identity(resolve(which)[1])
-        if robot is not None and robot != built_for:
-            raise FirmwareError(
-                f"the firmware {resolve(which)[1]} is built for {built_for} (its own identity), not {robot}: "
-                f"generate and build it for {robot} (`manip firmware config --robot {robot} --out FOLDER`, "
-                "docs/firmware.md), or leave out --robot"
-            )
-        params = None
-        if mismatch is not None:
-            from manip.model.params import load_params
-
-            params = load_params(built_for)
-        device = FirmwareDevice(which, console=console, icount=icount, mismatch=mismatch, params=params)
+        device = FirmwareDevice(which, console=console, icount=icount, mismatch=mismatch, robot=robot)
     except FirmwareError as exc:
         print(f"manip emulator: {exc}", file=sys.stderr)
         return 1

@@ -328,13 +328,10 @@ class Bringup:
         validation movement with the dynamic feedforward. Nothing moves; the validation step
         then runs them on the arm and the profile keeps them only if they track better."""
         from manip.analysis.tune import tune
-        from manip.movements.library import Library, plan
 
         robot = self.robot
         mismatch, lines = fitted_mismatch(robot, self._identified())
-        library = self.library or Library(robot.params)
-        trajectory = plan(library.load(VALIDATION_MOVEMENT), robot, robot.params.control.rate)
-        result = tune(robot, trajectory, "dynamic", mismatch, TUNE_ITERATIONS)
+        result = tune(robot, self._validation_movement(), "dynamic", mismatch, TUNE_ITERATIONS)
         for j, name in enumerate(robot.joint_names):
             old, new = result.old_gains[j], result.new_gains[j]
             lines.append(
@@ -348,15 +345,20 @@ class Bringup:
 
     # ------------------------------------------------------------------ 6. validate
 
-    def _validate(self) -> Outcome:
+    def _validation_movement(self):
+        """VALIDATION_MOVEMENT's plan, from the library's (or the shipped) movements."""
         from manip.movements.library import Library, plan
+
+        library = self.library or Library(self.robot.params)
+        return plan(library.load(VALIDATION_MOVEMENT), self.robot, self.robot.params.control.rate)
+
+    def _validate(self) -> Outcome:
         from manip.run.runner import Runner, RunOptions
 
         identified = self._identified()
         tuned = np.array(self.found["tune"]["gains"]) if "tune" in self.found else None
         robot = self.robot
-        library = self.library or Library(robot.params)
-        trajectory = plan(library.load(VALIDATION_MOVEMENT), robot, robot.params.control.rate)
+        trajectory = self._validation_movement()
         rms = {}
         # the identified model first: a run leaves the device's hold a bias learned on the
         # model it ran with (it fades as the next run starts), which the better model should

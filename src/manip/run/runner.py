@@ -572,10 +572,6 @@ class Runner:
         return cycles.result(cause, final)
 
 
-_frozen_runs = 0
-_frozen_lock = threading.Lock()
-
-
 #: (position [rad], speed [rad/s]): a run's end is reached when every joint is this near its
 #: last setpoint and this slow
 SETTLED = (0.005, 0.02)
@@ -583,6 +579,10 @@ SETTLED = (0.005, 0.02)
 
 def _settled(state: ArmState, reference: np.ndarray) -> bool:
     return bool((np.abs(state.q - reference) <= SETTLED[0]).all() and (np.abs(state.dq) <= SETTLED[1]).all())
+
+
+_frozen_runs = 0
+_frozen_lock = threading.Lock()
 
 
 @contextlib.contextmanager

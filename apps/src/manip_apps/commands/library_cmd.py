@@ -81,17 +81,15 @@ def _library_action(args) -> int:
         from manip.model.robot import Robot
         from manip.movements.library import playable_problem
 
-        # reading and checking is linear in the files, ~0.3 MB/s: a count on the terminal
-        files = lib.files()
-        counter = Progress("library: reading and checking", 2 * len(files))
-        movements, problems = lib.scan(on_file=lambda _: counter.step())
+        # reading and checking are linear in the files, ~0.3 MB/s: each counted on the terminal
+        reading = Progress("library: reading", len(lib.files()))
+        movements, problems = lib.scan(on_file=lambda _: reading.step())
         robot = Robot(lib.params)
+        checking = Progress("library: checking", len(movements))
         checked = {}
         for name, m in sorted(movements.items()):
             checked[name] = playable_problem(m, robot)
-            counter.step()
-        while counter.done < counter.total:  # the files that were not read, or are shadowed
-            counter.step()
+            checking.step()
         print(f"library: {lib.folder}")
         for name, m in sorted(movements.items()):
             unplayable = checked[name]
