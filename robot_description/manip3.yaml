@@ -150,3 +150,34 @@ visual:
   tablet_x: {value: 0.21, unit: m, source: "decision (display only): the drawing tablet under demo_square"}
   tablet_height: {value: 0.27, unit: m, source: "decision (display only): the tablet plane the demos draw on"}
   tablet_size: {value: 0.2, unit: m, source: "decision (display only)"}
+
+# Collision capsules of the moving links, in each link's frame (`tool`: the tool frame at the
+# forearm's end, axes as the forearm's): a segment `from`-`to` swept by `radius`. The
+# column's post stands beside the arm's plane, so the arms may hang on the column's axis at
+# q = 0 (decision, parameters.md §13). The world (table, base, tablet) is manip3.world.yaml.
+collision:
+  - name: post
+    link: column
+    from: {value: [0.0, -0.065, 0.06], unit: m, source: "decision: the column's post, 65 mm beside the arm's plane (parameters.md §13)"}
+    to: {value: [0.0, -0.065, 0.485], unit: m, source: "decision: up to the shoulder's axis (L1)"}
+    radius: {value: 0.03, unit: m, source: "decision (parameters.md §13)"}
+  - name: shoulder_drive
+    link: column
+    from: {value: [0.0, -0.065, 0.485], unit: m, source: "decision: drive P2 on the post, along the shoulder's axis"}
+    to: {value: [0.0, -0.045, 0.485], unit: m, source: "decision (parameters.md §13)"}
+    radius: {value: 0.03, unit: m, source: "decision (parameters.md §13)"}
+  - name: upper_arm
+    link: upper_arm
+    from: {value: [0.0, 0.0, 0.0], unit: m, source: "decision: the shoulder"}
+    to: {value: [0.0, 0.0, -0.18], unit: m, source: "= -L2: the elbow"}
+    radius: {value: 0.02, unit: m, source: "decision: the arm's tube and its joints (parameters.md §13)"}
+  - name: forearm
+    link: forearm
+    from: {value: [0.0, 0.0, 0.0], unit: m, source: "decision: the elbow"}
+    to: {value: [0.0, 0.0, -0.14], unit: m, source: "decision: where the pen holder starts, 40 mm before the tool point"}
+    radius: {value: 0.02, unit: m, source: "decision (parameters.md §13)"}
+  - name: pen
+    link: tool
+    from: {value: [0.0, 0.0, 0.04], unit: m, source: "decision: the pen, 40 mm along the forearm"}
+    to: {value: [0.0, 0.0, 0.004], unit: m, source: "decision: its tip's ball ends at the tool point"}
+    radius: {value: 0.004, unit: m, source: "decision: an 8 mm pen"}

@@ -33,6 +33,7 @@ LIMITS = {
     "motor test file": 1 * MiB,
     "identified model": 1 * MiB,
     "arm profile": 1 * MiB,
+    "world file": 1 * MiB,
     "run log": 512 * MiB,
     "reference torque file": 64 * MiB,
     "generated code": 4 * MiB,  # a generated model is a few kB, a derivation ~50 kB

@@ -183,6 +183,19 @@ class VisualParams:
 
 
 @dataclass(frozen=True)
+class CollisionBody:
+    """A capsule fixed to a link: the segment ``start``-``end`` [m] in the link's frame
+    (``tool``: the tool frame at the forearm's end) swept by a sphere of ``radius`` [m];
+    ``start == end`` makes a sphere (parameters.md §13)."""
+
+    name: str
+    link: str
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
 class MovementParams:
     """A reference movement: joint poses visited in turn, rest to rest."""
 
@@ -213,6 +226,8 @@ class RobotParams:
     source_file: str
     digest: str  #: SHA-256 of the file's bytes, for caches keyed on the parameters
     provenance: Mapping[str, str] = field(repr=False, compare=False)
+    #: the links' collision capsules (empty: a robot without a collision model)
+    collision: tuple[CollisionBody, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -467,6 +482,30 @@ def _read_movements(node: Node, joints: tuple[JointParams, ...]) -> dict[str, Mo
     return movements
 
 
+def _read_collision(top: Node, links: tuple[LinkParams, ...]) -> tuple[CollisionBody, ...]:
+    """The optional ``collision`` list: capsules on the links (and ``tool``)."""
+    if "collision" not in top.data:
+        return ()
+    frames = (*(link.name for link in links), "tool")
+    bodies = []
+    names: set[str] = set()
+    for i, raw in enumerate(top.list("collision")):
+        node = top.item("collision", i, raw)
+        body = CollisionBody(
+            name=node.name("name"),
+            link=node.string("link", allowed=frames),
+            start=node.quantity("from", "m", length=3),
+            end=node.quantity("to", "m", length=3),
+            radius=node.quantity("radius", "m", positive=True),
+        )
+        node.done()
+        if body.name in names:
+            raise node.error("name", f"duplicate collision body {body.name!r}")
+        names.add(body.name)
+        bodies.append(body)
+    return tuple(bodies)
+
+
 def _named_list(top: Node, key: str, n: int, reader) -> tuple:
     items = []
     names: set[str] = set()
@@ -532,6 +571,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     control = _read_control(top.child("control"))
     visual = _read_visual(top.child("visual"))
     movements = _read_movements(top.child("movements"), joints)
+    collision = _read_collision(top, links)
     top.done()
     _check_field_widths(top, joints, control)
 
@@ -551,6 +591,7 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
         control=control,
         visual=visual,
         movements=movements,
+        collision=collision,
         source_file=str(path),
         digest=hashlib.sha256(text.encode()).hexdigest(),
         provenance=provenance,

@@ -32,6 +32,7 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
+from manip.model.collision import CollisionError, CollisionModel
 from manip.errors import TrajectoryError
 from manip.model import limits
 from manip.model.robot import Robot
@@ -246,13 +247,47 @@ class CycleRecorder:
         )
 
 
+def _refused(exc: TrajectoryError, suffix: str) -> tuple:
+    """The arguments of ``exc``'s type again, its message extended by ``suffix``."""
+    if isinstance(exc, CollisionError):
+        return (f"{exc}{suffix}", exc.hit)
+    return (f"{exc}{suffix}", exc.t, exc.joint)
+
+
 class Runner:
-    """Plays trajectories on an arm (any :class:`~manip.arm.base.Arm`)."""
+    """Plays trajectories on an arm (any :class:`~manip.arm.base.Arm`), each checked against
+    the joint limits and the arm's body and world (:mod:`manip.model.collision`) before
+    anything is sent."""
 
     def __init__(self, arm: Arm, model: Robot | None = None, options: RunOptions = RunOptions()):
         self.arm = arm
         self.model = model or Robot(arm.params)
         self.options = options
+        self.collisions = CollisionModel.of(self.model)
+        #: the last plan's ease-in went through the world's ready pose
+        self.via_ready = False
+
+    def approach(self, q_from: np.ndarray, trajectory: Trajectory) -> Trajectory:
+        """``trajectory`` eased in from pose ``q_from``: straight in joint space, or through the
+        world's ready pose when the straight way would collide; checked against the limits
+        (from a pose past one, back inside) and the collision model (from a pose too close,
+        away). Raises :class:`TrajectoryError` or :class:`CollisionError`."""
+        speed = self.options.ease_in_speed
+        plan = ease_in(q_from, trajectory, speed)
+        plan.check(self.arm.params, from_outside=True)  # an arm a stop left past a limit comes back
+        hit = self.collisions.check_trajectory(plan, coming_back=True)
+        self.via_ready = False
+        ready = self.collisions.world.ready
+        if hit is not None and ready is not None:
+            routed = ease_in(q_from, ease_in(np.array(ready), trajectory, speed), speed)
+            routed.check(self.arm.params, from_outside=True)
+            if self.collisions.check_trajectory(routed, coming_back=True) is None:
+                self.via_ready = True
+                return routed
+        if hit is not None:
+            via = " (and through the ready pose too)" if ready is not None else ""
+            raise CollisionError(f"the ease-in{via}: {hit.describe()}", hit)
+        return plan
 
     def run(
         self,
@@ -265,21 +300,19 @@ class Runner:
         opts = self.options
         try:
             trajectory.check(self.arm.params)
+            self.collisions.refuse(trajectory)
         except TrajectoryError as exc:
-            raise TrajectoryError(f"{exc}; nothing was sent: the arm has not moved", exc.t, exc.joint) from None
+            raise type(exc)(*_refused(exc, "; nothing was sent: the arm has not moved")) from None
         state = self.arm.read_state()
         if state.stopped:
             raise ArmRefused(f"the arm is stopped ({state.stop_cause}): {RESET_HINT}")
         if not np.isfinite(state.q).all():
             raise ArmRefused("the arm reports a non-finite position")
-        plan = ease_in(state.q, scaled(trajectory, opts.speed), opts.ease_in_speed)
         try:
-            plan.check(self.arm.params, from_outside=True)  # an arm a stop left past a limit comes back
+            plan = self.approach(state.q, scaled(trajectory, opts.speed))
         except TrajectoryError as exc:
-            raise TrajectoryError(
-                f"{exc} (the ease-in from where the arm is included); nothing was sent: the arm has not moved",
-                exc.t,
-                exc.joint,
+            raise type(exc)(
+                *_refused(exc, " (the ease-in from where the arm is included); nothing was sent: the arm has not moved")
             ) from None
         log = RunLog(opts.log_path, self.arm.params.joint_names)
         control = control or RunControl()

@@ -13,7 +13,7 @@ description: 'A pick-and-place cycle: above the part, down, grip, up, across, do
 via: stop
 space: joint
 waypoints:
-- q: [0.0, 0.0, 0.0]
+- q: [0.0, 1.4, -2.4]
   duration: 0.0
   dwell: 0.0
 - q: [-0.426627, 1.480911, -1.12697]
@@ -40,6 +40,6 @@ waypoints:
   duration: 1.2
   dwell: 0.0
   cartesian: [0.2, 0.12, 0.3]
-- q: [0.0, 0.0, 0.0]
+- q: [0.0, 1.4, -2.4]
   duration: 2.5
   dwell: 0.0

@@ -13,7 +13,7 @@ description: 'Raises the arm and waves: the column turns and the elbow swings, p
 via: pass
 space: joint
 waypoints:
-- q: [0.0, 0.0, 0.0]
+- q: [0.0, 1.4, -2.4]
   duration: 0.0
   dwell: 0.0
 - q: [0.0, 1.2, 0.6]
@@ -34,6 +34,6 @@ waypoints:
 - q: [0.0, 1.2, 0.6]
   duration: 1.0
   dwell: 0.0
-- q: [0.0, 0.0, 0.0]
+- q: [0.0, 1.4, -2.4]
   duration: 2.0
   dwell: 0.0

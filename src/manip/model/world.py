@@ -1,0 +1,245 @@
+"""The arm's world: the table, the tablet, the base and what a user adds, in a file they edit.
+
+A world file (``robot_description/<robot>.world.yaml`` ships the default; a user's own,
+``<config>/worlds/<robot>.yaml``, replaces it, see :func:`world_path`) lists fixed objects
+in world coordinates (parameters.md §3: z up, origin on the column's axis at table height)
+and the safety margin every body keeps from every other. Every number is a quantity
+``{value, unit, source}``, read by the parameter file's reader (units, sources, line numbers
+in its errors). Shapes:
+
+| key | what | keys [m unless said] |
+|---|---|---|
+| ``plane`` | a half-space: everything below the plane through ``point`` with upward ``normal`` | ``point`` (3), ``normal`` (3, unit 1) |
+| ``box`` | a box, turned by ``yaw`` [rad] about z | ``center`` (3), ``size`` (3), ``yaw`` (optional) |
+| ``cylinder`` | a vertical cylinder | ``center`` (x, y), ``radius``, ``bottom``, ``top`` |
+| ``sphere`` | a ball | ``center`` (3), ``radius`` |
+
+An object may be a ``drawing_surface`` with a ``depth`` [m]: the tool may touch it on
+purpose, down to that depth (a pen's give); every other body keeps the margin from it.
+
+>>> w = load_world("manip3")
+>>> w.margin, [o.name for o in w.objects]
+(0.01, ['table', 'base', 'tablet'])
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from manip.folders import config_folder
+from manip.model.params import DESCRIPTION_DIR, RobotParams
+from manip.model.schema import Node, ParameterError, read_yaml
+
+WORLD_SCHEMA_VERSION = 1
+SHAPES = ("plane", "box", "cylinder", "sphere")
+
+#: shape codes of the compiled distance kernel (:mod:`manip.model.clearance_kernel`)
+PLANE, BOX, CYLINDER, SPHERE, CAPSULE = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class WorldObject:
+    """One fixed object: its ``shape`` (one of :data:`SHAPES`) and its numbers [m, rad].
+
+    ``packed`` is the kernel's row: plane (nx, ny, nz, d) with the solid n.p <= d; box
+    (cx, cy, cz, hx, hy, hz, yaw); cylinder (cx, cy, radius, bottom, top); sphere
+    (cx, cy, cz, radius). ``depth``: how deep the tool may touch it (None: not a drawing
+    surface)."""
+
+    name: str
+    shape: str
+    packed: tuple[float, ...]
+    depth: float | None = None
+    touching: tuple[str, ...] = ()  #: links whose bodies may touch it (the base carries the column)
+
+    @property
+    def code(self) -> int:
+        return SHAPES.index(self.shape)
+
+    def contains(self, point) -> bool:
+        """Whether the point (3,) [m] lies inside (or on) the object."""
+        return bool(signed_distance(self, np.asarray(point, dtype=float)[None, :])[0] <= 0)
+
+
+@dataclass(frozen=True)
+class World:
+    """The fixed objects and the margin [m] every body keeps (the tool on a drawing
+    surface: down to its depth). ``source``: the file it was read from."""
+
+    objects: tuple[WorldObject, ...]
+    margin: float
+    source: str
+    #: [rad] (n,) a clear pose the arm passes through when the straight way from where it is
+    #: to a plan's start would collide (None: none named)
+    ready: tuple[float, ...] | None = None
+
+    def object(self, name: str) -> WorldObject:
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise KeyError(name)
+
+    @property
+    def drawing_surfaces(self) -> tuple[WorldObject, ...]:
+        return tuple(o for o in self.objects if o.depth is not None)
+
+
+def signed_distance(obj: WorldObject, points: np.ndarray) -> np.ndarray:
+    """The signed distance (M,) [m] of points (M, 3) from the object (negative inside)."""
+    p = np.asarray(points, dtype=float)
+    v = obj.packed
+    if obj.shape == "plane":
+        return p @ np.array(v[:3]) - v[3]
+    if obj.shape == "sphere":
+        return np.linalg.norm(p - np.array(v[:3]), axis=1) - v[3]
+    if obj.shape == "box":
+        c, h, yaw = np.array(v[:3]), np.array(v[3:6]), v[6]
+        cs, sn = math.cos(yaw), math.sin(yaw)
+        d = p - c
+        local = np.stack([cs * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + cs * d[:, 1], d[:, 2]], axis=1)
+        e = np.abs(local) - h
+    else:  # cylinder
+        cx, cy, r, bottom, top = v
+        radial = np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r
+        half, mid = 0.5 * (top - bottom), 0.5 * (top + bottom)
+        e = np.stack([radial, np.abs(p[:, 2] - mid) - half], axis=1)
+    return np.linalg.norm(np.maximum(e, 0.0), axis=1) + np.minimum(e.max(axis=1), 0.0)
+
+
+# --------------------------------------------------------------------------- the file
+
+
+def default_world_path(robot: str) -> Path:
+    """The world shipped beside a robot's parameter file."""
+    return DESCRIPTION_DIR / f"{robot}.world.yaml"
+
+
+def user_world_path(robot: str) -> Path:
+    """Where a user's own world for a robot lives: ``<config>/worlds/<robot>.yaml``."""
+    return config_folder() / "worlds" / f"{robot}.yaml"
+
+
+def world_path(params: RobotParams) -> Path | None:
+    """The world a robot uses: ``$MANIP_WORLD`` if set, else the user's, else the one shipped
+    beside its parameter file (None when there is none: the robot has no world)."""
+    chosen = os.environ.get("MANIP_WORLD")
+    if chosen:
+        return Path(chosen)
+    for path in (user_world_path(params.name), Path(params.source_file).with_suffix(".world.yaml")):
+        if path.is_file():
+            return path
+    return None
+
+
+def _vector(node: Node, key: str, length: int, unit: str = "m") -> tuple[float, ...]:
+    return tuple(node.quantity(key, unit, length=length))
+
+
+def _read_shape(node: Node, name: str) -> tuple[str, tuple[float, ...]]:
+    kinds = [k for k in SHAPES if k in node.data]
+    if len(kinds) != 1:
+        raise node.error(None, f"object {name!r} needs exactly one shape of {', '.join(SHAPES)}, got {kinds or 'none'}")
+    kind = kinds[0]
+    s = node.child(kind)
+    if kind == "plane":
+        point = np.array(_vector(s, "point", 3))
+        normal = np.array(_vector(s, "normal", 3, "1"))
+        size = float(np.linalg.norm(normal))
+        if size < 1e-9:
+            raise s.error("normal", "the plane's normal must not be zero")
+        normal = normal / size
+        packed: tuple[float, ...] = (*normal, float(normal @ point))
+    elif kind == "box":
+        center = _vector(s, "center", 3)
+        size3 = s.quantity("size", "m", length=3, positive=True)
+        yaw = s.quantity("yaw", "rad") if "yaw" in s.data else 0.0
+        packed = (*center, *(0.5 * x for x in size3), yaw)
+    elif kind == "cylinder":
+        cx, cy = _vector(s, "center", 2)
+        radius = s.quantity("radius", "m", positive=True)
+        bottom, top = s.quantity("bottom", "m"), s.quantity("top", "m")
+        if not top > bottom:
+            raise s.error("top", f"the top ({top} m) must lie above the bottom ({bottom} m)")
+        packed = (cx, cy, radius, bottom, top)
+    else:
+        packed = (*_vector(s, "center", 3), s.quantity("radius", "m", positive=True))
+    s.done()
+    return kind, tuple(float(x) for x in packed)
+
+
+def read_world(path: str | Path, params: RobotParams | None = None) -> World:
+    """Read and check a world file; raises :class:`ParameterError` naming the file, key and line."""
+    path = Path(path)
+    if not os.path.lexists(path):
+        raise ParameterError(path, "", "no such world file")
+    data, _ = read_yaml(path, kind="world file")
+    top = Node(data, "", str(path), {})
+    version = top.raw("schema_version")
+    if version != WORLD_SCHEMA_VERSION or isinstance(version, bool):
+        raise top.error("schema_version", f"this manip reads world schema version {WORLD_SCHEMA_VERSION}, got {version!r}")
+    robot = top.name("robot")
+    if params is not None and robot != params.name:
+        raise top.error("robot", f"this world is {robot!r}'s; the arm is {params.name!r}")
+    margin = top.quantity("margin", "m", positive=True)
+    if margin > 0.1:
+        raise top.error("margin", f"a margin of {margin} m would keep the arm from everything; at most 0.1 m")
+    ready = None
+    if "ready" in top.data:
+        n = params.n_joints if params is not None else len(top.data["ready"].get("value", ()))
+        ready = tuple(top.quantity("ready", "rad", length=n))
+        if params is not None:
+            from manip.model import limits
+
+            bad = limits.first_violation(ready, params.lower_limits, params.upper_limits)
+            if bad is not None:
+                raise top.error("ready", f"{params.joints[bad.joint].name} = {bad.value} rad is outside its limits")
+    objects = []
+    seen: set[str] = set()
+    for i, raw in enumerate(top.list("objects")):
+        node = top.item("objects", i, raw)
+        name = node.name("name")
+        if name in seen:
+            raise node.error("name", f"duplicate object {name!r}")
+        seen.add(name)
+        shape, packed = _read_shape(node, name)
+        depth = None
+        if "drawing_surface" in node.data:
+            surface = node.child("drawing_surface")
+            depth = surface.quantity("depth", "m", nonnegative=True)
+            if depth > 0.02:
+                raise surface.error("depth", f"a pen gives a few millimetres, not {depth} m; at most 0.02 m")
+            surface.done()
+        touching: tuple[str, ...] = ()
+        if "touching" in node.data:
+            links = node.list("touching")
+            known = () if params is None else (*(link.name for link in params.links), "tool")
+            for link in links:
+                if not isinstance(link, str) or (known and link not in known):
+                    raise node.error("touching", f"{link!r} is not a link of the arm; links: {', '.join(known)}")
+            touching = tuple(links)
+        node.done()
+        objects.append(WorldObject(name, shape, packed, depth, touching))
+    top.done()
+    return World(tuple(objects), margin, str(path), ready)
+
+
+def load_world(robot: str | RobotParams) -> World:
+    """The world of a robot (by name: the shipped one; by its parameters: :func:`world_path`);
+    an empty world with the default margin when it has none."""
+    if isinstance(robot, str):
+        from manip.model.params import load_params
+
+        robot = load_params(robot)
+    path = world_path(robot)
+    if path is None:
+        return World((), DEFAULT_MARGIN, "")
+    return read_world(path, robot)
+
+
+DEFAULT_MARGIN = 0.010
+"""[m] the margin of a robot without a world file."""
