@@ -154,7 +154,7 @@ visual:
 # Collision capsules of the moving links, in each link's frame (`tool`: the tool frame at the
 # forearm's end, axes as the forearm's): a segment `from`-`to` swept by `radius`. The
 # column's post stands beside the arm's plane, so the arms may hang on the column's axis at
-# q = 0 (decision, parameters.md §13). The world (table, base, tablet) is manip3.world.yaml.
+# q = 0 (decision, parameters.md §13). The world (table, base, tablet) is worlds/manip3.yaml.
 collision:
   - name: post
     link: column

@@ -15,6 +15,10 @@ static const float VOLTS_PER_NEWTON_METRE[N_JOINTS] = VOLTS_PER_NM;
 static const float GEAR[N_JOINTS] = DRIVE_GEAR, OHM_PER_K[N_JOINTS] = DRIVE_OHM_PER_K;
 static const float EMF[N_JOINTS] = DRIVE_EMF_V_S, ROTOR[N_JOINTS] = DRIVE_ROTOR_KG_M2;
 static const float VISCOUS[N_JOINTS] = DRIVE_VISCOUS, COULOMB[N_JOINTS] = DRIVE_COULOMB_NM;
+static const float ARM_LENGTH[3] = ARM_LENGTHS_M;
+static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
+static const int KEEP_OUT_SHAPE_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_SHAPE;
+static const float KEEP_OUT[KEEP_OUT_ENTRIES][7] = KEEP_OUT_ROW;
 
 #define TWO_PI 6.28318530717958647692f
 
@@ -150,14 +154,94 @@ static float past_limit(int j, float q)
     return below > above ? below : above;
 }
 
+/* ------------------------------------------------------------------ keep-outs */
+
+/* The tool point (p[0]) and the elbow (p[1]) [m] at pose q (parameters.md §3). */
+static void arm_points(const float q[N_JOINTS], float p[2][3])
+{
+    float c1 = cosf(q[0]), s1 = sinf(q[0]);
+    float upper = ARM_LENGTH[1] * sinf(q[1]);
+    float reach = upper + ARM_LENGTH[2] * sinf(q[1] + q[2]);
+    float z_elbow = ARM_LENGTH[0] - ARM_LENGTH[1] * cosf(q[1]);
+    p[0][0] = reach * c1, p[0][1] = reach * s1, p[0][2] = z_elbow - ARM_LENGTH[2] * cosf(q[1] + q[2]);
+    p[1][0] = upper * c1, p[1][1] = upper * s1, p[1][2] = z_elbow;
+}
+
+/* How deep [m] the point p lies inside keep-out k (<= 0: outside), as
+ * manip.model.keepouts.depth_inside. */
+static float depth_inside(int k, const float p[3])
+{
+    const float *v = KEEP_OUT[k];
+    float e[3];
+    int n = 3;
+    switch (KEEP_OUT_SHAPE_OF[k]) {
+    case 0: /* plane */
+        return v[3] - (v[0] * p[0] + v[1] * p[1] + v[2] * p[2]);
+    case 3: /* sphere */
+    {
+        float dx = p[0] - v[0], dy = p[1] - v[1], dz = p[2] - v[2];
+        return v[3] - sqrtf(dx * dx + dy * dy + dz * dz);
+    }
+    case 1: /* box */
+    {
+        float cs = cosf(v[6]), sn = sinf(v[6]), dx = p[0] - v[0], dy = p[1] - v[1];
+        e[0] = fabsf(cs * dx + sn * dy) - v[3];
+        e[1] = fabsf(-sn * dx + cs * dy) - v[4];
+        e[2] = fabsf(p[2] - v[2]) - v[5];
+        break;
+    }
+    default: /* vertical cylinder */
+        e[0] = hypotf(p[0] - v[0], p[1] - v[1]) - v[2];
+        e[1] = fabsf(p[2] - 0.5f * (v[3] + v[4])) - 0.5f * (v[4] - v[3]);
+        n = 2;
+    }
+    float outside = 0.0f, largest = e[0];
+    for (int i = 0; i < n; i++) {
+        float c = e[i] > 0.0f ? e[i] : 0.0f;
+        outside += c * c;
+        largest = e[i] > largest ? e[i] : largest;
+    }
+    return -(sqrtf(outside) + (largest < 0.0f ? largest : 0.0f));
+}
+
+/* How deep [m] each keep-out's point lies inside it at pose q, into depth. */
+static void keep_out_depths(const float q[N_JOINTS], float depth[KEEP_OUT_ENTRIES])
+{
+    float p[2][3];
+    arm_points(q, p);
+    for (int k = 0; k < KEEP_OUT_COUNT; k++)
+        depth[k] = depth_inside(k, p[KEEP_OUT_POINT_OF[k]]);
+}
+
 /* Drives enabled (or a hold resumed) at pose q: a joint past its limit, by up to
- * LIMIT_OVERTRAVEL_RAD, may stay there and come back inside (check_limits). */
+ * LIMIT_OVERTRAVEL_RAD, may stay there and come back inside (check_limits); a point inside
+ * a keep-out may come out of it (check_keep_outs). */
 static void allow_overtravel(struct device *d, const float q[N_JOINTS])
 {
     for (int j = 0; j < N_JOINTS; j++) {
         float past = past_limit(j, q[j]);
         d->overtravel[j] = past > 0.0f && past <= LIMIT_OVERTRAVEL_RAD ? past + LIMIT_SLACK_RAD : 0.0f;
     }
+    float depth[KEEP_OUT_ENTRIES];
+    keep_out_depths(q, depth);
+    for (int k = 0; k < KEEP_OUT_COUNT; k++)
+        d->keep_out_allowance[k] = depth[k] > 0.0f ? depth[k] + KEEP_OUT_SLACK_M : 0.0f;
+}
+
+/* A setpoint whose tool point or elbow lies inside a keep-out deeper than `previous` did (NULL:
+ * none) by more than KEEP_OUT_ROUNDING_M (as manip.arm.device._inside_keep_out). */
+static bool inside_keep_out(const struct setpoint *sp, const struct setpoint *previous)
+{
+    float depth[KEEP_OUT_ENTRIES], before[KEEP_OUT_ENTRIES];
+    keep_out_depths(sp->q, depth);
+    if (previous != NULL)
+        keep_out_depths(previous->q, before);
+    for (int k = 0; k < KEEP_OUT_COUNT; k++) {
+        float allowed = previous != NULL && before[k] > 0.0f ? before[k] : 0.0f;
+        if (depth[k] > allowed + KEEP_OUT_ROUNDING_M)
+            return true;
+    }
+    return false;
 }
 
 /* ------------------------------------------------------------------ the buffer */
@@ -544,6 +628,10 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = "a setpoint beyond a joint's position or velocity limit";
             return ERR_BAD_REQUEST;
         }
+        if (inside_keep_out(&sp, have_previous ? &previous : NULL)) {
+            *why = "a setpoint puts the tool point or the elbow inside a keep-out";
+            return ERR_BAD_REQUEST;
+        }
         const char *wrong = implausible(d, &sp, have_previous ? &previous : NULL, since_us, span_us);
         if (wrong) {
             *why = wrong;
@@ -832,6 +920,33 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
     pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
 }
 
+/* A protective stop for the tool point or the elbow inside a keep-out deeper than its
+ * allowance, or outside one it would enter before a stop now could end (at the pose `ahead`);
+ * enabled inside one, a point may rest there and come out, the allowance shrinking as it does
+ * (KEEP_OUT_SLACK_M of give) (as manip.arm.device._check_keep_outs). */
+static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
+{
+    float depth[KEEP_OUT_ENTRIES], later[KEEP_OUT_ENTRIES];
+    keep_out_depths(d->position, depth);
+    keep_out_depths(ahead, later);
+    for (int k = 0; k < KEEP_OUT_COUNT; k++) {
+        float in = depth[k] + KEEP_OUT_SLACK_M;
+        d->keep_out_allowance[k] = depth[k] > 0.0f ? (in < d->keep_out_allowance[k] ? in : d->keep_out_allowance[k]) : 0.0f;
+    }
+    for (int k = 0; k < KEEP_OUT_COUNT; k++) {
+        const char *cause = NULL;
+        if (depth[k] > d->keep_out_allowance[k])
+            cause = "keep-out: the tool point or the elbow is inside one";
+        else if (depth[k] <= 0.0f && later[k] > 0.0f)
+            cause = "keep-out: the tool point or the elbow would enter one before the arm could stop";
+        if (cause) {
+            device_protective_stop(d, cause);
+            d->flags |= FLAG_LIMIT;
+            return;
+        }
+    }
+}
+
 /* A protective stop for a joint past its position limit by more than its allowance, one
  * inside that could no longer stop before its limit at its acceleration limit, or one faster
  * than VELOCITY_MARGIN x its limit. The allowance is none, but for a joint enabled past its
@@ -839,6 +954,7 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
  * (LIMIT_SLACK_RAD of give), and not move out (as manip.arm.device._check_limits). */
 static void check_limits(struct device *d)
 {
+    float ahead[N_JOINTS]; /* where a stop now would end */
     for (int j = 0; j < N_JOINTS; j++) {
         float past = past_limit(j, d->position[j]);
         if (past > 0.0f) {
@@ -851,11 +967,11 @@ static void check_limits(struct device *d)
     for (int j = 0; j < N_JOINTS; j++) {
         float q = d->position[j], v = d->speed[j];
         float past = past_limit(j, q);
-        float ahead = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]); /* where a stop now would end */
+        ahead[j] = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]);
         const char *cause = NULL;
         if (past > d->overtravel[j])
             cause = "a joint reached its position limit";
-        else if (past <= 0.0f && (ahead < LOWER[j] || ahead > UPPER[j]))
+        else if (past <= 0.0f && (ahead[j] < LOWER[j] || ahead[j] > UPPER[j]))
             cause = "a joint would pass its position limit before it could stop";
         else if (fabsf(v) > VELOCITY_LIMIT[j] * VELOCITY_MARGIN)
             cause = "a joint moved faster than its velocity limit";
@@ -865,6 +981,7 @@ static void check_limits(struct device *d)
             return;
         }
     }
+    check_keep_outs(d, ahead);
 }
 
 static void hold_voltage(struct device *d, float u[N_JOINTS])

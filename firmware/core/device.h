@@ -77,6 +77,7 @@ struct device {
     uint16_t hold_model;                                           /* its id: 0 the built-in one */
     uint16_t gains_id; /* the PID gains' id: 0 the built-in ones, else the last GAINS's */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
+    float keep_out_allowance[KEEP_OUT_ENTRIES]; /* m a point may lie inside a keep-out (the way out) */
     uint16_t rest_filled, rest_next;
 };
 

@@ -597,6 +597,78 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
         proc.wait(timeout=10)
 
 
+def _tool_inside_tablet_pose() -> tuple[np.ndarray, np.ndarray]:
+    """A pose with the tool point 20 mm inside the tablet, and one beside the tablet at the
+    same height, both with the column turned to face them."""
+    from manip.model.kinematics import solve_ik
+
+    g = PARAMS.geometry
+    lo, hi = tuple(PARAMS.lower_limits), tuple(PARAMS.upper_limits)
+    inside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.21, 0.0, 0.25], None, "up", PARAMS.joint_names)
+    beside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.0, 0.21, 0.25], None, "up", PARAMS.joint_names)
+    return np.asarray(inside.q), np.asarray(beside.q)
+
+
+def test_a_setpoint_that_puts_the_tool_inside_the_tablet_is_refused(link):
+    """Issue 25, 3: the device keeps its own keep-outs (the world file's table, base and
+    tablet, generated into both devices): a setpoint whose tool point lies inside the tablet
+    is refused with BAD_REQUEST and nothing is queued; the same frame to a pose beside the
+    tablet, as far from the arm's pose, is taken."""
+    inside, beside = _tool_inside_tablet_pose()
+    state = link.fresh(Mode.STREAMING)
+    q0 = _q(state)
+    for target, taken in ((inside, False), (beside, True)):
+        state = link.fresh(Mode.STREAMING)
+        rows = np.array([q0, q0 + 0.5 * (target - q0), target])
+        reply = link.setpoints(state, rows, np.zeros((3, 3)), start=0.1, step=4.0)
+        if taken:
+            assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
+        else:
+            assert link.error(reply) == ErrorCode.BAD_REQUEST
+            assert link.state().buffer_level == 0
+    link.fresh(Mode.STREAMING)  # holds where the arm is: the taken frame's motion never starts
+
+
+def test_the_tool_driven_into_the_tablet_is_stopped_at_its_keep_out_and_held(device):
+    """Issue 25, 3: direct mode, the shoulder driven at 2.5 V: the stretched arm swings out
+    towards the tablet's stand, and the device's keep-out stops it before the tool is inside
+    (its braking distance checked ahead, as for the joint limits), whatever the host sends;
+    the arm holds, drives on. On a device of its own: the arm ends by the tablet."""
+    if device[0] not in REAL_TIME_DEVICES:
+        pytest.skip("seconds of 1 kHz direct-mode frames: QEMU's UART is no real-time link under load")
+    from manip.model.keepouts import depths, keep_outs
+
+    proc = _start(device[0])
+    try:
+        link = Link(proc.stdout.readline().strip())
+        start = link.fresh(Mode.DIRECT).time_us
+        while True:
+            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 2500, 0]), timeout=0.5, retries=2)
+            if reply.type == MsgType.ERROR:
+                break
+            state = P.State.unpack(reply.body)
+            if state.flags & Flag.LIMIT or (state.time_us - start) & 0xFFFFFFFF > 5_000_000:
+                break
+        state = link.state()
+        if state.flags & Flag.WATCHDOG and not state.flags & Flag.LIMIT:
+            pytest.skip("inconclusive: the host stalled and the direct-mode watchdog cut the drives first")
+        assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
+        for _ in range(300):
+            state = link.state()
+            if state.flags & Flag.STOPPED:
+                break
+            time.sleep(0.01)
+        assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
+        q = _q(state)
+        assert 0.2 < q[1] < 0.6  # stopped on the way out, not at a joint limit
+        deepest = depths(keep_outs(PARAMS), PARAMS.geometry, q).max()
+        assert deepest < 0.005, deepest  # the tool is at most 5 mm inside the tablet's stand
+        link.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+
+
 def test_voltages_are_clamped_to_the_supply(link, device):
     if device[0] not in REAL_TIME_DEVICES:
         pytest.skip("direct mode at the host's pace: QEMU's UART is no real-time link under load")

@@ -37,7 +37,29 @@ def test_demos_are_shipped_and_plan_within_the_limits(robot, lib):
     for m in movements.values():
         plan(m, robot).check(robot.params)
     draw = plan(movements["demo_square"], robot)
-    assert np.abs(robot.fk(draw.q)[:, 2] - 0.27).max() < 1e-9  # the pen stays on the tablet
+    z = robot.fk(draw.q)[:, 2]
+    drawing = (draw.t >= 1.3) & (draw.t <= draw.duration - 1.0)  # after hovering and lowering, before lifting
+    assert np.abs(z[drawing] - 0.27).max() < 1e-9  # the pen stays on the tablet
+    assert np.abs(z[[0, -1]] - 0.30).max() < 1e-9  # and hovers 30 mm above it before and after
+
+
+def test_the_demos_pass_the_collision_check_from_the_hanging_pose_and_from_ready(robot, lib):
+    from manip.model.collision import CollisionModel
+    from manip.run.runner import RunOptions
+    from manip.run.timeline import ease_in
+
+    model = CollisionModel.of(robot)
+    speed = RunOptions().ease_in_speed
+    for name in ("demo_square", "demo_pick_place", "demo_wave"):
+        trajectory = plan(lib.load(name), robot)
+        assert model.check_trajectory(trajectory) is None, name
+        via_ready = ease_in(np.zeros(3), ease_in(np.array(model.world.ready), trajectory, speed), speed)
+        assert model.check_trajectory(via_ready, coming_back=True) is None, name
+    # the pen touches the tablet on purpose while drawing, within the pen's give
+    square_plan = plan(lib.load("demo_square"), robot)
+    d = model.distances(square_plan.q)
+    pen_tablet = model.pairs.index(next(p for p in model.pairs if str(p) == "pen and tablet"))
+    assert -0.003 <= d[:, pen_tablet].min() < 0.0005
 
 
 def test_save_load_round_trip_and_management(robot, lib, tmp_path):

@@ -39,6 +39,13 @@ LIMIT_OVERTRAVEL = 0.1
 #: [rad] what a hold may give outward there (a hold on a plant 15 % heavier than its model
 #: sags 10-16 mrad: bench/bench_safety.py holds)
 LIMIT_SLACK = 0.02
+#: [m] a keep-out's give (manip.model.keepouts): drives enabled with the tool point or the
+#: elbow inside one may come out, never more than this deeper than the farthest-out point
+#: they reached
+KEEP_OUT_SLACK = 0.002
+#: [m] how much deeper into a keep-out than the setpoint before it a setpoint may lie (a
+#: pose rounded to encoder counts: 1 count is 36 um at manip3's full reach)
+KEEP_OUT_ROUNDING = 1e-4
 # A hold (a latched stop's, or a streaming device's with nothing queued) must not sag on an
 # arm heavier or lighter than its model: the plant's friction creeps like a damping of
 # tens of N m s/rad at hold speeds, so the PID's own gains (Table 19) settle a residual

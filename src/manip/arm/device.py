@@ -48,6 +48,8 @@ from manip.arm.constants import (
     HOLD_MODEL_CHANGE,
     HOLD_RAMP_S,
     HOLD_STIFFENING,
+    KEEP_OUT_ROUNDING,
+    KEEP_OUT_SLACK,
     LIMIT_OVERTRAVEL,
     LIMIT_SLACK,
     REST_MOTION,
@@ -65,6 +67,7 @@ from manip.arm.protocol import ErrorCode, Flag, Mode
 from manip.control import pid_kernel
 from manip.control.controllers import PID
 from manip.errors import InputError
+from manip.model import keepouts
 from manip.model.drive import Drive
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
@@ -179,6 +182,10 @@ class Device:
         self._rest_window: deque[np.ndarray] = deque(maxlen=REST_WINDOW)
         self._speed = np.zeros(self.n)
         self._overtravel = np.zeros(self.n)  #: [rad] how far past its limit each joint may be (_check_limits)
+        #: the keep-outs of the tool point and the elbow (manip.model.keepouts), and how deep
+        #: [m] (K,) each point may lie inside each (enabled inside one: the way out)
+        self.keep_outs = keepouts.keep_outs(params)
+        self._keep_out_allowance = np.zeros(len(self.keep_outs))
         self._previous = self._reading(np.zeros(self.n, dtype=np.int64) if counts is None else counts)
 
     # ------------------------------------------------------------------ time and state
@@ -533,7 +540,11 @@ class Device:
                 return Refusal(
                     ErrorCode.BAD_REQUEST, f"setpoint times must increase (got {sp.t:.6f} s after {last_t:.6f} s)"
                 )
-            refusal = self._outside_limits(sp, previous) or self._implausible(sp, previous, since, span)
+            refusal = (
+                self._outside_limits(sp, previous)
+                or self._inside_keep_out(sp, previous)
+                or self._implausible(sp, previous, since, span)
+            )
             if refusal:
                 return refusal
             last_t, previous, since, span = sp.t, sp, sp.t, self.dt
@@ -565,6 +576,29 @@ class Device:
                 + (" (or no farther out than the arm is)" if previous is not None and allowed[j] > slack[j] else ""),
             )
         return None
+
+    def _keep_out_depths(self, q: np.ndarray) -> np.ndarray:
+        """[m] (K,) how deep the tool point and the elbow lie in each keep-out at pose q."""
+        if not self.keep_outs:
+            return np.zeros(0)
+        return keepouts.depths(self.keep_outs, self.params.geometry, q)
+
+    def _inside_keep_out(self, sp: SetpointSI, previous: SetpointSI | None) -> Refusal | None:
+        """A setpoint whose tool point or elbow lies inside a keep-out, deeper than
+        ``previous`` (the setpoint before it, or the reference followed now) did by more
+        than KEEP_OUT_ROUNDING: an arm a stop left inside one may be brought out."""
+        if not self.keep_outs:
+            return None
+        before = np.zeros(len(self.keep_outs)) if previous is None else self._keep_out_depths(previous.q)
+        depth = self._keep_out_depths(sp.q)
+        bad = depth > np.maximum(before, 0.0) + KEEP_OUT_ROUNDING
+        if not bad.any():
+            return None
+        k = int(np.argmax(bad))
+        return Refusal(
+            ErrorCode.BAD_REQUEST,
+            f"setpoint at t = {sp.t:.3f} s: the {self.keep_outs[k].name}: {depth[k] * 1000:.1f} mm inside it",
+        )
 
     def _past_limits(self, q: np.ndarray) -> np.ndarray:
         """How far (n,) [rad] each joint of pose q lies past its position limit (<= 0: inside)."""
@@ -840,6 +874,7 @@ class Device:
         braking = (past <= 0) & ((ahead < self.lower) | (ahead > self.upper))
         fast = np.abs(speed) > self.velocity_limits * VELOCITY_MARGIN
         if not (beyond | braking | fast).any():
+            self._check_keep_outs(reading, ahead)
             return
         j = int(np.argmax(beyond | braking | fast))
         name, allowed = self.params.joints[j].name, f"allowed [{self.lower[j]:g}, {self.upper[j]:g}]"
@@ -852,11 +887,39 @@ class Device:
         self.protective_stop(cause)
         self.flags |= Flag.LIMIT
 
+    def _check_keep_outs(self, reading: np.ndarray, ahead: np.ndarray) -> None:
+        """A protective stop for the tool point or the elbow inside a keep-out deeper than
+        its allowance, or outside one it would enter before a stop now could end (at the
+        pose ``ahead``): in every mode, whatever the host commands. Enabled inside one, a
+        point may rest there and come out, the allowance shrinking as it does
+        (KEEP_OUT_SLACK of give), and not go deeper."""
+        if not self.keep_outs:
+            return
+        depth = self._keep_out_depths(reading)
+        self._keep_out_allowance = np.where(
+            depth > 0, np.minimum(self._keep_out_allowance, depth + KEEP_OUT_SLACK), 0.0
+        )
+        beyond = depth > self._keep_out_allowance
+        entering = (depth <= 0) & (self._keep_out_depths(ahead) > 0)
+        if not (beyond | entering).any():
+            return
+        k = int(np.argmax(beyond | entering))
+        name = self.keep_outs[k].name
+        if beyond[k]:
+            cause = f"keep-out: the {name}, {depth[k] * 1000:.1f} mm inside it"
+        else:
+            cause = f"keep-out: the {name} would be entered before the arm could stop"
+        self.protective_stop(cause)
+        self.flags |= Flag.LIMIT
+
     def _allow_overtravel(self, q: np.ndarray) -> None:
         """Drives enabled (or a hold resumed) at pose q [rad]: a joint past its limit, by up to
-        LIMIT_OVERTRAVEL, may stay there and come back inside (:meth:`_check_limits`)."""
+        LIMIT_OVERTRAVEL, may stay there and come back inside (:meth:`_check_limits`); a
+        point inside a keep-out may come out of it (:meth:`_check_keep_outs`)."""
         past = self._past_limits(q)
         self._overtravel = np.where((past > 0) & (past <= LIMIT_OVERTRAVEL), past + LIMIT_SLACK, 0.0)
+        depth = self._keep_out_depths(q)
+        self._keep_out_allowance = np.where(depth > 0, depth + KEEP_OUT_SLACK, 0.0)
 
     def _stopping_voltage(self, reading: np.ndarray) -> np.ndarray:
         """Track a deceleration to rest at the acceleration limits, hold its end until the arm

@@ -102,6 +102,41 @@ def protocol_header() -> str:
     return "\n".join(lines)
 
 
+def _keep_out_lines(params: RobotParams) -> list[str]:
+    """The keep-outs of the tool point and the elbow (manip.model.keepouts), from the world
+    shipped beside the parameter file."""
+    from manip.model.keepouts import elbow_radius, keep_outs
+    from manip.model.params import ArmGeometry
+    from manip.model.world import load_world, shipped_world_path
+
+    world = load_world(params, shipped=True)
+    found = keep_outs(params, world)
+    g = params.geometry
+    lengths = (g.L1, g.L2, g.L3) if isinstance(g, ArmGeometry) else (0.0, 0.0, 0.0)
+    rows = found or ()
+    source = shipped_world_path(params).name if world.source else "no world"
+    lines = [
+        f"/* keep-outs of the tool point (0) and the elbow (1), from worlds/{source} grown by the",
+        f" * elbow's radius {elbow_radius(params)!r} m (manip.model.keepouts); shapes: 0 plane (nx ny nz d: the",
+        " * solid n.p <= d), 1 box (cx cy cz hx hy hz yaw), 2 vertical cylinder (cx cy r bottom top),",
+        " * 3 sphere (cx cy cz r) */",
+        f"#define ARM_LENGTHS_M {_floats(lengths)} /* L1, L2, L3 (Table 12) */",
+        f"#define KEEP_OUT_SLACK_M {_float(K.KEEP_OUT_SLACK)}",
+        f"#define KEEP_OUT_ROUNDING_M {_float(K.KEEP_OUT_ROUNDING)}",
+        f"#define KEEP_OUT_COUNT {len(rows)}",
+        f"#define KEEP_OUT_ENTRIES {max(len(rows), 1)} /* the arrays' length (C has no empty ones) */",
+    ]
+    if not rows:  # one unused entry
+        return lines + ["#define KEEP_OUT_POINT {0}", "#define KEEP_OUT_SHAPE {0}", "#define KEEP_OUT_ROW {{0.0f}}"]
+    names = ", ".join(k.name for k in rows)
+    return lines + [
+        f"/* {names} */",
+        "#define KEEP_OUT_POINT {" + ", ".join(str(k.point) for k in rows) + "}",
+        "#define KEEP_OUT_SHAPE {" + ", ".join(str(k.code) for k in rows) + "}",
+        "#define KEEP_OUT_ROW {" + ", ".join(_floats((*k.packed, *(0.0,) * (7 - len(k.packed)))) for k in rows) + "}",
+    ]
+
+
 def config_header(params: RobotParams) -> str:
     """The text of ``manip_config.h`` for ``params``."""
     rate = params.control.rate
@@ -177,6 +212,8 @@ def config_header(params: RobotParams) -> str:
         f"#define DRIVE_ROTOR_KG_M2 {_floats(d.rotor_inertia for d in drives)}",
         f"#define DRIVE_VISCOUS {_floats(d.viscous for d in drives)}",
         f"#define DRIVE_COULOMB_NM {_floats(d.coulomb for d in drives)}",
+        "",
+        *_keep_out_lines(params),
         "",
         "#endif",
         "",

@@ -62,19 +62,22 @@ class Hit:
     distance: float
     q: np.ndarray
 
+    @property
+    def gap(self) -> str:
+        """The pair and how close they are, in words."""
+        if self.distance < 0:
+            return f"{self.pair} overlap by {-self.distance * 1000:.1f} mm"
+        return f"{self.pair} {self.distance * 1000:.1f} mm apart"
+
     def describe(self) -> str:
         where = f"t = {self.t:.3f} s into the plan" if math.isfinite(self.t) else "the pose"
-        if self.distance < 0:
-            gap = f"overlap by {-self.distance * 1000:.1f} mm"
-        else:
-            gap = f"{self.distance * 1000:.1f} mm apart"
         keep = (
             f"may touch down to {-self.pair.allowed * 1000:.1f} mm"
             if self.pair.allowed <= 0
             else f"must keep {self.pair.allowed * 1000:.0f} mm"
         )
         q = ", ".join(f"{v:+.3f}" for v in self.q)
-        return f"collision at {where}: {self.pair} {gap} ({keep}); q = ({q}) rad"
+        return f"collision at {where}: {self.gap} ({keep}); q = ({q}) rad"
 
 
 class CollisionError(TrajectoryError):

@@ -1,6 +1,6 @@
 """The arm's world: the table, the tablet, the base and what a user adds, in a file they edit.
 
-A world file (``robot_description/<robot>.world.yaml`` ships the default; a user's own,
+A world file (``robot_description/worlds/<robot>.yaml`` ships the default; a user's own,
 ``<config>/worlds/<robot>.yaml``, replaces it, see :func:`world_path`) lists fixed objects
 in world coordinates (parameters.md §3: z up, origin on the column's axis at table height)
 and the safety margin every body keeps from every other. Every number is a quantity
@@ -116,12 +116,18 @@ def signed_distance(obj: WorldObject, points: np.ndarray) -> np.ndarray:
 
 def default_world_path(robot: str) -> Path:
     """The world shipped beside a robot's parameter file."""
-    return DESCRIPTION_DIR / f"{robot}.world.yaml"
+    return DESCRIPTION_DIR / "worlds" / f"{robot}.yaml"
 
 
 def user_world_path(robot: str) -> Path:
     """Where a user's own world for a robot lives: ``<config>/worlds/<robot>.yaml``."""
     return config_folder() / "worlds" / f"{robot}.yaml"
+
+
+def shipped_world_path(params: RobotParams) -> Path:
+    """The world beside a robot's parameter file: ``<its folder>/worlds/<its stem>.yaml``."""
+    source = Path(params.source_file)
+    return source.parent / "worlds" / f"{source.stem}.yaml"
 
 
 def world_path(params: RobotParams) -> Path | None:
@@ -130,7 +136,7 @@ def world_path(params: RobotParams) -> Path | None:
     chosen = os.environ.get("MANIP_WORLD")
     if chosen:
         return Path(chosen)
-    for path in (user_world_path(params.name), Path(params.source_file).with_suffix(".world.yaml")):
+    for path in (user_world_path(params.name), shipped_world_path(params)):
         if path.is_file():
             return path
     return None
@@ -228,14 +234,17 @@ def read_world(path: str | Path, params: RobotParams | None = None) -> World:
     return World(tuple(objects), margin, str(path), ready)
 
 
-def load_world(robot: str | RobotParams) -> World:
-    """The world of a robot (by name: the shipped one; by its parameters: :func:`world_path`);
-    an empty world with the default margin when it has none."""
+def load_world(robot: str | RobotParams, shipped: bool = False) -> World:
+    """The world of a robot (by name, or by its parameters): :func:`world_path`'s, or with
+    ``shipped`` the one beside its parameter file (a firmware's, whatever the user's
+    configuration); an empty world with the default margin when it has none."""
     if isinstance(robot, str):
         from manip.model.params import load_params
 
         robot = load_params(robot)
-    path = world_path(robot)
+    path = shipped_world_path(robot) if shipped else world_path(robot)
+    if path is not None and shipped and not path.is_file():
+        path = None
     if path is None:
         return World((), DEFAULT_MARGIN, "")
     return read_world(path, robot)

@@ -4,6 +4,9 @@
   z through the IK (a straight tool line). Every jog is a short movement through the
   runner, capped at the teaching speed (default 250 mm/s at the tool point, as
   industrial reduced-speed teaching).
+- Every jog stops at the collision model's margin (:mod:`manip.model.collision`): it is cut
+  short where a body would come closer to another or to the world than it may, and
+  :attr:`Teacher.note` says which bodies are close; capturing a pose in collision is refused.
 - Capture the present pose as a waypoint.
 - Record the encoder signals while the arm moves (by jogging, or by hand in free-drive),
   filter them (zero-phase low-pass: the thesis had to filter its encoder signals) and
@@ -24,6 +27,7 @@ import numpy as np
 from manip.arm.base import Arm, ArmState
 from manip.arm.protocol import Mode
 from manip.errors import InputError
+from manip.model.collision import CollisionModel, Hit
 from manip.model.robot import Robot
 from manip.motion.cartesian import Line, cartesian_trajectory
 from manip.motion.trajectory import Segment, Trajectory, quintic_coefficients
@@ -130,6 +134,21 @@ def thin(path: RecordedPath, tolerance: float = 0.01) -> list[Waypoint]:
     return waypoints
 
 
+def clear_part(model: CollisionModel, q_from, q_to) -> tuple[float, Hit | None]:
+    """How far (0..1) along the straight joint-space line from q_from to q_to the arm stays
+    clear, and the hit that ends it (None: clear all the way). The line is sampled so that
+    no point moves more than a quarter of the margin from one sample to the next, and the
+    part kept ends one sample before the first that is too close."""
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    reach = float(np.max(np.abs(q_to - q_from)) * model.speed / float(model.params.velocity_limits.min()))
+    n = max(2, int(math.ceil(reach / (0.25 * model.margin))) + 1)
+    s = np.linspace(0.0, 1.0, n)
+    hit = model.first_hit(q_from + s[:, None] * (q_to - q_from), coming_back=True)
+    if hit is None:
+        return 1.0, None
+    return float(s[max(hit.index - 1, 0)]), hit
+
+
 class Teacher:
     """Teaching session on one arm: jogs, waypoints, recordings."""
 
@@ -153,6 +172,9 @@ class Teacher:
         )
         self.waypoints: list[Waypoint] = []
         self.recording: Recording | None = None
+        self.collisions = CollisionModel.of(robot)
+        #: what cut the last jog short ("forearm and tablet 10.1 mm apart ..."), or None
+        self.note: str | None = None
         self.control = RunControl()
         #: sees every cycle of every jog, ``on_cycle(state, q_ref)`` (a screen's live status)
         self.on_cycle: Callable[[ArmState, np.ndarray], None] | None = None
@@ -173,41 +195,76 @@ class Teacher:
 
         return Runner(self.arm, self.robot, self.options).run(traj, on_cycle=on_cycle, control=self.control)
 
+    def _joint_jog(self, q: np.ndarray, target: np.ndarray) -> RunResult:
+        """A joint jog from q to target, cut short at the collision model's margin."""
+        part, hit = clear_part(self.collisions, q, target)
+        self.note = None
+        if hit is not None:
+            self.note = f"stopped at the margin: a step farther, {hit.gap}"
+            target = q + part * (target - q)
+            if part == 0.0 or np.abs(target - q).max() < 1e-6:
+                return _no_move(self.arm, self.note)
+        return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
+
     def jog_joint(self, joint: int, step: float) -> RunResult:
-        """Move one joint by ``step`` [rad] (clipped to its limits)."""
+        """Move one joint by ``step`` [rad] (clipped to its limits and to the collision margin)."""
         q = self.arm.read_state().q
         target = q.copy()
         p = self.robot.params
         target[joint] = float(np.clip(q[joint] + step, p.lower_limits[joint], p.upper_limits[joint]))
-        return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
+        return self._joint_jog(q, target)
 
     def jog_joint_continuous(self, joint: int, direction: int) -> RunResult:
-        """Move one joint towards its limit at teaching speed until :meth:`stop` (or the limit)."""
+        """Move one joint towards its limit at teaching speed until :meth:`stop` (or the
+        limit, or the collision margin)."""
         p = self.robot.params
         q = self.arm.read_state().q
         target = q.copy()
         short = JOG_STOPS_SHORT_OF_LIMIT
         target[joint] = p.upper_limits[joint] - short if direction > 0 else p.lower_limits[joint] + short
-        return self._run(joint_move(q, target, self.robot, self.tool_speed, self.rate))
+        return self._joint_jog(q, target)
 
     def jog_tool(self, axis: int, step: float) -> RunResult:
-        """Move the tool point by ``step`` [m] along base axis 0, 1 or 2 (x, y, z), straight."""
+        """Move the tool point by ``step`` [m] along base axis 0, 1 or 2 (x, y, z), straight;
+        cut short at the collision model's margin."""
         q = self.arm.read_state().q
         start = self.robot.fk(q)
         end = start.copy()
         end[axis] += step
-        line = Line(start, end)
-        duration = max(0.2, 1.875 * abs(step) / self.tool_speed)
-        make = lambda T: cartesian_trajectory(self.robot, line, T, self.rate, q_start=q)  # noqa: E731
-        return self._run(within_limits(make, duration, self.robot, self.tool_speed))
+        self.note = None
+
+        def plan(stop):
+            line = Line(start, stop)
+            duration = max(0.2, 1.875 * float(np.linalg.norm(stop - start)) / self.tool_speed)
+            make = lambda T: cartesian_trajectory(self.robot, line, T, self.rate, q_start=q)  # noqa: E731
+            return within_limits(make, duration, self.robot, self.tool_speed)
+
+        traj = plan(end)
+        hit = self.collisions.check_trajectory(traj, coming_back=True)
+        if hit is not None:
+            self.note = f"stopped at the margin: a step farther, {hit.gap}"
+            clear = traj.q[max(self._index_at(traj, hit.t) - 1, 0)]
+            end = self.robot.fk(clear)
+            if float(np.linalg.norm(end - start)) < 1e-5:
+                return _no_move(self.arm, self.note)
+            traj = plan(end)
+        return self._run(traj)
+
+    @staticmethod
+    def _index_at(traj: Trajectory, t: float) -> int:
+        """The last of the trajectory's samples at or before t [s]."""
+        return int(np.searchsorted(traj.t, t, side="right")) - 1
 
     def stop(self) -> None:
         """End a continuous jog (decelerates along the path)."""
         self.control.stop("jog stopped")
 
     def capture(self, dwell: float = 0.0) -> Waypoint:
-        """The present pose as a waypoint; its duration keeps the tool under the teaching speed."""
+        """The present pose as a waypoint; its duration keeps the tool under the teaching speed.
+        A pose closer to the arm's body or its world than the margin is refused
+        (:class:`~manip.model.collision.CollisionError`)."""
         q = self.arm.read_state().q
+        self.collisions.refuse_pose(q, "the waypoint is not captured")
         if not self.waypoints:
             duration = 0.0
         else:  # from the last waypoint kept (a dropped one no longer counts)
@@ -240,8 +297,24 @@ class Teacher:
         )
 
 
+def _no_move(arm: Arm, cause: str) -> RunResult:
+    """The result of a jog that could not move at all (the arm already at the margin)."""
+    state = arm.read_state()
+    empty = np.empty((0, arm.params.n_joints))
+    return RunResult(True, "", None, np.empty(0), empty, empty, empty, [], 0, state)
+
+
+#: [Hz] how often free-drive reports the nearest pair
+CLEARANCE_RATE = 20.0
+
+
 def free_drive(
-    arm: Arm, robot: Robot, control: RunControl, on_cycle=None, duration: float = math.inf
+    arm: Arm,
+    robot: Robot,
+    control: RunControl,
+    on_cycle=None,
+    duration: float = math.inf,
+    on_clearance: Callable[[str, float, bool], None] | None = None,
 ) -> list[ArmState]:
     """Free-drive until ``control`` stops it: the device carries the arm's weight itself (its
     gravity model, Mode.FREE_DRIVE) and a hand guides the arm; at the end the device holds
@@ -257,6 +330,8 @@ def free_drive(
     start = clock.now()
     states = []
     k = 0
+    every = max(1, round(arm.params.control.rate / CLEARANCE_RATE))
+    model = CollisionModel.of(robot) if on_clearance is not None else None
     while not control.ended and clock.now() - start < duration:
         state = arm.read_state()
         if state.stopped:
@@ -264,6 +339,11 @@ def free_drive(
         states.append(state)
         if on_cycle is not None:
             on_cycle(state)
+        if model is not None and on_clearance is not None and k % every == 0:
+            nearest = model.closest(state.q)
+            if nearest is not None:
+                pair, distance = nearest
+                on_clearance(str(pair), distance, distance < pair.allowed)
         k += 1
         clock.sleep_until(start + k * dt)
     if control.estop:

@@ -300,7 +300,7 @@ class Runner:
         opts = self.options
         try:
             trajectory.check(self.arm.params)
-            self.collisions.refuse(trajectory)
+            self.collisions.refuse(trajectory, coming_back=True)  # the ease-in is checked from the arm's pose
         except TrajectoryError as exc:
             raise type(exc)(*_refused(exc, "; nothing was sent: the arm has not moved")) from None
         state = self.arm.read_state()

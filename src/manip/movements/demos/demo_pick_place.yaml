@@ -9,37 +9,37 @@ units:
   length: m
 created: '2026-12-12T00:00:00+00:00'
 taught: demo
-description: 'A pick-and-place cycle: above the part, down, grip, up, across, down, release, up, home.'
+description: 'A pick-and-place cycle: from the ready pose above a part beside the tablet, down, grip, up, across the tablet, down, release, up, back to the ready pose.'
 via: stop
 space: joint
 waypoints:
 - q: [0.0, 1.4, -2.4]
   duration: 0.0
   dwell: 0.0
-- q: [-0.426627, 1.480911, -1.12697]
+- q: [-0.610726, 1.47551, -1.106363]
   duration: 2.5
   dwell: 0.0
-  cartesian: [0.22, -0.1, 0.3]
-- q: [-0.426627, 1.076574, -0.596074]
+  cartesian: [0.2, -0.14, 0.3]
+- q: [-0.610726, 1.06474, -0.562237]
   duration: 1.2
   dwell: 0.6
-  cartesian: [0.22, -0.1, 0.24]
-- q: [-0.426627, 1.480911, -1.12697]
+  cartesian: [0.2, -0.14, 0.24]
+- q: [-0.610726, 1.47551, -1.106363]
   duration: 1.2
   dwell: 0.0
-  cartesian: [0.22, -0.1, 0.3]
-- q: [0.54042, 1.497374, -1.194294]
+  cartesian: [0.2, -0.14, 0.3]
+- q: [0.610726, 1.47551, -1.106363]
   duration: 2.5
   dwell: 0.0
-  cartesian: [0.2, 0.12, 0.3]
-- q: [0.54042, 1.110051, -0.698484]
+  cartesian: [0.2, 0.14, 0.3]
+- q: [0.610726, 1.06474, -0.562237]
   duration: 1.2
   dwell: 0.6
-  cartesian: [0.2, 0.12, 0.24]
-- q: [0.54042, 1.497374, -1.194294]
+  cartesian: [0.2, 0.14, 0.24]
+- q: [0.610726, 1.47551, -1.106363]
   duration: 1.2
   dwell: 0.0
-  cartesian: [0.2, 0.12, 0.3]
+  cartesian: [0.2, 0.14, 0.3]
 - q: [0.0, 1.4, -2.4]
   duration: 2.5
   dwell: 0.0

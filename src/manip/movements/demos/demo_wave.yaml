@@ -9,29 +9,29 @@ units:
   length: m
 created: '2026-12-12T00:00:00+00:00'
 taught: demo
-description: 'Raises the arm and waves: the column turns and the elbow swings, passing through the via points.'
+description: 'From the ready pose, turns away from the tablet, raises the forearm and waves: the column turns and the elbow swings, passing through the via points.'
 via: pass
 space: joint
 waypoints:
 - q: [0.0, 1.4, -2.4]
   duration: 0.0
   dwell: 0.0
-- q: [0.0, 1.2, 0.6]
+- q: [2.2, 1.2, 0.6]
   duration: 2.0
   dwell: 0.0
-- q: [0.4, 1.2, 1.1]
+- q: [2.6, 1.2, 1.1]
   duration: 1.0
   dwell: 0.0
-- q: [-0.4, 1.2, 0.3]
+- q: [1.8, 1.2, 0.3]
   duration: 1.2
   dwell: 0.0
-- q: [0.4, 1.2, 1.1]
+- q: [2.6, 1.2, 1.1]
   duration: 1.2
   dwell: 0.0
-- q: [-0.4, 1.2, 0.3]
+- q: [1.8, 1.2, 0.3]
   duration: 1.2
   dwell: 0.0
-- q: [0.0, 1.2, 0.6]
+- q: [2.2, 1.2, 0.6]
   duration: 1.0
   dwell: 0.0
 - q: [0.0, 1.4, -2.4]
