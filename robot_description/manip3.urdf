@@ -29,6 +29,30 @@
       <geometry><cylinder radius="0.025" length="0.05"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision name="post">
+      <origin xyz="0.0 -0.065 0.27249999999999996" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.03" length="0.425"/></geometry>
+    </collision>
+    <collision name="post">
+      <origin xyz="0.0 -0.065 0.06" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <collision name="post">
+      <origin xyz="0.0 -0.065 0.485" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <collision name="shoulder_drive">
+      <origin xyz="0.0 -0.055 0.485" rpy="0.0 1.5707963267948966 1.5707963267948966"/>
+      <geometry><cylinder radius="0.03" length="0.020000000000000004"/></geometry>
+    </collision>
+    <collision name="shoulder_drive">
+      <origin xyz="0.0 -0.065 0.485" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <collision name="shoulder_drive">
+      <origin xyz="0.0 -0.045 0.485" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
   </link>
   <link name="upper_arm">
     <inertial>
@@ -46,6 +70,18 @@
       <geometry><cylinder radius="0.025" length="0.05"/></geometry>
       <material name="joint"/>
     </visual>
+    <collision name="upper_arm">
+      <origin xyz="0.0 0.0 -0.09" rpy="0.0 3.141592653589793 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.18"/></geometry>
+    </collision>
+    <collision name="upper_arm">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <collision name="upper_arm">
+      <origin xyz="0.0 0.0 -0.18" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
   </link>
   <link name="forearm">
     <inertial>
@@ -58,6 +94,18 @@
       <geometry><cylinder radius="0.015" length="0.18"/></geometry>
       <material name="arm"/>
     </visual>
+    <collision name="forearm">
+      <origin xyz="0.0 0.0 -0.07" rpy="0.0 3.141592653589793 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.14"/></geometry>
+    </collision>
+    <collision name="forearm">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <collision name="forearm">
+      <origin xyz="0.0 0.0 -0.14" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
   </link>
   <link name="tool">
     <visual>
@@ -65,6 +113,18 @@
       <geometry><sphere radius="0.012"/></geometry>
       <material name="tool"/>
     </visual>
+    <collision name="pen">
+      <origin xyz="0.0 0.0 0.022" rpy="0.0 3.141592653589793 0.0"/>
+      <geometry><cylinder radius="0.004" length="0.036000000000000004"/></geometry>
+    </collision>
+    <collision name="pen">
+      <origin xyz="0.0 0.0 0.04" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.004"/></geometry>
+    </collision>
+    <collision name="pen">
+      <origin xyz="0.0 0.0 0.004" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.004"/></geometry>
+    </collision>
   </link>
   <joint name="column" type="revolute">
     <parent link="base"/>

@@ -247,7 +247,7 @@ def test_bad_logs_and_overlays_are_refused(robot, excitation_log, tmp_path):
     streamed = tmp_path / "streamed.csv"
     with SimArm(robot.params) as arm:
         Runner(arm, robot, RunOptions(mode=Mode.STREAMING, log_path=streamed)).run(
-            rest_to_rest([[0, 0, 0], [0.3, 0.3, 0.3]], 1.0)
+            rest_to_rest([[0, 0, 0], [-1.5, 0.3, 0.3]], 1.0)  # turned away from the tablet
         )
     with pytest.raises(ValueError, match="streaming-mode log"):
         identify_logs(robot, [streamed])

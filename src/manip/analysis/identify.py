@@ -380,12 +380,16 @@ def excitation(
     seed: int = 0,
     tries: int = 40,
 ):
-    """A finite-Fourier-series excitation within the joint limits, chosen for a well-conditioned regressor.
+    """A finite-Fourier-series excitation within the joint limits and clear of the arm's body
+    and world, chosen for a well-conditioned regressor.
 
     q_j(t) = q0_j + sum_l (a_jl sin(w l t) - b_jl cos(w l t)) / (w l), w = 2 pi f, periodic;
-    random coefficients are scaled into the position, speed and acceleration limits and the
-    candidate with the best-conditioned regressor wins.
+    random coefficients are scaled into the position, speed and acceleration limits, and
+    further down (by up to half, in steps of 0.9) until the collision model
+    (:mod:`manip.model.collision`) finds the whole run clear; the clear candidate with the
+    best-conditioned regressor wins.
     """
+    from manip.model.collision import CollisionModel
     from manip.motion.trajectory import Trajectory
 
     p = robot.params
@@ -393,8 +397,11 @@ def excitation(
     w = 2 * np.pi * base_frequency
     t = np.arange(0.0, duration, 0.05)
     best, best_cond = None, np.inf
-    centre = np.array([0.0, 0.9, -0.9])[: p.n_joints]  # arm bent and raised: away from singularities
+    # arm bent and raised, away from singularities; an arm's column turned away from where the
+    # demos' tablet stands (manip3's world: in front, at q1 = 0)
+    centre = np.array([1.7, 0.9, -0.9]) if p.n_joints == 3 else np.zeros(p.n_joints)
     columns = base_parameters(robot).columns
+    collisions = CollisionModel.of(robot)
     for _ in range(tries):
         a, b = rng.normal(size=(2, p.n_joints, harmonics))
         series = _FourierSeries(centre, a, b, w)
@@ -405,14 +412,32 @@ def excitation(
             float((0.8 * p.velocity_limits / np.abs(dq).max(axis=0)).min()),
             float((0.8 * p.acceleration_limits / np.abs(ddq).max(axis=0)).min()),
         )
-        series = _FourierSeries(centre, a * k, b * k, w)
+        series = _clear_series(collisions, centre, a * k, b * k, w, duration, p)
+        if series is None:
+            continue
         q, dq, ddq = series(t[::4])
         cond = np.linalg.cond(regressor(robot, q, dq, ddq)[:, columns])
         if cond < best_cond:
             best, best_cond = series, cond
     if best is None:
-        raise InputError(f"none of {tries} excitation candidates gave a usable regressor (tries must be >= 1)")
+        raise InputError(
+            f"none of {tries} excitation candidates was clear of the arm's body and world and gave a usable "
+            "regressor (tries must be >= 1)"
+        )
     return Trajectory(best, duration, p.control.rate, p.n_joints), best_cond
+
+
+def _clear_series(collisions, centre, a, b, w, duration: float, params):
+    """The series, scaled down until its run (from its centre, sampled at the control rate)
+    is clear of collisions; None when half its amplitude still is not."""
+    from manip.motion.trajectory import Trajectory
+
+    for scale in 0.9 ** np.arange(7):
+        series = _FourierSeries(centre, a * scale, b * scale, w)
+        run = Trajectory(series, duration, params.control.rate, params.n_joints)
+        if collisions.check_trajectory(run) is None:
+            return series
+    return None
 
 
 class _FourierSeries:

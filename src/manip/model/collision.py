@@ -298,3 +298,63 @@ def describe_object(obj: WorldObject) -> str:
     """One line for a world object: its name and shape."""
     extra = f", drawing surface (down to {obj.depth * 1000:.1f} mm)" if obj.depth is not None else ""
     return f"{obj.name}: {obj.shape}{extra}"
+
+
+class CoalChecker:
+    """The same pairs through Pinocchio's geometry model and coal, one pose at a time (a plain
+    per-sample :func:`pinocchio.computeDistances`): the links' shapes as the URDF's
+    ``<collision>`` elements give them (a capsule's cylinder and end spheres), the world's as
+    coal shapes on the universe. The reference the compiled kernel is held to (tests), and
+    its peer in ``bench/bench_collision.py``."""
+
+    def __init__(self, robot, model: CollisionModel | None = None):
+        import coal
+        import pinocchio as pin
+
+        self.robot, self.model = robot, model or CollisionModel.of(robot)
+        self.pin = pin
+        geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.COLLISION)
+        parts: dict[str, list[int]] = {}  # body name -> its geometry objects
+        counter: dict[str, int] = {}
+        for body in self.model.bodies:
+            count = 1 if body.start == body.end else 3
+            first = counter.get(body.link, 0)
+            names = [f"{body.link}_{first + k}" for k in range(count)]
+            parts[body.name] = [geometry.getGeometryId(n) for n in names]
+            counter[body.link] = first + count
+        world_ids = {}
+        for obj in self.model.world.objects:
+            shape, placement = _coal_shape(coal, pin, obj)
+            world_ids[obj.name] = geometry.addGeometryObject(pin.GeometryObject(obj.name, 0, 0, placement, shape))
+        self.pair_parts: list[list[int]] = []
+        for pair in self.model.pairs:
+            others = parts[pair.other] if pair.self_collision else [world_ids[pair.other]]
+            first = len(geometry.collisionPairs)
+            for a in parts[pair.body]:
+                for b in others:
+                    geometry.addCollisionPair(pin.CollisionPair(a, b))
+            self.pair_parts.append(list(range(first, len(geometry.collisionPairs))))
+        self.geometry = geometry
+        self.geometry_data = pin.GeometryData(geometry)
+        self.data = robot.model.createData()
+
+    def distances(self, q) -> np.ndarray:
+        """Every pair's distance (P,) [m] at pose q (n,): the least over its parts."""
+        self.pin.computeDistances(self.robot.model, self.data, self.geometry, self.geometry_data, np.asarray(q, float))
+        results = self.geometry_data.distanceResults
+        return np.array([min(results[k].min_distance for k in parts) for parts in self.pair_parts])
+
+
+def _coal_shape(coal, pin, obj: WorldObject):
+    """A world object as a coal shape and its placement."""
+    v = obj.packed
+    if obj.shape == "plane":
+        return coal.Halfspace(np.array(v[:3]), v[3]), pin.SE3.Identity()
+    if obj.shape == "sphere":
+        return coal.Sphere(v[3]), pin.SE3(np.eye(3), np.array(v[:3]))
+    if obj.shape == "box":
+        c, s = math.cos(v[6]), math.sin(v[6])
+        rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return coal.Box(2 * v[3], 2 * v[4], 2 * v[5]), pin.SE3(rotation, np.array(v[:3]))
+    cx, cy, r, bottom, top = v
+    return coal.Cylinder(r, top - bottom), pin.SE3(np.eye(3), np.array([cx, cy, 0.5 * (bottom + top)]))

@@ -1,4 +1,5 @@
-"""URDF generated from the parameter file: the kinematic tree, inertias and visuals.
+"""URDF generated from the parameter file: the kinematic tree, inertias, visuals and the
+links' collision capsules (each a cylinder and two spheres: URDF has no capsule).
 
 The URDF is derived, never edited: ``manip urdf`` writes ``robot_description/<name>.urdf``
 and ``manip urdf --check`` fails when a committed file differs from what its YAML
@@ -14,7 +15,9 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from manip.model.params import ArmGeometry, JointParams, LinkParams, RobotParams, SingleLinkGeometry
+import numpy as np
+
+from manip.model.params import ArmGeometry, CollisionBody, JointParams, LinkParams, RobotParams, SingleLinkGeometry
 
 TOOL_FRAME = "tool"
 BASE_LINK = "base"
@@ -49,6 +52,33 @@ def _sphere(radius: float, material: str) -> str:
         f'      <geometry><sphere radius="{radius!r}"/></geometry>\n'
         f'      <material name="{material}"/>\n    </visual>\n'
     )
+
+
+def _collision(body: CollisionBody) -> str:
+    """A capsule as URDF can say it (no capsule there): a cylinder along the segment and a
+    sphere at each end, whose union is the capsule."""
+    a, b = np.array(body.start), np.array(body.end)
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    parts = []
+    if length > 0:
+        pitch = math.atan2(math.hypot(axis[0], axis[1]), axis[2])
+        yaw = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 0 else 0.0
+        mid = 0.5 * (a + b)
+        parts.append(
+            f'    <collision name="{body.name}">\n      <origin xyz="{_f(*mid)}" rpy="{_f(0.0, pitch, yaw)}"/>\n'
+            f'      <geometry><cylinder radius="{body.radius!r}" length="{length!r}"/></geometry>\n    </collision>\n'
+        )
+    for end in (a, b) if length > 0 else (a,):
+        parts.append(
+            f'    <collision name="{body.name}">\n      <origin xyz="{_f(*end)}" rpy="0.0 0.0 0.0"/>\n'
+            f'      <geometry><sphere radius="{body.radius!r}"/></geometry>\n    </collision>\n'
+        )
+    return "".join(parts)
+
+
+def _collisions(params: RobotParams, link: str) -> str:
+    return "".join(_collision(b) for b in params.collision if b.link == link)
 
 
 def _inertial(link: LinkParams) -> str:
@@ -93,12 +123,13 @@ def _arm_body(params: RobotParams, g: ArmGeometry) -> str:
     upper = _inertial(l2) + _cylinder(v.arm_radius, g.L2, (0, 0, -g.L2 / 2))
     upper += _cylinder(v.joint_radius, 2 * v.joint_radius, (0, 0, -g.L2), along_y=True, material="joint")
     fore = _inertial(l3) + _cylinder(v.arm_radius, g.L3, (0, 0, -g.L3 / 2))
+    c = lambda name: _collisions(params, name)  # noqa: E731
     return (
         _link(BASE_LINK, base)
-        + _link(l1.name, column)
-        + _link(l2.name, upper)
-        + _link(l3.name, fore)
-        + _link(TOOL_FRAME, _sphere(v.tool_radius, "tool"))
+        + _link(l1.name, column + c(l1.name))
+        + _link(l2.name, upper + c(l2.name))
+        + _link(l3.name, fore + c(l3.name))
+        + _link(TOOL_FRAME, _sphere(v.tool_radius, "tool") + c(TOOL_FRAME))
         + _revolute(j1, BASE_LINK, l1.name, (0, 0, 0), (0, 0, 1), u)
         + _revolute(j2, l1.name, l2.name, (0, 0, g.L1), (0, -1, 0), u)
         + _revolute(j3, l2.name, l3.name, (0, 0, -g.L2), (0, -1, 0), u)
@@ -114,8 +145,8 @@ def _single_link_body(params: RobotParams, g: SingleLinkGeometry) -> str:
     holder = _inertial(link) + _cylinder(v.arm_radius, g.length, (0, 0, -g.length / 2))
     return (
         _link(BASE_LINK, base)
-        + _link(link.name, holder)
-        + _link(TOOL_FRAME, _sphere(v.tool_radius, "tool"))
+        + _link(link.name, holder + _collisions(params, link.name))
+        + _link(TOOL_FRAME, _sphere(v.tool_radius, "tool") + _collisions(params, TOOL_FRAME))
         + _revolute(joint, BASE_LINK, link.name, (0, 0, g.pivot_height), (0, -1, 0), params.control.supply_voltage)
         + _fixed("tool_mount", link.name, TOOL_FRAME, (0, 0, -g.length))
     )

@@ -190,7 +190,7 @@ def read_world(path: str | Path, params: RobotParams | None = None) -> World:
         raise top.error("schema_version", f"this manip reads world schema version {WORLD_SCHEMA_VERSION}, got {version!r}")
     robot = top.name("robot")
     if params is not None and robot != params.name:
-        raise top.error("robot", f"this world is {robot!r}'s; the arm is {params.name!r}")
+        raise top.error("robot", f"this world is for {robot!r}; the arm is {params.name!r}")
     margin = top.quantity("margin", "m", positive=True)
     if margin > 0.1:
         raise top.error("margin", f"a margin of {margin} m would keep the arm from everything; at most 0.1 m")

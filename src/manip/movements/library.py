@@ -475,10 +475,15 @@ class Library:
 
 def playable_problem(movement: Movement, robot) -> str | None:
     """Why the player would refuse ``movement`` (its plan past a position, velocity or
-    acceleration limit, a Cartesian target out of reach), or None: the library's check is
-    the player's (the ease-in from wherever the arm is excepted)."""
+    acceleration limit, a Cartesian target out of reach, a collision with the arm's body or
+    its world: when, which bodies, how close), or None: the library's check is the player's
+    (the ease-in from wherever the arm is excepted)."""
+    from manip.model.collision import CollisionModel
+
     try:
-        plan(movement, robot, robot.params.control.rate).check(robot.params)
+        trajectory = plan(movement, robot, robot.params.control.rate)
+        trajectory.check(robot.params)
+        CollisionModel.of(robot).refuse(trajectory)
     except InputError as exc:  # a TrajectoryError, a MovementError (a Cartesian target out of reach)
         return str(exc)
     return None
