@@ -7,6 +7,7 @@
 | :class:`ParameterError` | a parameter file (and the YAML files read like one: motor tests, identified models) | 2 |
 | :class:`MovementError` | a movement file, a movement name, a playback script | 2 |
 | :class:`TrajectoryError` | a plan that leaves the joint limits | 2 |
+| :class:`CollisionError` | a plan, jog or waypoint that runs into the arm's body or its world | 2 |
 | :class:`UnreadableFile` | a file that is not a regular, bounded, UTF-8 file | 2 |
 | :class:`RunLogError` | a file that is not a run log | 2 |
 | :class:`ProtocolError` | a frame of the serial protocol that cannot be decoded (COBS, CRC, length, layout) | 2 |
@@ -69,6 +70,16 @@ class TrajectoryError(InputError):
     def __init__(self, message: str, t: float | None = None, joint: str | None = None):
         self.t, self.joint = t, joint
         super().__init__(message)
+
+
+class CollisionError(TrajectoryError):
+    """A plan, jog or waypoint that would run into the arm's body or its world: ``hit`` (a
+    :class:`manip.model.collision.Hit`) says when, which two bodies and how close."""
+
+    def __init__(self, message: str, hit):
+        self.hit = hit
+        t = hit.t if hit.t == hit.t else None  # NaN: a pose, not a time into a plan
+        super().__init__(message, t, None)
 
 
 class UnreadableFile(InputError):

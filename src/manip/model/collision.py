@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip.errors import TrajectoryError
+from manip.errors import CollisionError, TrajectoryError
 from manip.model.params import ArmGeometry, CollisionBody, ParameterError, RobotParams
 from manip.model.world import CAPSULE, World, WorldObject, load_world, world_path
 
@@ -78,14 +78,6 @@ class Hit:
         )
         q = ", ".join(f"{v:+.3f}" for v in self.q)
         return f"collision at {where}: {self.gap} ({keep}); q = ({q}) rad"
-
-
-class CollisionError(TrajectoryError):
-    """A plan, jog or waypoint that would run into the arm's body or its world: ``hit``."""
-
-    def __init__(self, message: str, hit: Hit):
-        self.hit = hit
-        super().__init__(message, hit.t if math.isfinite(hit.t) else None, None)
 
 
 def _chain(params: RobotParams) -> tuple[str, ...]:

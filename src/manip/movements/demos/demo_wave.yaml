@@ -17,7 +17,7 @@ waypoints:
   duration: 0.0
   dwell: 0.0
 - q: [2.2, 1.2, 0.6]
-  duration: 2.0
+  duration: 3.0
   dwell: 0.0
 - q: [2.6, 1.2, 1.1]
   duration: 1.0
@@ -35,5 +35,5 @@ waypoints:
   duration: 1.0
   dwell: 0.0
 - q: [0.0, 1.4, -2.4]
-  duration: 2.0
+  duration: 3.0
   dwell: 0.0
