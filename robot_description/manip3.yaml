@@ -147,9 +147,6 @@ visual:
   arm_radius: {value: 0.015, unit: m, source: "decision (display only)"}
   joint_radius: {value: 0.025, unit: m, source: "decision (display only)"}
   tool_radius: {value: 0.012, unit: m, source: "decision (display only)"}
-  tablet_x: {value: 0.21, unit: m, source: "decision (display only): the drawing tablet under demo_square"}
-  tablet_height: {value: 0.27, unit: m, source: "decision (display only): the tablet plane the demos draw on"}
-  tablet_size: {value: 0.2, unit: m, source: "decision (display only)"}
 
 # Collision capsules of the moving links, in each link's frame (`tool`: the tool frame at the
 # forearm's end, axes as the forearm's): a segment `from`-`to` swept by `radius`. The

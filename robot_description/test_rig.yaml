@@ -72,6 +72,3 @@ visual:
   arm_radius: {value: 0.012, unit: m, source: "decision (display only)"}
   joint_radius: {value: 0.03, unit: m, source: "decision (display only): the drive"}
   tool_radius: {value: 0.01, unit: m, source: "decision (display only)"}
-  tablet_x: {value: 0.0, unit: m, source: "decision (display only): the drawing tablet under demo_square"}
-  tablet_height: {value: 0.0, unit: m, source: "decision (display only): the tablet plane the demos draw on"}
-  tablet_size: {value: 0.0, unit: m, source: "decision (display only): no tablet"}

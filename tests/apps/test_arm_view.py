@@ -57,11 +57,14 @@ def test_the_top_layer_gives_a_cell_its_style():
 def test_the_demo_square_is_drawn_on_the_tablet(robot):
     sketch = ArmSketch(robot.params)
     movement = library.read(library.DEMO_DIR / "demo_square.yaml", robot.params)
-    path = library.plan(movement, robot, 50.0).q
+    trajectory = library.plan(movement, robot, 50.0)
+    drawing = (trajectory.t >= 1.3) & (trajectory.t <= trajectory.duration - 1.0)  # lowered, not yet lifted
+    path = trajectory.q[drawing]
     side = BrailleCanvas(40, 20, *sketch.side_range())
     sketch.draw_side(side, Scene(q=path[0], path=path))
     on_tablet = sketch.points(path)["side"][:, 3, 1]
-    assert np.allclose(on_tablet, robot.params.visual.tablet_height, atol=1e-9)
+    tablet_box = sketch.world.object("tablet").packed
+    assert np.allclose(on_tablet, tablet_box[2] + tablet_box[5], atol=1e-9)  # the tablet's top
     tablet = side.dots[LAYERS.index("tablet")]
     drawn = side.dots[LAYERS.index("path")]
     assert (np.nonzero(drawn)[0] == np.nonzero(tablet)[0][0]).all()  # one dot row: the tablet's
@@ -71,3 +74,18 @@ def test_the_demo_square_is_drawn_on_the_tablet(robot):
     tablet_rows, tablet_cols = np.nonzero(top.dots[LAYERS.index("tablet")])
     assert rows.min() >= tablet_rows.min() and rows.max() <= tablet_rows.max()  # inside the tablet
     assert cols.min() >= tablet_cols.min() and cols.max() <= tablet_cols.max()
+
+
+def test_the_world_and_a_refused_pose_are_drawn(robot):
+    """Issue 25, 4: the side and top views draw the table, the base, the tablet (its stand's
+    outline) and a user's fixtures from the world file, and a refused plan's colliding pose
+    in its own colour."""
+    sketch = ArmSketch(robot.params)
+    refused = np.array([0.0, 0.6, 0.0])  # the stretched arm swung into the tablet's stand
+    for view, draw in (("side", sketch.draw_side), ("top", sketch.draw_top)):
+        canvas = BrailleCanvas(60, 30, *(sketch.side_range() if view == "side" else sketch.top_range()))
+        draw(canvas, Scene(q=np.zeros(3), refused=refused))
+        for layer in ("table", "tablet", "refused"):
+            assert canvas.dots[LAYERS.index(layer)].any(), (view, layer)
+        rows = canvas.rows()
+        assert styled_cells(rows, STYLES["refused"]) and styled_cells(rows, STYLES["tablet"])

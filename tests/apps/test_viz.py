@@ -61,7 +61,7 @@ def test_meshcat_grid_is_hidden_and_the_preview_starts_in_a_pose_showing_every_l
     assert grid and grid[-1]["value"] is False  # the grey band across the top of the view
     pose = show_pose(robot)
     points = robot.fk(pose)
-    assert pose[1] > 0.3 and points[2] > robot.params.visual.tablet_height  # out of the column, above the tablet
+    assert pose[1] > 0.3 and points[2] > 0.27  # out of the column, above the tablet (its top at 0.27 m)
 
 
 def test_a_second_preview_reuses_the_running_server(preview):
@@ -225,3 +225,15 @@ def test_browser_shows_every_link_of_the_arm(preview, tmp_path):
     arm = len(preview.viz.visual_model.geometryObjects)  # the arm's meshes, at least, in the page
     shown = screenshot(preview.url, ARTIFACT, tmp_path / "profile", arm)
     assert min(shown.values()) > 30, f"the screenshot {ARTIFACT} shows these pixels of each link's colour: {shown}"
+
+
+def test_the_world_the_collision_shapes_and_a_refused_pose_are_in_the_scene(preview):
+    """Issue 25, 4: the world file's objects, the links' collision capsules (hidden until
+    asked for) and a refused plan's first colliding pose, in red."""
+    preview.show_refused([0.0, 0.6, 0.0])
+    preview.show_collisions(True)
+    paths = set(preview.scene_paths())
+    assert {"/meshcat/manip/base", "/meshcat/manip/tablet", "/meshcat/manip/table"} <= paths
+    assert any(p.startswith("/meshcat/manip/refused/forearm/") for p in paths)
+    assert any("/manip3/collisions/" in p for p in paths)
+    preview.show_collisions(False)

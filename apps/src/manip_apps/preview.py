@@ -2,10 +2,12 @@
 
 ``manip preview`` starts a meshcat server on localhost (or reuses the one a previous
 preview left running), loads the arm from the URDF's visual geometry through
-Pinocchio's meshcat visualizer, and draws the table, the tablet plane of the drawing
-task, a movement's planned tool path and its waypoints, and on request the reachable
-workspace. It then plays the plan (preview mode) or follows an arm (live mode) at a
-display rate that never waits for the arm.
+Pinocchio's meshcat visualizer, and draws the world (the world file's table, base, tablet
+and a user's fixtures, :mod:`manip.model.world`), a movement's planned tool path and its
+waypoints, and on request the reachable workspace and the links' collision capsules. A
+plan the collision check refuses shows its first colliding pose in red. It then plays the
+plan (preview mode) or follows an arm (live mode) at a display rate that never waits for
+the arm.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ TABLE_COLOUR = 0x8C7B6B
 TABLET_COLOUR = 0x2F4F4F
 PATH_COLOUR = 0xE8A33D
 WAYPOINT_COLOUR = 0xD62728
+FIXTURE_COLOUR = 0xC46A1B  #: a user's objects in the world
+REFUSED_COLOUR = 0xE01010  #: the first colliding pose of a refused plan
 
 
 def _state_file() -> Path:
@@ -127,6 +131,7 @@ class Preview:
         self.robot = robot
         self._latest: np.ndarray | None = None
         visual_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL)
+        collision_model = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.COLLISION)
         for attempt in (0, 1):
             if vis is None or attempt:
                 vis, self.url, self.reused = connect(reuse=attempt == 0)
@@ -135,9 +140,10 @@ class Preview:
             _with_timeouts(vis)
             try:
                 self.vis = vis
-                self.viz = MeshcatVisualizer(robot.model, pin.GeometryModel(), visual_model)
+                self.viz = MeshcatVisualizer(robot.model, collision_model, visual_model)
                 self.viz.initViewer(viewer=vis)
                 self.viz.loadViewerModel(rootNodeName=robot.name)
+                self.viz.displayCollisions(False)
                 break
             except zmq.ZMQError:  # a server that stopped answering: start a fresh one, once
                 if attempt:
@@ -168,18 +174,70 @@ class Preview:
         # a plain light background: the links' colours stand out (meshcat's is a blue gradient)
         self.vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
         self.vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.85])
-        v = self.robot.params.visual
-        table = self.vis["manip/table"]
-        table.set_object(
-            g.Box([8 * v.base_radius, 8 * v.base_radius, 0.01]), g.MeshLambertMaterial(color=TABLE_COLOUR, opacity=0.6)
-        )
-        table.set_transform(tf.translation_matrix([0.0, 0.0, -0.005]))
-        if v.tablet_size > 0:
-            tablet = self.vis["manip/tablet"]
-            tablet.set_object(
-                g.Box([v.tablet_size, v.tablet_size, 0.004]), g.MeshLambertMaterial(color=TABLET_COLOUR, opacity=0.8)
+        from manip.model.world import load_world
+
+        for obj in load_world(self.robot.params).objects:
+            self._draw_object(obj)
+
+    def _draw_object(self, obj) -> None:
+        """A world object under ``manip/<its name>``: the table a thin slab, the rest as they are."""
+        import meshcat.geometry as g
+        import meshcat.transformations as tf
+
+        v = obj.packed
+        colour = TABLET_COLOUR if obj.depth is not None else TABLE_COLOUR if obj.name in ("table", "base") else FIXTURE_COLOUR
+        material = g.MeshLambertMaterial(color=colour, opacity=0.6 if obj.shape == "plane" else 0.85)
+        node = self.vis[f"manip/{obj.name}"]
+        if obj.shape == "plane":  # a slab under the plane, 1 m across, around the base
+            normal, point = np.array(v[:3]), np.array(v[:3]) * v[3]
+            node.set_object(g.Box([1.0, 1.0, 0.01]), material)
+            axis = np.cross([0.0, 0.0, 1.0], normal)
+            angle = float(np.arccos(np.clip(normal[2], -1.0, 1.0)))
+            turn = tf.rotation_matrix(angle, axis) if np.linalg.norm(axis) > 1e-9 else np.eye(4)
+            node.set_transform(tf.translation_matrix(point - 0.005 * normal) @ turn)
+        elif obj.shape == "box":
+            node.set_object(g.Box([2 * v[3], 2 * v[4], 2 * v[5]]), material)
+            node.set_transform(tf.translation_matrix(v[:3]) @ tf.rotation_matrix(v[6], [0.0, 0.0, 1.0]))
+        elif obj.shape == "cylinder":  # meshcat's cylinders stand along y
+            node.set_object(g.Cylinder(v[4] - v[3], v[2]), material)
+            node.set_transform(
+                tf.translation_matrix([v[0], v[1], 0.5 * (v[3] + v[4])]) @ tf.rotation_matrix(np.pi / 2, [1, 0, 0])
             )
-            tablet.set_transform(tf.translation_matrix([v.tablet_x, 0.0, v.tablet_height - 0.002]))
+        else:
+            node.set_object(g.Sphere(v[3]), material)
+            node.set_transform(tf.translation_matrix(v[:3]))
+
+    def show_collisions(self, shown: bool = True) -> None:
+        """The links' collision capsules (the URDF's <collision> elements) in place of their
+        visuals, or the visuals back."""
+        self.viz.displayCollisions(shown)
+        self.viz.displayVisuals(not shown)
+
+    def show_refused(self, q) -> None:
+        """The arm's capsules at pose q (3,) [rad], in red: where a refused plan collides."""
+        import meshcat.geometry as g
+        import meshcat.transformations as tf
+
+        from manip.model.collision import CollisionModel
+
+        model = CollisionModel.of(self.robot)
+        self.vis["manip/refused"].delete()
+        A, B = model.segments(np.asarray(q, dtype=float))
+        material = g.MeshLambertMaterial(color=REFUSED_COLOUR, opacity=0.7)
+        for body, a, b in zip(model.bodies, A, B):
+            axis = b - a
+            length = float(np.linalg.norm(axis))
+            for k, end in enumerate((a, b)):
+                node = self.vis[f"manip/refused/{body.name}/end{k}"]
+                node.set_object(g.Sphere(body.radius), material)
+                node.set_transform(tf.translation_matrix(end))
+            if length > 0:  # meshcat's cylinders stand along y: turn y onto the segment
+                turn = np.cross([0.0, 1.0, 0.0], axis / length)
+                angle = float(np.arccos(np.clip(axis[1] / length, -1.0, 1.0)))
+                rotation = tf.rotation_matrix(angle, turn) if np.linalg.norm(turn) > 1e-9 else np.eye(4)
+                node = self.vis[f"manip/refused/{body.name}/rod"]
+                node.set_object(g.Cylinder(length, body.radius), material)
+                node.set_transform(tf.translation_matrix(0.5 * (a + b)) @ rotation)
 
     def display(self, q) -> None:
         self.viz.display(np.asarray(q, dtype=float))
@@ -282,12 +340,16 @@ def run(
     speed: float = 1.0,
     once: bool = False,
     out=print,
+    collisions: bool = False,
 ):
-    """``manip preview``: show a movement's plan (looping) or follow an arm, until Ctrl-C."""
+    """``manip preview``: show a movement's plan (looping) or follow an arm, until Ctrl-C.
+    ``collisions``: the links' collision capsules instead of their visuals."""
     preview = Preview(robot)
     out(f"meshcat preview at {preview.url}" + (" (reusing the running server)" if preview.reused else ""))
     if workspace:
         preview.show_workspace()
+    if collisions:
+        preview.show_collisions(True)
     if open_browser:
         import webbrowser
 
@@ -306,6 +368,12 @@ def run(
         out(
             f"{movement.name}: {plan.duration:.1f} s, its tool path in orange{', waypoints in red' if waypoints else ''}"
         )
+        from manip.model.collision import CollisionModel
+
+        hit = CollisionModel.of(robot).check_trajectory(plan)
+        if hit is not None:
+            preview.show_refused(hit.q)
+            out(f"the runner would refuse it: {hit.describe()}; the colliding pose is drawn in red")
     if movement is None and follow is None:
         out(f"no movement and no arm: the arm in a display pose, q = {list(show_pose(robot))} rad")
     try:

@@ -65,9 +65,7 @@ class Hit:
     @property
     def gap(self) -> str:
         """The pair and how close they are, in words."""
-        if self.distance < 0:
-            return f"{self.pair} overlap by {-self.distance * 1000:.1f} mm"
-        return f"{self.pair} {self.distance * 1000:.1f} mm apart"
+        return gap_words(self.pair, self.distance)
 
     def describe(self) -> str:
         where = f"t = {self.t:.3f} s into the plan" if math.isfinite(self.t) else "the pose"
@@ -290,6 +288,13 @@ def describe_object(obj: WorldObject) -> str:
     """One line for a world object: its name and shape."""
     extra = f", drawing surface (down to {obj.depth * 1000:.1f} mm)" if obj.depth is not None else ""
     return f"{obj.name}: {obj.shape}{extra}"
+
+
+def gap_words(pair: Pair, distance: float) -> str:
+    """A pair and its distance [m] in words: "forearm and tablet 12.0 mm apart"."""
+    if distance < 0:
+        return f"{pair} overlap by {-distance * 1000:.1f} mm"
+    return f"{pair} {distance * 1000:.1f} mm apart"
 
 
 class CoalChecker:

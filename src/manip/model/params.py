@@ -177,9 +177,6 @@ class VisualParams:
     arm_radius: float
     joint_radius: float
     tool_radius: float
-    tablet_x: float = 0.0  #: centre of the drawing tablet along x [m] (0 size: no tablet)
-    tablet_height: float = 0.0  #: its top surface z [m]
-    tablet_size: float = 0.0  #: its edge [m]
 
 
 @dataclass(frozen=True)
@@ -440,9 +437,7 @@ def _read_visual(node: Node) -> VisualParams:
     names = VisualParams.__dataclass_fields__
     visual = VisualParams(
         **{
-            name: node.quantity(
-                name, "m", positive=not name.startswith("tablet"), nonnegative=name.startswith("tablet")
-            )
+            name: node.quantity(name, "m", positive=True)
             for name in names
         }
     )

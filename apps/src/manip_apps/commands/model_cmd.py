@@ -1,4 +1,5 @@
-"""``manip info``, ``urdf``, ``firmware config``, ``fk`` and ``ik``: the model and its generated files."""
+"""``manip info``, ``urdf``, ``firmware config``, ``fk``, ``ik`` and ``world``: the model and its
+generated files."""
 
 from __future__ import annotations
 
@@ -133,6 +134,35 @@ def run_ik(args) -> int:
     return 0 if sol.success else 1
 
 
+def run_world(args) -> int:
+    from manip.model.collision import CollisionModel, describe_object, gap_words
+    from manip.model.keepouts import keep_outs
+    from manip.model.robot import Robot
+
+    robot = Robot.load(args.robot)
+    model = CollisionModel.of(robot)
+    world = model.world
+    print(f"{robot.name}'s world: {world.source or 'none (no world file: nothing but the arm itself)'}")
+    print(f"  margin {world.margin * 1000:g} mm; ready pose {list(world.ready) if world.ready else 'none'} rad")
+    for obj in world.objects:
+        print(f"  {describe_object(obj)}" + (f" (touching {', '.join(obj.touching)})" if obj.touching else ""))
+    print(f"  {len(model.bodies)} bodies, {len(model.pairs)} pairs checked; a sample at least every {model.step * 1000:.2f} ms")
+    print(f"  the device keeps out: {', '.join(k.name for k in keep_outs(robot.params, world)) or 'nothing'}")
+    if args.pose:
+        import numpy as np
+
+        q = np.array(parse_floats(args.pose, "--pose"))
+        hit = model.first_hit(q[None])
+        nearest = model.closest(q)
+        if nearest is not None:
+            pair, distance = nearest
+            print(f"  at q = {q.tolist()}: nearest {gap_words(pair, distance)}")
+        if hit is not None:
+            print(f"  {hit.describe()}", file=sys.stderr)
+            return 1
+    return 0
+
+
 def add_parsers(sub) -> None:
     p = sub.add_parser("info", help="summary of a robot's parameters")
     robot_arg(p)
@@ -176,3 +206,8 @@ def add_parsers(sub) -> None:
     )
     p.add_argument("--json", action="store_true", help="the solutions [rad] and which are within the limits, as JSON")
     p.set_defaults(func=run_ik)
+
+    p = sub.add_parser("world", help="the arm's world: its file, objects, margin and what the device keeps out")
+    robot_arg(p)
+    p.add_argument("--pose", nargs=3, metavar="Q", help="also the nearest bodies at this pose [rad] (exit 1: too close)")
+    p.set_defaults(func=run_world)

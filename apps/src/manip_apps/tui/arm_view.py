@@ -6,9 +6,11 @@ one scale [m per dot], with the things a user jogs and plans by:
 - the arm: column, upper arm and forearm, and the tool point;
 - the planned path of the movement (Execute: the selected one; Teach: through the
   captured waypoints) and the captured waypoints;
-- the drawing tablet (``visual.tablet_*`` of the parameter file) and the reach: the
-  circle the tool point cannot leave (L2 + L3 from the shoulder; in the top view, the
-  largest horizontal reach).
+- the world (its file, :mod:`manip.model.world`): the table, the base, the drawing tablet
+  and what a user added, each as its outline (the side view: its section in the x-z
+  plane, the arm's plane at q1 = 0); the reach: the circle the tool point cannot leave
+  (L2 + L3 from the shoulder; in the top view, the largest horizontal reach);
+- the first colliding pose of a refused plan, in red, until the next plan is shown.
 
 Side view: horizontal p = L2 sin q2 + L3 sin(q2 + q3) [m], the tool's signed distance
 from the column in the arm's plane (it turns with q1), vertical z [m] above the table.
@@ -31,11 +33,13 @@ _BRAILLE = np.array([" "] + [chr(0x2800 + v) for v in range(1, 256)])  #: the ch
 _BITS = np.array([[0x01, 0x08], [0x02, 0x10], [0x04, 0x20], [0x40, 0x80]], dtype=np.int32)  # [row % 4][col % 2]
 
 #: Layers, drawn in this order: a cell takes the style of the last one with a dot in it.
-LAYERS = ("reach", "table", "tablet", "path", "waypoint", "arm", "tool")
+LAYERS = ("reach", "table", "world", "tablet", "path", "waypoint", "refused", "arm", "tool")
 STYLES = {
     "reach": "grey35",
     "table": "grey50",
+    "world": "dark_orange",
     "tablet": "blue",
+    "refused": "bold red",
     "path": "yellow",
     "waypoint": "bold magenta",
     "arm": "bold white",
@@ -47,6 +51,8 @@ LEGEND = Text.assemble(
     ("path ", STYLES["path"]),
     ("waypoints ", STYLES["waypoint"]),
     ("tablet ", STYLES["tablet"]),
+    ("world ", STYLES["world"]),
+    ("refused ", STYLES["refused"]),
     ("reach", STYLES["reach"]),
 )
 
@@ -126,6 +132,7 @@ class Scene:
     q: np.ndarray | None = None  #: (3,)
     path: np.ndarray | None = None  #: (N, 3)
     waypoints: np.ndarray | None = None  #: (M, 3)
+    refused: np.ndarray | None = None  #: (3,) the first colliding pose of a refused plan
 
 
 class ArmSketch:
@@ -138,6 +145,9 @@ class ArmSketch:
         self.L1, self.L2, self.L3 = geometry.L1, geometry.L2, geometry.L3
         self.reach = self.L2 + self.L3
         self.visual = params.visual
+        from manip.model.world import load_world
+
+        self.world = load_world(params)
 
     def points(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """Base, shoulder, elbow and tool of poses q (..., 3): side (p, z) and top (x, y) [m]."""
@@ -188,6 +198,8 @@ class ArmSketch:
         if scene.waypoints is not None:
             for at in self.points(scene.waypoints)[view][:, 3]:
                 canvas.point("waypoint", at, size=1)
+        if scene.refused is not None:
+            canvas.polyline("refused", self.points(scene.refused)[view])
 
     def draw_arm(self, canvas: BrailleCanvas, scene: Scene, view: str) -> None:
         if scene.q is not None:
@@ -198,22 +210,50 @@ class ArmSketch:
     def _side_background(self, canvas: BrailleCanvas) -> None:
         shoulder = (0.0, self.L1)
         canvas.circle("reach", shoulder, self.reach)
-        canvas.polyline("table", np.array([[-self.reach, 0.0], [self.reach, 0.0]]))
-        v = self.visual
-        if v.tablet_size > 0:
-            half = v.tablet_size / 2
-            canvas.polyline(
-                "tablet", np.array([[v.tablet_x - half, v.tablet_height], [v.tablet_x + half, v.tablet_height]])
-            )
+        for obj in self.world.objects:
+            layer = _layer(obj)
+            v = obj.packed
+            if obj.shape == "plane":
+                if abs(v[2]) > 0.99:  # a horizontal plane: its line
+                    z = v[3] / v[2]
+                    canvas.polyline(layer, np.array([[-self.reach, z], [self.reach, z]]))
+            elif obj.shape == "sphere":
+                canvas.circle(layer, (v[0], v[2]), v[3])
+            else:
+                (x0, x1), _, (z0, z1) = _extent(obj)
+                canvas.polyline(layer, np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1], [x0, z0]]))
 
     def _top_background(self, canvas: BrailleCanvas) -> None:
         canvas.circle("reach", (0.0, 0.0), self.reach)
-        v = self.visual
-        if v.tablet_size > 0:
-            half = v.tablet_size / 2
-            x0, x1 = v.tablet_x - half, v.tablet_x + half
-            canvas.polyline("tablet", np.array([[x0, -half], [x1, -half], [x1, half], [x0, half], [x0, -half]]))
-        canvas.circle("table", (0.0, 0.0), v.column_radius)
+        for obj in self.world.objects:
+            layer = _layer(obj)
+            v = obj.packed
+            if obj.shape == "box":
+                c, s = np.cos(v[6]), np.sin(v[6])
+                corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * [v[3], v[4]]
+                canvas.polyline(layer, corners @ np.array([[c, s], [-s, c]]) + [v[0], v[1]])
+            elif obj.shape == "cylinder":
+                canvas.circle(layer, (v[0], v[1]), v[2])
+            elif obj.shape == "sphere":
+                canvas.circle(layer, (v[0], v[1]), v[3])
+
+
+def _layer(obj) -> str:
+    """Drawing surfaces in the tablet's colour, the table and base in the table's, the rest
+    (a user's fixtures) in the world's."""
+    if obj.depth is not None:
+        return "tablet"
+    return "table" if obj.name in ("table", "base") else "world"
+
+
+def _extent(obj) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """The x, y and z ranges [m] of a box (turned by its yaw) or a vertical cylinder."""
+    v = obj.packed
+    if obj.shape == "box":
+        c, s = abs(np.cos(v[6])), abs(np.sin(v[6]))
+        hx, hy = c * v[3] + s * v[4], s * v[3] + c * v[4]
+        return (v[0] - hx, v[0] + hx), (v[1] - hy, v[1] + hy), (v[2] - v[5], v[2] + v[5])
+    return (v[0] - v[2], v[0] + v[2]), (v[1] - v[2], v[1] + v[2]), (v[3], v[4])
 
 
 class ArmView(Widget):
@@ -225,17 +265,20 @@ class ArmView(Widget):
         super().__init__(**kwargs)
         self.sketch = ArmSketch(params)
         self.scene = Scene()
-        #: (size, path, waypoints, side, top): the drawing without the arm, for that size and scene
+        #: (size, path, waypoints, refused, side, top): the drawing without the arm, for that size and scene
         self._backgrounds: tuple | None = None
 
-    def show(self, q=None, path=None, waypoints=None, *, keep_path: bool = True) -> None:
-        """Update the pose (3,) [rad], the planned path (N, 3) and the waypoints (M, 3); None
-        keeps what was shown (``keep_path=False`` clears the path)."""
+    def show(self, q=None, path=None, waypoints=None, *, keep_path: bool = True, refused=None) -> None:
+        """Update the pose (3,) [rad], the planned path (N, 3), the waypoints (M, 3) and a
+        refused plan's colliding pose (3,); None keeps what was shown (``keep_path=False``
+        clears the path, and a new path, or an empty ``refused``, the refused pose)."""
         scene = self.scene
+        kept_refusal = scene.refused if (path is None and keep_path) else None
         new = Scene(
             scene.q if q is None else np.asarray(q, dtype=float),
             (scene.path if keep_path else None) if path is None else np.asarray(path, dtype=float),
             scene.waypoints if waypoints is None else np.asarray(waypoints, dtype=float).reshape(-1, 3),
+            kept_refusal if refused is None else (np.asarray(refused, dtype=float) if len(refused) else None),
         )
         if not _same(new, scene):
             self.scene = new
@@ -254,6 +297,7 @@ class ArmView(Widget):
             or cached[0] != key
             or cached[1] is not self.scene.path  # the very arrays drawn (identity, not an id that may be reused)
             or cached[2] is not self.scene.waypoints
+            or cached[3] is not self.scene.refused
         ):
             backgrounds = []
             for view, width_ in (("side", left), ("top", right)):
@@ -261,8 +305,8 @@ class ArmView(Widget):
                 canvas = BrailleCanvas(width_, body, *extent)
                 self.sketch.draw_background(canvas, self.scene, view)
                 backgrounds.append(canvas)
-            cached = self._backgrounds = (key, self.scene.path, self.scene.waypoints, *backgrounds)
-        side, top = (copy.deepcopy(c) for c in cached[3:])
+            cached = self._backgrounds = (key, self.scene.path, self.scene.waypoints, self.scene.refused, *backgrounds)
+        side, top = (copy.deepcopy(c) for c in cached[4:])
         self.sketch.draw_arm(side, self.scene, "side")
         self.sketch.draw_arm(top, self.scene, "top")
         dot = max(side.metres_per_dot, top.metres_per_dot) * 1e3
@@ -284,4 +328,4 @@ def _same(a: Scene, b: Scene) -> bool:
         return x.shape == y.shape and bool(np.allclose(x, y, rtol=0.0, atol=tolerance))
 
     # a pose within 2 mrad (under 1 mm at the tool, a tenth of a dot) draws the same
-    return eq(a.q, b.q, 2e-3) and eq(a.path, b.path) and eq(a.waypoints, b.waypoints)
+    return eq(a.q, b.q, 2e-3) and eq(a.path, b.path) and eq(a.waypoints, b.waypoints) and eq(a.refused, b.refused)

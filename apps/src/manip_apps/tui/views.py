@@ -87,7 +87,7 @@ class TeachView(Vertical):
     def show_arm(self, snap: Snapshot) -> None:
         """The arm views follow the arm; the path goes through the captured waypoints."""
         if snap.state is not None:
-            self.query_one("#teach-arm", ArmView).show(q=snap.state.q)
+            self.query_one("#teach-arm", ArmView).show(q=snap.state.q, refused=_refused(snap))
 
     def show_waypoints(self, snap: Snapshot) -> None:
         table = self.query_one("#waypoints", DataTable)
@@ -215,7 +215,7 @@ class ExecuteView(Horizontal):
 
     def show_arm(self, snap: Snapshot) -> None:
         if snap.state is not None:
-            self.query_one("#execute-arm", ArmView).show(q=snap.state.q)
+            self.query_one("#execute-arm", ArmView).show(q=snap.state.q, refused=_refused(snap))
 
     def show_plot(self, snap: Snapshot) -> None:
         rows = snap.plot[-200:]
@@ -393,3 +393,8 @@ def _selected(table: DataTable) -> str | None:
     if not table.row_count:
         return None
     return str(table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value)
+
+
+def _refused(snap: Snapshot) -> np.ndarray:
+    """The refused plan's pose to draw, or an empty array: none (the last one is cleared)."""
+    return snap.refused if snap.refused is not None else np.empty(0)

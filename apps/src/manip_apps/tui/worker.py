@@ -20,7 +20,7 @@ import numpy as np
 
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.protocol import Flag, Mode
-from manip.errors import ManipError
+from manip.errors import CollisionError, ManipError
 from manip.model.robot import Robot
 from manip.movements.library import Library, Movement, RecordedPath
 from manip.movements.playback import play_movement
@@ -93,6 +93,7 @@ class Snapshot:
     loop_hz: float = 0.0
     result: str = ""  #: summary of the last execution (MSE per joint, log path)
     plot: tuple = ()  #: recent (t, q_ref, q, u) rows for the live charts
+    refused: np.ndarray | None = None  #: (3,) [rad] the first colliding pose of the last refused plan
     version: int = 0
 
 
@@ -249,6 +250,8 @@ class ArmWorker(threading.Thread):
         self.connected_teacher.control = self.control
         names = self.robot.joint_names
         try:
+            if self.snapshot.refused is not None:  # the next command takes the last refusal's pose away
+                self._update(refused=None)
             state = self.connected_arm.read_state() if isinstance(command, MOVES) else None
             if state is not None and state.stopped:
                 self._update(message=f"the arm is stopped ({state.stop_cause}): press ctrl+r to reset it", error=True)
@@ -294,6 +297,8 @@ class ArmWorker(threading.Thread):
                     self._execute(movement)
         except ArmLinkError:
             raise  # the link is gone: run() says so and ends
+        except CollisionError as exc:  # said, and its pose drawn in red
+            self._update(message=str(exc), error=True, busy="", refused=exc.hit.q)
         except (ManipError, ValueError, OSError) as exc:  # said; the worker, its waypoints and recording go on
             self._update(message=str(exc), error=True, busy="")
         finally:
@@ -303,9 +308,10 @@ class ArmWorker(threading.Thread):
     def _busy(self, what: str, action) -> None:
         self._update(busy=what, message=what, error=False, progress=(0.0, 0.0))
         result = action()
+        note = self.connected_teacher.note  # a jog cut short at the collision margin says which bodies
         self._update(
             busy="",
-            message="" if result.completed else result.cause,
+            message=(note or "") if result.completed else result.cause,
             error=result.stop not in (StopCause.COMPLETED, StopCause.USER_STOP),  # a jog the user ended is no error
         )
         self._observe(self.connected_arm.read_state())
@@ -336,11 +342,19 @@ class ArmWorker(threading.Thread):
             error=False,
         )
         recording = self.connected_teacher.recording
+
+        def clearance(pair: str, distance: float, too_close: bool) -> None:
+            if too_close:
+                self._update(message=f"free-drive: {pair} too close, {distance * 1000:.1f} mm", error=True)
+            else:
+                self._update(message=f"free-drive: nearest {pair}, {distance * 1000:.0f} mm", error=False)
+
         free_drive(
             self.connected_arm,
             self.robot,
             self.control,
             on_cycle=(recording.add if recording is not None else self._observe),
+            on_clearance=clearance,
         )
         self._update(free_drive=False, busy="", message="free-drive ended", error=False)
         self._hold()
