@@ -23,5 +23,5 @@ objects:
     drawing_surface:
       depth: {value: 0.003, unit: m, source: "decision: the pen gives 3 mm (parameters.md §13)"}
     box:
-      center: {value: [0.21, 0.0, 0.135], unit: m, source: "decision: under demo_square, its top at z = 0.27 m"}
-      size: {value: [0.14, 0.14, 0.27], unit: m, source: "decision: a 140 mm tablet on its stand, from the table up (parameters.md §13)"}
+      center: {value: [0.21, 0.0, 0.26], unit: m, source: "decision: under demo_square, its top at z = 0.27 m"}
+      size: {value: [0.14, 0.14, 0.02], unit: m, source: "decision: a 140 mm tablet, 20 mm thick, held from its far edge (parameters.md §13)"}

@@ -77,11 +77,11 @@ def test_the_demo_square_is_drawn_on_the_tablet(robot):
 
 
 def test_the_world_and_a_refused_pose_are_drawn(robot):
-    """Issue 25, 4: the side and top views draw the table, the base, the tablet (its stand's
+    """Issue 25, 4: the side and top views draw the table, the base, the tablet (its
     outline) and a user's fixtures from the world file, and a refused plan's colliding pose
     in its own colour."""
     sketch = ArmSketch(robot.params)
-    refused = np.array([0.0, 0.6, 0.0])  # the stretched arm swung into the tablet's stand
+    refused = np.array([0.0, 0.86, 0.0])  # the stretched arm swung up into the tablet
     for view, draw in (("side", sketch.draw_side), ("top", sketch.draw_top)):
         canvas = BrailleCanvas(60, 30, *(sketch.side_range() if view == "side" else sketch.top_range()))
         draw(canvas, Scene(q=np.zeros(3), refused=refused))

@@ -189,7 +189,7 @@ def test_a_run_ends_with_the_arm_at_rest_and_it_stays_there(robot, feedforward, 
 
     mismatch = Mismatch(mass=mass, inertia=mass, friction=1.3 if mass != 1.0 else 1.0)
     with SimArm(robot.params, mismatch=mismatch) as arm:
-        end = np.array([0.5, 1.3, -0.6])
+        end = np.array([1.6, 1.3, -0.6])  # turned away from the tablet
         traj = rest_to_rest([np.zeros(3), end], 3.0, robot.params.control.rate)
         result = Runner(arm, robot, RunOptions(feedforward=feedforward)).run(traj)
         assert result.stop is StopCause.COMPLETED
@@ -771,9 +771,9 @@ def test_a_run_leaves_the_host_programs_heap_out_of_the_collector(robot):
     import gc
 
     frozen = []
-    with SimArm(robot.params) as arm:
+    with SimArm(robot.params, q0=[1.5, 0.1, 1.2]) as arm:
         Runner(arm, robot, RunOptions(mode=Mode.STREAMING)).run(
-            rest_to_rest([[0, 0.1, 1.2], [0.05, 0.15, 1.2]], 0.3),
+            rest_to_rest([[1.5, 0.1, 1.2], [1.55, 0.15, 1.2]], 0.3),  # beside the tablet, not through it
             on_cycle=lambda *_: frozen.append(gc.get_freeze_count()),
         )
     assert frozen and min(frozen) > 1000, min(frozen) if frozen else None

@@ -631,7 +631,7 @@ def test_a_setpoint_that_puts_the_tool_inside_the_tablet_is_refused(link):
 
 def test_the_tool_driven_into_the_tablet_is_stopped_at_its_keep_out_and_held(device):
     """Issue 25, 3: direct mode, the shoulder driven at 2.5 V: the stretched arm swings out
-    towards the tablet's stand, and the device's keep-out stops it before the tool is inside
+    up towards the tablet, and the device's keep-out stops it before the tool is inside
     (its braking distance checked ahead, as for the joint limits), whatever the host sends;
     the arm holds, drives on. On a device of its own: the arm ends by the tablet."""
     if device[0] not in REAL_TIME_DEVICES:
@@ -660,9 +660,9 @@ def test_the_tool_driven_into_the_tablet_is_stopped_at_its_keep_out_and_held(dev
             time.sleep(0.01)
         assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
         q = _q(state)
-        assert 0.2 < q[1] < 0.6  # stopped on the way out, not at a joint limit
+        assert 0.5 < q[1] < 1.0  # stopped on the way out, not at a joint limit
         deepest = depths(keep_outs(PARAMS), PARAMS.geometry, q).max()
-        assert deepest < 0.005, deepest  # the tool is at most 5 mm inside the tablet's stand
+        assert deepest < 0.005, deepest  # the tool is at most 5 mm inside the tablet
         link.close()
     finally:
         proc.send_signal(signal.SIGTERM)

@@ -178,7 +178,7 @@ def test_a_cartesian_jog_towards_the_tablet_stops_within_the_margin(robot):
 def test_a_joint_jog_stops_at_the_margin_and_a_waypoint_in_collision_is_not_captured(robot):
     with SimArm(robot.params) as arm:
         teacher = Teacher(arm, robot)
-        teacher.jog_joint(1, 1.2)  # the hanging arm swung out under the tablet's top: into its stand
+        teacher.jog_joint(1, 1.2)  # the hanging arm swung out and up: into the tablet
         assert teacher.note and "tablet" in teacher.note
         pair, distance = CollisionModel.of(robot).closest(arm.read_state().q)
         assert "tablet" in str(pair) and distance >= 0.0095
@@ -204,10 +204,10 @@ def test_the_library_marks_a_movement_that_collides(robot):
     [
         (("margin: {value: 0.010,", "margin: {value: 0.5,"), "margin: a margin of 0.5 m"),
         (("    box:\n", "    cube:\n"), "needs exactly one shape"),
-        (("size: {value: [0.14, 0.14, 0.27]", "size: {value: [0.14, -0.14, 0.27]"), "must be > 0"),
+        (("size: {value: [0.14, 0.14, 0.02]", "size: {value: [0.14, -0.14, 0.02]"), "must be > 0"),
         (("robot: manip3", "robot: other_arm"), "this world is for 'other_arm'"),
         (("depth: {value: 0.003,", "depth: {value: 0.05,"), "a pen gives a few millimetres"),
-        (("ready: {value: [0.0, 1.4, -2.4]", "ready: {value: [0.0, 0.4, 0.0]"), "the ready pose is not clear"),
+        (("ready: {value: [0.0, 1.4, -2.4]", "ready: {value: [0.0, 0.86, 0.0]"), "the ready pose is not clear"),
     ],
 )
 def test_a_malformed_world_file_is_refused_with_its_file_key_and_line(tmp_path, change, message):

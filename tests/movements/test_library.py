@@ -284,13 +284,13 @@ def test_free_drive_holds_the_weight_and_follows_a_hand(robot):
 
 def test_free_drive_reports_the_nearest_bodies_and_the_device_stops_a_hand_that_pushes_into_the_tablet(robot):
     """Free-drive hears the nearest pair at 20 Hz and whether it is too close; the device's
-    own keep-out stops a hand pushing the tool into the tablet's stand (and holds the arm)."""
+    own keep-out stops a hand pushing the tool up into the tablet (and holds the arm)."""
     heard = []
     with SimArm(robot.params, q0=[0.0, 0.5, -0.4]) as arm:  # the tool 3 cm in front of the stand
         control = RunControl()
         free_drive(arm, robot, control, duration=0.3, on_clearance=lambda *seen: heard.append(seen))
         assert len(heard) >= 4 and "tablet" in heard[-1][0] and not heard[-1][2]
-        arm.push([0.0, 2.0, 0.0])  # a hand swings the arm out, into the stand
+        arm.push([0.0, 2.0, 0.0])  # a hand swings the arm out and up, into the tablet
         free_drive(arm, robot, control, duration=1.0)
         state = arm.read_state()
         assert state.stopped and "keep-out" in state.stop_cause and "tablet" in state.stop_cause
