@@ -32,10 +32,16 @@ def main() -> None:
     for name in ("demo_square", "demo_wave"):
         trajectory = plan(library.load(name), robot)
         q = trajectory.q
-        ours = per_call(lambda: model.check_trajectory(trajectory), 1, repeat=21)
-        peer = per_call(lambda: [coal.distances(pose) for pose in q], 1, repeat=3)
+        ours = per_call(lambda trajectory=trajectory: model.check_trajectory(trajectory), 1, repeat=21)
+        peer = per_call(lambda q=q: [coal.distances(pose) for pose in q], 1, repeat=3)
         per_10s = 10.0 / trajectory.duration
-        rows.append((f"{name} ({trajectory.duration:.1f} s, {len(q)} samples): kernel", ours, f"{ours * per_10s * 1e3:.1f} ms per 10 s (target 20)"))
+        rows.append(
+            (
+                f"{name} ({trajectory.duration:.1f} s, {len(q)} samples): kernel",
+                ours,
+                f"{ours * per_10s * 1e3:.1f} ms per 10 s (target 20)",
+            )
+        )
         rows.append((f"{name}: computeDistances per sample", peer, f"x{peer / ours:.0f} the kernel"))
     pose = np.array(model.world.ready)
     close = per_call(lambda: model.closest(pose), 2000)

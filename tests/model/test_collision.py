@@ -120,7 +120,9 @@ def _arm_with_a_column_behind(tmp_path: Path) -> Path:
     (folder / "worlds").mkdir(parents=True)
     text = (DESCRIPTION_DIR / "manip3.yaml").read_text()
     text = text.replace("name: manip3\n", "name: rear_post_arm\n")
-    text = text.replace("[0.0, -0.065, 0.06]", "[-0.12, 0.0, 0.06]").replace("[0.0, -0.065, 0.485]", "[-0.12, 0.0, 0.40]")
+    text = text.replace("[0.0, -0.065, 0.06]", "[-0.12, 0.0, 0.06]").replace(
+        "[0.0, -0.065, 0.485]", "[-0.12, 0.0, 0.40]"
+    )
     text = text.replace("[0.0, -0.045, 0.485]", "[-0.12, 0.0, 0.40]")
     path = folder / "rear_post_arm.yaml"
     path.write_text(text)
@@ -193,7 +195,10 @@ def test_the_library_marks_a_movement_that_collides(robot):
     above = tuple(_ik(robot, [0.21, 0.0, 0.32]))
     through = tuple(_ik(robot, [0.21, 0.0, 0.22], np.array(above)))
     movement = Movement(
-        "through", "manip3", robot.joint_names, waypoints=(Waypoint((0.0, 1.4, -2.4), 0.0), Waypoint(above, 2.0), Waypoint(through, 2.0))
+        "through",
+        "manip3",
+        robot.joint_names,
+        waypoints=(Waypoint((0.0, 1.4, -2.4), 0.0), Waypoint(above, 2.0), Waypoint(through, 2.0)),
     )
     problem = playable_problem(movement, robot)
     assert problem is not None and "collision at t = " in problem and "tablet" in problem

@@ -165,8 +165,6 @@ class Preview:
         )
 
     def draw_scene(self) -> None:
-        import meshcat.geometry as g
-        import meshcat.transformations as tf
 
         # meshcat's own ground grid: edge-on from our camera it crossed the view as a grey
         # band above the arm; the table below stands for the ground
@@ -185,7 +183,13 @@ class Preview:
         import meshcat.transformations as tf
 
         v = obj.packed
-        colour = TABLET_COLOUR if obj.depth is not None else TABLE_COLOUR if obj.name in ("table", "base") else FIXTURE_COLOUR
+        colour = (
+            TABLET_COLOUR
+            if obj.depth is not None
+            else TABLE_COLOUR
+            if obj.name in ("table", "base")
+            else FIXTURE_COLOUR
+        )
         material = g.MeshLambertMaterial(color=colour, opacity=0.6 if obj.shape == "plane" else 0.85)
         node = self.vis[f"manip/{obj.name}"]
         if obj.shape == "plane":  # a slab under the plane, 1 m across, around the base

@@ -70,7 +70,7 @@ from manip.errors import InputError
 from manip.model import keepouts
 from manip.model.drive import Drive
 from manip.model.dynamics.gravity import GravityModel
-from manip.model.params import RobotParams
+from manip.model.params import ArmGeometry, RobotParams
 
 
 @dataclass(frozen=True)
@@ -579,9 +579,10 @@ class Device:
 
     def _keep_out_depths(self, q: np.ndarray) -> np.ndarray:
         """[m] (K,) how deep the tool point and the elbow lie in each keep-out at pose q."""
-        if not self.keep_outs:
+        geometry = self.params.geometry
+        if not self.keep_outs or not isinstance(geometry, ArmGeometry):
             return np.zeros(0)
-        return keepouts.depths(self.keep_outs, self.params.geometry, q)
+        return keepouts.depths(self.keep_outs, geometry, q)
 
     def _inside_keep_out(self, sp: SetpointSI, previous: SetpointSI | None) -> Refusal | None:
         """A setpoint whose tool point or elbow lies inside a keep-out, deeper than

@@ -272,7 +272,9 @@ def _pair_distance(k, A, B, radius, pair_body, pair_code, pair_other, allowed, w
 
 
 @njit(cache=True, nogil=True)
-def distances(q, kind, geom, body_link, start, end, radius, pair_body, pair_code, pair_other, allowed, world, near, out):
+def distances(
+    q, kind, geom, body_link, start, end, radius, pair_body, pair_code, pair_other, allowed, world, near, out
+):
     """Every pair's distance into out (N, P) [m] (negative: overlapping) at poses q (N, n).
 
     Bodies: link index body_link (nb,), segment start, end (nb, 3) in the link's frame,
@@ -289,13 +291,30 @@ def distances(q, kind, geom, body_link, start, end, radius, pair_body, pair_code
     for n in range(q.shape[0]):
         _segments(kind, geom, q[n], body_link, start, end, A, B, R, o)
         for k in range(pair_body.shape[0]):
-            out[n, k] = _pair_distance(k, A, B, radius, pair_body, pair_code, pair_other, allowed, world, balls, near, ts)
+            out[n, k] = _pair_distance(
+                k, A, B, radius, pair_body, pair_code, pair_other, allowed, world, balls, near, ts
+            )
 
 
 @njit(cache=True, nogil=True)
 def first_hit(
-    q, t, kind, geom, body_link, start, end, radius, pair_body, pair_code, pair_other, allowed, world, speed,
-    min_step, coming_back, out,
+    q,
+    t,
+    kind,
+    geom,
+    body_link,
+    start,
+    end,
+    radius,
+    pair_body,
+    pair_code,
+    pair_other,
+    allowed,
+    world,
+    speed,
+    min_step,
+    coming_back,
+    out,
 ):
     """The first pose of q (N, n) at times t (N,) [s] where a pair is closer than allowed:
     returns (sample, pair), (-1, -1) for none; out (P,) gets that pose's distances [m].

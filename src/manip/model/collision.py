@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -150,7 +151,10 @@ class CollisionModel:
         g = self.params.geometry
         chain = _chain(self.params)
         if isinstance(g, ArmGeometry):
-            lengths = {chain[0]: (math.inf, math.inf, math.inf), chain[1]: (0.0, 0.0, math.inf)}
+            lengths: dict[str, tuple[float, ...]] = {
+                chain[0]: (math.inf, math.inf, math.inf),
+                chain[1]: (0.0, 0.0, math.inf),
+            }
             lengths[chain[2]] = (g.L2, g.L2, 0.0)
             lengths["tool"] = (g.L2, g.L2, 0.0)
             tool_offset = np.array([0.0, 0.0, -g.L3])
@@ -198,7 +202,8 @@ class CollisionModel:
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
         out = np.empty((len(q), len(self.pairs)))
         if self.pairs:
-            clearance_kernel.distances(q, *self._args(), *self._pairs(), NEAR, out)
+            kernel: Any = clearance_kernel.distances  # numba's dispatcher: untyped
+            kernel(q, *self._args(), *self._pairs(), NEAR, out)
         return out
 
     def first_hit(self, q, t=None, coming_back: bool = False) -> Hit | None:
@@ -215,7 +220,8 @@ class CollisionModel:
             raise TrajectoryError("a pose to check for collisions holds a non-finite value")
         times = np.zeros(len(q)) if t is None else np.ascontiguousarray(np.asarray(t, dtype=float))
         out = np.empty(len(self.pairs))
-        k, p = clearance_kernel.first_hit(
+        kernel: Any = clearance_kernel.first_hit  # numba's dispatcher: untyped
+        k, p = kernel(
             q,
             times,
             *self._args(),
@@ -237,7 +243,7 @@ class CollisionModel:
         k = int(np.argmin(d - self.allowed))
         return self.pairs[k], float(d[k])
 
-    def clearance(self, q) -> float:
+    def clearance(self, q) -> float | np.ndarray:
         """[m] (N,) or scalar: how far each pose is from the nearest pair's allowed distance
         (negative: too close)."""
         q = np.asarray(q, dtype=float)

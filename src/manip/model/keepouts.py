@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manip.model.params import ArmGeometry, RobotParams
-from manip.model.world import BOX, CYLINDER, PLANE, SPHERE, SHAPES, World, WorldObject, load_world
+from manip.model.world import BOX, CYLINDER, PLANE, SHAPES, SPHERE, World, WorldObject, load_world
 
 TOOL, ELBOW = 0, 1
 POINTS = ("tool", "elbow")
@@ -95,7 +95,7 @@ def depth_inside(keep_out: KeepOut, p) -> float:
     if keep_out.code == BOX:
         cs, sn = math.cos(v[6]), math.sin(v[6])
         dx, dy = x - v[0], y - v[1]
-        e = (abs(cs * dx + sn * dy) - v[3], abs(-sn * dx + cs * dy) - v[4], abs(z - v[2]) - v[5])
+        e: tuple[float, ...] = (abs(cs * dx + sn * dy) - v[3], abs(-sn * dx + cs * dy) - v[4], abs(z - v[2]) - v[5])
     else:
         assert keep_out.code == CYLINDER, SHAPES
         e = (math.hypot(x - v[0], y - v[1]) - v[2], abs(z - 0.5 * (v[3] + v[4])) - 0.5 * (v[4] - v[3]))

@@ -435,12 +435,7 @@ def _read_control(node: Node) -> ControlParams:
 
 def _read_visual(node: Node) -> VisualParams:
     names = VisualParams.__dataclass_fields__
-    visual = VisualParams(
-        **{
-            name: node.quantity(name, "m", positive=True)
-            for name in names
-        }
-    )
+    visual = VisualParams(**{name: node.quantity(name, "m", positive=True) for name in names})
     node.done()
     return visual
 

@@ -187,7 +187,9 @@ def read_world(path: str | Path, params: RobotParams | None = None) -> World:
     top = Node(data, "", str(path), {})
     version = top.raw("schema_version")
     if version != WORLD_SCHEMA_VERSION or isinstance(version, bool):
-        raise top.error("schema_version", f"this manip reads world schema version {WORLD_SCHEMA_VERSION}, got {version!r}")
+        raise top.error(
+            "schema_version", f"this manip reads world schema version {WORLD_SCHEMA_VERSION}, got {version!r}"
+        )
     robot = top.name("robot")
     if params is not None and robot != params.name:
         raise top.error("robot", f"this world is for {robot!r}; the arm is {params.name!r}")

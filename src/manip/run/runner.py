@@ -32,9 +32,9 @@ from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
 from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
 from manip.control.controllers import PID, Feedforward
-from manip.model.collision import CollisionError, CollisionModel
 from manip.errors import TrajectoryError
 from manip.model import limits
+from manip.model.collision import CollisionError, CollisionModel
 from manip.model.robot import Robot
 from manip.motion.trajectory import Trajectory
 from manip.run.log import RunLog

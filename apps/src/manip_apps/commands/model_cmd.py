@@ -146,7 +146,9 @@ def run_world(args) -> int:
     print(f"  margin {world.margin * 1000:g} mm; ready pose {list(world.ready) if world.ready else 'none'} rad")
     for obj in world.objects:
         print(f"  {describe_object(obj)}" + (f" (touching {', '.join(obj.touching)})" if obj.touching else ""))
-    print(f"  {len(model.bodies)} bodies, {len(model.pairs)} pairs checked; a sample at least every {model.step * 1000:.2f} ms")
+    print(
+        f"  {len(model.bodies)} bodies, {len(model.pairs)} pairs checked; a sample at least every {model.step * 1000:.2f} ms"
+    )
     print(f"  the device keeps out: {', '.join(k.name for k in keep_outs(robot.params, world)) or 'nothing'}")
     if args.pose:
         import numpy as np
@@ -209,5 +211,7 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("world", help="the arm's world: its file, objects, margin and what the device keeps out")
     robot_arg(p)
-    p.add_argument("--pose", nargs=3, metavar="Q", help="also the nearest bodies at this pose [rad] (exit 1: too close)")
+    p.add_argument(
+        "--pose", nargs=3, metavar="Q", help="also the nearest bodies at this pose [rad] (exit 1: too close)"
+    )
     p.set_defaults(func=run_world)

@@ -60,7 +60,9 @@ def add_parsers(sub) -> None:
     profile_arg(p)
     p.add_argument("--no-browser", action="store_true", help="only print the address")
     p.add_argument("--workspace", action="store_true", help="also draw the reachable workspace boundary")
-    p.add_argument("--collisions", action="store_true", help="show the links' collision capsules instead of their visuals")
+    p.add_argument(
+        "--collisions", action="store_true", help="show the links' collision capsules instead of their visuals"
+    )
     p.add_argument(
         "--speed", type=number(0.05, 100.0), default=1.0, help="animation time scaling (0.05-100; display only)"
     )
