@@ -1,6 +1,10 @@
 """Draw a circle of 3 cm radius on the tablet's plane with the tool point, from Python, on
 the simulated arm as fast as it computes, and say how closely the arm followed it.
 
+The pen comes down onto the tablet from 30 mm above the circle's start: the runner eases
+in to that point from wherever the arm is (through the world's ready pose when the
+straight way would run into the tablet), and refuses any plan that collides.
+
     .venv/bin/python examples/draw_a_circle.py
 
 On a real arm, pass ``port="/dev/ttyUSB0"`` to ``open_arm`` (and drop ``realtime=False``).
@@ -9,17 +13,17 @@ On a real arm, pass ``port="/dev/ttyUSB0"`` to ``open_arm`` (and drop ``realtime
 import numpy as np
 
 import manip
-from manip.motion.cartesian import Arc, cartesian_trajectory
-from manip.motion.trajectory import rest_to_rest
+from manip.motion.cartesian import Arc, Line, cartesian_trajectory
 from manip.run.runner import Runner, RunOptions
 
 if __name__ == "__main__":
     robot = manip.Robot.load("manip3")
     centre, start = np.array([0.25, 0.0, 0.27]), np.array([0.28, 0.0, 0.27])  # [m]
-    circle = cartesian_trajectory(robot, [Arc(centre, start, 2 * np.pi)], 6.0)  # one turn in 6 s
+    above = start + [0.0, 0.0, 0.03]
+    lower = cartesian_trajectory(robot, [Line(above, start)], 1.0)  # the pen down onto the tablet
+    circle = cartesian_trajectory(robot, [Arc(centre, start, 2 * np.pi)], 6.0, q_start=lower.q[-1])  # one turn in 6 s
     with manip.open_arm(robot.params, realtime=False) as arm:
-        approach = rest_to_rest([arm.read_state().q, circle.q[0]], 3.0)
-        for plan in (approach, circle):
+        for plan in (lower, circle):
             result = Runner(arm, robot, RunOptions()).run(plan)
             if not result.completed:
                 raise SystemExit(f"stopped: {result.cause}")

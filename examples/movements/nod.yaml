@@ -10,23 +10,23 @@ units:
   length: m
 created: '2026-12-15T00:00:00+00:00'
 taught: waypoints
-description: 'Raises the forearm, nods twice and comes back.'
+description: 'Turns to the side (away from the tablet), raises the forearm, nods twice and comes back.'
 via: stop
 space: joint
 waypoints:
 - q: [0.0, 0.0, 0.0]
   duration: 0.0
   dwell: 0.0
-- q: [0.0, 0.6, 0.8]
+- q: [1.57, 0.6, 0.8]
   duration: 1.5
   dwell: 0.3
-- q: [0.0, 0.6, 0.4]
+- q: [1.57, 0.6, 0.4]
   duration: 0.6
   dwell: 0.0
-- q: [0.0, 0.6, 0.8]
+- q: [1.57, 0.6, 0.8]
   duration: 0.6
   dwell: 0.0
-- q: [0.0, 0.6, 0.4]
+- q: [1.57, 0.6, 0.4]
   duration: 0.6
   dwell: 0.0
 - q: [0.0, 0.0, 0.0]

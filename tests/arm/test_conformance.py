@@ -598,14 +598,14 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
 
 
 def _tool_inside_tablet_pose() -> tuple[np.ndarray, np.ndarray]:
-    """A pose with the tool point 20 mm inside the tablet, and one beside the tablet at the
-    same height, both with the column turned to face them."""
+    """A pose with the tool point 10 mm inside the tablet (its 20 mm plate), and one beside the
+    tablet at the same height, both with the column turned to face them."""
     from manip.model.kinematics import solve_ik
 
     g = PARAMS.geometry
     lo, hi = tuple(PARAMS.lower_limits), tuple(PARAMS.upper_limits)
-    inside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.21, 0.0, 0.25], None, "up", PARAMS.joint_names)
-    beside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.0, 0.21, 0.25], None, "up", PARAMS.joint_names)
+    inside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.21, 0.0, 0.26], None, "up", PARAMS.joint_names)
+    beside = solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, [0.0, 0.21, 0.26], None, "up", PARAMS.joint_names)
     return np.asarray(inside.q), np.asarray(beside.q)
 
 

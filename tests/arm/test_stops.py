@@ -20,7 +20,7 @@ from manip.motion.trajectory import rest_to_rest
 from manip.run.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
 
-RAISED = np.array([0.3, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent
+RAISED = np.array([1.6, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent, turned away from the tablet
 TARGET = np.array([1.2, 0.6, -1.2])
 HOLD_DRIFT = 2e-3  # [rad] in any joint over 10 s (issue 12)
 

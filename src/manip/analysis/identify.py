@@ -428,13 +428,14 @@ def excitation(
 
 
 def _clear_series(collisions, centre, a, b, w, duration: float, params):
-    """The series, scaled down until its run (from its centre, sampled at the control rate)
-    is clear of collisions; None when half its amplitude still is not."""
+    """The series, scaled down until its run (from its centre, sampled at the collision
+    model's safe step) is clear of collisions; None when half its amplitude still is not."""
     from manip.motion.trajectory import Trajectory
 
+    rate = min(params.control.rate, 1.0 / collisions.step) if collisions.pairs else params.control.rate
     for scale in 0.9 ** np.arange(7):
         series = _FourierSeries(centre, a * scale, b * scale, w)
-        run = Trajectory(series, duration, params.control.rate, params.n_joints)
+        run = Trajectory(series, duration, rate, params.n_joints)
         if collisions.check_trajectory(run) is None:
             return series
     return None

@@ -57,7 +57,8 @@ SCALE_WINDOW = (0.3, 2.5)
 #: encoder counts twice what the file says reads 1.6-2.0. The gravity and identify steps
 #: refuse such an arm; their refusal names it
 ENCODER_SUSPECT = 1.5
-GRAVITY_POSES = ((0.0, 0.6, -0.5), (0.0, 1.0, -0.2), (0.0, -0.6, 0.6))  #: [rad] the gravity step holds
+#: [rad] the gravity step holds, the column turned away from the tablet (gravity does not see q1)
+GRAVITY_POSES = ((1.6, 0.6, -0.5), (1.6, 1.0, -0.2), (1.6, -0.6, 0.6))
 GRAVITY_HOLD_S = 2.5  #: [s] each is held before its voltages are read (the hold's integral has settled)
 GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far below and above
 GRAVITY_WINDOW = (0.5, 2.0)  #: holding voltage over the model's: inside this, identification refines it
