@@ -89,10 +89,13 @@ def test_a_missing_profile_is_refused(robot, tmp_path):
         choose(robot, str(tmp_path / "nowhere.yaml"))
 
 
-def _play(args, capsys) -> tuple[str, np.ndarray]:
-    """`manip play demo_square --fast ARGS`: its first line and RMS per joint [mrad]."""
-    assert cli.main(["play", "demo_square", "--fast", *args]) == 0
+def _play(args, capsys, stopped: bool = False) -> tuple[str, np.ndarray]:
+    """`manip play demo_square --fast ARGS`: its first line and RMS per joint [mrad] (with
+    ``stopped``: of a run the device stopped, its pen pressed into the tablet)."""
+    assert cli.main(["play", "demo_square", "--fast", *args]) == (1 if stopped else 0)
     out = capsys.readouterr().out.splitlines()
+    if stopped:
+        assert any("keep-out: the tool pressed" in line and "into the tablet" in line for line in out), out
     rms_line = next(line for line in out if "RMS tracking error" in line)
     rms = np.array([float(part.split()[-2]) for part in rms_line.split(":", 1)[1].split(",")])
     return out[0], rms
@@ -113,9 +116,10 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
     monkeypatch.chdir(tmp_path)
     _, nominal = _play(["--profile", "none"], capsys)
-    first, before = _play(MISMATCH, capsys)
+    # the parameter file is not this arm: it sags, the pen digs into the tablet, the device stops it
+    first, before = _play(MISMATCH, capsys, stopped=True)
     assert first.startswith("no arm profile")
-    assert (before > 10 * nominal).any()  # the parameter file is not this arm
+    assert (before > 10 * nominal).any()
 
     # without the cable's spring in the fit the result is not physical: refused, nothing written
     assert cli.main(["identify", str(excitation), "--write-profile", "--out", str(tmp_path / "a.yaml")]) != 0
@@ -134,7 +138,7 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     first, after = _play(MISMATCH, capsys)
     assert first.startswith(f"arm profile {default_path('manip3')}")
     assert (after <= 2.0 * nominal).all(), f"with the profile {after} mrad, nominal {nominal} mrad"
-    _, ignored = _play([*MISMATCH, "--profile", "none"], capsys)
+    _, ignored = _play([*MISMATCH, "--profile", "none"], capsys, stopped=True)
     np.testing.assert_allclose(ignored, before, rtol=0.02)
 
 

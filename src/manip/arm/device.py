@@ -598,7 +598,7 @@ class Device:
         k = int(np.argmax(bad))
         return Refusal(
             ErrorCode.BAD_REQUEST,
-            f"setpoint at t = {sp.t:.3f} s: the {self.keep_outs[k].name}: {depth[k] * 1000:.1f} mm inside it",
+            f"setpoint at t = {sp.t:.3f} s: keep-out: {self.keep_outs[k].describe(depth[k])}",
         )
 
     def _past_limits(self, q: np.ndarray) -> np.ndarray:
@@ -907,7 +907,7 @@ class Device:
         k = int(np.argmax(beyond | entering))
         name = self.keep_outs[k].name
         if beyond[k]:
-            cause = f"keep-out: the {name}, {depth[k] * 1000:.1f} mm inside it"
+            cause = f"keep-out: {self.keep_outs[k].describe(depth[k])}"
         else:
             cause = f"keep-out: the {name} would be entered before the arm could stop"
         self.protective_stop(cause)

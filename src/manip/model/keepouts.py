@@ -37,6 +37,13 @@ class KeepOut:
     point: int
     code: int
     packed: tuple[float, ...]
+    give: float = 0.0  #: [m] how far the point may press into the object (a drawing surface's depth)
+
+    def describe(self, depth: float) -> str:
+        """A point ``depth`` [m] inside this keep-out, in words."""
+        if self.give > 0:
+            return f"the {POINTS[self.point]} pressed {(depth + self.give) * 1000:.1f} mm into the {self.name.split(' in ', 1)[1]} (its give: {self.give * 1000:.1f} mm)"
+        return f"the {self.name}, {depth * 1000:.1f} mm inside it"
 
 
 def _grown(obj: WorldObject, radius: float, depth: float) -> tuple[float, ...]:
@@ -71,7 +78,8 @@ def keep_outs(params: RobotParams, world: World | None = None) -> tuple[KeepOut,
     for obj in world.objects:
         for point in (TOOL, ELBOW):
             depth = obj.depth if (point == TOOL and obj.depth is not None) else 0.0
-            out.append(KeepOut(f"{POINTS[point]} in {obj.name}", point, obj.code, _grown(obj, radius[point], depth)))
+            grown = _grown(obj, radius[point], depth)
+            out.append(KeepOut(f"{POINTS[point]} in {obj.name}", point, obj.code, grown, depth))
     return tuple(out)
 
 

@@ -64,6 +64,9 @@ GRAVITY_SIDE = 0.1  #: [rad] the gravity step comes to each pose from this far b
 GRAVITY_WINDOW = (0.5, 2.0)  #: holding voltage over the model's: inside this, identification refines it
 EXCITATION_S = 20.0
 VALIDATION_MOVEMENT = "demo_square"
+#: [m] the validation movement is drawn this far above the tablet: an arm not yet identified
+#: sags its pen into it (the device's keep-out stops it), a tuned one would not need the air
+VALIDATION_LIFT = 0.02
 TUNE_ITERATIONS = 60  #: simulations of the tuning step's search (manip tune's default is 250)
 FIT_RANGE = (0.3, 3.0)  #: the factors of the arm over its file the tuning step believes
 
@@ -347,11 +350,24 @@ class Bringup:
     # ------------------------------------------------------------------ 6. validate
 
     def _validation_movement(self):
-        """VALIDATION_MOVEMENT's plan, from the library's (or the shipped) movements."""
+        """VALIDATION_MOVEMENT's plan, from the library's (or the shipped) movements, its tool
+        path lifted by VALIDATION_LIFT (a Cartesian movement's targets; a joint one as it is)."""
+        import dataclasses
+
         from manip.movements.library import Library, plan
 
         library = self.library or Library(self.robot.params)
-        return plan(library.load(VALIDATION_MOVEMENT), self.robot, self.robot.params.control.rate)
+        movement = library.load(VALIDATION_MOVEMENT)
+        if movement.space == "cartesian" and movement.waypoints:
+            lifted = []
+            for w in movement.waypoints:
+                target = np.asarray(w.cartesian, dtype=float) + [0.0, 0.0, VALIDATION_LIFT]
+                solution = self.robot.ik(target, q_near=np.asarray(w.q))
+                if not solution.success:
+                    raise InputError(f"{VALIDATION_MOVEMENT} lifted by {VALIDATION_LIFT} m: {solution.reason}")
+                lifted.append(dataclasses.replace(w, q=tuple(solution.q), cartesian=tuple(target)))
+            movement = dataclasses.replace(movement, waypoints=tuple(lifted))
+        return plan(movement, self.robot, self.robot.params.control.rate)
 
     def _validate(self) -> Outcome:
         from manip.run.runner import Runner, RunOptions
@@ -474,7 +490,7 @@ STEP_TEXT = {
     "gravity": "the device holds three poses; its holding voltages against the model's",
     "identify": "an excitation movement in direct mode, and the fit of the arm's dynamics to it",
     "tune": "PID gains tuned in simulation on the arm as identified (nothing moves)",
-    "validate": f"{VALIDATION_MOVEMENT} with the parameter file's model, with the identified one, and with the tuned gains",
+    "validate": f"{VALIDATION_MOVEMENT}, {VALIDATION_LIFT * 1000:g} mm above the tablet, with the parameter file's model, with the identified one, and with the tuned gains",
     "profile": "the arm profile every command then uses",
 }
 STEP_MOVES = {
