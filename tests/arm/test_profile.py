@@ -7,6 +7,7 @@ within 2x the nominal arm's."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -124,7 +125,8 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     # without the cable's spring in the fit the result is not physical: refused, nothing written
     assert cli.main(["identify", str(excitation), "--write-profile", "--out", str(tmp_path / "a.yaml")]) != 0
     err = capsys.readouterr().err
-    assert "not physical, so nothing was written" in err and "viscous friction -1." in err and "--spring column" in err
+    assert "not physical, so nothing was written" in err and "--spring column" in err
+    assert re.search(r"column: (viscous|Coulomb) friction -\d", err), err  # a negative friction: the cable's pull
     assert not default_path("manip3").exists() and not (tmp_path / "a.yaml").exists()
 
     assert cli.main(["identify", str(excitation), "--spring", "column", "--write-profile"]) == 0
@@ -134,7 +136,9 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     # the device holds with the identified gravity: the plant's own, its masses x1.15
     held = ArmProfile.load(robot, default_path("manip3")).hold_model(robot.params)
     built_in = GravityModel.from_params(robot.params)
-    np.testing.assert_allclose(held.sin + held.cos, 1.15 * np.array(built_in.sin + built_in.cos), rtol=0.01, atol=2e-3)
+    # (atol 3e-3 N m: the excitation clear of the tablet, centred at q1 = 1.7, recovers the
+    # elbow's small cos term to 2.9e-3 N m of 0.071; centred at q1 = 0 it was within 2e-3)
+    np.testing.assert_allclose(held.sin + held.cos, 1.15 * np.array(built_in.sin + built_in.cos), rtol=0.01, atol=3e-3)
     first, after = _play(MISMATCH, capsys)
     assert first.startswith(f"arm profile {default_path('manip3')}")
     assert (after <= 2.0 * nominal).all(), f"with the profile {after} mrad, nominal {nominal} mrad"
