@@ -137,7 +137,7 @@ def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_n
     held = ArmProfile.load(robot, default_path("manip3")).hold_model(robot.params)
     built_in = GravityModel.from_params(robot.params)
     # (atol 3e-3 N m: the excitation clear of the tablet, centred at q1 = 1.7, recovers the
-    # elbow's small cos term to 2.9e-3 N m of 0.071; centred at q1 = 0 it was within 2e-3)
+    # shoulder chain's small cos term to 2.9e-3 N m of 0.071; centred at q1 = 0 it was within 2e-3)
     np.testing.assert_allclose(held.sin + held.cos, 1.15 * np.array(built_in.sin + built_in.cos), rtol=0.01, atol=3e-3)
     first, after = _play(MISMATCH, capsys)
     assert first.startswith(f"arm profile {default_path('manip3')}")
