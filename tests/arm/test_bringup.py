@@ -106,7 +106,9 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
     found = json.loads((config / "profiles" / "manip3.bringup.json").read_text())
     shoulder = [pose[1] for pose in found["gravity"]["ratios"]]
     assert all(1.05 < r < 1.3 for r in shoulder), shoulder  # the arm is 15 % heavier than its file
-    assert found["identify"]["springs"] == ["column"] and re.search(r"without a spring: column: (viscous|Coulomb) friction -", out)
+    assert found["identify"]["springs"] == ["column"] and re.search(
+        r"without a spring: column: (viscous|Coulomb) friction -", out
+    )
     before, after = np.array(found["validate"]["before"]), np.array(found["validate"]["after"])
     assert (after < before / 5).all(), (before, after)
     arm = found["tune"]["arm"]  # the arm the gains were tuned on: what identification found
