@@ -20,7 +20,11 @@ from manip.motion.trajectory import rest_to_rest
 from manip.run.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
 
-RAISED = np.array([1.6, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent, turned away from the tablet
+RAISED = np.array([0.3, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent
+#: the same, the column turned away from the tablet: the runner's plans from RAISED itself
+#: would bring the forearm within 10 mm of it (the device, which keeps the tool point and the
+#: elbow out of it, takes RAISED)
+RAISED_AWAY = np.array([1.6, 1.05, -0.7])
 TARGET = np.array([1.2, 0.6, -1.2])
 HOLD_DRIFT = 2e-3  # [rad] in any joint over 10 s (issue 12)
 
@@ -134,9 +138,11 @@ def test_free_drive_watchdog_holds(robot):
 
 
 def test_tracking_error_stop_holds(robot):
-    with SimArm(robot.params, q0=RAISED) as arm:
+    with SimArm(robot.params, q0=RAISED_AWAY) as arm:
         arm.push([0.0, -1.5, 0.0])  # something leans on the upper arm during the run
-        result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(rest_to_rest([RAISED, TARGET], 2.0))
+        result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(
+            rest_to_rest([RAISED_AWAY, TARGET], 2.0)
+        )
         arm.push([0.0, 0.0, 0.0])
         assert result.stop is StopCause.TRACKING_ERROR, result.cause
         run_until_held(arm.device)
@@ -342,8 +348,8 @@ def test_a_frame_the_device_refuses_mid_run_ends_the_run_with_the_arm_held(robot
     from manip.model.robot import Robot as ModelRobot
 
     heavy = ModelRobot(true_params(robot.params, Mismatch(mass=40.0)))
-    with SimArm(robot.params, q0=RAISED) as arm:
-        plan = rest_to_rest([RAISED, TARGET], 2.0)
+    with SimArm(robot.params, q0=RAISED_AWAY) as arm:
+        plan = rest_to_rest([RAISED_AWAY, TARGET], 2.0)
         result = Runner(arm, heavy, RunOptions()).run(plan)
         assert result.stop is StopCause.REFUSED and "beyond the 24 V supply" in result.cause
         assert "protective stop requested by the host" in arm.read_state().cause
