@@ -140,9 +140,7 @@ def test_free_drive_watchdog_holds(robot):
 def test_tracking_error_stop_holds(robot):
     with SimArm(robot.params, q0=RAISED_AWAY) as arm:
         arm.push([0.0, -1.5, 0.0])  # something leans on the upper arm during the run
-        result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(
-            rest_to_rest([RAISED_AWAY, TARGET], 2.0)
-        )
+        result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(rest_to_rest([RAISED_AWAY, TARGET], 2.0))
         arm.push([0.0, 0.0, 0.0])
         assert result.stop is StopCause.TRACKING_ERROR, result.cause
         run_until_held(arm.device)
