@@ -560,6 +560,32 @@ def test_setpoints_the_device_cannot_mean_are_refused_and_nothing_moves(link, ca
     assert fine.type == MsgType.STATE  # a setpoint it can follow is taken
 
 
+def _drive_until_limit(link: Link, millivolts) -> P.State:
+    """Direct mode, VOLTAGES of ``millivolts`` at the host's pace until the device flags LIMIT
+    (or 5 s on its clock); the state once it holds. Asserts the stop (LIMIT, held, drives
+    on); skips when the host stalled long enough for the direct-mode watchdog to cut first."""
+    start = link.fresh(Mode.DIRECT).time_us
+    while True:  # on the device's clock: 5 s are far more than any joint needs
+        # a lost reply is sent for again (two busy loops beside a pty lose one, rarely)
+        reply = link.request(MsgType.VOLTAGES, P.pack_voltages(millivolts), timeout=0.5, retries=2)
+        if reply.type == MsgType.ERROR:
+            break
+        state = P.State.unpack(reply.body)
+        if state.flags & Flag.LIMIT or (state.time_us - start) & 0xFFFFFFFF > 5_000_000:
+            break
+    state = link.state()
+    if state.flags & Flag.WATCHDOG and not state.flags & Flag.LIMIT:
+        pytest.skip("inconclusive: the host stalled and the direct-mode watchdog cut the drives first")
+    assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
+    for _ in range(300):
+        state = link.state()
+        if state.flags & Flag.STOPPED:
+            break
+        time.sleep(0.01)
+    assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
+    return state
+
+
 def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
     """Direct mode, the elbow driven at 8 V towards its upper limit: the device's own limit
     checks (speed, braking distance, position) stop it, whatever the host sends, and it
@@ -570,26 +596,8 @@ def test_a_joint_driven_at_its_limit_is_stopped_near_it_and_held(device):
     proc = _start(device[0])
     try:
         link = Link(proc.stdout.readline().strip())
-        start = link.fresh(Mode.DIRECT).time_us
-        while True:  # on the device's clock: 5 s are far more than the elbow needs
-            # a lost reply is sent for again (two busy loops beside a pty lose one, rarely)
-            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 0, 8000]), timeout=0.5, retries=2)
-            if reply.type == MsgType.ERROR:
-                break
-            state = P.State.unpack(reply.body)
-            if state.flags & Flag.LIMIT or (state.time_us - start) & 0xFFFFFFFF > 5_000_000:
-                break
-        state = link.state()
-        if state.flags & Flag.WATCHDOG and not state.flags & Flag.LIMIT:
-            pytest.skip("inconclusive: the host stalled and the direct-mode watchdog cut the drives first")
-        assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
+        state = _drive_until_limit(link, [0, 0, 8000])
         assert link.retried <= 3, link.retried  # a lost reply now and then, not a link that fails
-        for _ in range(300):
-            state = link.state()
-            if state.flags & Flag.STOPPED:
-                break
-            time.sleep(0.01)
-        assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
         assert _q(state)[2] <= PARAMS.upper_limits[2] + 0.05
         link.close()
     finally:
@@ -641,24 +649,7 @@ def test_the_tool_driven_into_the_tablet_is_stopped_at_its_keep_out_and_held(dev
     proc = _start(device[0])
     try:
         link = Link(proc.stdout.readline().strip())
-        start = link.fresh(Mode.DIRECT).time_us
-        while True:
-            reply = link.request(MsgType.VOLTAGES, P.pack_voltages([0, 2500, 0]), timeout=0.5, retries=2)
-            if reply.type == MsgType.ERROR:
-                break
-            state = P.State.unpack(reply.body)
-            if state.flags & Flag.LIMIT or (state.time_us - start) & 0xFFFFFFFF > 5_000_000:
-                break
-        state = link.state()
-        if state.flags & Flag.WATCHDOG and not state.flags & Flag.LIMIT:
-            pytest.skip("inconclusive: the host stalled and the direct-mode watchdog cut the drives first")
-        assert state.flags & Flag.LIMIT and state.flags & Flag.ENABLED
-        for _ in range(300):
-            state = link.state()
-            if state.flags & Flag.STOPPED:
-                break
-            time.sleep(0.01)
-        assert state.flags & Flag.STOPPED and state.flags & Flag.ENABLED  # held, drives on
+        state = _drive_until_limit(link, [0, 2500, 0])
         q = _q(state)
         assert 0.5 < q[1] < 1.0  # stopped on the way out, not at a joint limit
         deepest = depths(keep_outs(PARAMS), PARAMS.geometry, q).max()

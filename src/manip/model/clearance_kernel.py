@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from manip.model.collision import RRR_ARM
 from manip.model.world import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
 
 GOLDEN_STEPS = 44  #: 0.618^44 = 6e-10 of the segment's length
@@ -186,9 +187,6 @@ def _bound_ball(code, w, j, out):
         half = 0.5 * (w[j, 4] - w[j, 3])
         out[j, 0], out[j, 1], out[j, 2] = w[j, 0], w[j, 1], 0.5 * (w[j, 3] + w[j, 4])
         out[j, 3] = math.sqrt(w[j, 2] ** 2 + half * half)
-
-
-RRR_ARM, SINGLE_LINK = 0, 1  #: kinds of :func:`_segments`
 
 
 @njit(cache=True, nogil=True)

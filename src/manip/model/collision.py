@@ -33,6 +33,9 @@ from manip.errors import CollisionError, TrajectoryError
 from manip.model.params import ArmGeometry, CollisionBody, ParameterError, RobotParams
 from manip.model.world import CAPSULE, World, WorldObject, load_world, world_path
 
+RRR_ARM, SINGLE_LINK = 0, 1
+"""The kinds of arm the clearance kernel places the links of (its ``kind``)."""
+
 NEAR = 0.05
 """[m] pairs within this of their allowed distance are computed exactly (farther boxes and
 cylinders get a lower bound): what a jog reports as "close"."""
@@ -94,9 +97,9 @@ class CollisionModel:
         chain = _chain(params)
         g = params.geometry
         if isinstance(g, ArmGeometry):
-            self._kind, self._geom = 0, np.array([g.L1, g.L2, g.L3])
+            self._kind, self._geom = RRR_ARM, np.array([g.L1, g.L2, g.L3])
         else:
-            self._kind, self._geom = 1, np.array([g.pivot_height, g.length])
+            self._kind, self._geom = SINGLE_LINK, np.array([g.pivot_height, g.length])
         self._body_link = np.array([chain.index(b.link) for b in self.bodies], dtype=np.int64)
         rows, pairs = [], []
         for i, body in enumerate(self.bodies):
@@ -242,14 +245,6 @@ class CollisionModel:
         d = self.distances(np.asarray(q, dtype=float)[None, :])[0]
         k = int(np.argmin(d - self.allowed))
         return self.pairs[k], float(d[k])
-
-    def clearance(self, q) -> float | np.ndarray:
-        """[m] (N,) or scalar: how far each pose is from the nearest pair's allowed distance
-        (negative: too close)."""
-        q = np.asarray(q, dtype=float)
-        d = self.distances(np.atleast_2d(q)) - self.allowed
-        worst = d.min(axis=1) if d.shape[1] else np.full(len(d), math.inf)
-        return float(worst[0]) if q.ndim == 1 else worst
 
     # ------------------------------------------------------------------ plans
 

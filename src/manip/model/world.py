@@ -24,7 +24,6 @@ purpose, down to that depth (a pen's give); every other body keeps the margin fr
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.folders import config_folder
-from manip.model.params import DESCRIPTION_DIR, RobotParams
+from manip.model.params import RobotParams
 from manip.model.schema import Node, ParameterError, read_yaml
 
 WORLD_SCHEMA_VERSION = 1
@@ -61,10 +60,6 @@ class WorldObject:
     def code(self) -> int:
         return SHAPES.index(self.shape)
 
-    def contains(self, point) -> bool:
-        """Whether the point (3,) [m] lies inside (or on) the object."""
-        return bool(signed_distance(self, np.asarray(point, dtype=float)[None, :])[0] <= 0)
-
 
 @dataclass(frozen=True)
 class World:
@@ -84,39 +79,8 @@ class World:
                 return obj
         raise KeyError(name)
 
-    @property
-    def drawing_surfaces(self) -> tuple[WorldObject, ...]:
-        return tuple(o for o in self.objects if o.depth is not None)
-
-
-def signed_distance(obj: WorldObject, points: np.ndarray) -> np.ndarray:
-    """The signed distance (M,) [m] of points (M, 3) from the object (negative inside)."""
-    p = np.asarray(points, dtype=float)
-    v = obj.packed
-    if obj.shape == "plane":
-        return p @ np.array(v[:3]) - v[3]
-    if obj.shape == "sphere":
-        return np.linalg.norm(p - np.array(v[:3]), axis=1) - v[3]
-    if obj.shape == "box":
-        c, h, yaw = np.array(v[:3]), np.array(v[3:6]), v[6]
-        cs, sn = math.cos(yaw), math.sin(yaw)
-        d = p - c
-        local = np.stack([cs * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + cs * d[:, 1], d[:, 2]], axis=1)
-        e = np.abs(local) - h
-    else:  # cylinder
-        cx, cy, r, bottom, top = v
-        radial = np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r
-        half, mid = 0.5 * (top - bottom), 0.5 * (top + bottom)
-        e = np.stack([radial, np.abs(p[:, 2] - mid) - half], axis=1)
-    return np.linalg.norm(np.maximum(e, 0.0), axis=1) + np.minimum(e.max(axis=1), 0.0)
-
 
 # --------------------------------------------------------------------------- the file
-
-
-def default_world_path(robot: str) -> Path:
-    """The world shipped beside a robot's parameter file."""
-    return DESCRIPTION_DIR / "worlds" / f"{robot}.yaml"
 
 
 def user_world_path(robot: str) -> Path:
