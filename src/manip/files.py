@@ -28,6 +28,7 @@ KiB, MiB = 1 << 10, 1 << 20
 #: waypoints) is read in about 3 s, where 15 MiB took 44 s and 1.5 GB (issue 27 §4.2).
 LIMITS = {
     "parameter file": 1 * MiB,
+    "plant file": 1 * MiB,
     "movement": 1 * MiB,
     "play script": 1 * MiB,
     "motor test file": 1 * MiB,

@@ -134,9 +134,12 @@ class Node:
         file: str,
         provenance: dict[str, str],
         error_type: type[ParameterError] = ParameterError,
+        units: dict[str, tuple[float, float]] | None = None,
     ):
-        """``error_type``: the error its checks raise (a movement file's are MovementErrors)."""
+        """``error_type``: the error its checks raise (a movement file's are MovementErrors);
+        ``units``: the plausible range of each unit it reads (default :data:`PLAUSIBLE`)."""
         self.file, self.path, self.provenance, self.error_type = file, path, provenance, error_type
+        self.units = PLAUSIBLE if units is None else units
         if not isinstance(data, dict):
             raise error_type(file, path, f"expected a mapping, got {describe(data)}", self._line(data))
         self.data = data
@@ -173,7 +176,7 @@ class Node:
         return self.data[key]
 
     def child(self, key: str) -> Node:
-        return Node(self.raw(key), self._join(key), self.file, self.provenance, self.error_type)
+        return Node(self.raw(key), self._join(key), self.file, self.provenance, self.error_type, self.units)
 
     def string(self, key: str, allowed: tuple[str, ...] | None = None) -> str:
         value = self.raw(key)
@@ -227,7 +230,9 @@ class Node:
                 raise node.error("estimated", f"expected true or false, got {describe(est)}")
             estimated = est
         raw = node.raw("value")
-        plausible = PLAUSIBLE[unit]
+        if unit not in self.units:
+            raise node.error("unit", f"{unit!r} is not a unit this file may use")
+        plausible = self.units[unit]
         if length is None:
             value: Any = node.number(
                 raw, "value", positive=positive, nonnegative=nonnegative, integer=integer, plausible=plausible
@@ -292,7 +297,7 @@ class Node:
         return value
 
     def item(self, key: str, index: int, data: Any) -> Node:
-        return Node(data, f"{self._join(key)}[{index}]", self.file, self.provenance, self.error_type)
+        return Node(data, f"{self._join(key)}[{index}]", self.file, self.provenance, self.error_type, self.units)
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self._used]
