@@ -79,6 +79,7 @@ class Plant:
         self.actuated_joint = names.index(params.input.joint)
         self.upright = math.pi
         self._identity = params.rolling is None
+        self._frictions = tuple(j.friction for j in params.joints)
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> Plant:
@@ -106,7 +107,7 @@ class Plant:
         """Reduced mass matrix ``S^T M S`` (nz, nz) [kg, kg m, kg m^2]."""
         M = pin.crba(self.model, self.data, self.q_of(z))
         M = np.triu(M) + np.triu(M, 1).T
-        return self.S.T @ M @ self.S
+        return M if self._identity else self.S.T @ M @ self.S
 
     def bias(self, z, zd) -> np.ndarray:
         """Reduced Coriolis, centrifugal and gravity forces ``S^T h`` (nz,)."""
@@ -144,29 +145,30 @@ class Plant:
         """``z''`` (nz,) under the input ``u``, the joints' friction (Karnopp stiction) and
         ``external`` generalized forces (nz,) [N, N m]."""
         z, zd = np.asarray(z, dtype=float), np.asarray(zd, dtype=float)
-        M = self.mass(z)
-        q_dot = self.q_of(zd)
-        tau = self.input_forces(zd, u)
+        q, v = (z, zd) if self._identity else (self.S @ z, self.S @ zd)
+        inp = self.params.input
+        tau = np.zeros(self.nq)
+        tau[self.actuated_joint] = inp.gain * dead_zone(u, inp.dead_zone) - inp.back_emf * v[self.actuated_joint]
         sticky = []
-        for i, j in enumerate(self.params.joints):
-            f = j.friction
-            tau[i] -= f.viscous * q_dot[i]
-            if f.stick_speed and abs(q_dot[i]) < f.stick_speed:
+        for i, f in enumerate(self._frictions):
+            tau[i] -= f.viscous * v[i]
+            if f.stick_speed and abs(v[i]) < f.stick_speed:
                 sticky.append(i)
             elif f.coulomb:
-                tau[i] -= f.coulomb * math.copysign(1.0, q_dot[i])
-        rest = self.S.T @ tau - self.bias(z, zd)
+                tau[i] -= f.coulomb * math.copysign(1.0, v[i])
+        if self._identity and not sticky and external is None:
+            return pin.aba(self.model, self.data, q, v, tau).copy()
+        M = self.mass(z)
+        rest = self.S.T @ (tau - pin.nonLinearEffects(self.model, self.data, q, v))
         if external is not None:
             rest = rest + np.asarray(external, dtype=float)
         Minv = np.linalg.inv(M)
         for i in sticky:
             # the friction that holds joint i (its speed brought to 0 within a few ms), if it can
-            s = self.S[i]
-            f = self.params.joints[i].friction
+            s, f = self.S[i], self._frictions[i]
             reach = float(s @ Minv @ s)
-            hold = (-q_dot[i] / 2e-3 - float(s @ Minv @ rest)) / reach
-            force = hold if abs(hold) <= f.static else math.copysign(f.coulomb, hold)
-            rest = rest + s * force
+            hold = (-v[i] / 2e-3 - float(s @ Minv @ rest)) / reach
+            rest = rest + s * (hold if abs(hold) <= f.static else math.copysign(f.coulomb, hold))
         return Minv @ rest
 
     def accel_smooth(self, z, zd, u: float) -> np.ndarray:

@@ -1,0 +1,240 @@
+"""The plants' experiments: swing-up and balance on the simulated plant, ten plants varied about
+the file's, with the document's figures beside manip's.
+
+``swingup`` (rotary and cart pendulum): the energy swing-up, the catch, LQR balancing and a push;
+``balance`` (two-wheeled robot): the LQR from a 0.2 rad tilt and the thesis's PID (24, 8, 15)
+after a push, on the thesis's cart-pole and on the physical model with rolling.
+
+Every run is at the document's sample rate with its sensors and actuator (quantisation, noise,
+delay, dead zone, saturation); the controller's model is the file's, the plant a varied one
+(masses and inertias +-10 %, friction +-20 %, input gain +-10 %; run 0 is the nominal plant).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import scipy.integrate
+
+from manip.plants import control
+from manip.plants.model import Plant
+from manip.plants.params import PlantParams
+from manip.plants.simulate import Push, Trace, simulate
+
+SWINGUP_PLANTS = ("rotary_pendulum", "cart_pendulum")
+BALANCE_PLANTS = ("two_wheeled", "two_wheeled_cartpole")
+
+
+def varied(params: PlantParams, rng: np.random.Generator) -> PlantParams:
+    """A plant like ``params``: each link's mass and inertia x U(0.9, 1.1), each joint's
+    friction x U(0.8, 1.2), the input's gain x U(0.9, 1.1)."""
+    links = []
+    for link in params.links:
+        s = rng.uniform(0.9, 1.1)
+        links.append(dataclasses.replace(link, mass=link.mass * s, inertia=tuple(v * s for v in link.inertia)))
+    joints = []
+    for j in params.joints:
+        s = rng.uniform(0.8, 1.2)
+        f = j.friction
+        joints.append(
+            dataclasses.replace(
+                j, friction=dataclasses.replace(f, viscous=f.viscous * s, coulomb=f.coulomb * s, static=f.static * s)
+            )
+        )
+    inp = dataclasses.replace(params.input, gain=params.input.gain * rng.uniform(0.9, 1.1))
+    return dataclasses.replace(params, links=tuple(links), joints=tuple(joints), input=inp)
+
+
+def plants(name: str, runs: int, seed: int = 0) -> list[Plant]:
+    model = Plant.load(name)
+    rng = np.random.default_rng(seed)
+    return [model] + [Plant(varied(model.params, rng)) for _ in range(runs - 1)]
+
+
+def tilt(plant: Plant, z) -> np.ndarray:
+    """The pendulum's angle from upright, wrapped [rad] (N,)."""
+    return np.array([control.wrap(v - plant.upright) for v in np.asarray(z)[:, plant.passive_index]])
+
+
+# --------------------------------------------------------------------------- swing-up
+
+
+@dataclasses.dataclass
+class SwingUpRun:
+    """One swing-up: ``time_to_upright`` [s] (the catch that lasted; nan if none), the energy
+    overshoot (largest energy before it, share of ``2 m g l`` above upright's), the largest
+    excursion of the arm [rad] or cart [m], the balance RMS [rad] over the 2 s before the push,
+    whether the pendulum was balanced again 3 s after the push, and the catches."""
+
+    time_to_upright: float
+    energy_overshoot: float
+    excursion: float
+    balance_rms: float
+    recovered: bool
+    catches: int
+    stopped: str
+
+    @property
+    def balanced(self) -> bool:
+        return math.isfinite(self.time_to_upright) and not self.stopped
+
+
+SWING_TIMES = {"rotary_pendulum": (6.0, 9.0), "cart_pendulum": (8.0, 11.0)}
+"""(the push's time, the run's length) [s] per plant."""
+
+
+def swingup_run(model: Plant, plant: Plant, seed: int = 0, bang_bang: bool = False) -> tuple[SwingUpRun, Trace]:
+    push_at, duration = SWING_TIMES[model.params.kind]
+    settings = control.swing_settings(model, bang_bang=bang_bang)
+    ctl = control.SwingUpAndBalance(
+        model, control.EnergySwingUp(model, settings), control.StateFeedback(model, control.lqr_gain(model))
+    )
+    impulse = np.zeros(model.nz)
+    impulse[model.passive_index] = 0.5 * model.pendulum_inertia  # a tap worth 0.5 rad/s
+    trace = simulate(
+        plant, ctl, np.zeros(model.nz), duration, seed=seed, pushes=(Push(push_at, tuple(impulse)),), mode_of=lambda: ctl.mode
+    )
+    off = tilt(model, trace.z)
+    before = trace.t < push_at
+    swinging = np.where(trace.mode[before] == 0)[0]
+    caught = float(trace.t[swinging[-1] + 1]) if len(swinging) and swinging[-1] + 1 < before.sum() else math.nan
+    p = model.passive_index
+    energy = np.array([model.pendulum_energy(b, bd) for b, bd in zip(trace.z[:, p], trace.zd[:, p])])
+    upto = trace.t < (caught if math.isfinite(caught) else push_at)
+    overshoot = float(energy[upto].max() / (2 * model.pendulum_mgl)) if upto.any() else math.nan
+    window = (trace.t >= push_at - 2.0) & before
+    rms = float(np.sqrt(np.mean(off[window] ** 2))) if window.any() and trace.mode[window].all() else math.nan
+    late = trace.t >= push_at + 3.0
+    recovered = bool(late.any() and trace.mode[late].all() and not trace.stopped)
+    excursion = float(np.abs(trace.z[:, model.actuated_coordinate]).max())
+    run = SwingUpRun(caught, overshoot, excursion, rms, recovered, ctl.catches, trace.stopped)
+    return run, trace
+
+
+# --------------------------------------------------------------------------- the document's own figures
+
+
+def swings_to_upright(n: float, duration: float = 40.0) -> tuple[int, float]:
+    """Eq. 4.3 (``beta'' + sin beta + v cos beta = 0``, time in ``1/omega_0``) under the fastest
+    law eq. 4.7, ``v = n sign((E - E0) beta' cos beta)`` from a kick at rest below: how many
+    times the pendulum turns back before it first reaches upright, and the energy then as a
+    share of ``2 m g l`` above upright's (the energy overshoot of a minimum-time swing-up)."""
+
+    def rhs(_t, y):
+        beta, rate = y
+        energy = 0.5 * rate**2 - math.cos(beta) - 1.0
+        drive = -energy * rate * math.cos(beta)
+        v = n * math.copysign(1.0, drive) if abs(drive) > 1e-12 else n
+        return [rate, -math.sin(beta) - v * math.cos(beta)]
+
+    def top(_t, y):
+        return math.cos(y[0]) + 1.0 - 1e-9
+
+    top.terminal = True
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, duration), [1e-6, 0.0], events=top, max_step=0.01, rtol=1e-9, atol=1e-12)
+    rates = sol.y[1]
+    turns = int(np.sum(np.diff(np.sign(rates[np.abs(rates) > 1e-9])) != 0))
+    beta, rate = sol.y[:, -1]
+    energy = 0.5 * rate**2 - math.cos(beta) - 1.0
+    return turns, float(energy / 2.0)
+
+
+@dataclasses.dataclass
+class Finding:
+    """One reported figure of a document and manip's: ``agrees`` None when there is nothing to
+    hold it to (a qualitative statement)."""
+
+    what: str
+    document: str
+    manip: str
+    agrees: bool | None
+
+
+def swingup_findings(model: Plant, runs: list[SwingUpRun]) -> list[Finding]:
+    k = model.params.kind
+    ok = [r for r in runs if r.balanced]
+    found: list[Finding] = []
+    if k == "rotary_pendulum":
+        zeta = model.params.passive.friction.viscous / (2 * math.sqrt(model.pendulum_inertia * model.pendulum_mgl))
+        found.append(Finding("pendulum natural frequency", "7.04 rad/s (sheet 001 §2)", f"{model.natural_frequency:.2f} rad/s", abs(model.natural_frequency - 7.04) < 0.01))
+        found.append(Finding("pendulum damping ratio", "0.0071 (setup 1)", f"{zeta:.4f}", abs(zeta - 0.0071) < 0.0002))
+        single = {n: swings_to_upright(n) for n in (1.0, 1.2, 4 / 3, 1.5, 2.0, 5.0)}
+        threshold = min(n for n, (turns, _) in single.items() if turns <= 1 and all(single[m][0] <= 1 for m in single if m >= n))
+        turns_text = ", ".join(f"n={n:.2f}: {t}" for n, (t, _) in single.items())
+        found.append(Finding("swings for n >= 4/3 (Åström-Furuta)", "a single swing from n >= 4/3 (L1021-1023, probably)", f"turns back before upright: {turns_text}; one swing from n = {threshold:.2f}", abs(threshold - 4 / 3) < 1e-9))
+        found.append(Finding("energy overshoot of the minimum-time law", "50 % at n = 2, 200 % at n = 5 (L1029)", f"{100 * single[2.0][1]:.0f} % at n = 2, {100 * single[5.0][1]:.0f} % at n = 5", abs(single[2.0][1] - 0.5) < 0.1 and abs(single[5.0][1] - 2.0) < 0.3))
+    else:
+        period = 2 * math.pi / model.natural_frequency
+        found.append(Finding("hanging period, cart held", "1.16 s measured (Fig. 3-11 L587)", f"{period:.3f} s", abs(period - 1.16) < 0.005))
+        poles = np.linalg.eigvals(model.linearise()[0])
+        found.append(Finding("unstable pole upright", "3.875 rad/s with the vendor set (sheet 000 §3)", f"{poles.real.max():.3f} rad/s with the consistent set (the vendor set gives 3.875)", None))
+        found.append(Finding("largest cart excursion", "inside the 1 m rail, length control at the ends", f"{max(r.excursion for r in runs):.3f} m", max(r.excursion for r in runs) < 0.45))
+    found.append(Finding("swung up and balanced", "no closed-loop data in the document", f"{len(ok)} of {len(runs)} varied plants", None))
+    return found
+
+
+# --------------------------------------------------------------------------- balance
+
+
+@dataclasses.dataclass
+class BalanceRun:
+    """One balance run: settling time [s] (the last time the tilt was beyond 5 % of its
+    largest), the position's offset at the end [m], the largest input, whether it held."""
+
+    controller: str
+    settling: float
+    offset: float
+    largest_input: float
+    held: bool
+
+
+def balance_run(model: Plant, plant: Plant, controller: str, seed: int = 0, tilt0: float = 0.2, push: float = 0.0, duration: float = 20.0) -> tuple[BalanceRun, Trace]:
+    """``controller``: "lqr" from a ``tilt0`` [rad] start, or "pid" (the thesis's gains) from
+    upright with a push worth ``push`` [rad/s] of tilt rate at 0.5 s."""
+    if controller == "lqr":
+        ctl: object = control.Balance(model, control.StateFeedback(model, control.lqr_gain(model)))
+    else:
+        k = model.params.constant
+        to_input = control.force_to_duty(model) if model.params.input.kind == "pwm" else None
+        ctl = control.PID(model, k("pid_kp"), k("pid_ki"), k("pid_kd"), to_input=to_input)
+    z0 = model.upright_pose()
+    z0[model.passive_index] += tilt0
+    impulse = np.zeros(model.nz)
+    impulse[model.passive_index] = push * model.pendulum_inertia
+    pushes = (Push(0.5, tuple(impulse)),) if push else ()
+    trace = simulate(plant, ctl, z0, duration, seed=seed, pushes=pushes)  # type: ignore[arg-type]
+    off = np.abs(tilt(model, trace.z))
+    big = np.where(off > 0.05 * off.max())[0]
+    settling = float(trace.t[big[-1]]) if len(big) else 0.0
+    held = not trace.stopped and off[-1] < 0.05
+    scale = 1.0 if model.params.input.kind == "force" else 1.0 / model.params.input.limit
+    return BalanceRun(controller, settling, float(trace.z[-1, 0]), float(np.abs(trace.u).max() * scale), held), trace
+
+
+def figure(traces: list[tuple[str, Plant, Trace]], path: Path, title: str) -> Path:
+    """The runs' tilt, actuated coordinate and input against time, one column per run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(traces), figsize=(5 * len(traces), 7), sharex="col", squeeze=False)
+    for col, (label, plant, tr) in enumerate(traces):
+        axes[0, col].plot(tr.t, np.degrees(tilt(plant, tr.z)))
+        axes[0, col].set_ylabel("tilt from upright [deg]")
+        axes[0, col].set_title(label)
+        unit = "m" if plant.params.joints[0].type == "prismatic" else "rad"
+        axes[1, col].plot(tr.t, tr.z[:, plant.actuated_coordinate])
+        axes[1, col].set_ylabel(f"{plant.coordinates[plant.actuated_coordinate]} [{unit}]")
+        axes[2, col].plot(tr.t, tr.u)
+        axes[2, col].set_ylabel(f"input [{'N' if plant.params.input.kind == 'force' else 'u'}]")
+        axes[2, col].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
