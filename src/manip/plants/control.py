@@ -169,8 +169,8 @@ class EnergySwingUp:
         if self.s.centring:
             w = self.s.centring
             accel -= w * w * z[a_i] + 2 * w * zd[a_i]
-        if self.s.length and abs(z[a_i]) >= self.s.length:
-            accel = -math.copysign(self.s.n * self.g, z[a_i])  # length control: back to the middle
+        if self.s.length and abs(z[a_i]) >= self.s.length and z[a_i] * zd[a_i] > 0:
+            return -math.copysign(m.params.input.limit, z[a_i])  # length control: all the input back to the middle
         return input_for(m, z, zd, a_i, accel)
 
 
@@ -291,7 +291,7 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
             pump_gain=3.0,
             centring=0.1 * model.natural_frequency,
             length=length,
-            stop_at=0.05,
+            stop_at=(1 - math.cos(CATCH)) / 4,  # arrive within half the catch window's energy
         )
     return SwingUpSettings(
         n=min(2.0, 0.6 * n_available),

@@ -13,6 +13,10 @@ def run_experiment(args) -> int:
 
     if args.which == "calibrate":
         return _calibrate(args)
+    if args.which in ("swingup", "balance"):
+        from .plant_cmd import run_plant_experiment
+
+        return run_plant_experiment(args)
     setup = experiments.with_variant(experiments.SETUPS[args.which], args.variant)
     result = experiments.run(
         setup,
@@ -96,7 +100,13 @@ def add_parsers(sub) -> None:
         "calibrate: which gain scale and movement timing make the simulated PID errors the thesis's "
         "(docs/fidelity.md). Prints the MSE table, the ranking against the thesis, and writes a figure.",
     )
-    p.add_argument("which", choices=["arm", "rig", "calibrate"], help="arm, rig, or calibrate")
+    p.add_argument(
+        "which",
+        choices=["arm", "rig", "calibrate", "swingup", "balance"],
+        help="arm, rig, calibrate; swingup (--robot rotary_pendulum or cart_pendulum), balance (--robot two_wheeled "
+        "or two_wheeled_cartpole): the lab's other plants (docs/plants.md)",
+    )
+    p.add_argument("--robot", help="the plant of swingup and balance (default rotary_pendulum / two_wheeled)")
     p.add_argument("--runs", type=number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument(
         "--variant",

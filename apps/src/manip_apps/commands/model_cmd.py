@@ -6,12 +6,62 @@ from __future__ import annotations
 import json
 import sys
 
+import numpy as np
+
 from .options import parse_floats, robot_arg
+
+
+def run_plant_info(args) -> int:
+    """``manip info --robot NAME`` for one of the lab's plants (robot_description/plants/)."""
+    from manip.plants.model import Plant
+
+    plant = Plant.load(args.robot)
+    p = plant.params
+    print(f"{p.name} ({p.kind}): {p.description}")
+    print(f"  parameter file: {p.source_file}")
+    print(f"  document: {p.document}")
+    print(f"  sample rate {p.rate:g} Hz, g = {p.gravity:g} m/s^2; coordinates: {', '.join(plant.coordinates)}")
+    print(f"  {'joint':<10} {'type':<10} {'role':<9} {'limits':<20} {'friction (viscous, Coulomb, static)':<38} sensor")
+    for j in p.joints:
+        unit = "rad" if j.type == "revolute" else "m"
+        limits = f"[{j.limits[0]:+.3g}, {j.limits[1]:+.3g}] {unit}" if j.limits else "turns freely"
+        f = j.friction
+        sensor = "none" if j.sensor is None else j.sensor.kind
+        if j.sensor is not None and j.sensor.step:
+            sensor += f", {j.sensor.step:.3g} {unit}/count"
+        if j.sensor is not None and j.sensor.blind_zone:
+            sensor += f", blind {j.sensor.blind_zone[0]:.3f}-{j.sensor.blind_zone[1]:.3f} rad"
+        if j.sensor is not None and j.sensor.noise:
+            sensor += f", noise {j.sensor.noise:.2g} {unit}, delay {j.sensor.delay * 1e3:g} ms"
+        role = "actuated" if j.actuated else "passive"
+        print(f"  {j.name:<10} {j.type:<10} {role:<9} {limits:<20} {f'{f.viscous:.3g}, {f.coulomb:.3g}, {f.static:.3g}':<38} {sensor}")
+    print(f"  {'link':<10} {'mass [kg]':<10} {'COM [m]'}")
+    for link in p.links:
+        print(f"  {link.name:<10} {link.mass:<10.4g} {list(link.com)}")
+    inp = p.input
+    unit = {"force": "N", "torque": "N m", "pwm": "u"}[inp.kind]
+    extra = f", gain {inp.gain:g} N m/u, back-EMF {inp.back_emf:g} N m s/rad" if inp.kind == "pwm" else ""
+    print(f"  input: {inp.kind} on {inp.joint}, |u| <= {inp.limit:g} {unit}, dead zone {inp.dead_zone:g}{extra}")
+    if p.rolling:
+        print(f"  rolling: {p.rolling.wheel} rolls {p.rolling.along}, radius {p.rolling.radius:g} m")
+    poles = np.linalg.eigvals(plant.linearise()[0])
+    print(
+        f"  pendulum: J = {plant.pendulum_inertia:.5g} kg m^2 about its pivot, omega_0 = {plant.natural_frequency:.3f} rad/s; "
+        f"upright poles {', '.join(f'{v.real:+.3f}' for v in sorted(poles, key=lambda v: v.real))} rad/s"
+    )
+    if args.sources:
+        print("  provenance:")
+        for key, source in p.provenance.items():
+            print(f"    {key}: {source}")
+    return 0
 
 
 def run_info(args) -> int:
     from manip.model.params import ArmGeometry, load_params
+    from manip.plants.params import is_plant
 
+    if is_plant(args.robot):
+        return run_plant_info(args)
     p = load_params(args.robot)
     print(f"{p.name} ({p.kind}): {p.description}")
     print(f"  parameter file: {p.source_file}")
@@ -66,13 +116,34 @@ def run_firmware_config(args) -> int:
     return 0
 
 
+def _plant_urdf(name: str, args, stale: list[str]) -> None:
+    from manip.plants.params import load_plant
+    from manip.plants.urdf import generate_plant_urdf, plant_urdf_in_sync, plant_urdf_path, write_plant_urdf
+
+    params = load_plant(name)
+    if args.check:
+        if plant_urdf_in_sync(params):
+            print(f"ok     {plant_urdf_path(params)}")
+        else:
+            stale.append(str(plant_urdf_path(params)))
+            print(f"STALE  {plant_urdf_path(params)}: differs from what {params.source_file} generates")
+    elif args.stdout:
+        sys.stdout.write(generate_plant_urdf(params))
+    else:
+        print(f"wrote  {write_plant_urdf(params)}")
+
+
 def run_urdf(args) -> int:
     from manip.model.params import DESCRIPTION_DIR, load_params
     from manip.model.urdf import urdf_in_sync, urdf_path, write_urdf
+    from manip.plants.params import is_plant, shipped_plants
 
-    names = args.robots or sorted(p.stem for p in DESCRIPTION_DIR.glob("*.yaml"))
-    stale = []
+    names = args.robots or sorted(p.stem for p in DESCRIPTION_DIR.glob("*.yaml")) + shipped_plants()
+    stale: list[str] = []
     for name in names:
+        if is_plant(name):
+            _plant_urdf(name, args, stale)
+            continue
         params = load_params(name)
         if args.check:
             if urdf_in_sync(params):

@@ -1,0 +1,101 @@
+"""``manip experiment swingup|balance --robot NAME``: the lab's other plants, simulated."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from manip.errors import InputError
+
+
+def _fmt(value: float, unit: str = "", digits: int = 2) -> str:
+    return "-" if not math.isfinite(value) else f"{value:.{digits}f}{unit}"
+
+
+def run_plant_experiment(args) -> int:
+    from manip.plants import experiments as ex
+    from manip.plants.model import Plant
+
+    runs = args.runs or 10
+    if args.which == "swingup":
+        name = args.robot or "rotary_pendulum"
+        if name not in ex.SWINGUP_PLANTS:
+            raise InputError(f"swingup runs on {', '.join(ex.SWINGUP_PLANTS)}, not {name!r}")
+        return _swingup(name, runs, args)
+    name = args.robot or "two_wheeled"
+    if name not in ex.BALANCE_PLANTS:
+        raise InputError(f"balance runs on {', '.join(ex.BALANCE_PLANTS)}, not {name!r}")
+    del Plant
+    return _balance(name, runs, args)
+
+
+def _swingup(name: str, runs: int, args) -> int:
+    from manip.plants import experiments as ex
+    from manip.plants.model import Plant
+
+    model = Plant.load(name)
+    results, traces = [], []
+    for i, plant in enumerate(ex.plants(name, runs)):
+        run, trace = ex.swingup_run(model, plant, seed=i)
+        results.append(run)
+        if i < 2:
+            traces.append(("nominal plant" if i == 0 else "varied plant 1", plant, trace))
+    path = ex.figure(traces, Path(args.out) / f"swingup_{name}.png", f"{name}: energy swing-up, catch, LQR, a push")
+    findings = ex.swingup_findings(model, results)
+    if args.json:
+        print(json.dumps({"runs": [r.__dict__ for r in results], "findings": [f.__dict__ for f in findings], "figure": str(path)}, default=float))
+        return 0
+    unit = "m" if model.params.joints[0].type == "prismatic" else "rad"
+    print(f"{name}: swing-up and balance on {runs} plants (run 0 nominal), {model.params.rate:g} Hz")
+    print(f"{'run':>4} {'upright [s]':>12} {'E overshoot':>12} {'excursion':>12} {'balance RMS':>14} {'push':>10} catches")
+    for i, r in enumerate(results):
+        push = "recovered" if r.recovered else "fell"
+        print(
+            f"{i:>4} {_fmt(r.time_to_upright, '', 2):>12} {_fmt(100 * r.energy_overshoot, ' %', 1):>12} "
+            f"{_fmt(r.excursion, ' ' + unit, 3):>12} {_fmt(math.degrees(r.balance_rms), ' deg', 3):>14} {push:>10} {r.catches}"
+            + (f"  ({r.stopped})" if r.stopped else "")
+        )
+    _print_findings(findings)
+    print(f"figure: {path}")
+    return 0 if all(r.balanced for r in results[:1]) else 1
+
+
+def _balance(name: str, runs: int, args) -> int:
+    from manip.plants import experiments as ex
+    from manip.plants.model import Plant
+
+    model = Plant.load(name)
+    tilt0 = model.params.constants.get("lqr_step", 0.2)
+    push = 0.5 * model.params.constant("largest_impulse_tilt") * model.natural_frequency
+    rows, traces = [], []
+    for i, plant in enumerate(ex.plants(name, runs)):
+        lqr, t1 = ex.balance_run(model, plant, "lqr", seed=i, tilt0=tilt0)
+        pid, t2 = ex.balance_run(model, plant, "pid", seed=i, tilt0=0.0, push=push)
+        rows.append((lqr, pid))
+        if i == 0:
+            traces += [(f"LQR from {tilt0:g} rad", plant, t1), ("thesis PID after a push", plant, t2)]
+    path = ex.figure(traces, Path(args.out) / f"balance_{name}.png", f"{name}: LQR and the thesis's PID (24, 8, 15)")
+    findings = ex.balance_findings(model, rows, push)
+    if args.json:
+        out = {"runs": [{"lqr": a.__dict__, "pid": b.__dict__} for a, b in rows], "findings": [f.__dict__ for f in findings], "figure": str(path)}
+        print(json.dumps(out, default=float))
+        return 0
+    share = "N" if model.params.input.kind == "force" else "of the duty"
+    print(f"{name}: balance on {runs} plants (run 0 nominal), {model.params.rate:g} Hz")
+    print(f"{'run':>4} | {'LQR settle [s]':>14} {'offset [mm]':>12} {'max input':>10} {'held':>5} | {'PID settle [s]':>14} {'held':>5}")
+    for i, (a, b) in enumerate(rows):
+        print(
+            f"{i:>4} | {a.settling:>14.2f} {1e3 * a.offset:>12.1f} {a.largest_input:>6.3g} {share:<3} {'yes' if a.held else 'no':>5} | "
+            f"{b.settling:>14.2f} {'yes' if b.held else 'no':>5}"
+        )
+    _print_findings(findings)
+    print(f"figure: {path}")
+    return 0
+
+
+def _print_findings(findings) -> None:
+    print("the document's figures beside the simulation's:")
+    for f in findings:
+        verdict = {True: "agrees", False: "differs", None: "-"}[f.agrees]
+        print(f"  {verdict:<8} {f.what}: document {f.document}; manip {f.manip}")
