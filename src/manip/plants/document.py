@@ -22,7 +22,6 @@ import numpy as np
 
 from manip.plants.params import PlantParams
 
-
 # --------------------------------------------------------------------------- rotary, eq. 2.19
 
 
@@ -86,7 +85,9 @@ def rotary_document_rod(p: PlantParams) -> PlantParams:
     the triangle inequality: no rigid body is like that, sheet 002's overall section)."""
     arm, rod = p.links
     rod = dataclasses.replace(rod, inertia=(rod.inertia[0], 0.0, 0.0, 0.0, 0.0, 0.0))
-    joints = tuple(dataclasses.replace(j, friction=dataclasses.replace(j.friction, coulomb=0.0, static=0.0)) for j in p.joints)
+    joints = tuple(
+        dataclasses.replace(j, friction=dataclasses.replace(j.friction, coulomb=0.0, static=0.0)) for j in p.joints
+    )
     return dataclasses.replace(p, links=(arm, rod), joints=joints)
 
 
@@ -99,7 +100,7 @@ class CartConstants:
 
     M_tot: float  #: m_c + m_p [kg]
     J: float  #: [kg m^2]
-    l: float  #: [m]
+    l: float  # noqa: E741 (the manual's symbol) [m]
     f_p: float  #: [N m s/rad]
     g: float
 
@@ -124,8 +125,8 @@ class CartConstants:
         M = cart.mass + pend.mass
         d = math.dist(pend.com, (0.0, 0.0, 0.0))
         J_p = pend.inertia[1] + pend.mass * d**2
-        l = pend.mass * d / M
-        return cls(M, J_p - M * l**2, l, p.joints[1].friction.viscous, p.gravity)
+        lever = pend.mass * d / M
+        return cls(M, J_p - M * lever**2, lever, p.joints[1].friction.viscous, p.gravity)
 
 
 def cart_eq_3_1(c: CartConstants, x2: float, x4: float, F: float) -> tuple[float, float]:
@@ -148,14 +149,21 @@ class CartPoleConstants:
     M: float
     m: float
     I: float  # noqa: E741 (the thesis's symbol)
-    l: float
+    l: float  # noqa: E741 (the thesis's symbol)
     f: float
     g: float
 
     @classmethod
     def of(cls, p: PlantParams) -> CartPoleConstants:
         cart, body = p.links[:2]
-        return cls(cart.mass, body.mass, body.inertia[1], math.dist(body.com, (0.0, 0.0, 0.0)), p.joints[0].friction.viscous, p.gravity)
+        return cls(
+            cart.mass,
+            body.mass,
+            body.inertia[1],
+            math.dist(body.com, (0.0, 0.0, 0.0)),
+            p.joints[0].friction.viscous,
+            p.gravity,
+        )
 
     @property
     def p(self) -> float:

@@ -33,7 +33,8 @@ def varied(params: PlantParams, rng: np.random.Generator) -> PlantParams:
     links = []
     for link in params.links:
         s = rng.uniform(0.9, 1.1)
-        links.append(dataclasses.replace(link, mass=link.mass * s, inertia=tuple(v * s for v in link.inertia)))
+        ixx, iyy, izz, ixy, ixz, iyz = (v * s for v in link.inertia)
+        links.append(dataclasses.replace(link, mass=link.mass * s, inertia=(ixx, iyy, izz, ixy, ixz, iyz)))
     joints = []
     for j in params.joints:
         s = rng.uniform(0.8, 1.2)
@@ -95,7 +96,13 @@ def swingup_run(model: Plant, plant: Plant, seed: int = 0, bang_bang: bool = Fal
     impulse = np.zeros(model.nz)
     impulse[model.passive_index] = 0.5 * model.pendulum_inertia  # a tap worth 0.5 rad/s
     trace = simulate(
-        plant, ctl, np.zeros(model.nz), duration, seed=seed, pushes=(Push(push_at, tuple(impulse)),), mode_of=lambda: ctl.mode
+        plant,
+        ctl,
+        np.zeros(model.nz),
+        duration,
+        seed=seed,
+        pushes=(Push(push_at, tuple(impulse)),),
+        mode_of=lambda: ctl.mode,
     )
     off = tilt(model, trace.z)
     before = trace.t < push_at
@@ -164,21 +171,70 @@ def swingup_findings(model: Plant, runs: list[SwingUpRun]) -> list[Finding]:
     found: list[Finding] = []
     if k == "rotary_pendulum":
         zeta = model.params.passive.friction.viscous / (2 * math.sqrt(model.pendulum_inertia * model.pendulum_mgl))
-        found.append(Finding("pendulum natural frequency", "7.04 rad/s (sheet 001 §2)", f"{model.natural_frequency:.2f} rad/s", abs(model.natural_frequency - 7.04) < 0.01))
+        found.append(
+            Finding(
+                "pendulum natural frequency",
+                "7.04 rad/s (sheet 001 §2)",
+                f"{model.natural_frequency:.2f} rad/s",
+                abs(model.natural_frequency - 7.04) < 0.01,
+            )
+        )
         found.append(Finding("pendulum damping ratio", "0.0071 (setup 1)", f"{zeta:.4f}", abs(zeta - 0.0071) < 0.0002))
         single = {n: swings_to_upright(n) for n in (1.0, 1.2, 1.3, 4 / 3, 1.34, 1.4, 1.5, 2.0, 5.0)}
         threshold = min(n for n, (turns, _) in single.items() if all(single[m][0] == 0 for m in single if m >= n))
         turns_text = ", ".join(f"n={n:.2f}: {t}" for n, (t, _) in single.items())
-        found.append(Finding("single swing (Åström-Furuta)", "one swing for n >= 4/3 (L1021-1023, garbled; the paper's 4/3)", f"turns back before upright: {turns_text}; none from n = {threshold:.2f}", abs(threshold - 4 / 3) < 0.01))
+        found.append(
+            Finding(
+                "single swing (Åström-Furuta)",
+                "one swing for n >= 4/3 (L1021-1023, garbled; the paper's 4/3)",
+                f"turns back before upright: {turns_text}; none from n = {threshold:.2f}",
+                abs(threshold - 4 / 3) < 0.01,
+            )
+        )
         e2, e5 = single[2.0][1], single[5.0][1]
-        found.append(Finding("energy overshoot, minimum-time law", "50 % at n = 2, 200 % at n = 5 (L1029)", f"{100 * e2:.0f} % at n = 2, {100 * e5:.0f} % at n = 5 of 2 m g l: the same ratio, twice the figures (the normalisation is not stated)", abs(e5 / e2 - 4.0) < 0.1))
+        found.append(
+            Finding(
+                "energy overshoot, minimum-time law",
+                "50 % at n = 2, 200 % at n = 5 (L1029)",
+                f"{100 * e2:.0f} % at n = 2, {100 * e5:.0f} % at n = 5 of 2 m g l: the same ratio, twice the figures (the normalisation is not stated)",
+                abs(e5 / e2 - 4.0) < 0.1,
+            )
+        )
     else:
         period = 2 * math.pi / model.natural_frequency
-        found.append(Finding("hanging period, cart held", "1.16 s measured (Fig. 3-11 L587)", f"{period:.3f} s", abs(period - 1.16) < 0.005))
+        found.append(
+            Finding(
+                "hanging period, cart held",
+                "1.16 s measured (Fig. 3-11 L587)",
+                f"{period:.3f} s",
+                abs(period - 1.16) < 0.005,
+            )
+        )
         poles = np.linalg.eigvals(model.linearise()[0])
-        found.append(Finding("unstable pole upright", "3.875 rad/s with the vendor set (sheet 000 §3)", f"{poles.real.max():.3f} rad/s with the consistent set (the vendor set gives 3.875)", None))
-        found.append(Finding("largest cart excursion", "inside the 1 m rail, length control at the ends", f"{max(r.excursion for r in runs):.3f} m", max(r.excursion for r in runs) < 0.45))
-    found.append(Finding("swung up and balanced", "no closed-loop data in the document", f"{len(ok)} of {len(runs)} varied plants", None))
+        found.append(
+            Finding(
+                "unstable pole upright",
+                "3.875 rad/s with the vendor set (sheet 000 §3)",
+                f"{poles.real.max():.3f} rad/s with the consistent set (the vendor set gives 3.875)",
+                None,
+            )
+        )
+        found.append(
+            Finding(
+                "largest cart excursion",
+                "inside the 1 m rail, length control at the ends",
+                f"{max(r.excursion for r in runs):.3f} m",
+                max(r.excursion for r in runs) < 0.45,
+            )
+        )
+    found.append(
+        Finding(
+            "swung up and balanced",
+            "no closed-loop data in the document",
+            f"{len(ok)} of {len(runs)} varied plants",
+            None,
+        )
+    )
     return found
 
 
@@ -197,7 +253,15 @@ class BalanceRun:
     held: bool
 
 
-def balance_run(model: Plant, plant: Plant, controller: str, seed: int = 0, tilt0: float = 0.2, push: float = 0.0, duration: float = 20.0) -> tuple[BalanceRun, Trace]:
+def balance_run(
+    model: Plant,
+    plant: Plant,
+    controller: str,
+    seed: int = 0,
+    tilt0: float = 0.2,
+    push: float = 0.0,
+    duration: float = 20.0,
+) -> tuple[BalanceRun, Trace]:
     """``controller``: "lqr" from a ``tilt0`` [rad] start, or "pid" (the thesis's gains) from
     upright with a push worth ``push`` [rad/s] of tilt rate at 0.5 s."""
     if controller == "lqr":
@@ -235,7 +299,7 @@ def balance_findings(model: Plant, rows: list[tuple[BalanceRun, BalanceRun]], pu
         Finding(
             "the thesis's PID (24, 8, 15) after a push",
             "settles in 12 s in the thesis's simulation, 2.2 s on the robot (L518-527)",
-            f"{'settles in %.2f s' % pid0.settling if pid0.held else 'does not hold'} (push {push:.2f} rad/s)",
+            (f"settles in {pid0.settling:.2f} s" if pid0.held else "does not hold") + f" (push {push:.2f} rad/s)",
             None,
         ),
         Finding(

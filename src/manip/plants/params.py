@@ -307,7 +307,11 @@ def _read_input(node: Node, joints: tuple[PlantJoint, ...]) -> PlantInput:
 def _read_rolling(node: Node, joints: tuple[PlantJoint, ...]) -> Rolling:
     by_name = {j.name: j for j in joints}
     wheel, along, body = node.string("wheel"), node.string("along"), node.string("body")
-    for key, name, joint_type in (("wheel", wheel, "revolute"), ("along", along, "prismatic"), ("body", body, "revolute")):
+    for key, name, joint_type in (
+        ("wheel", wheel, "revolute"),
+        ("along", along, "prismatic"),
+        ("body", body, "revolute"),
+    ):
         if name not in by_name or by_name[name].type != joint_type:
             raise node.error(key, f"{name!r} is not a {joint_type} joint of this plant")
     radius = node.quantity("radius", "m", positive=True)

@@ -143,7 +143,9 @@ def simulate(
         if stop_outside_limits:
             for i, lim in limits:
                 if lim is not None and not lim[0] <= z[i] <= lim[1]:
-                    stopped = f"{plant.coordinates[i]} left its limits [{lim[0]:g}, {lim[1]:g}] at t = {t + period:.2f} s"
+                    stopped = (
+                        f"{plant.coordinates[i]} left its limits [{lim[0]:g}, {lim[1]:g}] at t = {t + period:.2f} s"
+                    )
             if stopped:
                 break
     return Trace(

@@ -57,7 +57,9 @@ def _visual(link: LinkParams) -> str:
 
 def _joint(joint: PlantJoint, child: str, effort: float) -> str:
     lower, upper = joint.limits if joint.limits else (-FREE_TURN, FREE_TURN)
-    limit = f'    <limit lower="{lower!r}" upper="{upper!r}" velocity="{joint.velocity_limit!r}" effort="{effort!r}"/>\n'
+    limit = (
+        f'    <limit lower="{lower!r}" upper="{upper!r}" velocity="{joint.velocity_limit!r}" effort="{effort!r}"/>\n'
+    )
     return (
         f'  <joint name="{joint.name}" type="{joint.type}">\n'
         f'    <parent link="{joint.parent}"/>\n    <child link="{child}"/>\n'

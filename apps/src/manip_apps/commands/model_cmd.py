@@ -34,7 +34,9 @@ def run_plant_info(args) -> int:
         if j.sensor is not None and j.sensor.noise:
             sensor += f", noise {j.sensor.noise:.2g} {unit}, delay {j.sensor.delay * 1e3:g} ms"
         role = "actuated" if j.actuated else "passive"
-        print(f"  {j.name:<10} {j.type:<10} {role:<9} {limits:<20} {f'{f.viscous:.3g}, {f.coulomb:.3g}, {f.static:.3g}':<38} {sensor}")
+        print(
+            f"  {j.name:<10} {j.type:<10} {role:<9} {limits:<20} {f'{f.viscous:.3g}, {f.coulomb:.3g}, {f.static:.3g}':<38} {sensor}"
+        )
     print(f"  {'link':<10} {'mass [kg]':<10} {'COM [m]'}")
     for link in p.links:
         print(f"  {link.name:<10} {link.mass:<10.4g} {list(link.com)}")

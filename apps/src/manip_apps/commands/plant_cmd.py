@@ -44,11 +44,22 @@ def _swingup(name: str, runs: int, args) -> int:
     path = ex.figure(traces, Path(args.out) / f"swingup_{name}.png", f"{name}: energy swing-up, catch, LQR, a push")
     findings = ex.swingup_findings(model, results)
     if args.json:
-        print(json.dumps({"runs": [r.__dict__ for r in results], "findings": [f.__dict__ for f in findings], "figure": str(path)}, default=float))
+        print(
+            json.dumps(
+                {
+                    "runs": [r.__dict__ for r in results],
+                    "findings": [f.__dict__ for f in findings],
+                    "figure": str(path),
+                },
+                default=float,
+            )
+        )
         return 0
     unit = "m" if model.params.joints[0].type == "prismatic" else "rad"
     print(f"{name}: swing-up and balance on {runs} plants (run 0 nominal), {model.params.rate:g} Hz")
-    print(f"{'run':>4} {'upright [s]':>12} {'E overshoot':>12} {'excursion':>12} {'balance RMS':>14} {'push':>10} catches")
+    print(
+        f"{'run':>4} {'upright [s]':>12} {'E overshoot':>12} {'excursion':>12} {'balance RMS':>14} {'push':>10} catches"
+    )
     for i, r in enumerate(results):
         push = "recovered" if r.recovered else "fell"
         print(
@@ -78,12 +89,18 @@ def _balance(name: str, runs: int, args) -> int:
     path = ex.figure(traces, Path(args.out) / f"balance_{name}.png", f"{name}: LQR and the thesis's PID (24, 8, 15)")
     findings = ex.balance_findings(model, rows, push)
     if args.json:
-        out = {"runs": [{"lqr": a.__dict__, "pid": b.__dict__} for a, b in rows], "findings": [f.__dict__ for f in findings], "figure": str(path)}
+        out = {
+            "runs": [{"lqr": a.__dict__, "pid": b.__dict__} for a, b in rows],
+            "findings": [f.__dict__ for f in findings],
+            "figure": str(path),
+        }
         print(json.dumps(out, default=float))
         return 0
     share = "N" if model.params.input.kind == "force" else "of the duty"
     print(f"{name}: balance on {runs} plants (run 0 nominal), {model.params.rate:g} Hz")
-    print(f"{'run':>4} | {'LQR settle [s]':>14} {'offset [mm]':>12} {'max input':>10} {'held':>5} | {'PID settle [s]':>14} {'held':>5}")
+    print(
+        f"{'run':>4} | {'LQR settle [s]':>14} {'offset [mm]':>12} {'max input':>10} {'held':>5} | {'PID settle [s]':>14} {'held':>5}"
+    )
     for i, (a, b) in enumerate(rows):
         print(
             f"{i:>4} | {a.settling:>14.2f} {1e3 * a.offset:>12.1f} {a.largest_input:>6.3g} {share:<3} {'yes' if a.held else 'no':>5} | "
