@@ -281,3 +281,45 @@ def test_the_commands_a_user_runs(tmp_path):
     assert "the thesis's PID" in balance.stdout
     wrong = manip("experiment", "swingup", "--robot", "two_wheeled")
     assert wrong.returncode == 2 and "swingup runs on" in wrong.stderr
+
+
+@pytest.mark.slow
+def test_the_free_swing_identification_reproduces_table_d1_on_both_setups():
+    """Table D.1 from simulated swings (the potentiometer's steps and blind zone); filtering
+    sin(beta) rather than beta keeps the estimate from growing with the swing."""
+    from manip.plants import identify as idf
+
+    rotary = Plant.load("rotary_pendulum")
+    k = rotary.params.constant
+    for plant, J in ((rotary, k("J_r1")), (Plant(idf.setup2(rotary.params)), k("J_r1_setup2"))):
+        runs = idf.free_swings(plant, starts=(0.5, 2.5))
+        assert runs[1].blind_samples > 0 or plant is rotary
+        for run in runs:
+            assert run.estimate["J_r1"] == pytest.approx(J, rel=0.02)  # +0.6 .. +1.7 % measured
+            assert 0.3e-4 < run.estimate["C1"] < 2e-4  # the small term: poorly determined
+    biased = idf.free_swing(rotary, 2.5, commute=False).estimate["J_r1"]
+    assert biased > 1.1 * k("J_r1")
+
+
+@pytest.mark.slow
+def test_the_arm_the_report_could_not_identify_is_identified():
+    from manip.plants import identify as idf
+
+    truth = idf.ROTARY_TRUTH
+    e = idf.rotary_arm(Plant(idf.rotary_truth(load_plant("rotary_pendulum"))))
+    assert e["gain"] == pytest.approx(truth["gain"], rel=0.01)
+    assert e["J_z0"] == pytest.approx(truth["J_z0"], rel=0.04)
+    assert e["damping"] == pytest.approx(truth["viscous"] + truth["back_emf"], rel=0.02)
+    assert e["coulomb"] == pytest.approx(truth["coulomb"], rel=0.03)
+
+
+@pytest.mark.slow
+def test_the_cart_friction_shows_as_the_dead_zone_plus_friction():
+    from manip.plants import identify as idf
+
+    p = load_plant("cart_pendulum")
+    result = idf.cart_friction(Plant.load("cart_pendulum"), levels=(5.0, 7.0))
+    dz, fc = p.input.dead_zone, p.joint("cart").friction.coulomb
+    assert result.sliding["lost"] == pytest.approx(dz + fc, rel=0.01)
+    assert 1.12 < result.sliding["mass"] < 1.24  # between the cart alone and cart + pendulum
+    assert dz + p.joint("cart").friction.static <= result.breakaway <= dz + fc + 0.2
