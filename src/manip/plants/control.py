@@ -298,7 +298,7 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
         bang_bang=bang_bang,
         pump_gain=3.0,
         centring=0.2 * model.natural_frequency,
-        stop_at=0.05,
+        stop_at=(1 - math.cos(CATCH)) / 4,
     )
 
 
