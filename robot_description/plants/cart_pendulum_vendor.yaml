@@ -79,4 +79,4 @@ document_model:
   load_length: {value: 0.041, unit: m, source: "Fig. 3-11 L574: l_c"}
   load_radius: {value: 0.02, unit: m, source: "Fig. 3-11 L577: r_c"}
   load_com: {value: 0.3443888171, unit: m, source: "decision: l_co (unreadable, L575) solved from T = 1.16 s with eq. 3.4 (sheet 000 §6 b)"}
-  length_control: {value: 0.35, unit: m, source: "decision: the 'length' of the length control is not given (L1237); sheet 000 §6"}
+  length_control: {value: 0.3, unit: m, source: "decision: the 'length' of the length control is not given (L1237); 0.3 m leaves room to stop before the 0.45 m travel"}

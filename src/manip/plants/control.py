@@ -288,7 +288,7 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
         return SwingUpSettings(
             n=min(0.5, 0.5 * n_available),
             bang_bang=bang_bang,
-            pump_gain=3.0,
+            pump_gain=6.0,  # friction swallows a gentler law's last few per cent
             centring=0.1 * model.natural_frequency,
             length=length,
             stop_at=(1 - math.cos(CATCH)) / 4,  # arrive within half the catch window's energy
