@@ -323,3 +323,27 @@ def test_the_cart_friction_shows_as_the_dead_zone_plus_friction():
     assert result.sliding["lost"] == pytest.approx(dz + fc, rel=0.01)
     assert 1.12 < result.sliding["mass"] < 1.24  # between the cart alone and cart + pendulum
     assert dz + p.joint("cart").friction.static <= result.breakaway <= dz + fc + 0.2
+
+
+@pytest.mark.slow
+def test_a_pendulum_knocked_over_is_swung_up_and_caught_again():
+    """The switch's hysteresis: out of balancing beyond 20 deg, back to swing-up, caught again."""
+    from manip.plants.simulate import Push
+
+    model = Plant.load("rotary_pendulum")
+    ctl = control.SwingUpAndBalance(
+        model,
+        control.EnergySwingUp(model, control.swing_settings(model)),
+        control.StateFeedback(model, control.lqr_gain(model)),
+    )
+    knock = np.zeros(2)
+    knock[model.passive_index] = 6.0 * model.pendulum_inertia  # 6 rad/s: over it goes
+    trace = simulate(model, ctl, np.zeros(2), 12.0, pushes=(Push(4.0, tuple(knock)),), mode_of=lambda: ctl.mode)
+    after = trace.t > 4.0
+    assert (trace.mode[trace.t < 4.0][-50:] == 1).all()
+    assert (trace.mode[after] == 0).any() and ctl.catches >= 2 and trace.mode[-1] == 1 and not trace.stopped
+
+
+def test_the_reports_balancing_poles_do_not_hold_the_rod():
+    held, lqr_poles = ex.report_poles_hold(Plant.load("rotary_pendulum"))
+    assert not held and lqr_poles

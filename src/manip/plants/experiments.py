@@ -154,6 +154,22 @@ def swings_to_upright(n: float, duration: float = 60.0, step: float = 1e-3) -> t
     return turns, float(energy / 2.0)
 
 
+def report_poles_hold(model: Plant) -> tuple[bool, str]:
+    """Whether pole placement at the report's poles (§4.4) balances the model from 3 deg, and
+    the LQR's continuous closed-loop poles for comparison [rad/s]."""
+    K = control.placed_gain(model, [-0.4, -0.9, -0.45 + 0.2j, -0.45 - 0.2j])
+    z0 = model.upright_pose()
+    z0[model.passive_index] += math.radians(3.0)
+    trace = simulate(model, control.Balance(model, control.StateFeedback(model, K)), z0, 5.0)
+    held = bool(not trace.stopped and abs(tilt(model, trace.z)[-1]) < math.radians(5.0))
+    Ad, Bd = control.discrete(model, model.params.rate)
+    poles = np.log(np.linalg.eigvals(Ad - Bd @ control.lqr_gain(model))) * model.params.rate
+    return held, ", ".join(
+        f"{p.real:.1f}{p.imag:+.1f}i" if abs(p.imag) > 1e-9 else f"{p.real:.1f}"
+        for p in sorted(poles, key=lambda p: p.real)
+    )
+
+
 @dataclasses.dataclass
 class Finding:
     """One reported figure of a document and manip's: ``agrees`` None when there is nothing to
@@ -189,6 +205,16 @@ def swingup_findings(model: Plant, runs: list[SwingUpRun]) -> list[Finding]:
                 "one swing for n >= 4/3 (L1021-1023, garbled; the paper's 4/3)",
                 f"turns back before upright: {turns_text}; none from n = {threshold:.2f}",
                 abs(threshold - 4 / 3) < 0.01,
+            )
+        )
+        held, report_poles = report_poles_hold(model)
+        found.append(
+            Finding(
+                "the report's balancing poles",
+                "-0.4, -0.9, -0.45 +- 0.2i (§4.4, on made-up parameters)",
+                f"placed on this model they {'hold' if held else 'do not hold'} the rod from 3 deg at 100 Hz; "
+                f"the LQR's closed loop: {report_poles}",
+                None,
             )
         )
         e2, e5 = single[2.0][1], single[5.0][1]
