@@ -36,6 +36,11 @@ BALANCE_SCALES = {
     "two_wheeled": (0.3, 0.2, 1.0, 2.0, 1.0),
 }
 
+#: the energy law's gain as a multiple of the one that saturates at the bottom's energy gap:
+#: friction swallows a gentler law's last few per cent (3: 7 of 10 varied carts caught, and a
+#: rotary arm 10 % heavier with 10 % more friction stalled 25 deg short of upright)
+PUMP_GAIN = 6.0
+
 CATCH = math.radians(15.0)  #: report §4.3: balance from 15 deg off upright
 RELEASE = math.radians(20.0)  #: and back to swing-up beyond 20 deg
 
@@ -288,7 +293,7 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
         return SwingUpSettings(
             n=min(0.5, 0.5 * n_available),
             bang_bang=bang_bang,
-            pump_gain=6.0,  # friction swallows a gentler law's last few per cent
+            pump_gain=PUMP_GAIN,
             centring=0.1 * model.natural_frequency,
             length=length,
             stop_at=(1 - math.cos(CATCH)) / 4,  # arrive within half the catch window's energy
@@ -296,7 +301,7 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
     return SwingUpSettings(
         n=min(2.0, 0.6 * n_available),
         bang_bang=bang_bang,
-        pump_gain=3.0,
+        pump_gain=PUMP_GAIN,
         centring=0.2 * model.natural_frequency,
         stop_at=(1 - math.cos(CATCH)) / 4,
     )

@@ -243,6 +243,15 @@ class CartFriction:
     sliding: Estimate
 
 
+def _ramp(rate: float):
+    """The input ``rate * t`` [N]."""
+    return lambda t, reading: rate * t
+
+
+def _constant(force: float):
+    return lambda t, reading: force
+
+
 def cart_friction(plant: Plant, levels=(4.0, 5.0, 6.0, 7.0, 8.0)) -> CartFriction:
     """A slow force ramp (0.5 N/s, both ways) for the breakaway; force steps of ``levels`` [N]
     (both ways, the pendulum hanging) for the sliding force and the mass, from the cart
@@ -251,14 +260,14 @@ def cart_friction(plant: Plant, levels=(4.0, 5.0, 6.0, 7.0, 8.0)) -> CartFrictio
     rate = p.rate
     starts = []
     for sign in (1.0, -1.0):
-        trace = simulate(plant, lambda t, r, s=sign: s * 0.5 * t, np.zeros(plant.nz), 8.0)
+        trace = simulate(plant, _ramp(0.5 * sign), np.zeros(plant.nz), 8.0)
         x = trace.readings[:, trace.measured.index(p.input.joint)]
         moved = np.where(x != x[0])[0]  # the first count
         starts.append(abs(trace.u[moved[0]]) if len(moved) else math.nan)
     rows_Phi, rows_y = [], []
     for sign in (1.0, -1.0):
         for level in levels:
-            trace = simulate(plant, lambda t, r, f=sign * level: f, np.zeros(plant.nz), 0.3)
+            trace = simulate(plant, _constant(sign * level), np.zeros(plant.nz), 0.3)
             x = trace.readings[:, trace.measured.index(p.input.joint)]
             accel = 2 * np.polyfit(trace.t, x, 2)[0]
             # M a = F - sign(F) (dead zone + Coulomb): unknowns M, the lost force

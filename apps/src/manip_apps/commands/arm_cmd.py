@@ -28,7 +28,28 @@ def run_emulator(args) -> int:
     import os
 
     from manip.arm import emulator
+    from manip.plants.params import is_plant
 
+    if args.robot and is_plant(args.robot):
+        from manip.plants import device
+
+        if args.firmware is not None or args.console or args.icount is not None:
+            raise InputError("the lab's plants have no firmware: --firmware, --console and --icount are the arm's")
+        code = device.serve(
+            args.robot,
+            port=args.port,
+            baudrate=args.baudrate,
+            lockstep=args.lockstep,
+            watchdog=args.watchdog_direct,
+            duration=args.duration,
+            mass=args.mass,
+            friction=args.friction,
+        )
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    if args.lockstep:
+        raise InputError("--lockstep is for the lab's plants (--robot rotary_pendulum, ...)")
     if args.firmware is not None:
         from manip.arm import firmware_device
 
@@ -221,6 +242,11 @@ def add_parsers(sub) -> None:
     )
     mismatch_args(p, "the emulated arm", wiring=True)
     p.add_argument("--duration", type=number(0.0, 1e6, above=True), help="stop after this many seconds")
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="a plant's device advances one period per VOLTAGES frame instead of in real time (tests, fast runs)",
+    )
     p.add_argument(
         "--firmware",
         nargs="?",

@@ -107,6 +107,9 @@ def add_parsers(sub) -> None:
         "or two_wheeled_cartpole): the lab's other plants (docs/plants.md)",
     )
     p.add_argument("--robot", help="the plant of swingup and balance (default rotary_pendulum / two_wheeled)")
+    p.add_argument(
+        "--port", help="swingup / balance through a plant's device (manip emulator --robot NAME) in direct mode"
+    )
     p.add_argument("--runs", type=number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument(
         "--variant",

@@ -18,6 +18,8 @@ def run_plant_experiment(args) -> int:
     from manip.plants.model import Plant
 
     runs = args.runs or 10
+    if getattr(args, "port", None):
+        return _through_port(args)
     if args.which == "swingup":
         name = args.robot or "rotary_pendulum"
         if name not in ex.SWINGUP_PLANTS:
@@ -109,6 +111,44 @@ def _balance(name: str, runs: int, args) -> int:
     _print_findings(findings)
     print(f"figure: {path}")
     return 0
+
+
+def _through_port(args) -> int:
+    """One swing-up or balance through a plant's device (``manip emulator --robot NAME``) in
+    direct mode at the document's rate."""
+    import numpy as np
+
+    from manip.plants import control
+    from manip.plants.link import PlantLink, run_through
+    from manip.plants.model import Plant
+
+    default = "rotary_pendulum" if args.which == "swingup" else "two_wheeled"
+    model = Plant.load(args.robot or default)
+    if args.which == "swingup":
+        ctl = control.SwingUpAndBalance(
+            model,
+            control.EnergySwingUp(model, control.swing_settings(model)),
+            control.StateFeedback(model, control.lqr_gain(model)),
+        )
+        duration = 8.0
+    else:
+        ctl = control.Balance(model, control.StateFeedback(model, control.lqr_gain(model)))  # type: ignore[assignment]
+        duration = 5.0
+    with PlantLink(model, args.port) as link:
+        run = run_through(link, ctl, duration, mode_of=lambda: ctl.mode, pace=True)
+    names = [j.name for j in link.joints]
+    tilt = np.array(
+        [control.wrap(v - model.upright) for v in run["readings"][:, names.index(model.params.passive.name)]]
+    )
+    balanced = np.where(run["mode"] == 1)[0]
+    first = run["t"][balanced[0]] if len(balanced) else float("nan")
+    last = run["t"] >= run["t"][-1] - 1.0
+    print(f"{model.name} through {args.port}: {len(run['t'])} samples at {model.params.rate:g} Hz, direct mode")
+    if args.which == "swingup":
+        print(f"  upright after {_fmt(first)} s; balanced at the end: {'yes' if run['mode'][-1] == 1 else 'no'}")
+    print(f"  tilt over the last second: RMS {np.degrees(np.sqrt(np.mean(tilt[last] ** 2))):.3f} deg")
+    print(f"  largest input {np.abs(run['u']).max():.4g}, the device's flags at the end 0x{int(run['flags'][-1]):04x}")
+    return 0 if run["mode"][-1] == 1 else 1
 
 
 def _print_findings(findings) -> None:

@@ -1,0 +1,180 @@
+"""The host side of a plant behind the serial protocol: :class:`PlantLink` checks the device is
+the plant of its file (HELLO: the measured joints, their counts, the rate), enables direct mode
+and closes the loop, one VOLTAGES frame per sample; :func:`run_through` runs a controller of
+:mod:`manip.plants.control` through it and returns the readings as a run.
+
+Every request waits for its reply with a timeout; an ERROR reply raises
+:class:`~manip.errors.ArmRefused` with the device's words, a silent or vanished port
+:class:`~manip.errors.ArmLinkError`. Leaving (:meth:`close`, or an exception inside
+``with``) stops the plant: an emergency stop, which for a plant cuts the drive.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import serial
+
+from manip.arm import protocol as P
+from manip.arm.base import ArmLinkError, ArmRefused
+from manip.arm.constants import BAUD_RATE
+from manip.plants.device import FULL_SCALE, counts_per_unit
+from manip.plants.model import Plant
+
+
+class PlantLink:
+    """``plant`` (the file's model) behind ``port``; positions in the file's units."""
+
+    def __init__(self, plant: Plant, port: str, *, timeout: float = 0.5, baudrate: int = BAUD_RATE):
+        self.plant = plant
+        self.port_name = port
+        self.timeout = timeout
+        try:
+            self._port = serial.Serial(port, baudrate=baudrate, timeout=0.005, write_timeout=timeout)
+        except (serial.SerialException, OSError) as exc:
+            raise ArmLinkError(f"cannot open {port}: {exc}") from None
+        self._decoder = P.Decoder()
+        self._seq = 0
+        self.joints = [j for j in plant.params.joints if j.sensor is not None]
+        self.per_unit = np.array(
+            [counts_per_unit(j) / (2 * math.pi if j.type == "revolute" else 1.0) for j in self.joints]
+        )
+        self.actuated = next(i for i, j in enumerate(self.joints) if j.actuated)
+        self.epoch = 0
+        self._handshake()
+
+    def __enter__(self) -> PlantLink:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _handshake(self) -> None:
+        hello = P.Hello.unpack(self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), P.MsgType.HELLO_REPLY).body)
+        expected = tuple(counts_per_unit(j) for j in self.joints)
+        p = self.plant.params
+        if (
+            hello.n_joints != len(self.joints)
+            or tuple(hello.counts_per_rev) != expected
+            or hello.rate_hz != int(p.rate)
+        ):
+            raise ArmLinkError(
+                f"{self.port_name} is not {p.name}: it measures {hello.n_joints} joints at {hello.counts_per_rev} counts, "
+                f"{hello.rate_hz} Hz; {p.name} measures {len(expected)} ({', '.join(j.name for j in self.joints)}) at "
+                f"{expected}, {p.rate:g} Hz"
+            )
+        if hello.supply_mv != FULL_SCALE:
+            raise ArmLinkError(
+                f"{self.port_name}: the input's full scale is {hello.supply_mv}, not a plant's {FULL_SCALE}"
+            )
+        self.state = P.State.unpack(self._request(P.MsgType.HEARTBEAT).body)
+        self.epoch = self.state.epoch
+
+    def _request(self, kind: P.MsgType, body: bytes = b"", expect: P.MsgType = P.MsgType.STATE) -> P.Message:
+        self._seq = (self._seq + 1) & 0xFFFF
+        frame = P.encode(P.Message(kind, self._seq, body))
+        try:
+            self._port.write(frame)
+            deadline = time.perf_counter() + self.timeout
+            while time.perf_counter() < deadline:
+                for message in self._decoder.feed(self._port.read(self._port.in_waiting or 1)):
+                    if message.seq != self._seq:
+                        continue
+                    if message.type == P.MsgType.ERROR:
+                        code, text = P.unpack_error(message.body)
+                        raise ArmRefused(f"the plant refused {kind.name}: {text}", P.ErrorCode(code))
+                    if message.type != expect:
+                        raise ArmLinkError(
+                            f"{self.port_name}: expected {expect.name} for {kind.name}, got {message.type.name}"
+                        )
+                    return message
+        except (serial.SerialException, OSError) as exc:
+            raise ArmLinkError(f"{self.port_name}: {exc}") from None
+        raise ArmLinkError(f"no reply from {self.port_name} to {kind.name} in {self.timeout * 1e3:.0f} ms")
+
+    def _state(self, reply: P.Message) -> P.State:
+        self.state = P.State.unpack(reply.body)
+        self.epoch = self.state.epoch
+        return self.state
+
+    def enable(self) -> P.State:
+        return self._state(self._request(P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, self.epoch)))
+
+    def reset(self) -> P.State:
+        return self._state(self._request(P.MsgType.RESET, P.pack_reset(self.epoch)))
+
+    def emergency_stop(self) -> P.State:
+        return self._state(self._request(P.MsgType.ESTOP))
+
+    def protective_stop(self) -> P.State:
+        return self._state(self._request(P.MsgType.STOP))
+
+    def heartbeat(self) -> P.State:
+        return self._state(self._request(P.MsgType.HEARTBEAT))
+
+    def drive(self, u: float) -> P.State:
+        """Send the input ``u`` [its unit], clipped to its limit; the reply's state."""
+        limit = self.plant.params.input.limit
+        if not math.isfinite(u):
+            raise ValueError(f"the input is {u!r}")
+        values = [0] * len(self.joints)
+        values[self.actuated] = int(round(max(-1.0, min(1.0, u / limit)) * FULL_SCALE))
+        return self._state(self._request(P.MsgType.VOLTAGES, P.pack_voltages(values)))
+
+    def readings(self, state: P.State | None = None) -> dict[str, float]:
+        """The measured joints' positions [rad or m] of ``state`` (default the last)."""
+        s = self.state if state is None else state
+        return {j.name: c / k for j, c, k in zip(self.joints, s.position, self.per_unit)}
+
+    def close(self) -> None:
+        if self._port is None:
+            return
+        try:
+            self._request(P.MsgType.ESTOP)
+        except (ArmLinkError, ArmRefused):
+            pass
+        self._port.close()
+        self._port = None  # type: ignore[assignment]
+
+
+def run_through(
+    link: PlantLink, controller, duration: float, mode_of=None, pace: bool = False
+) -> dict[str, np.ndarray]:
+    """Close ``controller`` (``controller(t, readings) -> u``) over ``link`` for ``duration`` [s]
+    of device time; ``pace``: wait for the device's clock between samples (a real-time
+    emulator), else send at once (a lockstep one advances a period per frame). Returns device
+    times [s], readings (N, joints), inputs, flags and the controller's mode per sample."""
+    period = 1.0 / link.plant.params.rate
+    rows_t, rows_y, rows_u, rows_f, rows_m = [], [], [], [], []
+    state = link.enable()
+    start = state.time_us * 1e-6
+    t = 0.0
+    while t < duration:
+        reading = link.readings(state)
+        u = float(controller(t, reading))
+        rows_t.append(t)
+        rows_y.append([reading[j.name] for j in link.joints])
+        rows_u.append(u)
+        rows_f.append(state.flags)
+        rows_m.append(mode_of() if mode_of else 0)
+        if pace:
+            wait_until = start + t + period
+            while True:
+                state = link.drive(u)
+                if state.time_us * 1e-6 >= wait_until - 1e-9:
+                    break
+                time.sleep(period / 4)
+        else:
+            state = link.drive(u)
+        if state.flags & P.LATCHED_FLAGS:
+            break
+        t = state.time_us * 1e-6 - start
+    return {
+        "t": np.array(rows_t),
+        "readings": np.array(rows_y),
+        "u": np.array(rows_u),
+        "flags": np.array(rows_f),
+        "mode": np.array(rows_m),
+    }

@@ -1,0 +1,182 @@
+"""A plant behind the serial protocol: its device's rules in-process, then the emulator over a
+real pseudo-terminal with pyserial, swing-up and balance through it in direct mode."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from manip.arm import protocol as P
+from manip.arm.base import ArmLinkError, ArmRefused
+from manip.plants import control
+from manip.plants.device import FULL_SCALE, PlantDevice, scaled
+from manip.plants.link import PlantLink, run_through
+from manip.plants.model import Plant
+
+Flag = P.Flag
+
+
+def ask(device: PlantDevice, kind: P.MsgType, body: bytes = b"") -> P.Message:
+    return device.handle(P.Message(kind, 1, body))
+
+
+def state(reply: P.Message) -> P.State:
+    assert reply.type == P.MsgType.STATE, P.unpack_error(reply.body)
+    return P.State.unpack(reply.body)
+
+
+def refused(reply: P.Message) -> str:
+    assert reply.type == P.MsgType.ERROR
+    return P.unpack_error(reply.body)[1]
+
+
+def enabled(name: str, **options) -> PlantDevice:
+    device = PlantDevice(Plant.load(name), **options)
+    epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
+    state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
+    return device
+
+
+def test_the_device_trusts_no_input():
+    device = PlantDevice(Plant.load("cart_pendulum"), lockstep=True)
+    hello = P.Hello.unpack(ask(device, P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION])).body)
+    assert hello.n_joints == 2 and hello.counts_per_rev == (10000, 2048) and hello.supply_mv == FULL_SCALE
+    assert "not enabled" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100, 0])))
+    epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
+    assert "direct mode only" in refused(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.STREAMING, epoch)))
+    state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
+    assert "passive" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([0, 5])))
+    assert "measures 2" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100])))
+    assert "full scale" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE + 1, 0])))
+    assert "SETPOINTS" in refused(ask(device, P.MsgType.SETPOINTS, b""))
+    assert device.time == 0.0  # nothing refused moved it
+
+
+def test_an_emergency_stop_cuts_the_drive_and_latches():
+    device = enabled("cart_pendulum", lockstep=True)
+    for _ in range(100):
+        s = state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE // 3, 0])))
+    assert s.voltage_mv[0] > 0 and s.speed[0] > 0
+    s = state(ask(device, P.MsgType.ESTOP))
+    assert s.flags & Flag.ESTOP and not s.flags & Flag.ENABLED
+    assert "latched" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([1000, 0])))
+    device.lockstep = False
+    for _ in range(50):
+        device.tick()
+    s = state(ask(device, P.MsgType.HEARTBEAT))
+    assert s.voltage_mv[0] == 0 and device.applied == 0.0
+    assert "latched" in refused(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, s.epoch)))
+    s = state(ask(device, P.MsgType.RESET, P.pack_reset(s.epoch)))
+    assert not s.flags & P.LATCHED_FLAGS
+
+
+def test_a_silent_host_in_direct_mode_cuts_the_drive_by_the_device_clock():
+    device = enabled("rotary_pendulum", watchdog=0.1)
+    state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE // 2, 0])))
+    for _ in range(9):
+        device.tick()
+    assert device.applied != 0.0 and not device.flags & Flag.WATCHDOG
+    for _ in range(3):
+        device.tick()
+    assert device.flags & Flag.WATCHDOG and device.applied == 0.0
+
+
+@pytest.mark.parametrize("mass, friction", [(1.0, 1.0), (1.15, 1.3)])
+def test_a_protective_stop_decelerates_the_cart_and_holds_it_drive_on(mass, friction):
+    plant = Plant(scaled(Plant.load("cart_pendulum").params, mass, friction))
+    device = PlantDevice(plant, lockstep=True)
+    epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
+    state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
+    for _ in range(500):
+        state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE // 3, 0])))
+    assert device.zd[0] > 0.3
+    ask(device, P.MsgType.STOP)
+    device.lockstep = False
+    positions = []
+    for _ in range(1500):
+        device.tick()
+        positions.append(device.z[0])
+    assert device.flags & Flag.STOPPED and not device.flags & (Flag.ESTOP | Flag.WATCHDOG)
+    assert abs(device.zd[0]) < 0.01 and np.ptp(positions[-500:]) < 0.002  # held still, the pendulum swinging
+    assert device.z[0] < 0.45
+
+
+def test_the_rail_end_is_a_protective_stop_the_cart_comes_back_from():
+    device = enabled("cart_pendulum", lockstep=True)
+    for _ in range(2000):
+        s = state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE // 2, 0])))
+        if s.flags & Flag.LIMIT:
+            break
+    assert s.flags & Flag.LIMIT and s.flags & (Flag.STOPPING | Flag.STOPPED)
+    device.lockstep = False
+    for _ in range(1500):
+        device.tick()
+    assert device.z[0] <= 0.45  # braked before the end: the device looks ahead
+    s = state(ask(device, P.MsgType.RESET, P.pack_reset(state(ask(device, P.MsgType.HEARTBEAT)).epoch)))
+    state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, s.epoch)))
+    device.lockstep = True
+    for _ in range(500):
+        state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([-FULL_SCALE // 3, 0])))
+    assert device.z[0] < 0.3  # back towards the middle
+
+
+def emulator(*args: str) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "manip_apps.cli", "emulator", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    path = proc.stdout.readline().strip()  # type: ignore[union-attr]
+    assert path.startswith("/dev/"), proc.stderr.read()  # type: ignore[union-attr]
+    return proc, path
+
+
+@pytest.mark.slow
+def test_a_swing_up_through_the_emulator_on_a_plant_heavier_and_stiffer_than_its_file():
+    proc, path = emulator("--robot", "rotary_pendulum", "--lockstep", "--mass", "1.1", "--friction", "1.2")
+    try:
+        model = Plant.load("rotary_pendulum")
+        ctl = control.SwingUpAndBalance(
+            model,
+            control.EnergySwingUp(model, control.swing_settings(model)),
+            control.StateFeedback(model, control.lqr_gain(model)),
+        )
+        with PlantLink(model, path) as link:
+            run = run_through(link, ctl, 5.0, mode_of=lambda: ctl.mode, pace=True)
+            assert len(run["t"]) == 500 and run["mode"][-1] == 1 and ctl.catches == 1
+            beta = run["readings"][:, 1]
+            assert abs(math.degrees(control.wrap(beta[-1] - math.pi))) < 3.0
+        with PlantLink(model, path) as link:
+            s = link.heartbeat()
+            assert s.flags & Flag.ESTOP  # leaving the first link stopped the plant: its drive cut
+            with pytest.raises(ArmRefused, match="latched"):
+                link.enable()
+        with pytest.raises(ArmLinkError, match="is not cart_pendulum"):
+            PlantLink(Plant.load("cart_pendulum"), path)
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+
+
+@pytest.mark.slow
+def test_the_two_wheeled_robot_balances_through_the_emulator_and_the_command_says_so():
+    proc, path = emulator("--robot", "two_wheeled", "--lockstep", "--mass", "1.1")
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "manip_apps.cli", "experiment", "balance", "--robot", "two_wheeled", "--port", path],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert "500 samples at 100 Hz" in result.stdout
+        rms = float(result.stdout.split("RMS ")[1].split(" deg")[0])
+        assert rms < 0.5
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
