@@ -153,7 +153,8 @@ def run_through(
     t = 0.0
     while t < duration:
         reading = link.readings(state)
-        u = float(controller(t, reading))
+        limit = link.plant.params.input.limit
+        u = max(-limit, min(limit, float(controller(t, reading))))  # what the link sends
         rows_t.append(t)
         rows_y.append([reading[j.name] for j in link.joints])
         rows_u.append(u)
