@@ -180,3 +180,28 @@ def test_the_two_wheeled_robot_balances_through_the_emulator_and_the_command_say
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
+
+
+@pytest.mark.slow
+def test_the_3d_preview_animates_a_run_to_its_last_pose():
+    import pinocchio as pin
+
+    from manip.plants import experiments as ex
+    from manip_apps.plant_preview import PlantPreview
+
+    model = Plant.load("rotary_pendulum")
+    _, trace = ex.swingup_run(model, model)
+    view = PlantPreview(model)
+    assert any("/rotary_pendulum/visuals/pendulum_" in p for p in view.scene_paths())
+    view.play(trace, speed=40.0)
+    shown = view.link_transforms()
+    q = model.q_of(trace.z[-1])
+    data, geometry = model.model.createData(), view.viz.visual_model
+    geometry_data = geometry.createData()
+    pin.forwardKinematics(model.model, data, q)
+    pin.updateGeometryPlacements(model.model, data, geometry, geometry_data)
+    for i, obj in enumerate(geometry.geometryObjects):
+        placed = geometry_data.oMg[i].homogeneous
+        path = next(p for p in shown if p.endswith(f"/visuals/{obj.name}"))
+        assert np.allclose(shown[path], placed, atol=1e-9), obj.name
+    assert shown[next(p for p in shown if p.endswith("pendulum_0"))][2, 3] > 0.4  # the rod's ball up: balanced

@@ -347,3 +347,15 @@ def test_a_pendulum_knocked_over_is_swung_up_and_caught_again():
 def test_the_reports_balancing_poles_do_not_hold_the_rod():
     held, lqr_poles = ex.report_poles_hold(Plant.load("rotary_pendulum"))
     assert not held and lqr_poles
+
+
+@pytest.mark.slow
+def test_the_bang_bang_law_takes_only_full_pivot_acceleration_and_swings_up_too():
+    model = Plant.load("rotary_pendulum")
+    law = control.EnergySwingUp(model, control.swing_settings(model, bang_bang=True))
+    law.kick_left = 0.0
+    n_g = law.s.n * model.params.gravity
+    taken = {round(law.pivot_acceleration(np.array([0.0, 0.5]), np.array([0.0, v])), 9) for v in np.linspace(-3, 3, 13)}
+    assert taken == {0.0, round(n_g, 9), round(-n_g, 9)}
+    run, _ = ex.swingup_run(model, model, bang_bang=True)
+    assert run.balanced and run.recovered

@@ -326,13 +326,19 @@ class Preview:
 
     def scene_paths(self) -> list[str]:
         """Paths of every object the server's scene holds (decoded from its static HTML)."""
-        import base64
-        import re
+        return [m.get("path", "") for m in scene_messages(self.vis)]
 
-        import umsgpack
 
-        blobs = re.findall(r'"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', self.scene_html())
-        return [umsgpack.unpackb(base64.b64decode(b)).get("path", "") for b in blobs]
+def scene_messages(vis) -> list[dict]:
+    """The messages a meshcat server's scene is made of (objects, transforms, properties),
+    decoded from its static HTML."""
+    import base64
+    import re
+
+    import umsgpack
+
+    blobs = re.findall(r'"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', vis.static_html())
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
 
 
 def run(

@@ -110,6 +110,7 @@ def add_parsers(sub) -> None:
     p.add_argument(
         "--port", help="swingup / balance through a plant's device (manip emulator --robot NAME) in direct mode"
     )
+    p.add_argument("--preview", action="store_true", help="swingup / balance: animate run 0 in the meshcat view")
     p.add_argument("--runs", type=number(1, 1000, integer=True), help="runs per controller (default 10; 1-1000)")
     p.add_argument(
         "--variant",

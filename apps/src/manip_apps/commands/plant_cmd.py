@@ -71,6 +71,7 @@ def _swingup(name: str, runs: int, args) -> int:
         )
     _print_findings(findings)
     print(f"figure: {path}")
+    _preview(args, traces[0][1], traces[0][2])
     return 0 if all(r.balanced for r in results[:1]) else 1
 
 
@@ -110,7 +111,19 @@ def _balance(name: str, runs: int, args) -> int:
         )
     _print_findings(findings)
     print(f"figure: {path}")
+    _preview(args, traces[0][1], traces[0][2])
     return 0
+
+
+def _preview(args, plant, trace) -> None:
+    """With ``--preview``: run 0 animated in the meshcat view, in real time."""
+    if not getattr(args, "preview", False):
+        return
+    from manip_apps.plant_preview import PlantPreview
+
+    view = PlantPreview(plant)
+    print(f"preview: {view.url} (run 0, real time)", flush=True)
+    view.play(trace)
 
 
 def _through_port(args) -> int:
