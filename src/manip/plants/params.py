@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from manip.errors import ParameterError, UnknownName
+from manip.errors import ManipError, ParameterError, UnknownName
+from manip.files import read_text
 from manip.model.params import DESCRIPTION_DIR, LinkParams, _check_inertia
 from manip.model.schema import PLAUSIBLE, Node, read_yaml
 
@@ -343,10 +344,10 @@ def is_plant(name_or_path: str | Path) -> bool:
     path = resolve_plant_path(name_or_path)
     if path.parent.resolve() == PLANT_DIR.resolve():
         return path.is_file()
-    try:
-        head = path.read_text(encoding="utf-8", errors="replace")[:4000]
-    except OSError:
-        return False
+    try:  # through the checked reader: a FIFO, a folder or a device is no plant (and never blocks)
+        head = read_text(path, "plant file")[:4000]
+    except (ManipError, OSError):
+        return False  # the arm's loader says what is wrong with it
     return any(line.strip() in {f"kind: {k}" for k in KINDS} for line in head.splitlines())
 
 
