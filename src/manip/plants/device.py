@@ -93,7 +93,7 @@ class PlantDevice:
         self.hold_at: float | None = None  #: the actuated joint's position a protective stop holds
         self.cause = ""
         self._push_sensors()
-        self.previous = self._readings()
+        self.reading = self.previous = self._readings()  #: the sensors at the last period's end, and before
 
     # ------------------------------------------------------------------ frames
 
@@ -179,7 +179,7 @@ class PlantDevice:
         return P.Message(P.MsgType.ERROR, seq, P.pack_error(code, text))
 
     def state_body(self, seq: int) -> bytes:
-        now = self._readings()
+        now = self.reading
         speed = (now - self.previous) / self.dt
         per = np.array(self.counts, dtype=float) / np.array(
             [2 * math.pi if j.type == "revolute" else 1.0 for j in self.joints]
@@ -260,11 +260,12 @@ class PlantDevice:
             self.flags |= Flag.SATURATED
             u = math.copysign(p.input.limit, u)
         self.applied = u
-        self.previous = self._readings()
+        self.previous = self.reading
         for _ in range(self.substeps):
             self.z, self.zd = _rk4(self.plant, self.z, self.zd, u, self.h)
             self._push_sensors()
         self.time += self.dt
+        self.reading = self._readings()  # once per period: every frame until the next reports it
         if not np.isfinite(self.z).all():
             self._cut("the plant's state is not a number", Flag.FAULT)
         self._check_limits()

@@ -15,24 +15,11 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from manip.model.params import LinkParams
+from manip.model.urdf import _f, _inertial  # the arm's: one way to write a link's inertia
 from manip.plants.params import PlantJoint, PlantParams
 
 WORLD_LINK = "world"
 FREE_TURN = 100.0  #: [rad] the limits written for a joint that turns freely
-
-
-def _f(*values: float) -> str:
-    return " ".join(repr(float(v)) for v in values)
-
-
-def _inertial(link: LinkParams) -> str:
-    ixx, iyy, izz, ixy, ixz, iyz = link.inertia
-    return (
-        f'    <inertial>\n      <origin xyz="{_f(*link.com)}" rpy="0.0 0.0 0.0"/>\n'
-        f'      <mass value="{link.mass!r}"/>\n'
-        f'      <inertia ixx="{ixx!r}" ixy="{ixy!r}" ixz="{ixz!r}" iyy="{iyy!r}" iyz="{iyz!r}" izz="{izz!r}"/>\n'
-        f"    </inertial>\n"
-    )
 
 
 def _visual(link: LinkParams) -> str:
