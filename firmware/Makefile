@@ -11,7 +11,10 @@ CORE := core/cobs.c core/crc16.c core/protocol.c core/pid.c core/device.c core/l
 # the simulated arm's dynamics: the parameter file's, or a mismatched arm's (firmware_device)
 PLANT_MODEL ?= generated/plant_model.c
 SIM := sim/plant.c $(PLANT_MODEL)
-INCLUDES := -Icore -Isim -Igenerated -Ihal
+# the device's configuration (manip_config.h): the parameter file's, or another robot's
+# (manip.arm.core builds a library per parameter file in a folder of its own)
+CONFIG_DIR ?= generated
+INCLUDES := -Icore -Isim -I$(CONFIG_DIR) -Igenerated -Ihal
 WARNINGS := -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wno-unused-parameter
 
 HOST_CC ?= gcc
@@ -30,9 +33,9 @@ CHIP := targets/stm32f405/startup.c targets/stm32f405/chip.c targets/stm32f405/f
 HOST_OUT ?= build/host
 REAL_OUT := build/stm32f405
 SIM_OUT := build/stm32f405-sim
-HEADERS := $(wildcard core/*.h sim/*.h generated/*.h hal/*.h targets/stm32f405/*.h)
+HEADERS := $(wildcard core/*.h sim/*.h generated/*.h $(CONFIG_DIR)/*.h hal/*.h targets/stm32f405/*.h)
 
-.PHONY: all host host-device stm32f405 stm32f405-sim size clean
+.PHONY: all host host-device host-library stm32f405 stm32f405-sim size clean
 
 all: host
 	@if command -v $(ARM_CC) >/dev/null 2>&1; then $(MAKE) --no-print-directory stm32f405 stm32f405-sim; \
@@ -40,6 +43,7 @@ all: host
 
 host: $(HOST_OUT)/manip-fw-host $(HOST_OUT)/libmanipfw.so
 host-device: $(HOST_OUT)/manip-fw-host
+host-library: $(HOST_OUT)/libmanipfw.so
 
 $(HOST_OUT)/manip-fw-host: $(CORE) $(SIM) targets/host/main.c $(HEADERS)
 	@mkdir -p $(@D)

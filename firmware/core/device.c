@@ -19,6 +19,9 @@ static const float ARM_LENGTH[3] = ARM_LENGTHS_M;
 static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
 static const int KEEP_OUT_SHAPE_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_SHAPE;
 static const float KEEP_OUT[KEEP_OUT_ENTRIES][7] = KEEP_OUT_ROW;
+static const char *const JOINT_NAME[N_JOINTS] = JOINT_NAMES;
+static const char *const KEEP_OUT_NAME[KEEP_OUT_ENTRIES] = KEEP_OUT_NAMES;
+static const char *const POINT_NAME[2] = {"the tool point", "the elbow"};
 
 #define TWO_PI 6.28318530717958647692f
 
@@ -29,6 +32,23 @@ static uint32_t now_us(const struct device *d) { return d->ticks * TICK_US; }
 static int32_t us_between(uint32_t a, uint32_t b) { return (int32_t)(b - a); }
 
 const char device_identity[] = "manip-firmware-identity: robot=" MANIP_ROBOT_NAME " protocol=" PROTOCOL_VERSION_TEXT;
+
+/* ------------------------------------------------------------------ causes */
+
+/* The cause text `parts` (NULL-terminated) joined into d->cause_text, cut to its length. */
+static const char *compose(struct device *d, const char *const parts[])
+{
+    size_t used = 0;
+    for (int k = 0; parts[k] != NULL; k++) {
+        size_t length = strlen(parts[k]);
+        if (used + length >= sizeof d->cause_text)
+            length = sizeof d->cause_text - 1 - used;
+        memcpy(d->cause_text + used, parts[k], length);
+        used += length;
+    }
+    d->cause_text[used] = '\0';
+    return d->cause_text;
+}
 
 /* ------------------------------------------------------------------ the model */
 
@@ -69,6 +89,14 @@ static void stopping_feedforward(const struct device *d, const float q[N_JOINTS]
         float torque = weight[j] / GEAR[j] + ROTOR[j] * accel + VISCOUS[j] * speed + COULOMB[j] * sign(speed);
         u[j] = OHM_PER_K[j] * torque + EMF[j] * speed;
     }
+}
+
+/* The loop of this tick follows reference q [rad] with the model's feedforward model_u [V]. */
+static void close_loop(struct device *d, const float q[N_JOINTS], const float model_u[N_JOINTS])
+{
+    d->loop_closed = true;
+    memcpy(d->loop_q, q, sizeof d->loop_q);
+    memcpy(d->loop_model_u, model_u, sizeof d->loop_model_u);
 }
 
 static void hold_at(const struct device *d, const float q[N_JOINTS], struct setpoint *sp)
@@ -119,7 +147,7 @@ static void add_fade(struct device *d, float u_ff[N_JOINTS])
 static void holding_voltage(struct device *d, const struct setpoint *hold, float u[N_JOINTS])
 {
     float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
-    float feedforward[N_JOINTS], error[N_JOINTS];
+    float feedforward[N_JOINTS], error[N_JOINTS], model[N_JOINTS];
     if (d->hold_ticks == 0) { /* the PID's integral (a run's bias) becomes the hold's to keep or unlearn */
         for (int j = 0; j < N_JOINTS; j++) {
             float integral = d->pid.ki[j] * d->pid.integral[j];
@@ -133,8 +161,10 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     for (int j = 0; j < N_JOINTS; j++) {
         error[j] = hold->q[j] - d->position[j];
         float stiffening = ramp * d->pid.kp[j] * (HOLD_STIFFENING - 1.0f) * error[j];
-        feedforward[j] = hold->u_ff[j] + d->hold_correction[j] + stiffening;
+        model[j] = hold->u_ff[j] + d->hold_correction[j];
+        feedforward[j] = model[j] + stiffening;
     }
+    close_loop(d, hold->q, model);
     pid_update(&d->pid, hold->q, d->position, feedforward, hold->dq, u);
     for (int j = 0; j < N_JOINTS; j++) {
         if (fabsf(u[j]) < SUPPLY_V || u[j] * error[j] < 0.0f) {
@@ -295,6 +325,9 @@ void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_J
     d->mode = MODE_DIRECT;
     d->cause = "";
     d->fade_ticks = HOLD_RAMP_TICKS; /* no released hold fades at power-up */
+    d->watchdog_direct_ticks = WATCHDOG_DIRECT_TICKS;
+    d->watchdog_streaming_ticks = WATCHDOG_STREAMING_TICKS;
+    d->capacity = BUFFER_CAPACITY;
     memcpy(d->gravity_sin, GRAVITY_SIN, sizeof d->gravity_sin); /* the built-in hold model (id 0) */
     memcpy(d->gravity_cos, GRAVITY_COS, sizeof d->gravity_cos);
     for (int j = 0; j < N_JOINTS; j++) {
@@ -349,6 +382,7 @@ void device_disable(struct device *d)
 /* Drives off at once (the stop's flag is the caller's). */
 static void cut(struct device *d, const char *cause)
 {
+    memset(d->runaway_ticks, 0, sizeof d->runaway_ticks);
     next_epoch(d);
     d->flags &= (uint16_t)~(FLAG_ENABLED | FLAG_STREAMING | FLAG_FREE_DRIVE | FLAG_STOPPING);
     d->cause = cause;
@@ -398,7 +432,8 @@ enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)
         *why = "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)";
         return ERR_LATCHED;
     }
-    d->flags &= (uint16_t)~(FLAG_ESTOP | FLAG_STOPPED | FLAG_WATCHDOG | FLAG_FAULT | FLAG_UNDERRUN | FLAG_LIMIT);
+    d->flags &= (uint16_t)~(FLAG_ESTOP | FLAG_STOPPED | FLAG_WATCHDOG | FLAG_FAULT | FLAG_RUNAWAY | FLAG_UNDERRUN
+                            | FLAG_LIMIT);
     d->cause = "";
     if (enabled(d) && d->holding) { /* held by a protective stop: hold on, unlatched */
         d->mode = MODE_STREAMING;
@@ -534,7 +569,7 @@ static void reply_hello(const struct device *d, struct reply *r, uint16_t seq)
     *p++ = PROTOCOL_VERSION;
     *p++ = N_JOINTS;
     p = put_u16(p, CONTROL_RATE_HZ);
-    p = put_u16(p, BUFFER_CAPACITY);
+    p = put_u16(p, d->capacity);
     p = put_u16(p, SUPPLY_MV);
     for (int j = 0; j < N_JOINTS; j++)
         p = put_u32(p, (uint32_t)COUNTS[j]);
@@ -593,7 +628,7 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
         while (kept < d->count && us_between(first_t, queued(d, kept)->t_us) < 0)
             kept++;
     }
-    if (kept + count > BUFFER_CAPACITY) {
+    if (kept + count > d->capacity) {
         *why = "the setpoint buffer is full";
         return ERR_BUFFER_FULL;
     }
@@ -917,6 +952,7 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
     }
     release_hold(d);
     add_fade(d, reference.u_ff);
+    close_loop(d, reference.q, reference.u_ff);
     pid_update(&d->pid, reference.q, d->position, reference.u_ff, reference.dq, u);
 }
 
@@ -934,13 +970,17 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
         d->keep_out_allowance[k] = depth[k] > 0.0f ? (in < d->keep_out_allowance[k] ? in : d->keep_out_allowance[k]) : 0.0f;
     }
     for (int k = 0; k < KEEP_OUT_COUNT; k++) {
-        const char *cause = NULL;
+        const char *what = NULL;
         if (depth[k] > d->keep_out_allowance[k])
-            cause = "keep-out: the tool point or the elbow is inside one";
+            what = " is inside it";
         else if (depth[k] <= 0.0f && later[k] > 0.0f)
-            cause = "keep-out: the tool point or the elbow would enter one before the arm could stop";
-        if (cause) {
-            device_protective_stop(d, cause);
+            what = " would enter it before the arm could stop";
+        if (what) {
+            if (!latched(d)) {
+                const char *const parts[] = {"keep-out: ", KEEP_OUT_NAME[k], ": ", POINT_NAME[KEEP_OUT_POINT_OF[k]], what,
+                                             NULL};
+                device_protective_stop(d, compose(d, parts));
+            }
             d->flags |= FLAG_LIMIT;
             return;
         }
@@ -968,15 +1008,18 @@ static void check_limits(struct device *d)
         float q = d->position[j], v = d->speed[j];
         float past = past_limit(j, q);
         ahead[j] = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]);
-        const char *cause = NULL;
+        const char *what = NULL;
         if (past > d->overtravel[j])
-            cause = "a joint reached its position limit";
+            what = " reached its limit";
         else if (past <= 0.0f && (ahead[j] < LOWER[j] || ahead[j] > UPPER[j]))
-            cause = "a joint would pass its position limit before it could stop";
+            what = " would pass its limit before it could stop";
         else if (fabsf(v) > VELOCITY_LIMIT[j] * VELOCITY_MARGIN)
-            cause = "a joint moved faster than its velocity limit";
-        if (cause) {
-            device_protective_stop(d, cause);
+            what = " moved faster than its velocity limit";
+        if (what) {
+            if (!latched(d)) { /* the first cause wins */
+                const char *const parts[] = {"joint ", JOINT_NAME[j], what, NULL};
+                device_protective_stop(d, compose(d, parts));
+            }
             d->flags |= FLAG_LIMIT;
             return;
         }
@@ -1045,6 +1088,7 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
     }
     stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);
+    close_loop(d, q_ref, ff);
     pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);
 }
 
@@ -1057,7 +1101,7 @@ static void control_voltage(struct device *d, float u[N_JOINTS])
     memset(u, 0, sizeof(float) * N_JOINTS);
     if (!(d->flags & FLAG_STOPPING)) {
         uint32_t silent = d->ticks - d->last_frame_tick;
-        uint32_t limit = d->mode == MODE_DIRECT ? WATCHDOG_DIRECT_TICKS : WATCHDOG_STREAMING_TICKS;
+        uint32_t limit = d->mode == MODE_DIRECT ? d->watchdog_direct_ticks : d->watchdog_streaming_ticks;
         if (silent > limit && guarded(d)) {
             watchdog_trip(d);
             if (!enabled(d))
@@ -1075,6 +1119,65 @@ static void control_voltage(struct device *d, float u[N_JOINTS])
         stopping_voltage(d, u);
 }
 
+/* Category 0 for a fault: drives off now, `flags` and FAULT latched (no hold is left to
+ * claim: STOPPED goes). */
+static void fault(struct device *d, uint16_t flags, const char *cause)
+{
+    d->flags = (uint16_t)((d->flags | FLAG_FAULT | flags) & ~FLAG_STOPPED);
+    cut(d, cause);
+}
+
+/* Whether a joint runs away (RUNAWAY_ERROR_RAD, as Device._runs_away), and then the drives
+ * are cut (FAULT, RUNAWAY). Either the joint moves away from the reference its loop follows
+ * while the voltage u [V] pushes it back harder than its weight (the model's, half again) and
+ * friction can explain, for RUNAWAY_TICKS on end, speeding up away from it in the window's
+ * second half at least as much as in its first; or it lies past its limit farther than any
+ * stop overshoots, still moving out. */
+static bool runs_away(struct device *d, const float u[N_JOINTS])
+{
+    float weight[N_JOINTS];
+    bool weighed = false;
+    int faulted = -1; /* the joint that ran away */
+    for (int j = 0; j < N_JOINTS; j++) {
+        float q = d->position[j], v = d->speed[j];
+        bool away = false;
+        if (d->loop_closed) {
+            float error = d->loop_q[j] - q;
+            away = fabsf(error) > RUNAWAY_ERROR_RAD && error * v < 0.0f && fabsf(v) > RUNAWAY_SPEED_RAD_S
+                   && u[j] * error > 0.0f;
+            if (away && !weighed) { /* the pose's gravity voltage, only when it matters */
+                gravity_voltage(d, d->position, weight);
+                weighed = true;
+            }
+            away = away
+                   && fabsf(u[j]) > RUNAWAY_WEIGHT_FACTOR * fabsf(weight[j]) + OHM_PER_K[j] * COULOMB[j] + RUNAWAY_MARGIN_V;
+        }
+        float outward = q > UPPER[j] ? v : -v;
+        bool escaping = past_limit(j, q) > LIMIT_OVERTRAVEL_RAD + LIMIT_SLACK_RAD && outward > RUNAWAY_SPEED_RAD_S;
+        if (!(away || escaping)) {
+            d->runaway_ticks[j] = 0;
+            continue;
+        }
+        uint16_t ticks = ++d->runaway_ticks[j], half = RUNAWAY_TICKS / 2u;
+        if (ticks == 1u)
+            d->runaway_speed[j][0] = fabsf(v);
+        if (ticks == 1u + half)
+            d->runaway_speed[j][1] = fabsf(v);
+        if (ticks >= 1u + 2u * half) { /* judged: the next window starts afresh */
+            float first = d->runaway_speed[j][1] - d->runaway_speed[j][0], second = fabsf(v) - d->runaway_speed[j][1];
+            if (faulted < 0 && (escaping || (first > 0.0f && second >= first)))
+                faulted = j;
+            d->runaway_ticks[j] = 0;
+        }
+    }
+    if (faulted < 0)
+        return false;
+    const char *const parts[] = {"fault: joint ", JOINT_NAME[faulted], " runs away from where the device drives it ",
+                                 "(its motor or its encoder reversed, or a wrong gain): drives cut", NULL};
+    fault(d, FLAG_RUNAWAY, compose(d, parts));
+    return true;
+}
+
 void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N_JOINTS])
 {
     const float alpha = TICK_S / (SPEED_FILTER_S + TICK_S);
@@ -1086,13 +1189,15 @@ void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N
         d->counts[j] = counts[j];
     }
     float u[N_JOINTS] = {0};
+    d->loop_closed = false;
     if (enabled(d))
         control_voltage(d, u);
     for (int j = 0; j < N_JOINTS; j++)
         finite = finite && isfinite(u[j]) && isfinite(d->speed[j]);
     if (!finite) {
-        d->flags |= FLAG_FAULT;
-        cut(d, "fault: a non-finite value in the control loop");
+        fault(d, 0, "fault: a non-finite value in the control loop");
+        memset(u, 0, sizeof u);
+    } else if (enabled(d) && runs_away(d, u)) {
         memset(u, 0, sizeof u);
     }
     bool saturated = false;

@@ -49,10 +49,13 @@ struct device {
     uint16_t epoch;        /* every stop and DISABLE advance it (docs/protocol.md, Stale commands) */
     uint16_t corrupt;      /* the link's count of dropped frames, reported in STATE */
     uint32_t last_frame_tick;
-    const char *cause;     /* why the last stop happened */
+    const char *cause;     /* why the last stop happened: a constant text, or cause_text */
+    char cause_text[112];  /* a cause that names its joint or keep-out */
 
     struct queued_setpoint buffer[BUFFER_CAPACITY]; /* a ring: `count` setpoints from `head` */
     uint16_t head, count;
+    uint16_t capacity;     /* setpoints it takes: BUFFER_CAPACITY, or fewer (a simulator's choice) */
+    uint32_t watchdog_direct_ticks, watchdog_streaming_ticks; /* WATCHDOG_*_TICKS, or a simulator's */
     struct setpoint last;  /* the last setpoint whose time has come (streaming) */
     bool has_last;
     float voltage_command[N_JOINTS]; /* direct mode: the host's voltages [V] */
@@ -79,6 +82,12 @@ struct device {
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     float keep_out_allowance[KEEP_OUT_ENTRIES]; /* m a point may lie inside a keep-out (the way out) */
     uint16_t rest_filled, rest_next;
+    /* the loop closed this tick (runaway detection): the reference it follows [rad] and the
+     * model's feedforward [V] in it; loop_closed false where nothing follows a reference */
+    bool loop_closed;
+    float loop_q[N_JOINTS], loop_model_u[N_JOINTS];
+    uint16_t runaway_ticks[N_JOINTS]; /* ticks each joint has run away on end */
+    float runaway_speed[N_JOINTS][2]; /* rad/s: its speed at the start and the middle of that window */
 };
 
 /* Power-up: drives off, the epoch starting at `epoch_seed` (a random number), the encoders

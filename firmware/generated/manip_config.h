@@ -23,6 +23,11 @@
 #define ACCELERATION_MARGIN 2.5f
 #define LIMIT_OVERTRAVEL_RAD 0.1f
 #define LIMIT_SLACK_RAD 0.02f
+#define RUNAWAY_ERROR_RAD 0.05f
+#define RUNAWAY_SPEED_RAD_S 0.3f
+#define RUNAWAY_TICKS 50u
+#define RUNAWAY_WEIGHT_FACTOR 1.5f
+#define RUNAWAY_MARGIN_V 0.5f
 #define HOLD_STIFFENING 8.0f
 #define HOLD_RAMP_TICKS 250u
 #define HOLD_INTEGRAL_TIME_S 0.5f
@@ -37,6 +42,7 @@
 #define SPEED_FILTER_S 0.002f
 
 /* per joint: column, shoulder, elbow */
+#define JOINT_NAMES {"column", "shoulder", "elbow"}
 #define COUNTS_PER_REV {63488, 63488, 63488}
 #define LOWER_LIMIT_RAD {-3.0f, -2.0f, -2.6f}
 #define UPPER_LIMIT_RAD {3.0f, 2.0f, 2.6f}
@@ -75,6 +81,7 @@
 /* tool in table, elbow in table, tool in base, elbow in base, tool in tablet, elbow in tablet */
 #define KEEP_OUT_POINT {0, 1, 0, 1, 0, 1}
 #define KEEP_OUT_SHAPE {0, 0, 2, 2, 1, 1}
+#define KEEP_OUT_NAMES {"tool in table", "elbow in table", "tool in base", "elbow in base", "tool in tablet", "elbow in tablet"}
 #define KEEP_OUT_ROW {{0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 1.0f, 0.02f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.09f, 0.0f, 0.06f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.11f, -0.02f, 0.08f, 0.0f, 0.0f}, {0.21f, 0.0f, 0.2585f, 0.07f, 0.07f, 0.0085f, 0.0f}, {0.21f, 0.0f, 0.26f, 0.09000000000000001f, 0.09000000000000001f, 0.03f, 0.0f}}
 
 #endif

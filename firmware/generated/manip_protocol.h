@@ -52,6 +52,7 @@ enum flag {
     FLAG_SATURATED = 1u << 8,
     FLAG_FAULT = 1u << 9,
     FLAG_FREE_DRIVE = 1u << 10,
+    FLAG_RUNAWAY = 1u << 11,
 };
 
 /* The flags of a latched stop: only RESET clears them. */

@@ -13,6 +13,8 @@ const float PLANT_ARMATURE[3] = {0.45f, 0.45f, 0.05f};
 const float PLANT_SIGN_WIDTH[3] = {0.01f, 0.01f, 0.01f};
 const float PLANT_SPRING[3] = {0.0f, 0.0f, 0.0f};
 const float PLANT_SPRING_REST[3] = {0.0f, 0.0f, 0.0f};
+const float PLANT_MOTOR_SIGN[3] = {1.0f, 1.0f, 1.0f};
+const float PLANT_COUNT_SCALE[3] = {1.0f, 1.0f, 1.0f};
 
 void plant_terms(const float q[3], const float dq[3], float M[3][3], float h[3])
 {

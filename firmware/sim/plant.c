@@ -46,7 +46,7 @@ static void acceleration(const float q[N_JOINTS], const float dq[N_JOINTS], cons
     for (int i = 0; i < N_JOINTS; i++) {
         float v = dq[i];
         M[i][i] += PLANT_ARMATURE[i];
-        float drive = PLANT_MOTOR_GAIN[i] * u[i] - PLANT_EMF_DAMPING[i] * v;
+        float drive = PLANT_MOTOR_GAIN[i] * PLANT_MOTOR_SIGN[i] * u[i] - PLANT_EMF_DAMPING[i] * v;
         float friction = PLANT_VISCOUS[i] * v + PLANT_COULOMB[i] * tanhf(v / PLANT_SIGN_WIDTH[i]);
         float spring = -PLANT_SPRING[i] * (q[i] - PLANT_SPRING_REST[i]);
         rhs[i] = drive - friction + spring - h[i];
@@ -89,5 +89,5 @@ void plant_advance(struct plant *p, const float u[N_JOINTS], float dt, int subst
 void plant_counts(const struct plant *p, int32_t counts[N_JOINTS])
 {
     for (int j = 0; j < N_JOINTS; j++)
-        counts[j] = (int32_t)lroundf(p->q[j] * (float)COUNTS[j] / 6.28318530717958647692f);
+        counts[j] = (int32_t)lroundf(p->q[j] * PLANT_COUNT_SCALE[j] * (float)COUNTS[j] / 6.28318530717958647692f);
 }

@@ -19,6 +19,10 @@ extern const float PLANT_ARMATURE[N_JOINTS];    /* I_rotor N^2 [kg m^2] */
 extern const float PLANT_SIGN_WIDTH[N_JOINTS];  /* of tanh(dq / width) [rad/s] */
 extern const float PLANT_SPRING[N_JOINTS];      /* k of a spring (a stiff cable) [N m/rad]; 0: none */
 extern const float PLANT_SPRING_REST[N_JOINTS]; /* where it rests [rad] */
+/* the wiring (manip.sim.Mismatch's faults): -1 where a motor's leads are swapped; each
+ * encoder's counts per radian over the file's (-1 reversed, 2 counting twice) */
+extern const float PLANT_MOTOR_SIGN[N_JOINTS];
+extern const float PLANT_COUNT_SCALE[N_JOINTS];
 
 /* M(q) [kg m^2] and C(q, dq) dq + G(q) [N m], generated */
 void plant_terms(const float q[N_JOINTS], const float dq[N_JOINTS], float M[N_JOINTS][N_JOINTS], float h[N_JOINTS]);

@@ -11,13 +11,12 @@ nor the suite thought of.
 
 from __future__ import annotations
 
-import ctypes
 import struct
 
 import numpy as np
 import pytest
 
-from manip.arm import firmware_device
+from manip.arm import core, firmware_device
 from manip.arm import protocol as P
 from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.arm.device import Device
@@ -37,10 +36,7 @@ VOLTS_TOLERANCE = 0.02  # [V] float32 against float64 through the PID and the gr
 def c_device():
     if not firmware_device.HOST_LIBRARY.is_file():
         pytest.skip(f"{firmware_device.HOST_LIBRARY} is not built: run `make firmware`")
-    lib = ctypes.CDLL(str(firmware_device.HOST_LIBRARY))
-    lib.fw_device_handle.restype = ctypes.c_size_t
-    lib.fw_device_flags.restype = ctypes.c_uint16
-    return lib
+    return core.library()
 
 
 class Twins:
@@ -55,8 +51,8 @@ class Twins:
         self.py = Device(PARAMS, counts=counts, buffer_capacity=FIRMWARE_BUFFER_CAPACITY)
         self.py.epoch = epoch
         self.py.ticks = start_ticks
-        lib.fw_device_init(ctypes.c_uint16(epoch), (ctypes.c_int32 * N)(*counts))
-        lib.fw_device_set_ticks(ctypes.c_uint32(start_ticks))
+        self.c = core.CoreDevice(counts, epoch)
+        self.c.set_ticks(start_ticks)
         self.seq = 0
         self.divergences: list[str] = []
 
@@ -66,11 +62,10 @@ class Twins:
         for _ in range(count):
             counts = self.motors.counts()
             volts_py = self.py.tick(counts)
-            volts_c = (ctypes.c_float * N)()
-            self.lib.fw_device_tick((ctypes.c_int32 * N)(*counts), volts_c)
-            if np.abs(np.array(volts_c[:]) - volts_py).max() > VOLTS_TOLERANCE:
-                self.diverged(f"tick {self.py.ticks}: volts {volts_py.round(3)} vs {np.round(volts_c[:], 3)}")
-            flags_c = self.lib.fw_device_flags()
+            volts_c = self.c.tick(counts)
+            if np.abs(volts_c - volts_py).max() > VOLTS_TOLERANCE:
+                self.diverged(f"tick {self.py.ticks}: volts {volts_py.round(3)} vs {volts_c.round(3)}")
+            flags_c = int(self.c.flags)
             if int(self.py.flags) != flags_c:
                 self.diverged(f"tick {self.py.ticks}: flags {self.py.flags!r} vs {P.Flag(flags_c)!r}")
             self.motors.advance(volts_py, self.py.dt)
@@ -78,10 +73,8 @@ class Twins:
     def request(self, kind: MsgType, body: bytes) -> None:
         self.seq = (self.seq + 1) & 0xFFFF
         reply_py = self.py.handle(P.Message(kind, self.seq, body))
-        out = ctypes.create_string_buffer(P.MAX_FRAME + 8)
-        self.lib.fw_device_handle(kind, self.seq, body, len(body), out)
-        kind_c, length = out.raw[0], int.from_bytes(out.raw[3:5], "little")
-        body_c = out.raw[5 : 5 + length]
+        reply_c = self.c.handle(P.Message(kind, self.seq, body))
+        kind_c, body_c = int(reply_c.type), reply_c.body
         what = f"{kind.name} {body.hex()[:40]}"
         if reply_py.type != kind_c:
             detail = P.unpack_error(reply_py.body)[1] if reply_py.type == MsgType.ERROR else ""
@@ -287,10 +280,16 @@ def test_a_joint_left_past_its_limit_comes_back_inside_and_never_goes_farther(c_
     # [N m] outward, more than the stiffened hold gives within its slack (the column's and
     # shoulder's drives hold 9 N m there: the stiffening's 5 and the correction's 4)
     pushed.motors.external_torque[joint] = (15.0, 15.0, 3.0)[joint]
-    for _ in range(10):
-        pushed.tick(100)
+    causes = []
+    for _ in range(100):
+        pushed.tick(10)
         pushed.request(MsgType.HEARTBEAT, b"")
-    assert pushed.py.flags & P.Flag.LIMIT and "reached its limit" in pushed.py.cause
+        if pushed.py.flags.latched and pushed.py.cause not in causes:
+            causes.append(pushed.py.cause)
+    assert pushed.py.flags & P.Flag.LIMIT and "reached its limit" in causes[0]
+    # a stop's deceleration does not outpull that hand: once the joint is farther past its
+    # limit than any stop overshoots and still going out, the device cuts its drives
+    assert pushed.py.flags & P.Flag.RUNAWAY and "past its limit and still moving out" in causes[-1]
     assert pushed.divergences == [], pushed.divergences[:3]
 
 

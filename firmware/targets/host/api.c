@@ -77,20 +77,21 @@ void fw_pid_run(size_t steps, const float *reference, const float *measured, con
     }
 }
 
-/* The core's device for Python's ctypes (tests/firmware/test_differential.py): the same
- * device the firmware runs, fed the same frames and encoder counts as the Python device
- * in lockstep, on a clock of ticks (no real time). One device, owned here. */
-static struct device twin;
+/* The core's device for Python's ctypes (manip.arm.core): the same device the firmware runs,
+ * fed frames and encoder counts by a simulator on a clock of ticks, as many as the caller
+ * allocates (fw_device_size bytes each). */
+size_t fw_device_size(void) { return sizeof(struct device); }
 
-void fw_device_init(uint16_t epoch_seed, const int32_t *counts) { device_init(&twin, epoch_seed, counts); }
+void fw_device_init(struct device *d, uint16_t epoch_seed, const int32_t *counts) { device_init(d, epoch_seed, counts); }
 
 /* Acts on one decoded frame (type, seq, body); the reply's type, seq and body into `out`
  * (type u8, seq u16, length u16, body), its total length returned. */
-size_t fw_device_handle(uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length, uint8_t *out)
+size_t fw_device_handle(struct device *d, uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length,
+                        uint8_t *out)
 {
-    static struct reply reply;
+    struct reply reply;
     const struct message message = {type, seq, length, body};
-    device_handle(&twin, &message, &reply);
+    device_handle(d, &message, &reply);
     out[0] = reply.type;
     put_u16(out + 1, reply.seq);
     put_u16(out + 3, reply.length);
@@ -98,9 +99,52 @@ size_t fw_device_handle(uint8_t type, uint16_t seq, const uint8_t *body, uint16_
     return 5u + reply.length;
 }
 
-void fw_device_tick(const int32_t *counts, float *volts) { device_tick(&twin, counts, volts); }
+/* `ticks` control periods on `counts` (rows of N_JOINTS), the voltages into `volts` (rows too). */
+void fw_device_tick(struct device *d, const int32_t *counts, float *volts) { device_tick(d, counts, volts); }
 
-uint16_t fw_device_flags(void) { return twin.flags; }
+uint16_t fw_device_flags(const struct device *d) { return d->flags; }
+const char *fw_device_cause(const struct device *d) { return d->cause; }
+uint32_t fw_device_ticks(const struct device *d) { return d->ticks; }
 
 /* The device's clock, for a run that starts just before the 32-bit microsecond wrap. */
-void fw_device_set_ticks(uint32_t ticks) { twin.ticks = ticks; }
+void fw_device_set_ticks(struct device *d, uint32_t ticks) { d->ticks = ticks; }
+
+/* A simulator's own start: the drives on in `mode` (as ENABLE with the present epoch). */
+int fw_device_enable(struct device *d, uint8_t mode)
+{
+    const char *why;
+    return (int)device_enable(d, mode, d->epoch, &why);
+}
+
+/* A simulator's device options (manip emulator --watchdog-direct ...): the watchdogs [ticks]
+ * and how many setpoints the buffer takes (at most BUFFER_CAPACITY). 0: done; 1: out of range. */
+int fw_device_configure(struct device *d, uint32_t watchdog_direct_ticks, uint32_t watchdog_streaming_ticks,
+                        uint16_t capacity)
+{
+    if (watchdog_direct_ticks == 0 || watchdog_streaming_ticks == 0 || capacity == 0 || capacity > BUFFER_CAPACITY)
+        return 1;
+    d->watchdog_direct_ticks = watchdog_direct_ticks;
+    d->watchdog_streaming_ticks = watchdog_streaming_ticks;
+    d->capacity = capacity;
+    return 0;
+}
+
+uint16_t fw_device_capacity(const struct device *d) { return d->capacity; }
+uint16_t fw_device_epoch(const struct device *d) { return d->epoch; }
+uint16_t fw_device_buffered(const struct device *d) { return d->count; }
+
+/* The link's count of dropped frames, which STATE reports. */
+void fw_device_set_corrupt(struct device *d, uint16_t corrupt) { d->corrupt = corrupt; }
+
+/* An ERROR reply without acting (a RESET or ENABLE older than an emergency stop), as
+ * fw_device_handle's record. */
+size_t fw_device_refuse(struct device *d, uint16_t seq, uint8_t code, const char *text, uint8_t *out)
+{
+    struct reply reply;
+    device_refuse(d, seq, (enum error_code)code, text, &reply);
+    out[0] = reply.type;
+    put_u16(out + 1, reply.seq);
+    put_u16(out + 3, reply.length);
+    memcpy(out + 5, reply.body, reply.length);
+    return 5u + reply.length;
+}

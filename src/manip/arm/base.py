@@ -85,6 +85,10 @@ class ArmState:
 #: what each flag of a latched stop says, most specific first
 _STOP_WORDS = (
     (Flag.ESTOP, "emergency stop: drives cut"),
+    (
+        Flag.RUNAWAY,
+        "device fault: a joint ran away from where the device drove it (its motor or its encoder reversed?): drives cut",
+    ),
     (Flag.FAULT, "device fault: drives cut"),
     (Flag.LIMIT, "joint limit"),
     (Flag.UNDERRUN, "the setpoint buffer ran dry while the arm moved"),

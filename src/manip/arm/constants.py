@@ -69,6 +69,23 @@ GAINS_KP_MAX = 300.0
 GAINS_TI_MIN_S = 0.01
 GAINS_TD_MAX_S = 0.05
 
+# A runaway (docs/protocol.md, Stops): a hold, a stop's deceleration and the PID on a stream
+# are closed loops on the joints' own encoders; on a reversed motor or encoder each drives the
+# joint away from where it means to, at full voltage. A joint that moves away from the
+# reference it follows (error and speed of opposite signs, farther out than RUNAWAY_ERROR,
+# faster than RUNAWAY_SPEED) while its voltage pushes it back harder than its weight and
+# friction can explain (RUNAWAY_WEIGHT_FACTOR x the model's gravity voltage at the pose, the
+# drive's Coulomb friction and RUNAWAY_MARGIN_V: such a push brakes any arm that is wired
+# right), and that has not slowed down after RUNAWAY_TIME_S of it, is a fault: drives cut
+# (category 0), FAULT and RUNAWAY latched. So is a joint past its limit by more than
+# LIMIT_OVERTRAVEL + LIMIT_SLACK (farther than any stop overshoots), still moving outward
+# faster than RUNAWAY_SPEED, for as long.
+RUNAWAY_ERROR = 0.05  #: [rad]
+RUNAWAY_SPEED = 0.3  #: [rad/s] (a hold's sag on a wrong model creeps at mrad/s)
+RUNAWAY_TIME_S = 0.05  #: [s]
+RUNAWAY_WEIGHT_FACTOR = 1.5  #: a HOLD_MODEL may lie half again off the built-in weight
+RUNAWAY_MARGIN_V = 0.5  #: [V]
+
 # What a setpoint may ask (both devices refuse the frame otherwise, and queue nothing of it):
 SETPOINT_HORIZON_S = 10.0  #: [s] at most this far ahead of the device's present (the host keeps 1.5 s)
 SETPOINT_LATE_S = WATCHDOG_STREAMING_S  #: [s] at most this far behind it (a host that stalled)

@@ -54,6 +54,11 @@ from manip.arm.constants import (
     LIMIT_SLACK,
     REST_MOTION,
     REST_WINDOW,
+    RUNAWAY_ERROR,
+    RUNAWAY_MARGIN_V,
+    RUNAWAY_SPEED,
+    RUNAWAY_TIME_S,
+    RUNAWAY_WEIGHT_FACTOR,
     SETPOINT_FIRST_SPAN_S,
     SETPOINT_HORIZON_S,
     SETPOINT_LATE_S,
@@ -187,6 +192,15 @@ class Device:
         self.keep_outs = keepouts.keep_outs(params)
         self._keep_out_allowance = np.zeros(len(self.keep_outs))
         self._previous = self._reading(np.zeros(self.n, dtype=np.int64) if counts is None else counts)
+        #: the loop closed this tick (:meth:`_check_runaway`): the reference [rad] (n,) and the
+        #: model's feedforward [V] (n,) it follows, None where nothing follows a reference
+        self._loop: tuple[np.ndarray, np.ndarray] | None = None
+        self._runaway_ticks = np.zeros(self.n, dtype=int)  #: ticks each joint has run away on end
+        self._runaway_limit = max(round(RUNAWAY_TIME_S * self.rate), 1)
+        #: [rad/s] (n, 2) each joint's speed at the start and in the middle of its runaway's window
+        self._runaway_speed = np.zeros((self.n, 2))
+        #: [V] (n,) what each drive's Coulomb friction needs
+        self._coulomb_volts = np.array([j.drive.resistance / j.drive.k_phi * j.drive.coulomb for j in params.joints])
 
     # ------------------------------------------------------------------ time and state
 
@@ -244,7 +258,9 @@ class Device:
         ramp = min(self._hold_ticks / self._hold_ramp_ticks, 1.0)
         self._hold_ticks += 1
         stiffening = ramp * self.hold_stiffness * error
-        u, _ = self.pid.update(hold.q, reading, hold.u_ff + self.hold_correction + stiffening, hold.dq)
+        model = hold.u_ff + self.hold_correction
+        self._loop = (hold.q, model)
+        u, _ = self.pid.update(hold.q, reading, model + stiffening, hold.dq)
         self._learn_hold(error, u)
         return u
 
@@ -424,8 +440,69 @@ class Device:
         self.flags |= Flag.ESTOP
         self._cut(cause)
 
+    def _fault(self, flags: Flag, cause: str) -> None:
+        """Category 0 for a fault: drives off now, ``flags`` and FAULT latched (no hold is
+        left to claim: STOPPED goes)."""
+        self.flags = (self.flags | Flag.FAULT | flags) & ~Flag.STOPPED
+        self._cut(cause)
+
+    def _runs_away(self, reading: np.ndarray, u: np.ndarray) -> bool:
+        """Whether a joint runs away (constants.RUNAWAY_ERROR), and then the drives are cut
+        (FAULT, RUNAWAY). Either the joint moves away from the reference its loop follows
+        while the voltage ``u`` [V] (n,) pushes it back harder than its weight and friction
+        can explain (:meth:`_runaway_voltage`), for RUNAWAY_TIME_S on end, speeding up away
+        from it in the window's second half at least as much as in its first (a push that
+        grows brakes an arm that is wired right, whatever else pulls it: its cable, a hand);
+        or it lies past its limit farther than any stop overshoots, still moving out."""
+        speed = self._speed
+        away = np.zeros(self.n, dtype=bool)
+        error = np.zeros(self.n)
+        if self._loop is not None:
+            error = self._loop[0] - reading
+            away = (
+                (np.abs(error) > RUNAWAY_ERROR)
+                & (error * speed < 0.0)
+                & (np.abs(speed) > RUNAWAY_SPEED)
+                & (u * error > 0.0)
+                & (np.abs(u) > self._runaway_voltage(reading))
+            )
+        outward = np.where(reading > self.upper, speed, -speed)
+        escaping = (self._past_limits(reading) > LIMIT_OVERTRAVEL + LIMIT_SLACK) & (outward > RUNAWAY_SPEED)
+        running = away | escaping
+        ticks = np.where(running, self._runaway_ticks + 1, 0)
+        half = self._runaway_limit // 2
+        self._runaway_speed[:, 0] = np.where(ticks == 1, np.abs(speed), self._runaway_speed[:, 0])
+        self._runaway_speed[:, 1] = np.where(ticks == 1 + half, np.abs(speed), self._runaway_speed[:, 1])
+        ending = ticks >= 1 + 2 * half
+        first, second = self._runaway_speed[:, 1] - self._runaway_speed[:, 0], np.abs(speed) - self._runaway_speed[:, 1]
+        tripped = ending & (escaping | ((first > 0.0) & (second >= first)))
+        self._runaway_ticks = np.where(ending, 0, ticks)  # judged: the next window starts afresh
+        if not tripped.any():
+            return False
+        j = int(np.argmax(tripped))
+        name = self.params.joints[j].name
+        if escaping[j]:
+            how = f"it is {self._past_limits(reading)[j]:.3f} rad past its limit and still moving out at {speed[j]:+.2f} rad/s"
+        else:
+            how = (
+                f"it moves away from its reference at {speed[j]:+.2f} rad/s ({error[j]:+.3f} rad off) "
+                f"while the drive pushes it back with {u[j]:+.1f} V"
+            )
+        self._fault(
+            Flag.RUNAWAY,
+            f"fault: joint {name} runs away: {how}: its motor or its encoder is reversed, or a gain is wrong; drives cut",
+        )
+        return True
+
+    def _runaway_voltage(self, q: np.ndarray) -> np.ndarray:
+        """[V] (n,) more than the arm's weight at pose q [rad] (its model's, half again) and
+        the drives' Coulomb friction need, by RUNAWAY_MARGIN_V: a voltage beyond it that
+        pushes a joint back brakes it, whatever the arm truly weighs."""
+        return RUNAWAY_WEIGHT_FACTOR * np.abs(self.gravity_voltage(q)) + self._coulomb_volts + RUNAWAY_MARGIN_V
+
     def _cut(self, cause: str) -> None:
         """Drives off at once (the stop's flag is the caller's)."""
+        self._runaway_ticks[:] = 0
         self._next_epoch()
         self.flags &= ~(Flag.ENABLED | Flag.STREAMING | Flag.FREE_DRIVE | Flag.STOPPING)
         self.cause = cause
@@ -470,7 +547,9 @@ class Device:
             return Refusal(
                 ErrorCode.LATCHED, "the arm is still decelerating from a protective stop: RESET once it holds (STOPPED)"
             )
-        self.flags &= ~(Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.UNDERRUN | Flag.LIMIT)
+        self.flags &= ~(
+            Flag.ESTOP | Flag.STOPPED | Flag.WATCHDOG | Flag.FAULT | Flag.RUNAWAY | Flag.UNDERRUN | Flag.LIMIT
+        )
         self.cause = ""
         if self.enabled and self._hold is not None:  # held by a protective stop: hold on, unlatched
             self.mode = Mode.STREAMING
@@ -769,10 +848,12 @@ class Device:
         alpha = self.dt / (self.params.control.derivative_filter_time_constant + self.dt)
         self._speed += alpha * ((reading - self._previous) / self.dt - self._speed)
         self._previous = reading
+        self._loop = None
         u = self._control_voltage(reading) if self.enabled else np.zeros(self.n)
         if not (np.isfinite(u).all() and np.isfinite(self._speed).all()):
-            self.flags |= Flag.FAULT
-            self._cut("fault: a non-finite value in the control loop")
+            self._fault(Flag.FAULT, "fault: a non-finite value in the control loop")
+            u = np.zeros(self.n)
+        elif self.enabled and self._runs_away(reading, u):
             u = np.zeros(self.n)
         clamped = np.clip(u, -self.supply, self.supply)
         self.flags = (self.flags | Flag.SATURATED) if (clamped != u).any() else (self.flags & ~Flag.SATURATED)
@@ -831,7 +912,9 @@ class Device:
         idle = not self.buffer and np.abs(target.dq).max() <= AT_REST
         if not idle:
             self._release_hold()
-            u, _ = self.pid.update(target.q, reading, target.u_ff + self._fade(), target.dq)
+            model = target.u_ff + self._fade()
+            self._loop = (target.q, model)
+            u, _ = self.pid.update(target.q, reading, model, target.dq)
             return u
         u = self._holding(target, reading)
         return u
@@ -948,7 +1031,9 @@ class Device:
                 return self._hold_voltage(reading)
         decelerating = tau < t_stop
         dq_ref, ddq_ref = np.where(decelerating, v0 + a * tt, 0.0), np.where(decelerating, a, 0.0)
-        u, _ = self.pid.update(q_ref, reading, self.stopping_voltage(q_ref, dq_ref, ddq_ref) + self._fade(), dq_ref)
+        model = self.stopping_voltage(q_ref, dq_ref, ddq_ref) + self._fade()
+        self._loop = (q_ref, model)
+        u, _ = self.pid.update(q_ref, reading, model, dq_ref)
         return u
 
     def _hold_voltage(self, reading: np.ndarray) -> np.ndarray:

@@ -1,10 +1,11 @@
 """The device emulator: the simulated arm behind a serial port, in real time, as a firmware would.
 
 ``manip emulator`` opens a pseudo-terminal (its path is the first line printed) or a
-given serial port, and runs a :class:`~manip.arm.simulated.SimulatedDevice` at its control
-rate, paced by absolute deadlines: frames are read and answered between ticks. This module
-is the link (``firmware/core/link.c`` and the host build's ``main.c``): bytes, frames, the
-emergency stop first; the device answers each frame itself (:meth:`Device.handle`).
+given serial port, and runs a :class:`~manip.arm.simulated.SimulatedDevice` (the firmware's
+C core on the simulated arm) at its control rate, paced by absolute deadlines: frames are
+read and answered between ticks. This module is the link (``firmware/core/link.c`` and the
+host build's ``main.c``): bytes, frames, the emergency stop first; the device answers each
+frame itself.
 """
 
 from __future__ import annotations
@@ -119,7 +120,6 @@ class Emulator:
         if message is None:
             return
         if stops_before < self.emergency_stops and message.type in (P.MsgType.RESET, P.MsgType.ENABLE):
-            self.device.frame_received()
             reply = self.device.refuse(
                 message.seq, P.ErrorCode.LATCHED, f"{message.type.name} sent before an emergency stop: not acted on"
             )

@@ -127,12 +127,18 @@ def _keep_out_lines(params: RobotParams) -> list[str]:
         f"#define KEEP_OUT_ENTRIES {max(len(rows), 1)} /* the arrays' length (C has no empty ones) */",
     ]
     if not rows:  # one unused entry
-        return lines + ["#define KEEP_OUT_POINT {0}", "#define KEEP_OUT_SHAPE {0}", "#define KEEP_OUT_ROW {{0.0f}}"]
+        return lines + [
+            "#define KEEP_OUT_POINT {0}",
+            "#define KEEP_OUT_SHAPE {0}",
+            "#define KEEP_OUT_ROW {{0.0f}}",
+            '#define KEEP_OUT_NAMES {""}',
+        ]
     names = ", ".join(k.name for k in rows)
     return lines + [
         f"/* {names} */",
         "#define KEEP_OUT_POINT {" + ", ".join(str(k.point) for k in rows) + "}",
         "#define KEEP_OUT_SHAPE {" + ", ".join(str(k.code) for k in rows) + "}",
+        "#define KEEP_OUT_NAMES {" + ", ".join(f'"{k.name}"' for k in rows) + "}",
         "#define KEEP_OUT_ROW {" + ", ".join(_floats((*k.packed, *(0.0,) * (7 - len(k.packed)))) for k in rows) + "}",
     ]
 
@@ -173,6 +179,11 @@ def config_header(params: RobotParams) -> str:
         f"#define ACCELERATION_MARGIN {_float(K.ACCELERATION_MARGIN)}",
         f"#define LIMIT_OVERTRAVEL_RAD {_float(K.LIMIT_OVERTRAVEL)}",
         f"#define LIMIT_SLACK_RAD {_float(K.LIMIT_SLACK)}",
+        f"#define RUNAWAY_ERROR_RAD {_float(K.RUNAWAY_ERROR)}",
+        f"#define RUNAWAY_SPEED_RAD_S {_float(K.RUNAWAY_SPEED)}",
+        f"#define RUNAWAY_TICKS {int(round(K.RUNAWAY_TIME_S * rate))}u",
+        f"#define RUNAWAY_WEIGHT_FACTOR {_float(K.RUNAWAY_WEIGHT_FACTOR)}",
+        f"#define RUNAWAY_MARGIN_V {_float(K.RUNAWAY_MARGIN_V)}",
         f"#define HOLD_STIFFENING {_float(K.HOLD_STIFFENING)}",
         f"#define HOLD_RAMP_TICKS {int(round(K.HOLD_RAMP_S * rate))}u",
         f"#define HOLD_INTEGRAL_TIME_S {_float(K.HOLD_INTEGRAL_TIME_S)}",
@@ -187,6 +198,7 @@ def config_header(params: RobotParams) -> str:
         f"#define SPEED_FILTER_S {_float(params.control.derivative_filter_time_constant)}",
         "",
         "/* per joint: " + ", ".join(j.name for j in params.joints) + " */",
+        "#define JOINT_NAMES {" + ", ".join(f'"{j.name}"' for j in params.joints) + "}",
         "#define COUNTS_PER_REV {" + ", ".join(str(j.encoder_resolution) for j in params.joints) + "}",
         f"#define LOWER_LIMIT_RAD {_floats(params.lower_limits)}",
         f"#define UPPER_LIMIT_RAD {_floats(params.upper_limits)}",
@@ -275,6 +287,9 @@ def plant_source(params: RobotParams, mismatch: Mismatch | None = None) -> str:
     ]
     for name, row in rows.items():
         lines.append(f"const float {name}[{n}] = {_floats(plant.P[row])};")
+    mismatch = mismatch or Mismatch()
+    lines.append(f"const float PLANT_MOTOR_SIGN[{n}] = {_floats(mismatch.motor_signs(n))};")
+    lines.append(f"const float PLANT_COUNT_SCALE[{n}] = {_floats(mismatch.count_scales(n))};")
     lines += [
         "",
         f"void plant_terms(const float q[{n}], const float dq[{n}], float M[{n}][{n}], float h[{n}])",

@@ -81,16 +81,13 @@ def identity(path: Path) -> tuple[str, int]:
 
 def mismatched_host_binary(mismatch, params=None) -> Path:
     """The host build with its simulated arm under ``mismatch`` (masses, inertias, friction,
-    a cable spring: :class:`manip.sim.Mismatch`; the wiring faults are the Python
-    emulator's): plant_model.c generated for that arm and built beside the others, a folder
+    a cable spring, the wiring faults: :class:`manip.sim.Mismatch`): plant_model.c generated for that arm and built beside the others, a folder
     per mismatch (build/host-plants/<digest>/), again whenever the firmware's sources change. The device's own model stays the parameter file's."""
     import hashlib
 
     from manip.arm.firmware_codegen import plant_source
     from manip.model.params import load_params
 
-    if mismatch.miswired:
-        raise FirmwareError("the firmware's simulated arm has no wiring faults: the Python emulator emulates them")
     source = plant_source(params or load_params("manip3"), mismatch)
     folder = FIRMWARE_DIR / "build" / "host-plants" / hashlib.sha256(source.encode()).hexdigest()[:16]
     binary = folder / "manip-fw-host"

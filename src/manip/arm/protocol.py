@@ -73,6 +73,7 @@ class Flag(enum.IntFlag):
     SATURATED = 1 << 8  # a voltage was clamped to the supply
     FAULT = 1 << 9  # a device fault (NaN in the loop, encoder error): drives cut
     FREE_DRIVE = 1 << 10  # in free-drive mode: the device carries the arm's weight
+    RUNAWAY = 1 << 11  # with FAULT: a joint moved away from where the device drove it: drives cut
 
     @property
     def latched(self) -> bool:

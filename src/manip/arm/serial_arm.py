@@ -3,7 +3,7 @@
 Every request waits for the reply with its sequence number, with a timeout on every
 read and a bounded number of retries; garbage on the line is skipped (the decoder
 resynchronises on the next frame delimiter); a vanished port or a silent device raises
-:class:`~manip.arm.base.ArmLinkError`.
+:class:`~manip.arm.base.ArmLinkError`. What the frames mean is :class:`ProtocolArm`'s.
 """
 
 from __future__ import annotations
@@ -11,23 +11,12 @@ from __future__ import annotations
 import time
 from collections import deque
 
-import numpy as np
 import serial
 
 from manip.arm import protocol as P
-from manip.arm.base import (
-    KEEP_GAINS,
-    KEEP_HOLD_MODEL,
-    Arm,
-    ArmLinkError,
-    ArmRefused,
-    ArmState,
-    Clock,
-    gains_fields,
-    hold_model_fields,
-)
+from manip.arm.base import KEEP_GAINS, KEEP_HOLD_MODEL, ArmLinkError, Clock
 from manip.arm.constants import BAUD_RATE
-from manip.errors import InputError
+from manip.arm.protocol_arm import MIN_BUFFER_CAPACITY, ProtocolArm
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams, load_params
 
@@ -38,13 +27,11 @@ from manip.model.params import RobotParams, load_params
 REPLY_TIME_PER_BYTE = 400e-6
 ROUND_TRIPS_KEPT = 50
 MAX_REPLY_WAIT = 1.0  #: [s] the longest wait for one reply, however slow the link has been
-#: the smallest setpoint buffer a device may report: a second of look-ahead at 20 ms spacing
-MIN_BUFFER_CAPACITY = 50
+
+__all__ = ["SerialArm", "MIN_BUFFER_CAPACITY"]
 
 
-class SerialArm(Arm):
-    max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * 3)  # per SETPOINTS frame for 3 joints: 14
-
+class SerialArm(ProtocolArm):
     def __init__(
         self,
         port: str,
@@ -55,27 +42,15 @@ class SerialArm(Arm):
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
         gains=KEEP_GAINS,
     ):
-        """``hold_model``: the gravity model the device is to hold with (an arm profile's),
-        sent at connect unless the device's HELLO says it holds with it already; None: its
-        built-in one; ``"device"`` (KEEP_HOLD_MODEL): whichever it holds with. ``gains`` (n, 3):
-        the PID gains its loops are to run with, the same way (KEEP_GAINS: whichever they run with)."""
+        """``hold_model``, ``gains``: what the device is to hold and run with (:class:`ProtocolArm`)."""
+        super().__init__(params or load_params("manip3"), hold_model=hold_model, gains=gains)
         self.port_name = port
-        self.params = params or load_params("manip3")
         self.timeout = timeout
         self.retries = retries
         self.baudrate = baudrate
         self.clock = Clock()
         self._port: serial.Serial | None = None
         self._decoder = P.Decoder()
-        self._seq = 0
-        self._scale = np.ones(self.params.n_joints)  # counts per rad, from the device's HELLO
-        self._supply = self.params.control.supply_voltage
-        self._time_high = 0
-        self._last_us = 0
-        self._epoch = 0  # the device's epoch as last read (every STATE carries it)
-        self.hello: P.Hello | None = None
-        self.hold_model = hold_model
-        self.gains = gains
         self.retried = 0
         self.write_timeouts = 0
         #: [s] the last round trips: a link that is slow all the time (QEMU's UART on a loaded
@@ -85,6 +60,10 @@ class SerialArm(Arm):
     @property
     def description(self) -> str:
         return f"serial arm on {self.port_name}"
+
+    @property
+    def where(self) -> str:
+        return self.port_name
 
     # ------------------------------------------------------------------ link
 
@@ -102,48 +81,6 @@ class SerialArm(Arm):
             self._release()  # nothing half-open: a refused or broken device leaves the port free
             raise
 
-    def _handshake(self) -> None:
-        """HELLO checked against the parameter file, the first STATE, the hold model."""
-        reply = self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), expect=P.MsgType.HELLO_REPLY)
-        try:
-            hello = P.Hello.unpack(reply.body)
-        except P.ProtocolError as exc:
-            raise ArmLinkError(f"{self.port_name}: a malformed HELLO_REPLY (protocol error: {exc})") from None
-        if hello.n_joints != self.params.n_joints:
-            raise ArmLinkError(
-                f"the device on {self.port_name} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}"
-            )
-        expected = tuple(j.encoder_resolution for j in self.params.joints)
-        mismatch = ""
-        if hello.rate_hz != int(self.params.control.rate):
-            mismatch = f"runs at {hello.rate_hz} Hz, {self.params.name} at {self.params.control.rate:g} Hz"
-        elif tuple(hello.counts_per_rev) != expected:
-            mismatch = f"counts {list(hello.counts_per_rev)} per revolution, {self.params.name} {list(expected)}"
-        elif not 0 < hello.supply_mv <= 32767:
-            mismatch = f"reports a supply of {hello.supply_mv} mV"
-        elif hello.buffer_capacity < MIN_BUFFER_CAPACITY:
-            mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {MIN_BUFFER_CAPACITY} at least)"
-        if mismatch:
-            raise ArmLinkError(f"the device on {self.port_name} {mismatch}: is it the arm of this parameter file?")
-        self.hello = hello
-        self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
-        self.buffer_capacity = hello.buffer_capacity
-        self._scale = np.array(hello.counts_per_rev, dtype=float) / (2 * np.pi)
-        self._supply = hello.supply_mv / 1000.0
-        self.read_state()  # learns the epoch a first RESET or ENABLE must quote
-        # what a profile asks of the device, sent unless HELLO names it already
-        if self.hold_model != KEEP_HOLD_MODEL and hello.hold_model != hold_model_fields(self.hold_model)[0]:
-            self._at_connect(self.set_hold_model, self.hold_model, "gravity model; --profile none holds with")
-        if not isinstance(self.gains, str) and hello.gains != gains_fields(self.gains)[0]:
-            self._at_connect(self.set_gains, self.gains, "gains; --profile none runs")
-
-    @staticmethod
-    def _at_connect(send, value, what: str) -> None:
-        try:
-            send(value)
-        except ArmRefused as exc:
-            raise ArmRefused(f"{exc} (the arm profile's {what} the device's own)", exc.code) from None
-
     def close(self) -> None:
         if self._port is None:
             return
@@ -159,11 +96,10 @@ class SerialArm(Arm):
             pass
         self._port = None
 
-    def _request(self, kind: P.MsgType, body: bytes = b"", expect: P.MsgType = P.MsgType.STATE) -> P.Message:
+    def _exchange(self, message: P.Message) -> P.Message:
         if self._port is None:
             raise ArmLinkError(f"{self.port_name} is not open")
-        self._seq = (self._seq + 1) & 0xFFFF
-        frame = P.encode(P.Message(kind, self._seq, body))
+        frame = P.encode(message)
         slow_link = min(2 * max(self._round_trips, default=0.0), MAX_REPLY_WAIT)
         waited = max(self.timeout + REPLY_TIME_PER_BYTE * len(frame), slow_link)
         for attempt in range(self.retries + 1):
@@ -172,7 +108,7 @@ class SerialArm(Arm):
             try:
                 sent = time.perf_counter()
                 self._port.write(frame)
-                reply = self._await(self._seq, waited)
+                reply = self._await(message.seq, waited)
                 if reply is not None and not attempt:
                     self._round_trips.append(time.perf_counter() - sent)
             except serial.SerialTimeoutException:
@@ -183,25 +119,17 @@ class SerialArm(Arm):
                 continue
             except (serial.SerialException, OSError) as exc:
                 raise ArmLinkError(f"{self.port_name}: {exc}") from None
-            if reply is None:
-                continue
-            if reply.type == P.MsgType.ERROR:
-                code, text = P.unpack_error(reply.body)
-                raise ArmRefused(f"the arm refused {kind.name}: {text}", _error_code(code))
-            if reply.type != expect:
-                raise ArmLinkError(
-                    f"{self.port_name}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}"
-                )
-            return reply
+            if reply is not None:
+                return reply
         raise ArmLinkError(
-            f"no reply from {self.port_name} to {kind.name} after {self.retries + 1} tries of {waited * 1e3:.0f} ms "
-            "(device off, emulator stopped, or wrong port)"
+            f"no reply from {self.port_name} to {message.type.name} after {self.retries + 1} tries of "
+            f"{waited * 1e3:.0f} ms (device off, emulator stopped, or wrong port)"
         )
 
     def _await(self, seq: int, timeout: float) -> P.Message | None:
         deadline = time.perf_counter() + timeout
         port = self._port
-        assert port is not None  # _request checked it
+        assert port is not None  # _exchange checked it
         while True:
             waiting = port.in_waiting
             data = port.read(waiting or 1)
@@ -210,106 +138,3 @@ class SerialArm(Arm):
                     return message  # replies to older (retried) requests are dropped
             if time.perf_counter() >= deadline:
                 return None
-
-    # ------------------------------------------------------------------ state
-
-    def _state(self, reply: P.Message) -> ArmState:
-        """The arm's state from a STATE reply, checked: its length, its joint count (HELLO's)
-        and positions that are a pose of this arm (within 2 pi of its limits); anything else
-        is a protocol error of the device, an :class:`ArmLinkError` naming it."""
-        try:
-            s = P.State.unpack(reply.body)
-        except P.ProtocolError as exc:
-            raise ArmLinkError(f"{self.port_name}: a malformed STATE from the device (protocol error: {exc})") from None
-        n = self.params.n_joints
-        if len(s.position) != n:
-            raise ArmLinkError(
-                f"{self.port_name}: the device's STATE has {len(s.position)} joints, its HELLO said {n} "
-                "(protocol error)"
-            )
-        q = np.array(s.position) / self._scale
-        lower, upper = self.params.lower_limits, self.params.upper_limits
-        wild = (q < lower - 2 * np.pi) | (q > upper + 2 * np.pi)
-        if wild.any():
-            j = int(np.argmax(wild))
-            raise ArmLinkError(
-                f"{self.port_name}: the device reports the {self.params.joint_names[j]} at {s.position[j]} counts "
-                f"({q[j]:.1f} rad): no pose of this arm (limits [{lower[j]:g}, {upper[j]:g}] rad); its encoder "
-                "counts or the link are wrong"
-            )
-        if s.time_us < self._last_us:  # the device's u32 microseconds wrapped
-            self._time_high += 1 << 32
-        self._last_us = s.time_us
-        flags = P.Flag(s.flags)
-        self._epoch = s.epoch
-        return ArmState(
-            (self._time_high + s.time_us) * 1e-6,
-            q,
-            np.array(s.speed) / self._scale,
-            np.array(s.voltage_mv) / 1000.0,
-            flags,
-            s.buffer_level,
-            "",
-            s.epoch,
-        )
-
-    def read_state(self) -> ArmState:
-        return self._state(self._request(P.MsgType.HEARTBEAT))
-
-    def enable(self, mode: P.Mode = P.Mode.STREAMING) -> ArmState:
-        return self._state(self._request(P.MsgType.ENABLE, P.pack_enable(mode, self._epoch)))
-
-    def disable(self) -> ArmState:
-        return self._state(self._request(P.MsgType.DISABLE))
-
-    def command_voltages(self, u) -> np.ndarray:
-        return self.drive(u)[0]
-
-    def drive(self, u) -> tuple[np.ndarray, ArmState]:
-        u = np.asarray(u, dtype=float)
-        if u.shape != (self.params.n_joints,) or not np.isfinite(u).all():
-            raise InputError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
-        applied = np.clip(u, -self._supply, self._supply)
-        reply = self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
-        return applied, self._state(reply)
-
-    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
-        setpoints = [
-            P.Setpoint(
-                int(round(t * 1e6)) & 0xFFFFFFFF,
-                tuple(int(v) for v in np.round(np.asarray(a) * self._scale)),
-                tuple(int(v) for v in np.round(np.asarray(b) * self._scale)),
-                tuple(int(v) for v in np.round(np.clip(c, -32.767, 32.767) * 1000)),
-            )
-            for t, a, b, c in zip(times, q, dq, u_ff)
-        ]
-        kind = P.MsgType.REPLAN if replace else P.MsgType.SETPOINTS
-        return self._state(self._request(kind, P.pack_setpoints(setpoints)))
-
-    def set_hold_model(self, gravity) -> ArmState:
-        body = P.pack_hold_model(*hold_model_fields(gravity))
-        state = self._state(self._request(P.MsgType.HOLD_MODEL, body))
-        self.hold_model = gravity
-        return state
-
-    def set_gains(self, gains) -> ArmState:
-        state = self._state(self._request(P.MsgType.GAINS, P.pack_gains(*gains_fields(gains))))
-        self.gains = gains
-        return state
-
-    def emergency_stop(self) -> ArmState:
-        return self._state(self._request(P.MsgType.ESTOP))
-
-    def protective_stop(self) -> ArmState:
-        return self._state(self._request(P.MsgType.STOP))
-
-    def reset(self) -> ArmState:
-        return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))
-
-
-def _error_code(code: int) -> P.ErrorCode | None:
-    """The device's error code, None for one this host does not know (a newer firmware)."""
-    try:
-        return P.ErrorCode(code)
-    except ValueError:
-        return None

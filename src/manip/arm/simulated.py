@@ -1,31 +1,32 @@
-"""The simulated arm: the device wired to simulated motors, and ``SimArm`` around it.
+"""The simulated arm: the firmware's device wired to simulated motors, and ``SimArm`` around it.
 
-:class:`SimulatedDevice` is what the firmware's sim builds are — the device's core
-(:class:`~manip.arm.device.Device`, the twin of ``device.c``) and the simulated plant
-(:class:`~manip.sim.motors.SimulatedMotors`, the twin of ``sim/plant.c``), one tick at a
-time. The emulator serves one behind a serial port; :class:`SimArm` runs one in-process
-behind the :class:`~manip.arm.base.Arm` interface: the device catches up with the arm's
-clock on every call (one tick per control period), so with a :class:`SimulatedClock` a
-movement runs as fast as the computer allows, and with the wall clock in real time.
+:class:`SimulatedDevice` is what the firmware's sim builds are — the device's C core
+(``firmware/core/device.c`` in this process, :class:`~manip.arm.core.CoreDevice`) and the
+simulated plant (:class:`~manip.sim.motors.SimulatedMotors`, the compiled float64 plant), one
+tick at a time. The emulator serves one behind a serial port; :class:`SimArm` runs one
+in-process behind the :class:`~manip.arm.base.Arm` interface, speaking the protocol's frames
+to it as a serial host would (without the bytes): the device catches up with the arm's clock
+on every call (one tick per control period), so with a :class:`SimulatedClock` a movement runs
+as fast as the computer allows, and with the wall clock in real time.
+
+Wiring faults, a heavier arm, a cable: all in the plant and its sensors (:class:`Mismatch`),
+where a real arm has them; the device is the firmware's, the parameter file's.
 """
 
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 
-from manip.arm.base import (
-    KEEP_GAINS,
-    KEEP_HOLD_MODEL,
-    Arm,
-    ArmRefused,
-    ArmState,
-    Clock,
-    SimulatedClock,
-    gains_fields,
-    hold_model_fields,
-)
-from manip.arm.device import Device, Refusal, SetpointSI
+from manip.arm import protocol as P
+from manip.arm.base import KEEP_GAINS, KEEP_HOLD_MODEL, ArmRefused, Clock, SimulatedClock
+from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
+from manip.arm.core import CoreDevice
 from manip.arm.protocol import Flag, Mode
+from manip.arm.protocol_arm import ProtocolArm
+from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 from manip.sim.motors import SimulatedMotors
@@ -35,30 +36,107 @@ from manip.sim.plant import Mismatch, Plant
 STALL_LIMIT = 0.25
 
 
-class SimulatedDevice(Device):
-    """A :class:`Device` wired to :class:`SimulatedMotors` starting at rest at ``q0`` [rad]
-    (default zero) on the plant of ``params`` under ``mismatch``: each :meth:`tick` reads
-    the motors' encoders, lets the device decide, and holds its voltages on the motors for
-    one period (as ``motors_sim.c`` and the host build's loop do)."""
+class SimulatedDevice:
+    """The device's C core of ``params`` wired to :class:`SimulatedMotors` starting at rest at
+    ``q0`` [rad] (default zero) on the plant of ``params`` under ``mismatch``: each :meth:`tick`
+    reads the motors' encoders, lets the device decide, and holds its voltages on the motors
+    for one period (as ``motors_sim.c`` and the host build's loop do). ``watchdog_direct``,
+    ``watchdog_streaming`` [s] and ``buffer_capacity`` (at most the firmware's 256): the
+    device's options."""
 
-    def __init__(self, params: RobotParams, q0=None, mismatch: Mismatch = Mismatch(), **device_options):
+    def __init__(
+        self,
+        params: RobotParams,
+        q0=None,
+        mismatch: Mismatch = Mismatch(),
+        watchdog_direct: float = WATCHDOG_DIRECT_S,
+        watchdog_streaming: float = WATCHDOG_STREAMING_S,
+        buffer_capacity: int = FIRMWARE_BUFFER_CAPACITY,
+    ):
+        for name, seconds in (("watchdog_direct", watchdog_direct), ("watchdog_streaming", watchdog_streaming)):
+            if not (math.isfinite(seconds) and WATCHDOG_RANGE[0] <= seconds <= WATCHDOG_RANGE[1]):
+                raise InputError(f"{name} must be {WATCHDOG_RANGE[0]:g} to {WATCHDOG_RANGE[1]:g} s, got {seconds!r}")
+        if not (isinstance(buffer_capacity, int) and 1 <= buffer_capacity <= FIRMWARE_BUFFER_CAPACITY):
+            raise InputError(f"buffer_capacity must be 1 to {FIRMWARE_BUFFER_CAPACITY} setpoints, got {buffer_capacity!r}")
+        self.params = params
+        self.rate = params.control.rate
+        self.dt = 1.0 / self.rate
         self.motors = SimulatedMotors(Plant.build(params, mismatch), np.zeros(params.n_joints) if q0 is None else q0)
-        super().__init__(params, counts=self.motors.counts(), **device_options)
+        epoch = int.from_bytes(os.urandom(2), "little")  # a random start, as a chip's
+        self.core = CoreDevice(self.motors.counts(), epoch, params)
+        self.core.configure(watchdog_direct, watchdog_streaming, buffer_capacity, self.rate)
+        self.refused = 0  #: commands refused with an ERROR reply
+        self._corrupt = 0
 
-    def tick(self, counts=None) -> np.ndarray:
-        """One period; ``counts``: what the encoders read (default: the motors' own)."""
-        volts = super().tick(self.motors.counts() if counts is None else counts)
+    @property
+    def time(self) -> float:
+        """Device time [s] since power-up: the start of the next tick."""
+        return self.core.ticks * self.dt
+
+    @property
+    def ticks(self) -> int:
+        return self.core.ticks
+
+    @property
+    def capacity(self) -> int:
+        return self.core.capacity
+
+    @property
+    def flags(self) -> Flag:
+        return self.core.flags
+
+    @property
+    def cause(self) -> str:
+        return self.core.cause
+
+    @property
+    def epoch(self) -> int:
+        return self.core.epoch
+
+    @property
+    def corrupt(self) -> int:
+        """The link's count of dropped frames, reported in STATE (the link sets it)."""
+        return self._corrupt
+
+    @corrupt.setter
+    def corrupt(self, count: int) -> None:
+        self._corrupt = count
+        self.core.set_corrupt(count)
+
+    def tick(self) -> np.ndarray:
+        """One period: the encoders read, the device's voltages [V] (n,) held on the motors."""
+        volts = self.core.tick(self.motors.counts())
         self.motors.advance(volts, self.dt)
         return volts
 
+    def handle(self, message: P.Message) -> P.Message:
+        """The device's reply to one valid frame."""
+        reply = self.core.handle(message)
+        if reply.type == P.MsgType.ERROR:
+            self.refused += 1
+        return reply
 
-class SimArm(Arm):
-    """``stall_limit`` [s]: in real time, the simulated device runs only when this process
-    calls it, so when the whole process is frozen (the machine stalls it, a thread holds the
-    GIL) the device cannot run either. After a freeze longer than this its clock skips the
-    rest, as if the world had waited (default 0.25 s in real time, below the streaming
-    look-ahead; none with a simulated clock). A separate device, the emulator or a real
-    arm, runs on: that is where host stalls are tested. ``frozen`` [s] sums the skips.
+    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
+        self.refused += 1
+        return self.core.refuse(seq, code, text)
+
+    def enable(self, mode: Mode = Mode.STREAMING) -> None:
+        """A simulator's own start: drives on in ``mode``, holding where the arm is."""
+        code = self.core.enable(mode)
+        if code:
+            raise ArmRefused(f"the simulated device refused ENABLE (error {P.ErrorCode(code).name})", P.ErrorCode(code))
+
+
+class SimArm(ProtocolArm):
+    """The simulated arm, in this process: its device is the firmware's core.
+
+    ``stall_limit`` [s]: in real time, the simulated device runs only when this process calls
+    it, so when the whole process is frozen (the machine stalls it, a thread holds the GIL)
+    the device cannot run either. After a freeze longer than this its clock skips the rest,
+    as if the world had waited (default 0.25 s in real time, below the streaming look-ahead;
+    none with a simulated clock). A separate device, the emulator or a real arm, runs on: that
+    is where host stalls are tested. ``frozen`` [s] sums the skips.
 
     ``hold_model``: the gravity model its device is to hold with (an arm profile's), set at
     connect; None: the parameter file's; ``"device"`` (the default): left as the device has it.
@@ -66,7 +144,8 @@ class SimArm(Arm):
 
     ``held``: the arm starts with its drives on, holding ``q0`` (streaming mode, idle). The
     simulated plant's Coulomb friction is smoothed, so unlike a real arm resting on its
-    friction, an unpowered simulated arm creeps under its own weight.
+    friction, an unpowered simulated arm creeps under its own weight. ``device_options``:
+    the :class:`SimulatedDevice`'s (watchdogs, buffer capacity).
     """
 
     def __init__(
@@ -82,20 +161,17 @@ class SimArm(Arm):
         gains=KEEP_GAINS,
         **device_options,
     ):
-        self.params = params
+        super().__init__(params, hold_model=hold_model, gains=gains)
         self.clock = clock or (Clock() if realtime else SimulatedClock())
         self.device = SimulatedDevice(params, q0=q0, mismatch=mismatch, **device_options)
         self.buffer_capacity = self.device.capacity
         if held:
             self.device.enable(Mode.STREAMING)
-        self._epoch = self.device.epoch
         simulated = isinstance(self.clock, SimulatedClock)
         self.stall_limit = stall_limit if stall_limit is not None else (None if simulated else STALL_LIMIT)
         self.frozen = 0.0
         self._t0 = self.clock.now()
         self._connected = False
-        self.hold_model = hold_model
-        self.gains = gains
 
     @property
     def description(self) -> str:
@@ -104,10 +180,7 @@ class SimArm(Arm):
     def connect(self) -> None:
         self._t0 = self.clock.now() - self.device.time
         self._connected = True
-        if self.hold_model != KEEP_HOLD_MODEL:
-            self.set_hold_model(self.hold_model)
-        if not isinstance(self.gains, str):
-            self.set_gains(self.gains)
+        self._handshake()
 
     def close(self) -> None:
         if self._connected:
@@ -129,75 +202,13 @@ class SimArm(Arm):
         steps = int((target - device.time) * device.rate + 1e-9)
         for _ in range(max(steps, 0)):
             device.tick()
-        device.frame_received()  # every call is a frame from the host
 
-    def _state(self) -> ArmState:
-        d = self.device
-        q, dq = d.measured()
-        self._epoch = d.epoch  # what a host last read, quoted by RESET and ENABLE as on the wire
-        return ArmState(d.reading_time, q, dq, d.applied.copy(), d.flags, len(d.buffer), d.cause, d.epoch)
-
-    def read_state(self) -> ArmState:
+    def _exchange(self, message: P.Message) -> P.Message:
         self._catch_up()
-        return self._state()
+        return self.device.handle(message)  # every call is a frame from the host
 
-    def _check(self, refusal: Refusal | None) -> None:
-        if refusal:
-            raise ArmRefused(refusal.text, refusal.code)
-
-    def enable(self, mode: Mode = Mode.STREAMING) -> ArmState:
-        self._catch_up()
-        self._check(self.device.enable(mode, self._epoch))
-        return self._state()
-
-    def disable(self) -> ArmState:
-        self._catch_up()
-        self.device.disable()
-        return self._state()
-
-    def command_voltages(self, u) -> np.ndarray:
-        return self.drive(u)[0]
-
-    def drive(self, u) -> tuple[np.ndarray, ArmState]:
-        """The voltages applied, and the state the device replies with (as on the wire)."""
-        self._catch_up()
-        self._check(self.device.set_voltages(np.asarray(u, dtype=float)))
-        return np.clip(self.device.voltage_command, -self.device.supply, self.device.supply), self._state()
-
-    def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
-        self._catch_up()
-        setpoints = [
-            SetpointSI(float(t), np.array(a), np.array(b), np.array(c)) for t, a, b, c in zip(times, q, dq, u_ff)
-        ]
-        self._check(self.device.add_setpoints(setpoints, replace))
-        return self._state()
-
-    def set_hold_model(self, gravity) -> ArmState:
-        self._catch_up()
-        self._check(self.device.set_hold_model(*hold_model_fields(gravity)))
-        self.hold_model = gravity
-        return self._state()
-
-    def set_gains(self, gains) -> ArmState:
-        self._catch_up()
-        self._check(self.device.set_gains(*gains_fields(gains)))
-        self.gains = gains
-        return self._state()
-
-    def emergency_stop(self) -> ArmState:
-        self._catch_up()
-        self.device.emergency_stop()
-        return self._state()
-
-    def protective_stop(self) -> ArmState:
-        self._catch_up()
-        self.device.protective_stop("protective stop requested by the host")
-        return self._state()
-
-    def reset(self) -> ArmState:
-        self._catch_up()
-        self._check(self.device.reset(self._epoch))
-        return self._state()
+    def _cause(self, flags: Flag) -> str:
+        return self.device.cause if flags.latched else ""
 
     def push(self, torque) -> None:
         """A hand on the simulated arm: an external joint torque [N m] (n,) held until changed."""
@@ -207,6 +218,11 @@ class SimArm(Arm):
     def true_q(self) -> np.ndarray:
         """The plant's exact joint positions [rad] (a simulator's privilege, for tests)."""
         return self.device.motors.q.copy()
+
+    @property
+    def true_dq(self) -> np.ndarray:
+        """The plant's exact joint speeds [rad/s] (a simulator's privilege, for tests)."""
+        return self.device.motors.dq.copy()
 
 
 __all__ = ["SimArm", "SimulatedDevice", "Flag", "Mode"]

@@ -1,0 +1,176 @@
+"""The firmware's C device in this process: ``firmware/core/device.c`` through ctypes.
+
+The host build's ``libmanipfw.so`` carries the same core the microcontroller runs, for the
+parameter file it was generated from (``firmware/generated/manip_config.h``, manip3). A
+:class:`CoreDevice` is one such device, in memory this module allocates: :meth:`tick` is one
+1 kHz control period (encoder counts in, voltages out, ``device_tick``), :meth:`handle`
+answers one decoded frame (``device_handle``) — the same shape as the chip's main loop, so a
+simulator drives it as the chip's interrupts do, on any clock.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import fcntl
+import hashlib
+import subprocess
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from manip.arm import firmware_codegen
+from manip.arm import protocol as P
+from manip.arm.firmware_device import FIRMWARE_DIR, HOST_LIBRARY, FirmwareError
+from manip.arm.protocol import Flag, Mode
+from manip.files import write_atomically
+from manip.model.params import RobotParams
+
+#: bytes of a reply record: type u8, seq u16, length u16, body
+_REPLY_CAPACITY = 5 + P.MAX_FRAME
+
+
+def library(params: RobotParams | None = None) -> ctypes.CDLL:
+    """The core configured for ``params`` (None: manip3, the checkout's ``firmware/generated/``,
+    built by ``make firmware``, which ``make test`` and ``make run`` call). Another parameter
+    file's core is built once, with the machine's C compiler, into a folder of its own
+    (``firmware/build/host-configs/<digest>/``), again whenever the firmware's sources change."""
+    header = None if params is None else firmware_codegen.config_header(params)
+    if header is not None and header == _shipped_header():
+        header = None
+    return _load(header)
+
+
+@cache
+def _shipped_header() -> str:
+    try:
+        return (FIRMWARE_DIR / "generated" / firmware_codegen.HEADER_NAME).read_text()
+    except OSError:
+        return ""
+
+
+@cache
+def _load(header: str | None) -> ctypes.CDLL:
+    path = HOST_LIBRARY if header is None else _build(header)
+    if not path.is_file():
+        raise FirmwareError(f"{path} is not built: run `make firmware` (it needs the machine's C compiler, gcc)")
+    lib = ctypes.CDLL(str(path))
+    lib.fw_device_size.restype = ctypes.c_size_t
+    lib.fw_device_handle.restype = ctypes.c_size_t
+    lib.fw_device_refuse.restype = ctypes.c_size_t
+    lib.fw_device_flags.restype = ctypes.c_uint16
+    lib.fw_device_cause.restype = ctypes.c_char_p
+    lib.fw_device_ticks.restype = ctypes.c_uint32
+    lib.fw_device_enable.restype = ctypes.c_int
+    lib.fw_device_configure.restype = ctypes.c_int
+    lib.fw_device_capacity.restype = ctypes.c_uint16
+    lib.fw_device_epoch.restype = ctypes.c_uint16
+    lib.fw_device_buffered.restype = ctypes.c_uint16
+    return lib
+
+
+def _build(header: str) -> Path:
+    """The core's library for the configuration ``header`` (the text of manip_config.h)."""
+    folder = FIRMWARE_DIR / "build" / "host-configs" / hashlib.sha256(header.encode()).hexdigest()[:16]
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as lock:  # one build at a time, across processes (the suite's workers)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        config = folder / firmware_codegen.HEADER_NAME
+        if not config.is_file() or config.read_text() != header:  # an unchanged header keeps its date for make
+            write_atomically(config, header)
+        make = ["make", "-s", "-C", str(FIRMWARE_DIR), "host-library", f"CONFIG_DIR={folder}", f"HOST_OUT={folder}"]
+        try:
+            built = subprocess.run(make, capture_output=True, text=True, timeout=300)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise FirmwareError(f"could not build the device's core for this robot: {exc}") from None
+        if built.returncode != 0:
+            raise FirmwareError(
+                f"building the device's core for this robot failed (it needs gcc and make): "
+                f"{(built.stderr or built.stdout).strip()[:500]}"
+            )
+    return folder / "libmanipfw.so"
+
+
+class CoreDevice:
+    """One C device of the robot ``params`` (None: manip3) at power-up: drives off, the epoch
+    at ``epoch``, the encoders reading ``counts`` (n,)."""
+
+    def __init__(self, counts, epoch: int = 0, params: RobotParams | None = None):
+        self.lib = lib = library(params)
+        self._memory = ctypes.create_string_buffer(lib.fw_device_size())
+        self._handle = ctypes.cast(self._memory, ctypes.c_void_p)
+        self.n = len(counts)
+        self._counts_type = ctypes.c_int32 * self.n
+        self._volts = (ctypes.c_float * self.n)()
+        self._reply = ctypes.create_string_buffer(_REPLY_CAPACITY)
+        lib.fw_device_init(self._handle, ctypes.c_uint16(epoch & 0xFFFF), self._counts_type(*counts))
+
+    def tick(self, counts) -> np.ndarray:
+        """One control period on the encoders' ``counts`` (n,): the drives' voltages [V] (n,)."""
+        self.lib.fw_device_tick(self._handle, self._counts_type(*(int(c) for c in counts)), self._volts)
+        return np.array(self._volts[:], dtype=float)
+
+    def handle(self, message: P.Message) -> P.Message:
+        """The device's reply to one valid frame."""
+        body = bytes(message.body)
+        self.lib.fw_device_handle(self._handle, int(message.type), message.seq & 0xFFFF, body, len(body), self._reply)
+        raw = self._reply.raw
+        length = int.from_bytes(raw[3:5], "little")
+        return P.Message(P.MsgType(raw[0]), int.from_bytes(raw[1:3], "little"), raw[5 : 5 + length])
+
+    def enable(self, mode: Mode = Mode.STREAMING) -> int:
+        """A simulator's own start: drives on in ``mode`` (0, or the refusal's error code)."""
+        return int(self.lib.fw_device_enable(self._handle, int(mode)))
+
+    @property
+    def flags(self) -> Flag:
+        return Flag(self.lib.fw_device_flags(self._handle))
+
+    @property
+    def cause(self) -> str:
+        """Why the last stop happened, in the device's words."""
+        return (self.lib.fw_device_cause(self._handle) or b"").decode()
+
+    @property
+    def ticks(self) -> int:
+        return int(self.lib.fw_device_ticks(self._handle))
+
+    def set_ticks(self, ticks: int) -> None:
+        """Move the device's clock (a run that starts just before the 32-bit microsecond wrap)."""
+        self.lib.fw_device_set_ticks(self._handle, ctypes.c_uint32(ticks))
+
+    def configure(self, watchdog_direct: float, watchdog_streaming: float, capacity: int, rate: float) -> None:
+        """A simulator's device options: the watchdogs [s] and the setpoints the buffer takes
+        (at most the firmware's BUFFER_CAPACITY)."""
+        done = self.lib.fw_device_configure(
+            self._handle,
+            ctypes.c_uint32(max(int(round(watchdog_direct * rate)), 1)),
+            ctypes.c_uint32(max(int(round(watchdog_streaming * rate)), 1)),
+            ctypes.c_uint16(capacity),
+        )
+        if done != 0:
+            raise FirmwareError(f"the device takes at most {self.capacity} setpoints and watchdogs of a tick or more")
+
+    @property
+    def capacity(self) -> int:
+        return int(self.lib.fw_device_capacity(self._handle))
+
+    @property
+    def epoch(self) -> int:
+        return int(self.lib.fw_device_epoch(self._handle))
+
+    @property
+    def buffered(self) -> int:
+        """Setpoints queued."""
+        return int(self.lib.fw_device_buffered(self._handle))
+
+    def set_corrupt(self, count: int) -> None:
+        """The link's count of dropped frames, which STATE reports."""
+        self.lib.fw_device_set_corrupt(self._handle, ctypes.c_uint16(count & 0xFFFF))
+
+    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
+        self.lib.fw_device_refuse(self._handle, seq & 0xFFFF, int(code), text.encode()[: P.MAX_ERROR_TEXT], self._reply)
+        raw = self._reply.raw
+        length = int.from_bytes(raw[3:5], "little")
+        return P.Message(P.MsgType(raw[0]), int.from_bytes(raw[1:3], "little"), raw[5 : 5 + length])
