@@ -18,13 +18,14 @@ $(STAMP): pyproject.toml apps/pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]' -e ./apps
 	@touch $(STAMP)
 
-run: install
+# the simulated arm's device is the firmware's C core: built with the machine's gcc
+run: install firmware
 	$(BIN)/manip app
 
 # Never installs system packages: the tests that need one (Chromium for the 3D view's
 # browser test) skip and say why; `scripts/ensure-browser.sh` (run by .ci/run) installs it.
 test: install firmware
-	$(BIN)/python -m pytest -q --durations=25
+	$(BIN)/python -m pytest -q -n auto --durations=25
 
 # The C firmware (docs/firmware.md): the host build always (the machine's gcc); the STM32
 # builds when arm-none-eabi-gcc is here (`sh scripts/ensure-firmware-tools.sh` installs it
@@ -42,8 +43,8 @@ lint: install
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-test-fast: install
-	$(BIN)/python -m pytest -q -m "not slow"
+test-fast: install firmware
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
 
 # The benchmarks run in their own environment, .venv-bench: manip plus the peers they
 # are measured against (bench/requirements.txt), which manip itself does not depend on.

@@ -20,8 +20,9 @@ static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
 static const int KEEP_OUT_SHAPE_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_SHAPE;
 static const float KEEP_OUT[KEEP_OUT_ENTRIES][7] = KEEP_OUT_ROW;
 static const char *const JOINT_NAME[N_JOINTS] = JOINT_NAMES;
-static const char *const KEEP_OUT_NAME[KEEP_OUT_ENTRIES] = KEEP_OUT_NAMES;
-static const char *const POINT_NAME[2] = {"the tool point", "the elbow"};
+static const char *const KEEP_OUT_NAME[KEEP_OUT_ENTRIES] = KEEP_OUT_NAMES; /* the object's */
+static const float KEEP_OUT_GIVE[KEEP_OUT_ENTRIES] = KEEP_OUT_GIVE_M;
+static const char *const POINT_NAME[2] = {"the tool", "the elbow"};
 
 #define TWO_PI 6.28318530717958647692f
 
@@ -35,19 +36,49 @@ const char device_identity[] = "manip-firmware-identity: robot=" MANIP_ROBOT_NAM
 
 /* ------------------------------------------------------------------ causes */
 
-/* The cause text `parts` (NULL-terminated) joined into d->cause_text, cut to its length. */
-static const char *compose(struct device *d, const char *const parts[])
+/* `parts` (NULL-terminated) joined into `text` of `size` bytes, cut to fit. */
+static const char *compose_into(char *text, size_t size, const char *const parts[])
 {
     size_t used = 0;
     for (int k = 0; parts[k] != NULL; k++) {
         size_t length = strlen(parts[k]);
-        if (used + length >= sizeof d->cause_text)
-            length = sizeof d->cause_text - 1 - used;
-        memcpy(d->cause_text + used, parts[k], length);
+        if (used + length >= size)
+            length = size - 1 - used;
+        memcpy(text + used, parts[k], length);
         used += length;
     }
-    d->cause_text[used] = '\0';
-    return d->cause_text;
+    text[used] = '\0';
+    return text;
+}
+
+/* `metres` as millimetres with one decimal ("3.2"), into `text` (at least 12 bytes). */
+static const char *millimetres(char *text, float metres)
+{
+    long tenths = lroundf(fabsf(metres) * 1e4f);
+    char digits[12];
+    int n = 0;
+    if (tenths > 99999999L)
+        tenths = 99999999L;
+    digits[n++] = (char)('0' + tenths % 10);
+    digits[n++] = '.';
+    tenths /= 10;
+    do {
+        digits[n++] = (char)('0' + tenths % 10);
+        tenths /= 10;
+    } while (tenths > 0);
+    int k = 0;
+    if (metres < 0.0f)
+        text[k++] = '-';
+    while (n > 0)
+        text[k++] = digits[--n];
+    text[k] = '\0';
+    return text;
+}
+
+/* A cause that names its joint or keep-out, in d->cause_text. */
+static const char *compose(struct device *d, const char *const parts[])
+{
+    return compose_into(d->cause_text, sizeof d->cause_text, parts);
 }
 
 /* ------------------------------------------------------------------ the model */
@@ -472,7 +503,7 @@ static enum error_code refuse_motion(const struct device *d, uint8_t needed, con
  * host's values arrive rounded to counts). Past a position limit, a setpoint no farther out
  * than `previous` (the setpoint before it, or the reference followed now; NULL: none) is
  * taken: an arm that a stop left beyond its limit may be brought back inside. */
-static bool outside_limits(const struct setpoint *sp, const struct setpoint *previous)
+static const char *outside_limits(struct device *d, const struct setpoint *sp, const struct setpoint *previous)
 {
     for (int j = 0; j < N_JOINTS; j++) {
         float slack = 1.0f / counts_per_rad(j);
@@ -481,12 +512,17 @@ static bool outside_limits(const struct setpoint *sp, const struct setpoint *pre
             float past = past_limit(j, previous->q[j]);
             allowed += past > 0.0f ? past : 0.0f;
         }
+        const char *what = NULL;
         if (past_limit(j, sp->q[j]) > allowed)
-            return true;
-        if (fabsf(sp->dq[j]) > VELOCITY_LIMIT[j] * (1.0f + 1e-6f) + slack)
-            return true;
+            what = " beyond its position limit";
+        else if (fabsf(sp->dq[j]) > VELOCITY_LIMIT[j] * (1.0f + 1e-6f) + slack)
+            what = " faster than its velocity limit (rad/s)";
+        if (what) {
+            const char *const parts[] = {"a setpoint puts joint ", JOINT_NAME[j], what, NULL};
+            return compose_into(d->why_text, sizeof d->why_text, parts);
+        }
     }
-    return false;
+    return NULL;
 }
 
 /* A setpoint the device cannot mean to follow (as manip.arm.device._implausible): due beyond
@@ -659,8 +695,9 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = "setpoint times must increase";
             return ERR_BAD_REQUEST;
         }
-        if (outside_limits(&sp, have_previous ? &previous : NULL)) {
-            *why = "a setpoint beyond a joint's position or velocity limit";
+        const char *beyond = outside_limits(d, &sp, have_previous ? &previous : NULL);
+        if (beyond) {
+            *why = beyond;
             return ERR_BAD_REQUEST;
         }
         if (inside_keep_out(&sp, have_previous ? &previous : NULL)) {
@@ -970,16 +1007,21 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
         d->keep_out_allowance[k] = depth[k] > 0.0f ? (in < d->keep_out_allowance[k] ? in : d->keep_out_allowance[k]) : 0.0f;
     }
     for (int k = 0; k < KEEP_OUT_COUNT; k++) {
-        const char *what = NULL;
-        if (depth[k] > d->keep_out_allowance[k])
-            what = " is inside it";
-        else if (depth[k] <= 0.0f && later[k] > 0.0f)
-            what = " would enter it before the arm could stop";
-        if (what) {
-            if (!latched(d)) {
-                const char *const parts[] = {"keep-out: ", KEEP_OUT_NAME[k], ": ", POINT_NAME[KEEP_OUT_POINT_OF[k]], what,
-                                             NULL};
-                device_protective_stop(d, compose(d, parts));
+        /* within a pose's rounding (KEEP_OUT_ROUNDING_M: encoder counts, a tracking error of
+         * microns at a plan's end on the surface) of the surface is on it */
+        bool inside = depth[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M;
+        if (inside || (depth[k] <= 0.0f && later[k] > KEEP_OUT_ROUNDING_M)) {
+            if (!latched(d)) { /* as manip.model.keepouts.KeepOut.describe */
+                char mm[12], give[12];
+                const char *point = POINT_NAME[KEEP_OUT_POINT_OF[k]], *object = KEEP_OUT_NAME[k];
+                const char *const pressed[] = {"keep-out: ", point, " pressed ", millimetres(mm, depth[k] + KEEP_OUT_GIVE[k]),
+                                               " mm into the ", object, " (its give: ",
+                                               millimetres(give, KEEP_OUT_GIVE[k]), " mm)", NULL};
+                const char *const in[] = {"keep-out: ", point, " in ", object, ", ", millimetres(mm, depth[k]),
+                                          " mm inside it", NULL};
+                const char *const entering[] = {"keep-out: ", point, " would enter the ", object,
+                                                " before the arm could stop", NULL};
+                device_protective_stop(d, compose(d, !inside ? entering : KEEP_OUT_GIVE[k] > 0.0f ? pressed : in));
             }
             d->flags |= FLAG_LIMIT;
             return;

@@ -51,6 +51,7 @@ struct device {
     uint32_t last_frame_tick;
     const char *cause;     /* why the last stop happened: a constant text, or cause_text */
     char cause_text[112];  /* a cause that names its joint or keep-out */
+    char why_text[80];     /* a refusal that names its joint */
 
     struct queued_setpoint buffer[BUFFER_CAPACITY]; /* a ring: `count` setpoints from `head` */
     uint16_t head, count;

@@ -81,7 +81,8 @@
 /* tool in table, elbow in table, tool in base, elbow in base, tool in tablet, elbow in tablet */
 #define KEEP_OUT_POINT {0, 1, 0, 1, 0, 1}
 #define KEEP_OUT_SHAPE {0, 0, 2, 2, 1, 1}
-#define KEEP_OUT_NAMES {"tool in table", "elbow in table", "tool in base", "elbow in base", "tool in tablet", "elbow in tablet"}
+#define KEEP_OUT_NAMES {"table", "table", "base", "base", "tablet", "tablet"}
+#define KEEP_OUT_GIVE_M {0.0f, 0.0f, 0.0f, 0.0f, 0.003f, 0.0f} /* how far the point may press in */
 #define KEEP_OUT_ROW {{0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 1.0f, 0.02f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.09f, 0.0f, 0.06f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.11f, -0.02f, 0.08f, 0.0f, 0.0f}, {0.21f, 0.0f, 0.2585f, 0.07f, 0.07f, 0.0085f, 0.0f}, {0.21f, 0.0f, 0.26f, 0.09000000000000001f, 0.09000000000000001f, 0.03f, 0.0f}}
 
 #endif

@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 
 from manip.arm.base import ArmLinkError, ArmRefused
-from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
-from manip.arm.simulated import SimArm, SimulatedDevice
+from manip.arm.simulated import SimArm
 from manip.motion.trajectory import movement, rest_to_rest
 from manip.run.log import read_log
 from manip.run.runner import Runner, RunOptions, StopCause
+
+from .framed import FramedDevice as SimulatedDevice
+from .framed import SetpointSI
 
 
 def wait(arm, seconds, every=0.01):
@@ -57,9 +59,9 @@ def test_protective_stop_decelerates_then_holds(robot):
     arm = SimArm(robot.params)
     with arm:
         arm.enable(Mode.STREAMING)
-        plan = rest_to_rest([arm.read_state().q, [1.5, 0.3, -0.4]], 2.0)
+        plan = rest_to_rest([arm.read_state().q, [1.5, 0.3, -0.4]], 2.0, 200.0)  # the buffer holds 256
         t0 = arm.read_state().time + 0.01
-        arm.send_setpoints(t0 + plan.t[:900], plan.q[:900], plan.dq[:900], np.zeros((900, 3)))
+        arm.send_setpoints(t0 + plan.t[:180], plan.q[:180], plan.dq[:180], np.zeros((180, 3)))
         moving = wait(arm, 0.8)
         assert np.abs(moving.dq).max() > 0.5
         arm.protective_stop()
@@ -80,12 +82,12 @@ def test_protective_stop_decelerates_then_holds(robot):
 def test_buffer_underrun_while_moving_is_a_protective_stop(robot):
     with SimArm(robot.params) as arm:
         arm.enable(Mode.STREAMING)
-        plan = rest_to_rest([arm.read_state().q, [0.8, 0.0, 0.0]], 2.0)
+        plan = rest_to_rest([arm.read_state().q, [0.8, 0.0, 0.0]], 2.0, 200.0)
         t0 = arm.read_state().time + 0.01
-        arm.send_setpoints(t0 + plan.t[:500], plan.q[:500], plan.dq[:500], np.zeros((500, 3)))
+        arm.send_setpoints(t0 + plan.t[:100], plan.q[:100], plan.dq[:100], np.zeros((100, 3)))
         state = wait(arm, 1.5)
         assert state.flags & Flag.UNDERRUN and state.flags.latched
-        assert "ran dry" in arm.device.cause
+        assert "ran dry" in state.cause
 
 
 def test_joint_limit_stops_the_arm(robot):
@@ -96,7 +98,7 @@ def test_joint_limit_stops_the_arm(robot):
                 arm.command_voltages([12.0, 0.0, 0.0])
                 arm.clock.sleep_until(arm.clock.now() + 0.001)
         state = wait(arm, 0.5)
-        assert state.flags & Flag.LIMIT and "column would pass its limit" in arm.device.cause
+        assert state.flags & Flag.LIMIT and "joint column would pass its limit" in state.cause
 
 
 def test_voltages_are_clamped_and_reported(robot):
@@ -122,11 +124,11 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
     # streaming waits longer (the buffer covers short stalls), then stops under control and holds
     s = SimulatedDevice(robot.params)
     s.enable(Mode.STREAMING)
-    plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0)
+    plan = rest_to_rest([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]], 2.0, 200.0)  # the buffer holds 256
     s.add_setpoints(
         [
             SetpointSI(s.time + 0.01 + t, q, dq, np.zeros(3))
-            for t, q, dq in zip(plan.t[:900], plan.q[:900], plan.dq[:900])
+            for t, q, dq in zip(plan.t[:180], plan.q[:180], plan.dq[:180])
         ]
     )
     for _ in range(450):
@@ -286,8 +288,8 @@ def test_realtime_simarm_waits_out_a_frozen_process(robot):
     stall limit is skipped (the buffer does not run dry), a shorter one is lived through."""
     with SimArm(robot.params, realtime=True) as arm:
         state = arm.enable(Mode.STREAMING)
-        times = state.time + 0.01 + np.arange(300) * 1e-3
-        q = np.tile(state.q, (300, 1))
+        times = state.time + 0.01 + np.arange(200) * 1.5e-3  # the buffer holds 256
+        q = np.tile(state.q, (200, 1))
         arm.send_setpoints(times, q, np.zeros_like(q), np.zeros_like(q))
         before = arm.read_state().time
         time.sleep(0.6)  # the whole process frozen for 0.6 s, past the 0.3 s of setpoints
@@ -510,7 +512,7 @@ def test_an_arm_opened_with_gains_sends_them_and_none_brings_back_the_built_in(r
     with serial_arm(port, robot) as arm:
         assert arm.hello.gains == 0
     with SimArm(robot.params, gains=tuned) as sim:
-        assert np.allclose(sim.device.pid.gains, tuned) and sim.device.gains_id == gains_id(tuned.tolist())
+        assert sim.read_hello().gains == gains_id(tuned.tolist())
 
 
 def test_vanished_port_is_a_clear_error(robot, tmp_path):
@@ -707,8 +709,8 @@ def test_direct_mode_takes_one_round_trip_per_cycle(robot):
         )
     assert result.completed
     cycles = len(result.t)
-    # reads: before the run, its first cycle and its end (a fixed few, none per cycle)
-    assert Counting.drives >= cycles and Counting.reads <= 5, (Counting.reads, Counting.drives, cycles)
+    # reads: connect's handshake, before the run, its first cycle and its end (a fixed few, none per cycle)
+    assert Counting.drives >= cycles and Counting.reads <= 6, (Counting.reads, Counting.drives, cycles)
     assert np.abs(result.q_ref - result.q).max() < 0.005  # the older sample costs little accuracy
     ticks = np.round(np.diff(result.t) * robot.params.control.rate).astype(int)
     assert (ticks == 1).mean() > 0.99  # a fresh tick every cycle, none acted on twice

@@ -231,8 +231,7 @@ def test_hello_says_what_the_device_is(link, device):
     assert (hello.version, hello.n_joints, hello.rate_hz) == (P.PROTOCOL_VERSION, 3, 1000)
     assert hello.counts_per_rev == (63488, 63488, 63488)
     assert hello.supply_mv == 24000
-    expected = 2000 if device[0] == "python" else FIRMWARE_BUFFER_CAPACITY
-    assert hello.buffer_capacity == expected
+    assert hello.buffer_capacity == FIRMWARE_BUFFER_CAPACITY  # one core everywhere
     assert link.error(link.request(MsgType.HELLO, bytes([2]))) == ErrorCode.BAD_VERSION
 
 
@@ -349,9 +348,9 @@ def test_the_gains_are_checked_taken_while_still_and_named_in_hello(link):
 
 def firmware_device_volts_per_nm() -> np.ndarray:
     """[V/(N m)] (n,) the holding voltage of a joint torque, as both devices compute it."""
-    from manip.arm.device import Device
+    from manip.model.drive import volts_per_newton_metre
 
-    return Device(PARAMS).volts_per_newton_metre
+    return volts_per_newton_metre(PARAMS)
 
 
 def test_every_request_gets_one_reply_with_its_sequence_number(link):
@@ -677,7 +676,7 @@ def test_voltages_are_clamped_to_the_supply(link, device):
 
 def test_a_full_buffer_answers_buffer_full(link, device):
     state = link.fresh(Mode.STREAMING)
-    capacity = 2000 if device[0] == "python" else FIRMWARE_BUFFER_CAPACITY
+    capacity = FIRMWARE_BUFFER_CAPACITY
     q = np.tile(_q(state), (14, 1))
     dq = np.zeros((14, 3))
     codes = []

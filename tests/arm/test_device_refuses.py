@@ -16,10 +16,11 @@ import pytest
 
 from manip.arm import protocol as P
 from manip.arm.constants import VELOCITY_MARGIN
-from manip.arm.device import SetpointSI
 from manip.arm.emulator import Emulator, open_pty
 from manip.arm.protocol import ErrorCode, Flag, Mode
-from manip.arm.simulated import SimulatedDevice
+
+from .framed import FramedDevice as SimulatedDevice
+from .framed import SetpointSI
 
 #: [rad] how far past its position limit a joint may get when a host drives it there with
 #: the full supply in direct mode (measured here, docs/protocol.md quotes it)
@@ -39,10 +40,10 @@ def streaming_device(robot) -> SimulatedDevice:
 def test_setpoints_beyond_a_position_or_velocity_limit_are_refused(robot):
     d = streaming_device(robot)
     refusal = d.add_setpoints([setpoint(0.1, [0.0, 0.0, 3.5])])  # the elbow's limit is 2.6
-    assert refusal.code == ErrorCode.BAD_REQUEST and "elbow" in refusal.text and "allowed" in refusal.text
+    assert refusal.code == ErrorCode.BAD_REQUEST and "elbow" in refusal.text and "position limit" in refusal.text
     refusal = d.add_setpoints([setpoint(0.1, [0.0, 0.0, 0.0], [0.0, 0.0, 4.0])])  # 3 rad/s at most
-    assert refusal.code == ErrorCode.BAD_REQUEST and "rad/s" in refusal.text
-    assert not d.buffer
+    assert refusal.code == ErrorCode.BAD_REQUEST and "elbow" in refusal.text and "rad/s" in refusal.text
+    assert not d.buffered
 
 
 @pytest.mark.parametrize("joint", [0, 1, 2])
@@ -72,11 +73,12 @@ def test_a_frame_for_another_joint_count_is_refused(robot, n):
     body = P.pack_setpoints([P.Setpoint(100_000, (5000,) * n, (0,) * n, (0,) * n)]) if n else bytes([1, 0, 0, 0, 0, 0])
     reply = emulator.handle(P.Message(P.MsgType.SETPOINTS, 9, body))
     assert reply.type == P.MsgType.ERROR and P.unpack_error(reply.body)[0] == ErrorCode.BAD_REQUEST
-    assert "joints" in P.unpack_error(reply.body)[1] and not emulator.device.buffer
+    assert "joint count" in P.unpack_error(reply.body)[1] and not emulator.device.buffered
     emulator.device.enable(Mode.DIRECT)
     reply = emulator.handle(P.Message(P.MsgType.VOLTAGES, 10, P.pack_voltages([1000] * n)))
     assert reply.type == P.MsgType.ERROR and P.unpack_error(reply.body)[0] == ErrorCode.BAD_REQUEST
-    assert (emulator.device.voltage_command == emulator.device.gravity_voltage(emulator.device.measured()[0])).all()
+    weight = emulator.device.gravity_voltage(emulator.device.measured()[0])  # what ENABLE direct applies
+    assert np.allclose(emulator.device.tick(), weight, atol=1e-4)
 
 
 def test_an_emergency_stop_is_never_lost_behind_replies_the_host_does_not_read(robot):
@@ -183,10 +185,16 @@ def test_an_error_frame_from_the_host_is_answered_not_echoed(robot):
 def test_setpoint_times_are_read_across_the_wrap_of_the_devices_microseconds(robot):
     """The wire's u32 time wraps after 71 min: a setpoint just after the wrap is in the
     device's near future, not 71 minutes in its past."""
-    emulator = Emulator(robot.params, fd=-1, device=SimulatedDevice(robot.params))
-    emulator.device.ticks = (2**32 - 500) // 1000  # 0.5 ms before the wrap, in whole ticks
-    now = emulator.device.time
-    assert abs(emulator.device._device_time((int(now * 1e6) + 10_000) & 0xFFFFFFFF) - (now + 0.01)) < 1e-9
+    d = SimulatedDevice(robot.params)
+    d.enable(Mode.STREAMING)
+    d.core.set_ticks((2**32 - 500) // 1000)  # 0.5 ms before the wrap, in whole ticks
+    now_us = int(round(d.time * 1e6))
+    assert d.add_setpoints([setpoint(((now_us + 10_000) & 0xFFFFFFFF) * 1e-6, [0.0, 0.0, 0.0])]) is None
+    assert d.buffered == 1
+    for _ in range(20):
+        d.frame_received()
+        d.tick()
+    assert d.buffered == 0 and not d.flags.latched  # reached in 10 ms, across the wrap
 
 
 def _reply(emulator, kind, seq, body=b""):

@@ -11,14 +11,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manip.arm.device import SetpointSI
 from manip.arm.protocol import Flag, Mode
-from manip.arm.simulated import SimArm, SimulatedDevice
+from manip.arm.simulated import SimArm
 from manip.control.controllers import Feedforward
 from manip.model.dynamics.gravity import GravityModel
 from manip.motion.trajectory import rest_to_rest
 from manip.run.runner import Runner, RunOptions, StopCause
 from manip.sim.plant import Mismatch, true_params
+
+from .framed import FramedDevice as SimulatedDevice
+from .framed import SetpointSI
 
 RAISED = np.array([0.3, 1.05, -0.7])  # shoulder up near the horizontal, elbow bent
 #: the same, the column turned away from the tablet: the runner's plans from RAISED itself
@@ -33,19 +35,21 @@ def moving_device(
     robot, mismatch=Mismatch(), ticks=1000, setpoints=None, queued=300, hold_model=None
 ) -> SimulatedDevice:
     """A device (holding with ``hold_model``, default its built-in one) streaming a 2 s move
-    from RAISED towards TARGET, ``ticks`` into it, from a host that keeps ``queued``
-    setpoints ahead (and has only the first ``setpoints``)."""
+    from RAISED towards TARGET, ``ticks`` into it, from a host that keeps ``queued`` ms of
+    setpoints ahead (and has only the first ``setpoints`` ms of them), 5 ms apart (the
+    firmware's buffer holds 256)."""
     d = _device(robot, RAISED, mismatch, hold_model)
     d.enable(Mode.STREAMING)
-    plan = rest_to_rest([RAISED, TARGET], 2.0)
+    plan = rest_to_rest([RAISED, TARGET], 2.0, 200.0)
     ff = Feedforward(robot, "dynamic").voltages(plan.q, plan.dq, plan.ddq)
     t0 = d.time + 0.01
-    queue = [SetpointSI(t0 + t, q, dq, u) for t, q, dq, u in zip(plan.t, plan.q, plan.dq, ff)][:setpoints]
+    queue = [SetpointSI(t0 + t, q, dq, u) for t, q, dq, u in zip(plan.t, plan.q, plan.dq, ff)]
+    queue = queue[: None if setpoints is None else setpoints // 5]
     for _ in range(ticks):
         d.frame_received()
-        if len(d.buffer) < queued and queue:
-            assert d.add_setpoints(queue[:100]) is None
-            queue = queue[100:]
+        if d.buffered < queued // 5 and queue:
+            assert d.add_setpoints(queue[:20]) is None
+            queue = queue[20:]
         d.tick()
     assert np.abs(d.motors.dq).max() > 0.3, "the arm should be moving when the stop comes"
     return d
@@ -117,7 +121,7 @@ def test_joint_limit_holds(robot):
             break
         d.set_voltages(d.gravity_voltage(d.measured()[0]) + np.array([8.0, 0.0, 0.0]))
         d.tick()
-    assert d.flags & Flag.LIMIT and "column would pass its limit" in d.cause  # stopped before it
+    assert d.flags & Flag.LIMIT and "joint column would pass its limit" in d.cause  # stopped before it
     run_until_held(d)
     assert_holds(d)
     assert d.set_voltages(np.zeros(3)) is not None  # new motion refused while latched
@@ -143,12 +147,17 @@ def test_tracking_error_stop_holds(robot):
         result = Runner(arm, robot, RunOptions(tracking_tolerance=0.05)).run(rest_to_rest([RAISED_AWAY, TARGET], 2.0))
         arm.push([0.0, 0.0, 0.0])
         assert result.stop is StopCause.TRACKING_ERROR, result.cause
-        run_until_held(arm.device)
-        assert_holds(arm.device)
+        arm.clock.sleep_until(arm.clock.now() + 3.0)
+        state = arm.read_state()
+        assert state.flags & Flag.STOPPED and state.enabled, state.flags
+        held = arm.true_q
+        arm.clock.sleep_until(arm.clock.now() + 10.0)
+        assert state.enabled and np.abs(arm.read_state().q - held).max() <= HOLD_DRIFT
 
 
 def test_the_simulated_arm_starts_held_and_holds_through_reset_and_enable(robot):
-    d = SimArm(robot.params, q0=RAISED).device
+    d = SimulatedDevice(robot.params, q0=RAISED)
+    d.enable(Mode.STREAMING)  # as SimArm starts it
     assert d.enabled and not d.flags.latched
     assert (drift_over(d) <= HOLD_DRIFT).all()  # start-up: no sag
     d = moving_device(robot)
@@ -179,18 +188,28 @@ def test_motion_is_refused_while_a_stop_holds(robot):
 
 @pytest.mark.parametrize("cause", ["estop", "direct watchdog", "fault"])
 def test_only_emergency_stop_direct_watchdog_and_faults_cut_the_drives(robot, cause):
-    d = SimulatedDevice(robot.params, q0=RAISED)
-    d.enable(Mode.DIRECT)
+    """The fault: a runaway, the shoulder's motor leads swapped under the device's own hold
+    (nothing outside the firmware's loop can corrupt a value in it)."""
+    if cause == "fault":
+        d = SimulatedDevice(robot.params, q0=RAISED, mismatch=Mismatch(reversed_motors=(1,)))
+        d.enable(Mode.STREAMING)
+        d.motors.external_torque[1] = -2.0  # a nudge: the hold pushes back, the wrong way
+    else:
+        d = SimulatedDevice(robot.params, q0=RAISED)
+        d.enable(Mode.DIRECT)
     for _ in range(50):
         d.frame_received()
         d.tick()
     if cause == "estop":
         d.emergency_stop()
-    elif cause == "fault":
-        d.voltage_command[:] = np.nan  # a corrupted value inside the loop
     for _ in range(150):  # the direct-mode watchdog: no frame for 100 ms
         if cause != "direct watchdog":
             d.frame_received()
+        d.tick()
+    for _ in range(3000 if cause == "fault" else 0):
+        if not d.enabled:
+            break
+        d.frame_received()
         d.tick()
     assert not d.enabled and (d.applied == 0).all()
     assert d.flags & {"estop": Flag.ESTOP, "direct watchdog": Flag.WATCHDOG, "fault": Flag.FAULT}[cause]
@@ -275,8 +294,8 @@ def test_holds_on_a_plant_heavier_or_lighter_than_the_model_settle_in_seconds(ro
     bound = PROFILE_HOLD_DRIFT if profile else MISMATCH_HOLD_DRIFT
     assert (drift <= bound).all(), f"{cause}: the hold moved {drift * 1e3} mrad after its first 2 s"
     assert d.enabled
-    if not profile:
-        assert np.abs(d.hold_correction).max() > 0.05  # it learned something
+    if not profile:  # it learned something: the hold carries more (less) than its model's weight
+        assert np.abs(d.applied - d.gravity_voltage(d.measured()[0])).max() > 0.05
 
 
 def test_a_hold_model_taken_during_a_hold_changes_no_voltage_and_is_used_after(robot):
@@ -294,12 +313,12 @@ def test_a_hold_model_taken_during_a_hold_changes_no_voltage_and_is_used_after(r
     assert twins[0].set_hold_model(9, model.sin, model.cos) is None and twins[0].hold_model == 9
     first = [d.tick() for d in twins]
     assert np.abs(first[0] - first[1]).max() < 1e-9, first
-    step = twins[0].gravity_voltage(RAISED) - twins[1].gravity_voltage(RAISED)
+    step = model.torque(RAISED) * twins[0].volts_per_newton_metre - twins[1].gravity_voltage(RAISED)
     assert np.abs(step).max() > 0.2  # what a step would have been
     plan = rest_to_rest([twins[0].measured()[0], TARGET], 2.0)
     t0 = twins[0].time + 0.1
     setpoints = [SetpointSI(t0 + t, q, dq, twins[0].gravity_voltage(q)) for t, q, dq in zip(plan.t, plan.q, plan.dq)]
-    assert twins[0].add_setpoints(setpoints[:500]) is None
+    assert twins[0].add_setpoints(setpoints[:200]) is None
     refusal = twins[0].set_hold_model(10, model.sin, model.cos)
     assert refusal is not None and "still" in refusal.text and twins[0].hold_model == 9
 
@@ -312,13 +331,13 @@ def test_a_run_after_a_hold_starts_without_a_step(robot):
     for _ in range(3000):
         d.frame_received()
         d.tick()
-    learned = d.hold_correction.copy()
+    learned = d.applied - d.gravity_voltage(d.measured()[0])  # what the hold added to its model's weight
     assert np.abs(learned).max() > 0.1
     plan = rest_to_rest([d.measured()[0], TARGET], 2.0)
     t0 = d.time + 0.002
     assert (
         d.add_setpoints(
-            [SetpointSI(t0 + t, q, dq, d.gravity_voltage(q)) for t, q, dq in zip(plan.t, plan.q, plan.dq)][:1000]
+            [SetpointSI(t0 + t, q, dq, d.gravity_voltage(q)) for t, q, dq in zip(plan.t, plan.q, plan.dq)][:250]
         )
         is None
     )
@@ -326,7 +345,6 @@ def test_a_run_after_a_hold_starts_without_a_step(robot):
     d.frame_received()
     after = d.tick()
     assert np.abs(after - before).max() < 0.05, (before, after)
-    assert (d.hold_correction == 0).all()
 
 
 def test_reset_of_an_arm_that_is_not_stopped_changes_nothing(robot):
@@ -349,7 +367,7 @@ def test_a_frame_the_device_refuses_mid_run_ends_the_run_with_the_arm_held(robot
     with SimArm(robot.params, q0=RAISED_AWAY) as arm:
         plan = rest_to_rest([RAISED_AWAY, TARGET], 2.0)
         result = Runner(arm, heavy, RunOptions()).run(plan)
-        assert result.stop is StopCause.REFUSED and "beyond the 24 V supply" in result.cause
+        assert result.stop is StopCause.REFUSED and "feedforward beyond the supply" in result.cause
         assert "protective stop requested by the host" in arm.read_state().cause
         arm.clock.sleep_until(arm.clock.now() + 2.0)  # the device finishes its deceleration
         state = arm.read_state()

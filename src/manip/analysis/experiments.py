@@ -306,15 +306,15 @@ def agreement_lines(result: ExperimentResult) -> list[str]:
     lines = [f"ranking against the thesis's {table} (per joint, each pair of controllers):"]
     for a in found:
         verdict = "agrees" if a.agrees else "DISAGREES"
-        lines.append(
-            f"  {a.joint:<9} thesis: {a.better} better than {a.worse} ({a.thesis_ratio:.1f}x); simulation: "
-            + (
-                f"the same ({a.simulation_ratio:.1f}x)"
-                if a.agrees
-                else f"{a.worse} better ({1 / a.simulation_ratio:.1f}x)"
-            )
-            + f"  -> {verdict}"
+        thesis = f"  {a.joint:<9} thesis: {a.better} better than {a.worse} ({a.thesis_ratio:.1f}x);"
+        simulation = "simulation: " + (
+            f"the same ({a.simulation_ratio:.1f}x)" if a.agrees else f"{a.worse} better ({1 / a.simulation_ratio:.1f}x)"
         )
+        line = f"{thesis} {simulation} -> {verdict}"
+        if len(line) > 100:  # the text stays within 100 columns
+            lines.append(thesis)
+            line = f"  {'':<9} {simulation} -> {verdict}"
+        lines.append(line)
     agree = sum(a.agrees for a in found)
     lines.append(f"  {agree} of {len(found)} rankings agree with the thesis")
     return lines

@@ -13,11 +13,13 @@ from __future__ import annotations
 import ctypes
 import fcntl
 import hashlib
+import os
 import subprocess
 from functools import cache
 from pathlib import Path
 
 import numpy as np
+import platformdirs
 
 from manip.arm import firmware_codegen
 from manip.arm import protocol as P
@@ -30,12 +32,14 @@ from manip.model.params import RobotParams
 _REPLY_CAPACITY = 5 + P.MAX_FRAME
 
 
-def library(params: RobotParams | None = None) -> ctypes.CDLL:
-    """The core configured for ``params`` (None: manip3, the checkout's ``firmware/generated/``,
-    built by ``make firmware``, which ``make test`` and ``make run`` call). Another parameter
-    file's core is built once, with the machine's C compiler, into a folder of its own
-    (``firmware/build/host-configs/<digest>/``), again whenever the firmware's sources change."""
-    header = None if params is None else firmware_codegen.config_header(params)
+def library(params: RobotParams | None = None, world=None) -> ctypes.CDLL:
+    """The core configured for ``params`` in ``world`` (its keep-outs; default: the shipped
+    world) — None: manip3 as shipped, the checkout's ``firmware/generated/``, built by ``make
+    firmware``, which ``make test`` and ``make run`` call. Another configuration's core (another
+    parameter file, a user's world) is built once, with the machine's C compiler, into a
+    folder of its own (``firmware/build/host-configs/<digest>/``), again whenever the
+    firmware's sources change."""
+    header = None if params is None else firmware_codegen.config_header(params, world)
     if header is not None and header == _shipped_header():
         header = None
     return _load(header)
@@ -51,9 +55,7 @@ def _shipped_header() -> str:
 
 @cache
 def _load(header: str | None) -> ctypes.CDLL:
-    path = HOST_LIBRARY if header is None else _build(header)
-    if not path.is_file():
-        raise FirmwareError(f"{path} is not built: run `make firmware` (it needs the machine's C compiler, gcc)")
+    path = _build(header)
     lib = ctypes.CDLL(str(path))
     lib.fw_device_size.restype = ctypes.c_size_t
     lib.fw_device_handle.restype = ctypes.c_size_t
@@ -69,46 +71,85 @@ def _load(header: str | None) -> ctypes.CDLL:
     return lib
 
 
-def _build(header: str) -> Path:
-    """The core's library for the configuration ``header`` (the text of manip_config.h)."""
-    folder = FIRMWARE_DIR / "build" / "host-configs" / hashlib.sha256(header.encode()).hexdigest()[:16]
+def _build(header: str | None) -> Path:
+    """The core's library for the configuration ``header`` (the text of manip_config.h; None:
+    the checkout's generated one), made with the machine's C compiler when it is missing or
+    older than the firmware's sources (make decides: a tenth of a second when nothing changed)."""
+    if header is None:
+        folder, config_dir = HOST_LIBRARY.parent, FIRMWARE_DIR / "generated"
+    else:
+        folder = _configs_folder() / hashlib.sha256(header.encode()).hexdigest()[:16]
+        config_dir = folder
+    library_path = folder / "libmanipfw.so"
+    if header is None and _fresh(library_path, config_dir):
+        return library_path  # no make to start: the checkout's library, newer than its sources
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / ".lock", "w") as lock:  # one build at a time, across processes (the suite's workers)
         fcntl.flock(lock, fcntl.LOCK_EX)
-        config = folder / firmware_codegen.HEADER_NAME
-        if not config.is_file() or config.read_text() != header:  # an unchanged header keeps its date for make
-            write_atomically(config, header)
-        make = ["make", "-s", "-C", str(FIRMWARE_DIR), "host-library", f"CONFIG_DIR={folder}", f"HOST_OUT={folder}"]
+        if header is not None:
+            config = folder / firmware_codegen.HEADER_NAME
+            if not config.is_file() or config.read_text() != header:  # an unchanged header keeps its date for make
+                write_atomically(config, header)
+        make = ["make", "-s", "-C", str(FIRMWARE_DIR), "host-library", f"CONFIG_DIR={config_dir}", f"HOST_OUT={folder}"]
         try:
             built = subprocess.run(make, capture_output=True, text=True, timeout=300)
         except (OSError, subprocess.TimeoutExpired) as exc:
-            raise FirmwareError(f"could not build the device's core for this robot: {exc}") from None
+            raise FirmwareError(f"could not build the device's core ({exc}): {COMPILER_HINT}") from None
         if built.returncode != 0:
             raise FirmwareError(
-                f"building the device's core for this robot failed (it needs gcc and make): "
-                f"{(built.stderr or built.stdout).strip()[:500]}"
+                f"building the device's core failed: {(built.stderr or built.stdout).strip()[:400]} ({COMPILER_HINT})"
             )
-    return folder / "libmanipfw.so"
+    return library_path
+
+
+def _configs_folder() -> Path:
+    """Where the cores of other configurations are built: beside the firmware's own build, or
+    (an installed package not writable by this user) in the user's cache."""
+    build = FIRMWARE_DIR / "build"
+    if os.access(build if build.exists() else FIRMWARE_DIR, os.W_OK):
+        return build / "host-configs"
+    return Path(platformdirs.user_cache_dir("manip")) / "firmware" / "host-configs"
+
+
+def _fresh(library_path: Path, config_dir: Path) -> bool:
+    """Whether the library exists and is newer than every source it is made of."""
+    try:
+        built = library_path.stat().st_mtime
+        sources = [*FIRMWARE_DIR.glob("core/*"), FIRMWARE_DIR / "targets" / "host" / "api.c", *config_dir.glob("*.h")]
+        return all(path.stat().st_mtime <= built for path in sources)
+    except OSError:
+        return False
+
+
+#: what a machine without the firmware's host toolchain needs
+COMPILER_HINT = (
+    "the simulated arm runs the firmware's C core, built with the machine's C compiler: install gcc and make "
+    "(Debian: apt-get install gcc make)"
+)
 
 
 class CoreDevice:
-    """One C device of the robot ``params`` (None: manip3) at power-up: drives off, the epoch
-    at ``epoch``, the encoders reading ``counts`` (n,)."""
+    """One C device of the robot ``params`` (None: manip3) in ``world`` (default: the shipped
+    one) at power-up: drives off, the epoch at ``epoch``, the encoders reading ``counts`` (n,)."""
 
-    def __init__(self, counts, epoch: int = 0, params: RobotParams | None = None):
-        self.lib = lib = library(params)
+    def __init__(self, counts, epoch: int = 0, params: RobotParams | None = None, world=None):
+        self.lib = lib = library(params, world)
         self._memory = ctypes.create_string_buffer(lib.fw_device_size())
         self._handle = ctypes.cast(self._memory, ctypes.c_void_p)
         self.n = len(counts)
-        self._counts_type = ctypes.c_int32 * self.n
+        self._counts = (ctypes.c_int32 * self.n)(*(int(c) for c in counts))
         self._volts = (ctypes.c_float * self.n)()
+        self._counts_view = np.ctypeslib.as_array(self._counts)  # numpy over the same memory
+        self._volts_view = np.ctypeslib.as_array(self._volts)
         self._reply = ctypes.create_string_buffer(_REPLY_CAPACITY)
-        lib.fw_device_init(self._handle, ctypes.c_uint16(epoch & 0xFFFF), self._counts_type(*counts))
+        self._tick = lib.fw_device_tick
+        lib.fw_device_init(self._handle, ctypes.c_uint16(epoch & 0xFFFF), self._counts)
 
     def tick(self, counts) -> np.ndarray:
         """One control period on the encoders' ``counts`` (n,): the drives' voltages [V] (n,)."""
-        self.lib.fw_device_tick(self._handle, self._counts_type(*(int(c) for c in counts)), self._volts)
-        return np.array(self._volts[:], dtype=float)
+        self._counts_view[:] = counts
+        self._tick(self._handle, self._counts, self._volts)
+        return self._volts_view.astype(float)
 
     def handle(self, message: P.Message) -> P.Message:
         """The device's reply to one valid frame."""

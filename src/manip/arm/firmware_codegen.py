@@ -102,21 +102,21 @@ def protocol_header() -> str:
     return "\n".join(lines)
 
 
-def _keep_out_lines(params: RobotParams) -> list[str]:
-    """The keep-outs of the tool point and the elbow (manip.model.keepouts), from the world
-    shipped beside the parameter file."""
+def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
+    """The keep-outs of the tool point and the elbow (manip.model.keepouts), from ``world``
+    (default: the world shipped beside the parameter file)."""
     from manip.model.keepouts import elbow_radius, keep_outs
     from manip.model.params import ArmGeometry
-    from manip.model.world import load_world, shipped_world_path
+    from manip.model.world import load_world
 
-    world = load_world(params, shipped=True)
+    world = load_world(params, shipped=True) if world is None else world
     found = keep_outs(params, world)
     g = params.geometry
     lengths = (g.L1, g.L2, g.L3) if isinstance(g, ArmGeometry) else (0.0, 0.0, 0.0)
     rows = found or ()
-    source = shipped_world_path(params).name if world.source else "no world"
+    source = f"worlds/{Path(world.source).name}" if world.source else "no world"
     lines = [
-        f"/* keep-outs of the tool point (0) and the elbow (1), from worlds/{source} grown by the",
+        f"/* keep-outs of the tool point (0) and the elbow (1), from {source} grown by the",
         f" * elbow's radius {elbow_radius(params)!r} m (manip.model.keepouts); shapes: 0 plane (nx ny nz d: the",
         " * solid n.p <= d), 1 box (cx cy cz hx hy hz yaw), 2 vertical cylinder (cx cy r bottom top),",
         " * 3 sphere (cx cy cz r) */",
@@ -132,19 +132,22 @@ def _keep_out_lines(params: RobotParams) -> list[str]:
             "#define KEEP_OUT_SHAPE {0}",
             "#define KEEP_OUT_ROW {{0.0f}}",
             '#define KEEP_OUT_NAMES {""}',
+            "#define KEEP_OUT_GIVE_M {0.0f}",
         ]
     names = ", ".join(k.name for k in rows)
     return lines + [
         f"/* {names} */",
         "#define KEEP_OUT_POINT {" + ", ".join(str(k.point) for k in rows) + "}",
         "#define KEEP_OUT_SHAPE {" + ", ".join(str(k.code) for k in rows) + "}",
-        "#define KEEP_OUT_NAMES {" + ", ".join(f'"{k.name}"' for k in rows) + "}",
+        "#define KEEP_OUT_NAMES {" + ", ".join(f'"{k.name.split(" in ", 1)[-1]}"' for k in rows) + "}",
+        f"#define KEEP_OUT_GIVE_M {_floats(k.give for k in rows)} /* how far the point may press in */",
         "#define KEEP_OUT_ROW {" + ", ".join(_floats((*k.packed, *(0.0,) * (7 - len(k.packed)))) for k in rows) + "}",
     ]
 
 
-def config_header(params: RobotParams) -> str:
-    """The text of ``manip_config.h`` for ``params``."""
+def config_header(params: RobotParams, world=None) -> str:
+    """The text of ``manip_config.h`` for ``params`` in ``world`` (:class:`manip.model.world.World`;
+    default: the one shipped beside the parameter file, what a firmware is flashed with)."""
     rate = params.control.rate
     tick_us = 1_000_000 / rate
     if tick_us != int(tick_us):
@@ -225,7 +228,7 @@ def config_header(params: RobotParams) -> str:
         f"#define DRIVE_VISCOUS {_floats(d.viscous for d in drives)}",
         f"#define DRIVE_COULOMB_NM {_floats(d.coulomb for d in drives)}",
         "",
-        *_keep_out_lines(params),
+        *_keep_out_lines(params, world),
         "",
         "#endif",
         "",

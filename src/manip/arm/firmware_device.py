@@ -28,8 +28,9 @@ from pathlib import Path
 
 from manip.errors import FirmwareError as FirmwareError
 
-#: the repository's firmware folder (a source checkout; a wheel ships no firmware)
-FIRMWARE_DIR = Path(__file__).resolve().parents[3] / "firmware"
+#: the firmware folder: the repository's, linked into the package (a wheel carries the core's
+#: sources and its host library, built for its platform; the STM32 builds only a checkout makes)
+FIRMWARE_DIR = Path(__file__).resolve().parent.parent / "firmware"
 SIM_ELF = FIRMWARE_DIR / "build" / "stm32f405-sim" / "manip-fw-sim.elf"
 REAL_ELF = FIRMWARE_DIR / "build" / "stm32f405" / "manip-fw.elf"
 HOST_BINARY = FIRMWARE_DIR / "build" / "host" / "manip-fw-host"

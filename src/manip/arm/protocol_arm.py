@@ -42,6 +42,7 @@ class ProtocolArm(Arm):
     same way (KEEP_GAINS: whichever they run with)."""
 
     max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * 3)  # per SETPOINTS frame for 3 joints: 14
+    min_buffer_capacity = MIN_BUFFER_CAPACITY  #: the smallest buffer a device of this kind may report
 
     def __init__(
         self,
@@ -83,13 +84,17 @@ class ProtocolArm(Arm):
 
     # ------------------------------------------------------------------ handshake
 
-    def _handshake(self) -> None:
-        """HELLO checked against the parameter file, the first STATE, the hold model, the gains."""
+    def read_hello(self) -> P.Hello:
+        """What the device says it is, and the hold model and gains it runs with now."""
         reply = self._request(P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION]), expect=P.MsgType.HELLO_REPLY)
         try:
-            hello = P.Hello.unpack(reply.body)
+            return P.Hello.unpack(reply.body)
         except P.ProtocolError as exc:
             raise ArmLinkError(f"{self.where}: a malformed HELLO_REPLY (protocol error: {exc})") from None
+
+    def _handshake(self) -> None:
+        """HELLO checked against the parameter file, the first STATE, the hold model, the gains."""
+        hello = self.read_hello()
         if hello.n_joints != self.params.n_joints:
             raise ArmLinkError(
                 f"the device on {self.where} has {hello.n_joints} joints, {self.params.name} has {self.params.n_joints}"
@@ -102,8 +107,8 @@ class ProtocolArm(Arm):
             mismatch = f"counts {list(hello.counts_per_rev)} per revolution, {self.params.name} {list(expected)}"
         elif not 0 < hello.supply_mv <= 32767:
             mismatch = f"reports a supply of {hello.supply_mv} mV"
-        elif hello.buffer_capacity < MIN_BUFFER_CAPACITY:
-            mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {MIN_BUFFER_CAPACITY} at least)"
+        elif hello.buffer_capacity < self.min_buffer_capacity:
+            mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {self.min_buffer_capacity} at least)"
         if mismatch:
             raise ArmLinkError(f"the device on {self.where} {mismatch}: is it the arm of this parameter file?")
         self.hello = hello
@@ -189,12 +194,23 @@ class ProtocolArm(Arm):
         u = np.asarray(u, dtype=float)
         if u.shape != (self.params.n_joints,) or not np.isfinite(u).all():
             raise InputError(f"voltages must be {self.params.n_joints} finite numbers, got {u.tolist()}")
-        applied = np.clip(u, -self._supply, self._supply)
-        reply = self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(applied * 1000)]))
-        return applied, self._state(reply)
+        # sent as asked (within the wire's range): the device clamps to its supply and says so (SATURATED)
+        sent = np.clip(u, -32.767, 32.767)
+        reply = self._request(P.MsgType.VOLTAGES, P.pack_voltages([int(v) for v in np.round(sent * 1000)]))
+        return np.clip(u, -self._supply, self._supply), self._state(reply)
 
     def send_setpoints(self, times, q, dq, u_ff, replace: bool = False) -> ArmState:
+        """In frames of :attr:`max_setpoints` (the first a REPLAN when ``replace``): a refused
+        frame raises, the frames before it stay queued."""
         times, q, dq, u_ff = (np.asarray(a, dtype=float) for a in (times, q, dq, u_ff))
+        state = None
+        for k in range(0, max(len(times), 1), self.max_setpoints):
+            rows = slice(k, k + self.max_setpoints)
+            state = self._send_frame(times[rows], q[rows], dq[rows], u_ff[rows], replace and k == 0)
+        assert state is not None
+        return state
+
+    def _send_frame(self, times, q, dq, u_ff, replace: bool) -> ArmState:
         if not all(np.isfinite(a).all() for a in (times, q, dq, u_ff)):
             raise InputError("setpoints must be finite numbers: a NaN or an infinity reached the host's last check")
         setpoints = [

@@ -29,6 +29,7 @@ from manip.arm.protocol_arm import ProtocolArm
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
+from manip.model.world import load_world
 from manip.sim.motors import SimulatedMotors
 from manip.sim.plant import Mismatch, Plant
 
@@ -57,13 +58,16 @@ class SimulatedDevice:
             if not (math.isfinite(seconds) and WATCHDOG_RANGE[0] <= seconds <= WATCHDOG_RANGE[1]):
                 raise InputError(f"{name} must be {WATCHDOG_RANGE[0]:g} to {WATCHDOG_RANGE[1]:g} s, got {seconds!r}")
         if not (isinstance(buffer_capacity, int) and 1 <= buffer_capacity <= FIRMWARE_BUFFER_CAPACITY):
-            raise InputError(f"buffer_capacity must be 1 to {FIRMWARE_BUFFER_CAPACITY} setpoints, got {buffer_capacity!r}")
+            raise InputError(
+                f"buffer_capacity must be 1 to {FIRMWARE_BUFFER_CAPACITY} setpoints, got {buffer_capacity!r}"
+            )
         self.params = params
         self.rate = params.control.rate
         self.dt = 1.0 / self.rate
         self.motors = SimulatedMotors(Plant.build(params, mismatch), np.zeros(params.n_joints) if q0 is None else q0)
         epoch = int.from_bytes(os.urandom(2), "little")  # a random start, as a chip's
-        self.core = CoreDevice(self.motors.counts(), epoch, params)
+        # the device keeps out of the world the arm stands in: the user's, where there is one
+        self.core = CoreDevice(self.motors.counts(), epoch, params, load_world(params))
         self.core.configure(watchdog_direct, watchdog_streaming, buffer_capacity, self.rate)
         self.refused = 0  #: commands refused with an ERROR reply
         self._corrupt = 0
@@ -88,6 +92,10 @@ class SimulatedDevice:
     @property
     def cause(self) -> str:
         return self.core.cause
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.core.flags & Flag.ENABLED)
 
     @property
     def epoch(self) -> int:
@@ -147,6 +155,8 @@ class SimArm(ProtocolArm):
     friction, an unpowered simulated arm creeps under its own weight. ``device_options``:
     the :class:`SimulatedDevice`'s (watchdogs, buffer capacity).
     """
+
+    min_buffer_capacity = 1  # a test's deliberately small buffer (buffer_capacity=10) is its own choice
 
     def __init__(
         self,

@@ -255,3 +255,25 @@ THESIS_TABLE_7 = {
     "measured": (11.0, 14.5, 17.9, 21.3, 23.2),
     "model": (11.2, 14.6, 18.0, 21.3, 23.0),
 }
+
+
+def volts_per_newton_metre(params) -> np.ndarray:
+    """[V/(N m)] (n,) the drive voltage that holds a joint torque at rest (eq. 5.13, no
+    friction, no rotor): what a device's hold turns its gravity torque into."""
+    drives = Drive.of_joints([j.drive for j in params.joints])
+    return drives.voltage(np.ones(params.n_joints), 0.0, friction=False, rotor=False)
+
+
+class HoldingVoltage:
+    """The voltage [V] (n,) that carries the arm's weight at rest at q [rad] (n,), as the
+    device computes it: its built-in gravity model (the parameter file's) through the inverse
+    drive model. A host's twin of the device's own number, for feedforward and checks."""
+
+    def __init__(self, params, gravity=None):
+        from manip.model.dynamics.gravity import GravityModel
+
+        self.gravity = gravity or GravityModel.from_params(params)
+        self.volts_per_newton_metre = volts_per_newton_metre(params)
+
+    def __call__(self, q) -> np.ndarray:
+        return self.gravity.torque(np.asarray(q, dtype=float)) * self.volts_per_newton_metre

@@ -230,13 +230,13 @@ class Bringup:
         """Each pose is reached once from below and once from above (every joint GRAVITY_SIDE
         away): friction holds part of the weight, on the side the arm came from, so the mean
         of the two holding voltages is the weight's."""
-        from manip.arm.device import Device
+        from manip.model.drive import HoldingVoltage
         from manip.motion.trajectory import rest_to_rest
         from manip.run.runner import Runner, RunOptions
 
         self._needs("wiring")
         arm, robot = self.arm, self.robot
-        model = Device(robot.params)
+        model_gravity = HoldingVoltage(robot.params)
         lines: list[str] = []
         ratios: list[list[float | None]] = []
         ok = True
@@ -257,7 +257,7 @@ class Bringup:
                 held.append(arm.read_state())
             q = np.mean([s.q for s in held], axis=0)
             u = np.mean([s.u for s in held], axis=0)
-            expected = model.gravity_voltage(q)
+            expected = model_gravity(q)
             loaded = np.abs(expected) > 0.3  # [V] where the weight shows
             ratio = np.where(loaded, u / np.where(loaded, expected, 1.0), np.nan)
             ratios.append([None if np.isnan(r) else float(r) for r in ratio])
@@ -523,9 +523,9 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndar
     it moves, plus ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is
     PULSE_WINDOW away, no voltage on it at all (its back-EMF and friction brake it).
     The displacement (n,) [rad] it made."""
-    from manip.arm.device import Device
+    from manip.model.drive import HoldingVoltage
 
-    model_gravity = Device(arm.params).gravity_voltage
+    model_gravity = HoldingVoltage(arm.params)
     offset = _holding_offset(arm, model_gravity)
 
     def gravity(q: np.ndarray) -> np.ndarray:

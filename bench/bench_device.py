@@ -1,0 +1,120 @@
+"""The one device, the firmware's C core, wherever it runs on this machine (issue 36).
+
+- ``manip emulator`` (the core in-process behind a pseudo-terminal) and a real-time
+  ``SimArm``: device time over wall time, windows of 30 s (target >= 0.99, beside two busy
+  loops: ``--load 2`` starts them and ends them);
+- an idle ``manip emulator``: its share of a core over 10 s (target <= 2 %);
+- ``manip play demo_wave`` on the simulated arm: runs that end completed, no stale setpoint,
+  no NaN (target 20 of 20, beside two busy loops).
+
+``--smoke``: each at a size that takes seconds (make bench-smoke). Every process it starts
+ends with it, whatever happens.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+MANIP = [sys.executable, "-m", "manip_apps.cli"]
+
+
+@contextlib.contextmanager
+def busy_loops(count: int):
+    """``count`` processes spinning a core each (``yes > /dev/null``), ended on leaving."""
+    procs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+
+
+@contextlib.contextmanager
+def emulator():
+    """A ``manip emulator`` process: (its port, its pid), SIGTERM and a wait on leaving."""
+    proc = subprocess.Popen([*MANIP, "emulator"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        if not port.startswith("/dev/"):
+            raise RuntimeError("manip emulator did not start")
+        yield port, proc.pid
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] a process has used."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def real_time_ratio(read_time, window: float) -> float:
+    """Device time over wall time across ``window`` [s], ``read_time()`` the device's clock."""
+    start_wall, start_device = time.perf_counter(), read_time()
+    time.sleep(window)
+    return (read_time() - start_device) / (time.perf_counter() - start_wall)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--smoke", action="store_true", help="seconds, not minutes")
+    parser.add_argument("--load", type=int, default=0, help="busy loops beside the measurements")
+    args, _ = parser.parse_known_args()
+    window, windows, plays, idle_s = (2.0, 1, 1, 2.0) if args.smoke else (30.0, 3, 20, 10.0)
+    fast = ["--fast"] if args.smoke else []  # the smoke run keeps the benchmark alive, in seconds
+
+    from manip.arm.serial_arm import SerialArm
+    from manip.arm.simulated import SimArm
+    from manip.model.params import load_params
+
+    params = load_params("manip3")
+    print(f"\nthe one device (beside {args.load} busy loops; windows of {window:g} s)")
+    with busy_loops(args.load):
+        with emulator() as (port, pid):
+            with SerialArm(port, params) as arm:
+                ratios = [real_time_ratio(lambda: arm.read_state().time, window) for _ in range(windows)]
+            print(f"  manip emulator, device / wall time: {', '.join(f'{r:.3f}' for r in ratios)} (target >= 0.99)")
+            before = cpu_seconds(pid)
+            time.sleep(idle_s)
+            share = (cpu_seconds(pid) - before) / idle_s
+            print(f"  manip emulator idle: {share * 100:.1f} % of a core (target <= 2 %)")
+        with SimArm(params, realtime=True) as sim:
+            ratios = [real_time_ratio(lambda: sim.read_state().time, window) for _ in range(windows)]
+            print(
+                f"  real-time SimArm, device / wall time: {', '.join(f'{r:.3f}' for r in ratios)} "
+                f"(target >= 0.99; frozen {sim.frozen:.3f} s)"
+            )
+        completed, rms = 0, []
+        for _ in range(plays):
+            out = subprocess.run([*MANIP, "play", "demo_wave", *fast], capture_output=True, text=True, timeout=300)
+            ok = out.returncode == 0 and "nan" not in out.stdout and "refused" not in out.stdout
+            completed += ok
+            if not ok:
+                print("    " + (out.stdout.strip().splitlines() or [out.stderr.strip()])[-1])
+            for line in out.stdout.splitlines():
+                if "RMS" in line:
+                    rms.append(line.strip())
+        how = "as fast as it goes" if fast else "real time"
+        print(f"  manip play demo_wave on the simulated arm ({how}): {completed} of {plays} to the end (target all)")
+        if rms:
+            print(f"    last: {rms[-1]}")
+    if not np.isfinite(ratios).all():
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
