@@ -63,30 +63,21 @@ def python_pinocchio_loop(robot: Robot, plant: Plant, traj, u_ff: np.ndarray, su
 
 def step_by_step(robot: Robot, plant: Plant) -> None:
     """The simulated arm one control period at a time (SimArm, the emulator): the firmware's
-    C core's tick on the simulated motors (issue 36: <= 20 us), against the Python device it
-    replaced on the same motors (the peer, while manip.arm.device exists), and the motors'
-    RK4 step alone, against the same step handed numba's dispatcher (the address looked up in
-    every call, as before TermsAddress)."""
-    from manip.arm.device import Device
+    C core's tick on the simulated motors (issue 36: <= 20 us; the Python device it replaced
+    took about 275 us on a quiet machine), and the motors' RK4 step alone, against the same
+    step handed numba's dispatcher (the address looked up in every call, as before
+    TermsAddress)."""
     from manip.arm.protocol import Mode
     from manip.arm.simulated import SimulatedDevice
     from manip.sim.motors import SimulatedMotors
 
     device = SimulatedDevice(robot.params, q0=[0.3, 0.6, -0.5])
     device.enable(Mode.STREAMING)
-    python_motors = SimulatedMotors(plant, np.array([0.3, 0.6, -0.5]))
-    python_device = Device(robot.params, counts=python_motors.counts())
-    python_device.enable(Mode.STREAMING)
-
-    def python_tick():
-        python_device.frame_received()
-        python_motors.advance(python_device.tick(python_motors.counts()), 1e-3)
-
     motors = SimulatedMotors(plant, np.zeros(3))
     u = np.zeros(3)
     q, dq, ext = np.zeros(3), np.zeros(3), np.zeros(3)
     tick_time = per_call(device.tick, 2000, repeat=7)
-    python_time = per_call(python_tick, 500, repeat=7)
+    core_time = per_call(lambda: device.core.tick(device.motors.counts()), 2000, repeat=7)
     step = per_call(lambda: motors.advance(u, 1e-3), 2000, repeat=7)
     peer = per_call(
         lambda: plant_kernels.advance(plant.terms, q, dq, u, ext, 1e-3, 2, plant.theta, plant.P), 500, repeat=7
@@ -97,13 +88,9 @@ def step_by_step(robot: Robot, plant: Plant) -> None:
             (
                 "C core tick on the simulated motors",
                 tick_time,
-                f"{1e-3 / tick_time:.0f}x real time (target <= 20 us)",
+                f"{1e-3 / tick_time:.0f}x real time (target <= 20 us; the Python device: 275 us)",
             ),
-            (
-                "  peer: the Python device's tick, same motors",
-                python_time,
-                f"ours x{python_time / tick_time:.1f} faster",
-            ),
+            ("  of which the core's tick (ctypes) and the counts", core_time, ""),
             ("  the motors' RK4 step (TermsAddress)", step, ""),
             ("  peer: the same step handed the dispatcher", peer, f"ours x{peer / step:.1f} faster"),
         ],

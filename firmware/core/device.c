@@ -110,7 +110,7 @@ static void gravity_voltage(const struct device *d, const float q[N_JOINTS], flo
 
 /* Feedforward [V] of a decelerating joint: the weight at q, the drive's rotor inertia,
  * friction and back-EMF (eq. 5.13 inverted). */
-static void stopping_feedforward(const struct device *d, const float q[N_JOINTS], const float dq[N_JOINTS],
+void device_stopping_feedforward(const struct device *d, const float q[N_JOINTS], const float dq[N_JOINTS],
                                  const float ddq[N_JOINTS], float u[N_JOINTS])
 {
     float weight[N_JOINTS];
@@ -1128,7 +1128,7 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
             return;
         }
     }
-    stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
+    device_stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);
     close_loop(d, q_ref, ff);
     pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);

@@ -116,4 +116,10 @@ void device_emergency_stop(struct device *d, const char *cause);
 void device_protective_stop(struct device *d, const char *cause);
 enum error_code device_reset(struct device *d, uint16_t epoch, const char **why);
 
+/* The feedforward [V] of a joint moving at dq [rad/s], accelerating at ddq [rad/s^2], at q
+ * [rad]: the weight on the hold model, the drive's rotor inertia, friction and back-EMF
+ * (eq. 5.13 inverted), what a protective stop's deceleration feeds forward. */
+void device_stopping_feedforward(const struct device *d, const float q[N_JOINTS], const float dq[N_JOINTS],
+                                 const float ddq[N_JOINTS], float u[N_JOINTS]);
+
 #endif

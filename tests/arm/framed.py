@@ -121,11 +121,13 @@ class FramedDevice(SimulatedDevice):
     def buffered(self) -> int:
         return self.core.buffered
 
+    def hello(self) -> P.Hello:
+        self._seq = (self._seq + 1) & 0xFFFF
+        return P.Hello.unpack(self.handle(P.Message(MsgType.HELLO, self._seq, bytes([P.PROTOCOL_VERSION]))).body)
+
     @property
     def hold_model(self) -> int:
-        self._seq = (self._seq + 1) & 0xFFFF
-        reply = self.handle(P.Message(MsgType.HELLO, self._seq, bytes([P.PROTOCOL_VERSION])))
-        return P.Hello.unpack(reply.body).hold_model
+        return self.hello().hold_model
 
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
         """What the encoders read at the last tick: q [rad], dq [rad/s] (n,)."""

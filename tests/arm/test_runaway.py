@@ -1,9 +1,10 @@
 """Issue 40, 1: a device that stops a runaway. On a reversed motor or a reversed encoder, the
 device's own closed loops (a stream's PID, a hold, a stop's deceleration) drive the joint away
 from where they mean to, at full voltage; before, the elbow reached 38 rad while the flags read
-"holding". Now the device cuts the drives (FAULT and RUNAWAY latched) within a fraction of a
-radian, on both devices: the Python one and the firmware's C core (in this process, through
-ctypes), each wired to the same simulated arm with the fault in its wiring.
+"holding". Now the device — the firmware's C core, in this process through ctypes and behind a
+pseudo-terminal in the emulator and the host build — cuts the drives (FAULT and RUNAWAY
+latched) within a fraction of a radian, the fault in the simulated arm's wiring. (The Python
+device passed the same tests until it was removed, issue 36.)
 
 The rule (constants.RUNAWAY_ERROR): a joint farther than 0.05 rad from the reference its loop
 follows, moving away from it faster than 0.3 rad/s while its voltage pushes it back harder than
@@ -20,8 +21,8 @@ import pytest
 
 from manip.arm import core, firmware_device
 from manip.arm import protocol as P
-from manip.arm.device import Device
 from manip.arm.protocol import Flag, Mode, MsgType
+from manip.model.drive import HoldingVoltage
 from manip.model.params import load_params
 from manip.motion.trajectory import rest_to_rest
 from manip.sim.motors import SimulatedMotors
@@ -32,14 +33,11 @@ N = PARAMS.n_joints
 COUNTS_PER_RAD = np.array([j.encoder_resolution for j in PARAMS.joints]) / (2 * np.pi)
 START = np.array([0.3, 0.6, -0.5])  # clear of the tablet, every joint free to move both ways
 JOINTS = [j.name for j in PARAMS.joints]
-WEIGHT = Device(PARAMS)  # the device's own gravity model, for the setpoints' feedforward
+WEIGHT = HoldingVoltage(PARAMS)  # the device's own gravity model, for the setpoints' feedforward
 
 
 def _device(kind: str, counts):
-    if kind == "python":
-        return Device(PARAMS, counts=counts)
-    if not firmware_device.HOST_LIBRARY.is_file():
-        pytest.skip(f"{firmware_device.HOST_LIBRARY} is not built: run `make firmware`")
+    assert kind == "firmware"
     return core.CoreDevice(counts, epoch=0)
 
 
@@ -94,7 +92,7 @@ class Bench:
                 now_us + 20_000 + int(round(t * 1e6)),
                 tuple(int(v) for v in np.round(q * COUNTS_PER_RAD)),
                 tuple(int(v) for v in np.round(dq * COUNTS_PER_RAD)),
-                tuple(int(v) for v in np.round(WEIGHT.gravity_voltage(q) * 1000)),
+                tuple(int(v) for v in np.round(WEIGHT(q) * 1000)),
             )
             for t, q, dq in zip(plan.t, plan.q, plan.dq)
         ]
@@ -103,14 +101,14 @@ class Bench:
             assert reply.type == MsgType.STATE, P.unpack_error(reply.body)
 
 
-@pytest.mark.parametrize("kind", ["python", "firmware"])
+@pytest.mark.parametrize("kind", ["firmware"])
 @pytest.mark.parametrize("wiring", ["motor", "encoder"])
 @pytest.mark.parametrize("joint", range(N), ids=JOINTS)
 def test_a_reversed_motor_or_encoder_is_a_fault_not_a_runaway(kind, wiring, joint):
     """A 0.1 rad move of one joint over 1 s on a reversed motor (or encoder): the device cuts
     the drives with FAULT and RUNAWAY with the joint within 0.25 rad of the start (measured: the
-    column 0.045, the shoulder 0.14-0.16, the elbow 0.19-0.21), and keeps them cut; its cause names the joint (the Python device) or the
-    runaway (both). (Cut, the arm then falls under its weight: it has no brakes.)"""
+    column 0.045, the shoulder 0.14-0.16, the elbow 0.19-0.21), and keeps them cut; its cause
+    names the runaway and the joint. (Cut, the arm then falls under its weight: it has no brakes.)"""
     mismatch = (
         Mismatch(reversed_motors=(joint,))
         if wiring == "motor"
@@ -124,16 +122,14 @@ def test_a_reversed_motor_or_encoder_is_a_fault_not_a_runaway(kind, wiring, join
     assert flags & Flag.FAULT and flags & Flag.RUNAWAY, (flags, bench.device.cause)
     assert not flags & Flag.ENABLED and not flags & Flag.STOPPED
     assert np.all(bench.volts == 0.0)
-    assert "runs away" in bench.device.cause
-    if kind == "python":
-        assert f"joint {JOINTS[joint]}" in bench.device.cause
+    assert "runs away" in bench.device.cause and f"joint {JOINTS[joint]}" in bench.device.cause
     assert bench.cut_at is not None and bench.cut_at[joint] < 0.25, f"the joint ran {bench.cut_at} rad"
     # RESET clears the fault; the drives stay off until ENABLE
     reply = bench.request(MsgType.RESET, P.pack_reset(bench.state().epoch))
     assert reply.type == MsgType.STATE and not Flag(P.State.unpack(reply.body).flags) & (Flag.FAULT | Flag.RUNAWAY)
 
 
-@pytest.mark.parametrize("kind", ["python", "firmware"])
+@pytest.mark.parametrize("kind", ["firmware"])
 def test_a_reversed_encoder_is_caught_in_a_hold_too(kind):
     """The issue's own case: the elbow's encoder reversed, nothing streamed after ENABLE but a
     small push: the hold alone runs it away (before: 38 rad in 4 s at -24 V); now a fault."""
@@ -147,7 +143,7 @@ def test_a_reversed_encoder_is_caught_in_a_hold_too(kind):
     assert bench.cut_at is not None and bench.cut_at[2] < 0.15, bench.cut_at
 
 
-@pytest.mark.parametrize("kind", ["python", "firmware"])
+@pytest.mark.parametrize("kind", ["firmware"])
 @pytest.mark.parametrize(
     "mismatch",
     [Mismatch(), Mismatch(mass=1.15, friction=1.3, cable_spring=1.5), Mismatch(mass=0.85, inertia=0.85, friction=0.7)],

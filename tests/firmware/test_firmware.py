@@ -28,7 +28,7 @@ def test_the_header_carries_the_parameter_files_numbers():
     assert "#define COUNTS_PER_REV {63488, 63488, 63488}" in header
     assert f"#define SUPPLY_MV {int(params.control.supply_voltage * 1000)}" in header
     assert "#define PID_KP {25.0f, 10.5f, 18.3f}" in header  # Table 19
-    assert "#define WATCHDOG_DIRECT_TICKS 100u" in header  # manip.arm.device's 0.1 s at 1 kHz
+    assert "#define WATCHDOG_DIRECT_TICKS 100u" in header  # constants.WATCHDOG_DIRECT_S, 0.1 s at 1 kHz
 
 
 @pytest.fixture(scope="module")

@@ -133,7 +133,7 @@ def test_one_reading_of_the_drives_friction_through_a_gear_of_1_5(tmp_path):
     differed. Now, at rest speed excepted, the voltage the device feeds forward to hold a
     moving joint against gravity and friction makes the plant's drives deliver exactly that
     load, and the plant's friction is Drive's."""
-    from manip.arm.device import Device
+    from manip.arm.core import CoreDevice
     from manip.model.dynamics.gravity import GravityModel
     from manip.model.params import DESCRIPTION_DIR
     from manip.sim import plant_kernels
@@ -144,7 +144,7 @@ def test_one_reading_of_the_drives_friction_through_a_gear_of_1_5(tmp_path):
     assert geared.count("value: 1.5,") == 3
     (tmp_path / "geared.yaml").write_text(geared, encoding="utf-8")
     params = load_params(tmp_path / "geared.yaml")
-    plant, device = Plant.build(params), Device(params)
+    plant, device = Plant.build(params), CoreDevice([0, 0, 0], params=params)  # the firmware's core, geared
     gravity = GravityModel.from_params(params)
     rng = np.random.default_rng(15)
     P = plant.P
@@ -154,6 +154,6 @@ def test_one_reading_of_the_drives_friction_through_a_gear_of_1_5(tmp_path):
         u = device.stopping_voltage(q, dq, np.zeros(3))
         drive_torque = P[plant_kernels.ROW_MOTOR_GAIN] * u - P[plant_kernels.ROW_EMF_DAMPING] * dq
         friction = P[plant_kernels.ROW_VISCOUS] * dq + P[plant_kernels.ROW_COULOMB] * np.tanh(dq / 0.01)
-        assert np.allclose(drive_torque - friction, gravity.torque(q), atol=1e-9)
+        assert np.allclose(drive_torque - friction, gravity.torque(q), atol=2e-5)  # the core's single precision
         for j, joint in enumerate(params.joints):
             assert Drive(joint.drive).friction_torque(dq[j]) == pytest.approx(friction[j], abs=1e-9)

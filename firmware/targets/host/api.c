@@ -148,3 +148,10 @@ size_t fw_device_refuse(struct device *d, uint16_t seq, uint8_t code, const char
     memcpy(out + 5, reply.body, reply.length);
     return 5u + reply.length;
 }
+
+/* The stopping feedforward [V] at q, dq, ddq (rows of N_JOINTS floats), for tests of the
+ * device's drive model against the plant's. */
+void fw_device_stopping_voltage(const struct device *d, const float *q, const float *dq, const float *ddq, float *u)
+{
+    device_stopping_feedforward(d, q, dq, ddq, u);
+}

@@ -1,9 +1,8 @@
 """What the host and the device share, written once: the protocol's version and sizes, the
 link's speed, the device's watchdogs, buffers and rest detection.
 
-Every other place reads them from here: :mod:`manip.arm.protocol` (the codec),
-:mod:`manip.arm.device` (the Python device), the command line's defaults and help, and
-the firmware through ``firmware/generated/`` (:mod:`manip.arm.firmware_codegen` writes
+Every other place reads them from here: :mod:`manip.arm.protocol` (the codec), the
+command line's defaults and help, and the firmware (the one device) through ``firmware/generated/`` (:mod:`manip.arm.firmware_codegen` writes
 ``manip_protocol.h`` and ``manip_config.h`` from this module; a test checks the
 checkout's copies are in sync).
 """
@@ -22,7 +21,6 @@ WATCHDOG_DIRECT_S = 0.100  #: [s] host silence that cuts the drives in direct mo
 WATCHDOG_STREAMING_S = 0.500  #: [s] host silence that stops a moving arm in streaming mode
 WATCHDOG_RANGE = (0.005, 10.0)  #: [s] what a device accepts: never off (inf, NaN), never absurd
 
-BUFFER_CAPACITY = 2000  #: setpoints the Python device buffers (2 s at 1 kHz)
 #: setpoints the firmware buffers: 36 bytes each (34 aligned to 4), 9.2 kB of the 16 kB RAM budget; the host
 #: spaces its setpoints to fit (manip.run.runner)
 FIRMWARE_BUFFER_CAPACITY = 256

@@ -215,3 +215,11 @@ class CoreDevice:
         raw = self._reply.raw
         length = int.from_bytes(raw[3:5], "little")
         return P.Message(P.MsgType(raw[0]), int.from_bytes(raw[1:3], "little"), raw[5 : 5 + length])
+
+    def stopping_voltage(self, q, dq, ddq) -> np.ndarray:
+        """[V] (n,) the device feeds forward to move at dq [rad/s], accelerating at ddq
+        [rad/s^2], at q [rad] (its weight, rotor inertia, friction and back-EMF: a stop's)."""
+        row = ctypes.c_float * self.n
+        u = row()
+        self.lib.fw_device_stopping_voltage(self._handle, row(*q), row(*dq), row(*ddq), u)
+        return np.array(u[:], dtype=float)

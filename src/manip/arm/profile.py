@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import yaml
 
+from manip.arm.constants import GAINS_KP_MAX, GAINS_TD_MAX_S, GAINS_TI_MIN_S
 from manip.errors import InputError
 
 if TYPE_CHECKING:
@@ -77,9 +78,7 @@ class ArmProfile:
             object.__setattr__(self, "gains", gains)
 
     def _check_gains(self, robot: Robot) -> ArmProfile:
-        """This profile, if a device of ``robot`` takes its gains (:func:`manip.arm.device.gains_problem`)."""
-        from manip.arm.device import gains_problem
-
+        """This profile, if a device of ``robot`` takes its gains (:func:`gains_problem`)."""
         if self.gains is not None:
             if len(self.gains) != robot.nq:
                 raise InputError(f"gains for {len(self.gains)} joints; {robot.name} has {robot.nq}")
@@ -320,3 +319,27 @@ def updated(
     if hello is None and old is not None:
         fresh = replace(fresh, device=old.device)
     return replace(fresh, path=target), old
+
+
+def gains_problem(gains: np.ndarray, built_in_kp: np.ndarray) -> str | None:
+    """What is wrong with PID gains (n, 3) [Kp V/rad, Ki V/(rad s), Kd V s/rad] for a device
+    whose built-in Kp are ``built_in_kp`` (n,), or None: the device's own rule for GAINS
+    (``take_gains`` in firmware/core/device.c), so that what ``manip tune`` finds a device takes —
+    each finite, 0 < Kp <= GAINS_KP_MAX x the built-in, 0 <= Ki <= Kp / GAINS_TI_MIN_S,
+    0 <= Kd <= Kp x GAINS_TD_MAX_S."""
+    kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
+    within = (
+        (kp > 0.0)
+        & (kp <= GAINS_KP_MAX * built_in_kp)
+        & (ki >= 0.0)
+        & (ki <= kp / GAINS_TI_MIN_S)
+        & (kd >= 0.0)
+        & (kd <= kp * GAINS_TD_MAX_S)
+    )  # NaN fails too
+    if within.all():
+        return None
+    j = int(np.flatnonzero(~within)[0])
+    return (
+        f"of joint {j + 1} {np.round(gains[j], 4).tolist()}: each finite, 0 < Kp <= {GAINS_KP_MAX:g} x the "
+        f"built-in {built_in_kp[j]:g} V/rad, 0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
+    )

@@ -2,8 +2,8 @@
 
 Every host-side layer asks it — the parameter file's named poses, the robot's
 ``within_limits``, a plan's check (:meth:`manip.motion.trajectory.Trajectory.check`), a
-movement file's waypoints. The device keeps its own line (:mod:`manip.arm.device`, and
-``firmware/core/device.c``): it trusts no host.
+movement file's waypoints. The device keeps its own line (``firmware/core/device.c``): it
+trusts no host.
 
 >>> import numpy as np
 >>> first_violation(np.array([[0.0, 0.0], [0.5, 2.5]]), np.array([-1.0, -2.0]), np.array([1.0, 2.0]))

@@ -1,6 +1,6 @@
 """The gravity torque in closed form: what the arm's device computes to hold a pose.
 
-The device (``manip.arm.device`` and the firmware) holds the arm with its drives on after
+The device (the firmware's core, ``firmware/core/device.c``) holds the arm with its drives on after
 every protective stop, and at every ENABLE, so it needs G(q) (eq. 3.16.3) without a
 dynamics library. For the arms manip knows, every joint that gravity loads turns about a
 horizontal axis, and those joints form a planar chain: joint k's absolute angle from

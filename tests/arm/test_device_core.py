@@ -1,0 +1,280 @@
+"""The firmware's core, the one device, against what a broken or hostile host sends (issue 27,
+1.2; the Python device that the core was once compared with in lockstep is gone, issue 36).
+
+Random requests, valid and invalid — right and wrong epochs, times in the past, far ahead and
+around the 32-bit wrap, counts and joint counts out of range, speeds past the limit, hold
+models and gains out of bounds, a device's own message types — on the simulated arm, in
+ticks: every reply answers its request, and the device's invariants hold after every
+request and every tick. Then the cases the lockstep comparison held the two devices to, on
+the core alone: a joint left past its limit, holds on a heavier or lighter arm, gains a host
+sets.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from manip.arm import protocol as P
+from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
+from manip.arm.protocol import ErrorCode, Flag, Mode, MsgType
+from manip.model.dynamics.gravity import GravityModel
+from manip.model.params import load_params
+from manip.motion.trajectory import rest_to_rest
+from manip.sim.plant import Mismatch
+
+from .framed import FramedDevice
+
+PARAMS = load_params("manip3")
+N = PARAMS.n_joints
+COUNTS_PER_RAD = np.array([j.encoder_resolution for j in PARAMS.joints]) / (2 * np.pi)
+SUPPLY = PARAMS.control.supply_voltage
+SEQUENCES, STEPS = 60, 40
+PARAMS_GAINS = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in PARAMS.joints])
+
+
+class Hostile:
+    """The core on a simulated arm, fed random requests; ``broken`` collects what went wrong."""
+
+    def __init__(self, rng: np.random.Generator, start_ticks: int, q0=(0.0, 0.6, -0.5), mismatch=Mismatch()):
+        self.rng = rng
+        self.d = FramedDevice(PARAMS, q0=q0, mismatch=mismatch)
+        self.d.core.set_ticks(start_ticks)
+        self.built_in_gravity = GravityModel.from_params(PARAMS)
+        self.built_in_gains = PARAMS_GAINS
+        self.seq = 0
+        self.broken: list[str] = []
+
+    def tick(self, count: int) -> None:
+        for _ in range(count):
+            volts = self.d.tick()
+            flags = self.d.flags
+            if not (np.isfinite(volts).all() and np.abs(volts).max() <= SUPPLY):
+                self.broken.append(f"tick {self.d.ticks}: voltages {volts} beyond the supply")
+            if not flags & Flag.ENABLED and np.abs(volts).max() > 0:
+                self.broken.append(f"tick {self.d.ticks}: {volts} V with the drives off ({flags!r})")
+            if flags & (Flag.ESTOP | Flag.FAULT) and flags & Flag.ENABLED:
+                self.broken.append(f"tick {self.d.ticks}: {flags!r}: a cut stop with the drives on")
+
+    def request(self, kind: MsgType, body: bytes) -> None:
+        self.seq = (self.seq + 1) & 0xFFFF
+        before = self.d.buffered
+        reply = self.d.handle(P.Message(kind, self.seq, body))
+        what = f"{kind.name} {body.hex()[:40]}"
+        if reply.seq != self.seq:
+            self.broken.append(f"{what}: reply to seq {reply.seq}, not {self.seq}")
+        if reply.type == MsgType.ERROR:
+            code = reply.body[0]
+            if code not in {int(c) for c in ErrorCode}:
+                self.broken.append(f"{what}: unknown error code {code}")
+            if kind in (MsgType.SETPOINTS, MsgType.REPLAN) and self.d.buffered != before:
+                self.broken.append(f"{what}: a refused frame changed the buffer {before} -> {self.d.buffered}")
+        elif reply.type == MsgType.STATE:
+            s = P.State.unpack(reply.body)
+            if s.buffer_level > FIRMWARE_BUFFER_CAPACITY or s.epoch != self.d.epoch:
+                self.broken.append(f"{what}: STATE {s}")
+            if kind == MsgType.ESTOP and (not s.flags & Flag.ESTOP or s.flags & Flag.ENABLED):
+                self.broken.append(f"{what}: ESTOP answered {Flag(s.flags)!r}")
+        elif not (kind == MsgType.HELLO and reply.type == MsgType.HELLO_REPLY):
+            self.broken.append(f"{what}: answered {reply.type.name}")
+
+    # ------------------------------------------------------------------ random requests
+
+    def random_request(self) -> tuple[MsgType, bytes]:
+        rng, d = self.rng, self.d
+        epoch = d.epoch if rng.random() < 0.8 else int(rng.integers(0, 0x10000))
+        roll = rng.random()
+        if roll < 0.05:
+            return MsgType.HELLO, bytes([P.PROTOCOL_VERSION if rng.random() < 0.7 else int(rng.integers(0, 9))])
+        if roll < 0.12:
+            return MsgType.HEARTBEAT, b""
+        if roll < 0.25:
+            mode = int(rng.choice([0, 1, 1, 2]))
+            return MsgType.ENABLE, P.pack_enable(Mode(mode), epoch)
+        if roll < 0.28:
+            return MsgType.DISABLE, b""
+        if roll < 0.33:
+            return MsgType.STOP, b""
+        if roll < 0.36:
+            return MsgType.ESTOP, bytes(int(rng.integers(0, 5)))
+        if roll < 0.46:
+            return MsgType.RESET, P.pack_reset(epoch)
+        if roll < 0.58:
+            n = N if rng.random() < 0.9 else int(rng.integers(0, 6))
+            scale = rng.choice([500, 5000, 32000])
+            return MsgType.VOLTAGES, P.pack_voltages([int(v) for v in rng.integers(-scale, scale, n)])
+        if roll < 0.94:
+            return (MsgType.REPLAN if rng.random() < 0.2 else MsgType.SETPOINTS), self.random_setpoints()
+        if roll < 0.955:
+            return MsgType.HOLD_MODEL, self.random_hold_model()
+        if roll < 0.97:
+            return MsgType.GAINS, self.random_gains()
+        return MsgType(int(rng.choice([0x81, 0x82, 0x83]))), b""  # a device's own types, sent to it
+
+    def random_hold_model(self) -> bytes:
+        """A HOLD_MODEL: mostly a plausible one (the built-in scaled by 0.8-1.3) or the
+        built-in back; now and then one too far off, NaN, or for another count of joints."""
+        rng, built_in = self.rng, self.built_in_gravity
+        kind = rng.random()
+        if kind < 0.25:
+            return P.pack_hold_model(0)
+        scale = rng.uniform(0.8, 1.3, 2 * len(built_in.sin))
+        sin, cos = np.array(built_in.sin) * scale[0::2], np.array(built_in.cos) * scale[1::2]
+        if kind > 0.9:
+            sin[int(rng.integers(0, len(sin)))] = rng.choice([np.nan, 10.0, -10.0])
+        elif kind > 0.85:
+            sin, cos = sin[:1], cos[:1]
+        return P.pack_hold_model(int(rng.integers(0, 0x10000)) if kind > 0.8 else P.hold_model_id(sin, cos), sin, cos)
+
+    def random_gains(self) -> bytes:
+        """A GAINS: mostly plausible ones (the built-in times 0.3-3) or the built-in back; now
+        and then a gain out of bounds, NaN, negative, or for another count of joints."""
+        rng = self.rng
+        kind = rng.random()
+        if kind < 0.25:
+            return P.pack_gains(0)
+        gains = self.built_in_gains * rng.uniform(0.3, 3.0, (N, 3))
+        if kind > 0.9:
+            gains[int(rng.integers(0, N)), int(rng.integers(0, 3))] = rng.choice([np.nan, -1.0, 1e5])
+        elif kind > 0.85:
+            gains = gains[:1]
+        gains_id = int(rng.integers(0, 0x10000)) if kind > 0.8 else P.gains_id(gains.tolist())
+        return P.pack_gains(gains_id, gains.tolist())
+
+    def random_setpoints(self) -> bytes:
+
+        rng, d = self.rng, self.d
+        n = N if rng.random() < 0.93 else int(rng.integers(1, 6))
+        count = int(rng.integers(0, 8))
+        now_us = int(round(d.time * 1e6))
+        when = rng.random()
+        if when < 0.7:
+            start = now_us + int(rng.integers(1_000, 300_000))  # the near future, as a host sends
+        elif when < 0.8:
+            start = now_us - int(rng.integers(0, 10**7))  # the past
+        elif when < 0.9:
+            start = now_us + int(rng.integers(2**30, 2**32))  # far ahead, or past by the wrap
+        else:
+            start = now_us + int(rng.integers(10**6, 10**8))  # seconds to minutes ahead
+        step = int(rng.choice([1_000, 5_000, 20_000, 0]))
+        q0, _ = d.measured()
+        rows = []
+        for k in range(count):
+            q = q0[:n] if n <= N else np.concatenate([q0, np.zeros(n - N)])
+            spread = rng.choice([0.0, 0.02, 0.5, 3.5])
+            q = q + rng.normal(0.0, spread, n)
+            speed = rng.normal(0.0, rng.choice([0.0, 0.5, 4.0]), n)
+            ff = rng.normal(0.0, rng.choice([0.0, 2000.0, 30000.0]), n)
+            rows.append(
+                P.Setpoint(
+                    (start + k * step) & 0xFFFFFFFF,
+                    tuple(int(v) for v in np.round(q * COUNTS_PER_RAD[0])),
+                    tuple(int(v) for v in np.round(speed * COUNTS_PER_RAD[0])),
+                    tuple(int(v) for v in np.clip(ff, -32767, 32767)),
+                )
+            )
+        if not rows:
+            return struct.pack("<BB", 0, 0)
+        return P.pack_setpoints(rows)
+
+
+def run_sequence(seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    near_wrap = rng.random() < 0.25  # a clock that starts 0.3 s before the 32-bit wrap
+    start = (2**32 - 300_000) // 1000 if near_wrap else int(rng.integers(0, 10**6))
+    hostile = Hostile(rng, start)
+    for _ in range(STEPS):
+        hostile.request(*hostile.random_request())
+        hostile.tick(int(rng.choice([1, 5, 20, 100])))
+    return hostile.broken
+
+
+def test_the_core_keeps_its_invariants_under_random_requests():
+    broken = {}
+    for seed in range(SEQUENCES):
+        found = run_sequence(seed)
+        if found:
+            broken[seed] = found
+    summary = "; ".join(f"sequence {s}: {found[0]} (+{len(found) - 1})" for s, found in broken.items())
+    assert not broken, f"{len(broken)} of {SEQUENCES} sequences broke an invariant: {summary}"
+
+
+def _setpoints(d: FramedDevice, times_s, q_rows):
+    """Setpoints at rest speeds with the weight's feedforward (the device's own gravity model)."""
+    from .framed import SetpointSI
+
+    return [SetpointSI(d.time + t, np.asarray(q), np.zeros(N), d.gravity_voltage(q)) for t, q in zip(times_s, q_rows)]
+
+
+def _past_the_limit(joint: int) -> FramedDevice:
+    """The core enabled (streaming) with ``joint`` 0.04 rad past its upper limit, as a stop may
+    leave it, held there 0.3 s."""
+    q0 = np.array([0.0, 0.6, -0.5])
+    q0[joint] = PARAMS.upper_limits[joint] + 0.04
+    d = FramedDevice(PARAMS, q0=q0)
+    assert d.enable(Mode.STREAMING) is None
+    for _ in range(300):
+        d.tick()
+    return d
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_a_joint_left_past_its_limit_comes_back_inside_and_never_goes_farther(joint):
+    """Issue 24, 6: a stop leaves a joint up to 0.05 rad past its limit, and every ENABLE then
+    stopped again. Enabled 0.04 rad past its upper limit the joint holds there; setpoints
+    farther out are refused; setpoints back inside are taken and the arm comes in; and pushed
+    farther out by a hand, it trips LIMIT — and once farther past its limit than any stop
+    overshoots and still going, the device cuts its drives (a runaway)."""
+    d = _past_the_limit(joint)
+    assert not d.flags.latched, d.cause  # it holds where it was, past the limit
+    start = d.measured()[0]
+    farther = start.copy()
+    farther[joint] += 0.02
+    assert d.add_setpoints(_setpoints(d, [0.5], [farther])) is not None and d.buffered == 0  # refused
+    inside = start.copy()
+    inside[joint] = PARAMS.upper_limits[joint] - 0.3  # the elbow's PID alone needs an error that beats its friction
+    plan = rest_to_rest([start, inside], 1.0, 200.0)
+    assert d.add_setpoints(_setpoints(d, 0.05 + plan.t, plan.q)) is None and d.buffered == len(plan.t)
+    for _ in range(16):
+        for _ in range(100):
+            d.tick()
+        d.frame_received()  # the host is there
+    assert not d.flags.latched, d.cause
+    assert d.motors.q[joint] < PARAMS.upper_limits[joint] - 0.05  # inside again
+
+    pushed = _past_the_limit(joint)
+    # [N m] outward, more than the stiffened hold gives within its slack
+    pushed.motors.external_torque[joint] = (15.0, 15.0, 3.0)[joint]
+    causes = []
+    for _ in range(100):
+        for _ in range(10):
+            pushed.tick()
+        pushed.frame_received()
+        if pushed.flags.latched and pushed.cause not in causes:
+            causes.append(pushed.cause)
+    assert pushed.flags & Flag.LIMIT and "reached its limit" in causes[0]
+    assert pushed.flags & Flag.RUNAWAY and "runs away" in causes[-1]
+
+
+def test_the_core_runs_its_loops_on_the_gains_a_host_sets():
+    """GAINS (protocol 5): taken at an idle hold, named in HELLO, and the loops run a step of
+    the reference on them, not on the built-in ones."""
+
+    def step_response(gains) -> np.ndarray:
+        d = FramedDevice(PARAMS, q0=(0.0, 0.6, -0.5))
+        d.enable(Mode.STREAMING)
+        for _ in range(50):
+            d.tick()
+        if gains is not None:
+            assert d.set_gains(P.gains_id(gains.tolist()), gains.tolist()) is None
+            assert d.hello().gains == P.gains_id(gains.tolist())
+        q0, _ = d.measured()
+        steps = [q0 + [0.0, 0.004 * k, 0.0] for k in range(6)]
+        assert d.add_setpoints(_setpoints(d, 0.02 + 0.01 * np.arange(6), steps)) is None
+        return np.array([d.tick() for _ in range(60)])
+
+    built_in = step_response(None)
+    tuned = step_response(PARAMS_GAINS * [[2.5, 1.0, 1.0]])
+    assert np.abs(tuned[:, 1] - built_in[:, 1]).max() > 0.05  # the shoulder's Kp x2.5 shows
