@@ -7,7 +7,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install run test test-fast test-all lint bench urdf firmware firmware-config clean
+.PHONY: install run test test-fast test-all lint bench bench-smoke urdf firmware firmware-config clean
 
 install: $(STAMP)
 
@@ -57,6 +57,11 @@ $(BENCH_STAMP): pyproject.toml apps/pyproject.toml bench/requirements.txt
 
 bench: $(BENCH_STAMP)
 	.venv-bench/bin/python bench/run_all.py
+
+# every benchmark at a size that takes seconds, in the test environment (no peers' installs:
+# a benchmark whose peer is missing says so and measures the rest), so that none rots
+bench-smoke: install firmware
+	$(BIN)/python bench/run_all.py --smoke
 
 urdf: install
 	$(BIN)/manip urdf

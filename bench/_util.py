@@ -1,14 +1,28 @@
-"""Shared helpers for the benchmarks: medians of repeated timings, and a table printer."""
+"""Shared helpers for the benchmarks: medians of repeated timings, a table printer, and the
+smoke run's switch (``make bench-smoke``: MANIP_BENCH_SMOKE=1, every benchmark at a size that
+takes seconds, to keep it alive; its figures are no measurement)."""
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from collections.abc import Callable
 
+#: a smoke run: every benchmark at a size that takes seconds (make bench-smoke)
+SMOKE = os.environ.get("MANIP_BENCH_SMOKE") == "1"
+
+
+def size(full, smoke):
+    """``full`` in a measurement, ``smoke`` in a smoke run."""
+    return smoke if SMOKE else full
+
 
 def per_call(fn: Callable[[], object], number: int, repeat: int = 15) -> float:
-    """Median over ``repeat`` runs of the time of one call [s], each run ``number`` calls."""
+    """Median over ``repeat`` runs of the time of one call [s], each run ``number`` calls (a
+    smoke run: a few calls)."""
+    if SMOKE:
+        number, repeat = max(1, number // 100), min(repeat, 2)
     fn()  # warm-up
     runs = []
     for _ in range(repeat):

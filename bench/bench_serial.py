@@ -5,7 +5,8 @@
   target zero buffer underruns and zero watchdog trips;
 - direct voltage at 1 kHz for 60 s: median and p99 period error, overruns; goal p99 <= 0.3 ms.
 Set BENCH_SECONDS to shorten the two long runs, BENCH_DEVICE=host to run them against the C
-firmware's host build instead of the Python emulator. Direct mode takes one round trip per
+firmware's host build instead of `manip emulator` (the same core, in-process). The long
+movements are turned away from the tablet, and checked against the arm's body and world. Direct mode takes one round trip per
 cycle (the VOLTAGES reply's state).
 """
 
@@ -25,10 +26,12 @@ from manip.arm.serial_arm import SerialArm
 from manip.motion.trajectory import via_points
 from manip.run.runner import Runner, RunOptions
 
-SECONDS = float(os.environ.get("BENCH_SECONDS", "60"))
+from _util import SMOKE
+
+SECONDS = float(os.environ.get("BENCH_SECONDS", "4" if SMOKE else "60"))
 
 
-DEVICE = os.environ.get("BENCH_DEVICE", "python")  #: python (the emulator) or host (the C firmware's host build)
+DEVICE = os.environ.get("BENCH_DEVICE", "emulator")  #: emulator (manip emulator) or host (the firmware's host build)
 
 
 def start_emulator():
@@ -42,12 +45,23 @@ def start_emulator():
     return proc, proc.stdout.readline().strip()
 
 
-def long_movement(robot: Robot, seconds: float):
-    rng = np.random.default_rng(1)
+def long_movement(robot: Robot, seconds: float, seed: int = 1):
+    """Random poses turned away from the tablet (the column at 1.2-2.6 rad), from and back to
+    the ready pose, drawn again until the plan keeps clear of the arm's body and its world."""
+    from manip.model.collision import CollisionModel
+
+    model = CollisionModel.of(robot)
+    ready = np.array(model.world.ready)
+    away = np.array([1.9, ready[1], ready[2]])
     n = max(2, int(seconds / 2.0))
-    lo, hi = robot.params.lower_limits * 0.4, robot.params.upper_limits * 0.4
-    poses = np.vstack([np.zeros(3), rng.uniform(lo, hi, (n - 1, 3)), np.zeros(3)])
-    return via_points(poses, seconds / n, mode="stop")
+    lo, hi = np.array([1.2, -0.5, -1.0]), np.array([2.6, 0.8, 0.4])
+    for attempt in range(50):
+        rng = np.random.default_rng(seed + attempt)
+        poses = np.vstack([ready, away, rng.uniform(lo, hi, (n - 1, 3)), away, ready])
+        traj = via_points(poses, seconds / (n + 3), mode="stop")
+        if model.check_trajectory(traj) is None:
+            return traj
+    raise RuntimeError("no random movement kept clear of the world in 50 draws")
 
 
 def main() -> None:
@@ -56,7 +70,7 @@ def main() -> None:
     try:
         with SerialArm(port, robot.params) as arm:
             rtt = []
-            for _ in range(2000):
+            for _ in range(200 if SMOKE else 2000):
                 t = time.perf_counter()
                 arm.read_state()
                 rtt.append(time.perf_counter() - t)

@@ -164,7 +164,9 @@ def test_a_cartesian_jog_towards_the_tablet_stops_within_the_margin(robot):
         result = teacher.jog_tool(2, -0.10)  # 10 cm down: 4 cm would be inside the tablet
         assert result.completed and "pen and tablet" in teacher.note
         tool = robot.fk(arm.read_state().q)
-        assert 0.267 <= tool[2] <= 0.2705  # on the tablet, at most the pen's 3 mm give into it
+        # on the tablet, at most the pen's 3 mm give into it and the device's rounding of a pose
+        # (KEEP_OUT_ROUNDING, 0.1 mm: the hold settles microns past the plan's end on the surface)
+        assert 0.267 - 1e-4 <= tool[2] <= 0.2705
         model = CollisionModel.of(robot)
         assert model.first_hit(arm.read_state().q[None], coming_back=False) is None
         # and towards the stand's side: the forearm stops at the 10 mm margin
