@@ -19,14 +19,13 @@ import sys
 import time
 
 import numpy as np
+from _util import SMOKE
 
 from manip import Robot
 from manip.arm.protocol import Flag, Mode
 from manip.arm.serial_arm import SerialArm
 from manip.motion.trajectory import via_points
 from manip.run.runner import Runner, RunOptions
-
-from _util import SMOKE
 
 SECONDS = float(os.environ.get("BENCH_SECONDS", "4" if SMOKE else "60"))
 
