@@ -7,7 +7,7 @@
 - ``manip play demo_wave`` on the simulated arm: runs that end completed, no stale setpoint,
   no NaN (target 20 of 20, beside two busy loops).
 
-``--smoke``: each at a size that takes seconds (make bench-smoke). Every process it starts
+A smoke run (make bench-smoke): each at a size that takes seconds. Every process it starts
 ends with it, whatever happens.
 """
 
@@ -22,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+from _util import size
 
 MANIP = [sys.executable, "-m", "manip_apps.cli"]
 
@@ -62,20 +63,26 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def real_time_ratio(read_time, window: float) -> float:
-    """Device time over wall time across ``window`` [s], ``read_time()`` the device's clock."""
+def real_time_ratio(read_time, window: float, poll: float | None = None) -> float:
+    """Device time over wall time across ``window`` [s], ``read_time()`` the device's clock;
+    ``poll`` [s]: read it that often meanwhile (a SimArm runs only when called, as a host
+    streaming to it calls it)."""
     start_wall, start_device = time.perf_counter(), read_time()
-    time.sleep(window)
+    if poll is None:
+        time.sleep(window)
+    else:
+        while time.perf_counter() - start_wall < window:
+            read_time()
+            time.sleep(poll)
     return (read_time() - start_device) / (time.perf_counter() - start_wall)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--smoke", action="store_true", help="seconds, not minutes")
     parser.add_argument("--load", type=int, default=0, help="busy loops beside the measurements")
     args, _ = parser.parse_known_args()
-    window, windows, plays, idle_s = (2.0, 1, 1, 2.0) if args.smoke else (30.0, 3, 20, 10.0)
-    fast = ["--fast"] if args.smoke else []  # the smoke run keeps the benchmark alive, in seconds
+    window, windows, plays, idle_s = size((30.0, 3, 20, 10.0), (2.0, 1, 1, 2.0))
+    fast = size([], ["--fast"])  # the smoke run keeps the benchmark alive, in seconds
 
     from manip.arm.serial_arm import SerialArm
     from manip.arm.simulated import SimArm
@@ -93,7 +100,7 @@ def main() -> None:
             share = (cpu_seconds(pid) - before) / idle_s
             print(f"  manip emulator idle: {share * 100:.1f} % of a core (target <= 2 %)")
         with SimArm(params, realtime=True) as sim:
-            ratios = [real_time_ratio(lambda: sim.read_state().time, window) for _ in range(windows)]
+            ratios = [real_time_ratio(lambda: sim.read_state().time, window, poll=0.002) for _ in range(windows)]
             print(
                 f"  real-time SimArm, device / wall time: {', '.join(f'{r:.3f}' for r in ratios)} "
                 f"(target >= 0.99; frozen {sim.frozen:.3f} s)"

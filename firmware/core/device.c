@@ -767,13 +767,18 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
         largest = fabsf(GRAVITY_SIN[k]) > largest ? fabsf(GRAVITY_SIN[k]) : largest;
         largest = fabsf(GRAVITY_COS[k]) > largest ? fabsf(GRAVITY_COS[k]) : largest;
     }
-    float allowed = HOLD_MODEL_CHANGE * largest;
+    /* each coefficient within HOLD_MODEL_CHANGE of its own size, and a floor of
+     * HOLD_MODEL_FLOOR x the largest (the small terms of the off-axis centres of gravity): a
+     * weight flipped or zeroed is no arm's (as manip.arm.profile.hold_model_problem) */
+    float floor_nm = HOLD_MODEL_FLOOR * largest;
     for (int k = 0; k < GRAVITY_COUNT; k++) {
         sin_k[k] = built_in ? GRAVITY_SIN[k] : get_f32(m->body + 3 + 8 * k);
         cos_k[k] = built_in ? GRAVITY_COS[k] : get_f32(m->body + 7 + 8 * k);
+        float sin_allowed = HOLD_MODEL_CHANGE * fabsf(GRAVITY_SIN[k]) + floor_nm;
+        float cos_allowed = HOLD_MODEL_CHANGE * fabsf(GRAVITY_COS[k]) + floor_nm;
         /* written so that NaN fails too */
-        if (!(fabsf(sin_k[k] - GRAVITY_SIN[k]) <= allowed && fabsf(cos_k[k] - GRAVITY_COS[k]) <= allowed)) {
-            *why = "HOLD_MODEL coefficients must be finite and near the built-in ones (HOLD_MODEL_CHANGE)";
+        if (!(fabsf(sin_k[k] - GRAVITY_SIN[k]) <= sin_allowed && fabsf(cos_k[k] - GRAVITY_COS[k]) <= cos_allowed)) {
+            *why = "HOLD_MODEL coefficients must be finite and each near the built-in one (HOLD_MODEL_CHANGE)";
             return ERR_BAD_REQUEST;
         }
     }
@@ -823,17 +828,33 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
         ki[j] = built_in ? built_ki[j] : get_f32(m->body + 7 + 12 * j);
         kd[j] = built_in ? built_kd[j] : get_f32(m->body + 11 + 12 * j);
         /* written so that NaN fails too */
-        bool within = kp[j] > 0.0f && kp[j] <= GAINS_KP_MAX * built_kp[j] && ki[j] >= 0.0f
+        bool within = kp[j] >= GAINS_KP_MIN * built_kp[j] && kp[j] <= GAINS_KP_MAX * built_kp[j] && ki[j] >= 0.0f
                       && ki[j] <= kp[j] / GAINS_TI_MIN_S && kd[j] >= 0.0f && kd[j] <= kp[j] * GAINS_TD_MAX_S;
         if (!within) {
-            *why = "GAINS must be finite, 0 < Kp <= GAINS_KP_MAX x the built-in, 0 <= Ki <= Kp / GAINS_TI_MIN_S, "
-                   "0 <= Kd <= Kp x GAINS_TD_MAX_S";
+            *why = "GAINS must be finite, GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, "
+                   "0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S";
             return ERR_BAD_REQUEST;
         }
     }
     if (!still(d)) {
         *why = "GAINS only while the arm is still: held, or drives off";
         return ERR_BAD_REQUEST;
+    }
+    /* bumpless, or refused: at a hold, new gains on the same pose error and integral must not
+     * step the voltage by more than GAINS_STEP_V */
+    struct setpoint *holding = (d->flags & FLAG_STOPPED) ? &d->hold : (idly_holding(d) ? &d->last : NULL);
+    if (enabled(d) && holding != NULL) {
+        float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
+        for (int j = 0; j < N_JOINTS; j++) {
+            float error = holding->q[j] - d->position[j];
+            float step = (kp[j] - d->pid.kp[j]) * error * (1.0f + ramp * (HOLD_STIFFENING - 1.0f))
+                         + (ki[j] - d->pid.ki[j]) * d->pid.integral[j];
+            if (!(fabsf(step) <= GAINS_STEP_V)) {
+                *why = "GAINS would step a holding voltage by more than GAINS_STEP_V at this pose error: "
+                       "refused until the hold has settled";
+                return ERR_BAD_REQUEST;
+            }
+        }
     }
     memcpy(d->pid.kp, kp, sizeof kp);
     memcpy(d->pid.ki, ki, sizeof ki);

@@ -278,3 +278,94 @@ def test_the_core_runs_its_loops_on_the_gains_a_host_sets():
     built_in = step_response(None)
     tuned = step_response(PARAMS_GAINS * [[2.5, 1.0, 1.0]])
     assert np.abs(tuned[:, 1] - built_in[:, 1]).max() > 0.05  # the shoulder's Kp x2.5 shows
+
+
+# ---------------------------------------------------------------------------- gains and hold models (issue 40, 2)
+
+
+def _gains(kp_scale=1.0) -> np.ndarray:
+    return PARAMS_GAINS * [[kp_scale, 1.0, 1.0]]
+
+
+def test_a_gain_has_a_floor_as_well_as_a_ceiling():
+    """GAINS with Kp = 1e-9 was taken everywhere (the shoulder then fell 0.45 rad): the core
+    refuses Kp below GAINS_KP_MIN x its built-in one, and so does the host's check of a profile."""
+    from manip.arm.constants import GAINS_KP_MIN
+    from manip.arm.profile import gains_problem
+
+    d = FramedDevice(PARAMS, q0=(0.0, 0.6, -0.5))
+    d.enable(Mode.STREAMING)
+    tiny = PARAMS_GAINS.copy()
+    tiny[:, 0] = 1e-9
+    refusal = d.set_gains(P.gains_id(tiny.tolist()), tiny.tolist())
+    assert refusal is not None and refusal.code == ErrorCode.BAD_REQUEST and "GAINS_KP_MIN" in refusal.text
+    assert gains_problem(tiny, PARAMS_GAINS[:, 0]) is not None
+    floor = _gains(GAINS_KP_MIN * 1.001)  # just above: the bound itself rounds as float32 does
+    assert d.set_gains(P.gains_id(floor.tolist()), floor.tolist()) is None
+    assert gains_problem(floor, PARAMS_GAINS[:, 0]) is None
+
+
+def test_one_rounding_rule_for_the_bounds_on_the_device_and_the_host():
+    """The firmware took a value within 3 float32 ulps past a bound that the Python device
+    refused: now both judge the value as the wire carries it (float32) against bounds computed
+    in float32. A Kp exactly at the ceiling is taken by both, the next float32 refused by both."""
+    from manip.arm.constants import GAINS_KP_MAX
+    from manip.arm.profile import gains_problem
+
+    for j in range(N):
+        at = np.float32(GAINS_KP_MAX) * np.float32(PARAMS_GAINS[j, 0])
+        for kp, taken in ((float(at), True), (float(np.nextafter(at, np.float32(np.inf))), False)):
+            gains = PARAMS_GAINS.copy()
+            gains[j, 0] = kp
+            gains[j, 1] = 0.0  # Ki and Kd within their bounds whatever Kp is
+            gains[j, 2] = 0.0
+            d = FramedDevice(PARAMS)  # drives off: still
+            device_took = d.set_gains(P.gains_id(gains.tolist()), gains.tolist()) is None
+            host_took = gains_problem(gains, PARAMS_GAINS[:, 0]) is None
+            assert device_took == host_took == taken, (j, kp, device_took, host_took)
+
+
+def test_a_change_of_gains_at_a_hold_with_a_large_error_is_refused_not_a_jump():
+    """GAINS id 0 at an idle hold with a large pose error sent every joint to +24 V (the column
+    moved 0.87 rad): new gains that would step a holding voltage by more than GAINS_STEP_V are
+    refused until the hold has settled; then taken."""
+    d = FramedDevice(PARAMS, q0=(0.3, 0.6, -0.5))
+    weak = _gains(0.11)
+    assert d.set_gains(P.gains_id(weak.tolist()), weak.tolist()) is None  # drives off: taken
+    d.enable(Mode.STREAMING)
+    d.motors.external_torque[:] = [4.0, 0.0, 0.0]  # a hand holds the column away from its hold
+    for _ in range(500):
+        d.frame_received()
+        d.tick()
+    refusal = d.set_gains(0)
+    assert refusal is not None and "step" in refusal.text, refusal
+    before = d.applied.copy()
+    d.motors.external_torque[:] = 0.0  # the hand lets go: the hold comes back and settles
+    for _ in range(4000):
+        d.frame_received()
+        d.tick()
+    assert d.set_gains(0) is None
+    after = d.tick()
+    assert np.abs(after).max() < 24.0 and np.abs(before).max() < 24.0
+
+
+def test_a_hold_model_is_judged_coefficient_by_coefficient():
+    """A HOLD_MODEL with the elbow's weight flipped, or zeroed, was taken (the window was an
+    absolute 1.05 N m around every coefficient): each coefficient is now judged by its own size;
+    an arm 15 % heavier or 40 % lighter is still taken, by the core and by the host's check."""
+    from manip.arm.profile import hold_model_problem
+
+    built_in = GravityModel.from_params(PARAMS)
+
+    def model(sin, cos) -> GravityModel:
+        return GravityModel(built_in.n, built_in.joints, tuple(sin), tuple(cos))
+
+    flipped = model([built_in.sin[0], -built_in.sin[1]], built_in.cos)
+    zeroed = model([built_in.sin[0], 0.0], built_in.cos)
+    heavier = model([1.15 * v for v in built_in.sin], [1.15 * v for v in built_in.cos])
+    lighter = model([0.6 * v for v in built_in.sin], [0.6 * v for v in built_in.cos])
+    for candidate, taken in ((flipped, False), (zeroed, False), (heavier, True), (lighter, True)):
+        d = FramedDevice(PARAMS)
+        refusal = d.set_hold_model(P.hold_model_id(candidate.sin, candidate.cos), candidate.sin, candidate.cos)
+        assert (refusal is None) == taken, (candidate, refusal)
+        assert (hold_model_problem(candidate, built_in) is None) == taken

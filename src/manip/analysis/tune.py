@@ -28,11 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from manip.arm.constants import GAINS_KP_MAX, GAINS_KP_MIN
 from manip.control.controllers import gains_matrix
 from manip.model.robot import Robot
 from manip.sim import Mismatch, Plant, SimOptions, simulate
 
-KP_RANGE = (0.1, 300.0)  #: Kp bounds, times the parameter file's
+#: Kp bounds, times the parameter file's: what a device takes (GAINS), a hair inside (a bound's
+#: own value may round past it in the device's float32)
+KP_RANGE = (GAINS_KP_MIN * 1.0001, GAINS_KP_MAX * 0.9999)
 TI_RANGE = (0.01, 1000.0)  #: [s] integral time: 1000 s is no integral action over any movement
 TD_RANGE = (1e-5, 0.05)  #: [s] derivative time: 0.01 ms is no D term at a 1 ms period
 CHATTER_WEIGHT = 1e-3  #: [rad^2/V^2]

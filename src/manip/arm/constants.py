@@ -60,10 +60,19 @@ HOLD_CORRECTION_LIMIT_V = 3.0
 #: share of the largest built-in one [N m]: an arm half again as heavy as its file is
 #: plausible, a model in other units (or another arm's) is not
 HOLD_MODEL_CHANGE = 0.5
+#: ... plus this share of the largest built-in coefficient [N m], for the small terms (the
+#: off-axis centres of gravity): each coefficient is judged by its own size, so a weight
+#: flipped or zeroed is refused
+HOLD_MODEL_FLOOR = 0.05
 #: the PID gains a GAINS message may set, per joint: 0 < Kp <= GAINS_KP_MAX x the built-in Kp,
 #: 0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S (manip tune's own bounds:
 #: what a search may give, never a gain in other units or another arm's)
 GAINS_KP_MAX = 300.0
+#: ... and Kp >= GAINS_KP_MIN x the built-in: a gain too small to hold the arm is no gain
+GAINS_KP_MIN = 0.1
+#: [V] at a hold, new gains on the same pose error and integral may step a voltage by this at
+#: most (a change of gains is bumpless, or refused until the hold has settled)
+GAINS_STEP_V = 0.5
 GAINS_TI_MIN_S = 0.01
 GAINS_TD_MAX_S = 0.05
 

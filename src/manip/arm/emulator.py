@@ -31,6 +31,8 @@ FRAMES_PER_LOOK = 16
 #: frames received and not yet acted on, at most: past it a flood's frames are lost (counted
 #: as corrupt, as a firmware's receive ring overruns), its emergency stops never
 PENDING_LIMIT = 8192
+#: [s] the longest the emulator sleeps when no frame arrives: it then runs the ticks owed
+IDLE_WAIT_S = 0.01
 
 
 @dataclass
@@ -135,28 +137,28 @@ class Emulator:
             self.counters.dropped_replies += 1
 
     def run(self, duration: float | None = None) -> None:
-        """Tick in real time until stopped (SIGTERM/SIGINT) or ``duration`` [s] elapsed."""
+        """Tick in real time until stopped (SIGTERM/SIGINT) or ``duration`` [s] elapsed.
+
+        The device's clock is its tick count, kept up with the wall clock: whenever a frame
+        arrives the ticks owed up to now run first, then the frame is answered (the device
+        time it sees is the present's). With no frame arriving the loop wakes every
+        IDLE_WAIT_S and runs the ticks owed in one go: the same ticks, the same plant, without
+        a thousand wake-ups a second (an idle emulator cost 17 % of a core woken per tick)."""
         dt = self.device.dt
         start = time.perf_counter()
         k = 0
         while self._running:
-            self.service()
-            self.device.tick()
-            k += 1
-            deadline = start + k * dt
             now = time.perf_counter()
-            if now > deadline + dt:
-                self.counters.late_ticks += 1
-                continue  # behind: catch up without sleeping, answering frames between ticks
+            owed = int((now - start) / dt) - k
+            if owed > round(IDLE_WAIT_S / dt) + 1:
+                self.counters.late_ticks += owed - round(IDLE_WAIT_S / dt) - 1  # a stall of the emulator itself
+            for _ in range(max(owed, 0)):
+                self.device.tick()
+            k += max(owed, 0)
+            self.service()
             if duration is not None and now - start >= duration:
                 break
-            # until the next tick, answer frames as soon as they arrive; no spinning to meet the
-            # deadline to the microsecond: the device's time is its tick count whatever the wall
-            # clock says, and a spin took a third of a core from the host on a loaded machine
-            while (remaining := deadline - time.perf_counter()) > 0:
-                ready, _, _ = select.select([self.fd], [], [], remaining)
-                if ready:
-                    self.service()
+            select.select([self.fd], [], [], IDLE_WAIT_S)
 
     def stop(self, *_):
         self._running = False

@@ -25,7 +25,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import yaml
 
-from manip.arm.constants import GAINS_KP_MAX, GAINS_TD_MAX_S, GAINS_TI_MIN_S
+from manip.arm.constants import (
+    GAINS_KP_MAX,
+    GAINS_KP_MIN,
+    GAINS_TD_MAX_S,
+    GAINS_TI_MIN_S,
+    HOLD_MODEL_CHANGE,
+    HOLD_MODEL_FLOOR,
+)
 from manip.errors import InputError
 
 if TYPE_CHECKING:
@@ -124,12 +131,16 @@ class ArmProfile:
             return None
         from manip.model.dynamics.gravity import GravityModel
 
-        fit, residual = GravityModel.from_params(params).fitted(self.identified.gravity)
+        built_in = GravityModel.from_params(params)
+        fit, residual = built_in.fitted(self.identified.gravity)
         if residual > HOLD_MODEL_FIT_NM:
             raise InputError(
                 f"the profile's identified gravity is no planar chain of {params.name}'s loaded joints "
                 f"(worst residual {residual:.3g} N m): it cannot be the device's hold model"
             )
+        problem = hold_model_problem(fit, built_in)
+        if problem is not None:
+            raise InputError(f"the profile's identified gravity is not what a device holds with: {problem}")
         return fit
 
     def describe(self) -> str:
@@ -325,21 +336,49 @@ def gains_problem(gains: np.ndarray, built_in_kp: np.ndarray) -> str | None:
     """What is wrong with PID gains (n, 3) [Kp V/rad, Ki V/(rad s), Kd V s/rad] for a device
     whose built-in Kp are ``built_in_kp`` (n,), or None: the device's own rule for GAINS
     (``take_gains`` in firmware/core/device.c), so that what ``manip tune`` finds a device takes —
-    each finite, 0 < Kp <= GAINS_KP_MAX x the built-in, 0 <= Ki <= Kp / GAINS_TI_MIN_S,
-    0 <= Kd <= Kp x GAINS_TD_MAX_S."""
-    kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
-    within = (
-        (kp > 0.0)
-        & (kp <= GAINS_KP_MAX * built_in_kp)
-        & (ki >= 0.0)
-        & (ki <= kp / GAINS_TI_MIN_S)
-        & (kd >= 0.0)
-        & (kd <= kp * GAINS_TD_MAX_S)
-    )  # NaN fails too
+    each finite, GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, 0 <= Ki <= Kp /
+    GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S. Judged as the device judges, in single
+    precision: the values as the wire carries them (float32), the bounds computed in float32
+    (docs/protocol.md, GAINS)."""
+    f = np.float32
+    g = np.asarray(gains, dtype=np.float64).astype(f)
+    built = np.asarray(built_in_kp, dtype=np.float64).astype(f)
+    kp, ki, kd = g[:, 0], g[:, 1], g[:, 2]
+    with np.errstate(invalid="ignore", over="ignore"):
+        within = (
+            (kp >= f(GAINS_KP_MIN) * built)
+            & (kp <= f(GAINS_KP_MAX) * built)
+            & (ki >= f(0.0))
+            & (ki <= kp / f(GAINS_TI_MIN_S))
+            & (kd >= f(0.0))
+            & (kd <= kp * f(GAINS_TD_MAX_S))
+        )  # NaN fails too
     if within.all():
         return None
     j = int(np.flatnonzero(~within)[0])
     return (
-        f"of joint {j + 1} {np.round(gains[j], 4).tolist()}: each finite, 0 < Kp <= {GAINS_KP_MAX:g} x the "
-        f"built-in {built_in_kp[j]:g} V/rad, 0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
+        f"of joint {j + 1} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: each finite, "
+        f"{GAINS_KP_MIN:g} <= Kp / the built-in {built_in_kp[j]:g} V/rad <= {GAINS_KP_MAX:g}, "
+        f"0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
+    )
+
+
+def hold_model_problem(model: GravityModel, built_in: GravityModel) -> str | None:
+    """What is wrong with a hold model for a device whose built-in one is ``built_in``, or None:
+    the device's rule for HOLD_MODEL (``take_hold_model``), in single precision — each
+    coefficient within HOLD_MODEL_CHANGE of its own size plus HOLD_MODEL_FLOOR x the largest."""
+    f = np.float32
+    new = np.concatenate([model.sin, model.cos]).astype(f)
+    old = np.concatenate([built_in.sin, built_in.cos]).astype(f)
+    floor = f(HOLD_MODEL_FLOOR) * np.abs(old).max()
+    allowed = f(HOLD_MODEL_CHANGE) * np.abs(old) + floor
+    with np.errstate(invalid="ignore"):
+        within = np.abs(new - old) <= allowed  # NaN fails too
+    if within.all():
+        return None
+    k = int(np.flatnonzero(~within)[0])
+    return (
+        f"coefficient {k + 1} is {float(new[k]):.4g} N m, the device's own {float(old[k]):.4g}: each must lie within "
+        f"{HOLD_MODEL_CHANGE:g} x its own size + {float(floor):.3g} N m of the built-in one (a weight flipped, "
+        "zeroed or in other units is no arm's)"
     )
