@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _util import size
+
 from manip.arm import firmware_device
 
 SHIFT = 3
@@ -57,15 +59,21 @@ def tick() -> None:
     emulator = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     port = emulator.stdout.readline().strip()
     try:
-        for args in (["play", "demo_square"], ["goto", "0.3", "0.4", "-0.3", "--mode", "direct"]):
-            subprocess.run(
-                [sys.executable, "-m", "manip_apps.cli", *args, "--port", port], check=True, capture_output=True
+        # the worst tick completes a SETPOINTS frame: a stream is what loads it (direct mode at
+        # 1 kHz cannot run under -icount: its frames arrive too slowly for the 100 ms watchdog)
+        for args in size([["play", "demo_square"]], [["goto", "0.1", "0.3", "-0.3"]]):
+            done = subprocess.run(
+                [sys.executable, "-m", "manip_apps.cli", *args, "--port", port], capture_output=True, text=True
             )
+            if done.returncode != 0:
+                print(f"  manip {' '.join(args)} under -icount: {(done.stdout + done.stderr).strip()[-200:]}")
         time.sleep(1.5)
     finally:
         emulator.send_signal(signal.SIGTERM)
         emulator.wait(timeout=10)
     lines = [line for line in console.read_text().splitlines() if line.startswith("tick:")]
+    if not lines:
+        raise SystemExit("the firmware's console said nothing of its tick: no measurement")
     worst = max(int(re.search(r"worst (\d+) cycles", line).group(1)) for line in lines)
     means = sorted(int(re.search(r"mean (\d+)", line).group(1)) for line in lines)
     isr = max(int(re.search(r"interrupt worst (\d+)", line).group(1)) for line in lines)

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _util import size
 
 from manip import Robot
 from manip.analysis.identify import IdentifiedModel, base_parameters, excitation, identify_logs
@@ -42,7 +43,7 @@ CABLE = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5)
 
 
 def record(robot: Robot, seed: int, mismatch: Mismatch, path: Path) -> Path:
-    traj, _ = excitation(robot, 20.0, seed=seed)
+    traj, _ = excitation(robot, size(20.0, 6.0), seed=seed)
     with SimArm(robot.params, q0=traj.q[0], mismatch=mismatch) as arm:
         Runner(arm, robot, RunOptions(mode=Mode.DIRECT, log_path=path, tracking_tolerance=1.0)).run(traj)
     return path
@@ -73,7 +74,7 @@ def main() -> None:
         "\nidentification, 20 s excitations on the mismatched simulated arm (targets: friction 5 %, base parameters 10 %)"
     )
     with tempfile.TemporaryDirectory() as folder:
-        for seed in (0, 1, 2):
+        for seed in size((0, 1, 2), (0,)):
             log = record(robot, seed, MISMATCH, Path(folder) / f"seed{seed}.csv")
             start = time.perf_counter()
             est = identify_logs(robot, [log])
@@ -122,7 +123,7 @@ def serial(runs: int = 3) -> None:
                 port = emulator.stdout.readline().strip()
                 log = Path(folder) / f"serial{run}.csv"
                 subprocess.run(
-                    [*cli, "identify", "--excite", "--port", port, "--duration", "10", str(log)],
+                    [*cli, "identify", "--excite", "--port", port, "--duration", str(size(10, 4)), str(log)],
                     check=True,
                     capture_output=True,
                 )
@@ -149,4 +150,4 @@ if __name__ == "__main__":
     if "sim" in parts:
         main()
     if "serial" in parts:
-        serial()
+        serial(size(3, 1))

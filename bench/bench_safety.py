@@ -30,11 +30,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [
     str(ROOT / "tests" / "apps"),
-    str(ROOT / "tests" / "arm"),
-]  # the stop scenarios and the terminal helpers of the tests
+    str(ROOT / "tests"),
+]  # the stop scenarios (tests/arm, a package for its helpers) and the terminal helpers of the tests
 
 import test_app  # noqa: E402
-import test_stops as S  # noqa: E402
+from _util import size  # noqa: E402
+from arm import test_stops as S  # noqa: E402
 
 from manip import Robot  # noqa: E402
 from manip.sim.plant import Mismatch  # noqa: E402
@@ -66,15 +67,15 @@ def holds(robot: Robot) -> None:
         ("plant mass x1.15, its own gravity as HOLD_MODEL (a profile; target < 0.5 mrad)", Mismatch(mass=1.15), True),
         ("plant mass x0.85, its own gravity as HOLD_MODEL (a profile; target < 0.5 mrad)", Mismatch(mass=0.85), True),
     )
-    for label, mismatch, profile in plants:
+    for label, mismatch, profile in size(plants, plants[:1]):
         print(f"  {label}:")
-        for cause in S.HOLD_CAUSES:
+        for cause in size(S.HOLD_CAUSES, S.HOLD_CAUSES[:2]):
             d, alive = S.stop_by(cause, robot, mismatch, S.true_gravity(robot, mismatch) if profile else None)
             if cause != "enable":
                 S.run_until_held(d, host_alive=alive)
             held_at = d.time
-            sag = S.drift_over(d, 2.0, host_alive=alive)
-            drift = S.drift_over(d, 10.0, host_alive=alive)
+            sag = S.drift_over(d, size(2.0, 0.5), host_alive=alive)
+            drift = S.drift_over(d, size(10.0, 0.5), host_alive=alive)
             print(
                 f"    {cause:<20} sag "
                 + " / ".join(f"{v * 1e3:6.3f}" for v in sag)
@@ -225,7 +226,7 @@ def ending(repeat: int = 5) -> None:
 
 
 if __name__ == "__main__":
-    parts = sys.argv[1:] or ["holds", "ending", "load", "load-emulator"]
+    parts = sys.argv[1:] or size(["holds", "ending", "load", "load-emulator"], ["holds"])
     if "holds" in parts:
         holds(Robot.load("manip3"))
     if "ending" in parts:

@@ -52,12 +52,12 @@ def long_movement(robot: Robot, seconds: float, seed: int = 1):
     model = CollisionModel.of(robot)
     ready = np.array(model.world.ready)
     away = np.array([1.9, ready[1], ready[2]])
-    n = max(2, int(seconds / 2.0))
+    n = max(1, int(seconds / 2.0) - 3)  # 2 s a segment, within the acceleration limits
     lo, hi = np.array([1.2, -0.5, -1.0]), np.array([2.6, 0.8, 0.4])
     for attempt in range(50):
         rng = np.random.default_rng(seed + attempt)
-        poses = np.vstack([ready, away, rng.uniform(lo, hi, (n - 1, 3)), away, ready])
-        traj = via_points(poses, seconds / (n + 3), mode="stop")
+        poses = np.vstack([ready, away, rng.uniform(lo, hi, (n, 3)), away, ready])
+        traj = via_points(poses, 2.0, mode="stop")
         if model.check_trajectory(traj) is None:
             return traj
     raise RuntimeError("no random movement kept clear of the world in 50 draws")
