@@ -401,3 +401,23 @@ def test_the_host_brings_a_joint_left_past_its_limit_back_inside(robot, joint):
         with pytest.raises(TrajectoryError, match="position limit exceeded"):
             Runner(arm, robot, RunOptions()).run(rest_to_rest([farther, farther], 0.5))
         assert np.abs(arm.true_q - before).max() < 1e-3  # nothing moved
+
+
+def test_a_plan_that_starts_past_a_limit_where_the_arm_is_and_moves_inward_runs(robot):
+    """Issue 40, 6: after a limit stop left the column 14.5 mrad past +3 rad, `manip reset` and
+    `manip goto 0 0.3 0.3` refused ("position limit exceeded at t = 0.000 s ... by joint
+    column"): goto plans from where the arm is. A plan that starts outside a limit where the arm
+    is and moves inward runs; one that starts there and goes farther out is still refused."""
+    from manip.motion.trajectory import TrajectoryError
+
+    start = np.array([robot.params.upper_limits[0] + 0.0145, 0.6, -0.5])
+    with SimArm(robot.params, q0=start) as arm:
+        here = arm.read_state().q
+        result = Runner(arm, robot, RunOptions()).run(rest_to_rest([here, [0.0, 0.3, 0.3]], 3.0))
+        assert result.completed, result.cause
+        assert abs(arm.true_q[0]) < 0.01
+    with SimArm(robot.params, q0=start) as arm:
+        here = arm.read_state().q
+        farther = here + [0.02, 0.0, 0.0]
+        with pytest.raises(TrajectoryError, match="position limit exceeded"):
+            Runner(arm, robot, RunOptions()).run(rest_to_rest([here, farther], 1.0))

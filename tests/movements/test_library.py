@@ -366,3 +366,18 @@ def test_a_recording_too_long_to_read_back_is_refused_before_anything_is_written
     assert not list(lib.folder.glob("*")) if lib.folder.exists() else True
     short = Movement("short", "manip3", robot.joint_names, taught="recording", path=RecordedPath(100.0, q[:5000]))
     assert lib.load(lib.save(short).stem).path.q.shape == (5000, 3)
+
+
+def test_a_run_the_arm_refused_says_no_cycle_ran_not_nan():
+    """Issue 40, 6: `manip play` of a run the arm refused printed "RMS tracking error: column
+    nan mrad ..."; it now says that no cycle ran (and the command exits non-zero, as for any
+    run that did not complete)."""
+    from manip.movements.playback import PlayResult
+    from manip.run.runner import RunResult
+
+    empty = np.zeros((0, 3))
+    refused = RunResult(
+        False, "the arm refused a command: setpoint due 0.501 s in the past", None, np.zeros(0), empty, empty, empty
+    )
+    text = PlayResult("demo_wave", refused).summary(["column", "shoulder", "elbow"])
+    assert "nan" not in text.lower() and "No cycle ran" in text and "stopped: the arm refused" in text

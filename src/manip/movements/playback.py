@@ -68,8 +68,11 @@ class PlayResult:
         rms = np.sqrt(r.mse) * 1e3
         status = "completed" if r.completed else f"stopped: {r.cause}"
         lines = [f"{self.movement}: {status}"]
-        lines.append("  RMS tracking error: " + ", ".join(f"{n} {v:.2f} mrad" for n, v in zip(joint_names, rms)))
-        lines.append("  MSE [rad^2]: " + ", ".join(f"{n} {v:.3e}" for n, v in zip(joint_names, r.mse)))
+        if len(r.t) == 0 or not np.isfinite(rms).all():  # refused before its first cycle: nothing to measure
+            lines.append("  No cycle ran: no tracking error to report")
+        else:
+            lines.append("  RMS tracking error: " + ", ".join(f"{n} {v:.2f} mrad" for n, v in zip(joint_names, rms)))
+            lines.append("  MSE [rad^2]: " + ", ".join(f"{n} {v:.3e}" for n, v in zip(joint_names, r.mse)))
         if r.log_path:
             lines.append(f"  log: {r.log_path}")
         return "\n".join(lines)

@@ -299,7 +299,10 @@ class Runner:
         cycle; ``control`` takes pause / resume / stop / emergency stop from another thread."""
         opts = self.options
         try:
-            trajectory.check(self.arm.params)
+            # a plan may start past a limit (where a stop left the arm: `manip goto` plans from the
+            # arm's pose) and come back in, never go farther out; its ease-in is checked from the
+            # arm's pose, so a plan starting outside is run only from there
+            trajectory.check(self.arm.params, from_outside=True)
             self.collisions.refuse(trajectory, coming_back=True)  # the ease-in is checked from the arm's pose
         except TrajectoryError as exc:
             raise type(exc)(*_refused(exc, "; nothing was sent: the arm has not moved")) from None
