@@ -359,3 +359,30 @@ def test_the_bang_bang_law_takes_only_full_pivot_acceleration_and_swings_up_too(
     assert taken == {0.0, round(n_g, 9), round(-n_g, 9)}
     run, _ = ex.swingup_run(model, model, bang_bang=True)
     assert run.balanced and run.recovered
+
+
+def test_bad_numbers_are_refused_by_the_plant_models_not_turned_into_nan():
+    """Issue 40, 6: Plant.accel(z, zd, nan) returned NaN, u = inf NaN or -inf, linearise([nan,
+    nan]) NaN matrices; simulate() with a NaN state or duration raised "cannot convert float NaN
+    to integer", rate 0 ZeroDivisionError, duration -1 an empty trace. Each is now an InputError
+    that names what was wrong."""
+    from manip.errors import InputError
+    from manip.plants.simulate import simulate
+
+    def hold_still(t, reading):
+        return 0.0
+
+    plant = Plant.load("rotary_pendulum")
+    z = np.zeros(plant.nz)
+    for u in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(InputError, match="finite"):
+            plant.accel(z, z, u)
+    with pytest.raises(InputError, match="finite"):
+        plant.accel([float("nan")] * plant.nz, z, 0.0)
+    with pytest.raises(InputError, match="finite"):
+        plant.linearise([float("nan")] * plant.nz)
+    for kwargs in ({"duration": float("nan")}, {"duration": -1.0}, {"duration": 1.0, "rate": 0.0}):
+        with pytest.raises(InputError, match="simulate"):
+            simulate(plant, hold_still, z, **kwargs)
+    with pytest.raises(InputError, match="finite"):
+        simulate(plant, hold_still, [float("nan")] * plant.nz, 1.0)

@@ -143,8 +143,10 @@ class Plant:
 
     def accel(self, z, zd, u: float, external=None) -> np.ndarray:
         """``z''`` (nz,) under the input ``u``, the joints' friction (Karnopp stiction) and
-        ``external`` generalized forces (nz,) [N, N m]."""
-        z, zd = np.asarray(z, dtype=float), np.asarray(zd, dtype=float)
+        ``external`` generalized forces (nz,) [N, N m]. Refuses a state or input that is not
+        finite (an :class:`InputError` naming it) instead of returning NaN."""
+        z, zd = check_state(z, self.nz), check_state(zd, self.nz)
+        u = check_input(u)
         q, v = (z, zd) if self._identity else (self.S @ z, self.S @ zd)
         inp = self.params.input
         tau = np.zeros(self.nq)
@@ -187,7 +189,8 @@ class Plant:
         From Pinocchio's analytic derivatives: ``computeABADerivatives`` for a plain chain,
         ``computeRNEADerivatives`` through ``S`` for a rolling one.
         """
-        z0 = self.upright_pose() if z0 is None else np.asarray(z0, dtype=float)
+        z0 = self.upright_pose() if z0 is None else check_state(z0, self.nz)
+        u0 = check_input(u0)
         nz, inp = self.nz, self.params.input
         q0, v0 = self.q_of(z0), np.zeros(self.nq)
         # joint-space damping of the viscous friction and back-EMF: tau = -D v
@@ -278,7 +281,16 @@ def _load_cached(path: str, _stamp: int | None) -> Plant:
 
 
 def check_state(z: Sequence[float], nz: int) -> np.ndarray:
+    """``z`` as an array of ``nz`` finite numbers, or an :class:`InputError` saying what it got."""
     arr = np.asarray(z, dtype=float)
     if arr.shape != (nz,) or not np.isfinite(arr).all():
         raise InputError(f"expected {nz} finite numbers, got {arr!r}")
     return arr
+
+
+def check_input(u) -> float:
+    """The plant's input ``u`` as a finite number, or an :class:`InputError`."""
+    value = float(u)
+    if not math.isfinite(value):
+        raise InputError(f"the plant's input must be a finite number, got {u!r}")
+    return value

@@ -16,7 +16,8 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from manip.plants.model import Plant
+from manip.errors import InputError
+from manip.plants.model import Plant, check_state
 from manip.plants.params import SensorParams
 
 Controller = Callable[[float, Mapping[str, float]], float]
@@ -98,6 +99,9 @@ def simulate(
     """
     params = plant.params
     rate = params.rate if rate is None else rate
+    for name, value in (("duration", duration), ("rate", rate), ("step", step)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"simulate: {name} must be a finite number > 0, got {value!r}")
     period = 1.0 / rate
     substeps = max(1, math.ceil(period / step - 1e-9))
     h = period / substeps
@@ -108,8 +112,8 @@ def simulate(
     limits = [(k, params.joint(n).limits) for k, n in enumerate(plant.coordinates)]
     inp = params.input
 
-    z = np.asarray(z0, dtype=float).copy()
-    zd = np.zeros(plant.nz) if zd0 is None else np.asarray(zd0, dtype=float).copy()
+    z = check_state(z0, plant.nz).copy()
+    zd = np.zeros(plant.nz) if zd0 is None else check_state(zd0, plant.nz).copy()
     n_samples = int(round(duration * rate))
     rows_t, rows_z, rows_zd, rows_u, rows_y, rows_m = [], [], [], [], [], []
     pending = sorted(pushes, key=lambda p: p.time)
