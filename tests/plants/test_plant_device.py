@@ -205,3 +205,24 @@ def test_the_3d_preview_animates_a_run_to_its_last_pose():
         path = next(p for p in shown if p.endswith(f"/visuals/{obj.name}"))
         assert np.allclose(shown[path], placed, atol=1e-9), obj.name
     assert shown[next(p for p in shown if p.endswith("pendulum_0"))][2, 3] > 0.4  # the rod's ball up: balanced
+
+
+def test_a_lockstep_device_whose_host_is_gone_cuts_its_drive():
+    """Issue 40, 6: an experiment killed mid-run in lockstep left the plant's drive enabled at
+    9179 of 30000, indefinitely (its clock advances only with frames). The emulator's loop now
+    checks the wall clock: 2 s without a frame in direct mode cuts the drive (WATCHDOG)."""
+    from manip.plants.device import LOCKSTEP_HOST_GONE_S, PlantDevice
+    from manip.plants.model import Plant
+
+    now = [100.0]
+    device = PlantDevice(Plant.load("rotary_pendulum"), lockstep=True, wall_clock=lambda: now[0])
+    epoch = P.State.unpack(device.handle(P.Message(P.MsgType.HEARTBEAT, 1)).body).epoch
+    assert device.handle(P.Message(P.MsgType.ENABLE, 2, P.pack_enable(P.Mode.DIRECT, epoch))).type == P.MsgType.STATE
+    device.tick()
+    assert device.flags & P.Flag.ENABLED
+    now[0] += LOCKSTEP_HOST_GONE_S * 0.9  # a slow host: still there
+    device.tick()
+    assert device.flags & P.Flag.ENABLED
+    now[0] += LOCKSTEP_HOST_GONE_S  # gone
+    device.tick()
+    assert not device.flags & P.Flag.ENABLED and device.flags & P.Flag.WATCHDOG and "host is gone" in device.cause

@@ -19,6 +19,8 @@ simulations faster than real time); otherwise one per :meth:`tick` of the emulat
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,6 +31,9 @@ from manip.plants.params import PlantJoint
 from manip.plants.simulate import Sensor, _rk4
 
 FULL_SCALE = 30000  #: the VOLTAGES value that stands for the input's whole limit
+#: [s] of wall-clock silence after which a lockstep device takes its host for gone (a lockstep
+#: host may be slow, beside other work, but not this slow)
+LOCKSTEP_HOST_GONE_S = 2.0
 IMU_COUNTS = 1 << 22  #: counts per revolution an IMU's angle travels in
 STILL = 1e-3  #: [rad/s or m/s] a stopping actuated joint slower than this is held
 ErrorCode = P.ErrorCode
@@ -59,9 +64,19 @@ class PlantDevice:
     """The device of one plant (its true plant ``plant``, which may differ from the file)."""
 
     def __init__(
-        self, plant: Plant, z0=None, *, lockstep: bool = False, watchdog: float = WATCHDOG_DIRECT_S, seed: int = 0
+        self,
+        plant: Plant,
+        z0=None,
+        *,
+        lockstep: bool = False,
+        watchdog: float = WATCHDOG_DIRECT_S,
+        seed: int = 0,
+        wall_clock: Callable[[], float] = time.monotonic,
     ):
+        """``wall_clock`` [s]: what a lockstep device's host-gone check reads (tests give a fake)."""
         self.plant = plant
+        self.wall_clock = wall_clock
+        self.last_frame_wall = wall_clock()
         p = plant.params
         self.rate = p.rate
         self.dt = 1.0 / p.rate
@@ -99,6 +114,7 @@ class PlantDevice:
 
     def frame_received(self) -> None:
         self.last_frame = self.time
+        self.last_frame_wall = self.wall_clock()
 
     def handle(self, message: P.Message) -> P.Message:
         self.frame_received()
@@ -239,9 +255,15 @@ class PlantDevice:
     # ------------------------------------------------------------------ the period
 
     def tick(self) -> None:
-        """One period of the emulator's loop (nothing in lockstep: frames advance the device)."""
+        """One period of the emulator's loop. In lockstep frames advance the device, so its own
+        clock never sees a host that is gone: there the emulator's loop checks the wall clock,
+        and LOCKSTEP_HOST_GONE_S of silence in direct mode cuts the drive (a killed experiment
+        left a pendulum's drive on at two thirds of full scale, indefinitely)."""
         if not self.lockstep:
             self._advance()
+        elif self.mode_direct and self.wall_clock() - self.last_frame_wall > LOCKSTEP_HOST_GONE_S:
+            silent = self.wall_clock() - self.last_frame_wall
+            self._cut(f"lockstep: no frame for {silent:.1f} s of wall time: the host is gone", Flag.WATCHDOG)
 
     def _advance(self) -> None:
         p = self.plant.params
