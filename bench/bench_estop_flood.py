@@ -112,7 +112,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--qemu", action="store_true", help="the firmware under QEMU too")
     args, _ = parser.parse_known_args()  # run_all.py passes its own arguments on
-    devices = {"python emulator": [MANIP, "emulator"], "firmware host build": [MANIP, "emulator", "--firmware", "host"]}
+    devices = {"manip emulator": [MANIP, "emulator"], "firmware host build": [MANIP, "emulator", "--firmware", "host"]}
     if args.qemu:
         devices["firmware under QEMU"] = [MANIP, "emulator", "--firmware"]
     ms = lambda t: "never (5 s)" if t is None else f"{t * 1e3:.1f} ms"  # noqa: E731
