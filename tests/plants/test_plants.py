@@ -386,3 +386,17 @@ def test_bad_numbers_are_refused_by_the_plant_models_not_turned_into_nan():
             simulate(plant, hold_still, z, **kwargs)
     with pytest.raises(InputError, match="finite"):
         simulate(plant, hold_still, [float("nan")] * plant.nz, 1.0)
+
+
+def test_a_rail_ends_the_cart_stops_at_its_end_stop():
+    """Issue 40, 6: run on past its limits (stop_outside_limits=False), the cart under full
+    force reached 136 m at 54.8 m/s: a rail ends. Its prismatic joint now stops dead at the end."""
+    from manip.plants.simulate import simulate
+
+    plant = Plant.load("cart_pendulum")
+    cart = next(k for k, name in enumerate(plant.coordinates) if plant.params.joint(name).type == "prismatic")
+    low, high = plant.params.joint(plant.coordinates[cart]).limits
+    limit = plant.params.input.limit
+    trace = simulate(plant, lambda t, reading: limit, np.zeros(plant.nz), 3.0, stop_outside_limits=False)
+    assert trace.z[:, cart].max() <= high + 1e-12 and trace.z[:, cart].min() >= low - 1e-12
+    assert abs(trace.z[-1, cart] - high) < 1e-9 and abs(trace.zd[-1, cart]) < 1e-9  # pressed against its end

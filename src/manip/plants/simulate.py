@@ -95,7 +95,8 @@ def simulate(
     at ``rate`` [Hz] (default: the document's), integrating by RK4 steps of at most ``step``.
 
     The run stops early when a coordinate leaves its joint's limits (the rail's end, the body on
-    the floor): ``Trace.stopped`` says which.
+    the floor): ``Trace.stopped`` says which. With ``stop_outside_limits=False`` it runs on, and
+    a prismatic joint (a rail) stops dead at its ends, as a cart does on its end stops.
     """
     params = plant.params
     rate = params.rate if rate is None else rate
@@ -110,6 +111,9 @@ def simulate(
     names = [j.name for j in params.joints]
     index = {n: names.index(n) for n in sensors}
     limits = [(k, params.joint(n).limits) for k, n in enumerate(plant.coordinates)]
+    rails = [
+        (k, lim) for k, lim in limits if lim is not None and params.joint(plant.coordinates[k]).type == "prismatic"
+    ]
     inp = params.input
 
     z = check_state(z0, plant.nz).copy()
@@ -152,6 +156,11 @@ def simulate(
                     )
             if stopped:
                 break
+        else:  # the run goes on; a rail still ends: a prismatic joint stops dead at its end
+            for i, lim in rails:
+                if z[i] < lim[0] or z[i] > lim[1]:
+                    z[i] = min(max(z[i], lim[0]), lim[1])
+                    zd[i] = max(zd[i], 0.0) if z[i] <= lim[0] else min(zd[i], 0.0)
     return Trace(
         t=np.array(rows_t),
         z=np.array(rows_z),
