@@ -168,7 +168,8 @@ def test_a_cartesian_jog_towards_the_tablet_stops_within_the_margin(robot):
         # (KEEP_OUT_ROUNDING, 0.1 mm: the hold settles microns past the plan's end on the surface)
         assert 0.267 - 1e-4 <= tool[2] <= 0.2705
         model = CollisionModel.of(robot)
-        assert model.first_hit(arm.read_state().q[None], coming_back=False) is None
+        pair, distance = model.closest(arm.read_state().q)  # the plan ended clear; the arm within that rounding of it
+        assert distance >= pair.allowed - 1e-4, (pair, distance)
         # and towards the stand's side: the forearm stops at the 10 mm margin
         beside = _ik(robot, [0.17, -0.16, 0.24])
     with SimArm(robot.params, q0=beside) as arm:
