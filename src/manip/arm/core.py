@@ -155,9 +155,7 @@ class CoreDevice:
         """The device's reply to one valid frame."""
         body = bytes(message.body)
         self.lib.fw_device_handle(self._handle, int(message.type), message.seq & 0xFFFF, body, len(body), self._reply)
-        raw = self._reply.raw
-        length = int.from_bytes(raw[3:5], "little")
-        return P.Message(P.MsgType(raw[0]), int.from_bytes(raw[1:3], "little"), raw[5 : 5 + length])
+        return self._reply_message()
 
     def enable(self, mode: Mode = Mode.STREAMING) -> int:
         """A simulator's own start: drives on in ``mode`` (0, or the refusal's error code)."""
@@ -209,12 +207,16 @@ class CoreDevice:
         """The link's count of dropped frames, which STATE reports."""
         self.lib.fw_device_set_corrupt(self._handle, ctypes.c_uint16(count & 0xFFFF))
 
-    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
-        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
-        self.lib.fw_device_refuse(self._handle, seq & 0xFFFF, int(code), text.encode()[: P.MAX_ERROR_TEXT], self._reply)
+    def _reply_message(self) -> P.Message:
+        """The reply record the core wrote (type u8, seq u16, length u16, body) as a message."""
         raw = self._reply.raw
         length = int.from_bytes(raw[3:5], "little")
         return P.Message(P.MsgType(raw[0]), int.from_bytes(raw[1:3], "little"), raw[5 : 5 + length])
+
+    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
+        self.lib.fw_device_refuse(self._handle, seq & 0xFFFF, int(code), text.encode()[: P.MAX_ERROR_TEXT], self._reply)
+        return self._reply_message()
 
     def stopping_voltage(self, q, dq, ddq) -> np.ndarray:
         """[V] (n,) the device feeds forward to move at dq [rad/s], accelerating at ddq
