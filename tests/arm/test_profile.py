@@ -154,3 +154,62 @@ def test_tune_writes_its_gains_into_the_profile_and_starts_from_them(robot, conf
     profile = choose(robot, None)
     assert profile is not None and profile.gains is not None and "manip tune" in profile.source
     assert os.path.getsize(Path(profile.path)) > 0
+
+
+def _nominal_identified(robot):
+    """An identified model equal to the parameter file's arm (what identification would find on it)."""
+    from manip.model.dynamics.identified import IdentifiedModel
+
+    theta = np.concatenate([robot.model.inertias[i].toDynamicParameters() for i in range(1, robot.nq + 1)])
+    drives = [j.drive for j in robot.params.joints]
+    return IdentifiedModel(
+        robot,
+        theta,
+        [d.rotor_inertia * d.gear_ratio**2 for d in drives],
+        [d.viscous * d.gear_ratio**2 for d in drives],
+        [d.coulomb * d.gear_ratio for d in drives],
+    )
+
+
+@pytest.mark.parametrize(
+    "field, joint, value, says",
+    [
+        ("coulomb", 2, -0.5, "Coulomb friction -0.5 N m is negative"),
+        ("armature", 1, -0.01, "rotor inertia -0.01 kg m^2 is negative"),
+        ("viscous", 0, 1e30, "takes more than the drive's"),
+        ("viscous", 1, -0.247, "viscous friction -0.247 N m s/rad is negative"),  # issue 40, 4's resumed fit
+        ("stiffness", 0, -1.5, "spring -1.5 N m/rad is negative"),
+    ],
+)
+def test_a_profile_no_arm_could_have_is_refused_before_anything_moves(robot, tmp_path, field, joint, value, says):
+    """Issue 40, 3: profiles with a negative Coulomb or viscous friction, a negative rotor
+    inertia or spring, a viscous friction of 1e30 were taken, and goto ran on them until the
+    tracking-error stop. A profile is checked as identification checks its own result."""
+    identified = _nominal_identified(robot)
+    assert identified.physical_problems() == []
+    getattr(identified, {"stiffness": "stiffness"}.get(field, field))[joint] = value
+    path = ArmProfile.new(robot, "a test", identified=identified).save(tmp_path / "profile.yaml").path
+    with pytest.raises(ParameterError, match="no arm is like this") as err:
+        choose(robot, str(path))
+    assert says in str(err.value) and str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo", "dangling link"])
+def test_a_profile_path_that_is_not_a_readable_file_is_an_error(robot, config, kind):
+    """Issue 40, 3: a directory, a FIFO or a dangling link at the profile path gave "no arm
+    profile ... does not exist" and the command ran on the parameter file's model: now an error
+    that says what is there, for the default path as for a given one (a FIFO is never opened)."""
+    import os
+
+    path = default_path(robot.name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to(path.parent / "gone.yaml")
+    says = {"directory": "a directory", "fifo": "not a regular file", "dangling link": "which does not exist"}[kind]
+    for option in (None, str(path)):
+        with pytest.raises(InputError, match=says):
+            choose(robot, option)

@@ -18,6 +18,7 @@ HOLD_MODEL).
 from __future__ import annotations
 
 import datetime as _dt
+import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -232,8 +233,9 @@ class ArmProfile:
         from manip.model.schema import Node, read_yaml
 
         path = Path(path).expanduser()
-        if not path.is_file():
-            raise InputError(f"no arm profile at {path}")
+        problem = _not_a_file(path)
+        if problem:
+            raise InputError(f"no arm profile at {path}: {problem}")
         data, _ = read_yaml(path, "arm profile")
         top = Node(data, "", str(path), {})
         if top.data.get("kind") != "arm_profile":
@@ -244,6 +246,10 @@ class ArmProfile:
         if top.string("robot") != robot.name:
             raise top.error("robot", f"the profile is of {top.string('robot')!r}, this robot is {robot.name!r}")
         identified = IdentifiedModel.from_node(robot, top.child("identified")) if "identified" in top.data else None
+        if identified is not None:
+            wrong = identified.physical_problems()
+            if wrong:
+                raise top.error("identified", f"no arm is like this: {'; '.join(wrong)}")
         gains = None
         if "gains" in top.data:
             node = top.child("gains")
@@ -285,8 +291,25 @@ def choose(robot: Robot, option: str | None) -> ArmProfile | None:
         return None
     if option is None:
         path = default_path(robot.name)
-        return ArmProfile.load(robot, path) if path.is_file() else None
+        # absent: no profile; anything there that is not a readable file is an error, never a
+        # silent fall-back to the parameter file's model
+        return ArmProfile.load(robot, path) if os.path.lexists(path) else None
     return ArmProfile.load(robot, Path(option))
+
+
+def _not_a_file(path: Path) -> str:
+    """Why ``path`` is no readable profile file ('' when it is one)."""
+    if not os.path.lexists(path):
+        return "it does not exist"
+    if path.is_symlink() and not path.exists():
+        return f"a link to {os.readlink(path)}, which does not exist"
+    if path.is_dir():
+        return "a directory, not a file"
+    if not path.is_file():
+        return "not a regular file (a FIFO, a device or a socket)"
+    if not os.access(path, os.R_OK):
+        return "not readable by this user"
+    return ""
 
 
 def hold_model_of(profile: ArmProfile | None, params: RobotParams) -> GravityModel | None:

@@ -8,6 +8,7 @@ torque regressor and theta the identified inertial parameters (the identificatio
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,6 +33,11 @@ def column_names(robot: Robot, springs: tuple[int, ...] = ()) -> list[str]:
     return names
 
 
+#: [N m s/rad, N m, N m/rad] how far below zero an identified friction or spring may lie: the
+#: noise identification leaves within its standard errors (its own check allows two of them)
+IDENTIFIED_NOISE = 0.02
+
+
 class IdentifiedModel:
     """Inverse dynamics from identified parameters: tau = Y theta + I_a ddq + friction + k q + c.
 
@@ -39,6 +45,34 @@ class IdentifiedModel:
     so a feedforward built on it must not add the rotor inertia again. ``stiffness`` and
     ``spring_offset`` (n,): the springs identified (zeros: none).
     """
+
+    def physical_problems(self) -> list[str]:
+        """Why this model can be no arm's (empty: it can be): a number that is not finite, a
+        negative rotor inertia, friction or spring (beyond IDENTIFIED_NOISE: what identification
+        leaves within its standard errors), or a friction or spring that at 1 rad/s or 1 rad
+        would take more torque than its drive gives at the full supply."""
+        params = self.robot.params
+        problems = []
+        for j, joint in enumerate(params.joints):
+            d = joint.drive
+            stall = d.gear_ratio * d.k_phi * params.control.supply_voltage / d.resistance  # [N m]
+            for what, value, unit in (
+                ("rotor inertia", self.armature[j], "kg m^2"),
+                ("viscous friction", self.viscous[j], "N m s/rad"),
+                ("Coulomb friction", self.coulomb[j], "N m"),
+                ("spring", self.stiffness[j], "N m/rad"),
+            ):
+                if not math.isfinite(value):
+                    problems.append(f"{joint.name}: {what} {value!r} is not a number")
+                elif value < (0.0 if what == "rotor inertia" else -IDENTIFIED_NOISE):
+                    problems.append(f"{joint.name}: {what} {value:.4g} {unit} is negative")
+                elif what != "rotor inertia" and value > stall:
+                    problems.append(
+                        f"{joint.name}: {what} {value:.4g} {unit} takes more than the drive's {stall:.3g} N m at the supply"
+                    )
+        if not np.isfinite(self.theta).all():
+            problems.append("the inertial parameters hold a number that is not finite")
+        return problems
 
     def __init__(self, robot: Robot, theta, armature, viscous, coulomb, stiffness=None, spring_offset=None):
         self.robot = robot
