@@ -114,9 +114,19 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
     arm = found["tune"]["arm"]  # the arm the gains were tuned on: what identification found
     assert 1.05 < arm["mass"] < 1.3 and 1.05 < arm["inertia"] < 1.3 and 1.1 < arm["friction"] < 1.5, arm
     assert 1.2 < arm["cable_spring"] < 1.8, arm
-    assert "with the tuned gains:" in out and isinstance(found["validate"]["keep_gains"], bool)
+    # issue 40, 4: the tuned gains are kept per joint, only where they track better on that joint
+    validate = found["validate"]
+    keep = validate["keep_gains"]
+    assert "with the tuned gains:" in out and len(keep) == 3
+    assert all(t < a for t, a, k in zip(validate["tuned"], validate["after"], keep) if k)
+    assert all(t >= a for t, a, k in zip(validate["tuned"], validate["after"], keep) if not k)
     profile = choose(robot, None)
     assert profile is not None and profile.identified is not None and profile.device["counts_per_rev"] == [63488] * 3
+    file_gains = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in robot.params.joints])
+    kept = profile.gains if profile.gains is not None else file_gains
+    for j, k in enumerate(keep):
+        expected = np.array(found["tune"]["gains"])[j] if k else file_gains[j]
+        assert np.allclose(kept[j], expected), (j, k, kept[j], expected)
 
     assert cli.main(["play", "demo_square", "--fast", *MISMATCH]) == 0
     out = capsys.readouterr().out

@@ -32,6 +32,8 @@ from manip.model.params import RobotParams
 
 #: the smallest setpoint buffer a device may report: a second of look-ahead at 20 ms spacing
 MIN_BUFFER_CAPACITY = 50
+#: [s] how long a host asks again for GAINS that the device refuses until its hold has settled
+GAINS_SETTLE_WAIT_S = 3.0
 
 
 class ProtocolArm(Arm):
@@ -232,7 +234,18 @@ class ProtocolArm(Arm):
         return state
 
     def set_gains(self, gains) -> ArmState:
-        state = self._state(self._request(P.MsgType.GAINS, P.pack_gains(*gains_fields(gains))))
+        """GAINS; a device that refuses them until its hold has settled (the change would step
+        a holding voltage) is asked again for up to GAINS_SETTLE_WAIT_S of its clock."""
+        body = P.pack_gains(*gains_fields(gains))
+        deadline = self.clock.now() + GAINS_SETTLE_WAIT_S
+        while True:
+            try:
+                state = self._state(self._request(P.MsgType.GAINS, body))
+                break
+            except ArmRefused as exc:
+                if "settled" not in str(exc) or self.clock.now() >= deadline:
+                    raise
+                self.clock.sleep_until(self.clock.now() + 0.05)
         self.gains = gains
         return state
 

@@ -405,16 +405,25 @@ class Bringup:
             lines.append(
                 "the parameter file's model tracks this arm better than the identified one: the profile keeps it"
             )
-        keep_gains = False
+        keep_gains = [False] * robot.nq
         if tuned is not None:
+            # per joint, only where they track better on that joint (a better sum once kept gains
+            # that doubled the column's error)
             with_gains = rms["identified, tuned gains"]
-            keep_gains = bool(better and with_gains.sum() < after.sum())
+            keep_gains = [bool(better and g < a) for a, g in zip(after, with_gains)]
+            kept = [n for n, k in zip(robot.joint_names, keep_gains) if k]
             lines.append(
                 "with the tuned gains: "
                 + ", ".join(f"{n} {a:.2f} -> {g:.2f}" for n, a, g in zip(robot.joint_names, after, with_gains))
-                + (" mrad: the profile keeps them" if keep_gains else " mrad: no better, the profile keeps the file's")
+                + (
+                    f" mrad: the profile keeps them for {', '.join(kept)}, the file's elsewhere"
+                    if kept
+                    else " mrad: no better on any joint, the profile keeps the file's"
+                )
             )
         data = {"before": before.tolist(), "after": after.tolist(), "better": better, "keep_gains": keep_gains}
+        if tuned is not None:
+            data["tuned"] = rms["identified, tuned gains"].tolist()
         return Outcome("validate", True, lines, data)
 
     # ------------------------------------------------------------------ 6. profile
@@ -424,7 +433,12 @@ class Bringup:
 
         validated = self._needs("validate")
         identified = self._identified() if validated["better"] else None
-        gains = np.array(self.found["tune"]["gains"]) if validated.get("keep_gains") else None
+        keep = validated.get("keep_gains") or []
+        keep = [bool(keep)] * self.robot.nq if isinstance(keep, bool) else [bool(k) for k in keep]  # older state files
+        gains = None
+        if any(keep):
+            file_gains = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in self.robot.params.joints])
+            gains = np.where(np.array(keep)[:, None], np.array(self.found["tune"]["gains"]), file_gains)
         profile = ArmProfile.new(
             self.robot, "manip bringup", identified=identified, gains=gains, hello=hello_of(self.arm)
         )
