@@ -16,6 +16,7 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.protocol import Mode, MsgType
+from manip.arm.protocol_arm import setpoint_of
 from manip.arm.simulated import SimulatedDevice
 from manip.model.drive import HoldingVoltage
 
@@ -94,15 +95,7 @@ class FramedDevice(SimulatedDevice):
         """In frames of 14, as a serial host sends them; the first refusal, or None."""
         kind = MsgType.REPLAN if replace else MsgType.SETPOINTS
         for k in range(0, len(setpoints), 14):
-            rows = [
-                P.Setpoint(
-                    int(round(sp.t * 1e6)) & 0xFFFFFFFF,
-                    tuple(int(v) for v in np.round(np.asarray(sp.q) * self.scale)),
-                    tuple(int(v) for v in np.round(np.asarray(sp.dq) * self.scale)),
-                    tuple(int(v) for v in np.round(np.clip(sp.u_ff, -32.767, 32.767) * 1000)),
-                )
-                for sp in setpoints[k : k + 14]
-            ]
+            rows = [setpoint_of(sp.t, sp.q, sp.dq, sp.u_ff, self.scale) for sp in setpoints[k : k + 14]]
             refusal = self.send(kind, P.pack_setpoints(rows))
             if refusal:
                 return refusal

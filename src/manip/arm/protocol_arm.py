@@ -215,15 +215,7 @@ class ProtocolArm(Arm):
     def _send_frame(self, times, q, dq, u_ff, replace: bool) -> ArmState:
         if not all(np.isfinite(a).all() for a in (times, q, dq, u_ff)):
             raise InputError("setpoints must be finite numbers: a NaN or an infinity reached the host's last check")
-        setpoints = [
-            P.Setpoint(
-                int(round(t * 1e6)) & 0xFFFFFFFF,
-                tuple(int(v) for v in np.round(a * self._scale)),
-                tuple(int(v) for v in np.round(b * self._scale)),
-                tuple(int(v) for v in np.round(np.clip(c, -32.767, 32.767) * 1000)),
-            )
-            for t, a, b, c in zip(times, q, dq, u_ff)
-        ]
+        setpoints = [setpoint_of(t, a, b, c, self._scale) for t, a, b, c in zip(times, q, dq, u_ff)]
         kind = P.MsgType.REPLAN if replace else P.MsgType.SETPOINTS
         return self._state(self._request(kind, P.pack_setpoints(setpoints)))
 
@@ -257,6 +249,18 @@ class ProtocolArm(Arm):
 
     def reset(self) -> ArmState:
         return self._state(self._request(P.MsgType.RESET, P.pack_reset(self._epoch)))
+
+
+def setpoint_of(t: float, q, dq, u_ff, counts_per_rad) -> P.Setpoint:
+    """A setpoint in SI units — device time [s], q [rad], dq [rad/s], u_ff [V] (n,) — as the wire
+    carries it: microseconds (u32, wrapping), counts and counts/s at ``counts_per_rad`` (n,), mV
+    within the i16 range."""
+    return P.Setpoint(
+        int(round(t * 1e6)) & 0xFFFFFFFF,
+        tuple(int(v) for v in np.round(np.asarray(q, dtype=float) * counts_per_rad)),
+        tuple(int(v) for v in np.round(np.asarray(dq, dtype=float) * counts_per_rad)),
+        tuple(int(v) for v in np.round(np.clip(u_ff, -32.767, 32.767) * 1000)),
+    )
 
 
 def _error_code(code: int) -> P.ErrorCode | None:
