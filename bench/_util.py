@@ -4,8 +4,10 @@ takes seconds, to keep it alive; its figures are no measurement)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import statistics
+import subprocess
 import time
 from collections.abc import Callable
 
@@ -48,3 +50,25 @@ def report(title: str, rows: list[tuple[str, float, str]]) -> None:
     print(f"\n{title}")
     for what, seconds, note in rows:
         print(f"  {what:<52} {fmt(seconds)}  {note}")
+
+
+def start_busy_loops(count: int = 2) -> list[subprocess.Popen]:
+    """``count`` processes spinning a core each (``yes > /dev/null``): a loaded machine."""
+    return [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
+
+
+def end(processes: list[subprocess.Popen]) -> None:
+    """Terminate ``processes`` and wait for each."""
+    for p in processes:
+        p.terminate()
+        p.wait()
+
+
+@contextlib.contextmanager
+def busy_loops(count: int = 2):
+    """:func:`start_busy_loops` for the ``with`` block, ended on leaving it, whatever happens."""
+    processes = start_busy_loops(count)
+    try:
+        yield processes
+    finally:
+        end(processes)

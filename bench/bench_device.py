@@ -22,21 +22,9 @@ import sys
 import time
 
 import numpy as np
-from _util import size
+from _util import busy_loops, size
 
 MANIP = [sys.executable, "-m", "manip_apps.cli"]
-
-
-@contextlib.contextmanager
-def busy_loops(count: int):
-    """``count`` processes spinning a core each (``yes > /dev/null``), ended on leaving."""
-    procs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
-    try:
-        yield
-    finally:
-        for proc in procs:
-            proc.kill()
-            proc.wait()
 
 
 @contextlib.contextmanager

@@ -34,23 +34,13 @@ sys.path[:0] = [
 ]  # the stop scenarios (tests/arm, a package for its helpers) and the terminal helpers of the tests
 
 import test_app  # noqa: E402
-from _util import size  # noqa: E402
+from _util import end, size  # noqa: E402
+from _util import start_busy_loops as busy_loops  # noqa: E402
 from arm import test_stops as S  # noqa: E402
 
 from manip import Robot  # noqa: E402
 from manip.sim.plant import Mismatch  # noqa: E402
 from manip_apps.tui.commands import Execute, Reset  # noqa: E402
-
-
-def busy_loops(count: int = 2) -> list[subprocess.Popen]:
-    return [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
-
-
-def end(processes: list[subprocess.Popen]) -> None:
-    for p in processes:
-        p.terminate()
-        p.wait()
-
 
 # --------------------------------------------------------------------------- 1. holds
 
