@@ -19,14 +19,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from manip.arm import core, firmware_device
+from manip.arm import firmware_device
 from manip.arm import protocol as P
 from manip.arm.protocol import Flag, Mode, MsgType
 from manip.model.drive import HoldingVoltage
 from manip.model.params import load_params
 from manip.motion.trajectory import rest_to_rest
-from manip.sim.motors import SimulatedMotors
-from manip.sim.plant import Mismatch, Plant
+from manip.sim.plant import Mismatch
+
+from .framed import FramedDevice
 
 PARAMS = load_params("manip3")
 N = PARAMS.n_joints
@@ -36,18 +37,14 @@ JOINTS = [j.name for j in PARAMS.joints]
 WEIGHT = HoldingVoltage(PARAMS)  # the device's own gravity model, for the setpoints' feedforward
 
 
-def _device(kind: str, counts):
-    assert kind == "firmware"
-    return core.CoreDevice(counts, epoch=0)
-
-
 class Bench:
-    """One device wired to a simulated arm, spoken to in frames, on a clock of ticks."""
+    """The core on a simulated arm (the tests' framed host, :class:`FramedDevice`), on a clock of
+    ticks, that notes where the arm truly was when the drives were cut."""
 
     def __init__(self, kind: str, mismatch: Mismatch = Mismatch(), q0=START):
-        self.motors = SimulatedMotors(Plant.build(PARAMS, mismatch), q0)
-        self.device = _device(kind, self.motors.counts())
-        self.ticks = 0
+        assert kind == "firmware"
+        self.device = FramedDevice(PARAMS, q0=q0, mismatch=mismatch)
+        self.motors = self.device.motors
         self.seq = 0
         self.volts = np.zeros(N)
         self.q0 = np.array(q0, dtype=float)
@@ -65,9 +62,7 @@ class Bench:
 
     def run(self, seconds: float) -> None:
         for k in range(int(round(seconds * 1000))):
-            self.volts = self.device.tick(self.motors.counts())
-            self.motors.advance(self.volts, 1e-3)
-            self.ticks += 1
+            self.volts = self.device.tick()
             if self.cut_at is None and not self.device.flags & Flag.ENABLED:
                 self.cut_at = np.abs(self.motors.q - self.q0)
             if k % 50 == 0:
