@@ -145,13 +145,14 @@ class Emulator:
         IDLE_WAIT_S and runs the ticks owed in one go: the same ticks, the same plant, without
         a thousand wake-ups a second (an idle emulator cost 17 % of a core woken per tick)."""
         dt = self.device.dt
+        expected = round(IDLE_WAIT_S / dt) + 1  # the most ticks a wake-up owes when the loop keeps up
         start = time.perf_counter()
         k = 0
         while self._running:
             now = time.perf_counter()
             owed = int((now - start) / dt) - k
-            if owed > round(IDLE_WAIT_S / dt) + 1:
-                self.counters.late_ticks += owed - round(IDLE_WAIT_S / dt) - 1  # a stall of the emulator itself
+            if owed > expected:
+                self.counters.late_ticks += owed - expected  # a stall of the emulator itself
             for _ in range(max(owed, 0)):
                 self.device.tick()
             k += max(owed, 0)
