@@ -1,5 +1,5 @@
-/* The device's behaviour, step for step as src/manip/arm/device.py (the reference): the
- * same names where they help the comparison. All in single precision. */
+/* The device's behaviour (docs/protocol.md), for every robot its generated configuration
+ * describes: the arm, and the plants (DIRECT_ONLY, passive joints). All in single precision. */
 #include "device.h"
 
 #include <math.h>
@@ -9,16 +9,22 @@ static const int32_t COUNTS[N_JOINTS] = COUNTS_PER_REV;
 static const float LOWER[N_JOINTS] = LOWER_LIMIT_RAD, UPPER[N_JOINTS] = UPPER_LIMIT_RAD;
 static const float VELOCITY_LIMIT[N_JOINTS] = VELOCITY_LIMIT_RAD_S;
 static const float ACCELERATION_LIMIT[N_JOINTS] = ACCELERATION_LIMIT_RAD_S2;
-static const int GRAVITY_JOINT[GRAVITY_COUNT] = GRAVITY_JOINTS;
-static const float GRAVITY_SIN[GRAVITY_COUNT] = GRAVITY_SIN_NM, GRAVITY_COS[GRAVITY_COUNT] = GRAVITY_COS_NM;
+static const int GRAVITY_JOINT[GRAVITY_ENTRIES] = GRAVITY_JOINTS;
+static const float GRAVITY_SIN[GRAVITY_ENTRIES] = GRAVITY_SIN_NM, GRAVITY_COS[GRAVITY_ENTRIES] = GRAVITY_COS_NM;
+/* what a count measures: a revolution's counts span 2 pi rad, a prismatic joint's a metre */
+static const float COUNTED_SPAN[N_JOINTS] = COUNTED_SPAN_UNITS;
+/* the joints the device drives; the others (a pendulum) it measures and never drives */
+static const bool DRIVEN[N_JOINTS] = DRIVEN_JOINTS;
 static const float VOLTS_PER_NEWTON_METRE[N_JOINTS] = VOLTS_PER_NM;
 static const float GEAR[N_JOINTS] = DRIVE_GEAR, OHM_PER_K[N_JOINTS] = DRIVE_OHM_PER_K;
 static const float EMF[N_JOINTS] = DRIVE_EMF_V_S, ROTOR[N_JOINTS] = DRIVE_ROTOR_KG_M2;
 static const float VISCOUS[N_JOINTS] = DRIVE_VISCOUS, COULOMB[N_JOINTS] = DRIVE_COULOMB_NM;
+#if KEEP_OUT_COUNT > 0 /* the arm's geometry, for its keep-outs */
 static const float ARM_LENGTH[3] = ARM_LENGTHS_M;
-static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
 static const int KEEP_OUT_SHAPE_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_SHAPE;
 static const float KEEP_OUT[KEEP_OUT_ENTRIES][7] = KEEP_OUT_ROW;
+#endif
+static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
 static const char *const JOINT_NAME[N_JOINTS] = JOINT_NAMES;
 static const char *const KEEP_OUT_NAME[KEEP_OUT_ENTRIES] = KEEP_OUT_NAMES; /* the object's */
 static const float KEEP_OUT_GIVE[KEEP_OUT_ENTRIES] = KEEP_OUT_GIVE_M;
@@ -26,7 +32,8 @@ static const char *const POINT_NAME[2] = {"the tool", "the elbow"};
 
 #define TWO_PI 6.28318530717958647692f
 
-static float counts_per_rad(int j) { return (float)COUNTS[j] / TWO_PI; }
+/* counts per rad (per m for a prismatic joint) */
+static float counts_per_rad(int j) { return (float)COUNTS[j] / COUNTED_SPAN[j]; }
 static float sign(float x) { return x > 0.0f ? 1.0f : (x < 0.0f ? -1.0f : 0.0f); }
 static uint32_t now_us(const struct device *d) { return d->ticks * TICK_US; }
 /* b - a in us for device times that wrap at 2^32 us (71 min): the host unwraps, we subtract */
@@ -86,7 +93,7 @@ static const char *compose(struct device *d, const char *const parts[])
 /* G(q) [N m] on the hold model's coefficients (manip.model.dynamics.gravity.GravityModel.torque). */
 static void gravity_torque(const struct device *d, const float q[N_JOINTS], float tau[N_JOINTS])
 {
-    float terms[GRAVITY_COUNT];
+    float terms[GRAVITY_ENTRIES];
     float phi = 0.0f;
     memset(tau, 0, sizeof(float) * N_JOINTS);
     for (int k = 0; k < GRAVITY_COUNT; k++) {
@@ -174,7 +181,7 @@ static void add_fade(struct device *d, float u_ff[N_JOINTS])
 /* Hold pose `hold`: the PID, stiffened by HOLD_STIFFENING (ramped in over HOLD_RAMP_TICKS),
  * on the model's gravity voltage plus the correction learned so far, which integrates the
  * error at HOLD_STIFFENING kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
- * the error's direction, within +-HOLD_CORRECTION_LIMIT_V (as Device._holding). */
+ * the error's direction, within +-HOLD_CORRECTION_LIMIT_V. */
 static void holding_voltage(struct device *d, const struct setpoint *hold, float u[N_JOINTS])
 {
     float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
@@ -217,6 +224,7 @@ static float past_limit(int j, float q)
 
 /* ------------------------------------------------------------------ keep-outs */
 
+#if KEEP_OUT_COUNT > 0
 /* The tool point (p[0]) and the elbow (p[1]) [m] at pose q (parameters.md §3). */
 static void arm_points(const float q[N_JOINTS], float p[2][3])
 {
@@ -273,6 +281,13 @@ static void keep_out_depths(const float q[N_JOINTS], float depth[KEEP_OUT_ENTRIE
     for (int k = 0; k < KEEP_OUT_COUNT; k++)
         depth[k] = depth_inside(k, p[KEEP_OUT_POINT_OF[k]]);
 }
+#else /* a robot with no keep-outs (a plant): nothing is inside one */
+static void keep_out_depths(const float q[N_JOINTS], float depth[KEEP_OUT_ENTRIES])
+{
+    (void)q;
+    depth[0] = 0.0f;
+}
+#endif
 
 /* Drives enabled (or a hold resumed) at pose q: a joint past its limit, by up to
  * LIMIT_OVERTRAVEL_RAD, may stay there and come back inside (check_limits); a point inside
@@ -290,7 +305,7 @@ static void allow_overtravel(struct device *d, const float q[N_JOINTS])
 }
 
 /* A setpoint whose tool point or elbow lies inside a keep-out deeper than `previous` did (NULL:
- * none) by more than KEEP_OUT_ROUNDING_M (as manip.arm.device._inside_keep_out). */
+ * none) by more than KEEP_OUT_ROUNDING_M. */
 static bool inside_keep_out(const struct setpoint *sp, const struct setpoint *previous)
 {
     float depth[KEEP_OUT_ENTRIES], before[KEEP_OUT_ENTRIES];
@@ -378,6 +393,10 @@ enum error_code device_enable(struct device *d, uint8_t mode, uint16_t epoch, co
         *why = "ENABLE quotes another epoch: a stop or DISABLE came since; read STATE and decide again";
         return ERR_STALE;
     }
+    if (DIRECT_ONLY && mode != MODE_DIRECT) {
+        *why = "this robot runs in direct mode only: the host closes the loop";
+        return ERR_BAD_REQUEST;
+    }
     bool device_was_holding = enabled(d) && d->mode == MODE_STREAMING;
     d->mode = mode;
     d->flags &= (uint16_t)~(FLAG_STREAMING | FLAG_FREE_DRIVE | FLAG_UNDERRUN | FLAG_LIMIT | FLAG_SATURATED);
@@ -443,14 +462,16 @@ void device_protective_stop(struct device *d, const char *cause)
     }
     d->flags |= FLAG_STOPPING;
     release_hold(d);
-    if (d->mode != MODE_STREAMING) /* the device's PID was not running: it takes over now */
+    if (d->mode != MODE_STREAMING) { /* the device's PID was not running: it takes over now, moving */
         pid_reset(&d->pid);
+        pid_prime(&d->pid, d->position, d->speed);
+    }
     d->stopping = true;
     d->stop_tick = d->ticks;
     memcpy(d->stop_q0, d->position, sizeof d->stop_q0);
     /* a joint slower than AT_REST is at rest: no deceleration (as the Python device) */
-    for (int j = 0; j < N_JOINTS; j++)
-        d->stop_v0[j] = fabsf(d->speed[j]) < AT_REST_RAD_S ? 0.0f : d->speed[j];
+    for (int j = 0; j < N_JOINTS; j++) /* a passive joint the device cannot decelerate */
+        d->stop_v0[j] = !DRIVEN[j] || fabsf(d->speed[j]) < AT_REST_RAD_S ? 0.0f : d->speed[j];
 }
 
 enum error_code device_reset(struct device *d, uint16_t epoch, const char **why)
@@ -525,7 +546,7 @@ static const char *outside_limits(struct device *d, const struct setpoint *sp, c
     return NULL;
 }
 
-/* A setpoint the device cannot mean to follow (as manip.arm.device._implausible): due beyond
+/* A setpoint the device cannot mean to follow: due beyond
  * the horizon or too far in the past (wrap-safe), a feedforward beyond the supply, or a jump
  * from `previous` (the setpoint before it, or the reference followed now; NULL: none), from
  * the time `since_us` and over `span_us` at least, faster than the velocity limit or a change
@@ -633,6 +654,13 @@ static enum error_code take_voltages(struct device *d, const struct message *m, 
     enum error_code refused = refuse_motion(d, MODE_DIRECT, why);
     if (refused)
         return refused;
+    for (int j = 0; j < N_JOINTS; j++) {
+        if (!DRIVEN[j] && get_i16(m->body + 1 + 2 * j) != 0) {
+            const char *const parts[] = {"joint ", JOINT_NAME[j], " is passive: measured, never driven", NULL};
+            *why = compose_into(d->why_text, sizeof d->why_text, parts);
+            return ERR_BAD_REQUEST;
+        }
+    }
     for (int j = 0; j < N_JOINTS; j++)
         d->voltage_command[j] = (float)get_i16(m->body + 1 + 2 * j) / 1000.0f;
     return ERR_NONE;
@@ -736,13 +764,13 @@ static float get_f32(const uint8_t *p)
 static bool idly_holding(const struct device *d) { return d->mode == MODE_STREAMING && !guarded(d); }
 
 /* Whether the arm is still, so that its hold model or gains may change: drives off, a latched
- * hold, or an idle streaming hold (as Device._still). */
+ * hold, or an idle streaming hold. */
 static bool still(const struct device *d)
 {
     return !enabled(d) || (d->flags & FLAG_STOPPED) != 0 || idly_holding(d);
 }
 
-/* HOLD_MODEL (as Device.set_hold_model): hold and stop with the host's gravity coefficients
+/* HOLD_MODEL: hold and stop with the host's gravity coefficients
  * until power-up, if they are finite and near the built-in ones, and the arm is still (drives
  * off, a latched hold, or streaming idly). A hold in progress keeps its voltage: its
  * correction takes the difference. */
@@ -762,7 +790,7 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
         *why = "HOLD_MODEL for another count of loaded joints than the device's model";
         return ERR_BAD_REQUEST;
     }
-    float largest = 0.0f, sin_k[GRAVITY_COUNT], cos_k[GRAVITY_COUNT];
+    float largest = 0.0f, sin_k[GRAVITY_ENTRIES], cos_k[GRAVITY_ENTRIES];
     for (int k = 0; k < GRAVITY_COUNT; k++) {
         largest = fabsf(GRAVITY_SIN[k]) > largest ? fabsf(GRAVITY_SIN[k]) : largest;
         largest = fabsf(GRAVITY_COS[k]) > largest ? fabsf(GRAVITY_COS[k]) : largest;
@@ -802,7 +830,7 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
     return ERR_NONE;
 }
 
-/* GAINS (as Device.set_gains): the PID loops run with the host's gains until power-up, if
+/* GAINS: the PID loops run with the host's gains until power-up, if
  * each is finite and within the bounds (GAINS_KP_MAX x the built-in Kp, Ki up to Kp /
  * GAINS_TI_MIN_S, Kd up to Kp x GAINS_TD_MAX_S), and the arm is still (as HOLD_MODEL). */
 static enum error_code take_gains(struct device *d, const struct message *m, const char **why)
@@ -904,10 +932,13 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         }
         break;
     case MSG_HOLD_MODEL:
-        refused = take_hold_model(d, m, &why);
-        break;
     case MSG_GAINS:
-        refused = take_gains(d, m, &why);
+        if (DIRECT_ONLY) { /* its stop's loop is its own: no host changes it */
+            refused = ERR_BAD_REQUEST;
+            why = "this robot runs in direct mode only: it takes no HOLD_MODEL or GAINS";
+        } else {
+            refused = m->type == MSG_GAINS ? take_gains(d, m, &why) : take_hold_model(d, m, &why);
+        }
         break;
     case MSG_VOLTAGES:
         refused = take_voltages(d, m, &why);
@@ -943,9 +974,8 @@ static bool guarded(const struct device *d)
     return false;
 }
 
-static void watchdog_trip(struct device *d)
+static void watchdog_trip(struct device *d, const char *cause)
 {
-    static const char cause[] = "watchdog: no valid frame from the host in time";
     if (d->mode == MODE_DIRECT) { /* nobody is closing the loop: drives off at once */
         d->flags |= FLAG_WATCHDOG;
         cut(d, cause);
@@ -1017,7 +1047,7 @@ static void streaming_voltage(struct device *d, float u[N_JOINTS])
 /* A protective stop for the tool point or the elbow inside a keep-out deeper than its
  * allowance, or outside one it would enter before a stop now could end (at the pose `ahead`);
  * enabled inside one, a point may rest there and come out, the allowance shrinking as it does
- * (KEEP_OUT_SLACK_M of give) (as manip.arm.device._check_keep_outs). */
+ * (KEEP_OUT_SLACK_M of give). */
 static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
 {
     float depth[KEEP_OUT_ENTRIES], later[KEEP_OUT_ENTRIES];
@@ -1054,7 +1084,7 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
  * inside that could no longer stop before its limit at its acceleration limit, or one faster
  * than VELOCITY_MARGIN x its limit. The allowance is none, but for a joint enabled past its
  * limit: there it may rest and move back inside, the allowance shrinking with every step in
- * (LIMIT_SLACK_RAD of give), and not move out (as manip.arm.device._check_limits). */
+ * (LIMIT_SLACK_RAD of give), and not move out. */
 static void check_limits(struct device *d)
 {
     float ahead[N_JOINTS]; /* where a stop now would end */
@@ -1070,7 +1100,7 @@ static void check_limits(struct device *d)
     for (int j = 0; j < N_JOINTS; j++) {
         float q = d->position[j], v = d->speed[j];
         float past = past_limit(j, q);
-        ahead[j] = q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]);
+        ahead[j] = DRIVEN[j] ? q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]) : q; /* a passive one: no brake */
         const char *what = NULL;
         if (past > d->overtravel[j])
             what = " reached its limit";
@@ -1100,6 +1130,8 @@ static bool at_rest(const struct device *d)
     if (d->rest_filled < REST_WINDOW)
         return false;
     for (int j = 0; j < N_JOINTS; j++) {
+        if (!DRIVEN[j]) /* a pendulum may swing on under a held drive */
+            continue;
         int32_t low = d->rest[0][j], high = low;
         for (int k = 1; k < REST_WINDOW; k++) {
             int32_t c = d->rest[k][j];
@@ -1166,7 +1198,7 @@ static void control_voltage(struct device *d, float u[N_JOINTS])
         uint32_t silent = d->ticks - d->last_frame_tick;
         uint32_t limit = d->mode == MODE_DIRECT ? d->watchdog_direct_ticks : d->watchdog_streaming_ticks;
         if (silent > limit && guarded(d)) {
-            watchdog_trip(d);
+            watchdog_trip(d, "watchdog: no valid frame from the host in time");
             if (!enabled(d))
                 return;
         } else if (d->mode == MODE_DIRECT) {
@@ -1182,6 +1214,12 @@ static void control_voltage(struct device *d, float u[N_JOINTS])
         stopping_voltage(d, u);
 }
 
+void device_host_gone(struct device *d, const char *cause)
+{
+    if (enabled(d) && !latched(d))
+        watchdog_trip(d, cause);
+}
+
 /* Category 0 for a fault: drives off now, `flags` and FAULT latched (no hold is left to
  * claim: STOPPED goes). */
 static void fault(struct device *d, uint16_t flags, const char *cause)
@@ -1190,7 +1228,7 @@ static void fault(struct device *d, uint16_t flags, const char *cause)
     cut(d, cause);
 }
 
-/* Whether a joint runs away (RUNAWAY_ERROR_RAD, as Device._runs_away), and then the drives
+/* Whether a joint runs away (RUNAWAY_ERROR_RAD), and then the drives
  * are cut (FAULT, RUNAWAY). Either the joint moves away from the reference its loop follows
  * while the voltage u [V] pushes it back harder than its weight (the model's, half again) and
  * friction can explain, for RUNAWAY_TICKS on end, speeding up away from it in the window's
@@ -1202,6 +1240,8 @@ static bool runs_away(struct device *d, const float u[N_JOINTS])
     bool weighed = false;
     int faulted = -1; /* the joint that ran away */
     for (int j = 0; j < N_JOINTS; j++) {
+        if (!DRIVEN[j])
+            continue;
         float q = d->position[j], v = d->speed[j];
         bool away = false;
         if (d->loop_closed) {
@@ -1255,8 +1295,10 @@ void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N
     d->loop_closed = false;
     if (enabled(d))
         control_voltage(d, u);
-    for (int j = 0; j < N_JOINTS; j++)
+    for (int j = 0; j < N_JOINTS; j++) {
         finite = finite && isfinite(u[j]) && isfinite(d->speed[j]);
+        u[j] = DRIVEN[j] ? u[j] : 0.0f;
+    }
     if (!finite) {
         fault(d, 0, "fault: a non-finite value in the control loop");
         memset(u, 0, sizeof u);

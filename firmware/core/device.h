@@ -1,7 +1,8 @@
-/* What the arm's microcontroller does: the device of docs/protocol.md, as
- * src/manip/arm/device.py does it — modes, watchdog, setpoint buffer with linear
- * interpolation, three PID loops with the setpoints' feedforward, joint limits, clamping
- * to the supply, flags, error codes, the stop categories, the epoch.
+/* What a robot's microcontroller does: the device of docs/protocol.md — modes, watchdog,
+ * setpoint buffer with linear interpolation, a PID loop per joint with the setpoints'
+ * feedforward, joint limits, keep-outs, clamping to the supply, flags, error codes, the stop
+ * categories, the epoch. The arm's, and a plant's (DIRECT_ONLY: the host closes the loop;
+ * its passive joints measured, never driven), from the configuration generated for it.
  *
  * The arm has no brakes, so the device holds it whenever it can: a hold is the PID on a
  * fixed pose plus the gravity voltage of that pose. An emergency stop, a direct-mode
@@ -77,7 +78,7 @@ struct device {
     float fading[N_JOINTS];          /* V: a released hold's correction, fading out */
     uint32_t fade_ticks;             /* ticks it has faded (HOLD_RAMP_TICKS: gone) */
     int32_t rest[REST_WINDOW][N_JOINTS]; /* the last readings once decelerated (rest detection) */
-    float gravity_sin[GRAVITY_COUNT], gravity_cos[GRAVITY_COUNT]; /* N m: the hold model (GRAVITY_*_NM at power-up) */
+    float gravity_sin[GRAVITY_ENTRIES], gravity_cos[GRAVITY_ENTRIES]; /* N m: the hold model (GRAVITY_*_NM at power-up) */
     uint16_t hold_model;                                           /* its id: 0 the built-in one */
     uint16_t gains_id; /* the PID gains' id: 0 the built-in ones, else the last GAINS's */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
@@ -115,6 +116,9 @@ void device_disable(struct device *d);
 void device_emergency_stop(struct device *d, const char *cause);
 void device_protective_stop(struct device *d, const char *cause);
 enum error_code device_reset(struct device *d, uint16_t epoch, const char **why);
+/* The host is gone by a clock other than the device's (a lockstep simulator's, whose device
+ * time stands still without frames): the watchdog's stop, with `cause` (a constant text). */
+void device_host_gone(struct device *d, const char *cause);
 
 /* The feedforward [V] of a joint moving at dq [rad/s], accelerating at ddq [rad/s^2], at q
  * [rad]: the weight on the hold model, the drive's rotor inertia, friction and back-EMF

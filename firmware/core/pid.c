@@ -19,6 +19,13 @@ void pid_reset(struct pid *pid)
     pid->primed = false;
 }
 
+void pid_prime(struct pid *pid, const float measured[N_JOINTS], const float speed[N_JOINTS])
+{
+    memcpy(pid->previous, measured, sizeof pid->previous);
+    memcpy(pid->speed, speed, sizeof pid->speed);
+    pid->primed = true;
+}
+
 void pid_forget_integral(struct pid *pid)
 {
     memset(pid->integral, 0, sizeof pid->integral);

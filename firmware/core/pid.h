@@ -21,6 +21,9 @@ void pid_init(struct pid *pid);
 /* Forget the integral and the speed filter's history (a fresh start). */
 void pid_reset(struct pid *pid);
 
+/* Start the speed filter from a known motion: the loop takes over a moving joint at its
+ * measured position [rad] and speed [rad/s] (no derivative kick from a filter at zero). */
+void pid_prime(struct pid *pid, const float measured[N_JOINTS], const float speed[N_JOINTS]);
 /* Zero the integral only (a new hold pose); the speed filter keeps running. */
 void pid_forget_integral(struct pid *pid);
 

@@ -11,6 +11,7 @@
 #define SUPPLY_V 24.0f
 #define SUPPLY_MV 24000
 #define BUFFER_CAPACITY 256
+#define DIRECT_ONLY 0 /* 1: the host closes the loop (no streaming, gains, hold model) */
 
 /* the device's own constants (manip.arm.constants) */
 #define WATCHDOG_DIRECT_TICKS 100u
@@ -47,6 +48,8 @@
 /* per joint: column, shoulder, elbow */
 #define JOINT_NAMES {"column", "shoulder", "elbow"}
 #define COUNTS_PER_REV {63488, 63488, 63488}
+#define COUNTED_SPAN_UNITS {6.283185307179586f, 6.283185307179586f, 6.283185307179586f} /* what COUNTS_PER_REV spans: 2 pi rad, or 1 m */
+#define DRIVEN_JOINTS {true, true, true}
 #define LOWER_LIMIT_RAD {-3.0f, -2.0f, -2.6f}
 #define UPPER_LIMIT_RAD {3.0f, 2.0f, 2.6f}
 #define VELOCITY_LIMIT_RAD_S {3.0f, 3.0f, 3.0f}
@@ -59,6 +62,7 @@
  * order, w_k = a_k sin(phi_k) + b_k cos(phi_k) with phi_k the sum of their angles up to k,
  * and tau_j = the sum of w_k for k >= j [N m] */
 #define GRAVITY_COUNT 2
+#define GRAVITY_ENTRIES 2 /* the arrays' length (C has no empty ones) */
 #define GRAVITY_JOINTS {1, 2}
 #define GRAVITY_SIN_NM {2.0971055f, 0.33037900000000003f}
 #define GRAVITY_COS_NM {-0.061421500000000004f, 0.184646f}

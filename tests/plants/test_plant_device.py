@@ -1,5 +1,6 @@
-"""A plant behind the serial protocol: its device's rules in-process, then the emulator over a
-real pseudo-terminal with pyserial, swing-up and balance through it in direct mode."""
+"""A plant behind the serial protocol: the firmware's core configured for the plant, in-process
+on the simulated plant, then the emulator over a real pseudo-terminal with pyserial, swing-up
+and balance through it in direct mode."""
 
 from __future__ import annotations
 
@@ -13,14 +14,15 @@ import pytest
 from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused
 from manip.plants import control
-from manip.plants.device import FULL_SCALE, PlantDevice, scaled
+from manip.plants.device_config import FULL_SCALE
 from manip.plants.link import PlantLink, run_through
 from manip.plants.model import Plant
+from manip.plants.simulated import SimulatedPlant, scaled
 
 Flag = P.Flag
 
 
-def ask(device: PlantDevice, kind: P.MsgType, body: bytes = b"") -> P.Message:
+def ask(device: SimulatedPlant, kind: P.MsgType, body: bytes = b"") -> P.Message:
     return device.handle(P.Message(kind, 1, body))
 
 
@@ -34,26 +36,33 @@ def refused(reply: P.Message) -> str:
     return P.unpack_error(reply.body)[1]
 
 
-def enabled(name: str, **options) -> PlantDevice:
-    device = PlantDevice(Plant.load(name), **options)
+def enabled(name: str, **options) -> SimulatedPlant:
+    device = SimulatedPlant(Plant.load(name), **options)
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
     return device
 
 
 def test_the_device_trusts_no_input():
-    device = PlantDevice(Plant.load("cart_pendulum"), lockstep=True)
+    device = SimulatedPlant(Plant.load("cart_pendulum"), lockstep=True)
     hello = P.Hello.unpack(ask(device, P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION])).body)
     assert hello.n_joints == 2 and hello.counts_per_rev == (10000, 2048) and hello.supply_mv == FULL_SCALE
-    assert "not enabled" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100, 0])))
+    assert "enabled in direct mode" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100, 0])))
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     assert "direct mode only" in refused(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.STREAMING, epoch)))
+    assert "direct mode only" in refused(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.FREE_DRIVE, epoch)))
+    assert "direct mode only" in refused(ask(device, P.MsgType.GAINS, b"\x00\x00\x00"))
+    assert "direct mode only" in refused(ask(device, P.MsgType.HOLD_MODEL, b"\x00\x00\x00"))
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
-    assert "passive" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([0, 5])))
-    assert "measures 2" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100])))
-    assert "full scale" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE + 1, 0])))
-    assert "SETPOINTS" in refused(ask(device, P.MsgType.SETPOINTS, b""))
+    assert "pendulum is passive" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([0, 5])))
+    assert "joint count" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100])))
+    assert "streaming" in refused(ask(device, P.MsgType.SETPOINTS, b"\x00\x02"))
     assert device.time == 0.0  # nothing refused moved it
+    # beyond full scale: the input's limit, and the device says it saturates
+    s = state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE + 1000, 0])))
+    s = state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([FULL_SCALE + 1000, 0])))
+    assert s.flags & Flag.SATURATED and s.voltage_mv[0] == FULL_SCALE and device.applied == 17.463
+    assert device.time == 2 * device.dt
 
 
 def test_an_emergency_stop_cuts_the_drive_and_latches():
@@ -88,7 +97,7 @@ def test_a_silent_host_in_direct_mode_cuts_the_drive_by_the_device_clock():
 @pytest.mark.parametrize("mass, friction", [(1.0, 1.0), (1.15, 1.3)])
 def test_a_protective_stop_decelerates_the_cart_and_holds_it_drive_on(mass, friction):
     plant = Plant(scaled(Plant.load("cart_pendulum").params, mass, friction))
-    device = PlantDevice(plant, lockstep=True)
+    device = SimulatedPlant(plant, lockstep=True)
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
     for _ in range(500):
@@ -116,12 +125,13 @@ def test_the_rail_end_is_a_protective_stop_the_cart_comes_back_from():
     for _ in range(1500):
         device.tick()
     assert device.z[0] <= 0.45  # braked before the end: the device looks ahead
+    stopped_at = device.z[0]
     s = state(ask(device, P.MsgType.RESET, P.pack_reset(state(ask(device, P.MsgType.HEARTBEAT)).epoch)))
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, s.epoch)))
     device.lockstep = True
     for _ in range(500):
         state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([-FULL_SCALE // 3, 0])))
-    assert device.z[0] < 0.3  # back towards the middle
+    assert device.z[0] < stopped_at - 0.1  # back towards the middle
 
 
 def emulator(*args: str) -> tuple[subprocess.Popen, str]:
@@ -211,11 +221,11 @@ def test_a_lockstep_device_whose_host_is_gone_cuts_its_drive():
     """Issue 40, 6: an experiment killed mid-run in lockstep left the plant's drive enabled at
     9179 of 30000, indefinitely (its clock advances only with frames). The emulator's loop now
     checks the wall clock: 2 s without a frame in direct mode cuts the drive (WATCHDOG)."""
-    from manip.plants.device import LOCKSTEP_HOST_GONE_S, PlantDevice
     from manip.plants.model import Plant
+    from manip.plants.simulated import LOCKSTEP_HOST_GONE_S
 
     now = [100.0]
-    device = PlantDevice(Plant.load("rotary_pendulum"), lockstep=True, wall_clock=lambda: now[0])
+    device = SimulatedPlant(Plant.load("rotary_pendulum"), lockstep=True, wall_clock=lambda: now[0])
     epoch = P.State.unpack(device.handle(P.Message(P.MsgType.HEARTBEAT, 1)).body).epoch
     assert device.handle(P.Message(P.MsgType.ENABLE, 2, P.pack_enable(P.Mode.DIRECT, epoch))).type == P.MsgType.STATE
     device.tick()

@@ -19,7 +19,7 @@ class PlantPreview:
         import pinocchio as pin
         from pinocchio.visualize import MeshcatVisualizer
 
-        from manip.plants.device import rest_pose
+        from manip.plants.simulated import rest_pose
 
         self.plant = plant
         if vis is None:

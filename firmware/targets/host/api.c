@@ -133,6 +133,12 @@ uint16_t fw_device_capacity(const struct device *d) { return d->capacity; }
 uint16_t fw_device_epoch(const struct device *d) { return d->epoch; }
 uint16_t fw_device_buffered(const struct device *d) { return d->count; }
 
+/* A lockstep simulator's host silent for too long by the wall clock: the watchdog's stop. */
+void fw_device_host_gone(struct device *d)
+{
+    device_host_gone(d, "watchdog: no frame for too long of wall time in lockstep: the host is gone");
+}
+
 /* The link's count of dropped frames, which STATE reports. */
 void fw_device_set_corrupt(struct device *d, uint16_t corrupt) { d->corrupt = corrupt; }
 

@@ -32,14 +32,16 @@ from manip.model.params import RobotParams
 _REPLY_CAPACITY = 5 + P.MAX_FRAME
 
 
-def library(params: RobotParams | None = None, world=None) -> ctypes.CDLL:
+def library(params: RobotParams | None = None, world=None, header: str | None = None) -> ctypes.CDLL:
     """The core configured for ``params`` in ``world`` (its keep-outs; default: the shipped
     world) — None: manip3 as shipped, the checkout's ``firmware/generated/``, built by ``make
     firmware``, which ``make test`` and ``make run`` call. Another configuration's core (another
     parameter file, a user's world) is built once, with the machine's C compiler, into a
     folder of its own (``firmware/build/host-configs/<digest>/``), again whenever the
-    firmware's sources change."""
-    header = None if params is None else firmware_codegen.config_header(params, world)
+    firmware's sources change. ``header``: a configuration's own text instead (a plant's,
+    :mod:`manip.plants.device_config`)."""
+    if header is None and params is not None:
+        header = firmware_codegen.config_header(params, world)
     if header is not None and header == _shipped_header():
         header = None
     return _load(header)
@@ -130,10 +132,11 @@ COMPILER_HINT = (
 
 class CoreDevice:
     """One C device of the robot ``params`` (None: manip3) in ``world`` (default: the shipped
-    one) at power-up: drives off, the epoch at ``epoch``, the encoders reading ``counts`` (n,)."""
+    one), or of the configuration ``header`` (a plant's), at power-up: drives off, the epoch at
+    ``epoch``, the encoders reading ``counts`` (n,)."""
 
-    def __init__(self, counts, epoch: int = 0, params: RobotParams | None = None, world=None):
-        self.lib = lib = library(params, world)
+    def __init__(self, counts, epoch: int = 0, params: RobotParams | None = None, world=None, header=None):
+        self.lib = lib = library(params, world, header)
         self._memory = ctypes.create_string_buffer(lib.fw_device_size())
         self._handle = ctypes.cast(self._memory, ctypes.c_void_p)
         self.n = len(counts)
@@ -202,6 +205,11 @@ class CoreDevice:
     def buffered(self) -> int:
         """Setpoints queued."""
         return int(self.lib.fw_device_buffered(self._handle))
+
+    def host_gone(self) -> None:
+        """The host is silent by another clock than the device's (a lockstep simulator's wall
+        clock): the watchdog's stop, as the device's own watchdog would."""
+        self.lib.fw_device_host_gone(self._handle)
 
     def set_corrupt(self, count: int) -> None:
         """The link's count of dropped frames, which STATE reports."""

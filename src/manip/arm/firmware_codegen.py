@@ -21,6 +21,8 @@ they are in sync.
 from __future__ import annotations
 
 import enum
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -145,31 +147,125 @@ def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
     ]
 
 
+@dataclass(frozen=True)
+class DeviceConfig:
+    """What the device's configuration header says of one robot: its joints as the protocol
+    carries them (measured, in order), how each is counted, driven and bounded, the loop that
+    stops and holds it, its model for that loop, and the lines of its keep-outs.
+
+    Per joint (n,): ``counts`` per revolution (per metre for a prismatic joint, whose
+    ``counted_span`` is 1.0 instead of 2 pi), ``driven`` False for a passive joint, limits [rad
+    or m], speed and acceleration limits, PID gains [V/rad...], and the inverse drive model
+    (eq. 5.13) of the stopping feedforward. ``supply_v``: the drive's full scale in the wire's
+    unit / 1000 (volts for the arm)."""
+
+    name: str
+    source: str  #: the parameter file's name and digest, for the header's first line
+    rate: float
+    supply_v: float
+    joint_names: tuple[str, ...]
+    counts: tuple[int, ...]
+    counted_span: tuple[float, ...]
+    driven: tuple[bool, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    velocity: tuple[float, ...]
+    acceleration: tuple[float, ...]
+    kp: tuple[float, ...]
+    ki: tuple[float, ...]
+    kd: tuple[float, ...]
+    speed_filter_s: float
+    hold_stiffening: float
+    direct_only: bool
+    gravity: GravityModel | None
+    volts_per_nm: tuple[float, ...]
+    gear: tuple[float, ...]
+    ohm_per_k: tuple[float, ...]
+    emf: tuple[float, ...]
+    rotor: tuple[float, ...]
+    viscous: tuple[float, ...]
+    coulomb: tuple[float, ...]
+    keep_out_lines: tuple[str, ...]
+
+
+def arm_config(params: RobotParams, world=None) -> DeviceConfig:
+    """The arm's device configuration: ``params`` in ``world`` (default: the shipped one)."""
+    drives = [j.drive for j in params.joints]
+    n = params.n_joints
+    return DeviceConfig(
+        name=params.name,
+        source=f"{Path(params.source_file).name} (sha256 {params.digest[:16]})",
+        rate=params.control.rate,
+        supply_v=params.control.supply_voltage,
+        joint_names=tuple(j.name for j in params.joints),
+        counts=tuple(j.encoder_resolution for j in params.joints),
+        counted_span=(2 * math.pi,) * n,
+        driven=(True,) * n,
+        lower=tuple(params.lower_limits),
+        upper=tuple(params.upper_limits),
+        velocity=tuple(params.velocity_limits),
+        acceleration=tuple(params.acceleration_limits),
+        kp=tuple(j.pid.kp for j in params.joints),
+        ki=tuple(j.pid.ki for j in params.joints),
+        kd=tuple(j.pid.kd for j in params.joints),
+        speed_filter_s=params.control.derivative_filter_time_constant,
+        hold_stiffening=K.HOLD_STIFFENING,
+        direct_only=False,
+        gravity=GravityModel.from_params(params),
+        volts_per_nm=tuple(d.resistance / (d.k_phi * d.gear_ratio) for d in drives),
+        gear=tuple(d.gear_ratio for d in drives),
+        ohm_per_k=tuple(d.resistance / d.k_phi for d in drives),
+        emf=tuple(d.c_phi for d in drives),
+        rotor=tuple(d.rotor_inertia for d in drives),
+        viscous=tuple(d.viscous for d in drives),
+        coulomb=tuple(d.coulomb for d in drives),
+        keep_out_lines=tuple(_keep_out_lines(params, world)),
+    )
+
+
 def config_header(params: RobotParams, world=None) -> str:
     """The text of ``manip_config.h`` for ``params`` in ``world`` (:class:`manip.model.world.World`;
     default: the one shipped beside the parameter file, what a firmware is flashed with)."""
-    rate = params.control.rate
+    return device_header(arm_config(params, world))
+
+
+def no_keep_outs() -> tuple[str, ...]:
+    """The keep-out lines of a robot that has none (the arrays' one unused entry)."""
+    return (
+        "/* no keep-outs */",
+        f"#define KEEP_OUT_SLACK_M {_float(K.KEEP_OUT_SLACK)}",
+        f"#define KEEP_OUT_ROUNDING_M {_float(K.KEEP_OUT_ROUNDING)}",
+        "#define KEEP_OUT_COUNT 0",
+        "#define KEEP_OUT_ENTRIES 1 /* the arrays' length (C has no empty ones) */",
+        "#define KEEP_OUT_POINT {0}",
+        '#define KEEP_OUT_NAMES {""}',
+        "#define KEEP_OUT_GIVE_M {0.0f}",
+    )
+
+
+def device_header(c: DeviceConfig) -> str:
+    """The text of ``manip_config.h`` for the device configuration ``c``."""
+    rate = c.rate
     tick_us = 1_000_000 / rate
     if tick_us != int(tick_us):
         raise ValueError(f"the firmware ticks in whole microseconds: {rate:g} Hz does not divide 1 s")
-    gravity = GravityModel.from_params(params)
-    drives = [j.drive for j in params.joints]
-    n = params.n_joints
+    gravity = c.gravity
+    loaded = gravity.joints if gravity is not None else ()
     lines = [
-        f"/* Generated by manip.arm.firmware_codegen from {Path(params.source_file).name} "
-        f"(sha256 {params.digest[:16]}).",
+        f"/* Generated by manip.arm.firmware_codegen from {c.source}.",
         " * Do not edit: `manip firmware config` writes it again; the tests check it is in sync. */",
         "#ifndef MANIP_CONFIG_H",
         "#define MANIP_CONFIG_H",
         "",
-        f'#define MANIP_ROBOT_NAME "{params.name}"',
-        f"#define N_JOINTS {n}",
+        f'#define MANIP_ROBOT_NAME "{c.name}"',
+        f"#define N_JOINTS {len(c.joint_names)}",
         f"#define CONTROL_RATE_HZ {int(rate)}",
         f"#define TICK_US {int(tick_us)}u",
         f"#define TICK_S {_float(1.0 / rate)}",
-        f"#define SUPPLY_V {_float(params.control.supply_voltage)}",
-        f"#define SUPPLY_MV {int(round(params.control.supply_voltage * 1000))}",
+        f"#define SUPPLY_V {_float(c.supply_v)}",
+        f"#define SUPPLY_MV {int(round(c.supply_v * 1000))}",
         f"#define BUFFER_CAPACITY {K.FIRMWARE_BUFFER_CAPACITY}",
+        f"#define DIRECT_ONLY {int(c.direct_only)} /* 1: the host closes the loop (no streaming, gains, hold model) */",
         "",
         "/* the device's own constants (manip.arm.constants) */",
         f"#define WATCHDOG_DIRECT_TICKS {int(round(K.WATCHDOG_DIRECT_S * rate))}u",
@@ -187,7 +283,7 @@ def config_header(params: RobotParams, world=None) -> str:
         f"#define RUNAWAY_TICKS {int(round(K.RUNAWAY_TIME_S * rate))}u",
         f"#define RUNAWAY_WEIGHT_FACTOR {_float(K.RUNAWAY_WEIGHT_FACTOR)}",
         f"#define RUNAWAY_MARGIN_V {_float(K.RUNAWAY_MARGIN_V)}",
-        f"#define HOLD_STIFFENING {_float(K.HOLD_STIFFENING)}",
+        f"#define HOLD_STIFFENING {_float(c.hold_stiffening)}",
         f"#define HOLD_RAMP_TICKS {int(round(K.HOLD_RAMP_S * rate))}u",
         f"#define HOLD_INTEGRAL_TIME_S {_float(K.HOLD_INTEGRAL_TIME_S)}",
         f"#define HOLD_CORRECTION_LIMIT_V {_float(K.HOLD_CORRECTION_LIMIT_V)}",
@@ -201,37 +297,40 @@ def config_header(params: RobotParams, world=None) -> str:
         f"#define SETPOINT_HORIZON_US {int(round(K.SETPOINT_HORIZON_S * 1e6))}",
         f"#define SETPOINT_LATE_US {int(round(K.SETPOINT_LATE_S * 1e6))}",
         f"#define SETPOINT_FIRST_SPAN_US {int(round(K.SETPOINT_FIRST_SPAN_S * 1e6))}",
-        f"#define SPEED_FILTER_S {_float(params.control.derivative_filter_time_constant)}",
+        f"#define SPEED_FILTER_S {_float(c.speed_filter_s)}",
         "",
-        "/* per joint: " + ", ".join(j.name for j in params.joints) + " */",
-        "#define JOINT_NAMES {" + ", ".join(f'"{j.name}"' for j in params.joints) + "}",
-        "#define COUNTS_PER_REV {" + ", ".join(str(j.encoder_resolution) for j in params.joints) + "}",
-        f"#define LOWER_LIMIT_RAD {_floats(params.lower_limits)}",
-        f"#define UPPER_LIMIT_RAD {_floats(params.upper_limits)}",
-        f"#define VELOCITY_LIMIT_RAD_S {_floats(params.velocity_limits)}",
-        f"#define ACCELERATION_LIMIT_RAD_S2 {_floats(params.acceleration_limits)}",
-        f"#define PID_KP {_floats(j.pid.kp for j in params.joints)} /* V/rad (Table 19) */",
-        f"#define PID_KI {_floats(j.pid.ki for j in params.joints)} /* V/(rad s) */",
-        f"#define PID_KD {_floats(j.pid.kd for j in params.joints)} /* V s/rad */",
+        "/* per joint: " + ", ".join(c.joint_names) + " */",
+        "#define JOINT_NAMES {" + ", ".join(f'"{name}"' for name in c.joint_names) + "}",
+        "#define COUNTS_PER_REV {" + ", ".join(str(k) for k in c.counts) + "}",
+        f"#define COUNTED_SPAN_UNITS {_floats(c.counted_span)} /* what COUNTS_PER_REV spans: 2 pi rad, or 1 m */",
+        "#define DRIVEN_JOINTS {" + ", ".join("true" if d else "false" for d in c.driven) + "}",
+        f"#define LOWER_LIMIT_RAD {_floats(c.lower)}",
+        f"#define UPPER_LIMIT_RAD {_floats(c.upper)}",
+        f"#define VELOCITY_LIMIT_RAD_S {_floats(c.velocity)}",
+        f"#define ACCELERATION_LIMIT_RAD_S2 {_floats(c.acceleration)}",
+        f"#define PID_KP {_floats(c.kp)} /* V/rad (Table 19) */",
+        f"#define PID_KI {_floats(c.ki)} /* V/(rad s) */",
+        f"#define PID_KD {_floats(c.kd)} /* V s/rad */",
         "",
         "/* G(q) as a planar chain (manip.model.dynamics.gravity): for the loaded joints, in chain",
         " * order, w_k = a_k sin(phi_k) + b_k cos(phi_k) with phi_k the sum of their angles up to k,",
         " * and tau_j = the sum of w_k for k >= j [N m] */",
-        f"#define GRAVITY_COUNT {len(gravity.joints)}",
-        "#define GRAVITY_JOINTS {" + ", ".join(str(j) for j in gravity.joints) + "}",
-        f"#define GRAVITY_SIN_NM {_floats(gravity.sin)}",
-        f"#define GRAVITY_COS_NM {_floats(gravity.cos)}",
+        f"#define GRAVITY_COUNT {len(loaded)}",
+        f"#define GRAVITY_ENTRIES {max(len(loaded), 1)} /* the arrays' length (C has no empty ones) */",
+        "#define GRAVITY_JOINTS {" + (", ".join(str(j) for j in loaded) or "0") + "}",
+        f"#define GRAVITY_SIN_NM {_floats(gravity.sin) if loaded else '{0.0f}'}",  # type: ignore[union-attr]
+        f"#define GRAVITY_COS_NM {_floats(gravity.cos) if loaded else '{0.0f}'}",  # type: ignore[union-attr]
         "",
         "/* the inverse drive model (eq. 5.13) for the holding and stopping feedforward */",
-        f"#define VOLTS_PER_NM {_floats(d.resistance / (d.k_phi * d.gear_ratio) for d in drives)}",
-        f"#define DRIVE_GEAR {_floats(d.gear_ratio for d in drives)}",
-        f"#define DRIVE_OHM_PER_K {_floats(d.resistance / d.k_phi for d in drives)}",
-        f"#define DRIVE_EMF_V_S {_floats(d.c_phi for d in drives)}",
-        f"#define DRIVE_ROTOR_KG_M2 {_floats(d.rotor_inertia for d in drives)}",
-        f"#define DRIVE_VISCOUS {_floats(d.viscous for d in drives)}",
-        f"#define DRIVE_COULOMB_NM {_floats(d.coulomb for d in drives)}",
+        f"#define VOLTS_PER_NM {_floats(c.volts_per_nm)}",
+        f"#define DRIVE_GEAR {_floats(c.gear)}",
+        f"#define DRIVE_OHM_PER_K {_floats(c.ohm_per_k)}",
+        f"#define DRIVE_EMF_V_S {_floats(c.emf)}",
+        f"#define DRIVE_ROTOR_KG_M2 {_floats(c.rotor)}",
+        f"#define DRIVE_VISCOUS {_floats(c.viscous)}",
+        f"#define DRIVE_COULOMB_NM {_floats(c.coulomb)}",
         "",
-        *_keep_out_lines(params, world),
+        *c.keep_out_lines,
         "",
         "#endif",
         "",

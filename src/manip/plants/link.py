@@ -20,7 +20,7 @@ import serial
 from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused
 from manip.arm.constants import BAUD_RATE
-from manip.plants.device import FULL_SCALE, counts_per_unit
+from manip.plants.device_config import FULL_SCALE, counts_per_unit
 from manip.plants.model import Plant
 
 

@@ -31,11 +31,13 @@ def run_emulator(args) -> int:
     from manip.plants.params import is_plant
 
     if args.robot and is_plant(args.robot):
-        from manip.plants import device
+        from manip.plants import simulated
 
         if args.firmware is not None or args.console or args.icount is not None:
-            raise InputError("the lab's plants have no firmware: --firmware, --console and --icount are the arm's")
-        code = device.serve(
+            raise InputError(
+                "a plant's emulator runs the firmware's core in-process: --firmware, --console and --icount are the arm's"
+            )
+        code = simulated.serve(
             args.robot,
             port=args.port,
             baudrate=args.baudrate,
