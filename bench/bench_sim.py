@@ -77,6 +77,7 @@ def step_by_step(robot: Robot, plant: Plant) -> None:
     u = np.zeros(3)
     q, dq, ext = np.zeros(3), np.zeros(3), np.zeros(3)
     tick_time = per_call(device.tick, 2000, repeat=7)
+    batched = per_call(lambda: device.run(1000), 5, repeat=7) / 1000
     core_time = per_call(lambda: device.core.tick(device.motors.counts()), 2000, repeat=7)
     step = per_call(lambda: motors.advance(u, 1e-3), 2000, repeat=7)
     peer = per_call(
@@ -91,6 +92,11 @@ def step_by_step(robot: Robot, plant: Plant) -> None:
                 f"{1e-3 / tick_time:.0f}x real time (target <= 20 us; the Python device: 275 us)",
             ),
             ("  of which the core's tick (ctypes) and the counts", core_time, ""),
+            (
+                "the same periods in one compiled loop (device.run: SimArm's catching up, the idle emulator)",
+                batched,
+                f"x{tick_time / batched:.1f} faster than one per call",
+            ),
             ("  the motors' RK4 step (TermsAddress)", step, ""),
             ("  peer: the same step handed the dispatcher", peer, f"ours x{peer / step:.1f} faster"),
         ],

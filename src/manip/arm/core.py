@@ -144,6 +144,10 @@ class CoreDevice:
         self._volts = (ctypes.c_float * self.n)()
         self._counts_view = np.ctypeslib.as_array(self._counts)  # numpy over the same memory
         self._volts_view = np.ctypeslib.as_array(self._volts)
+        #: the device's memory, its tick's counts (int32) and volts (float32), as numpy arrays
+        #: over the same bytes (a compiled loop's: manip.sim.device_kernel)
+        self.memory = np.frombuffer(self._memory, dtype=np.uint8)
+        self.counts_array, self.volts_array = self._counts_view, self._volts_view
         self._reply = ctypes.create_string_buffer(_REPLY_CAPACITY)
         self._tick = lib.fw_device_tick
         lib.fw_device_init(self._handle, ctypes.c_uint16(epoch & 0xFFFF), self._counts)

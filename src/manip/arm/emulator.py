@@ -31,8 +31,9 @@ FRAMES_PER_LOOK = 16
 #: frames received and not yet acted on, at most: past it a flood's frames are lost (counted
 #: as corrupt, as a firmware's receive ring overruns), its emergency stops never
 PENDING_LIMIT = 8192
-#: [s] the longest the emulator sleeps when no frame arrives: it then runs the ticks owed
-IDLE_WAIT_S = 0.01
+#: [s] the longest the emulator sleeps when no frame arrives: it then runs the ticks owed (a
+#: host cannot tell: every frame runs the ticks owed before it is answered)
+IDLE_WAIT_S = 0.05
 
 
 @dataclass
@@ -153,8 +154,7 @@ class Emulator:
             owed = int((now - start) / dt) - k
             if owed > expected:
                 self.counters.late_ticks += owed - expected  # a stall of the emulator itself
-            for _ in range(max(owed, 0)):
-                self.device.tick()
+            self.device.run(max(owed, 0))
             k += max(owed, 0)
             self.service()
             if duration is not None and now - start >= duration:

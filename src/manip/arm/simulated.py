@@ -30,6 +30,7 @@ from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
 from manip.model.world import load_world
+from manip.sim import device_kernel
 from manip.sim.motors import SimulatedMotors
 from manip.sim.plant import Mismatch, Plant
 
@@ -69,6 +70,9 @@ class SimulatedDevice:
         # the device keeps out of the world the arm stands in: the user's, where there is one
         self.core = CoreDevice(self.motors.counts(), epoch, params, load_world(params))
         self.core.configure(watchdog_direct, watchdog_streaming, buffer_capacity, self.rate)
+        self._tick_address = device_kernel.TickAddress(self.core.lib.fw_device_tick)
+        self._device_memory = self.core.memory
+        self._work = np.zeros(params.n_joints)
         self.refused = 0  #: commands refused with an ERROR reply
         self._corrupt = 0
 
@@ -116,6 +120,31 @@ class SimulatedDevice:
         volts = self.core.tick(self.motors.counts())
         self.motors.advance(volts, self.dt)
         return volts
+
+    def run(self, periods: int) -> None:
+        """``periods`` periods as :meth:`tick` runs them, in one compiled loop (about 4 us a
+        period against 35 us from Python): a clock's catching up, an idle emulator's wake-up."""
+        if periods <= 0:
+            return
+        m, core = self.motors, self.core
+        device_kernel.run_periods(
+            self._tick_address,
+            self._device_memory,
+            core.counts_array,
+            core.volts_array,
+            m.counts_per_rad,
+            m.motor_signs,
+            m.terms,
+            m.q,
+            m.dq,
+            self._work,
+            m.external_torque,
+            self.dt,
+            m.substeps,
+            m.plant.theta,
+            m.plant.P,
+            periods,
+        )
 
     def handle(self, message: P.Message) -> P.Message:
         """The device's reply to one valid frame."""
@@ -209,9 +238,7 @@ class SimArm(ProtocolArm):
             self._t0 += skipped
             self.frozen += skipped
             target -= skipped
-        steps = int((target - device.time) * device.rate + 1e-9)
-        for _ in range(max(steps, 0)):
-            device.tick()
+        device.run(int((target - device.time) * device.rate + 1e-9))
 
     def _exchange(self, message: P.Message) -> P.Message:
         self._catch_up()

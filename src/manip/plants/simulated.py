@@ -154,6 +154,11 @@ class SimulatedPlant:
         elif self.wall_clock() - self.last_frame_wall > LOCKSTEP_HOST_GONE_S:
             self.core.host_gone()
 
+    def run(self, periods: int) -> None:
+        """``periods`` of :meth:`tick` (the emulator's loop catching up with the wall clock)."""
+        for _ in range(periods):
+            self.tick()
+
     def _tick_device(self) -> None:
         """The device's period on the sensors' present counts: the input it decides."""
         volts = self.core.tick(self._counts())

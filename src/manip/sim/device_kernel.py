@@ -64,7 +64,9 @@ class TickAddress(WrapperAddressProtocol):
     cache=True,
     nogil=True,
 )
-def run_periods(tick, device, counts, volts, counts_per_rad, motor_signs, terms, q, dq, u, tau_ext, dt, substeps, theta, P, periods):
+def run_periods(
+    tick, device, counts, volts, counts_per_rad, motor_signs, terms, q, dq, u, tau_ext, dt, substeps, theta, P, periods
+):
     """``periods`` control periods of ``dt`` [s]: the encoders' counts of q (rounded, as
     :meth:`SimulatedMotors.counts`), the device's tick on them, its voltages (wired with
     ``motor_signs``) held on the plant over ``substeps`` RK4 steps. ``device`` is the core's

@@ -25,7 +25,7 @@ class SimulatedMotors:
 
     def __init__(self, plant: Plant, q0, substeps: int = 2):
         self.plant = plant
-        self._terms = plant_kernels.TermsAddress(plant.terms)
+        self.terms = plant_kernels.TermsAddress(plant.terms)
         self.q = plant_kernels.as_array(np.array(q0, dtype=float))
         self.dq = np.zeros_like(self.q)
         self.substeps = substeps
@@ -33,16 +33,17 @@ class SimulatedMotors:
         n = len(self.q)
         if plant.mismatch.encoder_scale and len(plant.mismatch.encoder_scale) != n:
             raise InputError(f"encoder scales for {len(plant.mismatch.encoder_scale)} joints; the arm has {n}")
-        self._motor_signs = plant.mismatch.motor_signs(n)  #: the wiring (Mismatch's faults)
-        self._counts_per_rad = plant.mismatch.count_scales(n) / plant.resolution
+        #: the wiring (Mismatch's faults): each drive's sign, each encoder's counts per rad
+        self.motor_signs = plant_kernels.as_array(plant.mismatch.motor_signs(n))
+        self.counts_per_rad = plant_kernels.as_array(plant.mismatch.count_scales(n) / plant.resolution)
         self.advance(np.zeros_like(self.q), 0.0)  # load the compiled kernels before any clock runs
 
     def advance(self, volts: np.ndarray, dt: float) -> None:
         """Hold ``volts`` [V] (n,) on the drives for ``dt`` [s]."""
         p = self.plant
-        u = plant_kernels.as_array(volts * self._motor_signs)
-        plant_kernels.advance(self._terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
+        u = plant_kernels.as_array(volts * self.motor_signs)
+        plant_kernels.advance(self.terms, self.q, self.dq, u, self.external_torque, dt, self.substeps, p.theta, p.P)
 
     def counts(self) -> np.ndarray:
         """What the encoders read (n,) int64: the position in whole counts."""
-        return np.round(self.q * self._counts_per_rad).astype(np.int64)
+        return np.round(self.q * self.counts_per_rad).astype(np.int64)
