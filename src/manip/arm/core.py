@@ -146,7 +146,7 @@ class CoreDevice:
         self._volts_view = np.ctypeslib.as_array(self._volts)
         #: the device's memory, its tick's counts (int32) and volts (float32), as numpy arrays
         #: over the same bytes (a compiled loop's: manip.sim.device_kernel)
-        self.memory = np.frombuffer(self._memory, dtype=np.uint8)
+        self.memory = np.frombuffer(memoryview(self._memory).cast("B"), dtype=np.uint8)
         self.counts_array, self.volts_array = self._counts_view, self._volts_view
         self._reply = ctypes.create_string_buffer(_REPLY_CAPACITY)
         self._tick = lib.fw_device_tick

@@ -31,7 +31,7 @@ class TickAddress(WrapperAddressProtocol):
 
     _numba_type_ = DEVICE_TICK
 
-    def __init__(self, function: ctypes._CFuncPtr):
+    def __init__(self, function: ctypes._NamedFuncPointer):
         self.function = function  # keeps the library's function alive
         self._address = int(ctypes.cast(function, ctypes.c_void_p).value or 0)
 
