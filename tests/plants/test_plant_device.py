@@ -236,3 +236,49 @@ def test_a_lockstep_device_whose_host_is_gone_cuts_its_drive():
     now[0] += LOCKSTEP_HOST_GONE_S  # gone
     device.tick()
     assert not device.flags & P.Flag.ENABLED and device.flags & P.Flag.WATCHDOG and "host is gone" in device.cause
+
+
+def test_a_lockstep_plant_runs_on_in_real_time_once_its_drive_is_cut():
+    """Issue 40, 6: an emergency-stopped lockstep plant stayed frozen where the stop found it
+    (upright, and the next swing-up reported "upright after 0.00 s"): lockstep holds only
+    while the host drives it; a cut drive lets the plant move on the emulator's ticks."""
+    plant = Plant.load("rotary_pendulum")
+    device = SimulatedPlant(plant, z0=[0.0, math.pi - 0.05], lockstep=True)
+    epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
+    state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
+    for _ in range(5):
+        device.tick()  # the emulator's loop: while the host drives, frames advance it, not ticks
+    assert device.time == 0.0
+    state(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([0, 0])))
+    assert device.time == device.dt
+    state(ask(device, P.MsgType.ESTOP))
+    tilt = device.z[1]
+    for _ in range(100):
+        device.tick()
+    assert device.time == pytest.approx(101 * device.dt)
+    assert abs(device.z[1] - tilt) > 0.05  # falling, as a real pendulum does
+
+
+@pytest.mark.slow
+def test_manip_reset_clears_a_plants_latched_stop():
+    """Issue 40, 6: a plant's latched stop had no command-line way back."""
+    proc, path = emulator("--robot", "rotary_pendulum", "--lockstep")
+    try:
+        model = Plant.load("rotary_pendulum")
+        with PlantLink(model, path) as link:
+            link.enable()
+            link.drive(50.0)
+        command = [sys.executable, "-m", "manip_apps.cli", "reset", "--robot", "rotary_pendulum", "--port", path]
+        out = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert "ESTOP" in out.stdout and "reset (epoch" in out.stdout and "drive off" in out.stdout
+        with PlantLink(model, path) as link:
+            assert not link.heartbeat().flags & P.LATCHED_FLAGS
+            assert link.enable().flags & Flag.ENABLED
+        out = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert "nothing to reset" not in out.stdout  # the link's leaving stopped it again
+        no_port = subprocess.run(command[:-2], capture_output=True, text=True, timeout=120)
+        assert no_port.returncode != 0 and "--port" in no_port.stderr
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)

@@ -129,14 +129,21 @@ class PlantLink:
         return {j.name: c / k for j, c, k in zip(self.joints, s.position, self.per_unit)}
 
     def close(self) -> None:
+        """Leave the plant stopped: an emergency stop (its drive cut), then the port closed."""
         if self._port is None:
             return
         try:
             self._request(P.MsgType.ESTOP)
         except (ArmLinkError, ArmRefused):
             pass
-        self._port.close()
-        self._port = None  # type: ignore[assignment]
+        self.release()
+
+    def release(self) -> None:
+        """Close the port and leave the device as it is (``manip reset``'s way out: a held
+        stop holds on, a cut drive stays off)."""
+        if self._port is not None:
+            self._port.close()
+            self._port = None  # type: ignore[assignment]
 
 
 def run_through(

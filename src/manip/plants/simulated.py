@@ -8,12 +8,13 @@ device's rules are the core's — direct mode only, passive joints never driven,
 the latch, RESET, the protective stop that decelerates and holds the actuated joint, the
 runaway fault — none of them are written here.
 
-``lockstep``: the device advances one period per VOLTAGES frame it takes (a clock of its own:
-tests under load, and runs faster than real time): the plant moves a period under the input
-decided at the last tick, the device ticks on the fresh readings (taking the frame's input),
-and the reply reports them. As on a real device, an input acts from the tick after the
-reading it answers: one period of delay. Otherwise one period per :meth:`tick` of the
-emulator's loop.
+``lockstep``: while the host drives the plant (enabled in direct mode), the device advances
+one period per VOLTAGES frame it takes (a clock of its own: tests under load, and runs faster
+than real time): the plant moves a period under the input decided at the last tick, the
+device ticks on the fresh readings (taking the frame's input), and the reply reports them. As
+on a real device, an input acts from the tick after the reading it answers: one period of
+delay. Otherwise — and always without lockstep — one period per :meth:`tick` of the
+emulator's loop, in real time.
 """
 
 from __future__ import annotations
@@ -144,15 +145,24 @@ class SimulatedPlant:
     # ------------------------------------------------------------------ the period
 
     def tick(self) -> None:
-        """One period of the emulator's loop. In lockstep frames advance the device, so its own
+        """One period of the emulator's loop. In lockstep, while the host drives the plant
+        (enabled in direct mode, no stop), its frames advance the device, so the device's own
         clock never sees a host that is gone: there this loop checks the wall clock, and
-        LOCKSTEP_HOST_GONE_S of silence stops as the watchdog does (in direct mode: the drive
-        cut; a killed experiment left a pendulum's drive on at two thirds of full scale)."""
-        if not self.lockstep:
-            self._tick_device()
-            self._advance_plant()
-        elif self.wall_clock() - self.last_frame_wall > LOCKSTEP_HOST_GONE_S:
-            self.core.host_gone()
+        LOCKSTEP_HOST_GONE_S of silence stops as the watchdog does (the drive cut; a killed
+        experiment left a pendulum's drive on at two thirds of full scale). Otherwise — drives
+        off, a stop braking or holding — the plant runs on in real time, as a real one does
+        (an emergency stop froze a lockstep pendulum upright, and the next swing-up found it
+        "upright after 0.00 s")."""
+        if self.lockstep and self._host_drives():
+            if self.wall_clock() - self.last_frame_wall > LOCKSTEP_HOST_GONE_S:
+                self.core.host_gone()
+            return
+        self._tick_device()
+        self._advance_plant()
+
+    def _host_drives(self) -> bool:
+        flags = self.core.flags
+        return bool(flags & Flag.ENABLED) and not flags & (Flag.STREAMING | Flag.STOPPING | Flag.STOPPED)
 
     def run(self, periods: int) -> None:
         """``periods`` of :meth:`tick` (the emulator's loop catching up with the wall clock)."""

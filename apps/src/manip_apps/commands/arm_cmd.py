@@ -197,7 +197,10 @@ def run_reset(args) -> int:
     from manip.arm import open_arm
     from manip.arm.protocol import Flag
     from manip.model.params import load_params
+    from manip.plants.params import is_plant
 
+    if args.robot and is_plant(args.robot):
+        return _reset_plant(args)
     params = load_params(args.robot)
     with open_arm(params, args.port) as arm:
         state = arm.read_state()
@@ -216,6 +219,43 @@ def run_reset(args) -> int:
         print(f"reset (epoch {state.epoch}): {held}")
         print("\n".join(_state_lines(after, params.joint_names)))
     return 0
+
+
+def _reset_plant(args) -> int:
+    """``manip reset --robot PLANT --port PORT``: the plant's flags, then RESET (waiting for a
+    braking stop to hold): its drive stays off, or a held stop holds on until a run enables
+    direct mode. The link leaves with the drive as RESET left it, not with an emergency stop."""
+    import time
+
+    from manip.arm.protocol import LATCHED_FLAGS, Flag
+    from manip.plants.link import PlantLink
+    from manip.plants.model import Plant
+
+    if not args.port:
+        raise InputError("a plant's stop is its device's: give --port (the emulator's pty or the board's port)")
+    link = PlantLink(Plant.load(args.robot), args.port)
+    try:
+        state = link.heartbeat()
+        print(f"{link.plant.name} on {args.port}: flags {_flag_names(state.flags)}; epoch {state.epoch}")
+        if not state.flags & LATCHED_FLAGS:
+            print("nothing to reset: no stop is latched")
+            return 0
+        deadline = time.monotonic() + 5.0
+        while state.flags & Flag.STOPPING and time.monotonic() < deadline:
+            time.sleep(0.05)
+            state = link.heartbeat()
+        after = link.reset()
+        held = "the actuated joint held, drive on" if after.flags & Flag.ENABLED else "drive off"
+        print(f"reset (epoch {state.epoch}): {held}; flags {_flag_names(after.flags)}")
+    finally:
+        link.release()
+    return 0
+
+
+def _flag_names(flags) -> str:
+    from manip.arm.protocol import Flag
+
+    return " ".join(f.name for f in Flag if f in Flag(flags) and f.name) or "none"
 
 
 def add_parsers(sub) -> None:
