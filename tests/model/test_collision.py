@@ -227,3 +227,33 @@ def test_a_malformed_world_file_is_refused_with_its_file_key_and_line(tmp_path, 
     with pytest.raises(ParameterError, match=message) as caught:
         CollisionModel(params, read_world(bad, params))
     assert str(bad) in str(caught.value)
+
+
+def test_a_world_is_bounded_by_its_objects_not_only_its_bytes(tmp_path):
+    """Issue 40, 6: a legal 1 MiB world of 8,154 spheres stalled the emulator at 0.8 % of real
+    time. A world holds at most MAX_OBJECTS objects (the device checks each in every tick);
+    one more is refused, naming the file and the key."""
+    from manip.model.world import MAX_OBJECTS
+
+    text = WORLD.read_text()
+    params = load_params("manip3")
+
+    def with_balls(count: int) -> Path:
+        balls = "".join(
+            f"""  - name: ball_{i}
+    sphere:
+      center: {{value: [-0.3, {-0.3 + 0.03 * i:.2f}, 0.05], unit: m, source: "test"}}
+      radius: {{value: 0.01, unit: m, source: "test"}}
+"""
+            for i in range(count)
+        )
+        path = tmp_path / f"world_{count}.yaml"
+        path.write_text(text + balls)
+        return path
+
+    shipped = len(read_world(WORLD, params).objects)
+    assert len(read_world(with_balls(MAX_OBJECTS - shipped), params).objects) == MAX_OBJECTS
+    too_many = with_balls(MAX_OBJECTS - shipped + 1)
+    with pytest.raises(ParameterError, match=f"at most {MAX_OBJECTS}") as caught:
+        read_world(too_many, params)
+    assert str(too_many) in str(caught.value) and "objects" in str(caught.value)

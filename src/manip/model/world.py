@@ -36,6 +36,12 @@ from manip.model.schema import Node, ParameterError, read_yaml
 
 WORLD_SCHEMA_VERSION = 1
 SHAPES = ("plane", "box", "cylinder", "sphere")
+#: objects a world may hold. A world is bounded by what it costs, not only by its bytes: the
+#: device checks every object in every 1 ms tick (the tool and the elbow, where they are and
+#: where a stop would end: 4 depths each) and against every setpoint it queues, and the host
+#: checks every plan against every object (a legal 1 MiB world of 8,154 spheres stalled the
+#: emulator at 0.8 % of real time and a --fast play for over 10 minutes)
+MAX_OBJECTS = 16
 
 #: shape codes of the compiled distance kernel (:mod:`manip.model.clearance_kernel`)
 PLANE, BOX, CYLINDER, SPHERE, CAPSULE = 0, 1, 2, 3, 4
@@ -172,7 +178,14 @@ def read_world(path: str | Path, params: RobotParams | None = None) -> World:
                 raise top.error("ready", f"{params.joints[bad.joint].name} = {bad.value} rad is outside its limits")
     objects = []
     seen: set[str] = set()
-    for i, raw in enumerate(top.list("objects")):
+    listed = top.list("objects")
+    if len(listed) > MAX_OBJECTS:
+        raise top.error(
+            "objects",
+            f"{len(listed)} objects; a world holds at most {MAX_OBJECTS} (the device checks each in every tick): "
+            "merge small ones into a box around them",
+        )
+    for i, raw in enumerate(listed):
         node = top.item("objects", i, raw)
         name = node.name("name")
         if name in seen:
