@@ -537,3 +537,80 @@ def test_sigterm_ends_a_command_that_is_still_planning(tmp_path):
     _, err = play.communicate(timeout=60)
     assert play.returncode == 128 + signal.SIGTERM, err
     assert "ended: the process was asked to end (SIGTERM)" in err and "Traceback" not in err
+
+
+def _processes_marked(mark: str) -> list[int]:
+    """Living processes whose environment carries ``mark`` (a command's and its children's)."""
+    found = []
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/environ", "rb") as f:
+                environ = f.read()
+            with open(f"/proc/{entry.name}/stat") as f:
+                state = f.read().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if mark.encode() in environ and state != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", ["importing", "starting its server", "previewing"])
+def test_sigterm_ends_a_preview_at_any_point_of_its_start_and_takes_its_children(moment):
+    """Issue 40, 6: `manip preview --no-browser` sent SIGTERM while it started did not end (the
+    signal's exception came inside an import that trimesh wraps in `except BaseException`),
+    and its meshcat server was left running, orphaned. Now a lost ending signal still ends the
+    command (FORCE_END_AFTER_S), and a command ended by a signal ends its children."""
+    import signal
+    import time
+    import uuid
+
+    from manip.run.signals import FORCE_END_AFTER_S
+
+    mark = f"MANIP_TEST_MARK_{uuid.uuid4().hex}"
+    env = dict(os.environ, **{mark: "1"})
+    # "importing": the signal comes while trimesh imports scipy.spatial inside its `except
+    # BaseException` (as SIGTERM on a loaded machine did, 2.5 s into the start)
+    signal_inside_import = """
+import importlib.abc, os, signal, sys
+class SignalOnImport(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "scipy.spatial":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGTERM)
+        return None
+if sys.argv[1] == "importing":
+    sys.meta_path.insert(0, SignalOnImport())
+from manip_apps.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+    preview = subprocess.Popen(
+        [sys.executable, "-c", signal_inside_import, moment, "preview", "demo_square", "--no-browser"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        if moment != "importing":
+            wanted = "the visualizer" if moment == "starting its server" else "demo_square"
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:
+                line = preview.stdout.readline()  # type: ignore[union-attr]
+                if wanted in line or not line:
+                    break
+            preview.send_signal(signal.SIGTERM)
+        _, err = preview.communicate(timeout=FORCE_END_AFTER_S + 30)
+    finally:
+        if preview.poll() is None:
+            preview.kill()
+            preview.wait()
+    assert preview.returncode in (128 + signal.SIGTERM, -signal.SIGTERM), err
+    time.sleep(0.5)
+    left = _processes_marked(mark)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"left running: {left}"

@@ -87,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from manip.arm.base import ArmLinkError, ArmRefused
     from manip.errors import ManipError
     from manip.model.params import ParameterError
-    from manip.run.signals import Ended, end_on_signals
+    from manip.run.signals import Ended, end_children, end_on_signals
 
     end_on_signals()
     try:
@@ -111,9 +111,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         print("manip: interrupted", file=sys.stderr)
+        end_children()
         return 130
     except Ended as exc:  # SIGTERM or SIGHUP while no run was under way
         print(f"manip: ended: {exc}", file=sys.stderr)
+        end_children()
         return 128 + exc.signum
     except Exception as exc:  # a bug of ours: still one line, and the way to the traceback
         if os.environ.get("MANIP_DEBUG"):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import signal
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
 from manip.run.runner import RunControl
 
@@ -35,8 +35,70 @@ class Ended(BaseException):
         self.signum = signum
 
 
+#: [s] after an ending signal, the longest a command may take to end through :class:`Ended`
+#: before it is ended at once: a library that swallows every exception (trimesh's optional
+#: imports catch BaseException) kept a preview running, and its meshcat server, indefinitely
+FORCE_END_AFTER_S = 5.0
+_forcing: threading.Timer | None = None
+
+
 def _end(signum, _frame):
+    global _forcing
+    if _forcing is None:
+        _forcing = threading.Timer(FORCE_END_AFTER_S, _force_end, (signum,))
+        _forcing.daemon = True
+        _forcing.start()
     raise Ended(signum)
+
+
+def _force_end(signum: int) -> None:
+    import os
+    import sys
+
+    print(f"manip: ended: {describe(signum)} (by force: the signal's exception was lost)", file=sys.stderr)
+    end_children()
+    os._exit(128 + signum)
+
+
+def _children() -> list[int]:
+    """The process ids of this process's living children (Linux's /proc; none elsewhere)."""
+    import os
+
+    mine, found = os.getpid(), []
+    for entry in os.scandir("/proc") if os.path.isdir("/proc") else ():
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:  # it ended meanwhile
+            continue
+        if int(fields[1]) == mine and fields[0] != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+def end_children(grace: float = 2.0) -> None:
+    """A command ended by a signal takes its children with it: SIGTERM to each (a meshcat
+    server a preview was starting when SIGTERM came was left running, orphaned), SIGKILL to
+    any still there after ``grace`` [s]."""
+    import os
+    import time
+
+    children = _children()
+    for pid in children:
+        with suppress(OSError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace
+    while children and time.monotonic() < deadline:
+        for pid in list(children):
+            with suppress(ChildProcessError, OSError):
+                if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                    children.remove(pid)
+        time.sleep(0.02)
+    for pid in children:
+        with suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
 
 
 def end_on_signals() -> None:
