@@ -298,10 +298,18 @@ static void allow_overtravel(struct device *d, const float q[N_JOINTS])
         float past = past_limit(j, q[j]);
         d->overtravel[j] = past > 0.0f && past <= LIMIT_OVERTRAVEL_RAD ? past + LIMIT_SLACK_RAD : 0.0f;
     }
+    /* inside a keep-out the point may rest where it is and come out; KEEP_OUT_SLACK_M of give
+     * for the hold to settle in, once: an allowance left from before (a stop, a RESET) is not
+     * granted again on top (repeated RESETs sank the pen 2.7 mm a cycle), only the depth the
+     * point has now if it is deeper */
     float depth[KEEP_OUT_ENTRIES];
     keep_out_depths(q, depth);
-    for (int k = 0; k < KEEP_OUT_COUNT; k++)
-        d->keep_out_allowance[k] = depth[k] > 0.0f ? depth[k] + KEEP_OUT_SLACK_M : 0.0f;
+    for (int k = 0; k < KEEP_OUT_COUNT; k++) {
+        float old = d->keep_out_allowance[k], fresh = depth[k] + KEEP_OUT_SLACK_M;
+        float kept = old > 0.0f && old < fresh ? old : fresh;
+        float least = depth[k] + KEEP_OUT_ROUNDING_M;
+        d->keep_out_allowance[k] = depth[k] <= 0.0f ? 0.0f : (kept > least ? kept : least);
+    }
 }
 
 /* A setpoint whose tool point or elbow lies inside a keep-out deeper than `previous` did (NULL:
@@ -1061,7 +1069,10 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
         /* within a pose's rounding (KEEP_OUT_ROUNDING_M: encoder counts, a tracking error of
          * microns at a plan's end on the surface) of the surface is on it */
         bool inside = depth[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M;
-        if (inside || (depth[k] <= 0.0f && later[k] > KEEP_OUT_ROUNDING_M)) {
+        /* outside, heading in; or inside (enabled there), heading deeper than it may */
+        bool heading_in = depth[k] <= 0.0f ? later[k] > KEEP_OUT_ROUNDING_M
+                                           : later[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M;
+        if (inside || heading_in) {
             if (!latched(d)) { /* as manip.model.keepouts.KeepOut.describe */
                 char mm[12], give[12];
                 const char *point = POINT_NAME[KEEP_OUT_POINT_OF[k]], *object = KEEP_OUT_NAME[k];
@@ -1080,6 +1091,22 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
     }
 }
 
+/* The acceleration [rad/s^2] the host's voltages give each joint (direct mode), from the drive
+ * model the stopping feedforward inverts (eq. 5.13): what is left of the voltage once the
+ * weight, friction and back-EMF have theirs, over the rotor's inertia alone (the links' left
+ * out: an estimate on the high side). */
+static void host_acceleration(const struct device *d, float a[N_JOINTS])
+{
+    float weight[N_JOINTS];
+    gravity_torque(d, d->position, weight);
+    for (int j = 0; j < N_JOINTS; j++) {
+        float speed = d->speed[j] * GEAR[j];
+        float torque = (d->voltage_command[j] - EMF[j] * speed) / OHM_PER_K[j] - weight[j] / GEAR[j]
+                       - VISCOUS[j] * speed - COULOMB[j] * sign(speed);
+        a[j] = DRIVEN[j] && ROTOR[j] > 0.0f ? torque / (ROTOR[j] * GEAR[j]) : 0.0f;
+    }
+}
+
 /* A protective stop for a joint past its position limit by more than its allowance, one
  * inside that could no longer stop before its limit at its acceleration limit, or one faster
  * than VELOCITY_MARGIN x its limit. The allowance is none, but for a joint enabled past its
@@ -1088,6 +1115,14 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
 static void check_limits(struct device *d)
 {
     float ahead[N_JOINTS]; /* where a stop now would end */
+    /* and where it could end for the keep-outs: in direct mode the host's voltages may speed a
+     * joint up far faster than a stop slows it (the pen pressed 9.7 mm into the tablet at 24 V
+     * against a give of 3 mm): there it is taken to go on at its speed for DIRECT_LOOKAHEAD_S
+     * before its deceleration holds */
+    float reach[N_JOINTS], pushed[N_JOINTS] = {0};
+    const bool direct = d->mode == MODE_DIRECT;
+    if (direct)
+        host_acceleration(d, pushed);
     for (int j = 0; j < N_JOINTS; j++) {
         float past = past_limit(j, d->position[j]);
         if (past > 0.0f) {
@@ -1101,6 +1136,13 @@ static void check_limits(struct device *d)
         float q = d->position[j], v = d->speed[j];
         float past = past_limit(j, q);
         ahead[j] = DRIVEN[j] ? q + v * fabsf(v) / (2.0f * ACCELERATION_LIMIT[j]) : q; /* a passive one: no brake */
+        if (direct && DRIVEN[j]) { /* the host's push goes on for DIRECT_LOOKAHEAD_S, then the stop */
+            const float tau = DIRECT_LOOKAHEAD_S, later_v = v + pushed[j] * tau;
+            reach[j] = q + v * tau + 0.5f * pushed[j] * tau * tau
+                       + later_v * fabsf(later_v) / (2.0f * ACCELERATION_LIMIT[j]);
+        } else {
+            reach[j] = ahead[j];
+        }
         const char *what = NULL;
         if (past > d->overtravel[j])
             what = " reached its limit";
@@ -1117,7 +1159,7 @@ static void check_limits(struct device *d)
             return;
         }
     }
-    check_keep_outs(d, ahead);
+    check_keep_outs(d, reach);
 }
 
 static void hold_voltage(struct device *d, float u[N_JOINTS])
@@ -1168,18 +1210,24 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
         if (d->rest_filled < REST_WINDOW)
             d->rest_filled++;
         if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
-            /* hold where the arm came to rest, on the model's gravity alone: the tracking
-             * history in the integral would push it away from there */
+            /* hold where the arm came to rest, on the model's gravity and what the settling
+             * hold learned it misses (an arm heavier than its file): the PID's integral, the
+             * history of pulling toward the deceleration's end, would push it away from there */
             hold_at(d, d->position, &d->hold);
             d->holding = true;
             d->stopping = false;
             d->rest_filled = d->rest_next = 0;
             pid_forget_integral(&d->pid);
-            forget_hold(d);
             d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
             hold_voltage(d, u);
             return;
         }
+        /* decelerated: the deceleration's end held, stiffly (the loop that tracked the ramp let
+         * a 15 % heavier arm sag 4 mm while it came to rest) */
+        struct setpoint end;
+        hold_at(d, q_ref, &end);
+        holding_voltage(d, &end, u);
+        return;
     }
     device_stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);

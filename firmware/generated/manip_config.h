@@ -44,6 +44,7 @@
 #define SETPOINT_LATE_US 500000
 #define SETPOINT_FIRST_SPAN_US 50000
 #define SPEED_FILTER_S 0.002f
+#define DIRECT_LOOKAHEAD_S 0.015f
 
 /* per joint: column, shoulder, elbow */
 #define JOINT_NAMES {"column", "shoulder", "elbow"}

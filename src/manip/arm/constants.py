@@ -44,6 +44,13 @@ KEEP_OUT_SLACK = 0.002
 #: [m] how much deeper into a keep-out than the setpoint before it a setpoint may lie (a
 #: pose rounded to encoder counts: 1 count is 36 um at manip3's full reach)
 KEEP_OUT_ROUNDING = 1e-4
+#: [s] in direct mode, how long the host's voltages are taken to go on pushing (at the
+#: acceleration the drive model gives them) before a stop's deceleration holds, in the
+#: keep-outs' look-ahead: a tick to see it, the stop's loop to take hold. The host's voltages
+#: speed a joint up far faster than a stop slows it: without it the pen went 3.8 / 4.7 / 6.2 /
+#: 9.4 mm into the tablet at 2 / 6 / 12 / 24 V against a give of 3 mm; with it 1.3 mm at 2 V,
+#: and at 6 V and more the arm stops before the pen touches
+DIRECT_LOOKAHEAD_S = 0.015
 # A hold (a latched stop's, or a streaming device's with nothing queued) must not sag on an
 # arm heavier or lighter than its model: the plant's friction creeps like a damping of
 # tens of N m s/rad at hold speeds, so the PID's own gains (Table 19) settle a residual

@@ -298,6 +298,7 @@ def device_header(c: DeviceConfig) -> str:
         f"#define SETPOINT_LATE_US {int(round(K.SETPOINT_LATE_S * 1e6))}",
         f"#define SETPOINT_FIRST_SPAN_US {int(round(K.SETPOINT_FIRST_SPAN_S * 1e6))}",
         f"#define SPEED_FILTER_S {_float(c.speed_filter_s)}",
+        f"#define DIRECT_LOOKAHEAD_S {_float(K.DIRECT_LOOKAHEAD_S)}",
         "",
         "/* per joint: " + ", ".join(c.joint_names) + " */",
         "#define JOINT_NAMES {" + ", ".join(f'"{name}"' for name in c.joint_names) + "}",
