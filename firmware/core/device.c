@@ -838,6 +838,83 @@ static enum error_code take_hold_model(struct device *d, const struct message *m
     return ERR_NONE;
 }
 
+/* ------------------------------------------------------------------ the gains' stability */
+
+/* The coefficients c[0..5] (constant first) of det(mu I - (A - I)) for joint j's loop over one
+ * period about a hold — five states: position, speed, integral, filtered speed, last reading
+ * — with gains kp, ki, kd [V/rad, V/(rad s), V s/rad], Kp stiffened by `stiffening` (and the
+ * hold's learning integral with it: hold), on the device's drive model (the rotor alone: the
+ * loop gain at its highest), the voltage held over the period. In closed form, each a sum of
+ * terms of one sign (manip.control.stability.shifted_characteristic, the same operations). */
+static void shifted_characteristic(int j, float kp, float ki, float kd, float stiffening, bool hold, float c[6])
+{
+    const float T = TICK_S;
+    const float a = 1.0f / (OHM_PER_K[j] * ROTOR[j] * GEAR[j]);
+    const float b = (OHM_PER_K[j] * VISCOUS[j] + EMF[j]) * GEAR[j] * a;
+    const float dm1 = expm1f(-(b * T)); /* the speed's decay over a period, less one */
+    const float fir = b > 0.0f ? -dm1 / b : T, sec = b > 0.0f ? (T - fir) / b : 0.5f * T * T;
+    const float E = fir * fir - dm1 * sec;
+    const float p = kp * stiffening, i = ki + (hold ? p / HOLD_INTEGRAL_TIME_S : 0.0f), k = kd;
+    const float al = T / (SPEED_FILTER_S + T);
+    c[0] = T * a * al * i * E;
+    c[1] = a * (T * i * (al * E + al * sec + E) + al * p * E);
+    c[2] = (T * T * a * i * (al * sec + E + sec) + T * a * p * (al * E + al * sec + E) - T * al * dm1 + a * al * k * E) / T;
+    c[3] = (T * T * a * i * sec + T * a * p * (al * sec + E + sec) + T * al * (1.0f - dm1) - T * dm1
+            + a * al * k * (E + sec)) / T;
+    c[4] = (T * a * p * sec + T * al - T * dm1 + T + a * al * k * sec) / T;
+    c[5] = 1.0f;
+    if (i == 0.0f) { /* no integral: its state leaves the loop (a root mu = 0), a root z = 0 in its place */
+        for (int m = 0; m < 5; m++)
+            c[m] = c[m + 1] + (m > 0 ? c[m] : 0.0f);
+    }
+}
+
+/* Whether every root z = 1 + mu of c (in mu, constant first, degree 5) lies strictly inside
+ * the unit circle: mapped to w = mu / (mu + 2), the left half-plane, and judged by the Routh
+ * array's first column (manip.control.stability.stable). */
+static bool stable_loop(const float c[6])
+{
+    static const float binomial[6][6] = {{1}, {1, 1}, {1, 2, 1}, {1, 3, 3, 1}, {1, 4, 6, 4, 1}, {1, 5, 10, 10, 5, 1}};
+    float w[6] = {0}, power = 1.0f;
+    for (int k = 0; k <= 5; k++, power *= 2.0f)
+        for (int m = 0; m <= 5 - k; m++)
+            w[k + m] += c[k] * power * binomial[5 - k][m] * (m % 2 ? -1.0f : 1.0f);
+    float sign = w[5] < 0.0f ? -1.0f : 1.0f, upper[4] = {0}, lower[4] = {0};
+    for (int m = 0; m < 3; m++) { /* highest power first: rows of even and odd places */
+        upper[m] = sign * w[5 - 2 * m];
+        lower[m] = sign * w[4 - 2 * m];
+    }
+    if (!(upper[0] > 0.0f))
+        return false;
+    for (int row = 0; row < 4; row++) { /* the four rows after the first two */
+        if (!(lower[0] > 0.0f)) /* NaN fails too */
+            return false;
+        float next[4] = {0};
+        for (int m = 0; m < 3; m++)
+            next[m] = (lower[0] * upper[m + 1] - upper[0] * lower[m + 1]) / lower[0];
+        memcpy(upper, lower, sizeof upper);
+        memcpy(lower, next, sizeof lower);
+    }
+    return lower[0] > 0.0f;
+}
+
+/* Whether gains keep joint j's loop stable at the device's rate with a margin (every gain x
+ * GAINS_MARGIN, tracking and holding), and quiet (one encoder count of error and of speed
+ * moves the holding voltage by at most GAINS_COUNT_V). */
+static bool loop_takes(int j, float kp, float ki, float kd)
+{
+    const float count = 1.0f / counts_per_rad(j), alpha = TICK_S / (SPEED_FILTER_S + TICK_S);
+    if (!(kp * HOLD_STIFFENING * count + kd * alpha * count / TICK_S <= GAINS_COUNT_V))
+        return false;
+    float c[6];
+    const float m = GAINS_MARGIN;
+    shifted_characteristic(j, m * kp, m * ki, m * kd, 1.0f, false, c);
+    if (!stable_loop(c))
+        return false;
+    shifted_characteristic(j, m * kp, m * ki, m * kd, HOLD_STIFFENING, true, c);
+    return stable_loop(c);
+}
+
 /* GAINS: the PID loops run with the host's gains until power-up, if
  * each is finite and within the bounds (GAINS_KP_MAX x the built-in Kp, Ki up to Kp /
  * GAINS_TI_MIN_S, Kd up to Kp x GAINS_TD_MAX_S), and the arm is still (as HOLD_MODEL). */
@@ -869,6 +946,12 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
         if (!within) {
             *why = "GAINS must be finite, GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, "
                    "0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S";
+            return ERR_BAD_REQUEST;
+        }
+        if (!loop_takes(j, kp[j], ki[j], kd[j])) {
+            const char *const parts[] = {"GAINS: joint ", JOINT_NAME[j], "'s loop not stable with a margin, or loud",
+                                         NULL};
+            *why = compose_into(d->why_text, sizeof d->why_text, parts);
             return ERR_BAD_REQUEST;
         }
     }
@@ -1069,9 +1152,9 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
         /* within a pose's rounding (KEEP_OUT_ROUNDING_M: encoder counts, a tracking error of
          * microns at a plan's end on the surface) of the surface is on it */
         bool inside = depth[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M;
-        /* outside, heading in; or inside (enabled there), heading deeper than it may */
-        bool heading_in = depth[k] <= 0.0f ? later[k] > KEEP_OUT_ROUNDING_M
-                                           : later[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M;
+        /* outside (or on it), heading in; or enabled inside, heading deeper than it may */
+        bool heading_in = d->keep_out_allowance[k] > 0.0f ? later[k] > d->keep_out_allowance[k] + KEEP_OUT_ROUNDING_M
+                                                          : depth[k] <= 0.0f && later[k] > KEEP_OUT_ROUNDING_M;
         if (inside || heading_in) {
             if (!latched(d)) { /* as manip.model.keepouts.KeepOut.describe */
                 char mm[12], give[12];
@@ -1187,7 +1270,7 @@ static bool at_rest(const struct device *d)
 }
 
 /* Track a deceleration to rest at the acceleration limits, hold its end until the arm is
- * at rest, then latch the hold of the pose where the arm came to rest. */
+ * at rest there, then latch that hold. */
 static void stopping_voltage(struct device *d, float u[N_JOINTS])
 {
     float tau = (float)(d->ticks - d->stop_tick) * TICK_S;
@@ -1209,23 +1292,21 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
         d->rest_next = (uint16_t)((d->rest_next + 1) % REST_WINDOW);
         if (d->rest_filled < REST_WINDOW)
             d->rest_filled++;
+        /* decelerated: the deceleration's end held, stiffly (the loop that tracked the ramp let
+         * a 15 % heavier arm sag 4 mm while it came to rest); once the arm rests there, that
+         * hold is latched as it is: the same pose, the same loop, what it learned of the weight
+         * the model misses kept (no step in the voltage, nothing pushing the arm away) */
+        struct setpoint end;
+        hold_at(d, q_ref, &end);
         if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
-            /* hold where the arm came to rest, on the model's gravity and what the settling
-             * hold learned it misses (an arm heavier than its file): the PID's integral, the
-             * history of pulling toward the deceleration's end, would push it away from there */
-            hold_at(d, d->position, &d->hold);
+            d->hold = end;
             d->holding = true;
             d->stopping = false;
             d->rest_filled = d->rest_next = 0;
-            pid_forget_integral(&d->pid);
             d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
             hold_voltage(d, u);
             return;
         }
-        /* decelerated: the deceleration's end held, stiffly (the loop that tracked the ramp let
-         * a 15 % heavier arm sag 4 mm while it came to rest) */
-        struct setpoint end;
-        hold_at(d, q_ref, &end);
         holding_voltage(d, &end, u);
         return;
     }

@@ -299,29 +299,30 @@ def test_a_gain_has_a_floor_as_well_as_a_ceiling():
     tiny[:, 0] = 1e-9
     refusal = d.set_gains(P.gains_id(tiny.tolist()), tiny.tolist())
     assert refusal is not None and refusal.code == ErrorCode.BAD_REQUEST and "GAINS_KP_MIN" in refusal.text
-    assert gains_problem(tiny, PARAMS_GAINS[:, 0]) is not None
+    assert gains_problem(tiny, PARAMS) is not None
     floor = _gains(GAINS_KP_MIN * 1.001)  # just above: the bound itself rounds as float32 does
     assert d.set_gains(P.gains_id(floor.tolist()), floor.tolist()) is None
-    assert gains_problem(floor, PARAMS_GAINS[:, 0]) is None
+    assert gains_problem(floor, PARAMS) is None
 
 
 def test_one_rounding_rule_for_the_bounds_on_the_device_and_the_host():
     """The firmware took a value within 3 float32 ulps past a bound that the Python device
     refused: now both judge the value as the wire carries it (float32) against bounds computed
-    in float32. A Kp exactly at the ceiling is taken by both, the next float32 refused by both."""
-    from manip.arm.constants import GAINS_KP_MAX
+    in float32. A Kp exactly at the floor is taken by both, the float32 below refused by both
+    (the ceiling's gains no loop takes: see the stability test)."""
+    from manip.arm.constants import GAINS_KP_MIN
     from manip.arm.profile import gains_problem
 
     for j in range(N):
-        at = np.float32(GAINS_KP_MAX) * np.float32(PARAMS_GAINS[j, 0])
-        for kp, taken in ((float(at), True), (float(np.nextafter(at, np.float32(np.inf))), False)):
+        at = np.float32(GAINS_KP_MIN) * np.float32(PARAMS_GAINS[j, 0])
+        for kp, taken in ((float(at), True), (float(np.nextafter(at, np.float32(-np.inf))), False)):
             gains = PARAMS_GAINS.copy()
             gains[j, 0] = kp
             gains[j, 1] = 0.0  # Ki and Kd within their bounds whatever Kp is
             gains[j, 2] = 0.0
             d = FramedDevice(PARAMS)  # drives off: still
             device_took = d.set_gains(P.gains_id(gains.tolist()), gains.tolist()) is None
-            host_took = gains_problem(gains, PARAMS_GAINS[:, 0]) is None
+            host_took = gains_problem(gains, PARAMS) is None
             assert device_took == host_took == taken, (j, kp, device_took, host_took)
 
 
@@ -369,3 +370,81 @@ def test_a_hold_model_is_judged_coefficient_by_coefficient():
         refusal = d.set_hold_model(P.hold_model_id(candidate.sin, candidate.cos), candidate.sin, candidate.cos)
         assert (refusal is None) == taken, (candidate, refusal)
         assert (hold_model_problem(candidate, built_in) is None) == taken
+
+
+def test_gains_are_bounded_by_what_the_loop_can_take_not_by_a_flat_factor():
+    """Issue 40, 2: GAINS within the flat bounds (Kp 299x the built-in, Ki = Kp / 0.0101 s,
+    Kd = Kp x 0.0499 s) made the idle hold chatter from -24 V to +24 V. The device (and the
+    host, for a profile) takes gains only if each joint's loop, on the device's drive model at
+    1 kHz, stays stable with every gain doubled and one encoder count moves a holding voltage
+    by at most GAINS_COUNT_V; the built-in gains pass, and the two judge alike."""
+    from manip.arm.profile import gains_problem
+    from manip.control.stability import loop_matrix, shifted_characteristic, stable
+
+    wild = PARAMS_GAINS.copy()
+    wild[:, 0] *= 299
+    wild[:, 1] = wild[:, 0] / 0.0101
+    wild[:, 2] = wild[:, 0] * 0.0499
+    d = FramedDevice(PARAMS, q0=(0.0, 0.6, -0.5))
+    d.enable(Mode.STREAMING)
+    refusal = d.set_gains(P.gains_id(wild.tolist()), wild.tolist())
+    assert refusal is not None and refusal.code == ErrorCode.BAD_REQUEST and "stable" in refusal.text
+    assert gains_problem(wild, PARAMS) is not None
+    assert gains_problem(PARAMS_GAINS, PARAMS) is None
+    assert d.set_gains(P.gains_id((PARAMS_GAINS * 1.2).tolist()), (PARAMS_GAINS * 1.2).tolist()) is None
+
+    # the test is exact in single precision: it agrees with the eigenvalues of the loop's
+    # matrix, its slow poles within 1e-3 of the circle, holding and tracking, with and without Ki
+    from manip.control.stability import JointDrive
+
+    rng = np.random.default_rng(7)
+    for trial in range(600):
+        joint = PARAMS.joints[trial % N]
+        dr = joint.drive
+        drive = JointDrive(dr.resistance / dr.k_phi, dr.rotor_inertia, dr.gear_ratio, dr.c_phi, dr.viscous)
+        kp = joint.pid.kp * 10 ** rng.uniform(-1, 2.5)
+        ki = 0.0 if trial % 5 == 0 else kp * 10 ** rng.uniform(-3, 2)
+        kd = kp * 10 ** rng.uniform(-4, -1.3)
+        hold = (8.0, 0.5) if trial % 2 else (1.0, None)
+        A = loop_matrix(kp, ki, kd, drive, 1e-3, 0.002, *hold)
+        radius = np.abs(np.linalg.eigvals(A)).max()
+        if ki == 0.0 and hold[1] is None:  # the integral's state, a root at 1, leaves the loop
+            radius = np.sort(np.abs(np.linalg.eigvals(A)))[-2] if np.isclose(radius, 1.0) else radius
+        assert stable(shifted_characteristic(kp, ki, kd, drive, 1e-3, 0.002, *hold)) == (radius < 1.0), (
+            kp,
+            ki,
+            kd,
+            hold,
+        )
+
+    # the device and the host take the same gains, drawn within the flat bounds
+    disagreements = []
+    for _ in range(300):
+        gains = PARAMS_GAINS.copy()
+        gains[:, 0] *= 10 ** rng.uniform(-0.9, 2.4, N)
+        gains[:, 1] = gains[:, 0] / 10 ** rng.uniform(np.log10(0.0101), 3, N)
+        gains[:, 2] = gains[:, 0] * 10 ** rng.uniform(-4, np.log10(0.0499), N)
+        device_took = FramedDevice(PARAMS).set_gains(P.gains_id(gains.tolist()), gains.tolist()) is None
+        host_took = gains_problem(gains, PARAMS) is None
+        if device_took != host_took:
+            disagreements.append(gains)
+    assert not disagreements, disagreements[:2]
+
+
+@pytest.mark.parametrize("mismatch", [Mismatch(), Mismatch(mass=1.15, friction=0.7)], ids=["nominal", "heavy"])
+def test_gains_the_device_takes_hold_the_arm_without_chatter(mismatch):
+    """The largest Kp the rule takes on each joint (the built-in Ki and Kd scaled alike) holds
+    the arm quietly, on a nominal arm and on a heavier, slicker one: no voltage saturates."""
+    from manip.arm.profile import gains_problem
+
+    scale = 1.0
+    while gains_problem(PARAMS_GAINS * (scale * 1.1), PARAMS) is None and scale < 300:
+        scale *= 1.1
+    assert scale > 1.5  # room for a tuner
+    gains = PARAMS_GAINS * scale
+    d = FramedDevice(PARAMS, q0=(0.3, 0.6, -0.5), mismatch=mismatch)
+    assert d.set_gains(P.gains_id(gains.tolist()), gains.tolist()) is None
+    d.enable(Mode.STREAMING)
+    volts = np.array([d.tick() for _ in range(3000)])
+    assert np.abs(volts).max() < 0.5 * PARAMS.control.supply_voltage
+    assert np.ptp(volts[-1000:], axis=0).max() < 1.0  # settled: no limit cycle

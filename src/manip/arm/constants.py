@@ -82,6 +82,14 @@ GAINS_KP_MIN = 0.1
 GAINS_STEP_V = 0.5
 GAINS_TI_MIN_S = 0.01
 GAINS_TD_MAX_S = 0.05
+#: ... and within what the loop can take at the device's rate (manip.control.stability): each
+#: joint's loop, on the device's drive model, stays stable with every gain x GAINS_MARGIN, the
+#: tracking loop and the hold's stiffened one (gains within the bounds above made a hold
+#: chatter from -24 V to +24 V) ...
+GAINS_MARGIN = 2.0
+#: [V] ... and quiet: one encoder count of error and of speed moves a holding voltage by this
+#: at most
+GAINS_COUNT_V = 1.0
 
 # A runaway (docs/protocol.md, Stops): a hold, a stop's deceleration and the PID on a stream
 # are closed loops on the joints' own encoders; on a reversed motor or encoder each drives the

@@ -294,6 +294,8 @@ def device_header(c: DeviceConfig) -> str:
         f"#define GAINS_STEP_V {_float(K.GAINS_STEP_V)}",
         f"#define GAINS_TI_MIN_S {_float(K.GAINS_TI_MIN_S)}",
         f"#define GAINS_TD_MAX_S {_float(K.GAINS_TD_MAX_S)}",
+        f"#define GAINS_MARGIN {_float(K.GAINS_MARGIN)}",
+        f"#define GAINS_COUNT_V {_float(K.GAINS_COUNT_V)}",
         f"#define SETPOINT_HORIZON_US {int(round(K.SETPOINT_HORIZON_S * 1e6))}",
         f"#define SETPOINT_LATE_US {int(round(K.SETPOINT_LATE_S * 1e6))}",
         f"#define SETPOINT_FIRST_SPAN_US {int(round(K.SETPOINT_FIRST_SPAN_S * 1e6))}",

@@ -31,8 +31,10 @@ from manip.arm.constants import (
     GAINS_KP_MIN,
     GAINS_TD_MAX_S,
     GAINS_TI_MIN_S,
+    HOLD_INTEGRAL_TIME_S,
     HOLD_MODEL_CHANGE,
     HOLD_MODEL_FLOOR,
+    HOLD_STIFFENING,
 )
 from manip.errors import InputError
 
@@ -90,8 +92,7 @@ class ArmProfile:
         if self.gains is not None:
             if len(self.gains) != robot.nq:
                 raise InputError(f"gains for {len(self.gains)} joints; {robot.name} has {robot.nq}")
-            built_in = np.array([j.pid.kp for j in robot.params.joints])
-            problem = gains_problem(self.gains, built_in)
+            problem = gains_problem(self.gains, robot.params)
             if problem is not None:
                 raise InputError(f"a profile's gains must be what a device takes: {problem}")
         return self
@@ -355,17 +356,21 @@ def updated(
     return replace(fresh, path=target), old
 
 
-def gains_problem(gains: np.ndarray, built_in_kp: np.ndarray) -> str | None:
+def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
     """What is wrong with PID gains (n, 3) [Kp V/rad, Ki V/(rad s), Kd V s/rad] for a device
-    whose built-in Kp are ``built_in_kp`` (n,), or None: the device's own rule for GAINS
-    (``take_gains`` in firmware/core/device.c), so that what ``manip tune`` finds a device takes —
-    each finite, GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, 0 <= Ki <= Kp /
-    GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S. Judged as the device judges, in single
-    precision: the values as the wire carries them (float32), the bounds computed in float32
-    (docs/protocol.md, GAINS)."""
+    of ``params``, or None: the device's own rule for GAINS (``take_gains`` in
+    firmware/core/device.c), so that what ``manip tune`` finds a device takes — each finite,
+    GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, 0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd
+    <= Kp x GAINS_TD_MAX_S, judged as the device judges, in single precision: the values as the
+    wire carries them (float32), the bounds computed in float32 (docs/protocol.md, GAINS); and
+    each joint's loop stable at the device's rate with a margin, and quiet
+    (:func:`manip.control.stability.unstable_loop`)."""
+    from manip.control.stability import JointDrive, unstable_loop
+
+    built_in_kp = np.array([j.pid.kp for j in params.joints])
     f = np.float32
     g = np.asarray(gains, dtype=np.float64).astype(f)
-    built = np.asarray(built_in_kp, dtype=np.float64).astype(f)
+    built = built_in_kp.astype(f)
     kp, ki, kd = g[:, 0], g[:, 1], g[:, 2]
     with np.errstate(invalid="ignore", over="ignore"):
         within = (
@@ -376,14 +381,31 @@ def gains_problem(gains: np.ndarray, built_in_kp: np.ndarray) -> str | None:
             & (kd >= f(0.0))
             & (kd <= kp * f(GAINS_TD_MAX_S))
         )  # NaN fails too
-    if within.all():
-        return None
-    j = int(np.flatnonzero(~within)[0])
-    return (
-        f"of joint {j + 1} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: each finite, "
-        f"{GAINS_KP_MIN:g} <= Kp / the built-in {built_in_kp[j]:g} V/rad <= {GAINS_KP_MAX:g}, "
-        f"0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
-    )
+    if not within.all():
+        j = int(np.flatnonzero(~within)[0])
+        return (
+            f"of joint {j + 1} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: each finite, "
+            f"{GAINS_KP_MIN:g} <= Kp / the built-in {built_in_kp[j]:g} V/rad <= {GAINS_KP_MAX:g}, "
+            f"0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
+        )
+    period = 1.0 / params.control.rate
+    for j, joint in enumerate(params.joints):
+        d = joint.drive
+        drive = JointDrive(d.resistance / d.k_phi, d.rotor_inertia, d.gear_ratio, d.c_phi, d.viscous)
+        why = unstable_loop(
+            float(kp[j]),
+            float(ki[j]),
+            float(kd[j]),
+            drive,
+            period,
+            params.control.derivative_filter_time_constant,
+            HOLD_STIFFENING,
+            HOLD_INTEGRAL_TIME_S,
+            2 * np.pi / joint.encoder_resolution,
+        )
+        if why is not None:
+            return f"of joint {joint.name} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: {why}"
+    return None
 
 
 def hold_model_problem(model: GravityModel, built_in: GravityModel) -> str | None:

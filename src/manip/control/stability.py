@@ -1,0 +1,192 @@
+"""Whether a joint's PID loop is stable at the device's rate: the bound on the gains a host may set.
+
+The device's loop on one joint, linearised about a hold (docs/protocol.md, GAINS): the drive
+and the rotor as the device's own model has them (the stopping feedforward's, eq. 5.13 —
+the links' inertia left out, so the loop gain is its highest), held over each period T
+(zero-order hold, exact); the PID of ``firmware/core/pid.c`` on the encoder's reading, its
+derivative on the measured speed filtered over ``speed_filter_s``, its integral plus the
+hold's learning (``HOLD_STIFFENING`` x Kp / ``HOLD_INTEGRAL_TIME_S``), the hold's stiffening
+on Kp. Five states a period: position, speed, integral, filtered speed, the last reading.
+
+Stable with a margin: the loop must stay stable with every gain doubled (``GAINS_MARGIN``),
+the hold's stiffened loop and the unstiffened one alike: every root of its characteristic
+polynomial (Faddeev-LeVerrier) strictly inside the unit circle (the Schur-Cohn-Jury test),
+in double precision, as the device judges it (``stable_loop`` in device.c). Its slow poles
+lie within 1e-3 of the circle (the integrals, a rotor the back-EMF barely damps), so no
+estimate of the radius will do: the test is exact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from manip.arm.constants import GAINS_COUNT_V, GAINS_MARGIN
+
+
+@dataclass(frozen=True)
+class JointDrive:
+    """One joint's drive as the device models it (manip_config.h's DRIVE_*): ohm_per_k
+    [V/(N m)], rotor [kg m^2], gear, emf [V s/rad], viscous [N m s/rad] (motor side)."""
+
+    ohm_per_k: float
+    rotor: float
+    gear: float
+    emf: float
+    viscous: float
+
+
+def loop_matrix(
+    kp: float,
+    ki: float,
+    kd: float,
+    drive: JointDrive,
+    period: float,
+    speed_filter_s: float,
+    stiffening: float = 1.0,
+    hold_integral_time_s: float | None = None,
+) -> np.ndarray:
+    """The closed loop's matrix (5, 5) over one period: x_{k+1} = A x_k for x = (q, dq,
+    integral, filtered speed, last reading), about a hold at 0. ``stiffening`` multiplies Kp
+    (the hold's); ``hold_integral_time_s``: the hold's learning integral too (None: none)."""
+    d = drive
+    a = 1.0 / (d.ohm_per_k * d.rotor * d.gear)  # [rad/s^2 per V]
+    b = (d.ohm_per_k * d.viscous + d.emf) * d.gear * a  # [1/s]
+    T = period
+    decay = math.exp(-b * T)
+    first = (1.0 - decay) / b if b > 0 else T  # the integral of exp(-b t) over the period
+    second = (T - first) / b if b > 0 else 0.5 * T * T
+    kp_loop = kp * stiffening
+    ki_loop = ki + (kp * stiffening / hold_integral_time_s if hold_integral_time_s else 0.0)
+    alpha = T / (speed_filter_s + T)
+    # the controller on x_k: s_k = (1 - alpha) s + alpha (q - q_prev) / T; u = -kp q + ki I - kd s_k
+    s_row = np.array([alpha / T, 0.0, 0.0, 1.0 - alpha, -alpha / T])
+    u_row = np.array([-kp_loop, 0.0, ki_loop, 0.0, 0.0]) - kd * s_row
+    A = np.zeros((5, 5))
+    A[0] = np.array([1.0, first, 0.0, 0.0, 0.0]) + a * second * u_row
+    A[1] = np.array([0.0, decay, 0.0, 0.0, 0.0]) + a * first * u_row
+    A[2] = np.array([-T, 0.0, 1.0, 0.0, 0.0])
+    A[3] = s_row
+    A[4] = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+    return A
+
+
+def characteristic(A: np.ndarray) -> np.ndarray:
+    """The coefficients (n + 1,) of det(z I - A), constant term first (Faddeev-LeVerrier)."""
+    n = A.shape[0]
+    c = np.zeros(n + 1, dtype=A.dtype)
+    c[n] = 1.0
+    M = np.zeros_like(A)
+    for k in range(1, n + 1):
+        M = A @ M + c[n - k + 1] * np.eye(n, dtype=A.dtype)
+        c[n - k] = -np.trace(A @ M) / k
+    return c
+
+
+def bilinear(c: np.ndarray) -> np.ndarray:
+    """The polynomial in w = mu / (mu + 2) of the polynomial ``c`` in mu (constant term first):
+    (1 - w)^n c(2 w / (1 - w)). With mu = z - 1 it maps |z| < 1 onto Re(w) < 0."""
+    n = len(c) - 1
+    out = np.zeros(n + 1, dtype=c.dtype)
+    for k in range(n + 1):
+        for j in range(n - k + 1):
+            out[k + j] += c[k] * (2.0**k) * math.comb(n - k, j) * (-1.0) ** j
+    return out
+
+
+def hurwitz(a: np.ndarray) -> bool:
+    """Whether every root of the polynomial ``a`` (constant term first) has a negative real
+    part: the Routh array's first column, all of one sign."""
+    a = np.asarray(a)[::-1]  # highest first
+    if a[0] < 0:
+        a = -a
+    n = len(a) - 1
+    rows = [list(a[0::2]), list(a[1::2])]
+    width = len(rows[0])
+    rows = [r + [0.0] * (width + 1 - len(r)) for r in rows]
+    for _ in range(n - 1):
+        upper, lower = rows[-2], rows[-1]
+        if not lower[0] > 0:
+            return False
+        rows.append([(lower[0] * upper[i + 1] - upper[0] * lower[i + 1]) / lower[0] for i in range(width)] + [0.0])
+    return all(r[0] > 0 for r in rows[: n + 1])
+
+
+def shifted_characteristic(
+    kp: float,
+    ki: float,
+    kd: float,
+    drive: JointDrive,
+    period: float,
+    speed_filter_s: float,
+    stiffening: float = 1.0,
+    hold_integral_time_s: float | None = None,
+    dtype=np.float32,
+) -> np.ndarray:
+    """The coefficients (6,) of det(mu I - (A - I)) for the loop of :func:`loop_matrix`, constant
+    term first, in closed form (derived with sympy): every coefficient a sum of terms of one
+    sign, so that single precision carries each to 1e-7 of itself. (Faddeev-LeVerrier in single
+    precision misjudged 7 % of random gains near the circle; the slow poles lie within 1e-3 of
+    it.) ``dtype``: the arithmetic's (the device's is float32)."""
+    f = dtype
+    d = drive
+    T = f(period)
+    a = f(1.0) / (f(d.ohm_per_k) * f(d.rotor) * f(d.gear))
+    b = (f(d.ohm_per_k) * f(d.viscous) + f(d.emf)) * f(d.gear) * a
+    dm1 = f(math.expm1(-float(b * T)))  # decay - 1
+    fir = -dm1 / b if b > 0 else T
+    sec = (T - fir) / b if b > 0 else f(0.5) * T * T
+    E = fir * fir - dm1 * sec  # > 0: both terms of one sign
+    p = f(kp) * f(stiffening)
+    i = f(ki) + (p / f(hold_integral_time_s) if hold_integral_time_s else f(0.0))
+    k = f(kd)
+    al = T / (f(speed_filter_s) + T)
+    one = f(1.0)
+    c0 = T * a * al * i * E
+    c1 = a * (T * i * (al * E + al * sec + E) + al * p * E)
+    c2 = (
+        T * T * a * i * (al * sec + E + sec) + T * a * p * (al * E + al * sec + E) - T * al * dm1 + a * al * k * E
+    ) / T
+    c3 = (
+        T * T * a * i * sec + T * a * p * (al * sec + E + sec) + T * al * (one - dm1) - T * dm1 + a * al * k * (E + sec)
+    ) / T
+    c4 = (T * a * p * sec + T * al - T * dm1 + T + a * al * k * sec) / T
+    if i == 0:  # no integral: its state leaves the loop (a root mu = 0), a root z = 0 in its place
+        return np.array([c1, c1 + c2, c2 + c3, c3 + c4, c4 + one, one], dtype=f)
+    return np.array([c0, c1, c2, c3, c4, one], dtype=f)
+
+
+def stable(c_mu: np.ndarray) -> bool:
+    """Whether every root z = 1 + mu of the polynomial ``c_mu`` in mu (constant term first)
+    lies strictly inside the unit circle: mapped to the left half-plane (:func:`bilinear`) and
+    judged by Routh-Hurwitz, in the polynomial's own precision."""
+    with np.errstate(all="ignore"):
+        return bool(hurwitz(bilinear(np.asarray(c_mu))))
+
+
+def unstable_loop(
+    kp: float,
+    ki: float,
+    kd: float,
+    drive: JointDrive,
+    period: float,
+    speed_filter_s: float,
+    stiffening: float,
+    hold_integral_time_s: float,
+    count: float,
+) -> str | None:
+    """Why gains would make this joint's loop unstable at the device's rate (with every gain
+    x GAINS_MARGIN: the tracking loop and the hold's stiffened one) or loud (one encoder
+    ``count`` [rad] of error and of speed moving a holding voltage by more than
+    GAINS_COUNT_V), or None: ``loop_takes`` in device.c."""
+    alpha = period / (speed_filter_s + period)
+    moved = kp * stiffening * count + kd * alpha * count / period
+    if not moved <= GAINS_COUNT_V:
+        return f"one encoder count would move its holding voltage by {moved:.2f} V (at most {GAINS_COUNT_V:g} V)"
+    m = GAINS_MARGIN
+    for name, s, hold in (("tracking", 1.0, None), ("holding", stiffening, hold_integral_time_s)):
+        if not stable(shifted_characteristic(m * kp, m * ki, m * kd, drive, period, speed_filter_s, s, hold)):
+            return f"its {name} loop would be unstable at {1 / period:g} Hz with the gains x{m:g}"
+    return None
