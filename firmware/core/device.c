@@ -1270,7 +1270,7 @@ static bool at_rest(const struct device *d)
 }
 
 /* Track a deceleration to rest at the acceleration limits, hold its end until the arm is
- * at rest there, then latch that hold. */
+ * at rest, then latch the hold of the pose where the arm came to rest. */
 static void stopping_voltage(struct device *d, float u[N_JOINTS])
 {
     float tau = (float)(d->ticks - d->stop_tick) * TICK_S;
@@ -1292,23 +1292,19 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
         d->rest_next = (uint16_t)((d->rest_next + 1) % REST_WINDOW);
         if (d->rest_filled < REST_WINDOW)
             d->rest_filled++;
-        /* decelerated: the deceleration's end held, stiffly (the loop that tracked the ramp let
-         * a 15 % heavier arm sag 4 mm while it came to rest); once the arm rests there, that
-         * hold is latched as it is: the same pose, the same loop, what it learned of the weight
-         * the model misses kept (no step in the voltage, nothing pushing the arm away) */
-        struct setpoint end;
-        hold_at(d, q_ref, &end);
         if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
-            d->hold = end;
+            /* hold where the arm came to rest, on the model's gravity alone: the tracking
+             * history in the integral would push it away from there */
+            hold_at(d, d->position, &d->hold);
             d->holding = true;
             d->stopping = false;
             d->rest_filled = d->rest_next = 0;
+            pid_forget_integral(&d->pid);
+            forget_hold(d);
             d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
             hold_voltage(d, u);
             return;
         }
-        holding_voltage(d, &end, u);
-        return;
     }
     device_stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);
