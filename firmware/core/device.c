@@ -178,9 +178,9 @@ static void add_fade(struct device *d, float u_ff[N_JOINTS])
         u_ff[j] += d->fading[j] * left;
 }
 
-/* Hold pose `hold`: the PID, stiffened by HOLD_STIFFENING (ramped in over HOLD_RAMP_TICKS),
+/* Hold pose `hold`: the PID, stiffened by d->stiffening (ramped in over HOLD_RAMP_TICKS),
  * on the model's gravity voltage plus the correction learned so far, which integrates the
- * error at HOLD_STIFFENING kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
+ * error at that stiffened kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
  * the error's direction, within +-HOLD_CORRECTION_LIMIT_V. */
 static void holding_voltage(struct device *d, const struct setpoint *hold, float u[N_JOINTS])
 {
@@ -198,7 +198,7 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     d->hold_ticks++;
     for (int j = 0; j < N_JOINTS; j++) {
         error[j] = hold->q[j] - d->position[j];
-        float stiffening = ramp * d->pid.kp[j] * (HOLD_STIFFENING - 1.0f) * error[j];
+        float stiffening = ramp * d->pid.kp[j] * (d->stiffening[j] - 1.0f) * error[j];
         model[j] = hold->u_ff[j] + d->hold_correction[j];
         feedforward[j] = model[j] + stiffening;
     }
@@ -206,7 +206,7 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     pid_update(&d->pid, hold->q, d->position, feedforward, hold->dq, u);
     for (int j = 0; j < N_JOINTS; j++) {
         if (fabsf(u[j]) < SUPPLY_V || u[j] * error[j] < 0.0f) {
-            float gain = d->pid.kp[j] * HOLD_STIFFENING / HOLD_INTEGRAL_TIME_S;
+            float gain = d->pid.kp[j] * d->stiffening[j] / HOLD_INTEGRAL_TIME_S;
             float grown = d->hold_correction[j] + gain * error[j] * TICK_S;
             d->hold_correction[j] = grown > HOLD_CORRECTION_LIMIT_V    ? HOLD_CORRECTION_LIMIT_V
                                     : grown < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V
@@ -382,6 +382,8 @@ void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_J
     d->watchdog_direct_ticks = WATCHDOG_DIRECT_TICKS;
     d->watchdog_streaming_ticks = WATCHDOG_STREAMING_TICKS;
     d->capacity = BUFFER_CAPACITY;
+    for (int j = 0; j < N_JOINTS; j++)
+        d->stiffening[j] = HOLD_STIFFENING;
     memcpy(d->gravity_sin, GRAVITY_SIN, sizeof d->gravity_sin); /* the built-in hold model (id 0) */
     memcpy(d->gravity_cos, GRAVITY_COS, sizeof d->gravity_cos);
     for (int j = 0; j < N_JOINTS; j++) {
@@ -898,26 +900,33 @@ static bool stable_loop(const float c[6])
     return lower[0] > 0.0f;
 }
 
-/* Whether gains keep joint j's loop stable at the device's rate with a margin (every gain x
- * GAINS_MARGIN, tracking and holding), and quiet (one encoder count of error and of speed
- * moves the holding voltage by at most GAINS_COUNT_V). */
-static bool loop_takes(int j, float kp, float ki, float kd)
+/* The hold's stiffening joint j's gains take (HOLD_STIFFENING, halved until the hold's loop
+ * takes it, down to 1), or 0 when they take none: the loop stable at the device's rate with a
+ * margin (every gain x GAINS_MARGIN), tracking and holding, and quiet at the hold (one encoder
+ * count of error and of speed moves its voltage by GAINS_COUNT_V at most). Gains tuned far
+ * above the built-in ones hold stiffly with less stiffening (manip.control.stability). */
+static float stiffening_taken(int j, float kp, float ki, float kd)
 {
     const float count = 1.0f / counts_per_rad(j), alpha = TICK_S / (SPEED_FILTER_S + TICK_S);
-    if (!(kp * HOLD_STIFFENING * count + kd * alpha * count / TICK_S <= GAINS_COUNT_V))
-        return false;
-    float c[6];
     const float m = GAINS_MARGIN;
+    float c[6];
     shifted_characteristic(j, m * kp, m * ki, m * kd, 1.0f, false, c);
     if (!stable_loop(c))
-        return false;
-    shifted_characteristic(j, m * kp, m * ki, m * kd, HOLD_STIFFENING, true, c);
-    return stable_loop(c);
+        return 0.0f;
+    for (float s = HOLD_STIFFENING; s >= 1.0f; s *= 0.5f) {
+        if (!(kp * s * count + kd * alpha * count / TICK_S <= GAINS_COUNT_V))
+            continue;
+        shifted_characteristic(j, m * kp, m * ki, m * kd, s, true, c);
+        if (stable_loop(c))
+            return s;
+    }
+    return 0.0f;
 }
 
 /* GAINS: the PID loops run with the host's gains until power-up, if
  * each is finite and within the bounds (GAINS_KP_MAX x the built-in Kp, Ki up to Kp /
- * GAINS_TI_MIN_S, Kd up to Kp x GAINS_TD_MAX_S), and the arm is still (as HOLD_MODEL). */
+ * GAINS_TI_MIN_S, Kd up to Kp x GAINS_TD_MAX_S), each joint's loop takes them with some
+ * stiffening of its hold (stiffening_taken), and the arm is still (as HOLD_MODEL). */
 static enum error_code take_gains(struct device *d, const struct message *m, const char **why)
 {
     if (m->length < 3 || m->length != 3 + 12 * m->body[2]) {
@@ -935,7 +944,7 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
         return ERR_BAD_REQUEST;
     }
     static const float built_kp[N_JOINTS] = PID_KP, built_ki[N_JOINTS] = PID_KI, built_kd[N_JOINTS] = PID_KD;
-    float kp[N_JOINTS], ki[N_JOINTS], kd[N_JOINTS];
+    float kp[N_JOINTS], ki[N_JOINTS], kd[N_JOINTS], stiffening[N_JOINTS];
     for (int j = 0; j < N_JOINTS; j++) {
         kp[j] = built_in ? built_kp[j] : get_f32(m->body + 3 + 12 * j);
         ki[j] = built_in ? built_ki[j] : get_f32(m->body + 7 + 12 * j);
@@ -948,7 +957,8 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
                    "0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd <= Kp x GAINS_TD_MAX_S";
             return ERR_BAD_REQUEST;
         }
-        if (!loop_takes(j, kp[j], ki[j], kd[j])) {
+        stiffening[j] = built_in ? HOLD_STIFFENING : stiffening_taken(j, kp[j], ki[j], kd[j]);
+        if (!(stiffening[j] >= 1.0f)) {
             const char *const parts[] = {"GAINS: joint ", JOINT_NAME[j], "'s loop not stable with a margin, or loud",
                                          NULL};
             *why = compose_into(d->why_text, sizeof d->why_text, parts);
@@ -966,7 +976,8 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
         float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
         for (int j = 0; j < N_JOINTS; j++) {
             float error = holding->q[j] - d->position[j];
-            float step = (kp[j] - d->pid.kp[j]) * error * (1.0f + ramp * (HOLD_STIFFENING - 1.0f))
+            float step = (kp[j] * (1.0f + ramp * (stiffening[j] - 1.0f))
+                          - d->pid.kp[j] * (1.0f + ramp * (d->stiffening[j] - 1.0f))) * error
                          + (ki[j] - d->pid.ki[j]) * d->pid.integral[j];
             if (!(fabsf(step) <= GAINS_STEP_V)) {
                 *why = "GAINS would step a holding voltage by more than GAINS_STEP_V at this pose error: "
@@ -978,6 +989,7 @@ static enum error_code take_gains(struct device *d, const struct message *m, con
     memcpy(d->pid.kp, kp, sizeof kp);
     memcpy(d->pid.ki, ki, sizeof ki);
     memcpy(d->pid.kd, kd, sizeof kd);
+    memcpy(d->stiffening, stiffening, sizeof stiffening);
     d->gains_id = gains_id;
     return ERR_NONE;
 }

@@ -81,6 +81,7 @@ struct device {
     float gravity_sin[GRAVITY_ENTRIES], gravity_cos[GRAVITY_ENTRIES]; /* N m: the hold model (GRAVITY_*_NM at power-up) */
     uint16_t hold_model;                                           /* its id: 0 the built-in one */
     uint16_t gains_id; /* the PID gains' id: 0 the built-in ones, else the last GAINS's */
+    float stiffening[N_JOINTS]; /* what a hold multiplies each Kp by: HOLD_STIFFENING, or less for gains that cannot take it */
     float overtravel[N_JOINTS]; /* rad a joint may lie past its limit (enabled there: the way back) */
     float keep_out_allowance[KEEP_OUT_ENTRIES]; /* m a point may lie inside a keep-out (the way out) */
     uint16_t rest_filled, rest_next;

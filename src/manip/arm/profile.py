@@ -27,8 +27,10 @@ import numpy as np
 import yaml
 
 from manip.arm.constants import (
+    GAINS_COUNT_V,
     GAINS_KP_MAX,
     GAINS_KP_MIN,
+    GAINS_MARGIN,
     GAINS_TD_MAX_S,
     GAINS_TI_MIN_S,
     HOLD_INTEGRAL_TIME_S,
@@ -363,9 +365,9 @@ def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
     GAINS_KP_MIN <= Kp / the built-in <= GAINS_KP_MAX, 0 <= Ki <= Kp / GAINS_TI_MIN_S, 0 <= Kd
     <= Kp x GAINS_TD_MAX_S, judged as the device judges, in single precision: the values as the
     wire carries them (float32), the bounds computed in float32 (docs/protocol.md, GAINS); and
-    each joint's loop stable at the device's rate with a margin, and quiet
-    (:func:`manip.control.stability.unstable_loop`)."""
-    from manip.control.stability import JointDrive, unstable_loop
+    each joint's loop stable at the device's rate with a margin, and quiet, with some
+    stiffening of its hold (:func:`manip.control.stability.stiffening_taken`)."""
+    from manip.control.stability import JointDrive, stiffening_taken
 
     built_in_kp = np.array([j.pid.kp for j in params.joints])
     f = np.float32
@@ -392,7 +394,7 @@ def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
     for j, joint in enumerate(params.joints):
         d = joint.drive
         drive = JointDrive(d.resistance / d.k_phi, d.rotor_inertia, d.gear_ratio, d.c_phi, d.viscous)
-        why = unstable_loop(
+        taken = stiffening_taken(
             float(kp[j]),
             float(ki[j]),
             float(kd[j]),
@@ -403,8 +405,12 @@ def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
             HOLD_INTEGRAL_TIME_S,
             2 * np.pi / joint.encoder_resolution,
         )
-        if why is not None:
-            return f"of joint {joint.name} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: {why}"
+        if taken < 1.0:
+            return (
+                f"of joint {joint.name} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: its loop at "
+                f"{params.control.rate:g} Hz would not be stable with every gain x{GAINS_MARGIN:g}, or one encoder "
+                f"count would move its hold by more than {GAINS_COUNT_V:g} V"
+            )
     return None
 
 

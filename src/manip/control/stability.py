@@ -166,7 +166,7 @@ def stable(c_mu: np.ndarray) -> bool:
         return bool(hurwitz(bilinear(np.asarray(c_mu))))
 
 
-def unstable_loop(
+def stiffening_taken(
     kp: float,
     ki: float,
     kd: float,
@@ -176,17 +176,25 @@ def unstable_loop(
     stiffening: float,
     hold_integral_time_s: float,
     count: float,
-) -> str | None:
-    """Why gains would make this joint's loop unstable at the device's rate (with every gain
-    x GAINS_MARGIN: the tracking loop and the hold's stiffened one) or loud (one encoder
-    ``count`` [rad] of error and of speed moving a holding voltage by more than
-    GAINS_COUNT_V), or None: ``loop_takes`` in device.c."""
-    alpha = period / (speed_filter_s + period)
-    moved = kp * stiffening * count + kd * alpha * count / period
-    if not moved <= GAINS_COUNT_V:
-        return f"one encoder count would move its holding voltage by {moved:.2f} V (at most {GAINS_COUNT_V:g} V)"
-    m = GAINS_MARGIN
-    for name, s, hold in (("tracking", 1.0, None), ("holding", stiffening, hold_integral_time_s)):
-        if not stable(shifted_characteristic(m * kp, m * ki, m * kd, drive, period, speed_filter_s, s, hold)):
-            return f"its {name} loop would be unstable at {1 / period:g} Hz with the gains x{m:g}"
-    return None
+) -> float:
+    """The hold's stiffening a joint's gains take — ``stiffening`` (HOLD_STIFFENING), halved
+    until the hold's loop takes it, down to 1 — or 0 when they take none: the loop stable at
+    the device's rate with every gain x GAINS_MARGIN, tracking and holding, and quiet at the
+    hold (one encoder ``count`` [rad] of error and of speed moves its voltage by GAINS_COUNT_V at
+    most). ``stiffening_taken`` in device.c: gains tuned far above the built-in ones hold
+    stiffly with less stiffening."""
+    f = np.float32
+    m = f(GAINS_MARGIN)
+    p, i, k = float(m * f(kp)), float(m * f(ki)), float(m * f(kd))  # exact in float32: rounded as the device's
+    if not stable(shifted_characteristic(p, i, k, drive, period, speed_filter_s)):
+        return 0.0
+    alpha = f(period) / (f(speed_filter_s) + f(period))
+    s = f(stiffening)
+    while s >= 1.0:
+        quiet = f(kp) * s * f(count) + f(kd) * alpha * f(count) / f(period) <= f(GAINS_COUNT_V)
+        if quiet and stable(
+            shifted_characteristic(p, i, k, drive, period, speed_filter_s, float(s), hold_integral_time_s)
+        ):
+            return float(s)
+        s = s * f(0.5)
+    return 0.0
