@@ -237,3 +237,59 @@ class CoreDevice:
         u = row()
         self.lib.fw_device_stopping_voltage(self._handle, row(*q), row(*dq), row(*ddq), u)
         return np.array(u[:], dtype=float)
+
+
+class CoreSimulator:
+    """What a simulator that runs a :class:`CoreDevice` (``self.core``, ticking every ``self.dt``
+    [s]) shows its link and its host, whatever the plant: the device's clock, flags, cause and
+    epoch, the link's count of corrupt frames, and refusals counted (``self.refused``)."""
+
+    core: CoreDevice
+    dt: float
+    refused: int = 0  #: commands refused with an ERROR reply
+    _corrupt: int = 0
+
+    @property
+    def time(self) -> float:
+        """Device time [s] since power-up: the start of the next tick."""
+        return self.core.ticks * self.dt
+
+    @property
+    def ticks(self) -> int:
+        return self.core.ticks
+
+    @property
+    def capacity(self) -> int:
+        return self.core.capacity
+
+    @property
+    def flags(self) -> Flag:
+        return self.core.flags
+
+    @property
+    def cause(self) -> str:
+        """Why the last stop happened, in the device's words."""
+        return self.core.cause
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.core.flags & Flag.ENABLED)
+
+    @property
+    def epoch(self) -> int:
+        return self.core.epoch
+
+    @property
+    def corrupt(self) -> int:
+        """The link's count of dropped frames, reported in STATE (the link sets it)."""
+        return self._corrupt
+
+    @corrupt.setter
+    def corrupt(self, count: int) -> None:
+        self._corrupt = count
+        self.core.set_corrupt(count)
+
+    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
+        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
+        self.refused += 1
+        return self.core.refuse(seq, code, text)

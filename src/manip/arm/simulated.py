@@ -23,7 +23,7 @@ import numpy as np
 from manip.arm import protocol as P
 from manip.arm.base import KEEP_GAINS, KEEP_HOLD_MODEL, ArmRefused, Clock, SimulatedClock
 from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
-from manip.arm.core import CoreDevice
+from manip.arm.core import CoreDevice, CoreSimulator
 from manip.arm.protocol import Flag, Mode
 from manip.arm.protocol_arm import ProtocolArm
 from manip.errors import InputError
@@ -38,7 +38,7 @@ from manip.sim.plant import Mismatch, Plant
 STALL_LIMIT = 0.25
 
 
-class SimulatedDevice:
+class SimulatedDevice(CoreSimulator):
     """The device's C core of ``params`` wired to :class:`SimulatedMotors` starting at rest at
     ``q0`` [rad] (default zero) on the plant of ``params`` under ``mismatch``: each :meth:`tick`
     reads the motors' encoders, lets the device decide, and holds its voltages on the motors
@@ -75,45 +75,6 @@ class SimulatedDevice:
         self._work = np.zeros(params.n_joints)
         self.refused = 0  #: commands refused with an ERROR reply
         self._corrupt = 0
-
-    @property
-    def time(self) -> float:
-        """Device time [s] since power-up: the start of the next tick."""
-        return self.core.ticks * self.dt
-
-    @property
-    def ticks(self) -> int:
-        return self.core.ticks
-
-    @property
-    def capacity(self) -> int:
-        return self.core.capacity
-
-    @property
-    def flags(self) -> Flag:
-        return self.core.flags
-
-    @property
-    def cause(self) -> str:
-        return self.core.cause
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.core.flags & Flag.ENABLED)
-
-    @property
-    def epoch(self) -> int:
-        return self.core.epoch
-
-    @property
-    def corrupt(self) -> int:
-        """The link's count of dropped frames, reported in STATE (the link sets it)."""
-        return self._corrupt
-
-    @corrupt.setter
-    def corrupt(self, count: int) -> None:
-        self._corrupt = count
-        self.core.set_corrupt(count)
 
     def tick(self) -> np.ndarray:
         """One period: the encoders read, the device's voltages [V] (n,) held on the motors."""
@@ -152,11 +113,6 @@ class SimulatedDevice:
         if reply.type == P.MsgType.ERROR:
             self.refused += 1
         return reply
-
-    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
-        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
-        self.refused += 1
-        return self.core.refuse(seq, code, text)
 
     def enable(self, mode: Mode = Mode.STREAMING) -> None:
         """A simulator's own start: drives on in ``mode``, holding where the arm is."""

@@ -29,7 +29,7 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
-from manip.arm.core import CoreDevice
+from manip.arm.core import CoreDevice, CoreSimulator
 from manip.plants.device_config import CORE_SCALE, counts_per_unit, measured_joints, plant_header
 from manip.plants.model import Plant
 from manip.plants.simulate import Sensor, _rk4
@@ -50,7 +50,7 @@ def rest_pose(plant: Plant) -> np.ndarray:
     return z
 
 
-class SimulatedPlant:
+class SimulatedPlant(CoreSimulator):
     """The device of the plant file ``model`` (default: ``plant``'s own) on the true plant
     ``plant``, which may differ from it, starting at rest at ``z0`` (default :func:`rest_pose`).
     ``watchdog`` [s]: the device's direct-mode watchdog. ``wall_clock`` [s]: what a lockstep
@@ -97,31 +97,6 @@ class SimulatedPlant:
         self.core = CoreDevice(self._counts(), epoch, header=plant_header(model))
         self.core.configure(watchdog, WATCHDOG_STREAMING_S, self.core.capacity, self.rate)
 
-    # ------------------------------------------------------------------ what the device says
-
-    @property
-    def time(self) -> float:
-        """Device time [s] since power-up: the start of the next tick."""
-        return self.core.ticks * self.dt
-
-    @property
-    def flags(self) -> Flag:
-        return self.core.flags
-
-    @property
-    def cause(self) -> str:
-        return self.core.cause
-
-    @property
-    def corrupt(self) -> int:
-        """The link's count of dropped frames, reported in STATE (the link sets it)."""
-        return self._corrupt
-
-    @corrupt.setter
-    def corrupt(self, count: int) -> None:
-        self._corrupt = count
-        self.core.set_corrupt(count)
-
     # ------------------------------------------------------------------ frames
 
     def handle(self, message: P.Message) -> P.Message:
@@ -136,11 +111,6 @@ class SimulatedPlant:
             self._tick_device()
             reply = self.core.handle(P.Message(P.MsgType.HEARTBEAT, message.seq))
         return reply
-
-    def refuse(self, seq: int, code: P.ErrorCode, text: str) -> P.Message:
-        """An ERROR reply without acting (a RESET or ENABLE older than an emergency stop)."""
-        self.refused += 1
-        return self.core.refuse(seq, code, text)
 
     # ------------------------------------------------------------------ the period
 
