@@ -5,7 +5,9 @@
   loops: ``--load 2`` starts them and ends them);
 - an idle ``manip emulator``: its share of a core over 10 s (target <= 2 %);
 - ``manip play demo_wave`` on the simulated arm: runs that end completed, no stale setpoint,
-  no NaN (target 20 of 20, beside two busy loops).
+  no NaN (target 20 of 20, beside two busy loops);
+- Enter on each demo in the app (Textual's Pilot, the real-time simulated arm as ``manip
+  app`` runs it): runs that end done (target 20 of 20, the demos in turn).
 
 A smoke run (make bench-smoke): each at a size that takes seconds. Every process it starts
 ends with it, whatever happens.
@@ -65,11 +67,54 @@ def real_time_ratio(read_time, window: float, poll: float | None = None) -> floa
     return (read_time() - start_device) / (time.perf_counter() - start_wall)
 
 
+def app_runs(count: int, library: str) -> tuple[int, list[str]]:
+    """Enter on the shipped demos in turn, ``count`` runs in all, in the app as ``manip app``
+    builds it (the real-time simulated arm): (runs done, why the others were not)."""
+    import asyncio
+
+    from manip_apps.tui.app import build
+
+    demos = ["demo_wave", "demo_square", "demo_pick_place"]
+    done, failures = 0, []
+
+    async def one(name: str) -> str:
+        app = build(library=library)
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            loop = asyncio.get_running_loop()
+
+            async def until(predicate, seconds):
+                end = loop.time() + seconds
+                while not predicate() and loop.time() < end:
+                    await pilot.pause(0.05)
+                return predicate()
+
+            await until(lambda: worker.snapshot.message == "ready", 60)
+            await pilot.press("e")
+            table = app.query_one("#run-list")
+            table.move_cursor(row=[str(k.value) for k in table.rows].index(name))
+            await pilot.press("enter")
+            await until(lambda: worker.snapshot.busy.startswith("executing"), 30)
+            await until(lambda: not worker.snapshot.busy, 120)
+            result = worker.snapshot.result or worker.snapshot.message
+            await pilot.press("ctrl+q")
+            return result
+
+    for k in range(count):
+        name = demos[k % len(demos)]
+        result = asyncio.run(one(name))
+        if f"{name}: done" in result:
+            done += 1
+        else:
+            failures.append(f"{name}: {result}")
+    return done, failures
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--load", type=int, default=0, help="busy loops beside the measurements")
     args, _ = parser.parse_known_args()
-    window, windows, plays, idle_s = size((30.0, 3, 20, 10.0), (2.0, 1, 1, 2.0))
+    window, windows, plays, idle_s, app_count = size((30.0, 3, 20, 10.0, 20), (2.0, 1, 1, 2.0, 1))
     fast = size([], ["--fast"])  # the smoke run keeps the benchmark alive, in seconds
 
     from manip.arm.serial_arm import SerialArm
@@ -107,6 +152,14 @@ def main() -> None:
         print(f"  manip play demo_wave on the simulated arm ({how}): {completed} of {plays} to the end (target all)")
         if rms:
             print(f"    last: {rms[-1]}")
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as library:
+            os.environ.setdefault("MANIP_LOGS", os.path.join(library, "logs"))
+            done, failures = app_runs(app_count, library)
+        print(f"  Enter on the demos in the app (real time): {done} of {app_count} done (target all)")
+        for failure in failures[:3]:
+            print(f"    {failure}")
     if not np.isfinite(ratios).all():
         sys.exit(1)
 

@@ -23,6 +23,7 @@ static const float VISCOUS[N_JOINTS] = DRIVE_VISCOUS, COULOMB[N_JOINTS] = DRIVE_
 static const float ARM_LENGTH[3] = ARM_LENGTHS_M;
 static const int KEEP_OUT_SHAPE_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_SHAPE;
 static const float KEEP_OUT[KEEP_OUT_ENTRIES][7] = KEEP_OUT_ROW;
+static const float BOX_COS[KEEP_OUT_ENTRIES] = KEEP_OUT_YAW_COS, BOX_SIN[KEEP_OUT_ENTRIES] = KEEP_OUT_YAW_SIN;
 #endif
 static const int KEEP_OUT_POINT_OF[KEEP_OUT_ENTRIES] = KEEP_OUT_POINT;
 static const char *const JOINT_NAME[N_JOINTS] = JOINT_NAMES;
@@ -253,7 +254,7 @@ static float depth_inside(int k, const float p[3])
     }
     case 1: /* box */
     {
-        float cs = cosf(v[6]), sn = sinf(v[6]), dx = p[0] - v[0], dy = p[1] - v[1];
+        float cs = BOX_COS[k], sn = BOX_SIN[k], dx = p[0] - v[0], dy = p[1] - v[1];
         e[0] = fabsf(cs * dx + sn * dy) - v[3];
         e[1] = fabsf(-sn * dx + cs * dy) - v[4];
         e[2] = fabsf(p[2] - v[2]) - v[5];
@@ -312,16 +313,13 @@ static void allow_overtravel(struct device *d, const float q[N_JOINTS])
     }
 }
 
-/* A setpoint whose tool point or elbow lies inside a keep-out deeper than `previous` did (NULL:
- * none) by more than KEEP_OUT_ROUNDING_M. */
-static bool inside_keep_out(const struct setpoint *sp, const struct setpoint *previous)
+/* A setpoint whose tool point or elbow lies inside a keep-out (its points' depths `depth`)
+ * deeper than the setpoint before it did (`before`; NULL: none) by more than
+ * KEEP_OUT_ROUNDING_M. */
+static bool inside_keep_out(const float depth[KEEP_OUT_ENTRIES], const float before[KEEP_OUT_ENTRIES])
 {
-    float depth[KEEP_OUT_ENTRIES], before[KEEP_OUT_ENTRIES];
-    keep_out_depths(sp->q, depth);
-    if (previous != NULL)
-        keep_out_depths(previous->q, before);
     for (int k = 0; k < KEEP_OUT_COUNT; k++) {
-        float allowed = previous != NULL && before[k] > 0.0f ? before[k] : 0.0f;
+        float allowed = before != NULL && before[k] > 0.0f ? before[k] : 0.0f;
         if (depth[k] > allowed + KEEP_OUT_ROUNDING_M)
             return true;
     }
@@ -724,6 +722,11 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
     } else {
         have_previous = false;
     }
+    /* the depths of each setpoint's points in the keep-outs, computed once: the next one's
+     * "before" (a full frame's keep-out checks were most of the worst tick) */
+    float depth[KEEP_OUT_ENTRIES], before[KEEP_OUT_ENTRIES];
+    if (have_previous)
+        keep_out_depths(previous.q, before);
     for (uint8_t k = 0; k < count; k++) {
         struct queued_setpoint raw;
         struct setpoint sp;
@@ -738,7 +741,8 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
             *why = beyond;
             return ERR_BAD_REQUEST;
         }
-        if (inside_keep_out(&sp, have_previous ? &previous : NULL)) {
+        keep_out_depths(sp.q, depth);
+        if (inside_keep_out(depth, have_previous ? before : NULL)) {
             *why = "a setpoint puts the tool point or the elbow inside a keep-out";
             return ERR_BAD_REQUEST;
         }
@@ -751,6 +755,7 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
         last_t = since_us = sp.t_us;
         span_us = (int32_t)TICK_US;
         previous = sp;
+        memcpy(before, depth, sizeof before);
     }
     d->count = kept;
     for (uint8_t k = 0; k < count; k++) {

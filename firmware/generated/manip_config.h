@@ -94,5 +94,8 @@
 #define KEEP_OUT_NAMES {"table", "table", "base", "base", "tablet", "tablet"}
 #define KEEP_OUT_GIVE_M {0.0f, 0.0f, 0.0f, 0.0f, 0.003f, 0.0f} /* how far the point may press in */
 #define KEEP_OUT_ROW {{0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 1.0f, 0.02f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.09f, 0.0f, 0.06f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.11f, -0.02f, 0.08f, 0.0f, 0.0f}, {0.21f, 0.0f, 0.2585f, 0.07f, 0.07f, 0.0085f, 0.0f}, {0.21f, 0.0f, 0.26f, 0.09000000000000001f, 0.09000000000000001f, 0.03f, 0.0f}}
+/* a box's yaw as its cosine and sine, computed here once (not in every depth) */
+#define KEEP_OUT_YAW_COS {1.0f, 1.0f, 1.0f, 1.0f, 1.0f, 1.0f}
+#define KEEP_OUT_YAW_SIN {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}
 
 #endif

@@ -133,6 +133,7 @@ class Link:
         self.decoder = P.Decoder()
         self.seq = 100
         self.retried = 0
+        self.stale = 0  #: replies to other seqs, set aside
         self.serial.reset_input_buffer()
 
     def close(self) -> None:
@@ -157,16 +158,21 @@ class Link:
 
     def request(self, kind: MsgType, body: bytes = b"", timeout: float = 2.0, retries: int = 0) -> P.Message:
         """Send, and return the reply; ``retries``: send the same frame again (the same seq)
-        after a timeout, as a real host does for a lost reply (counted in ``retried``)."""
+        after a timeout, as a real host does for a lost reply (counted in ``retried``). A reply
+        to another seq is a late one to an earlier frame (under load, even to the test before's,
+        after this link emptied the line): a host sets it aside, counted in ``stale``."""
         frame = self.frame(kind, body)
         seq = self.seq
         for attempt in range(retries + 1):
             if attempt:
                 self.retried += 1
             self.write(frame)
-            for reply in self.replies(1, timeout):
-                assert reply.seq == seq, f"reply to seq {reply.seq}, asked {seq}"
-                return reply
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                for reply in self.decoder.feed(self.serial.read(max(1, self.serial.in_waiting))):
+                    if reply.seq == seq:
+                        return reply
+                    self.stale += 1
         raise AssertionError(f"no reply to {kind.name}")
 
     def state(self) -> P.State:

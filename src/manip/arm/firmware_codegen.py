@@ -109,7 +109,7 @@ def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
     (default: the world shipped beside the parameter file)."""
     from manip.model.keepouts import elbow_radius, keep_outs
     from manip.model.params import ArmGeometry
-    from manip.model.world import load_world
+    from manip.model.world import BOX, load_world
 
     world = load_world(params, shipped=True) if world is None else world
     found = keep_outs(params, world)
@@ -144,6 +144,9 @@ def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
         "#define KEEP_OUT_NAMES {" + ", ".join(f'"{k.name.split(" in ", 1)[-1]}"' for k in rows) + "}",
         f"#define KEEP_OUT_GIVE_M {_floats(k.give for k in rows)} /* how far the point may press in */",
         "#define KEEP_OUT_ROW {" + ", ".join(_floats((*k.packed, *(0.0,) * (7 - len(k.packed)))) for k in rows) + "}",
+        "/* a box's yaw as its cosine and sine, computed here once (not in every depth) */",
+        f"#define KEEP_OUT_YAW_COS {_floats(math.cos(k.packed[6]) if k.code == BOX else 1.0 for k in rows)}",
+        f"#define KEEP_OUT_YAW_SIN {_floats(math.sin(k.packed[6]) if k.code == BOX else 0.0 for k in rows)}",
     ]
 
 
