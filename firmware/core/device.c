@@ -477,7 +477,7 @@ void device_protective_stop(struct device *d, const char *cause)
     d->stopping = true;
     d->stop_tick = d->ticks;
     memcpy(d->stop_q0, d->position, sizeof d->stop_q0);
-    /* a joint slower than AT_REST is at rest: no deceleration (as the Python device) */
+    /* a joint slower than AT_REST is at rest: no deceleration */
     for (int j = 0; j < N_JOINTS; j++) /* a passive joint the device cannot decelerate */
         d->stop_v0[j] = !DRIVEN[j] || fabsf(d->speed[j]) < AT_REST_RAD_S ? 0.0f : d->speed[j];
 }
@@ -1191,19 +1191,19 @@ static void check_keep_outs(struct device *d, const float ahead[N_JOINTS])
     }
 }
 
-/* The acceleration [rad/s^2] the host's voltages give each joint (direct mode), from the drive
- * model the stopping feedforward inverts (eq. 5.13): what is left of the voltage once the
- * weight, friction and back-EMF have theirs, over the rotor's inertia alone (the links' left
- * out: an estimate on the high side). */
+/* The acceleration [rad/s^2] the host's voltages give each joint (direct mode), by the drive
+ * model of the stopping feedforward (eq. 5.13) read the other way: what is left of the voltage
+ * once the weight, friction and back-EMF at the present motion have theirs, over what a unit
+ * of acceleration takes (the rotor's inertia alone, the links' left out: an estimate on the
+ * high side). */
 static void host_acceleration(const struct device *d, float a[N_JOINTS])
 {
-    float weight[N_JOINTS];
-    gravity_torque(d, d->position, weight);
+    const float none[N_JOINTS] = {0};
+    float moving[N_JOINTS];
+    device_stopping_feedforward(d, d->position, d->speed, none, moving);
     for (int j = 0; j < N_JOINTS; j++) {
-        float speed = d->speed[j] * GEAR[j];
-        float torque = (d->voltage_command[j] - EMF[j] * speed) / OHM_PER_K[j] - weight[j] / GEAR[j]
-                       - VISCOUS[j] * speed - COULOMB[j] * sign(speed);
-        a[j] = DRIVEN[j] && ROTOR[j] > 0.0f ? torque / (ROTOR[j] * GEAR[j]) : 0.0f;
+        float per_acceleration = OHM_PER_K[j] * ROTOR[j] * GEAR[j]; /* [V per rad/s^2] */
+        a[j] = DRIVEN[j] && per_acceleration > 0.0f ? (d->voltage_command[j] - moving[j]) / per_acceleration : 0.0f;
     }
 }
 

@@ -395,22 +395,21 @@ def test_gains_are_bounded_by_what_the_loop_can_take_not_by_a_flat_factor():
 
     # the test is exact in single precision: it agrees with the eigenvalues of the loop's
     # matrix, its slow poles within 1e-3 of the circle, holding and tracking, with and without Ki
-    from manip.control.stability import JointDrive
+    from manip.control.stability import JointLoop
 
     rng = np.random.default_rng(7)
     for trial in range(600):
         joint = PARAMS.joints[trial % N]
-        dr = joint.drive
-        drive = JointDrive(dr.resistance / dr.k_phi, dr.rotor_inertia, dr.gear_ratio, dr.c_phi, dr.viscous)
+        loop = JointLoop.of(PARAMS, trial % N)
         kp = joint.pid.kp * 10 ** rng.uniform(-1, 2.5)
         ki = 0.0 if trial % 5 == 0 else kp * 10 ** rng.uniform(-3, 2)
         kd = kp * 10 ** rng.uniform(-4, -1.3)
-        hold = (8.0, 0.5) if trial % 2 else (1.0, None)
-        A = loop_matrix(kp, ki, kd, drive, 1e-3, 0.002, *hold)
+        hold = (8.0, True) if trial % 2 else (1.0, False)
+        A = loop_matrix(loop, kp, ki, kd, *hold)
         radius = np.abs(np.linalg.eigvals(A)).max()
-        if ki == 0.0 and hold[1] is None:  # the integral's state, a root at 1, leaves the loop
+        if ki == 0.0 and not hold[1]:  # the integral's state, a root at 1, leaves the loop
             radius = np.sort(np.abs(np.linalg.eigvals(A)))[-2] if np.isclose(radius, 1.0) else radius
-        assert stable(shifted_characteristic(kp, ki, kd, drive, 1e-3, 0.002, *hold)) == (radius < 1.0), (
+        assert stable(shifted_characteristic(loop, kp, ki, kd, *hold)) == (radius < 1.0), (
             kp,
             ki,
             kd,

@@ -142,21 +142,20 @@ class CoreDevice:
         self.n = len(counts)
         self._counts = (ctypes.c_int32 * self.n)(*(int(c) for c in counts))
         self._volts = (ctypes.c_float * self.n)()
-        self._counts_view = np.ctypeslib.as_array(self._counts)  # numpy over the same memory
-        self._volts_view = np.ctypeslib.as_array(self._volts)
         #: the device's memory, its tick's counts (int32) and volts (float32), as numpy arrays
-        #: over the same bytes (a compiled loop's: manip.sim.device_kernel)
+        #: over the same bytes (what :meth:`tick` and a compiled loop, manip.sim.device_kernel, use)
         self.memory = np.frombuffer(memoryview(self._memory).cast("B"), dtype=np.uint8)
-        self.counts_array, self.volts_array = self._counts_view, self._volts_view
+        self.counts_array = np.ctypeslib.as_array(self._counts)
+        self.volts_array = np.ctypeslib.as_array(self._volts)
         self._reply = ctypes.create_string_buffer(_REPLY_CAPACITY)
         self._tick = lib.fw_device_tick
         lib.fw_device_init(self._handle, ctypes.c_uint16(epoch & 0xFFFF), self._counts)
 
     def tick(self, counts) -> np.ndarray:
         """One control period on the encoders' ``counts`` (n,): the drives' voltages [V] (n,)."""
-        self._counts_view[:] = counts
+        self.counts_array[:] = counts
         self._tick(self._handle, self._counts, self._volts)
-        return self._volts_view.astype(float)
+        return self.volts_array.astype(float)
 
     def handle(self, message: P.Message) -> P.Message:
         """The device's reply to one valid frame."""

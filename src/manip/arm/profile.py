@@ -33,11 +33,10 @@ from manip.arm.constants import (
     GAINS_MARGIN,
     GAINS_TD_MAX_S,
     GAINS_TI_MIN_S,
-    HOLD_INTEGRAL_TIME_S,
     HOLD_MODEL_CHANGE,
     HOLD_MODEL_FLOOR,
-    HOLD_STIFFENING,
 )
+from manip.control.stability import JointLoop, stiffening_taken
 from manip.errors import InputError
 
 if TYPE_CHECKING:
@@ -367,8 +366,6 @@ def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
     wire carries them (float32), the bounds computed in float32 (docs/protocol.md, GAINS); and
     each joint's loop stable at the device's rate with a margin, and quiet, with some
     stiffening of its hold (:func:`manip.control.stability.stiffening_taken`)."""
-    from manip.control.stability import JointDrive, stiffening_taken
-
     built_in_kp = np.array([j.pid.kp for j in params.joints])
     f = np.float32
     g = np.asarray(gains, dtype=np.float64).astype(f)
@@ -390,21 +387,8 @@ def gains_problem(gains: np.ndarray, params: RobotParams) -> str | None:
             f"{GAINS_KP_MIN:g} <= Kp / the built-in {built_in_kp[j]:g} V/rad <= {GAINS_KP_MAX:g}, "
             f"0 <= Ki <= Kp / {GAINS_TI_MIN_S:g} s, 0 <= Kd <= Kp x {GAINS_TD_MAX_S:g} s"
         )
-    period = 1.0 / params.control.rate
     for j, joint in enumerate(params.joints):
-        d = joint.drive
-        drive = JointDrive(d.resistance / d.k_phi, d.rotor_inertia, d.gear_ratio, d.c_phi, d.viscous)
-        taken = stiffening_taken(
-            float(kp[j]),
-            float(ki[j]),
-            float(kd[j]),
-            drive,
-            period,
-            params.control.derivative_filter_time_constant,
-            HOLD_STIFFENING,
-            HOLD_INTEGRAL_TIME_S,
-            2 * np.pi / joint.encoder_resolution,
-        )
+        taken = stiffening_taken(JointLoop.of(params, j), float(kp[j]), float(ki[j]), float(kd[j]))
         if taken < 1.0:
             return (
                 f"of joint {joint.name} {np.round(np.asarray(gains, dtype=float)[j], 4).tolist()}: its loop at "

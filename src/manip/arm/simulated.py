@@ -71,10 +71,6 @@ class SimulatedDevice(CoreSimulator):
         self.core = CoreDevice(self.motors.counts(), epoch, params, load_world(params))
         self.core.configure(watchdog_direct, watchdog_streaming, buffer_capacity, self.rate)
         self._tick_address = device_kernel.TickAddress(self.core.lib.fw_device_tick)
-        self._device_memory = self.core.memory
-        self._work = np.zeros(params.n_joints)
-        self.refused = 0  #: commands refused with an ERROR reply
-        self._corrupt = 0
 
     def tick(self) -> np.ndarray:
         """One period: the encoders read, the device's voltages [V] (n,) held on the motors."""
@@ -83,28 +79,12 @@ class SimulatedDevice(CoreSimulator):
         return volts
 
     def run(self, periods: int) -> None:
-        """``periods`` periods as :meth:`tick` runs them, in one compiled loop (about 4 us a
-        period against 35 us from Python): a clock's catching up, an idle emulator's wake-up."""
-        if periods <= 0:
-            return
-        m, core = self.motors, self.core
-        device_kernel.run_periods(
-            self._tick_address,
-            self._device_memory,
-            core.counts_array,
-            core.volts_array,
-            m.counts_per_rad,
-            m.motor_signs,
-            m.terms,
-            m.q,
-            m.dq,
-            self._work,
-            m.external_torque,
-            self.dt,
-            m.substeps,
-            m.plant.theta,
-            m.plant.P,
-            periods,
+        """``periods`` periods as :meth:`tick` runs them, in one compiled loop (about 3 us a
+        period against 17 us one call at a time): a clock's catching up, an idle emulator's
+        wake-up."""
+        core = self.core
+        self.motors.run_with_device(
+            self._tick_address, core.memory, core.counts_array, core.volts_array, self.dt, periods
         )
 
     def handle(self, message: P.Message) -> P.Message:

@@ -1,19 +1,21 @@
 """Whether a joint's PID loop is stable at the device's rate: the bound on the gains a host may set.
 
-The device's loop on one joint, linearised about a hold (docs/protocol.md, GAINS): the drive
-and the rotor as the device's own model has them (the stopping feedforward's, eq. 5.13 —
-the links' inertia left out, so the loop gain is its highest), held over each period T
-(zero-order hold, exact); the PID of ``firmware/core/pid.c`` on the encoder's reading, its
-derivative on the measured speed filtered over ``speed_filter_s``, its integral plus the
-hold's learning (``HOLD_STIFFENING`` x Kp / ``HOLD_INTEGRAL_TIME_S``), the hold's stiffening
-on Kp. Five states a period: position, speed, integral, filtered speed, the last reading.
+The device's loop on one joint (:class:`JointLoop`), linearised about a hold (docs/protocol.md,
+GAINS): the drive and the rotor as the device's own model has them (the stopping
+feedforward's, eq. 5.13 — the links' inertia left out, so the loop gain is its highest), held
+over each period T (zero-order hold, exact); the PID of ``firmware/core/pid.c`` on the
+encoder's reading, its derivative on the measured speed filtered over the speed filter's time,
+its integral plus the hold's learning (stiffened Kp / ``HOLD_INTEGRAL_TIME_S``), the hold's
+stiffening on Kp. Five states a period: position, speed, integral, filtered speed, the last
+reading.
 
 Stable with a margin: the loop must stay stable with every gain doubled (``GAINS_MARGIN``),
-the hold's stiffened loop and the unstiffened one alike: every root of its characteristic
-polynomial (Faddeev-LeVerrier) strictly inside the unit circle (the Schur-Cohn-Jury test),
-in double precision, as the device judges it (``stable_loop`` in device.c). Its slow poles
-lie within 1e-3 of the circle (the integrals, a rotor the back-EMF barely damps), so no
-estimate of the radius will do: the test is exact.
+the tracking loop and the hold's stiffened one alike: every root of its characteristic
+polynomial strictly inside the unit circle. Its slow poles lie within 1e-3 of the circle (the
+integrals, a rotor the back-EMF barely damps), so no estimate of the radius will do: the
+polynomial about z = 1 in closed form (:func:`shifted_characteristic`), mapped to the left
+half-plane and judged by Routh-Hurwitz (:func:`stable`), in single precision, as the device
+judges it (``stiffening_taken`` in device.c).
 """
 
 from __future__ import annotations
@@ -23,44 +25,58 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip.arm.constants import GAINS_COUNT_V, GAINS_MARGIN
+from manip.arm.constants import GAINS_COUNT_V, GAINS_MARGIN, HOLD_INTEGRAL_TIME_S, HOLD_STIFFENING
 
 
 @dataclass(frozen=True)
-class JointDrive:
-    """One joint's drive as the device models it (manip_config.h's DRIVE_*): ohm_per_k
-    [V/(N m)], rotor [kg m^2], gear, emf [V s/rad], viscous [N m s/rad] (motor side)."""
+class JointLoop:
+    """One joint's loop as the device has it: its drive (manip_config.h's DRIVE_*: ohm_per_k
+    [V/(N m)], rotor [kg m^2], gear, emf [V s/rad], viscous [N m s/rad], motor side), the
+    period [s], the speed filter's time [s], the hold's integral time [s] and one encoder
+    count [rad]."""
 
     ohm_per_k: float
     rotor: float
     gear: float
     emf: float
     viscous: float
+    period: float
+    speed_filter_s: float
+    hold_integral_time_s: float
+    count: float
+
+    @classmethod
+    def of(cls, params, j: int) -> JointLoop:
+        """Joint ``j``'s loop on the device of ``params`` (a :class:`RobotParams`)."""
+        joint = params.joints[j]
+        d = joint.drive
+        return cls(
+            ohm_per_k=d.resistance / d.k_phi,
+            rotor=d.rotor_inertia,
+            gear=d.gear_ratio,
+            emf=d.c_phi,
+            viscous=d.viscous,
+            period=1.0 / params.control.rate,
+            speed_filter_s=params.control.derivative_filter_time_constant,
+            hold_integral_time_s=HOLD_INTEGRAL_TIME_S,
+            count=2 * math.pi / joint.encoder_resolution,
+        )
 
 
-def loop_matrix(
-    kp: float,
-    ki: float,
-    kd: float,
-    drive: JointDrive,
-    period: float,
-    speed_filter_s: float,
-    stiffening: float = 1.0,
-    hold_integral_time_s: float | None = None,
-) -> np.ndarray:
+def loop_matrix(loop: JointLoop, kp: float, ki: float, kd: float, stiffening: float = 1.0, hold: bool = False):
     """The closed loop's matrix (5, 5) over one period: x_{k+1} = A x_k for x = (q, dq,
-    integral, filtered speed, last reading), about a hold at 0. ``stiffening`` multiplies Kp
-    (the hold's); ``hold_integral_time_s``: the hold's learning integral too (None: none)."""
-    d = drive
-    a = 1.0 / (d.ohm_per_k * d.rotor * d.gear)  # [rad/s^2 per V]
-    b = (d.ohm_per_k * d.viscous + d.emf) * d.gear * a  # [1/s]
-    T = period
+    integral, filtered speed, last reading), about a hold at 0: what :func:`shifted_characteristic`
+    is the characteristic polynomial of (the tests hold the two to each other's eigenvalues).
+    ``stiffening`` multiplies Kp (the hold's); ``hold``: the hold's learning integral too."""
+    a = 1.0 / (loop.ohm_per_k * loop.rotor * loop.gear)  # [rad/s^2 per V]
+    b = (loop.ohm_per_k * loop.viscous + loop.emf) * loop.gear * a  # [1/s]
+    T = loop.period
     decay = math.exp(-b * T)
     first = (1.0 - decay) / b if b > 0 else T  # the integral of exp(-b t) over the period
     second = (T - first) / b if b > 0 else 0.5 * T * T
     kp_loop = kp * stiffening
-    ki_loop = ki + (kp * stiffening / hold_integral_time_s if hold_integral_time_s else 0.0)
-    alpha = T / (speed_filter_s + T)
+    ki_loop = ki + (kp_loop / loop.hold_integral_time_s if hold else 0.0)
+    alpha = T / (loop.speed_filter_s + T)
     # the controller on x_k: s_k = (1 - alpha) s + alpha (q - q_prev) / T; u = -kp q + ki I - kd s_k
     s_row = np.array([alpha / T, 0.0, 0.0, 1.0 - alpha, -alpha / T])
     u_row = np.array([-kp_loop, 0.0, ki_loop, 0.0, 0.0]) - kd * s_row
@@ -71,18 +87,6 @@ def loop_matrix(
     A[3] = s_row
     A[4] = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
     return A
-
-
-def characteristic(A: np.ndarray) -> np.ndarray:
-    """The coefficients (n + 1,) of det(z I - A), constant term first (Faddeev-LeVerrier)."""
-    n = A.shape[0]
-    c = np.zeros(n + 1, dtype=A.dtype)
-    c[n] = 1.0
-    M = np.zeros_like(A)
-    for k in range(1, n + 1):
-        M = A @ M + c[n - k + 1] * np.eye(n, dtype=A.dtype)
-        c[n - k] = -np.trace(A @ M) / k
-    return c
 
 
 def bilinear(c: np.ndarray) -> np.ndarray:
@@ -115,15 +119,7 @@ def hurwitz(a: np.ndarray) -> bool:
 
 
 def shifted_characteristic(
-    kp: float,
-    ki: float,
-    kd: float,
-    drive: JointDrive,
-    period: float,
-    speed_filter_s: float,
-    stiffening: float = 1.0,
-    hold_integral_time_s: float | None = None,
-    dtype=np.float32,
+    loop: JointLoop, kp: float, ki: float, kd: float, stiffening: float = 1.0, hold: bool = False, dtype=np.float32
 ) -> np.ndarray:
     """The coefficients (6,) of det(mu I - (A - I)) for the loop of :func:`loop_matrix`, constant
     term first, in closed form (derived with sympy): every coefficient a sum of terms of one
@@ -131,18 +127,17 @@ def shifted_characteristic(
     precision misjudged 7 % of random gains near the circle; the slow poles lie within 1e-3 of
     it.) ``dtype``: the arithmetic's (the device's is float32)."""
     f = dtype
-    d = drive
-    T = f(period)
-    a = f(1.0) / (f(d.ohm_per_k) * f(d.rotor) * f(d.gear))
-    b = (f(d.ohm_per_k) * f(d.viscous) + f(d.emf)) * f(d.gear) * a
+    T = f(loop.period)
+    a = f(1.0) / (f(loop.ohm_per_k) * f(loop.rotor) * f(loop.gear))
+    b = (f(loop.ohm_per_k) * f(loop.viscous) + f(loop.emf)) * f(loop.gear) * a
     dm1 = f(math.expm1(-float(b * T)))  # decay - 1
     fir = -dm1 / b if b > 0 else T
     sec = (T - fir) / b if b > 0 else f(0.5) * T * T
     E = fir * fir - dm1 * sec  # > 0: both terms of one sign
     p = f(kp) * f(stiffening)
-    i = f(ki) + (p / f(hold_integral_time_s) if hold_integral_time_s else f(0.0))
+    i = f(ki) + (p / f(loop.hold_integral_time_s) if hold else f(0.0))
     k = f(kd)
-    al = T / (f(speed_filter_s) + T)
+    al = T / (f(loop.speed_filter_s) + T)
     one = f(1.0)
     c0 = T * a * al * i * E
     c1 = a * (T * i * (al * E + al * sec + E) + al * p * E)
@@ -166,35 +161,23 @@ def stable(c_mu: np.ndarray) -> bool:
         return bool(hurwitz(bilinear(np.asarray(c_mu))))
 
 
-def stiffening_taken(
-    kp: float,
-    ki: float,
-    kd: float,
-    drive: JointDrive,
-    period: float,
-    speed_filter_s: float,
-    stiffening: float,
-    hold_integral_time_s: float,
-    count: float,
-) -> float:
-    """The hold's stiffening a joint's gains take — ``stiffening`` (HOLD_STIFFENING), halved
-    until the hold's loop takes it, down to 1 — or 0 when they take none: the loop stable at
-    the device's rate with every gain x GAINS_MARGIN, tracking and holding, and quiet at the
-    hold (one encoder ``count`` [rad] of error and of speed moves its voltage by GAINS_COUNT_V at
-    most). ``stiffening_taken`` in device.c: gains tuned far above the built-in ones hold
-    stiffly with less stiffening."""
+def stiffening_taken(loop: JointLoop, kp: float, ki: float, kd: float) -> float:
+    """The hold's stiffening a joint's gains take — HOLD_STIFFENING, halved until the hold's
+    loop takes it, down to 1 — or 0 when they take none: the loop stable at the device's rate
+    with every gain x GAINS_MARGIN, tracking and holding, and quiet at the hold (one encoder
+    count of error and of speed moves its voltage by GAINS_COUNT_V at most). ``stiffening_taken``
+    in device.c: gains tuned far above the built-in ones hold stiffly with less stiffening."""
     f = np.float32
     m = f(GAINS_MARGIN)
     p, i, k = float(m * f(kp)), float(m * f(ki)), float(m * f(kd))  # exact in float32: rounded as the device's
-    if not stable(shifted_characteristic(p, i, k, drive, period, speed_filter_s)):
+    if not stable(shifted_characteristic(loop, p, i, k)):
         return 0.0
-    alpha = f(period) / (f(speed_filter_s) + f(period))
-    s = f(stiffening)
+    alpha = f(loop.period) / (f(loop.speed_filter_s) + f(loop.period))
+    count = f(loop.count)
+    s = f(HOLD_STIFFENING)
     while s >= 1.0:
-        quiet = f(kp) * s * f(count) + f(kd) * alpha * f(count) / f(period) <= f(GAINS_COUNT_V)
-        if quiet and stable(
-            shifted_characteristic(p, i, k, drive, period, speed_filter_s, float(s), hold_integral_time_s)
-        ):
+        quiet = f(kp) * s * count + f(kd) * alpha * count / f(loop.period) <= f(GAINS_COUNT_V)
+        if quiet and stable(shifted_characteristic(loop, p, i, k, float(s), hold=True)):
             return float(s)
         s = s * f(0.5)
     return 0.0

@@ -56,6 +56,17 @@ def counts_per_unit(joint: PlantJoint) -> int:
     return int(round(per / sensor.step))
 
 
+def counted_span(joint: PlantJoint) -> float:
+    """What a joint's counts per revolution span: 2 pi rad, or 1 m for a prismatic joint."""
+    return 2 * math.pi if joint.type == "revolute" else 1.0
+
+
+def counts_per_si(joint: PlantJoint) -> float:
+    """Counts per rad (revolute) or per m (prismatic) of a joint's sensor: a reading [rad or
+    m] times it is the count the wire carries."""
+    return counts_per_unit(joint) / counted_span(joint)
+
+
 def measured_joints(params: PlantParams) -> list[PlantJoint]:
     """The protocol's joints: the measured ones, in the file's order."""
     return [j for j in params.joints if j.sensor is not None]
@@ -84,7 +95,7 @@ def plant_config(plant: Plant) -> DeviceConfig:
     inertia = actuated_inertia(plant)
     per_newton = CORE_SCALE / (inp.gain * inp.limit)  # core volts per N (m) of the input's force
     actuated = next(j for j in joints if j.actuated)
-    count = (2 * math.pi if actuated.type == "revolute" else 1.0) / counts_per_unit(actuated)  # [rad or m]
+    count = 1.0 / counts_per_si(actuated)  # [rad or m]
     bandwidth = min(
         2 * math.pi * p.rate * HOLD_BANDWIDTH_SHARE,
         COUNT_SHARE * CORE_SCALE / (2 * inertia * per_newton * count * p.rate),
@@ -101,7 +112,7 @@ def plant_config(plant: Plant) -> DeviceConfig:
         supply_v=CORE_SCALE,
         joint_names=tuple(j.name for j in joints),
         counts=tuple(counts_per_unit(j) for j in joints),
-        counted_span=tuple(2 * math.pi if j.type == "revolute" else 1.0 for j in joints),
+        counted_span=tuple(counted_span(j) for j in joints),
         driven=tuple(j.actuated for j in joints),
         lower=tuple(j.limits[0] if j.limits else -UNLIMITED for j in joints),
         upper=tuple(j.limits[1] if j.limits else UNLIMITED for j in joints),

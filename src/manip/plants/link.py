@@ -20,7 +20,7 @@ import serial
 from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused
 from manip.arm.constants import BAUD_RATE
-from manip.plants.device_config import FULL_SCALE, counts_per_unit
+from manip.plants.device_config import FULL_SCALE, counts_per_si, counts_per_unit, measured_joints
 from manip.plants.model import Plant
 
 
@@ -37,10 +37,8 @@ class PlantLink:
             raise ArmLinkError(f"cannot open {port}: {exc}") from None
         self._decoder = P.Decoder()
         self._seq = 0
-        self.joints = [j for j in plant.params.joints if j.sensor is not None]
-        self.per_unit = np.array(
-            [counts_per_unit(j) / (2 * math.pi if j.type == "revolute" else 1.0) for j in self.joints]
-        )
+        self.joints = measured_joints(plant.params)
+        self.per_unit = np.array([counts_per_si(j) for j in self.joints])
         self.actuated = next(i for i, j in enumerate(self.joints) if j.actuated)
         self.epoch = 0
         self._handshake()

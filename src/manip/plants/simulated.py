@@ -30,7 +30,7 @@ import numpy as np
 from manip.arm import protocol as P
 from manip.arm.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.arm.core import CoreDevice, CoreSimulator
-from manip.plants.device_config import CORE_SCALE, counts_per_unit, measured_joints, plant_header
+from manip.plants.device_config import CORE_SCALE, counts_per_si, measured_joints, plant_header
 from manip.plants.model import Plant
 from manip.plants.simulate import Sensor, _rk4
 
@@ -80,17 +80,13 @@ class SimulatedPlant(CoreSimulator):
         rng = np.random.default_rng(seed)
         self.joints = measured_joints(p)
         self.sensors = [Sensor(j.sensor, rng, self.h) for j in self.joints]  # type: ignore[arg-type]
-        self.per_unit = np.array(
-            [counts_per_unit(j) / (2 * math.pi if j.type == "revolute" else 1.0) for j in self.joints]
-        )
+        self.per_unit = np.array([counts_per_si(j) for j in self.joints])
         names = [j.name for j in p.joints]
         self.rows = [names.index(j.name) for j in self.joints]
         self.actuated = next(i for i, j in enumerate(self.joints) if j.actuated)
         self.z = rest_pose(plant) if z0 is None else np.asarray(z0, dtype=float).copy()
         self.zd = np.zeros(plant.nz)
         self.applied = 0.0  #: the input on the plant this period [its unit]
-        self.refused = 0  #: commands refused with an ERROR reply
-        self._corrupt = 0
         self._push_sensors()
         self.reading = self._read_sensors()  #: the sensors at the last period's end [rad or m]
         epoch = int.from_bytes(os.urandom(2), "little")  # a random start, as a chip's

@@ -36,6 +36,7 @@ import numpy as np
 
 from manip.arm.base import Arm
 from manip.arm.protocol import Flag, Hello, Mode
+from manip.control.controllers import gains_matrix
 from manip.errors import InputError
 from manip.model.robot import Robot
 from manip.sim.plant import Mismatch
@@ -437,7 +438,7 @@ class Bringup:
         keep = [bool(keep)] * self.robot.nq if isinstance(keep, bool) else [bool(k) for k in keep]  # older state files
         gains = None
         if any(keep):
-            file_gains = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in self.robot.params.joints])
+            file_gains = gains_matrix(self.robot.params)
             gains = np.where(np.array(keep)[:, None], np.array(self.found["tune"]["gains"]), file_gains)
         profile = ArmProfile.new(
             self.robot, "manip bringup", identified=identified, gains=gains, hello=hello_of(self.arm)

@@ -8,8 +8,11 @@ device decelerates and holds, the run's log is closed, the command returns.
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 
@@ -52,9 +55,6 @@ def _end(signum, _frame):
 
 
 def _force_end(signum: int) -> None:
-    import os
-    import sys
-
     print(f"manip: ended: {describe(signum)} (by force: the signal's exception was lost)", file=sys.stderr)
     end_children()
     os._exit(128 + signum)
@@ -62,8 +62,6 @@ def _force_end(signum: int) -> None:
 
 def _children() -> list[int]:
     """The process ids of this process's living children (Linux's /proc; none elsewhere)."""
-    import os
-
     mine, found = os.getpid(), []
     for entry in os.scandir("/proc") if os.path.isdir("/proc") else ():
         if not entry.name.isdigit():
@@ -82,9 +80,6 @@ def end_children(grace: float = 2.0) -> None:
     """A command ended by a signal takes its children with it: SIGTERM to each (a meshcat
     server a preview was starting when SIGTERM came was left running, orphaned), SIGKILL to
     any still there after ``grace`` [s]."""
-    import os
-    import time
-
     children = _children()
     for pid in children:
         with suppress(OSError):

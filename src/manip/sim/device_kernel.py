@@ -3,8 +3,9 @@
 A period of the simulated arm is three steps: the encoders read the plant (counts), the
 device's C core decides the voltages (``fw_device_tick``), the plant integrates under them
 (:mod:`manip.sim.plant_kernels`' RK4). From Python each costs a call, about 35 us a period
-in all; here, one call runs any number of periods (about 4 us each): what ``SimArm`` does to
-catch up with its clock, and what an idle emulator does every 10 ms.
+in all; here, one call runs any number of periods (about 3 us each): what ``SimArm`` does to
+catch up with its clock, and what an idle emulator does every 50 ms
+(:meth:`manip.sim.motors.SimulatedMotors.run_with_device`).
 
 The core's tick is taken as a declared function type (:data:`DEVICE_TICK`, its address read
 once from the ctypes function of the library in use), so the loop is compiled once for every

@@ -185,7 +185,7 @@ def run_goto(args) -> int:
 
 def _state_lines(state, names) -> list[str]:
     q = ", ".join(f"{n} {v:+.4f}" for n, v in zip(names, state.q))
-    flags = " ".join(f.name for f in type(state.flags) if f in state.flags and f.name) or "none"
+    flags = _flag_names(state.flags)
     return [f"  flags: {flags}; epoch {state.epoch}", f"  q [rad]: {q}"]
 
 
