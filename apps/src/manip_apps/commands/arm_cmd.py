@@ -233,7 +233,7 @@ def _reset_plant(args) -> int:
 
     if not args.port:
         raise InputError("a plant's stop is its device's: give --port (the emulator's pty or the board's port)")
-    link = PlantLink(Plant.load(args.robot), args.port)
+    link = PlantLink(Plant.load(args.robot), args.port, timeout=2.0)  # a reset has time; a loaded machine may not
     try:
         state = link.heartbeat()
         print(f"{link.plant.name} on {args.port}: flags {_flag_names(state.flags)}; epoch {state.epoch}")
