@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -59,20 +60,24 @@ def test_no_profile_is_none_and_says_where_one_would_be(robot, config, capsys):
         ("kind: arm_profile\nschema_version: 9\nrobot: manip3\n", "reads version 1"),
         ("kind: arm_profile\nschema_version: 1\nrobot: test_rig\ncreated: x\nsource: y\n", "profile is of 'test_rig'"),
         (
-            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2], [1, 2, 3]]}\n",
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {unit: [V/rad, V/(rad s), V s/rad], value: [[1, 2, 3], [1, 2], [1, 2, 3]]}\n",
             "value[1]",
         ),
         (
-            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [-1, 2, 3]]}\n",
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {unit: [V/rad, V/(rad s), V s/rad], value: [[1, 2, 3], [1, 2, 3], [-1, 2, 3]]}\n",
             "Kp must be finite and >= 0",
         ),
         (  # Kd 3 V s/rad on a Kp of 1 V/rad: a derivative time of 3 s, no device takes it
-            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [1, 2, 3]]}\n",
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {unit: [V/rad, V/(rad s), V s/rad], value: [[1, 2, 3], [1, 2, 3], [1, 2, 3]]}\n",
             "what a device takes: of joint 1",
         ),
         (
-            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {value: [[1, 2, 3], [1, 2, 3], [.nan, 2, 3]]}\n",
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {unit: [V/rad, V/(rad s), V s/rad], value: [[1, 2, 3], [1, 2, 3], [.nan, 2, 3]]}\n",
             "gains",
+        ),
+        (  # issue 40, 3: gains in other units were read as V/rad
+            "kind: arm_profile\nschema_version: 1\nrobot: manip3\ncreated: x\nsource: y\ngains: {unit: [mV/rad, V/(rad s), V s/rad], value: [[1, 0, 0], [1, 0, 0], [1, 0, 0]]}\n",
+            "gains.unit: the values are read in ['V/rad'",
         ),
         ("kind: [arm_profile\n", "not valid YAML"),
     ],
@@ -213,3 +218,54 @@ def test_a_profile_path_that_is_not_a_readable_file_is_an_error(robot, config, k
     for option in (None, str(path)):
         with pytest.raises(InputError, match=says):
             choose(robot, option)
+
+
+def test_a_profile_in_other_units_is_refused(robot, tmp_path):
+    """Issue 40, 3: an identified model whose friction is in other units was read as N m."""
+    import yaml
+
+    path = ArmProfile.new(robot, "a test", identified=_nominal_identified(robot)).save(tmp_path / "p.yaml").path
+    data = yaml.safe_load(path.read_text())
+    data["identified"]["friction"]["unit"]["coulomb"] = "kgf cm"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ParameterError, match=r"identified\.friction\.unit: the values are read in .*'N m'.*kgf cm"):
+        choose(robot, str(path))
+
+
+def _measured_on(robot, **changed) -> dict:
+    """The HELLO fields of the simulated arm's device, with ``changed`` ones."""
+    from manip.arm.simulated import SimArm
+
+    with SimArm(robot.params) as arm:
+        from manip.arm.profile import device_fields
+
+        assert arm.hello is not None
+        return {**device_fields(arm.hello), **changed}
+
+
+def test_a_profile_of_another_arms_device_is_refused_on_reading(robot, tmp_path):
+    """Issue 40, 3: a profile recorded on a device with other encoders was taken."""
+    counts = [2 * c for c in _measured_on(robot)["counts_per_rev"]]
+    profile = ArmProfile.new(robot, "a test", gains=GAINS)
+    path = replace(profile, device=_measured_on(robot, counts_per_rev=counts)).save(tmp_path / "p.yaml").path
+    with pytest.raises(ParameterError, match="device.counts_per_rev: measured on a device with counts_per_rev") as err:
+        choose(robot, str(path))
+    assert "the profile is of another arm" in str(err.value)
+
+
+def test_a_profile_measured_on_another_device_is_refused_before_anything_moves(robot, config, capsys):
+    """Issue 40, 3: the profile's device (its HELLO fields) was never compared with the one a
+    command connects to; a profile of a device at another supply voltage drove this one with
+    gains and a hold model made for another. Now every command that takes a profile refuses."""
+    fields = _measured_on(robot, supply_mv=12000)
+    profile = replace(ArmProfile.new(robot, "a test", gains=GAINS), device=fields).save()
+    assert choose(robot, None) is not None  # the file itself is fine
+    assert cli.main(["goto", "0.1", "0.2", "0.2", "--fast"]) == 1
+    err = capsys.readouterr().err
+    assert "measured on another device" in err and "supply_mv 12000 -> 24000" in err and "--profile none" in err
+    assert cli.main(["play", "demo_wave", "--fast"]) == 1
+    assert "measured on another device" in capsys.readouterr().err
+    # the same profile on its own device connects
+    same = replace(profile, device=_measured_on(robot)).save()
+    assert same.path == profile.path
+    assert cli.main(["goto", "0.1", "0.2", "0.2", "--fast"]) == 0

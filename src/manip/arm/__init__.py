@@ -14,6 +14,7 @@ def open_arm(
     stall_limit: float | None = None,
     held: bool = True,
     gains="device",
+    measured_on: dict | None = None,
 ):
     """The serial arm on ``port``, else the simulated arm (in real time, or as fast as it can),
     starting held at ``q0`` [rad] (default zero) on a plant under ``mismatch``
@@ -21,7 +22,9 @@ def open_arm(
     ``q0`` with a ``port`` are refused. ``hold_model``: the gravity model its device is to
     hold with (:meth:`manip.arm.profile.ArmProfile.hold_model`), sent at connect; None: the
     device's built-in one; ``"device"``: the device's as it is. ``gains`` (n, 3): the PID
-    gains its loops are to run with (an arm profile's), the same way. ``stall_limit`` [s]: the
+    gains its loops are to run with (an arm profile's), the same way. ``measured_on``: the
+    device an arm profile was measured on; another one is refused at connect
+    (:func:`manip.arm.profile.arm_settings` gives all three). ``stall_limit`` [s]: the
     simulated arm's (:class:`~manip.arm.simulated.SimArm`); ``held=False``: the simulated arm
     starts with its drives off, as a new arm powers up. Use it as a context manager (it
     connects and closes)."""
@@ -35,7 +38,7 @@ def open_arm(
                 f"the arm on {port} is what it is: a plant mismatch, a start pose or its drives off at the "
                 "start shape the simulated arm"
             )
-        return SerialArm(port, params, hold_model=hold_model, gains=gains)
+        return SerialArm(port, params, hold_model=hold_model, gains=gains, measured_on=measured_on)
     from manip.arm.simulated import SimArm
     from manip.sim.plant import Mismatch
 
@@ -48,4 +51,5 @@ def open_arm(
         stall_limit=stall_limit,
         held=held,
         gains=gains,
+        measured_on=measured_on,
     )

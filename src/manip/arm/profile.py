@@ -10,7 +10,7 @@ line, and ``--profile PATH|none`` chooses another or none (:func:`choose`).
 
 What it changes: the runs' feedforward is built on the identified model instead of the
 parameter file's; the host's PID (direct mode) and every device's loops run on the
-profile's gains (:func:`gains_of`, sent at connect as GAINS, protocol 5); the device holds
+profile's gains (:func:`arm_settings`, sent at connect as GAINS, protocol 5); the device holds
 and stops with the identified gravity (:meth:`ArmProfile.hold_model`, sent at connect as
 HOLD_MODEL).
 """
@@ -156,15 +156,6 @@ class ArmProfile:
         where = str(self.path) if self.path else "(not saved)"
         return f"arm profile {where} ({self.created[:10]}, {self.source}): {', '.join(held) or 'nothing measured'}"
 
-    def check_device(self, hello: Hello | None) -> str | None:
-        """Why this profile is not of the device that answered ``hello`` (None: it is, or
-        either is not known)."""
-        if hello is None or self.device is None:
-            return None
-        now = device_fields(hello)
-        changed = [f"{k} {self.device.get(k)} -> {v}" for k, v in now.items() if self.device.get(k) != v]
-        return f"measured on another device ({'; '.join(changed)})" if changed else None
-
     def diff(self, params: RobotParams) -> list[str]:
         """What it changes against the parameter file, one line per quantity and joint."""
         lines = []
@@ -255,6 +246,7 @@ class ArmProfile:
         gains = None
         if "gains" in top.data:
             node = top.child("gains")
+            node.unit(list(GAIN_UNITS))
             rows = node.list("value", length=robot.nq)
             for i, row in enumerate(rows):
                 if not isinstance(row, list) or len(row) != 3:
@@ -262,17 +254,40 @@ class ArmProfile:
             gains = np.array(
                 [[node.number(v, f"value[{i}][{k}]") for k, v in enumerate(row)] for i, row in enumerate(rows)]
             )
-        device = None
-        if "device" in top.data:
-            raw = top.raw("device")
-            if not isinstance(raw, dict):
-                raise top.error("device", "expected the HELLO fields as a mapping")
-            device = dict(raw)
+        device = _device_of(top, robot.params) if "device" in top.data else None
         try:
             profile = cls(robot.name, top.string("created"), top.string("source"), identified, gains, device, path)
             return profile._check_gains(robot)
         except InputError as exc:
             raise top.error("gains", str(exc)) from None
+
+
+def _device_of(top, params: RobotParams) -> dict:
+    """A profile's ``device`` entry: the HELLO fields :func:`device_fields` writes, of a
+    device of the parameter file's arm (its joints, rate and encoders)."""
+    node = top.child("device")
+    device = dict(node.data)
+    if set(device) != set(DEVICE_FIELDS):
+        raise top.error(
+            "device", f"expected the HELLO fields {', '.join(DEVICE_FIELDS)}, got {', '.join(map(str, device))}"
+        )
+    file_device = {
+        "joints": params.n_joints,
+        "rate_hz": int(params.control.rate),
+        "counts_per_rev": [j.encoder_resolution for j in params.joints],
+    }
+    for key, expected in file_device.items():
+        if device[key] != expected:
+            raise node.error(
+                key,
+                f"measured on a device with {key} {device[key]!r}; {params.name}'s parameter file gives {expected!r}: "
+                "the profile is of another arm",
+            )
+    return device
+
+
+#: the HELLO fields a profile records of the device it was measured on
+DEVICE_FIELDS = ("protocol_version", "joints", "rate_hz", "counts_per_rev", "supply_mv")
 
 
 def device_fields(hello: Hello) -> dict:
@@ -314,16 +329,20 @@ def _not_a_file(path: Path) -> str:
     return ""
 
 
-def hold_model_of(profile: ArmProfile | None, params: RobotParams) -> GravityModel | None:
-    """What a command that uses ``profile`` has the device hold with: the profile's model, or
-    the device's built-in one (None) without a profile or without identified dynamics."""
-    return profile.hold_model(params) if profile is not None else None
-
-
-def gains_of(profile: ArmProfile | None):
-    """The PID gains (n, 3) a command that uses ``profile`` has the device run with: the
-    profile's, or the device's built-in ones (None) without a profile or without gains."""
-    return profile.gains if profile is not None else None
+def arm_settings(profile: ArmProfile | None, params: RobotParams) -> tuple[RobotParams, dict]:
+    """What a command that uses ``profile`` opens its arm with (:func:`manip.arm.open_arm`):
+    the parameters with the profile's gains (for a PID the host runs), and the keywords —
+    ``hold_model``, the gravity the device is to hold with (the profile's identified one, or
+    None: the device's built-in one), ``gains`` (n, 3) its loops run with (the profile's, or
+    None: the built-in ones) and ``measured_on``, the device the profile was measured on (the
+    arm refuses to connect to another)."""
+    if profile is None:
+        return params, {"hold_model": None, "gains": None, "measured_on": None}
+    return profile.params(params), {
+        "hold_model": profile.hold_model(params),
+        "gains": profile.gains,
+        "measured_on": profile.device,
+    }
 
 
 def describe_choice(profile: ArmProfile | None, robot: Robot, option: str | None = None) -> str:

@@ -41,7 +41,10 @@ class ProtocolArm(Arm):
     device is to hold with (an arm profile's), sent at connect unless the device's HELLO says
     it holds with it already; None: its built-in one; ``"device"`` (KEEP_HOLD_MODEL):
     whichever it holds with. ``gains`` (n, 3): the PID gains its loops are to run with, the
-    same way (KEEP_GAINS: whichever they run with)."""
+    same way (KEEP_GAINS: whichever they run with). ``measured_on``: the HELLO fields of the
+    device an arm profile was measured on (:func:`manip.arm.profile.device_fields`): another
+    device is refused at connect, before anything is sent to it (None: any device of the
+    parameter file's arm)."""
 
     max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * 3)  # per SETPOINTS frame for 3 joints: 14
     min_buffer_capacity = MIN_BUFFER_CAPACITY  #: the smallest buffer a device of this kind may report
@@ -51,8 +54,10 @@ class ProtocolArm(Arm):
         params: RobotParams,
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
         gains=KEEP_GAINS,
+        measured_on: dict | None = None,
     ):
         self.params = params
+        self.measured_on = measured_on
         self._seq = 0
         self._scale = np.array([j.encoder_resolution for j in params.joints], dtype=float) / (2 * np.pi)
         self._supply = params.control.supply_voltage
@@ -113,6 +118,16 @@ class ProtocolArm(Arm):
             mismatch = f"buffers {hello.buffer_capacity} setpoints (a stream needs {self.min_buffer_capacity} at least)"
         if mismatch:
             raise ArmLinkError(f"the device on {self.where} {mismatch}: is it the arm of this parameter file?")
+        if self.measured_on is not None:
+            from manip.arm.profile import device_fields
+
+            now = device_fields(hello)
+            changed = [f"{k} {self.measured_on.get(k)} -> {v}" for k, v in now.items() if self.measured_on.get(k) != v]
+            if changed:
+                raise ArmLinkError(
+                    f"the arm profile was measured on another device than the one on {self.where} "
+                    f"({'; '.join(changed)}): run manip bringup on this arm, or choose --profile none"
+                )
         self.hello = hello
         self.max_setpoints = (P.MAX_FRAME - 7) // (4 + 10 * hello.n_joints)
         self.buffer_capacity = hello.buffer_capacity

@@ -41,9 +41,11 @@ class SerialArm(ProtocolArm):
         baudrate: int = BAUD_RATE,
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
         gains=KEEP_GAINS,
+        measured_on: dict | None = None,
     ):
-        """``hold_model``, ``gains``: what the device is to hold and run with (:class:`ProtocolArm`)."""
-        super().__init__(params or load_params("manip3"), hold_model=hold_model, gains=gains)
+        """``hold_model``, ``gains``: what the device is to hold and run with; ``measured_on``:
+        the device an arm profile was measured on (:class:`ProtocolArm`)."""
+        super().__init__(params or load_params("manip3"), hold_model=hold_model, gains=gains, measured_on=measured_on)
         self.port_name = port
         self.timeout = timeout
         self.retries = retries

@@ -134,9 +134,10 @@ class SimArm(ProtocolArm):
         held: bool = True,
         hold_model: GravityModel | None | str = KEEP_HOLD_MODEL,
         gains=KEEP_GAINS,
+        measured_on: dict | None = None,
         **device_options,
     ):
-        super().__init__(params, hold_model=hold_model, gains=gains)
+        super().__init__(params, hold_model=hold_model, gains=gains, measured_on=measured_on)
         self.clock = clock or (Clock() if realtime else SimulatedClock())
         self.device = SimulatedDevice(params, q0=q0, mismatch=mismatch, **device_options)
         self.buffer_capacity = self.device.capacity

@@ -186,6 +186,14 @@ class Node:
             raise self.error(key, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
         return value
 
+    def unit(self, expected: str | list[str] | dict[str, str], key: str = "unit") -> None:
+        """Check the ``unit`` entry a file written by manip carries beside its values (one
+        unit, one per column or one per key): the numbers are read in ``expected``, never
+        converted, so a file in any other unit is refused."""
+        got = self.raw(key)
+        if got != expected:
+            raise self.error(key, f"the values are read in {expected!r}, the file says {got!r}")
+
     def keys(self) -> list[str]:
         """The keys of a mapping whose keys are names (drives, friction sets, movements)."""
         for key in self.data:

@@ -213,13 +213,13 @@ def play(
     under ``mismatch``) or ``port``. ``profile``: the arm profile to use — ``"default"`` the
     robot's own if it has one (:func:`manip.arm.profile.choose`), a path, ``"none"`` or None
     for none, or an :class:`~manip.arm.profile.ArmProfile`."""
-    from manip.arm.profile import ArmProfile, choose, gains_of, hold_model_of
+    from manip.arm.profile import ArmProfile, arm_settings, choose
 
     robot_model = Robot.load(robot)
     if isinstance(profile, str):
         profile = choose(robot_model, None if profile == "default" else profile)
     assert profile is None or isinstance(profile, ArmProfile)
-    params = profile.params(robot_model.params) if profile else robot_model.params
+    params, settings = arm_settings(profile, robot_model.params)
     identified = profile.identified if profile else None
     lib = Library(robot_model.params, Path(library) if library else None)
     steps: list[Step]
@@ -236,11 +236,9 @@ def play(
 
     results = []
     control = RunControl()
-    hold_model = hold_model_of(profile, robot_model.params)
-    gains = gains_of(profile)
     with (
         stop_on_signals(control),
-        open_arm(params, port, realtime, mismatch=mismatch, hold_model=hold_model, gains=gains) as arm,
+        open_arm(params, port, realtime, mismatch=mismatch, **settings) as arm,
     ):
         for step in steps:
             if control.ended:

@@ -97,7 +97,7 @@ def run_goto(args) -> int:
     import numpy as np
 
     from manip.arm import open_arm
-    from manip.arm.profile import gains_of, hold_model_of
+    from manip.arm.profile import arm_settings
     from manip.arm.protocol import Mode
     from manip.model import limits
     from manip.model.robot import Robot
@@ -121,7 +121,7 @@ def run_goto(args) -> int:
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     mismatch = mismatch_of(args, args.port)
     profile = use_profile(robot, args.profile)
-    params = profile.params(robot.params) if profile else robot.params
+    params, settings = arm_settings(profile, robot.params)
     options = RunOptions(
         mode=mode,
         feedforward=feedforward_of(args.feedforward),
@@ -136,8 +136,7 @@ def run_goto(args) -> int:
             args.port,
             realtime=not args.fast,
             mismatch=mismatch,
-            hold_model=hold_model_of(profile, robot.params),
-            gains=gains_of(profile),
+            **settings,
         ) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()

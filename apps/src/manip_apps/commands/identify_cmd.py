@@ -38,25 +38,22 @@ def run_identify(args) -> int:
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
         from manip.arm import open_arm
-        from manip.arm.profile import gains_of, hold_model_of
+        from manip.arm.profile import arm_settings
         from manip.sim import Mismatch
 
         mismatch = mismatch_of(args, args.port)
         profile = use_profile(robot, args.profile)
-        params = profile.params(robot.params) if profile else robot.params
+        params, settings = arm_settings(profile, robot.params)
         identified = profile.identified if profile else None
-        hold_model = hold_model_of(profile, robot.params)
         if args.port:
             arm, where = (
-                open_arm(params, args.port, hold_model=hold_model, gains=gains_of(profile)),
+                open_arm(params, args.port, **settings),
                 f"the arm on {args.port}",
             )
             options = RunOptions(mode=Mode.DIRECT, log_path=out, identified=identified)
         else:
             mismatch = mismatch or Mismatch()
-            arm = open_arm(
-                params, realtime=False, mismatch=mismatch, q0=traj.q[0], hold_model=hold_model, gains=gains_of(profile)
-            )
+            arm = open_arm(params, realtime=False, mismatch=mismatch, q0=traj.q[0], **settings)
             where = f"the simulated arm ({mismatch.describe()})"
             options = RunOptions(
                 mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0, identified=identified

@@ -23,11 +23,10 @@ def run_preview(args) -> int:
     follow = None
     if args.port:  # a live arm: the profile it is held with, named first, as every command does
         from manip.arm import open_arm
-        from manip.arm.profile import gains_of, hold_model_of
+        from manip.arm.profile import arm_settings
 
-        profile = use_profile(robot, args.profile)
-        params = profile.params(robot.params) if profile else robot.params
-        follow = open_arm(params, args.port, hold_model=hold_model_of(profile, robot.params), gains=gains_of(profile))
+        params, settings = arm_settings(use_profile(robot, args.profile), robot.params)
+        follow = open_arm(params, args.port, **settings)
         follow.connect()
     elif args.profile is not None:
         from manip.errors import InputError

@@ -269,20 +269,18 @@ def build(
     lies past PACED_STALL between two calls, :class:`~manip.arm.simulated.SimArm`), so that
     no underrun or watchdog comes of a loaded machine: for what tests the app's own logic."""
     from manip.arm import open_arm
-    from manip.arm.profile import choose, gains_of, hold_model_of
+    from manip.arm.profile import arm_settings, choose
 
     model = Robot.load(robot)
     chosen = choose(model, profile)
-    params = chosen.params(model.params) if chosen else model.params
+    params, settings = arm_settings(chosen, model.params)
     where = f"serial arm on {port}" if port else "simulated arm" + (f" ({mismatch.describe()})" if mismatch else "")
     connection = where + (
         f" · profile {chosen.path.name} ({chosen.created[:10]})" if chosen and chosen.path else " · no profile"
     )
-    hold_model = hold_model_of(chosen, model.params)
     stall_limit = PACED_STALL if paced else None
-    gains = gains_of(chosen)
     arm = lambda: open_arm(  # noqa: E731  (built in the worker thread)
-        params, port, realtime, mismatch=mismatch, hold_model=hold_model, stall_limit=stall_limit, gains=gains
+        params, port, realtime, mismatch=mismatch, stall_limit=stall_limit, **settings
     )
     library_folder = Path(library) if library else None
     return ManipApp(

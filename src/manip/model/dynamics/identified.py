@@ -33,6 +33,11 @@ def column_names(robot: Robot, springs: tuple[int, ...] = ()) -> list[str]:
     return names
 
 
+#: the units an overlay's values are written and read in (its ``unit`` entries)
+ARMATURE_UNIT = "kg m^2"
+FRICTION_UNITS = {"viscous": "N m s/rad", "coulomb": "N m"}
+SPRING_UNITS = {"stiffness": "N m/rad", "offset": "N m"}
+
 #: [N m s/rad, N m, N m/rad] how far below zero an identified friction or spring may lie: the
 #: noise identification leaves within its standard errors (its own check allows two of them)
 IDENTIFIED_NOISE = 0.02
@@ -115,16 +120,16 @@ class IdentifiedModel:
             "robot": self.robot.name,
             "kind": "identified_model",
             "source": "manip identify (least squares on the joint torque regressor)",
-            "armature": {"value": self.armature.tolist(), "unit": "kg m^2"},
+            "armature": {"value": self.armature.tolist(), "unit": ARMATURE_UNIT},
             "friction": {
                 "viscous": self.viscous.tolist(),
                 "coulomb": self.coulomb.tolist(),
-                "unit": {"viscous": "N m s/rad", "coulomb": "N m"},
+                "unit": dict(FRICTION_UNITS),
             },
             "springs": {
                 "stiffness": self.stiffness.tolist(),
                 "offset": self.spring_offset.tolist(),
-                "unit": {"stiffness": "N m/rad", "offset": "N m"},
+                "unit": dict(SPRING_UNITS),
             },
             "regressor_theta": self.theta.tolist(),
             "regressor_columns": column_names(self.robot)[: len(self.theta)],
@@ -164,11 +169,14 @@ class IdentifiedModel:
 
         n = robot.nq
         theta = numbers(top, "regressor_theta", 10 * len(robot.params.links))
-        armature = numbers(top.child("armature"), "value", n)
-        friction = top.child("friction")
+        armature_node, friction = top.child("armature"), top.child("friction")
+        armature_node.unit(ARMATURE_UNIT)
+        friction.unit(FRICTION_UNITS)
+        armature = numbers(armature_node, "value", n)
         viscous, coulomb = numbers(friction, "viscous", n), numbers(friction, "coulomb", n)
         if "springs" in top.data:  # optional: overlays written before springs existed have none
             springs = top.child("springs")
+            springs.unit(SPRING_UNITS)
             stiffness, offset = numbers(springs, "stiffness", n), numbers(springs, "offset", n)
         else:
             stiffness, offset = np.zeros(n), np.zeros(n)
