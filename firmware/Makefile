@@ -18,12 +18,14 @@ INCLUDES := -Icore -Isim -I$(CONFIG_DIR) -Igenerated -Ihal
 WARNINGS := -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wno-unused-parameter
 
 HOST_CC ?= gcc
-HOST_CFLAGS := -std=c11 -O2 $(WARNINGS) $(INCLUDES)
+# no errno from the maths: a square root is one instruction on the chip, not a library call
+MATHS := -fno-math-errno
+HOST_CFLAGS := -std=c11 -O2 $(MATHS) $(WARNINGS) $(INCLUDES)
 
 ARM_CC ?= arm-none-eabi-gcc
 ARM_SIZE ?= arm-none-eabi-size
 ARM_OBJCOPY ?= arm-none-eabi-objcopy
-ARM_CFLAGS := -std=c11 -O2 -g $(WARNINGS) $(INCLUDES) -Itargets/stm32f405 \
+ARM_CFLAGS := -std=c11 -O2 -g $(MATHS) $(WARNINGS) $(INCLUDES) -Itargets/stm32f405 \
 	-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -fsingle-precision-constant \
 	-ffunction-sections -fdata-sections -fno-common
 ARM_LDFLAGS = -Ttargets/stm32f405/stm32f405.ld -Wl,--gc-sections -nostartfiles --specs=nano.specs \

@@ -35,6 +35,8 @@ static const char *const POINT_NAME[2] = {"the tool", "the elbow"};
 
 /* counts per rad (per m for a prismatic joint) */
 static float counts_per_rad(int j) { return (float)COUNTS[j] / COUNTED_SPAN[j]; }
+/* rad (m) per count: a product where a reading or a setpoint is converted, not a division */
+static float rad_per_count(int j) { return COUNTED_SPAN[j] / (float)COUNTS[j]; }
 static float sign(float x) { return x > 0.0f ? 1.0f : (x < 0.0f ? -1.0f : 0.0f); }
 static uint32_t now_us(const struct device *d) { return d->ticks * TICK_US; }
 /* b - a in us for device times that wrap at 2^32 us (71 min): the host unwraps, we subtract */
@@ -91,6 +93,30 @@ static const char *compose(struct device *d, const char *const parts[])
 
 /* ------------------------------------------------------------------ the model */
 
+/* sin x and cos x together, within 1e-7 of the exact ones for |x| <= 200 rad (every pose the
+ * device meets; newlib's sinf and cosf beyond): x less the nearest multiple k of pi/2 (pi/2 in
+ * two parts, k * PI_2_HIGH exact for k < 128), the Taylor series to r^9 and r^10 on
+ * |r| <= pi/4, and the quadrant from k. A third of the libm pair's instructions: a SETPOINTS
+ * frame takes six a setpoint (issue 36, the tick's budget). */
+static void sin_cos(float x, float *s, float *c)
+{
+    static const float PI_2_HIGH = 0x1.921fp+0f, PI_2_LOW = 0x1.6a8886p-17f, TWO_OVER_PI = 0.636619772f;
+    if (!(fabsf(x) <= 200.0f)) {
+        *s = sinf(x), *c = cosf(x);
+        return;
+    }
+    int k = (int)(x * TWO_OVER_PI + (x >= 0.0f ? 0.5f : -0.5f));
+    float r = (x - (float)k * PI_2_HIGH) - (float)k * PI_2_LOW, z = r * r;
+    float sr = r + r * z * (-1.0f / 6 + z * (1.0f / 120 + z * (-1.0f / 5040 + z * (1.0f / 362880))));
+    float cr = 1.0f - 0.5f * z + z * z * (1.0f / 24 + z * (-1.0f / 720 + z * (1.0f / 40320 + z * (-1.0f / 3628800))));
+    switch (k & 3) {
+    case 0: *s = sr, *c = cr; break;
+    case 1: *s = cr, *c = -sr; break;
+    case 2: *s = -sr, *c = -cr; break;
+    default: *s = -cr, *c = sr;
+    }
+}
+
 /* G(q) [N m] on the hold model's coefficients (manip.model.dynamics.gravity.GravityModel.torque). */
 static void gravity_torque(const struct device *d, const float q[N_JOINTS], float tau[N_JOINTS])
 {
@@ -99,7 +125,9 @@ static void gravity_torque(const struct device *d, const float q[N_JOINTS], floa
     memset(tau, 0, sizeof(float) * N_JOINTS);
     for (int k = 0; k < GRAVITY_COUNT; k++) {
         phi += q[GRAVITY_JOINT[k]];
-        terms[k] = d->gravity_sin[k] * sinf(phi) + d->gravity_cos[k] * cosf(phi);
+        float sn, cs;
+        sin_cos(phi, &sn, &cs);
+        terms[k] = d->gravity_sin[k] * sn + d->gravity_cos[k] * cs;
     }
     float total = 0.0f;
     for (int k = GRAVITY_COUNT - 1; k >= 0; k--) {
@@ -229,11 +257,14 @@ static float past_limit(int j, float q)
 /* The tool point (p[0]) and the elbow (p[1]) [m] at pose q (parameters.md §3). */
 static void arm_points(const float q[N_JOINTS], float p[2][3])
 {
-    float c1 = cosf(q[0]), s1 = sinf(q[0]);
-    float upper = ARM_LENGTH[1] * sinf(q[1]);
-    float reach = upper + ARM_LENGTH[2] * sinf(q[1] + q[2]);
-    float z_elbow = ARM_LENGTH[0] - ARM_LENGTH[1] * cosf(q[1]);
-    p[0][0] = reach * c1, p[0][1] = reach * s1, p[0][2] = z_elbow - ARM_LENGTH[2] * cosf(q[1] + q[2]);
+    float s1, c1, s2, c2, s23, c23;
+    sin_cos(q[0], &s1, &c1);
+    sin_cos(q[1], &s2, &c2);
+    sin_cos(q[1] + q[2], &s23, &c23);
+    float upper = ARM_LENGTH[1] * s2;
+    float reach = upper + ARM_LENGTH[2] * s23;
+    float z_elbow = ARM_LENGTH[0] - ARM_LENGTH[1] * c2;
+    p[0][0] = reach * c1, p[0][1] = reach * s1, p[0][2] = z_elbow - ARM_LENGTH[2] * c23;
     p[1][0] = upper * c1, p[1][1] = upper * s1, p[1][2] = z_elbow;
 }
 
@@ -261,9 +292,13 @@ static float depth_inside(int k, const float p[3])
         break;
     }
     default: /* vertical cylinder */
-        e[0] = hypotf(p[0] - v[0], p[1] - v[1]) - v[2];
+    {
+        float dx = p[0] - v[0], dy = p[1] - v[1];
+        e[0] = sqrtf(dx * dx + dy * dy) - v[2];
         e[1] = fabsf(p[2] - 0.5f * (v[3] + v[4])) - 0.5f * (v[4] - v[3]);
         n = 2;
+        break;
+    }
     }
     float outside = 0.0f, largest = e[0];
     for (int i = 0; i < n; i++) {
@@ -338,8 +373,8 @@ static void expand(const struct queued_setpoint *in, struct setpoint *out)
 {
     out->t_us = in->t_us;
     for (int j = 0; j < N_JOINTS; j++) {
-        out->q[j] = (float)in->position[j] / counts_per_rad(j);
-        out->dq[j] = (float)in->speed[j] / counts_per_rad(j);
+        out->q[j] = (float)in->position[j] * rad_per_count(j);
+        out->dq[j] = (float)in->speed[j] * rad_per_count(j);
         out->u_ff[j] = (float)in->feedforward_mv[j] / 1000.0f;
     }
 }
@@ -573,14 +608,15 @@ static const char *implausible(const struct device *d, const struct setpoint *sp
         return NULL;
     int32_t span = us_between(since_us, sp->t_us);
     float dt = (float)(span > span_us ? span : span_us) * 1e-6f;
+    /* a change over dt against its limit times dt, with two counts of slack (no division) */
     for (int j = 0; j < N_JOINTS; j++) {
-        float slack = 2.0f / counts_per_rad(j) / dt;
-        if (fabsf(sp->q[j] - previous->q[j]) / dt > VELOCITY_LIMIT[j] * VELOCITY_MARGIN + slack)
+        float slack = 2.0f * rad_per_count(j);
+        if (fabsf(sp->q[j] - previous->q[j]) > VELOCITY_LIMIT[j] * VELOCITY_MARGIN * dt + slack)
             return "a setpoint implies a speed beyond a joint's velocity limit";
     }
     for (int j = 0; j < N_JOINTS; j++) {
-        float slack = 2.0f / counts_per_rad(j) / dt;
-        if (fabsf(sp->dq[j] - previous->dq[j]) / dt > ACCELERATION_LIMIT[j] * ACCELERATION_MARGIN + slack)
+        float slack = 2.0f * rad_per_count(j);
+        if (fabsf(sp->dq[j] - previous->dq[j]) > ACCELERATION_LIMIT[j] * ACCELERATION_MARGIN * dt + slack)
             return "a setpoint changes a joint's speed faster than its acceleration limit allows";
     }
     return NULL;
@@ -1428,7 +1464,7 @@ void device_tick(struct device *d, const int32_t counts[N_JOINTS], float volts[N
     const float alpha = TICK_S / (SPEED_FILTER_S + TICK_S);
     bool finite = true;
     for (int j = 0; j < N_JOINTS; j++) {
-        float reading = (float)counts[j] / counts_per_rad(j);
+        float reading = (float)counts[j] * rad_per_count(j);
         d->speed[j] += alpha * ((reading - d->position[j]) / TICK_S - d->speed[j]);
         d->position[j] = reading;
         d->counts[j] = counts[j];

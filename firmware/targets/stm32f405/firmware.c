@@ -13,7 +13,7 @@ static struct link link;
 static const struct link_io io = {link_span, link_consume, link_send};
 /* the measured part of the tick, without the link's interrupt (which preempts it: under
  * QEMU the bytes of a frame arrive all at once, on the chip one per 10 us at 1 Mbaud) */
-static uint32_t worst_cycles, total_cycles, measured_ticks, core_hz, worst_interrupt, worst_frames;
+static uint32_t worst_cycles, total_cycles, measured_ticks, core_hz, worst_interrupt, worst_frames, worst_type;
 
 /* `value` in decimal at `out`; returns the end */
 static char *decimal(char *out, uint32_t value)
@@ -33,7 +33,7 @@ static void report(void)
 {
     char line[160], *p = line;
     static const char worst[] = "tick: worst ", mean[] = " cycles, mean ", of[] = ", of ", isr[] = "; link interrupt worst ",
-                      with[] = " cycles, frames in the worst tick ";
+                      with[] = " cycles, frames in the worst tick ", last[] = ", the last of type ";
     for (const char *s = worst; *s;)
         *p++ = *s++;
     p = decimal(p, worst_cycles);
@@ -49,6 +49,9 @@ static void report(void)
     for (const char *s = with; *s;)
         *p++ = *s++;
     p = decimal(p, worst_frames);
+    for (const char *s = last; *s;)
+        *p++ = *s++;
+    p = decimal(p, worst_type);
     *p++ = '\r';
     *p++ = '\n';
     *p = 0;
@@ -72,6 +75,7 @@ static void tick(void)
     if (spent > worst_cycles) {
         worst_cycles = spent;
         worst_frames = frames;
+        worst_type = frames ? link.message.type : 0;
     }
     total_cycles += spent;
     if (++measured_ticks == CONTROL_RATE_HZ) {

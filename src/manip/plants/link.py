@@ -154,9 +154,10 @@ def run_through(
     period = 1.0 / link.plant.params.rate
     rows_t, rows_y, rows_u, rows_f, rows_m = [], [], [], [], []
     state = link.enable()
-    start = state.time_us * 1e-6
+    start_us, duration_us = state.time_us, round(duration * 1e6)
     t = 0.0
-    while t < duration:
+    # time in whole microseconds: a float sum of periods left one sample more or less
+    while state.time_us - start_us < duration_us:
         reading = link.readings(state)
         limit = link.plant.params.input.limit
         u = max(-limit, min(limit, float(controller(t, reading))))  # what the link sends
@@ -166,17 +167,17 @@ def run_through(
         rows_f.append(state.flags)
         rows_m.append(mode_of() if mode_of else 0)
         if pace:
-            wait_until = start + t + period
+            wait_until_us = state.time_us + round(period * 1e6)
             while True:
                 state = link.drive(u)
-                if state.time_us * 1e-6 >= wait_until - 1e-9:
+                if state.time_us >= wait_until_us:
                     break
                 time.sleep(period / 4)
         else:
             state = link.drive(u)
         if state.flags & P.LATCHED_FLAGS:
             break
-        t = state.time_us * 1e-6 - start
+        t = (state.time_us - start_us) / 1e6
     return {
         "t": np.array(rows_t),
         "readings": np.array(rows_y),
