@@ -137,3 +137,25 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
 def _rms(out: str) -> np.ndarray:
     line = next(line for line in out.splitlines() if "RMS tracking error" in line)
     return np.array([float(part.split()[-2]) for part in line.split(":", 1)[1].split(",")])
+
+
+@pytest.mark.parametrize("step", ["gravity", "identify"])
+def test_a_later_step_checks_the_wiring_again_before_it_moves(robot, config, capsys, step):
+    """Issue 40, 4: `--step identify` reused the saved wiring finding without looking at the
+    arm: on an arm whose elbow encoder was reversed since, it ran the direct-mode excitation,
+    stopped on a 0.502 rad tracking error and left the elbow at -14.9 rad, drives on. A step
+    run on its own now checks each joint's sign first, and refuses with the drives off."""
+    assert cli.main(["bringup", "--fast", "--yes", "--step", "link", "--step", "wiring"]) == 0
+    capsys.readouterr()
+    assert cli.main(["bringup", "--fast", "--yes", "--step", step, "--reverse-encoder", "elbow"]) == 1
+    out = capsys.readouterr().out
+    assert "found by an earlier run: each joint's sign is checked again first" in out
+    elbow = next(line for line in out.splitlines() if line.strip().startswith("elbow:"))
+    assert "WRONG WAY" in elbow
+    assert f"REFUSED at {step}" in out and "drives off" in out
+    assert "excitation:" not in out and "held at" not in out  # nothing of the step itself ran
+    # the same step on the arm as it was wired passes its check and goes on
+    if step == "gravity":
+        assert cli.main(["bringup", "--fast", "--yes", "--step", step]) == 0
+        out = capsys.readouterr().out
+        assert out.count("the right way") == 3 and "held at" in out

@@ -21,7 +21,9 @@ arm is not what its parameter file says:
    device's HELLO, written atomically, with what it changes against the parameter file.
 
 What each step found is kept beside the profile (``<robot>.bringup.json``), so a step can
-be run again alone (``steps``) and a later one uses what an earlier run found.
+be run again alone (``steps``) and a later one uses what an earlier run found — except the
+wiring, which a step that closes loops on the encoders (gravity, identify) checks on the arm
+again first when an earlier run found it: the arm may have been rewired since.
 """
 
 from __future__ import annotations
@@ -114,6 +116,7 @@ class Bringup:
         self.excitation_s = excitation_s
         self.library = library
         self.found: dict = json.loads(state_path.read_text()) if state_path.is_file() else {}
+        self.checked: set[str] = set()  #: the steps that passed on the arm in this run
 
     # ------------------------------------------------------------------ the sequence
 
@@ -134,6 +137,7 @@ class Bringup:
                 )
                 return False
             self.found[step] = outcome.data
+            self.checked.add(step)
             self._save()
         return True
 
@@ -146,6 +150,24 @@ class Bringup:
         if step not in self.found:
             raise InputError(f"this step needs what the {step} step finds: run `manip bringup --step {step}` first")
         return self.found[step]
+
+    def _wiring_checked(self, step: str) -> Outcome | None:
+        """A step that closes loops on the encoders relies on the wiring step: when that was
+        found by an earlier run (the arm may have been rewired since, an encoder reversed), its
+        pulses are given again first. None when every joint still moves the right way, else
+        the refusal of ``step``, the drives off."""
+        self._needs("wiring")
+        if "wiring" in self.checked:
+            return None
+        self.say("  the wiring was found by an earlier run: each joint's sign is checked again first")
+        outcome = self._wiring()
+        if outcome.ok:
+            for line in outcome.lines:
+                self.say(f"  {line}")
+            self.found["wiring"] = outcome.data
+            self.checked.add("wiring")
+            return None
+        return Outcome(step, False, outcome.lines + ["the arm is not wired as when the wiring step passed"])
 
     # ------------------------------------------------------------------ 1. link
 
@@ -235,7 +257,9 @@ class Bringup:
         from manip.motion.trajectory import rest_to_rest
         from manip.run.runner import Runner, RunOptions
 
-        self._needs("wiring")
+        refused = self._wiring_checked("gravity")
+        if refused:
+            return refused
         arm, robot = self.arm, self.robot
         model_gravity = HoldingVoltage(robot.params)
         lines: list[str] = []
@@ -285,7 +309,9 @@ class Bringup:
         from manip.analysis import identify as ident
         from manip.run.runner import Runner, RunOptions
 
-        self._needs("wiring")
+        refused = self._wiring_checked("identify")
+        if refused:
+            return refused
         robot = self.robot
         traj, condition = ident.excitation(robot, self.excitation_s)
         log = self.state_path.with_name(f"{robot.name}.excitation.csv")
