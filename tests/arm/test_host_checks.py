@@ -79,7 +79,7 @@ def test_a_reply_no_device_of_this_arm_could_send_is_a_named_protocol_error(robo
         arm = SerialArm(device.port, robot.params, timeout=0.2)
         with pytest.raises(ArmLinkError, match=says.replace("(", r"\(").replace(")", r"\)")):
             arm.connect()
-        assert arm._port is None  # released
+        assert not arm.link.is_open  # released
     finally:
         device.close()
 

@@ -282,3 +282,21 @@ def test_manip_reset_clears_a_plants_latched_stop():
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
+
+
+def test_a_run_the_device_stops_says_why_with_its_flags():
+    """Issue 37, 2: a cart run the device stopped printed only "flags at the end 0x0001":
+    run_through left its loop on the latch before reading it. The run now ends with the
+    latching reply's flags and the stop's cause; the command prints it and exits 1."""
+    proc, path = emulator("--robot", "cart_pendulum", "--lockstep")
+    try:
+        model = Plant.load("cart_pendulum")
+        push = model.params.input.limit  # full input towards one end of the rail
+        with PlantLink(model, path) as link:
+            run = run_through(link, lambda t, reading: push, 5.0)
+        assert len(run["t"]) < 5 * model.params.rate and P.Flag(run["final_flags"]).latched
+        assert run["cause"].startswith("the device stopped the run at t = "), run["cause"]
+        assert "STOPPING|LIMIT" in run["cause"] and run["cause"].endswith(": joint limit"), run["cause"]
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)

@@ -26,6 +26,7 @@ from manip.arm.base import (
     gains_fields,
     hold_model_fields,
 )
+from manip.arm.link import checked_reply
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
@@ -82,12 +83,7 @@ class ProtocolArm(Arm):
         reply = self._exchange(P.Message(kind, self._seq, body))
         if reply is None:
             raise ArmLinkError(f"no reply from {self.where} to {kind.name}")
-        if reply.type == P.MsgType.ERROR:
-            code, text = P.unpack_error(reply.body)
-            raise ArmRefused(f"the arm refused {kind.name}: {text}", _error_code(code))
-        if reply.type != expect:
-            raise ArmLinkError(f"{self.where}: expected {expect.name} in reply to {kind.name}, got {reply.type.name}")
-        return reply
+        return checked_reply(kind, reply, expect, self.where)
 
     # ------------------------------------------------------------------ handshake
 
@@ -276,11 +272,3 @@ def setpoint_of(t: float, q, dq, u_ff, counts_per_rad) -> P.Setpoint:
         tuple(int(v) for v in np.round(np.asarray(dq, dtype=float) * counts_per_rad)),
         tuple(int(v) for v in np.round(np.clip(u_ff, -32.767, 32.767) * 1000)),
     )
-
-
-def _error_code(code: int) -> P.ErrorCode | None:
-    """The device's error code, None for one this host does not know (a newer firmware)."""
-    try:
-        return P.ErrorCode(code)
-    except ValueError:
-        return None

@@ -3,45 +3,48 @@ the plant of its file (HELLO: the measured joints, their counts, the rate), enab
 and closes the loop, one VOLTAGES frame per sample; :func:`run_through` runs a controller of
 :mod:`manip.plants.control` through it and returns the readings as a run.
 
-Every request waits for its reply with a timeout; an ERROR reply raises
-:class:`~manip.errors.ArmRefused` with the device's words, a silent or vanished port
-:class:`~manip.errors.ArmLinkError`. Leaving (:meth:`close`, or an exception inside
-``with``) stops the plant: an emergency stop, which for a plant cuts the drive.
+The line is the arm's :class:`~manip.arm.link.SerialLink`: every request waits for its
+reply, retried when none came; an ERROR reply raises :class:`~manip.errors.ArmRefused` with
+the device's words, a silent or vanished port :class:`~manip.errors.ArmLinkError`. Leaving
+(:meth:`close`, or an exception inside ``with``) stops the plant: an emergency stop, which
+for a plant cuts the drive. A run the device stopped says why (``run["cause"]``).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
-import serial
 
 from manip.arm import protocol as P
-from manip.arm.base import ArmLinkError, ArmRefused
+from manip.arm.base import ArmLinkError, ArmRefused, describe_stop
 from manip.arm.constants import BAUD_RATE
+from manip.arm.link import SerialLink, checked_reply
 from manip.plants.device_config import FULL_SCALE, counts_per_si, counts_per_unit, measured_joints
 from manip.plants.model import Plant
 
 
 class PlantLink:
-    """``plant`` (the file's model) behind ``port``; positions in the file's units."""
+    """``plant`` (the file's model) behind ``port``; positions in the file's units.
+    ``timeout`` [s]: the wait for a reply before it is asked again, ``retries`` times."""
 
-    def __init__(self, plant: Plant, port: str, *, timeout: float = 0.5, baudrate: int = BAUD_RATE):
+    def __init__(self, plant: Plant, port: str, *, timeout: float = 0.5, retries: int = 3, baudrate: int = BAUD_RATE):
         self.plant = plant
         self.port_name = port
-        self.timeout = timeout
-        try:
-            self._port = serial.Serial(port, baudrate=baudrate, timeout=0.005, write_timeout=timeout)
-        except (serial.SerialException, OSError) as exc:
-            raise ArmLinkError(f"cannot open {port}: {exc}") from None
-        self._decoder = P.Decoder()
+        self.link = SerialLink(port, timeout, retries, baudrate)
+        self.link.open()
         self._seq = 0
         self.joints = measured_joints(plant.params)
         self.per_unit = np.array([counts_per_si(j) for j in self.joints])
         self.actuated = next(i for i, j in enumerate(self.joints) if j.actuated)
         self.epoch = 0
-        self._handshake()
+        try:
+            self._handshake()
+        except BaseException:
+            self.link.close()  # nothing half-open
+            raise
 
     def __enter__(self) -> PlantLink:
         return self
@@ -72,25 +75,8 @@ class PlantLink:
 
     def _request(self, kind: P.MsgType, body: bytes = b"", expect: P.MsgType = P.MsgType.STATE) -> P.Message:
         self._seq = (self._seq + 1) & 0xFFFF
-        frame = P.encode(P.Message(kind, self._seq, body))
-        try:
-            self._port.write(frame)
-            deadline = time.perf_counter() + self.timeout
-            while time.perf_counter() < deadline:
-                for message in self._decoder.feed(self._port.read(self._port.in_waiting or 1)):
-                    if message.seq != self._seq:
-                        continue
-                    if message.type == P.MsgType.ERROR:
-                        code, text = P.unpack_error(message.body)
-                        raise ArmRefused(f"the plant refused {kind.name}: {text}", P.ErrorCode(code))
-                    if message.type != expect:
-                        raise ArmLinkError(
-                            f"{self.port_name}: expected {expect.name} for {kind.name}, got {message.type.name}"
-                        )
-                    return message
-        except (serial.SerialException, OSError) as exc:
-            raise ArmLinkError(f"{self.port_name}: {exc}") from None
-        raise ArmLinkError(f"no reply from {self.port_name} to {kind.name} in {self.timeout * 1e3:.0f} ms")
+        reply = self.link.exchange(P.Message(kind, self._seq, body))
+        return checked_reply(kind, reply, expect, self.port_name, "the plant")
 
     def _state(self, reply: P.Message) -> P.State:
         self.state = P.State.unpack(reply.body)
@@ -128,7 +114,7 @@ class PlantLink:
 
     def close(self) -> None:
         """Leave the plant stopped: an emergency stop (its drive cut), then the port closed."""
-        if self._port is None:
+        if not self.link.is_open:
             return
         try:
             self._request(P.MsgType.ESTOP)
@@ -139,18 +125,16 @@ class PlantLink:
     def release(self) -> None:
         """Close the port and leave the device as it is (``manip reset``'s way out: a held
         stop holds on, a cut drive stays off)."""
-        if self._port is not None:
-            self._port.close()
-            self._port = None  # type: ignore[assignment]
+        self.link.close()
 
 
-def run_through(
-    link: PlantLink, controller, duration: float, mode_of=None, pace: bool = False
-) -> dict[str, np.ndarray]:
+def run_through(link: PlantLink, controller, duration: float, mode_of=None, pace: bool = False) -> dict[str, Any]:
     """Close ``controller`` (``controller(t, readings) -> u``) over ``link`` for ``duration`` [s]
     of device time; ``pace``: wait for the device's clock between samples (a real-time
     emulator), else send at once (a lockstep one advances a period per frame). Returns device
-    times [s], readings (N, joints), inputs, flags and the controller's mode per sample."""
+    times [s], readings (N, joints), inputs, flags and the controller's mode per sample, and
+    ``cause``: why the device stopped the run ('' when it ran its duration), from the flags of
+    the state that latched it; ``final_flags``: the flags of the last reply."""
     period = 1.0 / link.plant.params.rate
     rows_t, rows_y, rows_u, rows_f, rows_m = [], [], [], [], []
     state = link.enable()
@@ -175,13 +159,22 @@ def run_through(
                 time.sleep(period / 4)
         else:
             state = link.drive(u)
+        t = (state.time_us - start_us) / 1e6
         if state.flags & P.LATCHED_FLAGS:
             break
-        t = (state.time_us - start_us) / 1e6
+    cause = describe_stop(P.Flag(state.flags)) if state.flags & P.LATCHED_FLAGS else ""
+    if cause:
+        cause = f"the device stopped the run at t = {t:.3f} s ({_flag_names(state.flags)}): {cause}"
     return {
+        "cause": cause,
+        "final_flags": state.flags,
         "t": np.array(rows_t),
         "readings": np.array(rows_y),
         "u": np.array(rows_u),
         "flags": np.array(rows_f),
         "mode": np.array(rows_m),
     }
+
+
+def _flag_names(flags: int) -> str:
+    return "|".join(f.name or "" for f in P.Flag if f & flags)

@@ -160,8 +160,12 @@ def _through_port(args) -> int:
     if args.which == "swingup":
         print(f"  upright after {_fmt(first)} s; balanced at the end: {'yes' if run['mode'][-1] == 1 else 'no'}")
     print(f"  tilt over the last second: RMS {np.degrees(np.sqrt(np.mean(tilt[last] ** 2))):.3f} deg")
-    print(f"  largest input {np.abs(run['u']).max():.4g}, the device's flags at the end 0x{int(run['flags'][-1]):04x}")
-    return 0 if run["mode"][-1] == 1 else 1
+    print(
+        f"  largest input {np.abs(run['u']).max():.4g}, the device's flags at the end 0x{int(run['final_flags']):04x}"
+    )
+    if run["cause"]:
+        print(f"  {run['cause']}")
+    return 0 if run["mode"][-1] == 1 and not run["cause"] else 1
 
 
 def _print_findings(findings) -> None:
