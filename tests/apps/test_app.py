@@ -572,3 +572,35 @@ def test_an_arm_found_latched_at_start_says_why(tmp_path):
             assert not app.worker.connected_arm.read_state().stopped
 
     asyncio.run(scenario())
+
+
+@pytest.mark.slow
+@pytest.mark.realtime
+def test_a_pause_and_a_resume_keep_the_progress_shown_and_the_run_to_its_end(tmp_path, monkeypatch):
+    """Issue 40, 6: beside a busy process, space during demo_wave and space again: the progress
+    line vanished while paused, and after the resume the run ended "the setpoint buffer ran
+    dry ... while the arm was moving". A pause holds the arm on its path with the progress
+    standing still on the screen; the resume runs the movement to its end."""
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    app = build(library=str(tmp_path / "lib"), realtime=True, paced=True)
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await start_demo(pilot, "demo_wave")
+            await settle(pilot, lambda: worker.snapshot.progress[0] > 2.0)
+            await pilot.press("space")
+            await settle(pilot, lambda: worker.snapshot.paused)
+            await pilot.pause(1.5)  # paused: the timeline has come to a halt
+            status = str(app.query_one("#status").render())
+            assert "PAUSED" in status and "plan " in status, status
+            paused_at = worker.snapshot.progress[0]
+            await pilot.pause(1.0)
+            assert worker.snapshot.progress[0] == pytest.approx(paused_at, abs=1e-3)
+            await pilot.press("space")
+            await settle(pilot, lambda: not worker.snapshot.paused)
+            await settle(pilot, lambda: not worker.snapshot.busy, timeout=90.0)
+            assert worker.snapshot.result.startswith("demo_wave: done"), worker.snapshot.result
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())
