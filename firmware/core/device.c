@@ -710,15 +710,45 @@ static enum error_code take_voltages(struct device *d, const struct message *m, 
     return ERR_NONE;
 }
 
-static enum error_code take_setpoints(struct device *d, const struct message *m, bool replace, const char **why)
+/* A SETPOINTS (or REPLAN) frame is checked in three parts, so that a chip's link can spread
+ * a full frame's checks over several ticks (device_handle_begin): its form and the queue's
+ * room; up to `budget` of its setpoints at a time; and, all checked, the queue again (ticks
+ * may have passed: a stop latched, setpoints popped) before every setpoint is queued. */
+
+/* The setpoints a REPLAN keeps: those queued before its first one (their times increase). */
+static uint16_t kept_by(struct device *d, const struct message *m, bool replace)
+{
+    uint8_t count = m->body[0];
+    if (!replace || count == 0)
+        return d->count;
+    uint32_t first_t = get_u32(m->body + 2);
+    uint16_t kept = 0;
+    while (kept < d->count && us_between(first_t, queued(d, kept)->t_us) < 0)
+        kept++;
+    return kept;
+}
+
+static enum error_code setpoints_room(struct device *d, const struct message *m, bool replace,
+                                      const char **why)
+{
+    enum error_code refused = refuse_motion(d, MODE_STREAMING, why);
+    if (refused)
+        return refused;
+    if (kept_by(d, m, replace) + m->body[0] > d->capacity) {
+        *why = "the setpoint buffer is full";
+        return ERR_BUFFER_FULL;
+    }
+    return ERR_NONE;
+}
+
+static enum error_code setpoints_begin(struct device *d, const struct message *m, bool replace, const char **why)
 {
     if (m->length < 2) {
         *why = "SETPOINTS body shorter than its count and joint count";
         return ERR_BAD_FRAME;
     }
     uint8_t count = m->body[0], n = m->body[1];
-    size_t size = 4 + 10 * (size_t)n;
-    if (m->length != 2 + count * size) {
+    if (m->length != 2 + count * (4 + 10 * (size_t)n)) {
         *why = "SETPOINTS body of the wrong length";
         return ERR_BAD_FRAME;
     }
@@ -726,80 +756,95 @@ static enum error_code take_setpoints(struct device *d, const struct message *m,
         *why = "setpoints for another joint count than the device's";
         return ERR_BAD_REQUEST;
     }
-    enum error_code refused = refuse_motion(d, MODE_STREAMING, why);
+    enum error_code refused = setpoints_room(d, m, replace, why);
     if (refused)
         return refused;
-    uint16_t kept = d->count;
-    uint32_t first_t = count ? get_u32(m->body + 2) : 0;
-    if (replace && count) {
-        kept = 0; /* queued times increase: keep those before the first new one */
-        while (kept < d->count && us_between(first_t, queued(d, kept)->t_us) < 0)
-            kept++;
-    }
-    if (kept + count > d->capacity) {
-        *why = "the setpoint buffer is full";
-        return ERR_BUFFER_FULL;
-    }
-    /* every setpoint is checked before any is queued: a refused frame queues nothing */
-    bool have_last = kept > 0;
-    uint32_t last_t = have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
     /* what the arm follows before the first new setpoint: the one queued before it, from its
      * time; else the reference it follows now, from now */
-    struct setpoint previous;
-    bool have_previous = true;
-    uint32_t since_us = now_us(d);
-    int32_t span_us = SETPOINT_FIRST_SPAN_US;
+    struct frame_check *c = &d->check;
+    uint16_t kept = kept_by(d, m, replace);
+    c->next = 0;
+    c->have_last = kept > 0;
+    c->last_t = c->have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
+    c->have_previous = true;
+    c->since_us = now_us(d);
+    c->span_us = SETPOINT_FIRST_SPAN_US;
     if (kept > 0) {
-        expand(queued(d, (uint16_t)(kept - 1)), &previous);
-        since_us = previous.t_us;
-        span_us = (int32_t)TICK_US;
+        expand(queued(d, (uint16_t)(kept - 1)), &c->previous);
+        c->since_us = c->previous.t_us;
+        c->span_us = (int32_t)TICK_US;
     } else if (d->has_last) {
-        previous = d->last;
+        c->previous = d->last;
     } else {
-        have_previous = false;
+        c->have_previous = false;
     }
     /* the depths of each setpoint's points in the keep-outs, computed once: the next one's
      * "before" (a full frame's keep-out checks were most of the worst tick) */
-    float depth[KEEP_OUT_ENTRIES], before[KEEP_OUT_ENTRIES];
-    if (have_previous)
-        keep_out_depths(previous.q, before);
-    for (uint8_t k = 0; k < count; k++) {
+    if (c->have_previous)
+        keep_out_depths(c->previous.q, c->before);
+    return ERR_NONE;
+}
+
+/* Up to `budget` more of the frame's setpoints checked; *done once all are. */
+static enum error_code setpoints_check(struct device *d, const struct message *m, unsigned budget, bool *done,
+                                       const char **why)
+{
+    struct frame_check *c = &d->check;
+    uint8_t count = m->body[0];
+    size_t size = 4 + 10 * (size_t)N_JOINTS;
+    float depth[KEEP_OUT_ENTRIES];
+    for (; c->next < count && budget > 0; c->next++, budget--) {
         struct queued_setpoint raw;
         struct setpoint sp;
-        read_setpoint(m->body + 2 + k * size, &raw);
+        read_setpoint(m->body + 2 + c->next * size, &raw);
         expand(&raw, &sp);
-        if (have_last && us_between(last_t, sp.t_us) <= 0) {
+        const struct setpoint *previous = c->have_previous ? &c->previous : NULL;
+        if (c->have_last && us_between(c->last_t, sp.t_us) <= 0) {
             *why = "setpoint times must increase";
             return ERR_BAD_REQUEST;
         }
-        const char *beyond = outside_limits(d, &sp, have_previous ? &previous : NULL);
+        const char *beyond = outside_limits(d, &sp, previous);
         if (beyond) {
             *why = beyond;
             return ERR_BAD_REQUEST;
         }
         keep_out_depths(sp.q, depth);
-        if (inside_keep_out(depth, have_previous ? before : NULL)) {
+        if (inside_keep_out(depth, previous ? c->before : NULL)) {
             *why = "a setpoint puts the tool point or the elbow inside a keep-out";
             return ERR_BAD_REQUEST;
         }
-        const char *wrong = implausible(d, &sp, have_previous ? &previous : NULL, since_us, span_us);
+        const char *wrong = implausible(d, &sp, previous, c->since_us, c->span_us);
         if (wrong) {
             *why = wrong;
             return ERR_BAD_REQUEST;
         }
-        have_last = have_previous = true;
-        last_t = since_us = sp.t_us;
-        span_us = (int32_t)TICK_US;
-        previous = sp;
-        memcpy(before, depth, sizeof before);
+        c->have_last = c->have_previous = true;
+        c->last_t = c->since_us = sp.t_us;
+        c->span_us = (int32_t)TICK_US;
+        c->previous = sp;
+        memcpy(c->before, depth, sizeof c->before);
     }
-    d->count = kept;
+    *done = c->next >= count;
+    return ERR_NONE;
+}
+
+/* Every setpoint checked: queued, unless the queue has changed against them since. */
+static enum error_code setpoints_finish(struct device *d, const struct message *m, bool replace, const char **why)
+{
+    enum error_code refused = setpoints_room(d, m, replace, why);
+    if (refused)
+        return refused;
+    uint8_t count = m->body[0];
+    size_t size = 4 + 10 * (size_t)N_JOINTS;
+    d->count = kept_by(d, m, replace);
     for (uint8_t k = 0; k < count; k++) {
         read_setpoint(m->body + 2 + k * size, queued(d, d->count));
         d->count++;
     }
     return ERR_NONE;
 }
+
+static bool is_setpoints(const struct message *m) { return m->type == MSG_SETPOINTS || m->type == MSG_REPLAN; }
 
 static bool guarded(const struct device *d);
 
@@ -1089,8 +1134,15 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         break;
     case MSG_SETPOINTS:
     case MSG_REPLAN:
-        refused = take_setpoints(d, m, m->type == MSG_REPLAN, &why);
+    {
+        bool done = false;
+        refused = setpoints_begin(d, m, m->type == MSG_REPLAN, &why);
+        if (!refused)
+            refused = setpoints_check(d, m, UINT32_MAX, &done, &why);
+        if (!refused)
+            refused = setpoints_finish(d, m, m->type == MSG_REPLAN, &why);
         break;
+    }
     default:
         refused = ERR_BAD_REQUEST;
         why = "the device does not take this message type";
@@ -1100,6 +1152,38 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         reply_error(r, m->seq, refused, why);
     else
         reply_state(d, r, m->seq);
+}
+
+bool device_handle_begin(struct device *d, const struct message *m, struct reply *r)
+{
+    if (!is_setpoints(m)) {
+        device_handle(d, m, r);
+        return true;
+    }
+    const char *why = "";
+    d->last_frame_tick = d->ticks;
+    enum error_code refused = setpoints_begin(d, m, m->type == MSG_REPLAN, &why);
+    if (refused) {
+        reply_error(r, m->seq, refused, why);
+        return true;
+    }
+    return device_handle_continue(d, m, r);
+}
+
+bool device_handle_continue(struct device *d, const struct message *m, struct reply *r)
+{
+    const char *why = "";
+    bool done = false;
+    enum error_code refused = setpoints_check(d, m, SETPOINTS_CHECKED_PER_TICK, &done, &why);
+    if (!refused && !done)
+        return false;
+    if (!refused)
+        refused = setpoints_finish(d, m, m->type == MSG_REPLAN, &why);
+    if (refused)
+        reply_error(r, m->seq, refused, why);
+    else
+        reply_state(d, r, m->seq);
+    return true;
 }
 
 /* ------------------------------------------------------------------ the 1 kHz cycle */

@@ -43,6 +43,20 @@ struct reply {
     uint8_t body[MAX_ERROR_TEXT + 16];
 };
 
+/* A SETPOINTS frame being checked (device_handle_begin): the next setpoint to check and
+ * what it is checked against, the setpoint before it. */
+struct frame_check {
+    uint8_t next;
+    bool have_last, have_previous;
+    uint32_t last_t, since_us; /* the time of the setpoint before; what a jump is measured from */
+    int32_t span_us;           /* the least time a jump is taken over */
+    struct setpoint previous;
+    float before[KEEP_OUT_ENTRIES]; /* its keep-out depths [m] */
+};
+
+/* setpoints a chip's tick checks at most (device_handle_continue) */
+#define SETPOINTS_CHECKED_PER_TICK 5
+
 struct device {
     uint32_t ticks;        /* control periods since power-up */
     uint16_t flags;        /* enum flag */
@@ -91,6 +105,7 @@ struct device {
     float loop_q[N_JOINTS], loop_model_u[N_JOINTS];
     uint16_t runaway_ticks[N_JOINTS]; /* ticks each joint has run away on end */
     float runaway_speed[N_JOINTS][2]; /* rad/s: its speed at the start and the middle of that window */
+    struct frame_check check;         /* the SETPOINTS frame a chip's link has the device check */
 };
 
 /* Power-up: drives off, the epoch starting at `epoch_seed` (a random number), the encoders
@@ -103,6 +118,15 @@ void device_init(struct device *d, uint16_t epoch_seed, const int32_t counts[N_J
 
 /* The reply to one valid frame; every frame feeds the watchdog. */
 void device_handle(struct device *d, const struct message *m, struct reply *r);
+
+/* The same reply, for a chip's link, in parts: a SETPOINTS or REPLAN frame's setpoints are
+ * checked SETPOINTS_CHECKED_PER_TICK at a time (the worst tick's budget, docs/firmware.md),
+ * so the reply may come ticks later. device_handle_begin acts on `m` and returns true when
+ * the reply is in `r`; false: call device_handle_continue on the same `m`, left as it is,
+ * once a tick until it returns true. Every other frame's reply is ready at once. An ESTOP
+ * that comes in between is acted on; the frame is then refused, as any setpoints after a stop. */
+bool device_handle_begin(struct device *d, const struct message *m, struct reply *r);
+bool device_handle_continue(struct device *d, const struct message *m, struct reply *r);
 
 /* An ERROR reply without acting (a RESET or ENABLE older than an emergency stop). */
 void device_refuse(struct device *d, uint16_t seq, enum error_code code, const char *text, struct reply *r);

@@ -61,6 +61,14 @@ static unsigned watch(struct link *l, struct device *d, const struct link_io *io
 unsigned link_service(struct link *l, struct device *d, const struct link_io *io)
 {
     unsigned frames = watch(l, d, io);
+    if (l->checking) { /* a SETPOINTS frame's checks go on; nothing more is decoded until it is answered */
+        if (device_handle_continue(d, &l->message, &l->reply)) {
+            l->checking = false;
+            send_reply(l, io);
+        }
+        d->corrupt = l->decoder.corrupt;
+        return frames;
+    }
     /* the decoder never passes the watcher: bytes that arrive from here on (the receive
      * interrupt does not wait) are the watcher's first, at the next service */
     size_t budget = l->watched - l->decoded;
@@ -84,10 +92,15 @@ unsigned link_service(struct link *l, struct device *d, const struct link_io *io
             bool before_estop = l->estop_seen && (int32_t)(l->last_estop_end - frame_end) > 0;
             if (before_estop && (type == MSG_RESET || type == MSG_ENABLE))
                 device_refuse(d, l->message.seq, ERR_LATCHED, "sent before an emergency stop: not acted on", &l->reply);
-            else
-                device_handle(d, &l->message, &l->reply);
+            else if (!device_handle_begin(d, &l->message, &l->reply)) {
+                l->checking = true; /* answered at a later tick: the decoder stops here */
+                taken += i;
+                break;
+            }
             send_reply(l, io);
         }
+        if (l->checking)
+            break;
         taken += n;
     }
     io->consume(taken);

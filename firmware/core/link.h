@@ -6,7 +6,8 @@
  * received bytes: the ESTOP watcher looks at every byte as soon as it is there (an ESTOP is
  * a 6-byte frame: nothing else needs decoding that early), and the decoder follows behind
  * at LINK_BYTES_PER_TICK at most, so that no tick does more than a fixed share of the work
- * of a long frame. A reply that does not fit the transmit buffer (the host does not read)
+ * of a long frame; a SETPOINTS frame's setpoints are checked a few a tick, and until its
+ * reply has gone no further frame is decoded (the watcher still acts on an ESTOP). A reply that does not fit the transmit buffer (the host does not read)
  * is dropped and counted: output never blocks input. */
 #ifndef MANIP_LINK_H
 #define MANIP_LINK_H
@@ -47,6 +48,7 @@ struct link {
     bool estop_seen;
     uint32_t last_estop_end;          /* the position just after the last ESTOP acted on */
     uint32_t frames, refused, dropped_replies;
+    bool checking; /* `message` is a SETPOINTS frame the device is still checking */
 };
 
 void link_init(struct link *l);

@@ -447,3 +447,52 @@ def test_gains_the_device_takes_hold_the_arm_without_chatter(mismatch):
     volts = np.array([d.tick() for _ in range(3000)])
     assert np.abs(volts).max() < 0.5 * PARAMS.control.supply_voltage
     assert np.ptp(volts[-1000:], axis=0).max() < 1.0  # settled: no limit cycle
+
+
+def _frame(d: FramedDevice, setpoints) -> P.Message:
+    from manip.arm.protocol_arm import setpoint_of
+
+    rows = [setpoint_of(sp.t, sp.q, sp.dq, sp.u_ff, d.scale) for sp in setpoints]
+    return P.Message(MsgType.SETPOINTS, 900, P.pack_setpoints(rows))
+
+
+def _a_full_frame(d: FramedDevice, last_q=None):
+    q0 = np.array([0.0, 0.6, -0.5])
+    rows = [q0 + 1e-4 * k for k in range(14)]
+    if last_q is not None:
+        rows[-1] = last_q
+    return _frame(d, _setpoints(d, 0.05 + 0.005 * np.arange(14), rows))
+
+
+def test_a_chip_checks_a_full_frame_over_ticks_with_the_same_answer():
+    """Issue 36: the worst tick was one that checked a full SETPOINTS frame's 14 setpoints
+    (29k instructions, over the 20 % budget at 1.5 cycles an instruction). A chip's link has
+    the core check them SETPOINTS_CHECKED_PER_TICK (5) a tick: the reply comes two ticks
+    later, the same as the core's in one go; a refused frame queues nothing, whichever part
+    finds what is wrong."""
+    q0 = np.array([0.0, 0.6, -0.5])
+    beyond = q0.copy()
+    beyond[1] = PARAMS.upper_limits[1] + 0.1
+    for last_q, expect in ((None, MsgType.STATE), (beyond, MsgType.ERROR)):
+        at_once, in_parts = FramedDevice(PARAMS, q0=q0), FramedDevice(PARAMS, q0=q0)
+        for d in (at_once, in_parts):
+            assert d.enable(Mode.STREAMING) is None
+        one = at_once.core.handle(_a_full_frame(at_once, last_q))
+        parted, parts = in_parts.core.handle_in_parts(_a_full_frame(in_parts, last_q), between=in_parts.tick)
+        assert parts == 2 and one.type == parted.type == expect
+        assert at_once.buffered == in_parts.buffered == (14 if expect == MsgType.STATE else 0)
+        if expect == MsgType.ERROR:
+            assert P.unpack_error(one.body) == P.unpack_error(parted.body)
+            assert "beyond its position limit" in P.unpack_error(parted.body)[1]
+
+
+def test_a_stop_while_a_chip_checks_a_frame_refuses_the_frame():
+    """What comes between a frame's parts acts: an emergency stop (the link's watcher acts on
+    it at once) latches, and the frame is then refused as setpoints after a stop are."""
+    d = FramedDevice(PARAMS, q0=np.array([0.0, 0.6, -0.5]))
+    assert d.enable(Mode.STREAMING) is None
+    reply, parts = d.core.handle_in_parts(_a_full_frame(d), between=d.emergency_stop)
+    assert parts == 2 and reply.type == MsgType.ERROR
+    code, text = P.unpack_error(reply.body)
+    assert code == ErrorCode.LATCHED and "a stop is latched" in text
+    assert d.buffered == 0 and Flag(d.state().flags) & Flag.ESTOP

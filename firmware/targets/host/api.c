@@ -84,6 +84,15 @@ size_t fw_device_size(void) { return sizeof(struct device); }
 
 void fw_device_init(struct device *d, uint16_t epoch_seed, const int32_t *counts) { device_init(d, epoch_seed, counts); }
 
+static size_t reply_into(const struct reply *reply, uint8_t *out)
+{
+    out[0] = reply->type;
+    put_u16(out + 1, reply->seq);
+    put_u16(out + 3, reply->length);
+    memcpy(out + 5, reply->body, reply->length);
+    return 5u + reply->length;
+}
+
 /* Acts on one decoded frame (type, seq, body); the reply's type, seq and body into `out`
  * (type u8, seq u16, length u16, body), its total length returned. */
 size_t fw_device_handle(struct device *d, uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length,
@@ -92,11 +101,26 @@ size_t fw_device_handle(struct device *d, uint8_t type, uint16_t seq, const uint
     struct reply reply;
     const struct message message = {type, seq, length, body};
     device_handle(d, &message, &reply);
-    out[0] = reply.type;
-    put_u16(out + 1, reply.seq);
-    put_u16(out + 3, reply.length);
-    memcpy(out + 5, reply.body, reply.length);
-    return 5u + reply.length;
+    return reply_into(&reply, out);
+}
+
+/* The same in parts, as a chip's link asks (device_handle_begin, device_handle_continue): the
+ * reply's total length into `out` when it is ready, 0 while the frame's setpoints are still
+ * being checked (call fw_device_handle_continue with the same frame). */
+size_t fw_device_handle_begin(struct device *d, uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length,
+                              uint8_t *out)
+{
+    struct reply reply;
+    const struct message message = {type, seq, length, body};
+    return device_handle_begin(d, &message, &reply) ? reply_into(&reply, out) : 0;
+}
+
+size_t fw_device_handle_continue(struct device *d, uint8_t type, uint16_t seq, const uint8_t *body, uint16_t length,
+                                 uint8_t *out)
+{
+    struct reply reply;
+    const struct message message = {type, seq, length, body};
+    return device_handle_continue(d, &message, &reply) ? reply_into(&reply, out) : 0;
 }
 
 /* `ticks` control periods on `counts` (rows of N_JOINTS), the voltages into `volts` (rows too). */

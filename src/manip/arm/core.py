@@ -61,6 +61,8 @@ def _load(header: str | None) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     lib.fw_device_size.restype = ctypes.c_size_t
     lib.fw_device_handle.restype = ctypes.c_size_t
+    lib.fw_device_handle_begin.restype = ctypes.c_size_t
+    lib.fw_device_handle_continue.restype = ctypes.c_size_t
     lib.fw_device_refuse.restype = ctypes.c_size_t
     lib.fw_device_flags.restype = ctypes.c_uint16
     lib.fw_device_cause.restype = ctypes.c_char_p
@@ -162,6 +164,22 @@ class CoreDevice:
         body = bytes(message.body)
         self.lib.fw_device_handle(self._handle, int(message.type), message.seq & 0xFFFF, body, len(body), self._reply)
         return self._reply_message()
+
+    def handle_in_parts(self, message: P.Message, between=None) -> tuple[P.Message, int]:
+        """The reply to one valid frame as a chip's link has the core give it — a SETPOINTS
+        frame's setpoints checked a few a tick (``device_handle_continue``) — and how many
+        parts after the first it took; ``between()`` is called before each of them (a tick,
+        an emergency stop: what may come while a chip checks)."""
+        body = bytes(message.body)
+        args = (self._handle, int(message.type), message.seq & 0xFFFF, body, len(body), self._reply)
+        parts = 0
+        ready = self.lib.fw_device_handle_begin(*args)
+        while not ready:
+            if between is not None:
+                between()
+            parts += 1
+            ready = self.lib.fw_device_handle_continue(*args)
+        return self._reply_message(), parts
 
     def enable(self, mode: Mode = Mode.STREAMING) -> int:
         """A simulator's own start: drives on in ``mode`` (0, or the refusal's error code)."""
