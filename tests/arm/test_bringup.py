@@ -159,3 +159,26 @@ def test_a_later_step_checks_the_wiring_again_before_it_moves(robot, config, cap
         assert cli.main(["bringup", "--fast", "--yes", "--step", step]) == 0
         out = capsys.readouterr().out
         assert out.count("the right way") == 3 and "held at" in out
+
+
+def test_a_fit_of_a_log_that_is_not_one_arms_excitation_is_refused(robot, tmp_path, capsys):
+    """Issue 40, 4: a resumed identify step fitted a log with a residual of 1.13 N m (0.0024 in
+    one go), an elbow viscous friction of -0.247 +- 0.245 N m s/rad, and bring-up wrote a
+    profile no command could then read. A fit is now held to its residual against the torques
+    it explains and to what every command checks a profile by: rows of two arms (the file's
+    and one twice as heavy) pooled in one fit are refused, nothing written."""
+    from manip.analysis import identify as ident
+
+    logs = []
+    for name, mismatch in (("nominal", []), ("heavy", ["--mass", "2"])):
+        log = tmp_path / f"{name}.csv"
+        assert cli.main(["identify", "--excite", str(log), "--profile", "none", *mismatch]) == 0
+        logs.append(log)
+    capsys.readouterr()
+    one = ident.identify_logs(robot, logs[:1])
+    assert one.fit_problems() == [] and one.residual_rms < 0.01 * one.torque_rms
+    both = ident.identify_logs(robot, logs)
+    assert both.fit_problems() and "is not one arm's excitation" in both.fit_problems()[0]
+    out = tmp_path / "model.yaml"
+    assert cli.main(["identify", *map(str, logs), "--out", str(out)]) == 2
+    assert "is not one arm's excitation" in capsys.readouterr().err and not out.exists()

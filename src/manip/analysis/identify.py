@@ -240,6 +240,10 @@ def base_parameters(robot: Robot, springs: tuple[int, ...] = ()) -> BaseParamete
     return BaseParameters(columns, definitions, to_inertial)
 
 
+#: the largest residual of a fit, as a share of the rms torque it explains (Estimate.fit_problems)
+FIT_RESIDUAL_SHARE = 0.05
+
+
 @dataclass
 class Estimate:
     armature: np.ndarray  #: rotor inertia seen at each joint [kg m^2] (0 where it merges with a link's inertia)
@@ -259,6 +263,20 @@ class Estimate:
     condition: float  #: of the base regressor (column-scaled)
     residual_rms: float  #: [N m], of the filtered torques
     samples: int
+    torque_rms: float = float("nan")  #: [N m] of the filtered torques themselves
+
+    def fit_problems(self) -> list[str]:
+        """Why the fit is no model of one arm over its log (empty: it can be one): a residual
+        above FIT_RESIDUAL_SHARE of the torques it explains (a whole excitation of one arm
+        leaves about 0.5 %; a log of two arms, a run cut short and resumed, a load or a spring
+        the fit does not have leave far more)."""
+        if self.residual_rms > FIT_RESIDUAL_SHARE * self.torque_rms:
+            return [
+                f"the fit leaves {self.residual_rms:.3g} N m rms of the {self.torque_rms:.3g} N m rms it explains "
+                f"(more than {FIT_RESIDUAL_SHARE:.0%}): the log is not one arm's excitation as the model has it "
+                "(a run cut short and resumed, another arm's rows, a spring or load the fit does not take)"
+            ]
+        return []
 
     def physical_problems(self, joint_names, springs=()) -> list[str]:
         """Why the estimate cannot be an arm's (empty: it can): a friction that is negative by
@@ -361,6 +379,7 @@ def estimate(robot: Robot, datas: Data | list[Data], filtering: Filtering = Filt
         condition=float(np.linalg.cond(Wb / np.linalg.norm(Wb, axis=0))),
         residual_rms=float(np.sqrt(np.mean(residual**2))),
         samples=len(y),
+        torque_rms=float(np.sqrt(np.mean(y**2))),
     )
 
 

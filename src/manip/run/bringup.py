@@ -331,13 +331,19 @@ class Bringup:
             estimate = ident.identify_logs(robot, [log], springs=springs)
             problems = estimate.physical_problems(robot.joint_names, springs)
             lines.append("so the fit takes a spring on the column (a cable pulling it)")
+        model = ident.IdentifiedModel.from_estimate(robot, estimate)
+        # held to what every command checks a profile by, and to the fit's own residual
+        problems += model.physical_problems() if not problems else []
+        problems += estimate.fit_problems()
         if problems:
             return Outcome(
                 "identify", False, lines + problems + self._suspect_encoders() + ["not physical: nothing is written"]
             )
-        model = ident.IdentifiedModel.from_estimate(robot, estimate)
         overlay = model.save(self.state_path.with_name(f"{robot.name}.identified.yaml"))
-        lines.append(f"residual {estimate.residual_rms:.4f} N m rms over {estimate.samples} rows; model: {overlay}")
+        lines.append(
+            f"residual {estimate.residual_rms:.4f} N m rms of {estimate.torque_rms:.3f} N m rms over "
+            f"{estimate.samples} rows; model: {overlay}"
+        )
         for j, name in enumerate(robot.joint_names):
             spring = f", spring {estimate.stiffness[j]:.3f} N m/rad" if name in springs else ""
             lines.append(

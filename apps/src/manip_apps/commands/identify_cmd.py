@@ -69,6 +69,8 @@ def run_identify(args) -> int:
     estimate = ident.identify_logs(robot, args.logs, filtering, springs=args.spring)
     model = ident.IdentifiedModel.from_estimate(robot, estimate)
     problems = estimate.physical_problems(robot.joint_names, args.spring or ())
+    problems = problems or model.physical_problems()  # what every command checks a profile by
+    problems += estimate.fit_problems()
     if problems:  # never written: a feedforward built on it would be worse than the file's
         raise InputError("the identification is not physical, so nothing was written:\n  " + "\n  ".join(problems))
     overlay = model.save(Path(args.out))
