@@ -182,3 +182,24 @@ def test_a_fit_of_a_log_that_is_not_one_arms_excitation_is_refused(robot, tmp_pa
     out = tmp_path / "model.yaml"
     assert cli.main(["identify", *map(str, logs), "--out", str(out)]) == 2
     assert "is not one arm's excitation" in capsys.readouterr().err and not out.exists()
+
+
+def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tablet(robot, tmp_path):
+    """Issue 40, 4: from where demo_square leaves the arm (the pen 3 cm above the tablet), on an
+    arm of mass x0.9, friction x1.5 and a cable's spring, the gravity step stopped on "the plan:
+    collision at t = 1.460 s into the plan: pen and tablet overlap by 3.0 mm": its straight way
+    to the first pose dips the pen through the tablet. A step whose way is not clear goes
+    through the world's ready pose, saying so."""
+    from manip.arm.simulated import SimArm
+    from manip.run.bringup import Bringup
+    from manip.sim import Mismatch
+
+    after_drawing = np.array([-0.231091, 1.542584, -1.571954])  # demo_square's last waypoint
+    mismatch = Mismatch(mass=0.9, friction=1.5, cable_spring=0.8)
+    said: list[str] = []
+    with SimArm(robot.params, q0=after_drawing, mismatch=mismatch, held=False, hold_model=None, gains=None) as arm:
+        bringup = Bringup(arm, robot, lambda question: True, said.append, tmp_path / "found.json")
+        assert bringup.run(("link", "wiring", "gravity")), "\n".join(said)
+    text = "\n".join(said)
+    assert "is not clear (collision at t = " in text and "through the ready pose [0.0, 1.4, -2.4] first" in text
+    assert "stopped" not in text and "no clear way" not in text and text.count("held at") == 3

@@ -39,8 +39,9 @@ import numpy as np
 from manip.arm.base import Arm
 from manip.arm.protocol import Flag, Hello, Mode
 from manip.control.controllers import gains_matrix
-from manip.errors import InputError
+from manip.errors import CollisionError, InputError
 from manip.model.robot import Robot
+from manip.motion.trajectory import rest_to_rest
 from manip.sim.plant import Mismatch
 
 if TYPE_CHECKING:
@@ -254,7 +255,6 @@ class Bringup:
         away): friction holds part of the weight, on the side the arm came from, so the mean
         of the two holding voltages is the weight's."""
         from manip.model.drive import HoldingVoltage
-        from manip.motion.trajectory import rest_to_rest
         from manip.run.runner import Runner, RunOptions
 
         refused = self._wiring_checked("gravity")
@@ -271,14 +271,20 @@ class Bringup:
             held = []
             for side in (-1.0, 1.0):
                 for runner, goal in ((moving, pose + side * GRAVITY_SIDE), (holding, pose)):
-                    start = arm.read_state().q
-                    result = runner.run(rest_to_rest([start, goal], _move_duration(robot, start, goal)))
-                    if not result.completed:
+                    try:
+                        plans = self._clear_way(moving, goal, lines)
+                    except CollisionError as exc:
                         return Outcome(
-                            "gravity",
-                            False,
-                            lines + [f"the move to {np.round(goal, 2).tolist()} stopped: {result.cause}"],
+                            "gravity", False, lines + [f"no clear way to {np.round(goal, 2).tolist()}: {exc}"]
                         )
+                    for plan in plans:
+                        result = (runner if plan is plans[-1] else moving).run(plan)
+                        if not result.completed:
+                            return Outcome(
+                                "gravity",
+                                False,
+                                lines + [f"the move to {np.round(goal, 2).tolist()} stopped: {result.cause}"],
+                            )
                 held.append(arm.read_state())
             q = np.mean([s.q for s in held], axis=0)
             u = np.mean([s.u for s in held], axis=0)
@@ -302,6 +308,34 @@ class Bringup:
         if not ok:
             lines += self._suspect_encoders()
         return Outcome("gravity", ok, lines, {"ratios": ratios})
+
+    def _clear_way(self, runner, goal: np.ndarray, lines: list[str]) -> list:
+        """The moves from where the arm is to ``goal`` [rad]: straight in joint space, or, when
+        that way would collide (from where a drawing left the arm, the pen dips through the
+        tablet), through the world's ready pose, said in ``lines``. Raises CollisionError when
+        neither way is clear."""
+        start = self.arm.read_state().q
+        straight = rest_to_rest([start, goal], _move_duration(self.robot, start, goal))
+        hit = runner.collisions.check_trajectory(straight, coming_back=True)
+        ready = runner.collisions.world.ready
+        if hit is None:
+            return [straight]
+        if ready is None:
+            raise CollisionError(hit.describe(), hit)
+        ready = np.array(ready)
+        plans = [
+            rest_to_rest([start, ready], _move_duration(self.robot, start, ready)),
+            rest_to_rest([ready, goal], _move_duration(self.robot, ready, goal)),
+        ]
+        for plan in plans:
+            hit_there = runner.collisions.check_trajectory(plan, coming_back=True)
+            if hit_there is not None:
+                raise CollisionError(f"straight: {hit.describe()}; through the ready pose: {hit_there.describe()}", hit)
+        lines.append(
+            f"the straight way to {np.round(goal, 2).tolist()} is not clear ({hit.describe()}): "
+            f"through the ready pose {np.round(ready, 2).tolist()} first"
+        )
+        return plans
 
     # ------------------------------------------------------------------ 4. identify
 
