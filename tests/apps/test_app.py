@@ -604,3 +604,46 @@ def test_a_pause_and_a_resume_keep_the_progress_shown_and_the_run_to_its_end(tmp
             await pilot.press("ctrl+q")
 
     asyncio.run(scenario())
+
+
+@pytest.mark.slow
+@pytest.mark.realtime
+def test_a_host_loop_too_slow_for_a_motion_starts_none_and_says_why(tmp_path, monkeypatch):
+    """Issue 40, 6: under heavy load every jog and every run ended in an UNDERRUN stop before the
+    arm moved ("host loop 3 Hz", "No cycle ran"). The app times a few host cycles before a
+    motion and does not start one it cannot keep fed, saying why; on a host that keeps up (the
+    other tests, beside two busy loops) it starts as before. The arm here is the real-time
+    simulated one on a host that gets the processor a few times a second: each read of the
+    arm waits 0.15 s, as a starved thread does."""
+    from manip.arm.simulated import SimArm
+    from manip.model.robot import Robot
+    from manip.movements.library import Library
+    from manip_apps.tui.app import ManipApp
+
+    monkeypatch.setenv("MANIP_LOGS", str(tmp_path / "logs"))
+    robot = Robot.load("manip3")
+
+    class StarvedHost(SimArm):
+        def read_state(self):
+            time.sleep(0.15)
+            return super().read_state()
+
+    app = ManipApp(
+        lambda: StarvedHost(robot.params, realtime=True), robot, Library(robot.params, tmp_path / "lib"), "starved"
+    )
+
+    async def scenario():
+        async with app.run_test(size=(150, 42)) as pilot:
+            worker = app.worker
+            await settle(pilot, lambda: worker.snapshot.message == "ready")
+            before = worker.snapshot.state.q.copy()
+            await pilot.press("plus")  # jog the column one step
+            await settle(pilot, lambda: worker.snapshot.message.startswith("not started"))
+            message = worker.snapshot.message
+            assert "the host loop runs at" in message and "needs 10 Hz at least" in message, message
+            await settle(pilot, lambda: "error" in app.query_one("#message").classes)  # shown as an error
+            await pilot.pause(0.5)
+            assert np.abs(worker.connected_arm.read_state().q - before).max() < 1e-3  # nothing moved
+            await pilot.press("ctrl+q")
+
+    asyncio.run(scenario())

@@ -18,14 +18,14 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
+from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState, SimulatedClock
 from manip.arm.protocol import Flag, Mode
 from manip.errors import CollisionError, ManipError
 from manip.model.robot import Robot
 from manip.movements.library import Library, Movement, RecordedPath
 from manip.movements.playback import play_movement
 from manip.movements.teach import Teacher, free_drive, thin
-from manip.run.runner import RunControl, StopCause
+from manip.run.runner import RunControl, RunOptions, StopCause
 
 if TYPE_CHECKING:
     from ..preview import Preview
@@ -46,6 +46,12 @@ from .commands import (
     Save,
     ToggleRecording,
 )
+
+#: [Hz] the slowest host loop the app starts a motion on: beside heavy load it measured 3 Hz,
+#: and every jog and run then ended in an underrun stop before the arm moved
+MIN_HOST_LOOP_HZ = 10.0
+#: host cycles timed before a motion starts (read the arm, wait a host period): 50 ms
+HOST_PROBE_CYCLES = 5
 
 
 class LockedArm:
@@ -256,6 +262,10 @@ class ArmWorker(threading.Thread):
             if state is not None and state.stopped:
                 self._update(message=f"the arm is stopped ({state.stop_cause}): press ctrl+r to reset it", error=True)
                 return
+            slow = self._host_too_slow() if isinstance(command, MOVES) else ""
+            if slow:
+                self._update(message=slow, error=True)
+                return
             match command:
                 case Reset():
                     self.connected_arm.reset()
@@ -304,6 +314,28 @@ class ArmWorker(threading.Thread):
         finally:
             if self.snapshot.busy:
                 self._update(busy="")
+
+    def _host_too_slow(self) -> str:
+        """Why this machine cannot run a motion's host loop now ('' when it can): a few host
+        cycles timed on the wall clock, each a read of the arm and a host period's wait. A run
+        started on a loop under MIN_HOST_LOOP_HZ would end in an underrun before the arm moved;
+        it is not started. An arm on a simulated clock waits for the host: nothing to time."""
+        arm = self.connected_arm
+        if isinstance(arm.clock, SimulatedClock):
+            return ""
+        period = RunOptions.host_period
+        start = time.perf_counter()
+        for k in range(1, HOST_PROBE_CYCLES + 1):
+            arm.read_state()
+            time.sleep(max(0.0, start + k * period - time.perf_counter()))
+        hz = HOST_PROBE_CYCLES / (time.perf_counter() - start)
+        if hz >= MIN_HOST_LOOP_HZ:
+            return ""
+        return (
+            f"not started: the host loop runs at {hz:.0f} Hz on this machine now, and a motion needs "
+            f"{MIN_HOST_LOOP_HZ:g} Hz at least to keep the arm's setpoints coming (the machine is loaded: "
+            "close what loads it, then try again)"
+        )
 
     def _busy(self, what: str, action) -> None:
         self._update(busy=what, message=what, error=False, progress=(0.0, 0.0))
