@@ -203,3 +203,15 @@ def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tab
     text = "\n".join(said)
     assert "is not clear (collision at t = " in text and "through the ready pose [0.0, 1.4, -2.4] first" in text
     assert "stopped" not in text and "no clear way" not in text and text.count("held at") == 3
+
+
+def test_an_encoder_counting_half_is_named_in_the_refusal(robot, config, capsys):
+    """Issue 40, 4: an elbow encoder reading x0.5 passes wiring (0.47x, as an arm with 1.3x
+    the friction reads 0.38-0.45) and gravity; the fit is refused, and the refusal blamed
+    "--spring shoulder" alone. It now names the encoder the wiring step read as moving too
+    little. (What is left: telling the two apart before the excitation, which moves the
+    elbow twice as far as it reads.)"""
+    assert cli.main(["bringup", "--fast", "--yes", "--encoder-scale", "elbow=0.5"]) == 1
+    out = capsys.readouterr().out
+    assert "REFUSED at identify" in out and not default_path("manip3").exists()
+    assert "elbow moved 0.47x the model's in the wiring step: its encoder may count half" in out, out

@@ -61,6 +61,10 @@ SCALE_WINDOW = (0.3, 2.5)
 #: encoder counts twice what the file says reads 1.6-2.0. The gravity and identify steps
 #: refuse such an arm; their refusal names it
 ENCODER_SUSPECT = 1.5
+#: a ratio below this is an arm with more friction or mass than its file (x1.3 friction reads
+#: 0.38-0.45, correctly wired) or an encoder that counts half what the file says (0.47): the
+#: ratio cannot tell them apart, so a refusal that follows names the encoder too
+ENCODER_UNDER = 1.0 / ENCODER_SUSPECT
 #: [rad] the gravity step holds, the column turned away from the tablet (gravity does not see q1)
 GRAVITY_POSES = ((1.6, 0.6, -0.5), (1.6, 1.0, -0.2), (1.6, -0.6, 0.6))
 GRAVITY_HOLD_S = 2.5  #: [s] each is held before its voltages are read (the hold's integral has settled)
@@ -240,13 +244,17 @@ class Bringup:
         """What the wiring step's pulses say of a refusal that follows: each joint that moved
         more than ENCODER_SUSPECT x the model's."""
         ratios = self.found.get("wiring", {}).get("ratios", [])
-        return [
-            f"{self.robot.joint_names[j]} moved {r:.2f}x the model's in the wiring step: its encoder may count twice "
-            f"what the file says ({self.robot.params.joints[j].encoder_resolution} per revolution: decoded x2, or a "
-            "gear behind it): check encoder_resolution before the masses"
-            for j, r in enumerate(ratios)
-            if r > ENCODER_SUSPECT
-        ]
+        lines = []
+        for j, r in enumerate(ratios):
+            if not (r > ENCODER_SUSPECT or r < ENCODER_UNDER):
+                continue
+            how = "twice" if r > ENCODER_SUSPECT else "half"
+            lines.append(
+                f"{self.robot.joint_names[j]} moved {r:.2f}x the model's in the wiring step: its encoder may count "
+                f"{how} what the file says ({self.robot.params.joints[j].encoder_resolution} per revolution: "
+                "decoded differently, or a gear behind it): check encoder_resolution before the masses and springs"
+            )
+        return lines
 
     # ------------------------------------------------------------------ 3. gravity
 
