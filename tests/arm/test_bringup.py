@@ -172,7 +172,7 @@ def test_a_fit_of_a_log_that_is_not_one_arms_excitation_is_refused(robot, tmp_pa
     logs = []
     for name, mismatch in (("nominal", []), ("heavy", ["--mass", "2"])):
         log = tmp_path / f"{name}.csv"
-        assert cli.main(["identify", "--excite", str(log), "--profile", "none", *mismatch]) == 0
+        assert cli.main(["identify", "--excite", str(log), "--duration", "10", "--profile", "none", *mismatch]) == 0
         logs.append(log)
     capsys.readouterr()
     one = ident.identify_logs(robot, logs[:1])
