@@ -728,13 +728,16 @@ static uint16_t kept_by(struct device *d, const struct message *m, bool replace)
     return kept;
 }
 
-static enum error_code setpoints_room(struct device *d, const struct message *m, bool replace,
+/* Whether the queue takes the frame now: drives enabled in streaming mode, and room for its
+ * setpoints after the `kept` ones queued before them. */
+static enum error_code setpoints_room(struct device *d, const struct message *m, bool replace, uint16_t *kept,
                                       const char **why)
 {
     enum error_code refused = refuse_motion(d, MODE_STREAMING, why);
     if (refused)
         return refused;
-    if (kept_by(d, m, replace) + m->body[0] > d->capacity) {
+    *kept = kept_by(d, m, replace);
+    if (*kept + m->body[0] > d->capacity) {
         *why = "the setpoint buffer is full";
         return ERR_BUFFER_FULL;
     }
@@ -756,13 +759,13 @@ static enum error_code setpoints_begin(struct device *d, const struct message *m
         *why = "setpoints for another joint count than the device's";
         return ERR_BAD_REQUEST;
     }
-    enum error_code refused = setpoints_room(d, m, replace, why);
+    uint16_t kept;
+    enum error_code refused = setpoints_room(d, m, replace, &kept, why);
     if (refused)
         return refused;
     /* what the arm follows before the first new setpoint: the one queued before it, from its
      * time; else the reference it follows now, from now */
     struct frame_check *c = &d->check;
-    uint16_t kept = kept_by(d, m, replace);
     c->next = 0;
     c->have_last = kept > 0;
     c->last_t = c->have_last ? queued(d, (uint16_t)(kept - 1))->t_us : 0;
@@ -831,12 +834,13 @@ static enum error_code setpoints_check(struct device *d, const struct message *m
 /* Every setpoint checked: queued, unless the queue has changed against them since. */
 static enum error_code setpoints_finish(struct device *d, const struct message *m, bool replace, const char **why)
 {
-    enum error_code refused = setpoints_room(d, m, replace, why);
+    uint16_t kept;
+    enum error_code refused = setpoints_room(d, m, replace, &kept, why);
     if (refused)
         return refused;
     uint8_t count = m->body[0];
     size_t size = 4 + 10 * (size_t)N_JOINTS;
-    d->count = kept_by(d, m, replace);
+    d->count = kept;
     for (uint8_t k = 0; k < count; k++) {
         read_setpoint(m->body + 2 + k * size, queued(d, d->count));
         d->count++;
@@ -845,6 +849,24 @@ static enum error_code setpoints_finish(struct device *d, const struct message *
 }
 
 static bool is_setpoints(const struct message *m) { return m->type == MSG_SETPOINTS || m->type == MSG_REPLAN; }
+
+/* Up to `budget` more of a begun frame's setpoints checked: true once its reply is in `r`
+ * (refused, or every setpoint checked and queued). */
+static bool setpoints_answered(struct device *d, const struct message *m, unsigned budget, struct reply *r)
+{
+    const char *why = "";
+    bool done = false;
+    enum error_code refused = setpoints_check(d, m, budget, &done, &why);
+    if (!refused && !done)
+        return false;
+    if (!refused)
+        refused = setpoints_finish(d, m, m->type == MSG_REPLAN, &why);
+    if (refused)
+        reply_error(r, m->seq, refused, why);
+    else
+        reply_state(d, r, m->seq);
+    return true;
+}
 
 static bool guarded(const struct device *d);
 
@@ -1134,15 +1156,12 @@ void device_handle(struct device *d, const struct message *m, struct reply *r)
         break;
     case MSG_SETPOINTS:
     case MSG_REPLAN:
-    {
-        bool done = false;
         refused = setpoints_begin(d, m, m->type == MSG_REPLAN, &why);
-        if (!refused)
-            refused = setpoints_check(d, m, UINT32_MAX, &done, &why);
-        if (!refused)
-            refused = setpoints_finish(d, m, m->type == MSG_REPLAN, &why);
+        if (!refused) {
+            setpoints_answered(d, m, UINT32_MAX, r); /* every setpoint at once */
+            return;
+        }
         break;
-    }
     default:
         refused = ERR_BAD_REQUEST;
         why = "the device does not take this message type";
@@ -1172,18 +1191,7 @@ bool device_handle_begin(struct device *d, const struct message *m, struct reply
 
 bool device_handle_continue(struct device *d, const struct message *m, struct reply *r)
 {
-    const char *why = "";
-    bool done = false;
-    enum error_code refused = setpoints_check(d, m, SETPOINTS_CHECKED_PER_TICK, &done, &why);
-    if (!refused && !done)
-        return false;
-    if (!refused)
-        refused = setpoints_finish(d, m, m->type == MSG_REPLAN, &why);
-    if (refused)
-        reply_error(r, m->seq, refused, why);
-    else
-        reply_state(d, r, m->seq);
-    return true;
+    return setpoints_answered(d, m, SETPOINTS_CHECKED_PER_TICK, r);
 }
 
 /* ------------------------------------------------------------------ the 1 kHz cycle */

@@ -286,19 +286,20 @@ def _device_of(top, params: RobotParams) -> dict:
     return device
 
 
-#: the HELLO fields a profile records of the device it was measured on
+#: the HELLO fields a profile records of the device it was measured on (:func:`device_fields`)
 DEVICE_FIELDS = ("protocol_version", "joints", "rate_hz", "counts_per_rev", "supply_mv")
 
 
 def device_fields(hello: Hello) -> dict:
     """The HELLO fields that identify a device, as a profile records them."""
-    return {
-        "protocol_version": hello.version,
-        "joints": hello.n_joints,
-        "rate_hz": hello.rate_hz,
-        "counts_per_rev": list(hello.counts_per_rev),
-        "supply_mv": hello.supply_mv,
-    }
+    values = (hello.version, hello.n_joints, hello.rate_hz, list(hello.counts_per_rev), hello.supply_mv)
+    return dict(zip(DEVICE_FIELDS, values, strict=True))
+
+
+def device_changes(measured_on: dict, hello: Hello) -> list[str]:
+    """How the device that answered ``hello`` differs from the one a profile was measured on
+    (``measured_on``, its :func:`device_fields`): one "field old -> new" each (empty: the same)."""
+    return [f"{k} {measured_on.get(k)} -> {v}" for k, v in device_fields(hello).items() if measured_on.get(k) != v]
 
 
 def choose(robot: Robot, option: str | None) -> ArmProfile | None:

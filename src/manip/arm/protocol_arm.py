@@ -27,6 +27,7 @@ from manip.arm.base import (
     hold_model_fields,
 )
 from manip.arm.link import checked_reply
+from manip.arm.profile import device_changes
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams
@@ -115,10 +116,7 @@ class ProtocolArm(Arm):
         if mismatch:
             raise ArmLinkError(f"the device on {self.where} {mismatch}: is it the arm of this parameter file?")
         if self.measured_on is not None:
-            from manip.arm.profile import device_fields
-
-            now = device_fields(hello)
-            changed = [f"{k} {self.measured_on.get(k)} -> {v}" for k, v in now.items() if self.measured_on.get(k) != v]
+            changed = device_changes(self.measured_on, hello)
             if changed:
                 raise ArmLinkError(
                     f"the arm profile was measured on another device than the one on {self.where} "
