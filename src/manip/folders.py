@@ -17,6 +17,16 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+DESCRIPTION_DIR = Path(
+    os.environ.get("MANIP_DESCRIPTION_DIR") or Path(__file__).resolve().parent / "model" / "robot_description"
+).resolve()
+"""Folder of the shipped parameter files and URDFs (``$MANIP_DESCRIPTION_DIR`` overrides):
+the repository's top-level ``robot_description/``, which the package links to and a wheel
+carries as package data."""
+
+PLANT_DIR = DESCRIPTION_DIR / "plants"
+"""Folder of the shipped plant files and their URDFs."""
+
 
 def _user(kind: str) -> Path:
     import platformdirs

@@ -20,6 +20,7 @@ from manip.plants.model import Plant
 from manip.plants.params import SensorParams, load_plant, shipped_plants
 from manip.plants.simulate import Sensor, simulate
 from manip.plants.urdf import plant_urdf_in_sync
+from manip.robots import kind_named
 
 PLANTS = ("rotary_pendulum", "cart_pendulum", "cart_pendulum_vendor", "two_wheeled_cartpole", "two_wheeled")
 
@@ -244,7 +245,7 @@ def test_swing_up_catch_and_balance_on_the_nominal_and_a_varied_plant(name):
     for i, plant in enumerate(ex.plants(name, 2, seed=1)):
         run, trace = ex.swingup_run(model, plant, seed=i)
         assert run.balanced and run.recovered, (i, run)
-        assert run.time_to_upright < ex.SWING_TIMES[name][0]  # caught before the push
+        assert run.time_to_upright < kind_named(name).swing_times[0]  # caught before the push
         if i == 0:
             assert run.time_to_upright < 5.0 and run.balance_rms < math.radians(1.0)
         lo, hi = plant.params.joint(plant.coordinates[plant.actuated_coordinate]).limits

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.errors import UnknownName
+from manip.folders import DESCRIPTION_DIR as DESCRIPTION_DIR
 from manip.model import limits
 from manip.model.schema import (  # noqa: F401  (re-exported: the loader's public names)
     NAME_RULE,
@@ -42,18 +43,10 @@ from manip.model.schema import (  # noqa: F401  (re-exported: the loader's publi
     is_name,
     read_yaml,
 )
+from manip.robots import ArmKind, kind_named, kind_names
 
 SCHEMA_VERSION = 1
 
-DESCRIPTION_DIR = Path(
-    os.environ.get("MANIP_DESCRIPTION_DIR") or Path(__file__).resolve().parent / "robot_description"
-).resolve()
-"""Folder of the shipped parameter files and URDFs (``$MANIP_DESCRIPTION_DIR`` overrides):
-the repository's top-level ``robot_description/``, which the package links to and a wheel
-carries as package data."""
-
-KINDS = {"rrr_arm": 3, "single_link": 1}
-"""Supported kinematic structures and their number of joints."""
 
 DRIVE_FRICTION_SET = "drive"
 """Name of the friction set built from each joint's drive (viscous b, Coulomb T)."""
@@ -373,9 +366,9 @@ def _read_friction(node: Node, joints: tuple[JointParams, ...]) -> tuple[dict[st
     return sets, plant, width
 
 
-def _read_geometry(node: Node, kind: str) -> ArmGeometry | SingleLinkGeometry:
+def _read_geometry(node: Node, arm_kind: ArmKind) -> ArmGeometry | SingleLinkGeometry:
     q = node.quantity
-    if kind == "rrr_arm":
+    if arm_kind.geometry == "three_links":
         geometry: ArmGeometry | SingleLinkGeometry = ArmGeometry(
             L1=q("L1", "m", positive=True),
             L2=q("L2", "m", positive=True),
@@ -542,11 +535,13 @@ def load_params(name_or_path: str | Path = "manip3") -> RobotParams:
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise top.error("schema_version", f"this manip reads schema version {SCHEMA_VERSION}, got {version!r}")
     name = top.name("name")
-    kind = top.string("kind", allowed=tuple(KINDS))
-    n = KINDS[kind]
+    kind = top.string("kind", allowed=kind_names("arm"))
+    arm_kind = kind_named(kind)
+    assert isinstance(arm_kind, ArmKind)
+    n = arm_kind.joints
     description = top.string("description")
     gravity = top.quantity("gravity", "m/s^2", positive=True)
-    geometry = _read_geometry(top.child("geometry"), kind)
+    geometry = _read_geometry(top.child("geometry"), arm_kind)
     dh = _read_dh(top, geometry) if isinstance(geometry, ArmGeometry) else ()
 
     drives_node = top.child("drives")

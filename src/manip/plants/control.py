@@ -26,15 +26,7 @@ import scipy.linalg
 import scipy.signal
 
 from manip.plants.model import Plant, dead_zone
-
-#: Bryson's rule per plant kind: the largest deviation each state may show while balancing
-#: (actuated coordinate [rad or m], pendulum [rad], their speeds [rad/s or m/s]) and the
-#: share of the input's range one such deviation may take. Decisions, docs/plants.md.
-BALANCE_SCALES = {
-    "rotary_pendulum": (1.0, 0.05, 10.0, 1.0, 1.0),
-    "cart_pendulum": (0.1, 0.05, 1.0, 1.0, 1.0),
-    "two_wheeled": (0.3, 0.2, 1.0, 2.0, 1.0),
-}
+from manip.robots import PlantKind, kind_named
 
 #: the energy law's gain as a multiple of the one that saturates at the bottom's energy gap:
 #: friction swallows a gentler law's last few per cent (3: 7 of 10 varied carts caught, and a
@@ -75,9 +67,19 @@ class Estimator:
         return z, self.zd
 
 
+def plant_kind(plant: Plant) -> PlantKind:
+    """The registered description of ``plant``'s kind (its control laws' design choices)."""
+    kind = kind_named(plant.params.kind)
+    assert isinstance(kind, PlantKind)
+    return kind
+
+
 def balance_weights(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    """``Q`` (2nz, 2nz), ``R`` (1, 1) by Bryson's rule from :data:`BALANCE_SCALES` and the input's limit."""
-    a_pos, p_pos, a_vel, p_vel, share = BALANCE_SCALES[plant.params.kind]
+    """``Q`` (2nz, 2nz), ``R`` (1, 1) by Bryson's rule from the kind's scales
+    (:class:`manip.robots.BrysonScales`) and the input's limit."""
+    scales = plant_kind(plant).balance
+    a_pos, p_pos, a_vel, p_vel = scales.actuated, scales.pendulum, scales.actuated_speed, scales.pendulum_speed
+    share = scales.input_share
     pos = np.full(plant.nz, a_pos)
     vel = np.full(plant.nz, a_vel)
     pos[plant.passive_index], vel[plant.passive_index] = p_pos, p_vel
@@ -287,23 +289,16 @@ def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
     usable = p.input.gain * (p.input.limit - p.input.dead_zone) - joint.friction.static
     inertia = model.mass(np.zeros(model.nz))[a_i, a_i]
     n_available = usable / inertia * model.pivot_lever / p.gravity
-    if p.kind == "cart_pendulum":
-        length = p.constant("length_control")
-        # a rail of +-length: pump gently, centre with a bandwidth well below the pendulum's
-        return SwingUpSettings(
-            n=min(0.5, 0.5 * n_available),
-            bang_bang=bang_bang,
-            pump_gain=PUMP_GAIN,
-            centring=0.1 * model.natural_frequency,
-            length=length,
-            stop_at=(1 - math.cos(CATCH)) / 4,  # arrive within half the catch window's energy
-        )
+    shape = plant_kind(model).swing_up
+    if shape is None:
+        raise ValueError(f"a {p.kind} has no swing-up (it starts upright)")
     return SwingUpSettings(
-        n=min(2.0, 0.6 * n_available),
+        n=min(shape.n_cap, shape.n_share * n_available),
         bang_bang=bang_bang,
         pump_gain=PUMP_GAIN,
-        centring=0.2 * model.natural_frequency,
-        stop_at=(1 - math.cos(CATCH)) / 4,
+        centring=shape.centring_share * model.natural_frequency,
+        length=p.constant("length_control") if shape.length_control else 0.0,
+        stop_at=(1 - math.cos(CATCH)) / 4,  # arrive within half the catch window's energy
     )
 
 
@@ -313,7 +308,6 @@ def dead_zone_inverse(u: float, width: float) -> float:
 
 
 __all__ = [
-    "BALANCE_SCALES",
     "CATCH",
     "RELEASE",
     "Balance",
@@ -327,6 +321,7 @@ __all__ = [
     "force_to_duty",
     "input_for",
     "lqr_gain",
+    "plant_kind",
     "placed_gain",
     "swing_settings",
     "wrap",

@@ -23,9 +23,6 @@ from manip.plants.model import Plant
 from manip.plants.params import PlantParams
 from manip.plants.simulate import Push, Trace, simulate
 
-SWINGUP_PLANTS = ("rotary_pendulum", "cart_pendulum")
-BALANCE_PLANTS = ("two_wheeled", "two_wheeled_cartpole")
-
 
 def varied(params: PlantParams, rng: np.random.Generator) -> PlantParams:
     """A plant like ``params``: each link's mass and inertia x U(0.9, 1.1), each joint's
@@ -83,12 +80,11 @@ class SwingUpRun:
         return math.isfinite(self.time_to_upright) and not self.stopped
 
 
-SWING_TIMES = {"rotary_pendulum": (6.0, 9.0), "cart_pendulum": (8.0, 11.0)}
-"""(the push's time, the run's length) [s] per plant."""
-
-
 def swingup_run(model: Plant, plant: Plant, seed: int = 0, bang_bang: bool = False) -> tuple[SwingUpRun, Trace]:
-    push_at, duration = SWING_TIMES[model.params.kind]
+    times = control.plant_kind(model).swing_times
+    if times is None:
+        raise ValueError(f"a {model.params.kind} has no swing-up (it starts upright)")
+    push_at, duration = times
     settings = control.swing_settings(model, bang_bang=bang_bang)
     ctl = control.SwingUpAndBalance(
         model, control.EnergySwingUp(model, settings), control.StateFeedback(model, control.lqr_gain(model))

@@ -29,18 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from manip.errors import ManipError, ParameterError, UnknownName
-from manip.files import read_text
-from manip.model.params import DESCRIPTION_DIR, LinkParams, _check_inertia
+from manip.errors import ParameterError, UnknownName
+from manip.folders import PLANT_DIR as PLANT_DIR
+from manip.model.params import LinkParams, _check_inertia
 from manip.model.schema import PLAUSIBLE, Node, read_yaml
+from manip.robots import kind_names
 
 SCHEMA_VERSION = 1
-
-PLANT_DIR = DESCRIPTION_DIR / "plants"
-"""Folder of the shipped plant files and their URDFs."""
-
-KINDS = ("rotary_pendulum", "cart_pendulum", "two_wheeled")
-"""The plant structures manip knows how to control (:mod:`manip.plants.control`)."""
 
 UNITS: dict[str, tuple[float, float]] = PLAUSIBLE | {
     "N": (1e-6, 1e3),
@@ -333,22 +328,11 @@ def _read_constants(node: Node) -> dict[str, float]:
 
 
 def resolve_plant_path(name_or_path: str | Path) -> Path:
+    """A shipped plant's name (``"rotary_pendulum"``) or the path of a file."""
     candidate = Path(name_or_path)
     if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
         return candidate
     return PLANT_DIR / f"{name_or_path}.yaml"
-
-
-def is_plant(name_or_path: str | Path) -> bool:
-    """Whether ``name_or_path`` names a plant file (not an arm's parameter file)."""
-    path = resolve_plant_path(name_or_path)
-    if path.parent.resolve() == PLANT_DIR.resolve():
-        return path.is_file()
-    try:  # through the checked reader: a FIFO, a folder or a device is no plant (and never blocks)
-        head = read_text(path, "plant file")[:4000]
-    except (ManipError, OSError):
-        return False  # the arm's loader says what is wrong with it
-    return any(line.strip() in {f"kind: {k}" for k in KINDS} for line in head.splitlines())
 
 
 def shipped_plants() -> list[str]:
@@ -367,7 +351,7 @@ def load_plant(name_or_path: str | Path) -> PlantParams:
     if version != SCHEMA_VERSION or isinstance(version, bool):
         raise top.error("schema_version", f"this manip reads plant schema version {SCHEMA_VERSION}, got {version!r}")
     name = top.name("name")
-    kind = top.string("kind", allowed=KINDS)
+    kind = top.string("kind", allowed=kind_names("plant"))
     description = top.string("description")
     document = top.string("document")
     gravity = top.quantity("gravity", "m/s^2", positive=True)

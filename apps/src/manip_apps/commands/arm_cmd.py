@@ -28,9 +28,9 @@ def run_emulator(args) -> int:
     import os
 
     from manip.arm import emulator
-    from manip.plants.params import is_plant
+    from manip.robots import kind_of
 
-    if args.robot and is_plant(args.robot):
+    if args.robot and kind_of(args.robot).family == "plant":
         from manip.plants import simulated
 
         if args.firmware is not None or args.console or args.icount is not None:
@@ -196,9 +196,9 @@ def run_reset(args) -> int:
     from manip.arm import open_arm
     from manip.arm.protocol import Flag
     from manip.model.params import load_params
-    from manip.plants.params import is_plant
+    from manip.robots import kind_of
 
-    if args.robot and is_plant(args.robot):
+    if args.robot and kind_of(args.robot).family == "plant":
         return _reset_plant(args)
     params = load_params(args.robot)
     with open_arm(params, args.port) as arm:

@@ -5,7 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from manip.robots import kinds
+
 from .options import number, workers_args
+
+
+def plant_experiments() -> set[str]:
+    """The experiments the registered plant kinds offer."""
+    return {e for kind in kinds() if kind.family == "plant" for e in kind.experiments}
 
 
 def run_experiment(args) -> int:
@@ -13,7 +20,7 @@ def run_experiment(args) -> int:
 
     if args.which == "calibrate":
         return _calibrate(args)
-    if args.which in ("swingup", "balance"):
+    if args.which in plant_experiments():
         from .plant_cmd import run_plant_experiment
 
         return run_plant_experiment(args)
@@ -102,7 +109,7 @@ def add_parsers(sub) -> None:
     )
     p.add_argument(
         "which",
-        choices=["arm", "rig", "calibrate", "swingup", "balance"],
+        choices=sorted({e for kind in kinds() for e in kind.experiments}),
         help="arm, rig, calibrate; swingup (--robot rotary_pendulum or cart_pendulum), balance (--robot two_wheeled "
         "or two_wheeled_cartpole): the lab's other plants (docs/plants.md)",
     )

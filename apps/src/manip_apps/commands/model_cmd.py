@@ -60,9 +60,9 @@ def run_plant_info(args) -> int:
 
 def run_info(args) -> int:
     from manip.model.params import ArmGeometry, load_params
-    from manip.plants.params import is_plant
+    from manip.robots import kind_of
 
-    if is_plant(args.robot):
+    if kind_of(args.robot).family == "plant":
         return run_plant_info(args)
     p = load_params(args.robot)
     print(f"{p.name} ({p.kind}): {p.description}")
@@ -136,14 +136,14 @@ def _plant_urdf(name: str, args, stale: list[str]) -> None:
 
 
 def run_urdf(args) -> int:
-    from manip.model.params import DESCRIPTION_DIR, load_params
+    from manip.model.params import load_params
     from manip.model.urdf import urdf_in_sync, urdf_path, write_urdf
-    from manip.plants.params import is_plant, shipped_plants
+    from manip.robots import kind_of, shipped_robots
 
-    names = args.robots or sorted(p.stem for p in DESCRIPTION_DIR.glob("*.yaml")) + shipped_plants()
+    names = args.robots or shipped_robots()
     stale: list[str] = []
     for name in names:
-        if is_plant(name):
+        if kind_of(name).family == "plant":
             _plant_urdf(name, args, stale)
             continue
         params = load_params(name)

@@ -7,29 +7,36 @@ import math
 from pathlib import Path
 
 from manip.errors import InputError
+from manip.robots import kind_of, robots_offering
 
 
 def _fmt(value: float, unit: str = "", digits: int = 2) -> str:
     return "-" if not math.isfinite(value) else f"{value:.{digits}f}{unit}"
 
 
-def run_plant_experiment(args) -> int:
-    from manip.plants import experiments as ex
-    from manip.plants.model import Plant
+DEFAULT_ROBOT = {"swingup": "rotary_pendulum", "balance": "two_wheeled"}
+"""The robot each plant experiment runs on when ``--robot`` names none."""
 
+
+def offered(which: str, robot: str | None) -> str:
+    """The robot ``which`` runs on: ``robot`` (a name or a file), refused unless its kind
+    offers that experiment, or the default."""
+    name = robot or DEFAULT_ROBOT[which]
+    kind = kind_of(name)
+    if which not in kind.experiments:
+        raise InputError(
+            f"{which} runs on {', '.join(robots_offering(which))} (a kind that offers it), "
+            f"not {name!r}: a {kind.name} offers {', '.join(kind.experiments) or 'no experiment'}"
+        )
+    return name
+
+
+def run_plant_experiment(args) -> int:
     runs = args.runs or 10
     if getattr(args, "port", None):
         return _through_port(args)
-    if args.which == "swingup":
-        name = args.robot or "rotary_pendulum"
-        if name not in ex.SWINGUP_PLANTS:
-            raise InputError(f"swingup runs on {', '.join(ex.SWINGUP_PLANTS)}, not {name!r}")
-        return _swingup(name, runs, args)
-    name = args.robot or "two_wheeled"
-    if name not in ex.BALANCE_PLANTS:
-        raise InputError(f"balance runs on {', '.join(ex.BALANCE_PLANTS)}, not {name!r}")
-    del Plant
-    return _balance(name, runs, args)
+    name = offered(args.which, args.robot)
+    return _swingup(name, runs, args) if args.which == "swingup" else _balance(name, runs, args)
 
 
 def _swingup(name: str, runs: int, args) -> int:
@@ -135,8 +142,7 @@ def _through_port(args) -> int:
     from manip.plants.link import PlantLink, run_through
     from manip.plants.model import Plant
 
-    default = "rotary_pendulum" if args.which == "swingup" else "two_wheeled"
-    model = Plant.load(args.robot or default)
+    model = Plant.load(offered(args.which, args.robot))
     if args.which == "swingup":
         ctl = control.SwingUpAndBalance(
             model,

@@ -30,6 +30,7 @@ import numpy as np
 
 from manip.errors import InputError
 from manip.model.params import ArmGeometry, RobotParams
+from manip.robots import ArmKind, kind_named
 
 DERIVATION_VERSION = 2  # bump when the derivation or the printed code changes
 KERNEL_VERSION = 5  # bump when the compiled kernel's source template changes (not the derivation)
@@ -65,7 +66,9 @@ def derive(kind: str = "rrr_arm") -> Derivation:
     """Derive M, C, G and tau symbolically for a kind of robot (a few seconds with sympy)."""
     import sympy as sp
 
-    n = {"rrr_arm": 3, "single_link": 1}[kind]
+    arm_kind = kind_named(kind)
+    assert isinstance(arm_kind, ArmKind)
+    n = arm_kind.joints
     q = sp.symbols(f"q1:{n + 1}", real=True)
     dq = sp.symbols(f"dq1:{n + 1}", real=True)
     ddq = sp.symbols(f"ddq1:{n + 1}", real=True)
@@ -79,7 +82,7 @@ def derive(kind: str = "rrr_arm") -> Derivation:
         return sp.Matrix([[sp.cos(a), 0, -sp.sin(a)], [0, 1, 0], [sp.sin(a), 0, sp.cos(a)]])
 
     zero = sp.zeros(3, 1)
-    if kind == "rrr_arm":
+    if arm_kind.geometry == "three_links":
         L1, L2 = sp.symbols("L1 L2", positive=True)
         syms.update(L1=L1, L2=L2)
         q1, q2, q3 = q
