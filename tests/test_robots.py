@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
+from manip.control import plants as control
 from manip.errors import ParameterError, UnknownName
 from manip.folders import DESCRIPTION_DIR
 from manip.model.params import load_params
-from manip.plants import control
-from manip.plants.model import Plant
-from manip.plants.params import PLANT_DIR, load_plant
+from manip.model.plant import PlantModel
+from manip.model.plant_params import PLANT_DIR, load_plant
 from manip.robots import (
     ArmKind,
     PlantKind,
@@ -95,8 +95,8 @@ def test_a_new_kind_is_read_designed_for_and_offered_through_its_registration(fu
     path.write_text(
         (PLANT_DIR / "rotary_pendulum.yaml").read_text().replace("kind: rotary_pendulum", "kind: furuta_variant")
     )
-    plant = Plant.load(path)
-    nominal = Plant.load("rotary_pendulum")
+    plant = PlantModel.load(path)
+    nominal = PlantModel.load("rotary_pendulum")
     assert plant.params.kind == "furuta_variant" and kind_of(path) is furuta_kind
     # the kind's design choices, not the rotary pendulum's, shape its control laws
     assert control.swing_settings(plant).n == pytest.approx(1.0)

@@ -13,11 +13,11 @@ import pytest
 
 from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused
-from manip.plants import control
-from manip.plants.device_config import FULL_SCALE
-from manip.plants.link import PlantLink, run_through
-from manip.plants.model import Plant
-from manip.plants.simulated import SimulatedPlant, scaled
+from manip.arm.plant_config import FULL_SCALE
+from manip.arm.plant_link import PlantLink, run_through
+from manip.arm.simulated_plant import SimulatedPlant, scaled
+from manip.control import plants as control
+from manip.model.plant import PlantModel
 
 Flag = P.Flag
 
@@ -37,14 +37,14 @@ def refused(reply: P.Message) -> str:
 
 
 def enabled(name: str, **options) -> SimulatedPlant:
-    device = SimulatedPlant(Plant.load(name), **options)
+    device = SimulatedPlant(PlantModel.load(name), **options)
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
     return device
 
 
 def test_the_device_trusts_no_input():
-    device = SimulatedPlant(Plant.load("cart_pendulum"), lockstep=True)
+    device = SimulatedPlant(PlantModel.load("cart_pendulum"), lockstep=True)
     hello = P.Hello.unpack(ask(device, P.MsgType.HELLO, bytes([P.PROTOCOL_VERSION])).body)
     assert hello.n_joints == 2 and hello.counts_per_rev == (10000, 2048) and hello.supply_mv == FULL_SCALE
     assert "enabled in direct mode" in refused(ask(device, P.MsgType.VOLTAGES, P.pack_voltages([100, 0])))
@@ -96,7 +96,7 @@ def test_a_silent_host_in_direct_mode_cuts_the_drive_by_the_device_clock():
 
 @pytest.mark.parametrize("mass, friction", [(1.0, 1.0), (1.15, 1.3)])
 def test_a_protective_stop_decelerates_the_cart_and_holds_it_drive_on(mass, friction):
-    plant = Plant(scaled(Plant.load("cart_pendulum").params, mass, friction))
+    plant = PlantModel(scaled(PlantModel.load("cart_pendulum").params, mass, friction))
     device = SimulatedPlant(plant, lockstep=True)
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
@@ -150,7 +150,7 @@ def emulator(*args: str) -> tuple[subprocess.Popen, str]:
 def test_a_swing_up_through_the_emulator_on_a_plant_heavier_and_stiffer_than_its_file():
     proc, path = emulator("--robot", "rotary_pendulum", "--lockstep", "--mass", "1.1", "--friction", "1.2")
     try:
-        model = Plant.load("rotary_pendulum")
+        model = PlantModel.load("rotary_pendulum")
         ctl = control.SwingUpAndBalance(
             model,
             control.EnergySwingUp(model, control.swing_settings(model)),
@@ -167,7 +167,7 @@ def test_a_swing_up_through_the_emulator_on_a_plant_heavier_and_stiffer_than_its
             with pytest.raises(ArmRefused, match="latched"):
                 link.enable()
         with pytest.raises(ArmLinkError, match="is not cart_pendulum"):
-            PlantLink(Plant.load("cart_pendulum"), path)
+            PlantLink(PlantModel.load("cart_pendulum"), path)
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
@@ -196,10 +196,10 @@ def test_the_two_wheeled_robot_balances_through_the_emulator_and_the_command_say
 def test_the_3d_preview_animates_a_run_to_its_last_pose():
     import pinocchio as pin
 
-    from manip.plants import experiments as ex
+    from manip.analysis import plant_experiments as ex
     from manip_apps.plant_preview import PlantPreview
 
-    model = Plant.load("rotary_pendulum")
+    model = PlantModel.load("rotary_pendulum")
     _, trace = ex.swingup_run(model, model)
     view = PlantPreview(model)
     assert any("/rotary_pendulum/visuals/pendulum_" in p for p in view.scene_paths())
@@ -221,11 +221,11 @@ def test_a_lockstep_device_whose_host_is_gone_cuts_its_drive():
     """Issue 40, 6: an experiment killed mid-run in lockstep left the plant's drive enabled at
     9179 of 30000, indefinitely (its clock advances only with frames). The emulator's loop now
     checks the wall clock: 2 s without a frame in direct mode cuts the drive (WATCHDOG)."""
-    from manip.plants.model import Plant
-    from manip.plants.simulated import LOCKSTEP_HOST_GONE_S
+    from manip.arm.simulated_plant import LOCKSTEP_HOST_GONE_S
+    from manip.model.plant import PlantModel
 
     now = [100.0]
-    device = SimulatedPlant(Plant.load("rotary_pendulum"), lockstep=True, wall_clock=lambda: now[0])
+    device = SimulatedPlant(PlantModel.load("rotary_pendulum"), lockstep=True, wall_clock=lambda: now[0])
     epoch = P.State.unpack(device.handle(P.Message(P.MsgType.HEARTBEAT, 1)).body).epoch
     assert device.handle(P.Message(P.MsgType.ENABLE, 2, P.pack_enable(P.Mode.DIRECT, epoch))).type == P.MsgType.STATE
     device.tick()
@@ -242,7 +242,7 @@ def test_a_lockstep_plant_runs_on_in_real_time_once_its_drive_is_cut():
     """Issue 40, 6: an emergency-stopped lockstep plant stayed frozen where the stop found it
     (upright, and the next swing-up reported "upright after 0.00 s"): lockstep holds only
     while the host drives it; a cut drive lets the plant move on the emulator's ticks."""
-    plant = Plant.load("rotary_pendulum")
+    plant = PlantModel.load("rotary_pendulum")
     device = SimulatedPlant(plant, z0=[0.0, math.pi - 0.05], lockstep=True)
     epoch = state(ask(device, P.MsgType.HEARTBEAT)).epoch
     state(ask(device, P.MsgType.ENABLE, P.pack_enable(P.Mode.DIRECT, epoch)))
@@ -264,7 +264,7 @@ def test_manip_reset_clears_a_plants_latched_stop():
     """Issue 40, 6: a plant's latched stop had no command-line way back."""
     proc, path = emulator("--robot", "rotary_pendulum", "--lockstep")
     try:
-        model = Plant.load("rotary_pendulum")
+        model = PlantModel.load("rotary_pendulum")
         with PlantLink(model, path) as link:
             link.enable()
             link.drive(50.0)
@@ -290,7 +290,7 @@ def test_a_run_the_device_stops_says_why_with_its_flags():
     latching reply's flags and the stop's cause; the command prints it and exits 1."""
     proc, path = emulator("--robot", "cart_pendulum", "--lockstep")
     try:
-        model = Plant.load("cart_pendulum")
+        model = PlantModel.load("cart_pendulum")
         push = model.params.input.limit  # full input towards one end of the rail
         with PlantLink(model, path) as link:
             run = run_through(link, lambda t, reading: push, 5.0)

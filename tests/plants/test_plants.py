@@ -11,16 +11,16 @@ import sys
 import numpy as np
 import pytest
 
+from manip.analysis import plant_experiments as ex
+from manip.control import plants as control
 from manip.errors import ParameterError
-from manip.plants import control
-from manip.plants import document as doc
-from manip.plants import experiments as ex
-from manip.plants.lagrange import PlantLagrange
-from manip.plants.model import Plant
-from manip.plants.params import SensorParams, load_plant, shipped_plants
-from manip.plants.simulate import Sensor, simulate
-from manip.plants.urdf import plant_urdf_in_sync
+from manip.model.dynamics import plant_document as doc
+from manip.model.dynamics.plant_lagrange import PlantLagrange
+from manip.model.plant import PlantModel
+from manip.model.plant_params import SensorParams, load_plant, shipped_plants
+from manip.model.plant_urdf import plant_urdf_in_sync
 from manip.robots import kind_named
+from manip.sim.sampled_plant import Sensor, simulate_plant
 
 PLANTS = ("rotary_pendulum", "cart_pendulum", "cart_pendulum_vendor", "two_wheeled_cartpole", "two_wheeled")
 
@@ -59,8 +59,8 @@ def test_the_consistent_cart_set_follows_from_the_manual_geometry():
     pend = p.links[1]
     assert -pend.com[2] == pytest.approx(d, rel=1e-9)
     assert pend.inertia[1] + pend.mass * d**2 == pytest.approx(J_p, rel=1e-8)
-    assert 2 * math.pi / Plant.load("cart_pendulum").natural_frequency == pytest.approx(k("period"), abs=5e-4)
-    assert 2 * math.pi / Plant.load("cart_pendulum_vendor").natural_frequency == pytest.approx(1.64, abs=0.01)
+    assert 2 * math.pi / PlantModel.load("cart_pendulum").natural_frequency == pytest.approx(k("period"), abs=5e-4)
+    assert 2 * math.pi / PlantModel.load("cart_pendulum_vendor").natural_frequency == pytest.approx(1.64, abs=0.01)
 
 
 @pytest.mark.parametrize(
@@ -98,7 +98,7 @@ def test_a_prismatic_joint_needs_its_travel(tmp_path):
 
 @pytest.mark.parametrize("name", PLANTS)
 def test_pinocchio_agrees_with_the_symbolic_lagrange_derivation(name):
-    plant, lag = Plant.load(name), PlantLagrange.of(name)
+    plant, lag = PlantModel.load(name), PlantLagrange.of(name)
     rng = np.random.default_rng(7)
     for _ in range(40):
         z, zd = rng.uniform(-3, 3, plant.nz), rng.uniform(-4, 4, plant.nz)
@@ -111,8 +111,8 @@ def test_pinocchio_agrees_with_the_symbolic_lagrange_derivation(name):
 def test_the_rotary_report_eq_2_19_is_pinocchio_with_a_rod_that_cannot_exist():
     p = load_plant("rotary_pendulum")
     c = doc.RotaryConstants.of(p)
-    as_report = Plant(doc.rotary_document_rod(p))
-    physical = Plant.load("rotary_pendulum")
+    as_report = PlantModel(doc.rotary_document_rod(p))
+    physical = PlantModel.load("rotary_pendulum")
     rng = np.random.default_rng(3)
     for _ in range(40):
         q, qd, u = rng.uniform(-3, 3, 2), rng.uniform(-4, 4, 2), rng.uniform(-200, 200)
@@ -128,7 +128,7 @@ def test_the_rotary_report_eq_2_19_is_pinocchio_with_a_rod_that_cannot_exist():
 
 def test_the_cart_manual_eq_3_1_is_pinocchio_on_the_vendor_set():
     for name, printed_ok in (("cart_pendulum_vendor", True), ("cart_pendulum", False)):
-        p, plant = load_plant(name), Plant.load(name)
+        p, plant = load_plant(name), PlantModel.load(name)
         rng = np.random.default_rng(5)
         worst = {"links": 0.0, "printed": 0.0}
         for _ in range(40):
@@ -143,14 +143,14 @@ def test_the_cart_manual_eq_3_1_is_pinocchio_on_the_vendor_set():
 
 
 def test_the_vendor_linearisation_is_the_sheets():
-    A, B = Plant.load("cart_pendulum_vendor").linearise()
+    A, B = PlantModel.load("cart_pendulum_vendor").linearise()
     assert A[2, 1] == pytest.approx(0.2526, abs=1e-4) and A[3, 1] == pytest.approx(15.047, abs=1e-3)
     assert B[2, 0] == pytest.approx(0.8272, abs=1e-4) and B[3, 0] == pytest.approx(1.2370, abs=1e-4)
     assert max(np.linalg.eigvals(A).real) == pytest.approx(3.875, abs=1e-3)
 
 
 def test_the_two_wheeled_thesis_equations_are_its_cartpole():
-    p, plant = load_plant("two_wheeled_cartpole"), Plant.load("two_wheeled_cartpole")
+    p, plant = load_plant("two_wheeled_cartpole"), PlantModel.load("two_wheeled_cartpole")
     c = doc.CartPoleConstants.of(p)
     rng = np.random.default_rng(11)
     for _ in range(40):
@@ -166,7 +166,7 @@ def test_the_two_wheeled_thesis_equations_are_its_cartpole():
 
 @pytest.mark.parametrize("name", ["rotary_pendulum", "two_wheeled"])
 def test_the_analytic_linearisation_matches_finite_differences(name):
-    plant = Plant.load(name)
+    plant = PlantModel.load(name)
     A, B = plant.linearise()
     x0, eps, nz = np.concatenate([plant.upright_pose(), np.zeros(plant.nz)]), 1e-6, plant.nz
 
@@ -179,7 +179,7 @@ def test_the_analytic_linearisation_matches_finite_differences(name):
                 for j in plant.params.joints
             ),
         )
-        return np.concatenate([x[nz:], Plant(frictionless).accel_smooth(x[:nz], x[nz:], u)])
+        return np.concatenate([x[nz:], PlantModel(frictionless).accel_smooth(x[:nz], x[nz:], u)])
 
     numeric = np.column_stack([(f(x0 + eps * e, 0.0) - f(x0 - eps * e, 0.0)) / (2 * eps) for e in np.eye(2 * nz)])
     assert np.allclose(A, numeric, atol=1e-6)
@@ -187,7 +187,7 @@ def test_the_analytic_linearisation_matches_finite_differences(name):
 
 
 def test_the_physical_robot_differs_from_its_cartpole_by_the_wheels_and_the_reaction():
-    cartpole, physical = Plant.load("two_wheeled_cartpole"), Plant.load("two_wheeled")
+    cartpole, physical = PlantModel.load("two_wheeled_cartpole"), PlantModel.load("two_wheeled")
     p = physical.params
     r = p.rolling.radius
     wheel = p.joint("wheel")
@@ -222,7 +222,7 @@ def test_an_imu_reads_late_and_noisy():
 
 @pytest.mark.parametrize("name", ["rotary_pendulum", "cart_pendulum", "two_wheeled", "two_wheeled_cartpole"])
 def test_lqr_and_pole_placement_stabilise_the_linearisation(name):
-    plant = Plant.load(name)
+    plant = PlantModel.load(name)
     Ad, Bd = control.discrete(plant, plant.params.rate)
     K = control.lqr_gain(plant)
     assert max(abs(np.linalg.eigvals(Ad - Bd @ K))) < 1.0
@@ -241,7 +241,7 @@ def test_the_minimum_time_swing_up_needs_one_swing_from_n_four_thirds():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["rotary_pendulum", "cart_pendulum"])
 def test_swing_up_catch_and_balance_on_the_nominal_and_a_varied_plant(name):
-    model = Plant.load(name)
+    model = PlantModel.load(name)
     for i, plant in enumerate(ex.plants(name, 2, seed=1)):
         run, trace = ex.swingup_run(model, plant, seed=i)
         assert run.balanced and run.recovered, (i, run)
@@ -256,17 +256,17 @@ def test_swing_up_catch_and_balance_on_the_nominal_and_a_varied_plant(name):
 @pytest.mark.slow
 def test_the_two_wheeled_lqr_holds_a_tilt_on_both_models_and_the_pid_reproduces_the_thesis_simulation():
     for name in ("two_wheeled_cartpole", "two_wheeled"):
-        model = Plant.load(name)
-        lqr, _ = ex.balance_run(model, Plant.load(name), "lqr", tilt0=0.2, duration=8.0)
+        model = PlantModel.load(name)
+        lqr, _ = ex.balance_run(model, PlantModel.load(name), "lqr", tilt0=0.2, duration=8.0)
         assert lqr.held and lqr.settling < 3.0 and abs(lqr.offset) < 0.02, (name, lqr)
-    model = Plant.load("two_wheeled_cartpole")
+    model = PlantModel.load("two_wheeled_cartpole")
     pid, _ = ex.balance_run(model, model, "pid", tilt0=0.0, push=0.33, duration=25.0)
     assert pid.held and 8.0 < pid.settling < 20.0  # the thesis's simulation: about 12 s
 
 
 def test_a_run_stops_when_the_cart_leaves_the_rail():
-    plant = Plant.load("cart_pendulum")
-    trace = simulate(plant, lambda t, reading: 10.0, np.zeros(2), 3.0)
+    plant = PlantModel.load("cart_pendulum")
+    trace = simulate_plant(plant, lambda t, reading: 10.0, np.zeros(2), 3.0)
     assert "cart left its limits" in trace.stopped and trace.t[-1] < 1.0
 
 
@@ -288,11 +288,11 @@ def test_the_commands_a_user_runs(tmp_path):
 def test_the_free_swing_identification_reproduces_table_d1_on_both_setups():
     """Table D.1 from simulated swings (the potentiometer's steps and blind zone); filtering
     sin(beta) rather than beta keeps the estimate from growing with the swing."""
-    from manip.plants import identify as idf
+    from manip.analysis import plant_identify as idf
 
-    rotary = Plant.load("rotary_pendulum")
+    rotary = PlantModel.load("rotary_pendulum")
     k = rotary.params.constant
-    for plant, J in ((rotary, k("J_r1")), (Plant(idf.setup2(rotary.params)), k("J_r1_setup2"))):
+    for plant, J in ((rotary, k("J_r1")), (PlantModel(idf.setup2(rotary.params)), k("J_r1_setup2"))):
         runs = idf.free_swings(plant, starts=(0.5, 2.5))
         assert runs[1].blind_samples > 0 or plant is rotary
         for run in runs:
@@ -304,10 +304,10 @@ def test_the_free_swing_identification_reproduces_table_d1_on_both_setups():
 
 @pytest.mark.slow
 def test_the_arm_the_report_could_not_identify_is_identified():
-    from manip.plants import identify as idf
+    from manip.analysis import plant_identify as idf
 
     truth = idf.ROTARY_TRUTH
-    e = idf.rotary_arm(Plant(idf.rotary_truth(load_plant("rotary_pendulum"))))
+    e = idf.rotary_arm(PlantModel(idf.rotary_truth(load_plant("rotary_pendulum"))))
     assert e["gain"] == pytest.approx(truth["gain"], rel=0.01)
     assert e["J_z0"] == pytest.approx(truth["J_z0"], rel=0.04)
     assert e["damping"] == pytest.approx(truth["viscous"] + truth["back_emf"], rel=0.02)
@@ -316,10 +316,10 @@ def test_the_arm_the_report_could_not_identify_is_identified():
 
 @pytest.mark.slow
 def test_the_cart_friction_shows_as_the_dead_zone_plus_friction():
-    from manip.plants import identify as idf
+    from manip.analysis import plant_identify as idf
 
     p = load_plant("cart_pendulum")
-    result = idf.cart_friction(Plant.load("cart_pendulum"), levels=(5.0, 7.0))
+    result = idf.cart_friction(PlantModel.load("cart_pendulum"), levels=(5.0, 7.0))
     dz, fc = p.input.dead_zone, p.joint("cart").friction.coulomb
     assert result.sliding["lost"] == pytest.approx(dz + fc, rel=0.01)
     assert 1.12 < result.sliding["mass"] < 1.24  # between the cart alone and cart + pendulum
@@ -329,9 +329,9 @@ def test_the_cart_friction_shows_as_the_dead_zone_plus_friction():
 @pytest.mark.slow
 def test_a_pendulum_knocked_over_is_swung_up_and_caught_again():
     """The switch's hysteresis: out of balancing beyond 20 deg, back to swing-up, caught again."""
-    from manip.plants.simulate import Push
+    from manip.sim.sampled_plant import Push
 
-    model = Plant.load("rotary_pendulum")
+    model = PlantModel.load("rotary_pendulum")
     ctl = control.SwingUpAndBalance(
         model,
         control.EnergySwingUp(model, control.swing_settings(model)),
@@ -339,20 +339,20 @@ def test_a_pendulum_knocked_over_is_swung_up_and_caught_again():
     )
     knock = np.zeros(2)
     knock[model.passive_index] = 6.0 * model.pendulum_inertia  # 6 rad/s: over it goes
-    trace = simulate(model, ctl, np.zeros(2), 12.0, pushes=(Push(4.0, tuple(knock)),), mode_of=lambda: ctl.mode)
+    trace = simulate_plant(model, ctl, np.zeros(2), 12.0, pushes=(Push(4.0, tuple(knock)),), mode_of=lambda: ctl.mode)
     after = trace.t > 4.0
     assert (trace.mode[trace.t < 4.0][-50:] == 1).all()
     assert (trace.mode[after] == 0).any() and ctl.catches >= 2 and trace.mode[-1] == 1 and not trace.stopped
 
 
 def test_the_reports_balancing_poles_do_not_hold_the_rod():
-    held, lqr_poles = ex.report_poles_hold(Plant.load("rotary_pendulum"))
+    held, lqr_poles = ex.report_poles_hold(PlantModel.load("rotary_pendulum"))
     assert not held and lqr_poles
 
 
 @pytest.mark.slow
 def test_the_bang_bang_law_takes_only_full_pivot_acceleration_and_swings_up_too():
-    model = Plant.load("rotary_pendulum")
+    model = PlantModel.load("rotary_pendulum")
     law = control.EnergySwingUp(model, control.swing_settings(model, bang_bang=True))
     law.kick_left = 0.0
     n_g = law.s.n * model.params.gravity
@@ -363,17 +363,17 @@ def test_the_bang_bang_law_takes_only_full_pivot_acceleration_and_swings_up_too(
 
 
 def test_bad_numbers_are_refused_by_the_plant_models_not_turned_into_nan():
-    """Issue 40, 6: Plant.accel(z, zd, nan) returned NaN, u = inf NaN or -inf, linearise([nan,
+    """Issue 40, 6: PlantModel.accel(z, zd, nan) returned NaN, u = inf NaN or -inf, linearise([nan,
     nan]) NaN matrices; simulate() with a NaN state or duration raised "cannot convert float NaN
     to integer", rate 0 ZeroDivisionError, duration -1 an empty trace. Each is now an InputError
     that names what was wrong."""
     from manip.errors import InputError
-    from manip.plants.simulate import simulate
+    from manip.sim.sampled_plant import simulate_plant
 
     def hold_still(t, reading):
         return 0.0
 
-    plant = Plant.load("rotary_pendulum")
+    plant = PlantModel.load("rotary_pendulum")
     z = np.zeros(plant.nz)
     for u in (float("nan"), float("inf"), -float("inf")):
         with pytest.raises(InputError, match="finite"):
@@ -384,20 +384,20 @@ def test_bad_numbers_are_refused_by_the_plant_models_not_turned_into_nan():
         plant.linearise([float("nan")] * plant.nz)
     for kwargs in ({"duration": float("nan")}, {"duration": -1.0}, {"duration": 1.0, "rate": 0.0}):
         with pytest.raises(InputError, match="simulate"):
-            simulate(plant, hold_still, z, **kwargs)
+            simulate_plant(plant, hold_still, z, **kwargs)
     with pytest.raises(InputError, match="finite"):
-        simulate(plant, hold_still, [float("nan")] * plant.nz, 1.0)
+        simulate_plant(plant, hold_still, [float("nan")] * plant.nz, 1.0)
 
 
 def test_a_rail_ends_the_cart_stops_at_its_end_stop():
     """Issue 40, 6: run on past its limits (stop_outside_limits=False), the cart under full
     force reached 136 m at 54.8 m/s: a rail ends. Its prismatic joint now stops dead at the end."""
-    from manip.plants.simulate import simulate
+    from manip.sim.sampled_plant import simulate_plant
 
-    plant = Plant.load("cart_pendulum")
+    plant = PlantModel.load("cart_pendulum")
     cart = next(k for k, name in enumerate(plant.coordinates) if plant.params.joint(name).type == "prismatic")
     low, high = plant.params.joint(plant.coordinates[cart]).limits
     limit = plant.params.input.limit
-    trace = simulate(plant, lambda t, reading: limit, np.zeros(plant.nz), 3.0, stop_outside_limits=False)
+    trace = simulate_plant(plant, lambda t, reading: limit, np.zeros(plant.nz), 3.0, stop_outside_limits=False)
     assert trace.z[:, cart].max() <= high + 1e-12 and trace.z[:, cart].min() >= low - 1e-12
     assert abs(trace.z[-1, cart] - high) < 1e-9 and abs(trace.zd[-1, cart]) < 1e-9  # pressed against its end

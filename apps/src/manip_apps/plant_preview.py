@@ -1,5 +1,5 @@
 """The meshcat view of a plant's run: its URDF's links (rods and balls, docs/plants.md) moved
-through a trace of :func:`manip.plants.simulate.simulate` in (scaled) real time, on the same
+through a trace of :func:`manip.sim.sampled_plant.simulate_plant` in (scaled) real time, on the same
 meshcat server as the arm's preview (:func:`manip_apps.preview.connect`)."""
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from manip_apps.preview import DISPLAY_RATE, _with_timeouts, connect, scene_mess
 
 
 class PlantPreview:
-    """``plant`` (a :class:`manip.plants.model.Plant`) in a meshcat scene under its name."""
+    """``plant`` (a :class:`manip.model.plant.Plant`) in a meshcat scene under its name."""
 
     def __init__(self, plant, vis=None):
         import pinocchio as pin
         from pinocchio.visualize import MeshcatVisualizer
 
-        from manip.plants.simulated import rest_pose
+        from manip.arm.simulated_plant import rest_pose
 
         self.plant = plant
         if vis is None:

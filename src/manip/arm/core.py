@@ -39,7 +39,7 @@ def library(params: RobotParams | None = None, world=None, header: str | None = 
     parameter file, a user's world) is built once, with the machine's C compiler, into a
     folder of its own (``firmware/build/host-configs/<digest>/``), again whenever the
     firmware's sources change. ``header``: a configuration's own text instead (a plant's,
-    :mod:`manip.plants.device_config`)."""
+    :mod:`manip.arm.plant_config`)."""
     if header is None and params is not None:
         header = firmware_codegen.config_header(params, world)
     if header is not None and header == _shipped_header():

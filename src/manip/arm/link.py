@@ -1,6 +1,6 @@
 """The host's one link to a device over a serial line (docs/protocol.md), for every robot:
 the arm (:class:`~manip.arm.serial_arm.SerialArm`) and the plants
-(:class:`~manip.plants.link.PlantLink`) speak through a :class:`SerialLink`.
+(:class:`~manip.arm.plant_link.PlantLink`) speak through a :class:`SerialLink`.
 
 Every request waits for the reply with its sequence number, with a timeout on every read
 and a bounded number of retries (a long frame, or a link that has been slow, waits

@@ -2,7 +2,7 @@
 
 A description is a frozen dataclass registered once, in the module named after its kind
 (``manip/robots/<kind>.py``): what family it belongs to (an arm, read by
-:mod:`manip.model.params`, or an underactuated plant, read by :mod:`manip.plants.params`),
+:mod:`manip.model.params`, or an underactuated plant, read by :mod:`manip.model.plant_params`),
 which joints it drives, what its input is, which control laws and experiments it offers and
 the design choices of those laws. The readers take their ``kind`` from
 :func:`kind_names`; commands, the app, the emulator and the experiments ask
@@ -83,7 +83,7 @@ class SwingUpShape:
 
 @dataclass(frozen=True)
 class PlantKind(RobotKind):
-    """An underactuated plant (:mod:`manip.plants.params` reads its file): one driven joint,
+    """An underactuated plant (:mod:`manip.model.plant_params` reads its file): one driven joint,
     the others passive, one input. ``balance`` shapes its LQR; ``swing_up`` and
     ``swing_times`` (the push's time and the run's length [s]) its swing-up, ``None`` where
     it has none (a robot that starts upright)."""

@@ -31,7 +31,7 @@ def run_emulator(args) -> int:
     from manip.robots import kind_of
 
     if args.robot and kind_of(args.robot).family == "plant":
-        from manip.plants import simulated
+        from manip.arm import simulated_plant as simulated
 
         if args.firmware is not None or args.console or args.icount is not None:
             raise InputError(
@@ -226,13 +226,13 @@ def _reset_plant(args) -> int:
     direct mode. The link leaves with the drive as RESET left it, not with an emergency stop."""
     import time
 
+    from manip.arm.plant_link import PlantLink
     from manip.arm.protocol import LATCHED_FLAGS, Flag
-    from manip.plants.link import PlantLink
-    from manip.plants.model import Plant
+    from manip.model.plant import PlantModel
 
     if not args.port:
         raise InputError("a plant's stop is its device's: give --port (the emulator's pty or the board's port)")
-    link = PlantLink(Plant.load(args.robot), args.port, timeout=2.0)  # a reset has time; a loaded machine may not
+    link = PlantLink(PlantModel.load(args.robot), args.port, timeout=2.0)  # a reset has time; a loaded machine may not
     try:
         state = link.heartbeat()
         print(f"{link.plant.name} on {args.port}: flags {_flag_names(state.flags)}; epoch {state.epoch}")

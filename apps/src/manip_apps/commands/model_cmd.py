@@ -13,9 +13,9 @@ from .options import parse_floats, robot_arg
 
 def run_plant_info(args) -> int:
     """``manip info --robot NAME`` for one of the lab's plants (robot_description/plants/)."""
-    from manip.plants.model import Plant
+    from manip.model.plant import PlantModel
 
-    plant = Plant.load(args.robot)
+    plant = PlantModel.load(args.robot)
     p = plant.params
     print(f"{p.name} ({p.kind}): {p.description}")
     print(f"  parameter file: {p.source_file}")
@@ -119,8 +119,8 @@ def run_firmware_config(args) -> int:
 
 
 def _plant_urdf(name: str, args, stale: list[str]) -> None:
-    from manip.plants.params import load_plant
-    from manip.plants.urdf import generate_plant_urdf, plant_urdf_in_sync, plant_urdf_path, write_plant_urdf
+    from manip.model.plant_params import load_plant
+    from manip.model.plant_urdf import generate_plant_urdf, plant_urdf_in_sync, plant_urdf_path, write_plant_urdf
 
     params = load_plant(name)
     if args.check:

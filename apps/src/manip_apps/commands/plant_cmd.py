@@ -40,10 +40,10 @@ def run_plant_experiment(args) -> int:
 
 
 def _swingup(name: str, runs: int, args) -> int:
-    from manip.plants import experiments as ex
-    from manip.plants.model import Plant
+    from manip.analysis import plant_experiments as ex
+    from manip.model.plant import PlantModel
 
-    model = Plant.load(name)
+    model = PlantModel.load(name)
     results, traces = [], []
     for i, plant in enumerate(ex.plants(name, runs)):
         run, trace = ex.swingup_run(model, plant, seed=i)
@@ -83,10 +83,10 @@ def _swingup(name: str, runs: int, args) -> int:
 
 
 def _balance(name: str, runs: int, args) -> int:
-    from manip.plants import experiments as ex
-    from manip.plants.model import Plant
+    from manip.analysis import plant_experiments as ex
+    from manip.model.plant import PlantModel
 
-    model = Plant.load(name)
+    model = PlantModel.load(name)
     tilt0 = model.params.constants.get("lqr_step", 0.2)
     push = 0.5 * model.params.constant("largest_impulse_tilt") * model.natural_frequency
     rows, traces = [], []
@@ -138,11 +138,11 @@ def _through_port(args) -> int:
     direct mode at the document's rate."""
     import numpy as np
 
-    from manip.plants import control
-    from manip.plants.link import PlantLink, run_through
-    from manip.plants.model import Plant
+    from manip.arm.plant_link import PlantLink, run_through
+    from manip.control import plants as control
+    from manip.model.plant import PlantModel
 
-    model = Plant.load(offered(args.which, args.robot))
+    model = PlantModel.load(offered(args.which, args.robot))
     if args.which == "swingup":
         ctl = control.SwingUpAndBalance(
             model,

@@ -2,7 +2,7 @@
 
 :class:`SimulatedPlant` is to a plant what :class:`~manip.arm.simulated.SimulatedDevice` is
 to the arm: the device's C core (``firmware/core/device.c``, configured for the plant's file
-by :mod:`manip.plants.device_config`) reads the plant's sensors as counts and decides its
+by :mod:`manip.arm.plant_config`) reads the plant's sensors as counts and decides its
 input each period; the plant (Pinocchio, Karnopp friction, RK4) integrates under it. The
 device's rules are the core's — direct mode only, passive joints never driven, the watchdog,
 the latch, RESET, the protective stop that decelerates and holds the actuated joint, the
@@ -30,9 +30,9 @@ import numpy as np
 from manip.arm import protocol as P
 from manip.arm.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.arm.core import CoreDevice, CoreSimulator
-from manip.plants.device_config import CORE_SCALE, counts_per_si, measured_joints, plant_header
-from manip.plants.model import Plant
-from manip.plants.simulate import Sensor, _rk4
+from manip.arm.plant_config import CORE_SCALE, counts_per_si, measured_joints, plant_header
+from manip.model.plant import PlantModel
+from manip.sim.sampled_plant import Sensor, _rk4
 
 #: [s] of wall-clock silence after which a lockstep device takes its host for gone (a lockstep
 #: host may be slow, beside other work, but not this slow)
@@ -40,7 +40,7 @@ LOCKSTEP_HOST_GONE_S = 2.0
 Flag = P.Flag
 
 
-def rest_pose(plant: Plant) -> np.ndarray:
+def rest_pose(plant: PlantModel) -> np.ndarray:
     """Where a plant powers up: its pendulum hanging at rest, or upright where the pendulum
     cannot hang (a balancing robot stands on its stand until the loop takes it)."""
     z = np.zeros(plant.nz)
@@ -58,10 +58,10 @@ class SimulatedPlant(CoreSimulator):
 
     def __init__(
         self,
-        plant: Plant,
+        plant: PlantModel,
         z0=None,
         *,
-        model: Plant | None = None,
+        model: PlantModel | None = None,
         lockstep: bool = False,
         watchdog: float = WATCHDOG_DIRECT_S,
         seed: int = 0,
@@ -203,8 +203,8 @@ def serve(
 
     from manip.arm.emulator import Emulator, open_pty
 
-    model = Plant.load(name)
-    plant = Plant(scaled(model.params, mass, friction)) if (mass, friction) != (1.0, 1.0) else model
+    model = PlantModel.load(name)
+    plant = PlantModel(scaled(model.params, mass, friction)) if (mass, friction) != (1.0, 1.0) else model
     if port:
         import serial
 

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from manip.plants.params import PlantParams
+from manip.model.plant_params import PlantParams
 
 # --------------------------------------------------------------------------- rotary, eq. 2.19
 

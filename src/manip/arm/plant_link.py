@@ -1,7 +1,7 @@
 """The host side of a plant behind the serial protocol: :class:`PlantLink` checks the device is
 the plant of its file (HELLO: the measured joints, their counts, the rate), enables direct mode
 and closes the loop, one VOLTAGES frame per sample; :func:`run_through` runs a controller of
-:mod:`manip.plants.control` through it and returns the readings as a run.
+:mod:`manip.control.plants` through it and returns the readings as a run.
 
 The line is the arm's :class:`~manip.arm.link.SerialLink`: every request waits for its
 reply, retried when none came; an ERROR reply raises :class:`~manip.errors.ArmRefused` with
@@ -22,15 +22,17 @@ from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused, describe_stop
 from manip.arm.constants import BAUD_RATE
 from manip.arm.link import SerialLink, checked_reply
-from manip.plants.device_config import FULL_SCALE, counts_per_si, counts_per_unit, measured_joints
-from manip.plants.model import Plant
+from manip.arm.plant_config import FULL_SCALE, counts_per_si, counts_per_unit, measured_joints
+from manip.model.plant import PlantModel
 
 
 class PlantLink:
     """``plant`` (the file's model) behind ``port``; positions in the file's units.
     ``timeout`` [s]: the wait for a reply before it is asked again, ``retries`` times."""
 
-    def __init__(self, plant: Plant, port: str, *, timeout: float = 0.5, retries: int = 3, baudrate: int = BAUD_RATE):
+    def __init__(
+        self, plant: PlantModel, port: str, *, timeout: float = 0.5, retries: int = 3, baudrate: int = BAUD_RATE
+    ):
         self.plant = plant
         self.port_name = port
         self.link = SerialLink(port, timeout, retries, baudrate)

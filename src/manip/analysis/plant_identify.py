@@ -23,9 +23,9 @@ import math
 import numpy as np
 import scipy.signal
 
-from manip.plants.model import Plant
-from manip.plants.params import PlantParams, SensorParams
-from manip.plants.simulate import simulate
+from manip.model.plant import PlantModel
+from manip.model.plant_params import PlantParams, SensorParams
+from manip.sim.sampled_plant import simulate_plant
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +66,7 @@ def zero_phase_lowpass(x: np.ndarray, cutoff: float, rate: float, passes: int = 
     return x
 
 
-def _held_arm(plant: Plant):
+def _held_arm(plant: PlantModel):
     """A controller that commands nothing (the arm's stiction holds it)."""
     del plant
     return lambda t, reading: 0.0
@@ -96,14 +96,16 @@ class SwingRun:
     blind_samples: int  #: samples dropped: the potentiometer read nothing valid
 
 
-def free_swing(plant: Plant, start: float, duration: float = 10.0, seed: int = 0, commute: bool = True) -> SwingRun:
+def free_swing(
+    plant: PlantModel, start: float, duration: float = 10.0, seed: int = 0, commute: bool = True
+) -> SwingRun:
     """One free swing from ``start`` [rad] at rest, identified as the report did; ``commute``
     False takes the sine of the filtered angle (the bias the filter then brings is measured
     in docs/plants.md)."""
     p = plant.params
     z0 = np.zeros(plant.nz)
     z0[plant.passive_index] = start
-    trace = simulate(plant, _held_arm(plant), z0, duration, seed=seed)
+    trace = simulate_plant(plant, _held_arm(plant), z0, duration, seed=seed)
     rate = p.rate
     beta = trace.readings[:, trace.measured.index(p.passive.name)]
     sensor = p.passive.sensor
@@ -140,7 +142,7 @@ FREE_SWING_STARTS = (0.5, 1.0, 1.5, 2.0, 2.5, 2.9)
 through setup 2's blind zone (beyond 107 deg the other way)."""
 
 
-def free_swings(plant: Plant, starts=FREE_SWING_STARTS, commute: bool = True) -> list[SwingRun]:
+def free_swings(plant: PlantModel, starts=FREE_SWING_STARTS, commute: bool = True) -> list[SwingRun]:
     return [free_swing(plant, s, seed=i, commute=commute) for i, s in enumerate(starts)]
 
 
@@ -169,7 +171,7 @@ def excitation(offset: float, amplitude: float, frequency: float):
 
 
 def rotary_arm(
-    plant: Plant,
+    plant: PlantModel,
     runs=((100.0, 40.0, 0.5), (-100.0, 40.0, 0.5), (150.0, 60.0, 1.3), (-150.0, 60.0, 1.3)),
     duration: float = 6.0,
 ) -> Estimate:
@@ -187,7 +189,7 @@ def rotary_arm(
     rows_Phi, rows_y = [], []
     for i, (offset, amplitude, frequency) in enumerate(runs):
         # the arm turns many times, as the report's did (its counter wraps at a turn)
-        trace = simulate(
+        trace = simulate_plant(
             plant,
             excitation(offset, amplitude, frequency),
             np.zeros(plant.nz),
@@ -252,7 +254,7 @@ def _constant(force: float):
     return lambda t, reading: force
 
 
-def cart_friction(plant: Plant, levels=(4.0, 5.0, 6.0, 7.0, 8.0)) -> CartFriction:
+def cart_friction(plant: PlantModel, levels=(4.0, 5.0, 6.0, 7.0, 8.0)) -> CartFriction:
     """A slow force ramp (0.5 N/s, both ways) for the breakaway; force steps of ``levels`` [N]
     (both ways, the pendulum hanging) for the sliding force and the mass, from the cart
     encoder's readings fitted with a parabola over each step's first 0.3 s."""
@@ -260,14 +262,14 @@ def cart_friction(plant: Plant, levels=(4.0, 5.0, 6.0, 7.0, 8.0)) -> CartFrictio
     rate = p.rate
     starts = []
     for sign in (1.0, -1.0):
-        trace = simulate(plant, _ramp(0.5 * sign), np.zeros(plant.nz), 8.0)
+        trace = simulate_plant(plant, _ramp(0.5 * sign), np.zeros(plant.nz), 8.0)
         x = trace.readings[:, trace.measured.index(p.input.joint)]
         moved = np.where(x != x[0])[0]  # the first count
         starts.append(abs(trace.u[moved[0]]) if len(moved) else math.nan)
     rows_Phi, rows_y = [], []
     for sign in (1.0, -1.0):
         for level in levels:
-            trace = simulate(plant, _constant(sign * level), np.zeros(plant.nz), 0.3)
+            trace = simulate_plant(plant, _constant(sign * level), np.zeros(plant.nz), 0.3)
             x = trace.readings[:, trace.measured.index(p.input.joint)]
             accel = 2 * np.polyfit(trace.t, x, 2)[0]
             # M a = F - sign(F) (dead zone + Coulomb): unknowns M, the lost force

@@ -1,4 +1,4 @@
-"""``Plant``: a plant file's Pinocchio model, reduced to its free coordinates, with its input,
+"""``PlantModel``: a plant file's Pinocchio model, reduced to its free coordinates, with its input,
 friction and linearisation.
 
 The coordinates ``z`` are the file's joints, except a wheel tied by rolling: its angle
@@ -6,7 +6,7 @@ follows from the others, ``q = S z`` with a constant (nq, nz) matrix ``S`` (the 
 does not slip). The reduced dynamics are ``S^T M(q) S z'' + S^T h(q, S z') = S^T tau``:
 exact for a constant ``S`` (no ``S'`` terms). Units: rad and m, rad/s and m/s, N m and N.
 
->>> plant = Plant.load("cart_pendulum")
+>>> plant = PlantModel.load("cart_pendulum")
 >>> plant.coordinates, plant.nz
 (('cart', 'pendulum'), 2)
 >>> bool(np.allclose(plant.accel([0.0, 0.0], [0.0, 0.0], 0.0), 0.0))  # hanging at rest, no input
@@ -24,8 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from manip.errors import InputError
-from manip.plants.params import PlantParams, load_plant, resolve_plant_path
-from manip.plants.urdf import generate_plant_urdf
+from manip.model.plant_params import PlantParams, load_plant, resolve_plant_path
+from manip.model.plant_urdf import generate_plant_urdf
 
 
 def rolling_matrix(params: PlantParams) -> np.ndarray:
@@ -54,7 +54,7 @@ def rolling_matrix(params: PlantParams) -> np.ndarray:
     return S
 
 
-class Plant:
+class PlantModel:
     """A plant built from one file: ``model`` (Pinocchio, with the joints' armature), its
     reduced coordinates and what acts on them.
 
@@ -82,20 +82,20 @@ class Plant:
         self._frictions = tuple(j.friction for j in params.joints)
 
     @classmethod
-    def load(cls, name_or_path: str | Path) -> Plant:
+    def load(cls, name_or_path: str | Path) -> PlantModel:
         path = resolve_plant_path(name_or_path).resolve()
         return _load_cached(str(path), path.stat().st_mtime_ns if path.is_file() else None)
 
-    def with_params(self, params: PlantParams) -> Plant:
+    def with_params(self, params: PlantParams) -> PlantModel:
         """Another plant from changed parameters (a varied plant of an experiment)."""
-        return Plant(params)
+        return PlantModel(params)
 
     @property
     def name(self) -> str:
         return self.params.name
 
     def __repr__(self) -> str:
-        return f"Plant({self.name!r}, {self.params.kind}, z={list(self.coordinates)})"
+        return f"PlantModel({self.name!r}, {self.params.kind}, z={list(self.coordinates)})"
 
     # ------------------------------------------------------------------ dynamics
 
@@ -276,8 +276,8 @@ def dead_zone(u: float, width: float) -> float:
 
 
 @functools.lru_cache(maxsize=16)
-def _load_cached(path: str, _stamp: int | None) -> Plant:
-    return Plant(load_plant(path))
+def _load_cached(path: str, _stamp: int | None) -> PlantModel:
+    return PlantModel(load_plant(path))
 
 
 def check_state(z: Sequence[float], nz: int) -> np.ndarray:

@@ -17,8 +17,8 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from manip.errors import InputError
-from manip.plants.model import Plant, check_state
-from manip.plants.params import SensorParams
+from manip.model.plant import PlantModel, check_state
+from manip.model.plant_params import SensorParams
 
 Controller = Callable[[float, Mapping[str, float]], float]
 
@@ -77,8 +77,8 @@ class Push:
     impulse: tuple[float, ...]
 
 
-def simulate(
-    plant: Plant,
+def simulate_plant(
+    plant: PlantModel,
     controller: Controller,
     z0,
     duration: float,
@@ -102,7 +102,7 @@ def simulate(
     rate = params.rate if rate is None else rate
     for name, value in (("duration", duration), ("rate", rate), ("step", step)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise InputError(f"simulate: {name} must be a finite number > 0, got {value!r}")
+            raise InputError(f"simulate_plant: {name} must be a finite number > 0, got {value!r}")
     period = 1.0 / rate
     substeps = max(1, math.ceil(period / step - 1e-9))
     h = period / substeps
@@ -173,7 +173,7 @@ def simulate(
     )
 
 
-def _rk4(plant: Plant, z: np.ndarray, zd: np.ndarray, u: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+def _rk4(plant: PlantModel, z: np.ndarray, zd: np.ndarray, u: float, h: float) -> tuple[np.ndarray, np.ndarray]:
     a1 = plant.accel(z, zd, u)
     v2 = zd + 0.5 * h * a1
     a2 = plant.accel(z + 0.5 * h * zd, v2, u)

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from manip.plants import control
-from manip.plants.model import Plant
-from manip.plants.params import PlantParams
-from manip.plants.simulate import Push, Trace, simulate
+from manip.control import plants as control
+from manip.model.plant import PlantModel
+from manip.model.plant_params import PlantParams
+from manip.sim.sampled_plant import Push, Trace, simulate_plant
 
 
 def varied(params: PlantParams, rng: np.random.Generator) -> PlantParams:
@@ -45,13 +45,13 @@ def varied(params: PlantParams, rng: np.random.Generator) -> PlantParams:
     return dataclasses.replace(params, links=tuple(links), joints=tuple(joints), input=inp)
 
 
-def plants(name: str, runs: int, seed: int = 0) -> list[Plant]:
-    model = Plant.load(name)
+def plants(name: str, runs: int, seed: int = 0) -> list[PlantModel]:
+    model = PlantModel.load(name)
     rng = np.random.default_rng(seed)
-    return [model] + [Plant(varied(model.params, rng)) for _ in range(runs - 1)]
+    return [model] + [PlantModel(varied(model.params, rng)) for _ in range(runs - 1)]
 
 
-def tilt(plant: Plant, z) -> np.ndarray:
+def tilt(plant: PlantModel, z) -> np.ndarray:
     """The pendulum's angle from upright, wrapped [rad] (N,)."""
     return np.array([control.wrap(v - plant.upright) for v in np.asarray(z)[:, plant.passive_index]])
 
@@ -80,7 +80,9 @@ class SwingUpRun:
         return math.isfinite(self.time_to_upright) and not self.stopped
 
 
-def swingup_run(model: Plant, plant: Plant, seed: int = 0, bang_bang: bool = False) -> tuple[SwingUpRun, Trace]:
+def swingup_run(
+    model: PlantModel, plant: PlantModel, seed: int = 0, bang_bang: bool = False
+) -> tuple[SwingUpRun, Trace]:
     times = control.plant_kind(model).swing_times
     if times is None:
         raise ValueError(f"a {model.params.kind} has no swing-up (it starts upright)")
@@ -91,7 +93,7 @@ def swingup_run(model: Plant, plant: Plant, seed: int = 0, bang_bang: bool = Fal
     )
     impulse = np.zeros(model.nz)
     impulse[model.passive_index] = 0.5 * model.pendulum_inertia  # a tap worth 0.5 rad/s
-    trace = simulate(
+    trace = simulate_plant(
         plant,
         ctl,
         np.zeros(model.nz),
@@ -150,13 +152,13 @@ def swings_to_upright(n: float, duration: float = 60.0, step: float = 1e-3) -> t
     return turns, float(energy / 2.0)
 
 
-def report_poles_hold(model: Plant) -> tuple[bool, str]:
+def report_poles_hold(model: PlantModel) -> tuple[bool, str]:
     """Whether pole placement at the report's poles (§4.4) balances the model from 3 deg, and
     the LQR's continuous closed-loop poles for comparison [rad/s]."""
     K = control.placed_gain(model, [-0.4, -0.9, -0.45 + 0.2j, -0.45 - 0.2j])
     z0 = model.upright_pose()
     z0[model.passive_index] += math.radians(3.0)
-    trace = simulate(model, control.Balance(model, control.StateFeedback(model, K)), z0, 5.0)
+    trace = simulate_plant(model, control.Balance(model, control.StateFeedback(model, K)), z0, 5.0)
     held = bool(not trace.stopped and abs(tilt(model, trace.z)[-1]) < math.radians(5.0))
     Ad, Bd = control.discrete(model, model.params.rate)
     poles = np.log(np.linalg.eigvals(Ad - Bd @ control.lqr_gain(model))) * model.params.rate
@@ -177,7 +179,7 @@ class Finding:
     agrees: bool | None
 
 
-def swingup_findings(model: Plant, runs: list[SwingUpRun]) -> list[Finding]:
+def swingup_findings(model: PlantModel, runs: list[SwingUpRun]) -> list[Finding]:
     k = model.params.kind
     ok = [r for r in runs if r.balanced]
     found: list[Finding] = []
@@ -276,8 +278,8 @@ class BalanceRun:
 
 
 def balance_run(
-    model: Plant,
-    plant: Plant,
+    model: PlantModel,
+    plant: PlantModel,
     controller: str,
     seed: int = 0,
     tilt0: float = 0.2,
@@ -291,13 +293,13 @@ def balance_run(
     else:
         k = model.params.constant
         to_input = control.force_to_duty(model) if model.params.input.kind == "pwm" else None
-        ctl = control.PID(model, k("pid_kp"), k("pid_ki"), k("pid_kd"), to_input=to_input)
+        ctl = control.TiltPID(model, k("pid_kp"), k("pid_ki"), k("pid_kd"), to_input=to_input)
     z0 = model.upright_pose()
     z0[model.passive_index] += tilt0
     impulse = np.zeros(model.nz)
     impulse[model.passive_index] = push * model.pendulum_inertia
     pushes = (Push(0.5, tuple(impulse)),) if push else ()
-    trace = simulate(plant, ctl, z0, duration, seed=seed, pushes=pushes)  # type: ignore[arg-type]
+    trace = simulate_plant(plant, ctl, z0, duration, seed=seed, pushes=pushes)  # type: ignore[arg-type]
     off = np.abs(tilt(model, trace.z))
     big = np.where(off > 0.05 * off.max())[0]
     settling = float(trace.t[big[-1]]) if len(big) else 0.0
@@ -306,7 +308,7 @@ def balance_run(
     return BalanceRun(controller, settling, float(trace.z[-1, 0]), float(np.abs(trace.u).max() * scale), held), trace
 
 
-def balance_findings(model: Plant, rows: list[tuple[BalanceRun, BalanceRun]], push: float) -> list[Finding]:
+def balance_findings(model: PlantModel, rows: list[tuple[BalanceRun, BalanceRun]], push: float) -> list[Finding]:
     """The thesis's figures beside the runs': ``rows`` (LQR run, PID run) per plant."""
     k = model.params.constants
     lqr0, pid0 = rows[0]
@@ -334,7 +336,7 @@ def balance_findings(model: Plant, rows: list[tuple[BalanceRun, BalanceRun]], pu
     return found
 
 
-def figure(traces: list[tuple[str, Plant, Trace]], path: Path, title: str) -> Path:
+def figure(traces: list[tuple[str, PlantModel, Trace]], path: Path, title: str) -> Path:
     """The runs' tilt, actuated coordinate and input against time, one column per run."""
     import matplotlib
 

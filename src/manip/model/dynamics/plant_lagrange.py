@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from manip.plants.model import rolling_matrix
-from manip.plants.params import PlantParams, load_plant, resolve_plant_path
+from manip.model.plant import rolling_matrix
+from manip.model.plant_params import PlantParams, load_plant, resolve_plant_path
 
 
 def _rotation(axis, angle) -> sp.Matrix:

@@ -15,8 +15,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from manip.model.params import LinkParams
+from manip.model.plant_params import PlantJoint, PlantParams
 from manip.model.urdf import _f, _inertial  # the arm's: one way to write a link's inertia
-from manip.plants.params import PlantJoint, PlantParams
 
 WORLD_LINK = "world"
 FREE_TURN = 100.0  #: [rad] the limits written for a joint that turns freely

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from manip.arm.firmware_codegen import DeviceConfig, device_header, no_keep_outs
-from manip.plants.model import Plant
-from manip.plants.params import PlantJoint, PlantParams
+from manip.model.plant import PlantModel
+from manip.model.plant_params import PlantJoint, PlantParams
 
 FULL_SCALE = 30000  #: the VOLTAGES value that stands for the input's whole limit
 IMU_COUNTS = 1 << 22  #: counts per revolution an IMU's angle travels in
@@ -72,7 +72,7 @@ def measured_joints(params: PlantParams) -> list[PlantJoint]:
     return [j for j in params.joints if j.sensor is not None]
 
 
-def actuated_inertia(plant: Plant) -> float:
+def actuated_inertia(plant: PlantModel) -> float:
     """[kg m^2 or kg] The inertia the input meets on its joint, the other joints free: the
     inverse of that joint's mobility (S M(z)^-1 S^T), the largest over the passive
     coordinate's turn (the rest of the pose at zero)."""
@@ -86,7 +86,7 @@ def actuated_inertia(plant: Plant) -> float:
     return largest
 
 
-def plant_config(plant: Plant) -> DeviceConfig:
+def plant_config(plant: PlantModel) -> DeviceConfig:
     """The device configuration of the plant file ``plant`` (its model, not a simulated plant
     that differs from it)."""
     p = plant.params
@@ -136,6 +136,6 @@ def plant_config(plant: Plant) -> DeviceConfig:
     )
 
 
-def plant_header(plant: Plant) -> str:
+def plant_header(plant: PlantModel) -> str:
     """The text of ``manip_config.h`` for the plant file ``plant``."""
     return device_header(plant_config(plant))

@@ -10,7 +10,7 @@
   the *model* (not the true plant);
 - :class:`SwingUpAndBalance`: the catch window with hysteresis (report §4.3: in at 15 deg,
   out at 20 deg) and back to swing-up when the pendulum falls;
-- :class:`PID`: the two-wheeled thesis's angle PID (24, 8, 15 on psi [rad], output in N).
+- :class:`TiltPID`: the two-wheeled thesis's angle PID (24, 8, 15 on psi [rad], output in N).
 
 Units: angles [rad], positions [m], the input in its own unit (N, or the PWM command u).
 """
@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from manip.plants.model import Plant, dead_zone
+from manip.model.plant import PlantModel, dead_zone
 from manip.robots import PlantKind, kind_named
 
 #: the energy law's gain as a multiple of the one that saturates at the bottom's energy gap:
@@ -46,7 +46,7 @@ class Estimator:
     """The coordinates ``z`` from the readings (least squares through ``S`` when a wheel's
     encoder stands for the position) and their speeds by a difference filtered over ``tau`` [s]."""
 
-    def __init__(self, plant: Plant, rate: float, tau: float = 0.01):
+    def __init__(self, plant: PlantModel, rate: float, tau: float = 0.01):
         self.plant = plant
         self.period = 1.0 / rate
         names = [j.name for j in plant.params.joints]
@@ -67,14 +67,14 @@ class Estimator:
         return z, self.zd
 
 
-def plant_kind(plant: Plant) -> PlantKind:
+def plant_kind(plant: PlantModel) -> PlantKind:
     """The registered description of ``plant``'s kind (its control laws' design choices)."""
     kind = kind_named(plant.params.kind)
     assert isinstance(kind, PlantKind)
     return kind
 
 
-def balance_weights(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+def balance_weights(plant: PlantModel) -> tuple[np.ndarray, np.ndarray]:
     """``Q`` (2nz, 2nz), ``R`` (1, 1) by Bryson's rule from the kind's scales
     (:class:`manip.robots.BrysonScales`) and the input's limit."""
     scales = plant_kind(plant).balance
@@ -88,14 +88,14 @@ def balance_weights(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     return Q, R
 
 
-def discrete(plant: Plant, rate: float) -> tuple[np.ndarray, np.ndarray]:
+def discrete(plant: PlantModel, rate: float) -> tuple[np.ndarray, np.ndarray]:
     """The linearisation upright, zero-order-hold discretised at ``rate`` [Hz]."""
     A, B = plant.linearise()
     Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.eye(len(A)), np.zeros((len(A), 1))), 1.0 / rate)
     return Ad, Bd
 
 
-def lqr_gain(plant: Plant, rate: float | None = None, weights=None) -> np.ndarray:
+def lqr_gain(plant: PlantModel, rate: float | None = None, weights=None) -> np.ndarray:
     """``K`` (1, 2nz) of ``u = -K (x - x_upright)``, discrete LQR at ``rate`` (default the document's)."""
     rate = plant.params.rate if rate is None else rate
     Ad, Bd = discrete(plant, rate)
@@ -104,7 +104,7 @@ def lqr_gain(plant: Plant, rate: float | None = None, weights=None) -> np.ndarra
     return np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
 
 
-def placed_gain(plant: Plant, poles) -> np.ndarray:
+def placed_gain(plant: PlantModel, poles) -> np.ndarray:
     """``K`` (1, 2nz) placing the continuous closed loop's poles [rad/s] (MATLAB's ``place``)."""
     A, B = plant.linearise()
     return scipy.signal.place_poles(A, B, np.asarray(poles)).gain_matrix
@@ -113,7 +113,7 @@ def placed_gain(plant: Plant, poles) -> np.ndarray:
 class StateFeedback:
     """``u = -K (x - x_upright)`` with the pendulum's angle wrapped about upright."""
 
-    def __init__(self, plant: Plant, K: np.ndarray, reference=None):
+    def __init__(self, plant: PlantModel, K: np.ndarray, reference=None):
         self.plant, self.K = plant, np.asarray(K, dtype=float).reshape(1, -1)
         self.reference = np.zeros(plant.nz) if reference is None else np.asarray(reference, dtype=float)
 
@@ -145,7 +145,7 @@ class SwingUpSettings:
 class EnergySwingUp:
     """The energy swing-up on the model ``model``; ``command(z, zd)`` is the input."""
 
-    def __init__(self, model: Plant, settings: SwingUpSettings):
+    def __init__(self, model: PlantModel, settings: SwingUpSettings):
         self.model, self.s = model, settings
         self.g = model.params.gravity
         self.gap = 2.0 * model.pendulum_mgl  # the energy from hanging at rest to upright [J]
@@ -181,7 +181,7 @@ class EnergySwingUp:
         return input_for(m, z, zd, a_i, accel)
 
 
-def input_for(model: Plant, z: np.ndarray, zd: np.ndarray, coordinate: int, accel: float) -> float:
+def input_for(model: PlantModel, z: np.ndarray, zd: np.ndarray, coordinate: int, accel: float) -> float:
     """The input [its unit] that gives coordinate ``coordinate`` the acceleration ``accel`` on
     ``model``, the others free: computed torque through the model's inverse dynamics, with its
     friction, back-EMF and dead zone compensated."""
@@ -213,7 +213,7 @@ class SwingUpAndBalance:
     """The whole task: swing up, catch inside :data:`CATCH`, balance with ``balance``; fall back
     to swing-up outside :data:`RELEASE`. ``mode``: 0 swinging, 1 balancing."""
 
-    def __init__(self, model: Plant, swing: EnergySwingUp, balance: StateFeedback, rate: float | None = None):
+    def __init__(self, model: PlantModel, swing: EnergySwingUp, balance: StateFeedback, rate: float | None = None):
         self.model, self.swing, self.balance = model, swing, balance
         self.estimator = Estimator(model, model.params.rate if rate is None else rate)
         self.mode = 0
@@ -233,7 +233,7 @@ class SwingUpAndBalance:
 class Balance:
     """Balancing alone (``mode`` 1 throughout): state feedback on the estimated state."""
 
-    def __init__(self, model: Plant, feedback: StateFeedback, rate: float | None = None, to_input=None):
+    def __init__(self, model: PlantModel, feedback: StateFeedback, rate: float | None = None, to_input=None):
         self.model, self.feedback = model, feedback
         self.estimator = Estimator(model, model.params.rate if rate is None else rate)
         self.mode = 1
@@ -245,12 +245,12 @@ class Balance:
         return self.to_input(u) if self.to_input else u
 
 
-class PID:
+class TiltPID:
     """The two-wheeled thesis's PID on the tilt ``psi = theta - pi`` [rad] (L525): the force
     ``u = -(Kp psi + Ki int psi + Kd psi')`` [N] (negative feedback, reference 0); ``to_input``
     turns the force into the plant's input (the robot's PWM: ``u / 1.9`` V of the supply)."""
 
-    def __init__(self, model: Plant, kp: float, ki: float, kd: float, rate: float | None = None, to_input=None):
+    def __init__(self, model: PlantModel, kp: float, ki: float, kd: float, rate: float | None = None, to_input=None):
         self.model, self.kp, self.ki, self.kd = model, kp, ki, kd
         self.estimator = Estimator(model, model.params.rate if rate is None else rate)
         self.period = 1.0 / (model.params.rate if rate is None else rate)
@@ -267,7 +267,7 @@ class PID:
         return self.to_input(force) if self.to_input else force
 
 
-def force_to_duty(model: Plant):
+def force_to_duty(model: PlantModel):
     """The two-wheeled robot's own mapping of a force [N] to its PWM duty: ``U_A = u / 1.9``
     (eq. 3.7), as a share of the supply."""
     per_volt = model.params.constant("force_per_volt")
@@ -280,7 +280,7 @@ def force_to_duty(model: Plant):
     return lambda force: forward * force / per_volt / supply
 
 
-def swing_settings(model: Plant, *, bang_bang: bool = False) -> SwingUpSettings:
+def swing_settings(model: PlantModel, *, bang_bang: bool = False) -> SwingUpSettings:
     """The swing-up's settings from the model: ``n`` from the acceleration the input can give
     at rest beyond the friction (a share of it left for back-EMF and the pendulum's pull)."""
     p = model.params
@@ -313,7 +313,7 @@ __all__ = [
     "Balance",
     "EnergySwingUp",
     "Estimator",
-    "PID",
+    "TiltPID",
     "StateFeedback",
     "SwingUpAndBalance",
     "SwingUpSettings",
