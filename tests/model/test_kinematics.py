@@ -10,14 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from manip.errors import InputError
 from manip.model.kinematics import (
-    _AXIS_TOL,
-    _BATCH_REASONS,
-    _LIMIT_TOL,
-    FloatVector,
-    IKSolution,
-    _batch_targets,
     solve_ik,
 )
 
@@ -227,172 +220,43 @@ def test_an_out_of_reach_reason_shows_the_excess(robot):
         assert not answer.success and ("far beyond" in answer.reason or "is no pose" in answer.reason)
 
 
-@pytest.mark.parametrize("elbow", [None, "up", "down"])
-def test_the_compiled_batch_ik_equals_its_numpy_reference(robot, elbow):
-    """Issue 18: the batch IK is one compiled loop; the same solutions, choice and reasons as
-    the numpy form, on random targets with the awkward ones among them."""
-    from manip.model import kinematics as K
-
-    g = robot.params.geometry
-    rng = np.random.default_rng(12)
-    targets = rng.uniform(-0.5, 0.8, (20_000, 3))
-    targets[::997] = np.nan  # not finite
-    targets[1] = [0.0, 0.0, 0.3]  # on the column's axis: q1 free
-    targets[2] = [g.L2 + g.L3, 0.0, g.L1]  # full stretch: one elbow only
-    targets[3] = [0.0, 0.0, g.L1 - 1e-4]  # at the shoulder
-    near = rng.uniform(-2.0, 2.0, (20_000, 3))
-    args = (g.L1, g.L2, g.L3, g.ik_singular_band, robot._lower, robot._upper, targets)
-    for q_near in (None, near, near[0]):
-        compiled = K.solve_ik_batch(*args, q_near, elbow)
-        reference = solve_ik_batch_numpy(*args, q_near, elbow)
-        assert np.array_equal(compiled.success, reference.success)
-        assert np.array_equal(compiled.within_limits, reference.within_limits)
-        assert list(compiled.reason) == list(reference.reason)
-        for a, b in ((compiled.q, reference.q), (compiled.solutions, reference.solutions)):
-            assert np.array_equal(np.isnan(a), np.isnan(b)) and np.nanmax(np.abs(a - b)) < 1e-12
+def _cause(reason: str) -> str:
+    """What an IK's reason says went wrong (the scalar form says it with the figures, the
+    batch in a short sentence per target)."""
+    causes = ("not finite", "out of reach", "outside the joint limits", "elbow", "far beyond", "is no pose")
+    return next((cause for cause in causes if cause in reason), reason)
 
 
 @pytest.mark.parametrize("elbow", [None, "up", "down"])
 def test_the_scalar_ik_and_the_compiled_batch_agree(robot, elbow):
     """The two forms of eq. 5.14-5.20 (issue 26: the scalar one stays, for one target without
-    loading numba): on random targets, awkward ones among them, the same success, the same
-    chosen q, the same solutions and the same limit flags."""
+    loading numba, 0.4 s where the compiled kernel's load takes 2.5 s): on random targets,
+    awkward ones among them (not finite, on the column's axis, at full stretch, at the
+    shoulder), with no, one and a per-target ``q_near``, the same success and reason, the same
+    chosen q, the same solutions and the same limit flags. Each form is the other's oracle
+    (issue 37: a third, numpy copy in the tests is gone)."""
     from manip.model import kinematics as K
 
     g = robot.params.geometry
     rng = np.random.default_rng(26)
-    targets = rng.uniform(-0.5, 0.8, (3000, 3))
-    targets[1] = [0.0, 0.0, 0.3]  # on the column's axis
-    targets[2] = [g.L2 + g.L3, 0.0, g.L1]  # full stretch
-    near = rng.uniform(-2.0, 2.0, (3000, 3))
+    targets = rng.uniform(-0.5, 0.8, (2000, 3))
+    targets[::397] = np.nan  # not finite
+    targets[1] = [0.0, 0.0, 0.3]  # on the column's axis: q1 free
+    targets[2] = [g.L2 + g.L3, 0.0, g.L1]  # full stretch: one elbow only
+    targets[3] = [0.0, 0.0, g.L1 - 1e-4]  # at the shoulder
+    near = rng.uniform(-2.0, 2.0, (2000, 3))
     args = (g.L1, g.L2, g.L3, g.ik_singular_band, robot._lower, robot._upper)
-    batch = K.solve_ik_batch(*args, targets, near, elbow)
-    for i in range(len(targets)):
-        one = K.solve_ik(*args, targets[i].tolist(), near[i].tolist(), elbow)
-        assert one.success == batch.success[i], (i, one.reason, batch.reason[i])
-        found = ~np.isnan(batch.solutions[i, :, 0])
-        assert np.allclose(one.solutions, batch.solutions[i][found], atol=1e-12)
-        assert np.array_equal(one.within_limits, batch.within_limits[i][found])
-        if one.success:
-            assert np.allclose(one.q, batch.q[i], atol=1e-12)
-
-
-# ---------------------------------------------------------------------------- the reference
-# The batch IK in numpy columns, written apart from the compiled kernel (manip.model.ik_kernel,
-# the one IK of manip), formula by formula: the oracle of the test above.
-
-
-def _into_limits_batch(angle: np.ndarray, lower: float, upper: float) -> np.ndarray:
-    """Vectorised :func:`_into_limits`."""
-    turn = 2 * np.pi
-    angle = np.where((angle > upper) & (angle - turn >= lower), angle - turn, angle)
-    return np.where((angle < lower) & (angle + turn <= upper), angle + turn, angle)
-
-
-def solve_ik_batch_numpy(
-    L1: float,
-    L2: float,
-    L3: float,
-    band: float,
-    lower: FloatVector,
-    upper: FloatVector,
-    targets: np.ndarray,
-    q_near: FloatVector | None = None,
-    elbow: str | None = None,
-) -> IKSolution:
-    """:func:`solve_ik_batch` in numpy columns (about 0.2 us per target): the reference
-    the compiled form is tested against."""
-    P = _batch_targets(targets, elbow)
-    n = P.shape[0]
-    x, y, z = P[:, 0], P[:, 1], P[:, 2]
-    with np.errstate(invalid="ignore"):
-        p = np.sqrt(x * x + y * y)
-        h = L1 - z
-        c = np.sqrt(p * p + h * h)
-        finite = np.isfinite(c)
-        too_far = c > L2 + L3 + band
-        too_near = c < abs(L2 - L3) + band
-        exists = finite & ~too_far & ~too_near
-        # half-angle forms of eq. 5.16-5.17, as in solve_ik
-        half = 0.5 * (L2 + L3 + c)
-        sc = np.maximum(half - c, 0.0)
-        s2, s3 = np.maximum(half - L2, 0.0), np.maximum(half - L3, 0.0)
-        beta = 2.0 * np.arctan2(np.sqrt(s2 * sc), np.sqrt(half * s3))
-        gamma = 2.0 * np.arctan2(np.sqrt(half * sc), np.sqrt(s2 * s3))
-    straight = gamma == 0.0  # eq. 5.18-5.20: one elbow solution only
-    lo1, lo2, lo3 = (float(v) - _LIMIT_TOL for v in lower)
-    hi1, hi2, hi3 = (float(v) + _LIMIT_TOL for v in upper)
-
-    near = None
-    if q_near is not None:  # columns: floats for one pose, contiguous (N,) arrays for N
-        near_arr = np.asarray(q_near, dtype=float)
-        if near_arr.shape not in ((3,), (n, 3)):
-            raise InputError(f"q_near must have shape (3,) or ({n}, 3), got {near_arr.shape}")
-        near = [float(v) for v in near_arr] if near_arr.ndim == 1 else [near_arr[:, j].copy() for j in range(3)]
-    off_axis = p > _AXIS_TOL
-    q1 = np.arctan2(y, x)
-    if not off_axis.all():  # on the axis q1 is free: keep the present one
-        q1_free = np.zeros(n) if near is None else np.clip(near[0], lower[0], upper[0])
-        q1 = np.where(off_axis, q1, q1_free)
-    q1_back = np.where(off_axis, np.where(q1 > 0, q1 - np.pi, q1 + np.pi), q1)
-    q1_back = _into_limits_batch(q1_back, lower[0], upper[0])
-    q1 = _into_limits_batch(q1, lower[0], upper[0])
-    a_front = np.arctan2(p, h)  # eq. 5.15; the back reach has alpha = -a_front
-    q2s = [
-        _wrap_batch(a_front + beta),
-        _wrap_batch(a_front - beta),
-        _wrap_batch(-a_front + beta),
-        _wrap_batch(-a_front - beta),
-    ]
-    q1s = [q1, q1, q1_back, q1_back]
-    q3s = [-gamma, gamma, -gamma, gamma]
-    ok1 = [(q1 >= lo1) & (q1 <= hi1), (q1_back >= lo1) & (q1_back <= hi1)]
-    ok3 = [(gamma <= -lo3) & (-gamma <= hi3), (gamma >= lo3) & (gamma <= hi3)]
-    not_straight = ~straight
-    within = [
-        (exists if k % 2 == 0 else exists & not_straight) & ok1[k // 2] & (q2s[k] >= lo2) & (q2s[k] <= hi2) & ok3[k % 2]
-        for k in range(4)
-    ]
-    allowed = list(within)
-    if elbow is not None:
-        for k in (1, 3) if elbow == "up" else (0, 2):
-            allowed[k] = allowed[k] & straight
-    success = allowed[0] | allowed[1] | allowed[2] | allowed[3]
-    if near is None:  # the first allowed in the preference order
-        pick = np.where(allowed[0], 0, np.where(allowed[1], 1, np.where(allowed[2], 2, 3)))
-    else:
-        # squared distance = (q1 part, shared by reach) + (q2 part) + (q3 part, shared by elbow)
-        e1 = [np.square(q1 - near[0]), np.square(q1_back - near[0])]
-        e3 = [np.square(gamma + near[2]), np.square(gamma - near[2])]
-        dist = [np.where(allowed[k], e1[k // 2] + np.square(q2s[k] - near[1]) + e3[k % 2], np.inf) for k in range(4)]
-        best = np.minimum(np.minimum(dist[0], dist[1]), np.minimum(dist[2], dist[3]))
-        pick = np.where(dist[0] == best, 0, np.where(dist[1] == best, 1, np.where(dist[2] == best, 2, 3)))
-
-    q = np.empty((n, 3))
-    q[:, 0] = np.where(pick < 2, q1, q1_back)
-    q[:, 1] = np.choose(pick, q2s)
-    q[:, 2] = np.where(pick % 2 == 0, -gamma, gamma)
-    q[~success] = np.nan
-    S = np.empty((4, 3, n))  # solution k, joint j, target i; viewed as (N, 4, 3)
-    for k in range(4):
-        S[k, 0], S[k, 1], S[k, 2] = q1s[k], q2s[k], q3s[k]
-    S[:, :, ~exists] = np.nan
-    S[1, :, straight] = S[3, :, straight] = np.nan  # at full stretch elbow-down is elbow-up
-    within_arr = np.stack(within, axis=1)
-
-    code = np.zeros(n, dtype=np.intp)
-    if not success.all():
-        any_within = within[0] | within[1] | within[2] | within[3]
-        code[~success & any_within] = 5
-        code[~success & ~any_within] = 4
-        code[too_near] = 3
-        code[too_far] = 2
-        code[~finite] = 1
-    return IKSolution(q, success, _BATCH_REASONS[code], S.transpose(2, 0, 1), within_arr)
-
-
-def _wrap_batch(angle: np.ndarray) -> np.ndarray:
-    """``angle`` [rad] into (-pi, pi], in place; alpha +- beta leaves it by up to pi."""
-    angle[angle > np.pi] -= 2 * np.pi
-    angle[angle <= -np.pi] += 2 * np.pi
-    return angle
+    for q_near in (None, near, near[0]):
+        batch = K.solve_ik_batch(*args, targets, q_near, elbow)
+        for i in range(len(targets)):
+            one_near = None if q_near is None else (q_near if q_near.ndim == 1 else q_near[i]).tolist()
+            one = K.solve_ik(*args, targets[i].tolist(), one_near, elbow)
+            assert one.success == batch.success[i], (i, one.reason, batch.reason[i])
+            assert _cause(one.reason) == _cause(batch.reason[i]), (i, one.reason, batch.reason[i])
+            found = ~np.isnan(batch.solutions[i, :, 0])
+            assert np.allclose(one.solutions, batch.solutions[i][found], atol=1e-12)
+            assert np.array_equal(one.within_limits, batch.within_limits[i][found])
+            if one.success:
+                assert np.allclose(one.q, batch.q[i], atol=1e-12)
+            else:
+                assert np.isnan(batch.q[i]).all()

@@ -1,7 +1,7 @@
 """The analytic inverse kinematics of a batch of targets, compiled (numba): one loop over
-the targets with the same formulas, the same four solutions and the same choice as
-:func:`manip.model.kinematics.solve_ik_batch`'s numpy form (which it replaces; tests hold
-them equal). Imported on first use, so ``import manip`` does not load numba.
+the targets with the same formulas, the same four solutions and the same choice as the
+scalar :func:`manip.model.kinematics.solve_ik` (tests hold each the other's oracle).
+Imported on first use, so ``import manip`` does not load numba.
 """
 
 from __future__ import annotations

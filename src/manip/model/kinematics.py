@@ -355,8 +355,9 @@ def solve_ik_batch(
 
     Same solutions and choice as the single form; ``reason`` holds a short sentence
     per target. Solution order along axis 1: front-up, front-down, back-up, back-down.
-    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each), the
-    one implementation of eq. 5.14-5.20 (a numpy form in tests/model is its reference).
+    One compiled loop over the targets (:mod:`manip.model.ik_kernel`, ~0.12 us each); the
+    scalar form stays for one target, without loading numba (0.4 s to import, against 2.5 s
+    with the compiled kernel's load).
     """
     from manip.model import ik_kernel
 
