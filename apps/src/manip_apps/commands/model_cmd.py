@@ -118,47 +118,42 @@ def run_firmware_config(args) -> int:
     return 0
 
 
-def _plant_urdf(name: str, args, stale: list[str]) -> None:
-    from manip.model.plant_params import load_plant
-    from manip.model.plant_urdf import generate_plant_urdf, plant_urdf_in_sync, plant_urdf_path, write_plant_urdf
+def _urdf_tools(family: str):
+    """A family's reader and its URDF's writer, path, generator and check."""
+    if family == "plant":
+        from manip.model import plant_urdf
+        from manip.model.plant_params import load_plant
 
-    params = load_plant(name)
-    if args.check:
-        if plant_urdf_in_sync(params):
-            print(f"ok     {plant_urdf_path(params)}")
-        else:
-            stale.append(str(plant_urdf_path(params)))
-            print(f"STALE  {plant_urdf_path(params)}: differs from what {params.source_file} generates")
-    elif args.stdout:
-        sys.stdout.write(generate_plant_urdf(params))
-    else:
-        print(f"wrote  {write_plant_urdf(params)}")
+        return (
+            load_plant,
+            plant_urdf.generate_plant_urdf,
+            plant_urdf.plant_urdf_path,
+            plant_urdf.write_plant_urdf,
+            plant_urdf.plant_urdf_in_sync,
+        )
+    from manip.model import urdf
+    from manip.model.params import load_params
+
+    return load_params, urdf.generate_urdf, urdf.urdf_path, urdf.write_urdf, urdf.urdf_in_sync
 
 
 def run_urdf(args) -> int:
-    from manip.model.params import load_params
-    from manip.model.urdf import urdf_in_sync, urdf_path, write_urdf
     from manip.robots import kind_of, shipped_robots
 
-    names = args.robots or shipped_robots()
     stale: list[str] = []
-    for name in names:
-        if kind_of(name).family == "plant":
-            _plant_urdf(name, args, stale)
-            continue
-        params = load_params(name)
+    for name in args.robots or shipped_robots():
+        load, generate, path_of, write, in_sync = _urdf_tools(kind_of(name).family)
+        params = load(name)
         if args.check:
-            if urdf_in_sync(params):
-                print(f"ok     {urdf_path(params)}")
+            if in_sync(params):
+                print(f"ok     {path_of(params)}")
             else:
-                stale.append(str(urdf_path(params)))
-                print(f"STALE  {urdf_path(params)}: differs from what {params.source_file} generates")
+                stale.append(str(path_of(params)))
+                print(f"STALE  {path_of(params)}: differs from what {params.source_file} generates")
         elif args.stdout:
-            from manip.model.urdf import generate_urdf
-
-            sys.stdout.write(generate_urdf(params))
+            sys.stdout.write(generate(params))
         else:
-            print(f"wrote  {write_urdf(params)}")
+            print(f"wrote  {write(params)}")
     if stale:
         print("run `manip urdf` to regenerate", file=sys.stderr)
         return 1
