@@ -13,7 +13,7 @@
 #define BUFFER_CAPACITY 256
 #define DIRECT_ONLY 0 /* 1: the host closes the loop (no streaming, gains, hold model) */
 
-/* the device's own constants (manip.arm.constants) */
+/* the device's own constants (manip.constants) */
 #define WATCHDOG_DIRECT_TICKS 100u
 #define WATCHDOG_STREAMING_TICKS 500u
 #define AT_REST_RAD_S 0.001f

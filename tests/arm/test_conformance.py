@@ -20,8 +20,8 @@ import serial
 
 from manip.arm import firmware_device
 from manip.arm import protocol as P
-from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.arm.protocol import ErrorCode, Flag, Mode, MsgType
+from manip.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.model.params import load_params
 
 PARAMS = load_params("manip3")
@@ -308,7 +308,7 @@ def test_the_gains_are_checked_taken_while_still_and_named_in_hello(link):
     GAINS_KP_MAX x the built-in one, Ki or Kd past their bounds, id 0 with gains, and while
     setpoints are queued; taken at an idle hold, named in HELLO; id 0 brings the built-in
     gains back (tests/firmware/test_differential.py: both devices run on them alike)."""
-    from manip.arm.constants import GAINS_KP_MAX, GAINS_TD_MAX_S, GAINS_TI_MIN_S
+    from manip.constants import GAINS_KP_MAX, GAINS_TD_MAX_S, GAINS_TI_MIN_S
 
     built_in = np.array([[j.pid.kp, j.pid.ki, j.pid.kd] for j in PARAMS.joints])
     state = link.fresh(Mode.STREAMING)

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from manip.arm import protocol as P
-from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.arm.protocol import ErrorCode, Flag, Mode, MsgType
+from manip.constants import FIRMWARE_BUFFER_CAPACITY
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import load_params
 from manip.motion.trajectory import rest_to_rest
@@ -290,8 +290,8 @@ def _gains(kp_scale=1.0) -> np.ndarray:
 def test_a_gain_has_a_floor_as_well_as_a_ceiling():
     """GAINS with Kp = 1e-9 was taken everywhere (the shoulder then fell 0.45 rad): the core
     refuses Kp below GAINS_KP_MIN x its built-in one, and so does the host's check of a profile."""
-    from manip.arm.constants import GAINS_KP_MIN
     from manip.arm.profile import gains_problem
+    from manip.constants import GAINS_KP_MIN
 
     d = FramedDevice(PARAMS, q0=(0.0, 0.6, -0.5))
     d.enable(Mode.STREAMING)
@@ -310,8 +310,8 @@ def test_one_rounding_rule_for_the_bounds_on_the_device_and_the_host():
     refused: now both judge the value as the wire carries it (float32) against bounds computed
     in float32. A Kp exactly at the floor is taken by both, the float32 below refused by both
     (the ceiling's gains no loop takes: see the stability test)."""
-    from manip.arm.constants import GAINS_KP_MIN
     from manip.arm.profile import gains_problem
+    from manip.constants import GAINS_KP_MIN
 
     for j in range(N):
         at = np.float32(GAINS_KP_MIN) * np.float32(PARAMS_GAINS[j, 0])

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from manip.arm import protocol as P
-from manip.arm.constants import VELOCITY_MARGIN
 from manip.arm.emulator import Emulator, open_pty
 from manip.arm.protocol import ErrorCode, Flag, Mode
+from manip.constants import VELOCITY_MARGIN
 
 from .framed import FramedDevice as SimulatedDevice
 from .framed import SetpointSI

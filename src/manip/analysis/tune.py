@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from manip.arm.constants import GAINS_KP_MAX, GAINS_KP_MIN
+from manip.constants import GAINS_KP_MAX, GAINS_KP_MIN
 from manip.control.controllers import gains_matrix
 from manip.model.robot import Robot
 from manip.sim import Mismatch, Plant, SimOptions, simulate

@@ -20,8 +20,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from manip.arm import protocol as P
-from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.arm.simulated import SimulatedDevice
+from manip.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.model.params import RobotParams
 from manip.sim.plant import Mismatch
 

@@ -20,7 +20,7 @@ from collections import deque
 import serial
 
 from manip.arm import protocol as P
-from manip.arm.constants import BAUD_RATE
+from manip.constants import BAUD_RATE
 from manip.errors import ArmLinkError, ArmRefused
 
 #: [s] a request's reply may take longer by this for every byte of its frame: a device takes

@@ -20,9 +20,9 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.base import ArmLinkError, ArmRefused, describe_stop
-from manip.arm.constants import BAUD_RATE
 from manip.arm.link import SerialLink, checked_reply
 from manip.arm.plant_config import FULL_SCALE, counts_per_si, counts_per_unit, measured_joints
+from manip.constants import BAUD_RATE
 from manip.model.plant import PlantModel
 
 

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import yaml
 
-from manip.arm.constants import (
+from manip.constants import (
     GAINS_COUNT_V,
     GAINS_KP_MAX,
     GAINS_KP_MIN,

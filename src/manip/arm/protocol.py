@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 from cobs import cobs
 
-from manip.arm.constants import MAX_ERROR_TEXT, MAX_FRAME
-from manip.arm.constants import PROTOCOL_VERSION as PROTOCOL_VERSION
+from manip.constants import MAX_ERROR_TEXT, MAX_FRAME
+from manip.constants import PROTOCOL_VERSION as PROTOCOL_VERSION
 from manip.errors import ProtocolError as ProtocolError
 
 DELIMITER = b"\x00"

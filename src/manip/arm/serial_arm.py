@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from manip.arm import protocol as P
 from manip.arm.base import KEEP_GAINS, KEEP_HOLD_MODEL, Clock
-from manip.arm.constants import BAUD_RATE
 from manip.arm.link import SerialLink
 from manip.arm.protocol_arm import MIN_BUFFER_CAPACITY, ProtocolArm
+from manip.constants import BAUD_RATE
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams, load_params
 

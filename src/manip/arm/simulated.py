@@ -22,10 +22,10 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.base import KEEP_GAINS, KEEP_HOLD_MODEL, ArmRefused, Clock, SimulatedClock
-from manip.arm.constants import FIRMWARE_BUFFER_CAPACITY, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.arm.core import CoreDevice, CoreSimulator
 from manip.arm.protocol import Flag, Mode
 from manip.arm.protocol_arm import ProtocolArm
+from manip.constants import FIRMWARE_BUFFER_CAPACITY, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.errors import InputError
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import RobotParams

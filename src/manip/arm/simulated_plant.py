@@ -28,9 +28,9 @@ from collections.abc import Callable
 import numpy as np
 
 from manip.arm import protocol as P
-from manip.arm.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.arm.core import CoreDevice, CoreSimulator
 from manip.arm.plant_config import CORE_SCALE, counts_per_si, measured_joints, plant_header
+from manip.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.model.plant import PlantModel
 from manip.sim.sampled_plant import Sensor, _rk4
 

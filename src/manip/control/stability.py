@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip.arm.constants import GAINS_COUNT_V, GAINS_MARGIN, HOLD_INTEGRAL_TIME_S, HOLD_STIFFENING
+from manip.constants import GAINS_COUNT_V, GAINS_MARGIN, HOLD_INTEGRAL_TIME_S, HOLD_STIFFENING
 
 
 @dataclass(frozen=True)

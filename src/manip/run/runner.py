@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from manip.arm.base import Arm, ArmLinkError, ArmRefused, ArmState
-from manip.arm.constants import LIMIT_OVERTRAVEL
 from manip.arm.protocol import Flag, Mode
+from manip.constants import LIMIT_OVERTRAVEL
 from manip.control.controllers import PID, Feedforward
 from manip.errors import TrajectoryError
 from manip.model import limits

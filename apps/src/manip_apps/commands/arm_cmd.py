@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from manip.arm.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
+from manip.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_RANGE, WATCHDOG_STREAMING_S
 from manip.errors import InputError
 
 from .options import (

@@ -1,4 +1,4 @@
-"""``manip bringup``: from a new arm to a trusted one (:mod:`manip.run.bringup`)."""
+"""``manip bringup``: from a new arm to a trusted one (:mod:`manip.bringup`)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from .options import mismatch_args, mismatch_of, number, robot_arg
 def run_bringup(args) -> int:
     from manip.arm.base import Arm
     from manip.arm.profile import default_path
+    from manip.bringup import STEPS, Bringup
     from manip.model.robot import Robot
-    from manip.run.bringup import STEPS, Bringup
 
     robot = Robot.load(args.robot)
     mismatch = mismatch_of(args, args.port, robot.joint_names)
@@ -51,7 +51,7 @@ def run_bringup(args) -> int:
 
 def add_parsers(sub) -> None:
     """Its subcommands and their options."""
-    from manip.run.bringup import EXCITATION_S, STEPS
+    from manip.bringup import EXCITATION_S, STEPS
 
     p = sub.add_parser(
         "bringup",
