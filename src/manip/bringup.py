@@ -36,13 +36,24 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from manip.analysis import identify as ident
+from manip.analysis.tune import tune
 from manip.arm.base import Arm
+from manip.arm.profile import ArmProfile, device_fields
 from manip.arm.protocol import Flag, Hello, Mode
+from manip.arm.simulated import SimArm
 from manip.control.controllers import gains_matrix
 from manip.errors import CollisionError, InputError
+from manip.files import write_atomically
+from manip.model.drive import HoldingVoltage
+from manip.model.dynamics.identified import IdentifiedModel
 from manip.model.robot import Robot
 from manip.motion.trajectory import rest_to_rest
-from manip.sim.plant import Mismatch
+from manip.movements import library as movement_library
+from manip.movements.library import Library
+from manip.run.runner import Runner, RunOptions
+from manip.sim.plant import Mismatch, Plant
+from manip.sim.plant_kernels import ROW_COULOMB, ROW_VISCOUS
 
 if TYPE_CHECKING:
     from manip.model.dynamics.identified import IdentifiedModel
@@ -147,7 +158,6 @@ class Bringup:
         return True
 
     def _save(self) -> None:
-        from manip.files import write_atomically
 
         write_atomically(self.state_path, json.dumps(self.found, indent=1))
 
@@ -262,8 +272,6 @@ class Bringup:
         """Each pose is reached once from below and once from above (every joint GRAVITY_SIDE
         away): friction holds part of the weight, on the side the arm came from, so the mean
         of the two holding voltages is the weight's."""
-        from manip.model.drive import HoldingVoltage
-        from manip.run.runner import Runner, RunOptions
 
         refused = self._wiring_checked("gravity")
         if refused:
@@ -348,8 +356,6 @@ class Bringup:
     # ------------------------------------------------------------------ 4. identify
 
     def _identify(self) -> Outcome:
-        from manip.analysis import identify as ident
-        from manip.run.runner import Runner, RunOptions
 
         refused = self._wiring_checked("identify")
         if refused:
@@ -395,7 +401,6 @@ class Bringup:
         return Outcome("identify", True, lines, {"overlay": str(overlay), "springs": list(springs)})
 
     def _identified(self):
-        from manip.model.dynamics.identified import IdentifiedModel
 
         return IdentifiedModel.load(self.robot, Path(self._needs("identify")["overlay"]))
 
@@ -406,7 +411,6 @@ class Bringup:
         file's arm scaled to what identification found (:func:`fitted_mismatch`), on the
         validation movement with the dynamic feedforward. Nothing moves; the validation step
         then runs them on the arm and the profile keeps them only if they track better."""
-        from manip.analysis.tune import tune
 
         robot = self.robot
         mismatch, lines = fitted_mismatch(robot, self._identified())
@@ -429,8 +433,6 @@ class Bringup:
         path lifted by VALIDATION_LIFT (a Cartesian movement's targets; a joint one as it is)."""
         import dataclasses
 
-        from manip.movements.library import Library, plan
-
         library = self.library or Library(self.robot.params)
         movement = library.load(VALIDATION_MOVEMENT)
         if movement.space == "cartesian" and movement.waypoints:
@@ -442,10 +444,9 @@ class Bringup:
                     raise InputError(f"{VALIDATION_MOVEMENT} lifted by {VALIDATION_LIFT} m: {solution.reason}")
                 lifted.append(dataclasses.replace(w, q=tuple(solution.q), cartesian=tuple(target)))
             movement = dataclasses.replace(movement, waypoints=tuple(lifted))
-        return plan(movement, self.robot, self.robot.params.control.rate)
+        return movement_library.plan(movement, self.robot, self.robot.params.control.rate)
 
     def _validate(self) -> Outcome:
-        from manip.run.runner import Runner, RunOptions
 
         identified = self._identified()
         tuned = np.array(self.found["tune"]["gains"]) if "tune" in self.found else None
@@ -504,7 +505,6 @@ class Bringup:
     # ------------------------------------------------------------------ 6. profile
 
     def _profile(self) -> Outcome:
-        from manip.arm.profile import ArmProfile
 
         validated = self._needs("validate")
         identified = self._identified() if validated["better"] else None
@@ -543,8 +543,6 @@ def fitted_mismatch(robot: Robot, identified) -> tuple[Mismatch, list[str]]:
     mass from the gravity at sample poses, the inertia from the mass matrix there (the rotors'
     included), the friction from the viscous and Coulomb terms, and the column's spring as
     identified. With the lines that say so."""
-    from manip.sim.plant import Plant
-    from manip.sim.plant_kernels import ROW_COULOMB, ROW_VISCOUS
 
     def factor(found, nominal) -> float:
         found, nominal = np.ravel(found), np.ravel(nominal)
@@ -595,7 +593,6 @@ STEP_MOVES = {
 
 
 def _hello_dict(hello: Hello) -> dict:
-    from manip.arm.profile import device_fields
 
     return device_fields(hello)
 
@@ -612,7 +609,6 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndar
     it moves, plus ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is
     PULSE_WINDOW away, no voltage on it at all (its back-EMF and friction brake it).
     The displacement (n,) [rad] it made."""
-    from manip.model.drive import HoldingVoltage
 
     model_gravity = HoldingVoltage(arm.params)
     offset = _holding_offset(arm, model_gravity)
@@ -658,7 +654,6 @@ def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.nda
     """The smallest pulse voltage [V] the model (the nominal simulated arm, at rest at ``q0``)
     says moves ``joint`` PULSE_TARGET (from 0.5 V up, x1.4 a step, a third of the supply at
     most), and the displacement (n,) [rad] it makes."""
-    from manip.arm.simulated import SimArm
 
     supply = params.control.supply_voltage
     volts = 0.5

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manip.analysis.experiments import ARM, RIG, ExperimentSetup
+from manip.analysis.experiments import ARM, DUTY_VOLTS, DUTY_VOLTS_P1P2, RIG, ExperimentSetup
+from manip.analysis.sweep import Progress, run_tasks
 from manip.model.robot import Robot
 from manip.motion.trajectory import rest_to_rest
 from manip.sim import SimOptions, simulate
@@ -55,7 +56,6 @@ def search(
 ) -> list[Reading]:
     """Every reading of the grid, best (smallest worst factor) first: 2 x scales x segments
     simulations (:func:`manip.analysis.sweep.run_tasks`), counted on the terminal with ``progress``."""
-    from manip.analysis.sweep import Progress, run_tasks
 
     arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
     grid = [(k, d) for k in gain_scales for d in segments]
@@ -94,7 +94,6 @@ class NamedReading:
 def named_readings(segments=SEGMENTS) -> list[NamedReading]:
     """The readings the docs discuss (fidelity.md): volts per rad (the parameter file's), a duty
     cycle of 24 V, the same with P1/P2 at 28 V, volts per degree."""
-    from manip.analysis.experiments import DUTY_VOLTS, DUTY_VOLTS_P1P2
 
     arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
     out = []

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from manip.analysis.plotting import pyplot, save
 from manip.errors import InputError
+from manip.files import read_text
 from manip.model.robot import Robot
 from manip.motion.trajectory import movement
 
@@ -54,7 +56,6 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
 
 def load_reference(path: Path) -> dict:
     """The outside reference CSV: t, q1..3, dq1..3, ddq1..3, tau1..3 (N m)."""
-    from manip.files import read_text
 
     try:
         data = np.loadtxt(io.StringIO(read_text(path, "reference torque file")), delimiter=",", skiprows=1, ndmin=2)
@@ -70,7 +71,6 @@ FLOOR = 1e-17  #: [N m] differences below this are drawn at it (log scale; 0 is 
 
 def plot(result: dict, path: Path, joint_names) -> Path:
     """:func:`figure` saved as a PNG at ``path``."""
-    from manip.analysis.plotting import save
 
     return save(figure(result, joint_names), path)
 
@@ -80,7 +80,6 @@ def figure(result: dict, joint_names):
     their differences on a log scale (right: each method against RNEA, and against the
     reference when there is one), so an agreement to 1e-12 N m is visible, not hidden
     under three identical curves."""
-    from manip.analysis.plotting import pyplot
 
     plt = pyplot()
     n = len(joint_names)

@@ -16,9 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from manip.analysis.plotting import pyplot, save
+from manip.analysis.sweep import Progress, run_tasks
+from manip.control.controllers import DutyCycle, Feedforward, gains_matrix
 from manip.errors import InputError
+from manip.model.dynamics.identified import IdentifiedModel
 from manip.model.robot import Robot
-from manip.motion.trajectory import movement
+from manip.motion.trajectory import movement, rest_to_rest
 from manip.sim import Mismatch, SimOptions, simulate
 
 THESIS_TABLE_20 = {"pid": [4.6e-5, 1.58e-4, 1.05e-4], "ff": [2.0e-4, 2.38e-5, 8.42e-6]}  # rad^2
@@ -94,7 +98,6 @@ class ExperimentSetup:
 
     def gains(self, robot: Robot) -> np.ndarray:
         """The PID gains (n, 3) the runs use: the file's times the gain scale."""
-        from manip.control.controllers import gains_matrix
 
         return (
             gains_matrix(robot.params) * np.broadcast_to(np.asarray(self.gain_scale, dtype=float), (robot.nq,))[:, None]
@@ -337,7 +340,6 @@ def run(
     ``workers``, ``engine``: the runs in parallel (:mod:`manip.analysis.sweep`); the
     numbers do not depend on them. ``progress``: a count on the terminal.
     """
-    from manip.analysis.sweep import Progress, run_tasks
 
     setup = setup if runs is None else dataclasses.replace(setup, runs=runs)
     if model_params is not None:
@@ -362,15 +364,10 @@ def run(
 
 def _controller(robot: Robot, spec, ff_friction: str | None):
     """A feedforward mode, or the Feedforward a spec asks for (built where the run runs)."""
-    from manip.control.controllers import Feedforward
 
     if isinstance(spec, tuple) and spec[0] == "identified":
-        from manip.model.dynamics.identified import IdentifiedModel
-
         return Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(spec[1])))
     if isinstance(spec, tuple) and spec[0] == "duty":
-        from manip.control.controllers import DutyCycle
-
         _, mode, friction, strengthening, volts = spec
         duty = DutyCycle(volts, THESIS_FF_GEAR, strengthening)
         return Feedforward(robot, mode, friction=friction, sign_width=0.0, duty=duty)
@@ -381,7 +378,6 @@ def _controller(robot: Robot, spec, ff_friction: str | None):
 
 def _one_run(setup: ExperimentSetup, name: str, k: int):
     """Run k of one controller: its MSE (n,), and the whole result for run 1 (the figures)."""
-    from manip.motion.trajectory import rest_to_rest
 
     robot = Robot.load(setup.robot)
     rate = robot.params.control.rate
@@ -452,7 +448,6 @@ def _wrap(text: str) -> list[str]:
 
 def figures(result: ExperimentResult, directory: Path) -> list[Path]:
     """The experiment's figure as ``experiment_<robot>.png`` in ``directory``."""
-    from manip.analysis.plotting import save
 
     return [save(figure(result), Path(directory) / f"experiment_{result.setup.robot}.png")]
 
@@ -460,7 +455,6 @@ def figures(result: ExperimentResult, directory: Path) -> list[Path]:
 def figure(result: ExperimentResult):
     """Reference vs actual position, tracking error and action value per joint (thesis Fig.
     30-37, 12-14) of run 1 of each controller: a matplotlib Figure, laid out (constrained)."""
-    from manip.analysis.plotting import pyplot
 
     plt = pyplot()
     setup = result.setup

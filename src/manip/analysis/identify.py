@@ -34,11 +34,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from manip.arm.protocol import Flag
 from manip.errors import InputError
+from manip.model.collision import CollisionModel
 from manip.model.drive import Drive
 from manip.model.dynamics.identified import IdentifiedModel as IdentifiedModel
 from manip.model.dynamics.identified import column_names
 from manip.model.robot import Robot
+from manip.motion.trajectory import Trajectory
 from manip.run.log import read_log
 
 
@@ -85,8 +88,6 @@ def torques_from_log(robot: Robot, log: dict, filtering: Filtering = Filtering()
     with the drives off (a stopped run's tail).
     """
     from scipy.signal import butter, filtfilt
-
-    from manip.arm.protocol import Flag
 
     t, q, u, flags = log["t"], log["q"], log["u"], log["flags"]
     if q.shape[1] != robot.nq:
@@ -408,8 +409,6 @@ def excitation(
     (:mod:`manip.model.collision`) finds the whole run clear; the clear candidate with the
     best-conditioned regressor wins.
     """
-    from manip.model.collision import CollisionModel
-    from manip.motion.trajectory import Trajectory
 
     p = robot.params
     rng = np.random.default_rng(seed)
@@ -449,7 +448,6 @@ def excitation(
 def _clear_series(collisions, centre, a, b, w, duration: float, params):
     """The series, scaled down until its run (from its centre, sampled at the collision
     model's safe step) is clear of collisions; None when half its amplitude still is not."""
-    from manip.motion.trajectory import Trajectory
 
     rate = min(params.control.rate, 1.0 / collisions.step) if collisions.pairs else params.control.rate
     for scale in 0.9 ** np.arange(7):

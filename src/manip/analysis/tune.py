@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from manip.analysis.sweep import run_tasks
 from manip.constants import GAINS_KP_MAX, GAINS_KP_MIN
 from manip.control.controllers import gains_matrix
 from manip.model.robot import Robot
@@ -156,8 +157,6 @@ def tune(
     readings (default :data:`REAL_ENCODER`: counts, 1e-4 rad noise, one-sample delay);
     ``workers``: the scan's simulations in parallel processes (Nelder-Mead is sequential)."""
     from scipy.optimize import minimize
-
-    from manip.analysis.sweep import run_tasks
 
     start = gains_matrix(robot.params)
     plant = Plant.build(robot.params, mismatch)

@@ -3,6 +3,11 @@
 
 from __future__ import annotations
 
+from manip.arm.serial_arm import SerialArm
+from manip.arm.simulated import SimArm
+from manip.errors import InputError
+from manip.sim.plant import Mismatch
+
 
 def open_arm(
     params,
@@ -29,18 +34,12 @@ def open_arm(
     starts with its drives off, as a new arm powers up. Use it as a context manager (it
     connects and closes)."""
     if port:
-        from manip.arm.serial_arm import SerialArm
-
         if mismatch is not None or q0 is not None or not held:
-            from manip.errors import InputError
-
             raise InputError(
                 f"the arm on {port} is what it is: a plant mismatch, a start pose or its drives off at the "
                 "start shape the simulated arm"
             )
         return SerialArm(port, params, hold_model=hold_model, gains=gains, measured_on=measured_on)
-    from manip.arm.simulated import SimArm
-    from manip.sim.plant import Mismatch
 
     return SimArm(
         params,

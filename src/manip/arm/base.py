@@ -9,9 +9,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip.arm.protocol import Flag, Mode
+from manip.arm.protocol import Flag, Mode, gains_id, hold_model_id
 from manip.errors import ArmLinkError as ArmLinkError
 from manip.errors import ArmRefused as ArmRefused
+from manip.model.dynamics.gravity import GravityModel
 
 if TYPE_CHECKING:
     from manip.model.dynamics.gravity import GravityModel
@@ -28,8 +29,6 @@ def hold_model_fields(gravity) -> tuple[int, tuple[float, ...], tuple[float, ...
     """The id and the coefficients a HOLD_MODEL carries for ``gravity``: its own for a
     :class:`~manip.model.dynamics.gravity.GravityModel`, (0, (), ()) — the device's built-in
     model — for anything else (None)."""
-    from manip.arm.protocol import hold_model_id
-    from manip.model.dynamics.gravity import GravityModel
 
     if not isinstance(gravity, GravityModel):
         return 0, (), ()
@@ -43,7 +42,6 @@ KEEP_GAINS = "device"
 def gains_fields(gains) -> tuple[int, tuple[tuple[float, float, float], ...]]:
     """The id and the gains a GAINS message carries for ``gains`` (n, 3) [Kp, Ki, Kd], or
     (0, ()) — the device's built-in gains — for None."""
-    from manip.arm.protocol import gains_id
 
     if gains is None or isinstance(gains, str):
         return 0, ()

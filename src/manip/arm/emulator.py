@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from manip.arm import protocol as P
 from manip.arm.simulated import SimulatedDevice
 from manip.constants import BAUD_RATE, WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
-from manip.model.params import RobotParams
+from manip.model.params import RobotParams, load_params
 from manip.sim.plant import Mismatch
 
 #: frames acted on between two looks at the port for emergency stops: behind a flood, a
@@ -193,7 +193,6 @@ class EmulatorOptions:
 def serve(options: EmulatorOptions) -> int:
     """Run the emulator in real time, its terminal's path the first line on stdout, until a
     signal (SIGTERM, SIGINT) or ``options.duration``; its counters on stderr at the end."""
-    from manip.model.params import load_params
 
     params = load_params(options.robot)
     if options.port:

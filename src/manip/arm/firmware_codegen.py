@@ -28,8 +28,14 @@ from typing import TYPE_CHECKING
 
 from manip import constants as K
 from manip.arm import protocol as P
+from manip.files import write_atomically
+from manip.model.dynamics import lagrange
 from manip.model.dynamics.gravity import GravityModel
-from manip.model.params import RobotParams
+from manip.model.keepouts import elbow_radius, keep_outs
+from manip.model.params import ArmGeometry, RobotParams
+from manip.model.world import BOX, load_world
+from manip.sim import plant_kernels
+from manip.sim.plant import Mismatch, Plant
 
 if TYPE_CHECKING:
     from manip.sim.plant import Mismatch
@@ -107,9 +113,6 @@ def protocol_header() -> str:
 def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
     """The keep-outs of the tool point and the elbow (manip.model.keepouts), from ``world``
     (default: the world shipped beside the parameter file)."""
-    from manip.model.keepouts import elbow_radius, keep_outs
-    from manip.model.params import ArmGeometry
-    from manip.model.world import BOX, load_world
 
     world = load_world(params, shipped=True) if world is None else world
     found = keep_outs(params, world)
@@ -353,10 +356,6 @@ def plant_source(params: RobotParams, mismatch: Mismatch | None = None) -> str:
     from sympy.codegen.ast import float32, real
     from sympy.printing.c import C99CodePrinter
 
-    from manip.model.dynamics import lagrange
-    from manip.sim import plant_kernels
-    from manip.sim.plant import Mismatch, Plant
-
     class _Printer(C99CodePrinter):
         def _print_Pow(self, expr):  # small integer powers as products: powf is slow on the chip
             base, exponent = expr.args
@@ -440,7 +439,6 @@ def out_of_sync(params: RobotParams, folder: Path) -> list[str]:
 
 def write(params: RobotParams, folder: Path) -> list[Path]:
     """Write the generated files into ``folder`` (atomically); their paths."""
-    from manip.files import write_atomically
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

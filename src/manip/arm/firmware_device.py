@@ -26,7 +26,11 @@ import time
 import tty
 from pathlib import Path
 
+from manip.arm import protocol as P
+from manip.arm.firmware_codegen import plant_source
 from manip.errors import FirmwareError as FirmwareError
+from manip.files import write_atomically
+from manip.model.params import load_params
 
 #: the firmware folder: the repository's, linked into the package (a wheel carries the core's
 #: sources and its host library, built for its platform; the STM32 builds only a checkout makes)
@@ -86,13 +90,9 @@ def mismatched_host_binary(mismatch, params=None) -> Path:
     per mismatch (build/host-plants/<digest>/), again whenever the firmware's sources change. The device's own model stays the parameter file's."""
     import hashlib
 
-    from manip.arm.firmware_codegen import plant_source
-    from manip.model.params import load_params
-
     source = plant_source(params or load_params("manip3"), mismatch)
     folder = FIRMWARE_DIR / "build" / "host-plants" / hashlib.sha256(source.encode()).hexdigest()[:16]
     binary = folder / "manip-fw-host"
-    from manip.files import write_atomically
 
     folder.mkdir(parents=True, exist_ok=True)
     plant = folder / "plant_model.c"
@@ -166,7 +166,6 @@ class FirmwareDevice:
                 raise FirmwareError(
                     "a mismatched arm runs in the firmware's host build (--firmware host), not under QEMU"
                 )
-            from manip.model.params import load_params
 
             self.path = mismatched_host_binary(mismatch, load_params(self.robot))
         self.console = console
@@ -216,7 +215,6 @@ class FirmwareDevice:
     def _answers(self) -> bool:
         """Whether the device answers a HEARTBEAT: QEMU's pty backend notices a connection only
         at its next poll (once a second, later on a loaded machine) and drops replies until then."""
-        from manip.arm import protocol as P
 
         assert self._held is not None
         decoder = P.Decoder()

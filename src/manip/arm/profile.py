@@ -38,6 +38,12 @@ from manip.constants import (
 )
 from manip.control.stability import JointLoop, stiffening_taken
 from manip.errors import InputError
+from manip.files import write_atomically
+from manip.folders import config_folder
+from manip.model.dynamics.gravity import GravityModel
+from manip.model.dynamics.identified import IdentifiedModel
+from manip.model.params import PIDGains
+from manip.model.schema import Node, read_yaml
 
 if TYPE_CHECKING:
     from manip.arm.protocol import Hello
@@ -55,7 +61,6 @@ HOLD_MODEL_FIT_NM = 1e-6
 
 def default_path(robot_name: str) -> Path:
     """Where the profile of a robot's arm lives: ``<config>/profiles/<robot>.yaml``."""
-    from manip.folders import config_folder
 
     return config_folder() / "profiles" / f"{robot_name}.yaml"
 
@@ -121,7 +126,6 @@ class ArmProfile:
         simulated device runs)."""
         if self.gains is None:
             return params
-        from manip.model.params import PIDGains
 
         joints = tuple(replace(j, pid=PIDGains(*map(float, g))) for j, g in zip(params.joints, self.gains))
         return replace(params, joints=joints)
@@ -132,7 +136,6 @@ class ArmProfile:
         whose residual passes HOLD_MODEL_FIT_NM is not the chain's and is refused."""
         if self.identified is None:
             return None
-        from manip.model.dynamics.gravity import GravityModel
 
         built_in = GravityModel.from_params(params)
         fit, residual = built_in.fitted(self.identified.gravity)
@@ -172,7 +175,6 @@ class ArmProfile:
                     lines.append(
                         f"  {name}: spring {model.stiffness[j]:+.4g} N m/rad, offset {model.spring_offset[j]:+.4g} N m (none in the file)"
                     )
-            from manip.model.dynamics.gravity import GravityModel
 
             built_in, held = GravityModel.from_params(params), self.hold_model(params)
             assert held is not None  # identified dynamics give one
@@ -213,7 +215,6 @@ class ArmProfile:
 
     def save(self, path: Path | None = None) -> ArmProfile:
         """Write it atomically (default: :func:`default_path`); the profile as saved."""
-        from manip.files import write_atomically
 
         target = Path(path) if path is not None else default_path(self.robot)
         write_atomically(target, yaml.safe_dump(self.as_dict(), sort_keys=False))
@@ -222,8 +223,6 @@ class ArmProfile:
     @classmethod
     def load(cls, robot: Robot, path: Path) -> ArmProfile:
         """Read a profile, checked key by key; a clear error (file, key, line) otherwise."""
-        from manip.model.dynamics.identified import IdentifiedModel
-        from manip.model.schema import Node, read_yaml
 
         path = Path(path).expanduser()
         problem = _not_a_file(path)

@@ -29,6 +29,7 @@ import numpy as np
 
 from manip.arm import protocol as P
 from manip.arm.core import CoreDevice, CoreSimulator
+from manip.arm.emulator import Emulator, open_pty
 from manip.arm.plant_config import CORE_SCALE, counts_per_si, measured_joints, plant_header
 from manip.constants import WATCHDOG_DIRECT_S, WATCHDOG_STREAMING_S
 from manip.model.plant import PlantModel
@@ -200,8 +201,6 @@ def serve(
     lockstep), until a signal or ``duration`` [s] of wall time."""
     import signal
     import sys
-
-    from manip.arm.emulator import Emulator, open_pty
 
     model = PlantModel.load(name)
     plant = PlantModel(scaled(model.params, mass, friction)) if (mass, friction) != (1.0, 1.0) else model

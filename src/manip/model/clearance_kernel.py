@@ -19,8 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
-from manip.model.collision import RRR_ARM
 from manip.model.world import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
+
+RRR_ARM, SINGLE_LINK = 0, 1
+"""The arm geometries the kernel places the links of (``kind`` of :func:`_segments`)."""
 
 GOLDEN_STEPS = 44  #: 0.618^44 = 6e-10 of the segment's length
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0

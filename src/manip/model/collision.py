@@ -30,10 +30,11 @@ from typing import Any
 import numpy as np
 
 from manip.errors import CollisionError, TrajectoryError
+from manip.model import clearance_kernel
+from manip.model.clearance_kernel import RRR_ARM, SINGLE_LINK
 from manip.model.params import ArmGeometry, CollisionBody, ParameterError, RobotParams
 from manip.model.world import CAPSULE, World, WorldObject, load_world, world_path
 
-RRR_ARM, SINGLE_LINK = 0, 1
 """The kinds of arm the clearance kernel places the links of (its ``kind``)."""
 
 NEAR = 0.05
@@ -188,7 +189,6 @@ class CollisionModel:
 
     def segments(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The bodies' segment ends (nb, 3) [m] in world coordinates at pose q (n,)."""
-        from manip.model import clearance_kernel
 
         A = np.empty((len(self.bodies), 3))
         B = np.empty_like(A)
@@ -200,7 +200,6 @@ class CollisionModel:
     def distances(self, q) -> np.ndarray:
         """Distances (N, P) [m] of every pair at poses q (N, n); pairs far beyond their
         allowed distance (by more than :data:`NEAR`) may get a lower bound."""
-        from manip.model import clearance_kernel
 
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
         out = np.empty((len(q), len(self.pairs)))
@@ -214,7 +213,6 @@ class CollisionModel:
         closer than it may be, or None. With times, poses the arm cannot reach a pair from
         in time (:attr:`speed`) are passed over. ``coming_back``: the first pose may already
         be too close (where a stop left the arm); a pair too close may then not come closer."""
-        from manip.model import clearance_kernel
 
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
         if not self.pairs or not len(q):

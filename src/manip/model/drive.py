@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from manip.errors import InputError
+from manip.model.dynamics.gravity import GravityModel
 from manip.model.params import DriveParams
 from manip.model.schema import Node, ParameterError, read_yaml
 
@@ -270,7 +271,6 @@ class HoldingVoltage:
     drive model. A host's twin of the device's own number, for feedforward and checks."""
 
     def __init__(self, params, gravity=None):
-        from manip.model.dynamics.gravity import GravityModel
 
         self.gravity = gravity or GravityModel.from_params(params)
         self.volts_per_newton_metre = volts_per_newton_metre(params)

@@ -359,7 +359,7 @@ def solve_ik_batch(
     scalar form stays for one target, without loading numba (0.4 s to import, against 2.5 s
     with the compiled kernel's load).
     """
-    from manip.model import ik_kernel
+    from manip.model import ik_kernel  # start-up: loading the compiled kernel takes 2 s; one target needs none
 
     P = _batch_targets(targets, elbow)
     n = P.shape[0]

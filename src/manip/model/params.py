@@ -33,6 +33,7 @@ import numpy as np
 from manip.errors import UnknownName
 from manip.folders import DESCRIPTION_DIR as DESCRIPTION_DIR
 from manip.model import limits
+from manip.model.kinematics import dh_tool_point, tool_point
 from manip.model.schema import (  # noqa: F401  (re-exported: the loader's public names)
     NAME_RULE,
     NAME_RULE_TEXT,
@@ -402,7 +403,6 @@ def _read_dh(top: Node, geometry: ArmGeometry) -> tuple[DHRow, ...]:
 
 
 def _check_dh_matches_geometry(top: Node, rows: tuple[DHRow, ...], g: ArmGeometry) -> None:
-    from manip.model.kinematics import dh_tool_point, tool_point
 
     rng = np.random.default_rng(0)
     for q in [np.zeros(3), *rng.uniform(-math.pi, math.pi, (8, 3))]:

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from manip.files import write_atomically
 from manip.model.params import LinkParams
 from manip.model.plant_params import PlantJoint, PlantParams
 from manip.model.urdf import _f, _inertial  # the arm's: one way to write a link's inertia
@@ -76,7 +77,6 @@ def plant_urdf_path(params: PlantParams) -> Path:
 
 
 def write_plant_urdf(params: PlantParams) -> Path:
-    from manip.files import write_atomically
 
     path = plant_urdf_path(params)
     write_atomically(path, generate_plant_urdf(params))

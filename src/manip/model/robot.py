@@ -22,13 +22,14 @@ from manip.errors import InputError
 from manip.model import kinematics as kin
 from manip.model import limits
 from manip.model.dynamics import METHODS as DYNAMICS_METHODS
+from manip.model.dynamics import lagrange
 from manip.model.dynamics.friction import friction_torque, resolve
+from manip.model.dynamics.lagrange import LagrangeModel
+from manip.model.dynamics.newton_euler import NewtonEulerDH
 from manip.model.params import ArmGeometry, FrictionSet, RobotParams, load_params, resolve_path
 from manip.model.urdf import TOOL_FRAME, generate_urdf
 
-if TYPE_CHECKING:  # loaded on first use: placo and sympy's cache are slow to import
-    from manip.model.dynamics.lagrange import LagrangeModel
-    from manip.model.dynamics.newton_euler import NewtonEulerDH
+if TYPE_CHECKING:
     from manip.model.placo_ik import PlacoIK
 
 IK_METHODS = ("analytic", "placo")
@@ -194,7 +195,7 @@ class Robot:
         if p_arr.shape[-1:] != (3,) or p_arr.ndim not in (1, 2):
             raise InputError(f"p must have shape (3,) or (N, 3), got {p_arr.shape}")
         if method == "placo":
-            from manip.model.placo_ik import PlacoIK
+            from manip.model.placo_ik import PlacoIK  # start-up: placo takes 0.14 s to import, for an option
 
             if self._placo is None:
                 self._placo = PlacoIK(self)
@@ -228,8 +229,6 @@ class Robot:
     def lagrange(self):
         """The generated Lagrange model (:mod:`manip.model.dynamics.lagrange`), loaded on first use."""
         if self._lagrange is None:
-            from manip.model.dynamics import lagrange
-
             self._lagrange = lagrange.load(self.params)
         return self._lagrange
 
@@ -237,8 +236,6 @@ class Robot:
     def newton_euler(self):
         """The DH Newton-Euler model (:mod:`manip.model.dynamics.newton_euler`), built on first use."""
         if self._newton_euler is None:
-            from manip.model.dynamics.newton_euler import NewtonEulerDH
-
             self._newton_euler = NewtonEulerDH.from_params(self.params)
         return self._newton_euler
 
@@ -297,8 +294,6 @@ class Robot:
     def _compiled_batch(self, q, dq, ddq, friction, armature: bool) -> np.ndarray:
         """tau (N, n) or (n,) from the compiled Lagrange kernel, friction and rotor inertia in it."""
         if self._compiled is None:
-            from manip.model.dynamics import lagrange
-
             module = lagrange.load_kernel(self.params.kind)
             self._compiled = (module.inverse_dynamics, lagrange.parameter_vector(self.params, module.PARAMETERS))
         kernel, theta = self._compiled

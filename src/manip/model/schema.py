@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 
 from manip.errors import ParameterError as ParameterError
+from manip.files import UnreadableFile, read_text
 
 #: The plausible range of each quantity, by unit: (smallest positive value, largest
 #: magnitude). Wider than any small arm needs and narrower than any typo: 1e300 V, a mass
@@ -98,7 +99,6 @@ StrictLoader.add_implicit_resolver(
 
 def read_yaml(path: Path, kind: str = "parameter file") -> Any:
     """The YAML document of a ``kind`` of file (see :mod:`manip.files`), and its text."""
-    from manip.files import UnreadableFile, read_text
 
     try:
         text = read_text(path, kind)

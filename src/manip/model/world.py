@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from manip.folders import config_folder
-from manip.model.params import RobotParams
+from manip.model import limits
+from manip.model.params import RobotParams, load_params
 from manip.model.schema import Node, ParameterError, read_yaml
 
 WORLD_SCHEMA_VERSION = 1
@@ -171,8 +172,6 @@ def read_world(path: str | Path, params: RobotParams | None = None) -> World:
         n = params.n_joints if params is not None else len(top.data["ready"].get("value", ()))
         ready = tuple(top.quantity("ready", "rad", length=n))
         if params is not None:
-            from manip.model import limits
-
             bad = limits.first_violation(ready, params.lower_limits, params.upper_limits)
             if bad is not None:
                 raise top.error("ready", f"{params.joints[bad.joint].name} = {bad.value} rad is outside its limits")
@@ -218,8 +217,6 @@ def load_world(robot: str | RobotParams, shipped: bool = False) -> World:
     ``shipped`` the one beside its parameter file (a firmware's, whatever the user's
     configuration); an empty world with the default margin when it has none."""
     if isinstance(robot, str):
-        from manip.model.params import load_params
-
         robot = load_params(robot)
     path = shipped_world_path(robot) if shipped else world_path(robot)
     if path is not None and shipped and not path.is_file():

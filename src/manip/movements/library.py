@@ -38,9 +38,12 @@ from manip.errors import MovementError as MovementError
 from manip.files import LIMITS, MiB, remove_stale_temporaries, write_atomically
 from manip.folders import library_folder
 from manip.model import limits
+from manip.model.collision import CollisionModel
 from manip.model.params import RobotParams
+from manip.model.robot import Robot
 from manip.model.schema import NAME_RULE_TEXT, Node, ParameterError, describe, is_name, load_yaml, read_yaml
-from manip.motion.trajectory import MAX_DURATION, MAX_RATE
+from manip.motion.cartesian import Hold, Line, cartesian_trajectory
+from manip.motion.trajectory import MAX_DURATION, MAX_RATE, Trajectory, via_points
 
 SCHEMA_VERSION = 1
 TAUGHT = ("waypoints", "recording", "demo", "import")
@@ -438,7 +441,6 @@ class Library:
         if existing not in IMPORT_CHOICES:
             raise MovementError(str(source), "", f"existing must be one of {IMPORT_CHOICES}, got {existing!r}")
         m = read(Path(source), self.params)
-        from manip.model.robot import Robot
 
         problem = playable_problem(m, Robot(self.params))
         if problem is not None:
@@ -478,7 +480,6 @@ def playable_problem(movement: Movement, robot) -> str | None:
     acceleration limit, a Cartesian target out of reach, a collision with the arm's body or
     its world: when, which bodies, how close), or None: the library's check is the player's
     (the ease-in from wherever the arm is excepted)."""
-    from manip.model.collision import CollisionModel
 
     try:
         trajectory = plan(movement, robot, robot.params.control.rate)
@@ -497,8 +498,6 @@ def plan(movement: Movement, robot, rate: float = 1000.0):
     analytic IK (the drawing task). A recorded path: a clamped cubic spline through
     the recorded samples thinned to 20 Hz knots, which smooths the encoder steps.
     """
-    from manip.motion.cartesian import Hold, Line, cartesian_trajectory
-    from manip.motion.trajectory import Trajectory, via_points
 
     if movement.waypoints:
         ws = movement.waypoints

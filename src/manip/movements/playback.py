@@ -27,6 +27,7 @@ import numpy as np
 
 from manip.arm import open_arm
 from manip.arm.base import Arm
+from manip.arm.profile import ArmProfile, arm_settings, choose
 from manip.arm.protocol import Mode
 from manip.errors import InputError
 from manip.folders import logs_folder
@@ -213,7 +214,6 @@ def play(
     under ``mismatch``) or ``port``. ``profile``: the arm profile to use — ``"default"`` the
     robot's own if it has one (:func:`manip.arm.profile.choose`), a path, ``"none"`` or None
     for none, or an :class:`~manip.arm.profile.ArmProfile`."""
-    from manip.arm.profile import ArmProfile, arm_settings, choose
 
     robot_model = Robot.load(robot)
     if isinstance(profile, str):

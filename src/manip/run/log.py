@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.errors import RunLogError
+from manip.files import UnreadableFile, open_text
 
 #: rows a run log buffers before it flushes (a crash loses at most this many), and the bytes
 #: (a file's buffer: a log grows as the run goes, which a watcher of the file can see)
@@ -125,7 +126,6 @@ def read_log(path: Path) -> dict:
 
     A file that is not a run log, or has a broken row, is refused naming the file and line.
     """
-    from manip.files import UnreadableFile, open_text
 
     try:
         handle = open_text(path, "run log")

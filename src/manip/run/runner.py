@@ -35,7 +35,7 @@ from manip.control.controllers import PID, Feedforward
 from manip.errors import TrajectoryError
 from manip.model import limits
 from manip.model.collision import CollisionError, CollisionModel
-from manip.model.robot import Robot
+from manip.model.robot import COMPILED_BATCH, Robot
 from manip.motion.trajectory import Trajectory
 from manip.run.log import RunLog
 from manip.run.timeline import Timeline, ease_in, scaled
@@ -521,7 +521,6 @@ class Runner:
         """The run's feedforward, its first calls made now rather than in the real-time loop:
         one state (Pinocchio) and one batch (the compiled kernel, which a fresh install
         compiles once: seconds that would starve the loop and run the device's buffer dry)."""
-        from manip.model.robot import COMPILED_BATCH
 
         mode = self.options.feedforward
         identified = self.options.identified if mode == "dynamic" else None

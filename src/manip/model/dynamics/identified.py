@@ -16,7 +16,9 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from manip.files import write_atomically
 from manip.model.robot import Robot
+from manip.model.schema import Node, read_yaml
 
 if TYPE_CHECKING:
     from manip.analysis.identify import Estimate
@@ -137,7 +139,6 @@ class IdentifiedModel:
 
     def save(self, path: Path) -> Path:
         """The overlay file (:meth:`as_dict`), written atomically."""
-        from manip.files import write_atomically
 
         write_atomically(Path(path), yaml.safe_dump(self.as_dict(), sort_keys=False))
         return Path(path)
@@ -145,7 +146,6 @@ class IdentifiedModel:
     @classmethod
     def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
         """Read an overlay :meth:`save` wrote, checked key by key (:mod:`manip.model.schema`)."""
-        from manip.model.schema import Node, read_yaml
 
         data, _ = read_yaml(Path(path), "identified model")
         return cls.from_node(robot, Node(data, "", str(path), {}))
@@ -154,7 +154,6 @@ class IdentifiedModel:
     def from_node(cls, robot: Robot, top) -> IdentifiedModel:
         """The model of an overlay's content (:meth:`as_dict`) as a schema node (a file's
         top, or an arm profile's ``identified`` entry)."""
-        from manip.model.schema import Node
 
         if top.data.get("kind") != "identified_model":
             raise top.error("kind", "not an identified model overlay (manip identify writes them)")

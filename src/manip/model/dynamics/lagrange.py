@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 
 from manip.errors import InputError
+from manip.files import UnreadableFile, read_text, write_atomically
+from manip.folders import cache_folder
 from manip.model.params import ArmGeometry, RobotParams
 from manip.robots import ArmKind, kind_named
 
@@ -40,7 +42,6 @@ _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
 def cache_dir() -> Path:
     """Where generated code is kept (:func:`manip.folders.cache_folder`)."""
-    from manip.folders import cache_folder
 
     return cache_folder("lagrange")
 
@@ -326,7 +327,6 @@ def load(
 def _read_own(path: Path) -> str:
     """A cache file this module wrote: a regular file, not a link, of plausible size
     (:func:`manip.files.read_text`); an OSError otherwise, so the caller derives it again."""
-    from manip.files import UnreadableFile, read_text
 
     try:
         return read_text(path, "generated code", follow_links=False)
@@ -337,7 +337,6 @@ def _read_own(path: Path) -> str:
 def _write_atomically(path: Path, source: str) -> Path | None:
     """Write the cache file (:func:`manip.files.write_atomically`); a read-only cache just
     means no cache."""
-    from manip.files import write_atomically
 
     try:
         write_atomically(path, source)
