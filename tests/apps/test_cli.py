@@ -77,7 +77,7 @@ def test_every_subcommand_documents_its_actions_and_arguments():
 def test_every_command_names_the_feedforward_alike():
     """Issue 27, 4.5: goto said --controller none|static|dynamic and play --controller pid|ff.
     Now each takes --feedforward none|static|dynamic (and the older words, as before)."""
-    from manip.movements.playback import feedforward_of
+    from manip.control.feedforwards import feedforward_of
     from manip_apps import cli
 
     parser = cli.build_parser()

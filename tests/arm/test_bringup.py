@@ -191,7 +191,7 @@ def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tab
     to the first pose dips the pen through the tablet. A step whose way is not clear goes
     through the world's ready pose, saying so."""
     from manip.arm.simulated import SimArm
-    from manip.bringup import Bringup
+    from manip.bringup.sequence import Bringup
     from manip.sim import Mismatch
 
     after_drawing = np.array([-0.231091, 1.542584, -1.571954])  # demo_square's last waypoint

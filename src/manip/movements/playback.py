@@ -29,6 +29,7 @@ from manip.arm import open_arm
 from manip.arm.base import Arm
 from manip.arm.profile import ArmProfile, arm_settings, choose
 from manip.arm.protocol import Mode
+from manip.control.feedforwards import CONTROLLERS, FEEDFORWARDS, feedforward_of
 from manip.errors import InputError
 from manip.folders import logs_folder
 from manip.model.robot import Robot
@@ -42,21 +43,6 @@ if TYPE_CHECKING:
     from manip.arm.profile import ArmProfile
     from manip.model.dynamics.identified import IdentifiedModel
     from manip.sim.plant import Mismatch
-
-#: The feedforward beside the PID, one vocabulary for every command and script: ``none`` (the
-#: PID alone), ``static`` (gravity) or ``dynamic`` (inverse dynamics and friction).
-FEEDFORWARDS = ("none", "static", "dynamic")
-#: play's and its scripts' first words, still read: ``pid`` is ``none``, ``ff`` is ``dynamic``
-CONTROLLERS = {"pid": "none", "ff": "dynamic"}
-
-
-def feedforward_of(word: str) -> str:
-    """The feedforward a word names (:data:`FEEDFORWARDS`, or the older :data:`CONTROLLERS`)."""
-    if word in FEEDFORWARDS:
-        return word
-    if word in CONTROLLERS:
-        return CONTROLLERS[word]
-    raise InputError(f"the feedforward is one of {', '.join(FEEDFORWARDS)} (or pid / ff), got {word!r}")
 
 
 @dataclass

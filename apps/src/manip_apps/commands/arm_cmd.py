@@ -116,7 +116,7 @@ def run_goto(args) -> int:
             f"the target {robot.joint_names[j]} = {target[j]:+g} rad is outside its limits "
             f"[{outside.lower:+g}, {outside.upper:+g}]: nothing moved"
         )
-    from manip.movements.playback import feedforward_of
+    from manip.control.feedforwards import feedforward_of
 
     mode = Mode.DIRECT if args.mode == "direct" else Mode.STREAMING
     mismatch = mismatch_of(args, args.port)

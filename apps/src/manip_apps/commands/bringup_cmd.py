@@ -11,7 +11,8 @@ from .options import mismatch_args, mismatch_of, number, robot_arg
 def run_bringup(args) -> int:
     from manip.arm.base import Arm
     from manip.arm.profile import default_path
-    from manip.bringup import STEPS, Bringup
+    from manip.bringup import STEPS
+    from manip.bringup.sequence import Bringup
     from manip.model.robot import Robot
 
     robot = Robot.load(args.robot)

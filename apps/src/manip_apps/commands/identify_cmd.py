@@ -140,8 +140,8 @@ def run_tune(args) -> int:
     import numpy as np
 
     from manip.analysis.tune import REAL_ENCODER, tune
+    from manip.control.feedforwards import feedforward_of
     from manip.model.robot import Robot
-    from manip.movements.playback import feedforward_of
     from manip.sim import Mismatch
 
     robot = base_robot = Robot.load(args.robot)

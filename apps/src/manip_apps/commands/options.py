@@ -147,7 +147,7 @@ def mismatch_of(args, port: str | None = None, joint_names: Sequence[str] = ("co
 def feedforward_arg(parser: argparse.ArgumentParser, default: str) -> None:
     """``--feedforward none|static|dynamic`` (``args.feedforward``), the one vocabulary of every
     command; ``--controller`` is its older name and also takes play's first words, pid and ff."""
-    from manip.movements.playback import CONTROLLERS, FEEDFORWARDS
+    from manip.control.feedforwards import CONTROLLERS, FEEDFORWARDS
 
     parser.add_argument(
         "--feedforward",
