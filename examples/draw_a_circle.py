@@ -7,7 +7,7 @@ straight way would run into the tablet), and refuses any plan that collides.
 
     .venv/bin/python examples/draw_a_circle.py
 
-On a real arm, pass ``port="/dev/ttyUSB0"`` to ``open_arm`` (and drop ``realtime=False``).
+On a real arm, open it at its port instead: ``manip.open_arm(robot.params, "/dev/ttyUSB0")``.
 """
 
 import numpy as np
@@ -22,7 +22,7 @@ if __name__ == "__main__":
     above = start + [0.0, 0.0, 0.03]
     lower = cartesian_trajectory(robot, [Line(above, start)], 1.0)  # the pen down onto the tablet
     circle = cartesian_trajectory(robot, [Arc(centre, start, 2 * np.pi)], 6.0, q_start=lower.q[-1])  # one turn in 6 s
-    with manip.open_arm(robot.params, realtime=False) as arm:
+    with manip.open_arm(robot.params, manip.Simulated(realtime=False)) as arm:
         for plan in (lower, circle):
             result = Runner(arm, robot, RunOptions()).run(plan)
             if not result.completed:

@@ -4,7 +4,7 @@ The public names load lazily, so ``import manip`` stays fast::
 
     import manip
     robot = manip.Robot.load("manip3")
-    with manip.open_arm(robot.params) as arm:   # the simulated arm; port="/dev/ttyUSB0" for a real one
+    with manip.open_arm(robot.params) as arm:   # the simulated arm; "/dev/ttyUSB0" for a real one
         print(arm.read_state().q)
 
 Every error it raises on purpose is a :class:`manip.ManipError` (``manip.errors``).
@@ -25,6 +25,8 @@ _EXPORTS = {
     "IKSolution": "manip.model.kinematics",
     "play": "manip.movements.playback",
     "open_arm": "manip.arm",
+    "Simulated": "manip.arm",
+    "Port": "manip.arm",
     "SimArm": "manip.arm.simulated",
     "ManipError": "manip.errors",
     "InputError": "manip.errors",

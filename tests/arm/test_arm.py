@@ -780,3 +780,23 @@ def test_a_run_leaves_the_host_programs_heap_out_of_the_collector(robot):
         )
     assert frozen and min(frozen) > 1000, min(frozen) if frozen else None
     assert gc.get_freeze_count() == 0
+
+
+def test_an_arm_opens_at_a_place_whose_options_are_its_own(robot):
+    """Issue 37, 1: open_arm took nine keyword arguments, four of them for the simulated arm
+    alone and refused at run time for a port. A place now carries its own options."""
+    from manip.arm import Port, SerialArm, Simulated, open_arm, place_of
+    from manip.errors import InputError
+    from manip.sim import Mismatch
+
+    start = (0.3, 0.4, -0.5)
+    with open_arm(robot.params, Simulated(realtime=False, mismatch=Mismatch(mass=1.1), q0=start)) as arm:
+        assert isinstance(arm, SimArm) and np.allclose(arm.read_state().q, start, atol=1e-3)
+    with open_arm(robot.params, Simulated(realtime=False, held=False)) as arm:
+        assert not arm.read_state().flags & Flag.ENABLED  # a new arm powers up with its drives off
+    assert isinstance(open_arm(robot.params, "/dev/ttyUSB9"), SerialArm)  # not connected until entered
+    assert isinstance(open_arm(robot.params, Port("/dev/ttyUSB9")), SerialArm)
+    assert place_of(None, realtime=False) == Simulated(realtime=False)
+    assert place_of("/dev/ttyUSB9", realtime=False) == Port("/dev/ttyUSB9")
+    with pytest.raises(InputError, match="is what it is: mismatch, q0 shape the simulated arm"):
+        place_of("/dev/ttyUSB9", mismatch=Mismatch(mass=1.1), q0=start)

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from manip.arm import open_arm
+from manip.arm import open_arm, place_of
 from manip.arm.base import Arm
 from manip.arm.profile import ArmProfile, arm_settings, choose
 from manip.arm.protocol import Mode
@@ -224,7 +224,7 @@ def play(
     control = RunControl()
     with (
         stop_on_signals(control),
-        open_arm(params, port, realtime, mismatch=mismatch, **settings) as arm,
+        open_arm(params, place_of(port, realtime=realtime, mismatch=mismatch), **settings) as arm,
     ):
         for step in steps:
             if control.ended:

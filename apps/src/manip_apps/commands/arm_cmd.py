@@ -96,7 +96,7 @@ GOAL_TOLERANCE = 0.02
 def run_goto(args) -> int:
     import numpy as np
 
-    from manip.arm import open_arm
+    from manip.arm import open_arm, place_of
     from manip.arm.profile import arm_settings
     from manip.arm.protocol import Mode
     from manip.model import limits
@@ -131,13 +131,7 @@ def run_goto(args) -> int:
     control = RunControl()
     with (
         stop_on_signals(control),
-        open_arm(
-            params,
-            args.port,
-            realtime=not args.fast,
-            mismatch=mismatch,
-            **settings,
-        ) as arm,
+        open_arm(params, place_of(args.port, realtime=not args.fast, mismatch=mismatch), **settings) as arm,
     ):  # a link error: manip.cli says it
         start = arm.read_state()
         distance = float(np.abs(target - start.q).max())

@@ -30,13 +30,12 @@ def run_bringup(args) -> int:
             return False
         return input(f"  {question} [y/N] ").strip().lower() in ("y", "yes")
 
-    from manip.arm import open_arm
+    from manip.arm import Port, Simulated, open_arm
 
     # measured against the file's model (hold_model None); a new simulated arm powers up with
     # its drives off, as a real one does: nothing holds it before its wiring is known
-    arm: Arm = open_arm(
-        robot.params, args.port, not args.fast, mismatch=mismatch, hold_model=None, gains=None, held=bool(args.port)
-    )
+    place = Port(args.port) if args.port else Simulated(realtime=not args.fast, mismatch=mismatch, held=False)
+    arm: Arm = open_arm(robot.params, place, hold_model=None, gains=None)
     if args.port:
         where = f"the arm on {args.port}"
     else:

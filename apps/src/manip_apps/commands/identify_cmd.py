@@ -37,7 +37,7 @@ def run_identify(args) -> int:
 
         traj, condition = ident.excitation(robot, args.duration, seed=args.seed)
         out = Path(args.logs[0]) if args.logs else Path("artifacts/excitation.csv")
-        from manip.arm import open_arm
+        from manip.arm import Simulated, open_arm
         from manip.arm.profile import arm_settings
         from manip.sim import Mismatch
 
@@ -53,7 +53,7 @@ def run_identify(args) -> int:
             options = RunOptions(mode=Mode.DIRECT, log_path=out, identified=identified)
         else:
             mismatch = mismatch or Mismatch()
-            arm = open_arm(params, realtime=False, mismatch=mismatch, q0=traj.q[0], **settings)
+            arm = open_arm(params, Simulated(realtime=False, mismatch=mismatch, q0=traj.q[0]), **settings)
             where = f"the simulated arm ({mismatch.describe()})"
             options = RunOptions(
                 mode=Mode.DIRECT, log_path=out, tracking_tolerance=1.0, identified=identified

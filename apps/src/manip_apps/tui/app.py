@@ -268,7 +268,7 @@ def build(
     the real-time simulated arm waits for a host the machine starves (its clock skips what
     lies past PACED_STALL between two calls, :class:`~manip.arm.simulated.SimArm`), so that
     no underrun or watchdog comes of a loaded machine: for what tests the app's own logic."""
-    from manip.arm import open_arm
+    from manip.arm import open_arm, place_of
     from manip.arm.profile import arm_settings, choose
 
     model = Robot.load(robot)
@@ -279,9 +279,8 @@ def build(
         f" · profile {chosen.path.name} ({chosen.created[:10]})" if chosen and chosen.path else " · no profile"
     )
     stall_limit = PACED_STALL if paced else None
-    arm = lambda: open_arm(  # noqa: E731  (built in the worker thread)
-        params, port, realtime, mismatch=mismatch, stall_limit=stall_limit, **settings
-    )
+    place = place_of(port, realtime=realtime, mismatch=mismatch, stall_limit=stall_limit)
+    arm = lambda: open_arm(params, place, **settings)  # noqa: E731  (built in the worker thread)
     library_folder = Path(library) if library else None
     return ManipApp(
         arm, model, Library(model.params, library_folder), connection, chosen.identified if chosen else None
