@@ -316,6 +316,14 @@ def test_tune_command_prints_units_and_bounds(tmp_path):
     assert bad.returncode == 2 and "no movement 'no_such'" in bad.stderr and "demo_square" in bad.stderr
 
 
+def _mean_mses(table: str, controller: str) -> list[float]:
+    """The simulation's mean MSE per joint [rad^2] of ``controller`` in the experiment's table."""
+    line = next(line for line in table.splitlines() if line.split()[:2] == [controller, "simulation"])
+    figures = [float(word) for word in line.split()[2:] if "e" in word]
+    assert len(figures) == 3, line
+    return figures
+
+
 def test_documented_command_sequence(tmp_path):
     """README: record an excitation, identify, and compare the feedforwards (manip CLI)."""
     run = lambda *a: subprocess.run(
@@ -342,14 +350,6 @@ def test_documented_command_sequence(tmp_path):
     assert out["base_parameters"]["forearm.mcx"]["definition"] == {"forearm.mcx": 1.0}
     table = run("identify", str(log), "--spring", "column", "--out", str(overlay)).stdout
     assert "column     " in table and "in base parameter column.Izz" in table  # its rotor merges with the link
-    result = json.loads(
-        run("experiment", "arm", "--runs", "1", "--model-params", str(overlay), "--json", "--out", str(tmp_path)).stdout
-    )
-    nominal, identified = result["ff"]["mean_mse"], result["ff_identified"]["mean_mse"]
-    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (
-        identified,
-        nominal,
-    )  # the column too: its cable is identified
     # the text table: no nan where the thesis has no figure, within 100 columns, units stated
     text = run("experiment", "arm", "--runs", "2", "--model-params", str(overlay), "--out", str(tmp_path)).stdout
     assert "nan" not in text.lower(), text
@@ -360,3 +360,8 @@ def test_documented_command_sequence(tmp_path):
     assert "MSE per joint [rad^2]" in text and "ff_identified simulation" in text
     identified_rows = [line for line in text.splitlines() if line.split()[:1] == ["ff_identified"]]
     assert len(identified_rows) == 2 and "none" not in identified_rows[0]  # the simulation has a figure
+    # the identified feedforward tracks 20x better than the file's on every joint, the column
+    # too (its cable is identified): the table's first block, the mean MSE per joint
+    nominal = _mean_mses(text, "ff")
+    identified = _mean_mses(text, "ff_identified")
+    assert all(i < 0.05 * m for i, m in zip(identified, nominal)), (identified, nominal)
