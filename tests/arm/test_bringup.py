@@ -100,7 +100,7 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
     assert cli.main(["play", "demo_square", "--fast", "--profile", "none"]) == 0
     nominal = _rms(capsys.readouterr().out)
 
-    assert cli.main(["bringup", "--fast", "--yes", *MISMATCH]) == 0
+    assert cli.main(["bringup", "--fast", "--yes", "--excitation", "10", *MISMATCH]) == 0  # 20 s: 79 s beside busy loops
     out = capsys.readouterr().out
     assert "bring-up done" in out
     found = json.loads((config / "profiles" / "manip3.bringup.json").read_text())
