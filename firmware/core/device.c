@@ -268,6 +268,8 @@ static void arm_points(const float q[N_JOINTS], float p[2][3])
     p[1][0] = upper * c1, p[1][1] = upper * s1, p[1][2] = z_elbow;
 }
 
+void device_arm_points(const float q[N_JOINTS], float p[2][3]) { arm_points(q, p); }
+
 /* How deep [m] the point p lies inside keep-out k (<= 0: outside), as
  * manip.model.keepouts.depth_inside. */
 static float depth_inside(int k, const float p[3])

@@ -151,4 +151,10 @@ void device_host_gone(struct device *d, const char *cause);
 void device_stopping_feedforward(const struct device *d, const float q[N_JOINTS], const float dq[N_JOINTS],
                                  const float ddq[N_JOINTS], float u[N_JOINTS]);
 
+#if KEEP_OUT_COUNT > 0
+/* The tool point (p[0]) and the elbow (p[1]) [m] at pose q [rad], as the keep-outs see them:
+ * the twin of manip.model.kinematics.arm_points. */
+void device_arm_points(const float q[N_JOINTS], float p[2][3]);
+#endif
+
 #endif

@@ -10,6 +10,7 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 from cobs import cobs
 
@@ -228,3 +229,25 @@ def test_a_mismatched_host_build_is_built_again_when_the_firmware_changes():
     os.utime(binary, (0, 0))  # as if built before the core's last change
     assert firmware_device.mismatched_host_binary(mismatch) == binary
     assert binary.stat().st_mtime > 0 and firmware_device.identity(binary) == ("manip3", P.PROTOCOL_VERSION)
+
+
+def test_the_firmwares_arm_points_are_the_hosts_forward_kinematics():
+    """Issue 37, 4: the tool point and the elbow are written once in Python
+    (manip.model.kinematics.arm_points, which the analytic FK, the keep-outs and the clearance
+    kernel call) and once in C for the device's keep-outs; the C twin agrees to float32
+    precision on random poses across the joints' ranges and beyond."""
+    from manip.arm import core
+    from manip.model.kinematics import arm_points
+    from manip.model.params import load_params
+
+    lib = core.library()
+    g = load_params("manip3").geometry
+    rng = np.random.default_rng(37)
+    row, out = ctypes.c_float * 3, ctypes.c_float * 6
+    worst = 0.0
+    for q in rng.uniform(-7.0, 7.0, (2000, 3)):
+        p = out()
+        lib.fw_arm_points(row(*q), p)
+        expected = arm_points(g.L1, g.L2, g.L3, *(float(np.float32(v)) for v in q))
+        worst = max(worst, float(np.abs(np.array(p[:]) - expected).max()))
+    assert worst < 2e-7, worst  # [m]: float32 arithmetic and the device's sine series (within 1e-7)

@@ -179,6 +179,11 @@ size_t fw_device_refuse(struct device *d, uint16_t seq, uint8_t code, const char
     return 5u + reply.length;
 }
 
+#if KEEP_OUT_COUNT > 0
+/* The tool point and the elbow (6 floats) at pose q: the C twin of the host's forward kinematics. */
+void fw_arm_points(const float *q, float *p) { device_arm_points(q, (float(*)[3])p); }
+#endif
+
 /* The stopping feedforward [V] at q, dq, ddq (rows of N_JOINTS floats), for tests of the
  * device's drive model against the plant's. */
 void fw_device_stopping_voltage(const struct device *d, const float *q, const float *dq, const float *ddq, float *u)

@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from manip.model import kinematics
 from manip.model.world import BOX, CAPSULE, CYLINDER, PLANE, SPHERE
 
 RRR_ARM, SINGLE_LINK = 0, 1
@@ -199,6 +200,9 @@ def _place(R, o, k, c1, s1, c, s):
     R[k, 2, 0], R[k, 2, 1], R[k, 2, 2] = s, 0.0, c
 
 
+_arm_points = njit(cache=True, nogil=True)(kinematics.arm_points)
+
+
 @njit(cache=True, nogil=True)
 def _segments(kind, geom, q, body_link, start, end, A, B, R, o):
     """The bodies' segment ends A, B (nb, 3) [m] in world coordinates at pose q [rad]
@@ -212,13 +216,12 @@ def _segments(kind, geom, q, body_link, start, end, A, B, R, o):
         _place(R, o, 1, c1, s1, math.cos(q[1]), math.sin(q[1]))
         _place(R, o, 2, c1, s1, math.cos(q[1] + q[2]), math.sin(q[1] + q[2]))
         _place(R, o, 3, c1, s1, math.cos(q[1] + q[2]), math.sin(q[1] + q[2]))
+        # the column at the base, the upper arm at the shoulder, the forearm at the elbow, the tool at its point
+        o[3, 0], o[3, 1], o[3, 2], o[2, 0], o[2, 1], o[2, 2] = _arm_points(geom[0], geom[1], geom[2], q[0], q[1], q[2])
         for d in range(3):
             o[0, d] = 0.0
             o[1, d] = 0.0
         o[1, 2] = geom[0]
-        for d in range(3):
-            o[2, d] = o[1, d] - geom[1] * R[1, d, 2]
-            o[3, d] = o[2, d] - geom[2] * R[2, d, 2]
     else:
         _place(R, o, 0, 1.0, 0.0, math.cos(q[0]), math.sin(q[0]))
         _place(R, o, 1, 1.0, 0.0, math.cos(q[0]), math.sin(q[0]))

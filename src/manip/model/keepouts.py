@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manip.model import kinematics
 from manip.model.params import ArmGeometry, RobotParams
 from manip.model.world import BOX, CYLINDER, PLANE, SHAPES, SPHERE, World, WorldObject, load_world
 
@@ -84,13 +85,9 @@ def keep_outs(params: RobotParams, world: World | None = None) -> tuple[KeepOut,
 
 
 def arm_points(geometry: ArmGeometry, q) -> np.ndarray:
-    """The tool point and the elbow (2, 3) [m] at pose q (3,) (parameters.md §3)."""
-    c1, s1 = math.cos(q[0]), math.sin(q[0])
-    upper = geometry.L2 * math.sin(q[1])
-    reach = upper + geometry.L3 * math.sin(q[1] + q[2])
-    z_elbow = geometry.L1 - geometry.L2 * math.cos(q[1])
-    z_tool = z_elbow - geometry.L3 * math.cos(q[1] + q[2])
-    return np.array([[reach * c1, reach * s1, z_tool], [upper * c1, upper * s1, z_elbow]])
+    """The tool point and the elbow (2, 3) [m] at pose q (3,) (:func:`manip.model.kinematics.arm_points`)."""
+    g = geometry
+    return np.array(kinematics.arm_points(g.L1, g.L2, g.L3, float(q[0]), float(q[1]), float(q[2]))).reshape(2, 3)
 
 
 def depth_inside(keep_out: KeepOut, p) -> float:

@@ -13,6 +13,7 @@ table height). q = 0 hangs the arm straight down:
 from __future__ import annotations
 
 import math
+import types
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,17 +34,44 @@ _LIMIT_TOL = 1e-12  # [rad] slack on the joint limits for round-off
 _ELBOW_CODE = {None: 0, "up": 1, "down": 2}  # ik_kernel.solve's elbow argument
 
 
-def tool_point(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
-    """Tool point [m], (3,) or (N, 3), of joint angles q [rad], (3,) or (N, 3).
+def arm_points(L1: float, L2: float, L3: float, q1: float, q2: float, q3: float) -> tuple[float, ...]:
+    """The tool point and the elbow [m] at pose (q1, q2, q3) [rad]: ``(x, y, z)`` of the tool
+    then of the elbow (parameters.md §3)::
 
-    p = L2 sin q2 + L3 sin(q2 + q3), z = L1 - L2 cos q2 - L3 cos(q2 + q3),
-    x = p cos q1, y = p sin q1  (parameters.md §3).
+        r_elbow = L2 sin q2,   z_elbow = L1 - L2 cos q2
+        r_tool = r_elbow + L3 sin(q2 + q3),   z_tool = z_elbow - L3 cos(q2 + q3)
+        (x, y) = r (cos q1, sin q1)
+
+    The arm's forward kinematics, written once: the analytic FK (:func:`tool_point`, one pose
+    or a batch), the keep-outs (:mod:`manip.model.keepouts`) and the clearance kernel (this
+    function compiled) all call it; the firmware's ``arm_points`` is its C twin, held to it
+    by ``tests/firmware/test_firmware.py``.
+
+    >>> [round(v, 6) for v in arm_points(0.485, 0.18, 0.18, 0.0, math.pi / 2, 0.0)]
+    [0.36, 0.0, 0.485, 0.18, 0.0, 0.485]
     """
+    c1, s1 = math.cos(q1), math.sin(q1)
+    r_elbow = L2 * math.sin(q2)
+    r_tool = r_elbow + L3 * math.sin(q2 + q3)
+    z_elbow = L1 - L2 * math.cos(q2)
+    z_tool = z_elbow - L3 * math.cos(q2 + q3)
+    return r_tool * c1, r_tool * s1, z_tool, r_elbow * c1, r_elbow * s1, z_elbow
+
+
+#: :func:`arm_points` on arrays of poses: the same code, its ``math`` numpy's ufuncs
+_arm_points_of_arrays = types.FunctionType(
+    arm_points.__code__, arm_points.__globals__ | {"math": types.SimpleNamespace(cos=np.cos, sin=np.sin)}
+)
+
+
+def tool_point(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:
+    """Tool point [m], (3,) or (N, 3), of joint angles q [rad], (3,) or (N, 3)
+    (:func:`arm_points`)."""
     q = np.asarray(q, dtype=float)
-    q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2]
-    p = L2 * np.sin(q2) + L3 * np.sin(q2 + q3)
-    z = L1 - L2 * np.cos(q2) - L3 * np.cos(q2 + q3)
-    return np.stack([p * np.cos(q1), p * np.sin(q1), z], axis=-1)
+    if q.ndim == 1:
+        return np.array(arm_points(L1, L2, L3, float(q[0]), float(q[1]), float(q[2]))[:3])
+    x, y, z, *_ = _arm_points_of_arrays(L1, L2, L3, q[..., 0], q[..., 1], q[..., 2])
+    return np.stack([x, y, z], axis=-1)
 
 
 def tool_jacobian(L1: float, L2: float, L3: float, q: FloatVector) -> np.ndarray:

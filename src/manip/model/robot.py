@@ -121,8 +121,6 @@ class Robot:
         q = as_joint_array(q, self.nq)
         if method == "analytic" and isinstance(self.params.geometry, ArmGeometry):
             g = self.params.geometry
-            if q.ndim == 1:
-                return _tool_point_scalar(g.L1, g.L2, g.L3, q)
             return kin.tool_point(g.L1, g.L2, g.L3, q)
         if method in ("analytic", "pinocchio"):
             if q.ndim == 1:
@@ -398,12 +396,6 @@ def _nonfinite_message(**arrays: np.ndarray) -> str:
             where = np.argwhere(bad)[0].tolist()
             return f"{name} holds a non-finite value ({float(arr[tuple(where)])!r}) at index {where}"
     return "the dynamics produced a non-finite torque from finite input"
-
-
-def _tool_point_scalar(L1: float, L2: float, L3: float, q: np.ndarray) -> np.ndarray:
-    q1, q2, q3 = q.tolist()
-    p = L2 * math.sin(q2) + L3 * math.sin(q2 + q3)
-    return np.array([p * math.cos(q1), p * math.sin(q1), L1 - L2 * math.cos(q2) - L3 * math.cos(q2 + q3)])
 
 
 @functools.lru_cache(maxsize=16)
