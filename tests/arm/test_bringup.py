@@ -100,7 +100,8 @@ def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nomin
     assert cli.main(["play", "demo_square", "--fast", "--profile", "none"]) == 0
     nominal = _rms(capsys.readouterr().out)
 
-    assert cli.main(["bringup", "--fast", "--yes", "--excitation", "10", *MISMATCH]) == 0  # 20 s: 79 s beside busy loops
+    # a 10 s excitation: the default 20 s took 79 s beside busy loops
+    assert cli.main(["bringup", "--fast", "--yes", "--excitation", "10", *MISMATCH]) == 0
     out = capsys.readouterr().out
     assert "bring-up done" in out
     found = json.loads((config / "profiles" / "manip3.bringup.json").read_text())
