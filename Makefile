@@ -61,7 +61,7 @@ bench: $(BENCH_STAMP)
 # every benchmark at a size that takes seconds, in the test environment (no peers' installs:
 # a benchmark whose peer is missing says so and measures the rest), so that none rots
 bench-smoke: install firmware
-	$(BIN)/python bench/run_all.py --smoke
+	$(BIN)/python bench/run_all.py --smoke --jobs 2
 
 urdf: install
 	$(BIN)/manip urdf

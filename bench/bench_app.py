@@ -18,6 +18,8 @@ import sys
 import tempfile
 import time
 
+from _util import size
+
 FIRST_SCREEN = """
 import asyncio, sys, time
 from manip_apps.tui.app import build
@@ -35,7 +37,7 @@ asyncio.run(main())
 """
 
 
-def first_screen(library: str, repeat: int = 5) -> tuple[list[float], list[float]]:
+def first_screen(library: str, repeat: int = size(5, 1)) -> tuple[list[float], list[float]]:
     """Seconds from launching a fresh process to the first screen, and to the arm being ready."""
     screens, readies = [], []
     for _ in range(repeat):
