@@ -50,6 +50,33 @@ def test_a_miswired_joint_is_refused_before_any_loop_closes_on_it(robot, config,
     assert "== gravity" not in out  # nothing more ran
 
 
+@pytest.mark.parametrize(
+    "fault, refused, says",
+    [
+        (["--friction", "3"], ("column", "shoulder", "elbow"), "less and stopped sooner than its model"),
+        (["--mass", "2", "--inertia", "2"], ("elbow",), "less and stopped sooner than its model"),
+        (["--encoder-scale", "shoulder=0.25"], ("shoulder",), "its encoder does not count 63488 per revolution"),
+        (["--encoder-scale", "elbow=0.125"], ("elbow",), "its encoder does not count 63488 per revolution"),
+    ],
+)
+def test_a_joint_that_moves_too_little_is_told_an_encoders_scale_from_a_heavier_stickier_arm(
+    robot, config, capsys, fault, refused, says
+):
+    """Issue 40, 4: an arm with 3x its file's friction, or twice its masses, was refused at
+    wiring with "correct encoder_resolution", the wrong fix. A wrong scale shrinks the reading
+    and keeps the motion's timing; more friction or mass changes the timing (a pulse reaches 90 %
+    of its travel in 0.48-0.78x the model's time, against 0.91-1.00 for a wrong scale)."""
+    assert cli.main(["bringup", "--fast", "--yes", *fault]) == 1
+    out = capsys.readouterr().out
+    assert "REFUSED at wiring" in out and "drives off" in out
+    for joint in refused:
+        line = next(line for line in out.splitlines() if line.strip().startswith(f"{joint}:"))
+        assert says in line, line
+        scale = "encoder does not count" in says
+        assert ("correct encoder_resolution" in line) == scale, line  # the fix named only for a scale
+        assert ("before encoder_resolution" in line) != scale, line  # else named last, to check after
+
+
 @pytest.mark.parametrize("joint, refused_at", [("shoulder", "gravity"), ("elbow", "gravity"), ("column", "identify")])
 def test_an_encoder_counting_twice_is_refused_and_named(robot, config, capsys, joint, refused_at):
     """Issue 24 §1.2: a x2 encoder moves a pulse 1.6-2.0x the model's, inside what the wiring

@@ -40,6 +40,11 @@ PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
 #: its masses and inertias read 0.38-0.45 at the shoulder and elbow, correctly wired. Outside
 #: it: an encoder decoded x1 instead of x4 (0.25, 4), or a gear forgotten
 SCALE_WINDOW = (0.3, 2.5)
+#: the time a pulse takes to its 90 % of the joint's travel, over the model's: inside this, a
+#: joint that moved too little moved as the model does, only seen smaller (an encoder counting
+#: x0.125-x0.5 of the file's reads 0.91-1.00: a scale keeps the timing); outside it the arm moved
+#: otherwise (friction x2-x5 reads 0.48-0.78, mass and inertia x2-x3 on the elbow 0.68 or worse)
+TIMING_WINDOW = (0.88, 1.12)
 #: a measured/model pulse ratio above this is more motion than a lighter or freer arm gives
 #: (friction only takes motion away; mass x0.85 and friction x0.7 read 1.1-1.3): a joint whose
 #: encoder counts twice what the file says reads 1.6-2.0. The gravity and identify steps

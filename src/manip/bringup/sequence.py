@@ -33,6 +33,7 @@ from manip.bringup import (
     STEP_MOVES,
     STEP_TEXT,
     STEPS,
+    TIMING_WINDOW,
     TUNE_ITERATIONS,
     VALIDATION_LIFT,
     VALIDATION_MOVEMENT,
@@ -174,17 +175,29 @@ class Bringup:
         # every pulse is planned before the first: between pulses the arm is in direct mode,
         # where the host must send voltages every few ms (the watchdog cuts the drives at 100 ms)
         pulses = [_calibrated_pulse(robot.params, state.q, j) for j in range(robot.nq)]
+        timings: list[float] = []
         for j, name in enumerate(robot.joint_names):
-            volts, predicted = pulses[j]
-            measured = _pulse(arm, j, volts)
+            volts, predicted, predicted_t90 = pulses[j]
+            measured, t90 = _pulse(arm, j, volts)
             ratio = measured[j] / predicted[j]
+            timing = t90 / predicted_t90
             ratios.append(float(ratio))
+            timings.append(float(timing))
             words = f"{name}: {volts:+.2f} V for {PULSE_S:g} s moved it {measured[j] * 1e3:+.1f} mrad; the model says {predicted[j] * 1e3:+.1f} mrad"
             if ratio < 0:
                 ok = False
                 lines.append(
                     f"{words}: it moved the WRONG WAY: its motor or its encoder is reversed. Swap the motor's two "
                     "leads (or the encoder's A and B channels) and run this step again"
+                )
+            elif ratio < SCALE_WINDOW[0] and not TIMING_WINDOW[0] <= timing <= TIMING_WINDOW[1]:
+                ok = False
+                lines.append(
+                    f"{words}: {ratio:.2f}x, reaching 90 % of it in {timing:.2f}x the model's time: the joint moved "
+                    f"{'less and stopped sooner' if timing < 1 else 'less and later'} than its model, as an arm with much "
+                    "more friction or mass than its file moves (or one that something holds); an encoder counting "
+                    "differently keeps the model's timing. Check that the joint turns freely, and the file's friction "
+                    "and masses, before encoder_resolution"
                 )
             elif not SCALE_WINDOW[0] <= ratio <= SCALE_WINDOW[1]:
                 ok = False
@@ -209,7 +222,7 @@ class Bringup:
             lines.append(
                 "drives off: the device's hold closes its loops on these encoders, and on a reversed one it runs away"
             )
-        return Outcome("wiring", ok, lines, {"ratios": ratios})
+        return Outcome("wiring", ok, lines, {"ratios": ratios, "timings": timings})
 
     def _suspect_encoders(self) -> list[str]:
         """What the wiring step's pulses say of a refusal that follows: each joint that moved
@@ -543,12 +556,13 @@ def _move_duration(robot: Robot, start: np.ndarray, goal: np.ndarray) -> float:
     return max(1.0, 1.875 * float(np.abs(goal - start).max()) / (0.25 * robot.params.velocity_limits.min()))
 
 
-def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndarray:
+def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> tuple[np.ndarray, float]:
     """Open loop from where the arm is: the voltage that holds it there (the device's, when
     it holds the arm; else the model's gravity voltage), following the model's gravity as
     it moves, plus ``volts`` on ``joint`` for PULSE_S, then COAST_S more; once the joint is
     PULSE_WINDOW away, no voltage on it at all (its back-EMF and friction brake it).
-    The displacement (n,) [rad] it made."""
+    The displacement (n,) [rad] it made, and the time [s] from the pulse's start to 90 % of
+    the joint's displacement (its encoder's scale does not change it)."""
 
     model_gravity = HoldingVoltage(arm.params)
     offset = _holding_offset(arm, model_gravity)
@@ -559,6 +573,7 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndar
     state = arm.enable(Mode.DIRECT)
     q0, t0 = state.q.copy(), state.time
     pulsing, released = True, False
+    times, travel = [], []
     while state.time - t0 < PULSE_S + COAST_S:
         if state.time - t0 >= PULSE_S:
             pulsing = False
@@ -571,7 +586,11 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> np.ndar
             u[joint] = 0.0
         _, state = arm.drive(u)
         arm.clock.sleep_until(arm.clock.now() + period)
-    return state.q - q0
+        times.append(state.time - t0)
+        travel.append(abs(state.q[joint] - q0[joint]))
+    moved = state.q - q0
+    t90 = times[int(np.argmax(np.array(travel) >= 0.9 * abs(moved[joint])))]
+    return moved, float(t90)
 
 
 def _holding_offset(arm: Arm, model_gravity, samples: int = 20) -> np.ndarray:
@@ -590,16 +609,16 @@ def _holding_offset(arm: Arm, model_gravity, samples: int = 20) -> np.ndarray:
     return np.mean(readings, axis=0)
 
 
-def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.ndarray]:
+def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.ndarray, float]:
     """The smallest pulse voltage [V] the model (the nominal simulated arm, at rest at ``q0``)
     says moves ``joint`` PULSE_TARGET (from 0.5 V up, x1.4 a step, a third of the supply at
-    most), and the displacement (n,) [rad] it makes."""
+    most), the displacement (n,) [rad] it makes and its time to 90 % of it [s]."""
 
     supply = params.control.supply_voltage
     volts = 0.5
     while True:
         with SimArm(params, q0=q0, held=False) as trial:
-            moved = _pulse(trial, joint, volts)
+            moved, t90 = _pulse(trial, joint, volts)
         if abs(moved[joint]) >= PULSE_TARGET or volts * 1.4 > supply / 3:
-            return volts, moved
+            return volts, moved, t90
         volts *= 1.4
