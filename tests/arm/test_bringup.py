@@ -233,13 +233,34 @@ def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tab
     assert "stopped" not in text and "no clear way" not in text and text.count("held at") == 3
 
 
-def test_an_encoder_counting_half_is_named_in_the_refusal(robot, config, capsys):
+def test_an_encoder_counting_half_is_named_and_its_joint_kept_within_its_limits(robot, tmp_path):
     """Issue 40, 4: an elbow encoder reading x0.5 passes wiring (0.47x, as an arm with 1.3x
-    the friction reads 0.38-0.45) and gravity; the fit is refused, and the refusal blamed
-    "--spring shoulder" alone. It now names the encoder the wiring step read as moving too
-    little. (What is left: telling the two apart before the excitation, which moves the
-    elbow twice as far as it reads.)"""
-    assert cli.main(["bringup", "--fast", "--yes", "--encoder-scale", "elbow=0.5"]) == 1
-    out = capsys.readouterr().out
-    assert "REFUSED at identify" in out and not default_path("manip3").exists()
-    assert "elbow moved 0.47x the model's in the wiring step: its encoder may count half" in out, out
+    the friction reads 0.38-0.45) and gravity; the excitation then drove the real elbow to
+    -2.578 rad against its -2.6 rad limit, and the refusal blamed "--spring shoulder" alone.
+    The pulse's timing tells the two apart (the x0.5 elbow moves in 0.96x the model's time, the
+    heavier arm's in 0.85x): a joint read so is excited only within half its limits, where a
+    half-counting encoder keeps the joint itself inside them; the refusal names the encoder."""
+    from manip.arm.simulated import SimArm
+    from manip.bringup.sequence import Bringup
+    from manip.sim import Mismatch
+
+    said: list[str] = []
+    lowest = [0.0]
+    mismatch = Mismatch(encoder_scale=(1.0, 1.0, 0.5))
+    with SimArm(robot.params, mismatch=mismatch, realtime=False, held=False, hold_model=None, gains=None) as arm:
+        drive = arm.drive
+
+        def watched(u):  # the elbow itself, at every cycle the host drives
+            lowest[0] = min(lowest[0], float(arm.true_q[2]))
+            return drive(u)
+
+        arm.drive = watched  # type: ignore[method-assign]
+        bringup = Bringup(arm, robot, lambda question: True, said.append, tmp_path / "found.json", excitation_s=10.0)
+        assert not bringup.run(("link", "wiring", "gravity", "identify")), "\n".join(said)
+    text = "\n".join(said)
+    assert "REFUSED at" in text
+    assert "elbow moved 0.47x the model's in 0.96x its time in the wiring step" in text, text
+    assert "its excitation is kept within half its limits" in text
+    assert "elbow moved 0.47x the model's in the wiring step: its encoder may count half" in text, text
+    lower = robot.params.lower_limits[2]
+    assert lowest[0] > lower + 0.25, (lowest[0], lower)  # -2.25 rad; it was -2.578 against -2.6

@@ -399,6 +399,7 @@ def excitation(
     base_frequency: float = 0.1,
     seed: int = 0,
     tries: int = 40,
+    reach=None,
 ):
     """A finite-Fourier-series excitation within the joint limits and clear of the arm's body
     and world, chosen for a well-conditioned regressor.
@@ -408,6 +409,11 @@ def excitation(
     further down (by up to half, in steps of 0.9) until the collision model
     (:mod:`manip.model.collision`) finds the whole run clear; the clear candidate with the
     best-conditioned regressor wins.
+
+    ``reach`` (n,) or None: per joint, the share (<= 1) of its limits the excitation may use as
+    its encoder reads it, about the reading's zero: an encoder that may count half what the
+    file says (0.5) puts the joint at twice what it reads, so that joint's motion is kept
+    within half its limits (the others' as without it).
     """
 
     p = robot.params
@@ -430,7 +436,12 @@ def excitation(
             float((0.8 * p.velocity_limits / np.abs(dq).max(axis=0)).min()),
             float((0.8 * p.acceleration_limits / np.abs(ddq).max(axis=0)).min()),
         )
-        series = _clear_series(collisions, centre, a * k, b * k, w, duration, p)
+        k_joint = np.full(p.n_joints, k)
+        if reach is not None:  # a joint whose scale is in doubt: within its share of the limits
+            share = np.asarray(reach, dtype=float)
+            doubtful = np.minimum(p.upper_limits * share - centre, centre - p.lower_limits * share) * 0.85
+            k_joint = np.minimum(k_joint, np.maximum(doubtful, 0.0) / np.abs(q - centre).max(axis=0))
+        series = _clear_series(collisions, centre, a * k_joint[:, None], b * k_joint[:, None], w, duration, p)
         if series is None:
             continue
         q, dq, ddq = series(t[::4])

@@ -224,6 +224,26 @@ class Bringup:
             )
         return Outcome("wiring", ok, lines, {"ratios": ratios, "timings": timings})
 
+    def _excitation_reach(self) -> tuple[np.ndarray | None, list[str]]:
+        """The share of each joint's limits the excitation may use, and why: a joint the wiring
+        step read as moving less than ENCODER_UNDER x the model's, in the model's time (as a
+        half-counting encoder reads it; a heavier arm moves otherwise), is kept within half
+        its limits as it reads them: the joint itself may be at twice that."""
+        wiring = self.found.get("wiring", {})
+        ratios, timings = wiring.get("ratios", []), wiring.get("timings", [])
+        if not timings:
+            return None, []
+        reach = np.ones(self.robot.nq)
+        lines = []
+        for j, (r, t) in enumerate(zip(ratios, timings)):
+            if 0 < r < ENCODER_UNDER and TIMING_WINDOW[0] <= t <= TIMING_WINDOW[1]:
+                reach[j] = 0.5
+                lines.append(
+                    f"{self.robot.joint_names[j]} moved {r:.2f}x the model's in {t:.2f}x its time in the wiring step, "
+                    "as an encoder counting half reads it: its excitation is kept within half its limits"
+                )
+        return (reach if lines else None), lines
+
     def _suspect_encoders(self) -> list[str]:
         """What the wiring step's pulses say of a refusal that follows: each joint that moved
         more than ENCODER_SUSPECT x the model's."""
@@ -335,13 +355,17 @@ class Bringup:
         if refused:
             return refused
         robot = self.robot
-        traj, condition = ident.excitation(robot, self.excitation_s)
+        reach, lines = self._excitation_reach()
+        try:
+            traj, condition = ident.excitation(robot, self.excitation_s, reach=reach)
+        except InputError as exc:
+            return Outcome("identify", False, [*lines, f"no excitation: {exc}", *self._suspect_encoders()])
         log = self.state_path.with_name(f"{robot.name}.excitation.csv")
         options = RunOptions(mode=Mode.DIRECT, log_path=log, tracking_tolerance=0.5)
         result = Runner(self.arm, robot, options).run(traj)
-        lines = [
+        lines.append(
             f"excitation: {traj.duration:g} s, regressor condition {condition:.1f}: {'completed' if result.completed else result.cause}"
-        ]
+        )
         if not result.completed:
             return Outcome("identify", False, lines)
         springs: tuple[str, ...] = ()
