@@ -39,10 +39,10 @@ def test_every_shipped_file_is_of_a_registered_kind_and_its_family_reads_it():
         kind = kind_of(name)
         params = load_params(name) if isinstance(kind, ArmKind) else load_plant(name)
         assert params.kind == kind.name, name
-        assert kind.experiments, f"{kind.name} offers no experiment"
+        assert set(kind.experiments) <= {"arm", "rig", "calibrate", "swingup", "balance"}, kind
     assert kind_of("two_wheeled_cartpole").name == "two_wheeled"  # a file's name is not its kind
     assert kind_names("arm") == ("rrr_arm", "single_link")
-    assert kind_names("plant") == ("cart_pendulum", "rotary_pendulum", "two_wheeled")
+    assert kind_names("plant") == ("cart_pendulum", "ecp_505", "rotary_pendulum", "two_wheeled")
 
 
 def test_a_kind_is_registered_once_and_an_unknown_one_is_named():
@@ -109,4 +109,4 @@ def test_an_experiment_refuses_a_robot_whose_kind_does_not_offer_it():
     out = manip("experiment", "swingup", "--robot", "two_wheeled", "--runs", "1")
     assert out.returncode != 0
     assert "swingup runs on cart_pendulum, cart_pendulum_vendor, rotary_pendulum" in out.stderr, out.stderr
-    assert "a two_wheeled offers balance" in out.stderr
+    assert "its kind, two_wheeled, offers balance" in out.stderr

@@ -22,7 +22,15 @@ from manip.model.plant_urdf import plant_urdf_in_sync
 from manip.robots import kind_named
 from manip.sim.sampled_plant import Sensor, simulate_plant
 
-PLANTS = ("rotary_pendulum", "cart_pendulum", "cart_pendulum_vendor", "two_wheeled_cartpole", "two_wheeled")
+PLANTS = (
+    "rotary_pendulum",
+    "cart_pendulum",
+    "cart_pendulum_vendor",
+    "two_wheeled_cartpole",
+    "two_wheeled",
+    "ecp_505",
+    "ecp_505_plant2",
+)
 
 
 def manip(*args: str) -> subprocess.CompletedProcess:
@@ -73,6 +81,7 @@ def test_the_consistent_cart_set_follows_from_the_manual_geometry():
         (("axis: [1.0, 0.0, 0.0]", "axis: [1.0, 1.0, 0.0]"), "unit vector"),
         (("joint: arm", "joint: pendulum"), "the one actuated joint"),
         (("parent: arm", "parent: rod"), "not an earlier link"),
+        (("rate: {value: 100.0", "rate: {value: 226.2443439"), "ticks in whole microseconds"),
     ],
 )
 def test_a_malformed_plant_file_says_what_and_where(tmp_path, edit, message):

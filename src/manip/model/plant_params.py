@@ -356,6 +356,8 @@ def load_plant(name_or_path: str | Path) -> PlantParams:
     document = top.string("document")
     gravity = top.quantity("gravity", "m/s^2", positive=True)
     rate = top.quantity("rate", "Hz", positive=True)
+    if 1e6 / rate != int(1e6 / rate):
+        raise top.error("rate", f"the device ticks in whole microseconds: {rate!r} Hz is a period of {1e6 / rate!r} us")
 
     links_raw = top.list("links")
     links = tuple(_read_link(top.item("links", i, d)) for i, d in enumerate(links_raw))

@@ -26,7 +26,7 @@ def offered(which: str, robot: str | None) -> str:
     if which not in kind.experiments:
         raise InputError(
             f"{which} runs on {', '.join(robots_offering(which))} (a kind that offers it), "
-            f"not {name!r}: a {kind.name} offers {', '.join(kind.experiments) or 'no experiment'}"
+            f"not {name!r}: its kind, {kind.name}, offers {', '.join(kind.experiments) or 'no experiment yet'}"
         )
     return name
 

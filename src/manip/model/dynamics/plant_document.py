@@ -6,6 +6,8 @@ its own symbols, to hold Pinocchio's model against.
 - the cart pendulum's state equations 3.1 (Feedback manual), with ``J`` about the whole
   system's centre of mass, ``l``, ``mu`` and ``a`` of eq. 3.2, in the manual's angle ``x2``
   (counter-clockwise from upright: ``x2 = theta - pi``);
+- the ECP Model 505's eqs. 7.1-9/10 (the EE 468 handout, seed 002): the sliding rod's ``x``
+  and the pendulum's ``theta`` (0 upright), ``J_o(x)`` of eq. 7.1-6;
 - the two-wheeled robot's eqs. 2.1-2.2 (= A.5-A.6, Hellman & Sunnerman) and its numeric
   linearisation eq. 4.1, state ``(x, x', psi, psi')`` with ``psi = theta - pi``.
 
@@ -207,3 +209,52 @@ def to_thesis_order(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """manip's state ``(x, theta, x', theta')`` reordered to the thesis's ``(x, x', psi, psi')``."""
     order = [0, 2, 1, 3]
     return A[np.ix_(order, order)], B[order]
+
+
+# --------------------------------------------------------------------------- ECP 505, eqs. 7.1-9/10
+
+
+@dataclasses.dataclass(frozen=True)
+class ECP505Constants:
+    """The handout's symbols (Table 7.1-1, eqs. 7.1-1 to 7.1-4, 7.2-13) from a plant file's
+    ``document_model``: ``m1``, ``m2`` [kg], ``l_o``, ``l_c``, ``l_w2`` [m] (``l_c`` and
+    ``l_w2`` signed, positive towards the sliding rod), ``J_star`` = J* [kg m^2] (eq. 7.1-17)."""
+
+    m1: float
+    m2: float
+    l_o: float
+    l_c: float
+    l_w2: float
+    J_star: float
+
+    @classmethod
+    def of(cls, p: PlantParams, balance_weights: bool = True) -> ECP505Constants:
+        """``balance_weights=False``: with m_w2 removed (§7.3.2's hanging test)."""
+        k = p.constant
+        m_w2 = k("m_w2") if balance_weights else 0.0
+        m1, m2 = k("m_1o") + k("m_w1"), k("m_2o") + m_w2  # eqs. 7.1-1, 7.1-2
+        l_w2 = -(k("t_plus_half_l_b") + k("l_t"))  # eq. 7.1-3
+        l_c = (m_w2 * l_w2 + k("m_2o") * k("l_co")) / m2  # eq. 7.2-13
+        J_star = k("J_o_star") + m_w2 * l_w2**2  # eqs. 7.1-4, 7.1-17: J_oe - m1 l_o^2
+        return cls(m1, m2, k("l_o"), l_c, l_w2, J_star)
+
+    @property
+    def J_oe(self) -> float:
+        """The moment of inertia about the pivot at x = 0 (eq. 7.1-4)."""
+        return self.J_star + self.m1 * self.l_o**2
+
+
+def ecp505_eqs_7_1_9_10(c: ECP505Constants, g: float, x, theta, xd, thetad, xdd, thetadd) -> tuple[float, float]:
+    """The force F on the sliding rod (eq. 7.1-9) and the torque about the pivot (eq. 7.1-10,
+    zero in the handout: nothing drives the pendulum) that the motion takes [N, N m]."""
+    J_o = c.J_star + c.m1 * x**2 + c.m1 * c.l_o**2  # eq. 7.1-6, with J_1 + J_2 + m_2 l_c^2 = J* (eq. 7.2-5)
+    m1, l_o = c.m1, c.l_o
+    force = m1 * xdd + m1 * l_o * thetadd - m1 * x * thetad**2 - m1 * g * math.sin(theta)
+    torque = (
+        m1 * l_o * xdd
+        + J_o * thetadd
+        + 2 * m1 * x * xd * thetad
+        - (m1 * l_o + c.m2 * c.l_c) * g * math.sin(theta)
+        - m1 * g * x * math.cos(theta)
+    )
+    return float(force), float(torque)
