@@ -31,13 +31,13 @@ def run_emulator(args) -> int:
     from manip.robots import kind_of
 
     if args.robot and kind_of(args.robot).family == "plant":
-        from manip.arm import simulated_plant as simulated
+        from manip.arm import simulated_plant
 
         if args.firmware is not None or args.console or args.icount is not None:
             raise InputError(
                 "a plant's emulator runs the firmware's core in-process: --firmware, --console and --icount are the arm's"
             )
-        code = simulated.serve(
+        code = simulated_plant.serve(
             args.robot,
             port=args.port,
             baudrate=args.baudrate,
