@@ -44,17 +44,16 @@ def test_a_script_reads_movement_files_from_its_own_folder(tmp_path, robot, monk
     assert library.load("nod").waypoints == movement.waypoints
 
 
+def _run_example(name: str, **folders) -> str:
+    """What ``examples/<name>`` prints, run as a user runs it, with manip's ``folders`` set."""
+    env = os.environ | {key: str(value) for key, value in folders.items()}
+    command = [sys.executable, str(EXAMPLES / name)]
+    return subprocess.run(command, capture_output=True, text=True, timeout=300, env=env, check=True).stdout
+
+
 @pytest.mark.slow
 def test_the_python_example_runs(tmp_path):
-    env = os.environ | {"MANIP_LOGS": str(tmp_path / "logs"), "MANIP_LIBRARY": str(tmp_path / "lib")}
-    out = subprocess.run(
-        [sys.executable, str(EXAMPLES / "play_from_python.py")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-        check=True,
-    ).stdout
+    out = _run_example("play_from_python.py", MANIP_LOGS=tmp_path / "logs", MANIP_LIBRARY=tmp_path / "lib")
     assert out.count("completed") == 4, out  # square, wave twice, pick and place
 
 
@@ -64,14 +63,6 @@ def test_the_circle_example_draws_a_circle(tmp_path):
     manip.open_arm and the runner; the drawn radius within 1 mm of 30 mm, on its plane."""
     import re
 
-    env = os.environ | {"MANIP_LOGS": str(tmp_path / "logs")}
-    out = subprocess.run(
-        [sys.executable, str(EXAMPLES / "draw_a_circle.py")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-        check=True,
-    ).stdout
+    out = _run_example("draw_a_circle.py", MANIP_LOGS=tmp_path / "logs")
     radius, plane = (float(v) for v in re.findall(r"within (\d+\.\d+) mm", out))
     assert radius < 1.0 and plane < 1.0, out
