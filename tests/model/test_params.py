@@ -91,33 +91,29 @@ def test_bad_input_is_refused_with_file_key_and_reason(edited_params, old, new, 
     assert err.line is not None and err.line > 0
 
 
-def test_table17_negative_moment_is_refused(edited_params):
-    # Table 17 prints Ixx = -0.00001 for arms 2 and 3: a negative principal moment.
-    path = edited_params("[0.0021, 0.0021, 0.00001,", "[-0.00001, 0.0021, 0.00001,")
-    with pytest.raises(ParameterError, match="positive definite.*Table 17") as info:
-        load_params(path)
-    assert info.value.key == "links[2].inertia"
-
-
-def test_not_positive_definite_products_refused(edited_params):
-    path = edited_params("[0.0021, 0.0021, 0.00001, 0.0, 0.0, 0.0]", "[0.0021, 0.0021, 0.00001, 0.003, 0.0, 0.0]")
-    with pytest.raises(ParameterError, match="positive definite"):
-        load_params(path)
-
-
-def test_triangle_inequality_is_strict_without_declared_precision(edited_params):
-    # Table 13's upper arm as published: 0.0024 + 0.00001 < 0.0025 ...
-    path = edited_params(", printed_precision: 5.0e-5", "")
-    with pytest.raises(ParameterError, match="triangle inequality") as info:
-        load_params(path)
-    assert info.value.key == "links[1].inertia"
-
-
-def test_triangle_inequality_beyond_declared_precision_refused(edited_params):
-    # ... is accepted only within its printed precision, never beyond.
-    path = edited_params("[0.0025, 0.0024, 0.00001,", "[0.0035, 0.0024, 0.00001,")
-    with pytest.raises(ParameterError, match="even within the declared printed_precision"):
-        load_params(path)
+@pytest.mark.parametrize(
+    "old, new, says, key",
+    [
+        # Table 17 prints Ixx = -0.00001 for arms 2 and 3: a negative principal moment
+        ("[0.0021, 0.0021, 0.00001,", "[-0.00001, 0.0021, 0.00001,", "positive definite.*Table 17", "links[2].inertia"),
+        (
+            "[0.0021, 0.0021, 0.00001, 0.0, 0.0, 0.0]",
+            "[0.0021, 0.0021, 0.00001, 0.003, 0.0, 0.0]",
+            "positive definite",
+            None,
+        ),
+        # Table 13's upper arm as published: 0.0024 + 0.00001 < 0.0025 ...
+        (", printed_precision: 5.0e-5", "", "triangle inequality", "links[1].inertia"),
+        # ... is accepted only within its printed precision, never beyond
+        ("[0.0025, 0.0024, 0.00001,", "[0.0035, 0.0024, 0.00001,", "even within the declared printed_precision", None),
+    ],
+    ids=["table17-negative-moment", "products-not-positive-definite", "triangle-strict", "triangle-beyond-precision"],
+)
+def test_an_inertia_no_body_can_have_is_refused(edited_params, old, new, says, key):
+    with pytest.raises(ParameterError, match=says) as info:
+        load_params(edited_params(old, new))
+    if key is not None:
+        assert info.value.key == key
 
 
 def test_duplicate_key_error_says_where_the_first_one_was(edited_params):
