@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import queue
+import statistics
 import threading
 import time
 from collections import deque
@@ -50,8 +51,8 @@ from .commands import (
 #: [Hz] the slowest host loop the app starts a motion on: beside heavy load it measured 3 Hz,
 #: and every jog and run then ended in an underrun stop before the arm moved
 MIN_HOST_LOOP_HZ = 10.0
-#: host cycles timed before a motion starts (read the arm, wait a host period): 50 ms
-HOST_PROBE_CYCLES = 5
+#: host cycles timed before a motion starts (read the arm, wait a host period): 90 ms
+HOST_PROBE_CYCLES = 9
 
 
 class LockedArm:
@@ -324,11 +325,15 @@ class ArmWorker(threading.Thread):
         if isinstance(arm.clock, SimulatedClock):
             return ""
         period = RunOptions.host_period
-        start = time.perf_counter()
-        for k in range(1, HOST_PROBE_CYCLES + 1):
+        cycles = []
+        for _ in range(HOST_PROBE_CYCLES):
+            start = time.perf_counter()
             arm.read_state()
-            time.sleep(max(0.0, start + k * period - time.perf_counter()))
-        hz = HOST_PROBE_CYCLES / (time.perf_counter() - start)
+            time.sleep(max(0.0, start + period - time.perf_counter()))
+            cycles.append(time.perf_counter() - start)
+        # the median cycle: one the scheduler or the collector held up is not the loop's pace
+        # (beside two busy loops the mean of five read 8 Hz once, of a loop that ran its runs)
+        hz = 1.0 / statistics.median(cycles)
         if hz >= MIN_HOST_LOOP_HZ:
             return ""
         return (
