@@ -56,7 +56,6 @@ def search(
 ) -> list[Reading]:
     """Every reading of the grid, best (smallest worst factor) first: 2 x scales x segments
     simulations (:func:`manip.analysis.sweep.run_tasks`), counted on the terminal with ``progress``."""
-
     arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
     grid = [(k, d) for k in gain_scales for d in segments]
     tasks = [(setup, k, d) for setup in (ARM, RIG) for k, d in grid]
@@ -94,7 +93,6 @@ class NamedReading:
 def named_readings(segments=SEGMENTS) -> list[NamedReading]:
     """The readings the docs discuss (fidelity.md): volts per rad (the parameter file's), a duty
     cycle of 24 V, the same with P1/P2 at 28 V, volts per degree."""
-
     arm_thesis, rig_thesis = np.array(ARM.thesis["pid"]), np.array(RIG.thesis["pid"])
     out = []
     for name, arm_scale, rig_scale in (

@@ -56,7 +56,6 @@ def compare(robot: Robot, rate: float = 100.0, reference: Path | None = None) ->
 
 def load_reference(path: Path) -> dict:
     """The outside reference CSV: t, q1..3, dq1..3, ddq1..3, tau1..3 (N m)."""
-
     try:
         data = np.loadtxt(io.StringIO(read_text(path, "reference torque file")), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
@@ -71,7 +70,6 @@ FLOOR = 1e-17  #: [N m] differences below this are drawn at it (log scale; 0 is 
 
 def plot(result: dict, path: Path, joint_names) -> Path:
     """:func:`figure` saved as a PNG at ``path``."""
-
     return save(figure(result, joint_names), path)
 
 
@@ -80,7 +78,6 @@ def figure(result: dict, joint_names):
     their differences on a log scale (right: each method against RNEA, and against the
     reference when there is one), so an agreement to 1e-12 N m is visible, not hidden
     under three identical curves."""
-
     plt = pyplot()
     n = len(joint_names)
     fig, axes = plt.subplots(n, 2, figsize=(12, 2.6 * n + 0.6), sharex=True, squeeze=False, layout="constrained")

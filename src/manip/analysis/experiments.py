@@ -98,7 +98,6 @@ class ExperimentSetup:
 
     def gains(self, robot: Robot) -> np.ndarray:
         """The PID gains (n, 3) the runs use: the file's times the gain scale."""
-
         return (
             gains_matrix(robot.params) * np.broadcast_to(np.asarray(self.gain_scale, dtype=float), (robot.nq,))[:, None]
         )
@@ -340,7 +339,6 @@ def run(
     ``workers``, ``engine``: the runs in parallel (:mod:`manip.analysis.sweep`); the
     numbers do not depend on them. ``progress``: a count on the terminal.
     """
-
     setup = setup if runs is None else dataclasses.replace(setup, runs=runs)
     if model_params is not None:
         robot = Robot.load(setup.robot)
@@ -364,7 +362,6 @@ def run(
 
 def _controller(robot: Robot, spec, ff_friction: str | None):
     """A feedforward mode, or the Feedforward a spec asks for (built where the run runs)."""
-
     if isinstance(spec, tuple) and spec[0] == "identified":
         return Feedforward(robot, "dynamic", identified=IdentifiedModel.load(robot, Path(spec[1])))
     if isinstance(spec, tuple) and spec[0] == "duty":
@@ -378,7 +375,6 @@ def _controller(robot: Robot, spec, ff_friction: str | None):
 
 def _one_run(setup: ExperimentSetup, name: str, k: int):
     """Run k of one controller: its MSE (n,), and the whole result for run 1 (the figures)."""
-
     robot = Robot.load(setup.robot)
     rate = robot.params.control.rate
     if setup.segment_duration is None:
@@ -448,14 +444,12 @@ def _wrap(text: str) -> list[str]:
 
 def figures(result: ExperimentResult, directory: Path) -> list[Path]:
     """The experiment's figure as ``experiment_<robot>.png`` in ``directory``."""
-
     return [save(figure(result), Path(directory) / f"experiment_{result.setup.robot}.png")]
 
 
 def figure(result: ExperimentResult):
     """Reference vs actual position, tracking error and action value per joint (thesis Fig.
     30-37, 12-14) of run 1 of each controller: a matplotlib Figure, laid out (constrained)."""
-
     plt = pyplot()
     setup = result.setup
     names = Robot.load(setup.robot).joint_names

@@ -415,7 +415,6 @@ def excitation(
     file says (0.5) puts the joint at twice what it reads, so that joint's motion is kept
     within half its limits (the others' as without it).
     """
-
     p = robot.params
     rng = np.random.default_rng(seed)
     w = 2 * np.pi * base_frequency
@@ -459,7 +458,6 @@ def excitation(
 def _clear_series(collisions, centre, a, b, w, duration: float, params):
     """The series, scaled down until its run (from its centre, sampled at the collision
     model's safe step) is clear of collisions; None when half its amplitude still is not."""
-
     rate = min(params.control.rate, 1.0 / collisions.step) if collisions.pairs else params.control.rate
     for scale in 0.9 ** np.arange(7):
         series = _FourierSeries(centre, a * scale, b * scale, w)

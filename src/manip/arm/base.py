@@ -29,7 +29,6 @@ def hold_model_fields(gravity) -> tuple[int, tuple[float, ...], tuple[float, ...
     """The id and the coefficients a HOLD_MODEL carries for ``gravity``: its own for a
     :class:`~manip.model.dynamics.gravity.GravityModel`, (0, (), ()) — the device's built-in
     model — for anything else (None)."""
-
     if not isinstance(gravity, GravityModel):
         return 0, (), ()
     return hold_model_id(gravity.sin, gravity.cos), gravity.sin, gravity.cos
@@ -42,7 +41,6 @@ KEEP_GAINS = "device"
 def gains_fields(gains) -> tuple[int, tuple[tuple[float, float, float], ...]]:
     """The id and the gains a GAINS message carries for ``gains`` (n, 3) [Kp, Ki, Kd], or
     (0, ()) — the device's built-in gains — for None."""
-
     if gains is None or isinstance(gains, str):
         return 0, ()
     rows = tuple(tuple(float(v) for v in row) for row in np.asarray(gains, dtype=float))

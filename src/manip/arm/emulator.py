@@ -193,7 +193,6 @@ class EmulatorOptions:
 def serve(options: EmulatorOptions) -> int:
     """Run the emulator in real time, its terminal's path the first line on stdout, until a
     signal (SIGTERM, SIGINT) or ``options.duration``; its counters on stderr at the end."""
-
     params = load_params(options.robot)
     if options.port:
         import serial

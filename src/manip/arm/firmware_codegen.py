@@ -113,7 +113,6 @@ def protocol_header() -> str:
 def _keep_out_lines(params: RobotParams, world=None) -> list[str]:
     """The keep-outs of the tool point and the elbow (manip.model.keepouts), from ``world``
     (default: the world shipped beside the parameter file)."""
-
     world = load_world(params, shipped=True) if world is None else world
     found = keep_outs(params, world)
     g = params.geometry
@@ -439,7 +438,6 @@ def out_of_sync(params: RobotParams, folder: Path) -> list[str]:
 
 def write(params: RobotParams, folder: Path) -> list[Path]:
     """Write the generated files into ``folder`` (atomically); their paths."""
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -215,7 +215,6 @@ class FirmwareDevice:
     def _answers(self) -> bool:
         """Whether the device answers a HEARTBEAT: QEMU's pty backend notices a connection only
         at its next poll (once a second, later on a loaded machine) and drops replies until then."""
-
         assert self._held is not None
         decoder = P.Decoder()
         deadline = time.monotonic() + START_TIMEOUT

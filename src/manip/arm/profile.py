@@ -61,7 +61,6 @@ HOLD_MODEL_FIT_NM = 1e-6
 
 def default_path(robot_name: str) -> Path:
     """Where the profile of a robot's arm lives: ``<config>/profiles/<robot>.yaml``."""
-
     return config_folder() / "profiles" / f"{robot_name}.yaml"
 
 
@@ -215,7 +214,6 @@ class ArmProfile:
 
     def save(self, path: Path | None = None) -> ArmProfile:
         """Write it atomically (default: :func:`default_path`); the profile as saved."""
-
         target = Path(path) if path is not None else default_path(self.robot)
         write_atomically(target, yaml.safe_dump(self.as_dict(), sort_keys=False))
         return replace(self, path=target)
@@ -223,7 +221,6 @@ class ArmProfile:
     @classmethod
     def load(cls, robot: Robot, path: Path) -> ArmProfile:
         """Read a profile, checked key by key; a clear error (file, key, line) otherwise."""
-
         path = Path(path).expanduser()
         problem = _not_a_file(path)
         if problem:

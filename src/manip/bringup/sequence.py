@@ -120,7 +120,6 @@ class Bringup:
         return True
 
     def _save(self) -> None:
-
         write_atomically(self.state_path, json.dumps(self.found, indent=1))
 
     def _needs(self, step: str) -> dict:
@@ -266,7 +265,6 @@ class Bringup:
         """Each pose is reached once from below and once from above (every joint GRAVITY_SIDE
         away): friction holds part of the weight, on the side the arm came from, so the mean
         of the two holding voltages is the weight's."""
-
         refused = self._wiring_checked("gravity")
         if refused:
             return refused
@@ -350,7 +348,6 @@ class Bringup:
     # ------------------------------------------------------------------ 4. identify
 
     def _identify(self) -> Outcome:
-
         refused = self._wiring_checked("identify")
         if refused:
             return refused
@@ -399,7 +396,6 @@ class Bringup:
         return Outcome("identify", True, lines, {"overlay": str(overlay), "springs": list(springs)})
 
     def _identified(self):
-
         return IdentifiedModel.load(self.robot, Path(self._needs("identify")["overlay"]))
 
     # ------------------------------------------------------------------ 5. tune
@@ -409,7 +405,6 @@ class Bringup:
         file's arm scaled to what identification found (:func:`fitted_mismatch`), on the
         validation movement with the dynamic feedforward. Nothing moves; the validation step
         then runs them on the arm and the profile keeps them only if they track better."""
-
         robot = self.robot
         mismatch, lines = fitted_mismatch(robot, self._identified())
         result = tune(robot, self._validation_movement(), "dynamic", mismatch, TUNE_ITERATIONS)
@@ -445,7 +440,6 @@ class Bringup:
         return movement_library.plan(movement, self.robot, self.robot.params.control.rate)
 
     def _validate(self) -> Outcome:
-
         identified = self._identified()
         tuned = np.array(self.found["tune"]["gains"]) if "tune" in self.found else None
         robot = self.robot
@@ -503,7 +497,6 @@ class Bringup:
     # ------------------------------------------------------------------ 6. profile
 
     def _profile(self) -> Outcome:
-
         validated = self._needs("validate")
         identified = self._identified() if validated["better"] else None
         keep = validated.get("keep_gains") or []
@@ -570,7 +563,6 @@ def fitted_mismatch(robot: Robot, identified) -> tuple[Mismatch, list[str]]:
 
 
 def _hello_dict(hello: Hello) -> dict:
-
     return device_fields(hello)
 
 
@@ -587,7 +579,6 @@ def _pulse(arm: Arm, joint: int, volts: float, period: float = 0.005) -> tuple[n
     PULSE_WINDOW away, no voltage on it at all (its back-EMF and friction brake it).
     The displacement (n,) [rad] it made, and the time [s] from the pulse's start to 90 % of
     the joint's displacement (its encoder's scale does not change it)."""
-
     model_gravity = HoldingVoltage(arm.params)
     offset = _holding_offset(arm, model_gravity)
 
@@ -637,7 +628,6 @@ def _calibrated_pulse(params, q0: np.ndarray, joint: int) -> tuple[float, np.nda
     """The smallest pulse voltage [V] the model (the nominal simulated arm, at rest at ``q0``)
     says moves ``joint`` PULSE_TARGET (from 0.5 V up, x1.4 a step, a third of the supply at
     most), the displacement (n,) [rad] it makes and its time to 90 % of it [s]."""
-
     supply = params.control.supply_voltage
     volts = 0.5
     while True:

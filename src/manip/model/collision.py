@@ -35,8 +35,6 @@ from manip.model.clearance_kernel import RRR_ARM, SINGLE_LINK
 from manip.model.params import ArmGeometry, CollisionBody, ParameterError, RobotParams
 from manip.model.world import CAPSULE, World, WorldObject, load_world, world_path
 
-"""The kinds of arm the clearance kernel places the links of (its ``kind``)."""
-
 NEAR = 0.05
 """[m] pairs within this of their allowed distance are computed exactly (farther boxes and
 cylinders get a lower bound): what a jog reports as "close"."""
@@ -189,7 +187,6 @@ class CollisionModel:
 
     def segments(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The bodies' segment ends (nb, 3) [m] in world coordinates at pose q (n,)."""
-
         A = np.empty((len(self.bodies), 3))
         B = np.empty_like(A)
         R, o = np.empty((4, 3, 3)), np.empty((4, 3))
@@ -200,7 +197,6 @@ class CollisionModel:
     def distances(self, q) -> np.ndarray:
         """Distances (N, P) [m] of every pair at poses q (N, n); pairs far beyond their
         allowed distance (by more than :data:`NEAR`) may get a lower bound."""
-
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
         out = np.empty((len(q), len(self.pairs)))
         if self.pairs:
@@ -213,7 +209,6 @@ class CollisionModel:
         closer than it may be, or None. With times, poses the arm cannot reach a pair from
         in time (:attr:`speed`) are passed over. ``coming_back``: the first pose may already
         be too close (where a stop left the arm); a pair too close may then not come closer."""
-
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
         if not self.pairs or not len(q):
             return None

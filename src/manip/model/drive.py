@@ -271,7 +271,6 @@ class HoldingVoltage:
     drive model. A host's twin of the device's own number, for feedforward and checks."""
 
     def __init__(self, params, gravity=None):
-
         self.gravity = gravity or GravityModel.from_params(params)
         self.volts_per_newton_metre = volts_per_newton_metre(params)
 

@@ -44,7 +44,7 @@ from manip.model.schema import (  # noqa: F401  (re-exported: the loader's publi
     is_name,
     read_yaml,
 )
-from manip.robots import ArmKind, kind_named, kind_names
+from manip.robots import ArmKind, kind_named, kind_names, robot_path
 
 SCHEMA_VERSION = 1
 
@@ -403,7 +403,6 @@ def _read_dh(top: Node, geometry: ArmGeometry) -> tuple[DHRow, ...]:
 
 
 def _check_dh_matches_geometry(top: Node, rows: tuple[DHRow, ...], g: ArmGeometry) -> None:
-
     rng = np.random.default_rng(0)
     for q in [np.zeros(3), *rng.uniform(-math.pi, math.pi, (8, 3))]:
         err = np.linalg.norm(dh_tool_point(rows, q) - tool_point(g.L1, g.L2, g.L3, q))
@@ -515,10 +514,7 @@ def _check_field_widths(top: Node, joints: tuple[JointParams, ...], control: Con
 
 def resolve_path(name_or_path: str | Path) -> Path:
     """A robot name in :data:`DESCRIPTION_DIR` (``"manip3"``) or the path of a file."""
-    candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
-        return candidate
-    return DESCRIPTION_DIR / f"{name_or_path}.yaml"
+    return robot_path(name_or_path, (DESCRIPTION_DIR,))
 
 
 def load_params(name_or_path: str | Path = "manip3") -> RobotParams:

@@ -33,7 +33,7 @@ from manip.errors import ParameterError, UnknownName
 from manip.folders import PLANT_DIR as PLANT_DIR
 from manip.model.params import LinkParams, _check_inertia
 from manip.model.schema import PLAUSIBLE, Node, read_yaml
-from manip.robots import kind_names
+from manip.robots import kind_names, robot_path
 
 SCHEMA_VERSION = 1
 
@@ -329,10 +329,7 @@ def _read_constants(node: Node) -> dict[str, float]:
 
 def resolve_plant_path(name_or_path: str | Path) -> Path:
     """A shipped plant's name (``"rotary_pendulum"``) or the path of a file."""
-    candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
-        return candidate
-    return PLANT_DIR / f"{name_or_path}.yaml"
+    return robot_path(name_or_path, (PLANT_DIR,))
 
 
 def shipped_plants() -> list[str]:

@@ -77,7 +77,6 @@ def plant_urdf_path(params: PlantParams) -> Path:
 
 
 def write_plant_urdf(params: PlantParams) -> Path:
-
     path = plant_urdf_path(params)
     write_atomically(path, generate_plant_urdf(params))
     return path

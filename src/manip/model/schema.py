@@ -99,7 +99,6 @@ StrictLoader.add_implicit_resolver(
 
 def read_yaml(path: Path, kind: str = "parameter file") -> Any:
     """The YAML document of a ``kind`` of file (see :mod:`manip.files`), and its text."""
-
     try:
         text = read_text(path, kind)
     except UnreadableFile as exc:

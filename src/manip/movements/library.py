@@ -480,7 +480,6 @@ def playable_problem(movement: Movement, robot) -> str | None:
     acceleration limit, a Cartesian target out of reach, a collision with the arm's body or
     its world: when, which bodies, how close), or None: the library's check is the player's
     (the ease-in from wherever the arm is excepted)."""
-
     try:
         trajectory = plan(movement, robot, robot.params.control.rate)
         trajectory.check(robot.params)
@@ -498,7 +497,6 @@ def plan(movement: Movement, robot, rate: float = 1000.0):
     analytic IK (the drawing task). A recorded path: a clamped cubic spline through
     the recorded samples thinned to 20 Hz knots, which smooths the encoder steps.
     """
-
     if movement.waypoints:
         ws = movement.waypoints
         if movement.space == "cartesian":

@@ -200,7 +200,6 @@ def play(
     under ``mismatch``) or ``port``. ``profile``: the arm profile to use — ``"default"`` the
     robot's own if it has one (:func:`manip.arm.profile.choose`), a path, ``"none"`` or None
     for none, or an :class:`~manip.arm.profile.ArmProfile`."""
-
     robot_model = Robot.load(robot)
     if isinstance(profile, str):
         profile = choose(robot_model, None if profile == "default" else profile)

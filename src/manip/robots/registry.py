@@ -124,16 +124,15 @@ def kind_named(name: str) -> RobotKind:
         raise UnknownName(f"no robot kind {name!r} (manip knows {', '.join(kind_names())})") from None
 
 
-def robot_path(name_or_path: str | Path) -> Path:
-    """The file a robot's name stands for: a shipped arm's (``manip3``), a shipped plant's
-    (``rotary_pendulum``), or the path itself."""
+def robot_path(name_or_path: str | Path, folders: tuple[Path, ...] = (DESCRIPTION_DIR, PLANT_DIR)) -> Path:
+    """The file a robot's name stands for in the first of ``folders`` that has it (default: a
+    shipped arm's, ``manip3``, or a shipped plant's, ``rotary_pendulum``; none: the first
+    folder's), or a path itself (a name with a folder or a ``.yaml`` suffix)."""
     candidate = Path(name_or_path)
     if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
         return candidate
-    for folder in (DESCRIPTION_DIR, PLANT_DIR):
-        if (folder / f"{name_or_path}.yaml").is_file():
-            return folder / f"{name_or_path}.yaml"
-    return DESCRIPTION_DIR / f"{name_or_path}.yaml"
+    files = [folder / f"{name_or_path}.yaml" for folder in folders]
+    return next((path for path in files if path.is_file()), files[0])
 
 
 def shipped_robots() -> list[str]:

@@ -126,7 +126,6 @@ def read_log(path: Path) -> dict:
 
     A file that is not a run log, or has a broken row, is refused naming the file and line.
     """
-
     try:
         handle = open_text(path, "run log")
     except UnreadableFile as exc:

@@ -521,7 +521,6 @@ class Runner:
         """The run's feedforward, its first calls made now rather than in the real-time loop:
         one state (Pinocchio) and one batch (the compiled kernel, which a fresh install
         compiles once: seconds that would starve the loop and run the device's buffer dry)."""
-
         mode = self.options.feedforward
         identified = self.options.identified if mode == "dynamic" else None
         feedforward = Feedforward(self.model, mode, identified=identified)

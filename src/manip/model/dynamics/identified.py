@@ -139,14 +139,12 @@ class IdentifiedModel:
 
     def save(self, path: Path) -> Path:
         """The overlay file (:meth:`as_dict`), written atomically."""
-
         write_atomically(Path(path), yaml.safe_dump(self.as_dict(), sort_keys=False))
         return Path(path)
 
     @classmethod
     def load(cls, robot: Robot, path: Path) -> IdentifiedModel:
         """Read an overlay :meth:`save` wrote, checked key by key (:mod:`manip.model.schema`)."""
-
         data, _ = read_yaml(Path(path), "identified model")
         return cls.from_node(robot, Node(data, "", str(path), {}))
 
@@ -154,7 +152,6 @@ class IdentifiedModel:
     def from_node(cls, robot: Robot, top) -> IdentifiedModel:
         """The model of an overlay's content (:meth:`as_dict`) as a schema node (a file's
         top, or an arm profile's ``identified`` entry)."""
-
         if top.data.get("kind") != "identified_model":
             raise top.error("kind", "not an identified model overlay (manip identify writes them)")
         if top.string("robot") != robot.name:

@@ -42,7 +42,6 @@ _FUNCTIONS = ("tau", "mass_matrix", "coriolis", "gravity")
 
 def cache_dir() -> Path:
     """Where generated code is kept (:func:`manip.folders.cache_folder`)."""
-
     return cache_folder("lagrange")
 
 
@@ -327,7 +326,6 @@ def load(
 def _read_own(path: Path) -> str:
     """A cache file this module wrote: a regular file, not a link, of plausible size
     (:func:`manip.files.read_text`); an OSError otherwise, so the caller derives it again."""
-
     try:
         return read_text(path, "generated code", follow_links=False)
     except UnreadableFile as exc:
@@ -337,7 +335,6 @@ def _read_own(path: Path) -> str:
 def _write_atomically(path: Path, source: str) -> Path | None:
     """Write the cache file (:func:`manip.files.write_atomically`); a read-only cache just
     means no cache."""
-
     try:
         write_atomically(path, source)
         return path
