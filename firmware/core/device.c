@@ -207,6 +207,11 @@ static void add_fade(struct device *d, float u_ff[N_JOINTS])
         u_ff[j] += d->fading[j] * left;
 }
 
+static float clip_correction(float v)
+{
+    return v > HOLD_CORRECTION_LIMIT_V ? HOLD_CORRECTION_LIMIT_V : v < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V : v;
+}
+
 /* Hold pose `hold`: the PID, stiffened by d->stiffening (ramped in over HOLD_RAMP_TICKS),
  * on the model's gravity voltage plus the correction learned so far, which integrates the
  * error at that stiffened kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
@@ -216,12 +221,8 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     float ramp = d->hold_ticks < HOLD_RAMP_TICKS ? (float)d->hold_ticks / (float)HOLD_RAMP_TICKS : 1.0f;
     float feedforward[N_JOINTS], error[N_JOINTS], model[N_JOINTS];
     if (d->hold_ticks == 0) { /* the PID's integral (a run's bias) becomes the hold's to keep or unlearn */
-        for (int j = 0; j < N_JOINTS; j++) {
-            float integral = d->pid.ki[j] * d->pid.integral[j];
-            d->hold_correction[j] = integral > HOLD_CORRECTION_LIMIT_V    ? HOLD_CORRECTION_LIMIT_V
-                                    : integral < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V
-                                                                          : integral;
-        }
+        for (int j = 0; j < N_JOINTS; j++)
+            d->hold_correction[j] = clip_correction(d->hold_correction[j] + d->pid.ki[j] * d->pid.integral[j]);
         pid_forget_integral(&d->pid);
     }
     d->hold_ticks++;
@@ -236,10 +237,7 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     for (int j = 0; j < N_JOINTS; j++) {
         if (fabsf(u[j]) < SUPPLY_V || u[j] * error[j] < 0.0f) {
             float gain = d->pid.kp[j] * d->stiffening[j] / HOLD_INTEGRAL_TIME_S;
-            float grown = d->hold_correction[j] + gain * error[j] * TICK_S;
-            d->hold_correction[j] = grown > HOLD_CORRECTION_LIMIT_V    ? HOLD_CORRECTION_LIMIT_V
-                                    : grown < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V
-                                                                       : grown;
+            d->hold_correction[j] = clip_correction(d->hold_correction[j] + gain * error[j] * TICK_S);
         }
     }
 }
@@ -1440,14 +1438,18 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
         if (d->rest_filled < REST_WINDOW)
             d->rest_filled++;
         if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
-            /* hold where the arm came to rest, on the model's gravity alone: the tracking
-             * history in the integral would push it away from there */
+            /* hold where the arm came to rest, with what the stop learned of the weight the
+             * model misses (the hold's first correction), not the loop's error to the deceleration's end: on a joint friction
+             * stopped short of it, that push moved the hold 3 mrad once the joint slipped */
+            float learned[N_JOINTS];
+            memcpy(learned, d->hold_correction, sizeof learned);
             hold_at(d, d->position, &d->hold);
             d->holding = true;
             d->stopping = false;
             d->rest_filled = d->rest_next = 0;
-            pid_forget_integral(&d->pid);
+            pid_forget_integral(&d->pid); /* a run's tracking history, no weight's */
             forget_hold(d);
+            memcpy(d->hold_correction, learned, sizeof learned);
             d->flags = (uint16_t)((d->flags | FLAG_STOPPED) & ~FLAG_STOPPING);
             hold_voltage(d, u);
             return;
@@ -1455,8 +1457,24 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
     }
     device_stopping_feedforward(d, q_ref, dq_ref, ddq_ref, ff);
     add_fade(d, ff);
-    close_loop(d, q_ref, ff);
+    float model[N_JOINTS];
+    for (int j = 0; j < N_JOINTS; j++) {
+        model[j] = ff[j] + d->hold_correction[j];
+        /* stiffened as a hold is, from the stop's first tick (its reference starts where
+         * the arm is: no step) */
+        ff[j] = model[j] + d->pid.kp[j] * (d->stiffening[j] - 1.0f) * (q_ref[j] - d->position[j]);
+    }
+    close_loop(d, q_ref, model);
     pid_update(&d->pid, q_ref, d->position, ff, dq_ref, u);
+    /* decelerated, the deceleration's end held: what the model's weight misses, learned as a
+     * hold learns it (at the PID's own Kp over HOLD_INTEGRAL_TIME_S, not stiffened; while
+     * decelerating the error is the ramp's lag, no weight's) */
+    for (int j = 0; j < N_JOINTS && tau >= t_stop_max; j++) {
+        float error = q_ref[j] - d->position[j];
+        if (fabsf(u[j]) < SUPPLY_V || u[j] * error < 0.0f)
+            d->hold_correction[j] = clip_correction(d->hold_correction[j]
+                                                    + d->pid.kp[j] / HOLD_INTEGRAL_TIME_S * error * TICK_S);
+    }
 }
 
 static void control_voltage(struct device *d, float u[N_JOINTS])

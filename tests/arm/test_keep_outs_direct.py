@@ -5,7 +5,10 @@ drawing surface, 3 mm of give). The device brakes before the give is used up: it
 knows the speed toward the surface, the acceleration the host's voltages give (its drive
 model) and its own deceleration. Before: 3.8 / 4.7 / 6.2 / 9.4 mm deep at 2 / 6 / 12 / 24 V.
 And a RESET inside grants the hold's slack once, not again on top: repeated RESETs and pushes
-sank the pen 2.7 mm a cycle, and on the fourth went through the tablet's plate.
+sank the pen 2.7 mm a cycle, and on the fourth went through the tablet's plate. And a stop
+tracks its deceleration as stiffly as a hold holds, and latches its hold bumplessly: on an arm
+15 % heavier than its file, pressed at 2 V, the stop's loop let the pen sag 3.98 mm while it
+came to rest, and the hold on the model's weight alone dropped it 0.5 mm further (now 2.1 mm).
 """
 
 from __future__ import annotations
@@ -37,11 +40,13 @@ def _above_the_tablet(height: float) -> np.ndarray:
     return np.asarray(solve_ik(g.L1, g.L2, g.L3, g.ik_singular_band, lo, hi, target, None, "up", PARAMS.joint_names).q)
 
 
-def _press(device: FramedDevice, volts: float, ticks: int = 3000) -> float:
+def _press(device: FramedDevice, volts: float, ticks: int = 4000) -> float:
     """Direct-mode voltages that carry the arm's weight and push the tool straight down with
     ``volts`` on the joint that pushes hardest (J^T of a downward force), until the device
-    holds; returns the deepest the tool went below the tablet's top [m]."""
+    holds and for a second of its hold; returns the deepest the tool went below the tablet's
+    top [m]."""
     deepest = -np.inf
+    held = 0
     for k in range(ticks):
         q = device.motors.q
         p0 = arm_points(GEOMETRY, q)[0]
@@ -54,23 +59,15 @@ def _press(device: FramedDevice, volts: float, ticks: int = 3000) -> float:
         device.set_voltages(device.gravity_voltage(q) + volts * push / np.abs(push).max())
         device.tick()
         deepest = max(deepest, TOP - arm_points(GEOMETRY, device.motors.q)[0][2])
-        if device.flags & Flag.STOPPED and k > 200:
+        held += bool(device.flags & Flag.STOPPED and k > 200)
+        if held > 1000:
             break
     return deepest
 
 
-#: a shortfall, measured and kept in sight: on an arm 15 % heavier than its file (and 30 %
-#: slicker), pressed at 2 V, the stop brakes in time but the arm then sags while it comes to
-#: rest on the stop's unstiffened loop (the hold's stiffening starts once it has): 3.98 mm,
-#: against the 3 mm give. Stiffening that settling broke the holds' own guarantees (issue 40)
-HEAVY_SLOW_PUSH = pytest.mark.xfail(strict=True, reason="a 15 % heavier arm sags to 3.98 mm while a stop settles")
-
-
 @pytest.mark.parametrize("mismatch", PLANTS, ids=["nominal", "heavy", "light"])
 @pytest.mark.parametrize("volts", [2.0, 6.0, 12.0, 24.0])
-def test_direct_mode_voltages_pressing_the_pen_down_stop_within_its_give(volts, mismatch, request):
-    if volts == 2.0 and mismatch.mass > 1.0:
-        request.applymarker(HEAVY_SLOW_PUSH)
+def test_direct_mode_voltages_pressing_the_pen_down_stop_within_its_give(volts, mismatch):
     device = FramedDevice(PARAMS, q0=_above_the_tablet(0.010), mismatch=mismatch)
     assert device.enable(Mode.DIRECT) is None
     deepest = _press(device, volts)
