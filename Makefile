@@ -44,7 +44,7 @@ lint: install
 	$(BIN)/mypy
 
 test-fast: install firmware
-	$(BIN)/python -m pytest -q -n auto -m "not slow"
+	$(BIN)/python -m pytest -q -n auto -m "not slow and not realtime" --durations=15
 
 # The benchmarks run in their own environment, .venv-bench: manip plus the peers they
 # are measured against (bench/requirements.txt), which manip itself does not depend on.

@@ -109,6 +109,7 @@ def test_bad_files_in_the_library_are_listed_beside_the_good_ones(robot, tmp_pat
         lib.load("binary")
 
 
+@pytest.mark.slow
 def test_the_cli_lists_and_plays_good_movements_beside_bad_files(tmp_path):
     folder = tmp_path / "lib"
     folder.mkdir()

@@ -54,6 +54,7 @@ def identified(robot, excitation_log):
     return identify_logs(robot, [excitation_log])
 
 
+@pytest.mark.slow
 def test_friction_recovered_within_5_percent(identified):
     est = identified
     assert np.abs(est.viscous / TRUE_VISCOUS - 1).max() < 0.05, est.viscous
@@ -120,6 +121,7 @@ def test_identified_feedforward_beats_the_mismatched_nominal_model(robot, identi
     assert better.mse.sum() < 0.2 * nominal.mse.sum()
 
 
+@pytest.mark.slow
 def test_ticks_the_host_missed_are_filled_in_as_the_device_held_them(robot, tmp_path):
     """A late host cycle (the device held the last voltage for a few ticks) leaves gaps in a
     direct-mode log: identification fills them in rather than refusing the log."""
@@ -183,6 +185,7 @@ def test_excitation_and_identification_over_the_serial_link(robot, emulator, tmp
     assert np.all(np.abs(np.log(coulomb / nominal[plant_kernels.ROW_COULOMB])) < np.log(2)), coulomb
 
 
+@pytest.mark.slow
 def test_a_cable_spring_is_identified_and_its_feedforward_fixes_the_column(robot, tmp_path):
     """The thesis blames its joint-1 result on a stiff cable the model lacked: identify it."""
     cable = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5, cable_rest=0.2)
@@ -306,6 +309,7 @@ def _cli(*args, check=True):
     )
 
 
+@pytest.mark.slow
 def test_tune_command_prints_units_and_bounds(tmp_path):
     run = _cli
     text = run("tune", "--iterations", "20", "--movement", "demo_wave").stdout
@@ -324,6 +328,7 @@ def _mean_mses(table: str, controller: str) -> list[float]:
     return figures
 
 
+@pytest.mark.slow
 def test_documented_command_sequence(tmp_path):
     """README: record an excitation, identify, and compare the feedforwards (manip CLI)."""
     run = lambda *a: subprocess.run(

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def manip(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "manip_apps.cli", *args], capture_output=True, text=True, timeout=120)
@@ -24,6 +26,7 @@ def test_urdf_check_passes_on_the_committed_files():
     assert "manip3.urdf" in result.stdout and "test_rig.urdf" in result.stdout
 
 
+@pytest.mark.slow
 def test_fk_and_ik_round_trip_through_json():
     fk = json.loads(manip("fk", "0.3", "0.8", "-0.9", "--json").stdout)
     ik = json.loads(manip("ik", *map(str, fk["tool_point"]), "--near", "0.3", "0.8", "-0.9", "--json").stdout)
@@ -35,6 +38,7 @@ def test_ik_unreachable_exits_1_with_a_reason():
     assert result.returncode == 1 and "out of reach" in result.stderr
 
 
+@pytest.mark.slow
 def test_bad_numbers_and_bad_files_get_clear_errors(tmp_path):
     result = manip("fk", "0", "x", "0")
     assert result.returncode != 0 and "must be numbers" in result.stderr

@@ -79,6 +79,7 @@ def test_live_offers_never_block(preview):
     assert preview._thread is not None and preview._thread.is_alive()
 
 
+@pytest.mark.slow
 def test_preview_command_without_a_browser():
     out = subprocess.run(
         [sys.executable, "-m", "manip_apps.cli", "preview", "demo_wave", "--no-browser", "--once", "--speed", "20"],
@@ -90,6 +91,7 @@ def test_preview_command_without_a_browser():
     assert "meshcat preview at http://127.0.0.1:" in out.stdout and "demo_wave" in out.stdout
 
 
+@pytest.mark.slow
 def test_following_an_arm_names_the_profile_it_is_held_with(emulator):
     """Issue 24 §2: `preview --port` opened the arm without a word of its profile; like every
     command on a live arm it names it first and takes --profile (none: the built-in hold)."""
@@ -212,6 +214,7 @@ def screenshot(url: str, path: Path, profile: Path, meshes: int, patience: float
     return {name: int((np.abs(rgb - np.array(c)).max(axis=2) < 60).sum()) for name, c in LINK_RGB.items()}
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     CHROMIUM is None, reason="no Chromium on this machine: `sudo sh scripts/ensure-browser.sh` installs it (CI does)"
 )

@@ -148,6 +148,7 @@ def test_watchdog_cuts_the_drives_when_the_host_goes_silent(robot):
 # --------------------------------------------------------------------------- runner
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [Mode.DIRECT, Mode.STREAMING])
 def test_runner_eases_in_and_logs_every_cycle(robot, tmp_path, mode):
     log = tmp_path / "run.csv"
@@ -212,6 +213,7 @@ def test_runner_refuses_a_trajectory_beyond_the_limits(robot):
 # --------------------------------------------------------------------------- through the emulator
 
 
+@pytest.mark.slow
 def test_same_movement_on_simarm_and_through_the_emulator(robot, emulator):
     port, _ = emulator
     traj = movement(robot.params, "comparison")
@@ -309,6 +311,7 @@ def test_direct_mode_through_the_emulator(robot, emulator):
     assert np.abs(result.q[-1] - [0.4, 0.2, -0.3]).max() < 0.01
 
 
+@pytest.mark.slow
 def test_a_direct_mode_run_ends_with_the_device_holding_the_arm(robot, emulator):
     """A direct-mode run left the arm in direct mode: the host went on to something else (bring-up
     fitting its excitation for seconds) and the device's 100 ms watchdog cut the drives of an
@@ -372,6 +375,7 @@ def test_host_stall_of_250_ms_leaves_streaming_undisturbed(robot):
     assert abs(np.sqrt(result.mse) - np.sqrt(smooth.mse)).max() < 1e-4
 
 
+@pytest.mark.slow
 def test_streaming_through_the_emulator_survives_a_host_stall(robot, emulator):
     """The same over a real pseudo-terminal to a separate device process (a 150 ms stall)."""
     port, _ = emulator
@@ -419,6 +423,7 @@ def test_killed_emulator_is_detected_and_the_log_survives(robot, emulator, tmp_p
     assert data["t"].size == result.t.size > 50  # every cycle before the loss is there, parseable
 
 
+@pytest.mark.slow
 def test_goto_command_through_the_emulator(emulator):
     port, _ = emulator
     out = subprocess.run(
@@ -431,6 +436,7 @@ def test_goto_command_through_the_emulator(emulator):
     assert "reached in" in out.stdout and "serial arm" in out.stdout
 
 
+@pytest.mark.slow
 def test_a_latched_arm_names_its_cause_and_manip_reset_clears_it(emulator, robot, tmp_path):
     """Issue 24, 7: after a latched stop `manip goto` said "reset it first" and no command
     reset it; the cause the device's flags carry was not named. Now goto names it from the
@@ -520,6 +526,7 @@ def test_vanished_port_is_a_clear_error(robot, tmp_path):
         serial_arm(str(tmp_path / "ttyNONE"), robot).connect()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [Mode.STREAMING, Mode.DIRECT])
 def test_pause_resume_and_stop(robot, mode):
     from manip.run.runner import RunControl
@@ -617,6 +624,7 @@ def test_a_pause_acts_at_once_despite_a_long_look_ahead(robot):
     assert result.t[-1] < at["pause"] + 1.0
 
 
+@pytest.mark.slow
 def test_a_pause_replans_the_queue_through_the_emulator(robot, emulator):
     """REPLAN over the real link: with 1.8 s queued, the arm is at rest 1 s after a pause."""
     from manip.run.runner import RunControl
@@ -648,6 +656,7 @@ def test_emulator_ends_on_sigterm_with_its_counters(emulator):
     assert proc.returncode == 0 and "frames" in err.splitlines()[-1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_goto_told_to_end_stops_the_arm_holding_and_keeps_its_log(robot, emulator, tmp_path, sig):
     port, _ = emulator
@@ -766,6 +775,7 @@ def test_a_full_disk_leaves_no_empty_log_and_a_log_whole_to_its_last_row(tmp_pat
     assert all(line.count(",") == 7 for line in text.splitlines())
 
 
+@pytest.mark.slow
 def test_a_run_leaves_the_host_programs_heap_out_of_the_collector(robot):
     """A full collection of a large host program's heap (a test session's late in the suite)
     can hold the loop longer than the device's watchdog: during a run what existed before it

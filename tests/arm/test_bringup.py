@@ -77,7 +77,10 @@ def test_a_joint_that_moves_too_little_is_told_an_encoders_scale_from_a_heavier_
         assert ("before encoder_resolution" in line) != scale, line  # else named last, to check after
 
 
-@pytest.mark.parametrize("joint, refused_at", [("shoulder", "gravity"), ("elbow", "gravity"), ("column", "identify")])
+@pytest.mark.parametrize(
+    "joint, refused_at",
+    [("shoulder", "gravity"), ("elbow", "gravity"), pytest.param("column", "identify", marks=pytest.mark.slow)],
+)
 def test_an_encoder_counting_twice_is_refused_and_named(robot, config, capsys, joint, refused_at):
     """Issue 24 §1.2: a x2 encoder moves a pulse 1.6-2.0x the model's, inside what the wiring
     step lets pass (a freer arm's); the gravity step (shoulder, elbow: half the holding voltage)
@@ -89,6 +92,7 @@ def test_an_encoder_counting_twice_is_refused_and_named(robot, config, capsys, j
     assert f"{joint} moved" in out and "its encoder may count twice what the file says" in out, out
 
 
+@pytest.mark.slow
 def test_the_wiring_step_through_the_emulator_keeps_the_link_alive_and_ends_held(emulator, config, capsys):
     """Over a port the device runs on its own clock: between two joints' pulses the arm is in
     direct mode, and a host that stopped sending to plan the next pulse (it did, for
@@ -120,6 +124,7 @@ def test_a_step_that_needs_an_earlier_one_says_so(robot, config, capsys):
     assert "needs what the identify step finds" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bringup_of_a_mismatched_arm_writes_a_profile_that_tracks_like_the_nominal_arm(
     robot, config, capsys, tmp_path, monkeypatch
 ):
@@ -189,6 +194,7 @@ def test_a_later_step_checks_the_wiring_again_before_it_moves(robot, config, cap
         assert out.count("the right way") == 3 and "held at" in out
 
 
+@pytest.mark.slow
 def test_a_fit_of_a_log_that_is_not_one_arms_excitation_is_refused(robot, tmp_path, capsys):
     """Issue 40, 4: a resumed identify step fitted a log with a residual of 1.13 N m (0.0024 in
     one go), an elbow viscous friction of -0.247 +- 0.245 N m s/rad, and bring-up wrote a
@@ -233,6 +239,7 @@ def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tab
     assert "stopped" not in text and "no clear way" not in text and text.count("held at") == 3
 
 
+@pytest.mark.slow
 def test_an_encoder_counting_half_is_named_and_its_joint_kept_within_its_limits(robot, tmp_path):
     """Issue 40, 4: an elbow encoder reading x0.5 passes wiring (0.47x, as an arm with 1.3x
     the friction reads 0.38-0.45) and gravity; the excitation then drove the real elbow to

@@ -191,6 +191,7 @@ def run_sequence(seed: int) -> list[str]:
     return hostile.broken
 
 
+@pytest.mark.slow
 def test_the_core_keeps_its_invariants_under_random_requests():
     broken = {}
     for seed in range(SEQUENCES):

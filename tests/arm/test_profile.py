@@ -116,6 +116,7 @@ def excitation(tmp_path_factory):
     return log
 
 
+@pytest.mark.slow
 def test_the_profile_identified_on_a_mismatched_arm_brings_its_tracking_to_the_nominal(
     robot, config, excitation, capsys, tmp_path, monkeypatch
 ):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -48,6 +49,7 @@ def test_garbage_then_frame_resyncs():
     assert out == [P.Message(P.MsgType.HEARTBEAT, 5)] and d.corrupt == 1
 
 
+@pytest.mark.slow
 @settings(max_examples=10_000, deadline=None)
 @given(st.lists(messages, max_size=4), st.binary(max_size=300), st.integers(0, 2**32 - 1))
 def test_decoder_fuzz_never_raises_never_invents(sent, noise, seed):

@@ -165,6 +165,7 @@ def test_a_correctly_wired_arm_never_trips_it(kind, mismatch):
     assert flags & Flag.STOPPED and not flags & Flag.FAULT, bench.device.cause
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("firmware", [False, True], ids=["python emulator", "firmware host build"])
 def test_the_emulator_with_a_reversed_encoder_cuts_its_drives_and_the_host_names_it(firmware):
     """The issue's reproduction, as a user meets it: `manip emulator --reverse-encoder elbow`

@@ -156,6 +156,7 @@ def test_rig_dynamics_is_a_pendulum_on_its_drive(rig):
     assert tau[0] == pytest.approx((inertia + m * x_t**2) * 2.0 + m * 9.81 * x_t * math.sin(0.7), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_lagrange_cache_skips_the_derivation_and_follows_the_parameters(lagrange_cache, edited_params):
     params = load_params("manip3")
     tmp_path = lagrange_cache  # the model of each parameter set is what is cached and tested here
@@ -186,6 +187,7 @@ def test_cached_lagrange_loads_without_sympy(robot):
     assert out[0] == "False" and float(out[1]) < 1.0
 
 
+@pytest.mark.slow
 def test_equations_command_prints_text_and_latex():
     out = subprocess.run(
         [sys.executable, "-m", "manip_apps.cli", "dynamics", "equations", "--latex"],
@@ -196,6 +198,7 @@ def test_equations_command_prints_text_and_latex():
     assert "M[1,1] = " in out and "G[3] = " in out and "\\left[" in out and "m3" in out
 
 
+@pytest.mark.slow
 def test_printed_equations_are_compact_and_the_same_equations(robot):
     """Issue 17: M[2,2] printed q2 terms that cancel; the printed form is as compact as the
     thesis's eq. 3.16 (the shoulder-elbow block depends on q3 alone) and equal to M(q)."""
@@ -218,6 +221,7 @@ def test_printed_equations_are_compact_and_the_same_equations(robot):
         assert np.abs(np.array(f(*q), dtype=float) - robot.mass_matrix(q)).max() < 1e-5  # 6 digits printed
 
 
+@pytest.mark.slow
 def test_compare_command_writes_the_figure(tmp_path):
     png = tmp_path / "fig25.png"
     args = ["dynamics", "compare", "--out", str(png), "--json"]
@@ -232,6 +236,7 @@ def test_compare_command_writes_the_figure(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_the_fig25_figure_shows_the_reference_and_the_differences(robot, tmp_path):
     from manip.analysis.dynamics_compare import SHIPPED_REFERENCE, compare, figure
     from manip.analysis.plotting import pyplot

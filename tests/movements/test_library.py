@@ -334,6 +334,7 @@ def test_playback_script_and_python_api(robot, tmp_path, monkeypatch):
         play("nope", library=tmp_path / "lib")
 
 
+@pytest.mark.slow
 def test_play_and_library_commands(tmp_path):
     env = dict(os.environ, MANIP_LIBRARY=str(tmp_path / "lib"), MANIP_LOGS=str(tmp_path / "logs"))
     run = lambda *a: subprocess.run(

@@ -185,6 +185,7 @@ def test_experiment_commands(tmp_path, which, controllers):
         }
 
 
+@pytest.mark.slow
 def test_the_table18_friction_variant_reproduces_the_thesis_column_and_says_so(tmp_path):
     text = _experiment("arm", "--runs", "2", "--variant", "table18-friction", "--out", str(tmp_path)).stdout
     lines = {line.split()[0]: line for line in text.splitlines() if line.rstrip().endswith(("agrees", "DISAGREES"))}
@@ -193,6 +194,7 @@ def test_the_table18_friction_variant_reproduces_the_thesis_column_and_says_so(t
     assert "Variant table18-friction" in text and "2 of 3 rankings agree" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["arm", "rig"])
 def test_the_duty_cycle_variant_runs_the_thesis_feedforward_beside_the_drive_models(tmp_path, which):
     """Issue 29: gains x24 (a duty cycle of the 24 V supply) and every feedforward twice: as
