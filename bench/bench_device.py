@@ -3,7 +3,9 @@
 - ``manip emulator`` (the core in-process behind a pseudo-terminal) and a real-time
   ``SimArm``: device time over wall time, windows of 30 s (target >= 0.99, beside two busy
   loops: ``--load 2`` starts them and ends them);
-- an idle ``manip emulator``: its share of a core over 10 s (target <= 2 %);
+- an idle ``manip emulator``, ``manip app`` (on it, and on its own simulated arm) and
+  ``manip preview`` (with its meshcat server): each one's share of a core over 10 s
+  (target <= 2 %);
 - ``manip play demo_wave`` on the simulated arm: runs that end completed, no stale setpoint,
   no NaN (target 20 of 20, beside two busy loops);
 - Enter on each demo in the app (Textual's Pilot, the real-time simulated arm as ``manip
@@ -51,6 +53,67 @@ def cpu_seconds(pid: int) -> float:
     """User + system CPU time [s] a process has used."""
     fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def process_tree(pid: int) -> list[int]:
+    """``pid`` and every process below it (a preview's meshcat server)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            with contextlib.suppress(OSError):
+                parent = int(open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()[1])
+                children.setdefault(parent, []).append(int(entry))
+    tree, todo = [], [pid]
+    while todo:
+        tree.append(todo.pop())
+        todo += children.get(tree[-1], [])
+    return tree
+
+
+def tree_cpu_seconds(pids: list[int]) -> float:
+    """CPU time [s] of the processes ``pids`` (those still there)."""
+    total = 0.0
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            total += cpu_seconds(pid)
+    return total
+
+
+def idle_share(command: list[str], start_s: float, idle_s: float) -> float:
+    """The share of a core [1] that ``command`` (and its children) costs while idle: started
+    on a pseudo-terminal of 150 x 42 (an app draws there; what it writes is read and
+    dropped), given ``start_s`` to come up, then measured over ``idle_s``. Ended with its
+    process group, whatever happens."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    env = dict(os.environ, TERM="xterm-256color", COLUMNS="150", LINES="42")
+    proc = subprocess.Popen(command, stdin=slave, stdout=slave, stderr=slave, env=env, start_new_session=True)
+    os.close(slave)
+
+    def drain(seconds: float) -> None:
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            if select.select([master], [], [], 0.1)[0]:
+                with contextlib.suppress(OSError):
+                    os.read(master, 65536)
+
+    try:
+        drain(start_s)
+        pids = process_tree(proc.pid)
+        before, start = tree_cpu_seconds(pids), time.perf_counter()
+        drain(idle_s)
+        return (tree_cpu_seconds(pids) - before) / (time.perf_counter() - start)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        os.close(master)
 
 
 def real_time_ratio(read_time, window: float, poll: float | None = None) -> float:
@@ -132,6 +195,15 @@ def main() -> None:
             time.sleep(idle_s)
             share = (cpu_seconds(pid) - before) / idle_s
             print(f"  manip emulator idle: {share * 100:.1f} % of a core (target <= 2 %)")
+            start_s = size(20.0, 8.0)
+            app = idle_share([*MANIP, "app", "--port", port], start_s, idle_s)
+            print(f"  manip app on it, idle: {app * 100:.1f} % of a core (target <= 2 %)")
+        app = idle_share([*MANIP, "app"], start_s, idle_s)
+        print(f"  manip app on its simulated arm, idle (the arm's simulation included): {app * 100:.1f} % of a core")
+        preview = idle_share([*MANIP, "preview", "--no-browser"], start_s, idle_s)
+        print(
+            f"  manip preview --no-browser, idle, with its meshcat server: {preview * 100:.1f} % of a core (target <= 2 %)"
+        )
         with SimArm(params, realtime=True) as sim:
             ratios = [real_time_ratio(lambda: sim.read_state().time, window, poll=0.002) for _ in range(windows)]
             print(

@@ -220,8 +220,10 @@ class ManipApp(App):
         self.query_one("#views", TabbedContent).active = view
 
     def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
-        """Arrow keys go to the view's list at once."""
+        """Arrow keys go to the view's list at once; the view shown draws the arm as it is now
+        (an idle arm sends the screen no new snapshot)."""
         self._focus_view()
+        self._shown_version, self._drawn_at = -1, 0.0
 
     def _focus_view(self) -> None:
         """Only the shown view can take the focus: the Teach view itself, or the list of the others.

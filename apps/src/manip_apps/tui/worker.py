@@ -2,8 +2,8 @@
 
 Every arm call goes through a lock, so the emergency stop can be sent from the screen's
 thread at any moment (it waits at most for one arm call to finish). While idle the
-worker keeps the link alive and the arm holding its pose (streaming mode), 20 times a
-second.
+worker keeps the link alive and the arm holding its pose (streaming mode), 10 times a
+second, and changes its snapshot only when the arm moved.
 """
 
 from __future__ import annotations
@@ -53,6 +53,9 @@ from .commands import (
 MIN_HOST_LOOP_HZ = 10.0
 #: host cycles timed before a motion starts (read the arm, wait a host period): 90 ms
 HOST_PROBE_CYCLES = 9
+#: [s] between the idle worker's reads of the arm: its link kept alive (the streaming
+#: watchdog allows 0.5 s) and the screen following a hand that moves it, at 10 Hz
+IDLE_READ_PERIOD_S = 0.1
 
 
 class LockedArm:
@@ -197,6 +200,19 @@ class ArmWorker(threading.Thread):
         if self.preview is not None:
             self.preview.offer(state.q)  # never blocks: the preview shows the newest pose at 30 Hz
 
+    def _observe_idle(self, state: ArmState) -> None:
+        """An idle read: a new snapshot only when the arm moved or its flags changed (a hand
+        pushing it, a stop), so that an idle screen draws nothing."""
+        shown = self.snapshot.state
+        if (
+            shown is not None
+            and state.flags == shown.flags
+            and state.cause == shown.cause
+            and np.array_equal(state.q, shown.q)
+        ):
+            return
+        self._observe(state)
+
     @property
     def connected_arm(self) -> Arm:
         """The arm, from the worker's thread once it has connected (before it takes commands)."""
@@ -228,12 +244,13 @@ class ArmWorker(threading.Thread):
                     message=message,
                     error=state.stopped,
                     state=state,
+                    tool=self.robot.fk(state.q),
                 )
                 while not self._stop_event.is_set():
                     try:
-                        command = self.commands.get(timeout=0.05)
+                        command = self.commands.get(timeout=IDLE_READ_PERIOD_S)
                     except queue.Empty:
-                        self._observe(self.connected_arm.read_state())
+                        self._observe_idle(self.connected_arm.read_state())
                         continue
                     if isinstance(command, Quit):
                         break
