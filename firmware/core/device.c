@@ -252,19 +252,9 @@ static float past_limit(int j, float q)
 /* ------------------------------------------------------------------ keep-outs */
 
 #if KEEP_OUT_COUNT > 0
-/* The tool point (p[0]) and the elbow (p[1]) [m] at pose q (parameters.md §3). */
-static void arm_points(const float q[N_JOINTS], float p[2][3])
-{
-    float s1, c1, s2, c2, s23, c23;
-    sin_cos(q[0], &s1, &c1);
-    sin_cos(q[1], &s2, &c2);
-    sin_cos(q[1] + q[2], &s23, &c23);
-    float upper = ARM_LENGTH[1] * s2;
-    float reach = upper + ARM_LENGTH[2] * s23;
-    float z_elbow = ARM_LENGTH[0] - ARM_LENGTH[1] * c2;
-    p[0][0] = reach * c1, p[0][1] = reach * s1, p[0][2] = z_elbow - ARM_LENGTH[2] * c23;
-    p[1][0] = upper * c1, p[1][1] = upper * s1, p[1][2] = z_elbow;
-}
+/* arm_points(q, p): the tool point and the elbow, generated from the Python's one source of
+ * them (manip.model.kinematics.arm_points) on this file's sin_cos and ARM_LENGTH */
+#include "manip_geometry.h"
 
 void device_arm_points(const float q[N_JOINTS], float p[2][3]) { arm_points(q, p); }
 

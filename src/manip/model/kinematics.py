@@ -44,8 +44,10 @@ def arm_points(L1: float, L2: float, L3: float, q1: float, q2: float, q3: float)
 
     The arm's forward kinematics, written once: the analytic FK (:func:`tool_point`, one pose
     or a batch), the keep-outs (:mod:`manip.model.keepouts`) and the clearance kernel (this
-    function compiled) all call it; the firmware's ``arm_points`` is its C twin, held to it
-    by ``tests/firmware/test_firmware.py``.
+    function compiled) all call it, and the firmware's ``arm_points`` is generated from it
+    (``manip_geometry.h``, :func:`manip.arm.firmware_codegen.geometry_header`: this code run
+    on sympy's symbols), held to it by ``tests/firmware/test_firmware.py``. Written in plain
+    arithmetic and ``math.sin`` / ``math.cos`` only, for all three to run it.
 
     >>> [round(v, 6) for v in arm_points(0.485, 0.18, 0.18, 0.0, math.pi / 2, 0.0)]
     [0.36, 0.0, 0.485, 0.18, 0.0, 0.485]
