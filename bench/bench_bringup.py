@@ -80,6 +80,8 @@ def measure(device: str) -> None:
             proc, port = emulator(device, options, env)
             try:
                 before = play(port, "none", env)
+                if before.startswith("stopped"):  # the device latched its stop: a user resets it first
+                    manip("reset", "--port", port, env=env)
                 manip("bringup", "--port", port, "--yes", "--profile-out", str(profile), env=env)
                 after = play(port, str(profile), env)
             finally:

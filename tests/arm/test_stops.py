@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from manip.arm.base import describe_stop
 from manip.arm.protocol import Flag, Mode
 from manip.arm.simulated import SimArm
 from manip.control.controllers import Feedforward
@@ -421,3 +422,14 @@ def test_a_plan_that_starts_past_a_limit_where_the_arm_is_and_moves_inward_runs(
         farther = here + [0.02, 0.0, 0.0]
         with pytest.raises(TrajectoryError, match="position limit exceeded"):
             Runner(arm, robot, RunOptions()).run(rest_to_rest([here, farther], 1.0))
+
+
+def test_a_limit_flag_names_a_keep_out_too_where_the_robot_has_keep_outs():
+    """A serial arm's STATE carries flags, not the device's text: LIMIT is set by a joint's
+    limit and by a keep-out alike (docs/protocol.md, Flags). demo_square on an arm 15 % heavier
+    than its file sagged the pen into the tablet, and the host said "joint limit" of an arm in
+    the middle of its range. A plant has no keep-outs: its LIMIT is a joint's."""
+    latched = Flag.ENABLED | Flag.STOPPED | Flag.LIMIT
+    assert "keep-out" in describe_stop(latched) and "joint limit" in describe_stop(latched)
+    assert describe_stop(latched, keep_outs=False) == "joint limit"
+    assert describe_stop(Flag.ENABLED | Flag.STOPPED | Flag.UNDERRUN) == "the setpoint buffer ran dry while the arm moved"

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from manip.analysis import plant_experiments as ex
+from manip.analysis import plant_findings
 from manip.control import plants as control
 from manip.errors import ParameterError
 from manip.model.dynamics import plant_document as doc
@@ -243,8 +244,10 @@ def test_lqr_and_pole_placement_stabilise_the_linearisation(name):
 
 
 def test_the_minimum_time_swing_up_needs_one_swing_from_n_four_thirds():
-    assert ex.swings_to_upright(1.30)[0] >= 1 and ex.swings_to_upright(1.34)[0] == 0
-    assert ex.swings_to_upright(2.0)[1] / ex.swings_to_upright(1.5)[1] == pytest.approx(2.0, rel=0.02)
+    assert plant_findings.swings_to_upright(1.30)[0] >= 1 and plant_findings.swings_to_upright(1.34)[0] == 0
+    assert plant_findings.swings_to_upright(2.0)[1] / plant_findings.swings_to_upright(1.5)[1] == pytest.approx(
+        2.0, rel=0.02
+    )
 
 
 @pytest.mark.slow
@@ -355,7 +358,7 @@ def test_a_pendulum_knocked_over_is_swung_up_and_caught_again():
 
 
 def test_the_reports_balancing_poles_do_not_hold_the_rod():
-    held, lqr_poles = ex.report_poles_hold(PlantModel.load("rotary_pendulum"))
+    held, lqr_poles = plant_findings.report_poles_hold(PlantModel.load("rotary_pendulum"))
     assert not held and lqr_poles
 
 

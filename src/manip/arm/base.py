@@ -86,17 +86,18 @@ _STOP_WORDS = (
         "device fault: a joint ran away from where the device drove it (its motor or its encoder reversed?): drives cut",
     ),
     (Flag.FAULT, "device fault: drives cut"),
-    (Flag.LIMIT, "joint limit"),
+    (Flag.LIMIT, "a joint limit or a keep-out (the world, the arm's own body)"),
     (Flag.UNDERRUN, "the setpoint buffer ran dry while the arm moved"),
     (Flag.WATCHDOG, "watchdog: the host went silent"),
 )
 
 
-def describe_stop(flags: Flag) -> str:
-    """A latched stop's cause from the device's flags (docs/protocol.md, Flags)."""
+def describe_stop(flags: Flag, keep_outs: bool = True) -> str:
+    """A latched stop's cause from the device's flags (docs/protocol.md, Flags); LIMIT is a
+    joint's limit or, on a robot with ``keep_outs`` (an arm in its world), a keep-out too."""
     for flag, words in _STOP_WORDS:
         if flags & flag:
-            return words
+            return "joint limit" if flag == Flag.LIMIT and not keep_outs else words
     if flags & Flag.STOPPING:
         return "protective stop: decelerating"
     return "protective stop: holding the pose"

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 from manip import constants as K
 from manip.arm import protocol as P
 from manip.files import write_atomically
+from manip.model import kinematics
 from manip.model.dynamics import lagrange
 from manip.model.dynamics.gravity import GravityModel
 from manip.model.keepouts import elbow_radius, keep_outs
@@ -435,8 +436,6 @@ def geometry_header() -> str:
     import sympy as sp
     from sympy.codegen.ast import float32, real
     from sympy.printing.c import C99CodePrinter
-
-    from manip.model import kinematics
 
     lengths, q = sp.symbols("L1:4"), sp.symbols("q1:4")
     symbolic = types.FunctionType(

@@ -164,7 +164,7 @@ def run_through(link: PlantLink, controller, duration: float, mode_of=None, pace
         t = (state.time_us - start_us) / 1e6
         if state.flags & P.LATCHED_FLAGS:
             break
-    cause = describe_stop(P.Flag(state.flags)) if state.flags & P.LATCHED_FLAGS else ""
+    cause = describe_stop(P.Flag(state.flags), keep_outs=False) if state.flags & P.LATCHED_FLAGS else ""
     if cause:
         cause = f"the device stopped the run at t = {t:.3f} s ({_flag_names(state.flags)}): {cause}"
     return {

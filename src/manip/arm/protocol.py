@@ -68,7 +68,7 @@ class Flag(enum.IntFlag):
     ESTOP = 1 << 3  # emergency stop latched (category 0): drives cut
     STOPPING = 1 << 4  # protective stop: decelerating (category 2)
     STOPPED = 1 << 5  # protective stop latched: holding the pose, drives on (unless DISABLE cut them)
-    LIMIT = 1 << 6  # a joint reached its position limit
+    LIMIT = 1 << 6  # a joint reached its position limit, or the tool point or the elbow a keep-out
     UNDERRUN = 1 << 7  # the setpoint buffer ran dry
     SATURATED = 1 << 8  # a voltage was clamped to the supply
     FAULT = 1 << 9  # a device fault (NaN in the loop, encoder error): drives cut

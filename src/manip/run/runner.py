@@ -679,7 +679,7 @@ def _flag_words(flags: Flag) -> str:
         Flag.STOPPED: "protective stop",
         Flag.STOPPING: "protective stop (decelerating)",
         Flag.UNDERRUN: "setpoint buffer ran dry",
-        Flag.LIMIT: "joint limit",
+        Flag.LIMIT: "a joint limit or a keep-out",
         Flag.FAULT: "fault",
     }
     return ", ".join(text for flag, text in words.items() if flags & flag) or "stopped"

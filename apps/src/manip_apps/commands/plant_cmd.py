@@ -41,6 +41,7 @@ def run_plant_experiment(args) -> int:
 
 def _swingup(name: str, runs: int, args) -> int:
     from manip.analysis import plant_experiments as ex
+    from manip.analysis import plant_findings
     from manip.model.plant import PlantModel
 
     model = PlantModel.load(name)
@@ -51,7 +52,7 @@ def _swingup(name: str, runs: int, args) -> int:
         if i < 2:
             traces.append(("nominal plant" if i == 0 else "varied plant 1", plant, trace))
     path = ex.figure(traces, Path(args.out) / f"swingup_{name}.png", f"{name}: energy swing-up, catch, LQR, a push")
-    findings = ex.swingup_findings(model, results)
+    findings = plant_findings.swingup(model, results)
     if args.json:
         print(
             json.dumps(
@@ -84,6 +85,7 @@ def _swingup(name: str, runs: int, args) -> int:
 
 def _balance(name: str, runs: int, args) -> int:
     from manip.analysis import plant_experiments as ex
+    from manip.analysis import plant_findings
     from manip.model.plant import PlantModel
 
     model = PlantModel.load(name)
@@ -97,7 +99,7 @@ def _balance(name: str, runs: int, args) -> int:
         if i == 0:
             traces += [(f"LQR from {tilt0:g} rad", plant, t1), ("thesis PID after a push", plant, t2)]
     path = ex.figure(traces, Path(args.out) / f"balance_{name}.png", f"{name}: LQR and the thesis's PID (24, 8, 15)")
-    findings = ex.balance_findings(model, rows, push)
+    findings = plant_findings.balance(model, rows, push)
     if args.json:
         out = {
             "runs": [{"lqr": a.__dict__, "pid": b.__dict__} for a, b in rows],
