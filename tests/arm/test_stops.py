@@ -432,4 +432,6 @@ def test_a_limit_flag_names_a_keep_out_too_where_the_robot_has_keep_outs():
     latched = Flag.ENABLED | Flag.STOPPED | Flag.LIMIT
     assert "keep-out" in describe_stop(latched) and "joint limit" in describe_stop(latched)
     assert describe_stop(latched, keep_outs=False) == "joint limit"
-    assert describe_stop(Flag.ENABLED | Flag.STOPPED | Flag.UNDERRUN) == "the setpoint buffer ran dry while the arm moved"
+    assert (
+        describe_stop(Flag.ENABLED | Flag.STOPPED | Flag.UNDERRUN) == "the setpoint buffer ran dry while the arm moved"
+    )
