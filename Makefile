@@ -55,7 +55,7 @@ $(BENCH_STAMP): pyproject.toml apps/pyproject.toml bench/requirements.txt
 	.venv-bench/bin/python -m pip install --quiet -e . -e ./apps -r bench/requirements.txt
 	@touch $(BENCH_STAMP)
 
-bench: $(BENCH_STAMP)
+bench: $(BENCH_STAMP) firmware
 	.venv-bench/bin/python bench/run_all.py
 
 # every benchmark at a size that takes seconds, in the test environment (no peers' installs:

@@ -20,6 +20,7 @@ import select
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,12 +32,21 @@ MANIP = str(Path(sys.executable).with_name("manip"))
 STOP_SEQ = 65000
 
 
+class DeviceMissing(RuntimeError):
+    """The device's command did not start (a firmware not built here): what it said."""
+
+
 class Device:
     """One device started as a user starts it (`manip emulator ...`), its port opened."""
 
     def __init__(self, command: list[str]):
-        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        self.errors = tempfile.TemporaryFile("w+")  # a file, not a pipe: a full pipe would block the device
+        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=self.errors, text=True)
         path = self.process.stdout.readline().strip()
+        if not path.startswith("/dev/"):
+            self.process.wait()
+            self.errors.seek(0)
+            raise DeviceMissing(self.errors.read().strip().splitlines()[-1:] or ["it printed no port"])
         time.sleep(2.0)  # QEMU's terminal notices a host only by polling
         self.port = serial.Serial(path, 1_000_000, timeout=0)
         self.fd = self.port.fileno()
@@ -55,22 +65,23 @@ class Device:
 
     def stopped_within(self, timeout: float) -> float | None:
         """Seconds until a reply shows the stop (its own, or a STATE with ESTOP latched); None:
-        none did. Asks with a HEARTBEAT when the backlog is read and nothing showed it."""
+        none did. Asks with a HEARTBEAT whenever the line falls silent and nothing showed it,
+        as a host retries: a device whose replies backed up drops some (its stop's, and an
+        ask sent while the backlog still came), and answers the next."""
         start = time.perf_counter()
-        asked = False
         while time.perf_counter() - start < timeout:
             for m in self.decoder.feed(self.port.read(1 << 20)):
                 if m.seq == STOP_SEQ or (m.type == P.MsgType.STATE and P.State.unpack(m.body).flags & P.Flag.ESTOP):
                     return time.perf_counter() - start
-            if not select.select([self.fd], [], [], 0.2 if asked else 0.01)[0] and not asked:
+            if not select.select([self.fd], [], [], 0.05)[0]:
                 self.write(P.encode(P.Message(P.MsgType.HEARTBEAT, STOP_SEQ - 1)), 1.0)  # its reply was dropped?
-                asked = True
         return None
 
     def close(self) -> None:
         self.port.close()
         self.process.terminate()
         self.process.wait()
+        self.errors.close()
 
 
 def flood(command: list[str], n: int) -> tuple[float, float | None]:
@@ -117,7 +128,11 @@ def main() -> None:
         devices["firmware under QEMU"] = [MANIP, "emulator", "--firmware"]
     ms = lambda t: "never (5 s)" if t is None else f"{t * 1e3:.1f} ms"  # noqa: E731
     for name, command in devices.items():
-        runs = [flood(command, args.flood) for _ in range(args.repeats)]
+        try:
+            runs = [flood(command, args.flood) for _ in range(args.repeats)]
+        except DeviceMissing as missing:
+            print(f"{name:<20} skipped: {missing.args[0][0]}")
+            continue
         acted = [t for _, t in runs if t is not None]
         print(
             f"{name:<20} flood of {args.flood}: written in {ms(statistics.median(w for w, _ in runs))}, "
