@@ -239,6 +239,32 @@ def test_the_gravity_step_from_where_a_drawing_leaves_the_arm_goes_round_the_tab
     assert "stopped" not in text and "no clear way" not in text and text.count("held at") == 3
 
 
+def test_a_step_whose_every_way_slides_the_pen_into_the_tablet_lifts_it_first(robot, tmp_path):
+    """Where the device stopped demo_square on an arm 15 % heavier than its file (the pen a few
+    millimetres above the tablet; `bench/bench_bringup.py` before bring-up), both ways to the
+    gravity step's first pose, straight and through the ready pose, brought the forearm or the
+    pen into the tablet, and bring-up refused "no clear way". A step that finds no way clear
+    from where the arm is lifts the tool straight up first, saying so."""
+    from manip.arm.simulated import SimArm
+    from manip.bringup.sequence import Bringup
+    from manip.model.collision import CollisionModel
+    from manip.sim import Mismatch
+
+    stopped = np.array([0.205, 1.311, -0.880])  # where that stop left it, to the millimetre
+    pair, distance = CollisionModel.of(robot).closest(stopped)
+    assert "tablet" in str(pair) and 0.0 < distance < 0.01, (pair, distance)
+    said: list[str] = []
+    mismatch = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5)
+    with SimArm(
+        robot.params, q0=stopped, mismatch=mismatch, realtime=False, held=False, hold_model=None, gains=None
+    ) as arm:
+        bringup = Bringup(arm, robot, lambda question: True, said.append, tmp_path / "found.json")
+        assert bringup.run(("link", "wiring", "gravity")), "\n".join(said)
+    text = "\n".join(said)
+    assert "straight: collision" in text and "through the ready pose: collision" in text, text
+    assert "the tool lifted 20 mm first, then straight" in text and text.count("held at") == 3, text
+
+
 @pytest.mark.slow
 def test_an_encoder_counting_half_is_named_and_its_joint_kept_within_its_limits(robot, tmp_path):
     """Issue 40, 4: an elbow encoder reading x0.5 passes wiring (0.47x, as an arm with 1.3x

@@ -34,6 +34,9 @@ from __future__ import annotations
 STEPS = ("link", "wiring", "gravity", "identify", "tune", "validate", "profile")
 PULSE_TARGET = 0.05  #: [rad] the model's displacement a wiring pulse aims for
 PULSE_WINDOW = 0.1  #: [rad] a pulse ends once its joint moved this far
+#: [m] how far a step lifts the tool straight up first, when no way from where the arm is
+#: is clear (a stop left the pen pressed into a drawing surface: every way slides it deeper)
+LIFT_M = 0.02
 PULSE_S, COAST_S = 0.15, 0.4  #: [s] of the pulse and of the coast after it
 #: a joint's measured pulse displacement over the model's: inside this, friction explains it.
 #: A small pulse is mostly spent on friction: an arm with 1.3x the file's friction and 1.15x

@@ -26,6 +26,7 @@ from manip.bringup import (
     GRAVITY_POSES,
     GRAVITY_SIDE,
     GRAVITY_WINDOW,
+    LIFT_M,
     PULSE_S,
     PULSE_TARGET,
     PULSE_WINDOW,
@@ -41,10 +42,11 @@ from manip.bringup import (
 from manip.control.controllers import gains_matrix
 from manip.errors import CollisionError, InputError
 from manip.files import write_atomically
+from manip.model.collision import Hit
 from manip.model.drive import HoldingVoltage
 from manip.model.dynamics.identified import IdentifiedModel
 from manip.model.robot import Robot
-from manip.motion.trajectory import rest_to_rest
+from manip.motion.trajectory import Trajectory, rest_to_rest
 from manip.movements import library as movement_library
 from manip.movements.library import Library
 from manip.run.runner import Runner, RunOptions
@@ -320,30 +322,43 @@ class Bringup:
     def _clear_way(self, runner, goal: np.ndarray, lines: list[str]) -> list:
         """The moves from where the arm is to ``goal`` [rad]: straight in joint space, or, when
         that way would collide (from where a drawing left the arm, the pen dips through the
-        tablet), through the world's ready pose, said in ``lines``. Raises CollisionError when
-        neither way is clear."""
+        tablet), through the world's ready pose; from a pen pressed into a drawing surface
+        (where a stop left it), each after lifting the tool LIFT_M straight up. The way taken
+        is said in ``lines``. Raises CollisionError when no way is clear."""
         start = self.arm.read_state().q
-        straight = rest_to_rest([start, goal], _move_duration(self.robot, start, goal))
-        hit = runner.collisions.check_trajectory(straight, coming_back=True)
         ready = runner.collisions.world.ready
-        if hit is None:
-            return [straight]
-        if ready is None:
-            raise CollisionError(hit.describe(), hit)
-        ready = np.array(ready)
-        plans = [
-            rest_to_rest([start, ready], _move_duration(self.robot, start, ready)),
-            rest_to_rest([ready, goal], _move_duration(self.robot, ready, goal)),
-        ]
-        for plan in plans:
-            hit_there = runner.collisions.check_trajectory(plan, coming_back=True)
-            if hit_there is not None:
-                raise CollisionError(f"straight: {hit.describe()}; through the ready pose: {hit_there.describe()}", hit)
-        lines.append(
-            f"the straight way to {np.round(goal, 2).tolist()} is not clear ({hit.describe()}): "
-            f"through the ready pose {np.round(ready, 2).tolist()} first"
-        )
-        return plans
+        starts: list[tuple[str, np.ndarray, list[Trajectory]]] = [("", start, [])]
+        lifted = self.robot.ik(self.robot.fk(start) + np.array([0.0, 0.0, LIFT_M]), q_near=start)
+        if lifted.success:
+            lift = rest_to_rest([start, lifted.q], _move_duration(self.robot, start, lifted.q))
+            starts.append((f"the tool lifted {LIFT_M * 1e3:.0f} mm first, then ", lifted.q, [lift]))
+        tried: list[tuple[str, Hit]] = []
+        for first_words, origin, before in starts:
+            ways = [("straight", [origin, goal])]
+            if ready is not None:
+                ways.append(("through the ready pose", [origin, np.array(ready), goal]))
+            for name, poses in ways:
+                plans = before + [
+                    rest_to_rest([a, b], _move_duration(self.robot, a, b)) for a, b in zip(poses, poses[1:])
+                ]
+                hit = next(
+                    (h for h in (runner.collisions.check_trajectory(p, coming_back=True) for p in plans) if h), None
+                )
+                if hit is None:
+                    where = np.round(goal, 2).tolist()
+                    if len(tried) == 1 and not first_words:
+                        lines.append(
+                            f"the straight way to {where} is not clear ({tried[0][1].describe()}): "
+                            f"through the ready pose {np.round(ready, 2).tolist()} first"
+                        )
+                    elif tried:
+                        lines.append(
+                            f"no way from here to {where} is clear "
+                            f"({'; '.join(f'{way}: {h.describe()}' for way, h in tried)}): {first_words}{name}"
+                        )
+                    return plans
+                tried.append((first_words + name, hit))
+        raise CollisionError("; ".join(f"{way}: {hit.describe()}" for way, hit in tried), tried[0][1])
 
     # ------------------------------------------------------------------ 4. identify
 
