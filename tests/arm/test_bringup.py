@@ -265,6 +265,32 @@ def test_a_step_whose_every_way_slides_the_pen_into_the_tablet_lifts_it_first(ro
     assert "the tool lifted 20 mm first, then straight" in text and text.count("held at") == 3, text
 
 
+def test_a_step_the_device_stops_says_why_and_the_way_back(robot, tmp_path):
+    """The wiring step moves nothing but its open-loop pulses (the encoders are not known to be
+    right yet); from a pen pressed 2.5 mm into the tablet a pulse downward is stopped by the
+    device's keep-out. Bring-up raised the next command's refusal ("a stop is latched") from
+    inside the step; it now refuses the step with the device's cause and the way back."""
+    from manip.arm.simulated import SimArm
+    from manip.bringup.sequence import Bringup
+    from manip.model.collision import CollisionModel
+    from manip.sim import Mismatch
+
+    near = np.array([0.205, 1.311, -0.880])
+    _, above = CollisionModel.of(robot).closest(near)
+    pressed = robot.ik(robot.fk(near) - np.array([0.0, 0.0, above + 0.0025]), q_near=near).q
+    said: list[str] = []
+    mismatch = Mismatch(mass=1.15, inertia=1.15, friction=1.3, cable_spring=1.5)  # its weight pulls it down
+    with SimArm(
+        robot.params, q0=pressed, mismatch=mismatch, realtime=False, held=False, hold_model=None, gains=None
+    ) as arm:
+        bringup = Bringup(arm, robot, lambda question: True, said.append, tmp_path / "found.json")
+        assert not bringup.run(("link", "wiring"))
+        assert arm.read_state().enabled  # a protective stop: held, drives on
+    text = "\n".join(said)
+    assert "the device stopped the arm during this step: keep-out: the tool" in text and "tablet" in text, text
+    assert "`manip reset`" in text and "REFUSED at wiring" in text, text
+
+
 @pytest.mark.slow
 def test_an_encoder_counting_half_is_named_and_its_joint_kept_within_its_limits(robot, tmp_path):
     """Issue 40, 4: an elbow encoder reading x0.5 passes wiring (0.47x, as an arm with 1.3x

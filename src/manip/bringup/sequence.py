@@ -12,7 +12,7 @@ import numpy as np
 
 from manip.analysis import identify as ident
 from manip.analysis.tune import tune
-from manip.arm.base import Arm
+from manip.arm.base import Arm, ArmRefused
 from manip.arm.profile import ArmProfile, device_fields
 from manip.arm.protocol import Flag, Hello, Mode
 from manip.arm.simulated import SimArm
@@ -108,7 +108,10 @@ class Bringup:
             if STEP_MOVES[step] and not self.ask(f"{STEP_MOVES[step]} Go on?"):
                 self.say("  skipped: not confirmed")
                 return False
-            outcome: Outcome = getattr(self, f"_{step}")()
+            try:
+                outcome: Outcome = getattr(self, f"_{step}")()
+            except ArmRefused as refused:
+                outcome = self._stopped_by_the_device(step, refused)
             for line in outcome.lines:
                 self.say(f"  {line}")
             if not outcome.ok:
@@ -120,6 +123,22 @@ class Bringup:
             self.checked.add(step)
             self._save()
         return True
+
+    def _stopped_by_the_device(self, step: str, refused: ArmRefused) -> Outcome:
+        """The step's refusal when the device latched a stop while it ran (its next command
+        then refused): the stop's cause, and the way back. From a pen pressed into a drawing
+        surface the wiring's pulse down is stopped by the device's keep-out."""
+        state = self.arm.read_state()
+        if not state.stopped:
+            raise refused
+        return Outcome(
+            step,
+            False,
+            [
+                f"the device stopped the arm during this step: {state.stop_cause}",
+                "move the arm clear (`manip goto`, or by hand in free drive), `manip reset`, and run the step again",
+            ],
+        )
 
     def _save(self) -> None:
         write_atomically(self.state_path, json.dumps(self.found, indent=1))
