@@ -435,3 +435,11 @@ def test_a_limit_flag_names_a_keep_out_too_where_the_robot_has_keep_outs():
     assert (
         describe_stop(Flag.ENABLED | Flag.STOPPED | Flag.UNDERRUN) == "the setpoint buffer ran dry while the arm moved"
     )
+
+
+def test_a_run_a_runaway_ended_says_so_of_a_serial_arm():
+    """A serial arm's run the device ended on a runaway said only "fault" (the runner's words
+    had none for RUNAWAY): a fault that cut the drives on a joint that ran away says so."""
+    from manip.run.runner import _flag_words
+
+    assert "ran away" in _flag_words(Flag.FAULT | Flag.RUNAWAY) and "ran away" not in _flag_words(Flag.FAULT)

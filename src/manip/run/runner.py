@@ -681,5 +681,6 @@ def _flag_words(flags: Flag) -> str:
         Flag.UNDERRUN: "setpoint buffer ran dry",
         Flag.LIMIT: "a joint limit or a keep-out",
         Flag.FAULT: "fault",
+        Flag.RUNAWAY: "a joint ran away from where the device drove it (drives cut)",
     }
     return ", ".join(text for flag, text in words.items() if flags & flag) or "stopped"
