@@ -138,7 +138,11 @@ def run_through(link: PlantLink, controller, duration: float, mode_of=None, pace
     ``cause``: why the device stopped the run ('' when it ran its duration), from the flags of
     the state that latched it; ``final_flags``: the flags of the last reply."""
     period = 1.0 / link.plant.params.rate
-    rows_t, rows_y, rows_u, rows_f, rows_m = [], [], [], [], []
+    rows_t: list[float] = []
+    rows_y: list[list[float]] = []
+    rows_u: list[float] = []
+    rows_f: list[int] = []
+    rows_m: list[int] = []
     state = link.enable()
     start_us, duration_us = state.time_us, round(duration * 1e6)
     t = 0.0
@@ -147,6 +151,9 @@ def run_through(link: PlantLink, controller, duration: float, mode_of=None, pace
         reading = link.readings(state)
         limit = link.plant.params.input.limit
         u = max(-limit, min(limit, float(controller(t, reading))))  # what the link sends
+        if rows_t and rows_t[-1] == t:  # the device's clock did not move (a lockstep one's first
+            for rows in (rows_t, rows_y, rows_u, rows_f, rows_m):  # frame, at times): one sample
+                rows.pop()  # a device period, the newer in its place
         rows_t.append(t)
         rows_y.append([reading[j.name] for j in link.joints])
         rows_u.append(u)
