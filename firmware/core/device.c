@@ -212,6 +212,15 @@ static float clip_correction(float v)
     return v > HOLD_CORRECTION_LIMIT_V ? HOLD_CORRECTION_LIMIT_V : v < -HOLD_CORRECTION_LIMIT_V ? -HOLD_CORRECTION_LIMIT_V : v;
 }
 
+/* Joint j's correction learns its position error [rad] at `gain` [V/(rad s)] for one tick,
+ * within +-HOLD_CORRECTION_LIMIT_V, while its output u [V] is not saturated the way the error
+ * pushes. */
+static void learn_correction(struct device *d, int j, float gain, float error, float u)
+{
+    if (fabsf(u) < SUPPLY_V || u * error < 0.0f)
+        d->hold_correction[j] = clip_correction(d->hold_correction[j] + gain * error * TICK_S);
+}
+
 /* Hold pose `hold`: the PID, stiffened by d->stiffening (ramped in over HOLD_RAMP_TICKS),
  * on the model's gravity voltage plus the correction learned so far, which integrates the
  * error at that stiffened kp / HOLD_INTEGRAL_TIME_S while the output is not saturated in
@@ -235,10 +244,7 @@ static void holding_voltage(struct device *d, const struct setpoint *hold, float
     close_loop(d, hold->q, model);
     pid_update(&d->pid, hold->q, d->position, feedforward, hold->dq, u);
     for (int j = 0; j < N_JOINTS; j++) {
-        if (fabsf(u[j]) < SUPPLY_V || u[j] * error[j] < 0.0f) {
-            float gain = d->pid.kp[j] * d->stiffening[j] / HOLD_INTEGRAL_TIME_S;
-            d->hold_correction[j] = clip_correction(d->hold_correction[j] + gain * error[j] * TICK_S);
-        }
+        learn_correction(d, j, d->pid.kp[j] * d->stiffening[j] / HOLD_INTEGRAL_TIME_S, error[j], u[j]);
     }
 }
 
@@ -1429,8 +1435,9 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
             d->rest_filled++;
         if (at_rest(d) || tau >= t_stop_max + SETTLE_TIMEOUT_S) {
             /* hold where the arm came to rest, with what the stop learned of the weight the
-             * model misses (the hold's first correction), not the loop's error to the deceleration's end: on a joint friction
-             * stopped short of it, that push moved the hold 3 mrad once the joint slipped */
+             * model misses (the hold's first correction), not the loop's error to the
+             * deceleration's end: on a joint friction stopped short of it, that push moved the
+             * hold 3 mrad once the joint slipped */
             float learned[N_JOINTS];
             memcpy(learned, d->hold_correction, sizeof learned);
             hold_at(d, d->position, &d->hold);
@@ -1459,12 +1466,8 @@ static void stopping_voltage(struct device *d, float u[N_JOINTS])
     /* decelerated, the deceleration's end held: what the model's weight misses, learned as a
      * hold learns it (at the PID's own Kp over HOLD_INTEGRAL_TIME_S, not stiffened; while
      * decelerating the error is the ramp's lag, no weight's) */
-    for (int j = 0; j < N_JOINTS && tau >= t_stop_max; j++) {
-        float error = q_ref[j] - d->position[j];
-        if (fabsf(u[j]) < SUPPLY_V || u[j] * error < 0.0f)
-            d->hold_correction[j] = clip_correction(d->hold_correction[j]
-                                                    + d->pid.kp[j] / HOLD_INTEGRAL_TIME_S * error * TICK_S);
-    }
+    for (int j = 0; j < N_JOINTS && tau >= t_stop_max; j++)
+        learn_correction(d, j, d->pid.kp[j] / HOLD_INTEGRAL_TIME_S, q_ref[j] - d->position[j], u[j]);
 }
 
 static void control_voltage(struct device *d, float u[N_JOINTS])
